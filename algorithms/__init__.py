@@ -1,0 +1,1 @@
+"""Pure calibration math: arrays in, frozen dataclasses out."""

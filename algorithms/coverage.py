@@ -1,0 +1,79 @@
+"""How much of the sphere a set of directions covers.
+
+References
+----------
+.. [1] MotionCal (PJRC), quality.c: gap error over 100 equal-area regions (empty 1, one sample 0.2,
+   two samples 0.01).
+.. [2] ArduPilot CompassCalibrator: coverage as 80 sections of a subdivided icosahedron.
+"""
+
+from functools import cache
+
+import numpy as np
+from numpy.typing import NDArray
+
+GAP_BANDS = 10  # 10 bands of equal height in z times 10 sectors in longitude: 100 equal areas
+GAP_PENALTY = {0: 1.0, 1: 0.2, 2: 0.01}
+
+
+def unit_directions(vectors: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(n, 3) vectors -> (n, 3) unit vectors (zero vectors are dropped)."""
+    norms = np.linalg.norm(vectors, axis=1)
+    keep = norms > 0
+    return vectors[keep] / norms[keep, None]
+
+
+def gap_error_pct(directions: NDArray[np.float64]) -> float:
+    """MotionCal's gap error [1], 0 (every region well visited) to 100 (no samples), in %."""
+    band = np.minimum(((directions[:, 2] + 1) / 2 * GAP_BANDS).astype(int), GAP_BANDS - 1)
+    longitude = np.arctan2(directions[:, 1], directions[:, 0]) + np.pi
+    sector = np.minimum((longitude / (2 * np.pi) * GAP_BANDS).astype(int), GAP_BANDS - 1)
+    counts = np.bincount(band * GAP_BANDS + sector, minlength=GAP_BANDS * GAP_BANDS)
+    return float(sum(GAP_PENALTY.get(int(c), 0.0) for c in counts))
+
+
+@cache
+def section_centres() -> NDArray[np.float64]:
+    """(80, 3) unit centres of the triangles of an icosahedron subdivided once [2]."""
+    phi = (1 + 5**0.5) / 2
+    vertices = np.array(
+        [[-1, phi, 0], [1, phi, 0], [-1, -phi, 0], [1, -phi, 0],
+         [0, -1, phi], [0, 1, phi], [0, -1, -phi], [0, 1, -phi],
+         [phi, 0, -1], [phi, 0, 1], [-phi, 0, -1], [-phi, 0, 1]], dtype=float)  # fmt: skip
+    vertices /= np.linalg.norm(vertices, axis=1, keepdims=True)
+    distance = np.linalg.norm(vertices[:, None] - vertices[None], axis=2)
+    adjacent = np.isclose(distance, distance[distance > 0].min())
+    faces = [
+        (i, j, k)
+        for i in range(12)
+        for j in range(i + 1, 12)
+        for k in range(j + 1, 12)
+        if adjacent[i, j] and adjacent[j, k] and adjacent[i, k]
+    ]
+    centres = []
+    for i, j, k in faces:
+        a, b, c = vertices[i], vertices[j], vertices[k]
+        ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
+        centres += [(a + ab + ca) / 3, (b + bc + ab) / 3, (c + ca + bc) / 3, (ab + bc + ca) / 3]
+    result = np.array(centres)
+    return result / np.linalg.norm(result, axis=1, keepdims=True)
+
+
+def sections_visited(directions: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """(80,) mask of the sections [2] holding at least one direction (nearest centre)."""
+    visited = np.zeros(80, dtype=bool)
+    for start in range(0, len(directions), 262144):  # bounded memory on long recordings
+        chunk = directions[start : start + 262144]
+        visited[np.argmax(chunk @ section_centres().T, axis=1)] = True
+    return visited
+
+
+def coverage_summary(directions: NDArray[np.float64]) -> dict[str, float | int]:
+    """Gap error and section coverage of unit directions (n, 3)."""
+    visited = sections_visited(directions)
+    return {
+        "gap_error_pct": gap_error_pct(directions),
+        "sections_visited": int(visited.sum()),
+        "sections_total": 80,
+        "sections_share": float(visited.mean()),
+    }

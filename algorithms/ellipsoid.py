@@ -1,0 +1,315 @@
+"""Ellipsoid fits that map raw 3D samples onto the unit sphere: `|A @ raw + b| = 1`.
+
+Every fit here returns a symmetric positive-definite A. A tumble fit is defined only up to a
+rotation (any R @ A fits as well); the symmetric choice is the one with no rotation in it.
+
+References
+----------
+.. [1] Q. Li, J. G. Griffiths, "Least squares ellipsoid specific fitting", GMAP 2004.
+.. [2] ArduPilot CompassCalibrator: the radial residual `r - |S (x + o)|`, Levenberg-Marquardt.
+.. [3] P. J. Huber, "Robust Statistics" (IRLS); the Cauchy weight `1 / (1 + (r/c)^2)`.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import polar
+
+from tumblecal.algorithms.errors import DegenerateDataError
+
+MODEL_PARAMETERS = {"ellipsoid": 9, "diag": 6, "sphere": 4}
+CAUCHY_TUNING = 1.5  # x sigma; tighter than the 95%-efficient 2.385: disturbances are common
+GEOMETRIC_SUBSET = 50_000  # converge on a subset, then polish on every sample
+
+
+@dataclass(frozen=True, eq=False)
+class UnitSphereMap:
+    """`A @ raw + b` lands on the unit sphere; A symmetric (3, 3), b (3,)."""
+
+    A: NDArray[np.float64]
+    b: NDArray[np.float64]
+    iterations: int = 0
+    converged: bool = True
+    robust_scale: float | None = None
+    outliers: int = 0
+
+
+def symmetric_form(A: NDArray[np.float64], b: NDArray[np.float64]) -> UnitSphereMap:
+    """The same correction with A symmetric: `A = R @ P` gives `|P x + R^T b| = |A x + b|`."""
+    R, P = polar(A)
+    return UnitSphereMap(A=(P + P.T) / 2, b=R.T @ b)
+
+
+def normalisation(raw: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+    """Centre and RMS radius used to condition the fits (the answer does not depend on them)."""
+    centre = raw.mean(axis=0)
+    scale = float(np.sqrt(np.mean(np.sum((raw - centre) ** 2, axis=1))))
+    if scale == 0:
+        raise DegenerateDataError("all samples are identical: move the sensor through a tumble")
+    return centre, scale
+
+
+def from_normalised(
+    A: NDArray[np.float64], b: NDArray[np.float64], centre: NDArray[np.float64], scale: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Undo `x = (raw - centre) / scale` in `A @ x + b`."""
+    A_raw = A / scale
+    return A_raw, b - A_raw @ centre
+
+
+def sphere_fit(raw: NDArray[np.float64]) -> UnitSphereMap:
+    """Algebraic sphere fit `|x|^2 = 2 c . x + (r^2 - |c|^2)`, linear least squares."""
+    centre0, scale = normalisation(raw)
+    x = (raw - centre0) / scale
+    design = np.column_stack([2 * x, np.ones(len(x))])
+    solution, *_ = np.linalg.lstsq(design, np.sum(x * x, axis=1), rcond=None)
+    c = solution[:3]
+    radius_squared = solution[3] + c @ c
+    if radius_squared <= 0:
+        raise DegenerateDataError("no sphere fits these samples: record a full tumble")
+    radius = np.sqrt(radius_squared)
+    A, b = from_normalised(np.eye(3) / radius, -c / radius, centre0, scale)
+    return UnitSphereMap(A=A, b=b)
+
+
+def li_griffiths(raw: NDArray[np.float64]) -> UnitSphereMap:
+    """Direct ellipsoid-specific least squares [1] (the fit Magneto uses).
+
+    Fits the quadric `v . [x^2, y^2, z^2, 2yz, 2xz, 2xy, 2x, 2y, 2z, 1] = 0` under the constraint
+    `4J - I^2 = 1` (Eq. 11 with k = 4), via the generalised eigenproblem of Eq. 15.
+    """
+    centre0, scale = normalisation(raw)
+    x, y, z = ((raw - centre0) / scale).T
+    D = np.column_stack(
+        [x * x, y * y, z * z, 2 * y * z, 2 * x * z, 2 * x * y, 2 * x, 2 * y, 2 * z, np.ones_like(x)]
+    )
+    S = D.T @ D
+    S11, S12, S22 = S[:6, :6], S[:6, 6:], S[6:, 6:]
+    C1 = np.zeros((6, 6))
+    C1[:3, :3] = np.ones((3, 3)) - 2 * np.eye(3)  # k/2 - 1 = 1 off the diagonal, -1 on it
+    C1[3:, 3:] = -4 * np.eye(3)  # -k on the cross terms
+    try:
+        reduced = S11 - S12 @ np.linalg.solve(S22, S12.T)
+        eigenvalues, eigenvectors = np.linalg.eig(np.linalg.solve(C1, reduced))
+    except np.linalg.LinAlgError as error:
+        raise DegenerateDataError(
+            "the ellipsoid fit is singular: the samples do not span three dimensions; "
+            "rotate the sensor about all three axes"
+        ) from error
+    v1 = np.real(eigenvectors[:, np.argmax(np.real(eigenvalues))])
+    v2 = -np.linalg.solve(S22, S12.T @ v1)
+    a, b, c, f, g, h = v1
+    Q = np.array([[a, h, g], [h, b, f], [g, f, c]])
+    p = v2[:3]
+    d = v2[3]
+    try:
+        centre = -np.linalg.solve(Q, p)
+    except np.linalg.LinAlgError as error:
+        raise DegenerateDataError("the fitted quadric has no centre: record a full tumble") from error
+    M = Q / (centre @ Q @ centre - d)
+    eigen_m, vectors_m = np.linalg.eigh((M + M.T) / 2)
+    if np.any(eigen_m <= 0):
+        raise DegenerateDataError(
+            "the direct fit is not an ellipsoid (the samples cover too little of the sphere): "
+            "rotate the sensor through more orientations"
+        )
+    W = vectors_m @ np.diag(np.sqrt(eigen_m)) @ vectors_m.T
+    A, b_vec = from_normalised(W, -W @ centre, centre0, scale)
+    return UnitSphereMap(A=A, b=b_vec)
+
+
+def _jacobian(x: NDArray[np.float64], u: NDArray[np.float64], model: str) -> NDArray[np.float64]:
+    """d|A x + b| / d(parameters) for the model's parameterisation (rows: samples)."""
+    if model == "ellipsoid":  # symmetric A: S00 S01 S02 S11 S12 S22, then b
+        columns = [
+            u[:, 0] * x[:, 0],
+            u[:, 0] * x[:, 1] + u[:, 1] * x[:, 0],
+            u[:, 0] * x[:, 2] + u[:, 2] * x[:, 0],
+            u[:, 1] * x[:, 1],
+            u[:, 1] * x[:, 2] + u[:, 2] * x[:, 1],
+            u[:, 2] * x[:, 2],
+        ]
+    elif model == "diag":
+        columns = [u[:, 0] * x[:, 0], u[:, 1] * x[:, 1], u[:, 2] * x[:, 2]]
+    else:
+        columns = [np.sum(u * x, axis=1)]
+    return np.column_stack([*columns, u])
+
+
+def pack(A: NDArray[np.float64], b: NDArray[np.float64], model: str) -> NDArray[np.float64]:
+    """Parameter vector of a symmetric A and b for `model` (the inverse of `unpack`)."""
+    if model == "ellipsoid":
+        head = A[np.triu_indices(3)]
+    elif model == "diag":
+        head = np.diag(A).copy()
+    else:
+        head = np.array([np.trace(A) / 3])
+    return np.concatenate([head, b])
+
+
+def unpack(p: NDArray[np.float64], model: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(A, b) from a parameter vector of `model`."""
+    if model == "ellipsoid":
+        A = np.zeros((3, 3))
+        A[np.triu_indices(3)] = p[:6]
+        A = A + np.triu(A, 1).T
+    elif model == "diag":
+        A = np.diag(p[:3])
+    else:
+        A = p[0] * np.eye(3)
+    return A, p[-3:].copy()
+
+
+def radial_residuals(
+    x: NDArray[np.float64], A: NDArray[np.float64], b: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Residuals `|A x + b| - 1` (n,) and the corrected directions (n, 3)."""
+    y = x @ A.T + b
+    norms = np.linalg.norm(y, axis=1)
+    return norms - 1.0, y / norms[:, None]
+
+
+def robust_sigma(residuals: NDArray[np.float64]) -> float:
+    """Normalised median absolute deviation: the noise level, unmoved by outliers."""
+    return float(1.4826 * np.median(np.abs(residuals - np.median(residuals))))
+
+
+def _cauchy_weights(residuals: NDArray[np.float64], c: float) -> NDArray[np.float64]:
+    return 1.0 / (1.0 + (residuals / c) ** 2)
+
+
+def _cauchy_cost(residuals: NDArray[np.float64], c: float) -> float:
+    return float(0.5 * c * c * np.sum(np.log1p((residuals / c) ** 2)))
+
+
+def _levenberg_marquardt(
+    x: NDArray[np.float64],
+    p: NDArray[np.float64],
+    model: str,
+    c: float | None,
+    max_iterations: int,
+    tolerance: float,
+) -> tuple[NDArray[np.float64], int, bool]:
+    """IRLS Levenberg-Marquardt on the radial residual; Cauchy loss of scale c, or plain if None."""
+    damping = 1e-3
+    A, b = unpack(p, model)
+    r, u = radial_residuals(x, A, b)
+    cost = _cauchy_cost(r, c) if c else 0.5 * float(r @ r)
+    for iteration in range(1, max_iterations + 1):
+        w = _cauchy_weights(r, c) if c else np.ones_like(r)
+        J = _jacobian(x, u, model)
+        Jw = J * w[:, None]
+        H = Jw.T @ J
+        gradient = Jw.T @ r
+        while True:
+            step = -np.linalg.solve(H + damping * np.diag(np.diag(H)), gradient)
+            trial = p + step
+            A, b = unpack(trial, model)
+            r_trial, u_trial = radial_residuals(x, A, b)
+            trial_cost = _cauchy_cost(r_trial, c) if c else 0.5 * float(r_trial @ r_trial)
+            if trial_cost <= cost:
+                break
+            damping *= 10
+            if damping > 1e8:
+                return p, iteration, True  # no step lowers the cost: at the minimum
+        converged = abs(cost - trial_cost) <= tolerance * max(cost, 1e-300) or np.max(
+            np.abs(step)
+        ) < tolerance * max(1.0, float(np.max(np.abs(p))))
+        p, r, u, cost = trial, r_trial, u_trial, trial_cost
+        damping = max(damping / 10, 1e-9)
+        if converged:
+            return p, iteration, True
+    return p, max_iterations, False
+
+
+def geometric_fit(
+    raw: NDArray[np.float64],
+    start: UnitSphereMap,
+    model: str = "ellipsoid",
+    robust: bool = True,
+    max_iterations: int = 50,
+    tolerance: float = 1e-10,
+    seed: int = 0,
+) -> UnitSphereMap:
+    """Refine `start` by minimising the radial residual `|A raw + b| - 1` [2].
+
+    With `robust`, a Cauchy loss [3] of scale 1.5 x the residuals' MAD sigma keeps magnetic
+    disturbances and glitches from pulling the fit. Long recordings converge on a random subset
+    of GEOMETRIC_SUBSET samples first, then polish on every sample.
+
+    Parameters
+    ----------
+    raw : (n, 3) float array, counts
+    start : a map near the answer (a sphere or direct fit)
+    model : "ellipsoid" (9 parameters), "diag" (6) or "sphere" (4)
+    """
+    centre0, scale = normalisation(raw)
+    x = (raw - centre0) / scale
+    start_sym = symmetric_form(start.A, start.b)
+    A0 = start_sym.A * scale  # the start map in normalised coordinates
+    b0 = start_sym.b + start_sym.A @ centre0
+    p = pack(A0, b0, model)
+    if model != "ellipsoid":  # project the start onto the smaller model's best sphere scale
+        A_start, b_start = unpack(p, model)
+        r, _ = radial_residuals(x, A_start, b_start)
+        p[:-3] /= 1.0 + float(np.mean(r))
+    subset = x
+    if len(x) > GEOMETRIC_SUBSET:
+        subset = x[np.random.default_rng(seed).choice(len(x), GEOMETRIC_SUBSET, replace=False)]
+    c = None
+    if robust:
+        A_start, b_start = unpack(p, model)
+        c = CAUCHY_TUNING * max(robust_sigma(radial_residuals(subset, A_start, b_start)[0]), 1e-6)
+    p, iterations, converged = _levenberg_marquardt(subset, p, model, c, max_iterations, tolerance)
+    if robust:  # re-estimate the scale from the refined residuals and settle again
+        A_mid, b_mid = unpack(p, model)
+        c = CAUCHY_TUNING * max(robust_sigma(radial_residuals(subset, A_mid, b_mid)[0]), 1e-6)
+        p, more, converged = _levenberg_marquardt(subset, p, model, c, max_iterations, tolerance)
+        iterations += more
+    if subset is not x:
+        p, more, converged = _levenberg_marquardt(x, p, model, c, 5, tolerance)
+        iterations += more
+    A, b = unpack(p, model)
+    r, _ = radial_residuals(x, A, b)
+    outliers = int(np.sum(np.abs(r) > 3 * c / CAUCHY_TUNING)) if c else 0
+    A_raw, b_raw = from_normalised(A, b, centre0, scale)
+    return UnitSphereMap(
+        A=A_raw,
+        b=b_raw,
+        iterations=iterations,
+        converged=converged,
+        robust_scale=None if c is None else c,
+        outliers=outliers,
+    )
+
+
+def parameter_std_errors(
+    raw: NDArray[np.float64], A: NDArray[np.float64], b: NDArray[np.float64], model: str
+) -> dict[str, list[float]] | None:
+    """Standard errors `sqrt(diag(s^2 (J^T J)^-1))` of the symmetric A and b, in raw units.
+
+    A and b map onto the unit sphere; the errors are of that map (multiply by the reference
+    magnitude for output units). None when J^T J is singular.
+    """
+    sym = symmetric_form(A, b)
+    r, u = radial_residuals(raw, sym.A, sym.b)
+    J = _jacobian(raw, u, model)
+    n_params = J.shape[1]
+    if len(r) <= n_params:
+        return None
+    s_squared = float(r @ r) / (len(r) - n_params)
+    try:
+        covariance = s_squared * np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        return None
+    errors = np.sqrt(np.clip(np.diag(covariance), 0, None))
+    if model == "ellipsoid":
+        A_err = np.zeros((3, 3))
+        A_err[np.triu_indices(3)] = errors[:6]
+        A_err = A_err + np.triu(A_err, 1).T
+    elif model == "diag":
+        A_err = np.diag(errors[:3])
+    else:
+        A_err = errors[0] * np.eye(3)
+    return {"A": A_err.tolist(), "b": errors[-3:].tolist()}

@@ -1,0 +1,20 @@
+"""The errors the calibration math raises: one base class, one subclass per cause.
+
+Every message says what is wrong and what to do, so the command line and the app can show it as is.
+"""
+
+
+class CalibrationError(ValueError):
+    """Base class: the input cannot give a trustworthy calibration."""
+
+
+class BadSamplesError(CalibrationError):
+    """Samples of the wrong shape, or with NaN or infinite values."""
+
+
+class TooFewSamplesError(CalibrationError):
+    """Fewer samples than the model has parameters to determine."""
+
+
+class DegenerateDataError(CalibrationError):
+    """The samples do not span what the model needs (a flat or one-sided tumble, no turn)."""

@@ -1,0 +1,237 @@
+"""Step 3 of the lab: gyroscope bias, bias drift, scale from a known turn, and Allan deviation.
+
+References
+----------
+.. [1] UCSC ECE 167 Lab 3: bias from a 10 s rest; drift by the cumulative trapezoid integral of
+   the bias-removed rate; scale so a turn's integral equals its known angle.
+.. [2] IEEE Std 952-1997, Annex C; overlapping Allan deviation as in allantools (A. Wallin):
+   angle random walk N = sigma(1 s) on the -1/2 slope, bias instability B = min sigma / 0.664,
+   rate random walk K = sigma(3 s) on the +1/2 slope.
+"""
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.integrate import cumulative_trapezoid
+
+from tumblecal.algorithms.checks import as_samples, require_samples
+from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError
+from tumblecal.algorithms.result import Algorithm, Calibration
+
+AXES = "xyz"
+
+
+def _rates(rates: ArrayLike) -> NDArray[np.float64]:
+    array = np.asarray(rates, dtype=np.float64)
+    return as_samples(array, "gyroscope rates", columns=1 if array.ndim == 1 else array.shape[1])
+
+
+def _times(t_s: ArrayLike, n: int) -> NDArray[np.float64]:
+    times = np.asarray(t_s, dtype=np.float64)
+    if times.shape != (n,) or not np.all(np.isfinite(times)):
+        raise CalibrationError(f"need one finite timestamp per sample ({n}), got shape {times.shape}")
+    if np.any(np.diff(times) <= 0):
+        raise CalibrationError("timestamps must increase: check the time column and its unit")
+    return times
+
+
+def gyro_bias(rates: ArrayLike, counts_per_dps: float, raw_unit: str = "counts") -> Calibration:
+    """Bias (mean +- std per axis) from a rest ([1]); `corrected = (raw - bias) / counts_per_dps`.
+
+    Parameters
+    ----------
+    rates : (n, d) counts at rest, d = 1..3 axes
+    counts_per_dps : the sensor's nominal sensitivity (16 for the BNO055)
+    """
+    samples = _rates(rates)
+    require_samples(len(samples), 10, "gyroscope samples", "bias estimate")
+    bias = samples.mean(axis=0)
+    std = samples.std(axis=0, ddof=1)
+    d = samples.shape[1]
+    A = np.eye(d) / counts_per_dps
+    return Calibration(
+        sensor="gyro",
+        A=A,
+        b=-A @ bias,
+        raw_unit=raw_unit,
+        unit="dps",
+        reference_magnitude=None,
+        algorithm=Algorithm("gyro-bias", {"counts_per_dps": counts_per_dps}),
+        metrics={"train": {"samples": len(samples),
+                           "std_dps": (std / counts_per_dps).tolist(),
+                           "bias_std_error_dps": (std / np.sqrt(len(samples)) / counts_per_dps).tolist()}},
+        details={"bias_counts": bias.tolist(), "bias_dps": (bias / counts_per_dps).tolist(),
+                 "std_counts": std.tolist()},
+    )
+
+
+def integrated_angle_deg(
+    rates_dps: NDArray[np.float64], t_s: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Cumulative trapezoid integral of rates (n, d) over t (n,): the angle (n, d), degrees."""
+    return cumulative_trapezoid(rates_dps, t_s, axis=0, initial=0)
+
+
+def gyro_drift(
+    rates: ArrayLike,
+    t_s: ArrayLike,
+    counts_per_dps: float,
+    bias_counts: ArrayLike | None = None,
+    raw_unit: str = "counts",
+) -> Calibration:
+    """Bias drift over a long rest ([1]): the angle the bias-removed rates integrate to.
+
+    The bias is the rest's own mean unless `bias_counts` (from a separate short rest) is given;
+    with its own mean the drift shows how the bias wanders, not the bias itself.
+    """
+    samples = _rates(rates)
+    require_samples(len(samples), 10, "gyroscope samples", "drift estimate")
+    times = _times(t_s, len(samples))
+    bias = samples.mean(axis=0) if bias_counts is None else np.asarray(bias_counts, dtype=float)
+    rates_dps = (samples - bias) / counts_per_dps
+    angle = integrated_angle_deg(rates_dps, times)
+    duration = float(times[-1] - times[0])
+    slope = np.polyfit(times - times[0], angle, 1)[0]
+    A = np.eye(samples.shape[1]) / counts_per_dps
+    allan = allan_summary(samples / counts_per_dps, float(1 / np.median(np.diff(times))))
+    return Calibration(
+        sensor="gyro",
+        A=A,
+        b=-A @ bias,
+        raw_unit=raw_unit,
+        unit="dps",
+        reference_magnitude=None,
+        algorithm=Algorithm("gyro-drift", {"counts_per_dps": counts_per_dps,
+                                           "bias": "own mean" if bias_counts is None else "given"}),
+        metrics={"train": {"samples": len(samples), "duration_s": duration}},
+        details={
+            "bias_counts": bias.tolist(),
+            "final_angle_deg": angle[-1].tolist(),
+            "max_abs_angle_deg": np.max(np.abs(angle), axis=0).tolist(),
+            "drift_deg_per_h": (np.atleast_1d(slope) * 3600).tolist(),
+            "allan": allan,
+        },
+    )
+
+
+def gyro_scale(
+    turns: list[tuple[ArrayLike, ArrayLike]],
+    known_angle_deg: float,
+    counts_per_dps: float,
+    bias_counts: ArrayLike | None = None,
+    rest_s: float = 0.5,
+    raw_unit: str = "counts",
+) -> Calibration:
+    """Scale per axis from turns by a known angle ([1]): `integral * scale = known angle`.
+
+    Parameters
+    ----------
+    turns : one (rates (n, 3) counts, t_s (n,)) per turn; each turn's axis is the one whose
+        integral peaks highest, and the peak is the turn's angle (a turn out and back counts once)
+    bias_counts : (3,) bias; None takes the mean of each turn's first `rest_s` seconds
+    """
+    scale = np.ones(3)
+    bias_used = np.zeros(3)
+    measured: dict[str, float] = {}
+    for rates, t_s in turns:
+        samples = _rates(rates)
+        if samples.shape[1] != 3:
+            raise CalibrationError("a turn needs three rate columns (gx, gy, gz)")
+        times = _times(t_s, len(samples))
+        if bias_counts is None:
+            rest = times - times[0] <= rest_s
+            bias = samples[rest].mean(axis=0)
+        else:
+            bias = np.asarray(bias_counts, dtype=float)
+        # the peak, not the end: a turn out and back (as the course recorded) ends near zero
+        path = integrated_angle_deg((samples - bias) / counts_per_dps, times)
+        angle = path[np.argmax(np.abs(path), axis=0), np.arange(3)]
+        axis = int(np.argmax(np.abs(angle)))
+        ratio = abs(angle[axis]) / abs(known_angle_deg)
+        if abs(angle[axis]) < 1.0:
+            raise DegenerateDataError(
+                f"the turn integrates to only {angle[axis]:.2f} deg: turn the sensor by "
+                f"{known_angle_deg} deg about one axis while recording"
+            )
+        if not 0.5 < ratio < 2.0:  # no gyroscope is off by a factor of two: the unit is wrong
+            raise DegenerateDataError(
+                f"the turn integrates to {angle[axis]:.1f} deg at {counts_per_dps:g} counts/dps, "
+                f"not {known_angle_deg:g} deg: the log's unit differs; try --counts-per-dps "
+                f"{counts_per_dps * ratio:.3g}"
+            )
+        if AXES[axis] in measured:
+            raise DegenerateDataError(f"two turns are about the {AXES[axis]} axis: turn about each once")
+        measured[AXES[axis]] = float(angle[axis])
+        scale[axis] = abs(known_angle_deg) / abs(angle[axis])
+        bias_used[axis] = bias[axis]
+    A = np.diag(scale) / counts_per_dps
+    return Calibration(
+        sensor="gyro",
+        A=A,
+        b=-A @ bias_used,
+        raw_unit=raw_unit,
+        unit="dps",
+        reference_magnitude=None,
+        algorithm=Algorithm("gyro-scale", {"known_angle_deg": known_angle_deg,
+                                           "counts_per_dps": counts_per_dps, "rest_s": rest_s}),
+        metrics={"train": {"turns": len(turns)}},
+        details={
+            "measured_angle_deg": measured,
+            "scale": scale.tolist(),
+            "scale_error_pct": {k: 100 * (abs(v) / abs(known_angle_deg) - 1) for k, v in measured.items()},
+        },
+    )
+
+
+def allan_deviation(
+    rates: NDArray[np.float64], rate_hz: float, points: int = 40
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Overlapping Allan deviation ([2], Eq. C.13) of rates (n,) or (n, d) at log-spaced taus.
+
+    Returns tau (k,) seconds and sigma (k, d) in the rates' unit.
+    """
+    samples = rates.reshape(len(rates), -1)
+    n = len(samples)
+    theta = np.concatenate([np.zeros((1, samples.shape[1])), np.cumsum(samples, axis=0)]) / rate_hz
+    m_values = np.unique(np.logspace(0, np.log10(max((n - 1) // 2, 1)), points).astype(int))
+    sigma = []
+    for m in m_values:
+        tau = m / rate_hz
+        second_difference = theta[2 * m :] - 2 * theta[m:-m] + theta[: -2 * m]
+        sigma.append(np.sqrt(np.mean(second_difference**2, axis=0) / (2 * tau * tau)))
+    return m_values / rate_hz, np.array(sigma)
+
+
+def _line_at(tau: NDArray[np.float64], sigma: NDArray[np.float64], slope: float, at: float) -> float | None:
+    """sigma at `at` of the slope-`slope` line through the points whose local slope is closest."""
+    if len(tau) < 3:
+        return None
+    local = np.gradient(np.log(sigma), np.log(tau))
+    near = np.abs(local - slope) < 0.25
+    if not near.any():
+        return None
+    intercept = np.mean(np.log(sigma[near]) - slope * np.log(tau[near]))
+    return float(np.exp(intercept + slope * np.log(at)))
+
+
+def allan_summary(rates_dps: NDArray[np.float64], rate_hz: float) -> dict[str, Any]:
+    """Angle random walk (deg/sqrt(h)), bias instability (deg/h) and rate random walk per axis."""
+    if len(rates_dps) < 16:
+        return {}
+    tau, sigma = allan_deviation(rates_dps, rate_hz)
+    arw, bias_instability, rrw = [], [], []
+    for axis in range(sigma.shape[1]):
+        s = sigma[:, axis]
+        n_value = _line_at(tau, s, -0.5, 1.0)
+        k_value = _line_at(tau, s, 0.5, 3.0)
+        arw.append(None if n_value is None else 60 * n_value)  # deg/sqrt(s) -> deg/sqrt(h)
+        bias_instability.append(float(np.min(s) / 0.664 * 3600))
+        rrw.append(k_value)
+    return {
+        "tau_s": tau.tolist(),
+        "adev_dps": sigma.tolist(),
+        "arw_deg_per_sqrt_h": arw,
+        "bias_instability_deg_per_h": bias_instability,
+        "rrw_dps_per_sqrt_s": rrw,
+    }

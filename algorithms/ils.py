@@ -1,0 +1,77 @@
+"""The course's iterated least squares (Dorveaux et al. 2009), in any dimension.
+
+References
+----------
+.. [1] E. Dorveaux, D. Vissiere, A.-P. Martin, N. Petit, "Iterative calibration method for inertial
+   and magnetic sensors", IEEE CDC 2009.
+.. [2] UCSC ECE 167 Lab 3, CalibrateEllipsoidData3D and CalibrateEllipseData2D.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+@dataclass(frozen=True, eq=False)
+class IlsSolution:
+    """A map `corrected = A @ raw + b` onto the unit sphere, and how the iteration went."""
+
+    A: NDArray[np.float64]
+    b: NDArray[np.float64]
+    iterations: int
+    converged: bool
+    step_norm: float
+
+
+def ils_step(corrected: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """One step: the affine map sending each sample to its own direction, least squares.
+
+    The 3N x 12 system of [1] is block diagonal: it is d problems of size N x (d+1) that share one
+    design matrix `[x 1]`, solved here with a single factorisation and d right-hand sides.
+
+    Parameters
+    ----------
+    corrected : (n, d) float array, the samples as currently corrected
+
+    Returns
+    -------
+    M : (d, d) and c : (d,) with `M @ x + c ~= x / |x|`
+    """
+    n, d = corrected.shape
+    design = np.empty((n, d + 1))
+    design[:, :d] = corrected
+    design[:, d] = 1.0
+    targets = corrected / np.linalg.norm(corrected, axis=1, keepdims=True)
+    solution, *_ = np.linalg.lstsq(design, targets, rcond=None)
+    return solution[:d].T, solution[d]
+
+
+def iterated_least_squares(
+    raw: NDArray[np.float64], max_iterations: int = 20, tolerance: float = 1e-7
+) -> IlsSolution:
+    """Fit `A @ raw + b` onto the unit sphere by the course's iteration ([1] Sec. III, [2]).
+
+    Start from `A = I`, `b = -mean(raw)`; each step maps the corrected samples to their directions
+    and composes the step into A and b. Stops when the step is the identity to `tolerance`, or after
+    `max_iterations` steps (the course uses 2 to 20).
+
+    Parameters
+    ----------
+    raw : (n, d) float array, counts
+    """
+    d = raw.shape[1]
+    A = np.eye(d)
+    b = -raw.mean(axis=0)
+    step_norm = np.inf
+    iterations = 0
+    for iterations in range(1, max_iterations + 1):  # noqa: B007 - the count is reported
+        corrected = raw @ A.T + b
+        M, c = ils_step(corrected)
+        A = M @ A
+        b = M @ b + c
+        step_norm = float(np.linalg.norm(M - np.eye(d)) + np.linalg.norm(c))
+        if step_norm < tolerance:
+            break
+    return IlsSolution(A=A, b=b, iterations=iterations, converged=step_norm < tolerance,
+                       step_norm=step_norm)

@@ -1,0 +1,46 @@
+"""Quality numbers of a correction on one sample set.
+
+References
+----------
+.. [1] MATLAB magcal: `E = sqrt(mean((|C|^2 - F^2)^2)) / (2 F^2)`.
+.. [2] ArduPilot CompassCalibrator: fitness, the RMS of `F - |y|` in sensor units.
+"""
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tumblecal.algorithms.coverage import gap_error_pct, unit_directions
+
+
+def norm_metrics(corrected: NDArray[np.float64], reference: float) -> dict[str, Any]:
+    """Norm RMS %, fitness and magcal's E of corrected samples (n, d) against magnitude F."""
+    norms = np.linalg.norm(corrected, axis=1)
+    relative = norms / reference - 1
+    metrics: dict[str, Any] = {
+        "samples": len(norms),
+        "norm_rms_pct": float(100 * np.sqrt(np.mean(relative**2))),
+        "norm_max_pct": float(100 * np.max(np.abs(relative))),
+        "norm_mean": float(norms.mean()),
+        "fitness": float(np.sqrt(np.mean((reference - norms) ** 2))),  # [2]
+        "magcal_E": float(np.sqrt(np.mean((norms**2 - reference**2) ** 2)) / (2 * reference**2)),
+    }
+    if corrected.shape[1] == 3:
+        metrics["gap_error_pct"] = gap_error_pct(unit_directions(corrected))
+    return metrics
+
+
+def dip_angles_deg(accel: NDArray[np.float64], mag: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Angle between gravity and field per sample (n,), degrees; constant for a good calibration."""
+    cosine = np.sum(accel * mag, axis=1) / (
+        np.linalg.norm(accel, axis=1) * np.linalg.norm(mag, axis=1)
+    )
+    return np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0)))
+
+
+def dip_summary(accel: NDArray[np.float64], mag: NDArray[np.float64]) -> dict[str, float]:
+    """Mean and spread of the dip angle over simultaneous corrected samples."""
+    dip = dip_angles_deg(accel, mag)
+    return {"dip_mean_deg": float(dip.mean()), "dip_std_deg": float(dip.std()),
+            "samples": len(dip)}

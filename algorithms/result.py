@@ -1,0 +1,115 @@
+"""Results that explain themselves: the model, units, algorithm and numbers of a fit.
+
+Every calibration in tumblecal has one model form, `corrected = A @ raw + b`, with raw values in
+the sensor's counts and corrected values in physical units.
+"""
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+MODEL = "corrected = A @ raw + b"
+ALGORITHMS_VERSION = "1"
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    """Which method made a result, its version and the options it ran with."""
+
+    name: str
+    options: Mapping[str, Any] = field(default_factory=dict)
+    version: str = ALGORITHMS_VERSION
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "version": self.version, "options": dict(self.options)}
+
+
+@dataclass(frozen=True, eq=False)
+class Calibration:
+    """One sensor's correction `corrected = A @ raw + b` and what is known about its quality.
+
+    A : (d, d) float array, unit per count; b : (d,) float array, unit.
+    `metrics` holds one mapping per sample set ("train", "validation") and "fit" for the fit
+    itself; `details` holds what a step adds (the ellipse's x0, y0, a, b; a gyro's drift rate).
+    """
+
+    sensor: str
+    A: NDArray[np.float64]
+    b: NDArray[np.float64]
+    raw_unit: str
+    unit: str
+    reference_magnitude: float | None
+    algorithm: Algorithm
+    metrics: Mapping[str, Any] = field(default_factory=dict)
+    coverage: Mapping[str, Any] = field(default_factory=dict)
+    split: Mapping[str, Any] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
+    details: Mapping[str, Any] = field(default_factory=dict)
+
+    def apply(self, raw: ArrayLike) -> NDArray[np.float64]:
+        """Correct raw samples: (n, d) counts -> (n, d) in `unit`."""
+        return np.asarray(raw, dtype=np.float64) @ self.A.T + self.b
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fit contract's sensor object, ready for JSON."""
+        return jsonable(
+            {
+                "sensor": self.sensor,
+                "model": MODEL,
+                "A": self.A,
+                "b": self.b,
+                "raw_unit": self.raw_unit,
+                "unit": self.unit,
+                "reference_magnitude": self.reference_magnitude,
+                "algorithm": self.algorithm.to_dict(),
+                "metrics": self.metrics,
+                "coverage": self.coverage,
+                "split": self.split,
+                "warnings": list(self.warnings),
+                "details": self.details,
+            }
+        )
+
+
+def calibration_from_dict(data: Mapping[str, Any]) -> Calibration:
+    """Rebuild a Calibration from its `to_dict` form (as read back from JSON)."""
+    algorithm = data.get("algorithm", {})
+    return Calibration(
+        sensor=str(data["sensor"]),
+        A=np.asarray(data["A"], dtype=np.float64),
+        b=np.asarray(data["b"], dtype=np.float64),
+        raw_unit=str(data.get("raw_unit", "counts")),
+        unit=str(data.get("unit", "")),
+        reference_magnitude=data.get("reference_magnitude"),
+        algorithm=Algorithm(
+            name=str(algorithm.get("name", "unknown")),
+            options=dict(algorithm.get("options", {})),
+            version=str(algorithm.get("version", ALGORITHMS_VERSION)),
+        ),
+        metrics=dict(data.get("metrics", {})),
+        coverage=dict(data.get("coverage", {})),
+        split=dict(data.get("split", {})),
+        warnings=tuple(data.get("warnings", ())),
+        details=dict(data.get("details", {})),
+    )
+
+
+def jsonable(value: Any) -> Any:
+    """Arrays and numpy scalars as lists and Python numbers; NaN and infinity as None."""
+    if isinstance(value, Mapping):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, np.bool_ | bool):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        number = float(value)
+        return number if np.isfinite(number) else None
+    return value

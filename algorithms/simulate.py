@@ -1,0 +1,274 @@
+"""Simulated recordings with known ground truth.
+
+The tumble follows the course's CreateTumbleData: random attitudes R; true accelerometer `R g`,
+g = [0, 0, 1] g; true magnetometer `R H`, H = [22.770, 5.329, 41.5102] uT; one distortion
+`D = I + 0.2 diag(u - 0.5) + 0.2/5 (U - 0.5)` and one bias `B = u' - 0.5` shared by both sensors and
+scaled by each field's norm; Gaussian noise of 5% of the field's norm per axis; then
+`counts = floor(counts_per_unit * value)`.
+
+References
+----------
+.. [1] UCSC ECE 167 Lab 3, CreateTumbleData.m.
+"""
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation, Slerp
+
+from tumblecal.algorithms.result import jsonable
+
+GRAVITY_G = np.array([0.0, 0.0, 1.0])
+COURSE_FIELD_UT = np.array([22.770, 5.329, 41.5102])
+COURSE_COUNTS_PER_G = 0.5 * (2**15 - 1)
+COURSE_COUNTS_PER_UT = 1 / 0.15
+BNO055_COUNTS = {"accel": 1000.0, "mag": 16.0, "gyro": 16.0}  # per g, per uT, per dps
+SCENARIOS = ("full", "partial", "outliers", "motion")
+
+
+@dataclass(frozen=True, eq=False)
+class SensorTruth:
+    """How a simulated sensor distorts its field, and the exact correction `A @ raw + b`."""
+
+    sensor: str
+    D: NDArray[np.float64]
+    B: NDArray[np.float64]
+    reference_magnitude: float
+    unit: str
+    counts_per_unit: float
+
+    @property
+    def A(self) -> NDArray[np.float64]:
+        return np.linalg.inv(self.D) / self.counts_per_unit
+
+    @property
+    def b(self) -> NDArray[np.float64]:
+        # floor() lowers counts by half a count on average; the truth undoes that too
+        half_count = 0.5 / self.counts_per_unit
+        return np.linalg.inv(self.D) @ (half_count - self.B * self.reference_magnitude)
+
+    def ideal_counts(self, field: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Noise-free raw values (n, 3) of true field vectors (n, 3), floor's mean included."""
+        value = field @ self.D.T + self.B * self.reference_magnitude
+        return self.counts_per_unit * value - 0.5
+
+    def to_dict(self) -> dict[str, Any]:
+        return jsonable({"sensor": self.sensor, "model": "corrected = A @ raw + b", "A": self.A,
+                         "b": self.b, "D": self.D, "B": self.B, "unit": self.unit,
+                         "reference_magnitude": self.reference_magnitude,
+                         "counts_per_unit": self.counts_per_unit})
+
+
+@dataclass(frozen=True, eq=False)
+class Tumble:
+    """A simulated tumble: timestamps, raw counts of both sensors, and what is true."""
+
+    t_s: NDArray[np.float64]
+    accel: NDArray[np.float64]
+    mag: NDArray[np.float64]
+    accel_field: NDArray[np.float64]  # true specific force, g, motion included
+    mag_field: NDArray[np.float64]  # true field, uT, disturbances included
+    still: NDArray[np.bool_]
+    clean: NDArray[np.bool_]  # not disturbed by a simulated outlier
+    accel_truth: SensorTruth
+    mag_truth: SensorTruth
+    scenario: str
+    seed: int
+    noise_fraction: float
+
+    def truth_dict(self) -> dict[str, Any]:
+        return {"scenario": self.scenario, "seed": self.seed, "samples": len(self.t_s),
+                "noise_fraction": self.noise_fraction, "field_ut": COURSE_FIELD_UT.tolist(),
+                "sensors": {"accel": self.accel_truth.to_dict(), "mag": self.mag_truth.to_dict()},
+                "still_samples": int(self.still.sum()), "clean_samples": int(self.clean.sum())}
+
+
+NOISE_FRACTION = 0.05
+
+
+def course_distortion(rng: np.random.Generator) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The course's D and B ([1])."""
+    u = rng.random(3)
+    U = rng.random((3, 3))
+    D = np.eye(3) + 0.2 * np.diag(u - 0.5) + 0.2 / 5 * (U - 0.5)
+    B = rng.random(3) - 0.5
+    return D, B
+
+
+def _partial_attitudes(n: int, rng: np.random.Generator) -> Rotation:
+    """Attitudes whose gravity rarely points into the lower cap (z < -0.5, a quarter of the sphere)."""
+    kept: list[Rotation] = []
+    count = 0
+    while count < n:
+        candidates = Rotation.random(2 * n, random_state=rng)
+        down = candidates.apply(GRAVITY_G)[:, 2] < -0.5
+        keep = ~down | (rng.random(2 * n) < 0.03)
+        chosen = candidates[keep][: n - count]
+        kept.append(chosen)
+        count += len(chosen)
+    return Rotation.concatenate(kept)
+
+
+def _motion_path(
+    n: int, rate_hz: float, rng: np.random.Generator, hold_s: float = 0.5, move_s: float = 0.5
+) -> tuple[Rotation, NDArray[np.float64], NDArray[np.bool_]]:
+    """Holds at random attitudes joined by quick turns with linear acceleration (g)."""
+    hold, move = round(hold_s * rate_hz), round(move_s * rate_hz)
+    poses = Rotation.random(n // (hold + move) + 2, random_state=rng)
+    rotations: list[Rotation] = []
+    linear = np.zeros((0, 3))
+    still: list[NDArray[np.bool_]] = []
+    for k in range(len(poses) - 1):
+        rotations.append(poses[[k] * hold])
+        linear = np.vstack([linear, np.zeros((hold, 3))])
+        still.append(np.ones(hold, dtype=bool))
+        s = np.linspace(0, 1, move + 2)[1:-1]
+        ease = 3 * s**2 - 2 * s**3
+        rotations.append(Slerp([0, 1], poses[[k, k + 1]])(ease))
+        direction = rng.normal(size=3)
+        bump = rng.uniform(0.2, 0.6) * np.sin(np.pi * s)[:, None] * direction / np.linalg.norm(direction)
+        linear = np.vstack([linear, bump])
+        still.append(np.zeros(move, dtype=bool))
+    return Rotation.concatenate(rotations)[:n], linear[:n], np.concatenate(still)[:n]
+
+
+def _random_unit(n: int, rng: np.random.Generator) -> NDArray[np.float64]:
+    v = rng.normal(size=(n, 3))
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def simulate_tumble(
+    samples: int,
+    seed: int,
+    scenario: str = "full",
+    rate_hz: float = 100.0,
+    counts_per_g: float = COURSE_COUNTS_PER_G,
+    counts_per_ut: float = COURSE_COUNTS_PER_UT,
+    outlier_share: float = 0.1,
+    noise_fraction: float = NOISE_FRACTION,
+) -> Tumble:
+    """A tumble of `samples` samples at `rate_hz` ([1]); same seed, same data.
+
+    Scenarios: "full" (the course's), "partial" (a quarter of the sphere rarely visited),
+    "outliers" (`outlier_share` of samples disturbed by 0.3..1 field norms: magnetic
+    disturbances, shocks), "motion" (holds joined by quick turns with linear acceleration).
+    `noise_fraction` is the per-axis noise as a share of the field's norm (the course's 5%).
+    """
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario {scenario!r}: use one of {', '.join(SCENARIOS)}")
+    rng = np.random.default_rng(seed)
+    D, B = course_distortion(rng)
+    still = np.ones(samples, dtype=bool)
+    linear = np.zeros((samples, 3))
+    if scenario == "partial":
+        attitudes = _partial_attitudes(samples, rng)
+    elif scenario == "motion":
+        attitudes, linear, still = _motion_path(samples, rate_hz, rng)
+    else:
+        attitudes = Rotation.random(samples, random_state=rng)
+    accel_field = attitudes.apply(GRAVITY_G) + linear
+    mag_field = attitudes.apply(COURSE_FIELD_UT)
+    # noise is drawn before the disturbances, so "outliers" and "full" of one seed share both
+    accel_noise, mag_noise = rng.normal(size=(2, samples, 3)) * noise_fraction
+    clean = np.ones(samples, dtype=bool)
+    if scenario == "outliers":
+        clean = rng.random(samples) >= outlier_share
+        hit = ~clean
+        size = rng.uniform(0.3, 1.0, size=(int(hit.sum()), 1))
+        accel_field[hit] += size * _random_unit(int(hit.sum()), rng)
+        mag_field[hit] += size * np.linalg.norm(COURSE_FIELD_UT) * _random_unit(int(hit.sum()), rng)
+    accel_truth = SensorTruth("accel", D, B, 1.0, "g", counts_per_g)
+    mag_truth = SensorTruth("mag", D, B, float(np.linalg.norm(COURSE_FIELD_UT)), "uT", counts_per_ut)
+
+    def measure(
+        truth: SensorTruth, field: NDArray[np.float64], noise: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        F = truth.reference_magnitude
+        return np.floor(truth.counts_per_unit * (field @ truth.D.T + truth.B * F + F * noise))
+
+    return Tumble(
+        t_s=np.arange(samples) / rate_hz,
+        accel=measure(accel_truth, accel_field, accel_noise),
+        mag=measure(mag_truth, mag_field, mag_noise),
+        accel_field=accel_field,
+        mag_field=mag_field,
+        still=still,
+        clean=clean,
+        accel_truth=accel_truth,
+        mag_truth=mag_truth,
+        scenario=scenario,
+        seed=seed,
+        noise_fraction=noise_fraction,
+    )
+
+
+def distortion_left(truth: SensorTruth, A: NDArray[np.float64], b: NDArray[np.float64],
+                    directions: int = 2000) -> float:
+    """RMS of `|A m + b| / F - 1` over noise-free raw values m of evenly spread field vectors."""
+    field = truth.reference_magnitude * _fibonacci_sphere(directions)
+    corrected = truth.ideal_counts(field) @ A.T + b
+    return float(np.sqrt(np.mean((np.linalg.norm(corrected, axis=1) / truth.reference_magnitude
+                                  - 1) ** 2)))
+
+
+def _fibonacci_sphere(n: int) -> NDArray[np.float64]:
+    index = np.arange(n) + 0.5
+    z = 1 - 2 * index / n
+    angle = np.pi * (1 + 5**0.5) * index
+    r = np.sqrt(1 - z * z)
+    return np.column_stack([r * np.cos(angle), r * np.sin(angle), z])
+
+
+@dataclass(frozen=True, eq=False)
+class GyroTruth:
+    """A simulated gyroscope: `counts = counts_per_dps * (scale * rate + bias_dps) + noise`."""
+
+    scale: NDArray[np.float64]
+    bias_dps: NDArray[np.float64]
+    counts_per_dps: float
+    noise_dps: float  # white rate noise per sample
+    bias_walk_dps_per_sqrt_s: float
+
+    @property
+    def A(self) -> NDArray[np.float64]:
+        return np.diag(1 / self.scale) / self.counts_per_dps
+
+    @property
+    def b(self) -> NDArray[np.float64]:
+        return -self.A @ (self.counts_per_dps * self.bias_dps)
+
+    def to_dict(self) -> dict[str, Any]:
+        return jsonable({"sensor": "gyro", "model": "corrected = A @ raw + b", "A": self.A,
+                         "b": self.b, "scale": self.scale, "bias_dps": self.bias_dps,
+                         "counts_per_dps": self.counts_per_dps, "noise_dps": self.noise_dps,
+                         "bias_walk_dps_per_sqrt_s": self.bias_walk_dps_per_sqrt_s, "unit": "dps"})
+
+
+def simulated_gyro(rng: np.random.Generator, counts_per_dps: float = BNO055_COUNTS["gyro"]) -> GyroTruth:
+    """A gyroscope with a few percent of scale error and a fraction of a dps of bias."""
+    return GyroTruth(scale=1 + 0.04 * (rng.random(3) - 0.5), bias_dps=rng.uniform(-1, 1, 3),
+                     counts_per_dps=counts_per_dps, noise_dps=0.1, bias_walk_dps_per_sqrt_s=0.002)
+
+
+def gyro_counts(
+    truth: GyroTruth, rate_dps: NDArray[np.float64], rate_hz: float, rng: np.random.Generator
+) -> NDArray[np.float64]:
+    """Rounded counts (n, 3) of true rates (n, 3) with white noise and a random-walk bias."""
+    walk = np.cumsum(rng.normal(size=rate_dps.shape), axis=0)
+    walk *= truth.bias_walk_dps_per_sqrt_s / np.sqrt(rate_hz)
+    measured = rate_dps * truth.scale + truth.bias_dps + walk
+    measured += truth.noise_dps * rng.normal(size=rate_dps.shape)
+    return np.round(truth.counts_per_dps * measured)
+
+
+def turn_rates(axis: int, angle_deg: float, duration_s: float, rest_s: float,
+               rate_hz: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A rest, a smooth turn by `angle_deg` about `axis`, a rest: t_s (n,), rate (n, 3) dps."""
+    n_rest, n_turn = round(rest_s * rate_hz), round(duration_s * rate_hz)
+    t_s = np.arange(2 * n_rest + n_turn) / rate_hz
+    rate = np.zeros((len(t_s), 3))
+    s = (np.arange(n_turn) + 0.5) / n_turn
+    rate[n_rest : n_rest + n_turn, axis] = angle_deg / duration_s * 2 * np.sin(np.pi * s) ** 2
+    return t_s, rate

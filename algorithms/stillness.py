@@ -1,0 +1,72 @@
+"""Which accelerometer samples were taken at rest.
+
+References
+----------
+.. [1] D. Tedaldi, A. Pretto, E. Menegatti, "A robust and easy to implement method for IMU
+   calibration without external equipments", ICRA 2014: static intervals by a sliding-window
+   variance against a multiple of the noise floor.
+.. [2] PX4 accelerometer calibration: still when the dispersion stays under 0.25 m/s^2 for 1.3 s.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import uniform_filter1d
+
+
+@dataclass(frozen=True)
+class StillnessOptions:
+    """Window and thresholds of the detector; the noise floor is the 10th percentile window."""
+
+    window_s: float = 0.5
+    floor_factor: float = 3.0  # [1] uses a multiple of the rest variance
+    absolute_threshold: float = 0.025  # of the field's magnitude, as [2]'s 0.25 m/s^2
+    min_hold_s: float = 0.3
+
+    def to_dict(self) -> dict[str, float]:
+        return dict(self.__dict__)
+
+
+def window_std(samples: NDArray[np.float64], window: int) -> NDArray[np.float64]:
+    """RMS over axes of each axis's standard deviation in a centred window (n,)."""
+    mean = uniform_filter1d(samples, window, axis=0, mode="nearest")
+    mean_square = uniform_filter1d(samples * samples, window, axis=0, mode="nearest")
+    return np.sqrt(np.clip(mean_square - mean * mean, 0, None).sum(axis=1))
+
+
+def static_mask(
+    samples: NDArray[np.float64],
+    rate_hz: float,
+    magnitude: float,
+    options: StillnessOptions | None = None,
+) -> NDArray[np.bool_]:
+    """Mask (n,) of samples at rest: windowed spread under the threshold, held long enough.
+
+    Parameters
+    ----------
+    samples : (n, 3) float array, any unit (counts or g)
+    rate_hz : sample rate
+    magnitude : the field's magnitude in the samples' unit (|gravity| in counts for raw data)
+    """
+    options = options or StillnessOptions()
+    window = max(3, round(options.window_s * rate_hz))
+    spread = window_std(samples, window)
+    floor = float(np.percentile(spread, 10))
+    threshold = max(options.floor_factor * floor, options.absolute_threshold * magnitude)
+    still = spread <= threshold
+    min_run = max(1, round(options.min_hold_s * rate_hz))
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], still.astype(np.int8), [0]])))
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):
+        if stop - start < min_run:
+            still[start:stop] = False
+    return still
+
+
+def rate_from_times(t_s: NDArray[np.float64] | None, default_hz: float) -> float:
+    """Median sample rate of timestamps, or `default_hz` where there are none."""
+    if t_s is None or len(t_s) < 2:
+        return default_hz
+    steps = np.diff(t_s)
+    steps = steps[steps > 0]
+    return float(1 / np.median(steps)) if len(steps) else default_hz

@@ -1,0 +1,182 @@
+"""Reading numeric tables from the logs people actually have.
+
+CSV with or without a header, CoolTerm and PuTTY captures (a preamble, quoted numbers, blank
+columns), MotionCal's `Raw:` lines, and `.npy` arrays. Lines that are not data are skipped and
+counted, with the line number of each, so nothing is dropped silently.
+"""
+
+import csv
+import io
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tumblecal.algorithms.errors import BadSamplesError, CalibrationError
+
+MOTIONCAL_COLUMNS = ("ax", "ay", "az", "gx", "gy", "gz", "mx", "my", "mz")
+SENSOR_COLUMNS = {
+    "accel": ("ax", "ay", "az"),
+    "mag": ("mx", "my", "mz"),
+    "gyro": ("gx", "gy", "gz"),
+}
+TIME_COLUMNS = {"t_s": 1.0, "time_s": 1.0, "t": 1.0, "time": 1.0, "t_ms": 1e-3, "time_ms": 1e-3}
+MAX_TABLE_BYTES = 2 * 1024**3
+_RAW_PREFIX = re.compile(r"^\s*Raw:\s*", re.IGNORECASE)
+
+
+class TableError(CalibrationError):
+    """A file that holds no usable table."""
+
+
+@dataclass(frozen=True, eq=False)
+class Table:
+    """Numeric rows (n, k), their column names where a header gave them, and skipped lines."""
+
+    data: NDArray[np.float64]
+    columns: tuple[str, ...] | None
+    skipped: tuple[tuple[int, str], ...] = field(default=())
+    source: str = ""
+
+    def column(self, spec: str) -> int:
+        """Index of a column given by name or by 0-based number."""
+        if spec.strip().lstrip("-").isdigit():
+            index = int(spec)
+            if not 0 <= index < self.data.shape[1]:
+                raise TableError(
+                    f"{self.source}: column {index} does not exist (the table has "
+                    f"{self.data.shape[1]} columns, numbered from 0)"
+                )
+            return index
+        if self.columns and spec.strip() in self.columns:
+            return self.columns.index(spec.strip())
+        known = ", ".join(self.columns) if self.columns else "none: the file has no header"
+        raise TableError(f"{self.source}: no column named {spec!r} (columns: {known})")
+
+    def select(self, spec: str | None, sensor: str | None = None) -> NDArray[np.float64]:
+        """Three columns (n, 3): by `spec` ("0,1,2" or "mx,my,mz"), else the sensor's names,
+        else the first three columns."""
+        if spec:
+            indices = [self.column(part) for part in spec.split(",")]
+        elif sensor and self.columns and all(c in self.columns for c in SENSOR_COLUMNS[sensor]):
+            indices = [self.columns.index(c) for c in SENSOR_COLUMNS[sensor]]
+        else:
+            names = self.columns or ()
+            indices = [i for i in range(self.data.shape[1]) if i >= len(names)
+                       or names[i] not in TIME_COLUMNS][:3]
+        return self.data[:, indices]
+
+    def times_s(self) -> NDArray[np.float64] | None:
+        """Timestamps in seconds from a t_s / t_ms column, or None."""
+        for name, scale in TIME_COLUMNS.items():
+            if self.columns and name in self.columns:
+                return self.data[:, self.columns.index(name)] * scale
+        return None
+
+
+def _fields(line: str) -> list[str]:
+    if "," in line:
+        delimiter = ","
+    elif ";" in line:
+        delimiter = ";"
+    elif "\t" in line:
+        delimiter = "\t"
+    else:
+        return line.split()
+    row = next(csv.reader(io.StringIO(line), delimiter=delimiter, skipinitialspace=True))
+    return [value.strip().strip("'\"") for value in row]
+
+
+def _number(text: str) -> float | None:
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+def parse_table(text: str, source: str = "input") -> Table:
+    """Parse text into a Table; see the module docstring for what is tolerated."""
+    rows: list[tuple[int, list[float | None]]] = []
+    header: list[str] | None = None
+    skipped: list[tuple[int, str]] = []
+    motioncal = False
+    for number, raw_line in enumerate(text.splitlines(), start=1):
+        line = raw_line.strip().lstrip("\ufeff")
+        if not line:
+            continue
+        if _RAW_PREFIX.match(line):
+            motioncal = True
+            line = _RAW_PREFIX.sub("", line)
+        values = _fields(line)
+        numbers = [None if v == "" else _number(v) for v in values]
+        if all(v == "" or n is not None for v, n in zip(values, numbers, strict=True)) and any(
+            n is not None for n in numbers
+        ):
+            rows.append((number, numbers))
+        elif not rows and all(re.fullmatch(r"[A-Za-z_][\w\s\[\]()/.-]*", v) for v in values if v):
+            header = values  # the last word-only line before the data names the columns
+            skipped.append((number, "header or preamble"))
+        else:
+            skipped.append((number, "not a row of numbers"))
+    if not rows:
+        raise TableError(f"{source}: no rows of numbers found; is this the right file?")
+    widths = np.array([len(values) for _, values in rows])
+    width = int(np.bincount(widths).argmax())
+    kept: list[list[float | None]] = []
+    for number, values in rows:
+        if len(values) != width:
+            skipped.append((number, f"{len(values)} values where the rows have {width}"))
+        else:
+            kept.append(values)
+    data = np.array([[np.nan if v is None else v for v in values] for values in kept])
+    blank = np.array([all(values[i] is None for values in kept) for i in range(width)])
+    data = data[:, ~blank]
+    columns: tuple[str, ...] | None = None
+    if motioncal and data.shape[1] == len(MOTIONCAL_COLUMNS):
+        columns = MOTIONCAL_COLUMNS
+    elif header is not None:
+        names = [h for h, is_blank in zip(header + [""] * width, blank, strict=False) if not is_blank]
+        if len(names) == data.shape[1]:
+            columns = tuple(name.strip() for name in names)
+    missing = np.isnan(data).any(axis=1)
+    if missing.any():
+        lines = [n for (n, v), bad in zip(((n, v) for n, v in rows if len(v) == width), missing,
+                                          strict=True) if bad]
+        raise BadSamplesError(
+            f"{source}: {int(missing.sum())} row(s) have empty or NaN values (first at line "
+            f"{lines[0]}): repair or remove them"
+        )
+    return Table(data=data, columns=columns, skipped=tuple(sorted(skipped)), source=source)
+
+
+def read_table(path: str | Path) -> Table:
+    """Read a text table or a `.npy` array from `path`."""
+    path = Path(path)
+    if not path.is_file():
+        raise TableError(f"{path}: no such file; check the path")
+    if path.stat().st_size > MAX_TABLE_BYTES:
+        raise TableError(f"{path}: larger than {MAX_TABLE_BYTES // 1024**3} GiB; split the file")
+    if path.suffix == ".npy":
+        try:
+            array = np.load(path, allow_pickle=False)
+        except ValueError as error:
+            raise TableError(f"{path}: not a plain numeric .npy array ({error})") from error
+        if array.ndim != 2 or not np.issubdtype(array.dtype, np.number):
+            raise TableError(f"{path}: expected a numeric array of shape (n, 3), got {array.shape}")
+        return Table(data=array.astype(np.float64), columns=None, source=str(path))
+    return parse_table(path.read_bytes().decode("utf-8", errors="replace"), source=str(path))
+
+
+def format_rows(data: NDArray[np.float64]) -> str:
+    """CSV lines of numeric rows: integers without a decimal point, others to 9 significant digits."""
+    lines = []
+    for row in data:
+        lines.append(",".join(str(int(v)) if float(v).is_integer() else f"{v:.9g}" for v in row))
+    return "\n".join(lines) + ("\n" if lines else "")
+
+
+def write_table(path: str | Path, columns: tuple[str, ...], data: NDArray[np.float64]) -> None:
+    """Write a CSV with a header line."""
+    Path(path).write_text(",".join(columns) + "\n" + format_rows(data), encoding="utf-8")

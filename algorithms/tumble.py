@@ -1,0 +1,298 @@
+"""Step 4 of the lab: the tumble test, an ellipsoid calibration of an accelerometer or magnetometer.
+
+The default method is a robust geometric fit started from a direct ellipsoid fit, gated on coverage
+and plausibility, falling back to fewer parameters (diagonal, then sphere) with a stated reason.
+
+References
+----------
+.. [1] ArduPilot CompassCalibrator: coverage gating and plausibility bounds (diagonals 0.2..5,
+   |off-diagonals| < 1) with a named reason on failure.
+.. [2] MATLAB magcal `auto`: keep the richer fit only if it is a real, positive-definite ellipsoid.
+"""
+
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from tumblecal.algorithms.checks import as_samples, require_samples
+from tumblecal.algorithms.coverage import coverage_summary, unit_directions
+from tumblecal.algorithms.ellipsoid import (
+    MODEL_PARAMETERS,
+    UnitSphereMap,
+    geometric_fit,
+    li_griffiths,
+    parameter_std_errors,
+    sphere_fit,
+    symmetric_form,
+)
+from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError
+from tumblecal.algorithms.ils import iterated_least_squares
+from tumblecal.algorithms.metrics import norm_metrics
+from tumblecal.algorithms.result import Algorithm, Calibration
+from tumblecal.algorithms.six_position import minmax_map
+from tumblecal.algorithms.split import split_samples
+from tumblecal.algorithms.stillness import StillnessOptions, rate_from_times, static_mask
+
+METHODS = ("default", "ils", "li-griffiths", "diag", "sphere", "minmax")
+MIN_SECTIONS_SHARE = 0.15  # below this the centre itself is not determined
+ELLIPSOID_SECTIONS_SHARE = 0.5
+DIAG_SECTIONS_SHARE = 0.3
+FLATNESS_LIMIT = 0.15  # smallest / largest principal spread of a tumble
+POOR_NORM_RMS_PCT = 4.5  # MotionCal's acceptance limit on magnitude variance
+POOR_GAP_ERROR_PCT = 15.0  # MotionCal's acceptance limit on gaps
+
+
+@dataclass(frozen=True)
+class TumbleOptions:
+    """How to fit a tumble; recorded in the result's algorithm options."""
+
+    method: str = "default"
+    holdout: float = 0.3
+    split_mode: str = "time"
+    seed: int = 0
+    static_only: bool | None = None  # None: for the accelerometer under the default method
+    rate_hz: float = 100.0  # used where the samples carry no timestamps
+    max_iterations: int = 20  # the course's ILS runs 2 to 20 steps
+    robust: bool = True
+
+
+def check_spread(raw: NDArray[np.float64]) -> None:
+    """Refuse a flat tumble (samples near a plane: turned about one axis only)."""
+    spread = np.linalg.svd(raw - raw.mean(axis=0), compute_uv=False)
+    if spread[0] == 0 or spread[2] / spread[0] < FLATNESS_LIMIT:
+        raise DegenerateDataError(
+            f"the tumble is flat (spread ratio {spread[2] / max(spread[0], 1e-300):.3f} < "
+            f"{FLATNESS_LIMIT}): the sensor turned about one axis only; rotate it about all three"
+        )
+
+
+def plausibility_problem(fit: UnitSphereMap) -> str | None:
+    """Why a unit-sphere map is implausible [1, 2], or None when it passes."""
+    eigenvalues = np.linalg.eigvalsh((fit.A + fit.A.T) / 2)
+    if np.any(eigenvalues <= 0):
+        return "the fitted ellipsoid is not positive definite"
+    scale = float(np.exp(np.mean(np.log(eigenvalues))))
+    normalised = fit.A / scale
+    diagonal = np.diag(normalised)
+    if np.any(diagonal < 0.2) or np.any(diagonal > 5):
+        return f"a scale factor is outside 0.2..5 ({np.round(diagonal, 3).tolist()})"
+    off_diagonal = normalised[~np.eye(3, dtype=bool)]
+    if np.any(np.abs(off_diagonal) >= 1):
+        return "an off-diagonal term is 1 or more"
+    centre = -np.linalg.solve(fit.A, fit.b)
+    if np.linalg.norm(centre) * scale > 50:
+        return "the offset is more than 50 field radii"
+    if not fit.converged:
+        return "the refinement did not converge"
+    return None
+
+
+def _default_fit(
+    train: NDArray[np.float64], robust: bool, seed: int, notes: list[str]
+) -> tuple[UnitSphereMap, str, dict[str, Any]]:
+    """The gated chain ellipsoid -> diag -> sphere; `notes` collects the fallback reasons."""
+    start = sphere_fit(train)
+    coverage = coverage_summary(unit_directions(train @ start.A.T + start.b))
+    share = coverage["sections_share"]
+    if share < MIN_SECTIONS_SHARE:
+        raise DegenerateDataError(
+            f"only {100 * share:.0f}% of the sphere is covered ({coverage['sections_visited']} of "
+            "80 sections): the tumble is one-sided; point the sensor in every direction"
+        )
+    chain = ["ellipsoid", "diag", "sphere"]
+    if share < ELLIPSOID_SECTIONS_SHARE:
+        first = "diag" if share >= DIAG_SECTIONS_SHARE else "sphere"
+        notes.append(
+            f"coverage {100 * share:.0f}% of the sphere is too little for a full ellipsoid: "
+            f"fitted the {first} model instead"
+        )
+        chain = chain[chain.index(first) :]
+    chain = [m for m in chain if len(train) >= 2 * MODEL_PARAMETERS[m]] or ["sphere"]
+    require_samples(len(train), 2 * MODEL_PARAMETERS["sphere"], "training samples", "sphere fit")
+    fit = start
+    for model in chain:
+        initial = start
+        if model == "ellipsoid":
+            try:
+                initial = li_griffiths(train)
+            except DegenerateDataError:
+                initial = start
+        fit = geometric_fit(train, initial, model=model, robust=robust, seed=seed)
+        problem = plausibility_problem(fit)
+        if problem is None:
+            return fit, model, coverage
+        if model != "sphere":
+            notes.append(f"the {model} fit was rejected ({problem}): fell back to fewer parameters")
+    notes.append(f"even the sphere fit is doubtful ({problem}): check the recording")
+    return fit, "sphere", coverage
+
+
+def _fixed_fit(train: NDArray[np.float64], options: TumbleOptions) -> tuple[UnitSphereMap, str]:
+    method = options.method
+    if method == "ils":
+        require_samples(len(train), 24, "training samples", "iterated least squares (12 unknowns)")
+        solution = iterated_least_squares(train, max_iterations=options.max_iterations)
+        sym = symmetric_form(solution.A, solution.b)
+        return UnitSphereMap(sym.A, sym.b, solution.iterations, solution.converged), "ellipsoid"
+    if method == "li-griffiths":
+        require_samples(len(train), 20, "training samples", "direct ellipsoid fit (10 terms)")
+        return li_griffiths(train), "ellipsoid"
+    if method == "minmax":
+        require_samples(len(train), 6, "training samples", "min/max fit")
+        A, b = minmax_map(train)
+        return UnitSphereMap(A, b), "diag"
+    model = method
+    require_samples(len(train), 2 * MODEL_PARAMETERS[model], "training samples", f"{model} fit")
+    return geometric_fit(train, sphere_fit(train), model=model, robust=options.robust,
+                         seed=options.seed), model
+
+
+def fit_tumble(
+    raw: ArrayLike,
+    sensor: str,
+    reference_magnitude: float,
+    unit: str,
+    options: TumbleOptions | None = None,
+    t_s: ArrayLike | None = None,
+    validation: ArrayLike | None = None,
+    validation_t_s: ArrayLike | None = None,
+    raw_unit: str = "counts",
+) -> Calibration:
+    """Calibrate a tumble: `corrected = A @ raw + b` with `|corrected| = reference_magnitude`.
+
+    Parameters
+    ----------
+    raw : (n, 3) array-like, counts, the tumble
+    sensor : "accel" or "mag"
+    reference_magnitude : F, the field's magnitude in `unit` (1 g, or the local field in uT)
+    t_s : (n,) timestamps, seconds; used by the accelerometer's stillness detector
+    validation : (m, 3) a separately recorded validation tumble; else `options.holdout` of `raw`
+        is held out
+    """
+    options = options or TumbleOptions()
+    if options.method not in METHODS:
+        raise CalibrationError(f"unknown method {options.method!r}: use one of {', '.join(METHODS)}")
+    if not reference_magnitude > 0:
+        raise CalibrationError(f"the reference magnitude must be positive, got {reference_magnitude}")
+    samples = as_samples(raw, f"{sensor} samples")
+    require_samples(len(samples), 8, f"{sensor} samples", "tumble fit")
+    times = None if t_s is None else np.asarray(t_s, dtype=np.float64)
+    check_spread(samples)
+    static_only = (sensor == "accel" and options.method == "default"
+                   if options.static_only is None else options.static_only)
+    warnings: list[str] = []
+
+    def keep_static(
+        block: NDArray[np.float64], block_t: NDArray[np.float64] | None
+    ) -> tuple[NDArray[np.bool_], dict[str, Any]]:
+        if not static_only:
+            return np.ones(len(block), dtype=bool), {}
+        start = sphere_fit(block)
+        magnitude = 1.0 / float(np.exp(np.mean(np.log(np.linalg.eigvalsh(start.A)))))
+        rate = rate_from_times(block_t, options.rate_hz)
+        mask = static_mask(block, rate, magnitude)
+        return mask, {"rate_hz": rate, "static": int(mask.sum()), "samples": len(mask)}
+
+    if validation is None:
+        split = split_samples(len(samples), options.holdout, options.split_mode, options.seed)
+        mask, stillness = keep_static(samples, times)
+        train_index = split.train[mask[split.train]]
+        validation_index = split.validation[mask[split.validation]]
+        train, held_out = samples[train_index], samples[validation_index]
+        split_info = split.to_dict()
+    else:
+        other = as_samples(validation, f"{sensor} validation samples")
+        other_t = None if validation_t_s is None else np.asarray(validation_t_s, dtype=np.float64)
+        mask, stillness = keep_static(samples, times)
+        other_mask, _ = keep_static(other, other_t)
+        train, held_out = samples[mask], other[other_mask]
+        split_info = {"mode": "separate", "train_samples": len(samples),
+                      "validation_samples": len(other)}
+    if static_only:
+        if stillness["static"] < max(2 * MODEL_PARAMETERS["ellipsoid"], 0.1 * len(samples)):
+            warnings.append(
+                f"only {stillness['static']} of {len(samples)} samples are still: fitted every "
+                "sample; hold the sensor still for a moment at each orientation"
+            )
+            if validation is None:
+                train, held_out = samples[split.train], samples[split.validation]
+            else:
+                train, held_out = samples, other
+            static_only = False
+        split_info["stillness"] = {**StillnessOptions().to_dict(), **stillness}
+
+    notes: list[str] = []
+    if options.method == "default":
+        fit, model, _ = _default_fit(train, options.robust, options.seed, notes)
+    else:
+        fit, model = _fixed_fit(train, options)
+    warnings += notes
+    F = float(reference_magnitude)
+    A, b = F * fit.A, F * fit.b
+    corrected_train = train @ A.T + b
+    metrics: dict[str, Any] = {"train": norm_metrics(corrected_train, F)}
+    if len(held_out):
+        metrics["validation"] = norm_metrics(held_out @ A.T + b, F)
+    std_errors = parameter_std_errors(train, fit.A, fit.b, model)
+    metrics["fit"] = {
+        "model": model,
+        "parameters": MODEL_PARAMETERS[model] if options.method != "ils" else 12,
+        "iterations": fit.iterations,
+        "converged": fit.converged,
+        "cond_A": float(np.linalg.cond(A)),
+        "parameter_std_errors": None if std_errors is None else {
+            key: (F * np.asarray(value)).tolist() for key, value in std_errors.items()
+        },
+        "robust_scale_pct": None if fit.robust_scale is None else 100 * fit.robust_scale,
+        "outliers": fit.outliers,
+        "static_only": static_only,
+        "fallbacks": notes,
+    }
+    coverage = coverage_summary(unit_directions(corrected_train))
+    warnings += quality_warnings(metrics, coverage, fit.converged)
+    return Calibration(
+        sensor=sensor,
+        A=A,
+        b=b,
+        raw_unit=raw_unit,
+        unit=unit,
+        reference_magnitude=F,
+        algorithm=Algorithm(
+            name=f"tumble-{options.method}",
+            options={k: v for k, v in asdict(options).items() if k != "method"},
+        ),
+        metrics=metrics,
+        coverage=coverage,
+        split=split_info,
+        warnings=tuple(warnings),
+    )
+
+
+def quality_warnings(
+    metrics: dict[str, Any], coverage: dict[str, Any], converged: bool
+) -> list[str]:
+    """A fit that ran but is poor says so with numbers."""
+    warnings = []
+    check: Callable[[str], dict[str, Any]] = lambda key: metrics.get(key) or {}  # noqa: E731
+    for key in ("train", "validation"):
+        rms = check(key).get("norm_rms_pct")
+        if rms is not None and rms > POOR_NORM_RMS_PCT:
+            warnings.append(f"{key} norm RMS {rms:.2f}% is above {POOR_NORM_RMS_PCT}%")
+    train_rms = check("train").get("norm_rms_pct")
+    validation_rms = check("validation").get("norm_rms_pct")
+    if train_rms and validation_rms and validation_rms > 1.5 * train_rms + 0.1:
+        warnings.append(
+            f"validation norm RMS {validation_rms:.2f}% is well above training {train_rms:.2f}%: "
+            "the fit may not hold beyond the training samples; record a fuller tumble"
+        )
+    if coverage["gap_error_pct"] > POOR_GAP_ERROR_PCT:
+        warnings.append(
+            f"gap error {coverage['gap_error_pct']:.1f}% is above {POOR_GAP_ERROR_PCT}%: "
+            "some directions were never visited"
+        )
+    if not converged:
+        warnings.append("the fit did not converge within its iteration limit")
+    return warnings

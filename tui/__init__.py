@@ -1,0 +1,1 @@
+"""The terminal front end: the headless command line and the Textual app."""

@@ -1,0 +1,47 @@
+"""The `tumblecal` command: headless simulate, fit and session commands, and the app.
+
+Expected failures (a bad file, a degenerate tumble) print one line and exit with status 1; usage
+errors exit with status 2 (argparse); nothing prints a traceback.
+"""
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.tui import fit_commands, simulate_commands
+
+
+class CommandError(Exception):
+    """A command-line failure with a message for the user."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="tumblecal",
+        description="Capture and calibrate a BNO055 IMU: accelerometer, magnetometer, gyroscope. "
+        "Every calibration is 'corrected = A @ raw + b'.",
+    )
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    simulate_commands.register(commands)
+    simulate_commands.register_demo(commands)
+    fit_commands.register(commands)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except (CalibrationError, CommandError, OSError) as error:
+        message = str(error) if not isinstance(error, OSError) else f"{error.strerror}: {error.filename}"
+        print(f"tumblecal: error: {message}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("tumblecal: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,68 @@
+"""Readable summaries of results for the terminal (the JSON form is `Calibration.to_dict`)."""
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from tumblecal.algorithms.result import MODEL, Calibration
+
+SET_FIELDS = (
+    ("samples", "samples", "{:d}"),
+    ("norm_rms_pct", "norm RMS", "{:.3f} %"),
+    ("fitness", "fitness", "{:.4g}"),
+    ("magcal_E", "magcal E", "{:.4g}"),
+    ("gap_error_pct", "gap error", "{:.1f} %"),
+    ("rms_error", "RMS error", "{:.4g}"),
+)
+
+
+def _matrix(rows: Any) -> list[str]:
+    return ["  [" + "  ".join(f"{v: .6g}" for v in row) + "]" for row in np.atleast_2d(rows)]
+
+
+def _numbers(value: Any) -> str:
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_numbers(v) for v in value) + "]"
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return str(value)
+
+
+def summary(calibration: Calibration) -> str:
+    """A few lines a person reads: the model, A and b, the metrics and any warnings."""
+    unit = calibration.unit
+    lines = [
+        f"{calibration.sensor}: {calibration.algorithm.name}   {MODEL}",
+        f"raw in {calibration.raw_unit}, corrected in {unit}"
+        + (f", reference magnitude {calibration.reference_magnitude:.6g} {unit}"
+           if calibration.reference_magnitude is not None else ""),
+        f"A ({unit} per {calibration.raw_unit}):",
+        *_matrix(calibration.A),
+        f"b ({unit}):",
+        *_matrix(calibration.b),
+    ]
+    for name in ("train", "validation"):
+        numbers: Mapping[str, Any] = calibration.metrics.get(name) or {}
+        shown = [label + " " + fmt.format(numbers[key]) for key, label, fmt in SET_FIELDS
+                 if numbers.get(key) is not None]
+        if shown:
+            lines.append(f"{name:<10}  " + ",  ".join(shown))
+    fit = calibration.metrics.get("fit") or {}
+    if fit:
+        lines.append("fit         " + ",  ".join(
+            f"{key} {_numbers(fit[key])}" for key in ("model", "iterations", "converged", "cond_A",
+                                                     "outliers") if key in fit))
+    if calibration.coverage:
+        c = calibration.coverage
+        lines.append(f"coverage    {c['sections_visited']} of {c['sections_total']} sections, "
+                     f"gap error {c['gap_error_pct']:.1f} %")
+    for key, value in calibration.details.items():
+        if key not in ("allan",):
+            lines.append(f"{key:<11} {_numbers(value)}")
+    allan = calibration.details.get("allan") or {}
+    for key in ("arw_deg_per_sqrt_h", "bias_instability_deg_per_h"):
+        if key in allan:
+            lines.append(f"{key:<11} {_numbers(allan[key])}")
+    lines += [f"warning: {w}" for w in calibration.warnings]
+    return "\n".join(lines)

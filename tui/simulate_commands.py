@@ -1,0 +1,77 @@
+"""`tumblecal simulate ...`: recordings with known ground truth."""
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from tumblecal.algorithms.simulate import SCENARIOS, distortion_left, simulate_tumble
+from tumblecal.algorithms.tables import write_table
+from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
+from tumblecal.tui.report import summary
+
+TUMBLE_COLUMNS = ("t_s", "ax", "ay", "az", "mx", "my", "mz")
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer of at least 1 (a usage error, status 2, otherwise)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
+    simulate = commands.add_parser("simulate", help="write simulated recordings with ground truth")
+    kinds = simulate.add_subparsers(dest="kind", metavar="KIND", required=True)
+    tumble = kinds.add_parser("tumble", help="a tumble of both sensors, as the course simulates it")
+    tumble.add_argument("--samples", type=positive_int, default=1000, help="number of samples (1000)")
+    tumble.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    tumble.add_argument("--scenario", choices=SCENARIOS, default="full")
+    tumble.add_argument("--rate", type=float, default=100.0, help="sample rate, Hz (100)")
+    tumble.add_argument("--out", type=Path, required=True, help="CSV to write; truth goes beside it")
+    tumble.set_defaults(run=run_tumble)
+
+
+def run_tumble(args: argparse.Namespace) -> int:
+    tumble = simulate_tumble(args.samples, args.seed, args.scenario, rate_hz=args.rate)
+    data = np.column_stack([tumble.t_s, tumble.accel, tumble.mag])
+    write_table(args.out, TUMBLE_COLUMNS, data)
+    truth_path = args.out.with_suffix(".truth.json")
+    truth_path.write_text(json.dumps(tumble.truth_dict(), indent=2) + "\n", encoding="utf-8")
+    print(f"wrote {args.samples} samples to {args.out} and the ground truth to {truth_path}")
+    return 0
+
+
+def register_demo(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
+    demo = commands.add_parser("demo", help="simulate a tumble and calibrate it (no hardware needed)")
+    demo.add_argument("--samples", type=positive_int, default=2000)
+    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--scenario", choices=SCENARIOS, default="full")
+    demo.set_defaults(run=run_demo)
+
+
+def run_demo(args: argparse.Namespace) -> int:
+    """Fit both sensors of a simulated tumble and hold each fit against the known truth."""
+    tumble = simulate_tumble(args.samples, args.seed, args.scenario)
+    print(f"simulated {args.scenario} tumble: {args.samples} samples, seed {args.seed}, "
+          f"{100 * tumble.noise_fraction:.0f}% noise (the course's CreateTumbleData)\n")
+    for sensor in ("accel", "mag"):
+        truth = tumble.accel_truth if sensor == "accel" else tumble.mag_truth
+        raw = tumble.accel if sensor == "accel" else tumble.mag
+        print(f"{'method':<14}{'validation norm RMS %':>24}{'distortion left %':>20}")
+        fits = {}
+        for method in ("default", "ils", "li-griffiths", "minmax"):
+            fits[method] = fit_tumble(raw, sensor, truth.reference_magnitude, truth.unit,
+                                      TumbleOptions(method=method), t_s=tumble.t_s)
+            left = 100 * distortion_left(truth, fits[method].A, fits[method].b)
+            rms = fits[method].metrics["validation"]["norm_rms_pct"]
+            print(f"{method:<14}{rms:>24.3f}{left:>20.3f}")
+        print()
+        print(summary(fits["default"]))
+        print()
+    return 0
