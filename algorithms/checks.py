@@ -2,7 +2,6 @@
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
 from tumblecal.algorithms.errors import BadSamplesError, TooFewSamplesError
 
 
@@ -27,7 +26,8 @@ def as_samples(samples: ArrayLike, name: str, columns: int = 3) -> NDArray[np.fl
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
         raise BadSamplesError(
-            f"{name}: {int(bad.sum())} sample(s) hold NaN or infinite values (first at row {first}): "
+            f"{name}: {int(bad.sum())} sample(s) hold NaN or infinite values "
+            f"(first at row {first}): "
             "remove or repair those rows"
         )
     return array

@@ -7,7 +7,6 @@ References
 
 import numpy as np
 from numpy.typing import ArrayLike
-
 from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.errors import DegenerateDataError
 from tumblecal.algorithms.ils import iterated_least_squares
@@ -59,7 +58,9 @@ def fit_ellipse_lab(xy: ArrayLike, radius: float = 1.0) -> Calibration:
     )
 
 
-def fit_ellipse_iterated(xy: ArrayLike, radius: float = 1.0, max_iterations: int = 20) -> Calibration:
+def fit_ellipse_iterated(
+    xy: ArrayLike, radius: float = 1.0, max_iterations: int = 20
+) -> Calibration:
     """The course's iterated 2D fit (CalibrateEllipseData2D): a full 2x2 map, rotation included."""
     points = as_samples(xy, "ellipse samples", columns=2)
     require_samples(len(points), 6, "ellipse samples", "iterated 2D ellipse fit")

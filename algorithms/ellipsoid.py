@@ -8,6 +8,7 @@ References
 .. [1] Q. Li, J. G. Griffiths, "Least squares ellipsoid specific fitting", GMAP 2004.
 .. [2] ArduPilot CompassCalibrator: the radial residual `r - |S (x + o)|`, Levenberg-Marquardt.
 .. [3] P. J. Huber, "Robust Statistics" (IRLS); the Cauchy weight `1 / (1 + (r/c)^2)`.
+.. [4] Magneto 1.4: samples beyond k sigma dropped before the final fit.
 """
 
 from dataclasses import dataclass
@@ -15,11 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import polar
-
 from tumblecal.algorithms.errors import DegenerateDataError
 
 MODEL_PARAMETERS = {"ellipsoid": 9, "diag": 6, "sphere": 4}
 CAUCHY_TUNING = 1.5  # x sigma; tighter than the 95%-efficient 2.385: disturbances are common
+REJECT_SIGMA = 4.0
 GEOMETRIC_SUBSET = 50_000  # converge on a subset, then polish on every sample
 
 
@@ -106,7 +107,9 @@ def li_griffiths(raw: NDArray[np.float64]) -> UnitSphereMap:
     try:
         centre = -np.linalg.solve(Q, p)
     except np.linalg.LinAlgError as error:
-        raise DegenerateDataError("the fitted quadric has no centre: record a full tumble") from error
+        raise DegenerateDataError(
+            "the fitted quadric has no centre: record a full tumble"
+        ) from error
     M = Q / (centre @ Q @ centre - d)
     eigen_m, vectors_m = np.linalg.eigh((M + M.T) / 2)
     if np.any(eigen_m <= 0):
@@ -235,8 +238,9 @@ def geometric_fit(
     """Refine `start` by minimising the radial residual `|A raw + b| - 1` [2].
 
     With `robust`, a Cauchy loss [3] of scale 1.5 x the residuals' MAD sigma keeps magnetic
-    disturbances and glitches from pulling the fit. Long recordings converge on a random subset
-    of GEOMETRIC_SUBSET samples first, then polish on every sample.
+    disturbances and glitches from pulling the fit; then samples beyond 4 sigma are dropped and
+    plain least squares settles on the rest [4]. Long recordings converge on a random subset of
+    GEOMETRIC_SUBSET samples first, then polish on every (kept) sample.
 
     Parameters
     ----------
@@ -267,12 +271,19 @@ def geometric_fit(
         c = CAUCHY_TUNING * max(robust_sigma(radial_residuals(subset, A_mid, b_mid)[0]), 1e-6)
         p, more, converged = _levenberg_marquardt(subset, p, model, c, max_iterations, tolerance)
         iterations += more
-    if subset is not x:
-        p, more, converged = _levenberg_marquardt(x, p, model, c, 5, tolerance)
+    outliers = 0
+    if robust and c is not None:
+        # k-sigma rejection [4]: plain least squares on the samples within 4 sigma, so clean data
+        # gets the efficient fit and disturbed samples get no say at all
+        A_mid, b_mid = unpack(p, model)
+        inliers = np.abs(radial_residuals(x, A_mid, b_mid)[0]) <= REJECT_SIGMA * c / CAUCHY_TUNING
+        outliers = int(np.sum(~inliers))
+        p, more, converged = _levenberg_marquardt(x[inliers], p, model, None, 10, tolerance)
+        iterations += more
+    elif subset is not x:
+        p, more, converged = _levenberg_marquardt(x, p, model, None, 10, tolerance)
         iterations += more
     A, b = unpack(p, model)
-    r, _ = radial_residuals(x, A, b)
-    outliers = int(np.sum(np.abs(r) > 3 * c / CAUCHY_TUNING)) if c else 0
     A_raw, b_raw = from_normalised(A, b, centre0, scale)
     return UnitSphereMap(
         A=A_raw,

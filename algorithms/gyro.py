@@ -14,7 +14,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import cumulative_trapezoid
-
 from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError
 from tumblecal.algorithms.result import Algorithm, Calibration
@@ -30,7 +29,9 @@ def _rates(rates: ArrayLike) -> NDArray[np.float64]:
 def _times(t_s: ArrayLike, n: int) -> NDArray[np.float64]:
     times = np.asarray(t_s, dtype=np.float64)
     if times.shape != (n,) or not np.all(np.isfinite(times)):
-        raise CalibrationError(f"need one finite timestamp per sample ({n}), got shape {times.shape}")
+        raise CalibrationError(
+            f"need one finite timestamp per sample ({n}), got shape {times.shape}"
+        )
     if np.any(np.diff(times) <= 0):
         raise CalibrationError("timestamps must increase: check the time column and its unit")
     return times
@@ -58,11 +59,18 @@ def gyro_bias(rates: ArrayLike, counts_per_dps: float, raw_unit: str = "counts")
         unit="dps",
         reference_magnitude=None,
         algorithm=Algorithm("gyro-bias", {"counts_per_dps": counts_per_dps}),
-        metrics={"train": {"samples": len(samples),
-                           "std_dps": (std / counts_per_dps).tolist(),
-                           "bias_std_error_dps": (std / np.sqrt(len(samples)) / counts_per_dps).tolist()}},
-        details={"bias_counts": bias.tolist(), "bias_dps": (bias / counts_per_dps).tolist(),
-                 "std_counts": std.tolist()},
+        metrics={
+            "train": {
+                "samples": len(samples),
+                "std_dps": (std / counts_per_dps).tolist(),
+                "bias_std_error_dps": (std / np.sqrt(len(samples)) / counts_per_dps).tolist(),
+            }
+        },
+        details={
+            "bias_counts": bias.tolist(),
+            "bias_dps": (bias / counts_per_dps).tolist(),
+            "std_counts": std.tolist(),
+        },
     )
 
 
@@ -102,8 +110,13 @@ def gyro_drift(
         raw_unit=raw_unit,
         unit="dps",
         reference_magnitude=None,
-        algorithm=Algorithm("gyro-drift", {"counts_per_dps": counts_per_dps,
-                                           "bias": "own mean" if bias_counts is None else "given"}),
+        algorithm=Algorithm(
+            "gyro-drift",
+            {
+                "counts_per_dps": counts_per_dps,
+                "bias": "own mean" if bias_counts is None else "given",
+            },
+        ),
         metrics={"train": {"samples": len(samples), "duration_s": duration}},
         details={
             "bias_counts": bias.tolist(),
@@ -161,7 +174,9 @@ def gyro_scale(
                 f"{counts_per_dps * ratio:.3g}"
             )
         if AXES[axis] in measured:
-            raise DegenerateDataError(f"two turns are about the {AXES[axis]} axis: turn about each once")
+            raise DegenerateDataError(
+                f"two turns are about the {AXES[axis]} axis: turn about each once"
+            )
         measured[AXES[axis]] = float(angle[axis])
         scale[axis] = abs(known_angle_deg) / abs(angle[axis])
         bias_used[axis] = bias[axis]
@@ -173,13 +188,21 @@ def gyro_scale(
         raw_unit=raw_unit,
         unit="dps",
         reference_magnitude=None,
-        algorithm=Algorithm("gyro-scale", {"known_angle_deg": known_angle_deg,
-                                           "counts_per_dps": counts_per_dps, "rest_s": rest_s}),
+        algorithm=Algorithm(
+            "gyro-scale",
+            {
+                "known_angle_deg": known_angle_deg,
+                "counts_per_dps": counts_per_dps,
+                "rest_s": rest_s,
+            },
+        ),
         metrics={"train": {"turns": len(turns)}},
         details={
             "measured_angle_deg": measured,
             "scale": scale.tolist(),
-            "scale_error_pct": {k: 100 * (abs(v) / abs(known_angle_deg) - 1) for k, v in measured.items()},
+            "scale_error_pct": {
+                k: 100 * (abs(v) / abs(known_angle_deg) - 1) for k, v in measured.items()
+            },
         },
     )
 
@@ -203,8 +226,12 @@ def allan_deviation(
     return m_values / rate_hz, np.array(sigma)
 
 
-def _line_at(tau: NDArray[np.float64], sigma: NDArray[np.float64], slope: float, at: float) -> float | None:
+def _line_at(
+    tau: NDArray[np.float64], sigma: NDArray[np.float64], slope: float, at: float
+) -> float | None:
     """sigma at `at` of the slope-`slope` line through the points whose local slope is closest."""
+    positive = sigma > 0
+    tau, sigma = tau[positive], sigma[positive]
     if len(tau) < 3:
         return None
     local = np.gradient(np.log(sigma), np.log(tau))

@@ -73,5 +73,6 @@ def iterated_least_squares(
         step_norm = float(np.linalg.norm(M - np.eye(d)) + np.linalg.norm(c))
         if step_norm < tolerance:
             break
-    return IlsSolution(A=A, b=b, iterations=iterations, converged=step_norm < tolerance,
-                       step_norm=step_norm)
+    return IlsSolution(
+        A=A, b=b, iterations=iterations, converged=step_norm < tolerance, step_norm=step_norm
+    )

@@ -10,7 +10,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-
 from tumblecal.algorithms.coverage import gap_error_pct, unit_directions
 
 
@@ -42,5 +41,4 @@ def dip_angles_deg(accel: NDArray[np.float64], mag: NDArray[np.float64]) -> NDAr
 def dip_summary(accel: NDArray[np.float64], mag: NDArray[np.float64]) -> dict[str, float]:
     """Mean and spread of the dip angle over simultaneous corrected samples."""
     dip = dip_angles_deg(accel, mag)
-    return {"dip_mean_deg": float(dip.mean()), "dip_std_deg": float(dip.std()),
-            "samples": len(dip)}
+    return {"dip_mean_deg": float(dip.mean()), "dip_std_deg": float(dip.std()), "samples": len(dip)}

@@ -17,7 +17,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
-
 from tumblecal.algorithms.result import jsonable
 
 GRAVITY_G = np.array([0.0, 0.0, 1.0])
@@ -41,7 +40,7 @@ class SensorTruth:
 
     @property
     def A(self) -> NDArray[np.float64]:
-        return np.linalg.inv(self.D) / self.counts_per_unit
+        return np.asarray(np.linalg.inv(self.D) / self.counts_per_unit, dtype=np.float64)
 
     @property
     def b(self) -> NDArray[np.float64]:
@@ -55,10 +54,19 @@ class SensorTruth:
         return self.counts_per_unit * value - 0.5
 
     def to_dict(self) -> dict[str, Any]:
-        return jsonable({"sensor": self.sensor, "model": "corrected = A @ raw + b", "A": self.A,
-                         "b": self.b, "D": self.D, "B": self.B, "unit": self.unit,
-                         "reference_magnitude": self.reference_magnitude,
-                         "counts_per_unit": self.counts_per_unit})
+        return jsonable(
+            {
+                "sensor": self.sensor,
+                "model": "corrected = A @ raw + b",
+                "A": self.A,
+                "b": self.b,
+                "D": self.D,
+                "B": self.B,
+                "unit": self.unit,
+                "reference_magnitude": self.reference_magnitude,
+                "counts_per_unit": self.counts_per_unit,
+            }
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,10 +87,16 @@ class Tumble:
     noise_fraction: float
 
     def truth_dict(self) -> dict[str, Any]:
-        return {"scenario": self.scenario, "seed": self.seed, "samples": len(self.t_s),
-                "noise_fraction": self.noise_fraction, "field_ut": COURSE_FIELD_UT.tolist(),
-                "sensors": {"accel": self.accel_truth.to_dict(), "mag": self.mag_truth.to_dict()},
-                "still_samples": int(self.still.sum()), "clean_samples": int(self.clean.sum())}
+        return {
+            "scenario": self.scenario,
+            "seed": self.seed,
+            "samples": len(self.t_s),
+            "noise_fraction": self.noise_fraction,
+            "field_ut": COURSE_FIELD_UT.tolist(),
+            "sensors": {"accel": self.accel_truth.to_dict(), "mag": self.mag_truth.to_dict()},
+            "still_samples": int(self.still.sum()),
+            "clean_samples": int(self.clean.sum()),
+        }
 
 
 NOISE_FRACTION = 0.05
@@ -98,7 +112,7 @@ def course_distortion(rng: np.random.Generator) -> tuple[NDArray[np.float64], ND
 
 
 def _partial_attitudes(n: int, rng: np.random.Generator) -> Rotation:
-    """Attitudes whose gravity rarely points into the lower cap (z < -0.5, a quarter of the sphere)."""
+    """Attitudes whose gravity rarely points into the cap z < -0.5 (a quarter of the sphere)."""
     kept: list[Rotation] = []
     count = 0
     while count < n:
@@ -128,7 +142,12 @@ def _motion_path(
         ease = 3 * s**2 - 2 * s**3
         rotations.append(Slerp([0, 1], poses[[k, k + 1]])(ease))
         direction = rng.normal(size=3)
-        bump = rng.uniform(0.2, 0.6) * np.sin(np.pi * s)[:, None] * direction / np.linalg.norm(direction)
+        bump = (
+            rng.uniform(0.2, 0.6)
+            * np.sin(np.pi * s)[:, None]
+            * direction
+            / np.linalg.norm(direction)
+        )
         linear = np.vstack([linear, bump])
         still.append(np.zeros(move, dtype=bool))
     return Rotation.concatenate(rotations)[:n], linear[:n], np.concatenate(still)[:n]
@@ -180,7 +199,9 @@ def simulate_tumble(
         accel_field[hit] += size * _random_unit(int(hit.sum()), rng)
         mag_field[hit] += size * np.linalg.norm(COURSE_FIELD_UT) * _random_unit(int(hit.sum()), rng)
     accel_truth = SensorTruth("accel", D, B, 1.0, "g", counts_per_g)
-    mag_truth = SensorTruth("mag", D, B, float(np.linalg.norm(COURSE_FIELD_UT)), "uT", counts_per_ut)
+    mag_truth = SensorTruth(
+        "mag", D, B, float(np.linalg.norm(COURSE_FIELD_UT)), "uT", counts_per_ut
+    )
 
     def measure(
         truth: SensorTruth, field: NDArray[np.float64], noise: NDArray[np.float64]
@@ -204,13 +225,15 @@ def simulate_tumble(
     )
 
 
-def distortion_left(truth: SensorTruth, A: NDArray[np.float64], b: NDArray[np.float64],
-                    directions: int = 2000) -> float:
+def distortion_left(
+    truth: SensorTruth, A: NDArray[np.float64], b: NDArray[np.float64], directions: int = 2000
+) -> float:
     """RMS of `|A m + b| / F - 1` over noise-free raw values m of evenly spread field vectors."""
     field = truth.reference_magnitude * _fibonacci_sphere(directions)
     corrected = truth.ideal_counts(field) @ A.T + b
-    return float(np.sqrt(np.mean((np.linalg.norm(corrected, axis=1) / truth.reference_magnitude
-                                  - 1) ** 2)))
+    return float(
+        np.sqrt(np.mean((np.linalg.norm(corrected, axis=1) / truth.reference_magnitude - 1) ** 2))
+    )
 
 
 def _fibonacci_sphere(n: int) -> NDArray[np.float64]:
@@ -240,16 +263,33 @@ class GyroTruth:
         return -self.A @ (self.counts_per_dps * self.bias_dps)
 
     def to_dict(self) -> dict[str, Any]:
-        return jsonable({"sensor": "gyro", "model": "corrected = A @ raw + b", "A": self.A,
-                         "b": self.b, "scale": self.scale, "bias_dps": self.bias_dps,
-                         "counts_per_dps": self.counts_per_dps, "noise_dps": self.noise_dps,
-                         "bias_walk_dps_per_sqrt_s": self.bias_walk_dps_per_sqrt_s, "unit": "dps"})
+        return jsonable(
+            {
+                "sensor": "gyro",
+                "model": "corrected = A @ raw + b",
+                "A": self.A,
+                "b": self.b,
+                "scale": self.scale,
+                "bias_dps": self.bias_dps,
+                "counts_per_dps": self.counts_per_dps,
+                "noise_dps": self.noise_dps,
+                "bias_walk_dps_per_sqrt_s": self.bias_walk_dps_per_sqrt_s,
+                "unit": "dps",
+            }
+        )
 
 
-def simulated_gyro(rng: np.random.Generator, counts_per_dps: float = BNO055_COUNTS["gyro"]) -> GyroTruth:
+def simulated_gyro(
+    rng: np.random.Generator, counts_per_dps: float = BNO055_COUNTS["gyro"]
+) -> GyroTruth:
     """A gyroscope with a few percent of scale error and a fraction of a dps of bias."""
-    return GyroTruth(scale=1 + 0.04 * (rng.random(3) - 0.5), bias_dps=rng.uniform(-1, 1, 3),
-                     counts_per_dps=counts_per_dps, noise_dps=0.1, bias_walk_dps_per_sqrt_s=0.002)
+    return GyroTruth(
+        scale=1 + 0.04 * (rng.random(3) - 0.5),
+        bias_dps=rng.uniform(-1, 1, 3),
+        counts_per_dps=counts_per_dps,
+        noise_dps=0.1,
+        bias_walk_dps_per_sqrt_s=0.002,
+    )
 
 
 def gyro_counts(
@@ -263,8 +303,9 @@ def gyro_counts(
     return np.round(truth.counts_per_dps * measured)
 
 
-def turn_rates(axis: int, angle_deg: float, duration_s: float, rest_s: float,
-               rate_hz: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def turn_rates(
+    axis: int, angle_deg: float, duration_s: float, rest_s: float, rate_hz: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """A rest, a smooth turn by `angle_deg` about `axis`, a rest: t_s (n,), rate (n, 3) dps."""
     n_rest, n_turn = round(rest_s * rate_hz), round(duration_s * rate_hz)
     t_s = np.arange(2 * n_rest + n_turn) / rate_hz

@@ -1,17 +1,16 @@
-"""Step 2 of the lab: naive calibration from still holds (accelerometer) and extremes (magnetometer).
+"""Step 2 of the lab: naive calibration from still holds (accelerometer) and extremes (mag).
 
 References
 ----------
 .. [1] UCSC ECE 167 Lab 3, "Naive 3D calibration": per axis, `reading = k * expected + c` by least
    squares from +-1 g holds; magnetometer bias (max + min) / 2 and scale half the range.
-.. [2] imucal (Ferraris method) and PX4: six still sides, detected by stillness and gravity direction.
+.. [2] imucal (Ferraris method) and PX4: six still sides, found by stillness and gravity direction.
 """
 
 from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
 from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.errors import DegenerateDataError
 from tumblecal.algorithms.metrics import norm_metrics
@@ -22,7 +21,9 @@ AXES = "xyz"
 SIDES = ("+x", "-x", "+y", "-y", "+z", "-z")
 
 
-def fit_accel_axes(axes: Sequence[tuple[ArrayLike, ArrayLike]], raw_unit: str = "counts") -> Calibration:
+def fit_accel_axes(
+    axes: Sequence[tuple[ArrayLike, ArrayLike]], raw_unit: str = "counts"
+) -> Calibration:
     """Per-axis scale and bias from holds at +1 g and -1 g ([1], Eq. 2).
 
     Parameters
@@ -58,9 +59,13 @@ def fit_accel_axes(axes: Sequence[tuple[ArrayLike, ArrayLike]], raw_unit: str = 
         unit="g",
         reference_magnitude=1.0,
         algorithm=Algorithm("six-position-per-axis"),
-        metrics={"train": {"samples": len(all_residuals),
-                           "rms_error": float(np.sqrt(np.mean(all_residuals**2))),
-                           "rms_error_per_axis": [float(np.sqrt(np.mean(x**2))) for x in residuals]}},
+        metrics={
+            "train": {
+                "samples": len(all_residuals),
+                "rms_error": float(np.sqrt(np.mean(all_residuals**2))),
+                "rms_error_per_axis": [float(np.sqrt(np.mean(x**2))) for x in residuals],
+            }
+        },
         details={"scale_g_per_count": scale.tolist(), "bias_g": (-offset).tolist()},
     )
 
@@ -95,7 +100,9 @@ def side_names(expected: NDArray[np.float64]) -> list[str]:
 
 
 def fit_accel_six_sides(
-    raw: ArrayLike, expected: ArrayLike | None = None, rate_hz: float = 100.0,
+    raw: ArrayLike,
+    expected: ArrayLike | None = None,
+    rate_hz: float = 100.0,
     raw_unit: str = "counts",
 ) -> Calibration:
     """Full 3x3 (scale, misalignment) and bias from holds on all six sides [2].
@@ -134,8 +141,12 @@ def fit_accel_six_sides(
         unit="g",
         reference_magnitude=1.0,
         algorithm=Algorithm("six-position-full", {"detected_sides": expected is None}),
-        metrics={"train": {**norm_metrics(corrected, 1.0),
-                           "rms_error": float(np.sqrt(np.mean(error**2)))}},
+        metrics={
+            "train": {
+                **norm_metrics(corrected, 1.0),
+                "rms_error": float(np.sqrt(np.mean(error**2))),
+            }
+        },
         details={"sides": seen, "still_samples": int(still.sum())},
     )
 
@@ -155,7 +166,10 @@ def minmax_map(raw: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[n
 
 
 def fit_minmax(
-    raw: ArrayLike, reference_magnitude: float, unit: str, sensor: str = "mag",
+    raw: ArrayLike,
+    reference_magnitude: float,
+    unit: str,
+    sensor: str = "mag",
     raw_unit: str = "counts",
 ) -> Calibration:
     """The lab's naive magnetometer calibration from each axis's extremes."""
@@ -173,5 +187,8 @@ def fit_minmax(
         reference_magnitude=reference_magnitude,
         algorithm=Algorithm("minmax"),
         metrics={"train": norm_metrics(samples @ A.T + b, reference_magnitude)},
-        details={"bias_counts": (-b / np.diag(A)).tolist(), "half_range_counts": half_range.tolist()},
+        details={
+            "bias_counts": (-b / np.diag(A)).tolist(),
+            "half_range_counts": half_range.tolist(),
+        },
     )

@@ -9,7 +9,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-
 from tumblecal.algorithms.errors import CalibrationError
 
 
@@ -25,9 +24,14 @@ class Split:
     blocks: int
 
     def to_dict(self) -> dict[str, Any]:
-        return {"mode": self.mode, "holdout": self.holdout, "seed": self.seed,
-                "blocks": self.blocks, "train_samples": len(self.train),
-                "validation_samples": len(self.validation)}
+        return {
+            "mode": self.mode,
+            "holdout": self.holdout,
+            "seed": self.seed,
+            "blocks": self.blocks,
+            "train_samples": len(self.train),
+            "validation_samples": len(self.validation),
+        }
 
 
 def split_samples(
@@ -55,5 +59,11 @@ def split_samples(
         in_validation = np.isin(block_of, chosen)
     else:
         raise CalibrationError(f"unknown split mode {mode!r}: use 'time' or 'random'")
-    return Split(train=index[~in_validation], validation=index[in_validation], mode=mode,
-                 holdout=holdout, seed=seed, blocks=blocks)
+    return Split(
+        train=index[~in_validation],
+        validation=index[in_validation],
+        mode=mode,
+        holdout=holdout,
+        seed=seed,
+        blocks=blocks,
+    )

@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-
 from tumblecal.algorithms.errors import BadSamplesError, CalibrationError
 
 MOTIONCAL_COLUMNS = ("ax", "ay", "az", "gx", "gy", "gz", "mx", "my", "mz")
@@ -64,8 +63,11 @@ class Table:
             indices = [self.columns.index(c) for c in SENSOR_COLUMNS[sensor]]
         else:
             names = self.columns or ()
-            indices = [i for i in range(self.data.shape[1]) if i >= len(names)
-                       or names[i] not in TIME_COLUMNS][:3]
+            indices = [
+                i
+                for i in range(self.data.shape[1])
+                if i >= len(names) or names[i] not in TIME_COLUMNS
+            ][:3]
         return self.data[:, indices]
 
     def times_s(self) -> NDArray[np.float64] | None:
@@ -125,25 +127,32 @@ def parse_table(text: str, source: str = "input") -> Table:
     widths = np.array([len(values) for _, values in rows])
     width = int(np.bincount(widths).argmax())
     kept: list[list[float | None]] = []
-    for number, values in rows:
-        if len(values) != width:
-            skipped.append((number, f"{len(values)} values where the rows have {width}"))
+    for number, row in rows:
+        if len(row) != width:
+            skipped.append((number, f"{len(row)} values where the rows have {width}"))
         else:
-            kept.append(values)
-    data = np.array([[np.nan if v is None else v for v in values] for values in kept])
-    blank = np.array([all(values[i] is None for values in kept) for i in range(width)])
+            kept.append(row)
+    data = np.array([[np.nan if v is None else v for v in row] for row in kept])
+    blank = np.array([all(row[i] is None for row in kept) for i in range(width)])
     data = data[:, ~blank]
     columns: tuple[str, ...] | None = None
     if motioncal and data.shape[1] == len(MOTIONCAL_COLUMNS):
         columns = MOTIONCAL_COLUMNS
     elif header is not None:
-        names = [h for h, is_blank in zip(header + [""] * width, blank, strict=False) if not is_blank]
+        names = [
+            h for h, is_blank in zip(header + [""] * width, blank, strict=False) if not is_blank
+        ]
         if len(names) == data.shape[1]:
             columns = tuple(name.strip() for name in names)
     missing = np.isnan(data).any(axis=1)
     if missing.any():
-        lines = [n for (n, v), bad in zip(((n, v) for n, v in rows if len(v) == width), missing,
-                                          strict=True) if bad]
+        lines = [
+            n
+            for (n, v), bad in zip(
+                ((n, v) for n, v in rows if len(v) == width), missing, strict=True
+            )
+            if bad
+        ]
         raise BadSamplesError(
             f"{source}: {int(missing.sum())} row(s) have empty or NaN values (first at line "
             f"{lines[0]}): repair or remove them"
@@ -170,7 +179,7 @@ def read_table(path: str | Path) -> Table:
 
 
 def format_rows(data: NDArray[np.float64]) -> str:
-    """CSV lines of numeric rows: integers without a decimal point, others to 9 significant digits."""
+    """CSV lines of numeric rows: integers without a decimal point, others to 9 digits."""
     lines = []
     for row in data:
         lines.append(",".join(str(int(v)) if float(v).is_integer() else f"{v:.9g}" for v in row))

@@ -16,7 +16,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
 from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.coverage import coverage_summary, unit_directions
 from tumblecal.algorithms.ellipsoid import (
@@ -64,8 +63,19 @@ def check_spread(raw: NDArray[np.float64]) -> None:
     spread = np.linalg.svd(raw - raw.mean(axis=0), compute_uv=False)
     if spread[0] == 0 or spread[2] / spread[0] < FLATNESS_LIMIT:
         raise DegenerateDataError(
-            f"the tumble is flat (spread ratio {spread[2] / max(spread[0], 1e-300):.3f} < "
-            f"{FLATNESS_LIMIT}): the sensor turned about one axis only; rotate it about all three"
+            f"the tumble is flat: the samples lie near a plane (spread ratio "
+            f"{spread[2] / max(spread[0], 1e-300):.3f} < {FLATNESS_LIMIT}), so the sensor turned "
+            "about one axis only or stayed on one side; rotate it about all three axes"
+        )
+
+
+def refuse_one_sided(coverage: dict[str, Any]) -> None:
+    """Refuse samples that cover too little of the sphere to fix even a centre."""
+    share = coverage["sections_share"]
+    if share < MIN_SECTIONS_SHARE:
+        raise DegenerateDataError(
+            f"only {100 * share:.0f}% of the sphere is covered ({coverage['sections_visited']} of "
+            "80 sections): the tumble is one-sided; point the sensor in every direction"
         )
 
 
@@ -97,11 +107,7 @@ def _default_fit(
     start = sphere_fit(train)
     coverage = coverage_summary(unit_directions(train @ start.A.T + start.b))
     share = coverage["sections_share"]
-    if share < MIN_SECTIONS_SHARE:
-        raise DegenerateDataError(
-            f"only {100 * share:.0f}% of the sphere is covered ({coverage['sections_visited']} of "
-            "80 sections): the tumble is one-sided; point the sensor in every direction"
-        )
+    refuse_one_sided(coverage)
     chain = ["ellipsoid", "diag", "sphere"]
     if share < ELLIPSOID_SECTIONS_SHARE:
         first = "diag" if share >= DIAG_SECTIONS_SHARE else "sphere"
@@ -126,8 +132,10 @@ def _default_fit(
             return fit, model, coverage
         if model != "sphere":
             notes.append(f"the {model} fit was rejected ({problem}): fell back to fewer parameters")
-    notes.append(f"even the sphere fit is doubtful ({problem}): check the recording")
-    return fit, "sphere", coverage
+    raise DegenerateDataError(
+        f"no plausible calibration: even the sphere fit fails ({problem}); record a tumble that "
+        "points the sensor in every direction"
+    )
 
 
 def _fixed_fit(train: NDArray[np.float64], options: TumbleOptions) -> tuple[UnitSphereMap, str]:
@@ -146,8 +154,9 @@ def _fixed_fit(train: NDArray[np.float64], options: TumbleOptions) -> tuple[Unit
         return UnitSphereMap(A, b), "diag"
     model = method
     require_samples(len(train), 2 * MODEL_PARAMETERS[model], "training samples", f"{model} fit")
-    return geometric_fit(train, sphere_fit(train), model=model, robust=options.robust,
-                         seed=options.seed), model
+    return geometric_fit(
+        train, sphere_fit(train), model=model, robust=options.robust, seed=options.seed
+    ), model
 
 
 def fit_tumble(
@@ -174,15 +183,22 @@ def fit_tumble(
     """
     options = options or TumbleOptions()
     if options.method not in METHODS:
-        raise CalibrationError(f"unknown method {options.method!r}: use one of {', '.join(METHODS)}")
+        raise CalibrationError(
+            f"unknown method {options.method!r}: use one of {', '.join(METHODS)}"
+        )
     if not reference_magnitude > 0:
-        raise CalibrationError(f"the reference magnitude must be positive, got {reference_magnitude}")
+        raise CalibrationError(
+            f"the reference magnitude must be positive, got {reference_magnitude}"
+        )
     samples = as_samples(raw, f"{sensor} samples")
     require_samples(len(samples), 8, f"{sensor} samples", "tumble fit")
     times = None if t_s is None else np.asarray(t_s, dtype=np.float64)
     check_spread(samples)
-    static_only = (sensor == "accel" and options.method == "default"
-                   if options.static_only is None else options.static_only)
+    static_only = (
+        sensor == "accel" and options.method == "default"
+        if options.static_only is None
+        else options.static_only
+    )
     warnings: list[str] = []
 
     def keep_static(
@@ -209,8 +225,11 @@ def fit_tumble(
         mask, stillness = keep_static(samples, times)
         other_mask, _ = keep_static(other, other_t)
         train, held_out = samples[mask], other[other_mask]
-        split_info = {"mode": "separate", "train_samples": len(samples),
-                      "validation_samples": len(other)}
+        split_info = {
+            "mode": "separate",
+            "train_samples": len(samples),
+            "validation_samples": len(other),
+        }
     if static_only:
         if stillness["static"] < max(2 * MODEL_PARAMETERS["ellipsoid"], 0.1 * len(samples)):
             warnings.append(
@@ -243,15 +262,16 @@ def fit_tumble(
         "iterations": fit.iterations,
         "converged": fit.converged,
         "cond_A": float(np.linalg.cond(A)),
-        "parameter_std_errors": None if std_errors is None else {
-            key: (F * np.asarray(value)).tolist() for key, value in std_errors.items()
-        },
+        "parameter_std_errors": None
+        if std_errors is None
+        else {key: (F * np.asarray(value)).tolist() for key, value in std_errors.items()},
         "robust_scale_pct": None if fit.robust_scale is None else 100 * fit.robust_scale,
         "outliers": fit.outliers,
         "static_only": static_only,
         "fallbacks": notes,
     }
     coverage = coverage_summary(unit_directions(corrected_train))
+    refuse_one_sided(coverage)
     warnings += quality_warnings(metrics, coverage, fit.converged)
     return Calibration(
         sensor=sensor,

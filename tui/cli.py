@@ -35,7 +35,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.run(args) or 0)
     except (CalibrationError, CommandError, OSError) as error:
-        message = str(error) if not isinstance(error, OSError) else f"{error.strerror}: {error.filename}"
+        message = (
+            str(error) if not isinstance(error, OSError) else f"{error.strerror}: {error.filename}"
+        )
         print(f"tumblecal: error: {message}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-
 from tumblecal.algorithms.ellipse2d import fit_ellipse_iterated, fit_ellipse_lab
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.gyro import gyro_bias, gyro_drift, gyro_scale
@@ -20,7 +19,6 @@ from tumblecal.tui.report import summary
 UNITS = {"accel": "g", "mag": "uT", "gyro": "dps"}
 
 
-
 def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
 
@@ -29,15 +27,22 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     fit = commands.add_parser("fit", help="fit one calibration step from recorded files")
     steps = fit.add_subparsers(dest="step", metavar="STEP", required=True)
 
-    tumble = steps.add_parser("tumble", help="ellipsoid calibration of an accelerometer or magnetometer")
+    tumble = steps.add_parser(
+        "tumble", help="ellipsoid calibration of an accelerometer or magnetometer"
+    )
     tumble.add_argument("file", type=Path, help="CSV/text log or .npy array (n, 3)")
     tumble.add_argument("--sensor", choices=("accel", "mag"), required=True)
     tumble.add_argument("--columns", help="three columns, by 0-based number or name (e.g. 0,1,2)")
-    tumble.add_argument("--reference", type=float,
-                        help="field magnitude in output units (accel 1 g; mag: default from "
-                        "--counts-per-unit)")
-    tumble.add_argument("--counts-per-unit", type=float,
-                        help="nominal sensitivity, counts per g or per uT (BNO055: 1000, 16)")
+    tumble.add_argument(
+        "--reference",
+        type=float,
+        help="field magnitude in output units (accel 1 g; mag: default from --counts-per-unit)",
+    )
+    tumble.add_argument(
+        "--counts-per-unit",
+        type=float,
+        help="nominal sensitivity, counts per g or per uT (BNO055: 1000, 16)",
+    )
     tumble.add_argument("--method", choices=METHODS, default="default")
     held = tumble.add_mutually_exclusive_group()
     held.add_argument("--validation", type=Path, help="a separate validation recording")
@@ -67,7 +72,9 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     _common(six)
     six.set_defaults(run=run_six_position)
 
-    minmax = steps.add_parser("minmax", help="magnetometer bias and scale from each axis's extremes")
+    minmax = steps.add_parser(
+        "minmax", help="magnetometer bias and scale from each axis's extremes"
+    )
     minmax.add_argument("files", type=Path, nargs="+", help="e.g. MagX.csv MagY.csv MagZ.csv")
     minmax.add_argument("--columns")
     minmax.add_argument("--reference", type=float, help="field magnitude, uT")
@@ -84,10 +91,15 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         gyro.add_argument("files", type=Path, nargs="+")
         gyro.add_argument("--columns", help="gx,gy,gz columns")
         gyro.add_argument("--counts-per-dps", type=float, default=BNO055_COUNTS["gyro"])
-        gyro.add_argument("--time-column", help="time column (default: t_s/t_ms by name, or the "
-                          "4th of four unnamed columns, in ms, as the course logs)")
+        gyro.add_argument(
+            "--time-column",
+            help="time column (default: t_s/t_ms by name, or the "
+            "4th of four unnamed columns, in ms, as the course logs)",
+        )
         gyro.add_argument("--time-unit", choices=("s", "ms"), default=None)
-        gyro.add_argument("--rate", type=float, help="sample rate, Hz, when there is no time column")
+        gyro.add_argument(
+            "--rate", type=float, help="sample rate, Hz, when there is no time column"
+        )
         if name == "gyro-drift":
             gyro.add_argument("--bias-from", type=Path, help="a short rest giving the bias")
         if name == "gyro-scale":
@@ -102,8 +114,11 @@ def emit(args: argparse.Namespace, calibration: Calibration, tables: list[Table]
     for table in tables:
         if table.skipped:
             line, reason = table.skipped[0]
-            warnings.insert(0, f"skipped {len(table.skipped)} line(s) of {table.source} "
-                            f"(first: line {line}, {reason})")
+            warnings.insert(
+                0,
+                f"skipped {len(table.skipped)} line(s) of {table.source} "
+                f"(first: line {line}, {reason})",
+            )
     calibration = Calibration(**{**calibration.__dict__, "warnings": tuple(warnings)})
     if args.json:
         print(json.dumps(calibration.to_dict(), indent=2))
@@ -112,8 +127,12 @@ def emit(args: argparse.Namespace, calibration: Calibration, tables: list[Table]
     return 0
 
 
-def default_magnitude(sensor: str, samples: NDArray[np.float64], counts_per_unit: float | None,
-                      reference: float | None) -> float:
+def default_magnitude(
+    sensor: str,
+    samples: NDArray[np.float64],
+    counts_per_unit: float | None,
+    reference: float | None,
+) -> float:
     """The reference magnitude: given, 1 g, or the mag's median radius at nominal sensitivity."""
     if reference is not None:
         return reference
@@ -133,11 +152,23 @@ def run_tumble(args: argparse.Namespace) -> int:
         validation, validation_t = other.select(args.columns, args.sensor), other.times_s()
         tables.append(other)
     magnitude = default_magnitude(args.sensor, raw, args.counts_per_unit, args.reference)
-    options = TumbleOptions(method=args.method, holdout=args.holdout, split_mode=args.split,
-                            seed=args.seed, rate_hz=args.rate)
-    calibration = fit_tumble(raw, args.sensor, magnitude, UNITS[args.sensor], options,
-                             t_s=table.times_s(), validation=validation,
-                             validation_t_s=validation_t)
+    options = TumbleOptions(
+        method=args.method,
+        holdout=args.holdout,
+        split_mode=args.split,
+        seed=args.seed,
+        rate_hz=args.rate,
+    )
+    calibration = fit_tumble(
+        raw,
+        args.sensor,
+        magnitude,
+        UNITS[args.sensor],
+        options,
+        t_s=table.times_s(),
+        validation=validation,
+        validation_t_s=validation_t,
+    )
     return emit(args, calibration, tables)
 
 
@@ -158,8 +189,9 @@ def run_six_position(args: argparse.Namespace) -> int:
         table = tables[0]
         times = table.times_s()
         rate = args.rate if times is None else float(1 / np.median(np.diff(times)))
-        return emit(args, fit_accel_six_sides(table.select(args.columns, "accel"), rate_hz=rate),
-                    tables)
+        return emit(
+            args, fit_accel_six_sides(table.select(args.columns, "accel"), rate_hz=rate), tables
+        )
     raise CalibrationError(
         "six-position takes three files of (reading, expected), one per axis, or one file of "
         "ax,ay,az holds on all six sides"
@@ -175,8 +207,9 @@ def run_minmax(args: argparse.Namespace) -> int:
     return emit(args, fit_minmax(raw, magnitude, "uT"), tables)
 
 
-def _gyro_table(path: Path, args: argparse.Namespace) -> tuple[Table, NDArray[np.float64],
-                                                                 NDArray[np.float64] | None]:
+def _gyro_table(
+    path: Path, args: argparse.Namespace
+) -> tuple[Table, NDArray[np.float64], NDArray[np.float64] | None]:
     table = read_table(path)
     width = table.data.shape[1]
     if args.columns:
@@ -231,8 +264,10 @@ def run_gyro_drift(args: argparse.Namespace) -> int:
 
 def run_gyro_scale(args: argparse.Namespace) -> int:
     loaded = [_gyro_table(path, args) for path in args.files]
-    turns = [(rates, _need_times(times, path))
-             for (_, rates, times), path in zip(loaded, args.files, strict=True)]
+    turns = [
+        (rates, _need_times(times, path))
+        for (_, rates, times), path in zip(loaded, args.files, strict=True)
+    ]
     bias = None
     tables = [t for t, _, _ in loaded]
     if args.bias_from:

@@ -4,7 +4,6 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-
 from tumblecal.algorithms.result import MODEL, Calibration
 
 SET_FIELDS = (
@@ -35,8 +34,11 @@ def summary(calibration: Calibration) -> str:
     lines = [
         f"{calibration.sensor}: {calibration.algorithm.name}   {MODEL}",
         f"raw in {calibration.raw_unit}, corrected in {unit}"
-        + (f", reference magnitude {calibration.reference_magnitude:.6g} {unit}"
-           if calibration.reference_magnitude is not None else ""),
+        + (
+            f", reference magnitude {calibration.reference_magnitude:.6g} {unit}"
+            if calibration.reference_magnitude is not None
+            else ""
+        ),
         f"A ({unit} per {calibration.raw_unit}):",
         *_matrix(calibration.A),
         f"b ({unit}):",
@@ -44,19 +46,29 @@ def summary(calibration: Calibration) -> str:
     ]
     for name in ("train", "validation"):
         numbers: Mapping[str, Any] = calibration.metrics.get(name) or {}
-        shown = [label + " " + fmt.format(numbers[key]) for key, label, fmt in SET_FIELDS
-                 if numbers.get(key) is not None]
+        shown = [
+            label + " " + fmt.format(numbers[key])
+            for key, label, fmt in SET_FIELDS
+            if numbers.get(key) is not None
+        ]
         if shown:
             lines.append(f"{name:<10}  " + ",  ".join(shown))
     fit = calibration.metrics.get("fit") or {}
     if fit:
-        lines.append("fit         " + ",  ".join(
-            f"{key} {_numbers(fit[key])}" for key in ("model", "iterations", "converged", "cond_A",
-                                                     "outliers") if key in fit))
+        lines.append(
+            "fit         "
+            + ",  ".join(
+                f"{key} {_numbers(fit[key])}"
+                for key in ("model", "iterations", "converged", "cond_A", "outliers")
+                if key in fit
+            )
+        )
     if calibration.coverage:
         c = calibration.coverage
-        lines.append(f"coverage    {c['sections_visited']} of {c['sections_total']} sections, "
-                     f"gap error {c['gap_error_pct']:.1f} %")
+        lines.append(
+            f"coverage    {c['sections_visited']} of {c['sections_total']} sections, "
+            f"gap error {c['gap_error_pct']:.1f} %"
+        )
     for key, value in calibration.details.items():
         if key not in ("allan",):
             lines.append(f"{key:<11} {_numbers(value)}")

@@ -5,7 +5,6 @@ import json
 from pathlib import Path
 
 import numpy as np
-
 from tumblecal.algorithms.simulate import SCENARIOS, distortion_left, simulate_tumble
 from tumblecal.algorithms.tables import write_table
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
@@ -29,11 +28,15 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     simulate = commands.add_parser("simulate", help="write simulated recordings with ground truth")
     kinds = simulate.add_subparsers(dest="kind", metavar="KIND", required=True)
     tumble = kinds.add_parser("tumble", help="a tumble of both sensors, as the course simulates it")
-    tumble.add_argument("--samples", type=positive_int, default=1000, help="number of samples (1000)")
+    tumble.add_argument(
+        "--samples", type=positive_int, default=1000, help="number of samples (1000)"
+    )
     tumble.add_argument("--seed", type=int, default=0, help="random seed (0)")
     tumble.add_argument("--scenario", choices=SCENARIOS, default="full")
     tumble.add_argument("--rate", type=float, default=100.0, help="sample rate, Hz (100)")
-    tumble.add_argument("--out", type=Path, required=True, help="CSV to write; truth goes beside it")
+    tumble.add_argument(
+        "--out", type=Path, required=True, help="CSV to write; truth goes beside it"
+    )
     tumble.set_defaults(run=run_tumble)
 
 
@@ -48,7 +51,9 @@ def run_tumble(args: argparse.Namespace) -> int:
 
 
 def register_demo(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
-    demo = commands.add_parser("demo", help="simulate a tumble and calibrate it (no hardware needed)")
+    demo = commands.add_parser(
+        "demo", help="simulate a tumble and calibrate it (no hardware needed)"
+    )
     demo.add_argument("--samples", type=positive_int, default=2000)
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--scenario", choices=SCENARIOS, default="full")
@@ -58,16 +63,24 @@ def register_demo(commands: "argparse._SubParsersAction[argparse.ArgumentParser]
 def run_demo(args: argparse.Namespace) -> int:
     """Fit both sensors of a simulated tumble and hold each fit against the known truth."""
     tumble = simulate_tumble(args.samples, args.seed, args.scenario)
-    print(f"simulated {args.scenario} tumble: {args.samples} samples, seed {args.seed}, "
-          f"{100 * tumble.noise_fraction:.0f}% noise (the course's CreateTumbleData)\n")
+    print(
+        f"simulated {args.scenario} tumble: {args.samples} samples, seed {args.seed}, "
+        f"{100 * tumble.noise_fraction:.0f}% noise (the course's CreateTumbleData)\n"
+    )
     for sensor in ("accel", "mag"):
         truth = tumble.accel_truth if sensor == "accel" else tumble.mag_truth
         raw = tumble.accel if sensor == "accel" else tumble.mag
         print(f"{'method':<14}{'validation norm RMS %':>24}{'distortion left %':>20}")
         fits = {}
         for method in ("default", "ils", "li-griffiths", "minmax"):
-            fits[method] = fit_tumble(raw, sensor, truth.reference_magnitude, truth.unit,
-                                      TumbleOptions(method=method), t_s=tumble.t_s)
+            fits[method] = fit_tumble(
+                raw,
+                sensor,
+                truth.reference_magnitude,
+                truth.unit,
+                TumbleOptions(method=method),
+                t_s=tumble.t_s,
+            )
             left = 100 * distortion_left(truth, fits[method].A, fits[method].b)
             rms = fits[method].metrics["validation"]["norm_rms_pct"]
             print(f"{method:<14}{rms:>24.3f}{left:>20.3f}")

@@ -1,0 +1,111 @@
+"""Ellipsoid fits: exact on ideal data, the ILS's split matches the 3N x 12 system it replaces."""
+
+import numpy as np
+import pytest
+from tumblecal.algorithms.ellipsoid import (
+    geometric_fit,
+    li_griffiths,
+    parameter_std_errors,
+    sphere_fit,
+    symmetric_form,
+)
+from tumblecal.algorithms.errors import DegenerateDataError
+from tumblecal.algorithms.ils import ils_step, iterated_least_squares
+
+
+def sphere_points(n: int, seed: int) -> np.ndarray:
+    v = np.random.default_rng(seed).normal(size=(n, 3))
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def distorted(seed: int = 0, n: int = 500) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Raw samples of an exactly known ellipsoid: raw = D h + c, h on the unit sphere."""
+    rng = np.random.default_rng(seed)
+    D = np.diag([900.0, 1100.0, 1000.0]) + 40 * rng.normal(size=(3, 3))
+    c = np.array([120.0, -80.0, 35.0])
+    return sphere_points(n, seed) @ D.T + c, D, c
+
+
+def corrected_norms(fit, raw: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(raw @ fit.A.T + fit.b, axis=1)
+
+
+@pytest.mark.parametrize("fit", [li_griffiths, lambda raw: geometric_fit(raw, sphere_fit(raw))])
+def test_ideal_ellipsoid_is_recovered_exactly(fit) -> None:
+    raw, D, c = distorted()
+    result = fit(raw)
+    np.testing.assert_allclose(corrected_norms(result, raw), 1.0, atol=1e-8)
+    # same correction up to a rotation: A^T A equals inv(D D^T) when A inverts D
+    np.testing.assert_allclose(result.A.T @ result.A, np.linalg.inv(D @ D.T), rtol=1e-6)
+    np.testing.assert_allclose(-np.linalg.solve(result.A, result.b), c, atol=1e-6)
+    np.testing.assert_allclose(result.A, result.A.T)
+
+
+def test_ils_converges_to_the_ideal_ellipsoid() -> None:
+    raw, _D, _ = distorted()
+    solution = iterated_least_squares(raw, max_iterations=200)
+    assert solution.converged
+    np.testing.assert_allclose(corrected_norms(solution, raw), 1.0, atol=1e-6)
+
+
+def test_ils_step_equals_the_direct_3n_by_12_system() -> None:
+    raw, _, _ = distorted(n=200)
+    x = raw / 1000
+    M, c = ils_step(x)
+    n = len(x)
+    design = np.zeros((3 * n, 12))
+    for axis in range(3):  # row block `axis` holds [x y z 1] in that axis's four unknowns
+        design[axis::3, 4 * axis : 4 * axis + 3] = x
+        design[axis::3, 4 * axis + 3] = 1
+    targets = (x / np.linalg.norm(x, axis=1, keepdims=True)).reshape(-1)
+    unknowns, *_ = np.linalg.lstsq(design, targets, rcond=None)
+    np.testing.assert_allclose(M, unknowns.reshape(3, 4)[:, :3], atol=1e-10)
+    np.testing.assert_allclose(c, unknowns.reshape(3, 4)[:, 3], atol=1e-10)
+
+
+def test_robust_fit_ignores_disturbed_samples() -> None:
+    raw, _D, _ = distorted(n=2000)
+    rng = np.random.default_rng(3)
+    noisy = raw + rng.normal(scale=5.0, size=raw.shape)
+    hit = rng.random(len(raw)) < 0.1
+    disturbed = noisy.copy()
+    disturbed[hit] += rng.uniform(300, 900, size=(hit.sum(), 1)) * sphere_points(hit.sum(), 9)
+    clean_fit = geometric_fit(noisy, li_griffiths(noisy))
+    robust = geometric_fit(disturbed, li_griffiths(disturbed))
+    plain = geometric_fit(disturbed, li_griffiths(disturbed), robust=False)
+    error = {
+        name: np.sqrt(np.mean((corrected_norms(f, raw) - 1) ** 2))
+        for name, f in {"clean": clean_fit, "robust": robust, "plain": plain}.items()
+    }
+    assert error["robust"] < 2 * error["clean"] + 1e-3
+    assert error["plain"] > 3 * error["robust"]
+    assert robust.outliers >= 0.05 * len(raw)
+
+
+def test_symmetric_form_keeps_every_norm() -> None:
+    raw, _, _ = distorted()
+    A = np.random.default_rng(1).normal(size=(3, 3)) / 1000
+    b = np.array([0.1, 0.2, -0.3])
+    sym = symmetric_form(A, b)
+    np.testing.assert_allclose(
+        np.linalg.norm(raw @ sym.A.T + sym.b, axis=1), np.linalg.norm(raw @ A.T + b, axis=1)
+    )
+    np.testing.assert_allclose(sym.A, sym.A.T, atol=1e-15)
+
+
+def test_standard_errors_shrink_with_more_samples() -> None:
+    errors = []
+    for n in (500, 8000):
+        raw, _, _ = distorted(n=n)
+        raw = raw + np.random.default_rng(n).normal(scale=5.0, size=raw.shape)
+        fit = geometric_fit(raw, li_griffiths(raw))
+        errors.append(np.array(parameter_std_errors(raw, fit.A, fit.b, "ellipsoid")["b"]))
+    ratio = errors[0] / errors[1]
+    np.testing.assert_allclose(ratio, 4.0, rtol=0.3)  # sqrt(8000 / 500)
+
+
+def test_planar_samples_are_refused_by_the_direct_fit() -> None:
+    circle = sphere_points(300, 0)
+    circle[:, 2] = 0
+    with pytest.raises(DegenerateDataError):
+        li_griffiths(circle * 1000)

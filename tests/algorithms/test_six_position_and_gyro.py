@@ -1,0 +1,89 @@
+import numpy as np
+import pytest
+from tumblecal.algorithms.errors import DegenerateDataError
+from tumblecal.algorithms.gyro import allan_summary, gyro_bias, gyro_drift, gyro_scale
+from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
+from tumblecal.algorithms.six_position import fit_accel_axes, fit_accel_six_sides, fit_minmax
+from tumblecal.algorithms.tables import read_table
+
+
+def test_per_axis_fit_is_exact_on_hand_computed_holds() -> None:
+    # reading = 1000 counts/g * e + 20: scale 0.001 g/count, bias 0.02 g
+    expected = np.array([1000, 1000, -1000, -1000.0])
+    axes = [(expected + 20 * (i + 1), expected) for i in range(3)]
+    result = fit_accel_axes(axes)
+    np.testing.assert_allclose(np.diag(result.A), 0.001)
+    np.testing.assert_allclose(result.details["bias_g"], [0.02, 0.04, 0.06])
+
+
+def test_six_sides_full_matrix_from_detected_holds() -> None:
+    rng = np.random.default_rng(0)
+    M = np.array([[1000.0, 12, -5], [8, 990, 3], [-4, 6, 1010]])
+    offset = np.array([30.0, -20, 10])
+    holds = [np.eye(3)[i] * s for i in range(3) for s in (1, -1)]
+    samples = []
+    for g in holds:  # 1 s still, then 0.5 s of turning to the next side
+        samples.append(np.tile(g @ M.T + offset, (100, 1)) + rng.normal(scale=2, size=(100, 3)))
+        samples.append(rng.normal(scale=400, size=(50, 3)))
+    result = fit_accel_six_sides(np.vstack(samples), rate_hz=100)
+    assert len(result.details["sides"]) == 6
+    true_A = np.linalg.inv(M)
+    np.testing.assert_allclose(result.A, true_A, rtol=0.02, atol=2e-6)
+    with pytest.raises(DegenerateDataError, match="missing"):
+        fit_accel_six_sides(np.vstack(samples[:8]), rate_hz=100)
+
+
+def test_minmax_is_the_mid_range_and_half_range() -> None:
+    raw = np.array([[10, 0, 0], [-30, 5, 1], [0, -15, 9], [0, 0, -11.0], [1, 2, 3], [-1, -2, -3]])
+    result = fit_minmax(raw, 1.0, "uT")
+    np.testing.assert_allclose(result.details["bias_counts"], [-10, -5, -1])
+    np.testing.assert_allclose(np.diag(result.A), [1 / 20, 1 / 10, 1 / 10])
+
+
+def test_gyro_bias_drift_and_scale_on_simulated_gyro() -> None:
+    rng = np.random.default_rng(1)
+    truth = simulated_gyro(rng)
+    rest = gyro_counts(truth, np.zeros((2000, 3)), 100.0, rng)
+    bias = gyro_bias(rest, truth.counts_per_dps)
+    np.testing.assert_allclose(bias.details["bias_dps"], truth.bias_dps, atol=0.02)
+    t_s = np.arange(len(rest)) / 100.0
+    drift = gyro_drift(rest, t_s, truth.counts_per_dps)
+    assert np.all(np.abs(drift.details["final_angle_deg"]) < 1.0)
+    turns = []
+    for axis in range(3):
+        t, rate = turn_rates(axis, 90.0, 2.0, 1.0, 100.0)
+        turns.append((gyro_counts(truth, rate, 100.0, rng), t))
+    scale = gyro_scale(turns, 90.0, truth.counts_per_dps)
+    np.testing.assert_allclose(np.diag(scale.A), np.diag(truth.A), rtol=0.01)
+
+
+def test_constant_bias_integrates_to_a_ramp() -> None:
+    t_s = np.linspace(0, 10, 101)
+    rates = np.tile([16.0, 0.0, -32.0], (101, 1))
+    drift = gyro_drift(rates, t_s, 16.0, bias_counts=[0.0, 0.0, 0.0])
+    np.testing.assert_allclose(drift.details["final_angle_deg"], [10.0, 0.0, -20.0])
+    np.testing.assert_allclose(drift.details["drift_deg_per_h"], [3600.0, 0.0, -7200.0])
+
+
+def test_allan_deviation_reads_white_noise_as_angle_random_walk() -> None:
+    rate_hz, sigma = 100.0, 0.1  # white rate noise: N = sigma / sqrt(rate) deg/sqrt(s)
+    rates = np.random.default_rng(2).normal(scale=sigma, size=(100_000, 1))
+    summary = allan_summary(rates, rate_hz)
+    expected = sigma / np.sqrt(rate_hz) * 60
+    assert summary["arw_deg_per_sqrt_h"][0] == pytest.approx(expected, rel=0.1)
+
+
+def test_course_six_position_and_turns(real_data) -> None:
+    folder = real_data / "ece167-bno055"
+    axes = [tuple(read_table(folder / f"Accel{a}.csv").data.T) for a in "XYZ"]
+    result = fit_accel_axes(axes)
+    np.testing.assert_allclose(np.diag(result.A), 0.0010, rtol=0.02)  # the report's ~0.0010
+    assert all(-0.05 < b < 0.1 for b in result.details["bias_g"])
+    turns = []
+    for axis in "XY":
+        data = read_table(folder / f"Gyro_180_{axis}.csv").data
+        turns.append((data[:, :3], data[:, 3] / 1000))
+    with pytest.raises(DegenerateDataError, match="counts-per-dps"):
+        gyro_scale(turns, 180.0, 16.0)
+    scale = gyro_scale(turns, 180.0, 1.0)  # these logs are in dps
+    assert all(abs(e) < 2 for e in scale.details["scale_error_pct"].values())

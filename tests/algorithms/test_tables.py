@@ -1,0 +1,50 @@
+import numpy as np
+import pytest
+from tumblecal.algorithms.errors import BadSamplesError
+from tumblecal.algorithms.tables import TableError, parse_table, read_table
+
+
+def test_coolterm_capture_with_preamble_quotes_and_blank_column() -> None:
+    text = (
+        "CoolTerm Capture 2026-12-01 10:00:00\n"
+        "\n"
+        "t_s,mx,my,mz,\n"
+        '"0.00","-322","140","-187",\n'
+        "0.01,-311,152,-169,\n"
+        "garbage \x00\xff line\n"
+        "0.02,-311,152\n"
+        "0.03,-300,150,-170,\n"
+    )
+    table = parse_table(text, "capture.txt")
+    np.testing.assert_array_equal(table.select(None, "mag")[:, 0], [-322, -311, -300])
+    assert table.columns == ("t_s", "mx", "my", "mz")
+    np.testing.assert_allclose(table.times_s(), [0, 0.01, 0.03])
+    assert [line for line, _ in table.skipped] == [1, 3, 6, 7]
+
+
+def test_putty_log_without_header_and_motioncal_raw_lines() -> None:
+    putty = parse_table("=~=~=~=~=~=~=~= PuTTY log 2026.12.01 =~=~=~=~=~=~=~=\n1 2 3\n4 5 6\n")
+    assert putty.data.shape == (2, 3)
+    assert putty.columns is None
+    raw = parse_table("Raw:1,2,3,4,5,6,7,8,9\nRaw:10,20,30,40,50,60,70,80,90\n")
+    np.testing.assert_array_equal(raw.select(None, "mag"), [[7, 8, 9], [70, 80, 90]])
+    np.testing.assert_array_equal(raw.select("gx,gy,gz"), [[4, 5, 6], [40, 50, 60]])
+
+
+def test_unusable_files_are_refused_with_the_reason(tmp_path) -> None:
+    with pytest.raises(TableError, match="no rows of numbers"):
+        parse_table("just words\nand more words\n")
+    with pytest.raises(BadSamplesError, match="line 3"):
+        parse_table("1,2,3\n4,5,6\n7,nan,9\n")
+    with pytest.raises(TableError, match="no such file"):
+        read_table(tmp_path / "missing.csv")
+    with pytest.raises(TableError, match="no column named"):
+        parse_table("a,b,c\n1,2,3\n").select("x,y,z")
+
+
+def test_npy_arrays_are_read_without_pickle(tmp_path) -> None:
+    np.save(tmp_path / "tumble.npy", np.arange(12.0).reshape(4, 3))
+    assert read_table(tmp_path / "tumble.npy").data.shape == (4, 3)
+    np.save(tmp_path / "objects.npy", np.array([{"a": 1}], dtype=object), allow_pickle=True)
+    with pytest.raises(TableError):
+        read_table(tmp_path / "objects.npy")

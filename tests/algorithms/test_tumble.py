@@ -1,0 +1,96 @@
+"""The tumble pipeline on simulated data with known truth, and its refusals."""
+
+import numpy as np
+import pytest
+from tumblecal.algorithms.errors import BadSamplesError, DegenerateDataError, TooFewSamplesError
+from tumblecal.algorithms.simulate import distortion_left, simulate_tumble
+from tumblecal.algorithms.stillness import static_mask
+from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
+
+
+def fit(tumble, sensor: str, **options):
+    truth = tumble.accel_truth if sensor == "accel" else tumble.mag_truth
+    raw = tumble.accel if sensor == "accel" else tumble.mag
+    result = fit_tumble(
+        raw, sensor, truth.reference_magnitude, truth.unit, TumbleOptions(**options), t_s=tumble.t_s
+    )
+    return result, truth
+
+
+@pytest.mark.parametrize("sensor", ["accel", "mag"])
+def test_noise_free_tumble_is_calibrated_exactly(sensor: str) -> None:
+    tumble = simulate_tumble(1500, seed=2, noise_fraction=0.0)
+    result, truth = fit(tumble, sensor)
+    # what is left is the rounding to whole counts (a mag count is 0.3% of F)
+    assert distortion_left(truth, result.A, result.b) < 3e-4
+    assert result.metrics["fit"]["model"] == "ellipsoid"
+    assert result.metrics["validation"]["norm_rms_pct"] < 0.15  # 0.29 counts of rounding noise
+
+
+@pytest.mark.parametrize("method", ["default", "ils", "li-griffiths"])
+def test_course_tumble_meets_tolerance(method: str) -> None:
+    tumble = simulate_tumble(3000, seed=5)
+    result, truth = fit(tumble, "mag", method=method)
+    assert distortion_left(truth, result.A, result.b) < 0.015
+    oracle = np.linalg.norm(tumble.mag @ truth.A.T + truth.b, axis=1)
+    oracle_rms = 100 * np.sqrt(np.mean((oracle / truth.reference_magnitude - 1) ** 2))
+    assert result.metrics["validation"]["norm_rms_pct"] == pytest.approx(oracle_rms, rel=0.1)
+
+
+def test_result_records_split_and_model() -> None:
+    result, _ = fit(simulate_tumble(1000, seed=1), "mag")
+    data = result.to_dict()
+    assert data["model"] == "corrected = A @ raw + b"
+    assert data["split"]["mode"] == "time"
+    assert data["split"]["validation_samples"] == 300
+    assert data["algorithm"]["options"]["seed"] == 0
+    again, _ = fit(simulate_tumble(1000, seed=1), "mag")
+    np.testing.assert_array_equal(again.A, result.A)
+
+
+def test_outliers_are_resisted() -> None:
+    clean, truth = fit(simulate_tumble(3000, seed=4, scenario="full"), "mag")
+    disturbed, _ = fit(simulate_tumble(3000, seed=4, scenario="outliers"), "mag")
+    ils, _ = fit(simulate_tumble(3000, seed=4, scenario="outliers"), "mag", method="ils")
+    left = {
+        name: distortion_left(truth, r.A, r.b)
+        for name, r in {"clean": clean, "disturbed": disturbed, "ils": ils}.items()
+    }
+    assert left["disturbed"] < 2 * left["clean"]
+    assert left["ils"] > 2 * left["disturbed"]
+    assert disturbed.metrics["fit"]["outliers"] > 100
+
+
+def test_stillness_detector_finds_the_holds() -> None:
+    tumble = simulate_tumble(4000, seed=3, scenario="motion")
+    still = static_mask(tumble.accel, 100.0, tumble.accel_truth.counts_per_unit)
+    assert np.mean(tumble.still[still]) > 0.9  # what it keeps is truly still
+    assert np.mean(still[tumble.still]) > 0.5  # and it keeps most of the holds
+    default, truth = fit(tumble, "accel")
+    ils, _ = fit(tumble, "accel", method="ils")
+    assert default.metrics["fit"]["static_only"]
+    assert distortion_left(truth, default.A, default.b) < 0.5 * distortion_left(truth, ils.A, ils.b)
+
+
+def test_poor_coverage_falls_back_with_a_reason() -> None:
+    tumble = simulate_tumble(4000, seed=0)
+    keep = tumble.accel_field[:, 2] > 0.3  # a cap of a third of the sphere
+    result = fit_tumble(tumble.accel[keep], "accel", 1.0, "g")
+    assert result.metrics["fit"]["model"] in ("diag", "sphere")
+    assert any("coverage" in w for w in result.warnings)
+
+
+def test_degenerate_tumbles_are_refused() -> None:
+    tumble = simulate_tumble(2000, seed=0)
+    one_sided = tumble.accel[tumble.accel_field[:, 2] > 0.97]
+    with pytest.raises(DegenerateDataError, match=r"one-sided|flat|no plausible"):
+        fit_tumble(one_sided, "accel", 1.0, "g")
+    flat = tumble.accel[np.abs(tumble.accel_field[:, 2]) < 0.02]
+    with pytest.raises(DegenerateDataError, match="flat"):
+        fit_tumble(flat, "accel", 1.0, "g")
+    with pytest.raises(TooFewSamplesError):
+        fit_tumble(tumble.accel[:5], "accel", 1.0, "g")
+    broken = tumble.accel.copy()
+    broken[7, 1] = np.nan
+    with pytest.raises(BadSamplesError, match="row 7"):
+        fit_tumble(broken, "accel", 1.0, "g")

@@ -1,0 +1,34 @@
+"""Shared fixtures: where the real recordings are, and a way to run the command line."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def real_data_dir() -> Path:
+    return Path(os.environ.get("TUMBLECAL_REAL_DATA", ROOT.parent / "shared" / "data"))
+
+
+@pytest.fixture
+def real_data() -> Path:
+    """The public recordings of ../shared/data; tests using them skip where they are absent."""
+    folder = real_data_dir()
+    if not (folder / "ece167-bno055").is_dir():
+        pytest.skip(f"real recordings not found at {folder} (set TUMBLECAL_REAL_DATA)")
+    return folder
+
+
+def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    """Run `tumblecal ARGS` as a user would, in a separate process."""
+    return subprocess.run(
+        [sys.executable, "-m", "tumblecal.tui.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=120,
+    )

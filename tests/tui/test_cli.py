@@ -1,0 +1,125 @@
+"""The headless commands, run as a user runs them: contract, errors, exit statuses."""
+
+import json
+
+import numpy as np
+import pytest
+
+from tests.conftest import run_cli
+
+CONTRACT_KEYS = {
+    "sensor",
+    "model",
+    "A",
+    "b",
+    "raw_unit",
+    "unit",
+    "reference_magnitude",
+    "algorithm",
+    "metrics",
+    "coverage",
+    "warnings",
+}
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory) -> "object":
+    folder = tmp_path_factory.mktemp("sim")
+    out = folder / "tumble.csv"
+    result = run_cli("simulate", "tumble", "--samples", "1500", "--seed", "7", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+def test_simulate_writes_counts_and_truth(simulated) -> None:
+    lines = simulated.read_text().splitlines()
+    assert lines[0] == "t_s,ax,ay,az,mx,my,mz"
+    assert len(lines) == 1501
+    truth = json.loads(simulated.with_suffix(".truth.json").read_text())
+    assert truth["seed"] == 7
+    assert set(truth["sensors"]) == {"accel", "mag"}
+
+
+@pytest.mark.parametrize("sensor", ["accel", "mag"])
+def test_fit_tumble_json_follows_the_contract_and_matches_truth(simulated, sensor) -> None:
+    truth = json.loads(simulated.with_suffix(".truth.json").read_text())["sensors"][sensor]
+    result = run_cli(
+        "fit",
+        "tumble",
+        str(simulated),
+        "--sensor",
+        sensor,
+        "--reference",
+        str(truth["reference_magnitude"]),
+        "--json",
+    )
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert set(data) >= CONTRACT_KEYS
+    assert data["model"] == "corrected = A @ raw + b"
+    assert set(data["metrics"]) >= {"train", "validation", "fit"}
+    A, A_true = np.array(data["A"]), np.array(truth["A"])
+    metric = A_true.T @ A_true  # compare up to a rotation
+    np.testing.assert_allclose(A.T @ A, metric, atol=0.03 * np.max(np.diag(metric)))
+
+
+def test_text_summary_and_every_step(simulated, real_data) -> None:
+    text = run_cli("fit", "tumble", str(simulated), "--sensor", "mag", "--method", "ils")
+    assert text.returncode == 0
+    assert "validation" in text.stdout
+    assert "A (uT per counts)" in text.stdout
+    folder = real_data / "ece167-bno055"
+    for args in (
+        ["ellipse2d", str(folder / "ellipse_xy.csv")],
+        ["six-position", *(str(folder / f"Accel{a}.csv") for a in "XYZ")],
+        ["minmax", *(str(folder / f"Mag{a}.csv") for a in "XYZ")],
+        ["gyro-bias", *(str(folder / f"Gyro{a}.csv") for a in "XYZ")],
+        ["gyro-drift", str(folder / "Gyro_Bias2.csv")],
+        ["gyro-scale", str(folder / "Gyro_180_X.csv"), "--counts-per-dps", "1"],
+    ):
+        result = run_cli("fit", *args, "--json")
+        assert result.returncode == 0, (args, result.stderr)
+        assert json.loads(result.stdout)["model"] == "corrected = A @ raw + b"
+
+
+def one_line_error(result, *words: str) -> None:
+    assert result.returncode == 1, result.stderr
+    assert result.stdout == ""
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("tumblecal: error: ")
+    assert "Traceback" not in result.stderr
+    for word in words:
+        assert word in lines[0]
+
+
+def test_bad_inputs_fail_with_one_line(tmp_path, simulated) -> None:
+    words = tmp_path / "words.csv"
+    words.write_text("hello\nworld\n")
+    one_line_error(run_cli("fit", "tumble", str(words), "--sensor", "mag"), "no rows of numbers")
+    nan = tmp_path / "nan.csv"
+    nan.write_text("1,2,3\n4,nan,6\n" * 20)
+    one_line_error(run_cli("fit", "tumble", str(nan), "--sensor", "mag"), "NaN")
+    few = tmp_path / "few.csv"
+    few.write_text("1,2,3\n4,5,6\n7,8,9\n")
+    one_line_error(run_cli("fit", "tumble", str(few), "--sensor", "mag"), "needs at least")
+    rows = simulated.read_text().splitlines()[1:]
+    data = np.array([[float(v) for v in r.split(",")] for r in rows])
+    flat = tmp_path / "flat.csv"
+    np.savetxt(flat, np.column_stack([data[:, 4], data[:, 5], np.zeros(len(data))]), delimiter=",")
+    one_line_error(run_cli("fit", "tumble", str(flat), "--sensor", "mag"), "flat")
+    one_sided = tmp_path / "one_sided.csv"
+    keep = data[:, 6] > np.percentile(data[:, 6], 97)
+    np.savetxt(one_sided, data[keep][:, 4:7], delimiter=",")
+    result = run_cli("fit", "tumble", str(one_sided), "--sensor", "mag")
+    one_line_error(result)
+    assert any(word in result.stderr for word in ("one-sided", "plausible", "one side"))
+    one_line_error(
+        run_cli("fit", "tumble", str(tmp_path / "absent.csv"), "--sensor", "mag"), "no such file"
+    )
+
+
+def test_usage_errors_exit_2() -> None:
+    assert run_cli("fit", "tumble").returncode == 2
+    assert run_cli("fit", "tumble", "x.csv", "--sensor", "gyro").returncode == 2
+    assert run_cli("simulate", "tumble", "--samples", "0", "--out", "x.csv").returncode == 2
