@@ -2,6 +2,7 @@
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
 from tumblecal.algorithms.errors import BadSamplesError, TooFewSamplesError
 
 

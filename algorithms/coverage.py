@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 GAP_BANDS = 10  # 10 bands of equal height in z times 10 sectors in longitude: 100 equal areas
 GAP_PENALTY = {0: 1.0, 1: 0.2, 2: 0.01}
+LOOKUP_BANDS = 128
 
 
 def unit_directions(vectors: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -59,12 +60,31 @@ def section_centres() -> NDArray[np.float64]:
     return result / np.linalg.norm(result, axis=1, keepdims=True)
 
 
+@cache
+def _section_lookup() -> NDArray[np.intp]:
+    """Section of each cell of a fine equal-area grid (z bands x longitude), by nearest centre."""
+    z = (np.arange(LOOKUP_BANDS) + 0.5) / LOOKUP_BANDS * 2 - 1
+    longitude = (np.arange(2 * LOOKUP_BANDS) + 0.5) / (2 * LOOKUP_BANDS) * 2 * np.pi - np.pi
+    zz, ll = np.meshgrid(z, longitude, indexing="ij")
+    r = np.sqrt(1 - zz**2)
+    cells = np.stack([r * np.cos(ll), r * np.sin(ll), zz], axis=-1).reshape(-1, 3)
+    return np.argmax(cells @ section_centres().T, axis=1)
+
+
 def sections_visited(directions: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """(80,) mask of the sections [2] holding at least one direction (nearest centre)."""
+    """(80,) mask of the sections [2] holding at least one direction.
+
+    Directions are binned on a 128 x 256 equal-area grid whose cells know their section: O(n),
+    where testing every direction against 80 centres would cost 80 n.
+    """
+    band = np.minimum(((directions[:, 2] + 1) / 2 * LOOKUP_BANDS).astype(np.intp), LOOKUP_BANDS - 1)
+    longitude = np.arctan2(directions[:, 1], directions[:, 0]) + np.pi
+    sector = np.minimum(
+        (longitude / (2 * np.pi) * 2 * LOOKUP_BANDS).astype(np.intp), 2 * LOOKUP_BANDS - 1
+    )
+    cells = np.unique(band * 2 * LOOKUP_BANDS + sector)
     visited = np.zeros(80, dtype=bool)
-    for start in range(0, len(directions), 262144):  # bounded memory on long recordings
-        chunk = directions[start : start + 262144]
-        visited[np.argmax(chunk @ section_centres().T, axis=1)] = True
+    visited[_section_lookup()[cells]] = True
     return visited
 
 

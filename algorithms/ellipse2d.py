@@ -7,6 +7,7 @@ References
 
 import numpy as np
 from numpy.typing import ArrayLike
+
 from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.errors import DegenerateDataError
 from tumblecal.algorithms.ils import iterated_least_squares

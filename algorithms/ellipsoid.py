@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import polar
+
 from tumblecal.algorithms.errors import DegenerateDataError
 
 MODEL_PARAMETERS = {"ellipsoid": 9, "diag": 6, "sphere": 4}

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import cumulative_trapezoid
+
 from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError
 from tumblecal.algorithms.result import Algorithm, Calibration

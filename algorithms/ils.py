@@ -28,7 +28,8 @@ def ils_step(corrected: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArr
     """One step: the affine map sending each sample to its own direction, least squares.
 
     The 3N x 12 system of [1] is block diagonal: it is d problems of size N x (d+1) that share one
-    design matrix `[x 1]`, solved here with a single factorisation and d right-hand sides.
+    design matrix `[x 1]`, solved here through one d x d normal matrix of the centred samples
+    and d right-hand sides.
 
     Parameters
     ----------
@@ -38,13 +39,14 @@ def ils_step(corrected: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArr
     -------
     M : (d, d) and c : (d,) with `M @ x + c ~= x / |x|`
     """
-    n, d = corrected.shape
-    design = np.empty((n, d + 1))
-    design[:, :d] = corrected
-    design[:, d] = 1.0
     targets = corrected / np.linalg.norm(corrected, axis=1, keepdims=True)
-    solution, *_ = np.linalg.lstsq(design, targets, rcond=None)
-    return solution[:d].T, solution[d]
+    # centring splits off the column of ones: M from the d x d normal matrix of the centred
+    # samples, then c = mean(targets) - M mean(x); one pass over the samples, well conditioned
+    mean_x = corrected.mean(axis=0)
+    mean_t = targets.mean(axis=0)
+    centred = corrected - mean_x
+    M = np.linalg.solve(centred.T @ centred, centred.T @ (targets - mean_t)).T
+    return M, mean_t - M @ mean_x
 
 
 def iterated_least_squares(

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
 from tumblecal.algorithms.coverage import gap_error_pct, unit_directions
 
 

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
+
 from tumblecal.algorithms.result import jsonable
 
 GRAVITY_G = np.array([0.0, 0.0, 1.0])

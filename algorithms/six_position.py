@@ -11,6 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
 from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.errors import DegenerateDataError
 from tumblecal.algorithms.metrics import norm_metrics

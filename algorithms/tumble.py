@@ -16,9 +16,11 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
 from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.coverage import coverage_summary, unit_directions
 from tumblecal.algorithms.ellipsoid import (
+    GEOMETRIC_SUBSET,
     MODEL_PARAMETERS,
     UnitSphereMap,
     geometric_fit,
@@ -104,8 +106,12 @@ def _default_fit(
     train: NDArray[np.float64], robust: bool, seed: int, notes: list[str]
 ) -> tuple[UnitSphereMap, str, dict[str, Any]]:
     """The gated chain ellipsoid -> diag -> sphere; `notes` collects the fallback reasons."""
-    start = sphere_fit(train)
-    coverage = coverage_summary(unit_directions(train @ start.A.T + start.b))
+    # starts and gates need no more than a random subset of a long recording
+    sample = train
+    if len(train) > GEOMETRIC_SUBSET:
+        sample = train[np.random.default_rng(seed).choice(len(train), GEOMETRIC_SUBSET, False)]
+    start = sphere_fit(sample)
+    coverage = coverage_summary(unit_directions(sample @ start.A.T + start.b))
     share = coverage["sections_share"]
     refuse_one_sided(coverage)
     chain = ["ellipsoid", "diag", "sphere"]
@@ -123,7 +129,7 @@ def _default_fit(
         initial = start
         if model == "ellipsoid":
             try:
-                initial = li_griffiths(train)
+                initial = li_griffiths(sample)
             except DegenerateDataError:
                 initial = start
         fit = geometric_fit(train, initial, model=model, robust=robust, seed=seed)

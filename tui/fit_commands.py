@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
+
 from tumblecal.algorithms.ellipse2d import fit_ellipse_iterated, fit_ellipse_lab
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.gyro import gyro_bias, gyro_drift, gyro_scale

@@ -4,6 +4,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+
 from tumblecal.algorithms.result import MODEL, Calibration
 
 SET_FIELDS = (

@@ -5,6 +5,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+
 from tumblecal.algorithms.simulate import SCENARIOS, distortion_left, simulate_tumble
 from tumblecal.algorithms.tables import write_table
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+
 from tumblecal.algorithms.ellipse2d import fit_ellipse_iterated, fit_ellipse_lab
 from tumblecal.algorithms.errors import DegenerateDataError, TooFewSamplesError
 from tumblecal.algorithms.tables import read_table

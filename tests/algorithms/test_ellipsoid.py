@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from tumblecal.algorithms.ellipsoid import (
     geometric_fit,
     li_griffiths,

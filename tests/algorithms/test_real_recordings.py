@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from tumblecal.algorithms.tables import read_table
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
 

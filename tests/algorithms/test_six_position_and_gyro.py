@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+
 from tumblecal.algorithms.errors import DegenerateDataError
 from tumblecal.algorithms.gyro import allan_summary, gyro_bias, gyro_drift, gyro_scale
 from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates

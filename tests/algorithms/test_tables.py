@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+
 from tumblecal.algorithms.errors import BadSamplesError
 from tumblecal.algorithms.tables import TableError, parse_table, read_table
 

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from tumblecal.algorithms.errors import BadSamplesError, DegenerateDataError, TooFewSamplesError
 from tumblecal.algorithms.simulate import distortion_left, simulate_tumble
 from tumblecal.algorithms.stillness import static_mask

@@ -1,0 +1,232 @@
+"""`make bench`: the accuracy, real-data and speed targets, measured side by side in one run."""
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from tumblecal.algorithms.ellipsoid import li_griffiths
+from tumblecal.algorithms.ils import iterated_least_squares
+from tumblecal.algorithms.simulate import Tumble, distortion_left, simulate_tumble
+from tumblecal.algorithms.split import split_samples
+from tumblecal.algorithms.tables import read_table
+from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
+
+SEEDS = range(20)
+SAMPLES = 2000
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+def norm_rms_pct(corrected: np.ndarray, F: float) -> float:
+    return float(100 * np.sqrt(np.mean((np.linalg.norm(corrected, axis=1) / F - 1) ** 2)))
+
+
+def run_fit(tumble: Tumble, sensor: str, method: str):
+    truth = tumble.accel_truth if sensor == "accel" else tumble.mag_truth
+    raw = tumble.accel if sensor == "accel" else tumble.mag
+    fit = fit_tumble(
+        raw,
+        sensor,
+        truth.reference_magnitude,
+        truth.unit,
+        TumbleOptions(method=method),
+        t_s=tumble.t_s,
+    )
+    return fit, truth, raw
+
+
+def accuracy() -> None:
+    print(f"== accuracy: {len(SEEDS)} seeds x {SAMPLES} samples, course noise 5%, both sensors")
+    left: dict[tuple[str, str], list[float]] = {}
+    validation: dict[tuple[str, str], list[float]] = {}
+    for scenario in ("full", "partial", "outliers"):
+        for seed in SEEDS:
+            tumble = simulate_tumble(SAMPLES, seed, scenario)
+            split = split_samples(SAMPLES)
+            for sensor in ("accel", "mag"):
+                for method in ("default", "ils", "oracle"):
+                    if method == "oracle":
+                        truth = tumble.accel_truth if sensor == "accel" else tumble.mag_truth
+                        raw = tumble.accel if sensor == "accel" else tumble.mag
+                        A, b = truth.A, truth.b
+                    else:
+                        fit, truth, raw = run_fit(tumble, sensor, method)
+                        A, b = fit.A, fit.b
+                    key = (scenario, method)
+                    left.setdefault(key, []).append(distortion_left(truth, A, b))
+                    held = raw[split.validation]
+                    validation.setdefault(key, []).append(
+                        norm_rms_pct(held @ A.T + b, truth.reference_magnitude)
+                    )
+    rms = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in left.items()}
+    val = {k: float(np.mean(v)) for k, v in validation.items()}
+    print(f"{'scenario':<10}{'method':<9}{'distortion left %':>19}{'validation norm RMS %':>23}")
+    for key in sorted(rms):
+        print(f"{key[0]:<10}{key[1]:<9}{100 * rms[key]:>19.3f}{val[key]:>23.3f}")
+    report(
+        "full: default validation / oracle validation",
+        val["full", "default"] / val["full", "oracle"],
+        1.02,
+    )
+    report(
+        "partial: default distortion / full default distortion",
+        rms["partial", "default"] / rms["full", "default"],
+        3.0,
+    )
+    print(
+        f"  partial: course ILS distortion / full default distortion = "
+        f"{rms['partial', 'ils'] / rms['full', 'default']:.2f} (expected > 10)"
+    )
+    report(
+        "outliers: default distortion / same data without outliers",
+        rms["outliers", "default"] / rms["full", "default"],
+        1.5,
+    )
+    print(
+        f"  outliers: course ILS distortion / same data without outliers = "
+        f"{rms['outliers', 'ils'] / rms['full', 'ils']:.2f}"
+    )
+    motion: dict[str, list[float]] = {"default": [], "ils": [], "oracle": []}
+    for seed in SEEDS:
+        tumble = simulate_tumble(SAMPLES, seed, "motion")
+        split = split_samples(SAMPLES)
+        held = split.validation[tumble.still[split.validation]]  # truly static validation samples
+        for method in motion:
+            if method == "oracle":
+                A, b = tumble.accel_truth.A, tumble.accel_truth.b
+            else:
+                fit, _, _ = run_fit(tumble, "accel", method)
+                A, b = fit.A, fit.b
+            motion[method].append(norm_rms_pct(tumble.accel[held] @ A.T + b, 1.0))
+    means = {k: float(np.mean(v)) for k, v in motion.items()}
+    print(
+        f"  motion (accel, static validation samples): default {means['default']:.3f}%, "
+        f"course ILS {means['ils']:.3f}%, oracle {means['oracle']:.3f}%"
+    )
+    report(
+        "motion: default validation / oracle validation", means["default"] / means["oracle"], 1.5
+    )
+
+
+def report(label: str, ratio: float, limit: float) -> None:
+    verdict = "meets" if ratio <= limit else "MISSES"
+    print(f"  {label} = {ratio:.3f}  ({verdict} <= {limit})")
+
+
+MAGNETO = {
+    "icm_20948_cal_mag.csv": (
+        "mag",
+        [-156.70, -52.79, -141.07],
+        [[1.12823, -0.01142, 0.00980], [-0.01142, 1.09539, 0.00927], [0.00980, 0.00927, 1.10625]],
+        369.4,
+    ),
+    "icm_20948_cal_acc.csv": (
+        "accel",
+        [79.60, -18.56, 383.31],
+        [[1.00847, 0.00470, -0.00428], [0.00470, 1.00846, -0.00328], [-0.00428, -0.00328, 0.99559]],
+        16604.0,
+    ),
+}
+TUMBLES = [
+    ("ece167-bno055/AccelUncal.csv", "accel"),
+    ("ece167-bno055/MagUncal.csv", "mag"),
+    ("icm20948-magneto/icm_20948_cal_acc.csv", "accel"),
+    ("icm20948-magneto/icm_20948_cal_mag.csv", "mag"),
+    ("icm20948-magneto/mag3_raw.csv", "mag"),
+]
+
+
+def real_data() -> None:
+    print("\n== real recordings (validation: 3 of 10 time blocks)")
+    if not DATA.is_dir():
+        print(f"  skipped: {DATA} not found")
+        return
+    print(f"{'recording':<42}{'default':>9}{'ils':>9}{'li-gr.':>9}{'minmax':>9}{'ratio':>8}")
+    for path, sensor in TUMBLES:
+        raw = read_table(DATA / path).data[:, :3]
+        rms = {
+            m: fit_tumble(raw, sensor, 1.0, "normalised", TumbleOptions(method=m)).metrics[
+                "validation"
+            ]["norm_rms_pct"]
+            for m in ("default", "ils", "li-griffiths", "minmax")
+        }
+        best = min(rms["ils"], rms["li-griffiths"], rms["minmax"])
+        print(
+            f"{path:<42}"
+            + "".join(f"{rms[m]:>9.3f}" for m in rms)
+            + f"{rms['default'] / best:>8.3f}"
+        )
+    for name, (sensor, B, Ainv, Hm) in MAGNETO.items():
+        raw = read_table(DATA / "icm20948-magneto" / name).data
+        ours = fit_tumble(raw, sensor, Hm, "counts", TumbleOptions(holdout=0)).apply(raw)
+        magneto = (raw - B) @ np.array(Ainv).T
+        ratio = np.linalg.norm(ours, axis=1) / np.linalg.norm(magneto, axis=1) - 1
+        print(
+            f"  {name}: corrected norms vs Magneto 1.4, RMS difference "
+            f"{100 * np.sqrt(np.mean(ratio**2)):.3f}% (target <= 0.5%)"
+        )
+
+
+def ils_step_3n_by_12(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The direct translation of one ILS step: one 3N x 12 least squares."""
+    n = len(x)
+    design = np.zeros((3 * n, 12))
+    for axis in range(3):
+        design[axis::3, 4 * axis : 4 * axis + 3] = x
+        design[axis::3, 4 * axis + 3] = 1
+    targets = (x / np.linalg.norm(x, axis=1, keepdims=True)).reshape(-1)
+    unknowns = np.linalg.lstsq(design, targets, rcond=None)[0].reshape(3, 4)
+    return unknowns[:, :3], unknowns[:, 3]
+
+
+def ils_direct(raw: np.ndarray, iterations: int) -> tuple[np.ndarray, np.ndarray]:
+    A, b = np.eye(3), -raw.mean(axis=0)
+    for _ in range(iterations):
+        M, c = ils_step_3n_by_12(raw @ A.T + b)
+        A, b = M @ A, M @ b + c
+    return A, b
+
+
+def speed() -> None:
+    print("\n== speed")
+    tumble = simulate_tumble(1_000_000, 11)
+    F = tumble.mag_truth.reference_magnitude
+    fit_tumble(tumble.mag[:5000], "mag", F, "uT")  # warm caches and imports
+    start = time.perf_counter()
+    fit = fit_tumble(tumble.mag, "mag", F, "uT")
+    elapsed = time.perf_counter() - start
+    print(
+        f"  default fit of 1,000,000 samples: {elapsed:.3f} s (target < 1 s), "
+        f"distortion left {100 * distortion_left(tumble.mag_truth, fit.A, fit.b):.3f}%"
+    )
+    raw = tumble.mag[:100_000]
+    start = time.perf_counter()
+    ours = iterated_least_squares(raw, max_iterations=20, tolerance=0)
+    ours_s = time.perf_counter() - start
+    start = time.perf_counter()
+    A, b = ils_direct(raw, ours.iterations)
+    direct_s = time.perf_counter() - start
+    same = np.max(
+        np.abs(
+            np.linalg.norm(raw @ A.T + b, axis=1) - np.linalg.norm(raw @ ours.A.T + ours.b, axis=1)
+        )
+    )
+    print(
+        f"  ILS at N = 100,000, {ours.iterations} steps: shared N x 4 design {ours_s:.3f} s, "
+        f"direct 3N x 12 {direct_s:.3f} s, ratio {direct_s / ours_s:.1f}x (target >= 20x), "
+        f"largest norm difference {same:.1e}"
+    )
+    start = time.perf_counter()
+    li_griffiths(tumble.mag)
+    print(f"  Li-Griffiths on 1,000,000 samples: {time.perf_counter() - start:.3f} s")
+
+
+if __name__ == "__main__":
+    parts = sys.argv[1:] or ["accuracy", "real", "speed"]
+    if "accuracy" in parts:
+        accuracy()
+    if "real" in parts:
+        real_data()
+    if "speed" in parts:
+        speed()
