@@ -39,13 +39,18 @@ def ils_step(corrected: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArr
     -------
     M : (d, d) and c : (d,) with `M @ x + c ~= x / |x|`
     """
-    targets = corrected / np.linalg.norm(corrected, axis=1, keepdims=True)
+    return _ils_step_columns(np.ascontiguousarray(corrected.T))
+
+
+def _ils_step_columns(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """`ils_step` on samples stored as columns (d, n): every pass is then a contiguous BLAS call."""
+    targets = x / np.sqrt(np.einsum("ij,ij->j", x, x))
     # centring splits off the column of ones: M from the d x d normal matrix of the centred
-    # samples, then c = mean(targets) - M mean(x); one pass over the samples, well conditioned
-    mean_x = corrected.mean(axis=0)
-    mean_t = targets.mean(axis=0)
-    centred = corrected - mean_x
-    M = np.linalg.solve(centred.T @ centred, centred.T @ (targets - mean_t)).T
+    # samples, then c = mean(targets) - M mean(x); well conditioned, one pass over the samples
+    mean_x = x.mean(axis=1)
+    mean_t = targets.mean(axis=1)
+    centred = x - mean_x[:, None]
+    M = np.linalg.solve(centred @ centred.T, centred @ (targets - mean_t[:, None]).T).T
     return M, mean_t - M @ mean_x
 
 
@@ -63,13 +68,13 @@ def iterated_least_squares(
     raw : (n, d) float array, counts
     """
     d = raw.shape[1]
+    columns = np.ascontiguousarray(raw.T)
     A = np.eye(d)
     b = -raw.mean(axis=0)
     step_norm = np.inf
     iterations = 0
     for iterations in range(1, max_iterations + 1):  # noqa: B007 - the count is reported
-        corrected = raw @ A.T + b
-        M, c = ils_step(corrected)
+        M, c = _ils_step_columns(A @ columns + b[:, None])
         A = M @ A
         b = M @ b + c
         step_norm = float(np.linalg.norm(M - np.eye(d)) + np.linalg.norm(c))
