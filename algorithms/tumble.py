@@ -10,7 +10,6 @@ References
 .. [2] MATLAB magcal `auto`: keep the richer fit only if it is a real, positive-definite ellipsoid.
 """
 
-from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -302,7 +301,10 @@ def quality_warnings(
 ) -> list[str]:
     """A fit that ran but is poor says so with numbers."""
     warnings = []
-    check: Callable[[str], dict[str, Any]] = lambda key: metrics.get(key) or {}  # noqa: E731
+
+    def check(key: str) -> dict[str, Any]:
+        return metrics.get(key) or {}
+
     for key in ("train", "validation"):
         rms = check(key).get("norm_rms_pct")
         if rms is not None and rms > POOR_NORM_RMS_PCT:
