@@ -87,6 +87,12 @@ class Tumble:
     seed: int
     noise_fraction: float
 
+    def sensor(self, name: str) -> tuple[NDArray[np.float64], SensorTruth]:
+        """Raw counts (n, 3) and truth of "accel" or "mag"."""
+        if name == "accel":
+            return self.accel, self.accel_truth
+        return self.mag, self.mag_truth
+
     def truth_dict(self) -> dict[str, Any]:
         return {
             "scenario": self.scenario,

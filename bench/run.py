@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from tumblecal.algorithms.ellipsoid import li_griffiths
+from tumblecal.algorithms.foreign import parse_magneto_output
 from tumblecal.algorithms.ils import iterated_least_squares
 from tumblecal.algorithms.simulate import Tumble, distortion_left, simulate_tumble
 from tumblecal.algorithms.split import split_samples
@@ -23,8 +24,7 @@ def norm_rms_pct(corrected: np.ndarray, F: float) -> float:
 
 
 def run_fit(tumble: Tumble, sensor: str, method: str):
-    truth = tumble.accel_truth if sensor == "accel" else tumble.mag_truth
-    raw = tumble.accel if sensor == "accel" else tumble.mag
+    raw, truth = tumble.sensor(sensor)
     fit = fit_tumble(
         raw,
         sensor,
@@ -47,8 +47,7 @@ def accuracy() -> None:
             for sensor in ("accel", "mag"):
                 for method in ("default", "ils", "oracle"):
                     if method == "oracle":
-                        truth = tumble.accel_truth if sensor == "accel" else tumble.mag_truth
-                        raw = tumble.accel if sensor == "accel" else tumble.mag
+                        raw, truth = tumble.sensor(sensor)
                         A, b = truth.A, truth.b
                     else:
                         fit, truth, raw = run_fit(tumble, sensor, method)
@@ -115,18 +114,8 @@ def report(label: str, ratio: float, limit: float) -> None:
 
 
 MAGNETO = {
-    "icm_20948_cal_mag.csv": (
-        "mag",
-        [-156.70, -52.79, -141.07],
-        [[1.12823, -0.01142, 0.00980], [-0.01142, 1.09539, 0.00927], [0.00980, 0.00927, 1.10625]],
-        369.4,
-    ),
-    "icm_20948_cal_acc.csv": (
-        "accel",
-        [79.60, -18.56, 383.31],
-        [[1.00847, 0.00470, -0.00428], [0.00470, 1.00846, -0.00328], [-0.00428, -0.00328, 0.99559]],
-        16604.0,
-    ),
+    "mag": ("icm_20948_cal_mag.csv", "cal_mag_1.lis"),
+    "accel": ("icm_20948_cal_acc.csv", "cal_acc_1.lis"),
 }
 TUMBLES = [
     ("ece167-bno055/AccelUncal.csv", "accel"),
@@ -157,13 +146,15 @@ def real_data() -> None:
             + "".join(f"{rms[m]:>9.3f}" for m in rms)
             + f"{rms['default'] / best:>8.3f}"
         )
-    for name, (sensor, B, Ainv, Hm) in MAGNETO.items():
-        raw = read_table(DATA / "icm20948-magneto" / name).data
-        ours = fit_tumble(raw, sensor, Hm, "counts", TumbleOptions(holdout=0)).apply(raw)
-        magneto = (raw - B) @ np.array(Ainv).T
-        ratio = np.linalg.norm(ours, axis=1) / np.linalg.norm(magneto, axis=1) - 1
+    for sensor, (recording, answer) in MAGNETO.items():
+        folder = DATA / "icm20948-magneto"
+        raw = read_table(folder / recording).data
+        magneto = parse_magneto_output((folder / answer).read_text(), sensor)
+        F = magneto.reference_magnitude
+        ours = fit_tumble(raw, sensor, F, "counts", TumbleOptions(holdout=0)).apply(raw)
+        ratio = np.linalg.norm(ours, axis=1) / np.linalg.norm(magneto.apply(raw), axis=1) - 1
         print(
-            f"  {name}: corrected norms vs Magneto 1.4, RMS difference "
+            f"  {recording}: corrected norms vs Magneto 1.4, RMS difference "
             f"{100 * np.sqrt(np.mean(ratio**2)):.3f}% (target <= 0.5%)"
         )
 

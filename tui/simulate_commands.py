@@ -69,8 +69,7 @@ def run_demo(args: argparse.Namespace) -> int:
         f"{100 * tumble.noise_fraction:.0f}% noise (the course's CreateTumbleData)\n"
     )
     for sensor in ("accel", "mag"):
-        truth = tumble.accel_truth if sensor == "accel" else tumble.mag_truth
-        raw = tumble.accel if sensor == "accel" else tumble.mag
+        raw, truth = tumble.sensor(sensor)
         print(f"{'method':<14}{'validation norm RMS %':>24}{'distortion left %':>20}")
         fits = {}
         for method in ("default", "ils", "li-griffiths", "minmax"):

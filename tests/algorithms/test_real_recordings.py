@@ -3,36 +3,36 @@
 import numpy as np
 import pytest
 
+from tumblecal.algorithms.foreign import parse_magneto_output
 from tumblecal.algorithms.tables import read_table
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
 
-# Magneto 1.4's answers (cal_mag_1.lis, cal_acc_1.lis): Hcalc = Ainv @ (H - B), Hm the norm
+# Magneto 1.4's published answers for these recordings
 MAGNETO = {
-    "mag": (
-        "icm_20948_cal_mag.csv",
-        [-156.70, -52.79, -141.07],
-        [[1.12823, -0.01142, 0.00980], [-0.01142, 1.09539, 0.00927], [0.00980, 0.00927, 1.10625]],
-        369.4,
-    ),
-    "accel": (
-        "icm_20948_cal_acc.csv",
-        [79.60, -18.56, 383.31],
-        [[1.00847, 0.00470, -0.00428], [0.00470, 1.00846, -0.00328], [-0.00428, -0.00328, 0.99559]],
-        16604.0,
-    ),
+    "mag": ("icm_20948_cal_mag.csv", "cal_mag_1.lis"),
+    "accel": ("icm_20948_cal_acc.csv", "cal_acc_1.lis"),
 }
 
 
 @pytest.mark.parametrize("sensor", sorted(MAGNETO))
 def test_corrected_norms_agree_with_magneto(real_data, sensor: str) -> None:
-    name, B, Ainv, Hm = MAGNETO[sensor]
-    raw = read_table(real_data / "icm20948-magneto" / name).data
-    ours = fit_tumble(
-        raw, sensor, Hm, "counts", TumbleOptions(holdout=0)
-    )  # all samples, as Magneto
-    magneto = (raw - B) @ np.array(Ainv).T
-    ratio = np.linalg.norm(ours.apply(raw), axis=1) / np.linalg.norm(magneto, axis=1) - 1
+    recording, answer = MAGNETO[sensor]
+    folder = real_data / "icm20948-magneto"
+    raw = read_table(folder / recording).data
+    magneto = parse_magneto_output((folder / answer).read_text(), sensor)
+    F = magneto.reference_magnitude
+    # every sample, as Magneto fitted them
+    ours = fit_tumble(raw, sensor, F, "counts", TumbleOptions(holdout=0))
+    ratio = np.linalg.norm(ours.apply(raw), axis=1) / np.linalg.norm(magneto.apply(raw), axis=1) - 1
     assert 100 * np.sqrt(np.mean(ratio**2)) < 0.5
+
+
+def test_magneto_output_is_read_as_printed(real_data) -> None:
+    text = (real_data / "icm20948-magneto" / "cal_mag_1.lis").read_text()
+    magneto = parse_magneto_output(text, "mag")
+    assert magneto.reference_magnitude == 369.4
+    np.testing.assert_allclose(magneto.A[0], [1.12823, -0.01142, 0.00980])
+    np.testing.assert_allclose(-np.linalg.solve(magneto.A, magneto.b), [-156.70, -52.79, -141.07])
 
 
 TUMBLES = [

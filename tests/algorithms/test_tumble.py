@@ -10,8 +10,7 @@ from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
 
 
 def fit(tumble, sensor: str, **options):
-    truth = tumble.accel_truth if sensor == "accel" else tumble.mag_truth
-    raw = tumble.accel if sensor == "accel" else tumble.mag
+    raw, truth = tumble.sensor(sensor)
     result = fit_tumble(
         raw, sensor, truth.reference_magnitude, truth.unit, TumbleOptions(**options), t_s=tumble.t_s
     )
