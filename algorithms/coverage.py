@@ -17,9 +17,16 @@ GAP_PENALTY = {0: 1.0, 1: 0.2, 2: 0.01}
 LOOKUP_BANDS = 128
 
 
+def row_norms(vectors: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Euclidean norm of each row (n, d) -> (n,); a single pass, unlike np.linalg.norm's three."""
+    return np.sqrt(np.einsum("ij,ij->i", vectors, vectors))
+
+
 def unit_directions(vectors: NDArray[np.float64]) -> NDArray[np.float64]:
     """(n, 3) vectors -> (n, 3) unit vectors (zero vectors are dropped)."""
-    norms = np.linalg.norm(vectors, axis=1)
+    norms = row_norms(vectors)
+    if norms.all():
+        return vectors / norms[:, None]
     keep = norms > 0
     return vectors[keep] / norms[keep, None]
 

@@ -22,7 +22,10 @@ from tumblecal.algorithms.errors import DegenerateDataError
 MODEL_PARAMETERS = {"ellipsoid": 9, "diag": 6, "sphere": 4}
 CAUCHY_TUNING = 1.5  # x sigma; tighter than the 95%-efficient 2.385: disturbances are common
 REJECT_SIGMA = 4.0
-GEOMETRIC_SUBSET = 50_000  # converge on a subset, then polish on every sample
+GEOMETRIC_SUBSET = 50_000
+# the polish starts at the optimum of a subset or of the robust loss: a relative cost change of
+# 1e-6 is a parameter change of a thousandth of its standard error
+POLISH_TOLERANCE = 1e-6  # converge on a subset, then polish on every sample
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,22 +126,35 @@ def li_griffiths(raw: NDArray[np.float64]) -> UnitSphereMap:
     return UnitSphereMap(A=A, b=b_vec)
 
 
-def _jacobian(x: NDArray[np.float64], u: NDArray[np.float64], model: str) -> NDArray[np.float64]:
-    """d|A x + b| / d(parameters) for the model's parameterisation (rows: samples)."""
+def _jacobian(
+    x: NDArray[np.float64],
+    u: NDArray[np.float64],
+    model: str,
+    out: NDArray[np.float64] | None = None,
+) -> NDArray[np.float64]:
+    """d|A x + b| / d(parameters) for the model's parameterisation, (parameters, samples).
+
+    Samples x and directions u are (3, n), and J is one parameter per row, so every pass over a
+    long recording is contiguous. `out` is reused across iterations: allocating tens of MB anew
+    each time costs more than the arithmetic.
+    """
     if model == "ellipsoid":  # symmetric A: S00 S01 S02 S11 S12 S22, then b
-        columns = [
-            u[:, 0] * x[:, 0],
-            u[:, 0] * x[:, 1] + u[:, 1] * x[:, 0],
-            u[:, 0] * x[:, 2] + u[:, 2] * x[:, 0],
-            u[:, 1] * x[:, 1],
-            u[:, 1] * x[:, 2] + u[:, 2] * x[:, 1],
-            u[:, 2] * x[:, 2],
-        ]
+        pairs = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]
     elif model == "diag":
-        columns = [u[:, 0] * x[:, 0], u[:, 1] * x[:, 1], u[:, 2] * x[:, 2]]
+        pairs = [(0, 0), (1, 1), (2, 2)]
     else:
-        columns = [np.sum(u * x, axis=1)]
-    return np.column_stack([*columns, u])
+        pairs = []
+    shape = (len(pairs) + (model == "sphere") + 3, x.shape[1])
+    J = np.empty(shape) if out is None or out.shape != shape else out
+    for row, (j, k) in enumerate(pairs):
+        np.multiply(u[j], x[k], out=J[row])
+        if j != k:  # an off-diagonal term appears twice; the last row is scratch until filled
+            np.multiply(u[k], x[j], out=J[-1])
+            J[row] += J[-1]
+    if model == "sphere":
+        np.einsum("ij,ij->j", u, x, out=J[0])
+    J[-3:] = u
+    return J
 
 
 def pack(A: NDArray[np.float64], b: NDArray[np.float64], model: str) -> NDArray[np.float64]:
@@ -168,10 +184,10 @@ def unpack(p: NDArray[np.float64], model: str) -> tuple[NDArray[np.float64], NDA
 def radial_residuals(
     x: NDArray[np.float64], A: NDArray[np.float64], b: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Residuals `|A x + b| - 1` (n,) and the corrected directions (n, 3)."""
-    y = x @ A.T + b
-    norms = np.linalg.norm(y, axis=1)
-    return norms - 1.0, y / norms[:, None]
+    """Residuals `|A x + b| - 1` (n,) and corrected directions (3, n) of samples x (3, n)."""
+    y = A @ x + b[:, None]
+    norms = np.sqrt(np.einsum("ij,ij->j", y, y))
+    return norms - 1.0, y / norms
 
 
 def robust_sigma(residuals: NDArray[np.float64]) -> float:
@@ -200,14 +216,17 @@ def _levenberg_marquardt(
     A, b = unpack(p, model)
     r, u = radial_residuals(x, A, b)
     cost = _cauchy_cost(r, c) if c else 0.5 * float(r @ r)
+    J: NDArray[np.float64] | None = None
     for iteration in range(1, max_iterations + 1):
-        w = _cauchy_weights(r, c) if c else np.ones_like(r)
-        J = _jacobian(x, u, model)
-        Jw = J * w[:, None]
-        H = Jw.T @ J
-        gradient = Jw.T @ r
+        J = _jacobian(x, u, model, out=J)
+        Jw = J * _cauchy_weights(r, c) if c else J
+        H = Jw @ J.T
+        gradient = Jw @ r
         while True:
             step = -np.linalg.solve(H + damping * np.diag(np.diag(H)), gradient)
+            predicted = -float(gradient @ step) - 0.5 * float(step @ H @ step)
+            if predicted <= tolerance * max(cost, 1e-300):
+                return p, iteration, True  # the model promises no gain: at the minimum
             trial = p + step
             A, b = unpack(trial, model)
             r_trial, u_trial = radial_residuals(x, A, b)
@@ -250,7 +269,7 @@ def geometric_fit(
     model : "ellipsoid" (9 parameters), "diag" (6) or "sphere" (4)
     """
     centre0, scale = normalisation(raw)
-    x = (raw - centre0) / scale
+    x = np.ascontiguousarray(((raw - centre0) / scale).T)  # (3, n): samples as columns
     start_sym = symmetric_form(start.A, start.b)
     A0 = start_sym.A * scale  # the start map in normalised coordinates
     b0 = start_sym.b + start_sym.A @ centre0
@@ -260,8 +279,9 @@ def geometric_fit(
         r, _ = radial_residuals(x, A_start, b_start)
         p[:-3] /= 1.0 + float(np.mean(r))
     subset = x
-    if len(x) > GEOMETRIC_SUBSET:
-        subset = x[np.random.default_rng(seed).choice(len(x), GEOMETRIC_SUBSET, replace=False)]
+    if x.shape[1] > GEOMETRIC_SUBSET:
+        chosen = np.random.default_rng(seed).choice(x.shape[1], GEOMETRIC_SUBSET, replace=False)
+        subset = np.ascontiguousarray(x[:, chosen])
     c = None
     if robust:
         A_start, b_start = unpack(p, model)
@@ -279,10 +299,19 @@ def geometric_fit(
         A_mid, b_mid = unpack(p, model)
         inliers = np.abs(radial_residuals(x, A_mid, b_mid)[0]) <= REJECT_SIGMA * c / CAUCHY_TUNING
         outliers = int(np.sum(~inliers))
-        p, more, converged = _levenberg_marquardt(x[inliers], p, model, None, 10, tolerance)
+        p, more, converged = _levenberg_marquardt(
+            np.ascontiguousarray(x[:, inliers]),
+            p,
+            model,
+            None,
+            10,
+            max(tolerance, POLISH_TOLERANCE),
+        )
         iterations += more
     elif subset is not x:
-        p, more, converged = _levenberg_marquardt(x, p, model, None, 10, tolerance)
+        p, more, converged = _levenberg_marquardt(
+            x, p, model, None, 10, max(tolerance, POLISH_TOLERANCE)
+        )
         iterations += more
     A, b = unpack(p, model)
     A_raw, b_raw = from_normalised(A, b, centre0, scale)
@@ -305,14 +334,15 @@ def parameter_std_errors(
     magnitude for output units). None when J^T J is singular.
     """
     sym = symmetric_form(A, b)
-    r, u = radial_residuals(raw, sym.A, sym.b)
-    J = _jacobian(raw, u, model)
-    n_params = J.shape[1]
+    columns = np.ascontiguousarray(raw.T)
+    r, u = radial_residuals(columns, sym.A, sym.b)
+    J = _jacobian(columns, u, model)
+    n_params = J.shape[0]
     if len(r) <= n_params:
         return None
     s_squared = float(r @ r) / (len(r) - n_params)
     try:
-        covariance = s_squared * np.linalg.inv(J.T @ J)
+        covariance = s_squared * np.linalg.inv(J @ J.T)
     except np.linalg.LinAlgError:
         return None
     errors = np.sqrt(np.clip(np.diag(covariance), 0, None))

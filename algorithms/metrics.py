@@ -11,12 +11,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from tumblecal.algorithms.coverage import gap_error_pct, unit_directions
+from tumblecal.algorithms.coverage import gap_error_pct, row_norms, unit_directions
 
 
 def norm_metrics(corrected: NDArray[np.float64], reference: float) -> dict[str, Any]:
     """Norm RMS %, fitness and magcal's E of corrected samples (n, d) against magnitude F."""
-    norms = np.linalg.norm(corrected, axis=1)
+    norms = row_norms(corrected)
     relative = norms / reference - 1
     metrics: dict[str, Any] = {
         "samples": len(norms),

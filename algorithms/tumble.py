@@ -61,7 +61,8 @@ class TumbleOptions:
 
 def check_spread(raw: NDArray[np.float64]) -> None:
     """Refuse a flat tumble (samples near a plane: turned about one axis only)."""
-    spread = np.linalg.svd(raw - raw.mean(axis=0), compute_uv=False)
+    sample = raw[:: max(1, len(raw) // GEOMETRIC_SUBSET)]  # a plane shows in any even sample
+    spread = np.linalg.svd(sample - sample.mean(axis=0), compute_uv=False)
     if spread[0] == 0 or spread[2] / spread[0] < FLATNESS_LIMIT:
         raise DegenerateDataError(
             f"the tumble is flat: the samples lie near a plane (spread ratio "

@@ -184,11 +184,14 @@ def speed() -> None:
     tumble = simulate_tumble(1_000_000, 11)
     F = tumble.mag_truth.reference_magnitude
     fit_tumble(tumble.mag[:5000], "mag", F, "uT")  # warm caches and imports
-    start = time.perf_counter()
-    fit = fit_tumble(tumble.mag, "mag", F, "uT")
-    elapsed = time.perf_counter() - start
+    times = []
+    for _ in range(3):
+        start = time.perf_counter()
+        fit = fit_tumble(tumble.mag, "mag", F, "uT")
+        times.append(time.perf_counter() - start)
     print(
-        f"  default fit of 1,000,000 samples: {elapsed:.3f} s (target < 1 s), "
+        f"  default fit of 1,000,000 samples: median {np.median(times):.3f} s of "
+        f"{', '.join(f'{t:.3f}' for t in times)} (target < 1 s), "
         f"distortion left {100 * distortion_left(tumble.mag_truth, fit.A, fit.b):.3f}%"
     )
     raw = tumble.mag[:100_000]
