@@ -33,7 +33,8 @@ class Calibration:
 
     A : (d, d) float array, unit per count; b : (d,) float array, unit.
     `metrics` holds one mapping per sample set ("train", "validation") and "fit" for the fit
-    itself; `details` holds what a step adds (the ellipse's x0, y0, a, b; a gyro's drift rate).
+    itself; `details` holds what a step adds (the ellipse's x0, y0, a, b; a gyro's drift rate);
+    `rows` names the input rows of each sample set, for per-sample residuals.
     """
 
     sensor: str
@@ -48,6 +49,7 @@ class Calibration:
     split: Mapping[str, Any] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     details: Mapping[str, Any] = field(default_factory=dict)
+    rows: Mapping[str, NDArray[np.intp]] = field(default_factory=dict)  # not saved in to_dict
 
     def apply(self, raw: ArrayLike) -> NDArray[np.float64]:
         """Correct raw samples: (n, d) counts -> (n, d) in `unit`."""

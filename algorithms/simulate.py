@@ -236,14 +236,14 @@ def distortion_left(
     truth: SensorTruth, A: NDArray[np.float64], b: NDArray[np.float64], directions: int = 2000
 ) -> float:
     """RMS of `|A m + b| / F - 1` over noise-free raw values m of evenly spread field vectors."""
-    field = truth.reference_magnitude * _fibonacci_sphere(directions)
+    field = truth.reference_magnitude * fibonacci_sphere(directions)
     corrected = truth.ideal_counts(field) @ A.T + b
     return float(
         np.sqrt(np.mean((np.linalg.norm(corrected, axis=1) / truth.reference_magnitude - 1) ** 2))
     )
 
 
-def _fibonacci_sphere(n: int) -> NDArray[np.float64]:
+def fibonacci_sphere(n: int) -> NDArray[np.float64]:
     index = np.arange(n) + 0.5
     z = 1 - 2 * index / n
     angle = np.pi * (1 + 5**0.5) * index
@@ -320,3 +320,140 @@ def turn_rates(
     s = (np.arange(n_turn) + 0.5) / n_turn
     rate[n_rest : n_rest + n_turn, axis] = angle_deg / duration_s * 2 * np.sin(np.pi * s) ** 2
     return t_s, rate
+
+
+@dataclass(frozen=True, eq=False)
+class StepRecording:
+    """One simulated step in the session layout: columns, rows (n, k), rate and options."""
+
+    columns: tuple[str, ...]
+    data: NDArray[np.float64]
+    rate_hz: float | None
+    options: dict[str, Any]
+
+
+SESSION_DURATIONS_S = {  # a short bench session; `simulate session` can stretch any of them
+    "six-position": 6 * 3.0 + 6 * 1.0,
+    "minmax": 20.0,
+    "gyro-bias": 10.0,
+    "gyro-drift": 60.0,
+    "gyro-scale": 3 * 4.0,
+    "tumble": 30.0,
+    "tumble-validation": 15.0,
+}
+SESSION_NOISE_FRACTION = 0.01  # a BNO055 at rest: about 1% of the field per axis
+NINE_AXES = ("t_s", "ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
+
+
+def _body_rates_dps(attitudes: Rotation, rate_hz: float) -> NDArray[np.float64]:
+    """Body angular rate (n, 3) of attitudes that map world vectors into the body frame."""
+    steps = attitudes[1:] * attitudes[:-1].inv()
+    rates = -np.degrees(steps.as_rotvec()) * rate_hz
+    return np.vstack([rates, rates[-1:]]) if len(rates) else np.zeros((1, 3))
+
+
+def simulate_session(
+    seed: int, durations_s: dict[str, float] | None = None, rate_hz: float = 100.0
+) -> tuple[dict[str, StepRecording], dict[str, Any], dict[str, Any]]:
+    """Every lab step of one simulated BNO055 (its counts: 1 mg, 1/16 uT, 1/16 dps per count).
+
+    Returns the steps by name, the ground truth and the device description.
+    """
+    rng = np.random.default_rng(seed)
+    durations = {**SESSION_DURATIONS_S, **(durations_s or {})}
+    D, B = course_distortion(rng)
+    accel = SensorTruth("accel", D, B, 1.0, "g", BNO055_COUNTS["accel"])
+    mag = SensorTruth(
+        "mag", D, B, float(np.linalg.norm(COURSE_FIELD_UT)), "uT", BNO055_COUNTS["mag"]
+    )
+    gyro = simulated_gyro(rng)
+
+    def sensors(attitudes: Rotation, linear: NDArray[np.float64]) -> NDArray[np.float64]:
+        n = len(attitudes)
+        columns = [np.arange(n) / rate_hz]
+        for truth, field in (
+            (accel, attitudes.apply(GRAVITY_G) + linear),
+            (mag, attitudes.apply(COURSE_FIELD_UT)),
+        ):
+            F = truth.reference_magnitude
+            noisy = field @ truth.D.T + truth.B * F
+            noisy += SESSION_NOISE_FRACTION * F * rng.normal(size=field.shape)
+            columns.append(np.floor(truth.counts_per_unit * noisy))
+        columns.append(gyro_counts(gyro, _body_rates_dps(attitudes, rate_hz), rate_hz, rng))
+        return np.column_stack([columns[0], *columns[1:]])
+
+    def samples(step: str) -> int:
+        return max(2, round(durations[step] * rate_hz))
+
+    steps: dict[str, StepRecording] = {}
+    angle = np.linspace(0, 2 * np.pi, 150, endpoint=False)
+    x0, y0, a, b = rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), *rng.uniform(0.6, 2.2, 2)
+    xy = np.column_stack([x0 + a * np.cos(angle), y0 + b * np.sin(angle)])
+    xy += 0.02 * rng.normal(size=xy.shape)
+    steps["ellipse2d"] = StepRecording(("x", "y"), xy, None, {"radius": 1.0})
+
+    move = round(1.0 * rate_hz)  # a second to turn to the next side, the rest held still
+    hold = max(10, round(samples("six-position") / 6 - move))
+    sides = [np.eye(3)[i] * sign for i in range(3) for sign in (1, -1)]
+    poses = [Rotation.align_vectors([side], [GRAVITY_G])[0] for side in sides]
+    attitude_parts, side_parts = [], []
+    for k, pose in enumerate(poses):
+        attitude_parts.append(Rotation.concatenate([pose] * hold))
+        side_parts.append(np.full(hold, k + 1))
+        following = poses[(k + 1) % len(poses)]
+        s = np.linspace(0, 1, move + 2)[1:-1]
+        attitude_parts.append(Slerp([0, 1], Rotation.concatenate([pose, following]))(s))
+        side_parts.append(np.zeros(move))
+    attitudes = Rotation.concatenate(attitude_parts)
+    data = sensors(attitudes, np.zeros((len(attitudes), 3)))
+    steps["six-position"] = StepRecording(
+        (*NINE_AXES[:4], "side"),
+        np.column_stack([data[:, :4], np.concatenate(side_parts)]),
+        rate_hz,
+        {},
+    )
+
+    def tumble(step: str, hold_s: float, move_s: float) -> StepRecording:
+        attitudes, linear, _ = _motion_path(samples(step), rate_hz, rng, hold_s, move_s)
+        return StepRecording(NINE_AXES, sensors(attitudes, linear), rate_hz, {})
+
+    minmax = tumble("minmax", 0.2, 0.8)
+    steps["minmax"] = StepRecording(
+        ("t_s", "mx", "my", "mz"), minmax.data[:, [0, 4, 5, 6]], rate_hz, {}
+    )
+    for step in ("gyro-bias", "gyro-drift"):
+        n = samples(step)
+        rates = gyro_counts(gyro, np.zeros((n, 3)), rate_hz, rng)
+        steps[step] = StepRecording(
+            ("t_s", "gx", "gy", "gz"), np.column_stack([np.arange(n) / rate_hz, rates]), rate_hz, {}
+        )
+    turn_parts = []
+    per_turn_s = durations["gyro-scale"] / 3
+    for axis in range(3):
+        t_s, rate = turn_rates(axis, 180.0, per_turn_s / 2, per_turn_s / 4, rate_hz)
+        counts = gyro_counts(gyro, rate, rate_hz, rng)
+        turn_parts.append(np.column_stack([counts, np.full(len(t_s), axis + 1)]))
+    turns = np.vstack(turn_parts)
+    steps["gyro-scale"] = StepRecording(
+        ("t_s", "gx", "gy", "gz", "turn"),
+        np.column_stack([np.arange(len(turns)) / rate_hz, turns]),
+        rate_hz,
+        {"known_angle_deg": 180.0},
+    )
+    steps["tumble"] = tumble("tumble", 1.0, 1.0)
+    steps["tumble-validation"] = tumble("tumble-validation", 1.0, 1.0)
+    truth = {
+        "seed": seed,
+        "noise_fraction": SESSION_NOISE_FRACTION,
+        "sensors": {"accel": accel.to_dict(), "mag": mag.to_dict(), "gyro": gyro.to_dict()},
+        "ellipse2d": {"x0": x0, "y0": y0, "a": a, "b": b, "radius": 1.0},
+    }
+    device = {
+        "driver": "simulator",
+        "chip": "BNO055 (simulated)",
+        "chip_id": "0xA0",
+        "seed": seed,
+        "counts_per_unit": dict(BNO055_COUNTS),
+        "reference": {"accel": 1.0, "mag": mag.reference_magnitude},
+    }
+    return steps, jsonable(truth), device

@@ -19,10 +19,10 @@ from scipy.ndimage import uniform_filter1d
 class StillnessOptions:
     """Window and thresholds of the detector; the noise floor is the 10th percentile window."""
 
-    window_s: float = 0.5
-    floor_factor: float = 2.0  # [1] uses a multiple of the rest spread; windows at rest vary ~10%
+    window_s: float = 0.25  # shorter than the shortest hold worth keeping
+    floor_factor: float = 1.5  # [1] uses a multiple of the rest spread; windows at rest vary ~10%
     absolute_threshold: float = 0.025  # of the field's magnitude, as [2]'s 0.25 m/s^2
-    min_hold_s: float = 0.3
+    min_hold_s: float = 0.2
 
     def to_dict(self) -> dict[str, float]:
         return dict(self.__dict__)

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tumblecal.algorithms.checks import as_samples, require_samples
-from tumblecal.algorithms.coverage import coverage_summary, unit_directions
+from tumblecal.algorithms.coverage import coverage_summary, sections_visited, unit_directions
 from tumblecal.algorithms.ellipsoid import (
     GEOMETRIC_SUBSET,
     MODEL_PARAMETERS,
@@ -40,6 +40,8 @@ METHODS = ("default", "ils", "li-griffiths", "diag", "sphere", "minmax")
 MIN_SECTIONS_SHARE = 0.15  # below this the centre itself is not determined
 ELLIPSOID_SECTIONS_SHARE = 0.5
 DIAG_SECTIONS_SHARE = 0.3
+MIN_HOLD_SPREAD = 0.03
+HOLDS_FOR = {"ellipsoid": 18, "diag": 12, "sphere": 4}  # distinct still sections: 2x unknowns
 FLATNESS_LIMIT = 0.15  # smallest / largest principal spread of a tumble
 POOR_NORM_RMS_PCT = 4.5  # MotionCal's acceptance limit on magnitude variance
 POOR_GAP_ERROR_PCT = 15.0  # MotionCal's acceptance limit on gaps
@@ -71,14 +73,28 @@ def check_spread(raw: NDArray[np.float64]) -> None:
         )
 
 
-def refuse_one_sided(coverage: dict[str, Any]) -> None:
-    """Refuse samples that cover too little of the sphere to fix even a centre."""
+def refuse_one_sided(directions: NDArray[np.float64], still: bool) -> dict[str, Any]:
+    """Refuse directions (n, 3) that cover too little of the sphere to fix even a centre.
+
+    A continuous tumble is judged by the sections it visits; still holds, one direction each,
+    by their spread: the smallest eigenvalue of the mean of `d d^T` (1/3 when all-round).
+    Returns the coverage summary.
+    """
+    coverage = coverage_summary(directions)
     share = coverage["sections_share"]
-    if share < MIN_SECTIONS_SHARE:
+    if not still and share < MIN_SECTIONS_SHARE:
         raise DegenerateDataError(
             f"only {100 * share:.0f}% of the sphere is covered ({coverage['sections_visited']} of "
             "80 sections): the tumble is one-sided; point the sensor in every direction"
         )
+    if still:
+        spread = float(np.linalg.eigvalsh(directions.T @ directions / len(directions))[0])
+        if spread < MIN_HOLD_SPREAD:
+            raise DegenerateDataError(
+                f"the still orientations are one-sided (spread {spread:.3f} < {MIN_HOLD_SPREAD}):"
+                " hold the sensor still facing every direction, upside down too"
+            )
+    return coverage
 
 
 def plausibility_problem(fit: UnitSphereMap) -> str | None:
@@ -102,26 +118,50 @@ def plausibility_problem(fit: UnitSphereMap) -> str | None:
     return None
 
 
+def _first_model(coverage: dict[str, Any], still: bool, notes: list[str]) -> str:
+    """The richest model the coverage supports: by the share of sections visited, or for still
+    holds (one direction each) by how many distinct sections they reach."""
+    share = coverage["sections_share"]
+    if still:
+        holds = coverage["sections_visited"]
+        if holds < HOLDS_FOR["sphere"]:
+            raise DegenerateDataError(
+                f"only {holds} distinct still orientation(s): hold the sensor still in at least "
+                f"{HOLDS_FOR['diag']} different orientations ({HOLDS_FOR['ellipsoid']} for the "
+                "full model)"
+            )
+        first = next(m for m in ("ellipsoid", "diag", "sphere") if holds >= HOLDS_FOR[m])
+        if first != "ellipsoid":
+            notes.append(
+                f"{holds} distinct still orientations are too few for a full ellipsoid (it needs "
+                f"{HOLDS_FOR['ellipsoid']}): fitted the {first} model instead"
+            )
+        return first
+    if share >= ELLIPSOID_SECTIONS_SHARE:
+        return "ellipsoid"
+    first = "diag" if share >= DIAG_SECTIONS_SHARE else "sphere"
+    notes.append(
+        f"coverage {100 * share:.0f}% of the sphere is too little for a full ellipsoid: "
+        f"fitted the {first} model instead"
+    )
+    return first
+
+
 def _default_fit(
-    train: NDArray[np.float64], robust: bool, seed: int, notes: list[str]
+    train: NDArray[np.float64], robust: bool, seed: int, notes: list[str], still: bool
 ) -> tuple[UnitSphereMap, str, dict[str, Any]]:
-    """The gated chain ellipsoid -> diag -> sphere; `notes` collects the fallback reasons."""
+    """The gated chain ellipsoid -> diag -> sphere; `notes` collects the fallback reasons.
+
+    `still` says the samples are still holds only (the accelerometer's default).
+    """
     # starts and gates need no more than a random subset of a long recording
     sample = train
     if len(train) > GEOMETRIC_SUBSET:
         sample = train[np.random.default_rng(seed).choice(len(train), GEOMETRIC_SUBSET, False)]
     start = sphere_fit(sample)
-    coverage = coverage_summary(unit_directions(sample @ start.A.T + start.b))
-    share = coverage["sections_share"]
-    refuse_one_sided(coverage)
+    coverage = refuse_one_sided(unit_directions(sample @ start.A.T + start.b), still)
     chain = ["ellipsoid", "diag", "sphere"]
-    if share < ELLIPSOID_SECTIONS_SHARE:
-        first = "diag" if share >= DIAG_SECTIONS_SHARE else "sphere"
-        notes.append(
-            f"coverage {100 * share:.0f}% of the sphere is too little for a full ellipsoid: "
-            f"fitted the {first} model instead"
-        )
-        chain = chain[chain.index(first) :]
+    chain = chain[chain.index(_first_model(coverage, still, notes)) :]
     chain = [m for m in chain if len(train) >= 2 * MODEL_PARAMETERS[m]] or ["sphere"]
     require_samples(len(train), 2 * MODEL_PARAMETERS["sphere"], "training samples", "sphere fit")
     fit = start
@@ -216,42 +256,56 @@ def fit_tumble(
         magnitude = 1.0 / float(np.exp(np.mean(np.log(np.linalg.eigvalsh(start.A)))))
         rate = rate_from_times(block_t, options.rate_hz)
         mask = static_mask(block, rate, magnitude)
-        return mask, {"rate_hz": rate, "static": int(mask.sum()), "samples": len(mask)}
+        return mask, {
+            "rate_hz": rate,
+            "static": int(mask.sum()),
+            "samples": len(mask),
+            "start": start,
+        }
 
+    # rows of `samples` for training, rows of `source` (samples or the validation recording)
+    # for validation; the rows go with the result so residuals can name them
     if validation is None:
         split = split_samples(len(samples), options.holdout, options.split_mode, options.seed)
+        source = samples
         mask, stillness = keep_static(samples, times)
-        train_index = split.train[mask[split.train]]
-        validation_index = split.validation[mask[split.validation]]
-        train, held_out = samples[train_index], samples[validation_index]
+        all_train, all_validation = split.train, split.validation
         split_info = split.to_dict()
     else:
-        other = as_samples(validation, f"{sensor} validation samples")
+        source = as_samples(validation, f"{sensor} validation samples")
         other_t = None if validation_t_s is None else np.asarray(validation_t_s, dtype=np.float64)
         mask, stillness = keep_static(samples, times)
-        other_mask, _ = keep_static(other, other_t)
-        train, held_out = samples[mask], other[other_mask]
+        other_mask, _ = keep_static(source, other_t)
+        all_train, all_validation = np.arange(len(samples)), np.arange(len(source))
         split_info = {
             "mode": "separate",
             "train_samples": len(samples),
-            "validation_samples": len(other),
+            "validation_samples": len(source),
         }
+    train_index, validation_index = all_train, all_validation
     if static_only:
-        if stillness["static"] < max(2 * MODEL_PARAMETERS["ellipsoid"], 0.1 * len(samples)):
+        start = stillness.pop("start")
+        still_train = all_train[mask[all_train]]
+        directions = unit_directions(samples[still_train] @ start.A.T + start.b)
+        stillness["orientations"] = int(sections_visited(directions).sum())
+        enough = len(still_train) >= max(2 * MODEL_PARAMETERS["ellipsoid"], 0.1 * len(all_train))
+        if not enough or stillness["orientations"] < HOLDS_FOR["sphere"]:
             warnings.append(
-                f"only {stillness['static']} of {len(samples)} samples are still: fitted every "
-                "sample; hold the sensor still for a moment at each orientation"
+                f"only {len(still_train)} of {len(all_train)} training samples are still, in "
+                f"{stillness['orientations']} orientation(s): fitted every sample; hold the "
+                "sensor still for a moment at each orientation"
             )
-            if validation is None:
-                train, held_out = samples[split.train], samples[split.validation]
-            else:
-                train, held_out = samples, other
             static_only = False
+        else:
+            held_mask = mask if validation is None else other_mask
+            train_index = still_train
+            validation_index = all_validation[held_mask[all_validation]]
         split_info["stillness"] = {**StillnessOptions().to_dict(), **stillness}
+    train, held_out = samples[train_index], source[validation_index]
 
     notes: list[str] = []
     if options.method == "default":
-        fit, model, _ = _default_fit(train, options.robust, options.seed, notes)
+        fit, model, _ = _default_fit(train, options.robust, options.seed, notes, static_only)
     else:
         fit, model = _fixed_fit(train, options)
     warnings += notes
@@ -276,8 +330,7 @@ def fit_tumble(
         "static_only": static_only,
         "fallbacks": notes,
     }
-    coverage = coverage_summary(unit_directions(corrected_train))
-    refuse_one_sided(coverage)
+    coverage = refuse_one_sided(unit_directions(corrected_train), static_only)
     warnings += quality_warnings(metrics, coverage, fit.converged)
     return Calibration(
         sensor=sensor,
@@ -294,6 +347,7 @@ def fit_tumble(
         coverage=coverage,
         split=split_info,
         warnings=tuple(warnings),
+        rows={"train": train_index, "validation": validation_index},
     )
 
 

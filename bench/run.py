@@ -127,19 +127,19 @@ TUMBLES = [
 
 
 def real_data() -> None:
-    print("\n== real recordings (validation: 3 of 10 time blocks)")
+    print("\n== real recordings (validation: 3 of 10 time blocks; accel: its still samples)")
     if not DATA.is_dir():
         print(f"  skipped: {DATA} not found")
         return
     print(f"{'recording':<42}{'default':>9}{'ils':>9}{'li-gr.':>9}{'minmax':>9}{'ratio':>8}")
     for path, sensor in TUMBLES:
         raw = read_table(DATA / path).data[:, :3]
-        rms = {
-            m: fit_tumble(raw, sensor, 1.0, "normalised", TumbleOptions(method=m)).metrics[
-                "validation"
-            ]["norm_rms_pct"]
-            for m in ("default", "ils", "li-griffiths", "minmax")
-        }
+        default = fit_tumble(raw, sensor, 1.0, "normalised")
+        held = raw[default.rows["validation"]]  # every method on the same (still) samples
+        rms = {"default": default.metrics["validation"]["norm_rms_pct"]}
+        for method in ("ils", "li-griffiths", "minmax"):
+            fit = fit_tumble(raw, sensor, 1.0, "normalised", TumbleOptions(method=method))
+            rms[method] = norm_rms_pct(fit.apply(held), 1.0)
         best = min(rms["ils"], rms["li-griffiths"], rms["minmax"])
         print(
             f"{path:<42}"
@@ -151,7 +151,8 @@ def real_data() -> None:
         raw = read_table(folder / recording).data
         magneto = parse_magneto_output((folder / answer).read_text(), sensor)
         F = magneto.reference_magnitude
-        ours = fit_tumble(raw, sensor, F, "counts", TumbleOptions(holdout=0)).apply(raw)
+        every = TumbleOptions(holdout=0, static_only=False)  # every sample, as Magneto
+        ours = fit_tumble(raw, sensor, F, "counts", every).apply(raw)
         ratio = np.linalg.norm(ours, axis=1) / np.linalg.norm(magneto.apply(raw), axis=1) - 1
         print(
             f"  {recording}: corrected norms vs Magneto 1.4, RMS difference "

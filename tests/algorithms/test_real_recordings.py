@@ -22,7 +22,7 @@ def test_corrected_norms_agree_with_magneto(real_data, sensor: str) -> None:
     magneto = parse_magneto_output((folder / answer).read_text(), sensor)
     F = magneto.reference_magnitude
     # every sample, as Magneto fitted them
-    ours = fit_tumble(raw, sensor, F, "counts", TumbleOptions(holdout=0))
+    ours = fit_tumble(raw, sensor, F, "counts", TumbleOptions(holdout=0, static_only=False))
     ratio = np.linalg.norm(ours.apply(raw), axis=1) / np.linalg.norm(magneto.apply(raw), axis=1) - 1
     assert 100 * np.sqrt(np.mean(ratio**2)) < 0.5
 
@@ -49,9 +49,12 @@ def test_default_validates_no_worse_than_the_plain_methods(
     real_data, path: str, sensor: str
 ) -> None:
     raw = read_table(real_data / path).data[:, :3]
-    rms = {}
-    for method in ("default", "ils", "li-griffiths", "minmax"):
+    default = fit_tumble(raw, sensor, 1.0, "normalised")
+    held = raw[default.rows["validation"]]  # the same samples for every method: still ones
+    rms = {"default": default.metrics["validation"]["norm_rms_pct"]}
+    for method in ("ils", "li-griffiths", "minmax"):
         result = fit_tumble(raw, sensor, 1.0, "normalised", TumbleOptions(method=method))
-        rms[method] = result.metrics["validation"]["norm_rms_pct"]
+        norms = np.linalg.norm(result.apply(held), axis=1)
+        rms[method] = 100 * np.sqrt(np.mean((norms - 1) ** 2))
     # within 1% of the best plain method on every recording (measured: at most 0.4% worse)
     assert rms["default"] <= min(rms["ils"], rms["li-griffiths"], rms["minmax"]) * 1.01, rms

@@ -74,10 +74,20 @@ def test_stillness_detector_finds_the_holds() -> None:
 
 def test_poor_coverage_falls_back_with_a_reason() -> None:
     tumble = simulate_tumble(4000, seed=0)
-    keep = tumble.accel_field[:, 2] > 0.3  # a cap of a third of the sphere
-    result = fit_tumble(tumble.accel[keep], "accel", 1.0, "g")
+    direction = tumble.mag_field / np.linalg.norm(tumble.mag_field, axis=1, keepdims=True)
+    keep = direction[:, 2] > 0.3  # a cap of a third of the sphere
+    result = fit_tumble(tumble.mag[keep], "mag", tumble.mag_truth.reference_magnitude, "uT")
     assert result.metrics["fit"]["model"] in ("diag", "sphere")
     assert any("coverage" in w for w in result.warnings)
+
+
+def test_few_still_orientations_fit_fewer_parameters() -> None:
+    # 14 holds, 10 or so for training; at 1% noise a hold stays within its section
+    tumble = simulate_tumble(1400, seed=3, scenario="motion", noise_fraction=0.01)
+    result, _ = fit(tumble, "accel")
+    assert result.metrics["fit"]["static_only"]
+    assert result.metrics["fit"]["model"] in ("diag", "sphere")
+    assert any("distinct still orientations" in w for w in result.warnings)
 
 
 def test_degenerate_tumbles_are_refused() -> None:

@@ -1,0 +1,44 @@
+"""What changed between two calibrations, per parameter and in what they do to the data."""
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from tumblecal.algorithms.simulate import fibonacci_sphere
+
+GYRO_TEST_RATE_DPS = 100.0  # gyro calibrations are compared on turns at this rate
+DIRECTIONS = 2000
+
+
+def diff_calibrations(first: Mapping[str, Any], second: Mapping[str, Any]) -> dict[str, Any]:
+    """Per sensor in both files: A and b differences, and how their corrected norms differ.
+
+    The norms are compared on raw values that `first` maps onto evenly spread directions at the
+    reference magnitude (and the other way round): the RMS and largest of `|y2| / |y1| - 1`.
+    """
+    result: dict[str, Any] = {"sensors": {}, "only_in_first": [], "only_in_second": []}
+    one, two = first.get("sensors", {}), second.get("sensors", {})
+    result["only_in_first"] = sorted(set(one) - set(two))
+    result["only_in_second"] = sorted(set(two) - set(one))
+    for name in sorted(set(one) & set(two)):
+        A1, b1 = np.array(one[name]["A"], float), np.array(one[name]["b"], float)
+        A2, b2 = np.array(two[name]["A"], float), np.array(two[name]["b"], float)
+        magnitude = one[name].get("reference_magnitude") or GYRO_TEST_RATE_DPS
+        corrected = magnitude * fibonacci_sphere(DIRECTIONS)
+        ratios = []
+        for (Aa, ba), (Ab, bb) in (((A1, b1), (A2, b2)), ((A2, b2), (A1, b1))):
+            raw = np.linalg.solve(Aa, (corrected - ba).T).T
+            other = raw @ Ab.T + bb
+            ratios.append(np.linalg.norm(other, axis=1) / magnitude - 1)
+        both = np.concatenate(ratios)
+        result["sensors"][name] = {
+            "unit": one[name].get("unit"),
+            "A_change": (A2 - A1).tolist(),
+            "A_change_max_relative": float(np.max(np.abs(A2 - A1)) / np.max(np.abs(A1))),
+            "b_change": (b2 - b1).tolist(),
+            "norm_difference_rms_pct": float(100 * np.sqrt(np.mean(both**2))),
+            "norm_difference_max_pct": float(100 * np.max(np.abs(both))),
+            "algorithms": [one[name]["algorithm"]["name"], two[name]["algorithm"]["name"]],
+        }
+    return result

@@ -1,0 +1,131 @@
+"""The calibration file in other tools' shapes: a C header, the BNO055's own profile, ROS YAML.
+
+References
+----------
+.. [1] Bosch BST-BNO055-DS000, section 3.6.4: the calibration profile, registers 0x55-0x6A
+   (offsets the chip subtracts, int16 little-endian; accel and mag radius).
+.. [2] imu_calib (D. Koch): `corrected = SM * raw - bias`, saved as YAML `SM` (9) and `bias` (3).
+"""
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.simulate import BNO055_COUNTS
+
+STANDARD_GRAVITY = 9.80665
+PROFILE_FIRST_REGISTER = 0x55
+PROFILE_FIELDS = (  # register order [1]
+    ("acc_offset", "accel", 3),
+    ("mag_offset", "mag", 3),
+    ("gyr_offset", "gyro", 3),
+    ("acc_radius", "accel", 1),
+    ("mag_radius", "mag", 1),
+)
+
+
+def _sensor(calibration: Mapping[str, Any], name: str) -> tuple[np.ndarray, np.ndarray]:
+    sensors = calibration.get("sensors", {})
+    if name not in sensors:
+        raise CalibrationError(f"the calibration has no {name} sensor; replay a session with it")
+    return np.array(sensors[name]["A"], dtype=float), np.array(sensors[name]["b"], dtype=float)
+
+
+def _floats(values: np.ndarray) -> str:
+    return ", ".join(f"{v:.9g}f" for v in np.ravel(values))
+
+
+def c_header(calibration: Mapping[str, Any]) -> str:
+    """`static const float` arrays for each sensor, with the model in a comment."""
+    lines = [
+        f"/* tumblecal calibration: session {calibration['session']}, revision "
+        f"{calibration['revision']}, created {calibration['created_utc']}",
+        " * model: corrected = A * raw + b, i.e. out[i] = b[i] + sum_j A[i][j] * raw[j]",
+        " * raw in sensor counts; corrected in g (accel), uT (mag), dps (gyro) */",
+        "#ifndef TUMBLECAL_CALIBRATION_H",
+        "#define TUMBLECAL_CALIBRATION_H",
+        "",
+    ]
+    for name, sensor in calibration["sensors"].items():
+        A, b = _sensor(calibration, name)
+        rows = ", ".join("{" + _floats(row) + "}" for row in A)
+        lines += [
+            f"/* {name}: {sensor['algorithm']['name']}, raw {sensor['raw_unit']} -> "
+            f"{sensor['unit']} */",
+            f"static const float tumblecal_{name}_A[3][3] = {{{rows}}};",
+            f"static const float tumblecal_{name}_b[3] = {{{_floats(b)}}};",
+            "",
+        ]
+    lines.append("#endif /* TUMBLECAL_CALIBRATION_H */")
+    return "\n".join(lines) + "\n"
+
+
+def bno055_profile(calibration: Mapping[str, Any]) -> dict[str, Any]:
+    """The 22 profile bytes of registers 0x55-0x6A [1], computed from the fit.
+
+    Offsets are the raw values that correct to zero (`-inv(A) b`), and radii the fitted field
+    radius, converted from the session's counts to the chip's LSB (1 mg, 1/16 uT, 1/16 dps).
+    """
+    counts = {**BNO055_COUNTS, **calibration.get("device", {}).get("counts_per_unit", {})}
+    values: dict[str, list[int]] = {}
+    for field, name, size in PROFILE_FIELDS:
+        A, b = _sensor(calibration, name)
+        to_lsb = BNO055_COUNTS[name] / counts[name]
+        if size == 3:
+            raw = -np.linalg.solve(A, b) * to_lsb
+        else:
+            reference = calibration["sensors"][name]["reference_magnitude"]
+            scale = float(np.exp(np.mean(np.log(np.abs(np.linalg.eigvals(A))))))
+            raw = np.array([reference / scale * to_lsb])
+        values[field] = [int(v) for v in np.clip(np.round(raw), -32768, 32767)]
+    data = b"".join(
+        int(v).to_bytes(2, "little", signed=True)
+        for field, _, _ in PROFILE_FIELDS
+        for v in values[field]
+    )
+    return {
+        "format": "tumblecal-bno055-profile",
+        "format_version": 1,
+        "session": calibration["session"],
+        "revision": calibration["revision"],
+        "registers": {"first": "0x55", "last": "0x6A", "count": len(data)},
+        "bytes": list(data),
+        "hex": data.hex(" ").upper(),
+        "fields": values,
+        "units": {
+            "acc": "1 mg per LSB (UNIT_SEL bit 0 = 1)",
+            "mag": "1/16 uT per LSB",
+            "gyr": "1/16 dps per LSB",
+            "radius": "LSB of the same unit",
+        },
+        "write": "write in CONFIG mode (OPR_MODE 0); each value takes effect when its last byte "
+        "is written",
+        "note": "the chip applies offsets and radii only: the fit's scale and cross-axis terms "
+        "are not part of the profile",
+    }
+
+
+def ros_yaml(calibration: Mapping[str, Any]) -> str:
+    """imu_calib's accelerometer file [2]: `corrected = SM * raw - bias`, both in m/s^2.
+
+    ROS drivers publish m/s^2, so SM and bias act on the nominally scaled reading
+    `raw_mps2 = counts / counts_per_g * g0`: SM = counts_per_g * A, bias = -g0 * b.
+    """
+    A, b = _sensor(calibration, "accel")
+    counts_per_g = {**BNO055_COUNTS, **calibration.get("device", {}).get("counts_per_unit", {})}
+    SM = counts_per_g["accel"] * A
+    bias = -STANDARD_GRAVITY * b
+    return "\n".join(
+        [
+            f"# tumblecal calibration: session {calibration['session']}, revision "
+            f"{calibration['revision']}",
+            "# imu_calib model: corrected = SM * raw - bias, raw and corrected in m/s^2",
+            f"# (tumblecal's corrected = A @ counts + b with SM = {counts_per_g['accel']:g} A, "
+            f"bias = -{STANDARD_GRAVITY} b)",
+            "SM: [" + ", ".join(f"{v:.9g}" for v in SM.ravel()) + "]",
+            "bias: [" + ", ".join(f"{v:.9g}" for v in bias) + "]",
+            "",
+        ]
+    )

@@ -1,0 +1,173 @@
+"""Re-fit every step of a session from its raw data, as a new revision, and combine the result.
+
+A replay reads only the session's raw files and manifest, so the same session replays to the
+same numbers anywhere; each replay adds a revision and never touches the earlier ones.
+"""
+
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+from tumblecal.algorithms.result import Calibration, jsonable
+from tumblecal.algorithms.session import (
+    FORMAT_VERSION,
+    STEPS,
+    Session,
+    iso_utc,
+    tool_version,
+    utc_now,
+)
+from tumblecal.algorithms.steps import (
+    RESIDUAL_COLUMNS,
+    StepFit,
+    StepOptions,
+    combine_gyro,
+    fit_step,
+    gyro_bias_counts,
+)
+
+CALIBRATION_FORMAT = "tumblecal-calibration"
+FIT_FORMAT = "tumblecal-fit"
+# which step's fit a sensor's calibration comes from, best first
+CALIBRATION_SOURCES = {"accel": ("tumble", "six-position"), "mag": ("tumble", "minmax")}
+
+
+@dataclass(frozen=True, eq=False)
+class Replay:
+    """What a replay produced: the revision, the fits by step, the calibration file and notes."""
+
+    revision: str
+    fits: dict[str, StepFit]
+    calibration: dict[str, Any]
+    notes: tuple[str, ...]
+
+
+def session_options(session: Session, step: str, base: StepOptions) -> StepOptions:
+    """`base`, with the device's sensitivities and the step's recorded options over it."""
+    device = session.device
+    changes: dict[str, Any] = {}
+    if "counts_per_unit" in device:
+        changes["counts_per_unit"] = {**base.counts_per_unit, **device["counts_per_unit"]}
+    if "reference" in device:
+        changes["reference"] = {**device["reference"], **base.reference}
+    known = {f.name for f in fields(StepOptions)}
+    recorded = session.steps[step].get("options", {})
+    changes.update({k: v for k, v in recorded.items() if k in known and k not in changes})
+    if "counts_per_unit" in recorded:
+        changes["counts_per_unit"] = {
+            **changes.get("counts_per_unit", base.counts_per_unit),
+            **recorded["counts_per_unit"],
+        }
+    if "reference" in recorded:
+        changes["reference"] = {**changes.get("reference", base.reference), **recorded["reference"]}
+    return replace(base, **changes)
+
+
+def fit_session(session: Session, base: StepOptions) -> tuple[dict[str, StepFit], list[str]]:
+    """Fit every recorded step in the lab's order; a step that fails names itself."""
+    fits: dict[str, StepFit] = {}
+    notes: list[str] = []
+    for step in STEPS:
+        if step not in session.steps or (step == "tumble-validation" and "tumble" in session.steps):
+            continue
+        table = session.read_raw(step)
+        notes += list(table.notes)
+        if session.steps[step].get("status") != "complete":
+            notes.append(
+                f"{step}: the capture was interrupted; fitted the {len(table.data)} rows it holds"
+            )
+        options = session_options(session, step, base)
+        if step in ("gyro-drift", "gyro-scale"):
+            options = replace(options, gyro_bias_counts=gyro_bias_counts(fits.get("gyro-bias")))
+        validation = None
+        if step == "tumble" and "tumble-validation" in session.steps:
+            validation = session.read_raw("tumble-validation")
+            notes += list(validation.notes)
+        try:
+            fits[step] = fit_step(step, table, options, validation)
+        except ValueError as error:
+            raise type(error)(f"{step}: {error}") from None
+    return fits, notes
+
+
+def fit_document(session: Session, step: StepFit, method: str, created: str) -> dict[str, Any]:
+    record = session.steps[step.step]
+    return jsonable(
+        {
+            "format": FIT_FORMAT,
+            "format_version": FORMAT_VERSION,
+            "step": step.step,
+            "session": session.id,
+            "created_utc": created,
+            "tool_version": tool_version(),
+            "method": method,
+            "raw": {
+                "file": record["raw"],
+                "sha256": record.get("sha256"),
+                "status": record.get("status"),
+                "samples": record.get("samples"),
+            },
+            "sensors": {name: c.to_dict() for name, c in step.calibrations.items()},
+            "cross_checks": step.cross_checks,
+        }
+    )
+
+
+def calibration_document(
+    session: Session, fits: dict[str, StepFit], revision: str, created: str
+) -> dict[str, Any]:
+    """The calibration file: the best fit of each sensor, and where it came from."""
+    sensors: dict[str, Any] = {}
+    for sensor, sources in CALIBRATION_SOURCES.items():
+        for step in sources:
+            if step in fits and sensor in fits[step].calibrations:
+                sensors[sensor] = {
+                    **fits[step].calibrations[sensor].to_dict(),
+                    "source": {"step": step, "revision": revision},
+                }
+                break
+
+    def gyro_of(step: str) -> Calibration | None:
+        return fits[step].calibrations.get("gyro") if step in fits else None
+
+    gyro = combine_gyro(gyro_of("gyro-bias"), gyro_of("gyro-scale"))
+    if gyro is not None:
+        steps = [s for s in ("gyro-bias", "gyro-scale") if s in fits]
+        sensors["gyro"] = {
+            **gyro.to_dict(),
+            "source": {"step": "+".join(steps), "revision": revision},
+        }
+    return jsonable(
+        {
+            "format": CALIBRATION_FORMAT,
+            "format_version": FORMAT_VERSION,
+            "created_utc": created,
+            "tool_version": tool_version(),
+            "session": session.id,
+            "revision": revision,
+            "device": session.device,
+            "sensors": sensors,
+            "cross_checks": fits["tumble"].cross_checks if "tumble" in fits else {},
+        }
+    )
+
+
+def replay_session(session: Session, options: StepOptions | None = None) -> Replay:
+    """Fit every step, write the fits as a new revision, and rewrite calibration.json."""
+    base = options or StepOptions()
+    fits, notes = fit_session(session, base)
+    if not fits:
+        raise ValueError(f"{session.path}: no recorded steps to fit; capture or import one first")
+    created = iso_utc(utc_now())
+    documents = {
+        step: fit_document(session, fit, base.method, created) for step, fit in fits.items()
+    }
+    residuals = {
+        f"{step}-{name}": (RESIDUAL_COLUMNS, rows)
+        for step, fit in fits.items()
+        for name, rows in fit.residuals.items()
+        if rows
+    }
+    revision = session.write_revision(documents, residuals)
+    calibration = calibration_document(session, fits, revision, created)
+    session.write_calibration(calibration)
+    return Replay(revision=revision, fits=fits, calibration=calibration, notes=tuple(notes))

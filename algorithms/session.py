@@ -1,0 +1,553 @@
+"""Session directories: the one home of session file I/O (format version 1).
+
+    <sessions dir>/<id>/
+      session.json                 the manifest (written atomically)
+      raw/<step>.csv               samples, appended and flushed as they arrive
+      fits/<NNNN>/<step>.json      fit revisions 0001, 0002, ...: never overwritten
+      fits/<NNNN>/residuals/<step>-train.csv, <step>-validation.csv
+      calibration.json             the newest combined calibration (written atomically)
+
+A process killed mid-capture leaves the step `incomplete` with every flushed row intact; a step
+that completes records the sha256 of its raw file, checked on every read. Nothing here unpickles.
+"""
+
+import hashlib
+import io
+import json
+import os
+import re
+import secrets
+import time
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from importlib import metadata
+from pathlib import Path
+from types import TracebackType
+from typing import Any, Self
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.tables import format_rows
+
+SESSION_FORMAT = "tumblecal-session"
+FORMAT_VERSION = 1
+MAX_MANIFEST_BYTES = 1024 * 1024
+STEPS = (
+    "ellipse2d",
+    "six-position",
+    "minmax",
+    "gyro-bias",
+    "gyro-drift",
+    "gyro-scale",
+    "tumble",
+    "tumble-validation",
+)
+RAW_COLUMNS = ("t_s", "ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
+SIDE_CODES = ("+x", "-x", "+y", "-y", "+z", "-z")  # the six-position `side` column: 1..6, 0 moving
+FSYNC_INTERVAL_S = 1.0
+_LABEL = r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}"
+_SESSION_ID = re.compile(r"\d{8}T\d{6}Z(-" + _LABEL + r")?")
+_REVISION = re.compile(r"\d{4}")
+
+
+class SessionError(CalibrationError):
+    """A session that cannot be read or written as asked."""
+
+
+class UnsafeSessionIdError(SessionError):
+    """A session id or label with characters that could leave the sessions directory."""
+
+
+class ManifestError(SessionError):
+    """A session.json that is not a valid manifest."""
+
+
+class FormatVersionError(ManifestError):
+    """A file written by a newer tumblecal."""
+
+
+class UnknownStepError(SessionError):
+    """A step name tumblecal does not know."""
+
+
+class RawFileError(SessionError):
+    """A raw file with a row that is not data."""
+
+
+class HashMismatchError(SessionError):
+    """A completed raw file that changed after capture."""
+
+
+def tool_version() -> str:
+    try:
+        return metadata.version("tumblecal")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def utc_now() -> datetime:
+    return datetime.now(UTC)
+
+
+def iso_utc(moment: datetime) -> str:
+    return moment.astimezone(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def new_session_id(label: str = "", now: datetime | None = None) -> str:
+    """`20261213T101500Z-label`: UTC time, then a label of safe characters."""
+    stamp = (now or utc_now()).astimezone(UTC).strftime("%Y%m%dT%H%M%SZ")
+    if label and not re.fullmatch(_LABEL, label):
+        raise UnsafeSessionIdError(
+            f"label {label!r} is not allowed: use up to 64 letters, digits, '.', '_' or '-', "
+            "starting with a letter or digit"
+        )
+    return f"{stamp}-{label}" if label else stamp
+
+
+def check_session_id(session_id: str) -> str:
+    """Return the id if it is safe (UTC stamp plus optional label), else raise."""
+    if not _SESSION_ID.fullmatch(session_id):
+        raise UnsafeSessionIdError(
+            f"{session_id!r} is not a session id: ids look like 20261213T101500Z-label (letters, "
+            "digits, '.', '_' and '-' only)"
+        )
+    return session_id
+
+
+def check_step(step: str) -> str:
+    if step not in STEPS:
+        raise UnknownStepError(f"unknown step {step!r}: use one of {', '.join(STEPS)}")
+    return step
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write via a temporary file, fsync, rename and fsync the folder: all or nothing."""
+    temporary = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
+    with open(temporary, "w", encoding="utf-8") as handle:
+        handle.write(text)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(temporary, path)
+    _fsync_dir(path.parent)
+
+
+def _fsync_dir(folder: Path) -> None:
+    descriptor = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(descriptor)
+    finally:
+        os.close(descriptor)
+
+
+def _json_text(data: Any) -> str:
+    return json.dumps(data, indent=2, allow_nan=False) + "\n"
+
+
+def read_json_file(path: Path, what: str, max_bytes: int = MAX_MANIFEST_BYTES) -> dict[str, Any]:
+    """A JSON object from `path`, refusing oversized or malformed files with a clear message."""
+    try:
+        size = path.stat().st_size
+    except FileNotFoundError:
+        raise ManifestError(f"{path}: no {what} here; is this a tumblecal session?") from None
+    if size > max_bytes:
+        raise ManifestError(
+            f"{path}: {size} bytes is too large for a {what} (at most {max_bytes}); "
+            "it is not one tumblecal wrote"
+        )
+    try:
+        data = json.loads(path.read_bytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ManifestError(f"{path}: not valid JSON ({error}); restore it from a copy") from None
+    if not isinstance(data, dict):
+        raise ManifestError(f"{path}: a {what} must be a JSON object")
+    return data
+
+
+def check_format(data: Mapping[str, Any], expected: str, path: Path) -> int:
+    """The file's format version, or raise if it is another format or a newer version."""
+    if data.get("format") != expected:
+        raise ManifestError(f"{path}: format is {data.get('format')!r}, not {expected!r}")
+    version = data.get("format_version")
+    if not isinstance(version, int) or version < 0:
+        raise ManifestError(f"{path}: format_version must be a whole number, got {version!r}")
+    if version > FORMAT_VERSION:
+        raise FormatVersionError(
+            f"{path}: {expected} format version {version} is newer than this tumblecal reads "
+            f"(version {FORMAT_VERSION}); upgrade tumblecal"
+        )
+    return version
+
+
+def _migrate_from_0(manifest: dict[str, Any]) -> dict[str, Any]:
+    """Version 0 (pre-release builds) listed each step as a bare raw path, with no status."""
+    steps = {}
+    for step, raw in manifest.get("steps", {}).items():
+        steps[step] = (
+            {"raw": raw, "status": "incomplete", "units": {}} if isinstance(raw, str) else raw
+        )
+    return {**manifest, "steps": steps, "format_version": 1, "migrated_from": 0}
+
+
+MIGRATIONS = {0: _migrate_from_0}  # version -> function giving the next version, in memory
+
+
+@dataclass(frozen=True, eq=False)
+class RawTable:
+    """A step's raw samples: column names, rows (n, k), and what was dropped on reading."""
+
+    columns: tuple[str, ...]
+    data: NDArray[np.float64]
+    notes: tuple[str, ...] = ()
+
+    def has(self, *names: str) -> bool:
+        return all(name in self.columns for name in names)
+
+    def get(self, *names: str) -> NDArray[np.float64]:
+        """Columns by name, (n, len(names))."""
+        missing = [name for name in names if name not in self.columns]
+        if missing:
+            raise RawFileError(f"the raw file has no column {', '.join(missing)}")
+        return self.data[:, [self.columns.index(name) for name in names]]
+
+
+class Session:
+    """One session directory: its manifest, raw files, fit revisions and calibration."""
+
+    def __init__(self, path: Path, manifest: dict[str, Any]) -> None:
+        self.path = path
+        self.manifest = manifest
+
+    @property
+    def id(self) -> str:
+        return str(self.manifest["id"])
+
+    @property
+    def steps(self) -> dict[str, dict[str, Any]]:
+        return self.manifest["steps"]
+
+    @property
+    def device(self) -> dict[str, Any]:
+        return self.manifest.get("device", {})
+
+    @classmethod
+    def create(
+        cls,
+        sessions_dir: Path,
+        label: str = "",
+        device: Mapping[str, Any] | None = None,
+        notes: str = "",
+        now: datetime | None = None,
+    ) -> Self:
+        """Make a new, empty session directory under `sessions_dir`."""
+        moment = now or utc_now()
+        session_id = new_session_id(label, moment)
+        path = Path(sessions_dir) / session_id
+        try:
+            (path / "raw").mkdir(parents=True, exist_ok=False)
+        except FileExistsError:
+            raise SessionError(f"{path} already exists: choose another label") from None
+        manifest = {
+            "format": SESSION_FORMAT,
+            "format_version": FORMAT_VERSION,
+            "id": session_id,
+            "created_utc": iso_utc(moment),
+            "tool_version": tool_version(),
+            "device": dict(device or {}),
+            "steps": {},
+            "notes": notes,
+        }
+        session = cls(path, manifest)
+        session.save_manifest()
+        return session
+
+    @classmethod
+    def open(cls, path: Path) -> Self:
+        """Read and check a session's manifest, migrating older versions in memory."""
+        path = Path(path)
+        check_session_id(path.name)
+        manifest = read_json_file(path / "session.json", "session manifest")
+        version = check_format(manifest, SESSION_FORMAT, path / "session.json")
+        while version < FORMAT_VERSION:
+            manifest = MIGRATIONS[version](manifest)
+            version = manifest["format_version"]
+        check_session_id(str(manifest.get("id", "")))
+        steps = manifest.get("steps")
+        if not isinstance(steps, dict):
+            raise ManifestError(f"{path / 'session.json'}: 'steps' must be an object")
+        session = cls(path, manifest)
+        for step, record in steps.items():
+            check_step(step)
+            if not isinstance(record, dict) or not isinstance(record.get("raw"), str):
+                raise ManifestError(f"{path / 'session.json'}: step {step!r} has no raw path")
+            session.raw_path(step)  # refuses paths that leave the session
+        return session
+
+    def save_manifest(self) -> None:
+        atomic_write_text(self.path / "session.json", _json_text(self.manifest))
+
+    def raw_path(self, step: str) -> Path:
+        """The step's raw file, refusing a manifest that points outside the session."""
+        relative = self.steps[step]["raw"]
+        candidate = Path(relative)
+        if candidate.is_absolute() or ".." in candidate.parts or candidate.parts[:1] != ("raw",):
+            raise ManifestError(
+                f"{self.path / 'session.json'}: step {step!r} points to {relative!r}, outside "
+                "the session's raw/ folder; a manifest may only name raw/<file>"
+            )
+        resolved = (self.path / candidate).resolve()
+        if not resolved.is_relative_to((self.path / "raw").resolve()):
+            raise ManifestError(f"{self.path}: raw file of {step!r} leads outside the session")
+        return self.path / candidate
+
+    def begin_step(
+        self,
+        step: str,
+        columns: Sequence[str],
+        rate_hz: float | None,
+        units: Mapping[str, str],
+        options: Mapping[str, Any] | None = None,
+    ) -> "RawWriter":
+        """Start recording a step: the manifest marks it incomplete until the writer completes."""
+        check_step(step)
+        if step in self.steps:
+            raise SessionError(
+                f"step {step!r} already holds data in {self.path}: record it in a new session"
+            )
+        self.steps[step] = {
+            "raw": f"raw/{step}.csv",
+            "columns": list(columns),
+            "rate_hz": rate_hz,
+            "units": dict(units),
+            "status": "incomplete",
+            "samples": 0,
+            "sha256": None,
+            "options": dict(options or {}),
+        }
+        self.save_manifest()
+        return RawWriter(self, step, tuple(columns))
+
+    def read_raw(self, step: str) -> RawTable:
+        """A step's rows; a completed step's hash is checked, a malformed row names its line.
+
+        The last line of an incomplete step may be cut short by a crash: it is dropped, and said.
+        """
+        check_step(step)
+        if step not in self.steps:
+            raise SessionError(f"{self.path}: no {step!r} step recorded")
+        record = self.steps[step]
+        path = self.raw_path(step)
+        try:
+            content = path.read_bytes()
+        except FileNotFoundError:
+            raise SessionError(f"{path}: the raw file is missing") from None
+        if record.get("status") == "complete" and record.get("sha256"):
+            digest = hashlib.sha256(content).hexdigest()
+            if digest != record["sha256"]:
+                raise HashMismatchError(
+                    f"{path}: sha256 {digest[:12]}... does not match the manifest's "
+                    f"{record['sha256'][:12]}...: the file changed after capture; restore it"
+                )
+        text = content.decode("utf-8", errors="replace")
+        header, _, body = text.partition("\n")
+        columns = tuple(name.strip() for name in header.split(","))
+        notes: list[str] = []
+        if body and not body.endswith("\n"):
+            if record.get("status") == "complete":
+                raise RawFileError(f"{path}: the last line is cut short; restore the file")
+            cut = body.count("\n") + 2
+            notes.append(f"{path.name}: line {cut} was cut short by an interrupted capture")
+            body = body[: body.rfind("\n") + 1]
+        return RawTable(
+            columns=columns, data=_parse_rows(body, len(columns), path), notes=tuple(notes)
+        )
+
+    def raw_rows(self, step: str) -> int:
+        """Rows in a step's raw file as it is on disk (the manifest's count may be stale)."""
+        with open(self.raw_path(step), "rb") as handle:
+            return max(
+                0, sum(chunk.count(b"\n") for chunk in iter(lambda: handle.read(1 << 20), b"")) - 1
+            )
+
+    def verify(self) -> list[str]:
+        """Every problem of structure and hashes, as messages (empty when all is well)."""
+        problems = []
+        for step in self.steps:
+            try:
+                table = self.read_raw(step)
+            except SessionError as error:
+                problems.append(str(error))
+                continue
+            record = self.steps[step]
+            if record.get("status") == "complete" and record.get("samples") != len(table.data):
+                problems.append(
+                    f"{step}: the manifest says {record.get('samples')} samples, the file holds "
+                    f"{len(table.data)}"
+                )
+            problems += list(table.notes)
+        for revision in self.revisions():
+            for fit_file in sorted((self.path / "fits" / revision).glob("*.json")):
+                try:
+                    check_format(read_json_file(fit_file, "fit"), "tumblecal-fit", fit_file)
+                except SessionError as error:
+                    problems.append(str(error))
+        return problems
+
+    def revisions(self) -> list[str]:
+        folder = self.path / "fits"
+        if not folder.is_dir():
+            return []
+        return sorted(
+            p.name for p in folder.iterdir() if p.is_dir() and _REVISION.fullmatch(p.name)
+        )
+
+    def write_revision(
+        self,
+        fits: Mapping[str, Mapping[str, Any]],
+        residuals: Mapping[str, tuple[Sequence[str], NDArray[np.float64] | list[list[Any]]]],
+    ) -> str:
+        """Add fit revision NNNN (all of it or none): fits by step, residual tables by name."""
+        fits_dir = self.path / "fits"
+        fits_dir.mkdir(exist_ok=True)
+        staging = fits_dir / f".incoming-{secrets.token_hex(4)}"
+        (staging / "residuals").mkdir(parents=True)
+        for step, fit in fits.items():
+            atomic_write_text(staging / f"{check_step(step)}.json", _json_text(fit))
+        for name, (columns, rows) in residuals.items():
+            atomic_write_text(staging / "residuals" / f"{name}.csv", _csv_text(columns, rows))
+        while True:
+            existing = self.revisions()
+            revision = f"{int(existing[-1]) + 1 if existing else 1:04d}"
+            try:
+                os.rename(staging, fits_dir / revision)  # never onto an existing revision
+            except OSError:
+                if (fits_dir / revision).exists():
+                    continue
+                raise
+            _fsync_dir(fits_dir)
+            return revision
+
+    def read_fit(self, revision: str, step: str) -> dict[str, Any]:
+        path = self.path / "fits" / revision / f"{check_step(step)}.json"
+        data = read_json_file(path, "fit", max_bytes=64 * MAX_MANIFEST_BYTES)
+        check_format(data, "tumblecal-fit", path)
+        return data
+
+    def write_calibration(self, calibration: Mapping[str, Any]) -> None:
+        atomic_write_text(self.path / "calibration.json", _json_text(calibration))
+
+    def read_calibration(self) -> dict[str, Any]:
+        return read_calibration_file(self.path / "calibration.json")
+
+
+def read_calibration_file(path: Path) -> dict[str, Any]:
+    data = read_json_file(Path(path), "calibration file", max_bytes=16 * MAX_MANIFEST_BYTES)
+    check_format(data, "tumblecal-calibration", Path(path))
+    return data
+
+
+def _csv_text(columns: Sequence[str], rows: NDArray[np.float64] | list[list[Any]]) -> str:
+    if isinstance(rows, np.ndarray):
+        return ",".join(columns) + "\n" + format_rows(rows)
+    return ",".join(columns) + "\n" + "".join(",".join(map(str, row)) + "\n" for row in rows)
+
+
+def _parse_rows(body: str, width: int, path: Path) -> NDArray[np.float64]:
+    """Rows of numbers; a row that is not (a partial line, an edit) names its line."""
+    if not body.strip():
+        return np.zeros((0, width))
+    try:
+        data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2, dtype=np.float64)
+    except ValueError:
+        data = None
+    if data is not None and data.shape[1] == width and np.isfinite(data).all():
+        return data
+    for number, line in enumerate(body.splitlines(), start=2):
+        values = line.split(",")
+        try:
+            parsed = [float(v) for v in values]
+        except ValueError:
+            parsed = []
+        if len(values) != width or len(parsed) != width or not np.isfinite(parsed).all():
+            raise RawFileError(
+                f"{path}:{number}: not a row of {width} numbers ({line[:40]!r}); repair or "
+                f"remove that line (the {number - 2} rows before it are intact)"
+            )
+    raise RawFileError(f"{path}: could not be read as rows of {width} numbers")
+
+
+class RawWriter:
+    """Appends a step's samples to its raw file, flushed as they arrive.
+
+    Every `append` reaches the operating system before it returns, so a killed process loses
+    nothing written; an fsync at most every FSYNC_INTERVAL_S also covers a power cut.
+    """
+
+    def __init__(self, session: Session, step: str, columns: tuple[str, ...]) -> None:
+        self.session = session
+        self.step = step
+        self.columns = columns
+        self.samples = 0
+        self._digest = hashlib.sha256()
+        self._handle = open(session.raw_path(step), "xb")  # noqa: SIM115 - closed by close()
+        self._last_sync = time.monotonic()
+        self._write((",".join(columns) + "\n").encode())
+
+    def _write(self, data: bytes) -> None:
+        self._handle.write(data)
+        self._handle.flush()
+        self._digest.update(data)
+        if time.monotonic() - self._last_sync >= FSYNC_INTERVAL_S:
+            os.fsync(self._handle.fileno())
+            self._last_sync = time.monotonic()
+
+    def append(self, row: ArrayLike) -> None:
+        """One sample: a row of len(columns) numbers."""
+        self.append_block(np.asarray(row, dtype=np.float64)[None, :])
+
+    def append_block(self, rows: ArrayLike) -> None:
+        """A block of samples (n, len(columns))."""
+        block = np.asarray(rows, dtype=np.float64)
+        if block.ndim != 2 or block.shape[1] != len(self.columns):
+            raise SessionError(
+                f"{self.step}: rows need {len(self.columns)} values ({','.join(self.columns)}), "
+                f"got shape {block.shape}"
+            )
+        self._write(format_rows(block).encode())
+        self.samples += len(block)
+
+    def close(self, complete: bool = True) -> None:
+        """Finish the step: sync the file, record its count and, if complete, its sha256."""
+        if self._handle.closed:
+            return
+        os.fsync(self._handle.fileno())
+        self._handle.close()
+        record = self.session.steps[self.step]
+        record["samples"] = self.samples
+        if complete:
+            record["status"] = "complete"
+            record["sha256"] = self._digest.hexdigest()
+        self.session.save_manifest()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        error: BaseException | None,
+        trace: TracebackType | None,
+    ) -> None:
+        self.close(complete=kind is None)
+
+
+def find_sessions(sessions_dir: Path) -> Iterator[Path]:
+    """Session directories under `sessions_dir` (by their safe ids), oldest first."""
+    folder = Path(sessions_dir)
+    if not folder.is_dir():
+        return
+    for path in sorted(folder.iterdir()):
+        if path.is_dir() and _SESSION_ID.fullmatch(path.name) and (path / "session.json").exists():
+            yield path

@@ -1,0 +1,268 @@
+"""Each lab step as one fit over a raw table in the session layout.
+
+The layouts (columns of `raw/<step>.csv`):
+
+    ellipse2d           x, y
+    six-position        t_s, ax, ay, az, side    side 1..6 = +x -x +y -y +z -z, 0 moving
+                        or axis, reading, expected (the course's one-axis holds, axis 0..2)
+    minmax              mx, my, mz
+    gyro-bias           gx[, gy, gz]
+    gyro-drift          t_s, gx, gy, gz
+    gyro-scale          t_s, gx, gy, gz, turn    turn 1, 2, 3: one known-angle turn each
+    tumble              t_s, ax, ay, az and/or mx, my, mz   (gx, gy, gz ride along unused)
+
+`fit_step` is what `tumblecal fit` and `tumblecal replay` both run, so a session replays exactly
+as its steps were fitted from files.
+"""
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tumblecal.algorithms.ellipse2d import fit_ellipse_iterated, fit_ellipse_lab
+from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.gyro import gyro_bias, gyro_drift, gyro_scale
+from tumblecal.algorithms.metrics import dip_summary
+from tumblecal.algorithms.result import Calibration
+from tumblecal.algorithms.session import SIDE_CODES, RawTable
+from tumblecal.algorithms.simulate import BNO055_COUNTS
+from tumblecal.algorithms.six_position import fit_accel_axes, fit_accel_six_sides, fit_minmax
+from tumblecal.algorithms.stillness import rate_from_times
+from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
+
+SENSOR_COLUMNS = {
+    "accel": ("ax", "ay", "az"),
+    "mag": ("mx", "my", "mz"),
+    "gyro": ("gx", "gy", "gz"),
+}
+UNITS = {"accel": "g", "mag": "uT", "gyro": "dps"}
+RESIDUAL_COLUMNS = ("sensor", "row", "x", "y", "z", "norm", "residual")
+
+
+@dataclass(frozen=True)
+class StepOptions:
+    """Everything a step's fit may need; recorded with the fits that use it."""
+
+    method: str = "default"
+    holdout: float = 0.3
+    split_mode: str = "time"
+    seed: int = 0
+    rate_hz: float = 100.0
+    counts_per_unit: Mapping[str, float] = field(default_factory=lambda: dict(BNO055_COUNTS))
+    reference: Mapping[str, float] = field(default_factory=dict)  # field magnitude per sensor
+    sensors: tuple[str, ...] = ("accel", "mag")  # which the tumble fits, where present
+    radius: float = 1.0
+    iterated: bool = False
+    known_angle_deg: float = 180.0
+    rest_s: float = 0.5
+    gyro_bias_counts: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class StepFit:
+    """A step's calibrations by sensor, per-sample residual tables, and cross-checks."""
+
+    step: str
+    calibrations: dict[str, Calibration]
+    residuals: dict[str, list[list[Any]]] = field(default_factory=dict)  # "train", "validation"
+    cross_checks: dict[str, Any] = field(default_factory=dict)
+
+
+def reference_magnitude(sensor: str, raw: NDArray[np.float64], options: StepOptions) -> float:
+    """The field magnitude: given, 1 g, or the mag's median radius at nominal sensitivity."""
+    if sensor in options.reference:
+        return float(options.reference[sensor])
+    if sensor == "accel":
+        return 1.0
+    radius = np.median(np.linalg.norm(raw - np.median(raw, axis=0), axis=1))
+    return float(radius / options.counts_per_unit[sensor])
+
+
+def _times(table: RawTable, options: StepOptions) -> NDArray[np.float64] | None:
+    return table.get("t_s")[:, 0] if table.has("t_s") else None
+
+
+def _residual_rows(
+    sensor: str, rows: NDArray[np.intp], corrected: NDArray[np.float64], reference: float | None
+) -> list[list[Any]]:
+    norms = np.linalg.norm(corrected, axis=1)
+    residual = norms - reference if reference is not None else norms
+    padded = np.zeros((len(corrected), 3))
+    padded[:, : corrected.shape[1]] = corrected
+    return [
+        [sensor, int(r), *(f"{v:.9g}" for v in vec), f"{n:.9g}", f"{e:.9g}"]
+        for r, vec, n, e in zip(rows, padded, norms, residual, strict=True)
+    ]
+
+
+def _plain(step: str, sensor: str, calibration: Calibration, raw: NDArray[np.float64]) -> StepFit:
+    """A step fitted on every row: its residuals are all training residuals."""
+    rows = np.arange(len(raw))
+    residuals = _residual_rows(
+        sensor, rows, calibration.apply(raw), calibration.reference_magnitude
+    )
+    return StepFit(step, {sensor: calibration}, {"train": residuals})
+
+
+def fit_step(
+    step: str, table: RawTable, options: StepOptions, validation: RawTable | None = None
+) -> StepFit:
+    """Fit one step of the lab on its raw table (see the module docstring for layouts)."""
+    if step == "ellipse2d":
+        fit = fit_ellipse_iterated if options.iterated else fit_ellipse_lab
+        xy = table.get("x", "y")
+        return _plain(step, "xy", fit(xy, options.radius), xy)
+    if step == "six-position":
+        if table.has("axis", "reading", "expected"):
+            axis, reading, expected = table.get("axis", "reading", "expected").T
+            axes = [(reading[axis == a], expected[axis == a]) for a in range(3)]
+            calibration = fit_accel_axes(axes)
+            return StepFit(step, {"accel": calibration})
+        raw = table.get(*SENSOR_COLUMNS["accel"])
+        expected = None
+        if table.has("side"):
+            side = table.get("side")[:, 0].astype(int)
+            expected = np.zeros_like(raw)
+            for code, name in enumerate(SIDE_CODES, start=1):
+                expected[side == code, "xyz".index(name[1])] = 1.0 if name[0] == "+" else -1.0
+        rate = rate_from_times(_times(table, options), options.rate_hz)
+        calibration = fit_accel_six_sides(raw, expected, rate_hz=rate)
+        return _plain(step, "accel", calibration, raw)
+    if step == "minmax":
+        raw = table.get(*SENSOR_COLUMNS["mag"])
+        magnitude = options.reference.get("mag")
+        if magnitude is None:  # half the mean range at nominal sensitivity
+            magnitude = float(np.mean(np.ptp(raw, axis=0)) / 2 / options.counts_per_unit["mag"])
+        return _plain(step, "mag", fit_minmax(raw, magnitude, UNITS["mag"]), raw)
+    if step in ("gyro-bias", "gyro-drift", "gyro-scale"):
+        return _fit_gyro_step(step, table, options)
+    if step in ("tumble", "tumble-validation"):
+        return _fit_tumble_step(step, table, options, validation)
+    raise CalibrationError(f"no fit for step {step!r}")
+
+
+def _gyro_rates(table: RawTable) -> NDArray[np.float64]:
+    names = [name for name in SENSOR_COLUMNS["gyro"] if name in table.columns]
+    if not names:
+        raise CalibrationError("no gyroscope columns (gx, gy, gz) in the recording")
+    return table.get(*names)
+
+
+def _need_times(table: RawTable, options: StepOptions, step: str) -> NDArray[np.float64]:
+    times = _times(table, options)
+    if times is None:
+        raise CalibrationError(f"{step} needs timestamps: give a time column or a rate")
+    return times
+
+
+def _fit_gyro_step(step: str, table: RawTable, options: StepOptions) -> StepFit:
+    rates = _gyro_rates(table)
+    counts = options.counts_per_unit["gyro"]
+    if step == "gyro-bias":
+        calibration = gyro_bias(rates, counts)
+        return _plain(step, "gyro", calibration, rates)
+    if step == "gyro-drift":
+        calibration = gyro_drift(
+            rates, _need_times(table, options, step), counts, options.gyro_bias_counts
+        )
+        return _plain(step, "gyro", calibration, rates)
+    times = _need_times(table, options, step)
+    turn = table.get("turn")[:, 0] if table.has("turn") else np.ones(len(rates))
+    turns = [(rates[turn == k], times[turn == k]) for k in np.unique(turn[turn > 0])]
+    calibration = gyro_scale(
+        turns, options.known_angle_deg, counts, options.gyro_bias_counts, options.rest_s
+    )
+    return StepFit(step, {"gyro": calibration})
+
+
+def _fit_tumble_step(
+    step: str, table: RawTable, options: StepOptions, validation: RawTable | None
+) -> StepFit:
+    calibrations: dict[str, Calibration] = {}
+    residuals: dict[str, list[list[Any]]] = {"train": [], "validation": []}
+    corrected: dict[str, dict[str, tuple[NDArray[np.intp], NDArray[np.float64]]]] = {}
+    tumble_options = TumbleOptions(
+        method=options.method,
+        holdout=options.holdout,
+        split_mode=options.split_mode,
+        seed=options.seed,
+        rate_hz=options.rate_hz,
+    )
+    present = [s for s in options.sensors if table.has(*SENSOR_COLUMNS[s])]
+    if not present:
+        raise CalibrationError(
+            f"the {step} recording has no {' or '.join(options.sensors)} columns "
+            "(ax,ay,az / mx,my,mz)"
+        )
+    for sensor in present:
+        raw = table.get(*SENSOR_COLUMNS[sensor])
+        held = None
+        if validation is not None and validation.has(*SENSOR_COLUMNS[sensor]):
+            held = validation
+        calibration = fit_tumble(
+            raw,
+            sensor,
+            reference_magnitude(sensor, raw, options),
+            UNITS[sensor],
+            tumble_options,
+            t_s=_times(table, options),
+            validation=None if held is None else held.get(*SENSOR_COLUMNS[sensor]),
+            validation_t_s=None if held is None else _times(held, options),
+        )
+        calibrations[sensor] = calibration
+        sources = {
+            "train": raw,
+            "validation": raw if held is None else held.get(*SENSOR_COLUMNS[sensor]),
+        }
+        corrected[sensor] = {}
+        for name, rows in calibration.rows.items():
+            values = calibration.apply(sources[name][rows])
+            corrected[sensor][name] = (rows, values)
+            residuals[name] += _residual_rows(sensor, rows, values, calibration.reference_magnitude)
+    cross_checks = {}
+    if len(corrected) == 2:
+        for name in ("train", "validation"):
+            accel_rows, accel = corrected["accel"][name]
+            mag_rows, mag = corrected["mag"][name]
+            common, in_accel, in_mag = np.intersect1d(accel_rows, mag_rows, return_indices=True)
+            if len(common) >= 2:
+                cross_checks[f"dip_{name}"] = dip_summary(accel[in_accel], mag[in_mag])
+    return StepFit(step, calibrations, residuals, cross_checks)
+
+
+def combine_gyro(bias: Calibration | None, scale: Calibration | None) -> Calibration | None:
+    """One gyro calibration: A is the scale (from the turns), b = -A @ bias (from the rest)."""
+    if bias is None and scale is None:
+        return None
+    if bias is None or scale is None:
+        return bias or scale
+    A = scale.A
+    bias_counts = np.asarray(bias.details["bias_counts"], dtype=float)
+    if len(bias_counts) != A.shape[0]:
+        return scale
+    return Calibration(
+        sensor="gyro",
+        A=A,
+        b=-A @ bias_counts,
+        raw_unit=scale.raw_unit,
+        unit=scale.unit,
+        reference_magnitude=None,
+        algorithm=scale.algorithm,
+        metrics={"bias": dict(bias.metrics), "scale": dict(scale.metrics)},
+        details={"bias_counts": bias_counts.tolist(), "scale": scale.details.get("scale")},
+    )
+
+
+def gyro_bias_counts(fit: StepFit | None) -> tuple[float, ...] | None:
+    """The bias a gyro-bias fit found, for the drift and scale steps that follow it."""
+    if fit is None:
+        return None
+    values = fit.calibrations["gyro"].details["bias_counts"]
+    return tuple(float(v) for v in values) if len(values) == 3 else None
+
+
+def sensor_order(names: Sequence[str]) -> list[str]:
+    return [s for s in ("accel", "mag", "gyro", "xy") if s in names]
