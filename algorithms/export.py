@@ -34,7 +34,8 @@ def _sensor(calibration: Mapping[str, Any], name: str) -> tuple[np.ndarray, np.n
 
 
 def _floats(values: np.ndarray) -> str:
-    return ", ".join(f"{v:.9g}f" for v in np.ravel(values))
+    """C float literals: an exponent form always has the point C needs before the `f`."""
+    return ", ".join(f"{v:.9e}f" for v in np.ravel(values))
 
 
 def c_header(calibration: Mapping[str, Any]) -> str:

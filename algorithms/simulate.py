@@ -338,8 +338,8 @@ SESSION_DURATIONS_S = {  # a short bench session; `simulate session` can stretch
     "gyro-bias": 10.0,
     "gyro-drift": 60.0,
     "gyro-scale": 3 * 4.0,
-    "tumble": 30.0,
-    "tumble-validation": 15.0,
+    "tumble": 40.0,
+    "tumble-validation": 16.0,
 }
 SESSION_NOISE_FRACTION = 0.01  # a BNO055 at rest: about 1% of the field per axis
 NINE_AXES = ("t_s", "ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
@@ -440,8 +440,9 @@ def simulate_session(
         rate_hz,
         {"known_angle_deg": 180.0},
     )
-    steps["tumble"] = tumble("tumble", 1.0, 1.0)
-    steps["tumble-validation"] = tumble("tumble-validation", 1.0, 1.0)
+    # 0.4 s holds joined by 0.4 s turns: 50 orientations in the default 40 s
+    steps["tumble"] = tumble("tumble", 0.4, 0.4)
+    steps["tumble-validation"] = tumble("tumble-validation", 0.4, 0.4)
     truth = {
         "seed": seed,
         "noise_fraction": SESSION_NOISE_FRACTION,

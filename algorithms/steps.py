@@ -26,7 +26,7 @@ from tumblecal.algorithms.ellipse2d import fit_ellipse_iterated, fit_ellipse_lab
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.gyro import gyro_bias, gyro_drift, gyro_scale
 from tumblecal.algorithms.metrics import dip_summary
-from tumblecal.algorithms.result import Calibration
+from tumblecal.algorithms.result import Algorithm, Calibration
 from tumblecal.algorithms.session import SIDE_CODES, RawTable
 from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.algorithms.six_position import fit_accel_axes, fit_accel_six_sides, fit_minmax
@@ -250,7 +250,10 @@ def combine_gyro(bias: Calibration | None, scale: Calibration | None) -> Calibra
         raw_unit=scale.raw_unit,
         unit=scale.unit,
         reference_magnitude=None,
-        algorithm=scale.algorithm,
+        algorithm=Algorithm(
+            "gyro-bias+scale",
+            {"bias": bias.algorithm.to_dict(), "scale": scale.algorithm.to_dict()},
+        ),
         metrics={"bias": dict(bias.metrics), "scale": dict(scale.metrics)},
         details={"bias_counts": bias_counts.tolist(), "scale": scale.details.get("scale")},
     )

@@ -331,7 +331,7 @@ def fit_tumble(
         "fallbacks": notes,
     }
     coverage = refuse_one_sided(unit_directions(corrected_train), static_only)
-    warnings += quality_warnings(metrics, coverage, fit.converged)
+    warnings += quality_warnings(metrics, coverage, fit.converged, static_only)
     return Calibration(
         sensor=sensor,
         A=A,
@@ -352,9 +352,13 @@ def fit_tumble(
 
 
 def quality_warnings(
-    metrics: dict[str, Any], coverage: dict[str, Any], converged: bool
+    metrics: dict[str, Any], coverage: dict[str, Any], converged: bool, still: bool = False
 ) -> list[str]:
-    """A fit that ran but is poor says so with numbers."""
+    """A fit that ran but is poor says so with numbers.
+
+    Still holds are one direction each, so their gaps say nothing: they were judged by how many
+    distinct orientations they reach instead.
+    """
     warnings = []
 
     def check(key: str) -> dict[str, Any]:
@@ -371,7 +375,7 @@ def quality_warnings(
             f"validation norm RMS {validation_rms:.2f}% is well above training {train_rms:.2f}%: "
             "the fit may not hold beyond the training samples; record a fuller tumble"
         )
-    if coverage["gap_error_pct"] > POOR_GAP_ERROR_PCT:
+    if not still and coverage["gap_error_pct"] > POOR_GAP_ERROR_PCT:
         warnings.append(
             f"gap error {coverage['gap_error_pct']:.1f}% is above {POOR_GAP_ERROR_PCT}%: "
             "some directions were never visited"

@@ -9,6 +9,7 @@ import numpy as np
 from tumblecal.algorithms.simulate import SCENARIOS, distortion_left, simulate_tumble
 from tumblecal.algorithms.tables import write_table
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
+from tumblecal.tui import session_commands
 from tumblecal.tui.report import summary
 
 TUMBLE_COLUMNS = ("t_s", "ax", "ay", "az", "mx", "my", "mz")
@@ -39,6 +40,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         "--out", type=Path, required=True, help="CSV to write; truth goes beside it"
     )
     tumble.set_defaults(run=run_tumble)
+    session_commands.register_simulate(kinds)
 
 
 def run_tumble(args: argparse.Namespace) -> int:

@@ -1,0 +1,391 @@
+"""Session commands: simulate, import, replay, export, apply, sessions, check, diff."""
+
+import argparse
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tumblecal.algorithms.compare import diff_calibrations
+from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.export import bno055_profile, c_header, ros_yaml
+from tumblecal.algorithms.replay import Replay, replay_session
+from tumblecal.algorithms.result import jsonable
+from tumblecal.algorithms.session import (
+    Session,
+    SessionError,
+    atomic_write_text,
+    check_session_id,
+    find_sessions,
+    read_calibration_file,
+)
+from tumblecal.algorithms.simulate import SESSION_DURATIONS_S, simulate_session
+from tumblecal.algorithms.steps import SENSOR_COLUMNS, StepOptions
+from tumblecal.algorithms.tables import format_rows, read_table
+from tumblecal.algorithms.tumble import METHODS
+from tumblecal.tui.step_inputs import TimeSpec, load_step
+
+DEFAULT_SESSIONS_DIR = "sessions"
+BLOCK_ROWS = 50  # rows per append: what a live capture writes per message
+EXPORT_FORMATS = ("json", "c-header", "bno055-profile", "ros-yaml")
+
+
+def sessions_dir(args: argparse.Namespace) -> Path:
+    """--sessions-dir, else $TUMBLECAL_SESSIONS, else ./sessions."""
+    chosen = getattr(args, "sessions_dir", None) or os.environ.get("TUMBLECAL_SESSIONS")
+    return Path(chosen or DEFAULT_SESSIONS_DIR)
+
+
+def open_session(name: str, args: argparse.Namespace) -> Session:
+    """A session by path, or by id inside the sessions directory."""
+    candidate = Path(name)
+    if candidate.is_dir():
+        return Session.open(candidate)
+    if os.sep in name or "/" in name:
+        raise SessionError(f"{name}: no such session directory")
+    path = sessions_dir(args) / check_session_id(name)
+    if not path.is_dir():
+        raise SessionError(
+            f"no session {name} in {sessions_dir(args)}: `tumblecal sessions` lists them"
+        )
+    return Session.open(path)
+
+
+def _sessions_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--sessions-dir",
+        type=Path,
+        help="where sessions live (default $TUMBLECAL_SESSIONS or ./sessions)",
+    )
+
+
+def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
+    importer = commands.add_parser("import", help="put foreign log files into a session step")
+    importer.add_argument("files", type=Path, nargs="+", metavar="FILE")
+    importer.add_argument("--step", required=True, help="the lab step the files record")
+    importer.add_argument("--sensor", choices=("accel", "mag", "gyro"))
+    importer.add_argument("--columns", help="the sensor's columns, by number or name")
+    importer.add_argument("--rate", type=float, help="sample rate, Hz, where there is no time")
+    importer.add_argument("--time-column")
+    importer.add_argument("--time-unit", choices=("s", "ms"))
+    importer.add_argument(
+        "--units",
+        action="append",
+        default=[],
+        metavar="SENSOR=COUNTS",
+        help="counts per unit of a sensor (per g, uT or dps), e.g. gyro=1",
+    )
+    importer.add_argument("--reference", type=float, help="the field magnitude (g or uT)")
+    importer.add_argument(
+        "--into",
+        required=True,
+        metavar="SESSION",
+        help="a session (path or id), or a label for a new one",
+    )
+    _sessions_flag(importer)
+    importer.set_defaults(run=run_import)
+
+    replay = commands.add_parser("replay", help="re-fit every step of a session as a new revision")
+    replay.add_argument("session")
+    replay.add_argument("--method", choices=METHODS, default="default")
+    replay.add_argument("--json", action="store_true", help="print the calibration file")
+    _sessions_flag(replay)
+    replay.set_defaults(run=run_replay)
+
+    export = commands.add_parser("export", help="write a session's calibration for other tools")
+    export.add_argument("session")
+    export.add_argument("--format", choices=EXPORT_FORMATS, default="json")
+    export.add_argument("-o", "--output", type=Path, required=True)
+    _sessions_flag(export)
+    export.set_defaults(run=run_export)
+
+    apply = commands.add_parser("apply", help="correct a CSV with a calibration file")
+    apply.add_argument("calibration", type=Path)
+    apply.add_argument("file", type=Path)
+    apply.add_argument("--sensor", choices=("accel", "mag", "gyro"), required=True)
+    apply.add_argument("--columns", help="the sensor's three columns")
+    apply.add_argument("-o", "--output", type=Path, required=True)
+    apply.set_defaults(run=run_apply)
+
+    listing = commands.add_parser("sessions", help="list sessions with status and metrics")
+    _sessions_flag(listing)
+    listing.set_defaults(run=run_sessions)
+
+    check = commands.add_parser("check", help="verify a session's structure and hashes")
+    check.add_argument("session")
+    _sessions_flag(check)
+    check.set_defaults(run=run_check)
+
+    diff = commands.add_parser("diff", help="what changed between two calibration files")
+    diff.add_argument("first", type=Path)
+    diff.add_argument("second", type=Path)
+    diff.add_argument("--json", action="store_true")
+    diff.set_defaults(run=run_diff)
+
+
+def register_simulate(kinds: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
+    simulate = kinds.add_parser("session", help="a complete simulated session of every lab step")
+    simulate.add_argument("--seed", type=int, default=0)
+    simulate.add_argument("--label", default="simulated", help="label in the session id")
+    simulate.add_argument("--rate", type=float, default=100.0, help="sample rate, Hz (100)")
+    simulate.add_argument(
+        "--duration",
+        action="append",
+        default=[],
+        metavar="STEP=SECONDS",
+        help=f"length of a step ({', '.join(SESSION_DURATIONS_S)})",
+    )
+    _sessions_flag(simulate)
+    simulate.set_defaults(run=run_simulate_session)
+
+
+def _pairs(items: list[str], what: str) -> dict[str, float]:
+    result = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        try:
+            result[key.strip()] = float(value)
+        except ValueError:
+            raise CalibrationError(f"{what} {item!r} is not NAME=NUMBER") from None
+    return result
+
+
+def run_simulate_session(args: argparse.Namespace) -> int:
+    durations = _pairs(args.duration, "--duration")
+    unknown = set(durations) - set(SESSION_DURATIONS_S)
+    if unknown:
+        raise CalibrationError(
+            f"no step {', '.join(sorted(unknown))} has a duration: use "
+            f"{', '.join(SESSION_DURATIONS_S)}"
+        )
+    steps, truth, device = simulate_session(args.seed, durations, args.rate)
+    session = Session.create(
+        sessions_dir(args), args.label, device, notes=f"simulated by tumblecal, seed {args.seed}"
+    )
+    atomic_write_text(session.path / "truth.json", json.dumps(truth, indent=2) + "\n")
+    for step, recording in steps.items():
+        units = {name: unit_of(name) for name in recording.columns}
+        with session.begin_step(
+            step, recording.columns, recording.rate_hz, units, recording.options
+        ) as writer:
+            for start in range(0, len(recording.data), BLOCK_ROWS):
+                writer.append_block(recording.data[start : start + BLOCK_ROWS])
+    replay = replay_session(session)
+    print(f"{session.id}: {len(steps)} steps simulated, fitted as revision {replay.revision}")
+    print(f"  {session.path}  (ground truth in truth.json)")
+    return 0
+
+
+def unit_of(column: str) -> str:
+    """The raw unit of a column in the session layout, for the manifest."""
+    if column == "t_s":
+        return "s"
+    if column in ("side", "turn", "axis"):
+        return "index"
+    if column[:1] in "amg" and column[1:] in ("x", "y", "z"):
+        return "counts"
+    return "input"
+
+
+def run_import(args: argparse.Namespace) -> int:
+    time = TimeSpec(args.time_column, args.time_unit, args.rate)
+    loaded = load_step(args.step, args.files, args.sensor, args.columns, time)
+    options: dict[str, Any] = {}
+    counts = _pairs(args.units, "--units")
+    if counts:
+        options["counts_per_unit"] = counts
+    if args.reference is not None:
+        options["reference"] = {loaded.sensor: args.reference}
+    options["source_files"] = [str(path) for path in args.files]
+    target = Path(args.into)
+    if target.is_dir() or "/" in args.into or os.sep in args.into:
+        session = open_session(args.into, args)
+    else:
+        try:
+            session = open_session(args.into, args)
+        except SessionError:
+            session = Session.create(sessions_dir(args), args.into, {"driver": "import"})
+    if args.step in session.steps:
+        raise SessionError(
+            f"{session.id} already holds a {args.step} step; import into another session "
+            "(a recorded step is never rewritten)"
+        )
+    table = loaded.table
+    units = {name: unit_of(name) for name in table.columns}
+    with session.begin_step(args.step, table.columns, loaded.rate_hz, units, options) as writer:
+        writer.append_block(table.data)
+    for warning in loaded.skipped_warnings():
+        print(f"warning: {warning}")
+    print(f"imported {len(table.data)} rows into {session.id} step {args.step} ({session.path})")
+    return 0
+
+
+def describe_replay(replay: Replay) -> str:
+    lines = [f"revision {replay.revision}"]
+    for step, fit in replay.fits.items():
+        for sensor, calibration in fit.calibrations.items():
+            parts = [f"{step:<12} {sensor:<5} {calibration.algorithm.name:<22}"]
+            for name in ("train", "validation"):
+                rms = (calibration.metrics.get(name) or {}).get("norm_rms_pct")
+                if rms is not None:
+                    parts.append(f"{name} norm RMS {rms:.3f}%")
+            if calibration.warnings:
+                parts.append(f"{len(calibration.warnings)} warning(s)")
+            lines.append("  ".join(parts))
+            lines += [f"    warning: {w}" for w in calibration.warnings]
+        for name, check in fit.cross_checks.items():
+            lines.append(
+                f"{step:<12} {name}: {check['dip_mean_deg']:.2f} deg +- "
+                f"{check['dip_std_deg']:.2f} over {check['samples']} samples"
+            )
+    lines += [f"note: {note}" for note in replay.notes]
+    return "\n".join(lines)
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    session = open_session(args.session, args)
+    replay = replay_session(session, StepOptions(method=args.method))
+    if args.json:
+        print(json.dumps(replay.calibration, indent=2))
+    else:
+        print(describe_replay(replay))
+        print(f"wrote {session.path / 'calibration.json'}")
+    return 0
+
+
+def run_export(args: argparse.Namespace) -> int:
+    session = open_session(args.session, args)
+    calibration = session.read_calibration()
+    if args.format == "json":
+        text = json.dumps(calibration, indent=2) + "\n"
+    elif args.format == "c-header":
+        text = c_header(calibration)
+    elif args.format == "bno055-profile":
+        text = json.dumps(bno055_profile(calibration), indent=2) + "\n"
+    else:
+        text = ros_yaml(calibration)
+    atomic_write_text(args.output, text)
+    print(
+        f"wrote {args.format} of {session.id} revision {calibration['revision']} to {args.output}"
+    )
+    return 0
+
+
+def run_apply(args: argparse.Namespace) -> int:
+    calibration = read_calibration_file(args.calibration)
+    sensors = calibration.get("sensors", {})
+    if args.sensor not in sensors:
+        raise CalibrationError(
+            f"{args.calibration} has no {args.sensor} calibration "
+            f"(it has {', '.join(sensors) or 'none'})"
+        )
+    A = np.array(sensors[args.sensor]["A"], dtype=float)
+    b = np.array(sensors[args.sensor]["b"], dtype=float)
+    unit = sensors[args.sensor]["unit"]
+    table = read_table(args.file)
+    corrected = table.select(args.columns, args.sensor) @ A.T + b
+    names = [f"{name}_{unit}" for name in SENSOR_COLUMNS[args.sensor]] + [f"norm_{unit}"]
+    columns = [*names]
+    values = np.column_stack([corrected, np.linalg.norm(corrected, axis=1)])
+    times = table.times_s()
+    if times is not None:
+        columns.insert(0, "t_s")
+        values = np.column_stack([times, values])
+    atomic_write_text(args.output, ",".join(columns) + "\n" + format_rows(values))
+    print(
+        f"corrected {len(values)} {args.sensor} rows into {args.output} "
+        f"(corrected = A @ raw + b, in {unit})"
+    )
+    return 0
+
+
+def session_summary(path: Path) -> dict[str, Any]:
+    session = Session.open(path)
+    status = "complete"
+    for record in session.steps.values():
+        if record.get("status") != "complete":
+            status = "incomplete"
+    revisions = session.revisions()
+    newest: dict[str, Any] = {}
+    if (session.path / "calibration.json").exists():
+        for name, sensor in session.read_calibration().get("sensors", {}).items():
+            rms = (sensor.get("metrics", {}).get("validation") or {}).get("norm_rms_pct")
+            if rms is not None:
+                newest[name] = rms
+    return {
+        "id": session.id,
+        "status": status if session.steps else "empty",
+        "steps": len(session.steps),
+        "revision": revisions[-1] if revisions else None,
+        "validation_norm_rms_pct": newest,
+    }
+
+
+def run_sessions(args: argparse.Namespace) -> int:
+    folder = sessions_dir(args)
+    found = list(find_sessions(folder))
+    if not found:
+        print(f"no sessions in {folder}")
+        return 0
+    print(f"{'session':<40}{'status':<12}{'steps':>6}{'rev':>6}  validation norm RMS")
+    for path in found:
+        try:
+            info = session_summary(path)
+        except SessionError as error:
+            print(f"{path.name:<40}{'unreadable':<12}  {error}")
+            continue
+        metrics = ", ".join(f"{k} {v:.2f}%" for k, v in info["validation_norm_rms_pct"].items())
+        print(
+            f"{info['id']:<40}{info['status']:<12}{info['steps']:>6}"
+            f"{info['revision'] or '-':>6}  {metrics or '-'}"
+        )
+    return 0
+
+
+def run_check(args: argparse.Namespace) -> int:
+    session = open_session(args.session, args)
+    problems = session.verify()
+    incomplete = [s for s, r in session.steps.items() if r.get("status") != "complete"]
+    if problems:
+        raise SessionError(f"{session.id}: {len(problems)} problem(s): " + "; ".join(problems))
+    note = f", incomplete: {', '.join(incomplete)}" if incomplete else ""
+    print(
+        f"{session.id}: {len(session.steps)} steps, hashes match, "
+        f"{len(session.revisions())} revision(s){note}"
+    )
+    return 0
+
+
+def run_diff(args: argparse.Namespace) -> int:
+    first = read_calibration_file(args.first)
+    second = read_calibration_file(args.second)
+    result = diff_calibrations(first, second)
+    if args.json:
+        print(json.dumps(jsonable(result), indent=2))
+        return 0
+    print(
+        f"{args.first} (session {first['session']}, revision {first['revision']}) -> "
+        f"{args.second} (session {second['session']}, revision {second['revision']})"
+    )
+    for name, change in result["sensors"].items():
+        print(f"{name}: {change['algorithms'][0]} -> {change['algorithms'][1]}")
+        print(
+            f"  largest change in A: {100 * change['A_change_max_relative']:.3f}% of its "
+            "largest entry"
+        )
+        print(
+            "  change in b ("
+            + change["unit"]
+            + "): "
+            + ", ".join(f"{v:+.5g}" for v in change["b_change"])
+        )
+        print(
+            f"  corrected norms differ by {change['norm_difference_rms_pct']:.3f}% RMS, "
+            f"{change['norm_difference_max_pct']:.3f}% at most"
+        )
+    for side, names in (("first", result["only_in_first"]), ("second", result["only_in_second"])):
+        if names:
+            print(f"only in the {side}: {', '.join(names)}")
+    return 0

@@ -1,0 +1,151 @@
+"""Foreign log files turned into a step's raw table (the session layout of `algorithms.steps`).
+
+`tumblecal fit STEP FILES` fits the table this builds; `tumblecal import` stores it in a session;
+so a file fits the same way whether or not it went through a session first.
+"""
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.session import RawTable, check_step
+from tumblecal.algorithms.steps import SENSOR_COLUMNS
+from tumblecal.algorithms.tables import Table, read_table
+
+STEP_SENSOR = {
+    "ellipse2d": "xy",
+    "six-position": "accel",
+    "minmax": "mag",
+    "gyro-bias": "gyro",
+    "gyro-drift": "gyro",
+    "gyro-scale": "gyro",
+}
+TIME_UNITS = {"s": 1.0, "ms": 1e-3}
+
+
+@dataclass(frozen=True)
+class TimeSpec:
+    """Where a file's times come from: a named column, a given column and unit, or a rate."""
+
+    column: str | None = None
+    unit: str | None = None
+    rate_hz: float | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class StepInput:
+    """A step's raw table built from files, and the files it came from (for skipped lines)."""
+
+    step: str
+    sensor: str
+    table: RawTable
+    sources: tuple[Table, ...]
+    rate_hz: float | None
+
+    def skipped_warnings(self) -> list[str]:
+        warnings = []
+        for source in self.sources:
+            if source.skipped:
+                line, reason = source.skipped[0]
+                warnings.append(
+                    f"skipped {len(source.skipped)} line(s) of {source.source} "
+                    f"(first: line {line}, {reason})"
+                )
+        return warnings
+
+
+def step_sensor(step: str, sensor: str | None) -> str:
+    """The sensor a step records; tumbles need --sensor, other steps know theirs."""
+    check_step(step)
+    implied = STEP_SENSOR.get(step)
+    if implied is None:
+        if sensor not in ("accel", "mag"):
+            raise CalibrationError(f"{step} needs --sensor accel or --sensor mag")
+        return sensor
+    if sensor is not None and sensor != implied and implied != "xy":
+        raise CalibrationError(f"{step} records the {implied}, not the {sensor}")
+    return implied
+
+
+def file_times(table: Table, spec: TimeSpec, rows: int) -> NDArray[np.float64] | None:
+    """Seconds per row: --time-column, a t_s/t_ms column, the 4th of four unnamed columns in
+    ms (as the course logs), or --rate; None when there is nothing to go by."""
+    if spec.column:
+        return table.data[:, table.column(spec.column)] * TIME_UNITS[spec.unit or "s"]
+    named = table.times_s()
+    if named is not None:
+        return named
+    if table.data.shape[1] == 4 and table.columns is None:
+        return table.data[:, 3] * TIME_UNITS[spec.unit or "ms"]
+    if spec.rate_hz:
+        return np.arange(rows) / spec.rate_hz
+    return None
+
+
+def _with_time(
+    names: Sequence[str], values: NDArray[np.float64], times: NDArray[np.float64] | None
+) -> RawTable:
+    if times is None:
+        return RawTable(tuple(names), values)
+    return RawTable(("t_s", *names), np.column_stack([times, values]))
+
+
+def load_step(
+    step: str,
+    files: Sequence[Path],
+    sensor: str | None = None,
+    columns: str | None = None,
+    time: TimeSpec | None = None,
+) -> StepInput:
+    """Read `files` as `step` recorded them (see `algorithms.steps` for the layouts)."""
+    sensor = step_sensor(step, sensor)
+    spec = time or TimeSpec()
+    tables = tuple(read_table(path) for path in files)
+    if not tables:
+        raise CalibrationError(f"{step} needs at least one file")
+    if step == "ellipse2d":
+        table = tables[0]
+        indices = [table.column(c) for c in columns.split(",")] if columns else [0, 1]
+        return StepInput(step, sensor, RawTable(("x", "y"), table.data[:, indices]), tables, None)
+    if step == "six-position" and len(tables) == 3 and all(t.data.shape[1] == 2 for t in tables):
+        rows = [
+            np.column_stack([np.full(len(t.data), axis), t.data[:, :2]])
+            for axis, t in enumerate(tables)
+        ]
+        raw = RawTable(("axis", "reading", "expected"), np.vstack(rows))
+        return StepInput(step, sensor, raw, tables, None)
+    if step == "gyro-bias" and len(tables) in (2, 3) and all(t.data.shape[1] <= 2 for t in tables):
+        n = min(len(t.data) for t in tables)  # one file per axis, x, y, z: the course's rests
+        names = SENSOR_COLUMNS["gyro"][: len(tables)]
+        return StepInput(
+            step,
+            sensor,
+            RawTable(names, np.column_stack([t.data[:n, 0] for t in tables])),
+            tables,
+            spec.rate_hz,
+        )
+    if len(tables) > 1 and step not in ("minmax", "gyro-bias", "gyro-scale"):
+        raise CalibrationError(f"{step} takes one file, got {len(tables)}")
+    parts = []
+    for number, table in enumerate(tables, start=1):
+        values = table.select(columns, sensor)
+        times = file_times(table, spec, len(values))
+        part = _with_time(SENSOR_COLUMNS[sensor], values, times)
+        if step == "gyro-scale":
+            part = RawTable(
+                (*part.columns, "turn"), np.column_stack([part.data, np.full(len(values), number)])
+            )
+        parts.append(part)
+    if len({p.columns for p in parts}) > 1:
+        raise CalibrationError(f"the files of {step} differ in layout: give them all times or none")
+    data = np.vstack([p.data for p in parts])
+    rate = spec.rate_hz
+    if "t_s" in parts[0].columns and len(data) > 1:
+        steps_s = np.diff(parts[0].data[:, 0])
+        steps_s = steps_s[steps_s > 0]
+        rate = float(1 / np.median(steps_s)) if len(steps_s) else rate
+    return StepInput(step, sensor, RawTable(parts[0].columns, data), tables, rate)
