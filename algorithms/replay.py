@@ -76,8 +76,13 @@ def fit_session(session: Session, base: StepOptions) -> tuple[dict[str, StepFit]
                 f"{step}: the capture was interrupted; fitted the {len(table.data)} rows it holds"
             )
         options = session_options(session, step, base)
-        if step in ("gyro-drift", "gyro-scale"):
-            options = replace(options, gyro_bias_counts=gyro_bias_counts(fits.get("gyro-bias")))
+        if step in ("gyro-drift", "gyro-scale") and "gyro-bias" in fits:
+            # the rest's bias, in this step's counts (imported logs may differ in unit)
+            rest = session_options(session, "gyro-bias", base).counts_per_unit["gyro"]
+            bias = gyro_bias_counts(fits["gyro-bias"])
+            if bias is not None:
+                ratio = options.counts_per_unit["gyro"] / rest
+                options = replace(options, gyro_bias_counts=tuple(ratio * v for v in bias))
         validation = None
         if step == "tumble" and "tumble-validation" in session.steps:
             validation = session.read_raw("tumble-validation")

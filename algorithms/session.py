@@ -343,33 +343,29 @@ class Session:
             content = path.read_bytes()
         except FileNotFoundError:
             raise SessionError(f"{path}: the raw file is missing") from None
-        if record.get("status") == "complete" and record.get("sha256"):
+        complete = record.get("status") == "complete"
+        text = content.decode("utf-8", errors="replace")
+        header, _, body = text.partition("\n")
+        columns = tuple(name.strip() for name in header.split(","))
+        notes: list[str] = []
+        if body and not body.endswith("\n"):
+            cut = body.count("\n") + 2
+            if complete:
+                raise RawFileError(
+                    f"{path}:{cut}: the last line is cut short (the {cut - 2} rows before it are "
+                    "intact); restore the file from a copy"
+                )
+            notes.append(f"{path.name}: line {cut} was cut short by an interrupted capture")
+            body = body[: body.rfind("\n") + 1]
+        data = _parse_rows(body, len(columns), path)
+        if complete and record.get("sha256"):
             digest = hashlib.sha256(content).hexdigest()
             if digest != record["sha256"]:
                 raise HashMismatchError(
                     f"{path}: sha256 {digest[:12]}... does not match the manifest's "
                     f"{record['sha256'][:12]}...: the file changed after capture; restore it"
                 )
-        text = content.decode("utf-8", errors="replace")
-        header, _, body = text.partition("\n")
-        columns = tuple(name.strip() for name in header.split(","))
-        notes: list[str] = []
-        if body and not body.endswith("\n"):
-            if record.get("status") == "complete":
-                raise RawFileError(f"{path}: the last line is cut short; restore the file")
-            cut = body.count("\n") + 2
-            notes.append(f"{path.name}: line {cut} was cut short by an interrupted capture")
-            body = body[: body.rfind("\n") + 1]
-        return RawTable(
-            columns=columns, data=_parse_rows(body, len(columns), path), notes=tuple(notes)
-        )
-
-    def raw_rows(self, step: str) -> int:
-        """Rows in a step's raw file as it is on disk (the manifest's count may be stale)."""
-        with open(self.raw_path(step), "rb") as handle:
-            return max(
-                0, sum(chunk.count(b"\n") for chunk in iter(lambda: handle.read(1 << 20), b"")) - 1
-            )
+        return RawTable(columns=columns, data=data, notes=tuple(notes))
 
     def verify(self) -> list[str]:
         """Every problem of structure and hashes, as messages (empty when all is well)."""

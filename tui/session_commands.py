@@ -189,6 +189,23 @@ def unit_of(column: str) -> str:
     return "input"
 
 
+def session_for_import(args: argparse.Namespace) -> Session:
+    """--into names a session (path or id), or a label: the newest session with that label,
+    or a new one when there is none."""
+    name = args.into
+    if Path(name).is_dir() or "/" in name or os.sep in name:
+        return open_session(name, args)
+    try:
+        check_session_id(name)
+        return open_session(name, args)
+    except SessionError:
+        pass
+    labelled = [p for p in find_sessions(sessions_dir(args)) if p.name.endswith(f"Z-{name}")]
+    if labelled:
+        return Session.open(labelled[-1])
+    return Session.create(sessions_dir(args), name, {"driver": "import"})
+
+
 def run_import(args: argparse.Namespace) -> int:
     time = TimeSpec(args.time_column, args.time_unit, args.rate)
     loaded = load_step(args.step, args.files, args.sensor, args.columns, time)
@@ -199,14 +216,7 @@ def run_import(args: argparse.Namespace) -> int:
     if args.reference is not None:
         options["reference"] = {loaded.sensor: args.reference}
     options["source_files"] = [str(path) for path in args.files]
-    target = Path(args.into)
-    if target.is_dir() or "/" in args.into or os.sep in args.into:
-        session = open_session(args.into, args)
-    else:
-        try:
-            session = open_session(args.into, args)
-        except SessionError:
-            session = Session.create(sessions_dir(args), args.into, {"driver": "import"})
+    session = session_for_import(args)
     if args.step in session.steps:
         raise SessionError(
             f"{session.id} already holds a {args.step} step; import into another session "

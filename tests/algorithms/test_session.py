@@ -1,0 +1,176 @@
+"""Session directories: crash safety, versions, immutable revisions, refusals."""
+
+import json
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tumblecal.algorithms.replay import replay_session
+from tumblecal.algorithms.session import (
+    FormatVersionError,
+    HashMismatchError,
+    ManifestError,
+    RawFileError,
+    Session,
+    UnknownStepError,
+    UnsafeSessionIdError,
+    check_session_id,
+)
+from tumblecal.algorithms.simulate import simulate_session
+
+SHORT = {
+    "six-position": 12.0,
+    "minmax": 8.0,
+    "gyro-bias": 3.0,
+    "gyro-drift": 6.0,
+    "gyro-scale": 6.0,
+    "tumble": 24.0,
+    "tumble-validation": 8.0,
+}
+
+
+def recorded_session(folder: Path, seed: int = 3) -> Session:
+    steps, _, device = simulate_session(seed, SHORT)
+    session = Session.create(folder, "test", device)
+    for step, recording in steps.items():
+        with session.begin_step(
+            step, recording.columns, recording.rate_hz, {}, recording.options
+        ) as writer:
+            for row in recording.data[:3]:
+                writer.append(row)  # sample by sample, as a capture does
+            writer.append_block(recording.data[3:])
+    return session
+
+
+def test_completed_steps_record_count_and_hash(tmp_path) -> None:
+    session = recorded_session(tmp_path)
+    reopened = Session.open(session.path)
+    record = reopened.steps["tumble"]
+    assert record["status"] == "complete"
+    table = reopened.read_raw("tumble")
+    assert record["samples"] == len(table.data) == 2400
+    assert table.columns == ("t_s", "ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
+    assert reopened.verify() == []
+
+
+WRITER = textwrap.dedent("""
+    import sys
+    from pathlib import Path
+    from tumblecal.algorithms.session import Session
+    session = Session.create(Path(sys.argv[1]), "killed", {"driver": "test"})
+    print(session.path, flush=True)
+    writer = session.begin_step("tumble", ["t_s", "mx", "my", "mz"], 100.0, {"t_s": "s"})
+    i = 0
+    while True:
+        writer.append([i / 100, i, -i, 2 * i])
+        print(i + 1, flush=True)
+        i += 1
+""")
+
+
+def test_a_killed_capture_keeps_every_flushed_row(tmp_path) -> None:
+    process = subprocess.Popen(
+        [sys.executable, "-c", WRITER, str(tmp_path)], stdout=subprocess.PIPE, text=True
+    )
+    assert process.stdout is not None
+    path = Path(process.stdout.readline().strip())
+    flushed = 0
+    while flushed < 500:
+        flushed = int(process.stdout.readline())
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    session = Session.open(path)
+    assert session.steps["tumble"]["status"] == "incomplete"
+    table = session.read_raw("tumble")
+    assert len(table.data) >= flushed
+    i = np.arange(len(table.data))
+    np.testing.assert_array_equal(table.data, np.column_stack([i / 100, i, -i, 2 * i]))
+
+
+def test_an_interrupted_last_line_is_dropped_and_said(tmp_path) -> None:
+    session = Session.create(tmp_path, "cut", {})
+    writer = session.begin_step("minmax", ["mx", "my", "mz"], 10.0, {})
+    writer.append_block(np.arange(30.0).reshape(10, 3))
+    writer._handle.write(b"1,2")  # a crash in the middle of a line
+    writer._handle.flush()
+    table = Session.open(session.path).read_raw("minmax")
+    assert len(table.data) == 10
+    assert "cut short" in table.notes[0]
+
+
+def test_replays_add_revisions_and_never_change_earlier_ones(tmp_path) -> None:
+    session = recorded_session(tmp_path)
+    first = replay_session(session)
+    snapshot = {
+        p: p.read_bytes() for p in (session.path / "fits" / "0001").rglob("*") if p.is_file()
+    }
+    second = replay_session(Session.open(session.path))
+    assert (first.revision, second.revision) == ("0001", "0002")
+    assert all(p.read_bytes() == content for p, content in snapshot.items())
+    calibration = json.loads((session.path / "calibration.json").read_text())
+    assert calibration["revision"] == "0002"
+    assert set(calibration["sensors"]) == {"accel", "mag", "gyro"}
+
+
+def test_newer_versions_are_refused_and_older_migrated(tmp_path) -> None:
+    session = recorded_session(tmp_path)
+    manifest = json.loads((session.path / "session.json").read_text())
+    (session.path / "session.json").write_text(json.dumps({**manifest, "format_version": 2}))
+    with pytest.raises(FormatVersionError, match=r"version 2.*version 1"):
+        Session.open(session.path)
+    old = {
+        **manifest,
+        "format_version": 0,
+        "steps": {step: record["raw"] for step, record in manifest["steps"].items()},
+    }
+    (session.path / "session.json").write_text(json.dumps(old))
+    migrated = Session.open(session.path)
+    assert migrated.manifest["migrated_from"] == 0
+    assert migrated.steps["tumble"]["status"] == "incomplete"
+    assert len(migrated.read_raw("tumble").data) == 2400
+
+
+def test_bad_sessions_are_refused_with_the_reason(tmp_path) -> None:
+    session = recorded_session(tmp_path)
+    manifest_path = session.path / "session.json"
+    manifest = json.loads(manifest_path.read_text())
+    for raw in ("../../outside.csv", "/etc/passwd", "raw/../../x.csv"):
+        steps = {**manifest["steps"], "tumble": {**manifest["steps"]["tumble"], "raw": raw}}
+        manifest_path.write_text(json.dumps({**manifest, "steps": steps}))
+        with pytest.raises(ManifestError, match="outside"):
+            Session.open(session.path)
+    manifest_path.write_text(json.dumps({**manifest, "steps": {"dance": {"raw": "raw/x.csv"}}}))
+    with pytest.raises(UnknownStepError, match="dance"):
+        Session.open(session.path)
+    manifest_path.write_text("{not json")
+    with pytest.raises(ManifestError, match="not valid JSON"):
+        Session.open(session.path)
+    manifest_path.write_text(" " * (2 * 1024 * 1024))
+    with pytest.raises(ManifestError, match="too large"):
+        Session.open(session.path)
+    for bad in ("../etc", "20261213T101500Z-a/b", "x; rm -rf", ""):
+        with pytest.raises(UnsafeSessionIdError):
+            check_session_id(bad)
+
+
+def test_edited_raw_files_name_the_file_and_line(tmp_path) -> None:
+    session = recorded_session(tmp_path)
+    raw = session.path / "raw" / "gyro-bias.csv"
+    lines = raw.read_text().splitlines(keepends=True)
+    edited = lines.copy()
+    edited[9] = "1,2,oops,4\n"
+    raw.write_text("".join(edited))
+    with pytest.raises(RawFileError, match=r"gyro-bias\.csv:10"):
+        session.read_raw("gyro-bias")
+    edited[9] = lines[9].replace("1", "2", 1) if "1" in lines[9] else "9" + lines[9]
+    raw.write_text("".join(edited))
+    with pytest.raises(HashMismatchError, match="changed after capture"):
+        session.read_raw("gyro-bias")
+    raw.write_text("".join(lines)[:-3])
+    with pytest.raises(RawFileError, match="cut short"):
+        session.read_raw("gyro-bias")

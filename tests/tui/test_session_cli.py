@@ -1,0 +1,340 @@
+"""Session commands as a user runs them: a round trip, and every bad input refused cleanly."""
+
+import hashlib
+import json
+import shutil
+import subprocess
+from importlib import resources
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+
+from tests.conftest import run_cli
+
+DURATIONS = [
+    "--duration",
+    "tumble=24",
+    "--duration",
+    "tumble-validation=8",
+    "--duration",
+    "gyro-drift=6",
+    "--duration",
+    "minmax=8",
+]
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("sessions")
+    result = run_cli(
+        "simulate",
+        "session",
+        "--seed",
+        "5",
+        "--label",
+        "round-trip",
+        "--sessions-dir",
+        str(folder),
+        *DURATIONS,
+    )
+    assert result.returncode == 0, result.stderr
+    (path,) = folder.iterdir()
+    return path
+
+
+def fresh_copy(simulated: Path, tmp_path: Path) -> Path:
+    target = tmp_path / "sessions" / simulated.name
+    shutil.copytree(simulated, target)
+    return target
+
+
+def snapshot(folder: Path) -> dict[str, str]:
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
+
+
+def schema() -> dict:
+    text = resources.files("tumblecal.algorithms").joinpath("calibration.schema.json").read_text()
+    return json.loads(text)
+
+
+def test_round_trip(simulated, tmp_path) -> None:
+    session = fresh_copy(simulated, tmp_path)
+    folder = str(session.parent)
+    for expected in ("0002", "0003"):
+        result = run_cli("replay", session.name, "--sessions-dir", folder, "--json")
+        assert result.returncode == 0, result.stderr
+        assert json.loads(result.stdout)["revision"] == expected
+    assert sorted(p.name for p in (session / "fits").iterdir()) == ["0001", "0002", "0003"]
+    outputs = {}
+    for fmt in ("json", "c-header", "bno055-profile", "ros-yaml"):
+        out = tmp_path / f"export.{fmt}"
+        result = run_cli("export", str(session), "--format", fmt, "-o", str(out))
+        assert result.returncode == 0, result.stderr
+        outputs[fmt] = out.read_text()
+    calibration = json.loads(outputs["json"])
+    jsonschema.validate(calibration, schema())
+    assert calibration == json.loads((session / "calibration.json").read_text())
+    assert "static const float tumblecal_mag_A[3][3]" in outputs["c-header"]
+    assert "corrected = A * raw + b" in outputs["c-header"]
+    if shutil.which("gcc"):
+        compiled = subprocess.run(
+            ["gcc", "-x", "c", "-fsyntax-only", "-"],
+            input=outputs["c-header"],
+            text=True,
+            capture_output=True,
+        )
+        assert compiled.returncode == 0, compiled.stderr
+    profile = json.loads(outputs["bno055-profile"])
+    data = bytes(profile["bytes"])
+    assert len(data) == 22
+    assert bytes.fromhex(profile["hex"]) == data
+    values = [int.from_bytes(data[i : i + 2], "little", signed=True) for i in range(0, 22, 2)]
+    fields = profile["fields"]
+    assert values == [
+        *fields["acc_offset"],
+        *fields["mag_offset"],
+        *fields["gyr_offset"],
+        *fields["acc_radius"],
+        *fields["mag_radius"],
+    ]
+    assert 900 < fields["acc_radius"][0] < 1100  # 1 g in mg
+    yaml_lines = dict(
+        line.split(": ", 1)
+        for line in outputs["ros-yaml"].splitlines()
+        if not line.startswith("#") and line
+    )
+    assert len(json.loads(yaml_lines["SM"])) == 9
+    assert len(json.loads(yaml_lines["bias"])) == 3
+
+
+def test_apply_reproduces_the_stored_corrected_data(simulated, tmp_path) -> None:
+    session = fresh_copy(simulated, tmp_path)
+    out = tmp_path / "corrected.csv"
+    result = run_cli(
+        "apply",
+        str(session / "calibration.json"),
+        str(session / "raw/tumble.csv"),
+        "--sensor",
+        "mag",
+        "-o",
+        str(out),
+    )
+    assert result.returncode == 0, result.stderr
+    corrected = np.loadtxt(out, delimiter=",", skiprows=1)
+    revision = json.loads((session / "calibration.json").read_text())["revision"]
+    stored = [
+        line.split(",")
+        for line in (session / "fits" / revision / "residuals" / "tumble-train.csv")
+        .read_text()
+        .splitlines()[1:]
+        if line.startswith("mag,")
+    ]
+    rows = np.array([int(r[1]) for r in stored])
+    xyz = np.array([[float(v) for v in r[2:5]] for r in stored])
+    np.testing.assert_allclose(corrected[rows, 1:4], xyz, rtol=1e-7, atol=1e-7)
+
+
+def test_diff_reports_per_parameter_and_norm_changes(simulated, tmp_path) -> None:
+    first = simulated / "calibration.json"
+    calibration = json.loads(first.read_text())
+    calibration["sensors"]["mag"]["A"] = (
+        1.01 * np.array(calibration["sensors"]["mag"]["A"])
+    ).tolist()
+    second = tmp_path / "scaled.json"
+    second.write_text(json.dumps(calibration))
+    result = run_cli("diff", str(first), str(second), "--json")
+    assert result.returncode == 0, result.stderr
+    change = json.loads(result.stdout)["sensors"]
+    assert change["accel"]["norm_difference_rms_pct"] == pytest.approx(0, abs=1e-9)
+    # 1% more A moves the norms by about 1% (b is unchanged, so not exactly)
+    assert 0.5 < change["mag"]["norm_difference_rms_pct"] < 2.0
+    text = run_cli("diff", str(first), str(second))
+    assert "corrected norms differ" in text.stdout
+
+
+def test_listing_and_check(simulated) -> None:
+    listing = run_cli("sessions", "--sessions-dir", str(simulated.parent))
+    assert simulated.name in listing.stdout
+    assert "complete" in listing.stdout
+    check = run_cli("check", str(simulated))
+    assert check.returncode == 0
+    assert "hashes match" in check.stdout
+
+
+def test_import_of_the_course_files(real_data, tmp_path) -> None:
+    folder = real_data / "ece167-bno055"
+    sessions = str(tmp_path)
+    imports = [
+        (["MagUncal.csv"], ["--step", "tumble", "--sensor", "mag"]),
+        ([f"Accel{a}.csv" for a in "XYZ"], ["--step", "six-position"]),
+        ([f"Gyro{a}.csv" for a in "XYZ"], ["--step", "gyro-bias"]),
+        ([f"Gyro_180_{a}.csv" for a in "XY"], ["--step", "gyro-scale", "--units", "gyro=1"]),
+    ]
+    for files, flags in imports:
+        result = run_cli(
+            "import",
+            *(str(folder / f) for f in files),
+            *flags,
+            "--into",
+            "course",
+            "--sessions-dir",
+            sessions,
+        )
+        assert result.returncode == 0, result.stderr
+    (session,) = tmp_path.iterdir()
+    replay = run_cli("replay", session.name, "--sessions-dir", sessions, "--json")
+    assert replay.returncode == 0, replay.stderr
+    calibration = json.loads(replay.stdout)
+    jsonschema.validate(calibration, schema())
+    assert calibration["sensors"]["accel"]["source"]["step"] == "six-position"
+    assert calibration["sensors"]["mag"]["source"]["step"] == "tumble"
+
+
+def test_import_of_motioncal_raw_lines(tmp_path) -> None:
+    from tumblecal.algorithms.simulate import simulate_tumble
+
+    tumble = simulate_tumble(600, seed=2)
+    lines = [
+        f"Raw:{a[0]:.0f},{a[1]:.0f},{a[2]:.0f},0,0,0,{m[0]:.0f},{m[1]:.0f},{m[2]:.0f}"
+        for a, m in zip(tumble.accel, tumble.mag, strict=True)
+    ]
+    log = tmp_path / "motioncal.txt"
+    log.write_text("MotionCal capture\n" + "\n".join(lines) + "\n")
+    result = run_cli(
+        "import",
+        str(log),
+        "--step",
+        "tumble",
+        "--sensor",
+        "mag",
+        "--into",
+        "motioncal",
+        "--sessions-dir",
+        str(tmp_path / "s"),
+    )
+    assert result.returncode == 0, result.stderr
+    assert "imported 600 rows" in result.stdout
+    assert "skipped 1 line" in result.stdout
+
+
+def one_line_error(result, *words: str) -> None:
+    assert result.returncode == 1, (result.stdout, result.stderr)
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("tumblecal: error: ")
+    for word in words:
+        assert word in lines[0], lines[0]
+
+
+def edit_raw_value(session: Path) -> None:
+    raw = session / "raw" / "gyro-bias.csv"
+    lines = raw.read_text().splitlines(keepends=True)
+    lines[5] = "0.04,oops,1,2\n"
+    raw.write_text("".join(lines))
+
+
+def change_raw_digit(session: Path) -> None:
+    raw = session / "raw" / "gyro-bias.csv"
+    text = raw.read_text()
+    raw.write_text(text.replace("\n0.05,", "\n0.05000001,", 1))
+
+
+def truncate_raw(session: Path) -> None:
+    raw = session / "raw" / "tumble.csv"
+    raw.write_bytes(raw.read_bytes()[:-7])
+
+
+def manifest_edit(change):
+    def edit(session: Path) -> None:
+        path = session / "session.json"
+        path.write_text(change(json.loads(path.read_text())))
+
+    return edit
+
+
+def raw_path(path: str):
+    def change(manifest: dict) -> str:
+        manifest["steps"]["tumble"]["raw"] = path
+        return json.dumps(manifest)
+
+    return change
+
+
+BAD = {
+    "edited raw value": (edit_raw_value, ("gyro-bias.csv:6",)),
+    "hash mismatch": (change_raw_digit, ("sha256", "gyro-bias.csv")),
+    "truncated raw": (truncate_raw, ("tumble.csv:", "cut short")),
+    "manifest not json": (
+        lambda s: (s / "session.json").write_text('{"format": '),
+        ("not valid JSON",),
+    ),
+    "manifest too large": (
+        lambda s: (s / "session.json").write_text(" " * 1_100_000 + "{}"),
+        ("too large",),
+    ),
+    "path with ..": (manifest_edit(raw_path("raw/../../../etc/passwd")), ("outside",)),
+    "absolute path": (manifest_edit(raw_path("/etc/passwd")), ("outside",)),
+    "unknown step": (
+        manifest_edit(
+            lambda m: json.dumps({**m, "steps": {**m["steps"], "juggling": m["steps"]["tumble"]}})
+        ),
+        ("juggling",),
+    ),
+    "newer version": (
+        manifest_edit(lambda m: json.dumps({**m, "format_version": 7})),
+        ("version 7", "version 1"),
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_sessions_fail_with_one_line_and_change_nothing(simulated, tmp_path, case) -> None:
+    session = fresh_copy(simulated, tmp_path)
+    damage, words = BAD[case]
+    damage(session)
+    before = snapshot(session.parent)
+    for command in (
+        ["replay", str(session)],
+        ["check", str(session)],
+        ["export", str(session), "--format", "json", "-o", str(tmp_path / "o.json")],
+    ):
+        result = run_cli(*command)
+        if command[0] == "export" and case in (
+            "edited raw value",
+            "hash mismatch",
+            "truncated raw",
+        ):
+            assert result.returncode == 0  # export reads calibration.json only
+            continue
+        one_line_error(result, *words)
+        assert snapshot(session.parent) == before
+
+
+def test_unknown_steps_and_unsafe_ids_fail_cleanly(simulated, tmp_path) -> None:
+    folder = str(tmp_path)
+    csv = tmp_path / "x.csv"
+    csv.write_text("1,2,3\n4,5,6\n")
+    one_line_error(
+        run_cli(
+            "import", str(csv), "--step", "juggling", "--into", "new", "--sessions-dir", folder
+        ),
+        "unknown step",
+    )
+    one_line_error(run_cli("replay", "bad id!", "--sessions-dir", folder), "not a session id")
+    one_line_error(
+        run_cli("simulate", "session", "--label", "../escape", "--sessions-dir", folder),
+        "not allowed",
+    )
+    one_line_error(
+        run_cli(
+            "import", str(csv), "--step", "minmax", "--into", "a/../b", "--sessions-dir", folder
+        ),
+        "no such session",
+    )
+    assert not any(tmp_path.glob("*/session.json"))
