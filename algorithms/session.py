@@ -367,9 +367,11 @@ class Session:
                 )
         return RawTable(columns=columns, data=data, notes=tuple(notes))
 
-    def verify(self) -> list[str]:
-        """Every problem of structure and hashes, as messages (empty when all is well)."""
-        problems = []
+    def verify(self) -> tuple[list[str], list[str]]:
+        """Problems of structure and hashes, and notes (an interrupted capture's cut line):
+        both as messages, problems empty when all is well."""
+        problems: list[str] = []
+        notes: list[str] = []
         for step in self.steps:
             try:
                 table = self.read_raw(step)
@@ -382,14 +384,14 @@ class Session:
                     f"{step}: the manifest says {record.get('samples')} samples, the file holds "
                     f"{len(table.data)}"
                 )
-            problems += list(table.notes)
+            notes += list(table.notes)
         for revision in self.revisions():
             for fit_file in sorted((self.path / "fits" / revision).glob("*.json")):
                 try:
                     check_format(read_json_file(fit_file, "fit"), "tumblecal-fit", fit_file)
                 except SessionError as error:
                     problems.append(str(error))
-        return problems
+        return problems, notes
 
     def revisions(self) -> list[str]:
         folder = self.path / "fits"
@@ -402,17 +404,26 @@ class Session:
     def write_revision(
         self,
         fits: Mapping[str, Mapping[str, Any]],
-        residuals: Mapping[str, tuple[Sequence[str], NDArray[np.float64] | list[list[Any]]]],
+        residuals: Mapping[str, tuple[Sequence[str], Sequence[tuple[str, NDArray[np.float64]]]]],
     ) -> str:
-        """Add fit revision NNNN (all of it or none): fits by step, residual tables by name."""
+        """Add fit revision NNNN (all of it or none): fits by step, residual tables by name.
+
+        A residual table is its columns and blocks of rows, each block after a text label
+        (the sensor) in the first column.
+        """
         fits_dir = self.path / "fits"
         fits_dir.mkdir(exist_ok=True)
         staging = fits_dir / f".incoming-{secrets.token_hex(4)}"
         (staging / "residuals").mkdir(parents=True)
         for step, fit in fits.items():
             atomic_write_text(staging / f"{check_step(step)}.json", _json_text(fit))
-        for name, (columns, rows) in residuals.items():
-            atomic_write_text(staging / "residuals" / f"{name}.csv", _csv_text(columns, rows))
+        for name, (columns, blocks) in residuals.items():
+            text = (
+                ",".join(columns)
+                + "\n"
+                + "".join(format_rows(rows, prefix=f"{label},") for label, rows in blocks)
+            )
+            atomic_write_text(staging / "residuals" / f"{name}.csv", text)
         while True:
             existing = self.revisions()
             revision = f"{int(existing[-1]) + 1 if existing else 1:04d}"
@@ -442,12 +453,6 @@ def read_calibration_file(path: Path) -> dict[str, Any]:
     data = read_json_file(Path(path), "calibration file", max_bytes=16 * MAX_MANIFEST_BYTES)
     check_format(data, "tumblecal-calibration", Path(path))
     return data
-
-
-def _csv_text(columns: Sequence[str], rows: NDArray[np.float64] | list[list[Any]]) -> str:
-    if isinstance(rows, np.ndarray):
-        return ",".join(columns) + "\n" + format_rows(rows)
-    return ",".join(columns) + "\n" + "".join(",".join(map(str, row)) + "\n" for row in rows)
 
 
 def _parse_rows(body: str, width: int, path: Path) -> NDArray[np.float64]:

@@ -67,7 +67,8 @@ class StepFit:
 
     step: str
     calibrations: dict[str, Calibration]
-    residuals: dict[str, list[list[Any]]] = field(default_factory=dict)  # "train", "validation"
+    # "train", "validation": one (sensor, rows (n, 6)) block per sensor, see RESIDUAL_COLUMNS
+    residuals: dict[str, list[tuple[str, NDArray[np.float64]]]] = field(default_factory=dict)
     cross_checks: dict[str, Any] = field(default_factory=dict)
 
 
@@ -85,26 +86,23 @@ def _times(table: RawTable, options: StepOptions) -> NDArray[np.float64] | None:
     return table.get("t_s")[:, 0] if table.has("t_s") else None
 
 
-def _residual_rows(
+def residual_block(
     sensor: str, rows: NDArray[np.intp], corrected: NDArray[np.float64], reference: float | None
-) -> list[list[Any]]:
+) -> tuple[str, NDArray[np.float64]]:
+    """One sensor's residuals: (sensor, rows (n, 6) of row, x, y, z, norm, norm - reference)."""
     norms = np.linalg.norm(corrected, axis=1)
-    residual = norms - reference if reference is not None else norms
     padded = np.zeros((len(corrected), 3))
     padded[:, : corrected.shape[1]] = corrected
-    return [
-        [sensor, int(r), *(f"{v:.9g}" for v in vec), f"{n:.9g}", f"{e:.9g}"]
-        for r, vec, n, e in zip(rows, padded, norms, residual, strict=True)
-    ]
+    residual = norms - reference if reference is not None else norms
+    return sensor, np.column_stack([rows, padded, norms, residual])
 
 
 def _plain(step: str, sensor: str, calibration: Calibration, raw: NDArray[np.float64]) -> StepFit:
     """A step fitted on every row: its residuals are all training residuals."""
-    rows = np.arange(len(raw))
-    residuals = _residual_rows(
-        sensor, rows, calibration.apply(raw), calibration.reference_magnitude
+    block = residual_block(
+        sensor, np.arange(len(raw)), calibration.apply(raw), calibration.reference_magnitude
     )
-    return StepFit(step, {sensor: calibration}, {"train": residuals})
+    return StepFit(step, {sensor: calibration}, {"train": [block]})
 
 
 def fit_step(
@@ -161,14 +159,12 @@ def _need_times(table: RawTable, options: StepOptions, step: str) -> NDArray[np.
 def _fit_gyro_step(step: str, table: RawTable, options: StepOptions) -> StepFit:
     rates = _gyro_rates(table)
     counts = options.counts_per_unit["gyro"]
+    # a rest's residuals would be its raw rates again: gyro steps keep none
     if step == "gyro-bias":
-        calibration = gyro_bias(rates, counts)
-        return _plain(step, "gyro", calibration, rates)
+        return StepFit(step, {"gyro": gyro_bias(rates, counts)})
     if step == "gyro-drift":
-        calibration = gyro_drift(
-            rates, _need_times(table, options, step), counts, options.gyro_bias_counts
-        )
-        return _plain(step, "gyro", calibration, rates)
+        times = _need_times(table, options, step)
+        return StepFit(step, {"gyro": gyro_drift(rates, times, counts, options.gyro_bias_counts)})
     times = _need_times(table, options, step)
     turn = table.get("turn")[:, 0] if table.has("turn") else np.ones(len(rates))
     turns = [(rates[turn == k], times[turn == k]) for k in np.unique(turn[turn > 0])]
@@ -182,7 +178,7 @@ def _fit_tumble_step(
     step: str, table: RawTable, options: StepOptions, validation: RawTable | None
 ) -> StepFit:
     calibrations: dict[str, Calibration] = {}
-    residuals: dict[str, list[list[Any]]] = {"train": [], "validation": []}
+    residuals: dict[str, list[tuple[str, NDArray[np.float64]]]] = {"train": [], "validation": []}
     corrected: dict[str, dict[str, tuple[NDArray[np.intp], NDArray[np.float64]]]] = {}
     tumble_options = TumbleOptions(
         method=options.method,
@@ -221,7 +217,9 @@ def _fit_tumble_step(
         for name, rows in calibration.rows.items():
             values = calibration.apply(sources[name][rows])
             corrected[sensor][name] = (rows, values)
-            residuals[name] += _residual_rows(sensor, rows, values, calibration.reference_magnitude)
+            residuals[name].append(
+                residual_block(sensor, rows, values, calibration.reference_magnitude)
+            )
     cross_checks = {}
     if len(corrected) == 2:
         for name in ("train", "validation"):

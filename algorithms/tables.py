@@ -179,12 +179,14 @@ def read_table(path: str | Path) -> Table:
     return parse_table(path.read_bytes().decode("utf-8", errors="replace"), source=str(path))
 
 
-def format_rows(data: NDArray[np.float64]) -> str:
-    """CSV lines of numeric rows: integers without a decimal point, others to 9 digits."""
-    lines = []
-    for row in data:
-        lines.append(",".join(str(int(v)) if float(v).is_integer() else f"{v:.9g}" for v in row))
-    return "\n".join(lines) + ("\n" if lines else "")
+def format_rows(data: NDArray[np.float64], prefix: str = "") -> str:
+    """CSV lines of numeric rows (each after `prefix`): whole-number columns as integers,
+    others to 9 significant digits. One format string per block: no per-value Python work."""
+    if len(data) == 0:
+        return ""
+    whole = [bool(np.all(np.mod(column, 1) == 0)) for column in data.T]
+    pattern = prefix + ",".join("%d" if is_whole else "%.9g" for is_whole in whole)
+    return "\n".join([pattern % tuple(row) for row in data.tolist()]) + "\n"
 
 
 def write_table(path: str | Path, columns: tuple[str, ...], data: NDArray[np.float64]) -> None:

@@ -1,6 +1,9 @@
 """`make bench`: the accuracy, real-data and speed targets, measured side by side in one run."""
 
+import json
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -9,7 +12,8 @@ import numpy as np
 from tumblecal.algorithms.ellipsoid import li_griffiths
 from tumblecal.algorithms.foreign import parse_magneto_output
 from tumblecal.algorithms.ils import iterated_least_squares
-from tumblecal.algorithms.simulate import Tumble, distortion_left, simulate_tumble
+from tumblecal.algorithms.session import Session
+from tumblecal.algorithms.simulate import Tumble, distortion_left, simulate_session, simulate_tumble
 from tumblecal.algorithms.split import split_samples
 from tumblecal.algorithms.tables import read_table
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
@@ -217,11 +221,69 @@ def speed() -> None:
     print(f"  Li-Griffiths on 1,000,000 samples: {time.perf_counter() - start:.3f} s")
 
 
+HOUR_S = {
+    "gyro-drift": 1800,
+    "tumble": 1080,
+    "tumble-validation": 300,
+    "six-position": 180,
+    "minmax": 60,
+    "gyro-bias": 30,
+    "gyro-scale": 150,
+}  # 3,600 s at 100 Hz: 360,000 rows
+LOAD_AND_REPLAY = """
+import json, resource, sys, time
+from pathlib import Path
+from tumblecal.algorithms.replay import replay_session
+from tumblecal.algorithms.session import Session
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+start = time.perf_counter()
+replay = replay_session(Session.open(Path(sys.argv[1])))
+elapsed = time.perf_counter() - start
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({"elapsed_s": elapsed, "peak_mb": peak / 1024, "imports_mb": before / 1024,
+                  "revision": replay.revision}))
+"""
+
+
+def session_load() -> None:
+    print("\n== session: one hour at 100 Hz, nine axes, every lab step")
+    with tempfile.TemporaryDirectory() as folder:
+        steps, _, device = simulate_session(7, HOUR_S)
+        session = Session.create(Path(folder), "hour", device)
+        for step, recording in steps.items():
+            with session.begin_step(
+                step, recording.columns, recording.rate_hz, {}, recording.options
+            ) as writer:
+                writer.append_block(recording.data)
+        rows = sum(len(r.data) for r in steps.values())
+        runs = []
+        for _ in range(3):  # a fresh process each time: cold imports, honest peak memory
+            result = subprocess.run(
+                [sys.executable, "-c", LOAD_AND_REPLAY, str(session.path)],
+                capture_output=True,
+                text=True,
+                check=True,
+            )
+            runs.append(json.loads(result.stdout))
+        elapsed = [r["elapsed_s"] for r in runs]
+        peak = max(r["peak_mb"] for r in runs)
+        print(
+            f"  {rows:,} rows: open + replay of every step, median {np.median(elapsed):.3f} s "
+            f"of {', '.join(f'{t:.3f}' for t in elapsed)} (target < 2 s)"
+        )
+        print(
+            f"  peak memory of the whole process {peak:.0f} MB, of which imports "
+            f"{runs[0]['imports_mb']:.0f} MB (target < 300 MB)"
+        )
+
+
 if __name__ == "__main__":
-    parts = sys.argv[1:] or ["accuracy", "real", "speed"]
+    parts = sys.argv[1:] or ["accuracy", "real", "speed", "session"]
     if "accuracy" in parts:
         accuracy()
     if "real" in parts:
         real_data()
     if "speed" in parts:
         speed()
+    if "session" in parts:
+        session_load()

@@ -5,6 +5,7 @@ errors exit with status 2 (argparse); nothing prints a traceback.
 """
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -44,6 +45,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("tumblecal: interrupted", file=sys.stderr)
         return 130
+    except Exception as error:  # a bug: one line, not a traceback; set TUMBLECAL_DEBUG for one
+        if os.environ.get("TUMBLECAL_DEBUG"):
+            raise
+        print(
+            f"tumblecal: internal error: {type(error).__name__}: {error} (this is a bug: "
+            "run again with TUMBLECAL_DEBUG=1 and report the traceback)",
+            file=sys.stderr,
+        )
+        return 70
 
 
 if __name__ == "__main__":

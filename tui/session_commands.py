@@ -356,7 +356,7 @@ def run_sessions(args: argparse.Namespace) -> int:
 
 def run_check(args: argparse.Namespace) -> int:
     session = open_session(args.session, args)
-    problems = session.verify()
+    problems, notes = session.verify()
     incomplete = [s for s, r in session.steps.items() if r.get("status") != "complete"]
     if problems:
         raise SessionError(f"{session.id}: {len(problems)} problem(s): " + "; ".join(problems))
@@ -365,6 +365,8 @@ def run_check(args: argparse.Namespace) -> int:
         f"{session.id}: {len(session.steps)} steps, hashes match, "
         f"{len(session.revisions())} revision(s){note}"
     )
+    for line in notes:
+        print(f"note: {line}")
     return 0
 
 

@@ -55,7 +55,7 @@ def test_completed_steps_record_count_and_hash(tmp_path) -> None:
     table = reopened.read_raw("tumble")
     assert record["samples"] == len(table.data) == 2400
     assert table.columns == ("t_s", "ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
-    assert reopened.verify() == []
+    assert reopened.verify() == ([], [])
 
 
 WRITER = textwrap.dedent("""
