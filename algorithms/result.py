@@ -76,29 +76,6 @@ class Calibration:
         )
 
 
-def calibration_from_dict(data: Mapping[str, Any]) -> Calibration:
-    """Rebuild a Calibration from its `to_dict` form (as read back from JSON)."""
-    algorithm = data.get("algorithm", {})
-    return Calibration(
-        sensor=str(data["sensor"]),
-        A=np.asarray(data["A"], dtype=np.float64),
-        b=np.asarray(data["b"], dtype=np.float64),
-        raw_unit=str(data.get("raw_unit", "counts")),
-        unit=str(data.get("unit", "")),
-        reference_magnitude=data.get("reference_magnitude"),
-        algorithm=Algorithm(
-            name=str(algorithm.get("name", "unknown")),
-            options=dict(algorithm.get("options", {})),
-            version=str(algorithm.get("version", ALGORITHMS_VERSION)),
-        ),
-        metrics=dict(data.get("metrics", {})),
-        coverage=dict(data.get("coverage", {})),
-        split=dict(data.get("split", {})),
-        warnings=tuple(data.get("warnings", ())),
-        details=dict(data.get("details", {})),
-    )
-
-
 def jsonable(value: Any) -> Any:
     """Arrays and numpy scalars as lists and Python numbers; NaN and infinity as None."""
     if isinstance(value, Mapping):

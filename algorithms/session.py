@@ -45,7 +45,6 @@ STEPS = (
     "tumble",
     "tumble-validation",
 )
-RAW_COLUMNS = ("t_s", "ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
 SIDE_CODES = ("+x", "-x", "+y", "-y", "+z", "-z")  # the six-position `side` column: 1..6, 0 moving
 FSYNC_INTERVAL_S = 1.0
 _LABEL = r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}"

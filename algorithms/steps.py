@@ -15,7 +15,7 @@ The layouts (columns of `raw/<step>.csv`):
 as its steps were fitted from files.
 """
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -263,7 +263,3 @@ def gyro_bias_counts(fit: StepFit | None) -> tuple[float, ...] | None:
         return None
     values = fit.calibrations["gyro"].details["bias_counts"]
     return tuple(float(v) for v in values) if len(values) == 3 else None
-
-
-def sensor_order(names: Sequence[str]) -> list[str]:
-    return [s for s in ("accel", "mag", "gyro", "xy") if s in names]

@@ -23,12 +23,15 @@ def real_data() -> Path:
     return folder
 
 
-def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
-    """Run `tumblecal ARGS` as a user would, in a separate process."""
+def run_cli(
+    *args: str, cwd: Path | None = None, env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess[str]:
+    """Run `tumblecal ARGS` as a user would, in a separate process (`env` adds variables)."""
     return subprocess.run(
         [sys.executable, "-m", "tumblecal.tui.cli", *args],
         capture_output=True,
         text=True,
         cwd=cwd,
+        env={**os.environ, **(env or {})},
         timeout=120,
     )

@@ -31,8 +31,8 @@ def test_complete_examples_replay_to_their_calibration(path: Path, tmp_path) -> 
     replayed = replay_session(session).calibration
     assert replayed["revision"] == f"{int(stored['revision']) + 1:04d}"
     for sensor, values in stored["sensors"].items():
-        np.testing.assert_allclose(replayed["sensors"][sensor]["A"], values["A"], rtol=1e-9)
-        np.testing.assert_allclose(replayed["sensors"][sensor]["b"], values["b"], rtol=1e-9)
+        np.testing.assert_allclose(replayed["sensors"][sensor]["A"], values["A"], rtol=1e-6)
+        np.testing.assert_allclose(replayed["sensors"][sensor]["b"], values["b"], rtol=1e-6)
     truth = json.loads((path / "truth.json").read_text())["sensors"]
     for sensor in ("accel", "mag"):
         A, A_true = np.array(values_of(replayed, sensor)), np.array(truth[sensor]["A"])

@@ -158,10 +158,14 @@ def test_diff_reports_per_parameter_and_norm_changes(simulated, tmp_path) -> Non
     assert "corrected norms differ" in text.stdout
 
 
-def test_listing_and_check(simulated) -> None:
+def test_listing_and_check(simulated, tmp_path) -> None:
     listing = run_cli("sessions", "--sessions-dir", str(simulated.parent))
     assert simulated.name in listing.stdout
     assert "complete" in listing.stdout
+    by_variable = run_cli("sessions", env={"TUMBLECAL_SESSIONS": str(simulated.parent)})
+    assert simulated.name in by_variable.stdout
+    by_default = run_cli("sessions", cwd=tmp_path)  # ./sessions, absent here
+    assert "no sessions in sessions" in by_default.stdout
     check = run_cli("check", str(simulated))
     assert check.returncode == 0
     assert "hashes match" in check.stdout
