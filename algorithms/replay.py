@@ -164,7 +164,7 @@ def replay_session(session: Session, options: StepOptions | None = None) -> Repl
         raise ValueError(f"{session.path}: no recorded steps to fit; capture or import one first")
     created = iso_utc(utc_now())
     documents = {
-        step: fit_document(session, fit, base.method, created) for step, fit in fits.items()
+        step: fit_document(session, fit, base.tumble.method, created) for step, fit in fits.items()
     }
     residuals = {
         f"{step}-{name}": (RESIDUAL_COLUMNS, rows)

@@ -46,11 +46,7 @@ RESIDUAL_COLUMNS = ("sensor", "row", "x", "y", "z", "norm", "residual")
 class StepOptions:
     """Everything a step's fit may need; recorded with the fits that use it."""
 
-    method: str = "default"
-    holdout: float = 0.3
-    split_mode: str = "time"
-    seed: int = 0
-    rate_hz: float = 100.0
+    tumble: TumbleOptions = field(default_factory=TumbleOptions)  # its rate_hz serves every step
     counts_per_unit: Mapping[str, float] = field(default_factory=lambda: dict(BNO055_COUNTS))
     reference: Mapping[str, float] = field(default_factory=dict)  # field magnitude per sensor
     sensors: tuple[str, ...] = ("accel", "mag")  # which the tumble fits, where present
@@ -126,7 +122,7 @@ def fit_step(
             expected = np.zeros_like(raw)
             for code, name in enumerate(SIDE_CODES, start=1):
                 expected[side == code, "xyz".index(name[1])] = 1.0 if name[0] == "+" else -1.0
-        rate = rate_from_times(_times(table, options), options.rate_hz)
+        rate = rate_from_times(_times(table, options), options.tumble.rate_hz)
         calibration = fit_accel_six_sides(raw, expected, rate_hz=rate)
         return _plain(step, "accel", calibration, raw)
     if step == "minmax":
@@ -180,13 +176,6 @@ def _fit_tumble_step(
     calibrations: dict[str, Calibration] = {}
     residuals: dict[str, list[tuple[str, NDArray[np.float64]]]] = {"train": [], "validation": []}
     corrected: dict[str, dict[str, tuple[NDArray[np.intp], NDArray[np.float64]]]] = {}
-    tumble_options = TumbleOptions(
-        method=options.method,
-        holdout=options.holdout,
-        split_mode=options.split_mode,
-        seed=options.seed,
-        rate_hz=options.rate_hz,
-    )
     present = [s for s in options.sensors if table.has(*SENSOR_COLUMNS[s])]
     if not present:
         raise CalibrationError(
@@ -203,7 +192,7 @@ def _fit_tumble_step(
             sensor,
             reference_magnitude(sensor, raw, options),
             UNITS[sensor],
-            tumble_options,
+            options.tumble,
             t_s=_times(table, options),
             validation=None if held is None else held.get(*SENSOR_COLUMNS[sensor]),
             validation_t_s=None if held is None else _times(held, options),

@@ -32,6 +32,7 @@ from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError
 from tumblecal.algorithms.ils import iterated_least_squares
 from tumblecal.algorithms.metrics import norm_metrics
 from tumblecal.algorithms.result import Algorithm, Calibration
+from tumblecal.algorithms.simulate import Tumble
 from tumblecal.algorithms.six_position import minmax_map
 from tumblecal.algorithms.split import split_samples
 from tumblecal.algorithms.stillness import StillnessOptions, rate_from_times, static_mask
@@ -383,3 +384,11 @@ def quality_warnings(
     if not converged:
         warnings.append("the fit did not converge within its iteration limit")
     return warnings
+
+
+def fit_simulated_tumble(
+    tumble: Tumble, sensor: str, options: TumbleOptions | None = None
+) -> Calibration:
+    """`fit_tumble` on one sensor of a simulated tumble, at its true reference magnitude."""
+    raw, truth = tumble.sensor(sensor)
+    return fit_tumble(raw, sensor, truth.reference_magnitude, truth.unit, options, t_s=tumble.t_s)

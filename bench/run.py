@@ -1,4 +1,7 @@
-"""`make bench`: the accuracy, real-data and speed targets, measured side by side in one run."""
+"""`make bench`: the accuracy, real-data, speed and session targets, side by side in one run.
+
+`python -m bench.run accuracy|real|speed|session` runs a part.
+"""
 
 import json
 import subprocess
@@ -9,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tests.real_data import MAGNETO, TUMBLES, real_data_dir
 from tumblecal.algorithms.ellipsoid import li_griffiths
 from tumblecal.algorithms.foreign import parse_magneto_output
 from tumblecal.algorithms.ils import iterated_least_squares
@@ -16,11 +20,11 @@ from tumblecal.algorithms.session import Session
 from tumblecal.algorithms.simulate import Tumble, distortion_left, simulate_session, simulate_tumble
 from tumblecal.algorithms.split import split_samples
 from tumblecal.algorithms.tables import read_table
-from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
+from tumblecal.algorithms.tumble import TumbleOptions, fit_simulated_tumble, fit_tumble
 
 SEEDS = range(20)
 SAMPLES = 2000
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+DATA = real_data_dir()
 
 
 def norm_rms_pct(corrected: np.ndarray, F: float) -> float:
@@ -29,15 +33,7 @@ def norm_rms_pct(corrected: np.ndarray, F: float) -> float:
 
 def run_fit(tumble: Tumble, sensor: str, method: str):
     raw, truth = tumble.sensor(sensor)
-    fit = fit_tumble(
-        raw,
-        sensor,
-        truth.reference_magnitude,
-        truth.unit,
-        TumbleOptions(method=method),
-        t_s=tumble.t_s,
-    )
-    return fit, truth, raw
+    return fit_simulated_tumble(tumble, sensor, TumbleOptions(method=method)), truth, raw
 
 
 def accuracy() -> None:
@@ -115,19 +111,6 @@ def accuracy() -> None:
 def report(label: str, ratio: float, limit: float) -> None:
     verdict = "meets" if ratio <= limit else "MISSES"
     print(f"  {label} = {ratio:.3f}  ({verdict} <= {limit})")
-
-
-MAGNETO = {
-    "mag": ("icm_20948_cal_mag.csv", "cal_mag_1.lis"),
-    "accel": ("icm_20948_cal_acc.csv", "cal_acc_1.lis"),
-}
-TUMBLES = [
-    ("ece167-bno055/AccelUncal.csv", "accel"),
-    ("ece167-bno055/MagUncal.csv", "mag"),
-    ("icm20948-magneto/icm_20948_cal_acc.csv", "accel"),
-    ("icm20948-magneto/icm_20948_cal_mag.csv", "mag"),
-    ("icm20948-magneto/mag3_raw.csv", "mag"),
-]
 
 
 def real_data() -> None:

@@ -7,11 +7,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def real_data_dir() -> Path:
-    return Path(os.environ.get("TUMBLECAL_REAL_DATA", ROOT.parent / "shared" / "data"))
+from tests.real_data import real_data_dir
 
 
 @pytest.fixture

@@ -8,7 +8,7 @@ from typing import Any
 
 from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.algorithms.steps import StepOptions, fit_step, gyro_bias_counts
-from tumblecal.algorithms.tumble import METHODS
+from tumblecal.algorithms.tumble import METHODS, TumbleOptions
 from tumblecal.tui.report import summary
 from tumblecal.tui.step_inputs import TimeSpec, load_step
 
@@ -114,18 +114,24 @@ def step_options(args: argparse.Namespace, sensor: str) -> StepOptions:
     if flags.get("reference") is not None:
         changes["reference"] = {sensor: flags["reference"]}
     for flag, option in (
-        ("method", "method"),
-        ("holdout", "holdout"),
-        ("split", "split_mode"),
-        ("seed", "seed"),
-        ("rate", "rate_hz"),
         ("radius", "radius"),
         ("iterated", "iterated"),
         ("angle", "known_angle_deg"),
     ):
         if flags.get(flag) is not None:
             changes[option] = flags[flag]
-    return StepOptions(**changes)
+    tumble = {
+        option: flags[flag]
+        for flag, option in (
+            ("method", "method"),
+            ("holdout", "holdout"),
+            ("split", "split_mode"),
+            ("seed", "seed"),
+            ("rate", "rate_hz"),
+        )
+        if flags.get(flag) is not None
+    }
+    return StepOptions(tumble=TumbleOptions(**tumble), **changes)
 
 
 def run_fit(args: argparse.Namespace) -> int:

@@ -24,7 +24,7 @@ from tumblecal.algorithms.session import (
 from tumblecal.algorithms.simulate import SESSION_DURATIONS_S, simulate_session
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, StepOptions
 from tumblecal.algorithms.tables import format_rows, read_table
-from tumblecal.algorithms.tumble import METHODS
+from tumblecal.algorithms.tumble import METHODS, TumbleOptions
 from tumblecal.tui.step_inputs import TimeSpec, load_step
 
 DEFAULT_SESSIONS_DIR = "sessions"
@@ -256,7 +256,7 @@ def describe_replay(replay: Replay) -> str:
 
 def run_replay(args: argparse.Namespace) -> int:
     session = open_session(args.session, args)
-    replay = replay_session(session, StepOptions(method=args.method))
+    replay = replay_session(session, StepOptions(tumble=TumbleOptions(method=args.method)))
     if args.json:
         print(json.dumps(replay.calibration, indent=2))
     else:

@@ -8,7 +8,7 @@ import numpy as np
 
 from tumblecal.algorithms.simulate import SCENARIOS, distortion_left, simulate_tumble
 from tumblecal.algorithms.tables import write_table
-from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
+from tumblecal.algorithms.tumble import TumbleOptions, fit_simulated_tumble
 from tumblecal.tui import session_commands
 from tumblecal.tui.report import summary
 
@@ -71,18 +71,11 @@ def run_demo(args: argparse.Namespace) -> int:
         f"{100 * tumble.noise_fraction:.0f}% noise (the course's CreateTumbleData)\n"
     )
     for sensor in ("accel", "mag"):
-        raw, truth = tumble.sensor(sensor)
+        truth = tumble.sensor(sensor)[1]
         print(f"{'method':<14}{'validation norm RMS %':>24}{'distortion left %':>20}")
         fits = {}
         for method in ("default", "ils", "li-griffiths", "minmax"):
-            fits[method] = fit_tumble(
-                raw,
-                sensor,
-                truth.reference_magnitude,
-                truth.unit,
-                TumbleOptions(method=method),
-                t_s=tumble.t_s,
-            )
+            fits[method] = fit_simulated_tumble(tumble, sensor, TumbleOptions(method=method))
             left = 100 * distortion_left(truth, fits[method].A, fits[method].b)
             rms = fits[method].metrics["validation"]["norm_rms_pct"]
             print(f"{method:<14}{rms:>24.3f}{left:>20.3f}")

@@ -3,15 +3,10 @@
 import numpy as np
 import pytest
 
+from tests.real_data import MAGNETO, TUMBLES
 from tumblecal.algorithms.foreign import parse_magneto_output
 from tumblecal.algorithms.tables import read_table
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
-
-# Magneto 1.4's published answers for these recordings
-MAGNETO = {
-    "mag": ("icm_20948_cal_mag.csv", "cal_mag_1.lis"),
-    "accel": ("icm_20948_cal_acc.csv", "cal_acc_1.lis"),
-}
 
 
 @pytest.mark.parametrize("sensor", sorted(MAGNETO))
@@ -33,15 +28,6 @@ def test_magneto_output_is_read_as_printed(real_data) -> None:
     assert magneto.reference_magnitude == 369.4
     np.testing.assert_allclose(magneto.A[0], [1.12823, -0.01142, 0.00980])
     np.testing.assert_allclose(-np.linalg.solve(magneto.A, magneto.b), [-156.70, -52.79, -141.07])
-
-
-TUMBLES = [
-    ("ece167-bno055/AccelUncal.csv", "accel"),
-    ("ece167-bno055/MagUncal.csv", "mag"),
-    ("icm20948-magneto/icm_20948_cal_acc.csv", "accel"),
-    ("icm20948-magneto/icm_20948_cal_mag.csv", "mag"),
-    ("icm20948-magneto/mag3_raw.csv", "mag"),
-]
 
 
 @pytest.mark.parametrize(("path", "sensor"), TUMBLES)

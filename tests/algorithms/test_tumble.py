@@ -6,15 +6,11 @@ import pytest
 from tumblecal.algorithms.errors import BadSamplesError, DegenerateDataError, TooFewSamplesError
 from tumblecal.algorithms.simulate import distortion_left, simulate_tumble
 from tumblecal.algorithms.stillness import static_mask
-from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
+from tumblecal.algorithms.tumble import TumbleOptions, fit_simulated_tumble, fit_tumble
 
 
 def fit(tumble, sensor: str, **options):
-    raw, truth = tumble.sensor(sensor)
-    result = fit_tumble(
-        raw, sensor, truth.reference_magnitude, truth.unit, TumbleOptions(**options), t_s=tumble.t_s
-    )
-    return result, truth
+    return fit_simulated_tumble(tumble, sensor, TumbleOptions(**options)), tumble.sensor(sensor)[1]
 
 
 @pytest.mark.parametrize("sensor", ["accel", "mag"])
