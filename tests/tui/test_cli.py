@@ -82,6 +82,31 @@ def test_text_summary_and_every_step(simulated, real_data) -> None:
         assert json.loads(result.stdout)["model"] == "corrected = A @ raw + b"
 
 
+def test_validation_file_and_npy_input(simulated, tmp_path) -> None:
+    rows = np.loadtxt(simulated, delimiter=",", skiprows=1)
+    array = tmp_path / "mag.npy"
+    np.save(array, rows[:1000, 4:7])
+    validation = tmp_path / "validation.csv"
+    np.savetxt(validation, rows[1000:, 4:7], delimiter=",", header="mx,my,mz", comments="")
+    result = run_cli(
+        "fit",
+        "tumble",
+        str(array),
+        "--sensor",
+        "mag",
+        "--validation",
+        str(validation),
+        "--reference",
+        "47.64",
+        "--json",
+    )
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert data["split"]["mode"] == "separate"
+    assert data["metrics"]["train"]["samples"] == 1000
+    assert data["metrics"]["validation"]["samples"] == 500
+
+
 def one_line_error(result, *words: str) -> None:
     assert result.returncode == 1, result.stderr
     assert result.stdout == ""
