@@ -77,6 +77,11 @@ def accuracy() -> None:
         f"  partial: course ILS distortion / full default distortion = "
         f"{rms['partial', 'ils'] / rms['full', 'default']:.2f} (expected > 10)"
     )
+    low_noise = partial_at_low_noise()
+    print(
+        f"  partial at {100 * LOW_NOISE:.1f}% noise (mag): course ILS distortion / full default "
+        f"distortion = {low_noise:.2f} (its 20 steps stop short of convergence)"
+    )
     report(
         "outliers: default distortion / same data without outliers",
         rms["outliers", "default"] / rms["full", "default"],
@@ -106,6 +111,20 @@ def accuracy() -> None:
     report(
         "motion: default validation / oracle validation", means["default"] / means["oracle"], 1.5
     )
+
+
+LOW_NOISE = 0.002
+
+
+def partial_at_low_noise() -> float:
+    """The course's ILS on a partial tumble against the default on a full one, at low noise."""
+    left: dict[str, list[float]] = {"partial": [], "full": []}
+    for seed in SEEDS:
+        for scenario, method in (("partial", "ils"), ("full", "default")):
+            tumble = simulate_tumble(SAMPLES, seed, scenario, noise_fraction=LOW_NOISE)
+            fit = fit_simulated_tumble(tumble, "mag", TumbleOptions(method=method))
+            left[scenario].append(distortion_left(tumble.mag_truth, fit.A, fit.b))
+    return float(np.sqrt(np.mean(np.square(left["partial"])) / np.mean(np.square(left["full"]))))
 
 
 def report(label: str, ratio: float, limit: float) -> None:
