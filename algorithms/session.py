@@ -150,7 +150,7 @@ def read_json_file(path: Path, what: str, max_bytes: int = MAX_MANIFEST_BYTES) -
     try:
         size = path.stat().st_size
     except FileNotFoundError:
-        raise ManifestError(f"{path}: no {what} here; is this a tumblecal session?") from None
+        raise ManifestError(f"{path}: no such file (looked for a {what})") from None
     if size > max_bytes:
         raise ManifestError(
             f"{path}: {size} bytes is too large for a {what} (at most {max_bytes}); "
@@ -168,7 +168,9 @@ def read_json_file(path: Path, what: str, max_bytes: int = MAX_MANIFEST_BYTES) -
 def check_format(data: Mapping[str, Any], expected: str, path: Path) -> int:
     """The file's format version, or raise if it is another format or a newer version."""
     if data.get("format") != expected:
-        raise ManifestError(f"{path}: format is {data.get('format')!r}, not {expected!r}")
+        raise ManifestError(
+            f"{path}: not a {expected} file (its format is {data.get('format')!r}); check the path"
+        )
     version = data.get("format_version")
     if not isinstance(version, int) or version < 0:
         raise ManifestError(f"{path}: format_version must be a whole number, got {version!r}")
@@ -445,7 +447,12 @@ class Session:
         atomic_write_text(self.path / "calibration.json", _json_text(calibration))
 
     def read_calibration(self) -> dict[str, Any]:
-        return read_calibration_file(self.path / "calibration.json")
+        path = self.path / "calibration.json"
+        if not path.exists():
+            raise SessionError(
+                f"{self.id} has no calibration yet: run `tumblecal replay {self.id}`"
+            )
+        return read_calibration_file(path)
 
 
 def read_calibration_file(path: Path) -> dict[str, Any]:

@@ -69,6 +69,11 @@ class Table:
                 for i in range(self.data.shape[1])
                 if i >= len(names) or names[i] not in TIME_COLUMNS
             ][:3]
+            if len(indices) < 3:
+                raise TableError(
+                    f"{self.source}: {len(indices)} data column(s), where a sensor has three; "
+                    "is this the right file for the step?"
+                )
         return self.data[:, indices]
 
     def times_s(self) -> NDArray[np.float64] | None:
