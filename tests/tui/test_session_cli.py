@@ -342,3 +342,10 @@ def test_unknown_steps_and_unsafe_ids_fail_cleanly(simulated, tmp_path) -> None:
         "no such session",
     )
     assert not any(tmp_path.glob("*/session.json"))
+    interrupted = next(Path(__file__).resolve().parents[2].glob("sessions/*-example-interrupted"))
+    one_line_error(
+        run_cli("export", str(interrupted), "-o", str(tmp_path / "x.json")), "no calibration yet"
+    )
+    two_columns = tmp_path / "two.csv"
+    two_columns.write_text("1,2\n3,4\n5,6\n")
+    one_line_error(run_cli("fit", "gyro-drift", str(two_columns)), "where a sensor has three")
