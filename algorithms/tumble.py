@@ -150,7 +150,7 @@ def _first_model(coverage: dict[str, Any], still: bool, notes: list[str]) -> str
 
 def _default_fit(
     train: NDArray[np.float64], robust: bool, seed: int, notes: list[str], still: bool
-) -> tuple[UnitSphereMap, str, dict[str, Any]]:
+) -> tuple[UnitSphereMap, str]:
     """The gated chain ellipsoid -> diag -> sphere; `notes` collects the fallback reasons.
 
     `still` says the samples are still holds only (the accelerometer's default).
@@ -176,7 +176,7 @@ def _default_fit(
         fit = geometric_fit(train, initial, model=model, robust=robust, seed=seed)
         problem = plausibility_problem(fit)
         if problem is None:
-            return fit, model, coverage
+            return fit, model
         if model != "sphere":
             notes.append(f"the {model} fit was rejected ({problem}): fell back to fewer parameters")
     raise DegenerateDataError(
@@ -204,6 +204,83 @@ def _fixed_fit(train: NDArray[np.float64], options: TumbleOptions) -> tuple[Unit
     return geometric_fit(
         train, sphere_fit(train), model=model, robust=options.robust, seed=options.seed
     ), model
+
+
+@dataclass(frozen=True, eq=False)
+class _Rows:
+    """Which rows train and validate a tumble fit, and how they were chosen."""
+
+    train: NDArray[np.intp]
+    validation: NDArray[np.intp]
+    source: NDArray[np.float64]  # the recording the validation rows index
+    split: dict[str, Any]
+    static_only: bool
+
+
+def _choose_rows(
+    samples: NDArray[np.float64],
+    times: NDArray[np.float64] | None,
+    validation: ArrayLike | None,
+    validation_t_s: ArrayLike | None,
+    options: TumbleOptions,
+    static_only: bool,
+    sensor: str,
+    warnings: list[str],
+) -> _Rows:
+    """Split (or take the separate validation recording), then keep still rows if asked and
+    there are enough of them in enough orientations; else say so in `warnings` and keep all."""
+
+    def keep_static(
+        block: NDArray[np.float64], block_t: NDArray[np.float64] | None
+    ) -> tuple[NDArray[np.bool_], dict[str, Any]]:
+        if not static_only:
+            return np.ones(len(block), dtype=bool), {}
+        start = sphere_fit(block)
+        magnitude = 1.0 / float(np.exp(np.mean(np.log(np.linalg.eigvalsh(start.A)))))
+        rate = rate_from_times(block_t, options.rate_hz)
+        mask = static_mask(block, rate, magnitude)
+        return mask, {
+            "rate_hz": rate,
+            "static": int(mask.sum()),
+            "samples": len(mask),
+            "start": start,
+        }
+
+    if validation is None:
+        split = split_samples(len(samples), options.holdout, options.split_mode, options.seed)
+        source = samples
+        mask, stillness = keep_static(samples, times)
+        other_mask = mask
+        all_train, all_validation = split.train, split.validation
+        split_info = split.to_dict()
+    else:
+        source = as_samples(validation, f"{sensor} validation samples")
+        other_t = None if validation_t_s is None else np.asarray(validation_t_s, dtype=np.float64)
+        mask, stillness = keep_static(samples, times)
+        other_mask, _ = keep_static(source, other_t)
+        all_train, all_validation = np.arange(len(samples)), np.arange(len(source))
+        split_info = {
+            "mode": "separate",
+            "train_samples": len(samples),
+            "validation_samples": len(source),
+        }
+    if not static_only:
+        return _Rows(all_train, all_validation, source, split_info, False)
+    start = stillness.pop("start")
+    still_train = all_train[mask[all_train]]
+    directions = unit_directions(samples[still_train] @ start.A.T + start.b)
+    stillness["orientations"] = int(sections_visited(directions).sum())
+    split_info["stillness"] = {**StillnessOptions().to_dict(), **stillness}
+    enough = len(still_train) >= max(2 * MODEL_PARAMETERS["ellipsoid"], 0.1 * len(all_train))
+    if not enough or stillness["orientations"] < HOLDS_FOR["sphere"]:
+        warnings.append(
+            f"only {len(still_train)} of {len(all_train)} training samples are still, in "
+            f"{stillness['orientations']} orientation(s): fitted every sample; hold the "
+            "sensor still for a moment at each orientation"
+        )
+        return _Rows(all_train, all_validation, source, split_info, False)
+    still_validation = all_validation[other_mask[all_validation]]
+    return _Rows(still_train, still_validation, source, split_info, True)
 
 
 def fit_tumble(
@@ -247,66 +324,16 @@ def fit_tumble(
         else options.static_only
     )
     warnings: list[str] = []
-
-    def keep_static(
-        block: NDArray[np.float64], block_t: NDArray[np.float64] | None
-    ) -> tuple[NDArray[np.bool_], dict[str, Any]]:
-        if not static_only:
-            return np.ones(len(block), dtype=bool), {}
-        start = sphere_fit(block)
-        magnitude = 1.0 / float(np.exp(np.mean(np.log(np.linalg.eigvalsh(start.A)))))
-        rate = rate_from_times(block_t, options.rate_hz)
-        mask = static_mask(block, rate, magnitude)
-        return mask, {
-            "rate_hz": rate,
-            "static": int(mask.sum()),
-            "samples": len(mask),
-            "start": start,
-        }
-
-    # rows of `samples` for training, rows of `source` (samples or the validation recording)
-    # for validation; the rows go with the result so residuals can name them
-    if validation is None:
-        split = split_samples(len(samples), options.holdout, options.split_mode, options.seed)
-        source = samples
-        mask, stillness = keep_static(samples, times)
-        all_train, all_validation = split.train, split.validation
-        split_info = split.to_dict()
-    else:
-        source = as_samples(validation, f"{sensor} validation samples")
-        other_t = None if validation_t_s is None else np.asarray(validation_t_s, dtype=np.float64)
-        mask, stillness = keep_static(samples, times)
-        other_mask, _ = keep_static(source, other_t)
-        all_train, all_validation = np.arange(len(samples)), np.arange(len(source))
-        split_info = {
-            "mode": "separate",
-            "train_samples": len(samples),
-            "validation_samples": len(source),
-        }
-    train_index, validation_index = all_train, all_validation
-    if static_only:
-        start = stillness.pop("start")
-        still_train = all_train[mask[all_train]]
-        directions = unit_directions(samples[still_train] @ start.A.T + start.b)
-        stillness["orientations"] = int(sections_visited(directions).sum())
-        enough = len(still_train) >= max(2 * MODEL_PARAMETERS["ellipsoid"], 0.1 * len(all_train))
-        if not enough or stillness["orientations"] < HOLDS_FOR["sphere"]:
-            warnings.append(
-                f"only {len(still_train)} of {len(all_train)} training samples are still, in "
-                f"{stillness['orientations']} orientation(s): fitted every sample; hold the "
-                "sensor still for a moment at each orientation"
-            )
-            static_only = False
-        else:
-            held_mask = mask if validation is None else other_mask
-            train_index = still_train
-            validation_index = all_validation[held_mask[all_validation]]
-        split_info["stillness"] = {**StillnessOptions().to_dict(), **stillness}
-    train, held_out = samples[train_index], source[validation_index]
+    rows = _choose_rows(
+        samples, times, validation, validation_t_s, options, static_only, sensor, warnings
+    )
+    static_only = rows.static_only
+    train_index, validation_index, split_info = rows.train, rows.validation, rows.split
+    train, held_out = samples[train_index], rows.source[validation_index]
 
     notes: list[str] = []
     if options.method == "default":
-        fit, model, _ = _default_fit(train, options.robust, options.seed, notes, static_only)
+        fit, model = _default_fit(train, options.robust, options.seed, notes, static_only)
     else:
         fit, model = _fixed_fit(train, options)
     warnings += notes
