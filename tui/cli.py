@@ -10,7 +10,7 @@ import sys
 from collections.abc import Sequence
 
 from tumblecal.algorithms.errors import CalibrationError
-from tumblecal.tui import fit_commands, session_commands, simulate_commands
+from tumblecal.tui import calibration_commands, fit_commands, session_commands, simulate_commands
 
 
 class CommandError(Exception):
@@ -28,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     simulate_commands.register_demo(commands)
     fit_commands.register(commands)
     session_commands.register(commands)
+    calibration_commands.register(commands)
     return parser
 
 

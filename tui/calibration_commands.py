@@ -1,0 +1,120 @@
+"""Calibration-file commands: export for other tools, apply to data, diff two calibrations."""
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from tumblecal.algorithms.compare import diff_calibrations
+from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.export import bno055_profile, c_header, ros_yaml
+from tumblecal.algorithms.result import jsonable
+from tumblecal.algorithms.session import atomic_write_text, read_calibration_file
+from tumblecal.algorithms.steps import SENSOR_COLUMNS
+from tumblecal.algorithms.tables import format_rows, read_table
+from tumblecal.tui.session_commands import open_session, sessions_flag
+
+EXPORT_FORMATS = ("json", "c-header", "bno055-profile", "ros-yaml")
+
+
+def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
+    export = commands.add_parser("export", help="write a session's calibration for other tools")
+    export.add_argument("session")
+    export.add_argument("--format", choices=EXPORT_FORMATS, default="json")
+    export.add_argument("-o", "--output", type=Path, required=True)
+    sessions_flag(export)
+    export.set_defaults(run=run_export)
+
+    apply = commands.add_parser("apply", help="correct a CSV with a calibration file")
+    apply.add_argument("calibration", type=Path)
+    apply.add_argument("file", type=Path)
+    apply.add_argument("--sensor", choices=("accel", "mag", "gyro"), required=True)
+    apply.add_argument("--columns", help="the sensor's three columns")
+    apply.add_argument("-o", "--output", type=Path, required=True)
+    apply.set_defaults(run=run_apply)
+
+    diff = commands.add_parser("diff", help="what changed between two calibration files")
+    diff.add_argument("first", type=Path)
+    diff.add_argument("second", type=Path)
+    diff.add_argument("--json", action="store_true")
+    diff.set_defaults(run=run_diff)
+
+
+def run_export(args: argparse.Namespace) -> int:
+    session = open_session(args.session, args)
+    calibration = session.read_calibration()
+    if args.format == "json":
+        text = json.dumps(calibration, indent=2) + "\n"
+    elif args.format == "c-header":
+        text = c_header(calibration)
+    elif args.format == "bno055-profile":
+        text = json.dumps(bno055_profile(calibration), indent=2) + "\n"
+    else:
+        text = ros_yaml(calibration)
+    atomic_write_text(args.output, text)
+    print(
+        f"wrote {args.format} of {session.id} revision {calibration['revision']} to {args.output}"
+    )
+    return 0
+
+
+def run_apply(args: argparse.Namespace) -> int:
+    calibration = read_calibration_file(args.calibration)
+    sensors = calibration.get("sensors", {})
+    if args.sensor not in sensors:
+        raise CalibrationError(
+            f"{args.calibration} has no {args.sensor} calibration "
+            f"(it has {', '.join(sensors) or 'none'})"
+        )
+    A = np.array(sensors[args.sensor]["A"], dtype=float)
+    b = np.array(sensors[args.sensor]["b"], dtype=float)
+    unit = sensors[args.sensor]["unit"]
+    table = read_table(args.file)
+    corrected = table.select(args.columns, args.sensor) @ A.T + b
+    names = [f"{name}_{unit}" for name in SENSOR_COLUMNS[args.sensor]] + [f"norm_{unit}"]
+    columns = [*names]
+    values = np.column_stack([corrected, np.linalg.norm(corrected, axis=1)])
+    times = table.times_s()
+    if times is not None:
+        columns.insert(0, "t_s")
+        values = np.column_stack([times, values])
+    atomic_write_text(args.output, ",".join(columns) + "\n" + format_rows(values))
+    print(
+        f"corrected {len(values)} {args.sensor} rows into {args.output} "
+        f"(corrected = A @ raw + b, in {unit})"
+    )
+    return 0
+
+
+def run_diff(args: argparse.Namespace) -> int:
+    first = read_calibration_file(args.first)
+    second = read_calibration_file(args.second)
+    result = diff_calibrations(first, second)
+    if args.json:
+        print(json.dumps(jsonable(result), indent=2))
+        return 0
+    print(
+        f"{args.first} (session {first['session']}, revision {first['revision']}) -> "
+        f"{args.second} (session {second['session']}, revision {second['revision']})"
+    )
+    for name, change in result["sensors"].items():
+        print(f"{name}: {change['algorithms'][0]} -> {change['algorithms'][1]}")
+        print(
+            f"  largest change in A: {100 * change['A_change_max_relative']:.3f}% of its "
+            "largest entry"
+        )
+        print(
+            "  change in b ("
+            + change["unit"]
+            + "): "
+            + ", ".join(f"{v:+.5g}" for v in change["b_change"])
+        )
+        print(
+            f"  corrected norms differ by {change['norm_difference_rms_pct']:.3f}% RMS, "
+            f"{change['norm_difference_max_pct']:.3f}% at most"
+        )
+    for side, names in (("first", result["only_in_first"]), ("second", result["only_in_second"])):
+        if names:
+            print(f"only in the {side}: {', '.join(names)}")
+    return 0
