@@ -78,7 +78,7 @@ def reference_magnitude(sensor: str, raw: NDArray[np.float64], options: StepOpti
     return float(radius / options.counts_per_unit[sensor])
 
 
-def _times(table: RawTable, options: StepOptions) -> NDArray[np.float64] | None:
+def _times(table: RawTable) -> NDArray[np.float64] | None:
     return table.get("t_s")[:, 0] if table.has("t_s") else None
 
 
@@ -122,7 +122,7 @@ def fit_step(
             expected = np.zeros_like(raw)
             for code, name in enumerate(SIDE_CODES, start=1):
                 expected[side == code, "xyz".index(name[1])] = 1.0 if name[0] == "+" else -1.0
-        rate = rate_from_times(_times(table, options), options.tumble.rate_hz)
+        rate = rate_from_times(_times(table), options.tumble.rate_hz)
         calibration = fit_accel_six_sides(raw, expected, rate_hz=rate)
         return _plain(step, "accel", calibration, raw)
     if step == "minmax":
@@ -145,8 +145,8 @@ def _gyro_rates(table: RawTable) -> NDArray[np.float64]:
     return table.get(*names)
 
 
-def _need_times(table: RawTable, options: StepOptions, step: str) -> NDArray[np.float64]:
-    times = _times(table, options)
+def _need_times(table: RawTable, step: str) -> NDArray[np.float64]:
+    times = _times(table)
     if times is None:
         raise CalibrationError(f"{step} needs timestamps: give a time column or a rate")
     return times
@@ -159,9 +159,9 @@ def _fit_gyro_step(step: str, table: RawTable, options: StepOptions) -> StepFit:
     if step == "gyro-bias":
         return StepFit(step, {"gyro": gyro_bias(rates, counts)})
     if step == "gyro-drift":
-        times = _need_times(table, options, step)
+        times = _need_times(table, step)
         return StepFit(step, {"gyro": gyro_drift(rates, times, counts, options.gyro_bias_counts)})
-    times = _need_times(table, options, step)
+    times = _need_times(table, step)
     turn = table.get("turn")[:, 0] if table.has("turn") else np.ones(len(rates))
     turns = [(rates[turn == k], times[turn == k]) for k in np.unique(turn[turn > 0])]
     calibration = gyro_scale(
@@ -193,9 +193,9 @@ def _fit_tumble_step(
             reference_magnitude(sensor, raw, options),
             UNITS[sensor],
             options.tumble,
-            t_s=_times(table, options),
+            t_s=_times(table),
             validation=None if held is None else held.get(*SENSOR_COLUMNS[sensor]),
-            validation_t_s=None if held is None else _times(held, options),
+            validation_t_s=None if held is None else _times(held),
         )
         calibrations[sensor] = calibration
         sources = {

@@ -49,3 +49,23 @@ def test_npy_arrays_are_read_without_pickle(tmp_path) -> None:
     np.save(tmp_path / "objects.npy", np.array([{"a": 1}], dtype=object), allow_pickle=True)
     with pytest.raises(TableError):
         read_table(tmp_path / "objects.npy")
+
+
+def test_garbage_bytes_give_a_table_or_a_clear_error(tmp_path) -> None:
+    rng = np.random.default_rng(0)
+    good = b"t_s,mx,my,mz\n" + b"".join(b"%d,%d,%d,%d\n" % (i, i, -i, 2 * i) for i in range(50))
+    for trial in range(200):
+        data = bytearray(good)
+        for position in rng.integers(0, len(data), size=rng.integers(1, 20)):
+            data[position] = int(rng.integers(0, 256))  # line noise on a serial capture
+        path = tmp_path / f"noisy{trial}.csv"
+        path.write_bytes(bytes(data))
+        try:
+            table = read_table(path)
+        except (TableError, BadSamplesError) as error:
+            message = str(error)
+        else:
+            assert np.isfinite(table.data).all()
+            assert len(table.data) + len(table.skipped) >= 40
+            continue
+        assert str(path) in message
