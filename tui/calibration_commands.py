@@ -101,9 +101,11 @@ def run_diff(args: argparse.Namespace) -> int:
     for name, change in result["sensors"].items():
         print(f"{name}: {change['algorithms'][0]} -> {change['algorithms'][1]}")
         print(
-            f"  largest change in A: {100 * change['A_change_max_relative']:.3f}% of its "
-            "largest entry"
+            f"  change in A (largest {100 * change['A_change_max_relative']:.3f}% of its "
+            "largest entry):"
         )
+        for row in change["A_change"]:
+            print("    [" + "  ".join(f"{v:+.4e}" for v in row) + "]")
         print(
             "  change in b ("
             + change["unit"]
