@@ -233,16 +233,21 @@ HOUR_S = {
     "gyro-scale": 150,
 }  # 3,600 s at 100 Hz: 360,000 rows
 LOAD_AND_REPLAY = """
-import json, resource, sys, time
+import json, sys, time
 from pathlib import Path
 from tumblecal.algorithms.replay import replay_session
 from tumblecal.algorithms.session import Session
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+def high_water_mb():  # this process's peak resident memory (ru_maxrss survives exec on Linux)
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+
+before = high_water_mb()
 start = time.perf_counter()
 replay = replay_session(Session.open(Path(sys.argv[1])))
 elapsed = time.perf_counter() - start
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps({"elapsed_s": elapsed, "peak_mb": peak / 1024, "imports_mb": before / 1024,
+print(json.dumps({"elapsed_s": elapsed, "peak_mb": high_water_mb(), "imports_mb": before,
                   "revision": replay.revision}))
 """
 
