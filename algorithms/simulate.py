@@ -118,14 +118,19 @@ def course_distortion(rng: np.random.Generator) -> tuple[NDArray[np.float64], ND
     return D, B
 
 
+PARTIAL_CAP_Z = -0.3  # gravity below this z (body frame): about a third of the sphere
+PARTIAL_VISITS = 0.03  # the share of attitudes that still reach the cap
+
+
 def _partial_attitudes(n: int, rng: np.random.Generator) -> Rotation:
-    """Attitudes whose gravity rarely points into the cap z < -0.5 (a quarter of the sphere)."""
+    """Attitudes that rarely turn the sensor upside down: gravity seldom points into the cap
+    z < PARTIAL_CAP_Z, as in a hand-held tumble where the last third of the turn is skipped."""
     kept: list[Rotation] = []
     count = 0
     while count < n:
         candidates = Rotation.random(2 * n, random_state=rng)
-        down = candidates.apply(GRAVITY_G)[:, 2] < -0.5
-        keep = ~down | (rng.random(2 * n) < 0.03)
+        down = candidates.apply(GRAVITY_G)[:, 2] < PARTIAL_CAP_Z
+        keep = ~down | (rng.random(2 * n) < PARTIAL_VISITS)
         chosen = candidates[keep][: n - count]
         kept.append(chosen)
         count += len(chosen)
@@ -177,7 +182,7 @@ def simulate_tumble(
 ) -> Tumble:
     """A tumble of `samples` samples at `rate_hz` ([1]); same seed, same data.
 
-    Scenarios: "full" (the course's), "partial" (a quarter of the sphere rarely visited),
+    Scenarios: "full" (the course's), "partial" (a third of the sphere rarely visited),
     "outliers" (`outlier_share` of samples disturbed by 0.3..1 field norms: magnetic
     disturbances, shocks), "motion" (holds joined by quick turns with linear acceleration).
     `noise_fraction` is the per-axis noise as a share of the field's norm (the course's 5%).

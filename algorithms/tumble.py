@@ -148,19 +148,40 @@ def _first_model(coverage: dict[str, Any], still: bool, notes: list[str]) -> str
     return first
 
 
+@dataclass(frozen=True, eq=False)
+class _Start:
+    """A sphere fit on (a subset of) the training samples, and the coverage it shows."""
+
+    sample: NDArray[np.float64]
+    sphere: UnitSphereMap
+    coverage: dict[str, Any]
+
+
+def _start(train: NDArray[np.float64], seed: int, still: bool) -> _Start:
+    """Refuse a one-sided tumble before any fit; starts and gates need no more than a random
+    subset of a long recording."""
+    sample = train
+    if len(train) > GEOMETRIC_SUBSET:
+        sample = train[np.random.default_rng(seed).choice(len(train), GEOMETRIC_SUBSET, False)]
+    start = sphere_fit(sample)
+    return _Start(
+        sample, start, refuse_one_sided(unit_directions(sample @ start.A.T + start.b), still)
+    )
+
+
 def _default_fit(
-    train: NDArray[np.float64], robust: bool, seed: int, notes: list[str], still: bool
+    train: NDArray[np.float64],
+    begin: _Start,
+    robust: bool,
+    seed: int,
+    notes: list[str],
+    still: bool,
 ) -> tuple[UnitSphereMap, str]:
     """The gated chain ellipsoid -> diag -> sphere; `notes` collects the fallback reasons.
 
     `still` says the samples are still holds only (the accelerometer's default).
     """
-    # starts and gates need no more than a random subset of a long recording
-    sample = train
-    if len(train) > GEOMETRIC_SUBSET:
-        sample = train[np.random.default_rng(seed).choice(len(train), GEOMETRIC_SUBSET, False)]
-    start = sphere_fit(sample)
-    coverage = refuse_one_sided(unit_directions(sample @ start.A.T + start.b), still)
+    sample, start, coverage = begin.sample, begin.sphere, begin.coverage
     chain = ["ellipsoid", "diag", "sphere"]
     chain = chain[chain.index(_first_model(coverage, still, notes)) :]
     chain = [m for m in chain if len(train) >= 2 * MODEL_PARAMETERS[m]] or ["sphere"]
@@ -280,7 +301,22 @@ def _choose_rows(
         )
         return _Rows(all_train, all_validation, source, split_info, False)
     still_validation = all_validation[other_mask[all_validation]]
+    if len(all_validation) and not len(still_validation):
+        warnings.append(
+            f"none of the {len(all_validation)} validation samples is still: validated on all "
+            "of them, motion included; hold still at a few orientations in the validation part too"
+        )
+        still_validation = all_validation
     return _Rows(still_train, still_validation, source, split_info, True)
+
+
+def _fit_rows(
+    train: NDArray[np.float64], still: bool, options: TumbleOptions, notes: list[str]
+) -> tuple[UnitSphereMap, str]:
+    begin = _start(train, options.seed, still)
+    if options.method == "default":
+        return _default_fit(train, begin, options.robust, options.seed, notes, still)
+    return _fixed_fit(train, options)
 
 
 def fit_tumble(
@@ -327,15 +363,24 @@ def fit_tumble(
     rows = _choose_rows(
         samples, times, validation, validation_t_s, options, static_only, sensor, warnings
     )
+    notes: list[str] = []
+    try:
+        fit, model = _fit_rows(samples[rows.train], rows.static_only, options, notes)
+    except DegenerateDataError as error:
+        if not rows.static_only:
+            raise
+        # the still holds alone may be too few or too clustered where the tumble is not
+        warnings.append(
+            f"the still samples alone gave no calibration ({error}): fitted every sample"
+        )
+        rows = _choose_rows(
+            samples, times, validation, validation_t_s, options, False, sensor, warnings
+        )
+        notes = []
+        fit, model = _fit_rows(samples[rows.train], False, options, notes)
     static_only = rows.static_only
     train_index, validation_index, split_info = rows.train, rows.validation, rows.split
     train, held_out = samples[train_index], rows.source[validation_index]
-
-    notes: list[str] = []
-    if options.method == "default":
-        fit, model = _default_fit(train, options.robust, options.seed, notes, static_only)
-    else:
-        fit, model = _fixed_fit(train, options)
     warnings += notes
     F = float(reference_magnitude)
     A, b = F * fit.A, F * fit.b
@@ -358,7 +403,7 @@ def fit_tumble(
         "static_only": static_only,
         "fallbacks": notes,
     }
-    coverage = refuse_one_sided(unit_directions(corrected_train), static_only)
+    coverage = coverage_summary(unit_directions(corrected_train))
     warnings += quality_warnings(metrics, coverage, fit.converged, static_only)
     return Calibration(
         sensor=sensor,

@@ -17,7 +17,13 @@ from tumblecal.algorithms.ellipsoid import li_griffiths
 from tumblecal.algorithms.foreign import parse_magneto_output
 from tumblecal.algorithms.ils import iterated_least_squares
 from tumblecal.algorithms.session import Session
-from tumblecal.algorithms.simulate import Tumble, distortion_left, simulate_session, simulate_tumble
+from tumblecal.algorithms.simulate import (
+    NOISE_FRACTION,
+    Tumble,
+    distortion_left,
+    simulate_session,
+    simulate_tumble,
+)
 from tumblecal.algorithms.split import split_samples
 from tumblecal.algorithms.tables import read_table
 from tumblecal.algorithms.tumble import TumbleOptions, fit_simulated_tumble, fit_tumble
@@ -36,13 +42,25 @@ def run_fit(tumble: Tumble, sensor: str, method: str):
     return fit_simulated_tumble(tumble, sensor, TumbleOptions(method=method)), truth, raw
 
 
+def rms_of(values: list[float]) -> float:
+    return float(np.sqrt(np.mean(np.square(values))))
+
+
 def accuracy() -> None:
-    print(f"== accuracy: {len(SEEDS)} seeds x {SAMPLES} samples, course noise 5%, both sensors")
-    left: dict[tuple[str, str], list[float]] = {}
+    for noise, label in ((NOISE_FRACTION, "the course's noise"), (LOW_NOISE, "BNO055-like noise")):
+        accuracy_at(noise, label)
+
+
+def accuracy_at(noise: float, label: str) -> None:
+    print(
+        f"== accuracy at {100 * noise:g}% noise ({label}): {len(SEEDS)} seeds x {SAMPLES} "
+        "samples, both sensors"
+    )
+    left: dict[tuple[str, str, str], list[float]] = {}
     validation: dict[tuple[str, str], list[float]] = {}
     for scenario in ("full", "partial", "outliers"):
         for seed in SEEDS:
-            tumble = simulate_tumble(SAMPLES, seed, scenario)
+            tumble = simulate_tumble(SAMPLES, seed, scenario, noise_fraction=noise)
             split = split_samples(SAMPLES)
             for sensor in ("accel", "mag"):
                 for method in ("default", "ils", "oracle"):
@@ -52,17 +70,26 @@ def accuracy() -> None:
                     else:
                         fit, truth, raw = run_fit(tumble, sensor, method)
                         A, b = fit.A, fit.b
-                    key = (scenario, method)
-                    left.setdefault(key, []).append(distortion_left(truth, A, b))
+                    left.setdefault((scenario, method, sensor), []).append(
+                        distortion_left(truth, A, b)
+                    )
                     held = raw[split.validation]
-                    validation.setdefault(key, []).append(
+                    validation.setdefault((scenario, method), []).append(
                         norm_rms_pct(held @ A.T + b, truth.reference_magnitude)
                     )
-    rms = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in left.items()}
+
+    def distortion(scenario: str, method: str, sensor: str | None = None) -> float:
+        sensors = ("accel", "mag") if sensor is None else (sensor,)
+        return rms_of([d for s in sensors for d in left[scenario, method, s]])
+
     val = {k: float(np.mean(v)) for k, v in validation.items()}
     print(f"{'scenario':<10}{'method':<9}{'distortion left %':>19}{'validation norm RMS %':>23}")
-    for key in sorted(rms):
-        print(f"{key[0]:<10}{key[1]:<9}{100 * rms[key]:>19.3f}{val[key]:>23.3f}")
+    for scenario, method in sorted(val):
+        print(
+            f"{scenario:<10}{method:<9}{100 * distortion(scenario, method):>19.3f}"
+            f"{val[scenario, method]:>23.3f}"
+        )
+    full = distortion("full", "default")
     report(
         "full: default validation / oracle validation",
         val["full", "default"] / val["full", "oracle"],
@@ -70,30 +97,33 @@ def accuracy() -> None:
     )
     report(
         "partial: default distortion / full default distortion",
-        rms["partial", "default"] / rms["full", "default"],
+        distortion("partial", "default") / full,
         3.0,
     )
-    print(
-        f"  partial: course ILS distortion / full default distortion = "
-        f"{rms['partial', 'ils'] / rms['full', 'default']:.2f} (expected > 10)"
+    report(
+        "partial: course ILS distortion / full default distortion",
+        distortion("partial", "ils") / full,
+        10.0,
+        above=True,
     )
-    low_noise = partial_at_low_noise()
-    print(
-        f"  partial at {100 * LOW_NOISE:.1f}% noise (mag): course ILS distortion / full default "
-        f"distortion = {low_noise:.2f} (its 20 steps stop short of convergence)"
-    )
+    for sensor in ("accel", "mag"):
+        own = distortion("full", "default", sensor)
+        print(
+            f"    {sensor}: default {distortion('partial', 'default', sensor) / own:.2f}x, "
+            f"course ILS {distortion('partial', 'ils', sensor) / own:.2f}x its full-coverage fit"
+        )
     report(
         "outliers: default distortion / same data without outliers",
-        rms["outliers", "default"] / rms["full", "default"],
+        distortion("outliers", "default") / full,
         1.5,
     )
     print(
         f"  outliers: course ILS distortion / same data without outliers = "
-        f"{rms['outliers', 'ils'] / rms['full', 'ils']:.2f}"
+        f"{distortion('outliers', 'ils') / distortion('full', 'ils'):.2f}"
     )
     motion: dict[str, list[float]] = {"default": [], "ils": [], "oracle": []}
     for seed in SEEDS:
-        tumble = simulate_tumble(SAMPLES, seed, "motion")
+        tumble = simulate_tumble(SAMPLES, seed, "motion", noise_fraction=noise)
         split = split_samples(SAMPLES)
         held = split.validation[tumble.still[split.validation]]  # truly static validation samples
         for method in motion:
@@ -113,23 +143,16 @@ def accuracy() -> None:
     )
 
 
-LOW_NOISE = 0.002
+LOW_NOISE = 0.01  # nearer a real sensor: the BNO055 magnetometer is about 0.3 uT in 50 uT
 
 
-def partial_at_low_noise() -> float:
-    """The course's ILS on a partial tumble against the default on a full one, at low noise."""
-    left: dict[str, list[float]] = {"partial": [], "full": []}
-    for seed in SEEDS:
-        for scenario, method in (("partial", "ils"), ("full", "default")):
-            tumble = simulate_tumble(SAMPLES, seed, scenario, noise_fraction=LOW_NOISE)
-            fit = fit_simulated_tumble(tumble, "mag", TumbleOptions(method=method))
-            left[scenario].append(distortion_left(tumble.mag_truth, fit.A, fit.b))
-    return float(np.sqrt(np.mean(np.square(left["partial"])) / np.mean(np.square(left["full"]))))
-
-
-def report(label: str, ratio: float, limit: float) -> None:
-    verdict = "meets" if ratio <= limit else "MISSES"
-    print(f"  {label} = {ratio:.3f}  ({verdict} <= {limit})")
+def report(label: str, ratio: float, limit: float, above: bool = False) -> None:
+    """One target line; `above` for the expectations that a baseline does worse."""
+    if above:
+        verdict = f"{'shown' if ratio > limit else 'not shown'}: expected > {limit}"
+    else:
+        verdict = f"{'meets' if ratio <= limit else 'MISSES'} <= {limit}"
+    print(f"  {label} = {ratio:.3f}  ({verdict})")
 
 
 def real_data() -> None:

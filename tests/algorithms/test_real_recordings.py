@@ -44,3 +44,28 @@ def test_default_validates_no_worse_than_the_plain_methods(
         rms[method] = 100 * np.sqrt(np.mean((norms - 1) ** 2))
     # within 1% of the best plain method on every recording (measured: at most 0.4% worse)
     assert rms["default"] <= min(rms["ils"], rms["li-griffiths"], rms["minmax"]) * 1.01, rms
+
+
+@pytest.mark.parametrize(("path", "sensor"), TUMBLES)
+def test_every_time_split_gives_a_calibration(real_data, path: str, sensor: str) -> None:
+    # the blocks held out change with the seed; none may turn a good recording into a refusal
+    raw = read_table(real_data / path).data[:, :3]
+    for seed in range(20):
+        result = fit_tumble(raw, sensor, 1.0, "normalised", TumbleOptions(seed=seed))
+        assert "validation" in result.metrics, seed
+
+
+def test_clustered_still_samples_fall_back_to_every_sample(real_data) -> None:
+    # 300 samples without timestamps: in this split the still ones cluster in a few directions
+    raw = read_table(real_data / "icm20948-magneto" / "icm_20948_cal_acc.csv").data
+    result = fit_tumble(raw, "accel", 1.0, "normalised", TumbleOptions(seed=8))
+    assert not result.metrics["fit"]["static_only"]
+    assert any("still samples alone gave no calibration" in w for w in result.warnings)
+
+
+def test_a_validation_part_without_still_samples_is_said(real_data) -> None:
+    raw = read_table(real_data / "ece167-bno055" / "AccelUncal.csv").data[:, :3]
+    result = fit_tumble(raw, "accel", 1.0, "normalised", TumbleOptions(seed=7))
+    assert result.metrics["fit"]["static_only"]
+    assert len(result.rows["validation"]) == result.split["validation_samples"]
+    assert any("none of the" in w and "validation samples is still" in w for w in result.warnings)

@@ -44,6 +44,22 @@ def test_result_records_split_and_model() -> None:
     np.testing.assert_array_equal(again.A, result.A)
 
 
+def test_partial_tumble_stays_close_where_the_course_ils_lands_far_off() -> None:
+    # 1% noise: at the course's 5% the noise, not the coverage, sets every method's error
+    full, truth = fit(simulate_tumble(2000, seed=2, noise_fraction=0.01), "accel")
+    partial_tumble = simulate_tumble(2000, seed=2, scenario="partial", noise_fraction=0.01)
+    partial, _ = fit(partial_tumble, "accel")
+    ils, _ = fit(partial_tumble, "accel", method="ils")
+    left = {
+        name: distortion_left(truth, r.A, r.b)
+        for name, r in {"full": full, "partial": partial, "ils": ils}.items()
+    }
+    assert left["partial"] < 3 * left["full"]
+    assert left["ils"] > 10 * left["partial"]
+    assert not ils.metrics["fit"]["converged"]  # its 20 steps from the mean are not enough
+    assert partial.coverage["gap_error_pct"] > full.coverage["gap_error_pct"]
+
+
 def test_outliers_are_resisted() -> None:
     clean, truth = fit(simulate_tumble(3000, seed=4, scenario="full"), "mag")
     disturbed, _ = fit(simulate_tumble(3000, seed=4, scenario="outliers"), "mag")
