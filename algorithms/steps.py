@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tumblecal.algorithms.ellipse2d import fit_ellipse_iterated, fit_ellipse_lab
-from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError
 from tumblecal.algorithms.gyro import gyro_bias, gyro_drift, gyro_scale
 from tumblecal.algorithms.metrics import dip_summary
 from tumblecal.algorithms.result import Algorithm, Calibration
@@ -75,6 +75,11 @@ def reference_magnitude(sensor: str, raw: NDArray[np.float64], options: StepOpti
     if sensor == "accel":
         return 1.0
     radius = np.median(np.linalg.norm(raw - np.median(raw, axis=0), axis=1))
+    if not radius > 0:
+        raise DegenerateDataError(
+            f"the {sensor} samples barely move (median radius 0): rotate the sensor through a "
+            "tumble, or give the field's magnitude with --reference"
+        )
     return float(radius / options.counts_per_unit[sensor])
 
 

@@ -169,8 +169,12 @@ def parse_table(text: str, source: str = "input") -> Table:
 def read_table(path: str | Path) -> Table:
     """Read a text table or a `.npy` array from `path`."""
     path = Path(path)
-    if not path.is_file():
+    if path.is_dir():
+        raise TableError(f"{path} is a folder; give the recording's file")
+    if not path.exists():
         raise TableError(f"{path}: no such file; check the path")
+    if not path.is_file():
+        raise TableError(f"{path} is not a regular file; save the recording to a file first")
     if path.stat().st_size > MAX_TABLE_BYTES:
         raise TableError(f"{path}: larger than {MAX_TABLE_BYTES // 1024**3} GiB; split the file")
     if path.suffix == ".npy":
@@ -192,8 +196,3 @@ def format_rows(data: NDArray[np.float64], prefix: str = "") -> str:
     whole = [bool(np.all(np.mod(column, 1) == 0)) for column in data.T]
     pattern = prefix + ",".join("%d" if is_whole else "%.9g" for is_whole in whole)
     return "\n".join([pattern % tuple(row) for row in data.tolist()]) + "\n"
-
-
-def write_table(path: str | Path, columns: tuple[str, ...], data: NDArray[np.float64]) -> None:
-    """Write a CSV with a header line."""
-    Path(path).write_text(",".join(columns) + "\n" + format_rows(data), encoding="utf-8")

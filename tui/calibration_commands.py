@@ -10,9 +10,10 @@ from tumblecal.algorithms.compare import diff_calibrations
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.export import bno055_profile, c_header, ros_yaml
 from tumblecal.algorithms.result import jsonable
-from tumblecal.algorithms.session import atomic_write_text, read_calibration_file
+from tumblecal.algorithms.session import read_calibration_file
 from tumblecal.algorithms.steps import SENSOR_COLUMNS
 from tumblecal.algorithms.tables import format_rows, read_table
+from tumblecal.tui.output import report, write_output
 from tumblecal.tui.session_commands import open_session, sessions_flag
 
 EXPORT_FORMATS = ("json", "c-header", "bno055-profile", "ros-yaml")
@@ -22,7 +23,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     export = commands.add_parser("export", help="write a session's calibration for other tools")
     export.add_argument("session")
     export.add_argument("--format", choices=EXPORT_FORMATS, default="json")
-    export.add_argument("-o", "--output", type=Path, required=True)
+    export.add_argument("-o", "--output", type=Path, required=True, help="a file, or - for stdout")
     sessions_flag(export)
     export.set_defaults(run=run_export)
 
@@ -31,7 +32,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     apply.add_argument("file", type=Path)
     apply.add_argument("--sensor", choices=("accel", "mag", "gyro"), required=True)
     apply.add_argument("--columns", help="the sensor's three columns")
-    apply.add_argument("-o", "--output", type=Path, required=True)
+    apply.add_argument("-o", "--output", type=Path, required=True, help="a file, or - for stdout")
     apply.set_defaults(run=run_apply)
 
     diff = commands.add_parser("diff", help="what changed between two calibration files")
@@ -52,9 +53,10 @@ def run_export(args: argparse.Namespace) -> int:
         text = json.dumps(bno055_profile(calibration), indent=2) + "\n"
     else:
         text = ros_yaml(calibration)
-    atomic_write_text(args.output, text)
-    print(
-        f"wrote {args.format} of {session.id} revision {calibration['revision']} to {args.output}"
+    write_output(args.output, text)
+    report(
+        args.output,
+        f"wrote {args.format} of {session.id} revision {calibration['revision']} to {args.output}",
     )
     return 0
 
@@ -79,10 +81,11 @@ def run_apply(args: argparse.Namespace) -> int:
     if times is not None:
         columns.insert(0, "t_s")
         values = np.column_stack([times, values])
-    atomic_write_text(args.output, ",".join(columns) + "\n" + format_rows(values))
-    print(
+    write_output(args.output, ",".join(columns) + "\n" + format_rows(values))
+    report(
+        args.output,
         f"corrected {len(values)} {args.sensor} rows into {args.output} "
-        f"(corrected = A @ raw + b, in {unit})"
+        f"(corrected = A @ raw + b, in {unit})",
     )
     return 0
 

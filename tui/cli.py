@@ -11,10 +11,7 @@ from collections.abc import Sequence
 
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.tui import calibration_commands, fit_commands, session_commands, simulate_commands
-
-
-class CommandError(Exception):
-    """A command-line failure with a message for the user."""
+from tumblecal.tui.output import OutputError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,7 +34,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.run(args) or 0)
-    except (CalibrationError, CommandError, OSError) as error:
+    except (CalibrationError, OutputError, OSError) as error:
         message = (
             str(error) if not isinstance(error, OSError) else f"{error.strerror}: {error.filename}"
         )

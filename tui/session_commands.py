@@ -260,6 +260,8 @@ def session_summary(path: Path) -> dict[str, Any]:
 
 def run_sessions(args: argparse.Namespace) -> int:
     folder = sessions_dir(args)
+    if folder.exists() and not folder.is_dir():
+        raise SessionError(f"{folder} is not a folder; give --sessions-dir a directory")
     found = list(find_sessions(folder))
     if not found:
         print(f"no sessions in {folder}")

@@ -7,9 +7,10 @@ from pathlib import Path
 import numpy as np
 
 from tumblecal.algorithms.simulate import SCENARIOS, distortion_left, simulate_tumble
-from tumblecal.algorithms.tables import write_table
+from tumblecal.algorithms.tables import format_rows
 from tumblecal.algorithms.tumble import TumbleOptions, fit_simulated_tumble
 from tumblecal.tui import session_commands
+from tumblecal.tui.output import write_output
 from tumblecal.tui.report import summary
 
 TUMBLE_COLUMNS = ("t_s", "ax", "ay", "az", "mx", "my", "mz")
@@ -46,9 +47,9 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
 def run_tumble(args: argparse.Namespace) -> int:
     tumble = simulate_tumble(args.samples, args.seed, args.scenario, rate_hz=args.rate)
     data = np.column_stack([tumble.t_s, tumble.accel, tumble.mag])
-    write_table(args.out, TUMBLE_COLUMNS, data)
     truth_path = args.out.with_suffix(".truth.json")
-    truth_path.write_text(json.dumps(tumble.truth_dict(), indent=2) + "\n", encoding="utf-8")
+    write_output(args.out, ",".join(TUMBLE_COLUMNS) + "\n" + format_rows(data))
+    write_output(truth_path, json.dumps(tumble.truth_dict(), indent=2) + "\n")
     print(f"wrote {args.samples} samples to {args.out} and the ground truth to {truth_path}")
     return 0
 

@@ -142,6 +142,17 @@ def test_bad_inputs_fail_with_one_line(tmp_path, simulated) -> None:
     one_line_error(
         run_cli("fit", "tumble", str(tmp_path / "absent.csv"), "--sensor", "mag"), "no such file"
     )
+    one_line_error(run_cli("fit", "tumble", str(tmp_path), "--sensor", "mag"), "is a folder")
+    still = tmp_path / "still.csv"
+    still.write_text("10,20,30\n" * 50)
+    one_line_error(run_cli("fit", "tumble", str(still), "--sensor", "mag"), "--reference")
+
+
+def test_outputs_go_to_a_file_whole_or_to_stdout(tmp_path) -> None:
+    missing = tmp_path / "absent" / "t.csv"
+    result = run_cli("simulate", "tumble", "--samples", "50", "--seed", "1", "--out", str(missing))
+    one_line_error(result, "does not exist", "create it first")
+    assert not missing.parent.exists()
 
 
 def test_usage_errors_exit_2() -> None:

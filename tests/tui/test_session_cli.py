@@ -113,6 +113,18 @@ def test_round_trip(simulated, tmp_path) -> None:
     assert len(json.loads(yaml_lines["bias"])) == 3
 
 
+def test_export_to_stdout_and_to_a_missing_folder(simulated, tmp_path) -> None:
+    result = run_cli("export", str(simulated), "--format", "ros-yaml", "-o", "-", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith("# tumblecal calibration")
+    assert "SM:" in result.stdout
+    assert "wrote ros-yaml" in result.stderr  # the data alone on stdout
+    assert not (tmp_path / "-").exists()
+    result = run_cli("export", str(simulated), "-o", str(tmp_path / "absent" / "c.json"))
+    one_line_error(result, "does not exist")
+    assert list(tmp_path.iterdir()) == []  # no stray temporary file
+
+
 def test_apply_reproduces_the_stored_corrected_data(simulated, tmp_path) -> None:
     session = fresh_copy(simulated, tmp_path)
     out = tmp_path / "corrected.csv"
@@ -349,3 +361,9 @@ def test_unknown_steps_and_unsafe_ids_fail_cleanly(simulated, tmp_path) -> None:
     two_columns = tmp_path / "two.csv"
     two_columns.write_text("1,2\n3,4\n5,6\n")
     one_line_error(run_cli("fit", "gyro-drift", str(two_columns)), "where a sensor has three")
+
+
+def test_a_sessions_dir_that_is_a_file_is_refused(tmp_path) -> None:
+    not_a_folder = tmp_path / "file"
+    not_a_folder.write_text("x")
+    one_line_error(run_cli("sessions", "--sessions-dir", str(not_a_folder)), "not a folder")

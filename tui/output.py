@@ -1,0 +1,28 @@
+"""Where a command's output goes: a file written whole, or stdout for `-`."""
+
+import sys
+from pathlib import Path
+
+from tumblecal.algorithms.session import atomic_write_text
+
+
+class OutputError(Exception):
+    """An output path that cannot be written, with what to do about it."""
+
+
+def write_output(path: Path, text: str) -> None:
+    """Write `text` whole to `path` (atomically: no half-written file), or to stdout for `-`."""
+    if str(path) == "-":
+        sys.stdout.write(text)
+        sys.stdout.flush()
+        return
+    if not path.parent.is_dir():
+        raise OutputError(f"{path}: the folder {path.parent} does not exist; create it first")
+    if path.is_dir():
+        raise OutputError(f"{path} is a folder; give a file name")
+    atomic_write_text(path, text)
+
+
+def report(path: Path, message: str) -> None:
+    """Say what was written: on stderr when the data itself went to stdout."""
+    print(message, file=sys.stderr if str(path) == "-" else sys.stdout)
