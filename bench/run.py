@@ -155,25 +155,39 @@ def report(label: str, ratio: float, limit: float, above: bool = False) -> None:
     print(f"  {label} = {ratio:.3f}  ({verdict})")
 
 
+def bootstrap_ratio(ours: np.ndarray, theirs: np.ndarray, draws: int = 2000) -> tuple[float, float]:
+    """The 95% interval of RMS(ours) / RMS(theirs) over resamplings of the validation samples:
+    how far one split's ratio can be trusted."""
+    rows = np.random.default_rng(0).integers(0, len(ours), size=(draws, len(ours)))
+    ratios = np.sqrt(np.mean(ours[rows] ** 2, axis=1) / np.mean(theirs[rows] ** 2, axis=1))
+    low, high = np.percentile(ratios, [2.5, 97.5])
+    return float(low), float(high)
+
+
 def real_data() -> None:
     print("\n== real recordings (validation: 3 of 10 time blocks; accel: its still samples)")
     if not DATA.is_dir():
         print(f"  skipped: {DATA} not found")
         return
-    print(f"{'recording':<42}{'default':>9}{'ils':>9}{'li-gr.':>9}{'minmax':>9}{'ratio':>8}")
+    print(
+        f"{'recording':<42}{'default':>9}{'ils':>9}{'li-gr.':>9}{'minmax':>9}{'ratio':>8}"
+        f"{'ratio 95% (bootstrap)':>24}"
+    )
     for path, sensor in TUMBLES:
         raw = read_table(DATA / path).data[:, :3]
         default = fit_tumble(raw, sensor, 1.0, "normalised")
         held = raw[default.rows["validation"]]  # every method on the same (still) samples
-        rms = {"default": default.metrics["validation"]["norm_rms_pct"]}
+        errors = {"default": np.linalg.norm(default.apply(held), axis=1) - 1}
         for method in ("ils", "li-griffiths", "minmax"):
             fit = fit_tumble(raw, sensor, 1.0, "normalised", TumbleOptions(method=method))
-            rms[method] = norm_rms_pct(fit.apply(held), 1.0)
-        best = min(rms["ils"], rms["li-griffiths"], rms["minmax"])
+            errors[method] = np.linalg.norm(fit.apply(held), axis=1) - 1
+        rms = {m: float(100 * np.sqrt(np.mean(e**2))) for m, e in errors.items()}
+        best = min(("ils", "li-griffiths", "minmax"), key=rms.__getitem__)
+        low, high = bootstrap_ratio(errors["default"], errors[best])
         print(
             f"{path:<42}"
             + "".join(f"{rms[m]:>9.3f}" for m in rms)
-            + f"{rms['default'] / best:>8.3f}"
+            + f"{rms['default'] / rms[best]:>8.3f}{f'{low:.3f} .. {high:.3f}':>24}"
         )
     for sensor, (recording, answer) in MAGNETO.items():
         folder = DATA / "icm20948-magneto"
