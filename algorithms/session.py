@@ -122,6 +122,17 @@ def check_step(step: str) -> str:
     return step
 
 
+def column_unit(column: str) -> str:
+    """The unit of a raw column in the session layout, for the manifest."""
+    if column == "t_s":
+        return "s"
+    if column in ("side", "turn", "axis"):
+        return "index"
+    if column[:1] in "amg" and column[1:] in ("x", "y", "z"):
+        return "counts"
+    return {"temp": "degC", "calib_stat": "bits"}.get(column, "input")
+
+
 def atomic_write_text(path: Path, text: str) -> None:
     """Write via a temporary file, fsync, rename and fsync the folder: all or nothing."""
     temporary = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")

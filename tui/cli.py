@@ -10,7 +10,14 @@ import sys
 from collections.abc import Sequence
 
 from tumblecal.algorithms.errors import CalibrationError
-from tumblecal.tui import calibration_commands, fit_commands, session_commands, simulate_commands
+from tumblecal.drivers.source import SourceError
+from tumblecal.tui import (
+    calibration_commands,
+    capture_commands,
+    fit_commands,
+    session_commands,
+    simulate_commands,
+)
 from tumblecal.tui.output import OutputError
 
 
@@ -26,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     fit_commands.register(commands)
     session_commands.register(commands)
     calibration_commands.register(commands)
+    capture_commands.register(commands)
     return parser
 
 
@@ -34,7 +42,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.run(args) or 0)
-    except (CalibrationError, OutputError, OSError) as error:
+    except (CalibrationError, SourceError, OutputError, OSError) as error:
         message = (
             str(error) if not isinstance(error, OSError) else f"{error.strerror}: {error.filename}"
         )

@@ -13,6 +13,7 @@ from tumblecal.algorithms.session import (
     SessionError,
     atomic_write_text,
     check_session_id,
+    column_unit,
     find_sessions,
 )
 from tumblecal.algorithms.simulate import SESSION_DURATIONS_S, simulate_session
@@ -137,7 +138,7 @@ def run_simulate_session(args: argparse.Namespace) -> int:
     )
     atomic_write_text(session.path / "truth.json", json.dumps(truth, indent=2) + "\n")
     for step, recording in steps.items():
-        units = {name: unit_of(name) for name in recording.columns}
+        units = {name: column_unit(name) for name in recording.columns}
         with session.begin_step(
             step, recording.columns, recording.rate_hz, units, recording.options
         ) as writer:
@@ -149,22 +150,12 @@ def run_simulate_session(args: argparse.Namespace) -> int:
     return 0
 
 
-def unit_of(column: str) -> str:
-    """The raw unit of a column in the session layout, for the manifest."""
-    if column == "t_s":
-        return "s"
-    if column in ("side", "turn", "axis"):
-        return "index"
-    if column[:1] in "amg" and column[1:] in ("x", "y", "z"):
-        return "counts"
-    return "input"
-
-
-def session_for_import(args: argparse.Namespace) -> Session:
+def session_for_import(args: argparse.Namespace, device: dict[str, Any] | None = None) -> Session:
     """--into names a session (path or id), or a label: the newest session with that label,
-    or a new one when there is none."""
+    or a new one (recording `device`) when there is none."""
     name = args.into
-    if Path(name).is_dir() or "/" in name or os.sep in name:
+    # a label may share its name with a folder here (./bench): only a session folder is a path
+    if (Path(name) / "session.json").is_file() or "/" in name or os.sep in name:
         return open_session(name, args)
     try:
         check_session_id(name)
@@ -174,7 +165,7 @@ def session_for_import(args: argparse.Namespace) -> Session:
     labelled = [p for p in find_sessions(sessions_dir(args)) if p.name.endswith(f"Z-{name}")]
     if labelled:
         return Session.open(labelled[-1])
-    return Session.create(sessions_dir(args), name, {"driver": "import"})
+    return Session.create(sessions_dir(args), name, device or {"driver": "import"})
 
 
 def run_import(args: argparse.Namespace) -> int:
@@ -194,7 +185,7 @@ def run_import(args: argparse.Namespace) -> int:
             "(a recorded step is never rewritten)"
         )
     table = loaded.table
-    units = {name: unit_of(name) for name in table.columns}
+    units = {name: column_unit(name) for name in table.columns}
     with session.begin_step(args.step, table.columns, loaded.rate_hz, units, options) as writer:
         writer.append_block(table.data)
     for warning in loaded.skipped_warnings():

@@ -1,0 +1,196 @@
+"""The BNO055 over its own UART protocol (PS1 high, PS0 low): raw accel, mag and gyro counts.
+
+The chip is put in AMG mode (all three sensors, no fusion) with accel in mg and gyro in dps, so a
+count is 1 mg, 1/16 uT and 1/16 dps: the units every session step records. Each sample is one
+burst read of 0x08..0x35, which carries the nine axes, the temperature and CALIB_STAT at once.
+
+The link is fragile [1, 2]: input is flushed before each command, an answer is awaited for at most
+100 ms, a failure (any `EE` but 01, or silence) is retried after 40 ms, five attempts in all, and
+line noise before an answer is skipped.
+
+References
+----------
+.. [1] Linux drivers/iio/imu/bno055/bno055_ser_core.c: timeouts, pauses and retries.
+.. [2] Adafruit_BNO055 (UART variant): a throw-away PAGE_ID write first, retry on `EE 07`.
+"""
+
+import contextlib
+import termios
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import serial
+from numpy.typing import NDArray
+
+from tumblecal.drivers import bno055_protocol as p
+from tumblecal.drivers.source import NINE_AXES, DeviceError, LinkError, PortError
+
+BAUD = 115200
+ANSWER_TIMEOUT_S = 0.1
+RETRY_PAUSE_S = 0.04
+ATTEMPTS = 5
+MODE_SWITCH_S = 0.03  # datasheet 7 ms from CONFIG and 19 ms to it; drivers wait 20-30 ms
+SAMPLE_START, SAMPLE_LENGTH = p.ACC_DATA, p.CALIB_STAT - p.ACC_DATA + 1  # 0x08..0x35
+COLUMNS = ("t_s", *NINE_AXES, "temp", "calib_stat")
+# a vanished port fails in the write, the read or the flush (termios.error is no OSError)
+PORT_FAILURES = (serial.SerialException, OSError, termios.error)
+
+
+def reason(error: BaseException) -> str:
+    """An OS error's words without its errno tuple."""
+    if isinstance(error, OSError) and error.strerror:
+        return error.strerror.lower()
+    if isinstance(error, termios.error) and len(error.args) == 2:
+        return str(error.args[1]).lower()
+    return str(error)
+
+
+class BNO055Uart:
+    """A `Source`: samples from a BNO055 on a serial port (a path, or any pyserial URL)."""
+
+    def __init__(
+        self,
+        port: str,
+        rate_hz: float = 100.0,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
+        if not 0 < rate_hz <= 200:
+            raise ValueError(f"rate {rate_hz} Hz: the UART carries at most about 200 samples/s")
+        self.port = port
+        self._rate_hz = rate_hz
+        self._clock = clock
+        self._sleep = sleep
+        try:
+            self._serial = serial.serial_for_url(port, baudrate=BAUD, timeout=ANSWER_TIMEOUT_S)
+        except (serial.SerialException, OSError, ValueError) as error:
+            raise PortError(
+                f"cannot open {port} ({error}): check the path, that the sensor is plugged in, "
+                "and that no other program holds the port"
+            ) from None
+        try:
+            self._ids, self._sw_rev = self._start()
+        except BaseException:
+            self.close()
+            raise
+        self._t0 = self._clock()
+        self._next = self._t0
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return COLUMNS
+
+    @property
+    def rate_hz(self) -> float:
+        return self._rate_hz
+
+    def _start(self) -> tuple[bytes, int]:
+        with contextlib.suppress(LinkError):  # a throw-away write, after a hard power-down [2]
+            self._transact(p.write_command(p.PAGE_ID, b"\x00"), None, "select page 0", attempts=1)
+        ids = self.read_registers(p.CHIP_ID, 4, "read the chip ids")
+        if ids[0] != p.CHIP_IDS[0]:
+            raise DeviceError(
+                f"the device on {self.port} answers, but its chip id is 0x{ids[0]:02X}, not a "
+                "BNO055's 0xA0: check that this is the right port"
+            )
+        revision = self.read_registers(p.SW_REV, 2, "read the firmware revision")
+        self.write_register(p.OPR_MODE, p.Mode.CONFIG, "enter CONFIG mode")
+        self._sleep(MODE_SWITCH_S)
+        self.write_register(p.PWR_MODE, 0x00, "select normal power")
+        self.write_register(p.UNIT_SEL, p.UNIT_SEL_MG_DPS, "select mg and dps")
+        self.write_register(p.OPR_MODE, p.Mode.AMG, "enter AMG mode")
+        self._sleep(MODE_SWITCH_S)
+        return ids, revision[0] | revision[1] << 8
+
+    def device(self) -> dict[str, Any]:
+        return {
+            "driver": "bno055-uart",
+            "port": self.port,
+            "chip": "BNO055",
+            "chip_ids": {
+                name: f"0x{value:02X}"
+                for name, value in zip(("chip", "accel", "mag", "gyro"), self._ids, strict=True)
+            },
+            "sw_rev": f"{self._sw_rev >> 8}.{self._sw_rev & 0xFF:02d}",
+            "mode": "AMG",
+            "counts_per_unit": dict(p.COUNTS_PER_UNIT),
+        }
+
+    def read(self, timeout_s: float) -> NDArray[np.float64]:
+        """The samples due within `timeout_s`, paced at the rate; (n, 12) rows in COLUMNS order."""
+        rows: list[list[float]] = []
+        deadline = self._clock() + timeout_s
+        while True:
+            wait = self._next - self._clock()
+            if self._next > deadline:
+                if deadline - self._clock() > 0:
+                    self._sleep(deadline - self._clock())
+                break
+            if wait > 0:
+                self._sleep(wait)
+            t_s = self._clock() - self._t0
+            data = self.read_registers(SAMPLE_START, SAMPLE_LENGTH, "read a sample")
+            axes = p.unpack_data(data[: p.DATA_LENGTH])
+            temp = int.from_bytes(
+                data[p.TEMP - SAMPLE_START : p.CALIB_STAT - SAMPLE_START], signed=True
+            )
+            rows.append([t_s, *axes, temp, data[p.CALIB_STAT - SAMPLE_START]])
+            # a late sample is not made up for: the next is due one period after this one
+            self._next = max(self._next + 1 / self._rate_hz, self._clock())
+        return np.asarray(rows, dtype=np.float64).reshape(-1, len(COLUMNS))
+
+    def read_registers(self, register: int, length: int, what: str) -> bytes:
+        answer = self._transact(p.read_command(register, length), length, what)
+        assert answer.data is not None  # _transact returns only good answers
+        return answer.data
+
+    def write_register(self, register: int, value: int, what: str) -> None:
+        self._transact(p.write_command(register, bytes([value])), None, what)
+
+    def _transact(
+        self, command: bytes, length: int | None, what: str, attempts: int = ATTEMPTS
+    ) -> p.Answer:
+        """Send `command` and return its good answer, retrying as the chip needs [1, 2]."""
+        problem = "no answer"
+        for attempt in range(attempts):
+            if attempt:
+                self._sleep(RETRY_PAUSE_S)
+            try:
+                self._serial.reset_input_buffer()
+                self._serial.write(command)
+                answer = self._await_answer(length)
+            except PORT_FAILURES as error:
+                raise PortError(
+                    f"{self.port} went away ({reason(error)}): reconnect the sensor and capture "
+                    "again; the samples read so far are kept"
+                ) from None
+            if answer is None:
+                problem = "no answer within 100 ms"
+            elif (answer.data is not None) if length is not None else answer.ok:
+                return answer
+            elif answer.status is not None:
+                problem = f"status 0x{answer.status:02X}, {p.status_name(answer.status)}"
+            else:
+                problem = "data where an acknowledgement was due"
+        raise LinkError(
+            f"the BNO055 on {self.port} failed to {what} after {attempts} tries ({problem}): "
+            "check the wiring (TX to RX, PS1 high for UART) and the power"
+        )
+
+    def _await_answer(self, length: int | None) -> p.Answer | None:
+        buffer = bytearray()
+        deadline = self._clock() + ANSWER_TIMEOUT_S
+        while self._clock() < deadline:
+            chunk = self._serial.read(max(1, self._serial.in_waiting))
+            buffer += chunk
+            answer, used = p.parse_answer(buffer, length)
+            if answer is not None:
+                return answer
+            del buffer[:used]
+        return None
+
+    def close(self) -> None:
+        with contextlib.suppress(*PORT_FAILURES):  # already gone: nothing left to release
+            self._serial.close()

@@ -1,0 +1,65 @@
+"""Headless capture: a source's blocks appended to a session step as they arrive.
+
+Every block reaches the raw file before the next read, so a pulled cable, a Ctrl-C or a killed
+process loses nothing already read: the step stays `incomplete` with every row kept, and a
+finished capture records its sample count and sha256.
+"""
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tumblecal.algorithms.session import Session, column_unit
+from tumblecal.drivers.source import Source, SourceError
+
+BLOCK_S = 0.05  # 20 blocks a second: what a live screen redraws at most
+
+
+@dataclass(frozen=True)
+class Capture:
+    """How a capture ended: the rows it kept, and the source's error if one stopped it."""
+
+    session: Session
+    step: str
+    samples: int
+    complete: bool
+    error: SourceError | None = None
+
+
+def capture(
+    source: Source,
+    session: Session,
+    step: str,
+    seconds: float,
+    on_block: Callable[[NDArray[np.float64]], None] | None = None,
+    stop: Callable[[], bool] = lambda: False,
+    clock: Callable[[], float] = time.monotonic,
+) -> Capture:
+    """Record `seconds` of `source` (or until it runs out, or `stop()`) into `session`'s `step`.
+
+    A source failure ends the capture early and comes back in the result, not as an exception;
+    anything else (KeyboardInterrupt too) propagates after the step is closed as incomplete.
+    """
+    units = {name: column_unit(name) for name in source.columns}
+    options = {"driver": source.device().get("driver"), "requested_s": seconds}
+    writer = session.begin_step(step, source.columns, source.rate_hz, units, options)
+    complete = False
+    try:
+        start = clock()
+        while clock() - start < seconds and not stop():
+            rows = source.read(min(BLOCK_S, max(0.0, seconds - (clock() - start))))
+            if len(rows):
+                writer.append_block(rows)
+                if on_block is not None:
+                    on_block(rows)
+            if getattr(source, "finished", False):
+                break
+        complete = True
+    except SourceError as error:
+        return Capture(session, step, writer.samples, False, error)
+    finally:
+        writer.close(complete=complete)
+    return Capture(session, step, writer.samples, True)

@@ -1,0 +1,71 @@
+"""A recorded session step as a `Source`: play a capture again, at its pace or faster."""
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tumblecal.algorithms.session import Session
+
+
+class ReplayedStep:
+    """The rows of one step of a session, released as their `t_s` falls due (scaled by `speed`);
+    `speed=None` hands them all out at once."""
+
+    def __init__(
+        self,
+        session_path: Path,
+        step: str,
+        speed: float | None = 1.0,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
+        session = Session.open(Path(session_path))
+        table = session.read_raw(step)
+        self._columns = table.columns
+        self._data = table.data
+        self._rate_hz = float(session.steps[step].get("rate_hz") or 100.0)
+        self._device = {**session.device, "replayed_from": f"{session.id}/{step}"}
+        if "t_s" in table.columns:
+            times = table.get("t_s")[:, 0]
+        else:
+            times = np.arange(len(table.data)) / self._rate_hz
+        self._due_s = times - (times[0] if len(times) else 0.0)
+        self._speed = speed
+        self._clock = clock
+        self._sleep = sleep
+        self._t0 = clock()
+        self._next = 0
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return self._columns
+
+    @property
+    def rate_hz(self) -> float:
+        return self._rate_hz
+
+    @property
+    def finished(self) -> bool:
+        return self._next >= len(self._data)
+
+    def device(self) -> dict[str, Any]:
+        return dict(self._device)
+
+    def read(self, timeout_s: float) -> NDArray[np.float64]:
+        if self._speed is None:
+            end = len(self._data)
+        else:
+            if not self.finished:
+                self._sleep(timeout_s)
+            elapsed = (self._clock() - self._t0) * self._speed
+            end = int(np.searchsorted(self._due_s, elapsed, side="right"))
+        rows = self._data[self._next : end]
+        self._next = max(end, self._next)
+        return rows
+
+    def close(self) -> None:
+        """Nothing to release: the rows were read when it opened."""

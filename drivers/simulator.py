@@ -1,0 +1,65 @@
+"""A simulated BNO055 as a `Source`: a lab step of the session simulator, played in real time.
+
+It needs no port, so `make run`, demos and tests capture from it; its counts are the chip's
+(1 mg, 1/16 uT, 1/16 dps), so whatever it records fits like a real sensor's.
+"""
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tumblecal.algorithms.simulate import simulate_session
+from tumblecal.drivers.source import SourceError
+
+
+class SimulatedBNO055:
+    """Rows of one simulated step, looped, paced at its rate (or as fast as asked with `speed`)."""
+
+    def __init__(
+        self,
+        seed: int = 0,
+        step: str = "tumble",
+        speed: float = 1.0,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
+        steps, _, device = simulate_session(seed)
+        if step not in steps:
+            raise SourceError(f"the simulator has no step {step!r}: use one of {', '.join(steps)}")
+        recording = steps[step]
+        self._columns = recording.columns
+        self._data = recording.data
+        self._rate_hz = float(recording.rate_hz or 100.0)
+        self._device = {**device, "step": step}
+        self._speed = speed
+        self._clock = clock
+        self._sleep = sleep
+        self._t0 = clock()
+        self._served = 0
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return self._columns
+
+    @property
+    def rate_hz(self) -> float:
+        return self._rate_hz
+
+    def device(self) -> dict[str, Any]:
+        return dict(self._device)
+
+    def read(self, timeout_s: float) -> NDArray[np.float64]:
+        self._sleep(timeout_s)
+        due = int((self._clock() - self._t0) * self._rate_hz * self._speed)
+        index = np.arange(self._served, max(due, self._served))
+        self._served = max(due, self._served)
+        rows = self._data[index % len(self._data)].copy()
+        if self._columns[0] == "t_s":  # time runs on through the loops
+            rows[:, 0] = index / self._rate_hz
+        return rows
+
+    def close(self) -> None:
+        """Nothing to release."""

@@ -1,0 +1,88 @@
+"""The UART driver against the emulated chip on a pseudo-terminal, through real pyserial."""
+
+import os
+import tty
+
+import numpy as np
+import pytest
+
+from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
+from tumblecal.drivers.bno055_uart import COLUMNS, BNO055Uart
+from tumblecal.drivers.source import DeviceError, LinkError, PortError
+
+COUNTS = (np.arange(50 * 9).reshape(50, 9) * 13) % 4001 - 2000  # fifty distinct samples
+
+
+@pytest.fixture
+def emulator():
+    with PtyBNO055(BNO055Chip(COUNTS, rate_hz=100.0, calib_stat=0x3F)) as served:
+        yield served
+
+
+def sample_indices(rows: np.ndarray) -> list[int]:
+    """Which emulated sample each row is; fails on a row the chip never measured."""
+    indices = []
+    for row in rows[:, 1:10]:
+        match = np.flatnonzero(np.all(COUNTS == row, axis=1))
+        assert len(match) == 1, row
+        indices.append(int(match[0]))
+    return indices
+
+
+def test_opens_the_chip_and_reads_paced_samples(emulator) -> None:
+    source = BNO055Uart(emulator.path, rate_hz=50.0)
+    device = source.device()
+    assert device["chip_ids"] == {"chip": "0xA0", "accel": "0xFB", "mag": "0x32", "gyro": "0x0F"}
+    assert device["sw_rev"] == "3.17"
+    assert emulator.chip.mode == 0x07  # AMG
+    assert emulator.chip.page0[0x3B] == 0x01  # mg and dps
+    rows = np.vstack([source.read(0.2) for _ in range(3)])
+    source.close()
+    assert rows.shape[1] == len(COLUMNS)
+    assert 25 <= len(rows) <= 32  # 0.6 s at 50 Hz
+    assert np.all(np.diff(rows[:, 0]) > 0)
+    steps = np.diff(sample_indices(rows)) % len(COUNTS)
+    assert set(steps) <= {1, 2, 3}  # every row is a fresh sample, 20 ms apart at 100 Hz
+    assert np.all(rows[:, COLUMNS.index("calib_stat")] == 0x3F)
+    assert np.all(rows[:, COLUMNS.index("temp")] == 24)
+
+
+def test_line_noise_and_a_busy_chip_are_ridden_out(emulator) -> None:
+    source = BNO055Uart(emulator.path)
+    emulator.noise_before_next_answer(b"\x13\xbb\x05\xee\xfe\x00")
+    first = source.read(0.1)
+    emulator.busy(0.15)  # answers EE 07 for 150 ms: retried every 40 ms
+    second = source.read(0.3)
+    source.close()
+    sample_indices(first)
+    sample_indices(second)
+    assert len(first) >= 5 and len(second) >= 10
+
+
+def test_an_unplugged_cable_is_a_port_error(emulator) -> None:
+    source = BNO055Uart(emulator.path)
+    assert len(source.read(0.05))
+    emulator.unplug()
+    with pytest.raises(PortError, match="went away.*reconnect"):
+        source.read(0.1)
+    source.close()
+    source.close()  # twice is fine
+
+
+def test_another_chip_is_refused(emulator) -> None:
+    emulator.chip.page0[0] = 0x42
+    with pytest.raises(DeviceError, match="0x42, not a BNO055's 0xA0"):
+        BNO055Uart(emulator.path)
+
+
+def test_a_silent_port_and_a_missing_one() -> None:
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    try:
+        with pytest.raises(LinkError, match="after 5 tries .no answer within 100 ms.*wiring"):
+            BNO055Uart(os.ttyname(slave))
+    finally:
+        os.close(master)
+        os.close(slave)
+    with pytest.raises(PortError, match="cannot open /dev/tumblecal-absent"):
+        BNO055Uart("/dev/tumblecal-absent")

@@ -1,0 +1,85 @@
+"""Capture into sessions: every row read is on disk, whatever ends the capture."""
+
+import numpy as np
+import pytest
+
+from tumblecal.algorithms.session import Session
+from tumblecal.algorithms.simulate import simulate_session
+from tumblecal.drivers.capture import capture
+from tumblecal.drivers.replay import ReplayedStep
+from tumblecal.drivers.simulator import SimulatedBNO055
+from tumblecal.drivers.source import PortError
+
+
+def test_a_simulated_capture_is_complete_and_exact(tmp_path) -> None:
+    source = SimulatedBNO055(seed=4, step="tumble", speed=40.0)
+    session = Session.create(tmp_path, "sim", source.device())
+    result = capture(source, session, "tumble", seconds=0.5)
+    assert result.complete and result.error is None
+    reopened = Session.open(session.path)
+    record = reopened.steps["tumble"]
+    assert record["status"] == "complete" and record["sha256"]
+    table = reopened.read_raw("tumble")  # checks the hash
+    assert len(table.data) == result.samples >= 1000  # 0.5 s at 40x 100 Hz
+    expected = simulate_session(4)[0]["tumble"].data
+    np.testing.assert_array_equal(table.data[:, 1:], expected[: len(table.data), 1:])
+
+
+class Unplugged(SimulatedBNO055):
+    """The simulator, until its cable is pulled at the fourth read."""
+
+    reads = 0
+
+    def read(self, timeout_s: float) -> np.ndarray:
+        self.reads += 1
+        if self.reads == 4:
+            raise PortError("/dev/ttyUSB0 went away (input/output error)")
+        return super().read(timeout_s)
+
+
+def test_a_pulled_cable_keeps_every_row_read(tmp_path) -> None:
+    source = Unplugged(seed=1, speed=10.0)
+    session = Session.create(tmp_path, "cable", source.device())
+    kept: list[np.ndarray] = []
+    result = capture(source, session, "tumble", seconds=5.0, on_block=kept.append)
+    assert not result.complete
+    assert isinstance(result.error, PortError)
+    reopened = Session.open(session.path)
+    assert reopened.steps["tumble"]["status"] == "incomplete"
+    table = reopened.read_raw("tumble")
+    np.testing.assert_array_equal(table.data, np.vstack(kept))
+    assert result.samples == len(table.data) > 0
+
+
+def test_a_replayed_step_captures_the_same_rows(tmp_path) -> None:
+    source = SimulatedBNO055(seed=2, step="gyro-bias", speed=50.0)
+    first = Session.create(tmp_path, "first", source.device())
+    capture(source, first, "gyro-bias", seconds=0.3)
+    replayed = ReplayedStep(first.path, "gyro-bias", speed=None)
+    second = Session.create(tmp_path, "second", replayed.device())
+    result = capture(replayed, second, "gyro-bias", seconds=10.0)
+    assert result.complete
+    original = Session.open(first.path).read_raw("gyro-bias")
+    copy = Session.open(second.path).read_raw("gyro-bias")
+    assert copy.columns == original.columns
+    np.testing.assert_array_equal(copy.data, original.data)
+    assert Session.open(second.path).device["replayed_from"].endswith("-first/gyro-bias")
+
+
+def test_a_paced_replay_releases_rows_as_they_fall_due(tmp_path) -> None:
+    source = SimulatedBNO055(seed=2, step="gyro-bias", speed=50.0)
+    session = Session.create(tmp_path, "paced", source.device())
+    capture(source, session, "gyro-bias", seconds=0.2)
+    now = [0.0]
+    replay = ReplayedStep(
+        session.path, "gyro-bias", speed=2.0, clock=lambda: now[0], sleep=lambda s: None
+    )
+    now[0] = 0.5  # 1 s of the recording at twice its pace: t_s 0.00 .. 1.00 at 100 Hz
+    assert len(replay.read(0.05)) == 101
+    assert len(replay.read(0.05)) == 0
+    assert not replay.finished
+
+
+def test_an_unknown_simulated_step_is_refused() -> None:
+    with pytest.raises(Exception, match="no step 'wobble'"):
+        SimulatedBNO055(step="wobble")

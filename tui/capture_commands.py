@@ -1,0 +1,153 @@
+"""Headless capture into a session, the BNO055 emulator on a pseudo-terminal, and port listing."""
+
+import argparse
+import sys
+import time
+
+import numpy as np
+from serial.tools import list_ports
+
+from tumblecal.algorithms.session import SessionError, check_step
+from tumblecal.algorithms.simulate import simulate_session
+from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
+from tumblecal.drivers.bno055_uart import BNO055Uart
+from tumblecal.drivers.capture import capture
+from tumblecal.drivers.replay import ReplayedStep
+from tumblecal.drivers.simulator import SimulatedBNO055
+from tumblecal.drivers.source import Source
+from tumblecal.tui.session_commands import open_session, session_for_import, sessions_flag
+
+DRIVERS = ("bno055", "simulator", "replay")
+
+
+def positive_float(text: str) -> float:
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return value
+
+
+def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
+    grab = commands.add_parser("capture", help="record a step from a sensor into a session")
+    grab.add_argument("step", help="the lab step: tumble, gyro-bias, six-position, ...")
+    grab.add_argument("--into", required=True, help="a session id or path, or a label")
+    grab.add_argument("--driver", choices=DRIVERS, default="bno055")
+    grab.add_argument("--port", help="serial port or pyserial URL (bno055)")
+    grab.add_argument("--seconds", type=positive_float, default=60.0)
+    grab.add_argument("--rate", type=positive_float, default=100.0, help="samples/s (bno055)")
+    grab.add_argument("--seed", type=int, default=0, help="simulator seed")
+    grab.add_argument("--speed", type=positive_float, default=1.0, help="simulator/replay pace")
+    grab.add_argument("--from", dest="origin", help="session to replay (replay)")
+    sessions_flag(grab)
+    grab.set_defaults(run=run_capture)
+
+    emulate = commands.add_parser("emulate", help="serve a simulated BNO055 on a pseudo-terminal")
+    emulate.add_argument("--seed", type=int, default=0)
+    emulate.add_argument("--step", default="tumble", help="the simulated step it plays")
+    emulate.add_argument("--seconds", type=float, default=0.0, help="0: until Ctrl-C")
+    emulate.set_defaults(run=run_emulate)
+
+    ports = commands.add_parser("ports", help="list serial ports")
+    ports.set_defaults(run=run_ports)
+
+
+def open_source(args: argparse.Namespace) -> Source:
+    if args.driver == "bno055":
+        if not args.port:
+            raise SessionError("--driver bno055 needs --port (`tumblecal ports` lists them)")
+        return BNO055Uart(args.port, args.rate)
+    if args.driver == "simulator":
+        return SimulatedBNO055(args.seed, args.step, args.speed)
+    if not args.origin:
+        raise SessionError("--driver replay needs --from SESSION")
+    return ReplayedStep(open_session(args.origin, args).path, args.step, args.speed)
+
+
+def run_capture(args: argparse.Namespace) -> int:
+    check_step(args.step)
+    source = open_source(args)
+    try:
+        session = session_for_import(args, source.device())
+        if args.step in session.steps:
+            raise SessionError(
+                f"{session.id} already holds a {args.step} step; capture into another session "
+                "(a recorded step is never rewritten)"
+            )
+        progress = Progress(args.step, args.seconds)
+        try:
+            result = capture(source, session, args.step, args.seconds, progress.update)
+        except KeyboardInterrupt:
+            progress.done()
+            print(
+                f"tumblecal: interrupted; {progress.samples} samples kept in {session.id} step "
+                f"{args.step} (incomplete)",
+                file=sys.stderr,
+            )
+            return 130
+        progress.done()
+    finally:
+        source.close()
+    where = f"{session.id} step {args.step}"
+    if result.error is not None:
+        raise SessionError(f"{result.error}; {result.samples} samples kept in {where} (incomplete)")
+    print(f"captured {result.samples} samples into {where} ({session.path})")
+    return 0
+
+
+class Progress:
+    """A line on a terminal's stderr, redrawn at most twice a second; silent in scripts."""
+
+    def __init__(self, step: str, seconds: float) -> None:
+        self.step, self.seconds = step, seconds
+        self.samples = 0
+        self.live = sys.stderr.isatty()
+        self._shown = 0.0
+
+    def update(self, rows: np.ndarray) -> None:
+        self.samples += len(rows)
+        now = time.monotonic()
+        if self.live and now - self._shown >= 0.5:
+            self._shown = now
+            print(f"\r{self.step}: {self.samples} samples", end="", file=sys.stderr, flush=True)
+
+    def done(self) -> None:
+        if self.live:
+            print(file=sys.stderr)
+
+
+def run_emulate(args: argparse.Namespace) -> int:
+    steps, _, _ = simulate_session(args.seed)
+    if args.step not in steps:
+        raise SessionError(f"no simulated step {args.step!r}: use one of {', '.join(steps)}")
+    recording = steps[args.step]
+    columns = ("ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
+    counts = np.column_stack(
+        [
+            recording.data[:, recording.columns.index(c)]
+            if c in recording.columns
+            else np.zeros(len(recording.data))
+            for c in columns
+        ]
+    )
+    with PtyBNO055(BNO055Chip(counts, float(recording.rate_hz or 100.0))) as emulator:
+        print(f"BNO055 emulator on {emulator.path} (115200 8N1), playing {args.step}", flush=True)
+        print(
+            f"capture from it: tumblecal capture {args.step} --into LABEL --port {emulator.path}",
+            flush=True,
+        )
+        deadline = time.monotonic() + args.seconds if args.seconds > 0 else float("inf")
+        try:
+            while time.monotonic() < deadline:
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            pass
+    return 0
+
+
+def run_ports(args: argparse.Namespace) -> int:
+    found = sorted(list_ports.comports(), key=lambda port: port.device)
+    if not found:
+        print("no serial ports found (a pyserial URL such as socket://host:port works too)")
+    for port in found:
+        print(f"{port.device:<24}{port.description}")
+    return 0
