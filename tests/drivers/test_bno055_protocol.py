@@ -8,7 +8,7 @@ from tumblecal.drivers import bno055_protocol as p
 def test_commands_are_the_datasheet_bytes() -> None:
     assert p.read_command(0x00, 4) == bytes([0xAA, 0x01, 0x00, 0x04])
     assert p.write_command(0x3D, b"\x07") == bytes([0xAA, 0x00, 0x3D, 0x01, 0x07])
-    with pytest.raises(ValueError, match="1..128"):
+    with pytest.raises(ValueError, match=r"1\.\.128"):
         p.read_command(0x08, 129)
     with pytest.raises(ValueError, match="outside the map"):
         p.read_command(0x80, 1)
@@ -16,12 +16,16 @@ def test_commands_are_the_datasheet_bytes() -> None:
 
 def test_answers_are_found_behind_line_noise() -> None:
     answer, used = p.parse_answer(b"\xbb\x04\xa0\xfb\x32\x0f", 4)
-    assert answer == p.Answer(data=b"\xa0\xfb\x32\x0f") and used == 6
+    assert answer == p.Answer(data=b"\xa0\xfb\x32\x0f")
+    assert used == 6
     answer, used = p.parse_answer(b"\x00\x17\xee\x01", None)
-    assert answer == p.Answer(status=0x01) and used == 4 and answer.ok
+    assert answer == p.Answer(status=0x01)
+    assert used == 4
+    assert answer.ok
     # an 0xEE without a known status, and an 0xBB with the wrong length, are noise too
     answer, used = p.parse_answer(b"\xee\xff\xbb\x09\xbb\x01\x42", 1)
-    assert answer == p.Answer(data=b"\x42") and used == 7
+    assert answer == p.Answer(data=b"\x42")
+    assert used == 7
     assert not p.Answer(status=p.Status.BUS_OVER_RUN).ok
 
 

@@ -23,7 +23,7 @@ def sample_indices(rows: np.ndarray) -> list[int]:
     """Which emulated sample each row is; fails on a row the chip never measured."""
     indices = []
     for row in rows[:, 1:10]:
-        match = np.flatnonzero(np.all(COUNTS == row, axis=1))
+        match = np.flatnonzero(np.all(row == COUNTS, axis=1))
         assert len(match) == 1, row
         indices.append(int(match[0]))
     return indices
@@ -56,14 +56,15 @@ def test_line_noise_and_a_busy_chip_are_ridden_out(emulator) -> None:
     source.close()
     sample_indices(first)
     sample_indices(second)
-    assert len(first) >= 5 and len(second) >= 10
+    assert len(first) >= 5
+    assert len(second) >= 10
 
 
 def test_an_unplugged_cable_is_a_port_error(emulator) -> None:
     source = BNO055Uart(emulator.path)
     assert len(source.read(0.05))
     emulator.unplug()
-    with pytest.raises(PortError, match="went away.*reconnect"):
+    with pytest.raises(PortError, match=r"went away.*reconnect"):
         source.read(0.1)
     source.close()
     source.close()  # twice is fine
@@ -79,7 +80,7 @@ def test_a_silent_port_and_a_missing_one() -> None:
     master, slave = os.openpty()
     tty.setraw(slave)
     try:
-        with pytest.raises(LinkError, match="after 5 tries .no answer within 100 ms.*wiring"):
+        with pytest.raises(LinkError, match=r"after 5 tries \(no answer within 100 ms\).*wiring"):
             BNO055Uart(os.ttyname(slave))
     finally:
         os.close(master)

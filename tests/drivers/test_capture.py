@@ -15,10 +15,12 @@ def test_a_simulated_capture_is_complete_and_exact(tmp_path) -> None:
     source = SimulatedBNO055(seed=4, step="tumble", speed=40.0)
     session = Session.create(tmp_path, "sim", source.device())
     result = capture(source, session, "tumble", seconds=0.5)
-    assert result.complete and result.error is None
+    assert result.complete
+    assert result.error is None
     reopened = Session.open(session.path)
     record = reopened.steps["tumble"]
-    assert record["status"] == "complete" and record["sha256"]
+    assert record["status"] == "complete"
+    assert record["sha256"]
     table = reopened.read_raw("tumble")  # checks the hash
     assert len(table.data) == result.samples >= 1000  # 0.5 s at 40x 100 Hz
     expected = simulate_session(4)[0]["tumble"].data

@@ -1,6 +1,5 @@
 """`tumblecal capture` as a user runs it: from the emulated chip on a pty, through pyserial."""
 
-import json
 import signal
 import subprocess
 import sys
@@ -33,7 +32,8 @@ def test_capture_from_the_chip_into_a_session(emulator, tmp_path) -> None:
         "--sessions-dir", str(tmp_path),
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
-    assert "captured" in result.stdout and "step tumble" in result.stdout
+    assert "captured" in result.stdout
+    assert "step tumble" in result.stdout
     session = only_session(tmp_path)
     assert session.device["driver"] == "bno055-uart"
     assert session.device["chip_ids"]["chip"] == "0xA0"
@@ -41,7 +41,7 @@ def test_capture_from_the_chip_into_a_session(emulator, tmp_path) -> None:
     table = session.read_raw("tumble")
     assert 40 <= len(table.data) <= 55
     for row in table.data[:, 1:10]:  # every row is a sample the chip measured
-        assert np.any(np.all(COUNTS == row, axis=1))
+        assert np.any(np.all(row == COUNTS, axis=1))
     assert run_cli("check", str(session.path)).returncode == 0
 
 
@@ -53,16 +53,20 @@ def test_an_unplugged_cable_mid_capture_keeps_the_rows(emulator, tmp_path) -> No
     )  # fmt: skip
     time.sleep(2.0)
     emulator.unplug()
-    out, err = capture.communicate(timeout=30)
+    _out, err = capture.communicate(timeout=30)
     assert capture.returncode == 1, err
     lines = err.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in err
-    assert "went away" in lines[0] and "reconnect" in lines[0] and "(incomplete)" in lines[0]
+    assert len(lines) == 1
+    assert "Traceback" not in err
+    assert "went away" in lines[0]
+    assert "reconnect" in lines[0]
+    assert "(incomplete)" in lines[0]
     session = only_session(tmp_path)
     record = session.steps["tumble"]
     assert record["status"] == "incomplete"
     kept = len(session.read_raw("tumble").data)
-    assert kept > 20 and f"{kept} samples kept" in lines[0]
+    assert kept > 20
+    assert f"{kept} samples kept" in lines[0]
 
 
 def test_ctrl_c_keeps_the_rows_and_says_so(tmp_path) -> None:
@@ -73,12 +77,13 @@ def test_ctrl_c_keeps_the_rows_and_says_so(tmp_path) -> None:
     )  # fmt: skip
     time.sleep(3.0)
     capture.send_signal(signal.SIGINT)
-    out, err = capture.communicate(timeout=30)
+    _out, err = capture.communicate(timeout=30)
     assert capture.returncode == 130, err
     session = only_session(tmp_path)
     kept = len(session.read_raw("gyro-bias").data)
     assert session.steps["gyro-bias"]["status"] == "incomplete"
-    assert f"interrupted; {kept} samples kept" in err and kept > 0
+    assert f"interrupted; {kept} samples kept" in err
+    assert kept > 0
 
 
 def test_capture_refusals_are_one_line(tmp_path) -> None:
@@ -89,9 +94,11 @@ def test_capture_refusals_are_one_line(tmp_path) -> None:
     ):
         result = run_cli("capture", "tumble", "--into", "x", "--sessions-dir", str(tmp_path), *args)
         assert result.returncode == 1, result.stderr
-        assert words in result.stderr and len(result.stderr.strip().splitlines()) == 1
+        assert words in result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1
     result = run_cli("capture", "wobble", "--into", "x", "--driver", "simulator")
-    assert result.returncode == 1 and "wobble" in result.stderr
+    assert result.returncode == 1
+    assert "wobble" in result.stderr
     assert not any(tmp_path.iterdir())
 
 
@@ -109,8 +116,9 @@ def test_emulate_serves_a_port_that_capture_reads(tmp_path) -> None:
         )  # fmt: skip
         assert result.returncode == 0, result.stderr
         data = only_session(tmp_path).read_raw("tumble").data
-        assert len(data) > 10 and np.ptp(data[:, 1:4], axis=0).max() > 0  # a simulated tumble
+        assert len(data) > 10
+        assert np.ptp(data[:, 1:4], axis=0).max() > 0
     finally:
         emulate.send_signal(signal.SIGINT)
         emulate.wait(timeout=10)
-    assert json.loads(json.dumps({"exit": emulate.returncode}))["exit"] == 0
+    assert emulate.returncode == 0
