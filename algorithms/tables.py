@@ -104,6 +104,35 @@ def _number(text: str) -> float | None:
         return None
 
 
+@dataclass(frozen=True)
+class Line:
+    """One line of a log: its numbers (None for an empty field), or its words if a header."""
+
+    numbers: list[float | None] | None = None
+    words: list[str] | None = None
+    motioncal: bool = False  # a MotionCal `Raw:` line: ax, ay, az, gx, gy, gz, mx, my, mz
+
+
+def parse_line(raw_line: str) -> Line | None:
+    """Read one line: numbers, a header of words, or neither (None for a blank line, an empty
+    Line for one that is not data)."""
+    line = raw_line.strip().lstrip("\ufeff")
+    if not line:
+        return None
+    motioncal = bool(_RAW_PREFIX.match(line))
+    if motioncal:
+        line = _RAW_PREFIX.sub("", line)
+    values = _fields(line)
+    numbers = [None if v == "" else _number(v) for v in values]
+    if all(v == "" or n is not None for v, n in zip(values, numbers, strict=True)) and any(
+        n is not None for n in numbers
+    ):
+        return Line(numbers=numbers, motioncal=motioncal)
+    if all(re.fullmatch(r"[A-Za-z_][\w\s\[\]()/.-]*", v) for v in values if v):
+        return Line(words=values)
+    return Line()
+
+
 def parse_table(text: str, source: str = "input") -> Table:
     """Parse text into a Table; see the module docstring for what is tolerated."""
     rows: list[tuple[int, list[float | None]]] = []
@@ -111,20 +140,14 @@ def parse_table(text: str, source: str = "input") -> Table:
     skipped: list[tuple[int, str]] = []
     motioncal = False
     for number, raw_line in enumerate(text.splitlines(), start=1):
-        line = raw_line.strip().lstrip("\ufeff")
-        if not line:
+        line = parse_line(raw_line)
+        if line is None:
             continue
-        if _RAW_PREFIX.match(line):
-            motioncal = True
-            line = _RAW_PREFIX.sub("", line)
-        values = _fields(line)
-        numbers = [None if v == "" else _number(v) for v in values]
-        if all(v == "" or n is not None for v, n in zip(values, numbers, strict=True)) and any(
-            n is not None for n in numbers
-        ):
-            rows.append((number, numbers))
-        elif not rows and all(re.fullmatch(r"[A-Za-z_][\w\s\[\]()/.-]*", v) for v in values if v):
-            header = values  # the last word-only line before the data names the columns
+        motioncal = motioncal or line.motioncal
+        if line.numbers is not None:
+            rows.append((number, line.numbers))
+        elif not rows and line.words is not None:
+            header = line.words  # the last word-only line before the data names the columns
             skipped.append((number, "header or preamble"))
         else:
             skipped.append((number, "not a row of numbers"))

@@ -13,11 +13,13 @@ from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
 from tumblecal.drivers.replay import ReplayedStep
+from tumblecal.drivers.serial_lines import SerialLines
 from tumblecal.drivers.simulator import SimulatedBNO055
-from tumblecal.drivers.source import Source
+from tumblecal.drivers.source import NINE_AXES, Source
+from tumblecal.drivers.usb_hid import UsbHid
 from tumblecal.tui.session_commands import open_session, session_for_import, sessions_flag
 
-DRIVERS = ("bno055", "simulator", "replay")
+DRIVERS = ("bno055", "lines", "hid", "simulator", "replay")
 
 
 def positive_float(text: str) -> float:
@@ -32,7 +34,14 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     grab.add_argument("step", help="the lab step: tumble, gyro-bias, six-position, ...")
     grab.add_argument("--into", required=True, help="a session id or path, or a label")
     grab.add_argument("--driver", choices=DRIVERS, default="bno055")
-    grab.add_argument("--port", help="serial port or pyserial URL (bno055)")
+    grab.add_argument("--port", help="serial port or pyserial URL (bno055, lines)")
+    grab.add_argument("--baud", type=int, default=115200, help="lines: the port's speed")
+    grab.add_argument(
+        "--columns",
+        default=",".join(NINE_AXES),
+        help="lines: the names of a line's values (a header line in the stream also works)",
+    )
+    grab.add_argument("--hid", help="hid: VID:PID in hex (2341:8036) or a hidraw path")
     grab.add_argument("--seconds", type=positive_float, default=60.0)
     grab.add_argument("--rate", type=positive_float, default=100.0, help="samples/s (bno055)")
     grab.add_argument("--seed", type=int, default=0, help="simulator seed")
@@ -52,15 +61,32 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
 
 
 def open_source(args: argparse.Namespace) -> Source:
+    if args.driver in ("bno055", "lines") and not args.port:
+        raise SessionError(f"--driver {args.driver} needs --port (`tumblecal ports` lists them)")
     if args.driver == "bno055":
-        if not args.port:
-            raise SessionError("--driver bno055 needs --port (`tumblecal ports` lists them)")
         return BNO055Uart(args.port, args.rate)
+    if args.driver == "lines":
+        columns = tuple(name.strip() for name in args.columns.split(",") if name.strip())
+        return SerialLines(args.port, columns, args.baud, args.rate)
+    if args.driver == "hid":
+        return open_hid(args.hid, args.rate)
     if args.driver == "simulator":
         return SimulatedBNO055(args.seed, args.step, args.speed)
     if not args.origin:
         raise SessionError("--driver replay needs --from SESSION")
     return ReplayedStep(open_session(args.origin, args).path, args.step, args.speed)
+
+
+def open_hid(spec: str | None, rate_hz: float) -> UsbHid:
+    if not spec:
+        raise SessionError("--driver hid needs --hid VID:PID or --hid /dev/hidrawN")
+    if spec.startswith("/"):
+        return UsbHid(path=spec.encode(), rate_hz=rate_hz)
+    try:
+        vendor, product = (int(part, 16) for part in spec.split(":"))
+    except ValueError:
+        raise SessionError(f"--hid {spec!r}: give VID:PID in hex, such as 2341:8036") from None
+    return UsbHid(vendor, product, rate_hz=rate_hz)
 
 
 def run_capture(args: argparse.Namespace) -> int:

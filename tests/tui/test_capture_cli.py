@@ -1,9 +1,11 @@
 """`tumblecal capture` as a user runs it: from the emulated chip on a pty, through pyserial."""
 
+import os
 import signal
 import subprocess
 import sys
 import time
+import tty
 
 import numpy as np
 import pytest
@@ -91,6 +93,9 @@ def test_capture_refusals_are_one_line(tmp_path) -> None:
         (["--port", "/dev/tumblecal-absent"], "cannot open /dev/tumblecal-absent"),
         ([], "needs --port"),
         (["--driver", "replay"], "needs --from"),
+        (["--driver", "lines"], "needs --port"),
+        (["--driver", "hid", "--hid", "2341:8036"], "cannot open the HID device 2341:8036"),
+        (["--driver", "hid", "--hid", "zz"], "VID:PID in hex"),
     ):
         result = run_cli("capture", "tumble", "--into", "x", "--sessions-dir", str(tmp_path), *args)
         assert result.returncode == 1, result.stderr
@@ -122,3 +127,27 @@ def test_emulate_serves_a_port_that_capture_reads(tmp_path) -> None:
         emulate.send_signal(signal.SIGINT)
         emulate.wait(timeout=10)
     assert emulate.returncode == 0
+
+
+def test_capture_of_text_lines_from_a_port(tmp_path) -> None:
+    master, slave = os.openpty()
+    tty.setraw(master)
+    tty.setraw(slave)
+    capture = subprocess.Popen(
+        [sys.executable, "-m", "tumblecal.tui.cli", "capture", "minmax", "--into", "sketch",
+         "--driver", "lines", "--port", os.ttyname(slave), "--columns", "t_ms,mx,my,mz",
+         "--seconds", "4", "--sessions-dir", str(tmp_path)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        time.sleep(2.0)  # the capture has opened the port
+        os.write(master, b"".join(b"%d,%d,%d,%d\r\n" % (10 * k, k, -k, 2 * k) for k in range(50)))
+        _out, err = capture.communicate(timeout=30)
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert capture.returncode == 0, err
+    table = only_session(tmp_path).read_raw("minmax")
+    assert table.columns == ("t_s", "mx", "my", "mz")
+    np.testing.assert_array_equal(table.data[:, 0], np.arange(50) / 100)
+    np.testing.assert_array_equal(table.data[:, 3], 2 * np.arange(50))

@@ -1,0 +1,115 @@
+"""Text lines over a serial port as a `Source`: what a microcontroller sketch prints.
+
+Each line is a row of numbers (comma, semicolon, tab or space separated), a MotionCal `Raw:` line
+(ax, ay, az, gx, gy, gz, mx, my, mz), or a header of column names that names the rows after it.
+A line that is none of these, or has the wrong number of values, is skipped and counted, never
+fatal: a boot banner, a half line after a reset or a burst of line noise costs that line only.
+"""
+
+import contextlib
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import serial
+from numpy.typing import NDArray
+
+from tumblecal.algorithms.tables import MOTIONCAL_COLUMNS, TIME_COLUMNS, parse_line
+from tumblecal.drivers.bno055_uart import PORT_FAILURES, reason
+from tumblecal.drivers.source import NINE_AXES, PortError, SourceError
+
+MAX_LINE_BYTES = 4096  # longer without a newline: not a text stream
+
+
+class SerialLines:
+    """Rows from text lines; `columns` names the values of a line, a time column among them
+    (`t_ms`, `t_s`) becomes `t_s`, else the arrival time is. A header line may reorder the values
+    or add others (ignored); the rows keep the columns they started with."""
+
+    def __init__(
+        self,
+        port: str,
+        columns: Sequence[str] = NINE_AXES,
+        baud: int = 115200,
+        rate_hz: float = 100.0,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.port = port
+        self._rate_hz = rate_hz
+        self._clock = clock
+        self._names = tuple(columns)
+        self._columns = ("t_s", *(name for name in self._names if name not in TIME_COLUMNS))
+        self.skipped = 0
+        self.last_skip = ""
+        try:
+            self._serial = serial.serial_for_url(port, baudrate=baud, timeout=0.05)
+        except (serial.SerialException, OSError, ValueError) as error:
+            raise PortError(f"cannot open {port} ({error}): check the path and the cable") from None
+        self._pending = bytearray()
+        self._t0 = clock()
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return self._columns
+
+    @property
+    def rate_hz(self) -> float:
+        return self._rate_hz
+
+    def device(self) -> dict[str, Any]:
+        return {"driver": "serial-lines", "port": self.port, "line_columns": list(self._names)}
+
+    def read(self, timeout_s: float) -> NDArray[np.float64]:
+        deadline = self._clock() + timeout_s
+        rows: list[list[float]] = []
+        while True:
+            try:
+                chunk = self._serial.read(max(1, self._serial.in_waiting))
+            except PORT_FAILURES as error:
+                raise PortError(
+                    f"{self.port} went away ({reason(error)}): reconnect and capture again; the "
+                    "samples read so far are kept"
+                ) from None
+            arrived = self._clock()
+            self._pending += chunk
+            *lines, rest = self._pending.split(b"\n")
+            self._pending = bytearray(rest)
+            for line in lines:
+                row = self._row(line.decode("utf-8", errors="replace"), arrived)
+                if row is not None:
+                    rows.append(row)
+            if len(self._pending) > MAX_LINE_BYTES:
+                raise SourceError(
+                    f"{self.port} sends no line breaks ({MAX_LINE_BYTES} bytes without one): is "
+                    "this a binary protocol? Try --driver bno055, or check the baud rate"
+                )
+            if arrived >= deadline:
+                break
+        return np.asarray(rows, dtype=np.float64).reshape(-1, len(self.columns))
+
+    def _row(self, text: str, arrived: float) -> list[float] | None:
+        line = parse_line(text)
+        if line is None:
+            return None
+        if line.words is not None and set(self._columns[1:]) <= set(line.words):
+            self._names = tuple(line.words)  # a header: the rows after it follow its order
+            return None
+        names = MOTIONCAL_COLUMNS if line.motioncal else self._names
+        values = line.numbers
+        missing = line.motioncal and not set(self._columns[1:]) <= set(names)
+        if values is None or len(values) != len(names) or any(v is None for v in values) or missing:
+            self.skipped += 1
+            self.last_skip = text.strip()[:60]
+            return None
+        by_name = dict(zip(names, values, strict=True))
+        t_s = arrived - self._t0
+        for name, scale in TIME_COLUMNS.items():
+            if name in by_name:
+                t_s = float(by_name[name] or 0.0) * scale
+                break
+        return [t_s, *(float(by_name[name] or 0.0) for name in self._columns[1:])]
+
+    def close(self) -> None:
+        with contextlib.suppress(*PORT_FAILURES):
+            self._serial.close()

@@ -1,0 +1,59 @@
+"""Text lines from a serial port: a pty carries what a sketch would print, through pyserial."""
+
+import contextlib
+import os
+import tty
+
+import numpy as np
+import pytest
+
+from tumblecal.drivers.serial_lines import SerialLines
+from tumblecal.drivers.source import PortError
+
+
+@pytest.fixture
+def line():
+    master, slave = os.openpty()
+    tty.setraw(master)
+    tty.setraw(slave)
+    yield master, os.ttyname(slave)
+    for descriptor in (master, slave):
+        with contextlib.suppress(OSError):  # the test may have closed it
+            os.close(descriptor)
+
+
+def test_rows_headers_and_motioncal_lines(line) -> None:
+    master, path = line
+    source = SerialLines(path)
+    os.write(master, b"BNO055 bridge v2 booting...\r\n1,2,3,4,5,6,7,8,9\r\n")
+    os.write(master, b"Raw:10,20,30,70,80,90,40,50,60\n")  # MotionCal: accel, gyro, mag
+    os.write(master, b"t_ms gx gy gz ax ay az mx my mz temp\n1500 7 8 9 1 2 3 4 5 6 25\n")
+    os.write(master, b"1,2,\xff\xfe garbage\n2000 17 18")  # a broken line, and half of one
+    rows = source.read(0.3)
+    os.write(master, b" 19 11 12 13 14 15 16 24\n")
+    rows = np.vstack([rows, source.read(0.2)])
+    source.close()
+    assert source.columns == ("t_s", "ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
+    np.testing.assert_array_equal(
+        rows[:, 1:],
+        [
+            [1, 2, 3, 4, 5, 6, 7, 8, 9],
+            [10, 20, 30, 40, 50, 60, 70, 80, 90],
+            [1, 2, 3, 4, 5, 6, 7, 8, 9],
+            [11, 12, 13, 14, 15, 16, 17, 18, 19],
+        ],
+    )
+    np.testing.assert_array_equal(rows[2:, 0], [1.5, 2.0])  # the lines' own t_ms
+    assert source.skipped == 2  # the banner and the broken line
+    assert "garbage" in source.last_skip
+
+
+def test_a_closed_line_is_a_port_error(line) -> None:
+    master, path = line
+    source = SerialLines(path)
+    os.write(master, b"1,2,3,4,5,6,7,8,9\n")
+    assert len(source.read(0.1)) == 1
+    os.close(master)
+    with pytest.raises(PortError, match="went away"):
+        source.read(0.2)
+    source.close()

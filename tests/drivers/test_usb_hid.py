@@ -1,0 +1,72 @@
+"""USB-HID reports, from an injected device: this machine has no USB (hid.enumerate() is [])."""
+
+import struct
+
+import numpy as np
+import pytest
+
+from tumblecal.drivers.source import PortError
+from tumblecal.drivers.usb_hid import BRIDGE_LAYOUT, ReportLayout, UsbHid
+
+
+class FakeHid:
+    """cython-hidapi's device as the driver uses it: reports queued, then the cable pulled."""
+
+    def __init__(self, reports: list[bytes], fail_open: bool = False) -> None:
+        self.reports = list(reports)
+        self.fail_open = fail_open
+        self.opened: tuple[object, ...] = ()
+        self.unplugged = False
+
+    def open(self, vendor_id: int, product_id: int) -> None:
+        if self.fail_open:
+            raise OSError("open failed")
+        self.opened = (vendor_id, product_id)
+
+    def open_path(self, path: bytes) -> None:
+        self.opened = (path,)
+
+    def read(self, max_length: int, timeout_ms: int = 0) -> list[int]:
+        if self.reports:
+            return list(self.reports.pop(0))[:max_length]
+        if self.unplugged:
+            raise OSError("read error")
+        return []
+
+    def close(self) -> None:
+        """Nothing held."""
+
+
+def report(report_id: int, *values: int) -> bytes:
+    return bytes([report_id]) + struct.pack(f"<{len(values)}h", *values)
+
+
+def test_reports_of_the_declared_layout_become_rows() -> None:
+    fake = FakeHid(
+        [report(1, *range(-4, 5)), report(2, 1, 2), report(1, 1, 2), report(1, *range(9))]
+    )
+    source = UsbHid(0x2341, 0x8036, device_factory=lambda: fake)
+    rows = source.read(0.05)
+    assert fake.opened == (0x2341, 0x8036)
+    np.testing.assert_array_equal(rows[:, 1:], [list(range(-4, 5)), list(range(9))])
+    assert source.skipped == 2  # another report id, and a short report
+    assert source.device()["report"]["fields"] == list(BRIDGE_LAYOUT.fields)
+
+
+def test_a_declared_layout_with_another_type_and_offset() -> None:
+    layout = ReportLayout(report_id=5, offset=2, fields=("mx", "my", "mz"), field_format="<f")
+    fake = FakeHid([bytes([5, 0]) + struct.pack("<3f", 1.5, -2.0, 30.25)])
+    source = UsbHid(path=b"/dev/hidraw3", layout=layout, device_factory=lambda: fake)
+    assert source.columns == ("t_s", "mx", "my", "mz")
+    np.testing.assert_array_equal(source.read(0.01)[:, 1:], [[1.5, -2.0, 30.25]])
+
+
+def test_open_failure_and_unplug_are_port_errors() -> None:
+    with pytest.raises(PortError, match=r"cannot open the HID device 2341:8036.*udev"):
+        UsbHid(0x2341, 0x8036, device_factory=lambda: FakeHid([], fail_open=True))
+    fake = FakeHid([report(1, *range(9))])
+    source = UsbHid(0x2341, 0x8036, device_factory=lambda: fake)
+    assert len(source.read(0.01)) == 1
+    fake.unplugged = True
+    with pytest.raises(PortError, match="went away"):
+        source.read(0.01)
