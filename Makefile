@@ -16,7 +16,7 @@ install: $(STAMP)
 	$(BIN)/python -m pip install --quiet --no-deps -e . --config-settings editable_mode=strict
 
 run: install
-	$(BIN)/tumblecal demo
+	$(BIN)/tumblecal app
 
 lint: install
 	$(BIN)/ruff check .

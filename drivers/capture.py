@@ -5,6 +5,7 @@ process loses nothing already read: the step stays `incomplete` with every row k
 finished capture records its sample count and sha256.
 """
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -44,7 +45,10 @@ def capture(
     anything else (KeyboardInterrupt too) propagates after the step is closed as incomplete.
     """
     units = {name: column_unit(name) for name in source.columns}
-    options = {"driver": source.device().get("driver"), "requested_s": seconds}
+    options = {
+        "driver": source.device().get("driver"),
+        "requested_s": seconds if math.isfinite(seconds) else None,  # None: until stopped
+    }
     writer = session.begin_step(step, source.columns, source.rate_hz, units, options)
     complete = False
     try:

@@ -17,7 +17,12 @@ from tumblecal.drivers.serial_lines import SerialLines
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import NINE_AXES, Source
 from tumblecal.drivers.usb_hid import UsbHid
-from tumblecal.tui.session_commands import open_session, session_for_import, sessions_flag
+from tumblecal.tui.session_commands import (
+    open_session,
+    session_for_import,
+    sessions_dir,
+    sessions_flag,
+)
 
 DRIVERS = ("bno055", "lines", "hid", "simulator", "replay")
 
@@ -33,22 +38,14 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     grab = commands.add_parser("capture", help="record a step from a sensor into a session")
     grab.add_argument("step", help="the lab step: tumble, gyro-bias, six-position, ...")
     grab.add_argument("--into", required=True, help="a session id or path, or a label")
-    grab.add_argument("--driver", choices=DRIVERS, default="bno055")
-    grab.add_argument("--port", help="serial port or pyserial URL (bno055, lines)")
-    grab.add_argument("--baud", type=int, default=115200, help="lines: the port's speed")
-    grab.add_argument(
-        "--columns",
-        default=",".join(NINE_AXES),
-        help="lines: the names of a line's values (a header line in the stream also works)",
-    )
-    grab.add_argument("--hid", help="hid: VID:PID in hex (2341:8036) or a hidraw path")
     grab.add_argument("--seconds", type=positive_float, default=60.0)
-    grab.add_argument("--rate", type=positive_float, default=100.0, help="samples/s (bno055)")
-    grab.add_argument("--seed", type=int, default=0, help="simulator seed")
-    grab.add_argument("--speed", type=positive_float, default=1.0, help="simulator/replay pace")
-    grab.add_argument("--from", dest="origin", help="session to replay (replay)")
-    sessions_flag(grab)
+    driver_flags(grab, default="bno055")
     grab.set_defaults(run=run_capture)
+
+    app = commands.add_parser("app", help="the interactive app: every step, live coverage")
+    app.add_argument("--label", default="tui", help="label of the session it records into")
+    driver_flags(app, default="simulator")
+    app.set_defaults(run=run_app)
 
     emulate = commands.add_parser("emulate", help="serve a simulated BNO055 on a pseudo-terminal")
     emulate.add_argument("--seed", type=int, default=0)
@@ -58,6 +55,33 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
 
     ports = commands.add_parser("ports", help="list serial ports")
     ports.set_defaults(run=run_ports)
+
+
+def driver_flags(parser: argparse.ArgumentParser, default: str) -> None:
+    parser.add_argument("--driver", choices=DRIVERS, default=default)
+    parser.add_argument("--port", help="serial port or pyserial URL (bno055, lines)")
+    parser.add_argument("--baud", type=int, default=115200, help="lines: the port's speed")
+    parser.add_argument(
+        "--columns",
+        default=",".join(NINE_AXES),
+        help="lines: the names of a line's values (a header line in the stream also works)",
+    )
+    parser.add_argument("--hid", help="hid: VID:PID in hex (2341:8036) or a hidraw path")
+    parser.add_argument("--rate", type=positive_float, default=100.0, help="samples/s")
+    parser.add_argument("--seed", type=int, default=0, help="simulator seed")
+    parser.add_argument("--speed", type=positive_float, default=1.0, help="simulator/replay pace")
+    parser.add_argument("--from", dest="origin", help="session to replay (replay)")
+    sessions_flag(parser)
+
+
+def run_app(args: argparse.Namespace) -> int:
+    from tumblecal.tui.app import TumblecalApp  # textual loads only for the app
+
+    def open_for(step: str) -> Source:
+        return open_source(argparse.Namespace(**{**vars(args), "step": step}))
+
+    TumblecalApp(open_for, sessions_dir(args), args.label).run()
+    return 0
 
 
 def open_source(args: argparse.Namespace) -> Source:

@@ -5,6 +5,7 @@ from typing import Any
 
 import numpy as np
 
+from tumblecal.algorithms.replay import Replay
 from tumblecal.algorithms.result import MODEL, Calibration
 
 SET_FIELDS = (
@@ -78,4 +79,45 @@ def summary(calibration: Calibration) -> str:
         if key in allan:
             lines.append(f"{key:<11} {_numbers(allan[key])}")
     lines += [f"warning: {w}" for w in calibration.warnings]
+    return "\n".join(lines)
+
+
+def describe_replay(replay: Replay) -> str:
+    lines = [f"revision {replay.revision}"]
+    for step, fit in replay.fits.items():
+        for sensor, calibration in fit.calibrations.items():
+            parts = [f"{step:<12} {sensor:<5} {calibration.algorithm.name:<22}"]
+            for name in ("train", "validation"):
+                rms = (calibration.metrics.get(name) or {}).get("norm_rms_pct")
+                if rms is not None:
+                    parts.append(f"{name} norm RMS {rms:.3f}%")
+            if calibration.warnings:
+                parts.append(f"{len(calibration.warnings)} warning(s)")
+            lines.append("  ".join(parts))
+            lines += [f"    warning: {w}" for w in calibration.warnings]
+        for name, check in fit.cross_checks.items():
+            lines.append(
+                f"{step:<12} {name}: {check['dip_mean_deg']:.2f} deg +- "
+                f"{check['dip_std_deg']:.2f} over {check['samples']} samples"
+            )
+    lines += [f"note: {note}" for note in replay.notes]
+    return "\n".join(lines)
+
+
+def step_results(replay: Replay, step: str) -> str:
+    """One step's fits in lines under 80 columns, for the app: a line a sensor, then warnings."""
+    fit = replay.fits.get(step)
+    if fit is None:
+        return f"revision {replay.revision}: no fit for {step}"
+    lines = [f"revision {replay.revision}, {step}:"]
+    for sensor, calibration in fit.calibrations.items():
+        parts = [f"  {sensor:<5} {calibration.algorithm.name:<18}"]
+        for name in ("train", "validation"):
+            rms = (calibration.metrics.get(name) or {}).get("norm_rms_pct")
+            if rms is not None:
+                parts.append(f"{name} {rms:.3f}%")
+        lines.append("  ".join(parts))
+        lines += [f"    ! {warning}" for warning in calibration.warnings]
+    for name, check in fit.cross_checks.items():
+        lines.append(f"  {name}: {check['dip_mean_deg']:.2f} +- {check['dip_std_deg']:.2f} deg")
     return "\n".join(lines)

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from tumblecal.algorithms.errors import CalibrationError
-from tumblecal.algorithms.replay import Replay, replay_session
+from tumblecal.algorithms.replay import replay_session
 from tumblecal.algorithms.session import (
     Session,
     SessionError,
@@ -19,6 +19,7 @@ from tumblecal.algorithms.session import (
 from tumblecal.algorithms.simulate import SESSION_DURATIONS_S, simulate_session
 from tumblecal.algorithms.steps import StepOptions
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
+from tumblecal.tui.report import describe_replay
 from tumblecal.tui.step_inputs import TimeSpec, load_step
 
 DEFAULT_SESSIONS_DIR = "sessions"
@@ -192,28 +193,6 @@ def run_import(args: argparse.Namespace) -> int:
         print(f"warning: {warning}")
     print(f"imported {len(table.data)} rows into {session.id} step {args.step} ({session.path})")
     return 0
-
-
-def describe_replay(replay: Replay) -> str:
-    lines = [f"revision {replay.revision}"]
-    for step, fit in replay.fits.items():
-        for sensor, calibration in fit.calibrations.items():
-            parts = [f"{step:<12} {sensor:<5} {calibration.algorithm.name:<22}"]
-            for name in ("train", "validation"):
-                rms = (calibration.metrics.get(name) or {}).get("norm_rms_pct")
-                if rms is not None:
-                    parts.append(f"{name} norm RMS {rms:.3f}%")
-            if calibration.warnings:
-                parts.append(f"{len(calibration.warnings)} warning(s)")
-            lines.append("  ".join(parts))
-            lines += [f"    warning: {w}" for w in calibration.warnings]
-        for name, check in fit.cross_checks.items():
-            lines.append(
-                f"{step:<12} {name}: {check['dip_mean_deg']:.2f} deg +- "
-                f"{check['dip_std_deg']:.2f} over {check['samples']} samples"
-            )
-    lines += [f"note: {note}" for note in replay.notes]
-    return "\n".join(lines)
 
 
 def run_replay(args: argparse.Namespace) -> int:

@@ -1,0 +1,102 @@
+"""The Textual app driven as a person drives it: keys at 80x24, on the simulated BNO055."""
+
+import asyncio
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from tumblecal.algorithms.session import Session
+from tumblecal.drivers.simulator import SimulatedBNO055
+from tumblecal.drivers.source import PortError
+from tumblecal.tui.app import HomeScreen, TumblecalApp
+from tumblecal.tui.capture_screen import CaptureScreen
+from tumblecal.tui.widgets import CoverageMap
+
+
+async def until(pilot, condition: Callable[[], bool], timeout_s: float = 20.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out: {status(pilot.app)}"
+        await pilot.pause(0.05)
+
+
+def status(app) -> str:
+    return str(app.screen.query_one("#status").render())
+
+
+def simulator(step: str) -> SimulatedBNO055:
+    return SimulatedBNO055(seed=3, step=step, speed=60.0)
+
+
+def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
+    async def drive() -> None:
+        app = TumblecalApp(simulator, tmp_path)
+        async with app.run_test(size=(80, 24)) as pilot:
+            assert isinstance(app.screen, HomeScreen)
+            await pilot.press("down", "down", "down", "down", "down", "enter")  # the tumble row
+            assert isinstance(app.screen, CaptureScreen)
+            assert app.screen.step == "tumble"
+            await pilot.press("space")
+            mag = app.screen.query_one("#map-mag", CoverageMap)
+            await until(pilot, lambda: mag.summary.get("sections_share", 0) > 0.9)
+            await pilot.press("space")
+            await until(pilot, lambda: "samples recorded (complete)" in status(app))
+            await pilot.press("f")
+            await until(pilot, lambda: "fitted: revision 0001" in status(app))
+            result = str(app.screen.query_one("#result").render())
+            lines = result.splitlines()
+            assert lines[0] == "revision 0001, tumble:"
+            assert any(line.split()[0] == "accel" and "validation" in line for line in lines)
+            assert any(line.split()[0] == "mag" and "validation" in line for line in lines)
+            assert any("dip" in line for line in lines)
+            await pilot.press("escape")
+            assert isinstance(app.screen, HomeScreen)
+            table = app.screen.query_one("#steps")
+            assert table.get_row("tumble")[2] == "complete"
+
+    asyncio.run(drive())
+    (folder,) = tmp_path.iterdir()
+    session = Session.open(folder)
+    assert session.device["driver"] == "simulator"
+    assert (folder / "calibration.json").is_file()
+    assert len(session.read_raw("tumble").data) == session.steps["tumble"]["samples"] > 1000
+
+
+class PulledAfter(SimulatedBNO055):
+    reads = 0
+
+    def read(self, timeout_s: float) -> np.ndarray:
+        self.reads += 1
+        if self.reads > 5:
+            raise PortError("/dev/ttyUSB0 went away (input/output error): reconnect the sensor")
+        return super().read(timeout_s)
+
+
+def test_a_pulled_cable_and_a_missing_port_are_said_and_nothing_is_lost(tmp_path) -> None:
+    sources: list[Callable[[str], SimulatedBNO055]] = [
+        lambda step: PulledAfter(seed=1, step=step, speed=20.0),
+    ]
+
+    def missing(step: str) -> SimulatedBNO055:
+        raise PortError("cannot open /dev/ttyUSB0 (no such file): check the path")
+
+    async def drive() -> None:
+        app = TumblecalApp(lambda step: sources[0](step), tmp_path)
+        notes: list[str] = []
+        async with app.run_test(size=(80, 24)) as pilot:
+            app.notify = lambda message, **kw: notes.append(message)  # type: ignore[method-assign]
+            await pilot.press("down", "down", "enter")  # gyro-bias
+            await pilot.press("space")
+            await until(pilot, lambda: "incomplete" in status(app))
+            assert any("went away" in note and "rows kept" in note for note in notes)
+            sources[0] = missing
+            await pilot.press("escape", "n", "down", "enter", "space")  # minmax in a new session
+            await until(pilot, lambda: "try again" in status(app))
+            assert any("cannot open /dev/ttyUSB0" in note for note in notes)
+
+    asyncio.run(drive())
+    (folder,) = tmp_path.iterdir()  # the missing port made no session
+    session = Session.open(folder)
+    assert session.steps["gyro-bias"]["status"] == "incomplete"
+    assert len(session.read_raw("gyro-bias").data) == session.steps["gyro-bias"]["samples"] > 0

@@ -1,0 +1,120 @@
+"""The Textual app: the lab's steps on a home screen, a capture screen for each.
+
+The app owns the long-lived parts: how to open the source, and the session being recorded into
+(made on the first capture). `make run` starts it on the simulated BNO055.
+"""
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, ClassVar
+
+from textual.app import App, ComposeResult
+from textual.binding import Binding, BindingType
+from textual.screen import Screen
+from textual.widgets import DataTable, Footer, Header, Static
+from textual.worker import Worker, WorkerState
+
+from tumblecal.algorithms.session import Session
+from tumblecal.drivers.source import Source
+from tumblecal.tui.capture_screen import CaptureScreen
+from tumblecal.tui.step_guide import GUIDES
+
+
+class HomeScreen(Screen[None]):
+    """Every capture step with its state; enter opens one."""
+
+    BINDINGS: ClassVar[list[BindingType]] = [
+        Binding("enter", "open", "Open step"),
+        Binding("n", "new_session", "New session"),
+        Binding("q", "app.quit", "Quit"),
+    ]
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        yield Static(id="session")
+        yield DataTable(id="steps", cursor_type="row", zebra_stripes=True)
+        yield Static("enter: open a step   n: new session   q: quit", id="help")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        table = self.query_one(DataTable)
+        table.add_columns("step", "what", "state", "samples")
+        self.refresh_steps()
+
+    def on_screen_resume(self) -> None:
+        self.refresh_steps()
+
+    def refresh_steps(self) -> None:
+        session: Session | None = self.app.session  # type: ignore[attr-defined]
+        self.query_one("#session", Static).update(
+            f"session: {session.id}  ({session.path})"
+            if session
+            else "session: none yet (made on the first capture)"
+        )
+        table = self.query_one(DataTable)
+        row = table.cursor_row
+        table.clear()
+        for step, guide in GUIDES.items():
+            record = (session.steps.get(step) if session else None) or {}
+            table.add_row(
+                step,
+                guide.title,
+                record.get("status", "-"),
+                str(record.get("samples", "")),
+                key=step,
+            )
+        table.move_cursor(row=row)
+
+    def action_open(self) -> None:
+        table = self.query_one(DataTable)
+        step = list(GUIDES)[table.cursor_row]
+        self.app.push_screen(CaptureScreen(step))
+
+    def on_data_table_row_selected(self, event: DataTable.RowSelected) -> None:
+        self.app.push_screen(CaptureScreen(str(event.row_key.value)))
+
+    def action_new_session(self) -> None:
+        self.app.session = None  # type: ignore[attr-defined]
+        self.refresh_steps()
+        self.notify("the next capture starts a new session")
+
+
+class TumblecalApp(App[None]):
+    """Capture and calibrate a BNO055 step by step."""
+
+    CSS_PATH = "tumblecal.tcss"
+    TITLE = "tumblecal"
+
+    def __init__(
+        self,
+        open_source: Callable[[str], Source],
+        sessions_dir: Path,
+        label: str = "tui",
+        session: Session | None = None,
+    ) -> None:
+        super().__init__()
+        self.open_source = open_source
+        self.sessions_dir = sessions_dir
+        self.label = label
+        self.session = session
+
+    def session_for(self, device: dict[str, Any]) -> Session:
+        """The session to record into, made with the source's device on first use."""
+        if self.session is None:
+            self.session = Session.create(self.sessions_dir, self.label, device)
+        return self.session
+
+    def on_mount(self) -> None:
+        self.sub_title = "corrected = A @ raw + b"
+        self.push_screen(HomeScreen())
+
+    def on_worker_state_changed(self, event: Worker.StateChanged) -> None:
+        """The unexpected, once for every worker: a line to report, not a crash."""
+        if event.state == WorkerState.ERROR:
+            error = event.worker.error
+            self.notify(
+                f"internal error: {type(error).__name__}: {error} (a bug: please report it; the "
+                "rows recorded so far are in the session)",
+                severity="error",
+                timeout=30,
+            )

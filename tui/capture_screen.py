@@ -1,0 +1,196 @@
+"""One lab step: record it from the source with live coverage and readings, then fit the session.
+
+The capture runs in a thread worker that writes every block to the session before it posts the
+block here; this screen only draws. Stopping, a pulled cable or leaving the screen all keep the
+rows already read.
+"""
+
+import math
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+from textual import on, work
+from textual.app import ComposeResult
+from textual.binding import Binding, BindingType
+from textual.containers import Horizontal, VerticalScroll
+from textual.message import Message
+from textual.screen import Screen
+from textual.widgets import Footer, Header, Sparkline, Static
+from textual.worker import get_current_worker
+
+from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.replay import Replay, replay_session
+from tumblecal.algorithms.simulate import BNO055_COUNTS
+from tumblecal.drivers.capture import Capture, capture
+from tumblecal.drivers.source import SourceError
+from tumblecal.tui.report import step_results
+from tumblecal.tui.step_guide import GUIDES
+from tumblecal.tui.widgets import CoverageMap, Readout
+
+NORM_HISTORY = 200
+
+
+class Block(Message, bubble=False):
+    """Rows the capture has just written."""
+
+    def __init__(self, rows: NDArray[np.float64], columns: tuple[str, ...]) -> None:
+        super().__init__()
+        self.rows = rows
+        self.columns = columns
+
+
+class CaptureEnded(Message, bubble=False):
+    """The capture stopped: how, and what it kept."""
+
+    def __init__(self, result: Capture | None, error: str | None) -> None:
+        super().__init__()
+        self.result = result
+        self.error = error
+
+
+class Fitted(Message, bubble=False):
+    """A replay of the session finished, or failed with a message."""
+
+    def __init__(self, replay: Replay | None, error: str | None) -> None:
+        super().__init__()
+        self.replay = replay
+        self.error = error
+
+
+class CaptureScreen(Screen[None]):
+    """Record one step; `space` starts and stops, `f` fits every recorded step, `escape` leaves."""
+
+    BINDINGS: ClassVar[list[BindingType]] = [
+        Binding("space", "record_or_stop", "Record/stop"),
+        Binding("f", "fit", "Fit"),
+        Binding("escape", "leave", "Back"),
+    ]
+
+    def __init__(self, step: str) -> None:
+        super().__init__()
+        self.step = step
+        self.guide = GUIDES[step]
+        self.samples = 0
+        self.recording = False
+        self.norms: list[float] = []
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        yield Static(f"[b]{self.guide.title}[/b]  {self.guide.how}", id="how")
+        with Horizontal(id="maps"):
+            for sensor in self.guide.sensors:
+                if sensor != "gyro":
+                    yield CoverageMap(sensor, id=f"map-{sensor}")
+        yield Readout((), dict(BNO055_COUNTS))
+        yield Sparkline([], id="norms")
+        yield Static("space: record", id="status")
+        with VerticalScroll(id="results"):
+            yield Static("", id="result")
+        yield Footer()
+
+    # recording -------------------------------------------------------------------------------
+
+    def action_record_or_stop(self) -> None:
+        if self.recording:
+            self.workers.cancel_group(self, "capture")
+            self.set_status("stopping...")
+        else:
+            self.recording = True
+            self.set_status("[b red]● recording[/]  space: stop")
+            self.record()
+
+    @work(thread=True, exclusive=True, group="capture", exit_on_error=False)
+    def record(self) -> None:
+        worker = get_current_worker()
+        try:
+            source = self.app.open_source(self.step)  # type: ignore[attr-defined]
+        except (SourceError, CalibrationError, OSError) as error:
+            self.post_message(CaptureEnded(None, str(error)))
+            return
+        try:
+            session = self.app.session_for(source.device())  # type: ignore[attr-defined]
+            result = capture(
+                source,
+                session,
+                self.step,
+                math.inf,
+                on_block=lambda rows: self.post_message(Block(rows, source.columns)),
+                stop=lambda: worker.is_cancelled,
+            )
+        except (CalibrationError, OSError) as error:
+            self.post_message(CaptureEnded(None, str(error)))
+            return
+        finally:
+            source.close()
+        problem = None if result.error is None else f"{result.error}; {result.samples} rows kept"
+        self.post_message(CaptureEnded(result, problem))
+
+    @on(Block)
+    def show_block(self, message: Block) -> None:
+        rows, columns = message.rows, message.columns
+        self.samples += len(rows)
+        readout = self.query_one(Readout)
+        readout.columns = columns
+        readout.show(rows, self.samples)
+        for sensor in self.guide.sensors:
+            names = [f"{sensor[0]}{axis}" for axis in "xyz"]
+            if not all(name in columns for name in names):
+                continue
+            values = rows[:, [columns.index(name) for name in names]]
+            if sensor != "gyro":
+                self.query_one(f"#map-{sensor}", CoverageMap).add(values)
+            if sensor == self.guide.sensors[-1]:  # one magnitude: mixing units misleads
+                self.norms += np.linalg.norm(values, axis=1).tolist()
+        self.norms = self.norms[-NORM_HISTORY:]
+        self.query_one(Sparkline).data = self.norms
+
+    @on(CaptureEnded)
+    def capture_ended(self, message: CaptureEnded) -> None:
+        self.recording = False
+        if message.error:
+            self.notify(message.error, severity="error", timeout=10)
+        if message.result is not None:
+            state = "complete" if message.result.complete else "incomplete"
+            self.set_status(
+                f"{message.result.samples} samples recorded ({state}).  f: fit   escape: back"
+            )
+        else:
+            self.set_status("not recording.  space: try again")
+
+    # fitting ---------------------------------------------------------------------------------
+
+    def action_fit(self) -> None:
+        if self.recording:
+            self.notify("stop the recording first (space)", severity="warning")
+            return
+        if self.app.session is None:  # type: ignore[attr-defined]
+            self.notify("nothing recorded yet: press space to record", severity="warning")
+            return
+        self.set_status("fitting...")
+        self.fit()
+
+    @work(thread=True, exclusive=True, group="fit", exit_on_error=False)
+    def fit(self) -> None:
+        try:
+            replay = replay_session(self.app.session)  # type: ignore[attr-defined]
+        except (CalibrationError, ValueError, OSError) as error:
+            self.post_message(Fitted(None, str(error)))
+            return
+        self.post_message(Fitted(replay, None))
+
+    @on(Fitted)
+    def fitted(self, message: Fitted) -> None:
+        if message.error or message.replay is None:
+            self.set_status("fit failed")
+            self.notify(message.error or "fit failed", severity="error", timeout=10)
+            return
+        self.set_status(f"fitted: revision {message.replay.revision}, calibration.json written")
+        self.query_one("#result", Static).update(step_results(message.replay, self.step))
+
+    def set_status(self, text: str) -> None:
+        self.query_one("#status", Static).update(text)
+
+    def action_leave(self) -> None:
+        self.workers.cancel_group(self, "capture")
+        self.dismiss()
