@@ -9,6 +9,7 @@ from tumblecal.algorithms.coverage import coverage_summary, unit_directions
 
 MAP_ROWS, MAP_COLUMNS = 5, 24  # latitude bands x longitude sectors
 SHADES = ((3, "█", "green"), (1, "▒", "yellow"), (0, "·", "grey50"))
+MAX_KEPT = 20_000  # samples behind the map: a few ms a redraw at any capture length
 
 
 class CoverageMap(Widget):
@@ -35,6 +36,8 @@ class CoverageMap(Widget):
         self._high = np.maximum(self._high, samples.max(axis=0))
         self._directions.append(samples)
         everything = np.vstack(self._directions)
+        if len(everything) > MAX_KEPT:  # a live picture: halve the history, not the redraw rate
+            everything = everything[::2]
         self._directions = [everything]
         centre = (self._low + self._high) / 2
         if np.any(self._high - self._low <= 0):
