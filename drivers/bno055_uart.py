@@ -17,7 +17,7 @@ References
 import contextlib
 import termios
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -140,6 +140,37 @@ class BNO055Uart:
             # a late sample is not made up for: the next is due one period after this one
             self._next = max(self._next + 1 / self._rate_hz, self._clock())
         return np.asarray(rows, dtype=np.float64).reshape(-1, len(COLUMNS))
+
+    def read_profile(self) -> bytes:
+        """The chip's own calibration profile, registers 0x55..0x6A (readable in CONFIG only)."""
+        with self._config_mode():
+            return self.read_registers(p.PROFILE, p.PROFILE_LENGTH, "read the calibration profile")
+
+    def write_profile(self, profile: bytes) -> None:
+        """Write a 22-byte calibration profile in CONFIG mode, and check it reads back."""
+        if len(profile) != p.PROFILE_LENGTH:
+            raise ValueError(f"a profile is {p.PROFILE_LENGTH} bytes, not {len(profile)}")
+        with self._config_mode():
+            what = "write the calibration profile"
+            self._transact(p.write_command(p.PROFILE, profile), None, what)
+            back = self.read_registers(p.PROFILE, p.PROFILE_LENGTH, "read the profile back")
+        if back != profile:
+            raise DeviceError(
+                f"the BNO055 on {self.port} kept {back.hex(' ')} of the profile "
+                f"{profile.hex(' ')}: write it again"
+            )
+
+    @contextlib.contextmanager
+    def _config_mode(self) -> Iterator[None]:
+        """CONFIG mode for the duration, then AMG again with the sample clock restarted."""
+        self.write_register(p.OPR_MODE, p.Mode.CONFIG, "enter CONFIG mode")
+        self._sleep(MODE_SWITCH_S)
+        try:
+            yield
+        finally:
+            self.write_register(p.OPR_MODE, p.Mode.AMG, "enter AMG mode")
+            self._sleep(MODE_SWITCH_S)
+            self._next = self._clock()
 
     def read_registers(self, register: int, length: int, what: str) -> bytes:
         answer = self._transact(p.read_command(register, length), length, what)

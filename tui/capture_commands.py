@@ -1,12 +1,14 @@
 """Headless capture into a session, the BNO055 emulator on a pseudo-terminal, and port listing."""
 
 import argparse
+import struct
 import sys
 import time
 
 import numpy as np
 from serial.tools import list_ports
 
+from tumblecal.algorithms.export import bno055_profile
 from tumblecal.algorithms.session import SessionError, check_step
 from tumblecal.algorithms.simulate import simulate_session
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
@@ -52,6 +54,14 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     emulate.add_argument("--step", default="tumble", help="the simulated step it plays")
     emulate.add_argument("--seconds", type=float, default=0.0, help="0: until Ctrl-C")
     emulate.set_defaults(run=run_emulate)
+
+    profile = commands.add_parser(
+        "profile", help="read the BNO055's calibration registers, or write a session's to it"
+    )
+    profile.add_argument("--port", required=True, help="serial port or pyserial URL")
+    profile.add_argument("--write", metavar="SESSION", help="write this session's calibration")
+    sessions_flag(profile)
+    profile.set_defaults(run=run_profile)
 
     ports = commands.add_parser("ports", help="list serial ports")
     ports.set_defaults(run=run_ports)
@@ -192,6 +202,39 @@ def run_emulate(args: argparse.Namespace) -> int:
         except KeyboardInterrupt:
             pass
     return 0
+
+
+def run_profile(args: argparse.Namespace) -> int:
+    wanted = None
+    if args.write:
+        session = open_session(args.write, args)
+        wanted = bno055_profile(session.read_calibration())
+    chip = BNO055Uart(args.port)
+    try:
+        if wanted is not None:
+            chip.write_profile(bytes(wanted["bytes"]))
+            print(
+                f"wrote the profile of {wanted['session']} revision {wanted['revision']} to "
+                f"{args.port} (CONFIG mode, read back and checked): {wanted['hex']}"
+            )
+        else:
+            profile = chip.read_profile()
+            print(f"{args.port} calibration profile 0x55..0x6A: {profile.hex(' ').upper()}")
+            for name, start in PROFILE_OFFSETS:
+                values = struct.unpack_from("<3h" if start < 0x67 else "<h", profile, start - 0x55)
+                print(f"  {name:<11}{' '.join(f'{v:>7d}' for v in values)}")
+    finally:
+        chip.close()
+    return 0
+
+
+PROFILE_OFFSETS = (
+    ("acc offset", 0x55),
+    ("mag offset", 0x5B),
+    ("gyr offset", 0x61),
+    ("acc radius", 0x67),
+    ("mag radius", 0x69),
+)
 
 
 def run_ports(args: argparse.Namespace) -> int:

@@ -25,7 +25,7 @@ class CoverageMap(Widget):
         self.counts = np.zeros((MAP_ROWS, MAP_COLUMNS), dtype=np.int64)
         self._low = np.full(3, np.inf)
         self._high = np.full(3, -np.inf)
-        self._directions: list[NDArray[np.float64]] = []
+        self._samples: list[NDArray[np.float64]] = []
         self.summary: dict[str, float] = {}
 
     def add(self, samples: NDArray[np.float64]) -> None:
@@ -34,11 +34,11 @@ class CoverageMap(Widget):
             return
         self._low = np.minimum(self._low, samples.min(axis=0))
         self._high = np.maximum(self._high, samples.max(axis=0))
-        self._directions.append(samples)
-        everything = np.vstack(self._directions)
+        self._samples.append(samples)
+        everything = np.vstack(self._samples)
         if len(everything) > MAX_KEPT:  # a live picture: halve the history, not the redraw rate
             everything = everything[::2]
-        self._directions = [everything]
+        self._samples = [everything]
         centre = (self._low + self._high) / 2
         if np.any(self._high - self._low <= 0):
             return

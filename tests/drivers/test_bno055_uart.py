@@ -87,3 +87,17 @@ def test_a_silent_port_and_a_missing_one() -> None:
         os.close(slave)
     with pytest.raises(PortError, match="cannot open /dev/tumblecal-absent"):
         BNO055Uart("/dev/tumblecal-absent")
+
+
+def test_the_calibration_profile_is_written_in_config_mode_and_read_back(emulator) -> None:
+    source = BNO055Uart(emulator.path)
+    assert source.read_profile() == bytes(22)
+    profile = bytes(range(1, 23))
+    source.write_profile(profile)
+    assert bytes(emulator.chip.page0[0x55:0x6B]) == profile
+    assert source.read_profile() == profile
+    assert emulator.chip.mode == 0x07  # back in AMG, sampling again
+    assert len(source.read(0.1)) >= 5
+    with pytest.raises(ValueError, match="22 bytes"):
+        source.write_profile(b"\x00")
+    source.close()

@@ -1,5 +1,6 @@
 """`tumblecal capture` as a user runs it: from the emulated chip on a pty, through pyserial."""
 
+import json
 import os
 import signal
 import subprocess
@@ -11,6 +12,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_cli
+from tests.real_data import ROOT
 from tumblecal.algorithms.session import Session
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 
@@ -151,3 +153,22 @@ def test_capture_of_text_lines_from_a_port(tmp_path) -> None:
     assert table.columns == ("t_s", "mx", "my", "mz")
     np.testing.assert_array_equal(table.data[:, 0], np.arange(50) / 100)
     np.testing.assert_array_equal(table.data[:, 3], 2 * np.arange(50))
+
+
+def test_a_sessions_profile_goes_into_the_chips_registers(emulator, tmp_path) -> None:
+    example = ROOT / "sessions" / "20261214T004922Z-example-bench"
+    exported = tmp_path / "profile.json"
+    assert (
+        run_cli(
+            "export", str(example), "--format", "bno055-profile", "-o", str(exported)
+        ).returncode
+        == 0
+    )
+    wanted = bytes(json.loads(exported.read_text())["bytes"])
+    result = run_cli("profile", "--port", emulator.path, "--write", str(example))
+    assert result.returncode == 0, result.stderr
+    assert bytes(emulator.chip.page0[0x55:0x6B]) == wanted
+    result = run_cli("profile", "--port", emulator.path)
+    assert result.returncode == 0, result.stderr
+    assert wanted.hex(" ").upper() in result.stdout
+    assert "mag radius" in result.stdout
