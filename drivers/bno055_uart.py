@@ -137,7 +137,7 @@ class BNO055Uart:
                 data[p.TEMP - SAMPLE_START : p.CALIB_STAT - SAMPLE_START], signed=True
             )
             rows.append([t_s, *axes, temp, data[p.CALIB_STAT - SAMPLE_START]])
-            # a late sample is not made up for: the next is due one period after this one
+            # after a stall pacing resumes from now: missed samples are not made up for
             self._next = max(self._next + 1 / self._rate_hz, self._clock())
         return np.asarray(rows, dtype=np.float64).reshape(-1, len(COLUMNS))
 
