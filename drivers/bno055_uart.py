@@ -25,7 +25,7 @@ import serial
 from numpy.typing import NDArray
 
 from tumblecal.drivers import bno055_protocol as p
-from tumblecal.drivers.source import NINE_AXES, DeviceError, LinkError, PortError
+from tumblecal.drivers.source import NINE_AXES, DeviceError, LinkError, PortError, SourceError
 
 BAUD = 115200
 ANSWER_TIMEOUT_S = 0.1
@@ -58,7 +58,10 @@ class BNO055Uart:
         sleep: Callable[[float], None] = time.sleep,
     ) -> None:
         if not 0 < rate_hz <= 200:
-            raise ValueError(f"rate {rate_hz} Hz: the UART carries at most about 200 samples/s")
+            raise SourceError(
+                f"--rate {rate_hz:g}: the BNO055's UART carries 1 to 200 samples/s at 115200 "
+                "baud (52 bytes each)"
+            )
         self.port = port
         self._rate_hz = rate_hz
         self._clock = clock

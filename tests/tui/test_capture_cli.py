@@ -96,6 +96,7 @@ def test_capture_refusals_are_one_line(tmp_path) -> None:
         ([], "needs --port"),
         (["--driver", "replay"], "needs --from"),
         (["--driver", "lines"], "needs --port"),
+        (["--port", "/dev/null", "--rate", "500"], "1 to 200 samples/s"),
         (["--driver", "hid", "--hid", "2341:8036"], "cannot open the HID device 2341:8036"),
         (["--driver", "hid", "--hid", "zz"], "VID:PID in hex"),
     ):
