@@ -26,7 +26,7 @@ from tumblecal.drivers.capture import Capture, capture
 from tumblecal.drivers.source import SourceError
 from tumblecal.tui.report import step_results
 from tumblecal.tui.step_guide import GUIDES
-from tumblecal.tui.widgets import CoverageMap, Readout
+from tumblecal.tui.widgets import CoverageMap, Readout, StepQuality
 
 NORM_HISTORY = 200
 
@@ -74,15 +74,17 @@ class CaptureScreen(Screen[None]):
         self.samples = 0
         self.recording = False
         self.norms: list[float] = []
+        self.has_maps = any(sensor != "gyro" for sensor in self.guide.sensors)
 
     def compose(self) -> ComposeResult:
         yield Header()
         yield Static(f"[b]{self.guide.title}[/b]  {self.guide.how}", id="how")
-        with Horizontal(id="maps"):
+        with Horizontal(id="maps", classes="" if self.has_maps else "empty"):
             for sensor in self.guide.sensors:
                 if sensor != "gyro":
                     yield CoverageMap(sensor, id=f"map-{sensor}")
         yield Readout((), dict(BNO055_COUNTS))
+        yield StepQuality(self.step, dict(BNO055_COUNTS))
         yield Sparkline([], id="norms")
         yield Static("space: record", id="status")
         with VerticalScroll(id="results"):
@@ -140,6 +142,9 @@ class CaptureScreen(Screen[None]):
             values = rows[:, [columns.index(name) for name in names]]
             if sensor != "gyro":
                 self.query_one(f"#map-{sensor}", CoverageMap).add(values)
+            if sensor == self.guide.sensors[0]:
+                times = rows[:, columns.index("t_s")] if "t_s" in columns else None
+                self.query_one(StepQuality).add(values, times)
             if sensor == self.guide.sensors[-1]:  # one magnitude: mixing units misleads
                 self.norms += np.linalg.norm(values, axis=1).tolist()
         self.norms = self.norms[-NORM_HISTORY:]

@@ -1,4 +1,5 @@
-"""Live widgets that fit an 80x24 terminal: a coverage map of directions, and the latest reading."""
+"""Live widgets that fit an 80x24 terminal: coverage of directions, the newest reading, and
+what a step still needs."""
 
 import numpy as np
 from numpy.typing import NDArray
@@ -6,6 +7,8 @@ from rich.text import Text
 from textual.widget import Widget
 
 from tumblecal.algorithms.coverage import coverage_summary, unit_directions
+from tumblecal.algorithms.session import SIDE_CODES as SIDES
+from tumblecal.algorithms.six_position import detect_sides, side_names
 
 MAP_ROWS, MAP_COLUMNS = 5, 24  # latitude bands x longitude sectors
 SHADES = ((3, "█", "green"), (1, "▒", "yellow"), (0, "·", "grey50"))
@@ -106,3 +109,64 @@ class Readout(Widget):
                 + f"   |{sensor[0]}| {np.linalg.norm(values):7.3f} {unit}"
             )
         return text
+
+
+class StepQuality(Widget):
+    """What this step still needs, from the samples so far: the sides held (six-position), the
+    bias with its spread (gyro rests), or the angle turned about each axis (gyro-scale)."""
+
+    DEFAULT_CSS = "StepQuality { height: 2; }"
+
+    def __init__(self, step: str, counts_per_unit: dict[str, float], rate_hz: float = 100.0):
+        super().__init__()
+        self.step = step
+        self.counts_per_unit = counts_per_unit
+        self.rate_hz = rate_hz
+        self._rows: list[NDArray[np.float64]] = []
+        self.text = ""
+
+    def add(self, values: NDArray[np.float64], t_s: NDArray[np.float64] | None) -> None:
+        """New samples (n, 3) of the step's sensor, counts, and their times."""
+        if not len(values) or not (self.step == "six-position" or self.step.startswith("gyro")):
+            return
+        times = t_s if t_s is not None else np.full(len(values), np.nan)
+        self._rows.append(np.column_stack([times, values]))
+        rows = np.vstack(self._rows)
+        if len(rows) > MAX_KEPT:
+            rows = rows[::2]
+        self._rows = [rows]
+        if self.step == "six-position":
+            self.text = self._sides(rows[:, 1:])
+        elif self.step == "gyro-scale":
+            self.text = self._turned(rows)
+        elif self.step.startswith("gyro"):
+            self.text = self._bias(rows[:, 1:])
+        self.refresh()
+
+    def _sides(self, accel: NDArray[np.float64]) -> str:
+        still, expected = detect_sides(accel, self.rate_hz)
+        seen = set(side_names(expected[still])) if still.any() else set()
+        marks = "  ".join(f"{side} {'✓' if side in seen else '·'}" for side in SIDES)
+        return f"sides held: {marks}   ({len(seen)} of 6)"
+
+    def _bias(self, gyro: NDArray[np.float64]) -> str:
+        dps = gyro / self.counts_per_unit.get("gyro", 1.0)
+        mean, spread = dps.mean(axis=0), dps.std(axis=0)
+        parts = [
+            f"{axis} {m:+.3f} ± {s:.3f}" for axis, m, s in zip("xyz", mean, spread, strict=True)
+        ]
+        return "bias so far (dps): " + "   ".join(parts)
+
+    def _turned(self, rows: NDArray[np.float64]) -> str:
+        """Integrated rate about each axis, less the first second's mean (the rest before)."""
+        dps = rows[:, 1:] / self.counts_per_unit.get("gyro", 1.0)
+        t_s = rows[:, 0]
+        if np.isnan(t_s).any():
+            t_s = np.arange(len(rows)) / self.rate_hz
+        rest = dps[t_s - t_s[0] < 1.0].mean(axis=0)
+        angle = np.trapezoid(dps - rest, t_s, axis=0) if len(rows) > 1 else np.zeros(3)
+        parts = [f"{axis} {a:+7.1f}" for axis, a in zip("xyz", angle, strict=True)]
+        return "turned so far (deg): " + "   ".join(parts)
+
+    def render(self) -> Text:
+        return Text(self.text)

@@ -1,6 +1,7 @@
 """The Textual app driven as a person drives it: keys at 80x24, on the simulated BNO055."""
 
 import asyncio
+import re
 import time
 from collections.abc import Callable
 
@@ -11,7 +12,7 @@ from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import PortError
 from tumblecal.tui.app import HomeScreen, TumblecalApp
 from tumblecal.tui.capture_screen import CaptureScreen
-from tumblecal.tui.widgets import CoverageMap
+from tumblecal.tui.widgets import CoverageMap, StepQuality
 
 
 async def until(pilot, condition: Callable[[], bool], timeout_s: float = 20.0) -> None:
@@ -100,3 +101,25 @@ def test_a_pulled_cable_and_a_missing_port_are_said_and_nothing_is_lost(tmp_path
     session = Session.open(folder)
     assert session.steps["gyro-bias"]["status"] == "incomplete"
     assert len(session.read_raw("gyro-bias").data) == session.steps["gyro-bias"]["samples"] > 0
+
+
+def test_live_quality_for_the_holds_and_the_rest(tmp_path) -> None:
+    async def drive() -> None:
+        app = TumblecalApp(simulator, tmp_path)
+        async with app.run_test(size=(80, 24)) as pilot:
+            await pilot.press("enter", "space")  # six-position
+            quality = app.screen.query_one(StepQuality)
+            await until(pilot, lambda: "(6 of 6)" in quality.text)
+            await pilot.press("space")
+            await until(pilot, lambda: "complete" in status(app))
+            await pilot.press("escape", "down", "down", "enter", "space")  # gyro-bias
+            quality = app.screen.query_one(StepQuality)
+            await until(pilot, lambda: app.screen.samples > 500)
+            await pilot.press("space")
+            await until(pilot, lambda: "complete" in status(app))
+            shown = [float(v) for v in re.findall(r"[xyz] ([+-]\d+\.\d+) ±", quality.text)]
+            assert len(shown) == 3
+            rates = Session.open(app.session.path).read_raw("gyro-bias").get("gx", "gy", "gz")
+            np.testing.assert_allclose(shown, rates.mean(axis=0) / 16, atol=6e-4)
+
+    asyncio.run(drive())
