@@ -14,6 +14,7 @@ from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Static
 from textual.worker import Worker, WorkerState
 
+from tumblecal.algorithms.replay import Replay
 from tumblecal.algorithms.session import Session
 from tumblecal.drivers.source import Source
 from tumblecal.tui.capture_screen import CaptureScreen
@@ -38,7 +39,7 @@ class HomeScreen(Screen[None]):
 
     def on_mount(self) -> None:
         table = self.query_one(DataTable)
-        table.add_columns("step", "what", "state", "samples")
+        table.add_columns("step", "state", "samples", "norm RMS % (validation)")
         self.refresh_steps()
 
     def on_screen_resume(self) -> None:
@@ -54,13 +55,14 @@ class HomeScreen(Screen[None]):
         table = self.query_one(DataTable)
         row = table.cursor_row
         table.clear()
-        for step, guide in GUIDES.items():
+        replay: Replay | None = self.app.last_replay  # type: ignore[attr-defined]
+        for step in GUIDES:
             record = (session.steps.get(step) if session else None) or {}
             table.add_row(
                 step,
-                guide.title,
                 record.get("status", "-"),
                 str(record.get("samples", "")),
+                fit_summary(replay, step),
                 key=step,
             )
         table.move_cursor(row=row)
@@ -75,8 +77,22 @@ class HomeScreen(Screen[None]):
 
     def action_new_session(self) -> None:
         self.app.session = None  # type: ignore[attr-defined]
+        self.app.last_replay = None  # type: ignore[attr-defined]
         self.refresh_steps()
         self.notify("the next capture starts a new session")
+
+
+def fit_summary(replay: Replay | None, step: str) -> str:
+    """`accel 1.02  mag 1.06`: per sensor, the newest fit's validation (else train) norm RMS."""
+    fit = replay.fits.get(step) if replay else None  # tumble-validation shows under tumble
+    if fit is None:
+        return ""
+    parts = []
+    for sensor, calibration in fit.calibrations.items():
+        metrics = calibration.metrics.get("validation") or calibration.metrics.get("train") or {}
+        if metrics.get("norm_rms_pct") is not None:
+            parts.append(f"{sensor} {metrics['norm_rms_pct']:.2f}")
+    return "  ".join(parts)
 
 
 class TumblecalApp(App[None]):
@@ -97,6 +113,7 @@ class TumblecalApp(App[None]):
         self.sessions_dir = sessions_dir
         self.label = label
         self.session = session
+        self.last_replay: Replay | None = None  # the newest fit, for the home screen
 
     def session_for(self, device: dict[str, Any]) -> Session:
         """The session to record into, made with the source's device on first use."""

@@ -190,6 +190,7 @@ class CaptureScreen(Screen[None]):
             self.set_status("fit failed")
             self.notify(message.error or "fit failed", severity="error", timeout=10)
             return
+        self.app.last_replay = message.replay  # type: ignore[attr-defined]
         self.set_status(f"fitted: revision {message.replay.revision}, calibration.json written")
         self.query_one("#result", Static).update(step_results(message.replay, self.step))
 

@@ -54,7 +54,8 @@ def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
             await pilot.press("escape")
             assert isinstance(app.screen, HomeScreen)
             table = app.screen.query_one("#steps")
-            assert table.get_row("tumble")[2] == "complete"
+            assert table.get_row("tumble")[1] == "complete"
+            assert re.fullmatch(r"accel \d\.\d\d  mag \d\.\d\d", table.get_row("tumble")[3])
 
     asyncio.run(drive())
     (folder,) = tmp_path.iterdir()
