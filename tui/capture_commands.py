@@ -8,9 +8,13 @@ import time
 import numpy as np
 from serial.tools import list_ports
 
+from tumblecal.algorithms.coverage import coverage_summary, unit_directions
+from tumblecal.algorithms.ellipsoid import sphere_fit
+from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.export import bno055_profile
-from tumblecal.algorithms.session import SessionError, check_step
+from tumblecal.algorithms.session import RawTable, SessionError, check_step
 from tumblecal.algorithms.simulate import simulate_session
+from tumblecal.algorithms.steps import SENSOR_COLUMNS
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
@@ -151,7 +155,29 @@ def run_capture(args: argparse.Namespace) -> int:
     if result.error is not None:
         raise SessionError(f"{result.error}; {result.samples} samples kept in {where} (incomplete)")
     print(f"captured {result.samples} samples into {where} ({session.path})")
+    for line in coverage_lines(session.read_raw(args.step)):
+        print(line)
     return 0
+
+
+def coverage_lines(table: RawTable) -> list[str]:
+    """How much of the sphere each field covered, for the steps that turn the sensor."""
+    lines = []
+    for sensor in ("accel", "mag"):
+        names = SENSOR_COLUMNS[sensor]
+        if not table.has(*names) or len(table.data) < 10:
+            continue
+        raw = table.get(*names)
+        try:
+            start = sphere_fit(raw)
+        except (CalibrationError, np.linalg.LinAlgError):
+            continue  # too flat to centre: the fit will say so
+        summary = coverage_summary(unit_directions(raw @ start.A.T + start.b))
+        lines.append(
+            f"  {sensor} coverage: {100 * summary['sections_share']:.0f}% of 80 sections, "
+            f"gap error {summary['gap_error_pct']:.0f}%"
+        )
+    return lines
 
 
 class Progress:

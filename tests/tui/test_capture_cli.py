@@ -38,6 +38,8 @@ def test_capture_from_the_chip_into_a_session(emulator, tmp_path) -> None:
     assert result.returncode == 0, result.stderr
     assert "captured" in result.stdout
     assert "step tumble" in result.stdout
+    assert "accel coverage:" in result.stdout
+    assert "mag coverage:" in result.stdout
     session = only_session(tmp_path)
     assert session.device["driver"] == "bno055-uart"
     assert session.device["chip_ids"]["chip"] == "0xA0"
