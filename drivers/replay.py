@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tumblecal.algorithms.session import Session
+from tumblecal.drivers.source import SourceError
 
 
 class ReplayedStep:
@@ -24,6 +25,9 @@ class ReplayedStep:
         sleep: Callable[[float], None] = time.sleep,
     ) -> None:
         session = Session.open(Path(session_path))
+        if step not in session.steps:
+            recorded = ", ".join(session.steps) or "none"
+            raise SourceError(f"{session.id} has no {step} step to replay (it has: {recorded})")
         table = session.read_raw(step)
         self._columns = table.columns
         self._data = table.data

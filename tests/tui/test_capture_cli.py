@@ -106,6 +106,13 @@ def test_capture_refusals_are_one_line(tmp_path) -> None:
         assert result.returncode == 1, result.stderr
         assert words in result.stderr
         assert len(result.stderr.strip().splitlines()) == 1
+    example = str(ROOT / "sessions" / "20261214T004925Z-example-interrupted")
+    result = run_cli(
+        "capture", "ellipse2d", "--into", "x", "--driver", "replay", "--from", example,
+        "--sessions-dir", str(tmp_path),
+    )  # fmt: skip
+    assert result.returncode == 1, result.stderr
+    assert "has no ellipse2d step to replay" in result.stderr
     result = run_cli("capture", "wobble", "--into", "x", "--driver", "simulator")
     assert result.returncode == 1
     assert "wobble" in result.stderr
