@@ -97,6 +97,13 @@ class CaptureScreen(Screen[None]):
         if self.recording:
             self.workers.cancel_group(self, "capture")
             self.set_status("stopping...")
+        elif self.app.session is not None and self.step in self.app.session.steps:  # type: ignore[attr-defined]
+            self.notify(
+                f"{self.step} is already recorded in this session, and a recorded step is never "
+                "rewritten: escape, then n for a new session",
+                severity="warning",
+                timeout=8,
+            )
         else:
             self.recording = True
             self.set_status("[b red]● recording[/]  space: stop")

@@ -56,6 +56,11 @@ def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
             table = app.screen.query_one("#steps")
             assert table.get_row("tumble")[1] == "complete"
             assert re.fullmatch(r"accel \d\.\d\d  mag \d\.\d\d", table.get_row("tumble")[3])
+            notes: list[str] = []
+            app.notify = lambda message, **kw: notes.append(message)  # type: ignore[method-assign]
+            await pilot.press("enter", "space")  # the tumble again: refused, nothing recorded
+            assert not app.screen.recording
+            assert any("already recorded" in note and "new session" in note for note in notes)
 
     asyncio.run(drive())
     (folder,) = tmp_path.iterdir()
