@@ -25,6 +25,17 @@ def emulator():
         yield served
 
 
+def wait_for_rows(folder, step: str, timeout_s: float = 60.0) -> None:
+    """Until a capture into `folder` has written rows of `step` (a loaded machine starts late)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for raw in folder.glob(f"*/raw/{step}.csv"):
+            if raw.read_text().count("\n") > 1:
+                return
+        time.sleep(0.1)
+    raise AssertionError(f"no {step} rows in {folder} after {timeout_s} s")
+
+
 def only_session(folder):
     (path,) = folder.iterdir()
     return Session.open(path)
@@ -57,7 +68,7 @@ def test_an_unplugged_cable_mid_capture_keeps_the_rows(emulator, tmp_path) -> No
          "--port", emulator.path, "--seconds", "20", "--sessions-dir", str(tmp_path)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
-    time.sleep(2.0)
+    wait_for_rows(tmp_path, "tumble")
     emulator.unplug()
     _out, err = capture.communicate(timeout=30)
     assert capture.returncode == 1, err
@@ -81,7 +92,7 @@ def test_ctrl_c_keeps_the_rows_and_says_so(tmp_path) -> None:
          "--driver", "simulator", "--seconds", "30", "--sessions-dir", str(tmp_path)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
-    time.sleep(3.0)
+    wait_for_rows(tmp_path, "gyro-bias")
     capture.send_signal(signal.SIGINT)
     _out, err = capture.communicate(timeout=30)
     assert capture.returncode == 130, err
