@@ -25,12 +25,13 @@ def emulator():
         yield served
 
 
-def wait_for_rows(folder, step: str, timeout_s: float = 60.0) -> None:
-    """Until a capture into `folder` has written rows of `step` (a loaded machine starts late)."""
+def wait_for_rows(folder, step: str, rows: int = 1, timeout_s: float = 60.0) -> None:
+    """Until a capture into `folder` has written `rows` rows of `step` (0: its header), as a
+    loaded machine may start late."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         for raw in folder.glob(f"*/raw/{step}.csv"):
-            if raw.read_text().count("\n") > 1:
+            if raw.read_text().count("\n") > rows:
                 return
         time.sleep(0.1)
     raise AssertionError(f"no {step} rows in {folder} after {timeout_s} s")
@@ -159,11 +160,11 @@ def test_capture_of_text_lines_from_a_port(tmp_path) -> None:
     capture = subprocess.Popen(
         [sys.executable, "-m", "tumblecal.tui.cli", "capture", "minmax", "--into", "sketch",
          "--driver", "lines", "--port", os.ttyname(slave), "--columns", "t_ms,mx,my,mz",
-         "--seconds", "4", "--sessions-dir", str(tmp_path)],
+         "--seconds", "3", "--sessions-dir", str(tmp_path)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:
-        time.sleep(2.0)  # the capture has opened the port
+        wait_for_rows(tmp_path, "minmax", rows=0)  # the port is open and the step begun
         os.write(master, b"".join(b"%d,%d,%d,%d\r\n" % (10 * k, k, -k, 2 * k) for k in range(50)))
         _out, err = capture.communicate(timeout=30)
     finally:
