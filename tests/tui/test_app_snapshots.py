@@ -1,0 +1,23 @@
+"""The app's screens at 80x24, as SVG snapshots (`pytest --snapshot-update` after a deliberate
+change to the layout)."""
+
+from tumblecal.drivers.simulator import SimulatedBNO055
+from tumblecal.tui.app import TumblecalApp
+
+
+def app(tmp_path) -> TumblecalApp:
+    return TumblecalApp(lambda step: SimulatedBNO055(step=step), tmp_path)
+
+
+def test_home_screen(snap_compare, tmp_path) -> None:
+    assert snap_compare(app(tmp_path), terminal_size=(80, 24))
+
+
+def test_tumble_screen_before_recording(snap_compare, tmp_path) -> None:
+    presses = ["down", "down", "down", "down", "down", "enter"]
+    assert snap_compare(app(tmp_path), terminal_size=(80, 24), press=presses)
+
+
+def test_gyro_scale_screen_before_recording(snap_compare, tmp_path) -> None:
+    presses = ["down", "down", "down", "down", "enter"]
+    assert snap_compare(app(tmp_path), terminal_size=(80, 24), press=presses)
