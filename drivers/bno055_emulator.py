@@ -2,7 +2,7 @@
 
 `BNO055Chip` is the register map and the command handling, byte by byte, clocked from outside so
 tests can be exact. `PtyBNO055` serves a chip on a pseudo-terminal that a real pyserial opens like
-any port; it can inject line noise, play a busy chip and pull the cable.
+any port; it can add line noise before an answer, play a busy chip and pull the cable.
 
 What the chip does that a driver must survive, as ../shared/BNO055.md has it: a byte that cannot
 start a command is answered `EE 06`; a gap of over 30 ms inside a command resets the receiver with
@@ -189,11 +189,6 @@ class PtyBNO055:
                 if answer:
                     os.write(self._master, self._noise + answer)
                     self._noise = b""
-
-    def inject(self, noise: bytes) -> None:
-        """Line noise toward the host, as a loose wire or a boot message gives."""
-        with self._lock:
-            os.write(self._master, noise)
 
     def noise_before_next_answer(self, noise: bytes) -> None:
         """Line noise that arrives after the host's flush, just ahead of the chip's answer."""

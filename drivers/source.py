@@ -58,7 +58,3 @@ class Source(Protocol):
 
 
 NINE_AXES = ("ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
-
-
-def no_rows(columns: tuple[str, ...]) -> NDArray[np.float64]:
-    return np.empty((0, len(columns)))

@@ -151,6 +151,14 @@ def run_capture(args: argparse.Namespace) -> int:
         progress.done()
     finally:
         source.close()
+    skipped = getattr(source, "skipped", 0)
+    if skipped:
+        last = getattr(source, "last_skip", "")
+        print(
+            f"warning: skipped {skipped} malformed line(s) or report(s)"
+            + (f", the last {last!r}" if last else ""),
+            file=sys.stderr,
+        )
     where = f"{session.id} step {args.step}"
     if result.error is not None:
         raise SessionError(f"{result.error}; {result.samples} samples kept in {where} (incomplete)")

@@ -165,12 +165,15 @@ def test_capture_of_text_lines_from_a_port(tmp_path) -> None:
     )  # fmt: skip
     try:
         wait_for_rows(tmp_path, "minmax", rows=0)  # the port is open and the step begun
-        os.write(master, b"".join(b"%d,%d,%d,%d\r\n" % (10 * k, k, -k, 2 * k) for k in range(50)))
+        lines = [b"%d,%d,%d,%d\r\n" % (10 * k, k, -k, 2 * k) for k in range(50)]
+        lines.insert(20, b"1,2,oops\r\n")  # a malformed line: skipped, said, nothing lost
+        os.write(master, b"".join(lines))
         _out, err = capture.communicate(timeout=30)
     finally:
         os.close(master)
         os.close(slave)
     assert capture.returncode == 0, err
+    assert "skipped 1 malformed line(s) or report(s), the last '1,2,oops'" in err
     table = only_session(tmp_path).read_raw("minmax")
     assert table.columns == ("t_s", "mx", "my", "mz")
     np.testing.assert_array_equal(table.data[:, 0], np.arange(50) / 100)
