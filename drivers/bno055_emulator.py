@@ -6,7 +6,7 @@ any port; it can add line noise before an answer, play a busy chip and pull the 
 
 What the chip does that a driver must survive, as ../shared/BNO055.md has it: a byte that cannot
 start a command is answered `EE 06`; a gap of over 30 ms inside a command resets the receiver with
-`EE 0A`; a busy chip answers `EE 07`; a reset answers nothing and the chip is back after ~650 ms;
+`EE 0A`; a busy chip (switching modes, or told to be busy) answers `EE 07`; a reset answers nothing and the chip is back after ~650 ms;
 in CONFIG mode the data registers read zero.
 """
 
@@ -154,6 +154,9 @@ class BNO055Chip:
             return b""  # a reset answers nothing
         was_config = self.mode == p.Mode.CONFIG
         page[register : register + len(data)] = data
+        if page is self.page0 and p.OPR_MODE in span:
+            # the datasheet's switching times: 7 ms out of CONFIG, 19 ms into it, busy meanwhile
+            self.busy_until = now + (0.007 if was_config else 0.019)
         if page is self.page0 and was_config and self.mode != p.Mode.CONFIG:
             self.started = now
         return bytes([p.STATUS_ANSWER, p.Status.WRITE_SUCCESS])

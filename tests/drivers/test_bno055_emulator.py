@@ -38,7 +38,7 @@ def test_samples_follow_the_clock_from_leaving_config() -> None:
 def test_default_units_are_metres_per_second_squared() -> None:
     c = chip()  # UNIT_SEL left at its power-on value: accel 0.01 m/s^2 per LSB
     c.feed(p.write_command(p.OPR_MODE, bytes([p.Mode.AMG])), 0.0)
-    accel = p.unpack_data(read(c, p.ACC_DATA, 18, 0.0))[:3]
+    accel = p.unpack_data(read(c, p.ACC_DATA, 18, 0.008))[:3]  # past the 7 ms switch
     assert accel == tuple(round(v * 0.980665) for v in COUNTS[0, :3])
 
 
@@ -59,6 +59,16 @@ def test_a_pause_inside_a_command_resets_the_receiver() -> None:
     assert c.feed(bytes([0xAA, 0x01]), 0.0) == b""
     answer = c.feed(p.read_command(p.CHIP_ID, 1), 0.05)  # 50 ms later: the old half is dropped
     assert answer == b"\xee\x0a\xbb\x01\xa0"
+
+
+def test_a_mode_switch_keeps_the_chip_busy_for_its_datasheet_time() -> None:
+    c = chip()
+    c.feed(p.write_command(p.OPR_MODE, bytes([p.Mode.AMG])), 1.0)
+    assert c.feed(p.read_command(p.CHIP_ID, 1), 1.005) == b"\xee\x07"  # 7 ms out of CONFIG
+    assert c.feed(p.read_command(p.CHIP_ID, 1), 1.008) == b"\xbb\x01\xa0"
+    c.feed(p.write_command(p.OPR_MODE, bytes([p.Mode.CONFIG])), 2.0)
+    assert c.feed(p.read_command(p.CHIP_ID, 1), 2.015) == b"\xee\x07"  # 19 ms into it
+    assert c.feed(p.read_command(p.CHIP_ID, 1), 2.020) == b"\xbb\x01\xa0"
 
 
 def test_busy_and_reset() -> None:
