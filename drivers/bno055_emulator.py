@@ -4,10 +4,10 @@
 tests can be exact. `PtyBNO055` serves a chip on a pseudo-terminal that a real pyserial opens like
 any port; it can add line noise before an answer, play a busy chip and pull the cable.
 
-What the chip does that a driver must survive, as ../shared/BNO055.md has it: a byte that cannot
-start a command is answered `EE 06`; a gap of over 30 ms inside a command resets the receiver with
-`EE 0A`; a busy chip (switching modes, or told to be busy) answers `EE 07`; a reset answers nothing and the chip is back after ~650 ms;
-in CONFIG mode the data registers read zero.
+What the chip does that a driver must survive, as the datasheet has it: a byte that cannot start
+a command is answered `EE 06`; a gap of over 30 ms inside a command resets the receiver with
+`EE 0A`; a busy chip (switching modes, or told to be busy) answers `EE 07`; a reset answers
+nothing and the chip is back after ~650 ms; in CONFIG mode the data registers read zero.
 """
 
 import contextlib
