@@ -24,6 +24,7 @@ from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import NINE_AXES, Source
 from tumblecal.drivers.usb_hid import UsbHid
 from tumblecal.tui.session_commands import (
+    existing_session,
     open_session,
     session_for_import,
     sessions_dir,
@@ -49,7 +50,10 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     grab.set_defaults(run=run_capture)
 
     app = commands.add_parser("app", help="the interactive app: every step, live coverage")
-    app.add_argument("--label", default="tui", help="label of the session it records into")
+    app.add_argument("--label", default="tui", help="label of the new session it records into")
+    app.add_argument(
+        "--into", help="go on with a session (id, path, or the newest with this label)"
+    )
     driver_flags(app, default="simulator")
     app.set_defaults(run=run_app)
 
@@ -94,7 +98,10 @@ def run_app(args: argparse.Namespace) -> int:
     def open_for(step: str) -> Source:
         return open_source(argparse.Namespace(**{**vars(args), "step": step}))
 
-    TumblecalApp(open_for, sessions_dir(args), args.label).run()
+    # an existing session continues; a new label names the session the first capture makes
+    session = existing_session(args.into, args) if args.into else None
+    label = args.into if args.into and session is None else args.label
+    TumblecalApp(open_for, sessions_dir(args), label, session).run()
     return 0
 
 

@@ -154,7 +154,14 @@ def run_simulate_session(args: argparse.Namespace) -> int:
 def session_for_import(args: argparse.Namespace, device: dict[str, Any] | None = None) -> Session:
     """--into names a session (path or id), or a label: the newest session with that label,
     or a new one (recording `device`) when there is none."""
-    name = args.into
+    found = existing_session(args.into, args)
+    if found is not None:
+        return found
+    return Session.create(sessions_dir(args), args.into, device or {"driver": "import"})
+
+
+def existing_session(name: str, args: argparse.Namespace) -> Session | None:
+    """The session `name` names (a path, an id, or a label's newest), or None for a new label."""
     # a label may share its name with a folder here (./bench): only a session folder is a path
     if (Path(name) / "session.json").is_file() or "/" in name or os.sep in name:
         return open_session(name, args)
@@ -164,9 +171,7 @@ def session_for_import(args: argparse.Namespace, device: dict[str, Any] | None =
     except SessionError:
         pass
     labelled = [p for p in find_sessions(sessions_dir(args)) if p.name.endswith(f"Z-{name}")]
-    if labelled:
-        return Session.open(labelled[-1])
-    return Session.create(sessions_dir(args), name, device or {"driver": "import"})
+    return Session.open(labelled[-1]) if labelled else None
 
 
 def run_import(args: argparse.Namespace) -> int:

@@ -8,6 +8,7 @@ from collections.abc import Callable
 import numpy as np
 
 from tumblecal.algorithms.session import Session
+from tumblecal.drivers.capture import capture
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import PortError
 from tumblecal.tui.app import HomeScreen, TumblecalApp
@@ -129,3 +130,22 @@ def test_live_quality_for_the_holds_and_the_rest(tmp_path) -> None:
             np.testing.assert_allclose(shown, rates.mean(axis=0) / 16, atol=6e-4)
 
     asyncio.run(drive())
+
+
+def test_going_on_with_a_session_records_into_it(tmp_path) -> None:
+    first = Session.create(tmp_path, "bench", {"driver": "simulator"})
+    capture(simulator("gyro-bias"), first, "gyro-bias", seconds=0.2)
+
+    async def drive() -> None:
+        app = TumblecalApp(simulator, tmp_path, session=Session.open(first.path))
+        async with app.run_test(size=(80, 24)) as pilot:
+            table = app.screen.query_one("#steps")
+            assert table.get_row("gyro-bias")[1] == "complete"
+            await pilot.press("down", "enter", "space")  # minmax
+            await until(pilot, lambda: app.screen.samples > 100)
+            await pilot.press("space")
+            await until(pilot, lambda: "complete" in status(app))
+
+    asyncio.run(drive())
+    assert [p.name for p in tmp_path.iterdir()] == [first.path.name]
+    assert set(Session.open(first.path).steps) == {"gyro-bias", "minmax"}
