@@ -7,7 +7,7 @@ finished capture records its sample count and sha256.
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,23 +38,32 @@ def capture(
     on_block: Callable[[NDArray[np.float64]], None] | None = None,
     stop: Callable[[], bool] = lambda: False,
     clock: Callable[[], float] = time.monotonic,
+    tags: Mapping[str, Callable[[], float]] | None = None,
 ) -> Capture:
     """Record `seconds` of `source` (or until it runs out, or `stop()`) into `session`'s `step`.
 
-    A source failure ends the capture early and comes back in the result, not as an exception;
-    anything else (KeyboardInterrupt too) propagates after the step is closed as incomplete.
+    `tags` adds columns whose value is read as each block arrives, such as the `turn` a user is
+    on. A source failure ends the capture early and comes back in the result, not as an
+    exception; anything else (KeyboardInterrupt too) propagates after the step is closed as
+    incomplete.
     """
-    units = {name: column_unit(name) for name in source.columns}
+    # a source that knows the tag itself (a simulated turn column) keeps its own
+    tags = {name: tag for name, tag in (tags or {}).items() if name not in source.columns}
+    columns = (*source.columns, *tags)
+    units = {name: column_unit(name) for name in columns}
     options = {
         "driver": source.device().get("driver"),
         "requested_s": seconds if math.isfinite(seconds) else None,  # None: until stopped
     }
-    writer = session.begin_step(step, source.columns, source.rate_hz, units, options)
+    writer = session.begin_step(step, columns, source.rate_hz, units, options)
     complete = False
     try:
         start = clock()
         while clock() - start < seconds and not stop():
             rows = source.read(min(BLOCK_S, max(0.0, seconds - (clock() - start))))
+            if len(rows) and tags:
+                values = [tag() for tag in tags.values()]
+                rows = np.column_stack([rows, np.tile(values, (len(rows), 1))])
             if len(rows):
                 writer.append_block(rows)
                 if on_block is not None:

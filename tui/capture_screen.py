@@ -64,6 +64,7 @@ class CaptureScreen(Screen[None]):
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("space", "record_or_stop", "Record/stop"),
         Binding("f", "fit", "Fit"),
+        Binding("t", "next_turn", "Next turn", show=False),
         Binding("escape", "leave", "Back"),
     ]
 
@@ -75,6 +76,7 @@ class CaptureScreen(Screen[None]):
         self.recording = False
         self.norms: list[float] = []
         self.has_maps = any(sensor != "gyro" for sensor in self.guide.sensors)
+        self.turn = 1  # gyro-scale: the turn being recorded, one axis each
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -106,7 +108,8 @@ class CaptureScreen(Screen[None]):
             )
         else:
             self.recording = True
-            self.set_status("[b red]● recording[/]  space: stop")
+            turns = f" turn {self.turn}  t: next turn " if self.step == "gyro-scale" else "  "
+            self.set_status(f"[b red]● recording[/]{turns}space: stop")
             self.record()
 
     @work(thread=True, exclusive=True, group="capture", exit_on_error=False)
@@ -126,6 +129,7 @@ class CaptureScreen(Screen[None]):
                 math.inf,
                 on_block=lambda rows: self.post_message(Block(rows, source.columns)),
                 stop=lambda: worker.is_cancelled,
+                tags={"turn": lambda: float(self.turn)} if self.step == "gyro-scale" else None,
             )
         except (CalibrationError, OSError) as error:
             self.post_message(CaptureEnded(None, str(error)))
@@ -134,6 +138,14 @@ class CaptureScreen(Screen[None]):
             source.close()
         problem = None if result.error is None else f"{result.error}; {result.samples} rows kept"
         self.post_message(CaptureEnded(result, problem))
+
+    def action_next_turn(self) -> None:
+        """gyro-scale: the next samples belong to the next turn (about another axis)."""
+        if self.step != "gyro-scale" or not self.recording:
+            return
+        self.turn += 1
+        self.query_one(StepQuality).reset(f"turn {self.turn}: ")
+        self.set_status(f"[b red]● recording[/] turn {self.turn}  t: next turn  space: stop")
 
     @on(Block)
     def show_block(self, message: Block) -> None:

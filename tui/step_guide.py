@@ -41,7 +41,8 @@ GUIDES = {
         StepGuide(
             "gyro-scale",
             "Gyroscope scale",
-            "From rest, turn the sensor by exactly 180 deg about one axis, then rest again.",
+            "From rest, turn the sensor by exactly 180 deg about one axis, then rest; press t and "
+            "do the same about the next axis.",
             ("gyro",),
         ),
         StepGuide(

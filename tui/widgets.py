@@ -123,6 +123,7 @@ class StepQuality(Widget):
         self.counts_per_unit = counts_per_unit
         self.rate_hz = rate_hz
         self._rows: list[NDArray[np.float64]] = []
+        self.label = ""
         self.text = ""
 
     def add(self, values: NDArray[np.float64], t_s: NDArray[np.float64] | None) -> None:
@@ -141,6 +142,13 @@ class StepQuality(Widget):
             self.text = self._turned(rows)
         elif self.step.startswith("gyro"):
             self.text = self._bias(rows[:, 1:])
+        self.refresh()
+
+    def reset(self, label: str = "") -> None:
+        """Start afresh, as a new turn begins."""
+        self._rows = []
+        self.label = label
+        self.text = f"{label}turned so far (deg): waiting for samples"
         self.refresh()
 
     def _sides(self, accel: NDArray[np.float64]) -> str:
@@ -166,7 +174,7 @@ class StepQuality(Widget):
         rest = dps[t_s - t_s[0] < 1.0].mean(axis=0)
         angle = np.trapezoid(dps - rest, t_s, axis=0) if len(rows) > 1 else np.zeros(3)
         parts = [f"{axis} {a:+7.1f}" for axis, a in zip("xyz", angle, strict=True)]
-        return "turned so far (deg): " + "   ".join(parts)
+        return f"{self.label}turned so far (deg): " + "   ".join(parts)
 
     def render(self) -> Text:
         return Text(self.text)

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from tests.sources import PulledAfter, RatesOnly
 from tumblecal.algorithms.session import Session
 from tumblecal.algorithms.simulate import simulate_session
 from tumblecal.drivers.capture import capture
@@ -27,20 +28,8 @@ def test_a_simulated_capture_is_complete_and_exact(tmp_path) -> None:
     np.testing.assert_array_equal(table.data[:, 1:], expected[: len(table.data), 1:])
 
 
-class Unplugged(SimulatedBNO055):
-    """The simulator, until its cable is pulled at the fourth read."""
-
-    reads = 0
-
-    def read(self, timeout_s: float) -> np.ndarray:
-        self.reads += 1
-        if self.reads == 4:
-            raise PortError("/dev/ttyUSB0 went away (input/output error)")
-        return super().read(timeout_s)
-
-
 def test_a_pulled_cable_keeps_every_row_read(tmp_path) -> None:
-    source = Unplugged(seed=1, speed=10.0)
+    source = PulledAfter(seed=1, speed=10.0, good_reads=3)
     session = Session.create(tmp_path, "cable", source.device())
     kept: list[np.ndarray] = []
     result = capture(source, session, "tumble", seconds=5.0, on_block=kept.append)
@@ -85,3 +74,34 @@ def test_a_paced_replay_releases_rows_as_they_fall_due(tmp_path) -> None:
 def test_an_unknown_simulated_step_is_refused() -> None:
     with pytest.raises(Exception, match="no step 'wobble'"):
         SimulatedBNO055(step="wobble")
+
+
+def test_tags_mark_the_rows_as_they_arrive(tmp_path) -> None:
+    turn = [1.0]
+    session = Session.create(tmp_path, "turns", {"driver": "simulator"})
+
+    def on_block(rows: np.ndarray) -> None:
+        turn[0] = 2.0  # every block after the first belongs to turn 2
+
+    capture(
+        RatesOnly(step="gyro-scale", speed=20.0), session, "gyro-scale", 0.3,
+        on_block=on_block, tags={"turn": lambda: turn[0]},
+    )  # fmt: skip
+    table = Session.open(session.path).read_raw("gyro-scale")
+    assert table.columns == ("t_s", "gx", "gy", "gz", "turn")
+    turns = table.get("turn")[:, 0]
+    assert turns[0] == 1.0
+    assert turns[-1] == 2.0
+    assert np.all(np.diff(turns) >= 0)
+    # a source with its own column keeps it: no second `turn`
+    own = Session.create(tmp_path, "own", {"driver": "simulator"})
+    capture(
+        SimulatedBNO055(step="gyro-scale", speed=20.0),
+        own,
+        "gyro-scale",
+        0.2,
+        tags={"turn": lambda: 9.0},
+    )
+    table = Session.open(own.path).read_raw("gyro-scale")
+    assert table.columns == ("t_s", "gx", "gy", "gz", "turn")
+    assert 9.0 not in table.get("turn")

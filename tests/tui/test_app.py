@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from tests.sources import PulledAfter, RatesOnly
 from tumblecal.algorithms.session import Session
 from tumblecal.drivers.capture import capture
 from tumblecal.drivers.simulator import SimulatedBNO055
@@ -71,19 +72,9 @@ def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
     assert len(session.read_raw("tumble").data) == session.steps["tumble"]["samples"] > 1000
 
 
-class PulledAfter(SimulatedBNO055):
-    reads = 0
-
-    def read(self, timeout_s: float) -> np.ndarray:
-        self.reads += 1
-        if self.reads > 5:
-            raise PortError("/dev/ttyUSB0 went away (input/output error): reconnect the sensor")
-        return super().read(timeout_s)
-
-
 def test_a_pulled_cable_and_a_missing_port_are_said_and_nothing_is_lost(tmp_path) -> None:
     sources: list[Callable[[str], SimulatedBNO055]] = [
-        lambda step: PulledAfter(seed=1, step=step, speed=20.0),
+        lambda step: PulledAfter(seed=1, step=step, speed=20.0, good_reads=5),
     ]
 
     def missing(step: str) -> SimulatedBNO055:
@@ -149,3 +140,25 @@ def test_going_on_with_a_session_records_into_it(tmp_path) -> None:
     asyncio.run(drive())
     assert [p.name for p in tmp_path.iterdir()] == [first.path.name]
     assert set(Session.open(first.path).steps) == {"gyro-bias", "minmax"}
+
+
+def test_turns_are_marked_with_t_during_gyro_scale(tmp_path) -> None:
+    async def drive() -> None:
+        app = TumblecalApp(lambda step: RatesOnly(step=step, speed=20.0), tmp_path)
+        async with app.run_test(size=(80, 24)) as pilot:
+            await pilot.press("down", "down", "down", "down", "enter", "space")  # gyro-scale
+            await until(pilot, lambda: app.screen.samples > 100)
+            await pilot.press("t")
+            assert "turn 2" in status(app)
+            assert app.screen.query_one(StepQuality).text.startswith("turn 2: ")
+            before = app.screen.samples
+            await until(pilot, lambda: app.screen.samples > before + 100)
+            await pilot.press("space")
+            await until(pilot, lambda: "complete" in status(app))
+
+    asyncio.run(drive())
+    (folder,) = tmp_path.iterdir()
+    table = Session.open(folder).read_raw("gyro-scale")
+    turns = table.get("turn")[:, 0]
+    assert set(np.unique(turns)) == {1.0, 2.0}
+    assert np.all(np.diff(turns) >= 0)

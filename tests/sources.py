@@ -1,0 +1,32 @@
+"""Simulated sources with a real sensor's troubles, shared by the driver and app tests."""
+
+import numpy as np
+
+from tumblecal.drivers.simulator import SimulatedBNO055
+from tumblecal.drivers.source import PortError
+
+
+class PulledAfter(SimulatedBNO055):
+    """The simulator until its cable is pulled: the read after `good_reads` fails."""
+
+    def __init__(self, *args: object, good_reads: int = 3, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        self.good_reads = good_reads
+        self.reads = 0
+
+    def read(self, timeout_s: float) -> np.ndarray:
+        self.reads += 1
+        if self.reads > self.good_reads:
+            raise PortError("/dev/ttyUSB0 went away (input/output error): reconnect the sensor")
+        return super().read(timeout_s)
+
+
+class RatesOnly(SimulatedBNO055):
+    """The simulated turns without their turn column, as a real gyroscope gives them."""
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return super().columns[:4]
+
+    def read(self, timeout_s: float) -> np.ndarray:
+        return super().read(timeout_s)[:, :4]
