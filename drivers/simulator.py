@@ -16,7 +16,8 @@ from tumblecal.drivers.source import SourceError
 
 
 class SimulatedBNO055:
-    """Rows of one simulated step, looped, paced at its rate (or as fast as asked with `speed`)."""
+    """Rows of one simulated step, paced at its rate (or as fast as asked with `speed`), looped
+    or played once (`loop=False`: the simulated points of the 2D ellipse step)."""
 
     def __init__(
         self,
@@ -25,6 +26,7 @@ class SimulatedBNO055:
         speed: float = 1.0,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
+        loop: bool = True,
     ) -> None:
         steps, _, device = simulate_session(seed)
         if step not in steps:
@@ -39,6 +41,7 @@ class SimulatedBNO055:
         self._sleep = sleep
         self._t0 = clock()
         self._served = 0
+        self._loop = loop
 
     @property
     def columns(self) -> tuple[str, ...]:
@@ -48,12 +51,19 @@ class SimulatedBNO055:
     def rate_hz(self) -> float:
         return self._rate_hz
 
+    @property
+    def finished(self) -> bool:
+        """Every row played, when not looping."""
+        return not self._loop and self._served >= len(self._data)
+
     def device(self) -> dict[str, Any]:
         return dict(self._device)
 
     def read(self, timeout_s: float) -> NDArray[np.float64]:
         self._sleep(timeout_s)
         due = int((self._clock() - self._t0) * self._rate_hz * self._speed)
+        if not self._loop:
+            due = min(due, len(self._data))
         index = np.arange(self._served, max(due, self._served))
         self._served = max(due, self._served)
         rows = self._data[index % len(self._data)].copy()

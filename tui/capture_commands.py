@@ -96,6 +96,8 @@ def run_app(args: argparse.Namespace) -> int:
     from tumblecal.tui.app import TumblecalApp  # textual loads only for the app
 
     def open_for(step: str) -> Source:
+        if step == "ellipse2d":  # the lab's first step is on simulated points, whatever the sensor
+            return SimulatedBNO055(args.seed, step, args.speed, loop=False)
         return open_source(argparse.Namespace(**{**vars(args), "step": step}))
 
     # an existing session continues; a new label names the session the first capture makes

@@ -26,7 +26,7 @@ from tumblecal.drivers.capture import Capture, capture
 from tumblecal.drivers.source import SourceError
 from tumblecal.tui.report import step_results
 from tumblecal.tui.step_guide import GUIDES
-from tumblecal.tui.widgets import CoverageMap, Readout, StepQuality
+from tumblecal.tui.widgets import CoverageMap, Readout, ScatterPlot, StepQuality
 
 NORM_HISTORY = 200
 
@@ -75,19 +75,23 @@ class CaptureScreen(Screen[None]):
         self.samples = 0
         self.recording = False
         self.norms: list[float] = []
-        self.has_maps = any(sensor != "gyro" for sensor in self.guide.sensors)
+        self.has_maps = any(sensor in ("accel", "mag") for sensor in self.guide.sensors)
         self.turn = 1  # gyro-scale: the turn being recorded, one axis each
 
     def compose(self) -> ComposeResult:
         yield Header()
         yield Static(f"[b]{self.guide.title}[/b]  {self.guide.how}", id="how")
+        if "xy" in self.guide.sensors:
+            yield ScatterPlot()
         with Horizontal(id="maps", classes="" if self.has_maps else "empty"):
             for sensor in self.guide.sensors:
-                if sensor != "gyro":
+                if sensor in ("accel", "mag"):
                     yield CoverageMap(sensor, id=f"map-{sensor}")
         yield Readout((), dict(BNO055_COUNTS))
-        yield StepQuality(self.step, dict(BNO055_COUNTS))
-        yield Sparkline([], id="norms")
+        if self.step == "six-position" or self.step.startswith("gyro"):
+            yield StepQuality(self.step, dict(BNO055_COUNTS))
+        if any(sensor != "xy" for sensor in self.guide.sensors):
+            yield Sparkline([], id="norms")
         yield Static("space: record", id="status")
         with VerticalScroll(id="results"):
             yield Static("", id="result")
@@ -144,7 +148,7 @@ class CaptureScreen(Screen[None]):
         if self.step != "gyro-scale" or not self.recording:
             return
         self.turn += 1
-        self.query_one(StepQuality).reset(f"turn {self.turn}: ")
+        self.query_one(StepQuality).reset(f"turn {self.turn}: ")  # gyro-scale always has one
         self.set_status(f"[b red]● recording[/] turn {self.turn}  t: next turn  space: stop")
 
     @on(Block)
@@ -154,6 +158,8 @@ class CaptureScreen(Screen[None]):
         readout = self.query_one(Readout)
         readout.columns = columns
         readout.show(rows, self.samples)
+        if "xy" in self.guide.sensors and all(name in columns for name in ("x", "y")):
+            self.query_one(ScatterPlot).add(rows[:, [columns.index("x"), columns.index("y")]])
         for sensor in self.guide.sensors:
             names = [f"{sensor[0]}{axis}" for axis in "xyz"]
             if not all(name in columns for name in names):
@@ -161,13 +167,14 @@ class CaptureScreen(Screen[None]):
             values = rows[:, [columns.index(name) for name in names]]
             if sensor != "gyro":
                 self.query_one(f"#map-{sensor}", CoverageMap).add(values)
-            if sensor == self.guide.sensors[0]:
+            if sensor == self.guide.sensors[0] and self.query(StepQuality):
                 times = rows[:, columns.index("t_s")] if "t_s" in columns else None
                 self.query_one(StepQuality).add(values, times)
             if sensor == self.guide.sensors[-1]:  # one magnitude: mixing units misleads
                 self.norms += np.linalg.norm(values, axis=1).tolist()
         self.norms = self.norms[-NORM_HISTORY:]
-        self.query_one(Sparkline).data = self.norms
+        if self.query(Sparkline):
+            self.query_one(Sparkline).data = self.norms
 
     @on(CaptureEnded)
     def capture_ended(self, message: CaptureEnded) -> None:
@@ -212,6 +219,10 @@ class CaptureScreen(Screen[None]):
         self.app.last_replay = message.replay  # type: ignore[attr-defined]
         self.set_status(f"fitted: revision {message.replay.revision}, calibration.json written")
         self.query_one("#result", Static).update(step_results(message.replay, self.step))
+        fit = message.replay.fits.get(self.step)
+        if fit is not None and "xy" in fit.calibrations:
+            plot = self.query_one(ScatterPlot)
+            plot.show_corrected(fit.calibrations["xy"].apply(plot.raw))
 
     def set_status(self, text: str) -> None:
         self.query_one("#status", Static).update(text)

@@ -8,12 +8,20 @@ class StepGuide:
     step: str
     title: str
     how: str
-    sensors: tuple[str, ...]  # shown live: a coverage map for accel and mag, rates for gyro
+    sensors: tuple[str, ...]  # shown live: coverage maps for accel and mag, rates for gyro, a
+    # scatter plot for the 2D points
 
 
 GUIDES = {
     guide.step: guide
     for guide in (
+        StepGuide(
+            "ellipse2d",
+            "2D ellipse (simulated)",
+            "Simulated points on an ellipse: space records them, f fits the lab's least "
+            "squares and maps the ellipse onto the unit circle.",
+            ("xy",),
+        ),
         StepGuide(
             "six-position",
             "Six-position accelerometer",

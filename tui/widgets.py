@@ -76,7 +76,7 @@ class CoverageMap(Widget):
 class Readout(Widget):
     """The newest sample in units a person reads: g, uT, dps, and the field magnitudes."""
 
-    DEFAULT_CSS = "Readout { height: 4; }"
+    DEFAULT_CSS = "Readout { height: auto; max-height: 4; }"
 
     def __init__(self, columns: tuple[str, ...], counts_per_unit: dict[str, float]) -> None:
         super().__init__()
@@ -94,7 +94,8 @@ class Readout(Widget):
         self.refresh()
 
     def render(self) -> Text:
-        text = Text(f"{self.samples} samples, {self.elapsed_s:.1f} s")
+        timed = bool(self.columns) and self.columns[0] == "t_s"
+        text = Text(f"{self.samples} samples" + (f", {self.elapsed_s:.1f} s" if timed else ""))
         if self.row is None:
             return text
         for sensor, unit in (("accel", "g"), ("mag", "uT"), ("gyro", "dps")):
@@ -178,3 +179,49 @@ class StepQuality(Widget):
 
     def render(self) -> Text:
         return Text(self.text)
+
+
+class ScatterPlot(Widget):
+    """2D points on a character grid: the raw ellipse, and after a fit the corrected circle,
+    with the unit circle they should land on."""
+
+    DEFAULT_CSS = "ScatterPlot { width: 36; height: 11; }"
+    COLUMNS, ROWS = 21, 10  # a character is about twice as tall as wide: a circle looks round
+
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__(**kwargs)  # type: ignore[arg-type]
+        self.raw = np.empty((0, 2))
+        self.corrected = np.empty((0, 2))
+
+    def add(self, points: NDArray[np.float64]) -> None:
+        self.raw = np.vstack([self.raw, points])
+        self.refresh()
+
+    def show_corrected(self, points: NDArray[np.float64]) -> None:
+        self.corrected = points
+        self.refresh()
+
+    def render(self) -> Text:
+        circle = np.column_stack(
+            [np.cos(np.linspace(0, 2 * np.pi, 120)), np.sin(np.linspace(0, 2 * np.pi, 120))]
+        )
+        everything = np.vstack([self.raw, self.corrected, circle])
+        span = float(np.max(np.abs(everything))) * 1.05
+        grid = [[(" ", "")] * self.COLUMNS for _ in range(self.ROWS)]
+        layers = (
+            (circle, "·", "grey50"),
+            (self.raw, "o", "yellow"),
+            (self.corrected, "•", "green"),
+        )
+        for points, mark, style in layers:
+            columns = np.round((points[:, 0] / span + 1) / 2 * (self.COLUMNS - 1)).astype(int)
+            rows = np.round((1 - points[:, 1] / span) / 2 * (self.ROWS - 1)).astype(int)
+            for row, column in zip(rows, columns, strict=True):
+                grid[row][column] = (mark, style)
+        text = Text("o raw  • corrected  · unit circle\n", style="bold")
+        for number, row in enumerate(grid):
+            for mark, style in row:
+                text.append(mark, style=style)
+            if number < len(grid) - 1:
+                text.append("\n")
+        return text

@@ -14,7 +14,8 @@ from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import PortError
 from tumblecal.tui.app import HomeScreen, TumblecalApp
 from tumblecal.tui.capture_screen import CaptureScreen
-from tumblecal.tui.widgets import CoverageMap, StepQuality
+from tumblecal.tui.step_guide import GUIDES
+from tumblecal.tui.widgets import CoverageMap, ScatterPlot, StepQuality
 
 
 async def until(pilot, condition: Callable[[], bool], timeout_s: float = 20.0) -> None:
@@ -22,6 +23,14 @@ async def until(pilot, condition: Callable[[], bool], timeout_s: float = 20.0) -
     while not condition():
         assert time.monotonic() < deadline, f"timed out: {status(pilot.app)}"
         await pilot.pause(0.05)
+
+
+async def open_step(pilot, step: str) -> None:
+    """Arrow keys to the step's row of the home screen, then enter, as a person would."""
+    table = pilot.app.screen.query_one("#steps")
+    moves = list(GUIDES).index(step) - table.cursor_row
+    await pilot.press(*(["down"] * moves if moves > 0 else ["up"] * -moves), "enter")
+    assert pilot.app.screen.step == step
 
 
 def status(app) -> str:
@@ -37,7 +46,7 @@ def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
         app = TumblecalApp(simulator, tmp_path)
         async with app.run_test(size=(80, 24)) as pilot:
             assert isinstance(app.screen, HomeScreen)
-            await pilot.press("down", "down", "down", "down", "down", "enter")  # the tumble row
+            await open_step(pilot, "tumble")
             assert isinstance(app.screen, CaptureScreen)
             assert app.screen.step == "tumble"
             await pilot.press("space")
@@ -85,12 +94,14 @@ def test_a_pulled_cable_and_a_missing_port_are_said_and_nothing_is_lost(tmp_path
         notes: list[str] = []
         async with app.run_test(size=(80, 24)) as pilot:
             app.notify = lambda message, **kw: notes.append(message)  # type: ignore[method-assign]
-            await pilot.press("down", "down", "enter")  # gyro-bias
+            await open_step(pilot, "gyro-bias")
             await pilot.press("space")
             await until(pilot, lambda: "incomplete" in status(app))
             assert any("went away" in note and "rows kept" in note for note in notes)
             sources[0] = missing
-            await pilot.press("escape", "n", "down", "enter", "space")  # minmax in a new session
+            await pilot.press("escape", "n")  # a new session
+            await open_step(pilot, "minmax")
+            await pilot.press("space")
             await until(pilot, lambda: "try again" in status(app))
             assert any("cannot open /dev/ttyUSB0" in note for note in notes)
 
@@ -105,12 +116,15 @@ def test_live_quality_for_the_holds_and_the_rest(tmp_path) -> None:
     async def drive() -> None:
         app = TumblecalApp(simulator, tmp_path)
         async with app.run_test(size=(80, 24)) as pilot:
-            await pilot.press("enter", "space")  # six-position
+            await open_step(pilot, "six-position")
+            await pilot.press("space")
             quality = app.screen.query_one(StepQuality)
             await until(pilot, lambda: "(6 of 6)" in quality.text)
             await pilot.press("space")
             await until(pilot, lambda: "complete" in status(app))
-            await pilot.press("escape", "down", "down", "enter", "space")  # gyro-bias
+            await pilot.press("escape")
+            await open_step(pilot, "gyro-bias")
+            await pilot.press("space")
             quality = app.screen.query_one(StepQuality)
             await until(pilot, lambda: app.screen.samples > 500)
             await pilot.press("space")
@@ -132,7 +146,8 @@ def test_going_on_with_a_session_records_into_it(tmp_path) -> None:
         async with app.run_test(size=(80, 24)) as pilot:
             table = app.screen.query_one("#steps")
             assert table.get_row("gyro-bias")[1] == "complete"
-            await pilot.press("down", "enter", "space")  # minmax
+            await open_step(pilot, "minmax")
+            await pilot.press("space")
             await until(pilot, lambda: app.screen.samples > 100)
             await pilot.press("space")
             await until(pilot, lambda: "complete" in status(app))
@@ -146,7 +161,8 @@ def test_turns_are_marked_with_t_during_gyro_scale(tmp_path) -> None:
     async def drive() -> None:
         app = TumblecalApp(lambda step: RatesOnly(step=step, speed=20.0), tmp_path)
         async with app.run_test(size=(80, 24)) as pilot:
-            await pilot.press("down", "down", "down", "down", "enter", "space")  # gyro-scale
+            await open_step(pilot, "gyro-scale")
+            await pilot.press("space")
             await until(pilot, lambda: app.screen.samples > 100)
             await pilot.press("t")
             assert "turn 2" in status(app)
@@ -162,3 +178,22 @@ def test_turns_are_marked_with_t_during_gyro_scale(tmp_path) -> None:
     turns = table.get("turn")[:, 0]
     assert set(np.unique(turns)) == {1.0, 2.0}
     assert np.all(np.diff(turns) >= 0)
+
+
+def test_the_2d_ellipse_is_recorded_once_and_fitted_onto_the_circle(tmp_path) -> None:
+    async def drive() -> None:
+        app = TumblecalApp(
+            lambda step: SimulatedBNO055(step=step, speed=20.0, loop=False), tmp_path
+        )
+        async with app.run_test(size=(80, 24)) as pilot:
+            await open_step(pilot, "ellipse2d")
+            await pilot.press("space")  # stops by itself when every point is in
+            await until(pilot, lambda: "150 samples recorded (complete)" in status(app))
+            await pilot.press("f")
+            await until(pilot, lambda: "fitted" in status(app))
+            plot = app.screen.query_one(ScatterPlot)
+            assert len(plot.raw) == len(plot.corrected) == 150
+            norms = np.linalg.norm(plot.corrected, axis=1)
+            assert np.sqrt(np.mean((norms - 1) ** 2)) < 0.03  # the lab's R = 1
+
+    asyncio.run(drive())

@@ -3,6 +3,7 @@ change to the layout)."""
 
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.tui.app import TumblecalApp
+from tumblecal.tui.step_guide import GUIDES
 
 
 def app(tmp_path) -> TumblecalApp:
@@ -14,10 +15,14 @@ def test_home_screen(snap_compare, tmp_path) -> None:
 
 
 def test_tumble_screen_before_recording(snap_compare, tmp_path) -> None:
-    presses = ["down", "down", "down", "down", "down", "enter"]
+    presses = ["down"] * list(GUIDES).index("tumble") + ["enter"]
     assert snap_compare(app(tmp_path), terminal_size=(80, 24), press=presses)
 
 
 def test_gyro_scale_screen_before_recording(snap_compare, tmp_path) -> None:
-    presses = ["down", "down", "down", "down", "enter"]
+    presses = ["down"] * list(GUIDES).index("gyro-scale") + ["enter"]
     assert snap_compare(app(tmp_path), terminal_size=(80, 24), press=presses)
+
+
+def test_ellipse_screen_before_recording(snap_compare, tmp_path) -> None:
+    assert snap_compare(app(tmp_path), terminal_size=(80, 24), press=["enter"])
