@@ -1,12 +1,13 @@
 """The Textual app: the lab's steps on a home screen, a capture screen for each.
 
-The app owns the long-lived parts: how to open the source, and the session being recorded into
-(made on the first capture). `make run` starts it on the simulated BNO055.
+The app owns the long-lived parts, a `Workbench` its screens share: how to open the source, and
+the session being recorded into (made on the first capture). `make run` starts it on the
+simulated BNO055.
 """
 
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import ClassVar
 
 from textual.app import App, ComposeResult
 from textual.binding import Binding, BindingType
@@ -18,6 +19,7 @@ from tumblecal.algorithms.replay import Replay
 from tumblecal.algorithms.session import Session
 from tumblecal.drivers.source import Source
 from tumblecal.tui.capture_screen import CaptureScreen
+from tumblecal.tui.state import Workbench
 from tumblecal.tui.step_guide import GUIDES
 
 
@@ -29,6 +31,10 @@ class HomeScreen(Screen[None]):
         Binding("n", "new_session", "New session"),
         Binding("q", "app.quit", "Quit"),
     ]
+
+    def __init__(self, bench: Workbench) -> None:
+        super().__init__()
+        self.bench = bench
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -46,7 +52,7 @@ class HomeScreen(Screen[None]):
         self.refresh_steps()
 
     def refresh_steps(self) -> None:
-        session: Session | None = self.app.session  # type: ignore[attr-defined]
+        session = self.bench.session
         self.query_one("#session", Static).update(
             f"session: {session.id}  ({session.path})"
             if session
@@ -55,7 +61,7 @@ class HomeScreen(Screen[None]):
         table = self.query_one(DataTable)
         row = table.cursor_row
         table.clear()
-        replay: Replay | None = self.app.last_replay  # type: ignore[attr-defined]
+        replay = self.bench.last_replay
         for step in GUIDES:
             record = (session.steps.get(step) if session else None) or {}
             table.add_row(
@@ -70,14 +76,13 @@ class HomeScreen(Screen[None]):
     def action_open(self) -> None:
         table = self.query_one(DataTable)
         step = list(GUIDES)[table.cursor_row]
-        self.app.push_screen(CaptureScreen(step))
+        self.app.push_screen(CaptureScreen(step, self.bench))
 
     def on_data_table_row_selected(self, event: DataTable.RowSelected) -> None:
-        self.app.push_screen(CaptureScreen(str(event.row_key.value)))
+        self.app.push_screen(CaptureScreen(str(event.row_key.value), self.bench))
 
     def action_new_session(self) -> None:
-        self.app.session = None  # type: ignore[attr-defined]
-        self.app.last_replay = None  # type: ignore[attr-defined]
+        self.bench.new_session()
         self.refresh_steps()
         self.notify("the next capture starts a new session")
 
@@ -109,21 +114,11 @@ class TumblecalApp(App[None]):
         session: Session | None = None,
     ) -> None:
         super().__init__()
-        self.open_source = open_source
-        self.sessions_dir = sessions_dir
-        self.label = label
-        self.session = session
-        self.last_replay: Replay | None = None  # the newest fit, for the home screen
-
-    def session_for(self, device: dict[str, Any]) -> Session:
-        """The session to record into, made with the source's device on first use."""
-        if self.session is None:
-            self.session = Session.create(self.sessions_dir, self.label, device)
-        return self.session
+        self.bench = Workbench(open_source, sessions_dir, label, session)
 
     def on_mount(self) -> None:
         self.sub_title = "corrected = A @ raw + b"
-        self.push_screen(HomeScreen())
+        self.push_screen(HomeScreen(self.bench))
 
     def on_worker_state_changed(self, event: Worker.StateChanged) -> None:
         """The unexpected, once for every worker: a line to report, not a crash."""

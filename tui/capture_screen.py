@@ -21,10 +21,12 @@ from textual.worker import get_current_worker
 
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.replay import Replay, replay_session
+from tumblecal.algorithms.session import Session
 from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.drivers.capture import Capture, capture
 from tumblecal.drivers.source import SourceError
 from tumblecal.tui.report import step_results
+from tumblecal.tui.state import Workbench
 from tumblecal.tui.step_guide import GUIDES
 from tumblecal.tui.widgets import CoverageMap, Readout, ScatterPlot, StepQuality
 
@@ -68,9 +70,10 @@ class CaptureScreen(Screen[None]):
         Binding("escape", "leave", "Back"),
     ]
 
-    def __init__(self, step: str) -> None:
+    def __init__(self, step: str, bench: Workbench) -> None:
         super().__init__()
         self.step = step
+        self.bench = bench
         self.guide = GUIDES[step]
         self.samples = 0
         self.recording = False
@@ -103,7 +106,7 @@ class CaptureScreen(Screen[None]):
         if self.recording:
             self.workers.cancel_group(self, "capture")
             self.set_status("stopping...")
-        elif self.app.session is not None and self.step in self.app.session.steps:  # type: ignore[attr-defined]
+        elif self.bench.session is not None and self.step in self.bench.session.steps:
             self.notify(
                 f"{self.step} is already recorded in this session, and a recorded step is never "
                 "rewritten: escape, then n for a new session",
@@ -120,12 +123,12 @@ class CaptureScreen(Screen[None]):
     def record(self) -> None:
         worker = get_current_worker()
         try:
-            source = self.app.open_source(self.step)  # type: ignore[attr-defined]
+            source = self.bench.open_source(self.step)
         except (SourceError, CalibrationError, OSError) as error:
             self.post_message(CaptureEnded(None, str(error)))
             return
         try:
-            session = self.app.session_for(source.device())  # type: ignore[attr-defined]
+            session = self.bench.session_for(source.device())
             result = capture(
                 source,
                 session,
@@ -195,16 +198,17 @@ class CaptureScreen(Screen[None]):
         if self.recording:
             self.notify("stop the recording first (space)", severity="warning")
             return
-        if self.app.session is None:  # type: ignore[attr-defined]
+        session = self.bench.session
+        if session is None:
             self.notify("nothing recorded yet: press space to record", severity="warning")
             return
         self.set_status("fitting...")
-        self.fit()
+        self.fit(session)
 
     @work(thread=True, exclusive=True, group="fit", exit_on_error=False)
-    def fit(self) -> None:
+    def fit(self, session: Session) -> None:
         try:
-            replay = replay_session(self.app.session)  # type: ignore[attr-defined]
+            replay = replay_session(session)
         except (CalibrationError, ValueError, OSError) as error:
             self.post_message(Fitted(None, str(error)))
             return
@@ -216,7 +220,7 @@ class CaptureScreen(Screen[None]):
             self.set_status("fit failed")
             self.notify(message.error or "fit failed", severity="error", timeout=10)
             return
-        self.app.last_replay = message.replay  # type: ignore[attr-defined]
+        self.bench.last_replay = message.replay
         self.set_status(f"fitted: revision {message.replay.revision}, calibration.json written")
         self.query_one("#result", Static).update(step_results(message.replay, self.step))
         fit = message.replay.fits.get(self.step)

@@ -131,7 +131,7 @@ def test_live_quality_for_the_holds_and_the_rest(tmp_path) -> None:
             await until(pilot, lambda: "complete" in status(app))
             shown = [float(v) for v in re.findall(r"[xyz] ([+-]\d+\.\d+) ±", quality.text)]
             assert len(shown) == 3
-            rates = Session.open(app.session.path).read_raw("gyro-bias").get("gx", "gy", "gz")
+            rates = Session.open(app.bench.session.path).read_raw("gyro-bias").get("gx", "gy", "gz")
             np.testing.assert_allclose(shown, rates.mean(axis=0) / 16, atol=6e-4)
 
     asyncio.run(drive())

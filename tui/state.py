@@ -1,0 +1,32 @@
+"""What the app's screens share: how to open the source, and the session being recorded into."""
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tumblecal.algorithms.replay import Replay
+from tumblecal.algorithms.session import Session
+from tumblecal.drivers.source import Source
+
+
+@dataclass
+class Workbench:
+    """The app's long-lived parts; screens get it when they are made."""
+
+    open_source: Callable[[str], Source]  # a source for a step (the simulator plays that step)
+    sessions_dir: Path
+    label: str = "tui"
+    session: Session | None = None  # made on the first capture
+    last_replay: Replay | None = None  # the newest fit, for the home screen
+
+    def session_for(self, device: dict[str, Any]) -> Session:
+        """The session to record into, made with the source's device on first use."""
+        if self.session is None:
+            self.session = Session.create(self.sessions_dir, self.label, device)
+        return self.session
+
+    def new_session(self) -> None:
+        """The next capture starts a new session."""
+        self.session = None
+        self.last_replay = None
