@@ -50,6 +50,8 @@ def reason(error: BaseException) -> str:
 class BNO055Uart:
     """A `Source`: samples from a BNO055 on a serial port (a path, or any pyserial URL)."""
 
+    columns = COLUMNS
+
     def __init__(
         self,
         port: str,
@@ -63,7 +65,7 @@ class BNO055Uart:
                 "baud (52 bytes each)"
             )
         self.port = port
-        self._rate_hz = rate_hz
+        self.rate_hz = rate_hz
         self._clock = clock
         self._sleep = sleep
         try:
@@ -80,14 +82,6 @@ class BNO055Uart:
             raise
         self._t0 = self._clock()
         self._next = self._t0
-
-    @property
-    def columns(self) -> tuple[str, ...]:
-        return COLUMNS
-
-    @property
-    def rate_hz(self) -> float:
-        return self._rate_hz
 
     def _start(self) -> tuple[bytes, int]:
         with contextlib.suppress(LinkError):  # a throw-away write, after a hard power-down [2]
@@ -141,7 +135,7 @@ class BNO055Uart:
             )
             rows.append([t_s, *axes, temp, data[p.CALIB_STAT - SAMPLE_START]])
             # after a stall pacing resumes from now: missed samples are not made up for
-            self._next = max(self._next + 1 / self._rate_hz, self._clock())
+            self._next = max(self._next + 1 / self.rate_hz, self._clock())
         return np.asarray(rows, dtype=np.float64).reshape(-1, len(COLUMNS))
 
     def read_profile(self) -> bytes:

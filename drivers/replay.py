@@ -29,28 +29,20 @@ class ReplayedStep:
             recorded = ", ".join(session.steps) or "none"
             raise SourceError(f"{session.id} has no {step} step to replay (it has: {recorded})")
         table = session.read_raw(step)
-        self._columns = table.columns
+        self.columns = table.columns
         self._data = table.data
-        self._rate_hz = float(session.steps[step].get("rate_hz") or 100.0)
+        self.rate_hz = float(session.steps[step].get("rate_hz") or 100.0)
         self._device = {**session.device, "replayed_from": f"{session.id}/{step}"}
         if "t_s" in table.columns:
             times = table.get("t_s")[:, 0]
         else:
-            times = np.arange(len(table.data)) / self._rate_hz
+            times = np.arange(len(table.data)) / self.rate_hz
         self._due_s = times - (times[0] if len(times) else 0.0)
         self._speed = speed
         self._clock = clock
         self._sleep = sleep
         self._t0 = clock()
         self._next = 0
-
-    @property
-    def columns(self) -> tuple[str, ...]:
-        return self._columns
-
-    @property
-    def rate_hz(self) -> float:
-        return self._rate_hz
 
     @property
     def finished(self) -> bool:

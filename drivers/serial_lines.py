@@ -36,10 +36,10 @@ class SerialLines:
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.port = port
-        self._rate_hz = rate_hz
+        self.rate_hz = rate_hz
         self._clock = clock
         self._names = tuple(columns)
-        self._columns = ("t_s", *(name for name in self._names if name not in TIME_COLUMNS))
+        self.columns = ("t_s", *(name for name in self._names if name not in TIME_COLUMNS))
         self.skipped = 0
         self.last_skip = ""
         try:
@@ -48,14 +48,6 @@ class SerialLines:
             raise PortError(f"cannot open {port} ({error}): check the path and the cable") from None
         self._pending = bytearray()
         self._t0 = clock()
-
-    @property
-    def columns(self) -> tuple[str, ...]:
-        return self._columns
-
-    @property
-    def rate_hz(self) -> float:
-        return self._rate_hz
 
     def device(self) -> dict[str, Any]:
         return {"driver": "serial-lines", "port": self.port, "line_columns": list(self._names)}
@@ -92,12 +84,12 @@ class SerialLines:
         line = parse_line(text)
         if line is None:
             return None
-        if line.words is not None and set(self._columns[1:]) <= set(line.words):
+        if line.words is not None and set(self.columns[1:]) <= set(line.words):
             self._names = tuple(line.words)  # a header: the rows after it follow its order
             return None
         names = MOTIONCAL_COLUMNS if line.motioncal else self._names
         values = line.numbers
-        missing = line.motioncal and not set(self._columns[1:]) <= set(names)
+        missing = line.motioncal and not set(self.columns[1:]) <= set(names)
         if values is None or len(values) != len(names) or any(v is None for v in values) or missing:
             self.skipped += 1
             self.last_skip = text.strip()[:60]
@@ -108,7 +100,7 @@ class SerialLines:
             if name in by_name:
                 t_s = float(by_name[name] or 0.0) * scale
                 break
-        return [t_s, *(float(by_name[name] or 0.0) for name in self._columns[1:])]
+        return [t_s, *(float(by_name[name] or 0.0) for name in self.columns[1:])]
 
     def close(self) -> None:
         with contextlib.suppress(*PORT_FAILURES):

@@ -32,9 +32,9 @@ class SimulatedBNO055:
         if step not in steps:
             raise SourceError(f"the simulator has no step {step!r}: use one of {', '.join(steps)}")
         recording = steps[step]
-        self._columns = recording.columns
+        self.columns = recording.columns
         self._data = recording.data
-        self._rate_hz = float(recording.rate_hz or 100.0)
+        self.rate_hz = float(recording.rate_hz or 100.0)
         self._device = {**device, "step": step}
         self._speed = speed
         self._clock = clock
@@ -42,14 +42,6 @@ class SimulatedBNO055:
         self._t0 = clock()
         self._served = 0
         self._loop = loop
-
-    @property
-    def columns(self) -> tuple[str, ...]:
-        return self._columns
-
-    @property
-    def rate_hz(self) -> float:
-        return self._rate_hz
 
     @property
     def finished(self) -> bool:
@@ -61,14 +53,14 @@ class SimulatedBNO055:
 
     def read(self, timeout_s: float) -> NDArray[np.float64]:
         self._sleep(timeout_s)
-        due = int((self._clock() - self._t0) * self._rate_hz * self._speed)
+        due = int((self._clock() - self._t0) * self.rate_hz * self._speed)
         if not self._loop:
             due = min(due, len(self._data))
         index = np.arange(self._served, max(due, self._served))
         self._served = max(due, self._served)
         rows = self._data[index % len(self._data)].copy()
-        if self._columns[0] == "t_s":  # time runs on through the loops
-            rows[:, 0] = index / self._rate_hz
+        if self.columns[0] == "t_s":  # time runs on through the loops
+            rows[:, 0] = index / self.rate_hz
         return rows
 
     def close(self) -> None:

@@ -78,7 +78,8 @@ class UsbHid:
     ) -> None:
         self.name = path.decode(errors="replace") if path else f"{vendor_id:04x}:{product_id:04x}"
         self._layout = layout
-        self._rate_hz = rate_hz
+        self.columns = ("t_s", *layout.fields)
+        self.rate_hz = rate_hz
         self._clock = clock
         self.skipped = 0
         self._device = device_factory()
@@ -95,14 +96,6 @@ class UsbHid:
                 "and that you may read it (a udev rule for hidraw)"
             ) from None
         self._t0 = clock()
-
-    @property
-    def columns(self) -> tuple[str, ...]:
-        return ("t_s", *self._layout.fields)
-
-    @property
-    def rate_hz(self) -> float:
-        return self._rate_hz
 
     def device(self) -> dict[str, Any]:
         layout = self._layout

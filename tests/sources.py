@@ -24,9 +24,9 @@ class PulledAfter(SimulatedBNO055):
 class RatesOnly(SimulatedBNO055):
     """The simulated turns without their turn column, as a real gyroscope gives them."""
 
-    @property
-    def columns(self) -> tuple[str, ...]:
-        return super().columns[:4]
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        self.columns = self.columns[:4]
 
     def read(self, timeout_s: float) -> np.ndarray:
         return super().read(timeout_s)[:, :4]
