@@ -91,7 +91,7 @@ class CaptureScreen(Screen[None]):
                 if sensor in ("accel", "mag"):
                     yield CoverageMap(sensor, id=f"map-{sensor}")
         yield Readout((), dict(BNO055_COUNTS))
-        if self.step == "six-position" or self.step.startswith("gyro"):
+        if StepQuality.shown_for(self.step):
             yield StepQuality(self.step, dict(BNO055_COUNTS))
         if any(sensor != "xy" for sensor in self.guide.sensors):
             yield Sparkline([], id="norms")

@@ -15,6 +15,13 @@ SHADES = ((3, "█", "green"), (1, "▒", "yellow"), (0, "·", "grey50"))
 MAX_KEPT = 20_000  # samples behind the map: a few ms a redraw at any capture length
 
 
+def kept(history: NDArray[np.float64], block: NDArray[np.float64]) -> NDArray[np.float64]:
+    """`history` with `block` after it, every second row dropped once past MAX_KEPT rows: a
+    live picture costs the same to redraw at any capture length."""
+    rows = np.vstack([history, block])
+    return rows[::2] if len(rows) > MAX_KEPT else rows
+
+
 class CoverageMap(Widget):
     """Where a sensor's field has pointed: a latitude-longitude grid of the directions seen
     (about the running mid-range centre, as a tumble fills in), with the 80-section share and
@@ -28,7 +35,7 @@ class CoverageMap(Widget):
         self.counts = np.zeros((MAP_ROWS, MAP_COLUMNS), dtype=np.int64)
         self._low = np.full(3, np.inf)
         self._high = np.full(3, -np.inf)
-        self._samples: list[NDArray[np.float64]] = []
+        self._samples = np.empty((0, 3))
         self.summary: dict[str, float] = {}
 
     def add(self, samples: NDArray[np.float64]) -> None:
@@ -37,15 +44,11 @@ class CoverageMap(Widget):
             return
         self._low = np.minimum(self._low, samples.min(axis=0))
         self._high = np.maximum(self._high, samples.max(axis=0))
-        self._samples.append(samples)
-        everything = np.vstack(self._samples)
-        if len(everything) > MAX_KEPT:  # a live picture: halve the history, not the redraw rate
-            everything = everything[::2]
-        self._samples = [everything]
+        self._samples = kept(self._samples, samples)
         centre = (self._low + self._high) / 2
         if np.any(self._high - self._low <= 0):
             return
-        directions = unit_directions(everything - centre)
+        directions = unit_directions(self._samples - centre)
         latitude = np.arcsin(np.clip(directions[:, 2], -1, 1))
         longitude = np.arctan2(directions[:, 1], directions[:, 0])
         # equal-area bands: sin(latitude) spaced evenly
@@ -118,25 +121,25 @@ class StepQuality(Widget):
 
     DEFAULT_CSS = "StepQuality { height: 2; }"
 
+    @staticmethod
+    def shown_for(step: str) -> bool:
+        return step == "six-position" or step.startswith("gyro")
+
     def __init__(self, step: str, counts_per_unit: dict[str, float], rate_hz: float = 100.0):
         super().__init__()
         self.step = step
         self.counts_per_unit = counts_per_unit
         self.rate_hz = rate_hz
-        self._rows: list[NDArray[np.float64]] = []
+        self._rows = np.empty((0, 4))  # t_s, then the sensor's three axes
         self.label = ""
         self.text = ""
 
     def add(self, values: NDArray[np.float64], t_s: NDArray[np.float64] | None) -> None:
         """New samples (n, 3) of the step's sensor, counts, and their times."""
-        if not len(values) or not (self.step == "six-position" or self.step.startswith("gyro")):
+        if not len(values):
             return
         times = t_s if t_s is not None else np.full(len(values), np.nan)
-        self._rows.append(np.column_stack([times, values]))
-        rows = np.vstack(self._rows)
-        if len(rows) > MAX_KEPT:
-            rows = rows[::2]
-        self._rows = [rows]
+        rows = self._rows = kept(self._rows, np.column_stack([times, values]))
         if self.step == "six-position":
             self.text = self._sides(rows[:, 1:])
         elif self.step == "gyro-scale":
@@ -147,7 +150,7 @@ class StepQuality(Widget):
 
     def reset(self, label: str = "") -> None:
         """Start afresh, as a new turn begins."""
-        self._rows = []
+        self._rows = np.empty((0, 4))
         self.label = label
         self.text = f"{label}turned so far (deg): waiting for samples"
         self.refresh()
