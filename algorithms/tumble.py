@@ -206,7 +206,9 @@ def _default_fit(
     )
 
 
-def _fixed_fit(train: NDArray[np.float64], options: TumbleOptions) -> tuple[UnitSphereMap, str]:
+def _fixed_fit(
+    train: NDArray[np.float64], start: UnitSphereMap, options: TumbleOptions
+) -> tuple[UnitSphereMap, str]:
     method = options.method
     if method == "ils":
         require_samples(len(train), 24, "training samples", "iterated least squares (12 unknowns)")
@@ -222,9 +224,7 @@ def _fixed_fit(train: NDArray[np.float64], options: TumbleOptions) -> tuple[Unit
         return UnitSphereMap(A, b), "diag"
     model = method
     require_samples(len(train), 2 * MODEL_PARAMETERS[model], "training samples", f"{model} fit")
-    return geometric_fit(
-        train, sphere_fit(train), model=model, robust=options.robust, seed=options.seed
-    ), model
+    return geometric_fit(train, start, model=model, robust=options.robust, seed=options.seed), model
 
 
 @dataclass(frozen=True, eq=False)
@@ -316,7 +316,7 @@ def _fit_rows(
     begin = _start(train, options.seed, still)
     if options.method == "default":
         return _default_fit(train, begin, options.robust, options.seed, notes, still)
-    return _fixed_fit(train, options)
+    return _fixed_fit(train, begin.sphere, options)
 
 
 def fit_tumble(

@@ -19,6 +19,7 @@ from tumblecal.algorithms.replay import Replay
 from tumblecal.algorithms.session import Session
 from tumblecal.drivers.source import Source
 from tumblecal.tui.capture_screen import CaptureScreen
+from tumblecal.tui.report import norm_rms_pct
 from tumblecal.tui.state import Workbench
 from tumblecal.tui.step_guide import GUIDES
 
@@ -94,9 +95,11 @@ def fit_summary(replay: Replay | None, step: str) -> str:
         return ""
     parts = []
     for sensor, calibration in fit.calibrations.items():
-        metrics = calibration.metrics.get("validation") or calibration.metrics.get("train") or {}
-        if metrics.get("norm_rms_pct") is not None:
-            parts.append(f"{sensor} {metrics['norm_rms_pct']:.2f}")
+        rms = norm_rms_pct(calibration, "validation")
+        if rms is None:
+            rms = norm_rms_pct(calibration, "train")
+        if rms is not None:
+            parts.append(f"{sensor} {rms:.2f}")
     return "  ".join(parts)
 
 

@@ -82,13 +82,19 @@ def summary(calibration: Calibration) -> str:
     return "\n".join(lines)
 
 
+def norm_rms_pct(calibration: Calibration, part: str) -> float | None:
+    """A calibration's norm RMS % on `part` ("train" or "validation"), where it has one."""
+    value = (calibration.metrics.get(part) or {}).get("norm_rms_pct")
+    return None if value is None else float(value)
+
+
 def describe_replay(replay: Replay) -> str:
     lines = [f"revision {replay.revision}"]
     for step, fit in replay.fits.items():
         for sensor, calibration in fit.calibrations.items():
             parts = [f"{step:<12} {sensor:<5} {calibration.algorithm.name:<22}"]
             for name in ("train", "validation"):
-                rms = (calibration.metrics.get(name) or {}).get("norm_rms_pct")
+                rms = norm_rms_pct(calibration, name)
                 if rms is not None:
                     parts.append(f"{name} norm RMS {rms:.3f}%")
             if calibration.warnings:
@@ -113,7 +119,7 @@ def step_results(replay: Replay, step: str) -> str:
     for sensor, calibration in fit.calibrations.items():
         parts = [f"  {sensor:<5} {calibration.algorithm.name:<18}"]
         for name in ("train", "validation"):
-            rms = (calibration.metrics.get(name) or {}).get("norm_rms_pct")
+            rms = norm_rms_pct(calibration, name)
             if rms is not None:
                 parts.append(f"{name} {rms:.3f}%")
         lines.append("  ".join(parts))
