@@ -15,17 +15,16 @@ References
 """
 
 import contextlib
-import termios
 import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
-import serial
 from numpy.typing import NDArray
 
 from tumblecal.drivers import bno055_protocol as p
-from tumblecal.drivers.source import NINE_AXES, DeviceError, LinkError, PortError, SourceError
+from tumblecal.drivers.serial_port import close_port, open_port, port_kept
+from tumblecal.drivers.source import NINE_AXES, DeviceError, LinkError, SourceError
 
 BAUD = 115200
 ANSWER_TIMEOUT_S = 0.1
@@ -34,17 +33,6 @@ ATTEMPTS = 5
 MODE_SWITCH_S = 0.03  # datasheet 7 ms from CONFIG and 19 ms to it; drivers wait 20-30 ms
 SAMPLE_START, SAMPLE_LENGTH = p.ACC_DATA, p.CALIB_STAT - p.ACC_DATA + 1  # 0x08..0x35
 COLUMNS = ("t_s", *NINE_AXES, "temp", "calib_stat")
-# a vanished port fails in the write, the read or the flush (termios.error is no OSError)
-PORT_FAILURES = (serial.SerialException, OSError, termios.error)
-
-
-def reason(error: BaseException) -> str:
-    """An OS error's words without its errno tuple."""
-    if isinstance(error, OSError) and error.strerror:
-        return error.strerror.lower()
-    if isinstance(error, termios.error) and len(error.args) == 2:
-        return str(error.args[1]).lower()
-    return str(error)
 
 
 class BNO055Uart:
@@ -68,13 +56,7 @@ class BNO055Uart:
         self.rate_hz = rate_hz
         self._clock = clock
         self._sleep = sleep
-        try:
-            self._serial = serial.serial_for_url(port, baudrate=BAUD, timeout=ANSWER_TIMEOUT_S)
-        except (serial.SerialException, OSError, ValueError) as error:
-            raise PortError(
-                f"cannot open {port} ({error}): check the path, that the sensor is plugged in, "
-                "and that no other program holds the port"
-            ) from None
+        self._serial = open_port(port, BAUD, ANSWER_TIMEOUT_S)
         try:
             self._ids, self._sw_rev = self._start()
         except BaseException:
@@ -185,15 +167,10 @@ class BNO055Uart:
         for attempt in range(attempts):
             if attempt:
                 self._sleep(RETRY_PAUSE_S)
-            try:
+            with port_kept(self.port):
                 self._serial.reset_input_buffer()
                 self._serial.write(command)
                 answer = self._await_answer(length)
-            except PORT_FAILURES as error:
-                raise PortError(
-                    f"{self.port} went away ({reason(error)}): reconnect the sensor and capture "
-                    "again; the samples read so far are kept"
-                ) from None
             if answer is None:
                 problem = "no answer within 100 ms"
             elif (answer.data is not None) if length is not None else answer.ok:
@@ -220,5 +197,4 @@ class BNO055Uart:
         return None
 
     def close(self) -> None:
-        with contextlib.suppress(*PORT_FAILURES):  # already gone: nothing left to release
-            self._serial.close()
+        close_port(self._serial)

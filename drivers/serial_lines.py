@@ -6,18 +6,16 @@ A line that is none of these, or has the wrong number of values, is skipped and 
 fatal: a boot banner, a half line after a reset or a burst of line noise costs that line only.
 """
 
-import contextlib
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
-import serial
 from numpy.typing import NDArray
 
 from tumblecal.algorithms.tables import MOTIONCAL_COLUMNS, TIME_COLUMNS, parse_line
-from tumblecal.drivers.bno055_uart import PORT_FAILURES, reason
-from tumblecal.drivers.source import NINE_AXES, PortError, SourceError
+from tumblecal.drivers.serial_port import close_port, open_port, port_kept
+from tumblecal.drivers.source import NINE_AXES, SourceError
 
 MAX_LINE_BYTES = 4096  # longer without a newline: not a text stream
 
@@ -42,10 +40,7 @@ class SerialLines:
         self.columns = ("t_s", *(name for name in self._names if name not in TIME_COLUMNS))
         self.skipped = 0
         self.last_skip = ""
-        try:
-            self._serial = serial.serial_for_url(port, baudrate=baud, timeout=0.05)
-        except (serial.SerialException, OSError, ValueError) as error:
-            raise PortError(f"cannot open {port} ({error}): check the path and the cable") from None
+        self._serial = open_port(port, baud, 0.05)
         self._pending = bytearray()
         self._t0 = clock()
 
@@ -56,13 +51,8 @@ class SerialLines:
         deadline = self._clock() + timeout_s
         rows: list[list[float]] = []
         while True:
-            try:
+            with port_kept(self.port):
                 chunk = self._serial.read(max(1, self._serial.in_waiting))
-            except PORT_FAILURES as error:
-                raise PortError(
-                    f"{self.port} went away ({reason(error)}): reconnect and capture again; the "
-                    "samples read so far are kept"
-                ) from None
             arrived = self._clock()
             self._pending += chunk
             *lines, rest = self._pending.split(b"\n")
@@ -103,5 +93,4 @@ class SerialLines:
         return [t_s, *(float(by_name[name] or 0.0) for name in self.columns[1:])]
 
     def close(self) -> None:
-        with contextlib.suppress(*PORT_FAILURES):
-            self._serial.close()
+        close_port(self._serial)

@@ -1,0 +1,49 @@
+"""Opening a serial port, and saying what went wrong with one, for the drivers that use one."""
+
+import contextlib
+import termios
+from collections.abc import Iterator
+
+import serial
+
+from tumblecal.drivers.source import PortError
+
+# a vanished port fails in the write, the read or the flush (termios.error is no OSError)
+PORT_FAILURES = (serial.SerialException, OSError, termios.error)
+
+
+def reason(error: BaseException) -> str:
+    """An OS error's words without its errno tuple."""
+    if isinstance(error, OSError) and error.strerror:
+        return error.strerror.lower()
+    if isinstance(error, termios.error) and len(error.args) == 2:
+        return str(error.args[1]).lower()
+    return str(error)
+
+
+def open_port(port: str, baud: int, timeout_s: float) -> serial.SerialBase:
+    """A path or any pyserial URL (`socket://`, `rfc2217://`, `loop://`), opened, or PortError."""
+    try:
+        return serial.serial_for_url(port, baudrate=baud, timeout=timeout_s)
+    except (serial.SerialException, OSError, ValueError) as error:
+        raise PortError(
+            f"cannot open {port} ({error}): check the path, that the sensor is plugged in, "
+            "and that no other program holds the port"
+        ) from None
+
+
+@contextlib.contextmanager
+def port_kept(port: str) -> Iterator[None]:
+    """Turn a port that vanished mid-use (an unplugged cable) into one PortError."""
+    try:
+        yield
+    except PORT_FAILURES as error:
+        raise PortError(
+            f"{port} went away ({reason(error)}): reconnect the sensor and capture again; the "
+            "samples read so far are kept"
+        ) from None
+
+
+def close_port(handle: serial.SerialBase) -> None:
+    with contextlib.suppress(*PORT_FAILURES):  # already gone: nothing left to release
+        handle.close()
