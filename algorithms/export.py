@@ -63,6 +63,17 @@ def c_header(calibration: Mapping[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def profile_fields(data: bytes) -> dict[str, list[int]]:
+    """The 22 profile bytes read back as PROFILE_FIELDS: int16 little-endian, in register order."""
+    values = [
+        int.from_bytes(data[k : k + 2], "little", signed=True) for k in range(0, len(data), 2)
+    ]
+    fields: dict[str, list[int]] = {}
+    for field, _, size in PROFILE_FIELDS:
+        fields[field], values = values[:size], values[size:]
+    return fields
+
+
 def bno055_profile(calibration: Mapping[str, Any]) -> dict[str, Any]:
     """The 22 profile bytes of registers 0x55-0x6A [1], computed from the fit.
 

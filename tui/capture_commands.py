@@ -1,7 +1,6 @@
 """Headless capture into a session, the BNO055 emulator on a pseudo-terminal, and port listing."""
 
 import argparse
-import struct
 import sys
 import time
 
@@ -11,7 +10,7 @@ from serial.tools import list_ports
 from tumblecal.algorithms.coverage import coverage_summary, unit_directions
 from tumblecal.algorithms.ellipsoid import sphere_fit
 from tumblecal.algorithms.errors import CalibrationError
-from tumblecal.algorithms.export import bno055_profile
+from tumblecal.algorithms.export import bno055_profile, profile_fields
 from tumblecal.algorithms.session import RawTable, SessionError, check_step
 from tumblecal.algorithms.simulate import simulate_session
 from tumblecal.algorithms.steps import SENSOR_COLUMNS
@@ -263,21 +262,11 @@ def run_profile(args: argparse.Namespace) -> int:
         else:
             profile = chip.read_profile()
             print(f"{args.port} calibration profile 0x55..0x6A: {profile.hex(' ').upper()}")
-            for name, start in PROFILE_OFFSETS:
-                values = struct.unpack_from("<3h" if start < 0x67 else "<h", profile, start - 0x55)
-                print(f"  {name:<11}{' '.join(f'{v:>7d}' for v in values)}")
+            for field, values in profile_fields(profile).items():
+                print(f"  {field.replace('_', ' '):<11}{' '.join(f'{v:>7d}' for v in values)}")
     finally:
         chip.close()
     return 0
-
-
-PROFILE_OFFSETS = (
-    ("acc offset", 0x55),
-    ("mag offset", 0x5B),
-    ("gyr offset", 0x61),
-    ("acc radius", 0x67),
-    ("mag radius", 0x69),
-)
 
 
 def run_ports(args: argparse.Namespace) -> int:

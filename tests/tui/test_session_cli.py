@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_cli
+from tumblecal.algorithms.export import profile_fields
 
 DURATIONS = [
     "--duration",
@@ -103,6 +104,7 @@ def test_round_trip(simulated, tmp_path) -> None:
         *fields["acc_radius"],
         *fields["mag_radius"],
     ]
+    assert profile_fields(data) == fields  # what `tumblecal profile` prints from the chip
     assert 900 < fields["acc_radius"][0] < 1100  # 1 g in mg
     yaml_lines = dict(
         line.split(": ", 1)
