@@ -26,8 +26,12 @@ class Capture:
     session: Session
     step: str
     samples: int
-    complete: bool
     error: SourceError | None = None
+
+    @property
+    def complete(self) -> bool:
+        """It ran its course; a source failure leaves the step incomplete."""
+        return self.error is None
 
 
 def capture(
@@ -61,10 +65,10 @@ def capture(
         start = clock()
         while clock() - start < seconds and not stop():
             rows = source.read(min(BLOCK_S, max(0.0, seconds - (clock() - start))))
-            if len(rows) and tags:
-                values = [tag() for tag in tags.values()]
-                rows = np.column_stack([rows, np.tile(values, (len(rows), 1))])
             if len(rows):
+                if tags:
+                    values = [tag() for tag in tags.values()]
+                    rows = np.column_stack([rows, np.tile(values, (len(rows), 1))])
                 writer.append_block(rows)
                 if on_block is not None:
                     on_block(rows)
@@ -72,7 +76,7 @@ def capture(
                 break
         complete = True
     except SourceError as error:
-        return Capture(session, step, writer.samples, False, error)
+        return Capture(session, step, writer.samples, error)
     finally:
         writer.close(complete=complete)
-    return Capture(session, step, writer.samples, True)
+    return Capture(session, step, writer.samples)
