@@ -94,7 +94,7 @@ class Readout(Widget):
         self.samples = samples
         if self.columns and self.columns[0] == "t_s":
             self.elapsed_s = float(rows[-1, 0])
-        self.refresh()
+        self.refresh(layout=True)  # its height follows the sensors the rows carry
 
     def render(self) -> Text:
         timed = bool(self.columns) and self.columns[0] == "t_s"

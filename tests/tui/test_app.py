@@ -15,7 +15,7 @@ from tumblecal.drivers.source import PortError
 from tumblecal.tui.app import HomeScreen, TumblecalApp
 from tumblecal.tui.capture_screen import CaptureScreen
 from tumblecal.tui.step_guide import GUIDES
-from tumblecal.tui.widgets import CoverageMap, ScatterPlot, StepQuality
+from tumblecal.tui.widgets import CoverageMap, Readout, ScatterPlot, StepQuality
 
 
 async def until(pilot, condition: Callable[[], bool], timeout_s: float = 20.0) -> None:
@@ -52,6 +52,8 @@ def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
             await pilot.press("space")
             mag = app.screen.query_one("#map-mag", CoverageMap)
             await until(pilot, lambda: mag.summary.get("sections_share", 0) > 0.9)
+            # the count line, then accel, mag and gyro: the readout grew to show them all
+            assert app.screen.query_one(Readout).size.height == 4
             await pilot.press("space")
             await until(pilot, lambda: "samples recorded (complete)" in status(app))
             await pilot.press("f")
