@@ -17,11 +17,18 @@ from scipy.ndimage import uniform_filter1d
 
 @dataclass(frozen=True)
 class StillnessOptions:
-    """Window and thresholds of the detector; the noise floor is the 10th percentile window."""
+    """Window and thresholds of the detector; the noise floor is the 10th percentile window.
+
+    The threshold is the floor times `floor_factor`, kept between the absolute threshold and the
+    ceiling (both as shares of the field's magnitude).
+    """
 
     window_s: float = 0.25  # shorter than the shortest hold worth keeping
     floor_factor: float = 1.5  # [1] uses a multiple of the rest spread; windows at rest vary ~10%
     absolute_threshold: float = 0.025  # of the field's magnitude, as [2]'s 0.25 m/s^2
+    # a window whose axes spread half the field swings through tens of degrees: in a recording
+    # moving throughout, the calmest tenth must not pass for holds
+    ceiling_threshold: float = 0.5
     min_hold_s: float = 0.2
 
     def to_dict(self) -> dict[str, float]:
@@ -53,7 +60,10 @@ def static_mask(
     window = max(3, round(options.window_s * rate_hz))
     spread = window_std(samples, window)
     floor = float(np.percentile(spread, 10))
-    threshold = max(options.floor_factor * floor, options.absolute_threshold * magnitude)
+    threshold = min(
+        max(options.floor_factor * floor, options.absolute_threshold * magnitude),
+        options.ceiling_threshold * magnitude,
+    )
     still = spread <= threshold
     min_run = max(1, round(options.min_hold_s * rate_hz))
     edges = np.flatnonzero(np.diff(np.concatenate([[0], still.astype(np.int8), [0]])))

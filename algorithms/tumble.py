@@ -24,6 +24,7 @@ from tumblecal.algorithms.ellipsoid import (
     UnitSphereMap,
     geometric_fit,
     li_griffiths,
+    normalisation,
     parameter_std_errors,
     sphere_fit,
     symmetric_form,
@@ -44,6 +45,7 @@ DIAG_SECTIONS_SHARE = 0.3
 MIN_HOLD_SPREAD = 0.03
 HOLDS_FOR = {"ellipsoid": 18, "diag": 12, "sphere": 4}  # distinct still sections: 2x unknowns
 FLATNESS_LIMIT = 0.15  # smallest / largest principal spread of a tumble
+MAX_RADIUS_PER_SPREAD = 5.0  # samples on a hemisphere spread 0.87 radii, on a 30-degree cap 0.25
 POOR_NORM_RMS_PCT = 4.5  # MotionCal's acceptance limit on magnitude variance
 POOR_GAP_ERROR_PCT = 15.0  # MotionCal's acceptance limit on gaps
 
@@ -98,12 +100,20 @@ def refuse_one_sided(directions: NDArray[np.float64], still: bool) -> dict[str, 
     return coverage
 
 
-def plausibility_problem(fit: UnitSphereMap) -> str | None:
-    """Why a unit-sphere map is implausible [1, 2], or None when it passes."""
+def plausibility_problem(fit: UnitSphereMap, samples: NDArray[np.float64]) -> str | None:
+    """Why a unit-sphere map of `samples` is implausible [1, 2], or None when it passes."""
     eigenvalues = np.linalg.eigvalsh((fit.A + fit.A.T) / 2)
     if np.any(eigenvalues <= 0):
         return "the fitted ellipsoid is not positive definite"
     scale = float(np.exp(np.mean(np.log(eigenvalues))))
+    # the radial residual also falls towards zero as A -> 0 with |b| = 1: a huge sphere through
+    # a small patch of samples, which maps every reading to one point
+    radii = 1 / (scale * normalisation(samples)[1])
+    if radii > MAX_RADIUS_PER_SPREAD:
+        return (
+            f"the fitted field is {radii:.3g} times the samples' spread, so they cover too "
+            "little of it to fix its size"
+        )
     normalised = fit.A / scale
     diagonal = np.diag(normalised)
     if np.any(diagonal < 0.2) or np.any(diagonal > 5):
@@ -195,7 +205,7 @@ def _default_fit(
             except DegenerateDataError:
                 initial = start
         fit = geometric_fit(train, initial, model=model, robust=robust, seed=seed)
-        problem = plausibility_problem(fit)
+        problem = plausibility_problem(fit, train)
         if problem is None:
             return fit, model
         if model != "sphere":
@@ -301,10 +311,12 @@ def _choose_rows(
         )
         return _Rows(all_train, all_validation, source, split_info, False)
     still_validation = all_validation[other_mask[all_validation]]
-    if len(all_validation) and not len(still_validation):
+    # a handful of still samples would make the validation numbers a matter of luck
+    if len(still_validation) < min(len(all_validation), max(10, 0.1 * len(all_validation))):
         warnings.append(
-            f"none of the {len(all_validation)} validation samples is still: validated on all "
-            "of them, motion included; hold still at a few orientations in the validation part too"
+            f"only {len(still_validation)} of the {len(all_validation)} validation samples are "
+            "still: validated on all of them, motion included; hold still at a few orientations "
+            "in the validation part too"
         )
         still_validation = all_validation
     return _Rows(still_train, still_validation, source, split_info, True)

@@ -164,30 +164,56 @@ def bootstrap_ratio(ours: np.ndarray, theirs: np.ndarray, draws: int = 2000) -> 
     return float(low), float(high)
 
 
+PLAIN_METHODS = ("ils", "li-griffiths", "minmax")
+REPEATED_SPLITS = 20
+
+
+def validation_errors(raw: np.ndarray, sensor: str, seed: int) -> dict[str, np.ndarray]:
+    """Corrected norm errors of every method on the default's validation samples of one split."""
+    default = fit_tumble(raw, sensor, 1.0, "normalised", TumbleOptions(seed=seed))
+    held = raw[default.rows["validation"]]  # every method on the same (still) samples
+    errors = {"default": np.linalg.norm(default.apply(held), axis=1) - 1}
+    for method in PLAIN_METHODS:
+        fit = fit_tumble(raw, sensor, 1.0, "normalised", TumbleOptions(method=method, seed=seed))
+        errors[method] = np.linalg.norm(fit.apply(held), axis=1) - 1
+    return errors
+
+
+def rms_pct(errors: np.ndarray) -> float:
+    return float(100 * np.sqrt(np.mean(errors**2)))
+
+
 def real_data() -> None:
     print("\n== real recordings (validation: 3 of 10 time blocks; accel: its still samples)")
     if not DATA.is_dir():
         print(f"  skipped: {DATA} not found")
         return
-    print(
-        f"{'recording':<42}{'default':>9}{'ils':>9}{'li-gr.':>9}{'minmax':>9}{'ratio':>8}"
-        f"{'ratio 95% (bootstrap)':>24}"
-    )
+    header = f"{'recording':<42}{'default':>9}{'ils':>9}{'li-gr.':>9}{'minmax':>9}{'ratio':>8}"
+    print("the split of seed 0; ratio = default / best plain method")
+    print(header + f"{'ratio 95% (bootstrap)':>24}")
     for path, sensor in TUMBLES:
-        raw = read_table(DATA / path).data[:, :3]
-        default = fit_tumble(raw, sensor, 1.0, "normalised")
-        held = raw[default.rows["validation"]]  # every method on the same (still) samples
-        errors = {"default": np.linalg.norm(default.apply(held), axis=1) - 1}
-        for method in ("ils", "li-griffiths", "minmax"):
-            fit = fit_tumble(raw, sensor, 1.0, "normalised", TumbleOptions(method=method))
-            errors[method] = np.linalg.norm(fit.apply(held), axis=1) - 1
-        rms = {m: float(100 * np.sqrt(np.mean(e**2))) for m, e in errors.items()}
-        best = min(("ils", "li-griffiths", "minmax"), key=rms.__getitem__)
+        errors = validation_errors(read_table(DATA / path).data[:, :3], sensor, 0)
+        rms = {m: rms_pct(e) for m, e in errors.items()}
+        best = min(PLAIN_METHODS, key=rms.__getitem__)
         low, high = bootstrap_ratio(errors["default"], errors[best])
         print(
             f"{path:<42}"
             + "".join(f"{rms[m]:>9.3f}" for m in rms)
             + f"{rms['default'] / rms[best]:>8.3f}{f'{low:.3f} .. {high:.3f}':>24}"
+        )
+    # one split of a few hundred samples is a coin toss between fits this close: the mean over
+    # many time splits says which method validates better
+    print(f"the mean validation norm RMS % over the splits of seeds 0..{REPEATED_SPLITS - 1}")
+    print(header)
+    for path, sensor in TUMBLES:
+        raw = read_table(DATA / path).data[:, :3]
+        splits = [validation_errors(raw, sensor, seed) for seed in range(REPEATED_SPLITS)]
+        mean = {m: float(np.mean([rms_pct(s[m]) for s in splits])) for m in splits[0]}
+        best = min(PLAIN_METHODS, key=mean.__getitem__)
+        print(
+            f"{path:<42}"
+            + "".join(f"{mean[m]:>9.3f}" for m in mean)
+            + f"{mean['default'] / mean[best]:>8.3f}"
         )
     for sensor, (recording, answer) in MAGNETO.items():
         folder = DATA / "icm20948-magneto"

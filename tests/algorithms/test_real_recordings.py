@@ -53,12 +53,16 @@ def test_every_time_split_gives_a_calibration(real_data, path: str, sensor: str)
     for seed in range(20):
         result = fit_tumble(raw, sensor, 1.0, "normalised", TumbleOptions(seed=seed))
         assert "validation" in result.metrics, seed
+        # a correction that shrinks the samples towards one point has a residual near zero too
+        corrected = result.apply(raw)
+        spread = np.linalg.norm(corrected - corrected.mean(axis=0), axis=1).mean()
+        assert spread > 0.5, (seed, spread)
 
 
 def test_clustered_still_samples_fall_back_to_every_sample(real_data) -> None:
-    # 300 samples without timestamps: in this split the still ones cluster in a few directions
-    raw = read_table(real_data / "icm20948-magneto" / "icm_20948_cal_acc.csv").data
-    result = fit_tumble(raw, "accel", 1.0, "normalised", TumbleOptions(seed=8))
+    # in this split the still training samples all face one side
+    raw = read_table(real_data / "ece167-bno055" / "AccelUncal.csv").data[:, :3]
+    result = fit_tumble(raw, "accel", 1.0, "normalised", TumbleOptions(seed=36))
     assert not result.metrics["fit"]["static_only"]
     assert any("still samples alone gave no calibration" in w for w in result.warnings)
 
@@ -68,4 +72,5 @@ def test_a_validation_part_without_still_samples_is_said(real_data) -> None:
     result = fit_tumble(raw, "accel", 1.0, "normalised", TumbleOptions(seed=7))
     assert result.metrics["fit"]["static_only"]
     assert len(result.rows["validation"]) == result.split["validation_samples"]
-    assert any("none of the" in w and "validation samples is still" in w for w in result.warnings)
+    message = "only 0 of the 768 validation samples are still"
+    assert any(w.startswith(message) for w in result.warnings), result.warnings

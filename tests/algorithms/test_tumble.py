@@ -3,10 +3,16 @@
 import numpy as np
 import pytest
 
+from tumblecal.algorithms.ellipsoid import UnitSphereMap, sphere_fit
 from tumblecal.algorithms.errors import BadSamplesError, DegenerateDataError, TooFewSamplesError
 from tumblecal.algorithms.simulate import distortion_left, simulate_tumble
 from tumblecal.algorithms.stillness import static_mask
-from tumblecal.algorithms.tumble import TumbleOptions, fit_simulated_tumble, fit_tumble
+from tumblecal.algorithms.tumble import (
+    TumbleOptions,
+    fit_simulated_tumble,
+    fit_tumble,
+    plausibility_problem,
+)
 
 
 def fit(tumble, sensor: str, **options):
@@ -84,6 +90,17 @@ def test_stillness_detector_finds_the_holds() -> None:
     assert distortion_left(truth, default.A, default.b) < 0.5 * distortion_left(truth, ils.A, ils.b)
 
 
+def test_a_recording_moving_throughout_has_no_still_samples() -> None:
+    # a new attitude every sample, as a slow logger samples a hand tumble: its calmest tenth
+    # of windows is still moving, and must not pass for holds
+    tumble = simulate_tumble(3000, seed=4, noise_fraction=0.01)
+    still = static_mask(tumble.accel, 100.0, tumble.accel_truth.counts_per_unit)
+    assert not still.any()
+    result, _ = fit(tumble, "accel")
+    assert not result.metrics["fit"]["static_only"]
+    assert any("fitted every sample" in w for w in result.warnings)
+
+
 def test_poor_coverage_falls_back_with_a_reason() -> None:
     tumble = simulate_tumble(4000, seed=0)
     direction = tumble.mag_field / np.linalg.norm(tumble.mag_field, axis=1, keepdims=True)
@@ -116,3 +133,14 @@ def test_degenerate_tumbles_are_refused() -> None:
     broken[7, 1] = np.nan
     with pytest.raises(BadSamplesError, match="row 7"):
         fit_tumble(broken, "accel", 1.0, "g")
+
+
+def test_a_map_that_shrinks_every_sample_onto_one_point_is_implausible() -> None:
+    # |A x + b| - 1 -> 0 as A -> 0 with |b| = 1: a vanishing residual, and no calibration
+    raw = simulate_tumble(500, seed=2).accel
+    assert plausibility_problem(sphere_fit(raw), raw) is None
+    collapsed = UnitSphereMap(A=1e-12 * np.eye(3), b=np.array([0.0, 0.6, 0.8]))
+    assert np.allclose(np.linalg.norm(raw @ collapsed.A.T + collapsed.b, axis=1), 1)
+    problem = plausibility_problem(collapsed, raw)
+    assert problem is not None
+    assert "samples' spread" in problem
