@@ -10,7 +10,12 @@ import pytest
 from tumblecal.algorithms.replay import replay_session
 from tumblecal.algorithms.session import Session, find_sessions
 
-EXAMPLES = sorted(find_sessions(Path(__file__).resolve().parents[1] / "sessions"))
+# only the tracked examples: sessions a user records land beside them
+EXAMPLES = sorted(
+    path
+    for path in find_sessions(Path(__file__).resolve().parents[1] / "sessions")
+    if "-example-" in path.name
+)
 
 
 def test_there_are_examples_of_each_kind() -> None:

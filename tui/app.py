@@ -5,6 +5,10 @@ the session being recorded into (made on the first capture). `make run` starts i
 simulated BNO055.
 """
 
+import asyncio
+import select
+import signal
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import ClassVar
@@ -103,6 +107,10 @@ def fit_summary(replay: Replay | None, step: str) -> str:
     return "  ".join(parts)
 
 
+SIGHUP = signal.SIGHUP
+EXIT_CODES = {SIGHUP: 128 + SIGHUP, signal.SIGTERM: 128 + signal.SIGTERM}  # as a shell reports
+
+
 class TumblecalApp(App[None]):
     """Capture and calibrate a BNO055 step by step."""
 
@@ -122,6 +130,31 @@ class TumblecalApp(App[None]):
     def on_mount(self) -> None:
         self.sub_title = "corrected = A @ raw + b"
         self.push_screen(HomeScreen(self.bench))
+        self.watch_for_hang_up()
+
+    def watch_for_hang_up(self) -> None:
+        """Leave as `q` would when the terminal goes away: a dropped SSH link (SIGHUP, or a
+        terminal that just reads as closed) or a SIGTERM. The recording stops and its step is
+        closed with every row, rather than the app dying mid-block or spinning on a dead tty."""
+        loop = asyncio.get_running_loop()
+        for number, code in EXIT_CODES.items():
+            loop.add_signal_handler(number, self.exit, None, code)
+        terminal = sys.__stdin__
+        if self.is_headless or terminal is None or not terminal.isatty():
+            return
+        poller = select.poll()
+        poller.register(terminal.fileno(), 0)  # reports only hang-up and errors; reads nothing
+
+        def check_terminal() -> None:
+            if poller.poll(0):
+                self.exit(None, EXIT_CODES[SIGHUP])
+
+        self.set_interval(0.5, check_terminal)
+
+    def on_unmount(self) -> None:
+        loop = asyncio.get_running_loop()
+        for number in EXIT_CODES:
+            loop.remove_signal_handler(number)
 
     def on_worker_state_changed(self, event: Worker.StateChanged) -> None:
         """The unexpected, once for every worker: a line to report, not a crash."""

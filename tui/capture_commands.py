@@ -22,6 +22,7 @@ from tumblecal.drivers.serial_lines import SerialLines
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import NINE_AXES, Source
 from tumblecal.drivers.usb_hid import UsbHid
+from tumblecal.tui.interrupts import exit_code, interrupted_by
 from tumblecal.tui.session_commands import (
     existing_session,
     open_session,
@@ -102,8 +103,9 @@ def run_app(args: argparse.Namespace) -> int:
     # an existing session continues; a new label names the session the first capture makes
     session = existing_session(args.into, args) if args.into else None
     label = args.into if args.into and session is None else args.label
-    TumblecalApp(open_for, sessions_dir(args), label, session).run()
-    return 0
+    app = TumblecalApp(open_for, sessions_dir(args), label, session)
+    app.run()
+    return app.return_code or 0
 
 
 def open_source(args: argparse.Namespace) -> Source:
@@ -148,14 +150,14 @@ def run_capture(args: argparse.Namespace) -> int:
         progress = Progress(args.step, args.seconds)
         try:
             result = capture(source, session, args.step, args.seconds, progress.update)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as interrupt:
             progress.done()
             print(
-                f"tumblecal: interrupted; {progress.samples} samples kept in {session.id} step "
-                f"{args.step} (incomplete)",
+                f"tumblecal: {interrupted_by(interrupt)}; {progress.samples} samples kept in "
+                f"{session.id} step {args.step} (incomplete)",
                 file=sys.stderr,
             )
-            return 130
+            return exit_code(interrupt)
         progress.done()
     finally:
         source.close()

@@ -18,6 +18,7 @@ from tumblecal.tui import (
     session_commands,
     simulate_commands,
 )
+from tumblecal.tui.interrupts import exit_code, interrupted_by, raise_on_stop_signals
 from tumblecal.tui.output import OutputError
 
 
@@ -40,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    raise_on_stop_signals()
     try:
         return int(args.run(args) or 0)
     except (CalibrationError, SourceError, OutputError, OSError) as error:
@@ -48,9 +50,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         print(f"tumblecal: error: {message}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print("tumblecal: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as interrupt:
+        print(f"tumblecal: {interrupted_by(interrupt)}", file=sys.stderr)
+        return exit_code(interrupt)
     except Exception as error:  # a bug: one line, not a traceback; set TUMBLECAL_DEBUG for one
         if os.environ.get("TUMBLECAL_DEBUG"):
             raise

@@ -87,20 +87,27 @@ def test_an_unplugged_cable_mid_capture_keeps_the_rows(emulator, tmp_path) -> No
     assert f"{kept} samples kept" in lines[0]
 
 
-def test_ctrl_c_keeps_the_rows_and_says_so(tmp_path) -> None:
+@pytest.mark.parametrize(
+    ("number", "said"),
+    [(signal.SIGINT, "interrupted"), (signal.SIGTERM, "stopped by SIGTERM"),
+     (signal.SIGHUP, "stopped by SIGHUP")],
+)  # fmt: skip
+def test_ctrl_c_or_a_stop_signal_keeps_the_rows_and_says_so(
+    tmp_path, number: int, said: str
+) -> None:
     capture = subprocess.Popen(
         [sys.executable, "-m", "tumblecal.tui.cli", "capture", "gyro-bias", "--into", "rest",
          "--driver", "simulator", "--seconds", "30", "--sessions-dir", str(tmp_path)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     wait_for_rows(tmp_path, "gyro-bias")
-    capture.send_signal(signal.SIGINT)
+    capture.send_signal(number)
     _out, err = capture.communicate(timeout=30)
-    assert capture.returncode == 130, err
+    assert capture.returncode == 128 + number, err
     session = only_session(tmp_path)
     kept = len(session.read_raw("gyro-bias").data)
     assert session.steps["gyro-bias"]["status"] == "incomplete"
-    assert f"interrupted; {kept} samples kept" in err
+    assert f"{said}; {kept} samples kept" in err
     assert kept > 0
 
 
