@@ -137,6 +137,7 @@ def parse_table(text: str, source: str = "input") -> Table:
     """Parse text into a Table; see the module docstring for what is tolerated."""
     rows: list[tuple[int, list[float | None]]] = []
     header: list[str] | None = None
+    header_line = 0
     skipped: list[tuple[int, str]] = []
     motioncal = False
     for number, raw_line in enumerate(text.splitlines(), start=1):
@@ -147,7 +148,7 @@ def parse_table(text: str, source: str = "input") -> Table:
         if line.numbers is not None:
             rows.append((number, line.numbers))
         elif not rows and line.words is not None:
-            header = line.words  # the last word-only line before the data names the columns
+            header, header_line = line.words, number  # the last word-only line before the data
             skipped.append((number, "header or preamble"))
         else:
             skipped.append((number, "not a row of numbers"))
@@ -173,6 +174,8 @@ def parse_table(text: str, source: str = "input") -> Table:
         ]
         if len(names) == data.shape[1]:
             columns = tuple(name.strip() for name in names)
+            # the header named the columns: it was read, not skipped
+            skipped = [entry for entry in skipped if entry[0] != header_line]
     missing = np.isnan(data).any(axis=1)
     if missing.any():
         lines = [

@@ -304,10 +304,15 @@ def _choose_rows(
     split_info["stillness"] = {**StillnessOptions().to_dict(), **stillness}
     enough = len(still_train) >= max(2 * MODEL_PARAMETERS["ellipsoid"], 0.1 * len(all_train))
     if not enough or stillness["orientations"] < HOLDS_FOR["sphere"]:
-        warnings.append(
+        found = (
             f"only {len(still_train)} of {len(all_train)} training samples are still, in "
-            f"{stillness['orientations']} orientation(s): fitted every sample; hold the "
-            "sensor still for a moment at each orientation"
+            f"{stillness['orientations']} orientation(s)"
+            if len(still_train)
+            else "no training sample is still (the sensor moved throughout)"
+        )
+        warnings.append(
+            f"{found}: fitted every sample, motion included; hold the sensor still for a moment "
+            "at each orientation"
         )
         return _Rows(all_train, all_validation, source, split_info, False)
     still_validation = all_validation[other_mask[all_validation]]

@@ -20,7 +20,7 @@ def test_coolterm_capture_with_preamble_quotes_and_blank_column() -> None:
     np.testing.assert_array_equal(table.select(None, "mag")[:, 0], [-322, -311, -300])
     assert table.columns == ("t_s", "mx", "my", "mz")
     np.testing.assert_allclose(table.times_s(), [0, 0.01, 0.03])
-    assert [line for line, _ in table.skipped] == [1, 3, 6, 7]
+    assert [line for line, _ in table.skipped] == [1, 6, 7]  # the header is read, not skipped
 
 
 def test_putty_log_without_header_and_motioncal_raw_lines() -> None:
