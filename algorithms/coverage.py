@@ -104,3 +104,38 @@ def coverage_summary(directions: NDArray[np.float64]) -> dict[str, float | int]:
         "sections_total": 80,
         "sections_share": float(visited.mean()),
     }
+
+
+MAX_KEPT = 20_000  # samples behind a live picture: a few ms a redraw at any capture length
+
+
+def kept(history: NDArray[np.float64], block: NDArray[np.float64]) -> NDArray[np.float64]:
+    """`history` with `block` after it, every second row dropped once past MAX_KEPT rows: a
+    live picture costs the same to redraw at any capture length."""
+    rows = np.vstack([history, block])
+    return rows[::2] if len(rows) > MAX_KEPT else rows
+
+
+class RunningCoverage:
+    """The coverage of a capture as its blocks arrive: directions about the running mid-range
+    centre (the tumble's own centre, once it fills in) of a bounded history."""
+
+    def __init__(self) -> None:
+        self._low = np.full(3, np.inf)
+        self._high = np.full(3, -np.inf)
+        self._samples = np.empty((0, 3))
+        self.directions = np.empty((0, 3))
+        self.summary: dict[str, float | int] = {}
+
+    def add(self, samples: NDArray[np.float64]) -> bool:
+        """New samples (n, 3); True when the directions and summary were updated."""
+        if not len(samples):
+            return False
+        self._low = np.minimum(self._low, samples.min(axis=0))
+        self._high = np.maximum(self._high, samples.max(axis=0))
+        self._samples = kept(self._samples, samples)
+        if np.any(self._high - self._low <= 0):
+            return False
+        self.directions = unit_directions(self._samples - (self._low + self._high) / 2)
+        self.summary = coverage_summary(self.directions)
+        return True

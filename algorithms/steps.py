@@ -39,6 +39,12 @@ SENSOR_COLUMNS = {
     "gyro": ("gx", "gy", "gz"),
 }
 UNITS = {"accel": "g", "mag": "uT", "gyro": "dps"}
+# the steps that turn the sensor through every direction, and whose coverage they need
+COVERAGE_SENSORS = {
+    "tumble": ("accel", "mag"),
+    "tumble-validation": ("accel", "mag"),
+    "minmax": ("mag",),
+}
 RESIDUAL_COLUMNS = ("sensor", "row", "x", "y", "z", "norm", "residual")
 
 

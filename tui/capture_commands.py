@@ -7,13 +7,13 @@ import time
 import numpy as np
 from serial.tools import list_ports
 
-from tumblecal.algorithms.coverage import coverage_summary, unit_directions
+from tumblecal.algorithms.coverage import RunningCoverage, coverage_summary, unit_directions
 from tumblecal.algorithms.ellipsoid import sphere_fit
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.export import bno055_profile, profile_fields
 from tumblecal.algorithms.session import RawTable, SessionError, check_step
 from tumblecal.algorithms.simulate import simulate_session
-from tumblecal.algorithms.steps import SENSOR_COLUMNS
+from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
@@ -147,7 +147,7 @@ def run_capture(args: argparse.Namespace) -> int:
                 f"{session.id} already holds a {args.step} step; capture into another session "
                 "(a recorded step is never rewritten)"
             )
-        progress = Progress(args.step, args.seconds)
+        progress = Progress(args.step, source.columns)
         try:
             result = capture(source, session, args.step, args.seconds, progress.update)
         except KeyboardInterrupt as interrupt:
@@ -173,15 +173,15 @@ def run_capture(args: argparse.Namespace) -> int:
     if result.error is not None:
         raise SessionError(f"{result.error}; {result.samples} samples kept in {where} (incomplete)")
     print(f"captured {result.samples} samples into {where} ({session.path})")
-    for line in coverage_lines(session.read_raw(args.step)):
+    for line in coverage_lines(args.step, session.read_raw(args.step)):
         print(line)
     return 0
 
 
-def coverage_lines(table: RawTable) -> list[str]:
+def coverage_lines(step: str, table: RawTable) -> list[str]:
     """How much of the sphere each field covered, for the steps that turn the sensor."""
     lines = []
-    for sensor in ("accel", "mag"):
+    for sensor in COVERAGE_SENSORS.get(step, ()):
         names = SENSOR_COLUMNS[sensor]
         if not table.has(*names) or len(table.data) < 10:
             continue
@@ -199,20 +199,41 @@ def coverage_lines(table: RawTable) -> list[str]:
 
 
 class Progress:
-    """A line on a terminal's stderr, redrawn at most twice a second; silent in scripts."""
+    """A line on a terminal's stderr, redrawn at most twice a second; silent in scripts.
 
-    def __init__(self, step: str, seconds: float) -> None:
-        self.step, self.seconds = step, seconds
+    A step that turns the sensor also shows how much of the sphere each field has covered, so
+    a user over SSH sees which way is still missing without the app.
+    """
+
+    def __init__(self, step: str, columns: tuple[str, ...]) -> None:
+        self.step = step
         self.samples = 0
         self.live = sys.stderr.isatty()
         self._shown = 0.0
+        self.coverage = {
+            sensor: ([columns.index(name) for name in SENSOR_COLUMNS[sensor]], RunningCoverage())
+            for sensor in COVERAGE_SENSORS.get(step, ())
+            if set(SENSOR_COLUMNS[sensor]) <= set(columns)
+        }
 
     def update(self, rows: np.ndarray) -> None:
         self.samples += len(rows)
+        for where, coverage in self.coverage.values():
+            coverage.add(rows[:, where])
         now = time.monotonic()
         if self.live and now - self._shown >= 0.5:
             self._shown = now
-            print(f"\r{self.step}: {self.samples} samples", end="", file=sys.stderr, flush=True)
+            print(f"\r{self.line()}\x1b[K", end="", file=sys.stderr, flush=True)
+
+    def line(self) -> str:
+        """`tumble: 1234 samples, accel 62% mag 54% of the sphere`."""
+        shares = [
+            f"{sensor} {100 * coverage.summary['sections_share']:.0f}%"
+            for sensor, (_, coverage) in self.coverage.items()
+            if coverage.summary
+        ]
+        covered = f", {' '.join(shares)} of the sphere" if shares else ""
+        return f"{self.step}: {self.samples} samples{covered}"
 
     def done(self) -> None:
         if self.live:

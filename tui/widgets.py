@@ -6,20 +6,12 @@ from numpy.typing import NDArray
 from rich.text import Text
 from textual.widget import Widget
 
-from tumblecal.algorithms.coverage import coverage_summary, unit_directions
+from tumblecal.algorithms.coverage import RunningCoverage, kept
 from tumblecal.algorithms.session import SIDE_CODES as SIDES
 from tumblecal.algorithms.six_position import detect_sides, side_names
 
 MAP_ROWS, MAP_COLUMNS = 5, 24  # latitude bands x longitude sectors
 SHADES = ((3, "█", "green"), (1, "▒", "yellow"), (0, "·", "grey50"))
-MAX_KEPT = 20_000  # samples behind the map: a few ms a redraw at any capture length
-
-
-def kept(history: NDArray[np.float64], block: NDArray[np.float64]) -> NDArray[np.float64]:
-    """`history` with `block` after it, every second row dropped once past MAX_KEPT rows: a
-    live picture costs the same to redraw at any capture length."""
-    rows = np.vstack([history, block])
-    return rows[::2] if len(rows) > MAX_KEPT else rows
 
 
 class CoverageMap(Widget):
@@ -33,22 +25,17 @@ class CoverageMap(Widget):
         super().__init__(**kwargs)  # type: ignore[arg-type]
         self.sensor = sensor
         self.counts = np.zeros((MAP_ROWS, MAP_COLUMNS), dtype=np.int64)
-        self._low = np.full(3, np.inf)
-        self._high = np.full(3, -np.inf)
-        self._samples = np.empty((0, 3))
-        self.summary: dict[str, float] = {}
+        self.coverage = RunningCoverage()
+
+    @property
+    def summary(self) -> dict[str, float | int]:
+        return self.coverage.summary
 
     def add(self, samples: NDArray[np.float64]) -> None:
         """New samples (n, 3), counts."""
-        if not len(samples):
+        if not self.coverage.add(samples):
             return
-        self._low = np.minimum(self._low, samples.min(axis=0))
-        self._high = np.maximum(self._high, samples.max(axis=0))
-        self._samples = kept(self._samples, samples)
-        centre = (self._low + self._high) / 2
-        if np.any(self._high - self._low <= 0):
-            return
-        directions = unit_directions(self._samples - centre)
+        directions = self.coverage.directions
         latitude = np.arcsin(np.clip(directions[:, 2], -1, 1))
         longitude = np.arctan2(directions[:, 1], directions[:, 0])
         # equal-area bands: sin(latitude) spaced evenly
@@ -56,7 +43,6 @@ class CoverageMap(Widget):
         columns = ((longitude + np.pi) / (2 * np.pi) * MAP_COLUMNS).astype(int) % MAP_COLUMNS
         self.counts = np.zeros((MAP_ROWS, MAP_COLUMNS), dtype=np.int64)
         np.add.at(self.counts, (MAP_ROWS - 1 - rows, columns), 1)
-        self.summary = coverage_summary(directions)
         self.refresh()
 
     def render(self) -> Text:

@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -40,6 +41,41 @@ def wait_for_rows(folder, step: str, rows: int = 1, timeout_s: float = 60.0) -> 
 def only_session(folder):
     (path,) = folder.iterdir()
     return Session.open(path)
+
+
+def capture_on_a_terminal(tmp_path, step: str, seconds: str) -> str:
+    """What `tumblecal capture` shows on a terminal's stderr (a pty) while it records."""
+    master, slave = os.openpty()
+    capture = subprocess.Popen(
+        [sys.executable, "-m", "tumblecal.tui.cli", "capture", step, "--into", "live",
+         "--driver", "simulator", "--speed", "60", "--seconds", seconds,
+         "--sessions-dir", str(tmp_path)],
+        stdout=subprocess.DEVNULL, stderr=slave,
+    )  # fmt: skip
+    os.close(slave)
+    shown = b""
+    try:
+        while chunk := os.read(master, 4096):
+            shown += chunk
+    except OSError:  # the capture ended and closed its end
+        pass
+    assert capture.wait(timeout=60) == 0, shown
+    return shown.decode()
+
+
+def test_the_progress_line_shows_coverage_live(tmp_path) -> None:
+    shown = capture_on_a_terminal(tmp_path / "tumble", "tumble", "3")
+    shares = [
+        (int(accel), int(mag))
+        for accel, mag in re.findall(r"accel (\d+)% mag (\d+)% of the sphere", shown)
+    ]
+    assert len(shares) >= 2, shown
+    assert shares[-1][0] > shares[0][0]  # it fills in as the sensor turns
+    assert shares[-1][1] > 50
+    # a rest turns nothing: its line counts samples only
+    rest = capture_on_a_terminal(tmp_path / "rest", "gyro-bias", "1.5")
+    assert "gyro-bias:" in rest
+    assert "sphere" not in rest
 
 
 def test_capture_from_the_chip_into_a_session(emulator, tmp_path) -> None:
