@@ -7,6 +7,7 @@ from rich.text import Text
 from textual.widget import Widget
 
 from tumblecal.algorithms.coverage import RunningCoverage, kept
+from tumblecal.algorithms.gyro import integrated_angle_deg
 from tumblecal.algorithms.session import SIDE_CODES as SIDES
 from tumblecal.algorithms.six_position import detect_sides, side_names
 
@@ -103,7 +104,8 @@ class Readout(Widget):
 
 class StepQuality(Widget):
     """What this step still needs, from the samples so far: the sides held (six-position), the
-    bias with its spread (gyro rests), or the angle turned about each axis (gyro-scale)."""
+    bias with its spread (gyro rests) and how far its angle wanders (drift), or the angle turned
+    about each axis (gyro-scale)."""
 
     DEFAULT_CSS = "StepQuality { height: 2; }"
 
@@ -130,6 +132,8 @@ class StepQuality(Widget):
             self.text = self._sides(rows[:, 1:])
         elif self.step == "gyro-scale":
             self.text = self._turned(rows)
+        elif self.step == "gyro-drift":
+            self.text = self._bias(rows[:, 1:]) + "\n" + self._wander(rows)
         elif self.step.startswith("gyro"):
             self.text = self._bias(rows[:, 1:])
         self.refresh()
@@ -155,12 +159,25 @@ class StepQuality(Widget):
         ]
         return "bias so far (dps): " + "   ".join(parts)
 
+    def _times(self, rows: NDArray[np.float64]) -> NDArray[np.float64]:
+        t_s = rows[:, 0]
+        return np.arange(len(rows)) / self.rate_hz if np.isnan(t_s).any() else t_s
+
+    def _wander(self, rows: NDArray[np.float64]) -> str:
+        """How far the angle of the bias-removed rates has strayed: the drift fit's largest
+        angle, as the rest goes on."""
+        dps = rows[:, 1:] / self.counts_per_unit.get("gyro", 1.0)
+        if len(rows) < 2:
+            return ""
+        angle = integrated_angle_deg(dps - dps.mean(axis=0), self._times(rows))
+        wander = np.max(np.abs(angle), axis=0)
+        parts = [f"{axis} {w:.3f}" for axis, w in zip("xyz", wander, strict=True)]
+        return "angle wander, bias removed (deg): " + "   ".join(parts)
+
     def _turned(self, rows: NDArray[np.float64]) -> str:
         """Integrated rate about each axis, less the first second's mean (the rest before)."""
         dps = rows[:, 1:] / self.counts_per_unit.get("gyro", 1.0)
-        t_s = rows[:, 0]
-        if np.isnan(t_s).any():
-            t_s = np.arange(len(rows)) / self.rate_hz
+        t_s = self._times(rows)
         rest = dps[t_s - t_s[0] < 1.0].mean(axis=0)
         angle = np.trapezoid(dps - rest, t_s, axis=0) if len(rows) > 1 else np.zeros(3)
         parts = [f"{axis} {a:+7.1f}" for axis, a in zip("xyz", angle, strict=True)]

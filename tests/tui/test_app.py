@@ -8,6 +8,7 @@ from collections.abc import Callable
 import numpy as np
 
 from tests.sources import PulledAfter, RatesOnly
+from tumblecal.algorithms.gyro import gyro_drift
 from tumblecal.algorithms.session import Session
 from tumblecal.drivers.capture import capture
 from tumblecal.drivers.simulator import SimulatedBNO055
@@ -135,6 +136,18 @@ def test_live_quality_for_the_holds_and_the_rest(tmp_path) -> None:
             assert len(shown) == 3
             rates = Session.open(app.bench.session.path).read_raw("gyro-bias").get("gx", "gy", "gz")
             np.testing.assert_allclose(shown, rates.mean(axis=0) / 16, atol=6e-4)
+            await pilot.press("escape")
+            await open_step(pilot, "gyro-drift")
+            await pilot.press("space")
+            quality = app.screen.query_one(StepQuality)
+            await until(pilot, lambda: app.screen.samples > 500)
+            await pilot.press("space")
+            await until(pilot, lambda: "complete" in status(app))
+            (line,) = re.findall(r"angle wander, bias removed \(deg\): (.*)", quality.text)
+            shown = [float(v) for v in re.findall(r"[xyz] (\d+\.\d+)", line)]
+            table = Session.open(app.bench.session.path).read_raw("gyro-drift")
+            rest = gyro_drift(table.get("gx", "gy", "gz"), table.get("t_s")[:, 0], 16.0)
+            np.testing.assert_allclose(shown, rest.details["max_abs_angle_deg"], atol=6e-4)
 
     asyncio.run(drive())
 
