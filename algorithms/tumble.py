@@ -100,20 +100,27 @@ def refuse_one_sided(directions: NDArray[np.float64], still: bool) -> dict[str, 
     return coverage
 
 
-def plausibility_problem(fit: UnitSphereMap, samples: NDArray[np.float64]) -> str | None:
-    """Why a unit-sphere map of `samples` is implausible [1, 2], or None when it passes."""
-    eigenvalues = np.linalg.eigvalsh((fit.A + fit.A.T) / 2)
-    if np.any(eigenvalues <= 0):
-        return "the fitted ellipsoid is not positive definite"
-    scale = float(np.exp(np.mean(np.log(eigenvalues))))
-    # the radial residual also falls towards zero as A -> 0 with |b| = 1: a huge sphere through
-    # a small patch of samples, which maps every reading to one point
+def collapse_problem(scale: float, samples: NDArray[np.float64]) -> str | None:
+    """The radial residual also falls towards zero as A -> 0 with |b| = 1: a huge sphere through
+    a small patch of samples, which maps every reading to one point. `scale` is A's size."""
     radii = 1 / (scale * normalisation(samples)[1])
     if radii > MAX_RADIUS_PER_SPREAD:
         return (
             f"the fitted field is {radii:.3g} times the samples' spread, so they cover too "
             "little of it to fix its size"
         )
+    return None
+
+
+def plausibility_problem(fit: UnitSphereMap, samples: NDArray[np.float64]) -> str | None:
+    """Why a unit-sphere map of `samples` is implausible [1, 2], or None when it passes."""
+    eigenvalues = np.linalg.eigvalsh((fit.A + fit.A.T) / 2)
+    if np.any(eigenvalues <= 0):
+        return "the fitted ellipsoid is not positive definite"
+    scale = float(np.exp(np.mean(np.log(eigenvalues))))
+    collapse = collapse_problem(scale, samples)
+    if collapse is not None:
+        return collapse
     normalised = fit.A / scale
     diagonal = np.diag(normalised)
     if np.any(diagonal < 0.2) or np.any(diagonal > 5):
@@ -217,6 +224,21 @@ def _default_fit(
 
 
 def _fixed_fit(
+    train: NDArray[np.float64], start: UnitSphereMap, options: TumbleOptions
+) -> tuple[UnitSphereMap, str]:
+    """The one method asked for; refused only where its map shrinks every sample to a point."""
+    fit, model = _method_fit(train, start, options)
+    singular = np.abs(np.linalg.det(fit.A)) ** (1 / 3)
+    problem = collapse_problem(float(singular), train)
+    if problem is not None:
+        raise DegenerateDataError(
+            f"the {options.method} fit is no calibration: {problem}; record a fuller tumble, or "
+            "use the default method, which falls back to fewer parameters"
+        )
+    return fit, model
+
+
+def _method_fit(
     train: NDArray[np.float64], start: UnitSphereMap, options: TumbleOptions
 ) -> tuple[UnitSphereMap, str]:
     method = options.method

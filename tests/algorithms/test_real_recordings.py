@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from tests.real_data import MAGNETO, TUMBLES
+from tumblecal.algorithms.errors import DegenerateDataError
 from tumblecal.algorithms.foreign import parse_magneto_output
 from tumblecal.algorithms.tables import read_table
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
@@ -74,3 +75,12 @@ def test_a_validation_part_without_still_samples_is_said(real_data) -> None:
     assert len(result.rows["validation"]) == result.split["validation_samples"]
     message = "only 0 of the 768 validation samples are still"
     assert any(w.startswith(message) for w in result.warnings), result.warnings
+
+
+def test_a_fixed_method_that_shrinks_the_samples_to_a_point_is_refused(real_data) -> None:
+    # in this split the diagonal geometric fit slides to A -> 0, where its residual vanishes too
+    raw = read_table(real_data / "ece167-bno055" / "MagUncal.csv").data[:, :3]
+    with pytest.raises(DegenerateDataError, match=r"diag fit is no calibration.*samples' spread"):
+        fit_tumble(raw, "mag", 1.0, "normalised", TumbleOptions(method="diag", seed=12))
+    default = fit_tumble(raw, "mag", 1.0, "normalised", TumbleOptions(seed=12))
+    assert any("diag fit was rejected" in note for note in default.metrics["fit"]["fallbacks"])
