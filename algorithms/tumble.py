@@ -228,8 +228,8 @@ def _fixed_fit(
 ) -> tuple[UnitSphereMap, str]:
     """The one method asked for; refused only where its map shrinks every sample to a point."""
     fit, model = _method_fit(train, start, options)
-    singular = np.abs(np.linalg.det(fit.A)) ** (1 / 3)
-    problem = collapse_problem(float(singular), train)
+    scale = float(np.abs(np.linalg.det(fit.A)) ** (1 / 3))
+    problem = collapse_problem(scale, train)
     if problem is not None:
         raise DegenerateDataError(
             f"the {options.method} fit is no calibration: {problem}; record a fuller tumble, or "

@@ -23,6 +23,7 @@ from tumblecal.algorithms.replay import Replay
 from tumblecal.algorithms.session import Session
 from tumblecal.drivers.source import Source
 from tumblecal.tui.capture_screen import CaptureScreen
+from tumblecal.tui.interrupts import STOP_SIGNALS
 from tumblecal.tui.report import norm_rms_pct
 from tumblecal.tui.state import Workbench
 from tumblecal.tui.step_guide import GUIDES
@@ -107,10 +108,6 @@ def fit_summary(replay: Replay | None, step: str) -> str:
     return "  ".join(parts)
 
 
-SIGHUP = signal.SIGHUP
-EXIT_CODES = {SIGHUP: 128 + SIGHUP, signal.SIGTERM: 128 + signal.SIGTERM}  # as a shell reports
-
-
 class TumblecalApp(App[None]):
     """Capture and calibrate a BNO055 step by step."""
 
@@ -137,8 +134,8 @@ class TumblecalApp(App[None]):
         terminal that just reads as closed) or a SIGTERM. The recording stops and its step is
         closed with every row, rather than the app dying mid-block or spinning on a dead tty."""
         loop = asyncio.get_running_loop()
-        for number, code in EXIT_CODES.items():
-            loop.add_signal_handler(number, self.exit, None, code)
+        for number in STOP_SIGNALS:
+            loop.add_signal_handler(number, self.exit, None, 128 + number)  # as a shell reports
         terminal = sys.__stdin__
         if self.is_headless or terminal is None or not terminal.isatty():
             return
@@ -147,13 +144,13 @@ class TumblecalApp(App[None]):
 
         def check_terminal() -> None:
             if poller.poll(0):
-                self.exit(None, EXIT_CODES[SIGHUP])
+                self.exit(None, 128 + signal.SIGHUP)
 
         self.set_interval(0.5, check_terminal)
 
     def on_unmount(self) -> None:
         loop = asyncio.get_running_loop()
-        for number in EXIT_CODES:
+        for number in STOP_SIGNALS:
             loop.remove_signal_handler(number)
 
     def on_worker_state_changed(self, event: Worker.StateChanged) -> None:

@@ -3,6 +3,8 @@ capture closes its step as incomplete with every row, and the exit status is the
 
 import signal
 
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
 
 class Stopped(KeyboardInterrupt):
     """SIGTERM or SIGHUP, raised where Ctrl-C would be."""
@@ -17,7 +19,7 @@ def _raise_stopped(number: int, _frame: object) -> None:
 
 
 def raise_on_stop_signals() -> None:
-    for number in (signal.SIGTERM, signal.SIGHUP):
+    for number in STOP_SIGNALS:
         signal.signal(number, _raise_stopped)
 
 
