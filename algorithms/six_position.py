@@ -20,6 +20,7 @@ from tumblecal.algorithms.stillness import static_mask
 
 AXES = "xyz"
 SIDES = ("+x", "-x", "+y", "-y", "+z", "-z")
+SIDE_SEPARATION = 20.0  # x the noise; real holds on opposite sides are hundreds apart
 
 
 def fit_accel_axes(
@@ -74,19 +75,33 @@ def fit_accel_axes(
 def detect_sides(
     raw: NDArray[np.float64], rate_hz: float
 ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
-    """Still samples and their expected gravity (unit vectors along +-x, y, z) [2].
+    """Still samples on sides that can be told apart, and their expected gravity (unit vectors
+    along +-x, y, z) [2].
 
-    Returns the still mask (n,) and the expected direction (n, 3), zero where not still.
+    Returns the mask (n,) of such holds and the expected direction (n, 3), zero elsewhere.
     """
     spread_scale = float(np.max(np.ptp(raw, axis=0))) / 2
     still = static_mask(raw, rate_hz, spread_scale)
     middle = (raw[still].max(axis=0) + raw[still].min(axis=0)) / 2 if still.any() else raw.mean(0)
     deviation = raw - middle
     axis = np.argmax(np.abs(deviation), axis=1)
+    # about its own middle, one long hold's noise points every way: an axis holds sides only
+    # where the still samples span far more than their noise (opposite sides are 2 g apart)
+    still &= _axes_apart(raw[still])[axis]
     expected = np.zeros_like(raw)
     rows = np.flatnonzero(still)
     expected[rows, axis[rows]] = np.sign(deviation[rows, axis[rows]])
     return still, expected
+
+
+def _axes_apart(still: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Per axis (3,): do the still samples span SIDE_SEPARATION times their noise? The noise is
+    from neighbouring samples (median, so the jumps between holds do not count)."""
+    if len(still) < 3:
+        return np.zeros(3, dtype=bool)
+    steps = np.abs(np.diff(still, axis=0))
+    noise = 1.4826 * np.median(steps, axis=0) / np.sqrt(2)
+    return np.ptp(still, axis=0) > SIDE_SEPARATION * np.maximum(noise, 1e-12)
 
 
 def side_names(expected: NDArray[np.float64]) -> list[str]:
@@ -122,6 +137,11 @@ def fit_accel_six_sides(
         still = np.linalg.norm(gravity, axis=1) > 0
     seen = side_names(gravity[still])
     missing = [side for side in SIDES if side not in seen]
+    if not seen:
+        raise DegenerateDataError(
+            "six-position found no holds on distinct sides: the sensor stayed on one face; hold "
+            "it still on each of its six faces in turn, a few seconds each"
+        )
     if missing:
         raise DegenerateDataError(
             f"six-position needs holds on all six sides; missing {', '.join(missing)}: "

@@ -4,7 +4,14 @@ import pytest
 from tumblecal.algorithms.errors import DegenerateDataError
 from tumblecal.algorithms.gyro import allan_summary, gyro_bias, gyro_drift, gyro_scale
 from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
-from tumblecal.algorithms.six_position import fit_accel_axes, fit_accel_six_sides, fit_minmax
+from tumblecal.algorithms.six_position import (
+    detect_sides,
+    fit_accel_axes,
+    fit_accel_six_sides,
+    fit_minmax,
+    side_names,
+)
+from tumblecal.algorithms.stillness import static_mask
 from tumblecal.algorithms.tables import read_table
 
 
@@ -32,6 +39,17 @@ def test_six_sides_full_matrix_from_detected_holds() -> None:
     np.testing.assert_allclose(result.A, true_A, rtol=0.02, atol=2e-6)
     with pytest.raises(DegenerateDataError, match="missing"):
         fit_accel_six_sides(np.vstack(samples[:8]), rate_hz=100)
+
+
+def test_one_long_hold_is_not_six_sides() -> None:
+    # about their own middle, a rest's noise points every way; the sides must be 2 g apart
+    rest = np.array([0.0, 0, 1000]) + np.random.default_rng(1).normal(scale=5, size=(2000, 3))
+    assert static_mask(rest, 100.0, 1000.0).mean() > 0.5  # it is still
+    held, expected = detect_sides(rest, 100.0)
+    assert not held.any()  # but on no side that can be told apart
+    assert side_names(expected) == []
+    with pytest.raises(DegenerateDataError, match="stayed on one face"):
+        fit_accel_six_sides(rest, rate_hz=100)
 
 
 def test_minmax_is_the_mid_range_and_half_range() -> None:
