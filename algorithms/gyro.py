@@ -20,6 +20,9 @@ from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError
 from tumblecal.algorithms.result import Algorithm, Calibration
 
 AXES = "xyz"
+# mean squared step over variance (von Neumann): 2 for the white noise of a rest, under 0.7 in
+# the course's turns, where the rates wander rather than jitter
+REST_WHITENESS = 1.0
 
 
 def _rates(rates: ArrayLike) -> NDArray[np.float64]:
@@ -36,6 +39,21 @@ def _times(t_s: ArrayLike, n: int) -> NDArray[np.float64]:
     if np.any(np.diff(times) <= 0):
         raise CalibrationError("timestamps must increase: check the time column and its unit")
     return times
+
+
+def rest_warnings(samples: NDArray[np.float64]) -> tuple[str, ...]:
+    """A warning when rates (n, d) that should be a rest move: their bias would be a motion's."""
+    variance = samples.var(axis=0)
+    steps = np.mean(np.diff(samples, axis=0) ** 2, axis=0)
+    ratio = np.divide(steps, variance, out=np.full_like(variance, 2.0), where=variance > 0)
+    moving = [AXES[axis] for axis in np.flatnonzero(ratio < REST_WHITENESS)]
+    if not moving:
+        return ()
+    return (
+        f"the {', '.join(moving)} rates wander rather than jitter (step/variance ratio "
+        f"{float(ratio.min()):.2f}, where a rest gives 2): the sensor moved, so the bias is the "
+        "mean of a motion; record it lying still",
+    )
 
 
 def gyro_bias(rates: ArrayLike, counts_per_dps: float, raw_unit: str = "counts") -> Calibration:
@@ -72,6 +90,7 @@ def gyro_bias(rates: ArrayLike, counts_per_dps: float, raw_unit: str = "counts")
             "bias_dps": (bias / counts_per_dps).tolist(),
             "std_counts": std.tolist(),
         },
+        warnings=rest_warnings(samples),
     )
 
 
@@ -126,6 +145,7 @@ def gyro_drift(
             "drift_deg_per_h": (np.atleast_1d(slope) * 3600).tolist(),
             "allan": allan,
         },
+        warnings=rest_warnings(samples),
     )
 
 

@@ -74,6 +74,10 @@ def test_gyro_bias_drift_and_scale_on_simulated_gyro() -> None:
         turns.append((gyro_counts(truth, rate, 100.0, rng), t))
     scale = gyro_scale(turns, 90.0, truth.counts_per_dps)
     np.testing.assert_allclose(np.diag(scale.A), np.diag(truth.A), rtol=0.01)
+    assert bias.warnings == drift.warnings == ()  # a rest
+    # a turn recorded as the rest: the mean is no bias, and the fit says so
+    (moved,) = gyro_bias(turns[0][0], truth.counts_per_dps).warnings
+    assert moved.startswith("the x rates wander")
 
 
 def test_constant_bias_integrates_to_a_ramp() -> None:
