@@ -7,7 +7,7 @@ from rich.text import Text
 from textual.widget import Widget
 
 from tumblecal.algorithms.coverage import RunningCoverage, kept
-from tumblecal.algorithms.gyro import integrated_angle_deg
+from tumblecal.algorithms.gyro import integrated_angle_deg, rest_warnings
 from tumblecal.algorithms.session import SIDE_CODES as SIDES
 from tumblecal.algorithms.six_position import detect_sides, side_names
 
@@ -157,7 +157,9 @@ class StepQuality(Widget):
         parts = [
             f"{axis} {m:+.3f} ± {s:.3f}" for axis, m, s in zip("xyz", mean, spread, strict=True)
         ]
-        return "bias so far (dps): " + "   ".join(parts)
+        # a rest that moves gives no bias: said where the bias is, while there is time to redo it
+        label = "MOVING, hold still: " if rest_warnings(gyro) else "bias so far (dps): "
+        return label + "   ".join(parts)
 
     def _times(self, rows: NDArray[np.float64]) -> NDArray[np.float64]:
         t_s = rows[:, 0]

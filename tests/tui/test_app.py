@@ -10,6 +10,7 @@ import numpy as np
 from tests.sources import PulledAfter, RatesOnly
 from tumblecal.algorithms.gyro import gyro_drift
 from tumblecal.algorithms.session import Session
+from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
 from tumblecal.drivers.capture import capture
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import PortError
@@ -212,3 +213,15 @@ def test_the_2d_ellipse_is_recorded_once_and_fitted_onto_the_circle(tmp_path) ->
             assert np.sqrt(np.mean((norms - 1) ** 2)) < 0.03  # the lab's R = 1
 
     asyncio.run(drive())
+
+
+def test_a_rest_that_moves_is_said_while_it_is_recorded() -> None:
+    rng = np.random.default_rng(2)
+    truth = simulated_gyro(rng)
+    rest = gyro_counts(truth, np.zeros((500, 3)), 100.0, rng)
+    _, turning = turn_rates(0, 90.0, 2.0, 0.5, 100.0)
+    quality = StepQuality("gyro-bias", {"gyro": truth.counts_per_dps})
+    quality.add(rest, None)
+    assert quality.text.startswith("bias so far (dps): ")
+    quality.add(gyro_counts(truth, turning, 100.0, rng), None)
+    assert quality.text.startswith("MOVING, hold still: ")
