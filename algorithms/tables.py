@@ -62,6 +62,13 @@ class Table:
             indices = [self.column(part) for part in spec.split(",")]
         elif sensor and self.columns and all(c in self.columns for c in SENSOR_COLUMNS[sensor]):
             indices = [self.columns.index(c) for c in SENSOR_COLUMNS[sensor]]
+        elif sensor and self.columns and self._other_sensors(sensor):
+            # the header says whose columns these are: another sensor's are never taken for these
+            raise TableError(
+                f"{self.source}: the columns are {', '.join(self.columns)}, with no "
+                f"{', '.join(SENSOR_COLUMNS[sensor])}: check --sensor, or pick the columns "
+                "with --columns"
+            )
         else:
             names = self.columns or ()
             indices = [
@@ -75,6 +82,15 @@ class Table:
                     "is this the right file for the step?"
                 )
         return self.data[:, indices]
+
+    def _other_sensors(self, sensor: str) -> list[str]:
+        """The other sensors whose columns the header names."""
+        names = set(self.columns or ())
+        return [
+            other
+            for other, columns in SENSOR_COLUMNS.items()
+            if other != sensor and names.issuperset(columns)
+        ]
 
     def times_s(self) -> NDArray[np.float64] | None:
         """Timestamps in seconds from a t_s / t_ms column, or None."""

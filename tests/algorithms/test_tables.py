@@ -69,3 +69,13 @@ def test_garbage_bytes_give_a_table_or_a_clear_error(tmp_path) -> None:
             assert len(table.data) + len(table.skipped) >= 40
             continue
         assert str(path) in message
+
+
+def test_a_header_naming_another_sensor_is_not_taken_for_this_one() -> None:
+    table = parse_table("t_s,mx,my,mz\n0,1,2,3\n0.01,4,5,6\n", "mag.csv")
+    np.testing.assert_array_equal(table.select(None, "mag"), [[1, 2, 3], [4, 5, 6]])
+    with pytest.raises(TableError, match="no ax, ay, az: check --sensor"):
+        table.select(None, "accel")
+    np.testing.assert_array_equal(table.select("mx,my,mz", "accel"), [[1, 2, 3], [4, 5, 6]])
+    # names it does not know leave the first three columns, as a file without a header does
+    np.testing.assert_array_equal(parse_table("x,y,z\n1,2,3\n").select(None, "accel"), [[1, 2, 3]])
