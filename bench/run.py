@@ -213,7 +213,7 @@ def real_data() -> None:
         print(
             f"{path:<42}"
             + "".join(f"{mean[m]:>9.3f}" for m in mean)
-            + f"{mean['default'] / mean[best]:>8.3f}"
+            + f"{mean['default'] / mean[best]:>8.4f}"
         )
     for sensor, (recording, answer) in MAGNETO.items():
         folder = DATA / "icm20948-magneto"
