@@ -123,7 +123,7 @@ class RunningCoverage:
     def __init__(self) -> None:
         self._low = np.full(3, np.inf)
         self._high = np.full(3, -np.inf)
-        self._samples = np.empty((0, 3))
+        self.samples = np.empty((0, 3))  # the bounded history
         self.directions = np.empty((0, 3))
         self.summary: dict[str, float | int] = {}
 
@@ -133,9 +133,9 @@ class RunningCoverage:
             return False
         self._low = np.minimum(self._low, samples.min(axis=0))
         self._high = np.maximum(self._high, samples.max(axis=0))
-        self._samples = kept(self._samples, samples)
+        self.samples = kept(self.samples, samples)
         if np.any(self._high - self._low <= 0):
             return False
-        self.directions = unit_directions(self._samples - (self._low + self._high) / 2)
+        self.directions = unit_directions(self.samples - (self._low + self._high) / 2)
         self.summary = coverage_summary(self.directions)
         return True

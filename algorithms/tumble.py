@@ -497,6 +497,24 @@ def quality_warnings(
     return warnings
 
 
+LIVE_FIT_SAMPLES = 5000  # a direct fit of this many takes a few ms: cheap enough to redo live
+
+
+def live_fit_error_pct(raw: NDArray[np.float64]) -> float | None:
+    """The norm RMS % that a direct ellipsoid fit leaves on a tumble so far (n, 3): the fit
+    error MotionCal shows while a user turns the sensor. None while the samples cannot fix an
+    ellipsoid (too few, or too little of the sphere)."""
+    sample = raw[:: max(1, len(raw) // LIVE_FIT_SAMPLES)]
+    if len(sample) < 50:
+        return None
+    try:
+        fit = li_griffiths(sample)
+    except DegenerateDataError:
+        return None
+    norms = np.linalg.norm(sample @ fit.A.T + fit.b, axis=1)
+    return float(100 * np.sqrt(np.mean((norms - 1) ** 2)))
+
+
 def fit_simulated_tumble(
     tumble: Tumble, sensor: str, options: TumbleOptions | None = None
 ) -> Calibration:

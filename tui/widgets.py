@@ -1,6 +1,8 @@
 """Live widgets that fit an 80x24 terminal: coverage of directions, the newest reading, and
 what a step still needs."""
 
+import time
+
 import numpy as np
 from numpy.typing import NDArray
 from rich.text import Text
@@ -10,23 +12,28 @@ from tumblecal.algorithms.coverage import RunningCoverage, kept
 from tumblecal.algorithms.gyro import integrated_angle_deg, rest_warnings
 from tumblecal.algorithms.session import SIDE_CODES as SIDES
 from tumblecal.algorithms.six_position import detect_sides, side_names
+from tumblecal.algorithms.tumble import live_fit_error_pct
 
 MAP_ROWS, MAP_COLUMNS = 5, 24  # latitude bands x longitude sectors
 SHADES = ((3, "█", "green"), (1, "▒", "yellow"), (0, "·", "grey50"))
+FIT_EVERY_S = 1.0  # the live fit error is redone once a second, not on every block
 
 
 class CoverageMap(Widget):
     """Where a sensor's field has pointed: a latitude-longitude grid of the directions seen
-    (about the running mid-range centre, as a tumble fills in), with the 80-section share and
-    MotionCal's gap error, so a user sees which way to turn next."""
+    (about the running mid-range centre, as a tumble fills in), with the 80-section share,
+    MotionCal's gap error and, for the magnetometer, a live fit error, so a user sees which way
+    to turn next and how well the samples so far lie on one ellipsoid."""
 
-    DEFAULT_CSS = "CoverageMap { width: 28; height: 7; }"
+    DEFAULT_CSS = "CoverageMap { width: 34; height: 7; }"
 
     def __init__(self, sensor: str, **kwargs: object) -> None:
         super().__init__(**kwargs)  # type: ignore[arg-type]
         self.sensor = sensor
         self.counts = np.zeros((MAP_ROWS, MAP_COLUMNS), dtype=np.int64)
         self.coverage = RunningCoverage()
+        self.fit_error_pct: float | None = None
+        self._fitted_at = -np.inf
 
     @property
     def summary(self) -> dict[str, float | int]:
@@ -44,6 +51,11 @@ class CoverageMap(Widget):
         columns = ((longitude + np.pi) / (2 * np.pi) * MAP_COLUMNS).astype(int) % MAP_COLUMNS
         self.counts = np.zeros((MAP_ROWS, MAP_COLUMNS), dtype=np.int64)
         np.add.at(self.counts, (MAP_ROWS - 1 - rows, columns), 1)
+        now = time.monotonic()
+        # the magnetometer's only: an accelerometer's norm moves with every push of the hand
+        if self.sensor == "mag" and now - self._fitted_at >= FIT_EVERY_S:
+            self._fitted_at = now
+            self.fit_error_pct = live_fit_error_pct(self.coverage.samples)
         self.refresh()
 
     def render(self) -> Text:
@@ -58,6 +70,8 @@ class CoverageMap(Widget):
                 f"{100 * self.summary['sections_share']:.0f}% of 80, "
                 f"gaps {self.summary['gap_error_pct']:.0f}%"
             )
+            if self.fit_error_pct is not None:
+                text.append(f", fit {self.fit_error_pct:.1f}%")
         else:
             text.append("waiting for samples")
         return text

@@ -56,6 +56,10 @@ def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
             await until(pilot, lambda: mag.summary.get("sections_share", 0) > 0.9)
             # the count line, then accel, mag and gyro: the readout grew to show them all
             assert app.screen.query_one(Readout).size.height == 4
+            # the live fit error is the simulator's noise, 1% of the field per axis
+            await until(pilot, lambda: mag.fit_error_pct is not None)
+            assert 0.5 < mag.fit_error_pct < 2.0
+            assert f"fit {mag.fit_error_pct:.1f}%" in str(mag.render())
             await pilot.press("space")
             await until(pilot, lambda: "samples recorded (complete)" in status(app))
             await pilot.press("f")
