@@ -324,6 +324,7 @@ class Session:
     ) -> "RawWriter":
         """Start recording a step: the manifest marks it incomplete until the writer completes."""
         check_step(step)
+        self.discard_empty_step(step)
         if step in self.steps:
             raise SessionError(
                 f"step {step!r} already holds data in {self.path}: record it in a new session"
@@ -340,6 +341,27 @@ class Session:
         }
         self.save_manifest()
         return RawWriter(self, step, tuple(columns))
+
+    def holds(self, step: str) -> bool:
+        """Whether the step is recorded: complete, or with a row past its raw file's header (a
+        killed capture's rows are in the file before they are in the manifest). A step begun
+        that never got a row holds nothing and may be recorded again."""
+        if step not in self.steps:
+            return False
+        if self.steps[step].get("status") == "complete":
+            return True
+        raw = self.raw_path(step)
+        if not raw.exists():
+            return False
+        with open(raw, "rb") as handle:
+            return len(handle.read(1 << 16).splitlines()) > 1
+
+    def discard_empty_step(self, step: str) -> None:
+        """Forget a step begun that never got a row, so it can be recorded again."""
+        if step in self.steps and not self.holds(step):
+            self.raw_path(step).unlink(missing_ok=True)
+            del self.steps[step]
+            self.save_manifest()
 
     def read_raw(self, step: str) -> RawTable:
         """A step's rows; a completed step's hash is checked, a malformed row names its line.

@@ -2,7 +2,8 @@
 
 Every block reaches the raw file before the next read, so a pulled cable, a Ctrl-C or a killed
 process loses nothing already read: the step stays `incomplete` with every row kept, and a
-finished capture records its sample count and sha256.
+finished capture records its sample count and sha256. A capture that got no row leaves no step,
+so it can be recorded again.
 """
 
 import math
@@ -78,5 +79,7 @@ def capture(
     except SourceError as error:
         return Capture(session, step, writer.samples, error)
     finally:
-        writer.close(complete=complete)
+        writer.close(complete=complete and writer.samples > 0)
+        if not writer.samples:
+            session.discard_empty_step(step)  # no row is no recording: the step stays free
     return Capture(session, step, writer.samples)

@@ -30,3 +30,10 @@ class RatesOnly(SimulatedBNO055):
 
     def read(self, timeout_s: float) -> np.ndarray:
         return super().read(timeout_s)[:, :4]
+
+
+class Silent(SimulatedBNO055):
+    """A port that is open but sends nothing the driver can read (the wrong baud, say)."""
+
+    def read(self, timeout_s: float) -> np.ndarray:
+        return np.empty((0, len(self.columns)))

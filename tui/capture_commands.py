@@ -142,7 +142,7 @@ def run_capture(args: argparse.Namespace) -> int:
     source = open_source(args)
     try:
         session = session_for_import(args, source.device())
-        if args.step in session.steps:
+        if session.holds(args.step):
             raise SessionError(
                 f"{session.id} already holds a {args.step} step; capture into another session "
                 "(a recorded step is never rewritten)"
@@ -161,14 +161,16 @@ def run_capture(args: argparse.Namespace) -> int:
         progress.done()
     finally:
         source.close()
-    skipped = getattr(source, "skipped", 0)
-    if skipped:
-        last = getattr(source, "last_skip", "")
-        print(
-            f"warning: skipped {skipped} malformed line(s) or report(s)"
-            + (f", the last {last!r}" if last else ""),
-            file=sys.stderr,
+    skipped, last_skip = getattr(source, "skipped", 0), getattr(source, "last_skip", "")
+    last = f", the last {last_skip!r}" if last_skip else ""
+    if result.samples == 0 and result.error is None:
+        raise SessionError(
+            f"no samples arrived in {args.seconds:g} s"
+            + (f" (all {skipped} line(s) or report(s) were malformed{last})" if skipped else "")
+            + f"; check the port, the driver and its flags, then capture {args.step} again"
         )
+    if skipped:
+        print(f"warning: skipped {skipped} malformed line(s) or report(s){last}", file=sys.stderr)
     where = f"{session.id} step {args.step}"
     if result.error is not None:
         raise SessionError(f"{result.error}; {result.samples} samples kept in {where} (incomplete)")

@@ -106,7 +106,7 @@ class CaptureScreen(Screen[None]):
         if self.recording:
             self.workers.cancel_group(self, "capture")
             self.set_status("stopping...")
-        elif self.bench.session is not None and self.step in self.bench.session.steps:
+        elif self.bench.session is not None and self.bench.session.holds(self.step):
             self.notify(
                 f"{self.step} is already recorded in this session, and a recorded step is never "
                 "rewritten: escape, then n for a new session",
@@ -184,7 +184,14 @@ class CaptureScreen(Screen[None]):
         self.recording = False
         if message.error:
             self.notify(message.error, severity="error", timeout=10)
-        if message.result is not None:
+        if message.result is not None and not message.result.samples:
+            self.notify(
+                "no samples arrived: check the port and the driver flags; the step is still free",
+                severity="warning",
+                timeout=10,
+            )
+            self.set_status("nothing recorded.  space: try again")
+        elif message.result is not None:
             state = "complete" if message.result.complete else "incomplete"
             self.set_status(
                 f"{message.result.samples} samples recorded ({state}).  f: fit   escape: back"

@@ -185,7 +185,7 @@ def run_import(args: argparse.Namespace) -> int:
         options["reference"] = {loaded.sensor: args.reference}
     options["source_files"] = [str(path) for path in args.files]
     session = session_for_import(args)
-    if args.step in session.steps:
+    if session.holds(args.step):
         raise SessionError(
             f"{session.id} already holds a {args.step} step; import into another session "
             "(a recorded step is never rewritten)"

@@ -17,6 +17,7 @@ from tumblecal.algorithms.session import (
     ManifestError,
     RawFileError,
     Session,
+    SessionError,
     UnknownStepError,
     UnsafeSessionIdError,
     check_session_id,
@@ -90,6 +91,20 @@ def test_a_killed_capture_keeps_every_flushed_row(tmp_path) -> None:
     assert len(table.data) >= flushed
     i = np.arange(len(table.data))
     np.testing.assert_array_equal(table.data, np.column_stack([i / 100, i, -i, 2 * i]))
+    # its rows are in the file though not yet in the manifest: the step is never begun again
+    with pytest.raises(SessionError, match="already holds data"):
+        session.begin_step("tumble", ["t_s", "mx", "my", "mz"], 100.0, {})
+
+
+def test_a_step_that_got_no_row_can_be_recorded_again(tmp_path) -> None:
+    session = Session.create(tmp_path, "empty", {})
+    session.begin_step("minmax", ["mx", "my", "mz"], 10.0, {})  # then killed before any row
+    reopened = Session.open(session.path)
+    with reopened.begin_step("minmax", ["mx", "my", "mz"], 10.0, {}) as writer:
+        writer.append([1.0, 2.0, 3.0])
+    assert len(Session.open(session.path).read_raw("minmax").data) == 1
+    reopened.discard_empty_step("minmax")  # a step with rows is never discarded
+    assert "minmax" in Session.open(session.path).steps
 
 
 def test_an_interrupted_last_line_is_dropped_and_said(tmp_path) -> None:

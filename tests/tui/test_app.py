@@ -7,7 +7,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from tests.sources import PulledAfter, RatesOnly
+from tests.sources import PulledAfter, RatesOnly, Silent
 from tumblecal.algorithms.gyro import gyro_drift
 from tumblecal.algorithms.session import Session
 from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
@@ -112,12 +112,28 @@ def test_a_pulled_cable_and_a_missing_port_are_said_and_nothing_is_lost(tmp_path
             await pilot.press("space")
             await until(pilot, lambda: "try again" in status(app))
             assert any("cannot open /dev/ttyUSB0" in note for note in notes)
+            # a port that sends nothing: said, and the step is still free to record
+            sources[0] = lambda step: Silent(seed=1, step=step)
+            await pilot.press("space")
+            await until(pilot, lambda: app.screen.recording)
+            await pilot.press("space")
+            await until(pilot, lambda: "nothing recorded" in status(app))
+            assert any("no samples arrived" in note for note in notes)
+            assert app.bench.session is not None
+            assert not app.bench.session.holds("minmax")
+            sources[0] = lambda step: SimulatedBNO055(seed=1, step=step, speed=20.0)
+            await pilot.press("space")
+            await until(pilot, lambda: app.screen.samples > 50)
+            await pilot.press("space")
+            await until(pilot, lambda: "samples recorded (complete)" in status(app))
 
     asyncio.run(drive())
-    (folder,) = tmp_path.iterdir()  # the missing port made no session
-    session = Session.open(folder)
-    assert session.steps["gyro-bias"]["status"] == "incomplete"
-    assert len(session.read_raw("gyro-bias").data) == session.steps["gyro-bias"]["samples"] > 0
+    # the missing port made no session; the silent port's held nothing until the minmax
+    first, second = (Session.open(folder) for folder in sorted(tmp_path.iterdir()))
+    assert first.steps["gyro-bias"]["status"] == "incomplete"
+    assert len(first.read_raw("gyro-bias").data) == first.steps["gyro-bias"]["samples"] > 0
+    assert list(second.steps) == ["minmax"]
+    assert second.steps["minmax"]["status"] == "complete"
 
 
 def test_live_quality_for_the_holds_and_the_rest(tmp_path) -> None:

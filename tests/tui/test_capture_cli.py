@@ -223,6 +223,39 @@ def test_capture_of_text_lines_from_a_port(tmp_path) -> None:
     np.testing.assert_array_equal(table.data[:, 3], 2 * np.arange(50))
 
 
+def capture_lines(tmp_path, lines: list[bytes]) -> subprocess.CompletedProcess[str]:
+    """`capture minmax --driver lines` of a port that sends `lines`, into the session "sketch"."""
+    master, slave = os.openpty()
+    tty.setraw(master)
+    tty.setraw(slave)
+    capture = subprocess.Popen(
+        [sys.executable, "-m", "tumblecal.tui.cli", "capture", "minmax", "--into", "sketch",
+         "--driver", "lines", "--port", os.ttyname(slave), "--columns", "t_ms,mx,my,mz",
+         "--seconds", "3", "--sessions-dir", str(tmp_path)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        wait_for_rows(tmp_path, "minmax", rows=0)
+        os.write(master, b"".join(lines))
+        out, err = capture.communicate(timeout=30)
+    finally:
+        os.close(master)
+        os.close(slave)
+    return subprocess.CompletedProcess(capture.args, capture.returncode, out, err)
+
+
+def test_a_capture_that_gets_no_rows_says_why_and_leaves_the_step_free(tmp_path) -> None:
+    garbage = capture_lines(tmp_path, [b"\xff\xfe at the wrong baud \x00\r\n"] * 30)
+    assert garbage.returncode == 1
+    (line,) = garbage.stderr.splitlines()
+    assert line.startswith("tumblecal: error: no samples arrived in 3 s (all 30 line(s)")
+    assert "check the port, the driver and its flags" in line
+    assert "minmax" not in only_session(tmp_path).steps  # nothing recorded, nothing held
+    again = capture_lines(tmp_path, [b"%d,%d,%d,%d\r\n" % (10 * k, k, -k, 2 * k) for k in range(9)])
+    assert again.returncode == 0, again.stderr
+    assert len(only_session(tmp_path).read_raw("minmax").data) == 9
+
+
 def test_a_sessions_profile_goes_into_the_chips_registers(emulator, tmp_path) -> None:
     example = ROOT / "sessions" / "20261214T004922Z-example-bench"
     exported = tmp_path / "profile.json"
