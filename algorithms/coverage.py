@@ -12,6 +12,9 @@ from functools import cache
 import numpy as np
 from numpy.typing import NDArray
 
+from tumblecal.algorithms.ellipsoid import sphere_fit
+from tumblecal.algorithms.errors import DegenerateDataError
+
 GAP_BANDS = 10  # 10 bands of equal height in z times 10 sectors in longitude: 100 equal areas
 GAP_PENALTY = {0: 1.0, 1: 0.2, 2: 0.01}
 LOOKUP_BANDS = 128
@@ -117,12 +120,19 @@ def kept(history: NDArray[np.float64], block: NDArray[np.float64]) -> NDArray[np
 
 
 class RunningCoverage:
-    """The coverage of a capture as its blocks arrive: directions about the running mid-range
-    centre (the tumble's own centre, once it fills in) of a bounded history."""
+    """The coverage of a capture as its blocks arrive, over a bounded history: directions about
+    the centre of a sphere fit, redone as the history grows by REFIT_GROWTH. Mid-range would be
+    cheaper, but one glitch (a bad byte, a magnet going past) moves it for the rest of the
+    capture; the fit barely notices. Until FIT_FROM samples, mid-range is all there is."""
+
+    REFIT_GROWTH = 0.05
+    FIT_FROM = 50
 
     def __init__(self) -> None:
         self._low = np.full(3, np.inf)
         self._high = np.full(3, -np.inf)
+        self._centre: NDArray[np.float64] | None = None
+        self._fitted_on = 0
         self.samples = np.empty((0, 3))  # the bounded history
         self.directions = np.empty((0, 3))
         self.summary: dict[str, float | int] = {}
@@ -136,6 +146,23 @@ class RunningCoverage:
         self.samples = kept(self.samples, samples)
         if np.any(self._high - self._low <= 0):
             return False
-        self.directions = unit_directions(self.samples - (self._low + self._high) / 2)
+        count = len(self.samples)
+        if (
+            self._centre is None
+            or abs(count - self._fitted_on) >= self.REFIT_GROWTH * self._fitted_on
+        ):
+            self._centre = self._fitted_centre()
+            self._fitted_on = count
+        self.directions = unit_directions(self.samples - self._centre)
         self.summary = coverage_summary(self.directions)
         return True
+
+    def _fitted_centre(self) -> NDArray[np.float64]:
+        middle = (self._low + self._high) / 2
+        if len(self.samples) < self.FIT_FROM:
+            return middle
+        try:
+            fit = sphere_fit(self.samples)
+        except DegenerateDataError:
+            return middle
+        return np.asarray(-np.linalg.solve(fit.A, fit.b))

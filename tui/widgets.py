@@ -21,7 +21,7 @@ FIT_EVERY_S = 1.0  # the live fit error is redone once a second, not on every bl
 
 class CoverageMap(Widget):
     """Where a sensor's field has pointed: a latitude-longitude grid of the directions seen
-    (about the running mid-range centre, as a tumble fills in), with the 80-section share,
+    (about the centre of a running sphere fit, as a tumble fills in), with the 80-section share,
     MotionCal's gap error and, for the magnetometer, a live fit error, so a user sees which way
     to turn next and how well the samples so far lie on one ellipsoid."""
 

@@ -1,0 +1,34 @@
+"""Coverage of the sphere: MotionCal's gap error, ArduPilot's 80 sections, and the running
+coverage a live capture shows."""
+
+import numpy as np
+
+from tumblecal.algorithms.coverage import RunningCoverage, coverage_summary, unit_directions
+from tumblecal.algorithms.simulate import simulate_tumble
+
+
+def test_hand_made_directions() -> None:
+    axes = np.vstack([np.eye(3), -np.eye(3)])  # six directions: six sections of 80
+    summary = coverage_summary(axes)
+    assert summary["sections_visited"] == 6
+    assert summary["sections_share"] == 6 / 80
+    everywhere = unit_directions(np.random.default_rng(0).normal(size=(20_000, 3)))
+    assert coverage_summary(everywhere)["sections_share"] == 1.0
+    assert coverage_summary(everywhere)["gap_error_pct"] == 0.0
+    # MotionCal's 100 regions: one region's worth of directions leaves 99 empty
+    north = unit_directions(np.array([[0.01, 0.0, 1.0]] * 10))
+    assert coverage_summary(north)["gap_error_pct"] == 99.0
+
+
+def test_running_coverage_fills_in_and_shrugs_off_a_glitch() -> None:
+    mag = simulate_tumble(3000, seed=1, noise_fraction=0.01).mag.astype(float)
+    mag[100] *= 10  # one garbled reading, far outside the sphere
+    running = RunningCoverage()
+    shares = []
+    for block in np.array_split(mag, 150):  # as a capture's blocks arrive
+        assert running.add(block)
+        shares.append(running.summary["sections_share"])
+    assert shares[0] < 0.5  # twenty samples point a few ways only
+    assert shares[-1] == 1.0  # a full tumble, centred by its fit and not by its extremes
+    assert running.summary["gap_error_pct"] < 2
+    assert not running.add(np.empty((0, 3)))
