@@ -21,11 +21,13 @@ from tumblecal.algorithms.coverage import coverage_summary, sections_visited, un
 from tumblecal.algorithms.ellipsoid import (
     GEOMETRIC_SUBSET,
     MODEL_PARAMETERS,
+    REJECT_SIGMA,
     UnitSphereMap,
     geometric_fit,
     li_griffiths,
     normalisation,
     parameter_std_errors,
+    robust_sigma,
     sphere_fit,
     symmetric_form,
 )
@@ -502,12 +504,17 @@ LIVE_FIT_SAMPLES = 5000  # a direct fit of this many takes a few ms: cheap enoug
 
 def live_fit_error_pct(raw: NDArray[np.float64]) -> float | None:
     """The norm RMS % that a direct ellipsoid fit leaves on a tumble so far (n, 3): the fit
-    error MotionCal shows while a user turns the sensor. None while the samples cannot fix an
-    ellipsoid (too few, or too little of the sphere)."""
+    error MotionCal shows while a user turns the sensor, over the samples that lie on it. None
+    while the samples cannot fix an ellipsoid (too few, or too little of the sphere)."""
     sample = raw[:: max(1, len(raw) // LIVE_FIT_SAMPLES)]
     if len(sample) < 50:
         return None
     try:
+        fit = li_griffiths(sample)
+        # a glitch would set the figure for the rest of the capture: refit without what lies
+        # beyond REJECT_SIGMA, as the default fit drops it too
+        residuals = np.linalg.norm(sample @ fit.A.T + fit.b, axis=1) - 1
+        sample = sample[np.abs(residuals) <= REJECT_SIGMA * max(robust_sigma(residuals), 1e-9)]
         fit = li_griffiths(sample)
     except DegenerateDataError:
         return None

@@ -5,6 +5,7 @@ import numpy as np
 
 from tumblecal.algorithms.coverage import RunningCoverage, coverage_summary, unit_directions
 from tumblecal.algorithms.simulate import simulate_tumble
+from tumblecal.algorithms.tumble import live_fit_error_pct
 
 
 def test_hand_made_directions() -> None:
@@ -32,3 +33,11 @@ def test_running_coverage_fills_in_and_shrugs_off_a_glitch() -> None:
     assert shares[-1] == 1.0  # a full tumble, centred by its fit and not by its extremes
     assert running.summary["gap_error_pct"] < 2
     assert not running.add(np.empty((0, 3)))
+
+
+def test_the_live_fit_error_is_the_noise_and_not_a_glitch() -> None:
+    mag = simulate_tumble(3000, seed=1, noise_fraction=0.01).mag.astype(float)
+    assert 0.8 < live_fit_error_pct(mag) < 1.2  # 1% per axis: 1% along the radius
+    mag[100] *= 10
+    assert 0.8 < live_fit_error_pct(mag) < 1.2
+    assert live_fit_error_pct(mag[:20]) is None  # too few to fix an ellipsoid
