@@ -20,7 +20,7 @@ import secrets
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
 from importlib import metadata
 from pathlib import Path
 from types import TracebackType
@@ -47,6 +47,7 @@ STEPS = (
 )
 SIDE_CODES = ("+x", "-x", "+y", "-y", "+z", "-z")  # the six-position `side` column: 1..6, 0 moving
 FSYNC_INTERVAL_S = 1.0
+SAME_SECOND_TRIES = 60
 _LABEL = r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}"
 _SESSION_ID = re.compile(r"\d{8}T\d{6}Z(-" + _LABEL + r")?")
 _REVISION = re.compile(r"\d{4}")
@@ -255,12 +256,18 @@ class Session:
     ) -> Self:
         """Make a new, empty session directory under `sessions_dir`."""
         moment = now or utc_now()
-        session_id = new_session_id(label, moment)
-        path = Path(sessions_dir) / session_id
-        try:
-            (path / "raw").mkdir(parents=True, exist_ok=False)
-        except FileExistsError:
-            raise SessionError(f"{path} already exists: choose another label") from None
+        # ids tell the second: a second session within it (a script, `n` in the app) takes the
+        # next free second's stamp, so ids stay unique and in the order they were made
+        for later in range(SAME_SECOND_TRIES):
+            session_id = new_session_id(label, moment + timedelta(seconds=later))
+            path = Path(sessions_dir) / session_id
+            try:
+                (path / "raw").mkdir(parents=True, exist_ok=False)
+                break
+            except FileExistsError:
+                continue
+        else:
+            raise SessionError(f"{path} already exists: choose another label")
         manifest = {
             "format": SESSION_FORMAT,
             "format_version": FORMAT_VERSION,

@@ -203,6 +203,13 @@ class PtyBNO055:
         with self._lock:
             self.chip.busy_until = self.clock() + seconds
 
+    def power_glitch(self) -> None:
+        """A brown-out: the chip resets, is silent while it boots, and comes back in CONFIG."""
+        with self._lock:
+            now = self.clock()
+            self.chip._reset(now)
+            self.chip.asleep_until = now + RESET_S
+
     def unplug(self) -> None:
         """Pull the cable: the host's next read or write fails."""
         self._stop.set()

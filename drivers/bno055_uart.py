@@ -6,7 +6,9 @@ burst read of 0x08..0x35, which carries the nine axes, the temperature and CALIB
 
 The link is fragile [1, 2]: input is flushed before each command, an answer is awaited for at most
 100 ms, a failure (any `EE` but 01, or silence) is retried after 40 ms, five attempts in all, and
-line noise before an answer is skipped.
+line noise before an answer is skipped. A chip that resets mid-capture (a brown-out: silence while
+it boots, then CONFIG mode with zeroed data and default units) is set up again and counted in
+`resets`; no row comes from it meanwhile.
 
 References
 ----------
@@ -31,6 +33,7 @@ ANSWER_TIMEOUT_S = 0.1
 RETRY_PAUSE_S = 0.04
 ATTEMPTS = 5
 MODE_SWITCH_S = 0.03  # datasheet 7 ms from CONFIG and 19 ms to it; drivers wait 20-30 ms
+BOOT_S = 0.65  # datasheet: from a reset to CONFIG mode
 SAMPLE_START, SAMPLE_LENGTH = p.ACC_DATA, p.CALIB_STAT - p.ACC_DATA + 1  # 0x08..0x35
 COLUMNS = ("t_s", *NINE_AXES, "temp", "calib_stat")
 
@@ -54,6 +57,7 @@ class BNO055Uart:
             )
         self.port = port
         self.rate_hz = rate_hz
+        self.resets = 0  # times the chip reset during the capture and was set up again
         self._clock = clock
         self._sleep = sleep
         self._serial = open_port(port, BAUD, ANSWER_TIMEOUT_S)
@@ -75,13 +79,28 @@ class BNO055Uart:
                 "BNO055's 0xA0: check that this is the right port"
             )
         revision = self.read_registers(p.SW_REV, 2, "read the firmware revision")
+        self._configure()
+        return ids, revision[0] | revision[1] << 8
+
+    def _configure(self) -> None:
+        """Normal power, mg and dps, AMG mode: what every sample assumes."""
         self.write_register(p.OPR_MODE, p.Mode.CONFIG, "enter CONFIG mode")
         self._sleep(MODE_SWITCH_S)
         self.write_register(p.PWR_MODE, 0x00, "select normal power")
         self.write_register(p.UNIT_SEL, p.UNIT_SEL_MG_DPS, "select mg and dps")
         self.write_register(p.OPR_MODE, p.Mode.AMG, "enter AMG mode")
         self._sleep(MODE_SWITCH_S)
-        return ids, revision[0] | revision[1] << 8
+
+    def _was_reset(self) -> bool:
+        """After nine exact zeros, which no sensor reads: did the chip reset (a power glitch)?
+        It comes back in CONFIG mode with zeroed data and its default units, so it is set up
+        again; every row after is in the units the session states."""
+        mode = self.read_registers(p.OPR_MODE, 1, "read the operating mode")[0] & 0x0F
+        if mode == p.Mode.AMG:
+            return False
+        self._configure()
+        self.resets += 1
+        return True
 
     def device(self) -> dict[str, Any]:
         return {
@@ -110,8 +129,23 @@ class BNO055Uart:
             if wait > 0:
                 self._sleep(wait)
             t_s = self._clock() - self._t0
-            data = self.read_registers(SAMPLE_START, SAMPLE_LENGTH, "read a sample")
+            try:
+                data = self.read_registers(SAMPLE_START, SAMPLE_LENGTH, "read a sample")
+            except LinkError as silent:
+                # silent for all the retries: perhaps booting after a reset (650 ms)
+                self._sleep(BOOT_S)
+                try:
+                    reset = self._was_reset()
+                except LinkError:
+                    raise silent from None
+                if not reset:
+                    raise
+                self._next = self._clock()
+                continue
             axes = p.unpack_data(data[: p.DATA_LENGTH])
+            if not any(axes) and self._was_reset():
+                self._next = self._clock()  # no row from a chip that was not measuring
+                continue
             temp = int.from_bytes(
                 data[p.TEMP - SAMPLE_START : p.CALIB_STAT - SAMPLE_START], signed=True
             )

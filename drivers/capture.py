@@ -28,6 +28,7 @@ class Capture:
     step: str
     samples: int
     error: SourceError | None = None
+    notes: tuple[str, ...] = ()  # what the source rode out: malformed lines, chip resets
 
     @property
     def complete(self) -> bool:
@@ -77,9 +78,27 @@ def capture(
                 break
         complete = True
     except SourceError as error:
-        return Capture(session, step, writer.samples, error)
+        return Capture(session, step, writer.samples, error, source_notes(source))
     finally:
         writer.close(complete=complete and writer.samples > 0)
         if not writer.samples:
             session.discard_empty_step(step)  # no row is no recording: the step stays free
-    return Capture(session, step, writer.samples)
+    return Capture(session, step, writer.samples, notes=source_notes(source))
+
+
+def source_notes(source: Source) -> tuple[str, ...]:
+    """What a source rode out, from the counters the drivers that meet it keep."""
+    notes = []
+    skipped, last = getattr(source, "skipped", 0), getattr(source, "last_skip", "")
+    if skipped:
+        notes.append(
+            f"skipped {skipped} malformed line(s) or report(s)"
+            + (f", the last {last!r}" if last else "")
+        )
+    resets = getattr(source, "resets", 0)
+    if resets:
+        notes.append(
+            f"the chip reset {resets} time(s) during the capture and was set up again (no row "
+            "came from it meanwhile); check its power supply"
+        )
+    return tuple(notes)

@@ -114,7 +114,9 @@ class UsbHid:
         deadline = self._clock() + timeout_s
         rows: list[list[float]] = []
         while True:
-            left_ms = max(0, int((deadline - self._clock()) * 1000))
+            # never 0: cython-hidapi's read(n, 0) waits for a report forever, and a device gone
+            # quiet would hold the capture past any stop
+            left_ms = max(1, int((deadline - self._clock()) * 1000))
             try:
                 report = self._device.read(REPORT_BYTES, left_ms)
             except OSError as error:

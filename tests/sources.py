@@ -1,5 +1,7 @@
 """Simulated sources with a real sensor's troubles, shared by the driver and app tests."""
 
+import time
+
 import numpy as np
 
 from tumblecal.drivers.simulator import SimulatedBNO055
@@ -36,4 +38,5 @@ class Silent(SimulatedBNO055):
     """A port that is open but sends nothing the driver can read (the wrong baud, say)."""
 
     def read(self, timeout_s: float) -> np.ndarray:
+        time.sleep(timeout_s)  # as a port does: the whole timeout, then nothing
         return np.empty((0, len(self.columns)))

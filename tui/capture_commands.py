@@ -161,16 +161,14 @@ def run_capture(args: argparse.Namespace) -> int:
         progress.done()
     finally:
         source.close()
-    skipped, last_skip = getattr(source, "skipped", 0), getattr(source, "last_skip", "")
-    last = f", the last {last_skip!r}" if last_skip else ""
     if result.samples == 0 and result.error is None:
         raise SessionError(
             f"no samples arrived in {args.seconds:g} s"
-            + (f" (all {skipped} line(s) or report(s) were malformed{last})" if skipped else "")
+            + (f" ({'; '.join(result.notes)})" if result.notes else "")
             + f"; check the port, the driver and its flags, then capture {args.step} again"
         )
-    if skipped:
-        print(f"warning: skipped {skipped} malformed line(s) or report(s){last}", file=sys.stderr)
+    for note in result.notes:
+        print(f"warning: {note}", file=sys.stderr)
     where = f"{session.id} step {args.step}"
     if result.error is not None:
         raise SessionError(f"{result.error}; {result.samples} samples kept in {where} (incomplete)")

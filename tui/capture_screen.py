@@ -184,6 +184,8 @@ class CaptureScreen(Screen[None]):
         self.recording = False
         if message.error:
             self.notify(message.error, severity="error", timeout=10)
+        for note in message.result.notes if message.result is not None else ():
+            self.notify(note, severity="warning", timeout=10)
         if message.result is not None and not message.result.samples:
             self.notify(
                 "no samples arrived: check the port and the driver flags; the step is still free",

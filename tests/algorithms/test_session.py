@@ -5,6 +5,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -189,3 +190,12 @@ def test_edited_raw_files_name_the_file_and_line(tmp_path) -> None:
     raw.write_text("".join(lines)[:-3])
     with pytest.raises(RawFileError, match="cut short"):
         session.read_raw("gyro-bias")
+
+
+def test_sessions_made_in_the_same_second_get_the_next_free_stamp(tmp_path) -> None:
+    moment = datetime(2026, 12, 14, 4, 15, 0, tzinfo=UTC)
+    first = Session.create(tmp_path, "bench", now=moment)
+    second = Session.create(tmp_path, "bench", now=moment)  # `n` in the app, or a script
+    assert first.id == "20261214T041500Z-bench"
+    assert second.id == "20261214T041501Z-bench"
+    assert sorted(path.name for path in tmp_path.iterdir()) == [first.id, second.id]

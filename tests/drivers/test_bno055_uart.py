@@ -62,6 +62,20 @@ def test_line_noise_and_a_busy_chip_are_ridden_out(emulator) -> None:
     assert len(second) >= 1  # the samples after the busy spell still come
 
 
+def test_a_chip_that_resets_mid_capture_is_set_up_again(emulator) -> None:
+    source = BNO055Uart(emulator.path)
+    before = source.read(0.1)
+    emulator.power_glitch()  # silent while it boots, then CONFIG mode, zeroed data, m/s^2
+    after = np.vstack([source.read(0.2) for _ in range(8)])
+    source.close()
+    assert source.resets == 1
+    assert emulator.chip.mode == 0x07  # AMG again
+    assert emulator.chip.page0[0x3B] == 0x01  # mg and dps again
+    sample_indices(before)
+    sample_indices(after)  # no zero rows, none in the wrong units: every row a real sample
+    assert len(after) > 10
+
+
 def test_an_unplugged_cable_is_a_port_error(emulator) -> None:
     source = BNO055Uart(emulator.path)
     assert len(source.read(0.05))

@@ -31,6 +31,8 @@ class FakeHid:
             return list(self.reports.pop(0))[:max_length]
         if self.unplugged:
             raise OSError("read error")
+        # cython-hidapi calls hid_read for a timeout of 0: it blocks until a report comes
+        assert timeout_ms > 0, "a blocking read: it would wait for a report forever"
         return []
 
     def close(self) -> None:
@@ -70,3 +72,15 @@ def test_open_failure_and_unplug_are_port_errors() -> None:
     fake.unplugged = True
     with pytest.raises(PortError, match="went away"):
         source.read(0.01)
+
+
+def test_a_device_that_goes_quiet_at_the_deadline_is_not_waited_for() -> None:
+    # the one report arrives a hair before the deadline: the next read must still time out
+    fake = FakeHid([report(1, *range(9))])
+
+    def clock() -> float:  # 0 s until the report has been read, then 0.1 ms short of 50 ms
+        return 0.0 if fake.reports else 0.0499
+
+    source = UsbHid(0x2341, 0x8036, device_factory=lambda: fake, clock=clock)
+    rows = source.read(0.05)
+    assert len(rows) == 1

@@ -248,12 +248,28 @@ def test_a_capture_that_gets_no_rows_says_why_and_leaves_the_step_free(tmp_path)
     garbage = capture_lines(tmp_path, [b"\xff\xfe at the wrong baud \x00\r\n"] * 30)
     assert garbage.returncode == 1
     (line,) = garbage.stderr.splitlines()
-    assert line.startswith("tumblecal: error: no samples arrived in 3 s (all 30 line(s)")
+    assert line.startswith("tumblecal: error: no samples arrived in 3 s (skipped 30 malformed")
     assert "check the port, the driver and its flags" in line
     assert "minmax" not in only_session(tmp_path).steps  # nothing recorded, nothing held
     again = capture_lines(tmp_path, [b"%d,%d,%d,%d\r\n" % (10 * k, k, -k, 2 * k) for k in range(9)])
     assert again.returncode == 0, again.stderr
     assert len(only_session(tmp_path).read_raw("minmax").data) == 9
+
+
+def test_a_chip_that_resets_mid_capture_is_set_up_again_and_said(emulator, tmp_path) -> None:
+    capture = subprocess.Popen(
+        [sys.executable, "-m", "tumblecal.tui.cli", "capture", "tumble", "--into", "glitch",
+         "--port", emulator.path, "--seconds", "3", "--sessions-dir", str(tmp_path)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    wait_for_rows(tmp_path, "tumble", rows=5)
+    emulator.power_glitch()
+    _out, err = capture.communicate(timeout=60)
+    assert capture.returncode == 0, err
+    assert "the chip reset 1 time(s) during the capture and was set up again" in err
+    table = only_session(tmp_path).read_raw("tumble")
+    axes = table.get("ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
+    assert all(any(np.all(row == COUNTS, axis=1)) for row in axes)  # every row a real sample
 
 
 def test_a_sessions_profile_goes_into_the_chips_registers(emulator, tmp_path) -> None:
