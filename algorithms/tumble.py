@@ -102,10 +102,11 @@ def refuse_one_sided(directions: NDArray[np.float64], still: bool) -> dict[str, 
     return coverage
 
 
-def collapse_problem(scale: float, samples: NDArray[np.float64]) -> str | None:
+def collapse_problem(A: NDArray[np.float64], samples: NDArray[np.float64]) -> str | None:
     """The radial residual also falls towards zero as A -> 0 with |b| = 1: a huge sphere through
-    a small patch of samples, which maps every reading to one point. `scale` is A's size."""
-    radii = 1 / (scale * normalisation(samples)[1])
+    a small patch of samples, which maps every reading to one point. A's size is |det A|^(1/3),
+    the geometric mean of its eigenvalues."""
+    radii = 1 / (float(np.abs(np.linalg.det(A))) ** (1 / 3) * normalisation(samples)[1])
     if radii > MAX_RADIUS_PER_SPREAD:
         return (
             f"the fitted field is {radii:.3g} times the samples' spread, so they cover too "
@@ -120,7 +121,7 @@ def plausibility_problem(fit: UnitSphereMap, samples: NDArray[np.float64]) -> st
     if np.any(eigenvalues <= 0):
         return "the fitted ellipsoid is not positive definite"
     scale = float(np.exp(np.mean(np.log(eigenvalues))))
-    collapse = collapse_problem(scale, samples)
+    collapse = collapse_problem(fit.A, samples)
     if collapse is not None:
         return collapse
     normalised = fit.A / scale
@@ -230,8 +231,7 @@ def _fixed_fit(
 ) -> tuple[UnitSphereMap, str]:
     """The one method asked for; refused only where its map shrinks every sample to a point."""
     fit, model = _method_fit(train, start, options)
-    scale = float(np.abs(np.linalg.det(fit.A)) ** (1 / 3))
-    problem = collapse_problem(scale, train)
+    problem = collapse_problem(fit.A, train)
     if problem is not None:
         raise DegenerateDataError(
             f"the {options.method} fit is no calibration: {problem}; record a fuller tumble, or "
