@@ -196,33 +196,6 @@ def test_emulate_serves_a_port_that_capture_reads(tmp_path) -> None:
     assert emulate.returncode == 0
 
 
-def test_capture_of_text_lines_from_a_port(tmp_path) -> None:
-    master, slave = os.openpty()
-    tty.setraw(master)
-    tty.setraw(slave)
-    capture = subprocess.Popen(
-        [sys.executable, "-m", "tumblecal.tui.cli", "capture", "minmax", "--into", "sketch",
-         "--driver", "lines", "--port", os.ttyname(slave), "--columns", "t_ms,mx,my,mz",
-         "--seconds", "3", "--sessions-dir", str(tmp_path)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    try:
-        wait_for_rows(tmp_path, "minmax", rows=0)  # the port is open and the step begun
-        lines = [b"%d,%d,%d,%d\r\n" % (10 * k, k, -k, 2 * k) for k in range(50)]
-        lines.insert(20, b"1,2,oops\r\n")  # a malformed line: skipped, said, nothing lost
-        os.write(master, b"".join(lines))
-        _out, err = capture.communicate(timeout=30)
-    finally:
-        os.close(master)
-        os.close(slave)
-    assert capture.returncode == 0, err
-    assert "skipped 1 malformed line(s) or report(s), the last '1,2,oops'" in err
-    table = only_session(tmp_path).read_raw("minmax")
-    assert table.columns == ("t_s", "mx", "my", "mz")
-    np.testing.assert_array_equal(table.data[:, 0], np.arange(50) / 100)
-    np.testing.assert_array_equal(table.data[:, 3], 2 * np.arange(50))
-
-
 def capture_lines(tmp_path, lines: list[bytes]) -> subprocess.CompletedProcess[str]:
     """`capture minmax --driver lines` of a port that sends `lines`, into the session "sketch"."""
     master, slave = os.openpty()
@@ -235,13 +208,25 @@ def capture_lines(tmp_path, lines: list[bytes]) -> subprocess.CompletedProcess[s
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:
-        wait_for_rows(tmp_path, "minmax", rows=0)
+        wait_for_rows(tmp_path, "minmax", rows=0)  # the port is open and the step begun
         os.write(master, b"".join(lines))
         out, err = capture.communicate(timeout=30)
     finally:
         os.close(master)
         os.close(slave)
     return subprocess.CompletedProcess(capture.args, capture.returncode, out, err)
+
+
+def test_capture_of_text_lines_from_a_port(tmp_path) -> None:
+    lines = [b"%d,%d,%d,%d\r\n" % (10 * k, k, -k, 2 * k) for k in range(50)]
+    lines.insert(20, b"1,2,oops\r\n")  # a malformed line: skipped, said, nothing lost
+    capture = capture_lines(tmp_path, lines)
+    assert capture.returncode == 0, capture.stderr
+    assert "skipped 1 malformed line(s) or report(s), the last '1,2,oops'" in capture.stderr
+    table = only_session(tmp_path).read_raw("minmax")
+    assert table.columns == ("t_s", "mx", "my", "mz")
+    np.testing.assert_array_equal(table.data[:, 0], np.arange(50) / 100)
+    np.testing.assert_array_equal(table.data[:, 3], 2 * np.arange(50))
 
 
 def test_a_capture_that_gets_no_rows_says_why_and_leaves_the_step_free(tmp_path) -> None:
