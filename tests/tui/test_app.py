@@ -136,6 +136,17 @@ def test_a_pulled_cable_and_a_missing_port_are_said_and_nothing_is_lost(tmp_path
     assert second.steps["minmax"]["status"] == "complete"
 
 
+async def record_a_rest(pilot, step: str) -> StepQuality:
+    """Open a rest step, record 500 samples and stop: its quality line, as it was left."""
+    await open_step(pilot, step)
+    await pilot.press("space")
+    quality = pilot.app.screen.query_one(StepQuality)
+    await until(pilot, lambda: pilot.app.screen.samples > 500)
+    await pilot.press("space")
+    await until(pilot, lambda: "complete" in status(pilot.app))
+    return quality
+
+
 def test_live_quality_for_the_holds_and_the_rest(tmp_path) -> None:
     async def drive() -> None:
         app = TumblecalApp(simulator, tmp_path)
@@ -147,23 +158,13 @@ def test_live_quality_for_the_holds_and_the_rest(tmp_path) -> None:
             await pilot.press("space")
             await until(pilot, lambda: "complete" in status(app))
             await pilot.press("escape")
-            await open_step(pilot, "gyro-bias")
-            await pilot.press("space")
-            quality = app.screen.query_one(StepQuality)
-            await until(pilot, lambda: app.screen.samples > 500)
-            await pilot.press("space")
-            await until(pilot, lambda: "complete" in status(app))
+            quality = await record_a_rest(pilot, "gyro-bias")
             shown = [float(v) for v in re.findall(r"[xyz] ([+-]\d+\.\d+) ±", quality.text)]
             assert len(shown) == 3
             rates = Session.open(app.bench.session.path).read_raw("gyro-bias").get("gx", "gy", "gz")
             np.testing.assert_allclose(shown, rates.mean(axis=0) / 16, atol=6e-4)
             await pilot.press("escape")
-            await open_step(pilot, "gyro-drift")
-            await pilot.press("space")
-            quality = app.screen.query_one(StepQuality)
-            await until(pilot, lambda: app.screen.samples > 500)
-            await pilot.press("space")
-            await until(pilot, lambda: "complete" in status(app))
+            quality = await record_a_rest(pilot, "gyro-drift")
             (line,) = re.findall(r"angle wander, bias removed \(deg\): (.*)", quality.text)
             shown = [float(v) for v in re.findall(r"[xyz] (\d+\.\d+)", line)]
             table = Session.open(app.bench.session.path).read_raw("gyro-drift")
