@@ -92,9 +92,10 @@ class BNO055Uart:
         self._sleep(MODE_SWITCH_S)
 
     def _was_reset(self) -> bool:
-        """After nine exact zeros, which no sensor reads: did the chip reset (a power glitch)?
-        It comes back in CONFIG mode with zeroed data and its default units, so it is set up
-        again; every row after is in the units the session states."""
+        """After silence through every retry, or nine exact zeros, which no sensor reads: did
+        the chip reset (a power glitch)? It comes back in CONFIG mode with zeroed data and its
+        default units, so it is set up again; every row after is in the units the session
+        states."""
         mode = self.read_registers(p.OPR_MODE, 1, "read the operating mode")[0] & 0x0F
         if mode == p.Mode.AMG:
             return False
