@@ -1,5 +1,6 @@
 """Simulated sources with a real sensor's troubles, shared by the driver and app tests."""
 
+import os
 import time
 
 import numpy as np
@@ -40,3 +41,19 @@ class Silent(SimulatedBNO055):
     def read(self, timeout_s: float) -> np.ndarray:
         time.sleep(timeout_s)  # as a port does: the whole timeout, then nothing
         return np.empty((0, len(self.columns)))
+
+
+class SignalledMidRead(SimulatedBNO055):
+    """The simulator, but the process gets `number` (SIGTERM, say) while block `on_read` is
+    being read: the moment a user's Ctrl-C is most likely to land."""
+
+    def __init__(self, *args: object, number: int, on_read: int = 3, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        self.number, self.on_read = number, on_read
+        self.reads = 0
+
+    def read(self, timeout_s: float) -> np.ndarray:
+        self.reads += 1
+        if self.reads == self.on_read:
+            os.kill(os.getpid(), self.number)
+        return super().read(timeout_s)

@@ -22,7 +22,7 @@ from tumblecal.drivers.serial_lines import SerialLines
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import NINE_AXES, Source
 from tumblecal.drivers.usb_hid import UsbHid
-from tumblecal.tui.interrupts import exit_code, interrupted_by
+from tumblecal.tui.interrupts import HeldStop, exit_code, interrupted_by
 from tumblecal.tui.session_commands import (
     existing_session,
     open_session,
@@ -149,7 +149,10 @@ def run_capture(args: argparse.Namespace) -> int:
             )
         progress = Progress(args.step, source.columns)
         try:
-            result = capture(source, session, args.step, args.seconds, progress.update)
+            with HeldStop() as held:
+                result = capture(
+                    source, session, args.step, args.seconds, progress.update, held.check
+                )
         except KeyboardInterrupt as interrupt:
             progress.done()
             print(

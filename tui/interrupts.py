@@ -2,6 +2,8 @@
 capture closes its step as incomplete with every row, and the exit status is the shell's."""
 
 import signal
+from types import TracebackType
+from typing import Self
 
 STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
 
@@ -21,6 +23,42 @@ def _raise_stopped(number: int, _frame: object) -> None:
 def raise_on_stop_signals() -> None:
     for number in STOP_SIGNALS:
         signal.signal(number, _raise_stopped)
+
+
+class HeldStop:
+    """Holds Ctrl-C, SIGTERM and SIGHUP while a capture records, for `check` to raise between
+    blocks: a signal raised mid-block would leave rows on disk that no count has seen. A second
+    signal raises at once, for a source that hangs.
+    """
+
+    def __init__(self) -> None:
+        self.pending: KeyboardInterrupt | None = None
+        self._previous: dict[int, object] = {}
+
+    def __enter__(self) -> Self:
+        for number in (signal.SIGINT, *STOP_SIGNALS):
+            self._previous[number] = signal.signal(number, self._hold)
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        error: BaseException | None,
+        trace: TracebackType | None,
+    ) -> None:
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)  # type: ignore[arg-type]
+
+    def _hold(self, number: int, _frame: object) -> None:
+        if self.pending is not None:
+            raise self.pending
+        self.pending = KeyboardInterrupt() if number == signal.SIGINT else Stopped(number)
+
+    def check(self) -> bool:
+        """A capture's `stop`: raises the held signal, if any, at this safe point."""
+        if self.pending is not None:
+            raise self.pending
+        return False
 
 
 def interrupted_by(interrupt: KeyboardInterrupt) -> str:

@@ -14,8 +14,11 @@ import pytest
 
 from tests.conftest import run_cli
 from tests.real_data import ROOT
+from tests.sources import SignalledMidRead
 from tumblecal.algorithms.session import Session
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
+from tumblecal.drivers.capture import capture
+from tumblecal.tui.interrupts import HeldStop, Stopped, exit_code
 
 COUNTS = np.arange(40 * 9).reshape(40, 9) - 100
 
@@ -145,6 +148,28 @@ def test_ctrl_c_or_a_stop_signal_keeps_the_rows_and_says_so(
     assert session.steps["gyro-bias"]["status"] == "incomplete"
     assert f"{said}; {kept} samples kept" in err
     assert kept > 0
+
+
+@pytest.mark.parametrize("number", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
+def test_a_signal_mid_block_keeps_that_block_and_counts_it(tmp_path, number: int) -> None:
+    source = SignalledMidRead(seed=3, step="gyro-bias", speed=20.0, number=number, on_read=3)
+    session = Session.create(tmp_path, "held", source.device())
+    shown: list[np.ndarray] = []
+    with pytest.raises(KeyboardInterrupt) as stopped, HeldStop() as held:
+        capture(source, session, "gyro-bias", 30.0, shown.append, held.check)
+    assert exit_code(stopped.value) == 128 + number
+    assert len(shown) == source.reads == 3  # the block read when the signal came is kept
+    table = Session.open(session.path).read_raw("gyro-bias")
+    np.testing.assert_array_equal(table.data, np.vstack(shown))
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handed back
+
+
+def test_a_second_signal_does_not_wait_for_the_block() -> None:
+    with HeldStop() as held:
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert isinstance(held.pending, Stopped)  # held, not raised
+        with pytest.raises(Stopped):
+            os.kill(os.getpid(), signal.SIGTERM)  # as in a hung source's read: raised at once
 
 
 def test_capture_refusals_are_one_line(tmp_path) -> None:
