@@ -203,6 +203,24 @@ def _cauchy_cost(residuals: NDArray[np.float64], c: float) -> float:
     return float(0.5 * c * c * np.sum(np.log1p((residuals / c) ** 2)))
 
 
+def _log_size(A: NDArray[np.float64]) -> float:
+    """log |det A|^(1/3), the map's size; -inf where A is singular."""
+    sign, log_det = np.linalg.slogdet(A)
+    return log_det / 3 if sign > 0 else -np.inf
+
+
+def _log_size_gradient(A: NDArray[np.float64], model: str) -> NDArray[np.float64]:
+    """d log |det A|^(1/3) / d(parameters): (1/3) tr(A^-1 dA) for each packed parameter."""
+    inverse = np.linalg.inv(A)
+    if model == "ellipsoid":  # an off-diagonal parameter sets two entries of A
+        head = (2 - np.eye(3))[np.triu_indices(3)] * inverse[np.triu_indices(3)] / 3
+    elif model == "diag":
+        head = np.diag(inverse) / 3
+    else:
+        head = np.array([np.trace(inverse) / 3])
+    return np.concatenate([head, np.zeros(3)])
+
+
 def _levenberg_marquardt(
     x: NDArray[np.float64],
     p: NDArray[np.float64],
@@ -211,26 +229,41 @@ def _levenberg_marquardt(
     max_iterations: int,
     tolerance: float,
 ) -> tuple[NDArray[np.float64], int, bool]:
-    """IRLS Levenberg-Marquardt on the radial residual; Cauchy loss of scale c, or plain if None."""
+    """IRLS Levenberg-Marquardt on the radial residual; Cauchy loss of scale c, or plain if None.
+
+    The loss is divided by |det A|^(2/3), as if the residual were in raw units: the plain
+    radial residual also falls to zero as A -> 0 with |b| = 1 (a huge sphere through a patch of
+    samples), and noisy samples slide there. The division leaves the best shape and centre as
+    they were and sets the size from the mean raw radius instead of the RMS: on noisy samples
+    that halves the size's bias (the noise makes every |raw - centre| longer on average).
+    """
     damping = 1e-3
-    A, b = unpack(p, model)
-    r, u = radial_residuals(x, A, b)
-    cost = _cauchy_cost(r, c) if c else 0.5 * float(r @ r)
+
+    def evaluate(
+        trial: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], float, float]:
+        A, b = unpack(trial, model)
+        size = _log_size(A)
+        r, u = radial_residuals(x, A, b)
+        cost = _cauchy_cost(r, c) if c else 0.5 * float(r @ r)
+        return r, u, cost * np.exp(-2 * size), size  # inf for a singular or flipped A
+
+    r, u, cost, size = evaluate(p)
     J: NDArray[np.float64] | None = None
     for iteration in range(1, max_iterations + 1):
         J = _jacobian(x, u, model, out=J)
+        J -= np.outer(_log_size_gradient(unpack(p, model)[0], model), r)  # of r / size
         Jw = J * _cauchy_weights(r, c) if c else J
         H = Jw @ J.T
         gradient = Jw @ r
+        scale = np.exp(-2 * size)  # H and gradient of the sized loss, times size^2
         while True:
             step = -np.linalg.solve(H + damping * np.diag(np.diag(H)), gradient)
-            predicted = -float(gradient @ step) - 0.5 * float(step @ H @ step)
+            predicted = scale * (-float(gradient @ step) - 0.5 * float(step @ H @ step))
             if predicted <= tolerance * max(cost, 1e-300):
                 return p, iteration, True  # the model promises no gain: at the minimum
             trial = p + step
-            A, b = unpack(trial, model)
-            r_trial, u_trial = radial_residuals(x, A, b)
-            trial_cost = _cauchy_cost(r_trial, c) if c else 0.5 * float(r_trial @ r_trial)
+            r_trial, u_trial, trial_cost, trial_size = evaluate(trial)
             if trial_cost <= cost:
                 break
             damping *= 10
@@ -239,7 +272,7 @@ def _levenberg_marquardt(
         converged = abs(cost - trial_cost) <= tolerance * max(cost, 1e-300) or np.max(
             np.abs(step)
         ) < tolerance * max(1.0, float(np.max(np.abs(p))))
-        p, r, u, cost = trial, r_trial, u_trial, trial_cost
+        p, r, u, cost, size = trial, r_trial, u_trial, trial_cost, trial_size
         damping = max(damping / 10, 1e-9)
         if converged:
             return p, iteration, True
@@ -255,7 +288,8 @@ def geometric_fit(
     tolerance: float = 1e-10,
     seed: int = 0,
 ) -> UnitSphereMap:
-    """Refine `start` by minimising the radial residual `|A raw + b| - 1` [2].
+    """Refine `start` by minimising the radial residual `|A raw + b| - 1` [2], its loss sized by
+    |det A|^(2/3) (see `_levenberg_marquardt`).
 
     With `robust`, a Cauchy loss [3] of scale 1.5 x the residuals' MAD sigma keeps magnetic
     disturbances and glitches from pulling the fit; then samples beyond 4 sigma are dropped and

@@ -47,6 +47,7 @@ DIAG_SECTIONS_SHARE = 0.3
 MIN_HOLD_SPREAD = 0.03
 HOLDS_FOR = {"ellipsoid": 18, "diag": 12, "sphere": 4}  # distinct still sections: 2x unknowns
 FLATNESS_LIMIT = 0.15  # smallest / largest principal spread of a tumble
+MAX_CENTRE_ERROR = 0.1  # of the field; a tumble fixes its centre to under 1%
 MAX_RADIUS_PER_SPREAD = 5.0  # samples on a hemisphere spread 0.87 radii, on a 30-degree cap 0.25
 POOR_NORM_RMS_PCT = 4.5  # MotionCal's acceptance limit on magnitude variance
 POOR_GAP_ERROR_PCT = 15.0  # MotionCal's acceptance limit on gaps
@@ -139,6 +140,23 @@ def plausibility_problem(fit: UnitSphereMap, samples: NDArray[np.float64]) -> st
     return None
 
 
+def undetermined_problem(
+    fit: UnitSphereMap, samples: NDArray[np.float64], model: str
+) -> str | None:
+    """Why `samples` cannot pin down `fit`'s centre (a cap of a few degrees, say), or None.
+
+    A cap that the noise thickens fits a small sphere as well as the true one: only the
+    parameters' standard errors show that nothing decided between them.
+    """
+    errors = parameter_std_errors(samples, fit.A, fit.b, model)
+    if errors is None:
+        return "the samples leave the fit undetermined"
+    worst = max(errors["b"])
+    if worst > MAX_CENTRE_ERROR:
+        return f"the samples fix its centre only to +-{100 * worst:.0f}% of the field"
+    return None
+
+
 def _first_model(coverage: dict[str, Any], still: bool, notes: list[str]) -> str:
     """The richest model the coverage supports: by the share of sections visited, or for still
     holds (one direction each) by how many distinct sections they reach."""
@@ -215,7 +233,7 @@ def _default_fit(
             except DegenerateDataError:
                 initial = start
         fit = geometric_fit(train, initial, model=model, robust=robust, seed=seed)
-        problem = plausibility_problem(fit, train)
+        problem = plausibility_problem(fit, train) or undetermined_problem(fit, sample, model)
         if problem is None:
             return fit, model
         if model != "sphere":

@@ -83,6 +83,41 @@ def test_robust_fit_ignores_disturbed_samples() -> None:
     assert robust.outliers >= 0.05 * len(raw)
 
 
+def noisy_hemisphere(noise: float, n: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+    """Samples on the upper half of a sphere of radius 500 about a known centre, with radial
+    noise of `noise` x the radius (a badly disturbed magnetometer)."""
+    rng = np.random.default_rng(0)
+    up = sphere_points(2 * n, 0)
+    up = up[up[:, 2] > 0][:n]
+    centre = np.array([200.0, -100.0, 50.0])
+    return up * (500 * (1 + noise * rng.normal(size=len(up))))[:, None] + centre, centre
+
+
+@pytest.mark.parametrize("model", ["sphere", "diag", "ellipsoid"])
+@pytest.mark.parametrize("robust", [True, False])
+def test_noisy_samples_do_not_slide_to_a_huge_sphere(model: str, robust: bool) -> None:
+    # |A raw + b| - 1 also vanishes as A -> 0 with |b| = 1; these samples used to slide there
+    raw, centre = noisy_hemisphere(0.2)
+    fit = geometric_fit(raw, sphere_fit(raw), model=model, robust=robust)
+    radius = 1 / np.cbrt(np.linalg.det(fit.A))
+    assert fit.converged
+    assert 0.8 * 500 < radius < 1.2 * 500
+    if model == "sphere":  # the model the samples were drawn from
+        assert np.linalg.norm(-np.linalg.solve(fit.A, fit.b) - centre) < 0.05 * 500
+        assert abs(radius / 500 - 1) < 0.02
+
+
+@pytest.mark.parametrize("sigma", [0.05, 0.1])
+def test_the_size_comes_from_the_mean_raw_radius(sigma: float) -> None:
+    # noise of sigma per axis makes |raw - centre| longer by sigma^2 on average; the RMS-based
+    # size of the plain radial residual would be 2 sigma^2 too long
+    rng = np.random.default_rng(2)
+    raw = 500 * sphere_points(100_000, 1) + 500 * sigma * rng.normal(size=(100_000, 3))
+    fit = geometric_fit(raw, sphere_fit(raw), model="sphere", robust=False)
+    excess = 1 / np.cbrt(np.linalg.det(fit.A)) / 500 - 1
+    assert abs(excess - sigma**2) < 0.3 * sigma**2
+
+
 def test_symmetric_form_keeps_every_norm() -> None:
     raw, _, _ = distorted()
     A = np.random.default_rng(1).normal(size=(3, 3)) / 1000

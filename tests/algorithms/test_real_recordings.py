@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from tests.real_data import MAGNETO, TUMBLES
-from tumblecal.algorithms.errors import DegenerateDataError
 from tumblecal.algorithms.foreign import parse_magneto_output
 from tumblecal.algorithms.tables import read_table
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
@@ -77,10 +76,12 @@ def test_a_validation_part_without_still_samples_is_said(real_data) -> None:
     assert any(w.startswith(message) for w in result.warnings), result.warnings
 
 
-def test_a_fixed_method_that_shrinks_the_samples_to_a_point_is_refused(real_data) -> None:
-    # in this split the diagonal geometric fit slides to A -> 0, where its residual vanishes too
-    raw = read_table(real_data / "ece167-bno055" / "MagUncal.csv").data[:, :3]
-    with pytest.raises(DegenerateDataError, match=r"diag fit is no calibration.*samples' spread"):
-        fit_tumble(raw, "mag", 1.0, "normalised", TumbleOptions(method="diag", seed=12))
-    default = fit_tumble(raw, "mag", 1.0, "normalised", TumbleOptions(seed=12))
-    assert any("diag fit was rejected" in note for note in default.metrics["fit"]["fallbacks"])
+def test_a_recording_that_fits_no_ellipsoid_well_is_calibrated_and_called_poor(real_data) -> None:
+    # the course's MagCal: the magnetometer after the student's correction, norms 130 to 625
+    # counts; every geometric fit once slid to A -> 0 on it and the default refused it
+    raw = read_table(real_data / "ece167-bno055" / "MagCal.csv").data[:, :3]
+    result = fit_tumble(raw, "mag", 1.0, "normalised")
+    corrected = result.apply(raw)
+    assert np.linalg.norm(corrected - corrected.mean(axis=0), axis=1).mean() > 0.5
+    assert result.metrics["validation"]["norm_rms_pct"] > 4.5
+    assert any(w.startswith("validation norm RMS") for w in result.warnings)
