@@ -249,6 +249,8 @@ def _levenberg_marquardt(
         return r, u, cost * np.exp(-2 * size), size  # inf for a singular or flipped A
 
     r, u, cost, size = evaluate(p)
+    if not np.isfinite(size):  # a singular or flipped start: nothing to refine
+        return p, 0, False
     J: NDArray[np.float64] | None = None
     for iteration in range(1, max_iterations + 1):
         J = _jacobian(x, u, model, out=J)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from tumblecal.algorithms.ellipsoid import (
+    UnitSphereMap,
     geometric_fit,
     li_griffiths,
     parameter_std_errors,
@@ -145,3 +146,10 @@ def test_planar_samples_are_refused_by_the_direct_fit() -> None:
     circle[:, 2] = 0
     with pytest.raises(DegenerateDataError):
         li_griffiths(circle * 1000)
+
+
+def test_a_singular_start_is_not_refined_and_says_so() -> None:
+    raw, _, _ = distorted()
+    flat = UnitSphereMap(A=np.diag([1e-3, 1e-3, 0.0]), b=np.zeros(3))
+    fit = geometric_fit(raw, flat, model="ellipsoid", robust=False)
+    assert not fit.converged
