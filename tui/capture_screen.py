@@ -23,6 +23,7 @@ from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.replay import Replay, replay_session
 from tumblecal.algorithms.session import Session
 from tumblecal.algorithms.simulate import BNO055_COUNTS
+from tumblecal.algorithms.steps import SENSOR_COLUMNS
 from tumblecal.drivers.capture import Capture, capture
 from tumblecal.drivers.source import SourceError
 from tumblecal.tui.report import step_results
@@ -164,8 +165,8 @@ class CaptureScreen(Screen[None]):
         if "xy" in self.guide.sensors and all(name in columns for name in ("x", "y")):
             self.query_one(ScatterPlot).add(rows[:, [columns.index("x"), columns.index("y")]])
         for sensor in self.guide.sensors:
-            names = [f"{sensor[0]}{axis}" for axis in "xyz"]
-            if not all(name in columns for name in names):
+            names = SENSOR_COLUMNS.get(sensor, ())  # none for the 2D points
+            if not names or not all(name in columns for name in names):
                 continue
             values = rows[:, [columns.index(name) for name in names]]
             if sensor != "gyro":

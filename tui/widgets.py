@@ -12,6 +12,7 @@ from tumblecal.algorithms.coverage import RunningCoverage, kept
 from tumblecal.algorithms.gyro import integrated_angle_deg, rest_warnings
 from tumblecal.algorithms.session import SIDE_CODES as SIDES
 from tumblecal.algorithms.six_position import detect_sides, side_names
+from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
 from tumblecal.algorithms.tumble import live_fit_error_pct
 
 MAP_ROWS, MAP_COLUMNS = 5, 24  # latitude bands x longitude sectors
@@ -102,8 +103,8 @@ class Readout(Widget):
         text = Text(f"{self.samples} samples" + (f", {self.elapsed_s:.1f} s" if timed else ""))
         if self.row is None:
             return text
-        for sensor, unit in (("accel", "g"), ("mag", "uT"), ("gyro", "dps")):
-            names = [f"{sensor[0]}{axis}" for axis in "xyz"]
+        for sensor, unit in UNITS.items():
+            names = SENSOR_COLUMNS[sensor]
             if not all(name in self.columns for name in names):
                 continue
             values = np.array([self.row[self.columns.index(n)] for n in names])
