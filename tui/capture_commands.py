@@ -213,10 +213,11 @@ class Progress:
         self.samples = 0
         self.live = sys.stderr.isatty()
         self._shown = 0.0
+        # kept only where it is shown: a sphere fit now and then is no work for a script
         self.coverage = {
             sensor: ([columns.index(name) for name in SENSOR_COLUMNS[sensor]], RunningCoverage())
             for sensor in COVERAGE_SENSORS.get(step, ())
-            if set(SENSOR_COLUMNS[sensor]) <= set(columns)
+            if self.live and set(SENSOR_COLUMNS[sensor]) <= set(columns)
         }
 
     def update(self, rows: np.ndarray) -> None:
