@@ -46,6 +46,15 @@ def only_session(folder):
     return Session.open(path)
 
 
+def start_capture(tmp_path, step: str, label: str, *flags: str) -> subprocess.Popen[str]:
+    """`tumblecal capture STEP --into LABEL FLAGS` into `tmp_path`, in a process of its own."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "tumblecal.tui.cli", "capture", step, "--into", label, *flags,
+         "--sessions-dir", str(tmp_path)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+
+
 def capture_on_a_terminal(tmp_path, step: str, seconds: str) -> str:
     """What `tumblecal capture` shows on a terminal's stderr (a pty) while it records."""
     master, slave = os.openpty()
@@ -103,11 +112,7 @@ def test_capture_from_the_chip_into_a_session(emulator, tmp_path) -> None:
 
 
 def test_an_unplugged_cable_mid_capture_keeps_the_rows(emulator, tmp_path) -> None:
-    capture = subprocess.Popen(
-        [sys.executable, "-m", "tumblecal.tui.cli", "capture", "tumble", "--into", "cable",
-         "--port", emulator.path, "--seconds", "20", "--sessions-dir", str(tmp_path)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+    capture = start_capture(tmp_path, "tumble", "cable", "--port", emulator.path, "--seconds", "20")
     wait_for_rows(tmp_path, "tumble")
     emulator.unplug()
     _out, err = capture.communicate(timeout=30)
@@ -134,11 +139,9 @@ def test_an_unplugged_cable_mid_capture_keeps_the_rows(emulator, tmp_path) -> No
 def test_ctrl_c_or_a_stop_signal_keeps_the_rows_and_says_so(
     tmp_path, number: int, said: str
 ) -> None:
-    capture = subprocess.Popen(
-        [sys.executable, "-m", "tumblecal.tui.cli", "capture", "gyro-bias", "--into", "rest",
-         "--driver", "simulator", "--seconds", "30", "--sessions-dir", str(tmp_path)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+    capture = start_capture(
+        tmp_path, "gyro-bias", "rest", "--driver", "simulator", "--seconds", "30"
+    )
     wait_for_rows(tmp_path, "gyro-bias")
     capture.send_signal(number)
     _out, err = capture.communicate(timeout=30)
@@ -226,11 +229,9 @@ def capture_lines(tmp_path, lines: list[bytes]) -> subprocess.CompletedProcess[s
     master, slave = os.openpty()
     tty.setraw(master)
     tty.setraw(slave)
-    capture = subprocess.Popen(
-        [sys.executable, "-m", "tumblecal.tui.cli", "capture", "minmax", "--into", "sketch",
-         "--driver", "lines", "--port", os.ttyname(slave), "--columns", "t_ms,mx,my,mz",
-         "--seconds", "3", "--sessions-dir", str(tmp_path)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    capture = start_capture(
+        tmp_path, "minmax", "sketch", "--driver", "lines", "--port", os.ttyname(slave),
+        "--columns", "t_ms,mx,my,mz", "--seconds", "3",
     )  # fmt: skip
     try:
         wait_for_rows(tmp_path, "minmax", rows=0)  # the port is open and the step begun
@@ -267,11 +268,7 @@ def test_a_capture_that_gets_no_rows_says_why_and_leaves_the_step_free(tmp_path)
 
 
 def test_a_chip_that_resets_mid_capture_is_set_up_again_and_said(emulator, tmp_path) -> None:
-    capture = subprocess.Popen(
-        [sys.executable, "-m", "tumblecal.tui.cli", "capture", "tumble", "--into", "glitch",
-         "--port", emulator.path, "--seconds", "3", "--sessions-dir", str(tmp_path)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+    capture = start_capture(tmp_path, "tumble", "glitch", "--port", emulator.path, "--seconds", "3")
     wait_for_rows(tmp_path, "tumble", rows=5)
     emulator.power_glitch()
     _out, err = capture.communicate(timeout=60)
