@@ -81,8 +81,8 @@ def _section_lookup() -> NDArray[np.intp]:
     return np.argmax(cells @ section_centres().T, axis=1)
 
 
-def sections_visited(directions: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """(80,) mask of the sections [2] holding at least one direction.
+def section_of(directions: NDArray[np.float64]) -> NDArray[np.intp]:
+    """The section [2] (0..79) of each direction (n,).
 
     Directions are binned on a 128 x 256 equal-area grid whose cells know their section: O(n),
     where testing every direction against 80 centres would cost 80 n.
@@ -92,9 +92,13 @@ def sections_visited(directions: NDArray[np.float64]) -> NDArray[np.bool_]:
     sector = np.minimum(
         (longitude / (2 * np.pi) * 2 * LOOKUP_BANDS).astype(np.intp), 2 * LOOKUP_BANDS - 1
     )
-    cells = np.unique(band * 2 * LOOKUP_BANDS + sector)
+    return _section_lookup()[band * 2 * LOOKUP_BANDS + sector]
+
+
+def sections_visited(directions: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """(80,) mask of the sections [2] holding at least one direction."""
     visited = np.zeros(80, dtype=bool)
-    visited[_section_lookup()[cells]] = True
+    visited[section_of(directions)] = True
     return visited
 
 

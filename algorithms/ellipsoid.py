@@ -228,8 +228,12 @@ def _levenberg_marquardt(
     c: float | None,
     max_iterations: int,
     tolerance: float,
+    root_weights: NDArray[np.float64] | None = None,
 ) -> tuple[NDArray[np.float64], int, bool]:
     """IRLS Levenberg-Marquardt on the radial residual; Cauchy loss of scale c, or plain if None.
+
+    `root_weights` (n,) scale each sample's residual (the square roots of its weight); the
+    Cauchy scale c is then in weighted units.
 
     The loss is divided by |det A|^(2/3), as if the residual were in raw units: the plain
     radial residual also falls to zero as A -> 0 with |b| = 1 (a huge sphere through a patch of
@@ -245,6 +249,8 @@ def _levenberg_marquardt(
         A, b = unpack(trial, model)
         size = _log_size(A)
         r, u = radial_residuals(x, A, b)
+        if root_weights is not None:
+            r *= root_weights
         cost = _cauchy_cost(r, c) if c else 0.5 * float(r @ r)
         return r, u, cost * np.exp(-2 * size), size  # inf for a singular or flipped A
 
@@ -254,6 +260,8 @@ def _levenberg_marquardt(
     J: NDArray[np.float64] | None = None
     for iteration in range(1, max_iterations + 1):
         J = _jacobian(x, u, model, out=J)
+        if root_weights is not None:
+            J *= root_weights
         J -= np.outer(_log_size_gradient(unpack(p, model)[0], model), r)  # of r / size
         Jw = J * _cauchy_weights(r, c) if c else J
         H = Jw @ J.T
@@ -289,6 +297,7 @@ def geometric_fit(
     max_iterations: int = 50,
     tolerance: float = 1e-10,
     seed: int = 0,
+    weights: NDArray[np.float64] | None = None,
 ) -> UnitSphereMap:
     """Refine `start` by minimising the radial residual `|A raw + b| - 1` [2], its loss sized by
     |det A|^(2/3) (see `_levenberg_marquardt`).
@@ -303,8 +312,12 @@ def geometric_fit(
     raw : (n, 3) float array, counts
     start : a map near the answer (a sphere or direct fit)
     model : "ellipsoid" (9 parameters), "diag" (6) or "sphere" (4)
+    weights : (n,) each sample's weight, the inverse of its residual's variance (see
+        `stillness.motion_weights`); the robust scale and the rejection are then of the
+        weighted residuals
     """
     centre0, scale = normalisation(raw)
+    root_weights = None if weights is None else np.sqrt(weights / np.max(weights))
     x = np.ascontiguousarray(((raw - centre0) / scale).T)  # (3, n): samples as columns
     start_sym = symmetric_form(start.A, start.b)
     A0 = start_sym.A * scale  # the start map in normalised coordinates
@@ -314,26 +327,36 @@ def geometric_fit(
         A_start, b_start = unpack(p, model)
         r, _ = radial_residuals(x, A_start, b_start)
         p[:-3] /= 1.0 + float(np.mean(r))
-    subset = x
+    subset, subset_weights = x, root_weights
     if x.shape[1] > GEOMETRIC_SUBSET:
         chosen = np.random.default_rng(seed).choice(x.shape[1], GEOMETRIC_SUBSET, replace=False)
         subset = np.ascontiguousarray(x[:, chosen])
+        subset_weights = None if root_weights is None else root_weights[chosen]
+
+    def weighted_residuals(
+        columns: NDArray[np.float64], w: NDArray[np.float64] | None
+    ) -> NDArray[np.float64]:
+        r = radial_residuals(columns, *unpack(p, model))[0]
+        return r if w is None else r * w
+
     c = None
     if robust:
-        A_start, b_start = unpack(p, model)
-        c = CAUCHY_TUNING * max(robust_sigma(radial_residuals(subset, A_start, b_start)[0]), 1e-6)
-    p, iterations, converged = _levenberg_marquardt(subset, p, model, c, max_iterations, tolerance)
+        c = CAUCHY_TUNING * max(robust_sigma(weighted_residuals(subset, subset_weights)), 1e-6)
+    p, iterations, converged = _levenberg_marquardt(
+        subset, p, model, c, max_iterations, tolerance, subset_weights
+    )
     if robust:  # re-estimate the scale from the refined residuals and settle again
-        A_mid, b_mid = unpack(p, model)
-        c = CAUCHY_TUNING * max(robust_sigma(radial_residuals(subset, A_mid, b_mid)[0]), 1e-6)
-        p, more, converged = _levenberg_marquardt(subset, p, model, c, max_iterations, tolerance)
+        c = CAUCHY_TUNING * max(robust_sigma(weighted_residuals(subset, subset_weights)), 1e-6)
+        p, more, converged = _levenberg_marquardt(
+            subset, p, model, c, max_iterations, tolerance, subset_weights
+        )
         iterations += more
     outliers = 0
+    polish = max(tolerance, POLISH_TOLERANCE)
     if robust and c is not None:
         # k-sigma rejection [4]: plain least squares on the samples within 4 sigma, so clean data
         # gets the efficient fit and disturbed samples get no say at all
-        A_mid, b_mid = unpack(p, model)
-        inliers = np.abs(radial_residuals(x, A_mid, b_mid)[0]) <= REJECT_SIGMA * c / CAUCHY_TUNING
+        inliers = np.abs(weighted_residuals(x, root_weights)) <= REJECT_SIGMA * c / CAUCHY_TUNING
         outliers = int(np.sum(~inliers))
         p, more, converged = _levenberg_marquardt(
             np.ascontiguousarray(x[:, inliers]),
@@ -341,13 +364,12 @@ def geometric_fit(
             model,
             None,
             10,
-            max(tolerance, POLISH_TOLERANCE),
+            polish,
+            None if root_weights is None else root_weights[inliers],
         )
         iterations += more
     elif subset is not x:
-        p, more, converged = _levenberg_marquardt(
-            x, p, model, None, 10, max(tolerance, POLISH_TOLERANCE)
-        )
+        p, more, converged = _levenberg_marquardt(x, p, model, None, 10, polish, root_weights)
         iterations += more
     A, b = unpack(p, model)
     A_raw, b_raw = from_normalised(A, b, centre0, scale)

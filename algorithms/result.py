@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 MODEL = "corrected = A @ raw + b"
-ALGORITHMS_VERSION = "2"  # 2: the geometric fit divides its loss by |det A|^(2/3)
+ALGORITHMS_VERSION = "3"  # 2: the loss is divided by |det A|^(2/3); 3: moving samples weighted in
 
 
 @dataclass(frozen=True)

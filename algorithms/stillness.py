@@ -1,4 +1,4 @@
-"""Which accelerometer samples were taken at rest.
+"""Which accelerometer samples were taken at rest, and how far to trust the moving ones.
 
 References
 ----------
@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import uniform_filter1d
+
+MIN_NOISE = 1e-4  # of the field's magnitude
 
 
 @dataclass(frozen=True)
@@ -42,6 +44,34 @@ def window_std(samples: NDArray[np.float64], window: int) -> NDArray[np.float64]
     return np.sqrt(np.clip(mean_square - mean * mean, 0, None).sum(axis=1))
 
 
+def window_spread(
+    samples: NDArray[np.float64], rate_hz: float, options: StillnessOptions
+) -> NDArray[np.float64]:
+    return window_std(samples, max(3, round(options.window_s * rate_hz)))
+
+
+def motion_weights(
+    samples: NDArray[np.float64],
+    rate_hz: float,
+    magnitude: float,
+    options: StillnessOptions | None = None,
+) -> NDArray[np.float64]:
+    """Each sample's weight in a tumble fit (n,), 1 / (floor^2 + spread^2), largest 1.
+
+    `magnitude` is the field's magnitude in the samples' unit.
+
+    A moving sensor adds its own acceleration to gravity, and the window's spread measures that
+    motion: so a sample's residual varies about as floor^2 + spread^2, the floor (the calmest
+    tenth of windows) standing for the noise at rest. Weighted so, the still holds set the fit
+    while the moving samples still tell it about orientations the holds missed.
+    """
+    spread = window_spread(samples, rate_hz, options or StillnessOptions())
+    # quantised holds can spread exactly 0: no sensor is quieter than 1e-4 of its field
+    floor = max(float(np.percentile(spread, 10)), MIN_NOISE * magnitude)
+    variance = floor**2 / 3 + np.maximum(spread**2 - floor**2, 0)
+    return np.min(variance) / variance
+
+
 def static_mask(
     samples: NDArray[np.float64],
     rate_hz: float,
@@ -57,8 +87,7 @@ def static_mask(
     magnitude : the field's magnitude in the samples' unit (|gravity| in counts for raw data)
     """
     options = options or StillnessOptions()
-    window = max(3, round(options.window_s * rate_hz))
-    spread = window_std(samples, window)
+    spread = window_spread(samples, rate_hz, options)
     floor = float(np.percentile(spread, 10))
     threshold = min(
         max(options.floor_factor * floor, options.absolute_threshold * magnitude),

@@ -17,7 +17,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tumblecal.algorithms.checks import as_samples, require_samples
-from tumblecal.algorithms.coverage import coverage_summary, sections_visited, unit_directions
+from tumblecal.algorithms.coverage import (
+    coverage_summary,
+    section_of,
+    unit_directions,
+)
 from tumblecal.algorithms.ellipsoid import (
     GEOMETRIC_SUBSET,
     MODEL_PARAMETERS,
@@ -38,7 +42,12 @@ from tumblecal.algorithms.result import Algorithm, Calibration
 from tumblecal.algorithms.simulate import Tumble
 from tumblecal.algorithms.six_position import minmax_map
 from tumblecal.algorithms.split import split_samples
-from tumblecal.algorithms.stillness import StillnessOptions, rate_from_times, static_mask
+from tumblecal.algorithms.stillness import (
+    StillnessOptions,
+    motion_weights,
+    rate_from_times,
+    static_mask,
+)
 
 METHODS = ("default", "ils", "li-griffiths", "diag", "sphere", "minmax")
 MIN_SECTIONS_SHARE = 0.15  # below this the centre itself is not determined
@@ -214,11 +223,14 @@ def _default_fit(
     seed: int,
     notes: list[str],
     still: bool,
+    weighted: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> tuple[UnitSphereMap, str]:
     """The gated chain ellipsoid -> diag -> sphere; `notes` collects the fallback reasons.
 
-    `still` says the samples are still holds only (the accelerometer's default).
+    `still` says the samples are still holds only (the accelerometer's default); `weighted`, the
+    samples and weights the fit then refines on (see `stillness.motion_weights`).
     """
+    fit_samples, weights = weighted if weighted is not None else (train, None)
     sample, start, coverage = begin.sample, begin.sphere, begin.coverage
     chain = ["ellipsoid", "diag", "sphere"]
     chain = chain[chain.index(_first_model(coverage, still, notes)) :]
@@ -232,7 +244,9 @@ def _default_fit(
                 initial = li_griffiths(sample)
             except DegenerateDataError:
                 initial = start
-        fit = geometric_fit(train, initial, model=model, robust=robust, seed=seed)
+        fit = geometric_fit(
+            fit_samples, initial, model=model, robust=robust, seed=seed, weights=weights
+        )
         problem = plausibility_problem(fit, train) or undetermined_problem(fit, sample, model)
         if problem is None:
             return fit, model
@@ -288,6 +302,10 @@ class _Rows:
     source: NDArray[np.float64]  # the recording the validation rows index
     split: dict[str, Any]
     static_only: bool
+    # what the default's geometric fit refines on when static_only: the still rows, and the
+    # moving rows in orientations no hold reached, each weighted by how little it moves
+    weighted: NDArray[np.intp] | None = None
+    weights: NDArray[np.float64] | None = None
 
 
 def _choose_rows(
@@ -301,7 +319,11 @@ def _choose_rows(
     warnings: list[str],
 ) -> _Rows:
     """Split (or take the separate validation recording), then keep still rows if asked and
-    there are enough of them in enough orientations; else say so in `warnings` and keep all."""
+    there are enough of them in enough orientations; else say so in `warnings` and keep all.
+
+    The still rows train (gates, metrics) and validate; the default's fit also hears, with a
+    small weight, the moving rows pointing where no hold did (`stillness.motion_weights`): a
+    tumble whose holds miss part of the sphere is then not extrapolated from the holds alone."""
 
     def keep_static(
         block: NDArray[np.float64], block_t: NDArray[np.float64] | None
@@ -313,6 +335,7 @@ def _choose_rows(
         rate = rate_from_times(block_t, options.rate_hz)
         mask = static_mask(block, rate, magnitude)
         return mask, {
+            "weights": motion_weights(block, rate, magnitude),
             "rate_hz": rate,
             "static": int(mask.sum()),
             "samples": len(mask),
@@ -339,10 +362,15 @@ def _choose_rows(
         }
     if not static_only:
         return _Rows(all_train, all_validation, source, split_info, False)
-    start = stillness.pop("start")
+    start, weights = stillness.pop("start"), stillness.pop("weights")
     still_train = all_train[mask[all_train]]
-    directions = unit_directions(samples[still_train] @ start.A.T + start.b)
-    stillness["orientations"] = int(sections_visited(directions).sum())
+    sections = section_of(unit_directions(samples[all_train] @ start.A.T + start.b))
+    held = np.zeros(80, dtype=bool)
+    held[sections[mask[all_train]]] = True
+    stillness["orientations"] = int(held.sum())
+    # moving samples only where no hold was: elsewhere their motion would bias what holds fix
+    weighted = all_train[mask[all_train] | ~held[sections]]
+    stillness["moving_fitted"] = len(weighted) - len(still_train)
     split_info["stillness"] = {**StillnessOptions().to_dict(), **stillness}
     enough = len(still_train) >= max(2 * MODEL_PARAMETERS["ellipsoid"], 0.1 * len(all_train))
     if not enough or stillness["orientations"] < HOLDS_FOR["sphere"]:
@@ -366,15 +394,21 @@ def _choose_rows(
             "in the validation part too"
         )
         still_validation = all_validation
-    return _Rows(still_train, still_validation, source, split_info, True)
+    return _Rows(
+        still_train, still_validation, source, split_info, True, weighted, weights[weighted]
+    )
 
 
 def _fit_rows(
-    train: NDArray[np.float64], still: bool, options: TumbleOptions, notes: list[str]
+    samples: NDArray[np.float64], rows: _Rows, options: TumbleOptions, notes: list[str]
 ) -> tuple[UnitSphereMap, str]:
+    train, still = samples[rows.train], rows.static_only
     begin = _start(train, options.seed, still)
     if options.method == "default":
-        return _default_fit(train, begin, options.robust, options.seed, notes, still)
+        weighted = None
+        if rows.weighted is not None and rows.weights is not None:
+            weighted = samples[rows.weighted], rows.weights
+        return _default_fit(train, begin, options.robust, options.seed, notes, still, weighted)
     return _fixed_fit(train, begin.sphere, options)
 
 
@@ -424,19 +458,17 @@ def fit_tumble(
     )
     notes: list[str] = []
     try:
-        fit, model = _fit_rows(samples[rows.train], rows.static_only, options, notes)
+        fit, model = _fit_rows(samples, rows, options, notes)
     except DegenerateDataError as error:
         if not rows.static_only:
             raise
         # the still holds alone may be too few or too clustered where the tumble is not
-        warnings.append(
-            f"the still samples alone gave no calibration ({error}): fitted every sample"
-        )
+        warnings.append(f"the still holds gave no calibration ({error}): fitted every sample")
         rows = _choose_rows(
             samples, times, validation, validation_t_s, options, False, sensor, warnings
         )
         notes = []
-        fit, model = _fit_rows(samples[rows.train], False, options, notes)
+        fit, model = _fit_rows(samples, rows, options, notes)
     static_only = rows.static_only
     train_index, validation_index, split_info = rows.train, rows.validation, rows.split
     train, held_out = samples[train_index], rows.source[validation_index]

@@ -84,6 +84,25 @@ def test_robust_fit_ignores_disturbed_samples() -> None:
     assert robust.outliers >= 0.05 * len(raw)
 
 
+def test_weights_of_one_change_nothing_and_weights_near_zero_silence_samples() -> None:
+    raw, _D, _ = distorted(n=2000)
+    noisy = raw + np.random.default_rng(4).normal(scale=5.0, size=raw.shape)
+    plain = geometric_fit(noisy, sphere_fit(noisy), robust=False)
+    ones = geometric_fit(noisy, sphere_fit(noisy), robust=False, weights=np.ones(len(raw)))
+    np.testing.assert_allclose(ones.A, plain.A, rtol=1e-9)
+    np.testing.assert_allclose(ones.b, plain.b, rtol=1e-9, atol=1e-12)
+    # a third of the samples 30% too long, all but silenced: the fit is the clean two thirds'
+    bad = np.arange(len(raw)) % 3 == 0
+    stretched = noisy.copy()
+    stretched[bad] = 1.3 * (noisy[bad] - noisy.mean(axis=0)) + noisy.mean(axis=0)
+    weights = np.where(bad, 1e-12, 1.0)
+    weighted = geometric_fit(stretched, sphere_fit(noisy), robust=False, weights=weights)
+    clean = geometric_fit(noisy[~bad], sphere_fit(noisy), robust=False)
+    np.testing.assert_allclose(weighted.A, clean.A, rtol=1e-5)
+    unweighted = geometric_fit(stretched, sphere_fit(noisy), robust=False)
+    assert not np.allclose(unweighted.A, clean.A, rtol=1e-2)
+
+
 def noisy_hemisphere(noise: float, n: int = 2000) -> tuple[np.ndarray, np.ndarray]:
     """Samples on the upper half of a sphere of radius 500 about a known centre, with radial
     noise of `noise` x the radius (a badly disturbed magnetometer)."""

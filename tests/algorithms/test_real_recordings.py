@@ -64,7 +64,7 @@ def test_clustered_still_samples_fall_back_to_every_sample(real_data) -> None:
     raw = read_table(real_data / "ece167-bno055" / "AccelUncal.csv").data[:, :3]
     result = fit_tumble(raw, "accel", 1.0, "normalised", TumbleOptions(seed=36))
     assert not result.metrics["fit"]["static_only"]
-    assert any("still samples alone gave no calibration" in w for w in result.warnings)
+    assert any("still holds gave no calibration" in w for w in result.warnings)
 
 
 def test_a_validation_part_without_still_samples_is_said(real_data) -> None:

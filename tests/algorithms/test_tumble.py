@@ -6,7 +6,7 @@ import pytest
 from tumblecal.algorithms.ellipsoid import UnitSphereMap, sphere_fit
 from tumblecal.algorithms.errors import BadSamplesError, DegenerateDataError, TooFewSamplesError
 from tumblecal.algorithms.simulate import distortion_left, simulate_tumble
-from tumblecal.algorithms.stillness import static_mask
+from tumblecal.algorithms.stillness import motion_weights, static_mask
 from tumblecal.algorithms.tumble import (
     TumbleOptions,
     fit_simulated_tumble,
@@ -99,6 +99,47 @@ def test_a_recording_moving_throughout_has_no_still_samples() -> None:
     result, _ = fit(tumble, "accel")
     assert not result.metrics["fit"]["static_only"]
     assert any("fitted every sample" in w for w in result.warnings)
+
+
+def test_motion_weights_trust_holds_and_doubt_motion() -> None:
+    rng = np.random.default_rng(0)
+    hold = np.tile([0.0, 0.0, 1000.0], (200, 1))  # quantised to a constant: spread exactly 0
+    turn = 1000 * np.column_stack([np.sin(np.linspace(0, 3, 200)), np.zeros(200), np.ones(200)])
+    turn += rng.normal(scale=30.0, size=turn.shape)
+    weights = motion_weights(np.vstack([hold, turn]), 100.0, 1000.0)
+    assert np.all(np.isfinite(weights))
+    assert weights.max() == 1.0
+    assert np.all(weights[15:185] == 1.0)  # 25-sample windows wholly inside the hold
+    assert np.all(weights[215:] < 1e-3)  # a moving sample counts for less than a thousandth
+
+
+def test_moving_samples_fill_the_orientations_the_holds_missed() -> None:
+    # holds only where gravity points up in the sensor's frame; the turns go everywhere
+    tumble = simulate_tumble(8000, seed=5, scenario="motion", noise_fraction=0.01)
+    truth = tumble.accel_truth
+    up = tumble.accel_field[:, 2] > 0.2
+    keep = ~tumble.still | up
+    options = TumbleOptions(holdout=0.3)
+    result = fit_tumble(
+        tumble.accel[keep],
+        "accel",
+        1.0,
+        "g",
+        options,
+        t_s=tumble.t_s[keep],
+    )
+    assert result.metrics["fit"]["static_only"]
+    assert result.split["stillness"]["moving_fitted"] > 0
+    holds_alone = fit_tumble(
+        tumble.accel[tumble.still & up], "accel", 1.0, "g", TumbleOptions(static_only=False)
+    )
+    ils = fit_tumble(tumble.accel[keep], "accel", 1.0, "g", TumbleOptions(method="ils"))
+    left = {
+        name: distortion_left(truth, r.A, r.b)
+        for name, r in {"weighted": result, "holds": holds_alone, "ils": ils}.items()
+    }
+    assert left["weighted"] < 0.5 * left["holds"], left
+    assert left["weighted"] < 0.5 * left["ils"], left
 
 
 def test_poor_coverage_falls_back_with_a_reason() -> None:
