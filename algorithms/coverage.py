@@ -18,6 +18,7 @@ from tumblecal.algorithms.errors import DegenerateDataError
 GAP_BANDS = 10  # 10 bands of equal height in z times 10 sectors in longitude: 100 equal areas
 GAP_PENALTY = {0: 1.0, 1: 0.2, 2: 0.01}
 LOOKUP_BANDS = 128
+SECTIONS = 80
 
 
 def row_norms(vectors: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -97,7 +98,7 @@ def section_of(directions: NDArray[np.float64]) -> NDArray[np.intp]:
 
 def sections_visited(directions: NDArray[np.float64]) -> NDArray[np.bool_]:
     """(80,) mask of the sections [2] holding at least one direction."""
-    visited = np.zeros(80, dtype=bool)
+    visited = np.zeros(SECTIONS, dtype=bool)
     visited[section_of(directions)] = True
     return visited
 
@@ -108,7 +109,7 @@ def coverage_summary(directions: NDArray[np.float64]) -> dict[str, float | int]:
     return {
         "gap_error_pct": gap_error_pct(directions),
         "sections_visited": int(visited.sum()),
-        "sections_total": 80,
+        "sections_total": SECTIONS,
         "sections_share": float(visited.mean()),
     }
 

@@ -56,14 +56,15 @@ def motion_weights(
     magnitude: float,
     options: StillnessOptions | None = None,
 ) -> NDArray[np.float64]:
-    """Each sample's weight in a tumble fit (n,), 1 / (floor^2 + spread^2), largest 1.
+    """Each sample's weight in a tumble fit (n,), the inverse of its residual's variance, largest 1.
 
     `magnitude` is the field's magnitude in the samples' unit.
 
-    A moving sensor adds its own acceleration to gravity, and the window's spread measures that
-    motion: so a sample's residual varies about as floor^2 + spread^2, the floor (the calmest
-    tenth of windows) standing for the noise at rest. Weighted so, the still holds set the fit
-    while the moving samples still tell it about orientations the holds missed.
+    At rest a window's spread is the noise of three axes, so the calmest tenth of windows (the
+    floor) gives a radial residual's noise variance as floor^2 / 3. A moving sensor adds its own
+    acceleration to gravity, and the spread beyond the floor measures that motion: a sample's
+    residual varies about as floor^2 / 3 + (spread^2 - floor^2). Weighted so, still holds set the
+    fit, and moving samples tell it about orientations the holds missed.
     """
     spread = window_spread(samples, rate_hz, options or StillnessOptions())
     # quantised holds can spread exactly 0: no sensor is quieter than 1e-4 of its field

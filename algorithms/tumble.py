@@ -17,11 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tumblecal.algorithms.checks import as_samples, require_samples
-from tumblecal.algorithms.coverage import (
-    coverage_summary,
-    section_of,
-    unit_directions,
-)
+from tumblecal.algorithms.coverage import SECTIONS, coverage_summary, section_of, unit_directions
 from tumblecal.algorithms.ellipsoid import (
     GEOMETRIC_SUBSET,
     MODEL_PARAMETERS,
@@ -365,7 +361,7 @@ def _choose_rows(
     start, weights = stillness.pop("start"), stillness.pop("weights")
     still_train = all_train[mask[all_train]]
     sections = section_of(unit_directions(samples[all_train] @ start.A.T + start.b))
-    held = np.zeros(80, dtype=bool)
+    held = np.zeros(SECTIONS, dtype=bool)
     held[sections[mask[all_train]]] = True
     stillness["orientations"] = int(held.sum())
     # moving samples only where no hold was: elsewhere their motion would bias what holds fix
