@@ -50,7 +50,9 @@ MIN_SECTIONS_SHARE = 0.15  # below this the centre itself is not determined
 ELLIPSOID_SECTIONS_SHARE = 0.5
 DIAG_SECTIONS_SHARE = 0.3
 MIN_HOLD_SPREAD = 0.03
-HOLDS_FOR = {"ellipsoid": 18, "diag": 12, "sphere": 4}  # distinct still sections: 2x unknowns
+# distinct still sections: one per unknown; the moving samples weighted in and the centre's
+# standard error (MAX_CENTRE_ERROR) keep a fit through few holds from wandering elsewhere
+HOLDS_FOR = {"ellipsoid": 9, "diag": 6, "sphere": 4}
 FLATNESS_LIMIT = 0.15  # smallest / largest principal spread of a tumble
 MAX_CENTRE_ERROR = 0.1  # of the field; a tumble fixes its centre to under 1%
 MAX_RADIUS_PER_SPREAD = 5.0  # samples on a hemisphere spread 0.87 radii, on a 30-degree cap 0.25

@@ -152,8 +152,8 @@ def test_poor_coverage_falls_back_with_a_reason() -> None:
 
 
 def test_few_still_orientations_fit_fewer_parameters() -> None:
-    # 14 holds, 10 or so for training; at 1% noise a hold stays within its section
-    tumble = simulate_tumble(1400, seed=3, scenario="motion", noise_fraction=0.01)
+    # 10 holds, 7 or so for training; at 1% noise a hold stays within its section
+    tumble = simulate_tumble(1000, seed=3, scenario="motion", noise_fraction=0.01)
     result, _ = fit(tumble, "accel")
     assert result.metrics["fit"]["static_only"]
     assert result.metrics["fit"]["model"] in ("diag", "sphere")
