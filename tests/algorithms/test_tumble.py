@@ -142,6 +142,25 @@ def test_moving_samples_fill_the_orientations_the_holds_missed() -> None:
     assert left["weighted"] < 0.5 * left["ils"], left
 
 
+def test_a_short_tumble_of_holds_gets_the_full_model_and_validates_near_the_oracle() -> None:
+    # 20 s: about 14 training holds at 1% noise, one section each. A diagonal fit leaves the
+    # misalignment (1.5x the oracle's validation); the full model through them does not.
+    ours, oracle = [], []
+    for seed in range(4):
+        tumble = simulate_tumble(2000, seed=seed, scenario="motion", noise_fraction=0.01)
+        result, truth = fit(tumble, "accel")
+        assert result.metrics["fit"]["model"] == "ellipsoid"
+        held = result.rows["validation"]
+        held = held[tumble.still[held]]
+        ours.append(np.linalg.norm(result.apply(tumble.accel[held]), axis=1) - 1)
+        oracle.append(np.linalg.norm(tumble.accel[held] @ truth.A.T + truth.b, axis=1) - 1)
+    rms = {
+        name: np.sqrt(np.mean(np.concatenate(e) ** 2))
+        for name, e in (("ours", ours), ("oracle", oracle))
+    }
+    assert rms["ours"] < 1.3 * rms["oracle"], rms
+
+
 def test_poor_coverage_falls_back_with_a_reason() -> None:
     tumble = simulate_tumble(4000, seed=0)
     direction = tumble.mag_field / np.linalg.norm(tumble.mag_field, axis=1, keepdims=True)
