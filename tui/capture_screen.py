@@ -69,6 +69,7 @@ class CaptureScreen(Screen[None]):
         Binding("f", "fit", "Fit"),
         Binding("t", "next_turn", "Next turn", show=False),
         Binding("escape", "leave", "Back"),
+        Binding("q", "app.quit", "Quit"),  # a recording ends with its step closed, as on a hang-up
     ]
 
     def __init__(self, step: str, bench: Workbench) -> None:

@@ -78,7 +78,12 @@ def recorded_rows(sessions_dir: Path) -> int:
 
 @pytest.mark.parametrize(
     ("stop", "exit_code"),
-    [("q", 0), ("hang_up", 128 + signal.SIGHUP), ("sigterm", 128 + signal.SIGTERM)],
+    [
+        ("q", 0),
+        ("q_while_recording", 0),
+        ("hang_up", 128 + signal.SIGHUP),
+        ("sigterm", 128 + signal.SIGTERM),
+    ],
 )
 def test_a_dropped_link_ends_the_recording_and_keeps_every_row(
     tmp_path, stop: str, exit_code: int
@@ -94,6 +99,8 @@ def test_a_dropped_link_ends_the_recording_and_keeps_every_row(
             terminal.screen = b""
             terminal.type(b"\x1b")  # back to the home screen
             until(lambda: b"open a step" in terminal.screen, "the home screen again")
+            terminal.type(b"q")
+        elif stop == "q_while_recording":
             terminal.type(b"q")
         elif stop == "hang_up":
             terminal.hang_up()
