@@ -1,6 +1,7 @@
 """The headless commands, run as a user runs them: contract, errors, exit statuses."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -68,6 +69,17 @@ def test_text_summary_and_every_step(simulated, real_data) -> None:
     assert text.returncode == 0
     assert "validation" in text.stdout
     assert "A (uT per counts)" in text.stdout
+    motion = simulated.with_name("motion.csv")
+    made = run_cli("simulate", "tumble", "--scenario", "motion", "--out", str(motion))
+    assert made.returncode == 0, made.stderr
+    text = run_cli("fit", "tumble", str(motion), "--sensor", "accel")
+    assert text.returncode == 0, text.stderr
+    (still,) = [line for line in text.stdout.splitlines() if line.startswith("still ")]
+    assert re.fullmatch(
+        r"still +\d+ of \d+ samples; training holds in \d+ sections, \d+ moving samples "
+        r"weighted in",
+        still,
+    )
     folder = real_data / "ece167-bno055"
     for args in (
         ["ellipse2d", str(folder / "ellipse_xy.csv")],
