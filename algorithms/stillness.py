@@ -45,30 +45,31 @@ def window_std(samples: NDArray[np.float64], window: int) -> NDArray[np.float64]
 
 
 def window_spread(
-    samples: NDArray[np.float64], rate_hz: float, options: StillnessOptions
+    samples: NDArray[np.float64], rate_hz: float, options: StillnessOptions | None = None
 ) -> NDArray[np.float64]:
-    return window_std(samples, max(3, round(options.window_s * rate_hz)))
+    """The detector's measure of motion (n,): `window_std` over a `window_s` window."""
+    window_s = (options or StillnessOptions()).window_s
+    return window_std(samples, max(3, round(window_s * rate_hz)))
 
 
-def motion_weights(
-    samples: NDArray[np.float64],
-    rate_hz: float,
-    magnitude: float,
-    options: StillnessOptions | None = None,
-) -> NDArray[np.float64]:
+def noise_floor(spread: NDArray[np.float64]) -> float:
+    """The spread of the calmest tenth of windows: the noise at rest."""
+    return float(np.percentile(spread, 10))
+
+
+def motion_weights(spread: NDArray[np.float64], magnitude: float) -> NDArray[np.float64]:
     """Each sample's weight in a tumble fit (n,), the inverse of its residual's variance, largest 1.
 
-    `magnitude` is the field's magnitude in the samples' unit.
+    `spread` is the samples' `window_spread`; `magnitude` the field's magnitude in their unit.
 
-    At rest a window's spread is the noise of three axes, so the calmest tenth of windows (the
-    floor) gives a radial residual's noise variance as floor^2 / 3. A moving sensor adds its own
-    acceleration to gravity, and the spread beyond the floor measures that motion: a sample's
-    residual varies about as floor^2 / 3 + (spread^2 - floor^2). Weighted so, still holds set the
-    fit, and moving samples tell it about orientations the holds missed.
+    At rest a window's spread is the noise of three axes, so the floor gives a radial residual's
+    noise variance as floor^2 / 3. A moving sensor adds its own acceleration to gravity, and the
+    spread beyond the floor measures that motion: a sample's residual varies about as
+    floor^2 / 3 + (spread^2 - floor^2). Weighted so, still holds set the fit, and moving samples
+    tell it about orientations the holds missed.
     """
-    spread = window_spread(samples, rate_hz, options or StillnessOptions())
     # quantised holds can spread exactly 0: no sensor is quieter than 1e-4 of its field
-    floor = max(float(np.percentile(spread, 10)), MIN_NOISE * magnitude)
+    floor = max(noise_floor(spread), MIN_NOISE * magnitude)
     variance = floor**2 / 3 + np.maximum(spread**2 - floor**2, 0)
     return np.min(variance) / variance
 
@@ -78,6 +79,7 @@ def static_mask(
     rate_hz: float,
     magnitude: float,
     options: StillnessOptions | None = None,
+    spread: NDArray[np.float64] | None = None,
 ) -> NDArray[np.bool_]:
     """Mask (n,) of samples at rest: windowed spread under the threshold, held long enough.
 
@@ -86,10 +88,12 @@ def static_mask(
     samples : (n, 3) float array, any unit (counts or g)
     rate_hz : sample rate
     magnitude : the field's magnitude in the samples' unit (|gravity| in counts for raw data)
+    spread : the samples' `window_spread` with these options, where the caller has it already
     """
     options = options or StillnessOptions()
-    spread = window_spread(samples, rate_hz, options)
-    floor = float(np.percentile(spread, 10))
+    if spread is None:
+        spread = window_spread(samples, rate_hz, options)
+    floor = noise_floor(spread)
     threshold = min(
         max(options.floor_factor * floor, options.absolute_threshold * magnitude),
         options.ceiling_threshold * magnitude,

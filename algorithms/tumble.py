@@ -43,6 +43,7 @@ from tumblecal.algorithms.stillness import (
     motion_weights,
     rate_from_times,
     static_mask,
+    window_spread,
 )
 
 METHODS = ("default", "ils", "li-griffiths", "diag", "sphere", "minmax")
@@ -331,9 +332,10 @@ def _choose_rows(
         start = sphere_fit(block)
         magnitude = 1.0 / float(np.exp(np.mean(np.log(np.linalg.eigvalsh(start.A)))))
         rate = rate_from_times(block_t, options.rate_hz)
-        mask = static_mask(block, rate, magnitude)
+        spread = window_spread(block, rate)
+        mask = static_mask(block, rate, magnitude, spread=spread)
         return mask, {
-            "weights": motion_weights(block, rate, magnitude),
+            "weights": motion_weights(spread, magnitude),
             "rate_hz": rate,
             "static": int(mask.sum()),
             "samples": len(mask),

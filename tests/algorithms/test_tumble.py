@@ -6,7 +6,7 @@ import pytest
 from tumblecal.algorithms.ellipsoid import UnitSphereMap, sphere_fit
 from tumblecal.algorithms.errors import BadSamplesError, DegenerateDataError, TooFewSamplesError
 from tumblecal.algorithms.simulate import distortion_left, simulate_tumble
-from tumblecal.algorithms.stillness import motion_weights, static_mask
+from tumblecal.algorithms.stillness import motion_weights, static_mask, window_spread
 from tumblecal.algorithms.tumble import (
     TumbleOptions,
     fit_simulated_tumble,
@@ -106,7 +106,7 @@ def test_motion_weights_trust_holds_and_doubt_motion() -> None:
     hold = np.tile([0.0, 0.0, 1000.0], (200, 1))  # quantised to a constant: spread exactly 0
     turn = 1000 * np.column_stack([np.sin(np.linspace(0, 3, 200)), np.zeros(200), np.ones(200)])
     turn += rng.normal(scale=30.0, size=turn.shape)
-    weights = motion_weights(np.vstack([hold, turn]), 100.0, 1000.0)
+    weights = motion_weights(window_spread(np.vstack([hold, turn]), 100.0), 1000.0)
     assert np.all(np.isfinite(weights))
     assert weights.max() == 1.0
     assert np.all(weights[15:185] == 1.0)  # 25-sample windows wholly inside the hold
