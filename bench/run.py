@@ -252,18 +252,25 @@ def ils_direct(raw: np.ndarray, iterations: int) -> tuple[np.ndarray, np.ndarray
 def speed() -> None:
     print("\n== speed")
     tumble = simulate_tumble(1_000_000, 11)
-    F = tumble.mag_truth.reference_magnitude
-    fit_tumble(tumble.mag[:5000], "mag", F, "uT")  # warm caches and imports
-    times = []
-    for _ in range(3):
-        start = time.perf_counter()
-        fit = fit_tumble(tumble.mag, "mag", F, "uT")
-        times.append(time.perf_counter() - start)
-    print(
-        f"  default fit of 1,000,000 samples: median {np.median(times):.3f} s of "
-        f"{', '.join(f'{t:.3f}' for t in times)} (target < 1 s), "
-        f"distortion left {100 * distortion_left(tumble.mag_truth, fit.A, fit.b):.3f}%"
-    )
+    # the accelerometer's default also finds the holds and weighs the moving samples
+    held = simulate_tumble(1_000_000, 11, "motion", noise_fraction=LOW_NOISE)
+    for what, sensor, source in (
+        ("magnetometer tumble", "mag", tumble),
+        ("accelerometer tumble with holds", "accel", held),
+    ):
+        raw, truth = source.sensor(sensor)
+        F = truth.reference_magnitude
+        fit_tumble(raw[:5000], sensor, F, truth.unit)  # warm caches and imports
+        times = []
+        for _ in range(3):
+            start = time.perf_counter()
+            fit = fit_tumble(raw, sensor, F, truth.unit, t_s=source.t_s)
+            times.append(time.perf_counter() - start)
+        print(
+            f"  default fit of 1,000,000 samples, {what}: median {np.median(times):.3f} s of "
+            f"{', '.join(f'{t:.3f}' for t in times)} (target < 1 s), "
+            f"distortion left {100 * distortion_left(truth, fit.A, fit.b):.3f}%"
+        )
     raw = tumble.mag[:100_000]
     start = time.perf_counter()
     ours = iterated_least_squares(raw, max_iterations=20, tolerance=0)
