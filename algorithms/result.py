@@ -12,7 +12,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 MODEL = "corrected = A @ raw + b"
-ALGORITHMS_VERSION = "3"  # 2: the loss is divided by |det A|^(2/3); 3: moving samples weighted in
+# 2: the loss is divided by |det A|^(2/3); 3: the accelerometer weighs in moving samples and
+# asks for one hold per unknown
+ALGORITHMS_VERSION = "3"
 
 
 @dataclass(frozen=True)
