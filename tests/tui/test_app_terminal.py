@@ -72,7 +72,10 @@ def recorded_rows(sessions_dir: Path) -> int:
     folders = list(find_sessions(sessions_dir))
     if not folders:
         return 0
-    raw = Session.open(folders[0]).raw_path("tumble")
+    session = Session.open(folders[0])
+    if "tumble" not in session.steps:  # the session is made a moment before its first step
+        return 0
+    raw = session.raw_path("tumble")
     return max(0, len(raw.read_bytes().splitlines()) - 1) if raw.exists() else 0
 
 
