@@ -119,15 +119,7 @@ def test_moving_samples_fill_the_orientations_the_holds_missed() -> None:
     truth = tumble.accel_truth
     up = tumble.accel_field[:, 2] > 0.2
     keep = ~tumble.still | up
-    options = TumbleOptions(holdout=0.3)
-    result = fit_tumble(
-        tumble.accel[keep],
-        "accel",
-        1.0,
-        "g",
-        options,
-        t_s=tumble.t_s[keep],
-    )
+    result = fit_tumble(tumble.accel[keep], "accel", 1.0, "g", t_s=tumble.t_s[keep])
     assert result.metrics["fit"]["static_only"]
     assert result.split["stillness"]["moving_fitted"] > 0
     holds_alone = fit_tumble(
