@@ -65,16 +65,12 @@ def summary(calibration: Calibration) -> str:
                 if key in fit
             )
         )
-    stillness = (calibration.split or {}).get("stillness")
+    stillness = calibration.split.get("stillness")
     if stillness and fit.get("static_only"):
         lines.append(
             f"still       {stillness['static']} of {stillness['samples']} samples; training "
-            f"holds in {stillness['orientations']} sections"
-            + (
-                f", {stillness['moving_fitted']} moving samples weighted in"
-                if "moving_fitted" in stillness
-                else ""
-            )
+            f"holds in {stillness['orientations']} sections, {stillness['moving_fitted']} "
+            "moving samples weighted in"
         )
     if calibration.coverage:
         c = calibration.coverage
