@@ -301,10 +301,9 @@ class _Rows:
     source: NDArray[np.float64]  # the recording the validation rows index
     split: dict[str, Any]
     static_only: bool
-    # what the default's geometric fit refines on when static_only: the still rows, and the
-    # moving rows in orientations no hold reached, each weighted by how little it moves
-    weighted: NDArray[np.intp] | None = None
-    weights: NDArray[np.float64] | None = None
+    # what the default's geometric fit refines on when static_only: the still rows and the
+    # moving rows in orientations no hold reached, with each one's weight (how little it moves)
+    weighted: tuple[NDArray[np.intp], NDArray[np.float64]] | None = None
 
 
 def _choose_rows(
@@ -395,7 +394,7 @@ def _choose_rows(
         )
         still_validation = all_validation
     return _Rows(
-        still_train, still_validation, source, split_info, True, weighted, weights[weighted]
+        still_train, still_validation, source, split_info, True, (weighted, weights[weighted])
     )
 
 
@@ -406,8 +405,9 @@ def _fit_rows(
     begin = _start(train, options.seed, still)
     if options.method == "default":
         weighted = None
-        if rows.weighted is not None and rows.weights is not None:
-            weighted = samples[rows.weighted], rows.weights
+        if rows.weighted is not None:
+            weighted_rows, weights = rows.weighted
+            weighted = samples[weighted_rows], weights
         return _default_fit(train, begin, options.robust, options.seed, notes, still, weighted)
     return _fixed_fit(train, begin.sphere, options)
 
