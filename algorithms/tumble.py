@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.coverage import SECTIONS, coverage_summary, section_of, unit_directions
+from tumblecal.algorithms.drift import drift_warning, norm_drift
 from tumblecal.algorithms.ellipsoid import (
     GEOMETRIC_SUBSET,
     MODEL_PARAMETERS,
@@ -494,8 +495,17 @@ def fit_tumble(
         "static_only": static_only,
         "fallbacks": notes,
     }
+    # the recording's own samples in time order (the still ones where those are the metrics')
+    recorded = np.zeros(len(samples), dtype=bool)  # a mask: union1d's sort costs 0.4 s per 1M
+    recorded[train_index] = True
+    if rows.source is samples:
+        recorded[validation_index] = True
+    metrics["drift"] = norm_drift(samples[recorded], A, b, options.seed)
     coverage = coverage_summary(unit_directions(corrected_train))
     warnings += quality_warnings(metrics, coverage, fit.converged, static_only)
+    drifted = drift_warning(metrics["drift"], sensor)
+    if drifted:
+        warnings.append(drifted)
     return Calibration(
         sensor=sensor,
         A=A,

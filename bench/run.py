@@ -215,6 +215,15 @@ def real_data() -> None:
             + "".join(f"{mean[m]:>9.3f}" for m in mean)
             + f"{mean['default'] / mean[best]:>8.4f}"
         )
+    # a recording whose field changed as it went leaves a residual that no calibration removes
+    print("drift: the default's corrected norm, second half against first, same orientations")
+    for path, sensor in TUMBLES:
+        result = fit_tumble(read_table(DATA / path).data[:, :3], sensor, 1.0, "normalised")
+        drift = result.metrics["drift"]
+        print(
+            f"  {path:<40} {drift['change_pct']:+7.2f} % +- {drift['std_error_pct']:.2f}"
+            f"  ({drift['pairs']} pairs)"
+        )
     for sensor, (recording, answer) in MAGNETO.items():
         folder = DATA / "icm20948-magneto"
         raw = read_table(folder / recording).data

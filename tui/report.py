@@ -72,6 +72,18 @@ def summary(calibration: Calibration) -> str:
             f"holds in {stillness['orientations']} sections, {stillness['moving_fitted']} "
             "moving samples weighted in"
         )
+    drift = calibration.metrics.get("drift")
+    if drift:
+        within = f"{drift['pairs']} pairs within {drift['match_angle_deg']:g} deg"
+        lines.append(
+            "drift       "
+            + (
+                f"too few orientations seen in both halves ({within})"
+                if drift["change_pct"] is None
+                else f"second half {drift['change_pct']:+.2f} % +- {drift['std_error_pct']:.2f} "
+                f"against the first, {within}"
+            )
+        )
     if calibration.coverage:
         c = calibration.coverage
         lines.append(

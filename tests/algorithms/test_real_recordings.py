@@ -85,3 +85,21 @@ def test_a_recording_that_fits_no_ellipsoid_well_is_calibrated_and_called_poor(r
     assert np.linalg.norm(corrected - corrected.mean(axis=0), axis=1).mean() > 0.5
     assert result.metrics["validation"]["norm_rms_pct"] > 4.5
     assert any(w.startswith("validation norm RMS") for w in result.warnings)
+
+
+@pytest.mark.parametrize(("path", "sensor"), TUMBLES)
+def test_only_the_course_magnetometer_read_weaker_as_it_went(
+    real_data, path: str, sensor: str
+) -> None:
+    # MagUncal's field fell by 15% in the second half (its radius per third: 443, 411 and 369
+    # counts, fitted alone): something magnetic near the bench changed while it was recorded
+    raw = read_table(real_data / path).data[:, :3]
+    result = fit_tumble(raw, sensor, 1.0, "normalised")
+    drifted = [w for w in result.warnings if "second half of the recording" in w]
+    if path.endswith("MagUncal.csv"):
+        assert result.metrics["drift"]["change_pct"] < -10
+        assert drifted
+        assert "weaker" in drifted[0]
+    else:
+        assert abs(result.metrics["drift"]["change_pct"]) < 3
+        assert not drifted

@@ -1,0 +1,101 @@
+"""Whether the field changed while a tumble was recorded: the corrected magnitude at the same
+orientations, in the recording's second half against its first.
+
+A static calibration's error depends on the orientation alone, so two samples pointing the same
+way read the same corrected magnitude up to noise, however far apart in time. Where every
+orientation reads weaker or stronger later, the field or the sensor's scale changed in between
+(iron moved near the bench, an accelerometer warmed up), and no single calibration fits both
+halves: the residual it leaves is the change, not a poor fit. A fit's norm RMS cannot tell the
+two apart; this can.
+"""
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import KDTree
+
+from tumblecal.algorithms.coverage import row_norms
+
+MATCH_ANGLE_DEG = 5.0  # a pair points the same way to within this
+MOST_PER_HALF = 5000  # samples drawn from each half: enough pairs, a few ms on any recording
+MIN_PAIRS = 20
+POOR_DRIFT_PCT = 3.0  # the healthy real tumbles change by under 1% (measured on ../shared/data)
+SIGNIFICANCE = 4.0  # standard errors the change must also exceed
+
+ADVICE = {
+    "mag": "keep iron, magnets and currents unchanged near the sensor and record again",
+    "accel": "let the sensor warm up, then record again",
+}
+
+
+def norm_drift(
+    raw: NDArray[np.float64], A: NDArray[np.float64], b: NDArray[np.float64], seed: int = 0
+) -> dict[str, Any]:
+    """The change of the corrected magnitude `|A @ raw + b|` from the first half of a recording
+    to the second.
+
+    Each sample of the second half is paired with the nearest sample of the first half that
+    points within MATCH_ANGLE_DEG of it; the change is the median of the pairs' norm ratios
+    (late / early - 1), in %. Its standard error (a median's, from the ratios' MAD) counts each
+    first-half sample once however many pairs it is in (a hold's samples all pair with the same
+    few), but takes successive samples as independent: on a recording sampled faster than its
+    noise changes it is a lower bound.
+
+    Parameters
+    ----------
+    raw : (n, 3) samples in the order they were recorded
+    A : (3, 3), b : (3,) the calibration
+
+    Returns
+    -------
+    {"change_pct", "std_error_pct", "pairs", "match_angle_deg"}; the change and its error are
+    None when fewer than MIN_PAIRS orientations were visited in both halves.
+    """
+    result: dict[str, Any] = {
+        "change_pct": None,
+        "std_error_pct": None,
+        "pairs": 0,
+        "match_angle_deg": MATCH_ANGLE_DEG,
+    }
+    half = len(raw) // 2
+    rng = np.random.default_rng(seed)
+    drawn = []  # (norms, directions) of at most MOST_PER_HALF samples of each half
+    for part in (np.arange(half), np.arange(half, len(raw))):
+        if len(part) > MOST_PER_HALF:
+            part = np.sort(rng.choice(part, MOST_PER_HALF, replace=False))
+        corrected = raw[part] @ A.T + b
+        norms = row_norms(corrected)
+        keep = norms > 0
+        drawn.append((norms[keep], corrected[keep] / norms[keep, None]))
+    (early_norms, early_directions), (late_norms, late_directions) = drawn
+    if not len(early_norms) or not len(late_norms):
+        return result
+    chord = 2 * np.sin(np.radians(MATCH_ANGLE_DEG) / 2)
+    distance, nearest = KDTree(early_directions).query(late_directions, distance_upper_bound=chord)
+    paired = np.isfinite(distance)
+    result["pairs"] = int(paired.sum())
+    if result["pairs"] < MIN_PAIRS:
+        return result
+    matched = nearest[paired]
+    ratios = late_norms[paired] / early_norms[matched] - 1
+    change = float(np.median(ratios))
+    sigma = 1.4826 * float(np.median(np.abs(ratios - change)))
+    # a median's standard error is sqrt(pi/2) times a mean's, under Gaussian noise
+    independent = min(result["pairs"], len(np.unique(matched)))
+    result["change_pct"] = 100 * change
+    result["std_error_pct"] = float(100 * np.sqrt(np.pi / 2) * sigma / np.sqrt(independent))
+    return result
+
+
+def drift_warning(drift: dict[str, Any], sensor: str) -> str | None:
+    """A warning when the field changed by more than POOR_DRIFT_PCT and SIGNIFICANCE errors."""
+    change, error = drift["change_pct"], drift["std_error_pct"]
+    if change is None or abs(change) <= max(POOR_DRIFT_PCT, SIGNIFICANCE * error):
+        return None
+    return (
+        f"the field read {abs(change):.1f}% {'weaker' if change < 0 else 'stronger'} in the "
+        "second half of the recording than in the first, at the same orientations: the sensor "
+        "or its surroundings changed while recording, and no one calibration fits both halves; "
+        f"{ADVICE.get(sensor, 'record again')}"
+    )

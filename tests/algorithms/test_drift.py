@@ -1,0 +1,93 @@
+"""The drift check: the corrected magnitude at the same orientations, early against late."""
+
+import numpy as np
+import pytest
+
+from tumblecal.algorithms.drift import POOR_DRIFT_PCT, drift_warning, norm_drift
+from tumblecal.algorithms.simulate import fibonacci_sphere, simulate_tumble
+from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
+
+IDENTITY = np.eye(3), np.zeros(3)
+
+
+def test_the_same_directions_read_weaker_by_exactly_the_change() -> None:
+    directions = fibonacci_sphere(300)
+    recording = np.vstack([2.0 * directions, 1.6 * directions])
+    drift = norm_drift(recording, *IDENTITY)
+    assert drift["pairs"] == 300
+    assert drift["change_pct"] == pytest.approx(-20.0)
+    assert drift["std_error_pct"] == pytest.approx(0.0, abs=1e-9)
+    assert "20.0% weaker" in drift_warning(drift, "mag")
+
+
+def test_the_calibration_is_applied_before_the_norms_are_compared() -> None:
+    directions = fibonacci_sphere(300)
+    A, b = np.diag([2.0, 0.5, 1.0]), np.array([0.3, -0.1, 0.2])
+    raw = np.linalg.solve(A, (np.vstack([directions, 1.05 * directions]) - b).T).T
+    assert norm_drift(raw, A, b)["change_pct"] == pytest.approx(5.0)
+
+
+def test_halves_that_share_no_orientation_give_no_number() -> None:
+    directions = fibonacci_sphere(400)
+    upper, lower = directions[directions[:, 2] > 0.5], directions[directions[:, 2] < -0.5]
+    drift = norm_drift(np.vstack([upper, 0.5 * lower]), *IDENTITY)
+    assert drift["pairs"] == 0
+    assert drift["change_pct"] is None
+    assert drift_warning(drift, "accel") is None
+
+
+@pytest.mark.parametrize(
+    ("change", "error", "warned"),
+    [(-2.9, 0.1, False), (3.5, 0.1, True), (-6.0, 2.0, False), (-6.0, 1.0, True)],
+)
+def test_a_change_is_warned_of_when_large_and_beyond_its_error(
+    change: float, error: float, warned: bool
+) -> None:
+    drift = {"change_pct": change, "std_error_pct": error, "pairs": 100, "match_angle_deg": 5.0}
+    assert (drift_warning(drift, "mag") is not None) == warned
+
+
+def test_a_hold_counts_its_first_half_samples_once() -> None:
+    # the first half holds the late hold's direction for only 20 samples: all 200 late samples
+    # pair with those 20, so the error is of about 20 samples, not of 200 independent pairs
+    rng = np.random.default_rng(3)
+    up, down = np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, -1.0])
+    early = np.vstack([up + 0.02 * rng.normal(size=(20, 3)), np.tile(down, (180, 1))])
+    late = up + 0.02 * rng.normal(size=(200, 3))
+    drift = norm_drift(np.vstack([early, late]), *IDENTITY)
+    assert drift["pairs"] == 200
+    ratio_sigma = 0.02 * np.sqrt(2)  # two independent noisy norms
+    of_20 = 100 * np.sqrt(np.pi / 2) * ratio_sigma / np.sqrt(20)
+    assert drift["std_error_pct"] == pytest.approx(of_20, rel=0.35)
+
+
+@pytest.mark.parametrize("sensor", ["accel", "mag"])
+@pytest.mark.parametrize("factor", [0.9, 1.06])
+def test_a_field_that_changes_halfway_is_measured_and_warned_of(sensor: str, factor: float) -> None:
+    tumble = simulate_tumble(2000, seed=4)
+    raw, truth = tumble.sensor(sensor)
+    centre = -np.linalg.solve(truth.A, truth.b)
+    half = len(raw) // 2
+    changed = raw.copy()
+    changed[half:] = centre + factor * (raw[half:] - centre)
+    options = TumbleOptions(static_only=False)
+    result = fit_tumble(changed, sensor, 1.0, "normalised", options)
+    assert result.metrics["drift"]["change_pct"] == pytest.approx(100 * (factor - 1), abs=1.0)
+    assert any("second half of the recording" in w for w in result.warnings)
+    steady = fit_tumble(raw, sensor, 1.0, "normalised", options)
+    assert abs(steady.metrics["drift"]["change_pct"]) < POOR_DRIFT_PCT / 3
+    assert not any("second half of the recording" in w for w in steady.warnings)
+
+
+@pytest.mark.parametrize("scenario", ["full", "partial", "outliers", "motion"])
+def test_steady_simulated_tumbles_are_not_called_drifting(scenario: str) -> None:
+    for seed in range(6):
+        tumble = simulate_tumble(2000, seed=seed, scenario=scenario)
+        for sensor in ("accel", "mag"):
+            raw, _ = tumble.sensor(sensor)
+            result = fit_tumble(raw, sensor, 1.0, "normalised", t_s=tumble.t_s)
+            assert not any("second half of the recording" in w for w in result.warnings), (
+                seed,
+                sensor,
+                result.metrics["drift"],
+            )
