@@ -562,10 +562,19 @@ def quality_warnings(
 LIVE_FIT_SAMPLES = 5000  # a direct fit of this many takes a few ms: cheap enough to redo live
 
 
-def live_fit_error_pct(raw: NDArray[np.float64]) -> float | None:
-    """The norm RMS % that a direct ellipsoid fit leaves on a tumble so far (n, 3): the fit
-    error MotionCal shows while a user turns the sensor, over the samples that lie on it. None
-    while the samples cannot fix an ellipsoid (too few, or too little of the sphere)."""
+@dataclass(frozen=True)
+class LiveQuality:
+    """How well a tumble so far lies on one ellipsoid, and whether its field changed as it went."""
+
+    fit_error_pct: float  # the norm RMS % a direct fit leaves: MotionCal's fit error
+    drift_pct: float | None  # `drift.norm_drift`'s change under that fit; None: too few pairs
+    drifting: bool  # the change is one the fit would warn of
+
+
+def live_quality(raw: NDArray[np.float64], sensor: str = "mag") -> LiveQuality | None:
+    """The quality a user watches while turning the sensor, from a direct ellipsoid fit of the
+    tumble so far (n, 3, in time order), over the samples that lie on it. None while the samples
+    cannot fix an ellipsoid (too few, or too little of the sphere)."""
     sample = raw[:: max(1, len(raw) // LIVE_FIT_SAMPLES)]
     if len(sample) < 50:
         return None
@@ -579,7 +588,12 @@ def live_fit_error_pct(raw: NDArray[np.float64]) -> float | None:
     except DegenerateDataError:
         return None
     norms = np.linalg.norm(sample @ fit.A.T + fit.b, axis=1)
-    return float(100 * np.sqrt(np.mean((norms - 1) ** 2)))
+    drift = norm_drift(sample, fit.A, fit.b)
+    return LiveQuality(
+        fit_error_pct=float(100 * np.sqrt(np.mean((norms - 1) ** 2))),
+        drift_pct=drift["change_pct"],
+        drifting=drift_warning(drift, sensor) is not None,
+    )
 
 
 def fit_simulated_tumble(

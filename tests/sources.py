@@ -5,6 +5,7 @@ import time
 
 import numpy as np
 
+from tumblecal.algorithms.ellipsoid import sphere_fit
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import PortError
 
@@ -57,3 +58,24 @@ class SignalledMidRead(SimulatedBNO055):
         if self.reads == self.on_read:
             os.kill(os.getpid(), self.number)
         return super().read(timeout_s)
+
+
+class FieldChangesAfter(SimulatedBNO055):
+    """The simulator, until iron moves beside it: from row `after` on, the magnetometer reads a
+    field `factor` times as strong (its raw counts scaled about the sensor's hard-iron centre)."""
+
+    def __init__(self, *args: object, after: int, factor: float, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        self.after, self.factor = after, factor
+        self.served = 0
+        self.mag = [self.columns.index(name) for name in ("mx", "my", "mz")]
+        fit = sphere_fit(self._data[:, self.mag])
+        self.centre = -np.linalg.solve(fit.A, fit.b)
+
+    def read(self, timeout_s: float) -> np.ndarray:
+        rows = super().read(timeout_s).copy()
+        changed = np.arange(self.served, self.served + len(rows)) >= self.after
+        mag = rows[np.ix_(changed, self.mag)]
+        rows[np.ix_(changed, self.mag)] = self.centre + self.factor * (mag - self.centre)
+        self.served += len(rows)
+        return rows

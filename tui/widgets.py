@@ -13,27 +13,28 @@ from tumblecal.algorithms.gyro import integrated_angle_deg, rest_warnings
 from tumblecal.algorithms.session import SIDE_CODES as SIDES
 from tumblecal.algorithms.six_position import detect_sides, side_names
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
-from tumblecal.algorithms.tumble import live_fit_error_pct
+from tumblecal.algorithms.tumble import LiveQuality, live_quality
 
 MAP_ROWS, MAP_COLUMNS = 5, 24  # latitude bands x longitude sectors
 SHADES = ((3, "█", "green"), (1, "▒", "yellow"), (0, "·", "grey50"))
-FIT_EVERY_S = 1.0  # the live fit error is redone once a second, not on every block
+FIT_EVERY_S = 1.0  # the live fit is redone once a second, not on every block
 
 
 class CoverageMap(Widget):
     """Where a sensor's field has pointed: a latitude-longitude grid of the directions seen
     (about the centre of a running sphere fit, as a tumble fills in), with the 80-section share,
-    MotionCal's gap error and, for the magnetometer, a live fit error, so a user sees which way
-    to turn next and how well the samples so far lie on one ellipsoid."""
+    MotionCal's gap error and, for the magnetometer, a live fit error and drift, so a user sees
+    which way to turn next, how well the samples so far lie on one ellipsoid, and whether the
+    field changed as they went (iron moved nearby: start again)."""
 
-    DEFAULT_CSS = "CoverageMap { width: 34; height: 7; }"
+    DEFAULT_CSS = "CoverageMap { width: 34; height: 8; }"
 
     def __init__(self, sensor: str, **kwargs: object) -> None:
         super().__init__(**kwargs)  # type: ignore[arg-type]
         self.sensor = sensor
         self.counts = np.zeros((MAP_ROWS, MAP_COLUMNS), dtype=np.int64)
         self.coverage = RunningCoverage()
-        self.fit_error_pct: float | None = None
+        self.quality: LiveQuality | None = None
         self._fitted_at = -np.inf
 
     @property
@@ -56,7 +57,7 @@ class CoverageMap(Widget):
         # the magnetometer's only: an accelerometer's norm moves with every push of the hand
         if self.sensor == "mag" and now - self._fitted_at >= FIT_EVERY_S:
             self._fitted_at = now
-            self.fit_error_pct = live_fit_error_pct(self.coverage.samples)
+            self.quality = live_quality(self.coverage.samples, self.sensor)
         self.refresh()
 
     def render(self) -> Text:
@@ -71,8 +72,16 @@ class CoverageMap(Widget):
                 f"{100 * self.summary['sections_share']:.0f}% of 80, "
                 f"gaps {self.summary['gap_error_pct']:.0f}%"
             )
-            if self.fit_error_pct is not None:
-                text.append(f", fit {self.fit_error_pct:.1f}%")
+            quality = self.quality
+            if quality is not None:
+                text.append(f", fit {quality.fit_error_pct:.1f}%")
+                if quality.drift_pct is not None:
+                    text.append(
+                        f"\nfield changed {quality.drift_pct:+.0f}%, start again"
+                        if quality.drifting
+                        else f"\ndrift {quality.drift_pct:+.1f}%, 2nd half vs 1st",
+                        style="bold red" if quality.drifting else "",
+                    )
         else:
             text.append("waiting for samples")
         return text

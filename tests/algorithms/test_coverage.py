@@ -2,10 +2,11 @@
 coverage a live capture shows."""
 
 import numpy as np
+import pytest
 
 from tumblecal.algorithms.coverage import RunningCoverage, coverage_summary, unit_directions
 from tumblecal.algorithms.simulate import simulate_tumble
-from tumblecal.algorithms.tumble import live_fit_error_pct
+from tumblecal.algorithms.tumble import live_quality
 
 
 def test_hand_made_directions() -> None:
@@ -35,9 +36,31 @@ def test_running_coverage_fills_in_and_shrugs_off_a_glitch() -> None:
     assert not running.add(np.empty((0, 3)))
 
 
+def fit_error_pct(mag: np.ndarray) -> float:
+    quality = live_quality(mag)
+    assert quality is not None
+    return quality.fit_error_pct
+
+
 def test_the_live_fit_error_is_the_noise_and_not_a_glitch() -> None:
     mag = simulate_tumble(3000, seed=1, noise_fraction=0.01).mag.astype(float)
-    assert 0.8 < live_fit_error_pct(mag) < 1.2  # 1% per axis: 1% along the radius
+    assert 0.8 < fit_error_pct(mag) < 1.2  # 1% per axis: 1% along the radius
     mag[100] *= 10
-    assert 0.8 < live_fit_error_pct(mag) < 1.2
-    assert live_fit_error_pct(mag[:20]) is None  # too few to fix an ellipsoid
+    assert 0.8 < fit_error_pct(mag) < 1.2
+    assert live_quality(mag[:20]) is None  # too few to fix an ellipsoid
+
+
+def test_the_live_drift_sees_a_field_that_changed_halfway() -> None:
+    tumble = simulate_tumble(3000, seed=1, noise_fraction=0.01)
+    mag = tumble.mag.astype(float)
+    steady = live_quality(mag)
+    assert steady is not None
+    assert steady.drift_pct is not None
+    assert abs(steady.drift_pct) < 0.5
+    assert not steady.drifting
+    centre = -np.linalg.solve(tumble.mag_truth.A, tumble.mag_truth.b)
+    mag[1500:] = centre + 0.92 * (mag[1500:] - centre)
+    changed = live_quality(mag)
+    assert changed is not None
+    assert changed.drift_pct == pytest.approx(-8.0, abs=1.0)
+    assert changed.drifting

@@ -7,7 +7,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from tests.sources import PulledAfter, RatesOnly, Silent
+from tests.sources import FieldChangesAfter, PulledAfter, RatesOnly, Silent
 from tumblecal.algorithms.gyro import gyro_drift
 from tumblecal.algorithms.session import Session
 from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
@@ -57,9 +57,15 @@ def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
             # the count line, then accel, mag and gyro: the readout grew to show them all
             assert app.screen.query_one(Readout).size.height == 4
             # the live fit error is the simulator's noise, 1% of the field per axis
-            await until(pilot, lambda: mag.fit_error_pct is not None)
-            assert 0.5 < mag.fit_error_pct < 2.0
-            assert f"fit {mag.fit_error_pct:.1f}%" in str(mag.render())
+            await until(pilot, lambda: mag.quality is not None)
+            assert mag.quality is not None
+            assert 0.5 < mag.quality.fit_error_pct < 2.0
+            assert f"fit {mag.quality.fit_error_pct:.1f}%" in str(mag.render())
+            # the simulated field holds still: its drift is small and shown plainly
+            await until(pilot, lambda: mag.quality.drift_pct is not None)
+            assert abs(mag.quality.drift_pct) < 1.0
+            assert not mag.quality.drifting
+            assert "2nd half vs 1st" in str(mag.render())
             await pilot.press("space")
             await until(pilot, lambda: "samples recorded (complete)" in status(app))
             await pilot.press("f")
@@ -87,6 +93,32 @@ def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
     assert session.device["driver"] == "simulator"
     assert (folder / "calibration.json").is_file()
     assert len(session.read_raw("tumble").data) == session.steps["tumble"]["samples"] > 1000
+
+
+def test_a_field_that_changes_while_recording_is_shown_live(tmp_path) -> None:
+    # iron moves beside the bench 20 s into the tumble: the field reads 12% weaker from then on
+    def source(step: str) -> SimulatedBNO055:
+        return FieldChangesAfter(seed=3, step=step, speed=60.0, after=2000, factor=0.88)
+
+    async def drive() -> None:
+        app = TumblecalApp(source, tmp_path)
+        async with app.run_test(size=(80, 24)) as pilot:
+            await open_step(pilot, "tumble")
+            await pilot.press("space")
+            mag = app.screen.query_one("#map-mag", CoverageMap)
+            await until(pilot, lambda: mag.quality is not None and mag.quality.drifting)
+            assert mag.quality is not None
+            assert mag.quality.drift_pct is not None
+            assert -14 < mag.quality.drift_pct < -8
+            assert f"field changed {mag.quality.drift_pct:+.0f}%, start again" in str(mag.render())
+            await pilot.press("space")
+            await until(pilot, lambda: "samples recorded (complete)" in status(app))
+            await pilot.press("f")
+            await until(pilot, lambda: "fitted: revision 0001" in status(app))
+            result = str(app.screen.query_one("#result").render())
+            assert "second half of the recording" in result
+
+    asyncio.run(drive())
 
 
 def test_a_pulled_cable_and_a_missing_port_are_said_and_nothing_is_lost(tmp_path) -> None:
