@@ -5,6 +5,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from tumblecal.algorithms.errors import BadSamplesError, TooFewSamplesError
 
+# counts are 16 bits, and no unit a user gives brings a reading near this; far beyond it the
+# squares a fit takes overflow
+MAX_READING = 1e12
+
 
 def as_samples(samples: ArrayLike, name: str, columns: int = 3) -> NDArray[np.float64]:
     """Return `samples` as an (n, columns) float64 array, or raise naming the quantity.
@@ -30,6 +34,13 @@ def as_samples(samples: ArrayLike, name: str, columns: int = 3) -> NDArray[np.fl
             f"{name}: {int(bad.sum())} sample(s) hold NaN or infinite values "
             f"(first at row {first}): "
             "remove or repair those rows"
+        )
+    huge = (np.abs(array) > MAX_READING).any(axis=1)
+    if huge.any():
+        raise BadSamplesError(
+            f"{name}: {int(huge.sum())} sample(s) hold values beyond {MAX_READING:g} "
+            f"(first at row {int(np.flatnonzero(huge)[0])}), which no sensor reads: check the "
+            "columns (a time stamp, say) and the units"
         )
     return array
 

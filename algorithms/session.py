@@ -21,12 +21,15 @@ import time
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
-from importlib import metadata
+from functools import cache
+from importlib import metadata, resources
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Self
 
 import numpy as np
+from jsonschema import Draft202012Validator
+from jsonschema.exceptions import best_match
 from numpy.typing import ArrayLike, NDArray
 
 from tumblecal.algorithms.errors import CalibrationError
@@ -157,6 +160,12 @@ def _json_text(data: Any) -> str:
     return json.dumps(data, indent=2, allow_nan=False) + "\n"
 
 
+def _no_constant(name: str) -> Any:
+    """Python's json reads NaN and Infinity; JSON has no such numbers, and tumblecal never
+    writes them."""
+    raise ValueError(f"{name} is not a JSON number")
+
+
 def read_json_file(path: Path, what: str, max_bytes: int = MAX_MANIFEST_BYTES) -> dict[str, Any]:
     """A JSON object from `path`, refusing oversized or malformed files with a clear message."""
     try:
@@ -169,8 +178,8 @@ def read_json_file(path: Path, what: str, max_bytes: int = MAX_MANIFEST_BYTES) -
             "it is not one tumblecal wrote"
         )
     try:
-        data = json.loads(path.read_bytes().decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        data = json.loads(path.read_bytes().decode("utf-8"), parse_constant=_no_constant)
+    except (UnicodeDecodeError, ValueError) as error:  # JSONDecodeError is a ValueError
         raise ManifestError(f"{path}: not valid JSON ({error}); restore it from a copy") from None
     if not isinstance(data, dict):
         raise ManifestError(f"{path}: a {what} must be a JSON object")
@@ -495,9 +504,25 @@ class Session:
         return read_calibration_file(path)
 
 
+@cache
+def calibration_schema() -> Draft202012Validator:
+    """The calibration file's JSON Schema, shipped in the package beside this module."""
+    text = resources.files("tumblecal.algorithms").joinpath("calibration.schema.json").read_text()
+    return Draft202012Validator(json.loads(text))
+
+
 def read_calibration_file(path: Path) -> dict[str, Any]:
+    """A calibration file, checked against its schema: a hand edit that broke its shape is said
+    here, where the file is named, not as a failure wherever A or b is used."""
     data = read_json_file(Path(path), "calibration file", max_bytes=16 * MAX_MANIFEST_BYTES)
     check_format(data, "tumblecal-calibration", Path(path))
+    error = best_match(calibration_schema().iter_errors(data))
+    if error is not None:
+        where = "/".join(str(part) for part in error.absolute_path) or "the top level"
+        raise ManifestError(
+            f"{path}: not a valid calibration file ({where}: {error.message}); "
+            "export it again with `tumblecal export`"
+        )
     return data
 
 

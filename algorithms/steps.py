@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from tumblecal.algorithms.checks import as_samples
 from tumblecal.algorithms.ellipse2d import fit_ellipse_iterated, fit_ellipse_lab
 from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError
 from tumblecal.algorithms.gyro import gyro_bias, gyro_drift, gyro_scale
@@ -80,6 +81,7 @@ def reference_magnitude(sensor: str, raw: NDArray[np.float64], options: StepOpti
         return float(options.reference[sensor])
     if sensor == "accel":
         return 1.0
+    raw = as_samples(raw, f"{sensor} samples")  # NaN or a bad shape: said as such, not as flat
     radius = np.median(np.linalg.norm(raw - np.median(raw, axis=0), axis=1))
     if not radius > 0:
         raise DegenerateDataError(

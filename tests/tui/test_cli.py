@@ -158,6 +158,12 @@ def test_bad_inputs_fail_with_one_line(tmp_path, simulated) -> None:
     still = tmp_path / "still.csv"
     still.write_text("10,20,30\n" * 50)
     one_line_error(run_cli("fit", "tumble", str(still), "--sensor", "mag"), "--reference")
+    huge = tmp_path / "huge.npy"  # squares of these overflow: once an internal error
+    np.save(huge, np.full((100, 3), 1e308))
+    for sensor in ("accel", "mag"):
+        one_line_error(run_cli("fit", "tumble", str(huge), "--sensor", sensor), "no sensor reads")
+    # the magnetometer's field is estimated first: a NaN is said as a NaN, not as a still sensor
+    one_line_error(run_cli("fit", "tumble", str(nan), "--sensor", "mag"), "NaN")
 
 
 def test_outputs_go_to_a_file_whole_or_to_stdout(tmp_path) -> None:

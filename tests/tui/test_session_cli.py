@@ -172,6 +172,44 @@ def test_diff_reports_per_parameter_and_norm_changes(simulated, tmp_path) -> Non
     assert "corrected norms differ" in text.stdout
 
 
+@pytest.mark.parametrize(
+    ("edit", "said"),
+    [
+        (lambda c: c["sensors"]["mag"].update(A=[[1, 2]]), "sensors/mag/A: [[1, 2]] is too short"),
+        (lambda c: c["sensors"]["mag"].pop("unit"), "sensors/mag: 'unit' is a required property"),
+        (lambda c: c["sensors"]["mag"]["b"].__setitem__(0, "x"), "sensors/mag/b/0: 'x' is not"),
+    ],
+)
+def test_a_hand_edited_calibration_is_refused_where_it_is_read(
+    simulated, tmp_path, edit, said
+) -> None:
+    calibration = json.loads((simulated / "calibration.json").read_text())
+    edit(calibration)
+    edited = tmp_path / "edited.json"
+    edited.write_text(json.dumps(calibration))
+    data = tmp_path / "data.csv"
+    data.write_text("1,2,3\n4,5,6\n")
+    for args in (
+        ("apply", str(edited), str(data), "--sensor", "mag", "-o", str(tmp_path / "out.csv")),
+        ("diff", str(edited), str(simulated / "calibration.json")),
+    ):
+        result = run_cli(*args)
+        assert result.returncode == 1, result.stderr
+        assert result.stderr.count("\n") == 1, result.stderr
+        assert "not a valid calibration file" in result.stderr
+        assert said in result.stderr
+    assert not (tmp_path / "out.csv").exists()
+
+
+def test_json_constants_that_are_not_numbers_are_refused(simulated, tmp_path) -> None:
+    text = (simulated / "calibration.json").read_text()
+    edited = tmp_path / "nan.json"
+    edited.write_text(text.replace('"b": [', '"b": [NaN, ', 1))
+    result = run_cli("diff", str(edited), str(simulated / "calibration.json"))
+    assert result.returncode == 1
+    assert "NaN is not a JSON number" in result.stderr
+
+
 def test_listing_and_check(simulated, tmp_path) -> None:
     listing = run_cli("sessions", "--sessions-dir", str(simulated.parent))
     assert simulated.name in listing.stdout
