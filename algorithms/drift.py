@@ -88,11 +88,17 @@ def norm_drift(
     return result
 
 
-def drift_warning(drift: dict[str, Any], sensor: str) -> str | None:
-    """A warning when the field changed by more than POOR_DRIFT_PCT and SIGNIFICANCE errors."""
+def drifted(drift: dict[str, Any]) -> bool:
+    """Whether `norm_drift`'s change exceeds POOR_DRIFT_PCT and SIGNIFICANCE standard errors."""
     change, error = drift["change_pct"], drift["std_error_pct"]
-    if change is None or abs(change) <= max(POOR_DRIFT_PCT, SIGNIFICANCE * error):
+    return change is not None and abs(change) > max(POOR_DRIFT_PCT, SIGNIFICANCE * error)
+
+
+def drift_warning(drift: dict[str, Any], sensor: str) -> str | None:
+    """The warning a fit gives when the field `drifted`, with what to do about it."""
+    if not drifted(drift):
         return None
+    change = drift["change_pct"]
     return (
         f"the field read {abs(change):.1f}% {'weaker' if change < 0 else 'stronger'} in the "
         "second half of the recording than in the first, at the same orientations: the sensor "

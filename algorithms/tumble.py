@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.coverage import SECTIONS, coverage_summary, section_of, unit_directions
-from tumblecal.algorithms.drift import drift_warning, norm_drift
+from tumblecal.algorithms.drift import drift_warning, drifted, norm_drift
 from tumblecal.algorithms.ellipsoid import (
     GEOMETRIC_SUBSET,
     MODEL_PARAMETERS,
@@ -503,9 +503,9 @@ def fit_tumble(
     metrics["drift"] = norm_drift(samples[recorded], A, b, options.seed)
     coverage = coverage_summary(unit_directions(corrected_train))
     warnings += quality_warnings(metrics, coverage, fit.converged, static_only)
-    drifted = drift_warning(metrics["drift"], sensor)
-    if drifted:
-        warnings.append(drifted)
+    drift_said = drift_warning(metrics["drift"], sensor)
+    if drift_said:
+        warnings.append(drift_said)
     return Calibration(
         sensor=sensor,
         A=A,
@@ -571,7 +571,7 @@ class LiveQuality:
     drifting: bool  # the change is one the fit would warn of
 
 
-def live_quality(raw: NDArray[np.float64], sensor: str = "mag") -> LiveQuality | None:
+def live_quality(raw: NDArray[np.float64]) -> LiveQuality | None:
     """The quality a user watches while turning the sensor, from a direct ellipsoid fit of the
     tumble so far (n, 3, in time order), over the samples that lie on it. None while the samples
     cannot fix an ellipsoid (too few, or too little of the sphere)."""
@@ -592,7 +592,7 @@ def live_quality(raw: NDArray[np.float64], sensor: str = "mag") -> LiveQuality |
     return LiveQuality(
         fit_error_pct=float(100 * np.sqrt(np.mean((norms - 1) ** 2))),
         drift_pct=drift["change_pct"],
-        drifting=drift_warning(drift, sensor) is not None,
+        drifting=drifted(drift),
     )
 
 

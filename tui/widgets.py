@@ -57,7 +57,7 @@ class CoverageMap(Widget):
         # the magnetometer's only: an accelerometer's norm moves with every push of the hand
         if self.sensor == "mag" and now - self._fitted_at >= FIT_EVERY_S:
             self._fitted_at = now
-            self.quality = live_quality(self.coverage.samples, self.sensor)
+            self.quality = live_quality(self.coverage.samples)
         self.refresh()
 
     def render(self) -> Text:
