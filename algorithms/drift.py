@@ -1,11 +1,12 @@
 """Whether the field changed while a tumble was recorded: the corrected magnitude at the same
-orientations, in the recording's second half against its first.
+orientations, in the recording's second half against its first (or in a separate validation
+recording against the training one).
 
 A static calibration's error depends on the orientation alone, so two samples pointing the same
 way read the same corrected magnitude up to noise, however far apart in time. Where every
 orientation reads weaker or stronger later, the field or the sensor's scale changed in between
 (iron moved near the bench, an accelerometer warmed up), and no single calibration fits both
-halves: the residual it leaves is the change, not a poor fit. A fit's norm RMS cannot tell the
+parts: the residual it leaves is the change, not a poor fit. A fit's norm RMS cannot tell the
 two apart; this can.
 """
 
@@ -30,27 +31,30 @@ ADVICE = {
 
 
 def norm_drift(
-    raw: NDArray[np.float64], A: NDArray[np.float64], b: NDArray[np.float64], seed: int = 0
+    early: NDArray[np.float64],
+    late: NDArray[np.float64],
+    A: NDArray[np.float64],
+    b: NDArray[np.float64],
+    seed: int = 0,
 ) -> dict[str, Any]:
-    """The change of the corrected magnitude `|A @ raw + b|` from the first half of a recording
-    to the second.
+    """The change of the corrected magnitude `|A @ raw + b|` from `early` samples to `late` ones:
+    the two halves of a recording, or a training recording and a later validation one.
 
-    Each sample of the second half is paired with the nearest sample of the first half that
-    points within MATCH_ANGLE_DEG of it; the change is the median of the pairs' norm ratios
-    (late / early - 1), in %. Its standard error (a median's, from the ratios' MAD) counts each
-    first-half sample once however many pairs it is in (a hold's samples all pair with the same
-    few), but takes successive samples as independent: on a recording sampled faster than its
-    noise changes it is a lower bound.
+    Each late sample is paired with the nearest early sample that points within MATCH_ANGLE_DEG
+    of it; the change is the median of the pairs' norm ratios (late / early - 1), in %. Its
+    standard error (a median's, from the ratios' MAD) counts each early sample once however many
+    pairs it is in (a hold's samples all pair with the same few), but takes successive samples
+    as independent: on a recording sampled faster than its noise changes it is a lower bound.
 
     Parameters
     ----------
-    raw : (n, 3) samples in the order they were recorded
+    early, late : (n, 3) and (m, 3) raw samples
     A : (3, 3), b : (3,) the calibration
 
     Returns
     -------
     {"change_pct", "std_error_pct", "pairs", "match_angle_deg"}; the change and its error are
-    None when fewer than MIN_PAIRS orientations were visited in both halves.
+    None when fewer than MIN_PAIRS orientations were visited in both.
     """
     result: dict[str, Any] = {
         "change_pct": None,
@@ -58,13 +62,12 @@ def norm_drift(
         "pairs": 0,
         "match_angle_deg": MATCH_ANGLE_DEG,
     }
-    half = len(raw) // 2
     rng = np.random.default_rng(seed)
-    drawn = []  # (norms, directions) of at most MOST_PER_HALF samples of each half
-    for part in (np.arange(half), np.arange(half, len(raw))):
+    drawn = []  # (norms, directions) of at most MOST_PER_HALF samples of each
+    for part in (early, late):
         if len(part) > MOST_PER_HALF:
-            part = np.sort(rng.choice(part, MOST_PER_HALF, replace=False))
-        corrected = raw[part] @ A.T + b
+            part = part[np.sort(rng.choice(len(part), MOST_PER_HALF, replace=False))]
+        corrected = part @ A.T + b
         norms = row_norms(corrected)
         keep = norms > 0
         drawn.append((norms[keep], corrected[keep] / norms[keep, None]))
@@ -94,14 +97,36 @@ def drifted(drift: dict[str, Any]) -> bool:
     return change is not None and abs(change) > max(POOR_DRIFT_PCT, SIGNIFICANCE * error)
 
 
-def drift_warning(drift: dict[str, Any], sensor: str) -> str | None:
+def drift_within(
+    raw: NDArray[np.float64], A: NDArray[np.float64], b: NDArray[np.float64], seed: int = 0
+) -> dict[str, Any]:
+    """`norm_drift` from the first half of a recording (n, 3, in time order) to its second."""
+    return norm_drift(raw[: len(raw) // 2], raw[len(raw) // 2 :], A, b, seed)
+
+
+# what changed between what, for each kind of drift a fit measures
+ACROSS = {
+    "halves": (
+        "in the second half of the recording than in the first",
+        "while recording",
+        "both halves",
+    ),
+    "recordings": (
+        "in the validation recording than in the training one",
+        "between the two recordings",
+        "both",
+    ),
+}
+
+
+def drift_warning(drift: dict[str, Any], sensor: str, across: str = "halves") -> str | None:
     """The warning a fit gives when the field `drifted`, with what to do about it."""
     if not drifted(drift):
         return None
     change = drift["change_pct"]
+    where, when, fits = ACROSS[across]
     return (
-        f"the field read {abs(change):.1f}% {'weaker' if change < 0 else 'stronger'} in the "
-        "second half of the recording than in the first, at the same orientations: the sensor "
-        "or its surroundings changed while recording, and no one calibration fits both halves; "
-        f"{ADVICE.get(sensor, 'record again')}"
+        f"the field read {abs(change):.1f}% {'weaker' if change < 0 else 'stronger'} {where}, "
+        f"at the same orientations: the sensor or its surroundings changed {when}, and no one "
+        f"calibration fits {fits}; {ADVICE.get(sensor, 'record again')}"
     )

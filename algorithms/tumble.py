@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.coverage import SECTIONS, coverage_summary, section_of, unit_directions
-from tumblecal.algorithms.drift import drift_warning, drifted, norm_drift
+from tumblecal.algorithms.drift import drift_warning, drift_within, drifted, norm_drift
 from tumblecal.algorithms.ellipsoid import (
     GEOMETRIC_SUBSET,
     MODEL_PARAMETERS,
@@ -500,12 +500,18 @@ def fit_tumble(
     recorded[train_index] = True
     if rows.source is samples:
         recorded[validation_index] = True
-    metrics["drift"] = norm_drift(samples[recorded], A, b, options.seed)
+    metrics["drift"] = drift_within(samples[recorded], A, b, options.seed)
+    if rows.source is not samples:  # a validation recording, made before or after: compared
+        metrics["validation_drift"] = norm_drift(train, held_out, A, b, options.seed)
     coverage = coverage_summary(unit_directions(corrected_train))
-    warnings += quality_warnings(metrics, coverage, fit.converged, static_only)
-    drift_said = drift_warning(metrics["drift"], sensor)
-    if drift_said:
-        warnings.append(drift_said)
+    drifts = {"drift": "halves", "validation_drift": "recordings"}
+    changed = [
+        said
+        for key, across in drifts.items()
+        if key in metrics and (said := drift_warning(metrics[key], sensor, across))
+    ]
+    warnings += quality_warnings(metrics, coverage, fit.converged, static_only, bool(changed))
+    warnings += changed
     return Calibration(
         sensor=sensor,
         A=A,
@@ -526,12 +532,17 @@ def fit_tumble(
 
 
 def quality_warnings(
-    metrics: dict[str, Any], coverage: dict[str, Any], converged: bool, still: bool = False
+    metrics: dict[str, Any],
+    coverage: dict[str, Any],
+    converged: bool,
+    still: bool = False,
+    field_changed: bool = False,
 ) -> list[str]:
     """A fit that ran but is poor says so with numbers.
 
     Still holds are one direction each, so their gaps say nothing: they were judged by how many
-    distinct orientations they reach instead.
+    distinct orientations they reach instead. Where the field changed while recording (a drift
+    warning), that, not a thin tumble, is why validation is worse than training.
     """
     warnings = []
 
@@ -544,7 +555,12 @@ def quality_warnings(
             warnings.append(f"{key} norm RMS {rms:.2f}% is above {POOR_NORM_RMS_PCT}%")
     train_rms = check("train").get("norm_rms_pct")
     validation_rms = check("validation").get("norm_rms_pct")
-    if train_rms and validation_rms and validation_rms > 1.5 * train_rms + 0.1:
+    if (
+        not field_changed
+        and train_rms
+        and validation_rms
+        and validation_rms > 1.5 * train_rms + 0.1
+    ):
         warnings.append(
             f"validation norm RMS {validation_rms:.2f}% is well above training {train_rms:.2f}%: "
             "the fit may not hold beyond the training samples; record a fuller tumble"
@@ -567,7 +583,7 @@ class LiveQuality:
     """How well a tumble so far lies on one ellipsoid, and whether its field changed as it went."""
 
     fit_error_pct: float  # the norm RMS % a direct fit leaves: MotionCal's fit error
-    drift_pct: float | None  # `drift.norm_drift`'s change under that fit; None: too few pairs
+    drift_pct: float | None  # `drift.drift_within` under that fit; None: too few pairs
     drifting: bool  # the change is one the fit would warn of
 
 
@@ -588,7 +604,7 @@ def live_quality(raw: NDArray[np.float64]) -> LiveQuality | None:
     except DegenerateDataError:
         return None
     norms = np.linalg.norm(sample @ fit.A.T + fit.b, axis=1)
-    drift = norm_drift(sample, fit.A, fit.b)
+    drift = drift_within(sample, fit.A, fit.b)
     return LiveQuality(
         fit_error_pct=float(100 * np.sqrt(np.mean((norms - 1) ** 2))),
         drift_pct=drift["change_pct"],

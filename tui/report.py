@@ -30,6 +30,23 @@ def _numbers(value: Any) -> str:
     return str(value)
 
 
+# a tumble's drift metrics: the later part against the earlier, at the same orientations
+DRIFTS = (
+    ("drift", "second half", "the first"),
+    ("validation_drift", "validation", "training"),
+)
+
+
+def _drift(drift: Mapping[str, Any], later: str, earlier: str) -> str:
+    within = f"{drift['pairs']} pairs within {drift['match_angle_deg']:g} deg"
+    if drift["change_pct"] is None:
+        return f"{later} vs {earlier}: too few orientations seen in both ({within})"
+    return (
+        f"{later} {drift['change_pct']:+.2f} % +- {drift['std_error_pct']:.2f} against "
+        f"{earlier}, {within}"
+    )
+
+
 def summary(calibration: Calibration) -> str:
     """A few lines a person reads: the model, A and b, the metrics and any warnings."""
     unit = calibration.unit
@@ -72,18 +89,10 @@ def summary(calibration: Calibration) -> str:
             f"holds in {stillness['orientations']} sections, {stillness['moving_fitted']} "
             "moving samples weighted in"
         )
-    drift = calibration.metrics.get("drift")
-    if drift:
-        within = f"{drift['pairs']} pairs within {drift['match_angle_deg']:g} deg"
-        lines.append(
-            "drift       "
-            + (
-                f"too few orientations seen in both halves ({within})"
-                if drift["change_pct"] is None
-                else f"second half {drift['change_pct']:+.2f} % +- {drift['std_error_pct']:.2f} "
-                f"against the first, {within}"
-            )
-        )
+    for key, later, earlier in DRIFTS:
+        drift = calibration.metrics.get(key)
+        if drift:
+            lines.append(f"{'drift':<12}{_drift(drift, later, earlier)}")
     if calibration.coverage:
         c = calibration.coverage
         lines.append(

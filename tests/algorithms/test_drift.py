@@ -1,9 +1,11 @@
 """The drift check: the corrected magnitude at the same orientations, early against late."""
 
+import re
+
 import numpy as np
 import pytest
 
-from tumblecal.algorithms.drift import POOR_DRIFT_PCT, drift_warning, norm_drift
+from tumblecal.algorithms.drift import POOR_DRIFT_PCT, drift_warning, drift_within
 from tumblecal.algorithms.simulate import fibonacci_sphere, simulate_tumble
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
 
@@ -13,7 +15,7 @@ IDENTITY = np.eye(3), np.zeros(3)
 def test_the_same_directions_read_weaker_by_exactly_the_change() -> None:
     directions = fibonacci_sphere(300)
     recording = np.vstack([2.0 * directions, 1.6 * directions])
-    drift = norm_drift(recording, *IDENTITY)
+    drift = drift_within(recording, *IDENTITY)
     assert drift["pairs"] == 300
     assert drift["change_pct"] == pytest.approx(-20.0)
     assert drift["std_error_pct"] == pytest.approx(0.0, abs=1e-9)
@@ -24,13 +26,13 @@ def test_the_calibration_is_applied_before_the_norms_are_compared() -> None:
     directions = fibonacci_sphere(300)
     A, b = np.diag([2.0, 0.5, 1.0]), np.array([0.3, -0.1, 0.2])
     raw = np.linalg.solve(A, (np.vstack([directions, 1.05 * directions]) - b).T).T
-    assert norm_drift(raw, A, b)["change_pct"] == pytest.approx(5.0)
+    assert drift_within(raw, A, b)["change_pct"] == pytest.approx(5.0)
 
 
 def test_halves_that_share_no_orientation_give_no_number() -> None:
     directions = fibonacci_sphere(400)
     upper, lower = directions[directions[:, 2] > 0.5], directions[directions[:, 2] < -0.5]
-    drift = norm_drift(np.vstack([upper, 0.5 * lower]), *IDENTITY)
+    drift = drift_within(np.vstack([upper, 0.5 * lower]), *IDENTITY)
     assert drift["pairs"] == 0
     assert drift["change_pct"] is None
     assert drift_warning(drift, "accel") is None
@@ -54,7 +56,7 @@ def test_a_hold_counts_its_first_half_samples_once() -> None:
     up, down = np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, -1.0])
     early = np.vstack([up + 0.02 * rng.normal(size=(20, 3)), np.tile(down, (180, 1))])
     late = up + 0.02 * rng.normal(size=(200, 3))
-    drift = norm_drift(np.vstack([early, late]), *IDENTITY)
+    drift = drift_within(np.vstack([early, late]), *IDENTITY)
     assert drift["pairs"] == 200
     ratio_sigma = 0.02 * np.sqrt(2)  # two independent noisy norms
     of_20 = 100 * np.sqrt(np.pi / 2) * ratio_sigma / np.sqrt(20)
@@ -91,3 +93,25 @@ def test_steady_simulated_tumbles_are_not_called_drifting(scenario: str) -> None
                 sensor,
                 result.metrics["drift"],
             )
+
+
+def test_a_validation_recording_made_in_a_changed_field_is_said_as_such() -> None:
+    training = simulate_tumble(2000, seed=4)
+    later = simulate_tumble(1000, seed=4, rate_hz=50.0)  # the same sensor, turned anew
+    raw, truth = training.sensor("mag")
+    other, _ = later.sensor("mag")
+    centre = -np.linalg.solve(truth.A, truth.b)
+    weaker = centre + 0.92 * (other - centre)
+    steady = fit_tumble(raw, "mag", 1.0, "normalised", validation=other)
+    assert abs(steady.metrics["validation_drift"]["change_pct"]) < 1.0
+    assert not any("validation recording" in w for w in steady.warnings)
+    changed = fit_tumble(raw, "mag", 1.0, "normalised", validation=weaker)
+    assert changed.metrics["validation_drift"]["change_pct"] == pytest.approx(-8.0, abs=1.0)
+    assert abs(changed.metrics["drift"]["change_pct"]) < 1.0  # the training itself held still
+    said = [w for w in changed.warnings if "validation recording" in w]
+    assert len(said) == 1
+    stated = re.search(r"read (\d+\.\d)% weaker in the validation recording", said[0])
+    assert stated is not None
+    assert float(stated.group(1)) == pytest.approx(8.0, abs=1.0)
+    # the change explains the validation residual: not blamed on too thin a tumble
+    assert not any("record a fuller tumble" in w for w in changed.warnings)
