@@ -19,9 +19,9 @@ from scipy.spatial import KDTree
 from tumblecal.algorithms.coverage import row_norms
 
 MATCH_ANGLE_DEG = 5.0  # a pair points the same way to within this
-MOST_PER_HALF = 5000  # samples drawn from each half: enough pairs, a few ms on any recording
+MOST_PER_PART = 5000  # samples drawn from each part: enough pairs, a few ms on any recording
 MIN_PAIRS = 20
-POOR_DRIFT_PCT = 3.0  # the healthy real tumbles change by under 1% (measured on ../shared/data)
+POOR_DRIFT_PCT = 3.0  # real tumbles change by under 2.6%, but MagUncal.csv by 15% (../shared/data)
 SIGNIFICANCE = 4.0  # standard errors the change must also exceed
 
 ADVICE = {
@@ -63,10 +63,10 @@ def norm_drift(
         "match_angle_deg": MATCH_ANGLE_DEG,
     }
     rng = np.random.default_rng(seed)
-    drawn = []  # (norms, directions) of at most MOST_PER_HALF samples of each
+    drawn = []  # (norms, directions) of at most MOST_PER_PART samples of each
     for part in (early, late):
-        if len(part) > MOST_PER_HALF:
-            part = part[np.sort(rng.choice(len(part), MOST_PER_HALF, replace=False))]
+        if len(part) > MOST_PER_PART:
+            part = part[np.sort(rng.choice(len(part), MOST_PER_PART, replace=False))]
         corrected = part @ A.T + b
         norms = row_norms(corrected)
         keep = norms > 0
