@@ -104,14 +104,14 @@ def drift_within(
     return norm_drift(raw[: len(raw) // 2], raw[len(raw) // 2 :], A, b, seed)
 
 
-# what changed between what, for each kind of drift a fit measures
+# a fit's drift metrics, and what changed between what in each
 ACROSS = {
-    "halves": (
+    "drift": (
         "in the second half of the recording than in the first",
         "while recording",
         "both halves",
     ),
-    "recordings": (
+    "validation_drift": (
         "in the validation recording than in the training one",
         "between the two recordings",
         "both",
@@ -119,14 +119,21 @@ ACROSS = {
 }
 
 
-def drift_warning(drift: dict[str, Any], sensor: str, across: str = "halves") -> str | None:
-    """The warning a fit gives when the field `drifted`, with what to do about it."""
+def drift_warning(drift: dict[str, Any], sensor: str, key: str = "drift") -> str | None:
+    """The warning a fit gives when the field `drifted`, with what to do about it; `key` names
+    the metric (see ACROSS)."""
     if not drifted(drift):
         return None
     change = drift["change_pct"]
-    where, when, fits = ACROSS[across]
+    where, when, fits = ACROSS[key]
     return (
         f"the field read {abs(change):.1f}% {'weaker' if change < 0 else 'stronger'} {where}, "
         f"at the same orientations: the sensor or its surroundings changed {when}, and no one "
         f"calibration fits {fits}; {ADVICE.get(sensor, 'record again')}"
     )
+
+
+def drift_warnings(metrics: dict[str, Any], sensor: str) -> list[str]:
+    """The warnings of every drift metric in a fit's `metrics`."""
+    found = (drift_warning(metrics[key], sensor, key) for key in ACROSS if key in metrics)
+    return [said for said in found if said]

@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.coverage import SECTIONS, coverage_summary, section_of, unit_directions
-from tumblecal.algorithms.drift import drift_warning, drift_within, drifted, norm_drift
+from tumblecal.algorithms.drift import drift_warnings, drift_within, drifted, norm_drift
 from tumblecal.algorithms.ellipsoid import (
     GEOMETRIC_SUBSET,
     MODEL_PARAMETERS,
@@ -413,6 +413,28 @@ def _fit_rows(
     return _fixed_fit(train, begin.sphere, options)
 
 
+def _drift_metrics(
+    samples: NDArray[np.float64],
+    rows: _Rows,
+    A: NDArray[np.float64],
+    b: NDArray[np.float64],
+    seed: int,
+) -> dict[str, dict[str, Any]]:
+    """The field's drift within the recording, over the samples the metrics are of (the still
+    ones, where those) in time order; with a separate validation recording, also between the
+    two."""
+    if rows.source is not samples:
+        train = samples[rows.train]
+        return {
+            "drift": drift_within(train, A, b, seed),
+            "validation_drift": norm_drift(train, rows.source[rows.validation], A, b, seed),
+        }
+    recorded = np.zeros(len(samples), dtype=bool)  # a mask: union1d's sort costs 0.4 s per 1M
+    recorded[rows.train] = True
+    recorded[rows.validation] = True
+    return {"drift": drift_within(samples[recorded], A, b, seed)}
+
+
 def fit_tumble(
     raw: ArrayLike,
     sensor: str,
@@ -495,21 +517,9 @@ def fit_tumble(
         "static_only": static_only,
         "fallbacks": notes,
     }
-    # the recording's own samples in time order (the still ones where those are the metrics')
-    recorded = np.zeros(len(samples), dtype=bool)  # a mask: union1d's sort costs 0.4 s per 1M
-    recorded[train_index] = True
-    if rows.source is samples:
-        recorded[validation_index] = True
-    metrics["drift"] = drift_within(samples[recorded], A, b, options.seed)
-    if rows.source is not samples:  # a validation recording, made before or after: compared
-        metrics["validation_drift"] = norm_drift(train, held_out, A, b, options.seed)
+    metrics.update(_drift_metrics(samples, rows, A, b, options.seed))
     coverage = coverage_summary(unit_directions(corrected_train))
-    drifts = {"drift": "halves", "validation_drift": "recordings"}
-    changed = [
-        said
-        for key, across in drifts.items()
-        if key in metrics and (said := drift_warning(metrics[key], sensor, across))
-    ]
+    changed = drift_warnings(metrics, sensor)
     warnings += quality_warnings(metrics, coverage, fit.converged, static_only, bool(changed))
     warnings += changed
     return Calibration(
