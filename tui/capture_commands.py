@@ -14,6 +14,7 @@ from tumblecal.algorithms.export import bno055_profile, profile_fields
 from tumblecal.algorithms.session import RawTable, SessionError, check_step
 from tumblecal.algorithms.simulate import simulate_session
 from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS
+from tumblecal.algorithms.tumble import live_quality
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
@@ -194,10 +195,23 @@ def coverage_lines(step: str, table: RawTable) -> list[str]:
         except (CalibrationError, np.linalg.LinAlgError):
             continue  # too flat to centre: the fit will say so
         summary = coverage_summary(unit_directions(raw @ start.A.T + start.b))
-        lines.append(
+        line = (
             f"  {sensor} coverage: {100 * summary['sections_share']:.0f}% of 80 sections, "
             f"gap error {summary['gap_error_pct']:.0f}%"
         )
+        # the app's live quality, once: an accelerometer's norm moves with the hand instead
+        quality = live_quality(raw) if sensor == "mag" else None
+        if quality is not None:
+            line += f", fit error {quality.fit_error_pct:.1f}%"
+            if quality.drift_pct is not None:
+                line += f", drift {quality.drift_pct:+.1f}% (second half vs first)"
+        lines.append(line)
+        if quality is not None and quality.drifting:
+            lines.append(
+                f"warning: the {sensor} field read {quality.drift_pct:+.1f}% in the second half "
+                "of the capture against the first, at the same orientations: something near "
+                "the sensor changed while recording; keep it unchanged and capture again"
+            )
     return lines
 
 

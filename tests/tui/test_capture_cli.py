@@ -15,7 +15,8 @@ import pytest
 from tests.conftest import run_cli
 from tests.real_data import ROOT
 from tests.sources import SignalledMidRead
-from tumblecal.algorithms.session import Session
+from tumblecal.algorithms.session import Session, column_unit
+from tumblecal.algorithms.simulate import simulate_tumble
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.capture import capture
 from tumblecal.tui.interrupts import HeldStop, Stopped, exit_code
@@ -296,3 +297,29 @@ def test_a_sessions_profile_goes_into_the_chips_registers(emulator, tmp_path) ->
     assert result.returncode == 0, result.stderr
     assert wanted.hex(" ").upper() in result.stdout
     assert "mag radius" in result.stdout
+
+
+def test_a_capture_whose_field_changed_says_so_at_its_end(tmp_path) -> None:
+    # a recorded tumble whose magnetometer reads 12% weaker from halfway (iron moved), played
+    # back through the replay driver as a headless capture over SSH would record it
+    tumble = simulate_tumble(3000, seed=2, noise_fraction=0.01)
+    raw, truth = tumble.sensor("mag")
+    centre = -np.linalg.solve(truth.A, truth.b)
+    mag = raw.copy()
+    mag[1500:] = centre + 0.88 * (raw[1500:] - centre)
+    source = Session.create(tmp_path / "recorded", "iron")
+    columns = ("t_s", "ax", "ay", "az", "mx", "my", "mz")
+    units = {name: column_unit(name) for name in columns}
+    with source.begin_step("tumble", columns, 100.0, units) as writer:
+        writer.append_block(np.column_stack([tumble.t_s, tumble.accel, mag]))
+    result = run_cli(
+        "capture", "tumble", "--into", "again", "--driver", "replay", "--from", str(source.path),
+        "--speed", "100", "--sessions-dir", str(tmp_path / "captured"),
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    drift = re.search(
+        r"mag coverage: .*, drift ([+-]\d+\.\d)% \(second half vs first\)", result.stdout
+    )
+    assert drift is not None, result.stdout
+    assert -14 < float(drift.group(1)) < -10
+    assert "warning: the mag field read" in result.stdout
