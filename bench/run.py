@@ -203,17 +203,22 @@ def real_data() -> None:
         )
     # one split of a few hundred samples is a coin toss between fits this close: the mean over
     # many time splits says which method validates better
-    print(f"the mean validation norm RMS % over the splits of seeds 0..{REPEATED_SPLITS - 1}")
-    print(header)
+    print(
+        f"the mean validation norm RMS % over the splits of seeds 0..{REPEATED_SPLITS - 1}; "
+        "won = splits where the default is no worse than every plain method"
+    )
+    print(header + f"{'won':>7}")
     for path, sensor in TUMBLES:
         raw = read_table(DATA / path).data[:, :3]
         splits = [validation_errors(raw, sensor, seed) for seed in range(REPEATED_SPLITS)]
-        mean = {m: float(np.mean([rms_pct(s[m]) for s in splits])) for m in splits[0]}
+        table = {m: np.array([rms_pct(s[m]) for s in splits]) for m in splits[0]}
+        mean = {m: float(values.mean()) for m, values in table.items()}
         best = min(PLAIN_METHODS, key=mean.__getitem__)
+        won = np.sum(table["default"] <= np.min([table[m] for m in PLAIN_METHODS], axis=0))
         print(
             f"{path:<42}"
             + "".join(f"{mean[m]:>9.3f}" for m in mean)
-            + f"{mean['default'] / mean[best]:>8.4f}"
+            + f"{mean['default'] / mean[best]:>8.4f}{f'{won}/{REPEATED_SPLITS}':>7}"
         )
     # a recording whose field changed as it went leaves a residual that no calibration removes
     print("drift: the default's corrected norm, second half against first, same orientations")
