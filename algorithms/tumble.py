@@ -18,7 +18,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.coverage import SECTIONS, coverage_summary, section_of, unit_directions
-from tumblecal.algorithms.drift import drift_warnings, drift_within, drifted, norm_drift
+from tumblecal.algorithms.drift import (
+    drift_warnings,
+    drift_within,
+    drifted,
+    norm_drift,
+    offset_moved,
+)
 from tumblecal.algorithms.ellipsoid import (
     GEOMETRIC_SUBSET,
     MODEL_PARAMETERS,
@@ -593,8 +599,10 @@ class LiveQuality:
     """How well a tumble so far lies on one ellipsoid, and whether its field changed as it went."""
 
     fit_error_pct: float  # the norm RMS % a direct fit leaves: MotionCal's fit error
-    drift_pct: float | None  # `drift.drift_within` under that fit; None: too few pairs
+    drift_pct: float | None  # `drift.drift_within`'s change under that fit; None: too few pairs
     drifting: bool  # the change is one the fit would warn of
+    offset_shift_pct: float | None = None  # the size of its offset's shift, where measured
+    offset_moving: bool = False  # a shift the fit would warn of
 
 
 def live_quality(raw: NDArray[np.float64]) -> LiveQuality | None:
@@ -619,6 +627,10 @@ def live_quality(raw: NDArray[np.float64]) -> LiveQuality | None:
         fit_error_pct=float(100 * np.sqrt(np.mean((norms - 1) ** 2))),
         drift_pct=drift["change_pct"],
         drifting=drifted(drift),
+        offset_shift_pct=None
+        if drift["offset_shift_pct"] is None
+        else float(np.linalg.norm(drift["offset_shift_pct"])),
+        offset_moving=offset_moved(drift),
     )
 
 

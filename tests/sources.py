@@ -61,12 +61,20 @@ class SignalledMidRead(SimulatedBNO055):
 
 
 class FieldChangesAfter(SimulatedBNO055):
-    """The simulator, until iron moves beside it: from row `after` on, the magnetometer reads a
-    field `factor` times as strong (its raw counts scaled about the sensor's hard-iron centre)."""
+    """The simulator, until something changes beside it: from row `after` on, the magnetometer
+    reads a field `factor` times as strong (iron moved: its raw counts scaled about the sensor's
+    hard-iron centre), its offset moved by `shift` counts (a motor switched on), or both."""
 
-    def __init__(self, *args: object, after: int, factor: float, **kwargs: object) -> None:
+    def __init__(
+        self,
+        *args: object,
+        after: int,
+        factor: float = 1.0,
+        shift: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        **kwargs: object,
+    ) -> None:
         super().__init__(*args, **kwargs)  # type: ignore[arg-type]
-        self.after, self.factor = after, factor
+        self.after, self.factor, self.shift = after, factor, np.asarray(shift)
         self.served = 0
         self.mag = [self.columns.index(name) for name in ("mx", "my", "mz")]
         fit = sphere_fit(self._data[:, self.mag])
@@ -76,6 +84,7 @@ class FieldChangesAfter(SimulatedBNO055):
         rows = super().read(timeout_s).copy()
         changed = np.arange(self.served, self.served + len(rows)) >= self.after
         mag = rows[np.ix_(changed, self.mag)]
-        rows[np.ix_(changed, self.mag)] = self.centre + self.factor * (mag - self.centre)
+        changed_mag = self.centre + self.factor * (mag - self.centre) + self.shift
+        rows[np.ix_(changed, self.mag)] = changed_mag
         self.served += len(rows)
         return rows

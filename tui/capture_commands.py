@@ -206,12 +206,19 @@ def coverage_lines(step: str, table: RawTable) -> list[str]:
             if quality.drift_pct is not None:
                 line += f", drift {quality.drift_pct:+.1f}% (second half vs first)"
         lines.append(line)
+        changed = []
         if quality is not None and quality.drifting:
-            lines.append(
-                f"warning: the {sensor} field read {quality.drift_pct:+.1f}% in the second half "
-                "of the capture against the first, at the same orientations: something near "
-                "the sensor changed while recording; keep it unchanged and capture again"
+            changed.append(f"the {sensor} field read {quality.drift_pct:+.1f}%")
+        if quality is not None and quality.offset_moving:
+            changed.append(
+                f"the {sensor} offset moved by {quality.offset_shift_pct:.1f}% of the field"
             )
+        lines += [
+            f"warning: {what} in the second half of the capture against the first, at the same "
+            "orientations: something near the sensor changed while recording; keep it as it "
+            "will be in use and capture again"
+            for what in changed
+        ]
     return lines
 
 

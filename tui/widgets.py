@@ -75,13 +75,17 @@ class CoverageMap(Widget):
             quality = self.quality
             if quality is not None:
                 text.append(f", fit {quality.fit_error_pct:.1f}%")
-                if quality.drift_pct is not None:
+                if quality.drifting:
                     text.append(
-                        f"\nfield changed {quality.drift_pct:+.0f}%, start again"
-                        if quality.drifting
-                        else f"\ndrift {quality.drift_pct:+.1f}%, 2nd half vs 1st",
-                        style="bold red" if quality.drifting else "",
+                        f"\nfield changed {quality.drift_pct:+.0f}%, start again", style="bold red"
                     )
+                elif quality.offset_moving:
+                    text.append(
+                        f"\noffset moved {quality.offset_shift_pct:.0f}%, start again",
+                        style="bold red",
+                    )
+                elif quality.drift_pct is not None:
+                    text.append(f"\ndrift {quality.drift_pct:+.1f}%, 2nd half vs 1st")
         else:
             text.append("waiting for samples")
         return text

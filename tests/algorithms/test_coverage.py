@@ -64,3 +64,15 @@ def test_the_live_drift_sees_a_field_that_changed_halfway() -> None:
     assert changed is not None
     assert changed.drift_pct == pytest.approx(-8.0, abs=1.0)
     assert changed.drifting
+
+
+def test_the_live_drift_sees_an_offset_that_moved_halfway() -> None:
+    tumble = simulate_tumble(3000, seed=1, noise_fraction=0.01)
+    mag = tumble.mag.astype(float)
+    truth = tumble.mag_truth
+    mag[1500:] += np.linalg.solve(truth.A, [0.0, 0.0, 0.06 * truth.reference_magnitude])
+    quality = live_quality(mag)
+    assert quality is not None
+    assert quality.offset_shift_pct == pytest.approx(6.0, abs=1.0)
+    assert quality.offset_moving
+    assert not quality.drifting

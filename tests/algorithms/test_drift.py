@@ -5,7 +5,7 @@ import re
 import numpy as np
 import pytest
 
-from tumblecal.algorithms.drift import POOR_DRIFT_PCT, drift_warning, drift_within
+from tumblecal.algorithms.drift import POOR_DRIFT_PCT, drift_warnings, drift_within
 from tumblecal.algorithms.simulate import fibonacci_sphere, simulate_tumble
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
 
@@ -19,7 +19,8 @@ def test_the_same_directions_read_weaker_by_exactly_the_change() -> None:
     assert drift["pairs"] == 300
     assert drift["change_pct"] == pytest.approx(-20.0)
     assert drift["std_error_pct"] == pytest.approx(0.0, abs=1e-9)
-    assert "20.0% weaker" in drift_warning(drift, "mag")
+    (said,) = drift_warnings({"drift": drift}, "mag")
+    assert "20.0% weaker" in said
 
 
 def test_the_calibration_is_applied_before_the_norms_are_compared() -> None:
@@ -35,7 +36,7 @@ def test_halves_that_share_no_orientation_give_no_number() -> None:
     drift = drift_within(np.vstack([upper, 0.5 * lower]), *IDENTITY)
     assert drift["pairs"] == 0
     assert drift["change_pct"] is None
-    assert drift_warning(drift, "accel") is None
+    assert drift_warnings({"drift": drift}, "accel") == []
 
 
 @pytest.mark.parametrize(
@@ -45,8 +46,8 @@ def test_halves_that_share_no_orientation_give_no_number() -> None:
 def test_a_change_is_warned_of_when_large_and_beyond_its_error(
     change: float, error: float, warned: bool
 ) -> None:
-    drift = {"change_pct": change, "std_error_pct": error, "pairs": 100, "match_angle_deg": 5.0}
-    assert (drift_warning(drift, "mag") is not None) == warned
+    drift = {"change_pct": change, "std_error_pct": error, "offset_shift_pct": None}
+    assert bool(drift_warnings({"drift": drift}, "mag")) == warned
 
 
 def test_a_hold_counts_its_first_half_samples_once() -> None:
@@ -88,7 +89,8 @@ def test_steady_simulated_tumbles_are_not_called_drifting(scenario: str) -> None
         for sensor in ("accel", "mag"):
             raw, _ = tumble.sensor(sensor)
             result = fit_tumble(raw, sensor, 1.0, "normalised", t_s=tumble.t_s)
-            assert not any("second half of the recording" in w for w in result.warnings), (
+            said = [w for w in result.warnings if "second half" in w or "offset moved" in w]
+            assert not said, (
                 seed,
                 sensor,
                 result.metrics["drift"],
@@ -115,3 +117,30 @@ def test_a_validation_recording_made_in_a_changed_field_is_said_as_such() -> Non
     assert float(stated.group(1)) == pytest.approx(8.0, abs=1.0)
     # the change explains the validation residual: not blamed on too thin a tumble
     assert not any("record a fuller tumble" in w for w in changed.warnings)
+
+
+@pytest.mark.parametrize("sensor", ["accel", "mag"])
+def test_an_offset_that_moves_halfway_is_measured_and_warned_of(sensor: str) -> None:
+    # a motor switched on beside the sensor: its own-frame offset moves by 6% of the field
+    tumble = simulate_tumble(2000, seed=4)
+    raw, truth = tumble.sensor(sensor)
+    shifted = raw.copy()
+    shift = np.array([0.0, -0.06 * truth.reference_magnitude, 0.0])  # in corrected units
+    shifted[1000:] += np.linalg.solve(truth.A, shift)
+    result = fit_tumble(shifted, sensor, 1.0, "normalised", TumbleOptions(static_only=False))
+    drift = result.metrics["drift"]
+    np.testing.assert_allclose(drift["offset_shift_pct"], [0.0, -6.0, 0.0], atol=1.0)
+    assert abs(drift["change_pct"]) < POOR_DRIFT_PCT  # every way at once: no change of strength
+    (said,) = [w for w in result.warnings if "offset moved" in w]
+    assert "mostly towards -y" in said
+    assert not any("weaker" in w or "stronger" in w for w in result.warnings)
+
+
+def test_pairs_that_point_few_ways_give_no_offset() -> None:
+    # both halves on the upper cap only: a shift there looks like a change of strength
+    directions = fibonacci_sphere(800)
+    cap = directions[directions[:, 2] > 0.6]
+    drift = drift_within(np.vstack([cap, 0.9 * cap]), *IDENTITY)
+    assert drift["change_pct"] == pytest.approx(-10.0)
+    assert drift["offset_shift_pct"] is None
+    assert drift["offset_std_error_pct"] is None

@@ -121,6 +121,30 @@ def test_a_field_that_changes_while_recording_is_shown_live(tmp_path) -> None:
     asyncio.run(drive())
 
 
+def test_an_offset_that_moves_while_recording_is_shown_live(tmp_path) -> None:
+    # a motor switches on beside the magnetometer 20 s in: its offset moves by 48 counts (3 uT,
+    # 6% of the simulated 50 uT field), the field itself is unchanged
+    def source(step: str) -> SimulatedBNO055:
+        return FieldChangesAfter(seed=3, step=step, speed=60.0, after=2000, shift=(0, 48, 0))
+
+    async def drive() -> None:
+        app = TumblecalApp(source, tmp_path)
+        async with app.run_test(size=(80, 24)) as pilot:
+            await open_step(pilot, "tumble")
+            await pilot.press("space")
+            mag = app.screen.query_one("#map-mag", CoverageMap)
+            await until(pilot, lambda: mag.quality is not None and mag.quality.offset_moving)
+            assert mag.quality is not None
+            assert mag.quality.offset_shift_pct is not None
+            assert 4 < mag.quality.offset_shift_pct < 8
+            assert not mag.quality.drifting
+            shown = f"offset moved {mag.quality.offset_shift_pct:.0f}%, start again"
+            assert shown in str(mag.render())
+            await pilot.press("space")
+
+    asyncio.run(drive())
+
+
 def test_a_pulled_cable_and_a_missing_port_are_said_and_nothing_is_lost(tmp_path) -> None:
     sources: list[Callable[[str], SimulatedBNO055]] = [
         lambda step: PulledAfter(seed=1, step=step, speed=20.0, good_reads=5),
