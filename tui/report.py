@@ -41,9 +41,16 @@ def _drift(drift: Mapping[str, Any], later: str, earlier: str) -> str:
     within = f"{drift['pairs']} pairs within {drift['match_angle_deg']:g} deg"
     if drift["change_pct"] is None:
         return f"{later} vs {earlier}: too few orientations seen in both ({within})"
+    shift = drift.get("offset_shift_pct")
+    offset = (
+        ""
+        if shift is None
+        else f", offset shift [{', '.join(f'{v:+.2f}' for v in shift)}] % "
+        f"+- {drift['offset_std_error_pct']:.2f}"
+    )
     return (
         f"{later} {drift['change_pct']:+.2f} % +- {drift['std_error_pct']:.2f} against "
-        f"{earlier}, {within}"
+        f"{earlier}{offset}, {within}"
     )
 
 
