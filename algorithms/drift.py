@@ -203,12 +203,10 @@ def drift_warnings(metrics: dict[str, Any], sensor: str) -> list[str]:
             )
         if offset_moved(drift):
             shift = np.asarray(drift["offset_shift_pct"])
-            towards = (
-                "+-"[int(shift[np.argmax(np.abs(shift))] < 0)] + "xyz"[np.argmax(np.abs(shift))]
-            )
+            axis = int(np.argmax(np.abs(shift)))
             said.append(
                 f"the sensor's offset moved by {np.linalg.norm(shift):.1f}% of the field "
-                f"{moved}, mostly towards {towards}"
+                f"{moved}, mostly towards {'-' if shift[axis] < 0 else '+'}{'xyz'[axis]}"
             )
         found += [
             f"{what}: the sensor or its surroundings changed {when}, and no one calibration "
