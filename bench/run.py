@@ -221,13 +221,22 @@ def real_data() -> None:
             + f"{mean['default'] / mean[best]:>8.4f}{f'{won}/{REPEATED_SPLITS}':>7}"
         )
     # a recording whose field changed as it went leaves a residual that no calibration removes
-    print("drift: the default's corrected norm, second half against first, same orientations")
+    print(
+        "drift: the default's corrected norm, second half against first, same orientations "
+        "(strength; the offset's shift where the pairs point all ways)"
+    )
     for path, sensor in TUMBLES:
         result = fit_tumble(read_table(DATA / path).data[:, :3], sensor, 1.0, "normalised")
         drift = result.metrics["drift"]
+        shift = drift["offset_shift_pct"]
+        offset = (
+            "offset: too few ways"
+            if shift is None
+            else f"offset {np.linalg.norm(shift):.2f}% +- {drift['offset_std_error_pct']:.2f}"
+        )
         print(
-            f"  {path:<40} {drift['change_pct']:+7.2f} % +- {drift['std_error_pct']:.2f}"
-            f"  ({drift['pairs']} pairs)"
+            f"  {path:<40} {drift['change_pct']:+7.2f} % +- {drift['std_error_pct']:.2f}, "
+            f"{offset}  ({drift['pairs']} pairs)"
         )
     for sensor, (recording, answer) in MAGNETO.items():
         folder = DATA / "icm20948-magneto"
