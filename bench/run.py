@@ -1,6 +1,6 @@
 """`make bench`: the accuracy, real-data, speed and session targets, side by side in one run.
 
-`python -m bench.run accuracy|real|speed|session` runs a part.
+`python -m bench.run accuracy|real|drift|speed|session` runs a part.
 """
 
 import json
@@ -16,6 +16,7 @@ from tests.real_data import MAGNETO, TUMBLES, real_data_dir
 from tumblecal.algorithms.ellipsoid import li_griffiths
 from tumblecal.algorithms.foreign import parse_magneto_output
 from tumblecal.algorithms.ils import iterated_least_squares
+from tumblecal.algorithms.result import Calibration
 from tumblecal.algorithms.session import Session
 from tumblecal.algorithms.simulate import (
     NOISE_FRACTION,
@@ -377,12 +378,64 @@ def session_load() -> None:
         )
 
 
+def changed_halfway(
+    tumble: Tumble, sensor: str, factor: float = 1.0, shift_pct: float = 0.0
+) -> np.ndarray:
+    """A sensor's raw counts with its second half changed: the field `factor` times as strong
+    (scaled about the true centre), and the offset moved by `shift_pct` of the field along x."""
+    raw, truth = tumble.sensor(sensor)
+    centre = -np.linalg.solve(truth.A, truth.b)
+    half = len(raw) // 2
+    changed = raw.copy()
+    changed[half:] = centre + factor * (raw[half:] - centre)
+    shift = np.array([shift_pct / 100 * truth.reference_magnitude, 0.0, 0.0])
+    changed[half:] += np.linalg.solve(truth.A, shift)
+    return changed
+
+
+def drift_warned(result: Calibration) -> bool:
+    return any("at the same orientations" in w or "offset moved" in w for w in result.warnings)
+
+
+def drift() -> None:
+    print("\n== drift: steady tumbles, and tumbles that change halfway (20 seeds x 2 sensors)")
+    fits = [
+        fit_simulated_tumble(simulate_tumble(SAMPLES, seed, scenario, noise_fraction=noise), sensor)
+        for noise in (NOISE_FRACTION, LOW_NOISE)
+        for scenario in ("full", "partial", "outliers", "motion")
+        for seed in SEEDS
+        for sensor in ("accel", "mag")
+    ]
+    warned = sum(drift_warned(result) for result in fits)
+    print(
+        f"  steady tumbles called drifting: {warned} of {len(fits)} (every scenario, both noises)"
+    )
+    for label, factor, shift_pct in (("field 10% weaker", 0.9, 0.0), ("offset moved 5%", 1.0, 5.0)):
+        measured, said = [], 0
+        for seed in SEEDS:
+            tumble = simulate_tumble(SAMPLES, seed)
+            for sensor in ("accel", "mag"):
+                changed = changed_halfway(tumble, sensor, factor, shift_pct)
+                options = TumbleOptions(static_only=False)
+                result = fit_tumble(changed, sensor, 1.0, "normalised", options)
+                found = result.metrics["drift"]
+                shift = found["offset_shift_pct"]
+                measured.append(found["change_pct"] if shift_pct == 0 else np.linalg.norm(shift))
+                said += drift_warned(result)
+        print(
+            f"  {label}: measured {np.mean(measured):+.2f}% (spread {np.std(measured):.2f}), "
+            f"warned in {said} of {len(measured)}"
+        )
+
+
 if __name__ == "__main__":
-    parts = sys.argv[1:] or ["accuracy", "real", "speed", "session"]
+    parts = sys.argv[1:] or ["accuracy", "real", "drift", "speed", "session"]
     if "accuracy" in parts:
         accuracy()
     if "real" in parts:
         real_data()
+    if "drift" in parts:
+        drift()
     if "speed" in parts:
         speed()
     if "session" in parts:
