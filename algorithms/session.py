@@ -441,6 +441,11 @@ class Session:
                     check_format(read_json_file(fit_file, "fit"), "tumblecal-fit", fit_file)
                 except SessionError as error:
                     problems.append(str(error))
+        if (self.path / "calibration.json").exists():
+            try:
+                read_calibration_file(self.path / "calibration.json")
+            except SessionError as error:
+                problems.append(str(error))
         return problems, notes
 
     def revisions(self) -> list[str]:

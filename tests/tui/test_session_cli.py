@@ -372,6 +372,24 @@ def test_bad_sessions_fail_with_one_line_and_change_nothing(simulated, tmp_path,
         assert snapshot(session.parent) == before
 
 
+def test_a_broken_calibration_is_found_by_check_and_mended_by_replay(simulated, tmp_path) -> None:
+    session = fresh_copy(simulated, tmp_path)
+    path = session / "calibration.json"
+    calibration = json.loads(path.read_text())
+    calibration["sensors"]["accel"]["b"] = [0.0, 0.0]
+    path.write_text(json.dumps(calibration))
+    before = snapshot(session.parent)
+    for command in (
+        ["check", str(session)],
+        ["export", str(session), "--format", "c-header", "-o", str(tmp_path / "cal.h")],
+    ):
+        one_line_error(run_cli(*command), "sensors/accel/b: [0.0, 0.0] is too short")
+        assert snapshot(session.parent) == before
+    # the raw data are intact: a replay writes a whole calibration again
+    assert run_cli("replay", str(session)).returncode == 0
+    assert run_cli("check", str(session)).returncode == 0
+
+
 def test_unknown_steps_and_unsafe_ids_fail_cleanly(simulated, tmp_path) -> None:
     folder = str(tmp_path)
     csv = tmp_path / "x.csv"
