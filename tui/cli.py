@@ -44,6 +44,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     raise_on_stop_signals()
     try:
         return int(args.run(args) or 0)
+    except BrokenPipeError:
+        # the reader went away (`| head`): stop quietly, as Unix tools do, and keep Python from
+        # complaining again as it flushes stdout on the way out
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, the status a shell shows for such a tool
     except (CalibrationError, SourceError, OutputError, OSError) as error:
         message = (
             str(error) if not isinstance(error, OSError) else f"{error.strerror}: {error.filename}"

@@ -2,6 +2,8 @@
 
 import json
 import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -177,3 +179,27 @@ def test_usage_errors_exit_2() -> None:
     assert run_cli("fit", "tumble").returncode == 2
     assert run_cli("fit", "tumble", "x.csv", "--sensor", "gyro").returncode == 2
     assert run_cli("simulate", "tumble", "--samples", "0", "--out", "x.csv").returncode == 2
+
+
+def test_a_reader_that_goes_away_ends_the_output_quietly(simulated) -> None:
+    # `tumblecal fit ... | head -1`: the pipe closes before the summary is written
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "tumblecal.tui.cli",
+            "fit",
+            "tumble",
+            str(simulated),
+            "--sensor",
+            "mag",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert process.stdout is not None
+    process.stdout.close()
+    _, errors = process.communicate(timeout=120)
+    assert process.returncode == 141
+    assert errors == ""
