@@ -79,10 +79,10 @@ class BNO055Uart:
                 "BNO055's 0xA0: check that this is the right port"
             )
         revision = self.read_registers(p.SW_REV, 2, "read the firmware revision")
-        self._configure()
+        self._set_up_amg()
         return ids, revision[0] | revision[1] << 8
 
-    def _configure(self) -> None:
+    def _set_up_amg(self) -> None:
         """Normal power, mg and dps, AMG mode: what every sample assumes."""
         self.write_register(p.OPR_MODE, p.Mode.CONFIG, "enter CONFIG mode")
         self._sleep(MODE_SWITCH_S)
@@ -99,7 +99,7 @@ class BNO055Uart:
         mode = self.read_registers(p.OPR_MODE, 1, "read the operating mode")[0] & 0x0F
         if mode == p.Mode.AMG:
             return False
-        self._configure()
+        self._set_up_amg()
         self.resets += 1
         return True
 
