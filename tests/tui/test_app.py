@@ -11,6 +11,7 @@ from tests.sources import FieldChangesAfter, PulledAfter, RatesOnly, Silent
 from tumblecal.algorithms.gyro import gyro_drift
 from tumblecal.algorithms.session import Session
 from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
+from tumblecal.algorithms.tumble import LiveQuality
 from tumblecal.drivers.capture import capture
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import PortError
@@ -95,52 +96,57 @@ def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
     assert len(session.read_raw("tumble").data) == session.steps["tumble"]["samples"] > 1000
 
 
+async def record_a_tumble_until(pilot, seen: Callable[[LiveQuality], bool]) -> CoverageMap:
+    """Open the tumble and record until the magnetometer's live quality shows `seen`."""
+    await open_step(pilot, "tumble")
+    await pilot.press("space")
+    mag = pilot.app.screen.query_one("#map-mag", CoverageMap)
+    await until(pilot, lambda: mag.quality is not None and seen(mag.quality))
+    return mag
+
+
+async def stop_and_fit(pilot) -> str:
+    """Stop recording, press `f`, and return the step's results as shown."""
+    await pilot.press("space")
+    await until(pilot, lambda: "samples recorded (complete)" in status(pilot.app))
+    await pilot.press("f")
+    await until(pilot, lambda: "fitted: revision 0001" in status(pilot.app))
+    return str(pilot.app.screen.query_one("#result").render())
+
+
 def test_a_field_that_changes_while_recording_is_shown_live(tmp_path) -> None:
     # iron moves beside the bench 20 s into the tumble: the field reads 12% weaker from then on
     def source(step: str) -> SimulatedBNO055:
         return FieldChangesAfter(seed=3, step=step, speed=60.0, after=2000, factor=0.88)
 
     async def drive() -> None:
-        app = TumblecalApp(source, tmp_path)
-        async with app.run_test(size=(80, 24)) as pilot:
-            await open_step(pilot, "tumble")
-            await pilot.press("space")
-            mag = app.screen.query_one("#map-mag", CoverageMap)
-            await until(pilot, lambda: mag.quality is not None and mag.quality.drifting)
+        async with TumblecalApp(source, tmp_path).run_test(size=(80, 24)) as pilot:
+            mag = await record_a_tumble_until(pilot, lambda quality: quality.drifting)
             assert mag.quality is not None
             assert mag.quality.drift_pct is not None
             assert -14 < mag.quality.drift_pct < -8
             assert f"field changed {mag.quality.drift_pct:+.0f}%, start again" in str(mag.render())
-            await pilot.press("space")
-            await until(pilot, lambda: "samples recorded (complete)" in status(app))
-            await pilot.press("f")
-            await until(pilot, lambda: "fitted: revision 0001" in status(app))
-            result = str(app.screen.query_one("#result").render())
-            assert "second half of the recording" in result
+            assert "weaker in the second half of the recording" in await stop_and_fit(pilot)
 
     asyncio.run(drive())
 
 
 def test_an_offset_that_moves_while_recording_is_shown_live(tmp_path) -> None:
     # a motor switches on beside the magnetometer 20 s in: its offset moves by 48 counts (3 uT,
-    # 6% of the simulated 50 uT field), the field itself is unchanged
+    # 6% of the simulated 48 uT field), the field itself is unchanged
     def source(step: str) -> SimulatedBNO055:
         return FieldChangesAfter(seed=3, step=step, speed=60.0, after=2000, shift=(0, 48, 0))
 
     async def drive() -> None:
-        app = TumblecalApp(source, tmp_path)
-        async with app.run_test(size=(80, 24)) as pilot:
-            await open_step(pilot, "tumble")
-            await pilot.press("space")
-            mag = app.screen.query_one("#map-mag", CoverageMap)
-            await until(pilot, lambda: mag.quality is not None and mag.quality.offset_moving)
+        async with TumblecalApp(source, tmp_path).run_test(size=(80, 24)) as pilot:
+            mag = await record_a_tumble_until(pilot, lambda quality: quality.offset_moving)
             assert mag.quality is not None
             assert mag.quality.offset_shift_pct is not None
             assert 4 < mag.quality.offset_shift_pct < 8
             assert not mag.quality.drifting
             shown = f"offset moved {mag.quality.offset_shift_pct:.0f}%, start again"
             assert shown in str(mag.render())
-            await pilot.press("space")
+            assert "the sensor's offset moved by" in await stop_and_fit(pilot)
 
     asyncio.run(drive())
 
