@@ -118,13 +118,15 @@ def course_distortion(rng: np.random.Generator) -> tuple[NDArray[np.float64], ND
     return D, B
 
 
-PARTIAL_CAP_Z = -0.3  # gravity below this z (body frame): about a third of the sphere
-PARTIAL_VISITS = 0.03  # the share of attitudes that still reach the cap
+# ALGORITHMS.md's "one side of the sphere rarely visited": gravity below z = 0 (body frame), the
+# sensor's upside-down half, reached by one attitude in a hundred
+PARTIAL_CAP_Z = 0.0
+PARTIAL_VISITS = 0.01  # the share of attitudes that still reach the cap
 
 
 def _partial_attitudes(n: int, rng: np.random.Generator) -> Rotation:
     """Attitudes that rarely turn the sensor upside down: gravity seldom points into the cap
-    z < PARTIAL_CAP_Z, as in a hand-held tumble where the last third of the turn is skipped."""
+    z < PARTIAL_CAP_Z, as in a hand-held tumble whose user never quite turns it over."""
     kept: list[Rotation] = []
     count = 0
     while count < n:
@@ -182,7 +184,7 @@ def simulate_tumble(
 ) -> Tumble:
     """A tumble of `samples` samples at `rate_hz` ([1]); same seed, same data.
 
-    Scenarios: "full" (the course's), "partial" (a third of the sphere rarely visited),
+    Scenarios: "full" (the course's), "partial" (one half of the sphere rarely visited),
     "outliers" (`outlier_share` of samples disturbed by 0.3..1 field norms: magnetic
     disturbances, shocks), "motion" (holds joined by quick turns with linear acceleration).
     `noise_fraction` is the per-axis noise as a share of the field's norm (the course's 5%).

@@ -51,19 +51,27 @@ def test_result_records_split_and_model() -> None:
 
 
 def test_partial_tumble_stays_close_where_the_course_ils_lands_far_off() -> None:
-    # 1% noise: at the course's 5% the noise, not the coverage, sets every method's error
-    full, truth = fit(simulate_tumble(2000, seed=2, noise_fraction=0.01), "accel")
+    # the target over a few seeds and both sensors, as the bench holds it over 20; at 1%
+    # noise, where the coverage and not the noise sets the errors
+    left: dict[str, list[float]] = {"full": [], "partial": [], "ils": []}
+    for seed in range(4):
+        for sensor in ("accel", "mag"):
+            full, truth = fit(simulate_tumble(2000, seed, noise_fraction=0.01), sensor)
+            partial_tumble = simulate_tumble(2000, seed, "partial", noise_fraction=0.01)
+            partial, _ = fit(partial_tumble, sensor)
+            ils, _ = fit(partial_tumble, sensor, method="ils")
+            for name, result in {"full": full, "partial": partial, "ils": ils}.items():
+                left[name].append(distortion_left(truth, result.A, result.b))
+            assert partial.coverage["gap_error_pct"] > full.coverage["gap_error_pct"]
+    rms = {name: float(np.sqrt(np.mean(np.square(values)))) for name, values in left.items()}
+    assert rms["partial"] < 3 * rms["full"]
+    assert rms["ils"] > 10 * rms["partial"]
+
+
+def test_the_course_ils_does_not_converge_on_a_partial_tumble() -> None:
     partial_tumble = simulate_tumble(2000, seed=2, scenario="partial", noise_fraction=0.01)
-    partial, _ = fit(partial_tumble, "accel")
     ils, _ = fit(partial_tumble, "accel", method="ils")
-    left = {
-        name: distortion_left(truth, r.A, r.b)
-        for name, r in {"full": full, "partial": partial, "ils": ils}.items()
-    }
-    assert left["partial"] < 3 * left["full"]
-    assert left["ils"] > 10 * left["partial"]
     assert not ils.metrics["fit"]["converged"]  # its 20 steps from the mean are not enough
-    assert partial.coverage["gap_error_pct"] > full.coverage["gap_error_pct"]
 
 
 def test_outliers_are_resisted() -> None:
