@@ -23,6 +23,7 @@ from scipy.optimize import least_squares
 from scipy.spatial import KDTree
 
 from tumblecal.algorithms.coverage import row_norms
+from tumblecal.algorithms.ellipsoid import robust_sigma
 
 MATCH_ANGLE_DEG = 5.0  # a pair points the same way to within this
 MOST_PER_PART = 5000  # samples drawn from each part: enough pairs, a few ms on any recording
@@ -71,20 +72,25 @@ def _pairs(
 
 
 def _offset_shift(
-    ratios: NDArray[np.float64], directions: NDArray[np.float64], inflation: float
+    ratios: NDArray[np.float64],
+    directions: NDArray[np.float64],
+    change: float,
+    sigma: float,
+    inflation: float,
 ) -> tuple[NDArray[np.float64], float] | None:
-    """The sensor-frame offset d (3,) in `ratios = c + d . direction`, robustly (soft L1), and
-    its largest principal standard error; None unless the directions point all ways."""
+    """The sensor-frame offset d (3,) in `ratios = c + d . direction`, robustly (soft L1, from
+    the ratios' median `change` at their scale `sigma`), and its largest principal standard
+    error; None unless the directions point all ways."""
     if np.linalg.eigvalsh(np.cov(directions.T))[0] < MIN_DIRECTION_SPREAD:
         return None
     design = np.column_stack([np.ones(len(ratios)), directions])
-    median = float(np.median(ratios))
-    sigma = max(1.4826 * float(np.median(np.abs(ratios - median))), 1e-12)
     solution = least_squares(
-        lambda p: design @ p - ratios, [median, 0.0, 0.0, 0.0], loss="soft_l1", f_scale=sigma
+        lambda p: design @ p - ratios,
+        [change, 0.0, 0.0, 0.0],
+        loss="soft_l1",
+        f_scale=max(sigma, 1e-12),
     ).x
-    residuals = design @ solution - ratios
-    scale = 1.4826 * float(np.median(np.abs(residuals - np.median(residuals))))
+    scale = robust_sigma(design @ solution - ratios)
     covariance = inflation * scale**2 * np.linalg.inv(design.T @ design)
     return solution[1:], float(np.sqrt(np.linalg.eigvalsh(covariance[1:, 1:])[-1]))
 
@@ -129,13 +135,12 @@ def norm_drift(
     }
     if len(ratios) < MIN_PAIRS:
         return result
-    change = float(np.median(ratios))
-    sigma = 1.4826 * float(np.median(np.abs(ratios - change)))
+    change, sigma = float(np.median(ratios)), robust_sigma(ratios)
     inflation = len(ratios) / min(len(ratios), independent)
     # a median's standard error is sqrt(pi/2) times a mean's, under Gaussian noise
     result["change_pct"] = 100 * change
     result["std_error_pct"] = float(100 * sigma * np.sqrt(np.pi / 2 * inflation / len(ratios)))
-    shift = _offset_shift(ratios, directions, inflation)
+    shift = _offset_shift(ratios, directions, change, sigma, inflation)
     if shift is not None:
         result["offset_shift_pct"] = (100 * shift[0]).tolist()
         result["offset_std_error_pct"] = 100 * shift[1]
