@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
 from tumblecal.algorithms.result import jsonable
@@ -48,6 +48,16 @@ class SensorTruth:
         # floor() lowers counts by half a count on average; the truth undoes that too
         half_count = 0.5 / self.counts_per_unit
         return np.linalg.inv(self.D) @ (half_count - self.B * self.reference_magnitude)
+
+    def changed(
+        self, raw: NDArray[np.float64], factor: float = 1.0, shift: ArrayLike = (0.0, 0.0, 0.0)
+    ) -> NDArray[np.float64]:
+        """What raw counts (n, 3) read once the sensor's surroundings change: a field `factor`
+        times as strong (iron moved near it) and an offset moved by `shift` (3,) in the sensor's
+        unit (a motor switched on beside it). The drift check's ground truth."""
+        centre = -np.linalg.solve(self.A, self.b)
+        moved = np.linalg.solve(self.A, np.asarray(shift, dtype=np.float64))
+        return centre + factor * (np.asarray(raw, dtype=np.float64) - centre) + moved
 
     def ideal_counts(self, field: NDArray[np.float64]) -> NDArray[np.float64]:
         """Noise-free raw values (n, 3) of true field vectors (n, 3), floor's mean included."""

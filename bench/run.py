@@ -381,15 +381,13 @@ def session_load() -> None:
 def changed_halfway(
     tumble: Tumble, sensor: str, factor: float = 1.0, shift_pct: float = 0.0
 ) -> np.ndarray:
-    """A sensor's raw counts with its second half changed: the field `factor` times as strong
-    (scaled about the true centre), and the offset moved by `shift_pct` of the field along x."""
+    """A sensor's raw counts with its second half changed (`SensorTruth.changed`): the field
+    `factor` times as strong, and the offset moved by `shift_pct` of the field along x."""
     raw, truth = tumble.sensor(sensor)
-    centre = -np.linalg.solve(truth.A, truth.b)
     half = len(raw) // 2
     changed = raw.copy()
-    changed[half:] = centre + factor * (raw[half:] - centre)
-    shift = np.array([shift_pct / 100 * truth.reference_magnitude, 0.0, 0.0])
-    changed[half:] += np.linalg.solve(truth.A, shift)
+    shift = [shift_pct / 100 * truth.reference_magnitude, 0.0, 0.0]
+    changed[half:] = truth.changed(raw[half:], factor, shift)
     return changed
 
 

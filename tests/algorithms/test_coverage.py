@@ -58,8 +58,7 @@ def test_the_live_drift_sees_a_field_that_changed_halfway() -> None:
     assert steady.drift_pct is not None
     assert abs(steady.drift_pct) < 0.5
     assert not steady.drifting
-    centre = -np.linalg.solve(tumble.mag_truth.A, tumble.mag_truth.b)
-    mag[1500:] = centre + 0.92 * (mag[1500:] - centre)
+    mag[1500:] = tumble.mag_truth.changed(mag[1500:], 0.92)
     changed = live_quality(mag)
     assert changed is not None
     assert changed.drift_pct == pytest.approx(-8.0, abs=1.0)
@@ -70,7 +69,7 @@ def test_the_live_drift_sees_an_offset_that_moved_halfway() -> None:
     tumble = simulate_tumble(3000, seed=1, noise_fraction=0.01)
     mag = tumble.mag.astype(float)
     truth = tumble.mag_truth
-    mag[1500:] += np.linalg.solve(truth.A, [0.0, 0.0, 0.06 * truth.reference_magnitude])
+    mag[1500:] = truth.changed(mag[1500:], shift=[0.0, 0.0, 0.06 * truth.reference_magnitude])
     quality = live_quality(mag)
     assert quality is not None
     assert quality.offset_shift_pct == pytest.approx(6.0, abs=1.0)

@@ -69,10 +69,9 @@ def test_a_hold_counts_its_first_half_samples_once() -> None:
 def test_a_field_that_changes_halfway_is_measured_and_warned_of(sensor: str, factor: float) -> None:
     tumble = simulate_tumble(2000, seed=4)
     raw, truth = tumble.sensor(sensor)
-    centre = -np.linalg.solve(truth.A, truth.b)
     half = len(raw) // 2
     changed = raw.copy()
-    changed[half:] = centre + factor * (raw[half:] - centre)
+    changed[half:] = truth.changed(raw[half:], factor)
     options = TumbleOptions(static_only=False)
     result = fit_tumble(changed, sensor, 1.0, "normalised", options)
     assert result.metrics["drift"]["change_pct"] == pytest.approx(100 * (factor - 1), abs=1.0)
@@ -102,8 +101,7 @@ def test_a_validation_recording_made_in_a_changed_field_is_said_as_such() -> Non
     later = simulate_tumble(1000, seed=4, rate_hz=50.0)  # the same sensor, turned anew
     raw, truth = training.sensor("mag")
     other, _ = later.sensor("mag")
-    centre = -np.linalg.solve(truth.A, truth.b)
-    weaker = centre + 0.92 * (other - centre)
+    weaker = truth.changed(other, 0.92)
     steady = fit_tumble(raw, "mag", 1.0, "normalised", validation=other)
     assert abs(steady.metrics["validation_drift"]["change_pct"]) < 1.0
     assert not any("validation recording" in w for w in steady.warnings)
@@ -125,8 +123,7 @@ def test_an_offset_that_moves_halfway_is_measured_and_warned_of(sensor: str) -> 
     tumble = simulate_tumble(2000, seed=4)
     raw, truth = tumble.sensor(sensor)
     shifted = raw.copy()
-    shift = np.array([0.0, -0.06 * truth.reference_magnitude, 0.0])  # in corrected units
-    shifted[1000:] += np.linalg.solve(truth.A, shift)
+    shifted[1000:] = truth.changed(raw[1000:], shift=[0.0, -0.06 * truth.reference_magnitude, 0.0])
     result = fit_tumble(shifted, sensor, 1.0, "normalised", TumbleOptions(static_only=False))
     drift = result.metrics["drift"]
     np.testing.assert_allclose(drift["offset_shift_pct"], [0.0, -6.0, 0.0], atol=1.0)
@@ -144,3 +141,12 @@ def test_pairs_that_point_few_ways_give_no_offset() -> None:
     assert drift["change_pct"] == pytest.approx(-10.0)
     assert drift["offset_shift_pct"] is None
     assert drift["offset_std_error_pct"] is None
+
+
+def test_the_simulated_change_is_exactly_what_its_truth_corrects_to() -> None:
+    # the ground truth of the tests above and of the bench: corrected, the changed counts are
+    # the field `factor` times as strong, moved by `shift`
+    raw, truth = simulate_tumble(200, seed=1).sensor("mag")
+    shift = np.array([1.5, -2.0, 0.5])
+    corrected = truth.changed(raw, 0.9, shift) @ truth.A.T + truth.b
+    np.testing.assert_allclose(corrected, 0.9 * (raw @ truth.A.T + truth.b) + shift, atol=1e-9)

@@ -304,9 +304,8 @@ def test_a_capture_whose_field_changed_says_so_at_its_end(tmp_path) -> None:
     # back through the replay driver as a headless capture over SSH would record it
     tumble = simulate_tumble(3000, seed=2, noise_fraction=0.01)
     raw, truth = tumble.sensor("mag")
-    centre = -np.linalg.solve(truth.A, truth.b)
     mag = raw.copy()
-    mag[1500:] = centre + 0.88 * (raw[1500:] - centre)
+    mag[1500:] = truth.changed(raw[1500:], 0.88)
     source = Session.create(tmp_path / "recorded", "iron")
     columns = ("t_s", "ax", "ay", "az", "mx", "my", "mz")
     units = {name: column_unit(name) for name in columns}
