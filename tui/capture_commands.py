@@ -201,15 +201,17 @@ def coverage_lines(step: str, table: RawTable) -> list[str]:
         )
         # the app's live quality, once: an accelerometer's norm moves with the hand instead
         quality = live_quality(raw) if sensor == "mag" else None
-        if quality is not None:
-            line += f", fit error {quality.fit_error_pct:.1f}%"
-            if quality.drift_pct is not None:
-                line += f", drift {quality.drift_pct:+.1f}% (second half vs first)"
+        if quality is None:
+            lines.append(line)
+            continue
+        line += f", fit error {quality.fit_error_pct:.1f}%"
+        if quality.drift_pct is not None:
+            line += f", drift {quality.drift_pct:+.1f}% (second half vs first)"
         lines.append(line)
         changed = []
-        if quality is not None and quality.drifting:
+        if quality.drifting:
             changed.append(f"the {sensor} field read {quality.drift_pct:+.1f}%")
-        if quality is not None and quality.offset_moving:
+        if quality.offset_moving:
             changed.append(
                 f"the {sensor} offset moved by {quality.offset_shift_pct:.1f}% of the field"
             )
