@@ -384,12 +384,19 @@ def geometric_fit(
 
 
 def parameter_std_errors(
-    raw: NDArray[np.float64], A: NDArray[np.float64], b: NDArray[np.float64], model: str
+    raw: NDArray[np.float64],
+    A: NDArray[np.float64],
+    b: NDArray[np.float64],
+    model: str,
+    radial_sigma: NDArray[np.float64] | None = None,
 ) -> dict[str, list[float]] | None:
     """Standard errors `sqrt(diag(s^2 (J^T J)^-1))` of the symmetric A and b, in raw units.
 
     A and b map onto the unit sphere; the errors are of that map (multiply by the reference
-    magnitude for output units). None when J^T J is singular.
+    magnitude for output units). s^2 is the residuals' variance; where `radial_sigma` (n,), the
+    known noise of each sample's radial residual, is given instead, the errors are
+    `sqrt(diag((J^T Sigma^-1 J)^-1))`: at the true A and b, the Cramer-Rao bound, the smallest
+    spread an unbiased fit of these samples can have. None when J^T J is singular.
     """
     sym = symmetric_form(A, b)
     columns = np.ascontiguousarray(raw.T)
@@ -398,9 +405,13 @@ def parameter_std_errors(
     n_params = J.shape[0]
     if len(r) <= n_params:
         return None
-    s_squared = float(r @ r) / (len(r) - n_params)
+    if radial_sigma is None:
+        information = J @ J.T / (float(r @ r) / (len(r) - n_params))
+    else:
+        weighted = J / np.asarray(radial_sigma, dtype=np.float64)
+        information = weighted @ weighted.T
     try:
-        covariance = s_squared * np.linalg.inv(J @ J.T)
+        covariance = np.linalg.inv(information)
     except np.linalg.LinAlgError:
         return None
     errors = np.sqrt(np.clip(np.diag(covariance), 0, None))

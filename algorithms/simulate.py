@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
+from tumblecal.algorithms.ellipsoid import pack, parameter_std_errors, symmetric_form
 from tumblecal.algorithms.result import jsonable
 
 GRAVITY_G = np.array([0.0, 0.0, 1.0])
@@ -58,6 +59,45 @@ class SensorTruth:
         centre = -np.linalg.solve(self.A, self.b)
         moved = np.linalg.solve(self.A, np.asarray(shift, dtype=np.float64))
         return centre + factor * (np.asarray(raw, dtype=np.float64) - centre) + moved
+
+    def cramer_rao(
+        self, raw: NDArray[np.float64], noise_fraction: float
+    ) -> dict[str, list[float]] | None:
+        """The approximate Cramer-Rao bound of a fit of raw counts (n, 3) of this sensor: the
+        smallest standard errors an unbiased fit can reach on them, of the symmetric unit-sphere
+        map (the form `ellipsoid.parameter_std_errors` gives, in raw units).
+
+        Each sample's radial noise under the true map: the per-axis noise, `noise_fraction` of
+        the field and added before D acts, so `inv(D) n` once corrected, and floor()'s rounding,
+        a variance of 1/12 count^2 per axis.
+        """
+        F = self.reference_magnitude
+        A, b = self.A / F, self.b / F
+        corrected = np.asarray(raw, dtype=np.float64) @ A.T + b
+        u = corrected / np.linalg.norm(corrected, axis=1, keepdims=True)
+        noise = noise_fraction**2 * np.sum((u @ np.linalg.inv(self.D)) ** 2, axis=1)
+        rounding = np.sum((u @ A) ** 2, axis=1) / 12
+        return parameter_std_errors(raw, A, b, "ellipsoid", np.sqrt(noise + rounding))
+
+    def errors_in_bounds(
+        self,
+        A: NDArray[np.float64],
+        b: NDArray[np.float64],
+        train: NDArray[np.float64],
+        noise_fraction: float,
+    ) -> NDArray[np.float64] | None:
+        """The errors of a correction's 9 parameters (`ellipsoid.pack` of its symmetric
+        unit-sphere map) against the truth, each in units of its Cramer-Rao bound on the raw
+        samples (n, 3) it was fitted to: their RMS is about 1 for a fit as good as any unbiased
+        one can be, and grows with its bias. None where the samples fix no bound."""
+        bound = self.cramer_rao(train, noise_fraction)
+        if bound is None:
+            return None
+        F = self.reference_magnitude
+        fitted, true = symmetric_form(A / F, b / F), symmetric_form(self.A / F, self.b / F)
+        return (pack(fitted.A, fitted.b, "ellipsoid") - pack(true.A, true.b, "ellipsoid")) / pack(
+            np.array(bound["A"]), np.array(bound["b"]), "ellipsoid"
+        )
 
     def ideal_counts(self, field: NDArray[np.float64]) -> NDArray[np.float64]:
         """Noise-free raw values (n, 3) of true field vectors (n, 3), floor's mean included."""

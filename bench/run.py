@@ -59,6 +59,7 @@ def accuracy_at(noise: float, label: str) -> None:
     )
     left: dict[tuple[str, str, str], list[float]] = {}
     validation: dict[tuple[str, str], list[float]] = {}
+    bound: dict[tuple[str, str], list[np.ndarray]] = {}
     for scenario in ("full", "partial", "outliers"):
         for seed in SEEDS:
             tumble = simulate_tumble(SAMPLES, seed, scenario, noise_fraction=noise)
@@ -71,6 +72,12 @@ def accuracy_at(noise: float, label: str) -> None:
                     else:
                         fit, truth, raw = run_fit(tumble, sensor, method)
                         A, b = fit.A, fit.b
+                        if scenario != "outliers":  # the bound assumes Gaussian noise only
+                            train = raw[fit.rows["train"]]
+                            z = truth.errors_in_bounds(A, b, train, noise)
+                            if z is None:
+                                raise RuntimeError(f"seed {seed} fixes no Cramer-Rao bound")
+                            bound.setdefault((scenario, method), []).append(z)
                     left.setdefault((scenario, method, sensor), []).append(
                         distortion_left(truth, A, b)
                     )
@@ -90,6 +97,16 @@ def accuracy_at(noise: float, label: str) -> None:
             f"{scenario:<10}{method:<9}{100 * distortion(scenario, method):>19.3f}"
             f"{val[scenario, method]:>23.3f}"
         )
+    ratios = {key: rms_of(np.concatenate(z).tolist()) for key, z in bound.items()}
+    print(
+        "  parameter error / Cramer-Rao bound (RMS over each fit's 9 parameters; 1: as close as "
+        "any unbiased fit of its samples gets):\n    "
+        + "; ".join(
+            f"{scenario}: default {ratios[scenario, 'default']:.2f}, "
+            f"course ILS {ratios[scenario, 'ils']:.2f}"
+            for scenario in ("full", "partial")
+        )
+    )
     full = distortion("full", "default")
     report(
         "full: default validation / oracle validation",

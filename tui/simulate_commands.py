@@ -70,16 +70,24 @@ def run_demo(args: argparse.Namespace) -> int:
     print(
         f"simulated {args.scenario} tumble: {args.samples} samples, seed {args.seed}, "
         f"{100 * tumble.noise_fraction:.0f}% noise (the course's CreateTumbleData)\n"
+        "error / bound: the RMS of the 9 parameters' errors against the truth, each in units\n"
+        "of its Cramer-Rao bound: about 1 is as close as any unbiased fit of the samples gets\n"
+        "(the bound is of Gaussian noise alone: outliers and motion add to the error)\n"
     )
     for sensor in ("accel", "mag"):
-        truth = tumble.sensor(sensor)[1]
-        print(f"{'method':<14}{'validation norm RMS %':>24}{'distortion left %':>20}")
+        raw, truth = tumble.sensor(sensor)
+        print(
+            f"{'method':<14}{'validation norm RMS %':>24}{'distortion left %':>20}"
+            f"{'error / bound':>15}"
+        )
         fits = {}
         for method in ("default", "ils", "li-griffiths", "minmax"):
-            fits[method] = fit_simulated_tumble(tumble, sensor, TumbleOptions(method=method))
-            left = 100 * distortion_left(truth, fits[method].A, fits[method].b)
-            rms = fits[method].metrics["validation"]["norm_rms_pct"]
-            print(f"{method:<14}{rms:>24.3f}{left:>20.3f}")
+            fit = fits[method] = fit_simulated_tumble(tumble, sensor, TumbleOptions(method=method))
+            left = 100 * distortion_left(truth, fit.A, fit.b)
+            rms = fit.metrics["validation"]["norm_rms_pct"]
+            z = truth.errors_in_bounds(fit.A, fit.b, raw[fit.rows["train"]], tumble.noise_fraction)
+            bound = "-" if z is None else f"{np.sqrt(np.mean(z**2)):.2f}"
+            print(f"{method:<14}{rms:>24.3f}{left:>20.3f}{bound:>15}")
         print()
         print(summary(fits["default"]))
         print()

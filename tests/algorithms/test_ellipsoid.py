@@ -160,6 +160,24 @@ def test_standard_errors_shrink_with_more_samples() -> None:
     np.testing.assert_allclose(ratio, 4.0, rtol=0.3)  # sqrt(8000 / 500)
 
 
+def test_bound_of_known_noise_is_the_hand_computed_one() -> None:
+    # 14 unit directions (6 axes, 8 cube corners) under A = I, b = 0, radial noise sigma: the
+    # odd moments vanish, so b is apart from A, with information 14/3 I / sigma^2; the diagonal
+    # of A has information (2 I + 8/9 ones) / sigma^2, each off-diagonal 32/9 / sigma^2
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) / 3**0.5
+    u = np.vstack([np.eye(3), -np.eye(3), corners])
+    sigma = 0.02
+    bound = parameter_std_errors(u, np.eye(3), np.zeros(3), "ellipsoid", np.full(14, sigma))
+    A_err = np.array(bound["A"])
+    np.testing.assert_allclose(np.diag(A_err), sigma * (17 / 42) ** 0.5, rtol=1e-12)
+    np.testing.assert_allclose(A_err[np.triu_indices(3, 1)], sigma * (9 / 32) ** 0.5, rtol=1e-12)
+    np.testing.assert_allclose(bound["b"], sigma * (3 / 14) ** 0.5, rtol=1e-12)
+    # the sphere's size a and centre: 1 / sqrt(N) and sqrt(3 / N) of sigma
+    sphere = parameter_std_errors(u, np.eye(3), np.zeros(3), "sphere", np.full(14, sigma))
+    np.testing.assert_allclose(sphere["A"][0][0], sigma / 14**0.5, rtol=1e-12)
+    np.testing.assert_allclose(sphere["b"], sigma * (3 / 14) ** 0.5, rtol=1e-12)
+
+
 def test_planar_samples_are_refused_by_the_direct_fit() -> None:
     circle = sphere_points(300, 0)
     circle[:, 2] = 0

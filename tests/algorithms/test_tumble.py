@@ -29,6 +29,27 @@ def test_noise_free_tumble_is_calibrated_exactly(sensor: str) -> None:
     assert result.metrics["validation"]["norm_rms_pct"] < 0.15  # 0.29 counts of rounding noise
 
 
+def bound_ratio(scenario: str, method: str, seeds: range, noise: float) -> float:
+    """RMS over seeds, sensors and parameters of the fits' errors in Cramer-Rao bounds."""
+    errors = []
+    for seed in seeds:
+        tumble = simulate_tumble(2000, seed, scenario, noise_fraction=noise)
+        for sensor in ("accel", "mag"):
+            result, truth = fit(tumble, sensor, method=method)
+            train = tumble.sensor(sensor)[0][result.rows["train"]]
+            errors.append(truth.errors_in_bounds(result.A, result.b, train, noise))
+    return float(np.sqrt(np.mean(np.square(errors))))
+
+
+def test_default_fit_reaches_the_cramer_rao_bound() -> None:
+    # 8 seeds x 2 sensors x 9 parameters: an efficient, unbiased fit's RMS is 1 +- 0.05; a bound
+    # off by a factor, or a fit that leaves part of the distortion, lands outside 0.8..1.25
+    assert 0.8 < bound_ratio("full", "default", range(8), 0.01) < 1.25
+    assert 0.8 < bound_ratio("partial", "default", range(8), 0.01) < 1.25
+    # where one half of the sphere is rarely visited, the course's ILS stops far from it
+    assert bound_ratio("partial", "ils", range(8), 0.01) > 5
+
+
 @pytest.mark.parametrize("method", ["default", "ils", "li-griffiths"])
 def test_course_tumble_meets_tolerance(method: str) -> None:
     tumble = simulate_tumble(3000, seed=5)

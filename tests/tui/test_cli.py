@@ -203,3 +203,18 @@ def test_a_reader_that_goes_away_ends_the_output_quietly(simulated) -> None:
     _, errors = process.communicate(timeout=120)
     assert process.returncode == 141
     assert errors == ""
+
+
+def test_demo_holds_every_method_against_the_truth_and_its_bound() -> None:
+    result = run_cli("demo", "--scenario", "partial")
+    assert result.returncode == 0, result.stderr
+    accel_table = result.stdout.split("\n\n")[1]  # after the title and the legend
+    rows = {
+        line.split()[0]: [float(value) for value in line.split()[1:]]
+        for line in accel_table.splitlines()[1:]
+    }
+    assert list(rows) == ["default", "ils", "li-griffiths", "minmax"]
+    # one half rarely visited: the default stays near the bound, the course's ILS does not
+    assert rows["default"][2] < 1.5
+    assert rows["ils"][2] > 3 * rows["default"][2]
+    assert rows["ils"][1] > 3 * rows["default"][1]  # and it leaves more distortion
