@@ -2,8 +2,8 @@
 
 References
 ----------
-.. [1] MotionCal (PJRC), quality.c: gap error over 100 equal-area regions (empty 1, one sample 0.2,
-   two samples 0.01).
+.. [1] MotionCal (PJRC), quality.c: 100 regions of equal area, the gap error over them (empty 1,
+   one sample 0.2, two samples 0.01) and the wobble.
 .. [2] ArduPilot CompassCalibrator: coverage as 80 sections of a subdivided icosahedron.
 """
 
@@ -15,7 +15,10 @@ from numpy.typing import NDArray
 from tumblecal.algorithms.ellipsoid import sphere_fit
 from tumblecal.algorithms.errors import DegenerateDataError
 
-GAP_BANDS = 10  # 10 bands of equal height in z times 10 sectors in longitude: 100 equal areas
+# MotionCal's 100 regions of equal area [1]: a cap above z = 0.98 (latitude 78.5 deg), 15 regions
+# of longitude down to z = 0.68 (42.8 deg), 34 down to the equator, and the same below it
+CAP_Z, TROPIC_Z = 0.98, 0.68
+TEMPERATE_REGIONS, TROPIC_REGIONS = 15, 34
 GAP_PENALTY = {0: 1.0, 1: 0.2, 2: 0.01}
 LOOKUP_BANDS = 128
 SECTIONS = 80
@@ -35,13 +38,75 @@ def unit_directions(vectors: NDArray[np.float64]) -> NDArray[np.float64]:
     return vectors[keep] / norms[keep, None]
 
 
+def region_of(directions: NDArray[np.float64]) -> NDArray[np.intp]:
+    """MotionCal's region [1] of each direction (n, 3) -> (n,): 0 the north cap, 1..15 north
+    temperate, 16..49 north tropic, 50..83 south tropic, 84..98 south temperate, 99 the south cap.
+    Directions need not be unit vectors."""
+    z = directions[:, 2] / np.maximum(row_norms(directions), 1e-300)
+    longitude = np.arctan2(directions[:, 1], directions[:, 0]) + np.pi  # 0..2 pi, as MotionCal's
+
+    def sector(regions: int) -> NDArray[np.intp]:
+        return np.clip((longitude * regions / (2 * np.pi)).astype(np.intp), 0, regions - 1)
+
+    region = np.where(z >= 0, 16, 50) + sector(TROPIC_REGIONS)
+    region = np.where(
+        np.abs(z) > TROPIC_Z, np.where(z > 0, 1, 84) + sector(TEMPERATE_REGIONS), region
+    )
+    return np.where(z > CAP_Z, 0, np.where(z < -CAP_Z, 99, region))
+
+
+@cache
+def region_centres() -> NDArray[np.float64]:
+    """(100, 3) unit vectors MotionCal holds each region's samples against [1]: the poles for the
+    caps, else the middle of the region's latitudes and longitudes."""
+    temperate = (np.arcsin(CAP_Z) + np.arcsin(TROPIC_Z)) / 2
+    tropic = np.arcsin(TROPIC_Z) / 2
+
+    def ring(latitude: float, regions: int) -> NDArray[np.float64]:
+        longitude = (np.arange(regions) + 0.5) * 2 * np.pi / regions - np.pi
+        return np.column_stack(
+            [
+                np.cos(latitude) * np.cos(longitude),
+                np.cos(latitude) * np.sin(longitude),
+                np.full(regions, np.sin(latitude)),
+            ]
+        )
+
+    return np.vstack(
+        [
+            [[0.0, 0.0, 1.0]],
+            ring(temperate, TEMPERATE_REGIONS),
+            ring(tropic, TROPIC_REGIONS),
+            ring(-tropic, TROPIC_REGIONS),
+            ring(-temperate, TEMPERATE_REGIONS),
+            [[0.0, 0.0, -1.0]],
+        ]
+    )
+
+
 def gap_error_pct(directions: NDArray[np.float64]) -> float:
     """MotionCal's gap error [1], 0 (every region well visited) to 100 (no samples), in %."""
-    band = np.minimum(((directions[:, 2] + 1) / 2 * GAP_BANDS).astype(int), GAP_BANDS - 1)
-    longitude = np.arctan2(directions[:, 1], directions[:, 0]) + np.pi
-    sector = np.minimum((longitude / (2 * np.pi) * GAP_BANDS).astype(int), GAP_BANDS - 1)
-    counts = np.bincount(band * GAP_BANDS + sector, minlength=GAP_BANDS * GAP_BANDS)
+    counts = np.bincount(region_of(directions), minlength=100)
     return float(sum(GAP_PENALTY.get(int(c), 0.0) for c in counts))
+
+
+def wobble_pct(corrected: NDArray[np.float64]) -> float:
+    """MotionCal's wobble [1]: the mean, over the regions visited, of each region's mean sample
+    less its centre at the mean radius, in % of that radius. A residual offset o moves each
+    region's mean by about (o . c) c, c its centre (the samples sort into regions by their
+    shifted directions): a full tumble reads a third of |o|. It also grows where regions are
+    missing, as their centres no longer cancel. (MotionCal's own table sets the southern
+    temperate centres 8 regions round from their regions, counting their longitudes from
+    region 1; here each is its region's own.)"""
+    norms = row_norms(corrected)
+    radius = float(norms.mean())
+    region = region_of(corrected)
+    counts = np.bincount(region, minlength=100)
+    visited = counts > 0
+    sums = np.stack([np.bincount(region, corrected[:, k], minlength=100) for k in range(3)], 1)
+    means = sums[visited] / counts[visited, None]
+    offset = np.mean(means - radius * region_centres()[visited], axis=0)
+    return float(100 * np.linalg.norm(offset) / radius)
 
 
 @cache

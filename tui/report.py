@@ -8,13 +8,20 @@ import numpy as np
 from tumblecal.algorithms.replay import Replay
 from tumblecal.algorithms.result import MODEL, Calibration
 
+# a sample set's numbers, a line each group: ours, magcal's and ArduPilot's; then MotionCal's
 SET_FIELDS = (
-    ("samples", "samples", "{:d}"),
-    ("norm_rms_pct", "norm RMS", "{:.3f} %"),
-    ("fitness", "fitness", "{:.4g}"),
-    ("magcal_E", "magcal E", "{:.4g}"),
-    ("gap_error_pct", "gap error", "{:.1f} %"),
-    ("rms_error", "RMS error", "{:.4g}"),
+    (
+        ("samples", "samples", "{:d}"),
+        ("norm_rms_pct", "norm RMS", "{:.3f} %"),
+        ("fitness", "fitness", "{:.4g}"),
+        ("magcal_E", "magcal E", "{:.4g}"),
+        ("rms_error", "RMS error", "{:.4g}"),
+    ),
+    (
+        ("gap_error_pct", "gap error", "{:.1f} %"),
+        ("magnitude_variance_pct", "variance", "{:.2f} %"),
+        ("wobble_pct", "wobble", "{:.2f} %"),
+    ),
 )
 
 
@@ -72,13 +79,16 @@ def summary(calibration: Calibration) -> str:
     ]
     for name in ("train", "validation"):
         numbers: Mapping[str, Any] = calibration.metrics.get(name) or {}
-        shown = [
-            label + " " + fmt.format(numbers[key])
-            for key, label, fmt in SET_FIELDS
-            if numbers.get(key) is not None
-        ]
-        if shown:
-            lines.append(f"{name:<10}  " + ",  ".join(shown))
+        head = name
+        for group in SET_FIELDS:
+            shown = [
+                label + " " + fmt.format(numbers[key])
+                for key, label, fmt in group
+                if numbers.get(key) is not None
+            ]
+            if shown:
+                lines.append(f"{head:<10}  " + ",  ".join(shown))
+                head = ""
     fit = calibration.metrics.get("fit") or {}
     if fit:
         lines.append(

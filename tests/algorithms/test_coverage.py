@@ -4,7 +4,16 @@ coverage a live capture shows."""
 import numpy as np
 import pytest
 
-from tumblecal.algorithms.coverage import RunningCoverage, coverage_summary, unit_directions
+from tumblecal.algorithms.coverage import (
+    RunningCoverage,
+    coverage_summary,
+    gap_error_pct,
+    region_centres,
+    region_of,
+    unit_directions,
+    wobble_pct,
+)
+from tumblecal.algorithms.metrics import norm_metrics
 from tumblecal.algorithms.simulate import simulate_tumble
 from tumblecal.algorithms.tumble import live_quality
 
@@ -20,6 +29,40 @@ def test_hand_made_directions() -> None:
     # MotionCal's 100 regions: one region's worth of directions leaves 99 empty
     north = unit_directions(np.array([[0.01, 0.0, 1.0]] * 10))
     assert coverage_summary(north)["gap_error_pct"] == 99.0
+
+
+def test_motioncal_regions() -> None:
+    # MotionCal's numbering: the caps beyond latitude 78.52 deg, then 15, 34, 34 and 15 regions
+    # of longitude, counted from longitude -180 deg (its atan2(y, x) + pi)
+    points = np.array([[0, 0, 1], [0, 0, -1], [-1, -1e-9, 0.5], [-1, -1e-9, -0.5], [1, 0, 1.5]])
+    assert region_of(points).tolist() == [0, 99, 16, 50, 1 + 7]
+    assert region_of(np.array([[np.cos(0.74), 0, np.sin(0.74)]]))[0] == 16 + 17  # 42.4 deg: tropic
+    assert region_of(np.array([[np.cos(0.75), 0, np.sin(0.75)]]))[0] == 1 + 7  # 43.0: temperate
+    centres = region_centres()
+    assert region_of(centres).tolist() == list(range(100))  # each centre in its own region
+    np.testing.assert_allclose(centres.sum(axis=0), 0, atol=1e-12)
+    # equal areas: a million random directions put 1% in each, to within 4 sigma
+    many = np.random.default_rng(3).normal(size=(1_000_000, 3))
+    np.testing.assert_allclose(np.bincount(region_of(many)), 10_000, atol=400)
+    assert gap_error_pct(centres) == pytest.approx(20.0)  # a sample each: 100 x 0.2
+    assert gap_error_pct(np.vstack([centres] * 3)) == 0.0
+
+
+def test_wobble_is_the_offset_of_the_regions_means() -> None:
+    centres = region_centres()
+    offset = np.array([0.3, -0.6, 0.15])  # too small to move a centre out of its region
+    moved = 10 * centres + offset
+    radius = np.linalg.norm(moved, axis=1).mean()
+    assert wobble_pct(moved) == pytest.approx(100 * np.linalg.norm(offset) / radius, rel=1e-12)
+    assert wobble_pct(10 * centres) == pytest.approx(0.0, abs=1e-12)
+    # a full, centred tumble wobbles little; 3% off centre, its samples sort into regions by
+    # their shifted directions, and each region's mean moves by (o . c) c: a third of 3% in all
+    field = unit_directions(np.random.default_rng(4).normal(size=(50_000, 3)))
+    metrics = norm_metrics(field, 1.0)
+    assert metrics["wobble_pct"] < 0.3
+    assert metrics["magnitude_variance_pct"] == pytest.approx(0.0, abs=1e-12)
+    off_centre = field + np.array([0.03, 0.0, 0.0])
+    assert norm_metrics(off_centre, 1.0)["wobble_pct"] == pytest.approx(1.0, abs=0.2)
 
 
 def test_running_coverage_fills_in_and_shrugs_off_a_glitch() -> None:
