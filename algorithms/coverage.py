@@ -38,21 +38,41 @@ def unit_directions(vectors: NDArray[np.float64]) -> NDArray[np.float64]:
     return vectors[keep] / norms[keep, None]
 
 
-def region_of(directions: NDArray[np.float64]) -> NDArray[np.intp]:
-    """MotionCal's region [1] of each direction (n, 3) -> (n,): 0 the north cap, 1..15 north
-    temperate, 16..49 north tropic, 50..83 south tropic, 84..98 south temperate, 99 the south cap.
-    Directions need not be unit vectors."""
-    z = directions[:, 2] / np.maximum(row_norms(directions), 1e-300)
-    longitude = np.arctan2(directions[:, 1], directions[:, 0]) + np.pi  # 0..2 pi, as MotionCal's
+# a grid whose cells know their region: 100 bands of z (its edges fall on the regions' at 0.98,
+# 0.68 and 0) by 510 sectors of longitude (the regions' 15 and 34 both divide it)
+REGION_GRID_BANDS, REGION_GRID_SECTORS = 100, 510
+
+
+@cache
+def _region_lookup() -> NDArray[np.intp]:
+    """The region of each grid cell (band from the north down, sector from longitude -180)."""
+    z = 1 - (np.arange(REGION_GRID_BANDS) + 0.5) * 2 / REGION_GRID_BANDS
+    fraction = (np.arange(REGION_GRID_SECTORS) + 0.5) / REGION_GRID_SECTORS  # of the turn
 
     def sector(regions: int) -> NDArray[np.intp]:
-        return np.clip((longitude * regions / (2 * np.pi)).astype(np.intp), 0, regions - 1)
+        return (fraction * regions).astype(np.intp)
 
-    region = np.where(z >= 0, 16, 50) + sector(TROPIC_REGIONS)
-    region = np.where(
-        np.abs(z) > TROPIC_Z, np.where(z > 0, 1, 84) + sector(TEMPERATE_REGIONS), region
-    )
-    return np.where(z > CAP_Z, 0, np.where(z < -CAP_Z, 99, region))
+    lookup = np.empty((REGION_GRID_BANDS, REGION_GRID_SECTORS), dtype=np.intp)
+    for band, height in enumerate(z):
+        if abs(height) > CAP_Z:
+            lookup[band] = 0 if height > 0 else 99
+        elif abs(height) > TROPIC_Z:
+            lookup[band] = (1 if height > 0 else 84) + sector(TEMPERATE_REGIONS)
+        else:
+            lookup[band] = (16 if height > 0 else 50) + sector(TROPIC_REGIONS)
+    return lookup.ravel()
+
+
+def region_of(directions: NDArray[np.float64]) -> NDArray[np.intp]:
+    """MotionCal's region [1] of each direction (n, 3) -> (n,): 0 the north cap, 1..15 north
+    temperate, 16..49 north tropic, 50..83 south tropic, 84..98 south temperate, 99 the south cap,
+    each band's regions counted from longitude -180 deg (its atan2(y, x) + pi). Directions need
+    not be unit vectors."""
+    z = directions[:, 2] / np.maximum(row_norms(directions), 1e-300)
+    band = np.clip(((1 - z) * (REGION_GRID_BANDS / 2)).astype(np.intp), 0, REGION_GRID_BANDS - 1)
+    turn = np.arctan2(directions[:, 1], directions[:, 0]) / (2 * np.pi) + 0.5
+    sector = np.minimum((turn * REGION_GRID_SECTORS).astype(np.intp), REGION_GRID_SECTORS - 1)
+    return _region_lookup()[band * REGION_GRID_SECTORS + sector]
 
 
 @cache
@@ -84,20 +104,28 @@ def region_centres() -> NDArray[np.float64]:
     )
 
 
-def gap_error_pct(directions: NDArray[np.float64]) -> float:
-    """MotionCal's gap error [1], 0 (every region well visited) to 100 (no samples), in %."""
-    counts = np.bincount(region_of(directions), minlength=100)
+def _gap_error(counts: NDArray[np.intp]) -> float:
     return float(sum(GAP_PENALTY.get(int(c), 0.0) for c in counts))
 
 
-def wobble_pct(corrected: NDArray[np.float64]) -> float:
-    """MotionCal's wobble [1]: the mean, over the regions visited, of each region's mean sample
-    less its centre at the mean radius, in % of that radius. A residual offset o moves each
-    region's mean by about (o . c) c, c its centre (the samples sort into regions by their
-    shifted directions): a full tumble reads a third of |o|. It also grows where regions are
-    missing, as their centres no longer cancel. (MotionCal's own table sets the southern
-    temperate centres 8 regions round from their regions, counting their longitudes from
-    region 1; here each is its region's own.)"""
+def gap_error_pct(directions: NDArray[np.float64]) -> float:
+    """MotionCal's gap error [1], 0 (every region well visited) to 100 (no samples), in %."""
+    return _gap_error(np.bincount(region_of(directions), minlength=100))
+
+
+def motioncal_quality(corrected: NDArray[np.float64]) -> dict[str, float]:
+    """MotionCal's three numbers [1] of corrected samples (n, 3), each in %:
+
+    - `gap_error_pct`, as `gap_error_pct`;
+    - `magnitude_variance_pct`, the spread of the norms about their own mean (the scale aside);
+    - `wobble_pct`, the mean over the visited regions of each one's mean sample less its centre
+      at the mean radius, in % of that radius. A residual offset o moves each region's mean by
+      about (o . c) c, c its centre (the samples sort into regions by their shifted directions):
+      a full tumble reads a third of |o|. It also grows where regions are missing, as their
+      centres no longer cancel. (MotionCal's own table sets the southern temperate centres 8
+      regions round from their regions, counting their longitudes from region 1; here each is
+      its region's own.)
+    """
     norms = row_norms(corrected)
     radius = float(norms.mean())
     region = region_of(corrected)
@@ -106,7 +134,11 @@ def wobble_pct(corrected: NDArray[np.float64]) -> float:
     sums = np.stack([np.bincount(region, corrected[:, k], minlength=100) for k in range(3)], 1)
     means = sums[visited] / counts[visited, None]
     offset = np.mean(means - radius * region_centres()[visited], axis=0)
-    return float(100 * np.linalg.norm(offset) / radius)
+    return {
+        "gap_error_pct": _gap_error(counts),
+        "magnitude_variance_pct": float(100 * norms.std() / radius),
+        "wobble_pct": float(100 * np.linalg.norm(offset) / radius),
+    }
 
 
 @cache

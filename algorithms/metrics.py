@@ -4,7 +4,7 @@ References
 ----------
 .. [1] MATLAB magcal: `E = sqrt(mean((|C|^2 - F^2)^2)) / (2 F^2)`.
 .. [2] ArduPilot CompassCalibrator: fitness, the RMS of `F - |y|` in sensor units.
-.. [3] MotionCal (PJRC), quality.c: magnitude variance (std / mean of |y|) and wobble.
+.. [3] MotionCal (PJRC), quality.c: gap error, magnitude variance and wobble.
 """
 
 from typing import Any
@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from tumblecal.algorithms.coverage import gap_error_pct, row_norms, unit_directions, wobble_pct
+from tumblecal.algorithms.coverage import motioncal_quality, row_norms
 
 
 def norm_metrics(corrected: NDArray[np.float64], reference: float) -> dict[str, Any]:
@@ -28,11 +28,7 @@ def norm_metrics(corrected: NDArray[np.float64], reference: float) -> dict[str, 
         "magcal_E": float(np.sqrt(np.mean((norms**2 - reference**2) ** 2)) / (2 * reference**2)),
     }
     if corrected.shape[1] == 3:
-        metrics["gap_error_pct"] = gap_error_pct(unit_directions(corrected))
-        # MotionCal's other two numbers [3]: the spread of the norms about their own mean (the
-        # scale aside), and how far the region-by-region centre sits off
-        metrics["magnitude_variance_pct"] = float(100 * norms.std() / norms.mean())
-        metrics["wobble_pct"] = wobble_pct(corrected)
+        metrics.update(motioncal_quality(corrected))  # [3]
     return metrics
 
 

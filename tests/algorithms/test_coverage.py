@@ -8,10 +8,10 @@ from tumblecal.algorithms.coverage import (
     RunningCoverage,
     coverage_summary,
     gap_error_pct,
+    motioncal_quality,
     region_centres,
     region_of,
     unit_directions,
-    wobble_pct,
 )
 from tumblecal.algorithms.metrics import norm_metrics
 from tumblecal.algorithms.simulate import simulate_tumble
@@ -38,11 +38,27 @@ def test_motioncal_regions() -> None:
     assert region_of(points).tolist() == [0, 99, 16, 50, 1 + 7]
     assert region_of(np.array([[np.cos(0.74), 0, np.sin(0.74)]]))[0] == 16 + 17  # 42.4 deg: tropic
     assert region_of(np.array([[np.cos(0.75), 0, np.sin(0.75)]]))[0] == 1 + 7  # 43.0: temperate
+    # MotionCal's sphere_region, transcribed with its latitude tests and float constants
+    many = np.random.default_rng(3).normal(size=(1_000_000, 3))
+    latitude = np.pi / 2 - np.arctan2(np.hypot(many[:, 0], many[:, 1]), many[:, 2])
+    longitude = np.arctan2(many[:, 1], many[:, 0]) + np.pi
+
+    def sector(regions: int) -> np.ndarray:
+        return np.clip(np.floor(longitude * regions / (2 * np.pi)).astype(int), 0, regions - 1)
+
+    theirs = np.where(latitude >= 0, 16, 50) + sector(34)
+    theirs = np.where(abs(latitude) > 0.74776, np.where(latitude > 0, 1, 84) + sector(15), theirs)
+    theirs = np.where(latitude > 1.37046, 0, np.where(latitude < -1.37046, 99, theirs))
+    # its constants are the equal-area edges (z = 0.98, 0.68) rounded to 5 decimals: only samples
+    # within that rounding of an edge may land on the other side
+    differ = region_of(many) != theirs
+    edges = np.arcsin([0.98, 0.68, -0.68, -0.98])
+    assert np.all(np.min(np.abs(latitude[differ, None] - edges), axis=1) < 1e-5)
+    assert differ.sum() < 20
     centres = region_centres()
     assert region_of(centres).tolist() == list(range(100))  # each centre in its own region
     np.testing.assert_allclose(centres.sum(axis=0), 0, atol=1e-12)
     # equal areas: a million random directions put 1% in each, to within 4 sigma
-    many = np.random.default_rng(3).normal(size=(1_000_000, 3))
     np.testing.assert_allclose(np.bincount(region_of(many)), 10_000, atol=400)
     assert gap_error_pct(centres) == pytest.approx(20.0)  # a sample each: 100 x 0.2
     assert gap_error_pct(np.vstack([centres] * 3)) == 0.0
@@ -53,8 +69,9 @@ def test_wobble_is_the_offset_of_the_regions_means() -> None:
     offset = np.array([0.3, -0.6, 0.15])  # too small to move a centre out of its region
     moved = 10 * centres + offset
     radius = np.linalg.norm(moved, axis=1).mean()
-    assert wobble_pct(moved) == pytest.approx(100 * np.linalg.norm(offset) / radius, rel=1e-12)
-    assert wobble_pct(10 * centres) == pytest.approx(0.0, abs=1e-12)
+    wobble = motioncal_quality(moved)["wobble_pct"]
+    assert wobble == pytest.approx(100 * np.linalg.norm(offset) / radius, rel=1e-12)
+    assert motioncal_quality(10 * centres)["wobble_pct"] == pytest.approx(0.0, abs=1e-12)
     # a full, centred tumble wobbles little; 3% off centre, its samples sort into regions by
     # their shifted directions, and each region's mean moves by (o . c) c: a third of 3% in all
     field = unit_directions(np.random.default_rng(4).normal(size=(50_000, 3)))
