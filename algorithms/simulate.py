@@ -11,6 +11,7 @@ References
 .. [1] UCSC ECE 167 Lab 3, CreateTumbleData.m.
 """
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
 from tumblecal.algorithms.ellipsoid import pack, parameter_std_errors, symmetric_form
+from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.result import jsonable
 
 GRAVITY_G = np.array([0.0, 0.0, 1.0])
@@ -99,10 +101,53 @@ class SensorTruth:
             np.array(bound["A"]), np.array(bound["b"]), "ellipsoid"
         )
 
+    def held_against(
+        self,
+        A: NDArray[np.float64],
+        b: NDArray[np.float64],
+        train: NDArray[np.float64],
+        noise_fraction: float,
+    ) -> dict[str, float | None]:
+        """How close a correction `A @ raw + b` fitted to raw samples `train` (n, 3) lands:
+        `distortion_left_pct` and `error_in_bounds_rms` (see `errors_in_bounds`)."""
+        errors = self.errors_in_bounds(A, b, train, noise_fraction)
+        return {
+            "distortion_left_pct": 100 * distortion_left(self, A, b),
+            "error_in_bounds_rms": None if errors is None else float(np.sqrt(np.mean(errors**2))),
+        }
+
     def ideal_counts(self, field: NDArray[np.float64]) -> NDArray[np.float64]:
         """Noise-free raw values (n, 3) of true field vectors (n, 3), floor's mean included."""
         value = field @ self.D.T + self.B * self.reference_magnitude
         return self.counts_per_unit * value - 0.5
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "SensorTruth":
+        """A sensor's truth as `to_dict` writes it (in a simulator's F.truth.json); anything
+        else raises CalibrationError saying what is missing."""
+        try:
+            truth = cls(
+                sensor=str(data["sensor"]),
+                D=np.array(data["D"], dtype=np.float64),
+                B=np.array(data["B"], dtype=np.float64),
+                reference_magnitude=float(data["reference_magnitude"]),
+                unit=str(data["unit"]),
+                counts_per_unit=float(data["counts_per_unit"]),
+            )
+        except KeyError as missing:
+            raise CalibrationError(f"the truth has no {missing}") from None
+        except (TypeError, ValueError) as error:
+            raise CalibrationError(
+                f"the truth is not numbers where it needs them ({error})"
+            ) from None
+        numbers = np.concatenate([truth.D.ravel(), truth.B.ravel()])
+        if truth.D.shape != (3, 3) or truth.B.shape != (3,) or not np.isfinite(numbers).all():
+            raise CalibrationError("the truth's D is not a 3x3 matrix or its B not a 3-vector")
+        if not truth.reference_magnitude > 0 or not truth.counts_per_unit > 0:
+            raise CalibrationError(
+                "the truth's reference_magnitude and counts_per_unit must be > 0"
+            )
+        return truth
 
     def to_dict(self) -> dict[str, Any]:
         return jsonable(

@@ -32,13 +32,9 @@ from tumblecal.algorithms.session import SIDE_CODES, RawTable
 from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.algorithms.six_position import fit_accel_axes, fit_accel_six_sides, fit_minmax
 from tumblecal.algorithms.stillness import rate_from_times
+from tumblecal.algorithms.tables import SENSOR_COLUMNS
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
 
-SENSOR_COLUMNS = {
-    "accel": ("ax", "ay", "az"),
-    "mag": ("mx", "my", "mz"),
-    "gyro": ("gx", "gy", "gz"),
-}
 UNITS = {"accel": "g", "mag": "uT", "gyro": "dps"}
 # the steps that turn the sensor through every direction, and whose coverage they need
 COVERAGE_SENSORS = {

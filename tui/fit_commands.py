@@ -6,8 +6,11 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from tumblecal.algorithms.simulate import BNO055_COUNTS
+from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.session import read_json_file
+from tumblecal.algorithms.simulate import BNO055_COUNTS, SensorTruth
 from tumblecal.algorithms.steps import StepOptions, fit_step, gyro_bias_counts
+from tumblecal.algorithms.tables import SENSOR_COLUMNS
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
 from tumblecal.tui.report import summary
 from tumblecal.tui.step_inputs import TimeSpec, load_step
@@ -54,6 +57,11 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     tumble.add_argument("--split", choices=("time", "random"), default="time")
     tumble.add_argument("--seed", type=int, default=0, help="seed of the split (0)")
     tumble.add_argument("--rate", type=float, help="sample rate when untimed, Hz (100)")
+    tumble.add_argument(
+        "--truth",
+        type=Path,
+        help="a simulated recording's F.truth.json: say how close the fit lands to it",
+    )
     _output_flag(tumble)
     tumble.set_defaults(run=run_fit)
 
@@ -134,7 +142,30 @@ def step_options(args: argparse.Namespace, sensor: str) -> StepOptions:
     return StepOptions(tumble=TumbleOptions(**tumble), **changes)
 
 
+def load_truth(path: Path, sensor: str) -> tuple[SensorTruth, float]:
+    """A sensor's truth and the noise fraction from a file `tumblecal simulate tumble` wrote."""
+    data = read_json_file(path, "truth file")
+    sensors = data.get("sensors")
+    noise = data.get("noise_fraction")
+    if not isinstance(sensors, dict) or not isinstance(noise, int | float) or noise < 0:
+        raise CalibrationError(
+            f"{path}: not a simulator's truth file (it needs 'sensors' and 'noise_fraction'); "
+            "give the F.truth.json that `tumblecal simulate tumble` wrote beside F.csv"
+        )
+    if not isinstance(sensors.get(sensor), dict):
+        raise CalibrationError(f"{path}: holds no truth for the {sensor}")
+    try:
+        return SensorTruth.from_dict(sensors[sensor]), float(noise)
+    except CalibrationError as error:
+        raise CalibrationError(f"{path}: {error}") from None
+
+
 def run_fit(args: argparse.Namespace) -> int:
+    truth = None
+    if getattr(args, "truth", None) is not None:
+        truth = load_truth(args.truth, args.sensor)
+        if args.reference is None and args.counts_per_unit is None:
+            args.reference = truth[0].reference_magnitude  # the field the simulation used
     time = TimeSpec(
         getattr(args, "time_column", None),
         getattr(args, "time_unit", None),
@@ -156,6 +187,11 @@ def run_fit(args: argparse.Namespace) -> int:
     fit = fit_step(args.step, loaded.table, options, validation)
     calibration = fit.calibrations[loaded.sensor]
     calibration = replace(calibration, warnings=(*warnings, *calibration.warnings))
+    if truth is not None:
+        sensor_truth, noise = truth
+        train = loaded.table.get(*SENSOR_COLUMNS[loaded.sensor])[calibration.rows["train"]]
+        close = sensor_truth.held_against(calibration.A, calibration.b, train, noise)
+        calibration = replace(calibration, details={**calibration.details, "truth": close})
     if args.json:
         print(json.dumps(calibration.to_dict(), indent=2))
     else:

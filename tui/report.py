@@ -117,8 +117,15 @@ def summary(calibration: Calibration) -> str:
             f"gap error {c['gap_error_pct']:.1f} %"
         )
     for key, value in calibration.details.items():
-        if key not in ("allan",):
+        if key not in ("allan", "truth"):
             lines.append(f"{key:<11} {_numbers(value)}")
+    truth = calibration.details.get("truth")
+    if truth:
+        bound = truth["error_in_bounds_rms"]
+        lines.append(
+            f"truth       distortion left {truth['distortion_left_pct']:.3f} %"
+            + ("" if bound is None else f",  parameters {bound:.2f} Cramer-Rao bounds off (RMS)")
+        )
     allan = calibration.details.get("allan") or {}
     for key in ("arw_deg_per_sqrt_h", "bias_instability_deg_per_h"):
         if key in allan:

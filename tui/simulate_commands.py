@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tumblecal.algorithms.simulate import SCENARIOS, distortion_left, simulate_tumble
+from tumblecal.algorithms.simulate import SCENARIOS, simulate_tumble
 from tumblecal.algorithms.tables import format_rows
 from tumblecal.algorithms.tumble import TumbleOptions, fit_simulated_tumble
 from tumblecal.tui import session_commands
@@ -83,11 +83,13 @@ def run_demo(args: argparse.Namespace) -> int:
         fits = {}
         for method in ("default", "ils", "li-griffiths", "minmax"):
             fit = fits[method] = fit_simulated_tumble(tumble, sensor, TumbleOptions(method=method))
-            left = 100 * distortion_left(truth, fit.A, fit.b)
             rms = fit.metrics["validation"]["norm_rms_pct"]
-            z = truth.errors_in_bounds(fit.A, fit.b, raw[fit.rows["train"]], tumble.noise_fraction)
-            bound = "-" if z is None else f"{np.sqrt(np.mean(z**2)):.2f}"
-            print(f"{method:<14}{rms:>24.3f}{left:>20.3f}{bound:>15}")
+            close = truth.held_against(fit.A, fit.b, raw[fit.rows["train"]], tumble.noise_fraction)
+            bound = close["error_in_bounds_rms"]
+            print(
+                f"{method:<14}{rms:>24.3f}{close['distortion_left_pct']:>20.3f}"
+                + (f"{bound:>15.2f}" if bound is not None else f"{'-':>15}")
+            )
         print()
         print(summary(fits["default"]))
         print()

@@ -1,11 +1,18 @@
 """The tumble pipeline on simulated data with known truth, and its refusals."""
 
+import json
+
 import numpy as np
 import pytest
 
 from tumblecal.algorithms.ellipsoid import UnitSphereMap, sphere_fit
-from tumblecal.algorithms.errors import BadSamplesError, DegenerateDataError, TooFewSamplesError
-from tumblecal.algorithms.simulate import distortion_left, simulate_tumble
+from tumblecal.algorithms.errors import (
+    BadSamplesError,
+    CalibrationError,
+    DegenerateDataError,
+    TooFewSamplesError,
+)
+from tumblecal.algorithms.simulate import SensorTruth, distortion_left, simulate_tumble
 from tumblecal.algorithms.stillness import motion_weights, static_mask, window_spread
 from tumblecal.algorithms.tumble import (
     TumbleOptions,
@@ -39,6 +46,17 @@ def bound_ratio(scenario: str, method: str, seeds: range, noise: float) -> float
             train = tumble.sensor(sensor)[0][result.rows["train"]]
             errors.append(truth.errors_in_bounds(result.A, result.b, train, noise))
     return float(np.sqrt(np.mean(np.square(errors))))
+
+
+def test_truth_reads_back_from_its_file_form() -> None:
+    truth = simulate_tumble(100, seed=1).mag_truth
+    back = SensorTruth.from_dict(json.loads(json.dumps(truth.to_dict())))
+    np.testing.assert_array_equal(back.A, truth.A)
+    np.testing.assert_array_equal(back.b, truth.b)
+    with pytest.raises(CalibrationError, match="counts_per_unit"):
+        SensorTruth.from_dict({**truth.to_dict(), "counts_per_unit": 0})
+    with pytest.raises(CalibrationError, match="3x3"):
+        SensorTruth.from_dict({**truth.to_dict(), "D": [[1, 0], [0, 1]]})
 
 
 def test_default_fit_reaches_the_cramer_rao_bound() -> None:

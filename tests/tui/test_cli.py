@@ -4,6 +4,7 @@ import json
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -64,6 +65,42 @@ def test_fit_tumble_json_follows_the_contract_and_matches_truth(simulated, senso
     A, A_true = np.array(data["A"]), np.array(truth["A"])
     metric = A_true.T @ A_true  # compare up to a rotation
     np.testing.assert_allclose(A.T @ A, metric, atol=0.03 * np.max(np.diag(metric)))
+
+
+def test_fit_tumble_says_how_close_it_lands_to_the_truth(simulated, tmp_path) -> None:
+    truth_file = str(simulated.with_suffix(".truth.json"))
+    close = {}
+    for method in ("default", "minmax"):
+        result = run_cli(
+            "fit", "tumble", str(simulated), "--sensor", "mag", "--method", method,
+            "--truth", truth_file, "--json",
+        )  # fmt: skip
+        assert result.returncode == 0, result.stderr
+        data = json.loads(result.stdout)
+        # the truth's field is the reference, where none is given
+        truth = json.loads(Path(truth_file).read_text())["sensors"]["mag"]
+        assert data["reference_magnitude"] == truth["reference_magnitude"]
+        close[method] = data["details"]["truth"]
+    # one fit of 9 parameters at the course's 5% noise: near its bound, and far nearer than the
+    # min/max, whose diagonal model leaves the cross-axis distortion
+    assert close["default"]["distortion_left_pct"] < 1.0
+    assert 0.3 < close["default"]["error_in_bounds_rms"] < 2.5
+    assert close["minmax"]["error_in_bounds_rms"] > 4 * close["default"]["error_in_bounds_rms"]
+    text = run_cli("fit", "tumble", str(simulated), "--sensor", "mag", "--truth", truth_file)
+    assert "truth       distortion left" in text.stdout
+    assert "Cramer-Rao bounds off" in text.stdout
+    # a file that is not a truth: one line, status 1
+    not_truth = tmp_path / "not_truth.json"
+    not_truth.write_text('{"sensors": {"accel": {"D": [1, 2]}}, "noise_fraction": 0.05}')
+    for sensor, says in (("mag", "no truth for the mag"), ("accel", "has no 'sensor'")):
+        one_line_error(
+            run_cli("fit", "tumble", str(simulated), "--sensor", sensor, "--truth", str(not_truth)),
+            says,
+        )
+    one_line_error(
+        run_cli("fit", "tumble", str(simulated), "--sensor", "mag", "--truth", str(simulated)),
+        "not valid JSON",
+    )
 
 
 def test_text_summary_and_every_step(simulated, real_data) -> None:
