@@ -526,7 +526,9 @@ def fit_tumble(
     metrics.update(_drift_metrics(samples, rows, A, b, options.seed))
     coverage = coverage_summary(unit_directions(corrected_train))
     changed = drift_warnings(metrics, sensor)
-    warnings += quality_warnings(metrics, coverage, fit.converged, static_only, bool(changed))
+    warnings += quality_warnings(
+        metrics, coverage, fit.converged, sensor, static_only, bool(changed)
+    )
     warnings += changed
     return Calibration(
         sensor=sensor,
@@ -547,14 +549,22 @@ def fit_tumble(
     )
 
 
+# what scatters a sensor's samples off one ellipsoid, and what to do about it
+SCATTER_ADVICE = {
+    "accel": "the sensor moved or shook; hold it still for a moment at each orientation",
+    "mag": "keep iron, magnets and running motors away from the sensor while turning it",
+}
+
+
 def quality_warnings(
     metrics: dict[str, Any],
     coverage: dict[str, Any],
     converged: bool,
+    sensor: str,
     still: bool = False,
     field_changed: bool = False,
 ) -> list[str]:
-    """A fit that ran but is poor says so with numbers.
+    """A fit that ran but is poor says so with numbers, and what to do.
 
     Still holds are one direction each, so their gaps say nothing: they were judged by how many
     distinct orientations they reach instead. Where the field changed while recording (a drift
@@ -568,7 +578,10 @@ def quality_warnings(
     for key in ("train", "validation"):
         rms = check(key).get("norm_rms_pct")
         if rms is not None and rms > POOR_NORM_RMS_PCT:
-            warnings.append(f"{key} norm RMS {rms:.2f}% is above {POOR_NORM_RMS_PCT}%")
+            warnings.append(
+                f"{key} norm RMS {rms:.2f}% is above {POOR_NORM_RMS_PCT}%: the samples scatter "
+                f"off one ellipsoid; {SCATTER_ADVICE[sensor]}"
+            )
     train_rms = check("train").get("norm_rms_pct")
     validation_rms = check("validation").get("norm_rms_pct")
     if (
@@ -584,10 +597,14 @@ def quality_warnings(
     if not still and coverage["gap_error_pct"] > POOR_GAP_ERROR_PCT:
         warnings.append(
             f"gap error {coverage['gap_error_pct']:.1f}% is above {POOR_GAP_ERROR_PCT}%: "
-            "some directions were never visited"
+            "some directions were never visited; turn the sensor through them (the app's "
+            "coverage maps show which)"
         )
     if not converged:
-        warnings.append("the fit did not converge within its iteration limit")
+        warnings.append(
+            "the fit did not converge within its iteration limit: its numbers are where it "
+            "stopped; the default method refines until it converges"
+        )
     return warnings
 
 

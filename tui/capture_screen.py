@@ -232,9 +232,13 @@ class CaptureScreen(Screen[None]):
             self.notify(message.error or "fit failed", severity="error", timeout=10)
             return
         self.bench.last_replay = message.replay
-        self.set_status(f"fitted: revision {message.replay.revision}, calibration.json written")
-        self.query_one("#result", Static).update(step_results(message.replay, self.step))
         fit = message.replay.fits.get(self.step)
+        warned = fit is not None and any(c.warnings for c in fit.calibrations.values())
+        self.set_status(
+            f"fitted: revision {message.replay.revision}, calibration.json written"
+            + ("; warnings below (up, down)" if warned else "")
+        )
+        self.query_one("#result", Static).update(step_results(message.replay, self.step))
         if fit is not None and "xy" in fit.calibrations:
             plot = self.query_one(ScatterPlot)
             plot.show_corrected(fit.calibrations["xy"].apply(plot.raw))

@@ -168,6 +168,7 @@ def step_results(replay: Replay, step: str) -> str:
     if fit is None:
         return f"revision {replay.revision}: no fit for {step}"
     lines = [f"revision {replay.revision}, {step}:"]
+    warnings = []
     for sensor, calibration in fit.calibrations.items():
         parts = [f"  {sensor:<5} {calibration.algorithm.name:<18}"]
         for name in ("train", "validation"):
@@ -175,7 +176,8 @@ def step_results(replay: Replay, step: str) -> str:
             if rms is not None:
                 parts.append(f"{name} {rms:.3f}%")
         lines.append("  ".join(parts))
-        lines += [f"    ! {warning}" for warning in calibration.warnings]
+        warnings += [f"  ! {sensor}: {warning}" for warning in calibration.warnings]
     for name, check in fit.cross_checks.items():
         lines.append(f"  {name}: {check['dip_mean_deg']:.2f} +- {check['dip_std_deg']:.2f} deg")
-    return "\n".join(lines)
+    # the numbers first: at 80x24 the warnings below them may need a scroll (up, down)
+    return "\n".join(lines + warnings)

@@ -126,7 +126,18 @@ def test_a_field_that_changes_while_recording_is_shown_live(tmp_path) -> None:
             assert mag.quality.drift_pct is not None
             assert -14 < mag.quality.drift_pct < -8
             assert f"field changed {mag.quality.drift_pct:+.0f}%, start again" in str(mag.render())
-            assert "weaker in the second half of the recording" in await stop_and_fit(pilot)
+            shown = await stop_and_fit(pilot)
+            assert "weaker in the second half of the recording" in shown
+            # at 80x24 the numbers come first, the warnings below them, and up/down scroll there
+            assert "warnings below (up, down)" in status(pilot.app)
+            lines = shown.splitlines()
+            first_warning = next(i for i, line in enumerate(lines) if line.startswith("  ! "))
+            assert all("!" not in line for line in lines[:first_warning])
+            assert {"accel", "mag"} <= {line.split()[0] for line in lines[1:first_warning]}
+            results = pilot.app.screen.query_one("#results")
+            assert results.max_scroll_y > 0  # more lines than the screen holds
+            await pilot.press("down", "down")
+            await until(pilot, lambda: results.scroll_y > 0)
 
     asyncio.run(drive())
 
