@@ -16,7 +16,6 @@ from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.simulate import BNO055_COUNTS
 
 STANDARD_GRAVITY = 9.80665
-PROFILE_FIRST_REGISTER = 0x55
 PROFILE_FIELDS = (  # register order [1]
     ("acc_offset", "accel", 3),
     ("mag_offset", "mag", 3),

@@ -491,12 +491,6 @@ class Session:
             _fsync_dir(fits_dir)
             return revision
 
-    def read_fit(self, revision: str, step: str) -> dict[str, Any]:
-        path = self.path / "fits" / revision / f"{check_step(step)}.json"
-        data = read_json_file(path, "fit", max_bytes=64 * MAX_MANIFEST_BYTES)
-        check_format(data, "tumblecal-fit", path)
-        return data
-
     def write_calibration(self, calibration: Mapping[str, Any]) -> None:
         atomic_write_text(self.path / "calibration.json", _json_text(calibration))
 
