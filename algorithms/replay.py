@@ -4,9 +4,10 @@ A replay reads only the session's raw files and manifest, so the same session re
 same numbers anywhere; each replay adds a revision and never touches the earlier ones.
 """
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
+from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.result import Calibration, jsonable
 from tumblecal.algorithms.session import (
     FORMAT_VERSION,
@@ -33,12 +34,22 @@ CALIBRATION_SOURCES = {"accel": ("tumble", "six-position"), "mag": ("tumble", "m
 
 @dataclass(frozen=True, eq=False)
 class Replay:
-    """What a replay produced: the revision, the fits by step, the calibration file and notes."""
+    """What a replay produced: the revision, the fits by step, the calibration file, notes, and
+    the steps that could not be fitted, each with why."""
 
     revision: str
     fits: dict[str, StepFit]
     calibration: dict[str, Any]
     notes: tuple[str, ...]
+    failed: dict[str, str] = field(default_factory=dict)
+
+    def failure_summary(self) -> str:
+        """One line naming the steps not fitted and why, and where the others went."""
+        reasons = "; ".join(f"{step}: {why}" for step, why in self.failed.items())
+        return (
+            f"{len(self.failed)} step(s) not fitted ({reasons}); revision {self.revision} holds "
+            f"the other {len(self.fits)}"
+        )
 
 
 def session_options(session: Session, step: str, base: StepOptions) -> StepOptions:
@@ -62,10 +73,15 @@ def session_options(session: Session, step: str, base: StepOptions) -> StepOptio
     return replace(base, **changes)
 
 
-def fit_session(session: Session, base: StepOptions) -> tuple[dict[str, StepFit], list[str]]:
-    """Fit every recorded step in the lab's order; a step that fails names itself."""
+def fit_session(
+    session: Session, base: StepOptions
+) -> tuple[dict[str, StepFit], list[str], dict[str, str]]:
+    """Fit every recorded step in the lab's order: the fits, notes, and the steps that failed
+    with why. One step that cannot be fitted (six-position holds on three sides so far) keeps
+    none of the others from their fits."""
     fits: dict[str, StepFit] = {}
     notes: list[str] = []
+    failed: dict[str, str] = {}
     for step in STEPS:
         if step not in session.steps or (step == "tumble-validation" and "tumble" in session.steps):
             continue
@@ -89,9 +105,9 @@ def fit_session(session: Session, base: StepOptions) -> tuple[dict[str, StepFit]
             notes += list(validation.notes)
         try:
             fits[step] = fit_step(step, table, options, validation)
-        except ValueError as error:
-            raise type(error)(f"{step}: {error}") from None
-    return fits, notes
+        except ValueError as error:  # CalibrationError, or numpy's on data it cannot take
+            failed[step] = str(error)
+    return fits, notes, failed
 
 
 def fit_document(session: Session, step: StepFit, method: str, created: str) -> dict[str, Any]:
@@ -159,9 +175,13 @@ def calibration_document(
 def replay_session(session: Session, options: StepOptions | None = None) -> Replay:
     """Fit every step, write the fits as a new revision, and rewrite calibration.json."""
     base = options or StepOptions()
-    fits, notes = fit_session(session, base)
+    fits, notes, failed = fit_session(session, base)
+    if not fits and failed:
+        raise CalibrationError("; ".join(f"{step}: {why}" for step, why in failed.items()))
     if not fits:
-        raise ValueError(f"{session.path}: no recorded steps to fit; capture or import one first")
+        raise CalibrationError(
+            f"{session.path}: no recorded steps to fit; capture or import one first"
+        )
     created = iso_utc(utc_now())
     documents = {
         step: fit_document(session, fit, base.tumble.method, created) for step, fit in fits.items()
@@ -175,4 +195,4 @@ def replay_session(session: Session, options: StepOptions | None = None) -> Repl
     revision = session.write_revision(documents, residuals)
     calibration = calibration_document(session, fits, revision, created)
     session.write_calibration(calibration)
-    return Replay(revision=revision, fits=fits, calibration=calibration, notes=tuple(notes))
+    return Replay(revision, fits, calibration, tuple(notes), failed)

@@ -238,6 +238,13 @@ class CaptureScreen(Screen[None]):
             f"fitted: revision {message.replay.revision}, calibration.json written"
             + ("; warnings below (up, down)" if warned else "")
         )
+        others = [step for step in message.replay.failed if step != self.step]
+        if others:  # this step's own failure is the result shown below
+            self.notify(
+                "; ".join(f"{step} not fitted: {message.replay.failed[step]}" for step in others),
+                severity="warning",
+                timeout=10,
+            )
         self.query_one("#result", Static).update(step_results(message.replay, self.step))
         if fit is not None and "xy" in fit.calibrations:
             plot = self.query_one(ScatterPlot)

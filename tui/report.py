@@ -158,6 +158,7 @@ def describe_replay(replay: Replay) -> str:
                 f"{step:<12} {name}: {check['dip_mean_deg']:.2f} deg +- "
                 f"{check['dip_std_deg']:.2f} over {check['samples']} samples"
             )
+    lines += [f"{step:<12} not fitted: {why}" for step, why in replay.failed.items()]
     lines += [f"note: {note}" for note in replay.notes]
     return "\n".join(lines)
 
@@ -165,6 +166,8 @@ def describe_replay(replay: Replay) -> str:
 def step_results(replay: Replay, step: str) -> str:
     """One step's fits in lines under 80 columns, for the app: a line a sensor, then warnings."""
     fit = replay.fits.get(step)
+    if step in replay.failed:
+        return f"revision {replay.revision}: {step} not fitted: {replay.failed[step]}"
     if fit is None:
         return f"revision {replay.revision}: no fit for {step}"
     lines = [f"revision {replay.revision}, {step}:"]

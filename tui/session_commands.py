@@ -208,6 +208,8 @@ def run_replay(args: argparse.Namespace) -> int:
     else:
         print(describe_replay(replay))
         print(f"wrote {session.path / 'calibration.json'}")
+    if replay.failed:  # the rest is written; a script still hears that a step is missing
+        raise CalibrationError(replay.failure_summary())
     return 0
 
 

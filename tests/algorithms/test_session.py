@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.replay import replay_session
 from tumblecal.algorithms.session import (
     FormatVersionError,
@@ -131,6 +132,35 @@ def test_replays_add_revisions_and_never_change_earlier_ones(tmp_path) -> None:
     calibration = json.loads((session.path / "calibration.json").read_text())
     assert calibration["revision"] == "0002"
     assert set(calibration["sensors"]) == {"accel", "mag", "gyro"}
+
+
+def test_a_step_that_cannot_be_fitted_keeps_none_of_the_others_from_theirs(tmp_path) -> None:
+    steps, _, device = simulate_session(3, SHORT)
+    session = Session.create(tmp_path, "partial", device)
+    six = steps["six-position"]
+    sides = six.columns.index("side")
+    three_sides = six.data[np.isin(six.data[:, sides], [0, 1, 2, 3])]  # +x -x +y, and moves
+    for step, rows in (("six-position", three_sides), ("gyro-bias", steps["gyro-bias"].data)):
+        with session.begin_step(step, steps[step].columns, steps[step].rate_hz, {}) as writer:
+            writer.append_block(rows)
+    replay = replay_session(session)
+    assert list(replay.failed) == ["six-position"]
+    assert "all six sides" in replay.failed["six-position"]
+    assert "-y" in replay.failed["six-position"]
+    assert list(replay.fits) == ["gyro-bias"]
+    calibration = json.loads((session.path / "calibration.json").read_text())
+    assert set(calibration["sensors"]) == {"gyro"}
+    assert sorted(p.name for p in (session.path / "fits" / replay.revision).glob("*.json")) == [
+        "gyro-bias.json"
+    ]
+    assert "1 step(s) not fitted (six-position: " in replay.failure_summary()
+    # with no step that fits, the replay is refused and writes nothing
+    only_bad = Session.create(tmp_path, "bad", device)
+    with only_bad.begin_step("six-position", six.columns, six.rate_hz, {}) as writer:
+        writer.append_block(three_sides)
+    with pytest.raises(CalibrationError, match=r"^six-position: .*all six sides"):
+        replay_session(only_bad)
+    assert only_bad.revisions() == []
 
 
 def test_newer_versions_are_refused_and_older_migrated(tmp_path) -> None:

@@ -209,6 +209,43 @@ def test_a_pulled_cable_and_a_missing_port_are_said_and_nothing_is_lost(tmp_path
     assert second.steps["minmax"]["status"] == "complete"
 
 
+def test_a_step_that_cannot_be_fitted_leaves_the_others_their_fits(tmp_path) -> None:
+    # the six-position capture ends (a pulled cable) before every side is held
+    def source(step: str) -> SimulatedBNO055:
+        if step == "six-position":
+            return PulledAfter(seed=1, step=step, speed=20.0, good_reads=3)
+        return SimulatedBNO055(seed=1, step=step, speed=20.0)
+
+    async def drive() -> None:
+        app = TumblecalApp(source, tmp_path)
+        notes: list[str] = []
+        async with app.run_test(size=(80, 24)) as pilot:
+            app.notify = lambda message, **kw: notes.append(message)  # type: ignore[method-assign]
+            await open_step(pilot, "six-position")
+            await pilot.press("space")
+            await until(pilot, lambda: "incomplete" in status(app))
+            await pilot.press("escape")
+            await open_step(pilot, "gyro-bias")
+            await pilot.press("space")
+            await until(pilot, lambda: app.screen.samples > 200)
+            await pilot.press("space")
+            await until(pilot, lambda: "samples recorded (complete)" in status(app))
+            await pilot.press("f")
+            await until(pilot, lambda: "fitted: revision 0001" in status(app))
+            shown = str(app.screen.query_one("#result").render())
+            assert shown.splitlines()[1].split()[0] == "gyro"  # the rest's bias, fitted
+            assert any(note.startswith("six-position not fitted: ") for note in notes)
+            await pilot.press("escape")
+            await open_step(pilot, "six-position")  # its own screen says why, after f
+            await pilot.press("f")
+            await until(pilot, lambda: "fitted: revision 0002" in status(app))
+            shown = str(app.screen.query_one("#result").render())
+            assert "revision 0002: six-position not fitted: " in shown
+            assert "all six sides" in " ".join(shown.split())
+
+    asyncio.run(drive())
+
+
 async def record_a_rest(pilot, step: str) -> StepQuality:
     """Open a rest step, record 500 samples and stop: its quality line, as it was left."""
     await open_step(pilot, step)

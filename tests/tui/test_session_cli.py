@@ -13,6 +13,8 @@ import pytest
 
 from tests.conftest import run_cli
 from tumblecal.algorithms.export import profile_fields
+from tumblecal.algorithms.session import Session
+from tumblecal.algorithms.simulate import simulate_session
 
 DURATIONS = [
     "--duration",
@@ -277,6 +279,23 @@ def test_import_of_motioncal_raw_lines(tmp_path) -> None:
     assert result.returncode == 0, result.stderr
     assert "imported 600 rows" in result.stdout
     assert "skipped 1 line" in result.stdout
+
+
+def test_replay_fits_what_it_can_and_says_what_it_could_not(tmp_path) -> None:
+    steps, _, device = simulate_session(3, {"six-position": 12.0, "gyro-bias": 3.0})
+    session = Session.create(tmp_path, "partial", device)
+    six = steps["six-position"]
+    held = np.isin(six.data[:, six.columns.index("side")], [0, 1, 2])  # +x and -x so far
+    for step, rows in (("six-position", six.data[held]), ("gyro-bias", steps["gyro-bias"].data)):
+        with session.begin_step(step, steps[step].columns, steps[step].rate_hz, {}) as writer:
+            writer.append_block(rows)
+    result = run_cli("replay", str(session.path))
+    one_line_error(result, "1 step(s) not fitted", "six-position", "revision 0001", "other 1")
+    assert "six-position not fitted:" in result.stdout  # beside the gyro bias it did fit
+    assert "gyro-bias" in result.stdout
+    calibration = json.loads((session.path / "calibration.json").read_text())
+    assert set(calibration["sensors"]) == {"gyro"}
+    assert run_cli("check", str(session.path)).returncode == 0
 
 
 def one_line_error(result, *words: str) -> None:
