@@ -148,6 +148,8 @@ def run_simulate_session(args: argparse.Namespace) -> int:
     replay = replay_session(session)
     print(f"{session.id}: {len(steps)} steps simulated, fitted as revision {replay.revision}")
     print(f"  {session.path}  (ground truth in truth.json)")
+    if replay.failed:  # a short --duration may leave a step too little to fit
+        raise CalibrationError(replay.failure_summary())
     return 0
 
 
