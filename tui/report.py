@@ -164,13 +164,25 @@ def describe_replay(replay: Replay) -> str:
 
 
 def step_results(replay: Replay, step: str) -> str:
-    """One step's fits in lines under 80 columns, for the app: a line a sensor, then warnings."""
-    fit = replay.fits.get(step)
-    if step in replay.failed:
-        return f"revision {replay.revision}: {step} not fitted: {replay.failed[step]}"
+    """One step's fits in lines under 80 columns, for the app: a line a sensor, then warnings.
+
+    A validation tumble has no fit of its own: it shows the tumble's, validated on it."""
+    validating = step == "tumble-validation"
+    shown = "tumble" if validating else step
+    fit = replay.fits.get(shown)
+    if shown in replay.failed:
+        return f"revision {replay.revision}: {shown} not fitted: {replay.failed[shown]}"
+    if fit is None and validating:
+        return (
+            f"revision {replay.revision}: no tumble yet; this recording validates the tumble's "
+            "fit: record the tumble too"
+        )
     if fit is None:
         return f"revision {replay.revision}: no fit for {step}"
-    lines = [f"revision {replay.revision}, {step}:"]
+    lines = [
+        f"revision {replay.revision}, {shown}"
+        + (", validated on this recording:" if validating else ":")
+    ]
     warnings = []
     for sensor, calibration in fit.calibrations.items():
         parts = [f"  {sensor:<5} {calibration.algorithm.name:<18}"]

@@ -246,6 +246,41 @@ def test_a_step_that_cannot_be_fitted_leaves_the_others_their_fits(tmp_path) -> 
     asyncio.run(drive())
 
 
+def test_a_validation_tumble_shows_the_tumble_validated_on_it(tmp_path) -> None:
+    async def record(pilot, step: str) -> None:
+        await open_step(pilot, step)
+        await pilot.press("space")
+        await until(pilot, lambda: pilot.app.screen.samples > 1500)
+        await pilot.press("space")
+        await until(pilot, lambda: "samples recorded (complete)" in status(pilot.app))
+
+    async def drive() -> None:
+        async with TumblecalApp(simulator, tmp_path).run_test(size=(80, 24)) as pilot:
+            await record(pilot, "tumble-validation")
+            await pilot.press("f")
+            await until(pilot, lambda: "fitted: revision 0001" in status(pilot.app))
+            shown = str(pilot.app.screen.query_one("#result").render())
+            assert "no tumble yet" in shown
+            assert "record the tumble too" in " ".join(shown.split())
+            await pilot.press("escape")
+            await record(pilot, "tumble")
+            await pilot.press("escape")
+            await open_step(pilot, "tumble-validation")
+            await pilot.press("f")
+            await until(pilot, lambda: "fitted: revision 0002" in status(pilot.app))
+            lines = str(pilot.app.screen.query_one("#result").render()).splitlines()
+            assert lines[0] == "revision 0002, tumble, validated on this recording:"
+            replay = pilot.app.bench.last_replay
+            for sensor in ("accel", "mag"):
+                calibration = replay.fits["tumble"].calibrations[sensor]
+                metrics = calibration.metrics
+                assert calibration.split["mode"] == "separate"
+                shown_line = next(line for line in lines if line.split()[:1] == [sensor])
+                assert f"validation {metrics['validation']['norm_rms_pct']:.3f}%" in shown_line
+
+    asyncio.run(drive())
+
+
 async def record_a_rest(pilot, step: str) -> StepQuality:
     """Open a rest step, record 500 samples and stop: its quality line, as it was left."""
     await open_step(pilot, step)
