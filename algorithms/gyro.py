@@ -188,11 +188,12 @@ def gyro_scale(
                 f"the turn integrates to only {angle[axis]:.2f} deg: turn the sensor by "
                 f"{known_angle_deg} deg about one axis while recording"
             )
-        if not 0.5 < ratio < 2.0:  # no gyroscope is off by a factor of two: the unit is wrong
+        if not 0.5 < ratio < 2.0:  # no gyroscope is off by a factor of two
             raise DegenerateDataError(
                 f"the turn integrates to {angle[axis]:.1f} deg at {counts_per_dps:g} counts/dps, "
-                f"not {known_angle_deg:g} deg: the log's unit differs; try --counts-per-dps "
-                f"{counts_per_dps * ratio:.3g}"
+                f"not {known_angle_deg:g} deg: either it holds more than one turn (start each on "
+                "its own: a file each, or t in the app) or the log's unit differs (try "
+                f"--counts-per-dps {counts_per_dps * ratio:.3g})"
             )
         if AXES[axis] in measured:
             raise DegenerateDataError(

@@ -163,6 +163,40 @@ def describe_replay(replay: Replay) -> str:
     return "\n".join(lines)
 
 
+def _axes(values: Any, digits: int, sign: str = "+") -> str:
+    """x y z values as `x -0.600  y -0.476  z +0.505` (`sign` "" for magnitudes)."""
+    return "  ".join(
+        f"{axis} {'-' if v is None else f'{v:{sign}.{digits}f}'}"
+        for axis, v in zip("xyz", values, strict=False)
+    )
+
+
+def gyro_lines(calibration: Calibration) -> list[str]:
+    """A gyro step's numbers, for the app's results: the bias, its drift and noise, or the
+    scale from the turns."""
+    details = calibration.details
+    allan = details.get("allan") or {}
+    if "drift_deg_per_h" in details:
+        lines = [f"drift {_axes(details['drift_deg_per_h'], 1)} deg/h"]
+        if "arw_deg_per_sqrt_h" in allan:
+            lines.append(f"ARW {_axes(allan['arw_deg_per_sqrt_h'], 2, '')} deg/sqrt(h)")
+        if "bias_instability_deg_per_h" in allan:
+            instability = _axes(allan["bias_instability_deg_per_h"], 1, "")
+            lines.append(f"bias instability {instability} deg/h")
+        return lines
+    if "measured_angle_deg" in details:
+        turned = details["measured_angle_deg"]
+        scale = dict(zip("xyz", details["scale"], strict=True))
+        return ["scale " + "  ".join(f"{axis} {scale[axis]:.4f}" for axis in turned)]
+    if "bias_dps" in details:
+        spread = (calibration.metrics.get("train") or {}).get("std_dps") or []
+        return [
+            f"bias {_axes(details['bias_dps'], 3)} dps"
+            + (f", std {max(spread):.3f}" if spread else "")
+        ]
+    return []
+
+
 def step_results(replay: Replay, step: str) -> str:
     """One step's fits in lines under 80 columns, for the app: a line a sensor, then warnings.
 
@@ -190,7 +224,9 @@ def step_results(replay: Replay, step: str) -> str:
             rms = norm_rms_pct(calibration, name)
             if rms is not None:
                 parts.append(f"{name} {rms:.3f}%")
-        lines.append("  ".join(parts))
+        numbers = gyro_lines(calibration) if sensor == "gyro" else []
+        lines.append("  ".join(parts + numbers[:1]))
+        lines += [" " * 28 + line for line in numbers[1:]]  # under the first line's numbers
         warnings += [f"  ! {sensor}: {warning}" for warning in calibration.warnings]
     for name, check in fit.cross_checks.items():
         lines.append(f"  {name}: {check['dip_mean_deg']:.2f} +- {check['dip_std_deg']:.2f} deg")

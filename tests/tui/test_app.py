@@ -315,6 +315,23 @@ def test_live_quality_for_the_holds_and_the_rest(tmp_path) -> None:
             table = Session.open(app.bench.session.path).read_raw("gyro-drift")
             rest = gyro_drift(table.get("gx", "gy", "gz"), table.get("t_s")[:, 0], 16.0)
             np.testing.assert_allclose(shown, rest.details["max_abs_angle_deg"], atol=6e-4)
+            # after f, the rest's numbers: its drift, angle random walk and bias instability
+            await pilot.press("f")
+            await until(pilot, lambda: "fitted: revision 0001" in status(app))
+            lines = str(app.screen.query_one("#result").render()).splitlines()
+            fitted = app.bench.last_replay.fits["gyro-drift"].calibrations["gyro"].details
+            rates = fitted["drift_deg_per_h"]
+            drift = "  ".join(f"{a} {v:+.1f}" for a, v in zip("xyz", rates, strict=True))
+            assert lines[1].endswith(f"drift {drift} deg/h")
+            assert lines[2].split()[0] == "ARW"
+            assert lines[3].lstrip().startswith("bias instability x ")
+            await pilot.press("escape")
+            await open_step(pilot, "gyro-bias")  # fitted by the same f: its bias, in dps
+            await pilot.press("f")
+            await until(pilot, lambda: "fitted: revision 0002" in status(app))
+            line = str(app.screen.query_one("#result").render()).splitlines()[1]
+            bias = app.bench.last_replay.fits["gyro-bias"].calibrations["gyro"].details["bias_dps"]
+            assert f"bias x {bias[0]:+.3f}  y {bias[1]:+.3f}  z {bias[2]:+.3f} dps" in line
 
     asyncio.run(drive())
 
