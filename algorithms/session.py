@@ -614,6 +614,19 @@ class RawWriter:
         self.close(complete=kind is None)
 
 
+def is_label(text: str) -> bool:
+    """Whether `text` can label a session (see `new_session_id`)."""
+    return re.fullmatch(_LABEL, text) is not None
+
+
+def labelled_sessions(sessions_dir: Path, label: str) -> list[Path]:
+    """The sessions under `sessions_dir` labelled `label`, oldest first; none for a text that
+    cannot be a label."""
+    if not is_label(label):
+        return []
+    return [path for path in find_sessions(sessions_dir) if path.name.endswith(f"Z-{label}")]
+
+
 def find_sessions(sessions_dir: Path) -> Iterator[Path]:
     """Session directories under `sessions_dir` (by their safe ids), oldest first."""
     folder = Path(sessions_dir)

@@ -15,6 +15,8 @@ from tumblecal.algorithms.session import (
     check_session_id,
     column_unit,
     find_sessions,
+    is_label,
+    labelled_sessions,
 )
 from tumblecal.algorithms.simulate import SESSION_DURATIONS_S, simulate_session
 from tumblecal.algorithms.steps import StepOptions
@@ -33,17 +35,23 @@ def sessions_dir(args: argparse.Namespace) -> Path:
 
 
 def open_session(name: str, args: argparse.Namespace) -> Session:
-    """A session by path, or by id inside the sessions directory."""
+    """A session by path, by id inside the sessions directory, or by label (its newest)."""
     candidate = Path(name)
     if candidate.is_dir():
         return Session.open(candidate)
     if os.sep in name or "/" in name:
         raise SessionError(f"{name}: no such session directory")
-    path = sessions_dir(args) / check_session_id(name)
-    if not path.is_dir():
+    folder = sessions_dir(args)
+    labelled = labelled_sessions(folder, name)
+    if labelled and not (folder / name).is_dir():  # a label, not an id
+        return Session.open(labelled[-1])
+    if is_label(name) and not (folder / name).is_dir():
         raise SessionError(
-            f"no session {name} in {sessions_dir(args)}: `tumblecal sessions` lists them"
+            f"no session {name} in {folder} (by id or label): `tumblecal sessions` lists them"
         )
+    path = folder / check_session_id(name)
+    if not path.is_dir():
+        raise SessionError(f"no session {name} in {folder}: `tumblecal sessions` lists them")
     return Session.open(path)
 
 
@@ -167,13 +175,10 @@ def existing_session(name: str, args: argparse.Namespace) -> Session | None:
     # a label may share its name with a folder here (./bench): only a session folder is a path
     if (Path(name) / "session.json").is_file() or "/" in name or os.sep in name:
         return open_session(name, args)
-    try:
-        check_session_id(name)
+    folder = sessions_dir(args)
+    if (folder / name).is_dir() or labelled_sessions(folder, name):
         return open_session(name, args)
-    except SessionError:
-        pass
-    labelled = [p for p in find_sessions(sessions_dir(args)) if p.name.endswith(f"Z-{name}")]
-    return Session.open(labelled[-1]) if labelled else None
+    return None  # a label no session has yet
 
 
 def run_import(args: argparse.Namespace) -> int:

@@ -281,6 +281,30 @@ def test_import_of_motioncal_raw_lines(tmp_path) -> None:
     assert "skipped 1 line" in result.stdout
 
 
+def test_a_label_names_its_newest_session(simulated, tmp_path) -> None:
+    older = fresh_copy(simulated, tmp_path)
+    newer = older.parent / ("29991231T235959Z-" + older.name.split("Z-", 1)[1])
+    shutil.copytree(older, newer)
+    manifest = json.loads((newer / "session.json").read_text())
+    (newer / "session.json").write_text(json.dumps({**manifest, "id": newer.name}))
+    folder = str(older.parent)
+    result = run_cli("check", "round-trip", "--sessions-dir", folder)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith(f"{newer.name}: ")
+    replay = run_cli("replay", "round-trip", "--sessions-dir", folder, "--json")
+    assert json.loads(replay.stdout)["session"] == newer.name
+    assert (newer / "fits" / "0002").is_dir()
+    assert not (older / "fits" / "0002").exists()
+    # a label no session has is said as such; a broken newest session is not passed over
+    one_line_error(run_cli("check", "no-such-label", "--sessions-dir", folder), "no session")
+    (newer / "session.json").write_text("{")
+    one_line_error(run_cli("check", "round-trip", "--sessions-dir", folder), "not valid JSON")
+    args = ("import", str(tmp_path / "x.csv"), "--step", "minmax", "--into", "round-trip")
+    (tmp_path / "x.csv").write_text("1,2,3\n4,5,7\n" * 10)
+    one_line_error(run_cli(*args, "--sessions-dir", folder), "not valid JSON")
+    assert len(list(older.parent.iterdir())) == 2  # no new session was made beside it
+
+
 def test_replay_fits_what_it_can_and_says_what_it_could_not(tmp_path) -> None:
     steps, _, device = simulate_session(3, {"six-position": 12.0, "gyro-bias": 3.0})
     session = Session.create(tmp_path, "partial", device)
