@@ -96,6 +96,14 @@ def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
     assert len(session.read_raw("tumble").data) == session.steps["tumble"]["samples"] > 1000
 
 
+# The drift compares a recording's halves: a change at row A reads whole while most pairs are of
+# a changed second half and a steady first, from about 1.4 A rows to 4 A, and the fit after `f`
+# warns of it only if the recording stopped inside that window too. At 2000 rows a second the
+# live refit (once a second) first lands in it at 2 s, leaving the stop 2 s to spare on a busy
+# machine; at 6000 a second it left a few tenths.
+LIVE_DRIFT_SPEED = 20.0
+
+
 async def record_a_tumble_until(pilot, seen: Callable[[LiveQuality], bool]) -> CoverageMap:
     """Open the tumble and record until the magnetometer's live quality shows `seen`."""
     await open_step(pilot, "tumble")
@@ -117,7 +125,7 @@ async def stop_and_fit(pilot) -> str:
 def test_a_field_that_changes_while_recording_is_shown_live(tmp_path) -> None:
     # iron moves beside the bench 20 s into the tumble: the field reads 12% weaker from then on
     def source(step: str) -> SimulatedBNO055:
-        return FieldChangesAfter(seed=3, step=step, speed=60.0, after=2000, factor=0.88)
+        return FieldChangesAfter(seed=3, step=step, speed=LIVE_DRIFT_SPEED, after=2000, factor=0.88)
 
     async def drive() -> None:
         async with TumblecalApp(source, tmp_path).run_test(size=(80, 24)) as pilot:
@@ -146,7 +154,9 @@ def test_an_offset_that_moves_while_recording_is_shown_live(tmp_path) -> None:
     # a motor switches on beside the magnetometer 20 s in: its offset moves by 48 counts (3 uT,
     # 6% of the simulated 48 uT field), the field itself is unchanged
     def source(step: str) -> SimulatedBNO055:
-        return FieldChangesAfter(seed=3, step=step, speed=60.0, after=2000, shift=(0, 48, 0))
+        return FieldChangesAfter(
+            seed=3, step=step, speed=LIVE_DRIFT_SPEED, after=2000, shift=(0, 48, 0)
+        )
 
     async def drive() -> None:
         async with TumblecalApp(source, tmp_path).run_test(size=(80, 24)) as pilot:
