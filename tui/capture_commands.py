@@ -11,8 +11,8 @@ from tumblecal.algorithms.coverage import RunningCoverage, coverage_summary, uni
 from tumblecal.algorithms.ellipsoid import sphere_fit
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.export import bno055_profile, profile_fields
-from tumblecal.algorithms.session import RawTable, SessionError, check_step
-from tumblecal.algorithms.simulate import simulate_session
+from tumblecal.algorithms.session import RawTable, Session, SessionError, check_step
+from tumblecal.algorithms.simulate import BNO055_COUNTS, simulate_session
 from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS
 from tumblecal.algorithms.tumble import live_quality
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
@@ -31,6 +31,7 @@ from tumblecal.tui.session_commands import (
     sessions_dir,
     sessions_flag,
 )
+from tumblecal.tui.step_quality import shown_for, step_quality_text
 
 DRIVERS = ("bno055", "lines", "hid", "simulator", "replay")
 
@@ -177,9 +178,31 @@ def run_capture(args: argparse.Namespace) -> int:
     if result.error is not None:
         raise SessionError(f"{result.error}; {result.samples} samples kept in {where} (incomplete)")
     print(f"captured {result.samples} samples into {where} ({session.path})")
-    for line in coverage_lines(args.step, session.read_raw(args.step)):
+    table = session.read_raw(args.step)
+    for line in coverage_lines(args.step, table) + quality_lines(args.step, table, session):
         print(line)
     return 0
+
+
+def quality_lines(step: str, table: RawTable, session: Session) -> list[str]:
+    """What the app shows of a still or turning step, once, as a capture ends: the sides held,
+    the bias and its spread, the angle's wander, or each turn's angle."""
+    sensor = "accel" if step == "six-position" else "gyro"
+    names = SENSOR_COLUMNS[sensor]
+    if not shown_for(step) or not table.has(*names) or len(table.data) < 2:
+        return []
+    counts = {**BNO055_COUNTS, **session.device.get("counts_per_unit", {})}[sensor]
+    rate = float(session.steps[step].get("rate_hz") or 100.0)
+    times = table.get("t_s")[:, 0] if table.has("t_s") else np.full(len(table.data), np.nan)
+    rows = np.column_stack([times, table.get(*names)])
+    if step != "gyro-scale" or not table.has("turn"):
+        text = step_quality_text(step, rows, counts, rate, so_far="")
+        return ["  " + line for line in text.splitlines()]
+    turns = table.get("turn")[:, 0]
+    return [
+        "  " + step_quality_text(step, rows[turns == k], counts, rate, f"turn {k:g}: ", so_far="")
+        for k in np.unique(turns)
+    ]
 
 
 def coverage_lines(step: str, table: RawTable) -> list[str]:

@@ -9,11 +9,9 @@ from rich.text import Text
 from textual.widget import Widget
 
 from tumblecal.algorithms.coverage import RunningCoverage, kept
-from tumblecal.algorithms.gyro import integrated_angle_deg, rest_warnings
-from tumblecal.algorithms.session import SIDE_CODES as SIDES
-from tumblecal.algorithms.six_position import detect_sides, side_names
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
 from tumblecal.algorithms.tumble import LiveQuality, live_quality
+from tumblecal.tui.step_quality import shown_for, step_quality_text
 
 MAP_ROWS, MAP_COLUMNS = 5, 24  # latitude bands x longitude sectors
 SHADES = ((3, "█", "green"), (1, "▒", "yellow"), (0, "·", "grey50"))
@@ -131,20 +129,16 @@ class Readout(Widget):
 
 
 class StepQuality(Widget):
-    """What this step still needs, from the samples so far: the sides held (six-position), the
-    bias with its spread (gyro rests) and how far its angle wanders (drift), or the angle turned
-    about each axis (gyro-scale)."""
+    """What this step still needs, from the samples so far (see `step_quality`)."""
 
     DEFAULT_CSS = "StepQuality { height: 2; }"
-
-    @staticmethod
-    def shown_for(step: str) -> bool:
-        return step == "six-position" or step.startswith("gyro")
+    shown_for = staticmethod(shown_for)
 
     def __init__(self, step: str, counts_per_unit: dict[str, float], rate_hz: float = 100.0):
         super().__init__()
         self.step = step
-        self.counts_per_unit = counts_per_unit
+        sensor = "accel" if step == "six-position" else "gyro"
+        self.counts_per_unit = counts_per_unit.get(sensor, 1.0)
         self.rate_hz = rate_hz
         self._rows = np.empty((0, 4))  # t_s, then the sensor's three axes
         self.label = ""
@@ -155,15 +149,10 @@ class StepQuality(Widget):
         if not len(values):
             return
         times = t_s if t_s is not None else np.full(len(values), np.nan)
-        rows = self._rows = kept(self._rows, np.column_stack([times, values]))
-        if self.step == "six-position":
-            self.text = self._sides(rows[:, 1:])
-        elif self.step == "gyro-scale":
-            self.text = self._turned(rows)
-        elif self.step == "gyro-drift":
-            self.text = self._bias(rows[:, 1:]) + "\n" + self._wander(rows)
-        elif self.step.startswith("gyro"):
-            self.text = self._bias(rows[:, 1:])
+        self._rows = kept(self._rows, np.column_stack([times, values]))
+        self.text = step_quality_text(
+            self.step, self._rows, self.counts_per_unit, self.rate_hz, self.label
+        )
         self.refresh()
 
     def reset(self, label: str = "") -> None:
@@ -172,46 +161,6 @@ class StepQuality(Widget):
         self.label = label
         self.text = f"{label}turned so far (deg): waiting for samples"
         self.refresh()
-
-    def _sides(self, accel: NDArray[np.float64]) -> str:
-        still, expected = detect_sides(accel, self.rate_hz)
-        seen = set(side_names(expected[still])) if still.any() else set()
-        marks = "  ".join(f"{side} {'✓' if side in seen else '·'}" for side in SIDES)
-        return f"sides held: {marks}   ({len(seen)} of 6)"
-
-    def _bias(self, gyro: NDArray[np.float64]) -> str:
-        dps = gyro / self.counts_per_unit.get("gyro", 1.0)
-        mean, spread = dps.mean(axis=0), dps.std(axis=0)
-        parts = [
-            f"{axis} {m:+.3f} ± {s:.3f}" for axis, m, s in zip("xyz", mean, spread, strict=True)
-        ]
-        # a rest that moves gives no bias: said where the bias is, while there is time to redo it
-        label = "MOVING, hold still: " if rest_warnings(gyro) else "bias so far (dps): "
-        return label + "   ".join(parts)
-
-    def _times(self, rows: NDArray[np.float64]) -> NDArray[np.float64]:
-        t_s = rows[:, 0]
-        return np.arange(len(rows)) / self.rate_hz if np.isnan(t_s).any() else t_s
-
-    def _wander(self, rows: NDArray[np.float64]) -> str:
-        """How far the angle of the bias-removed rates has strayed: the drift fit's largest
-        angle, as the rest goes on."""
-        dps = rows[:, 1:] / self.counts_per_unit.get("gyro", 1.0)
-        if len(rows) < 2:
-            return ""
-        angle = integrated_angle_deg(dps - dps.mean(axis=0), self._times(rows))
-        wander = np.max(np.abs(angle), axis=0)
-        parts = [f"{axis} {w:.3f}" for axis, w in zip("xyz", wander, strict=True)]
-        return "angle wander, bias removed (deg): " + "   ".join(parts)
-
-    def _turned(self, rows: NDArray[np.float64]) -> str:
-        """Integrated rate about each axis, less the first second's mean (the rest before)."""
-        dps = rows[:, 1:] / self.counts_per_unit.get("gyro", 1.0)
-        t_s = self._times(rows)
-        rest = dps[t_s - t_s[0] < 1.0].mean(axis=0)
-        angle = np.trapezoid(dps - rest, t_s, axis=0) if len(rows) > 1 else np.zeros(3)
-        parts = [f"{axis} {a:+7.1f}" for axis, a in zip("xyz", angle, strict=True)]
-        return f"{self.label}turned so far (deg): " + "   ".join(parts)
 
     def render(self) -> Text:
         return Text(self.text)

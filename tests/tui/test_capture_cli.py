@@ -322,3 +322,34 @@ def test_a_capture_whose_field_changed_says_so_at_its_end(tmp_path) -> None:
     assert drift is not None, result.stdout
     assert -14 < float(drift.group(1)) < -10
     assert "warning: the mag field read" in result.stdout
+
+
+def test_a_still_or_turning_step_ends_with_what_the_app_shows_of_it(tmp_path) -> None:
+    example = ROOT / "sessions" / "20261214T004922Z-example-bench"
+    ends = {}
+    for step, source in (
+        ("six-position", ("--driver", "simulator", "--speed", "20", "--seconds", "1.2")),
+        ("gyro-bias", ("--driver", "simulator", "--speed", "20", "--seconds", "1.2")),
+        # the example's turns, played once through: one line a turn
+        ("gyro-scale", ("--driver", "replay", "--from", str(example), "--speed", "50")),
+    ):
+        result = run_cli(
+            "capture", step, "--into", "steps", *source, "--sessions-dir", str(tmp_path)
+        )
+        assert result.returncode == 0, result.stderr
+        ends[step] = result.stdout.splitlines()[1:]
+    session = only_session(tmp_path)
+    assert ends["six-position"] == ["  sides held: +x ✓  -x ✓  +y ✓  -y ✓  +z ✓  -z ✓   (6 of 6)"]
+    rest = session.read_raw("gyro-bias").get("gx", "gy", "gz") / 16  # the BNO055's LSB per dps
+    (bias,) = ends["gyro-bias"]
+    assert bias.startswith("  bias (dps): x ")
+    shown = [float(v) for v in re.findall(r"[xyz] ([+-]\d+\.\d+) ±", bias)]
+    np.testing.assert_allclose(shown, rest.mean(axis=0), atol=6e-4)
+    turns = ends["gyro-scale"]
+    assert [line.split(":")[0] for line in turns] == ["  turn 1", "  turn 2", "  turn 3"]
+    fitted = json.loads((example / "fits" / "0003" / "gyro-scale.json").read_text())
+    measured = fitted["sensors"]["gyro"]["details"]["measured_angle_deg"]
+    for axis, line in zip("xyz", turns, strict=True):
+        angles = dict(re.findall(r"([xyz]) +([+-]\d+\.\d)", line))
+        assert float(angles[axis]) == pytest.approx(measured[axis], abs=0.5)
+        assert all(abs(float(a)) < 0.5 for other, a in angles.items() if other != axis)

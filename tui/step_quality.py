@@ -1,0 +1,70 @@
+"""What a step still needs, as text, from its samples so far: the sides held (six-position), the
+bias with its spread (gyro rests) and how far its angle wanders (drift), or the angle turned
+about each axis (gyro-scale). The app shows it live; a headless capture ends with it."""
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tumblecal.algorithms.gyro import integrated_angle_deg, rest_warnings
+from tumblecal.algorithms.session import SIDE_CODES as SIDES
+from tumblecal.algorithms.six_position import detect_sides, side_names
+
+
+def shown_for(step: str) -> bool:
+    return step == "six-position" or step.startswith("gyro")
+
+
+def step_quality_text(
+    step: str,
+    rows: NDArray[np.float64],
+    counts_per_unit: float,
+    rate_hz: float,
+    label: str = "",
+    so_far: str = " so far",
+) -> str:
+    """Rows (n, 4) of t_s (NaN where untimed, then `rate_hz` spaces them) and the step's sensor
+    in counts, `counts_per_unit` per g or dps; `label` heads a gyro-scale turn's line, and
+    `so_far` ("" once the recording has ended) qualifies the bias and the angle turned."""
+    values = rows[:, 1:]
+    if step == "six-position":
+        return sides_text(values, rate_hz)
+    times = rows[:, 0] if not np.isnan(rows[:, 0]).any() else np.arange(len(rows)) / rate_hz
+    dps = values / counts_per_unit
+    if step == "gyro-scale":
+        return f"{label}turned{so_far} (deg): " + turned_text(dps, times)
+    if step == "gyro-drift":
+        return bias_text(values, dps, so_far) + "\n" + wander_text(dps, times)
+    return bias_text(values, dps, so_far)
+
+
+def sides_text(accel: NDArray[np.float64], rate_hz: float) -> str:
+    still, expected = detect_sides(accel, rate_hz)
+    seen = set(side_names(expected[still])) if still.any() else set()
+    marks = "  ".join(f"{side} {'✓' if side in seen else '·'}" for side in SIDES)
+    return f"sides held: {marks}   ({len(seen)} of 6)"
+
+
+def bias_text(counts: NDArray[np.float64], dps: NDArray[np.float64], so_far: str) -> str:
+    mean, spread = dps.mean(axis=0), dps.std(axis=0)
+    parts = [f"{axis} {m:+.3f} ± {s:.3f}" for axis, m, s in zip("xyz", mean, spread, strict=True)]
+    # a rest that moves gives no bias: said where the bias is, while there is time to redo it
+    label = "MOVING, hold still: " if rest_warnings(counts) else f"bias{so_far} (dps): "
+    return label + "   ".join(parts)
+
+
+def wander_text(dps: NDArray[np.float64], times: NDArray[np.float64]) -> str:
+    """How far the angle of the bias-removed rates has strayed: the drift fit's largest angle,
+    as the rest goes on."""
+    if len(dps) < 2:
+        return ""
+    angle = integrated_angle_deg(dps - dps.mean(axis=0), times)
+    wander = np.max(np.abs(angle), axis=0)
+    parts = [f"{axis} {w:.3f}" for axis, w in zip("xyz", wander, strict=True)]
+    return "angle wander, bias removed (deg): " + "   ".join(parts)
+
+
+def turned_text(dps: NDArray[np.float64], times: NDArray[np.float64]) -> str:
+    """Integrated rate about each axis, less the first second's mean (the rest before)."""
+    rest = dps[times - times[0] < 1.0].mean(axis=0)
+    angle = np.trapezoid(dps - rest, times, axis=0) if len(dps) > 1 else np.zeros(3)
+    return "   ".join(f"{axis} {a:+7.1f}" for axis, a in zip("xyz", angle, strict=True))
