@@ -94,7 +94,10 @@ class HomeScreen(Screen[None]):
 
 
 def fit_summary(replay: Replay | None, step: str) -> str:
-    """`accel 1.02  mag 1.06`: per sensor, the newest fit's validation (else train) norm RMS."""
+    """`accel 1.02  mag 1.06`: per sensor, the newest fit's validation (else train) norm RMS;
+    `not fitted` where the newest replay could not fit the step."""
+    if replay is not None and step in replay.failed:
+        return "not fitted"
     fit = replay.fits.get(step) if replay else None  # tumble-validation shows under tumble
     if fit is None:
         return ""

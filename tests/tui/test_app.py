@@ -252,6 +252,8 @@ def test_a_step_that_cannot_be_fitted_leaves_the_others_their_fits(tmp_path) -> 
             shown = str(app.screen.query_one("#result").render())
             assert "revision 0002: six-position not fitted: " in shown
             assert "all six sides" in " ".join(shown.split())
+            await pilot.press("escape")  # the home screen says it too
+            assert app.screen.query_one("#steps").get_row("six-position")[3] == "not fitted"
 
     asyncio.run(drive())
 
