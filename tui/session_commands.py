@@ -42,17 +42,16 @@ def open_session(name: str, args: argparse.Namespace) -> Session:
     if os.sep in name or "/" in name:
         raise SessionError(f"{name}: no such session directory")
     folder = sessions_dir(args)
+    if (folder / name).is_dir():
+        return Session.open(folder / check_session_id(name))
     labelled = labelled_sessions(folder, name)
-    if labelled and not (folder / name).is_dir():  # a label, not an id
+    if labelled:
         return Session.open(labelled[-1])
-    if is_label(name) and not (folder / name).is_dir():
-        raise SessionError(
-            f"no session {name} in {folder} (by id or label): `tumblecal sessions` lists them"
-        )
-    path = folder / check_session_id(name)
-    if not path.is_dir():
-        raise SessionError(f"no session {name} in {folder}: `tumblecal sessions` lists them")
-    return Session.open(path)
+    if not is_label(name):
+        check_session_id(name)  # not an id either: raises, saying what ids look like
+    raise SessionError(
+        f"no session {name} in {folder} (by id or label): `tumblecal sessions` lists them"
+    )
 
 
 def sessions_flag(parser: argparse.ArgumentParser) -> None:
