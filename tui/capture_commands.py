@@ -31,7 +31,7 @@ from tumblecal.tui.session_commands import (
     sessions_dir,
     sessions_flag,
 )
-from tumblecal.tui.step_quality import shown_for, step_quality_text
+from tumblecal.tui.step_quality import sensor_of, shown_for, step_quality_text
 
 DRIVERS = ("bno055", "lines", "hid", "simulator", "replay")
 
@@ -187,7 +187,7 @@ def run_capture(args: argparse.Namespace) -> int:
 def quality_lines(step: str, table: RawTable, session: Session) -> list[str]:
     """What the app shows of a still or turning step, once, as a capture ends: the sides held,
     the bias and its spread, the angle's wander, or each turn's angle."""
-    sensor = "accel" if step == "six-position" else "gyro"
+    sensor = sensor_of(step)
     names = SENSOR_COLUMNS[sensor]
     if not shown_for(step) or not table.has(*names) or len(table.data) < 2:
         return []

@@ -14,6 +14,11 @@ def shown_for(step: str) -> bool:
     return step == "six-position" or step.startswith("gyro")
 
 
+def sensor_of(step: str) -> str:
+    """The sensor whose samples a shown step's text is of."""
+    return "accel" if step == "six-position" else "gyro"
+
+
 def step_quality_text(
     step: str,
     rows: NDArray[np.float64],

@@ -11,7 +11,7 @@ from textual.widget import Widget
 from tumblecal.algorithms.coverage import RunningCoverage, kept
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
 from tumblecal.algorithms.tumble import LiveQuality, live_quality
-from tumblecal.tui.step_quality import shown_for, step_quality_text
+from tumblecal.tui.step_quality import sensor_of, shown_for, step_quality_text
 
 MAP_ROWS, MAP_COLUMNS = 5, 24  # latitude bands x longitude sectors
 SHADES = ((3, "█", "green"), (1, "▒", "yellow"), (0, "·", "grey50"))
@@ -137,8 +137,7 @@ class StepQuality(Widget):
     def __init__(self, step: str, counts_per_unit: dict[str, float], rate_hz: float = 100.0):
         super().__init__()
         self.step = step
-        sensor = "accel" if step == "six-position" else "gyro"
-        self.counts_per_unit = counts_per_unit.get(sensor, 1.0)
+        self.counts_per_unit = counts_per_unit.get(sensor_of(step), 1.0)
         self.rate_hz = rate_hz
         self._rows = np.empty((0, 4))  # t_s, then the sensor's three axes
         self.label = ""
