@@ -40,6 +40,13 @@ def status(app) -> str:
     return str(app.screen.query_one("#status").render())
 
 
+def notifications(app) -> list[str]:
+    """The messages the app notifies from now on, kept instead of shown."""
+    notes: list[str] = []
+    app.notify = lambda message, **kw: notes.append(message)  # type: ignore[method-assign]
+    return notes
+
+
 def simulator(step: str) -> SimulatedBNO055:
     return SimulatedBNO055(seed=3, step=step, speed=60.0)
 
@@ -82,8 +89,7 @@ def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
             table = app.screen.query_one("#steps")
             assert table.get_row("tumble")[1] == "complete"
             assert re.fullmatch(r"accel \d\.\d\d  mag \d\.\d\d", table.get_row("tumble")[3])
-            notes: list[str] = []
-            app.notify = lambda message, **kw: notes.append(message)  # type: ignore[method-assign]
+            notes = notifications(app)
             await pilot.press("enter", "space")  # the tumble again: refused, nothing recorded
             assert not app.screen.recording
             assert any("already recorded" in note and "new session" in note for note in notes)
@@ -182,9 +188,8 @@ def test_a_pulled_cable_and_a_missing_port_are_said_and_nothing_is_lost(tmp_path
 
     async def drive() -> None:
         app = TumblecalApp(lambda step: sources[0](step), tmp_path)
-        notes: list[str] = []
         async with app.run_test(size=(80, 24)) as pilot:
-            app.notify = lambda message, **kw: notes.append(message)  # type: ignore[method-assign]
+            notes = notifications(app)
             await open_step(pilot, "gyro-bias")
             await pilot.press("space")
             await until(pilot, lambda: "incomplete" in status(app))
@@ -228,9 +233,8 @@ def test_a_step_that_cannot_be_fitted_leaves_the_others_their_fits(tmp_path) -> 
 
     async def drive() -> None:
         app = TumblecalApp(source, tmp_path)
-        notes: list[str] = []
         async with app.run_test(size=(80, 24)) as pilot:
-            app.notify = lambda message, **kw: notes.append(message)  # type: ignore[method-assign]
+            notes = notifications(app)
             await open_step(pilot, "six-position")
             await pilot.press("space")
             await until(pilot, lambda: "incomplete" in status(app))
