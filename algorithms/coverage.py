@@ -200,15 +200,19 @@ def sections_visited(directions: NDArray[np.float64]) -> NDArray[np.bool_]:
     return visited
 
 
-def coverage_summary(directions: NDArray[np.float64]) -> dict[str, float | int]:
-    """Gap error and section coverage of unit directions (n, 3)."""
+def sections_summary(directions: NDArray[np.float64]) -> dict[str, float | int]:
+    """Section coverage [2] of unit directions (n, 3)."""
     visited = sections_visited(directions)
     return {
-        "gap_error_pct": gap_error_pct(directions),
         "sections_visited": int(visited.sum()),
         "sections_total": SECTIONS,
         "sections_share": float(visited.mean()),
     }
+
+
+def coverage_summary(directions: NDArray[np.float64]) -> dict[str, float | int]:
+    """Gap error and section coverage of unit directions (n, 3)."""
+    return {"gap_error_pct": gap_error_pct(directions), **sections_summary(directions)}
 
 
 MAX_KEPT = 20_000  # samples behind a live picture: a few ms a redraw at any capture length

@@ -17,7 +17,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tumblecal.algorithms.checks import as_samples, require_samples
-from tumblecal.algorithms.coverage import SECTIONS, coverage_summary, section_of, unit_directions
+from tumblecal.algorithms.coverage import (
+    SECTIONS,
+    coverage_summary,
+    section_of,
+    sections_summary,
+    unit_directions,
+)
 from tumblecal.algorithms.drift import (
     drift_warnings,
     drift_within,
@@ -524,7 +530,9 @@ def fit_tumble(
         "fallbacks": notes,
     }
     metrics.update(_drift_metrics(samples, rows, A, b, options.seed))
-    coverage = coverage_summary(unit_directions(corrected_train))
+    # the training metrics already hold the gap error of these samples
+    gap = metrics["train"]["gap_error_pct"]
+    coverage = {"gap_error_pct": gap, **sections_summary(unit_directions(corrected_train))}
     changed = drift_warnings(metrics, sensor)
     warnings += quality_warnings(
         metrics, coverage, fit.converged, sensor, static_only, bool(changed)
