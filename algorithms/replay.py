@@ -45,11 +45,15 @@ class Replay:
 
     def failure_summary(self) -> str:
         """One line naming the steps not fitted and why, and where the others went."""
-        reasons = "; ".join(f"{step}: {why}" for step, why in self.failed.items())
         return (
-            f"{len(self.failed)} step(s) not fitted ({reasons}); revision {self.revision} holds "
-            f"the other {len(self.fits)}"
+            f"{len(self.failed)} step(s) not fitted ({failure_reasons(self.failed)}); revision "
+            f"{self.revision} holds the other {len(self.fits)}"
         )
+
+
+def failure_reasons(failed: dict[str, str]) -> str:
+    """`step: why; step: why` of the steps a replay could not fit."""
+    return "; ".join(f"{step}: {why}" for step, why in failed.items())
 
 
 def session_options(session: Session, step: str, base: StepOptions) -> StepOptions:
@@ -177,7 +181,7 @@ def replay_session(session: Session, options: StepOptions | None = None) -> Repl
     base = options or StepOptions()
     fits, notes, failed = fit_session(session, base)
     if not fits and failed:
-        raise CalibrationError("; ".join(f"{step}: {why}" for step, why in failed.items()))
+        raise CalibrationError(failure_reasons(failed))
     if not fits:
         raise CalibrationError(
             f"{session.path}: no recorded steps to fit; capture or import one first"
