@@ -25,7 +25,7 @@ from functools import cache
 from importlib import metadata, resources
 from pathlib import Path
 from types import TracebackType
-from typing import Any, Self
+from typing import Any, BinaryIO, Self
 
 import numpy as np
 from jsonschema import Draft202012Validator
@@ -358,6 +358,43 @@ class Session:
         self.save_manifest()
         return RawWriter(self, step, tuple(columns))
 
+    def resumable(self, step: str) -> bool:
+        """Whether the step holds an interrupted capture that `resume_step` can continue."""
+        return self.holds(step) and self.steps[step].get("status") != "complete"
+
+    def resume_step(self, step: str, columns: Sequence[str]) -> "RawWriter":
+        """Continue an interrupted capture of `step` (an unplugged cable, a killed process).
+
+        The rows kept stay as they are; a last line cut short by a crash (no sample: its values
+        are partial) is dropped, and said in the step's options. The new rows must have the
+        recorded columns.
+        """
+        check_step(step)
+        if step == "gyro-scale":  # its integral runs turn by turn: half a turn is no turn
+            raise SessionError(
+                "a gyro-scale turn cut short cannot be continued: capture gyro-scale into a new "
+                "session"
+            )
+        if not self.resumable(step):
+            raise SessionError(
+                f"{self.id} holds no interrupted {step} capture to continue"
+                + (": it is complete; capture into a new session" if self.holds(step) else "")
+            )
+        table = self.read_raw(step)
+        if table.columns != tuple(columns):
+            raise SessionError(
+                f"{step} in {self.id} was recorded with columns {','.join(table.columns)}, this "
+                f"source gives {','.join(columns)}: continue it with the same driver, or capture "
+                "into a new session"
+            )
+        record = self.steps[step]
+        options = record.setdefault("options", {})
+        options.setdefault("resumed_at_rows", []).append(len(table.data))
+        if table.notes:
+            options.setdefault("dropped", []).extend(table.notes)
+        self.save_manifest()
+        return RawWriter(self, step, table.columns, kept=table.data)
+
     def holds(self, step: str) -> bool:
         """Whether the step is recorded: complete, or with a row past its raw file's header (a
         killed capture's rows are in the file before they are in the manifest). A step begun
@@ -556,15 +593,35 @@ class RawWriter:
     nothing written; an fsync at most every FSYNC_INTERVAL_S also covers a power cut.
     """
 
-    def __init__(self, session: Session, step: str, columns: tuple[str, ...]) -> None:
+    def __init__(
+        self,
+        session: Session,
+        step: str,
+        columns: tuple[str, ...],
+        kept: NDArray[np.float64] | None = None,
+    ) -> None:
+        """A new raw file, or with `kept` (the rows `read_raw` gave) the existing one continued
+        after them: a cut-short last line is truncated away, the hash covers every row."""
         self.session = session
         self.step = step
         self.columns = columns
-        self.samples = 0
         self._digest = hashlib.sha256()
-        self._handle = open(session.raw_path(step), "xb")  # noqa: SIM115 - closed by close()
         self._last_sync = time.monotonic()
-        self._write((",".join(columns) + "\n").encode())
+        path = session.raw_path(step)
+        self._handle: BinaryIO
+        if kept is None:
+            self.samples, self.last_row = 0, None
+            self._handle = open(path, "xb")  # noqa: SIM115 - closed by close()
+            self._write((",".join(columns) + "\n").encode())
+            return
+        self.samples = len(kept)
+        self.last_row = kept[-1] if len(kept) else None
+        self._handle = open(path, "r+b")  # noqa: SIM115 - closed by close()
+        content = self._handle.read()
+        whole = content[: content.rfind(b"\n") + 1]  # every complete line
+        self._handle.seek(len(whole))
+        self._handle.truncate()
+        self._digest.update(whole)
 
     def _write(self, data: bytes) -> None:
         self._handle.write(data)

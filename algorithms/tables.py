@@ -5,6 +5,7 @@ columns), MotionCal's `Raw:` lines, and `.npy` arrays. Lines that are not data a
 counted, with the line number of each, so nothing is dropped silently.
 """
 
+import codecs
 import csv
 import io
 import re
@@ -227,7 +228,15 @@ def read_table(path: str | Path) -> Table:
         if array.ndim != 2 or not np.issubdtype(array.dtype, np.number):
             raise TableError(f"{path}: expected a numeric array of shape (n, 3), got {array.shape}")
         return Table(data=array.astype(np.float64), columns=None, source=str(path))
-    return parse_table(path.read_bytes().decode("utf-8", errors="replace"), source=str(path))
+    return parse_table(decode_text(path.read_bytes()), source=str(path))
+
+
+def decode_text(content: bytes) -> str:
+    """UTF-8, or UTF-16 where a byte-order mark says so: Windows PowerShell's `>` and Notepad's
+    "Unicode" save logs that way. Undecodable bytes become U+FFFD and their lines are skipped."""
+    if content.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)):
+        return content.decode("utf-16", errors="replace")
+    return content.decode("utf-8", errors="replace")
 
 
 def format_rows(data: NDArray[np.float64], prefix: str = "") -> str:

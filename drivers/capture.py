@@ -45,8 +45,12 @@ def capture(
     stop: Callable[[], bool] = lambda: False,
     clock: Callable[[], float] = time.monotonic,
     tags: Mapping[str, Callable[[], float]] | None = None,
+    resume: bool = False,
 ) -> Capture:
     """Record `seconds` of `source` (or until it runs out, or `stop()`) into `session`'s `step`.
+
+    With `resume`, an interrupted capture of the step is continued: its rows stay, and `t_s`
+    goes on one sample period after the last of them, so the step reads as one recording.
 
     `tags` adds columns whose value is read as each block arrives, such as the `turn` a user is
     on. A source failure ends the capture early and comes back in the result, not as an
@@ -61,13 +65,23 @@ def capture(
         "driver": source.device().get("driver"),
         "requested_s": seconds if math.isfinite(seconds) else None,  # None: until stopped
     }
-    writer = session.begin_step(step, columns, source.rate_hz, units, options)
+    if resume:
+        writer = session.resume_step(step, columns)
+    else:
+        writer = session.begin_step(step, columns, source.rate_hz, units, options)
+    # the source's clock starts again at its own zero: shift it to follow the kept rows
+    follows = None if writer.last_row is None else writer.last_row[0] + 1.0 / source.rate_hz
+    shift: float | None = None
     complete = False
     try:
         start = clock()
         while clock() - start < seconds and not stop():
             rows = source.read(min(BLOCK_S, max(0.0, seconds - (clock() - start))))
             if len(rows):
+                if follows is not None:
+                    shift = follows - rows[0, 0] if shift is None else shift
+                    rows = rows.copy()
+                    rows[:, 0] += shift
                 if tags:
                     values = [tag() for tag in tags.values()]
                     rows = np.column_stack([rows, np.tile(values, (len(rows), 1))])

@@ -39,8 +39,8 @@ def port_kept(port: str) -> Iterator[None]:
         yield
     except PORT_FAILURES as error:
         raise PortError(
-            f"{port} went away ({reason(error)}): reconnect the sensor and capture again; the "
-            "samples read so far are kept"
+            f"{port} went away ({reason(error)}): reconnect the sensor; the samples read so "
+            "far are kept"
         ) from None
 
 

@@ -47,7 +47,17 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     grab = commands.add_parser("capture", help="record a step from a sensor into a session")
     grab.add_argument("step", help="the lab step: tumble, gyro-bias, six-position, ...")
     grab.add_argument("--into", required=True, help="a session id or path, or a label")
-    grab.add_argument("--seconds", type=positive_float, default=60.0)
+    grab.add_argument(
+        "--seconds",
+        type=positive_float,
+        default=60.0,
+        help="how long (with --resume: how much more)",
+    )
+    grab.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the step's interrupted capture (a pulled cable, a killed process)",
+    )
     driver_flags(grab, default="bno055")
     grab.set_defaults(run=run_capture)
 
@@ -144,21 +154,25 @@ def run_capture(args: argparse.Namespace) -> int:
     source = open_source(args)
     try:
         session = session_for_import(args, source.device())
-        if session.holds(args.step):
-            raise SessionError(
-                f"{session.id} already holds a {args.step} step; capture into another session "
-                "(a recorded step is never rewritten)"
-            )
+        if session.holds(args.step) and not args.resume:
+            raise SessionError(already_recorded(session, args.step))
         progress = Progress(args.step, source.columns)
         try:
             with HeldStop() as held:
                 result = capture(
-                    source, session, args.step, args.seconds, progress.update, held.check
+                    source,
+                    session,
+                    args.step,
+                    args.seconds,
+                    progress.update,
+                    held.check,
+                    resume=args.resume,
                 )
         except KeyboardInterrupt as interrupt:
             progress.done()
+            kept = session.steps.get(args.step, {}).get("samples", 0)
             print(
-                f"tumblecal: {interrupted_by(interrupt)}; {progress.samples} samples kept in "
+                f"tumblecal: {interrupted_by(interrupt)}; {kept} samples kept in "
                 f"{session.id} step {args.step} (incomplete)",
                 file=sys.stderr,
             )
@@ -176,12 +190,28 @@ def run_capture(args: argparse.Namespace) -> int:
         print(f"warning: {note}", file=sys.stderr)
     where = f"{session.id} step {args.step}"
     if result.error is not None:
-        raise SessionError(f"{result.error}; {result.samples} samples kept in {where} (incomplete)")
+        raise SessionError(
+            f"{result.error}; {result.samples} samples kept in {where} (incomplete)"
+            + ("" if args.step == "gyro-scale" else "; add --resume to continue it")
+        )
     print(f"captured {result.samples} samples into {where} ({session.path})")
     table = session.read_raw(args.step)
     for line in coverage_lines(args.step, table) + quality_lines(args.step, table, session):
         print(line)
     return 0
+
+
+def already_recorded(session: Session, step: str) -> str:
+    """Why a capture cannot start a recorded step, and what to do instead."""
+    if session.resumable(step) and step != "gyro-scale":
+        return (
+            f"{session.id} holds an interrupted {step} capture: add --resume to continue it, or "
+            "capture into another session"
+        )
+    return (
+        f"{session.id} already holds a {step} step; capture into another session (a recorded "
+        "step is never rewritten)"
+    )
 
 
 def quality_lines(step: str, table: RawTable, session: Session) -> list[str]:

@@ -108,10 +108,19 @@ class CaptureScreen(Screen[None]):
         if self.recording:
             self.workers.cancel_group(self, "capture")
             self.set_status("stopping...")
+        elif self.resuming():
+            self.recording = True
+            self.set_status("[b red]● recording[/] (continuing the capture)  space: stop")
+            self.record(resume=True)
         elif self.bench.session is not None and self.bench.session.holds(self.step):
+            why = (
+                "a gyro-scale turn cut short cannot be continued"
+                if self.bench.session.resumable(self.step)
+                else f"{self.step} is already recorded in this session, and a recorded step is "
+                "never rewritten"
+            )
             self.notify(
-                f"{self.step} is already recorded in this session, and a recorded step is never "
-                "rewritten: escape, then n for a new session",
+                f"{why}: escape, then n for a new session",
                 severity="warning",
                 timeout=8,
             )
@@ -121,8 +130,14 @@ class CaptureScreen(Screen[None]):
             self.set_status(f"[b red]● recording[/]{turns}space: stop")
             self.record()
 
+    def resuming(self) -> bool:
+        """Whether space continues this step's interrupted capture (a pulled cable) in the
+        current session; a gyro-scale turn cut short cannot be continued."""
+        session = self.bench.session
+        return session is not None and self.step != "gyro-scale" and session.resumable(self.step)
+
     @work(thread=True, exclusive=True, group="capture", exit_on_error=False)
-    def record(self) -> None:
+    def record(self, resume: bool = False) -> None:
         worker = get_current_worker()
         try:
             source = self.bench.open_source(self.step)
@@ -139,13 +154,18 @@ class CaptureScreen(Screen[None]):
                 on_block=lambda rows: self.post_message(Block(rows, source.columns)),
                 stop=lambda: worker.is_cancelled,
                 tags={"turn": lambda: float(self.turn)} if self.step == "gyro-scale" else None,
+                resume=resume,
             )
         except (CalibrationError, OSError) as error:
             self.post_message(CaptureEnded(None, str(error)))
             return
         finally:
             source.close()
-        problem = None if result.error is None else f"{result.error}; {result.samples} rows kept"
+        problem = None
+        if result.error is not None:
+            problem = f"{result.error}; {result.samples} rows kept" + (
+                "" if self.step == "gyro-scale" else ": then space continues the capture"
+            )
         self.post_message(CaptureEnded(result, problem))
 
     def action_next_turn(self) -> None:
@@ -197,8 +217,9 @@ class CaptureScreen(Screen[None]):
             self.set_status("nothing recorded.  space: try again")
         elif message.result is not None:
             state = "complete" if message.result.complete else "incomplete"
+            more = "   space: continue" if self.resuming() else ""
             self.set_status(
-                f"{message.result.samples} samples recorded ({state}).  f: fit   escape: back"
+                f"{message.result.samples} samples recorded ({state}).  f: fit{more}   escape: back"
             )
         else:
             self.set_status("not recording.  space: try again")

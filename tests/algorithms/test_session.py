@@ -120,6 +120,34 @@ def test_an_interrupted_last_line_is_dropped_and_said(tmp_path) -> None:
     assert "cut short" in table.notes[0]
 
 
+def test_an_interrupted_capture_resumes_after_its_rows(tmp_path) -> None:
+    columns = ["t_s", "mx", "my", "mz"]
+    session = Session.create(tmp_path, "resume", {})
+    writer = session.begin_step("minmax", columns, 10.0, {})
+    writer.append_block(np.arange(40.0).reshape(10, 4))
+    writer._handle.write(b"1,2")  # then a crash in the middle of a line
+    writer._handle.close()
+    reopened = Session.open(session.path)
+    with pytest.raises(SessionError, match="recorded with columns t_s,mx,my,mz"):
+        reopened.resume_step("minmax", ["t_s", "ax", "ay", "az"])
+    with reopened.resume_step("minmax", columns) as more:
+        assert more.samples == 10
+        np.testing.assert_array_equal(more.last_row, [36, 37, 38, 39])
+        more.append_block(np.arange(40.0, 60.0).reshape(5, 4))
+    final = Session.open(session.path)
+    record = final.steps["minmax"]
+    assert record["status"] == "complete"
+    assert record["samples"] == 15
+    assert record["options"]["resumed_at_rows"] == [10]
+    assert "line 12 was cut short" in record["options"]["dropped"][0]
+    np.testing.assert_array_equal(final.read_raw("minmax").data, np.arange(60.0).reshape(15, 4))
+    assert final.verify() == ([], [])
+    with pytest.raises(SessionError, match="no interrupted minmax capture"):
+        final.resume_step("minmax", columns)
+    with pytest.raises(SessionError, match="turn cut short"):
+        final.resume_step("gyro-scale", columns)
+
+
 def test_replays_add_revisions_and_never_change_earlier_ones(tmp_path) -> None:
     session = recorded_session(tmp_path)
     first = replay_session(session)

@@ -1,3 +1,5 @@
+import codecs
+
 import numpy as np
 import pytest
 
@@ -69,6 +71,17 @@ def test_garbage_bytes_give_a_table_or_a_clear_error(tmp_path) -> None:
             assert len(table.data) + len(table.skipped) >= 40
             continue
         assert str(path) in message
+
+
+def test_utf16_logs_are_read_by_their_byte_order_mark(tmp_path) -> None:
+    text = "t_s,mx,my,mz\r\n0,1,2,3\r\n0.01,4,5,6\r\n"
+    for encoding in ("utf-16", "utf-16-be", "utf-8-sig"):
+        path = tmp_path / f"{encoding}.csv"
+        body = text.encode(encoding)
+        path.write_bytes(codecs.BOM_UTF16_BE + body if encoding == "utf-16-be" else body)
+        table = read_table(path)
+        assert table.columns == ("t_s", "mx", "my", "mz"), encoding
+        np.testing.assert_array_equal(table.select(None, "mag"), [[1, 2, 3], [4, 5, 6]])
 
 
 def test_a_header_naming_another_sensor_is_not_taken_for_this_one() -> None:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from tests.sources import PulledAfter, RatesOnly
-from tumblecal.algorithms.session import Session
+from tumblecal.algorithms.session import Session, SessionError
 from tumblecal.algorithms.simulate import simulate_session
 from tumblecal.drivers.capture import capture
 from tumblecal.drivers.replay import ReplayedStep
@@ -40,6 +40,29 @@ def test_a_pulled_cable_keeps_every_row_read(tmp_path) -> None:
     table = reopened.read_raw("tumble")
     np.testing.assert_array_equal(table.data, np.vstack(kept))
     assert result.samples == len(table.data) > 0
+
+
+def test_a_pulled_cable_then_resume_continues_the_step_as_one_recording(tmp_path) -> None:
+    source = PulledAfter(seed=1, speed=10.0, good_reads=3)
+    session = Session.create(tmp_path, "cable", source.device())
+    kept = capture(source, session, "tumble", seconds=5.0).samples
+    again = SimulatedBNO055(seed=2, step="tumble", speed=10.0)  # reconnected: its clock restarts
+    result = capture(again, session, "tumble", seconds=0.3, resume=True)
+    assert result.complete
+    reopened = Session.open(session.path)
+    record = reopened.steps["tumble"]
+    assert record["status"] == "complete"
+    assert record["options"]["resumed_at_rows"] == [kept]
+    table = reopened.read_raw("tumble")  # the hash covers the rows of both captures
+    assert len(table.data) == record["samples"] == result.samples > kept
+    steps = np.diff(table.data[:, 0])
+    assert steps[kept - 1] == pytest.approx(1 / again.rate_hz)  # time goes on over the join
+    assert np.all(steps > 0)
+    np.testing.assert_array_equal(
+        table.data[:kept, 1:], simulate_session(1)[0]["tumble"].data[:kept, 1:]
+    )
+    with pytest.raises(SessionError, match="it is complete"):
+        capture(again, reopened, "tumble", seconds=0.1, resume=True)
 
 
 def test_a_replayed_step_captures_the_same_rows(tmp_path) -> None:

@@ -178,7 +178,7 @@ def test_an_offset_that_moves_while_recording_is_shown_live(tmp_path) -> None:
     asyncio.run(drive())
 
 
-def test_a_pulled_cable_and_a_missing_port_are_said_and_nothing_is_lost(tmp_path) -> None:
+def test_a_pulled_cable_is_resumed_and_a_missing_port_said_and_nothing_is_lost(tmp_path) -> None:
     sources: list[Callable[[str], SimulatedBNO055]] = [
         lambda step: PulledAfter(seed=1, step=step, speed=20.0, good_reads=5),
     ]
@@ -193,7 +193,19 @@ def test_a_pulled_cable_and_a_missing_port_are_said_and_nothing_is_lost(tmp_path
             await open_step(pilot, "gyro-bias")
             await pilot.press("space")
             await until(pilot, lambda: "incomplete" in status(app))
-            assert any("went away" in note and "rows kept" in note for note in notes)
+            assert any("went away" in note and "space continues" in note for note in notes)
+            assert "space: continue" in status(app)
+            assert app.bench.session is not None
+            kept = app.bench.session.steps["gyro-bias"]["samples"]
+            # plugged in again: space goes on with the step
+            sources[0] = lambda step: SimulatedBNO055(seed=2, step=step, speed=20.0)
+            await pilot.press("space")
+            await until(pilot, lambda: app.screen.samples > kept + 50)
+            await pilot.press("space")
+            await until(pilot, lambda: "(complete)" in status(app))
+            record = app.bench.session.steps["gyro-bias"]
+            assert record["options"]["resumed_at_rows"] == [kept]
+            assert len(app.bench.session.read_raw("gyro-bias").data) == record["samples"] > kept
             sources[0] = missing
             await pilot.press("escape", "n")  # a new session
             await open_step(pilot, "minmax")
@@ -218,8 +230,8 @@ def test_a_pulled_cable_and_a_missing_port_are_said_and_nothing_is_lost(tmp_path
     asyncio.run(drive())
     # the missing port made no session; the silent port's held nothing until the minmax
     first, second = (Session.open(folder) for folder in sorted(tmp_path.iterdir()))
-    assert first.steps["gyro-bias"]["status"] == "incomplete"
-    assert len(first.read_raw("gyro-bias").data) == first.steps["gyro-bias"]["samples"] > 0
+    assert first.steps["gyro-bias"]["status"] == "complete"  # once resumed
+    assert first.verify() == ([], [])
     assert list(second.steps) == ["minmax"]
     assert second.steps["minmax"]["status"] == "complete"
 

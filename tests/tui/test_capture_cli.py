@@ -130,6 +130,21 @@ def test_an_unplugged_cable_mid_capture_keeps_the_rows(emulator, tmp_path) -> No
     kept = len(session.read_raw("tumble").data)
     assert kept > 0
     assert f"{kept} samples kept" in lines[0]
+    assert "add --resume to continue it" in lines[0]
+    # plugged in again, the step goes on where it stopped
+    with PtyBNO055(BNO055Chip(COUNTS)) as again:
+        flags = ("capture", "tumble", "--into", "cable", "--port", again.path, "--seconds", "0.5",
+                 "--sessions-dir", str(tmp_path))  # fmt: skip
+        refused = run_cli(*flags)
+        assert refused.returncode == 1
+        assert "holds an interrupted tumble capture: add --resume" in refused.stderr
+        resumed = run_cli(*flags, "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    record = only_session(tmp_path).steps["tumble"]
+    assert record["status"] == "complete"
+    assert record["options"]["resumed_at_rows"] == [kept]
+    assert record["samples"] > kept
+    assert run_cli("check", str(session.path)).returncode == 0
 
 
 @pytest.mark.parametrize(
