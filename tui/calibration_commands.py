@@ -14,31 +14,33 @@ from tumblecal.algorithms.session import read_calibration_file
 from tumblecal.algorithms.steps import SENSOR_COLUMNS
 from tumblecal.algorithms.tables import format_rows, read_table
 from tumblecal.tui.output import report, write_output
-from tumblecal.tui.session_commands import open_session, sessions_flag
+from tumblecal.tui.session_commands import open_session, session_argument, sessions_flag
 
 EXPORT_FORMATS = ("json", "c-header", "bno055-profile", "ros-yaml")
 
 
 def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     export = commands.add_parser("export", help="write a session's calibration for other tools")
-    export.add_argument("session")
-    export.add_argument("--format", choices=EXPORT_FORMATS, default="json")
+    session_argument(export)
+    export.add_argument("--format", choices=EXPORT_FORMATS, default="json", help="(json)")
     export.add_argument("-o", "--output", type=Path, required=True, help="a file, or - for stdout")
     sessions_flag(export)
     export.set_defaults(run=run_export)
 
     apply = commands.add_parser("apply", help="correct a CSV with a calibration file")
-    apply.add_argument("calibration", type=Path)
-    apply.add_argument("file", type=Path)
-    apply.add_argument("--sensor", choices=("accel", "mag", "gyro"), required=True)
+    apply.add_argument("calibration", type=Path, help="a calibration.json")
+    apply.add_argument("file", type=Path, help="the recording to correct (CSV or text log)")
+    apply.add_argument(
+        "--sensor", choices=("accel", "mag", "gyro"), required=True, help="which to correct"
+    )
     apply.add_argument("--columns", help="the sensor's three columns")
     apply.add_argument("-o", "--output", type=Path, required=True, help="a file, or - for stdout")
     apply.set_defaults(run=run_apply)
 
     diff = commands.add_parser("diff", help="what changed between two calibration files")
-    diff.add_argument("first", type=Path)
-    diff.add_argument("second", type=Path)
-    diff.add_argument("--json", action="store_true")
+    diff.add_argument("first", type=Path, help="a calibration.json (the older)")
+    diff.add_argument("second", type=Path, help="a calibration.json (the newer)")
+    diff.add_argument("--json", action="store_true", help="print the differences as JSON")
     diff.set_defaults(run=run_diff)
 
 

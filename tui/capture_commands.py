@@ -70,7 +70,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     app.set_defaults(run=run_app)
 
     emulate = commands.add_parser("emulate", help="serve a simulated BNO055 on a pseudo-terminal")
-    emulate.add_argument("--seed", type=int, default=0)
+    emulate.add_argument("--seed", type=int, default=0, help="simulator seed (0)")
     emulate.add_argument("--step", default="tumble", help="the simulated step it plays")
     emulate.add_argument("--seconds", type=float, default=0.0, help="0: until Ctrl-C")
     emulate.set_defaults(run=run_emulate)
@@ -88,7 +88,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
 
 
 def driver_flags(parser: argparse.ArgumentParser, default: str) -> None:
-    parser.add_argument("--driver", choices=DRIVERS, default=default)
+    parser.add_argument("--driver", choices=DRIVERS, default=default, help=f"({default})")
     parser.add_argument("--port", help="serial port or pyserial URL (bno055, lines)")
     parser.add_argument("--baud", type=int, default=115200, help="lines: the port's speed")
     parser.add_argument(

@@ -26,7 +26,7 @@ def _time_flags(parser: argparse.ArgumentParser) -> None:
         help="time column (default: t_s/t_ms by name, or the "
         "4th of four unnamed columns, in ms, as the course logs)",
     )
-    parser.add_argument("--time-unit", choices=("s", "ms"), default=None)
+    parser.add_argument("--time-unit", choices=("s", "ms"), default=None, help="of the time column")
     parser.add_argument("--rate", type=float, help="sample rate, Hz, where there is no time")
 
 
@@ -38,7 +38,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     tumble.add_argument(
         "files", type=Path, nargs=1, metavar="FILE", help="CSV/text log or .npy array (n, 3)"
     )
-    tumble.add_argument("--sensor", choices=("accel", "mag"), required=True)
+    tumble.add_argument("--sensor", choices=("accel", "mag"), required=True, help="which sensor")
     tumble.add_argument("--columns", help="three columns, by 0-based number or name (e.g. 0,1,2)")
     tumble.add_argument(
         "--reference",
@@ -50,11 +50,15 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         type=float,
         help="nominal sensitivity, counts per g or per uT (BNO055: 1000, 16)",
     )
-    tumble.add_argument("--method", choices=METHODS, default="default")
+    tumble.add_argument(
+        "--method", choices=METHODS, default="default", help="(default: robust, gated, refined)"
+    )
     held = tumble.add_mutually_exclusive_group()
     held.add_argument("--validation", type=Path, help="a separate validation recording")
     held.add_argument("--holdout", type=float, default=0.3, help="share held out for validation")
-    tumble.add_argument("--split", choices=("time", "random"), default="time")
+    tumble.add_argument(
+        "--split", choices=("time", "random"), default="time", help="whole time blocks or samples"
+    )
     tumble.add_argument("--seed", type=int, default=0, help="seed of the split (0)")
     tumble.add_argument("--rate", type=float, help="sample rate when untimed, Hz (100)")
     tumble.add_argument(
@@ -66,7 +70,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     tumble.set_defaults(run=run_fit)
 
     ellipse = steps.add_parser("ellipse2d", help="the lab's 2D ellipse -> circle")
-    ellipse.add_argument("files", type=Path, nargs=1, metavar="FILE")
+    ellipse.add_argument("files", type=Path, nargs=1, metavar="FILE", help="x, y points")
     ellipse.add_argument("--columns", help="two columns (default: the first two)")
     ellipse.add_argument("--radius", type=float, default=1.0, help="R of the circle (1)")
     ellipse.add_argument("--iterated", action="store_true", help="the course's iterated 2D fit")
@@ -78,7 +82,12 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         help="accelerometer from still holds: three files of (reading, expected) per axis, or one "
         "file of ax,ay,az holds on all six sides",
     )
-    six.add_argument("files", type=Path, nargs="+")
+    six.add_argument(
+        "files",
+        type=Path,
+        nargs="+",
+        help="AccelX.csv ... (reading, expected) or one six-side file",
+    )
     six.add_argument("--columns", help="ax,ay,az columns of a six-side file")
     _time_flags(six)
     _output_flag(six)
@@ -86,9 +95,11 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
 
     minmax = steps.add_parser("minmax", help="magnetometer bias and scale from axis extremes")
     minmax.add_argument("files", type=Path, nargs="+", help="e.g. MagX.csv MagY.csv MagZ.csv")
-    minmax.add_argument("--columns")
+    minmax.add_argument("--columns", help="mx,my,mz columns")
     minmax.add_argument("--reference", type=float, help="field magnitude, uT")
-    minmax.add_argument("--counts-per-unit", type=float, default=BNO055_COUNTS["mag"])
+    minmax.add_argument(
+        "--counts-per-unit", type=float, default=BNO055_COUNTS["mag"], help="counts per uT (16)"
+    )
     _output_flag(minmax)
     minmax.set_defaults(run=run_fit)
 
@@ -98,9 +109,11 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         ("gyro-scale", "scale from turns by a known angle, one file per turn"),
     ):
         gyro = steps.add_parser(name, help=helptext)
-        gyro.add_argument("files", type=Path, nargs="+")
+        gyro.add_argument("files", type=Path, nargs="+", help="gx, gy, gz logs (course: + t_ms)")
         gyro.add_argument("--columns", help="gx,gy,gz columns")
-        gyro.add_argument("--counts-per-dps", type=float, default=BNO055_COUNTS["gyro"])
+        gyro.add_argument(
+            "--counts-per-dps", type=float, default=BNO055_COUNTS["gyro"], help="(BNO055: 16)"
+        )
         _time_flags(gyro)
         if name != "gyro-bias":
             gyro.add_argument("--bias-from", type=Path, help="a rest giving the bias")

@@ -13,6 +13,7 @@ from tumblecal.algorithms.session import (
     SessionError,
     atomic_write_text,
     check_session_id,
+    check_step,
     column_unit,
     find_sessions,
     is_label,
@@ -22,7 +23,7 @@ from tumblecal.algorithms.simulate import SESSION_DURATIONS_S, simulate_session
 from tumblecal.algorithms.steps import StepOptions
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
 from tumblecal.tui.report import describe_replay
-from tumblecal.tui.step_inputs import TimeSpec, load_step
+from tumblecal.tui.step_inputs import STEP_SENSOR, TimeSpec, load_step, load_tumble
 
 DEFAULT_SESSIONS_DIR = "sessions"
 BLOCK_ROWS = 50  # rows per append: what a live capture writes per message
@@ -54,6 +55,10 @@ def open_session(name: str, args: argparse.Namespace) -> Session:
     )
 
 
+def session_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("session", help="a session id or path, or a label (its newest session)")
+
+
 def sessions_flag(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--sessions-dir",
@@ -64,13 +69,15 @@ def sessions_flag(parser: argparse.ArgumentParser) -> None:
 
 def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     importer = commands.add_parser("import", help="put foreign log files into a session step")
-    importer.add_argument("files", type=Path, nargs="+", metavar="FILE")
+    importer.add_argument("files", type=Path, nargs="+", metavar="FILE", help="CSV or text logs")
     importer.add_argument("--step", required=True, help="the lab step the files record")
-    importer.add_argument("--sensor", choices=("accel", "mag", "gyro"))
+    importer.add_argument(
+        "--sensor", choices=("accel", "mag", "gyro"), help="whose columns (default: the step's)"
+    )
     importer.add_argument("--columns", help="the sensor's columns, by number or name")
     importer.add_argument("--rate", type=float, help="sample rate, Hz, where there is no time")
-    importer.add_argument("--time-column")
-    importer.add_argument("--time-unit", choices=("s", "ms"))
+    importer.add_argument("--time-column", help="time column (default: t_s/t_ms by name)")
+    importer.add_argument("--time-unit", choices=("s", "ms"), help="of the time column")
     importer.add_argument(
         "--units",
         action="append",
@@ -89,8 +96,8 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     importer.set_defaults(run=run_import)
 
     replay = commands.add_parser("replay", help="re-fit every step of a session as a new revision")
-    replay.add_argument("session")
-    replay.add_argument("--method", choices=METHODS, default="default")
+    session_argument(replay)
+    replay.add_argument("--method", choices=METHODS, default="default", help="tumble fit method")
     replay.add_argument("--json", action="store_true", help="print the calibration file")
     sessions_flag(replay)
     replay.set_defaults(run=run_replay)
@@ -100,14 +107,14 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     listing.set_defaults(run=run_sessions)
 
     check = commands.add_parser("check", help="verify a session's structure and hashes")
-    check.add_argument("session")
+    session_argument(check)
     sessions_flag(check)
     check.set_defaults(run=run_check)
 
 
 def register_simulate(kinds: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     simulate = kinds.add_parser("session", help="a complete simulated session of every lab step")
-    simulate.add_argument("--seed", type=int, default=0)
+    simulate.add_argument("--seed", type=int, default=0, help="random seed (0)")
     simulate.add_argument("--label", default="simulated", help="label in the session id")
     simulate.add_argument("--rate", type=float, default=100.0, help="sample rate, Hz (100)")
     simulate.add_argument(
@@ -182,12 +189,20 @@ def existing_session(name: str, args: argparse.Namespace) -> Session | None:
 
 def run_import(args: argparse.Namespace) -> int:
     time = TimeSpec(args.time_column, args.time_unit, args.rate)
-    loaded = load_step(args.step, args.files, args.sensor, args.columns, time)
+    if args.sensor is None and args.columns is None and check_step(args.step) not in STEP_SENSOR:
+        loaded = load_tumble(args.step, args.files, time)  # every sensor the file names
+    else:
+        loaded = load_step(args.step, args.files, args.sensor, args.columns, time)
     options: dict[str, Any] = {}
     counts = _pairs(args.units, "--units")
     if counts:
         options["counts_per_unit"] = counts
     if args.reference is not None:
+        if "+" in loaded.sensor:
+            raise CalibrationError(
+                f"--reference is one sensor's field, and {args.files[0]} holds the "
+                f"{loaded.sensor.replace('+', ' and ')}: add --sensor"
+            )
         options["reference"] = {loaded.sensor: args.reference}
     options["source_files"] = [str(path) for path in args.files]
     session = session_for_import(args)

@@ -13,6 +13,10 @@ from tumblecal.tui import session_commands
 from tumblecal.tui.output import write_output
 from tumblecal.tui.report import summary
 
+SCENARIO_HELP = (
+    "full: the whole sphere; partial: part of it; outliers: magnetic disturbances; motion: the "
+    "accelerometer moved"
+)
 TUMBLE_COLUMNS = ("t_s", "ax", "ay", "az", "mx", "my", "mz")
 
 
@@ -35,7 +39,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         "--samples", type=positive_int, default=1000, help="number of samples (1000)"
     )
     tumble.add_argument("--seed", type=int, default=0, help="random seed (0)")
-    tumble.add_argument("--scenario", choices=SCENARIOS, default="full")
+    tumble.add_argument("--scenario", choices=SCENARIOS, default="full", help=SCENARIO_HELP)
     tumble.add_argument("--rate", type=float, default=100.0, help="sample rate, Hz (100)")
     tumble.add_argument(
         "--out", type=Path, required=True, help="CSV to write; truth goes beside it"
@@ -58,9 +62,9 @@ def register_demo(commands: "argparse._SubParsersAction[argparse.ArgumentParser]
     demo = commands.add_parser(
         "demo", help="simulate a tumble and calibrate it (no hardware needed)"
     )
-    demo.add_argument("--samples", type=positive_int, default=2000)
-    demo.add_argument("--seed", type=int, default=0)
-    demo.add_argument("--scenario", choices=SCENARIOS, default="full")
+    demo.add_argument("--samples", type=positive_int, default=2000, help="number of samples (2000)")
+    demo.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    demo.add_argument("--scenario", choices=SCENARIOS, default="full", help=SCENARIO_HELP)
     demo.set_defaults(run=run_demo)
 
 

@@ -142,10 +142,37 @@ def load_step(
         parts.append(part)
     if len({p.columns for p in parts}) > 1:
         raise CalibrationError(f"the files of {step} differ in layout: give them all times or none")
-    data = np.vstack([p.data for p in parts])
-    rate = spec.rate_hz
-    if "t_s" in parts[0].columns and len(data) > 1:
-        steps_s = np.diff(parts[0].data[:, 0])
-        steps_s = steps_s[steps_s > 0]
-        rate = float(1 / np.median(steps_s)) if len(steps_s) else rate
-    return StepInput(step, sensor, RawTable(parts[0].columns, data), tables, rate)
+    raw = RawTable(parts[0].columns, np.vstack([p.data for p in parts]))
+    return StepInput(step, sensor, raw, tables, _rate(parts[0], spec))
+
+
+def load_tumble(step: str, files: Sequence[Path], time: TimeSpec | None = None) -> StepInput:
+    """A tumble file whose header names several sensors' columns (`t_s,ax,...,mz` as `simulate
+    tumble` writes, MotionCal's `Raw:` lines): every sensor it names, as a session step holds
+    them. Its `sensor` is the names joined by "+" ("accel+mag")."""
+    if len(files) != 1:
+        raise CalibrationError(f"{step} takes one file, got {len(files)}")
+    (table,) = tables = (read_table(files[0]),)
+    sensors = [
+        sensor
+        for sensor, names in SENSOR_COLUMNS.items()
+        if table.columns and all(name in table.columns for name in names)
+    ]
+    if not set(sensors) & {"accel", "mag"}:
+        raise CalibrationError(
+            f"{files[0]} names no ax,ay,az or mx,my,mz columns: say whose three columns these are "
+            "with --sensor accel or --sensor mag"
+        )
+    names = [name for sensor in sensors for name in SENSOR_COLUMNS[sensor]]
+    values = table.data[:, [table.column(name) for name in names]]
+    raw = _with_time(names, values, file_times(table, time or TimeSpec(), len(values)))
+    return StepInput(step, "+".join(sensors), raw, tables, _rate(raw, time or TimeSpec()))
+
+
+def _rate(raw: RawTable, spec: TimeSpec) -> float | None:
+    """The median sample rate of a `t_s` column, else the one given."""
+    if "t_s" not in raw.columns or len(raw.data) < 2:
+        return spec.rate_hz
+    steps_s = np.diff(raw.data[:, 0])
+    steps_s = steps_s[steps_s > 0]
+    return float(1 / np.median(steps_s)) if len(steps_s) else spec.rate_hz

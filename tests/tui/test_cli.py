@@ -1,5 +1,6 @@
 """The headless commands, run as a user runs them: contract, errors, exit statuses."""
 
+import argparse
 import json
 import re
 import subprocess
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_cli
+from tumblecal.tui.cli import build_parser
 
 CONTRACT_KEYS = {
     "sensor",
@@ -216,6 +218,20 @@ def test_usage_errors_exit_2() -> None:
     assert run_cli("fit", "tumble").returncode == 2
     assert run_cli("fit", "tumble", "x.csv", "--sensor", "gyro").returncode == 2
     assert run_cli("simulate", "tumble", "--samples", "0", "--out", "x.csv").returncode == 2
+
+
+def test_every_command_says_what_each_argument_is() -> None:
+    def unexplained(parser: argparse.ArgumentParser, name: str) -> list[str]:
+        found = []
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for command, sub in action.choices.items():
+                    found += unexplained(sub, f"{name} {command}")
+            elif not action.help:
+                found.append(f"{name} {action.option_strings or action.dest}")
+        return found
+
+    assert unexplained(build_parser(), "tumblecal") == []
 
 
 def test_a_reader_that_goes_away_ends_the_output_quietly(simulated) -> None:

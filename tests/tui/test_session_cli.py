@@ -279,6 +279,30 @@ def test_import_of_motioncal_raw_lines(tmp_path) -> None:
     assert result.returncode == 0, result.stderr
     assert "imported 600 rows" in result.stdout
     assert "skipped 1 line" in result.stdout
+    # without --sensor, a tumble takes every sensor the lines name, and both get calibrated
+    every = ("import", str(log), "--step", "tumble", "--into", "both",
+             "--sessions-dir", str(tmp_path / "s"))  # fmt: skip
+    one_field = run_cli(*every, "--reference", "50")
+    assert one_field.returncode == 1
+    assert "--reference is one sensor's field" in one_field.stderr
+    assert run_cli(*every).returncode == 0
+    (both,) = (tmp_path / "s").glob("*-both")
+    session = Session.open(both)
+    assert session.steps["tumble"]["columns"] == [
+        "ax",
+        "ay",
+        "az",
+        "mx",
+        "my",
+        "mz",
+        "gx",
+        "gy",
+        "gz",
+    ]
+    replayed = run_cli("replay", str(both), "--json")
+    assert replayed.returncode == 0, replayed.stderr
+    sensors = json.loads(replayed.stdout)["sensors"]
+    assert {"accel", "mag"} <= set(sensors)
 
 
 def test_a_label_names_its_newest_session(simulated, tmp_path) -> None:
