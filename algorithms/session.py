@@ -180,7 +180,9 @@ def read_json_file(path: Path, what: str, max_bytes: int = MAX_MANIFEST_BYTES) -
     try:
         data = json.loads(path.read_bytes().decode("utf-8"), parse_constant=_no_constant)
     except (UnicodeDecodeError, ValueError) as error:  # JSONDecodeError is a ValueError
-        raise ManifestError(f"{path}: not valid JSON ({error}); restore it from a copy") from None
+        raise ManifestError(
+            f"{path}: not valid JSON ({error}): is this the {what}? If so, restore it from a copy"
+        ) from None
     if not isinstance(data, dict):
         raise ManifestError(f"{path}: a {what} must be a JSON object")
     return data

@@ -56,7 +56,13 @@ def split_samples(
         in_validation[rng.choice(n, max(1, round(holdout * n)), replace=False)] = True
     elif mode == "time":
         block_of = index * blocks // max(n, 1)
-        chosen = rng.choice(blocks, max(1, round(holdout * blocks)), replace=False)
+        held = max(1, round(holdout * blocks))
+        if held >= blocks:
+            raise CalibrationError(
+                f"holdout {holdout} sends all {blocks} time blocks to validation, leaving none "
+                "to train on: use e.g. 0.3"
+            )
+        chosen = rng.choice(blocks, held, replace=False)
         in_validation = np.isin(block_of, chosen)
     else:
         raise CalibrationError(f"unknown split mode {mode!r}: use 'time' or 'random'")

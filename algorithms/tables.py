@@ -61,6 +61,11 @@ class Table:
         else the first three columns."""
         if spec:
             indices = [self.column(part) for part in spec.split(",")]
+            if len(indices) != 3:
+                raise TableError(
+                    f"--columns {spec} names {len(indices)} column(s), where a sensor has three: "
+                    "give e.g. 0,1,2 or mx,my,mz"
+                )
         elif sensor and self.columns and all(c in self.columns for c in SENSOR_COLUMNS[sensor]):
             indices = [self.columns.index(c) for c in SENSOR_COLUMNS[sensor]]
         elif sensor and self.columns and self._other_sensors(sensor):

@@ -474,9 +474,9 @@ def fit_tumble(
         raise CalibrationError(
             f"unknown method {options.method!r}: use one of {', '.join(METHODS)}"
         )
-    if not reference_magnitude > 0:
+    if not 0 < reference_magnitude < np.inf:
         raise CalibrationError(
-            f"the reference magnitude must be positive, got {reference_magnitude}"
+            f"the reference magnitude must be positive and finite, got {reference_magnitude}"
         )
     samples = as_samples(raw, f"{sensor} samples")
     require_samples(len(samples), 8, f"{sensor} samples", "tumble fit")

@@ -23,6 +23,7 @@ from tumblecal.drivers.serial_lines import SerialLines
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import NINE_AXES, Source
 from tumblecal.drivers.usb_hid import UsbHid
+from tumblecal.tui.arguments import non_negative_float, positive_float, positive_int, random_seed
 from tumblecal.tui.interrupts import HeldStop, exit_code, interrupted_by
 from tumblecal.tui.session_commands import (
     existing_session,
@@ -34,13 +35,6 @@ from tumblecal.tui.session_commands import (
 from tumblecal.tui.step_quality import sensor_of, shown_for, step_quality_text
 
 DRIVERS = ("bno055", "lines", "hid", "simulator", "replay")
-
-
-def positive_float(text: str) -> float:
-    value = float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
-    return value
 
 
 def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
@@ -70,9 +64,9 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     app.set_defaults(run=run_app)
 
     emulate = commands.add_parser("emulate", help="serve a simulated BNO055 on a pseudo-terminal")
-    emulate.add_argument("--seed", type=int, default=0, help="simulator seed (0)")
+    emulate.add_argument("--seed", type=random_seed, default=0, help="simulator seed (0)")
     emulate.add_argument("--step", default="tumble", help="the simulated step it plays")
-    emulate.add_argument("--seconds", type=float, default=0.0, help="0: until Ctrl-C")
+    emulate.add_argument("--seconds", type=non_negative_float, default=0.0, help="0: until Ctrl-C")
     emulate.set_defaults(run=run_emulate)
 
     profile = commands.add_parser(
@@ -90,7 +84,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
 def driver_flags(parser: argparse.ArgumentParser, default: str) -> None:
     parser.add_argument("--driver", choices=DRIVERS, default=default, help=f"({default})")
     parser.add_argument("--port", help="serial port or pyserial URL (bno055, lines)")
-    parser.add_argument("--baud", type=int, default=115200, help="lines: the port's speed")
+    parser.add_argument("--baud", type=positive_int, default=115200, help="lines: the port's speed")
     parser.add_argument(
         "--columns",
         default=",".join(NINE_AXES),
@@ -98,7 +92,7 @@ def driver_flags(parser: argparse.ArgumentParser, default: str) -> None:
     )
     parser.add_argument("--hid", help="hid: VID:PID in hex (2341:8036) or a hidraw path")
     parser.add_argument("--rate", type=positive_float, default=100.0, help="samples/s")
-    parser.add_argument("--seed", type=int, default=0, help="simulator seed")
+    parser.add_argument("--seed", type=random_seed, default=0, help="simulator seed")
     parser.add_argument("--speed", type=positive_float, default=1.0, help="simulator/replay pace")
     parser.add_argument("--from", dest="origin", help="session to replay (replay)")
     sessions_flag(parser)

@@ -12,6 +12,7 @@ from tumblecal.algorithms.simulate import BNO055_COUNTS, SensorTruth
 from tumblecal.algorithms.steps import StepOptions, fit_step, gyro_bias_counts
 from tumblecal.algorithms.tables import SENSOR_COLUMNS
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
+from tumblecal.tui.arguments import holdout_share, nonzero_float, positive_float, random_seed
 from tumblecal.tui.report import summary
 from tumblecal.tui.step_inputs import TimeSpec, load_step
 
@@ -27,7 +28,9 @@ def _time_flags(parser: argparse.ArgumentParser) -> None:
         "4th of four unnamed columns, in ms, as the course logs)",
     )
     parser.add_argument("--time-unit", choices=("s", "ms"), default=None, help="of the time column")
-    parser.add_argument("--rate", type=float, help="sample rate, Hz, where there is no time")
+    parser.add_argument(
+        "--rate", type=positive_float, help="sample rate, Hz, where there is no time"
+    )
 
 
 def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
@@ -42,12 +45,12 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     tumble.add_argument("--columns", help="three columns, by 0-based number or name (e.g. 0,1,2)")
     tumble.add_argument(
         "--reference",
-        type=float,
+        type=positive_float,
         help="field magnitude in output units (accel 1 g; mag: default from --counts-per-unit)",
     )
     tumble.add_argument(
         "--counts-per-unit",
-        type=float,
+        type=positive_float,
         help="nominal sensitivity, counts per g or per uT (BNO055: 1000, 16)",
     )
     tumble.add_argument(
@@ -55,12 +58,14 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     )
     held = tumble.add_mutually_exclusive_group()
     held.add_argument("--validation", type=Path, help="a separate validation recording")
-    held.add_argument("--holdout", type=float, default=0.3, help="share held out for validation")
+    held.add_argument(
+        "--holdout", type=holdout_share, default=0.3, help="share held out for validation"
+    )
     tumble.add_argument(
         "--split", choices=("time", "random"), default="time", help="whole time blocks or samples"
     )
-    tumble.add_argument("--seed", type=int, default=0, help="seed of the split (0)")
-    tumble.add_argument("--rate", type=float, help="sample rate when untimed, Hz (100)")
+    tumble.add_argument("--seed", type=random_seed, default=0, help="seed of the split (0)")
+    tumble.add_argument("--rate", type=positive_float, help="sample rate when untimed, Hz (100)")
     tumble.add_argument(
         "--truth",
         type=Path,
@@ -72,7 +77,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     ellipse = steps.add_parser("ellipse2d", help="the lab's 2D ellipse -> circle")
     ellipse.add_argument("files", type=Path, nargs=1, metavar="FILE", help="x, y points")
     ellipse.add_argument("--columns", help="two columns (default: the first two)")
-    ellipse.add_argument("--radius", type=float, default=1.0, help="R of the circle (1)")
+    ellipse.add_argument("--radius", type=positive_float, default=1.0, help="R of the circle (1)")
     ellipse.add_argument("--iterated", action="store_true", help="the course's iterated 2D fit")
     _output_flag(ellipse)
     ellipse.set_defaults(run=run_fit)
@@ -96,9 +101,12 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     minmax = steps.add_parser("minmax", help="magnetometer bias and scale from axis extremes")
     minmax.add_argument("files", type=Path, nargs="+", help="e.g. MagX.csv MagY.csv MagZ.csv")
     minmax.add_argument("--columns", help="mx,my,mz columns")
-    minmax.add_argument("--reference", type=float, help="field magnitude, uT")
+    minmax.add_argument("--reference", type=positive_float, help="field magnitude, uT")
     minmax.add_argument(
-        "--counts-per-unit", type=float, default=BNO055_COUNTS["mag"], help="counts per uT (16)"
+        "--counts-per-unit",
+        type=positive_float,
+        default=BNO055_COUNTS["mag"],
+        help="counts per uT (16)",
     )
     _output_flag(minmax)
     minmax.set_defaults(run=run_fit)
@@ -112,13 +120,18 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         gyro.add_argument("files", type=Path, nargs="+", help="gx, gy, gz logs (course: + t_ms)")
         gyro.add_argument("--columns", help="gx,gy,gz columns")
         gyro.add_argument(
-            "--counts-per-dps", type=float, default=BNO055_COUNTS["gyro"], help="(BNO055: 16)"
+            "--counts-per-dps",
+            type=positive_float,
+            default=BNO055_COUNTS["gyro"],
+            help="(BNO055: 16)",
         )
         _time_flags(gyro)
         if name != "gyro-bias":
             gyro.add_argument("--bias-from", type=Path, help="a rest giving the bias")
         if name == "gyro-scale":
-            gyro.add_argument("--angle", type=float, default=180.0, help="known angle, deg (180)")
+            gyro.add_argument(
+                "--angle", type=nonzero_float, default=180.0, help="known angle, deg (180)"
+            )
         _output_flag(gyro)
         gyro.set_defaults(run=run_fit)
 

@@ -22,6 +22,7 @@ from tumblecal.algorithms.session import (
 from tumblecal.algorithms.simulate import SESSION_DURATIONS_S, simulate_session
 from tumblecal.algorithms.steps import StepOptions
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
+from tumblecal.tui.arguments import positive_float, random_seed
 from tumblecal.tui.report import describe_replay
 from tumblecal.tui.step_inputs import STEP_SENSOR, TimeSpec, load_step, load_tumble
 
@@ -75,7 +76,9 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         "--sensor", choices=("accel", "mag", "gyro"), help="whose columns (default: the step's)"
     )
     importer.add_argument("--columns", help="the sensor's columns, by number or name")
-    importer.add_argument("--rate", type=float, help="sample rate, Hz, where there is no time")
+    importer.add_argument(
+        "--rate", type=positive_float, help="sample rate, Hz, where there is no time"
+    )
     importer.add_argument("--time-column", help="time column (default: t_s/t_ms by name)")
     importer.add_argument("--time-unit", choices=("s", "ms"), help="of the time column")
     importer.add_argument(
@@ -85,7 +88,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         metavar="SENSOR=COUNTS",
         help="counts per unit of a sensor (per g, uT or dps), e.g. gyro=1",
     )
-    importer.add_argument("--reference", type=float, help="the field magnitude (g or uT)")
+    importer.add_argument("--reference", type=positive_float, help="the field magnitude (g or uT)")
     importer.add_argument(
         "--into",
         required=True,
@@ -114,9 +117,11 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
 
 def register_simulate(kinds: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     simulate = kinds.add_parser("session", help="a complete simulated session of every lab step")
-    simulate.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    simulate.add_argument("--seed", type=random_seed, default=0, help="random seed (0)")
     simulate.add_argument("--label", default="simulated", help="label in the session id")
-    simulate.add_argument("--rate", type=float, default=100.0, help="sample rate, Hz (100)")
+    simulate.add_argument(
+        "--rate", type=positive_float, default=100.0, help="sample rate, Hz (100)"
+    )
     simulate.add_argument(
         "--duration",
         action="append",

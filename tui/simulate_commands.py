@@ -10,6 +10,7 @@ from tumblecal.algorithms.simulate import SCENARIOS, simulate_tumble
 from tumblecal.algorithms.tables import format_rows
 from tumblecal.algorithms.tumble import TumbleOptions, fit_simulated_tumble
 from tumblecal.tui import session_commands
+from tumblecal.tui.arguments import positive_float, positive_int, random_seed
 from tumblecal.tui.output import write_output
 from tumblecal.tui.report import summary
 
@@ -20,17 +21,6 @@ SCENARIO_HELP = (
 TUMBLE_COLUMNS = ("t_s", "ax", "ay", "az", "mx", "my", "mz")
 
 
-def positive_int(text: str) -> int:
-    """argparse type: an integer of at least 1 (a usage error, status 2, otherwise)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
 def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     simulate = commands.add_parser("simulate", help="write simulated recordings with ground truth")
     kinds = simulate.add_subparsers(dest="kind", metavar="KIND", required=True)
@@ -38,9 +28,9 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     tumble.add_argument(
         "--samples", type=positive_int, default=1000, help="number of samples (1000)"
     )
-    tumble.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    tumble.add_argument("--seed", type=random_seed, default=0, help="random seed (0)")
     tumble.add_argument("--scenario", choices=SCENARIOS, default="full", help=SCENARIO_HELP)
-    tumble.add_argument("--rate", type=float, default=100.0, help="sample rate, Hz (100)")
+    tumble.add_argument("--rate", type=positive_float, default=100.0, help="sample rate, Hz (100)")
     tumble.add_argument(
         "--out", type=Path, required=True, help="CSV to write; truth goes beside it"
     )
@@ -63,7 +53,7 @@ def register_demo(commands: "argparse._SubParsersAction[argparse.ArgumentParser]
         "demo", help="simulate a tumble and calibrate it (no hardware needed)"
     )
     demo.add_argument("--samples", type=positive_int, default=2000, help="number of samples (2000)")
-    demo.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    demo.add_argument("--seed", type=random_seed, default=0, help="random seed (0)")
     demo.add_argument("--scenario", choices=SCENARIOS, default="full", help=SCENARIO_HELP)
     demo.set_defaults(run=run_demo)
 

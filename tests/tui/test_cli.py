@@ -220,6 +220,28 @@ def test_usage_errors_exit_2() -> None:
     assert run_cli("simulate", "tumble", "--samples", "0", "--out", "x.csv").returncode == 2
 
 
+@pytest.mark.parametrize(
+    ("flag", "value", "said"),
+    [("--reference", "inf", "finite"), ("--reference", "-5", "positive"),
+     ("--counts-per-unit", "0", "positive"), ("--rate", "0", "positive"),
+     ("--holdout", "1", "up to 1"), ("--seed", "-3", "0 or more"), ("--seed", "x", "integer")],
+)  # fmt: skip
+def test_a_number_no_fit_can_use_is_a_usage_error_naming_its_flag(
+    simulated, flag: str, value: str, said: str
+) -> None:
+    result = run_cli("fit", "tumble", str(simulated), "--sensor", "mag", flag, value)
+    assert result.returncode == 2
+    assert f"argument {flag}: " in result.stderr
+    assert said in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_a_split_or_columns_no_fit_can_use_is_said_in_one_line(simulated) -> None:
+    fit = ("fit", "tumble", str(simulated), "--sensor", "mag")
+    one_line_error(run_cli(*fit, "--holdout", "0.99"), "leaving none to train on")
+    one_line_error(run_cli(*fit, "--columns", "4,5"), "names 2 column(s)")
+
+
 def test_every_command_says_what_each_argument_is() -> None:
     def unexplained(parser: argparse.ArgumentParser, name: str) -> list[str]:
         found = []
