@@ -9,6 +9,7 @@ References
    rate random walk K = sigma(3 s) on the +1/2 slope.
 """
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -20,6 +21,7 @@ from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError
 from tumblecal.algorithms.result import Algorithm, Calibration
 
 AXES = "xyz"
+GYRO_AXES = ("gx", "gy", "gz")
 # mean squared step over variance (von Neumann): 2 for the white noise of a rest, under 0.7 in
 # the course's turns, where the rates wander rather than jitter
 REST_WHITENESS = 1.0
@@ -56,13 +58,27 @@ def rest_warnings(samples: NDArray[np.float64]) -> tuple[str, ...]:
     )
 
 
-def gyro_bias(rates: ArrayLike, counts_per_dps: float, raw_unit: str = "counts") -> Calibration:
+def axis_names(axes: Sequence[str] | None, d: int) -> list[str]:
+    """The rate columns' axes, in the order of A's rows: gx, gy, gz unless named."""
+    names = list(axes) if axes is not None else list(GYRO_AXES[:d])
+    if len(names) != d:
+        raise CalibrationError(f"{d} rate column(s) but {len(names)} axis name(s): {names}")
+    return names
+
+
+def gyro_bias(
+    rates: ArrayLike,
+    counts_per_dps: float,
+    raw_unit: str = "counts",
+    axes: Sequence[str] | None = None,
+) -> Calibration:
     """Bias (mean +- std per axis) from a rest ([1]); `corrected = (raw - bias) / counts_per_dps`.
 
     Parameters
     ----------
     rates : (n, d) counts at rest, d = 1..3 axes
     counts_per_dps : the sensor's nominal sensitivity (16 for the BNO055)
+    axes : the columns' axes (default gx, gy, gz, as many as there are), kept in the details
     """
     samples = _rates(rates)
     require_samples(len(samples), 10, "gyroscope samples", "bias estimate")
@@ -86,6 +102,7 @@ def gyro_bias(rates: ArrayLike, counts_per_dps: float, raw_unit: str = "counts")
             }
         },
         details={
+            "axes": axis_names(axes, d),
             "bias_counts": bias.tolist(),
             "bias_dps": (bias / counts_per_dps).tolist(),
             "std_counts": std.tolist(),
@@ -107,6 +124,7 @@ def gyro_drift(
     counts_per_dps: float,
     bias_counts: ArrayLike | None = None,
     raw_unit: str = "counts",
+    axes: Sequence[str] | None = None,
 ) -> Calibration:
     """Bias drift over a long rest ([1]): the angle the bias-removed rates integrate to.
 
@@ -117,6 +135,11 @@ def gyro_drift(
     require_samples(len(samples), 10, "gyroscope samples", "drift estimate")
     times = _times(t_s, len(samples))
     bias = samples.mean(axis=0) if bias_counts is None else np.asarray(bias_counts, dtype=float)
+    if bias.shape != (samples.shape[1],):
+        raise CalibrationError(
+            f"a bias of {bias.size} axis(es) for rates of {samples.shape[1]}: give the rest of "
+            "the same axes"
+        )
     rates_dps = (samples - bias) / counts_per_dps
     angle = integrated_angle_deg(rates_dps, times)
     duration = float(times[-1] - times[0])
@@ -139,6 +162,7 @@ def gyro_drift(
         ),
         metrics={"train": {"samples": len(samples), "duration_s": duration}},
         details={
+            "axes": axis_names(axes, samples.shape[1]),
             "bias_counts": bias.tolist(),
             "final_angle_deg": angle[-1].tolist(),
             "max_abs_angle_deg": np.max(np.abs(angle), axis=0).tolist(),

@@ -147,11 +147,12 @@ def fit_step(
     raise CalibrationError(f"no fit for step {step!r}")
 
 
-def _gyro_rates(table: RawTable) -> NDArray[np.float64]:
+def _gyro_rates(table: RawTable) -> tuple[NDArray[np.float64], list[str]]:
+    """The rate columns the recording has (a course rest may hold one axis), and their names."""
     names = [name for name in SENSOR_COLUMNS["gyro"] if name in table.columns]
     if not names:
         raise CalibrationError("no gyroscope columns (gx, gy, gz) in the recording")
-    return table.get(*names)
+    return table.get(*names), names
 
 
 def _need_times(table: RawTable, step: str) -> NDArray[np.float64]:
@@ -162,20 +163,21 @@ def _need_times(table: RawTable, step: str) -> NDArray[np.float64]:
 
 
 def _fit_gyro_step(step: str, table: RawTable, options: StepOptions) -> StepFit:
-    rates = _gyro_rates(table)
+    rates, axes = _gyro_rates(table)
     counts = options.counts_per_unit["gyro"]
+    bias = options.gyro_bias_counts  # x, y, z: those of the axes recorded
+    if bias is not None:
+        bias = tuple(bias[SENSOR_COLUMNS["gyro"].index(axis)] for axis in axes)
     # a rest's residuals would be its raw rates again: gyro steps keep none
     if step == "gyro-bias":
-        return StepFit(step, {"gyro": gyro_bias(rates, counts)})
+        return StepFit(step, {"gyro": gyro_bias(rates, counts, axes=axes)})
     if step == "gyro-drift":
         times = _need_times(table, step)
-        return StepFit(step, {"gyro": gyro_drift(rates, times, counts, options.gyro_bias_counts)})
+        return StepFit(step, {"gyro": gyro_drift(rates, times, counts, bias, axes=axes)})
     times = _need_times(table, step)
     turn = table.get("turn")[:, 0] if table.has("turn") else np.ones(len(rates))
     turns = [(rates[turn == k], times[turn == k]) for k in np.unique(turn[turn > 0])]
-    calibration = gyro_scale(
-        turns, options.known_angle_deg, counts, options.gyro_bias_counts, options.rest_s
-    )
+    calibration = gyro_scale(turns, options.known_angle_deg, counts, bias, options.rest_s)
     return StepFit(step, {"gyro": calibration})
 
 

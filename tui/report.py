@@ -163,11 +163,12 @@ def describe_replay(replay: Replay) -> str:
     return "\n".join(lines)
 
 
-def _axes(values: Any, digits: int, sign: str = "+") -> str:
-    """x y z values as `x -0.600  y -0.476  z +0.505` (`sign` "" for magnitudes)."""
+def _axes(values: Any, digits: int, sign: str = "+", axes: Any = "xyz") -> str:
+    """x y z values as `x -0.600  y -0.476  z +0.505` (`sign` "" for magnitudes); `axes` names
+    them where a recording holds fewer (a gy column alone: `y ...`)."""
     return "  ".join(
-        f"{axis} {'-' if v is None else f'{v:{sign}.{digits}f}'}"
-        for axis, v in zip("xyz", values, strict=False)
+        f"{axis[-1]} {'-' if v is None else f'{v:{sign}.{digits}f}'}"
+        for axis, v in zip(axes, values, strict=False)
     )
 
 
@@ -176,12 +177,14 @@ def gyro_lines(calibration: Calibration) -> list[str]:
     scale from the turns."""
     details = calibration.details
     allan = details.get("allan") or {}
+    axes = details.get("axes", "xyz")
     if "drift_deg_per_h" in details:
-        lines = [f"drift {_axes(details['drift_deg_per_h'], 1)} deg/h"]
+        lines = [f"drift {_axes(details['drift_deg_per_h'], 1, axes=axes)} deg/h"]
         if "arw_deg_per_sqrt_h" in allan:
-            lines.append(f"ARW {_axes(allan['arw_deg_per_sqrt_h'], 2, '')} deg/sqrt(h)")
+            arw = _axes(allan["arw_deg_per_sqrt_h"], 2, "", axes)
+            lines.append(f"ARW {arw} deg/sqrt(h)")
         if "bias_instability_deg_per_h" in allan:
-            instability = _axes(allan["bias_instability_deg_per_h"], 1, "")
+            instability = _axes(allan["bias_instability_deg_per_h"], 1, "", axes)
             lines.append(f"bias instability {instability} deg/h")
         return lines
     if "measured_angle_deg" in details:
@@ -191,7 +194,7 @@ def gyro_lines(calibration: Calibration) -> list[str]:
     if "bias_dps" in details:
         spread = (calibration.metrics.get("train") or {}).get("std_dps") or []
         return [
-            f"bias {_axes(details['bias_dps'], 3)} dps"
+            f"bias {_axes(details['bias_dps'], 3, axes=axes)} dps"
             + (f", std {max(spread):.3f}" if spread else "")
         ]
     return []

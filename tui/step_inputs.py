@@ -71,6 +71,22 @@ def step_sensor(step: str, sensor: str | None) -> str:
     return implied
 
 
+def one_axis(table: Table) -> bool:
+    """A file of one axis's rates: a column alone, or beside a constant (the course's GyroX.csv
+    is `rate, 0`)."""
+    columns = table.data.shape[1]
+    return columns == 1 or (columns == 2 and bool(np.all(table.data[:, 1] == table.data[0, 1])))
+
+
+def axis_columns(files: Sequence[Path]) -> tuple[str, ...]:
+    """The gyro columns of one-axis files: by the axis their names end in (GyroY.csv: gy) when
+    each names its own, else x, y, z in the order given."""
+    axes = [path.stem[-1:].lower() for path in files]
+    if set(axes) <= set("xyz") and len(set(axes)) == len(axes):
+        return tuple(f"g{axis}" for axis in axes)
+    return SENSOR_COLUMNS["gyro"][: len(files)]
+
+
 def file_times(table: Table, spec: TimeSpec, rows: int) -> NDArray[np.float64] | None:
     """Seconds per row: --time-column, a t_s/t_ms column, the 4th of four unnamed columns in
     ms (as the course logs), or --rate; None when there is nothing to go by."""
@@ -118,16 +134,14 @@ def load_step(
         ]
         raw = RawTable(("axis", "reading", "expected"), np.vstack(rows))
         return StepInput(step, sensor, raw, tables, None)
-    if step == "gyro-bias" and len(tables) in (2, 3) and all(t.data.shape[1] <= 2 for t in tables):
-        n = min(len(t.data) for t in tables)  # one file per axis, x, y, z: the course's rests
-        names = SENSOR_COLUMNS["gyro"][: len(tables)]
-        return StepInput(
-            step,
-            sensor,
-            RawTable(names, np.column_stack([t.data[:n, 0] for t in tables])),
-            tables,
-            spec.rate_hz,
-        )
+    if step in ("gyro-bias", "gyro-drift") and all(map(one_axis, tables)):
+        if len(tables) > 3:
+            raise CalibrationError(f"{step} takes a file per axis, at most 3, got {len(tables)}")
+        n = min(len(t.data) for t in tables)
+        names = axis_columns(files)
+        rates = np.column_stack([t.data[:n, 0] for t in tables])
+        times = np.arange(n) / spec.rate_hz if spec.rate_hz else None
+        return StepInput(step, sensor, _with_time(names, rates, times), tables, spec.rate_hz)
     if len(tables) > 1 and step not in ("minmax", "gyro-bias", "gyro-scale"):
         raise CalibrationError(f"{step} takes one file, got {len(tables)}")
     parts = []

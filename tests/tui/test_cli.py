@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_cli
+from tumblecal.algorithms.gyro import gyro_bias
 from tumblecal.tui.cli import build_parser
+from tumblecal.tui.report import gyro_lines
 
 CONTRACT_KEYS = {
     "sensor",
@@ -133,6 +135,30 @@ def test_text_summary_and_every_step(simulated, real_data) -> None:
         result = run_cli("fit", *args, "--json")
         assert result.returncode == 0, (args, result.stderr)
         assert json.loads(result.stdout)["model"] == "corrected = A @ raw + b"
+
+
+def test_one_axis_rest_files_are_named_by_their_axis(tmp_path) -> None:
+    rates = np.array([[3.0, 0], [5.0, 0], [4.0, 0], [8.0, 0]] * 5)  # the course's `rate, 0`
+    np.savetxt(tmp_path / "GyroY.csv", rates, delimiter=",", fmt="%g")
+    bias = run_cli("fit", "gyro-bias", str(tmp_path / "GyroY.csv"), "--json")
+    assert bias.returncode == 0, bias.stderr
+    result = json.loads(bias.stdout)
+    assert result["details"]["axes"] == ["gy"]
+    assert result["details"]["bias_counts"] == [5.0]
+    shown = gyro_lines(gyro_bias(rates[:, :1], 16, axes=["gy"]))  # as the app shows it
+    assert shown[0].startswith("bias y +0.312 dps")
+    # a three-axis rest's bias corrects this one axis by its own (y) component
+    np.savetxt(tmp_path / "rest.csv", [[1, 2, 3, 0], [1, 2, 3, 10]] * 6, delimiter=",", fmt="%g")
+    drift = run_cli(
+        "fit", "gyro-drift", str(tmp_path / "GyroY.csv"), "--rate", "10",
+        "--bias-from", str(tmp_path / "rest.csv"), "--json",
+    )  # fmt: skip
+    assert drift.returncode == 0, drift.stderr
+    details = json.loads(drift.stdout)["details"]
+    assert details["axes"] == ["gy"]
+    assert details["bias_counts"] == [2.0]
+    # the trapezoid rule over 0.1 s steps of 1, 3, 2, 6 (x 5) counts, at 16 counts/dps
+    assert details["final_angle_deg"] == pytest.approx([(5 * 12 - (1 + 6) / 2) * 0.1 / 16])
 
 
 def test_validation_file_and_npy_input(simulated, tmp_path) -> None:
