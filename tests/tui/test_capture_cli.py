@@ -200,6 +200,7 @@ def test_capture_refusals_are_one_line(tmp_path) -> None:
         (["--port", "/dev/null", "--rate", "500"], "1 to 200 samples/s"),
         (["--driver", "hid", "--hid", "2341:8036"], "cannot open the HID device 2341:8036"),
         (["--driver", "hid", "--hid", "zz"], "VID:PID in hex"),
+        (["--driver", "simulator", "--resume"], "no session x to resume"),
     ):
         result = run_cli("capture", "tumble", "--into", "x", "--sessions-dir", str(tmp_path), *args)
         assert result.returncode == 1, result.stderr
