@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tests.real_data import MAGNETO, TUMBLES, real_data_dir
+from tests.real_data import CORRECTED, MAGNETO, TUMBLES, real_data_dir
 from tumblecal.algorithms.ellipsoid import li_griffiths
 from tumblecal.algorithms.foreign import parse_magneto_output
 from tumblecal.algorithms.ils import iterated_least_squares
@@ -201,15 +201,12 @@ def rms_pct(errors: np.ndarray) -> float:
     return float(100 * np.sqrt(np.mean(errors**2)))
 
 
-def real_data() -> None:
-    print("\n== real recordings (validation: 3 of 10 time blocks; accel: its still samples)")
-    if not DATA.is_dir():
-        print(f"  skipped: {DATA} not found")
-        return
+def split_tables(recordings: list[tuple[str, str]]) -> None:
+    """The seed-0 split with its bootstrap interval, then the mean over REPEATED_SPLITS."""
     header = f"{'recording':<42}{'default':>9}{'ils':>9}{'li-gr.':>9}{'minmax':>9}{'ratio':>8}"
     print("the split of seed 0; ratio = default / best plain method")
     print(header + f"{'ratio 95% (bootstrap)':>24}")
-    for path, sensor in TUMBLES:
+    for path, sensor in recordings:
         errors = validation_errors(read_table(DATA / path).data[:, :3], sensor, 0)
         rms = {m: rms_pct(e) for m, e in errors.items()}
         best = min(PLAIN_METHODS, key=rms.__getitem__)
@@ -226,7 +223,7 @@ def real_data() -> None:
         "won = splits where the default is no worse than every plain method"
     )
     print(header + f"{'won':>7}")
-    for path, sensor in TUMBLES:
+    for path, sensor in recordings:
         raw = read_table(DATA / path).data[:, :3]
         splits = [validation_errors(raw, sensor, seed) for seed in range(REPEATED_SPLITS)]
         table = {m: np.array([rms_pct(s[m]) for s in splits]) for m in splits[0]}
@@ -238,6 +235,20 @@ def real_data() -> None:
             + "".join(f"{mean[m]:>9.3f}" for m in mean)
             + f"{mean['default'] / mean[best]:>8.4f}{f'{won}/{REPEATED_SPLITS}':>7}"
         )
+
+
+def real_data() -> None:
+    print("\n== real recordings (validation: 3 of 10 time blocks; accel: its still samples)")
+    if not DATA.is_dir():
+        print(f"  skipped: {DATA} not found")
+        return
+    split_tables(TUMBLES)
+    print(
+        "\nshown, not a target: the course's files after the student's own correction, whose "
+        "norms span 35..1013 mg and 130..625 counts (no ellipsoid fits them: every method "
+        "validates at 16% or worse, and the default says so)"
+    )
+    split_tables(CORRECTED)
     # a recording whose field changed as it went leaves a residual that no calibration removes
     print(
         "drift: the default's corrected norm, second half against first, same orientations "

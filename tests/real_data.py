@@ -18,6 +18,13 @@ TUMBLES = [
     ("icm20948-magneto/mag3_raw.csv", "mag"),
 ]
 
+# the course's tumbles after the student's own correction: norms 35..1013 mg and 130..625
+# counts, fitted by no ellipsoid; measured in `make bench`, held to no target
+CORRECTED = [
+    ("ece167-bno055/AccelCal.csv", "accel"),
+    ("ece167-bno055/MagCal.csv", "mag"),
+]
+
 
 def real_data_dir() -> Path:
     """$TUMBLECAL_REAL_DATA, else ../shared/data beside the project."""
