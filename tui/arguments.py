@@ -3,6 +3,10 @@ names the flag, never a traceback or a fit on nonsense such as an infinite field
 
 import argparse
 import math
+from collections.abc import Callable
+from typing import TypeVar
+
+Number = TypeVar("Number", int, float)
 
 
 def _float(text: str) -> float:
@@ -22,47 +26,23 @@ def _int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
 
 
-def positive_float(text: str) -> float:
-    """A rate, a magnitude, a sensitivity, a length of time."""
-    value = _float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
-    return value
+def _checked(
+    parse: Callable[[str], Number], ok: Callable[[Number], bool], need: str
+) -> Callable[[str], Number]:
+    """`parse`, then refuse a value `ok` does not accept, saying what it must be."""
+
+    def check(text: str) -> Number:
+        value = parse(text)
+        if not ok(value):
+            raise argparse.ArgumentTypeError(f"must be {need}, got {text}")
+        return value
+
+    return check
 
 
-def non_negative_float(text: str) -> float:
-    value = _float(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be 0 or more, got {text}")
-    return value
-
-
-def nonzero_float(text: str) -> float:
-    """A known turn angle: either way round, never none."""
-    value = _float(text)
-    if value == 0:
-        raise argparse.ArgumentTypeError("must not be 0")
-    return value
-
-
-def holdout_share(text: str) -> float:
-    """A share held out: 0 (none) up to, not including, 1."""
-    value = _float(text)
-    if not 0 <= value < 1:
-        raise argparse.ArgumentTypeError(f"must be from 0 up to 1 (not 1), got {text}: e.g. 0.3")
-    return value
-
-
-def positive_int(text: str) -> int:
-    value = _int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
-def random_seed(text: str) -> int:
-    """A random seed: numpy takes 0 and up."""
-    value = _int(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be 0 or more, got {value}")
-    return value
+positive_float = _checked(_float, lambda v: v > 0, "positive")  # rates, fields, sensitivities
+non_negative_float = _checked(_float, lambda v: v >= 0, "0 or more")
+nonzero_float = _checked(_float, lambda v: v != 0, "a turn either way, not 0")  # a known angle
+holdout_share = _checked(_float, lambda v: 0 <= v < 1, "from 0 up to 1 (not 1), e.g. 0.3")
+positive_int = _checked(_int, lambda v: v >= 1, "at least 1")
+random_seed = _checked(_int, lambda v: v >= 0, "0 or more")  # numpy's seeds
