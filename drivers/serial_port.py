@@ -38,10 +38,7 @@ def port_kept(port: str) -> Iterator[None]:
     try:
         yield
     except PORT_FAILURES as error:
-        raise PortError(
-            f"{port} went away ({reason(error)}): reconnect the sensor; the samples read so "
-            "far are kept"
-        ) from None
+        raise PortError(f"{port} went away ({reason(error)}): reconnect the sensor") from None
 
 
 def close_port(handle: serial.SerialBase) -> None:

@@ -121,8 +121,7 @@ class UsbHid:
                 report = self._device.read(REPORT_BYTES, left_ms)
             except OSError as error:
                 raise PortError(
-                    f"the HID device {self.name} went away ({error}): reconnect it; the samples "
-                    "read so far are kept"
+                    f"the HID device {self.name} went away ({error}): reconnect it"
                 ) from None
             if report:
                 values = self._layout.unpack(bytes(report))

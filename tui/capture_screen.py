@@ -164,7 +164,7 @@ class CaptureScreen(Screen[None]):
         problem = None
         if result.error is not None:
             problem = f"{result.error}; {result.samples} rows kept" + (
-                "" if self.step == "gyro-scale" else ": then space continues the capture"
+                "" if self.step == "gyro-scale" else ", and space continues the capture"
             )
         self.post_message(CaptureEnded(result, problem))
 
