@@ -369,7 +369,8 @@ class Session:
 
         The rows kept stay as they are; a last line cut short by a crash (no sample: its values
         are partial) is dropped, and said in the step's options. The new rows must have the
-        recorded columns.
+        recorded columns; the first of them records the join (`resumed_at_rows`), and a resumed
+        capture that adds none leaves the step as it was, incomplete.
         """
         check_step(step)
         if step == "gyro-scale":  # its integral runs turn by turn: half a turn is no turn
@@ -389,12 +390,9 @@ class Session:
                 f"source gives {','.join(columns)}: continue it with the same driver, or capture "
                 "into a new session"
             )
-        record = self.steps[step]
-        options = record.setdefault("options", {})
-        options.setdefault("resumed_at_rows", []).append(len(table.data))
-        if table.notes:
-            options.setdefault("dropped", []).extend(table.notes)
-        self.save_manifest()
+        if table.notes:  # the writer truncates that line away
+            self.steps[step].setdefault("options", {}).setdefault("dropped", []).extend(table.notes)
+            self.save_manifest()
         return RawWriter(self, step, table.columns, kept=table.data)
 
     def holds(self, step: str) -> bool:
@@ -611,6 +609,8 @@ class RawWriter:
         self._last_sync = time.monotonic()
         path = session.raw_path(step)
         self._handle: BinaryIO
+        self.added = 0  # rows this writer appended
+        self._resumed_at = None if kept is None else len(kept)
         if kept is None:
             self.samples, self.last_row = 0, None
             self._handle = open(path, "xb")  # noqa: SIM115 - closed by close()
@@ -645,13 +645,20 @@ class RawWriter:
                 f"{self.step}: rows need {len(self.columns)} values ({','.join(self.columns)}), "
                 f"got shape {block.shape}"
             )
+        if self._resumed_at is not None and not self.added and len(block):
+            options = self.session.steps[self.step].setdefault("options", {})
+            options.setdefault("resumed_at_rows", []).append(self._resumed_at)
+            self.session.save_manifest()
         self._write(format_rows(block).encode())
         self.samples += len(block)
+        self.added += len(block)
 
     def close(self, complete: bool = True) -> None:
         """Finish the step: sync the file, record its count and, if complete, its sha256."""
         if self._handle.closed:
             return
+        if self._resumed_at is not None and not self.added:
+            complete = False  # nothing came to finish it: still the interrupted capture
         os.fsync(self._handle.fileno())
         self._handle.close()
         record = self.session.steps[self.step]

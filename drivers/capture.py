@@ -26,7 +26,8 @@ class Capture:
 
     session: Session
     step: str
-    samples: int
+    samples: int  # in the step, with those an interrupted capture kept when this one resumed it
+    added: int  # by this capture
     error: SourceError | None = None
     notes: tuple[str, ...] = ()  # what the source rode out: malformed lines, chip resets
 
@@ -92,12 +93,12 @@ def capture(
                 break
         complete = True
     except SourceError as error:
-        return Capture(session, step, writer.samples, error, source_notes(source))
+        return Capture(session, step, writer.samples, writer.added, error, source_notes(source))
     finally:
-        writer.close(complete=complete and writer.samples > 0)
+        writer.close(complete=complete and writer.added > 0)
         if not writer.samples:
             session.discard_empty_step(step)  # no row is no recording: the step stays free
-    return Capture(session, step, writer.samples, notes=source_notes(source))
+    return Capture(session, step, writer.samples, writer.added, notes=source_notes(source))
 
 
 def source_notes(source: Source) -> tuple[str, ...]:

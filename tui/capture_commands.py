@@ -177,11 +177,12 @@ def run_capture(args: argparse.Namespace) -> int:
         progress.done()
     finally:
         source.close()
-    if result.samples == 0 and result.error is None:
+    if result.added == 0 and result.error is None:
         raise SessionError(
             f"no samples arrived in {args.seconds:g} s"
             + (f" ({'; '.join(result.notes)})" if result.notes else "")
             + f"; check the port, the driver and its flags, then capture {args.step} again"
+            + (" with --resume" if args.resume else "")
         )
     for note in result.notes:
         print(f"warning: {note}", file=sys.stderr)
@@ -191,7 +192,8 @@ def run_capture(args: argparse.Namespace) -> int:
             f"{result.error}; {result.samples} samples kept in {where} (incomplete)"
             + ("" if args.step == "gyro-scale" else "; add --resume to continue it")
         )
-    print(f"captured {result.samples} samples into {where} ({session.path})")
+    more = f" more, {result.samples} in all," if result.added < result.samples else ""
+    print(f"captured {result.added} samples{more} into {where} ({session.path})")
     table = session.read_raw(args.step)
     for line in coverage_lines(args.step, table) + quality_lines(args.step, table, session):
         print(line)

@@ -208,9 +208,10 @@ class CaptureScreen(Screen[None]):
             self.notify(message.error, severity="error", timeout=10)
         for note in message.result.notes if message.result is not None else ():
             self.notify(note, severity="warning", timeout=10)
-        if message.result is not None and not message.result.samples:
+        if message.result is not None and not message.result.added:
+            kept = "as it was" if message.result.samples else "still free"
             self.notify(
-                "no samples arrived: check the port and the driver flags; the step is still free",
+                f"no samples arrived: check the port and the driver flags; the step is {kept}",
                 severity="warning",
                 timeout=10,
             )

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tests.sources import PulledAfter, RatesOnly
+from tests.sources import PulledAfter, RatesOnly, Silent
 from tumblecal.algorithms.session import Session, SessionError
 from tumblecal.algorithms.simulate import simulate_session
 from tumblecal.drivers.capture import capture
@@ -46,6 +46,10 @@ def test_a_pulled_cable_then_resume_continues_the_step_as_one_recording(tmp_path
     source = PulledAfter(seed=1, speed=10.0, good_reads=3)
     session = Session.create(tmp_path, "cable", source.device())
     kept = capture(source, session, "tumble", seconds=5.0).samples
+    silent = capture(Silent(seed=2, step="tumble"), session, "tumble", seconds=0.2, resume=True)
+    assert (silent.samples, silent.added) == (kept, 0)  # a resume that got nothing changed nothing
+    assert session.steps["tumble"]["status"] == "incomplete"
+    assert "resumed_at_rows" not in session.steps["tumble"]["options"]
     again = SimulatedBNO055(seed=2, step="tumble", speed=10.0)  # reconnected: its clock restarts
     result = capture(again, session, "tumble", seconds=0.3, resume=True)
     assert result.complete
@@ -54,7 +58,7 @@ def test_a_pulled_cable_then_resume_continues_the_step_as_one_recording(tmp_path
     assert record["status"] == "complete"
     assert record["options"]["resumed_at_rows"] == [kept]
     table = reopened.read_raw("tumble")  # the hash covers the rows of both captures
-    assert len(table.data) == record["samples"] == result.samples > kept
+    assert len(table.data) == record["samples"] == result.samples == kept + result.added
     steps = np.diff(table.data[:, 0])
     assert steps[kept - 1] == pytest.approx(1 / again.rate_hz)  # time goes on over the join
     assert np.all(steps > 0)

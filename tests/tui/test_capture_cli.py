@@ -140,6 +140,7 @@ def test_an_unplugged_cable_mid_capture_keeps_the_rows(emulator, tmp_path) -> No
         assert "holds an interrupted tumble capture: add --resume" in refused.stderr
         resumed = run_cli(*flags, "--resume")
     assert resumed.returncode == 0, resumed.stderr
+    assert re.search(r"captured \d+ samples more, \d+ in all, into", resumed.stdout)
     record = only_session(tmp_path).steps["tumble"]
     assert record["status"] == "complete"
     assert record["options"]["resumed_at_rows"] == [kept]
