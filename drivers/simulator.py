@@ -14,10 +14,15 @@ from numpy.typing import NDArray
 from tumblecal.algorithms.simulate import simulate_session
 from tumblecal.drivers.source import SourceError
 
+# steps where more of the same rows is only more of the same orientations: these loop. A rest
+# or a turn is played once: looped, a rest would repeat its noise (its Allan deviation and drift
+# would be of the loop) and the turns would add up past their known angles
+LOOPED_STEPS = ("six-position", "minmax", "tumble", "tumble-validation")
+
 
 class SimulatedBNO055:
     """Rows of one simulated step, paced at its rate (or as fast as asked with `speed`), looped
-    or played once (`loop=False`: the simulated points of the 2D ellipse step)."""
+    (`loop`, by default for LOOPED_STEPS) or played once, as the 2D points, rests and turns are."""
 
     def __init__(
         self,
@@ -26,7 +31,7 @@ class SimulatedBNO055:
         speed: float = 1.0,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
-        loop: bool = True,
+        loop: bool | None = None,
     ) -> None:
         steps, _, device = simulate_session(seed)
         if step not in steps:
@@ -41,7 +46,7 @@ class SimulatedBNO055:
         self._sleep = sleep
         self._t0 = clock()
         self._served = 0
-        self._loop = loop
+        self._loop = step in LOOPED_STEPS if loop is None else loop
 
     @property
     def finished(self) -> bool:

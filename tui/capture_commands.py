@@ -103,7 +103,7 @@ def run_app(args: argparse.Namespace) -> int:
 
     def open_for(step: str) -> Source:
         if step == "ellipse2d":  # the lab's first step is on simulated points, whatever the sensor
-            return SimulatedBNO055(args.seed, step, args.speed, loop=False)
+            return SimulatedBNO055(args.seed, step, args.speed)
         return open_source(argparse.Namespace(**{**vars(args), "step": step}))
 
     # an existing session continues; a new label names the session the first capture makes

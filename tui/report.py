@@ -149,9 +149,11 @@ def describe_replay(replay: Replay) -> str:
                 rms = norm_rms_pct(calibration, name)
                 if rms is not None:
                     parts.append(f"{name} norm RMS {rms:.3f}%")
+            numbers = gyro_lines(calibration) if sensor == "gyro" else []
             if calibration.warnings:
                 parts.append(f"{len(calibration.warnings)} warning(s)")
-            lines.append("  ".join(parts))
+            lines.append("  ".join(parts + numbers[:1]).rstrip())
+            lines += [f"    {line}" for line in numbers[1:]]
             lines += [f"    warning: {w}" for w in calibration.warnings]
         for name, check in fit.cross_checks.items():
             lines.append(

@@ -69,6 +69,20 @@ def test_a_pulled_cable_then_resume_continues_the_step_as_one_recording(tmp_path
         capture(again, reopened, "tumble", seconds=0.1, resume=True)
 
 
+def test_rests_and_turns_play_once_where_a_tumble_loops(tmp_path) -> None:
+    steps = simulate_session(0)[0]
+    session = Session.create(tmp_path, "once", {"driver": "simulator"})
+    turns = capture(SimulatedBNO055(step="gyro-scale", speed=400.0), session, "gyro-scale", 10.0)
+    assert turns.complete
+    assert turns.samples == len(steps["gyro-scale"].data)  # ended by itself, three turns once
+    table = Session.open(session.path).read_raw("gyro-scale")
+    np.testing.assert_array_equal(table.data, steps["gyro-scale"].data)
+    tumble = capture(SimulatedBNO055(step="tumble", speed=400.0), session, "tumble", 0.2)
+    assert tumble.samples > len(steps["tumble"].data)  # more of the same sphere
+    times = Session.open(session.path).read_raw("tumble").get("t_s")[:, 0]
+    assert np.all(np.diff(times) > 0)
+
+
 def test_a_replayed_step_captures_the_same_rows(tmp_path) -> None:
     source = SimulatedBNO055(seed=2, step="gyro-bias", speed=50.0)
     first = Session.create(tmp_path, "first", source.device())

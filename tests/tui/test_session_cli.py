@@ -2,6 +2,7 @@
 
 import hashlib
 import json
+import re
 import shutil
 import subprocess
 from importlib import resources
@@ -74,6 +75,11 @@ def test_round_trip(simulated, tmp_path) -> None:
         assert result.returncode == 0, result.stderr
         assert json.loads(result.stdout)["revision"] == expected
     assert sorted(p.name for p in (session / "fits").iterdir()) == ["0001", "0002", "0003"]
+    text = run_cli("replay", session.name, "--sessions-dir", folder).stdout
+    assert "gyro-bias    gyro  gyro-bias               bias x " in text  # the numbers, not a name
+    assert re.search(r"gyro-drift +gyro +gyro-drift +drift x [+-]\d+\.\d  y ", text)
+    assert "\n    ARW x " in text
+    assert re.search(r"gyro-scale +gyro +gyro-scale +scale x \d\.\d{4}  y ", text)
     outputs = {}
     for fmt in ("json", "c-header", "bno055-profile", "ros-yaml"):
         out = tmp_path / f"export.{fmt}"
