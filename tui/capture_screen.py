@@ -82,6 +82,7 @@ class CaptureScreen(Screen[None]):
         self.norms: list[float] = []
         self.has_maps = any(sensor in ("accel", "mag") for sensor in self.guide.sensors)
         self.turn = 1  # gyro-scale: the turn being recorded, one axis each
+        self.own_turns = False  # the source marks the turns itself (the simulator does)
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -172,9 +173,31 @@ class CaptureScreen(Screen[None]):
         """gyro-scale: the next samples belong to the next turn (about another axis)."""
         if self.step != "gyro-scale" or not self.recording:
             return
+        if self.own_turns:
+            self.notify("this source marks its own turns: t is not needed", timeout=5)
+            return
         self.turn += 1
         self.query_one(StepQuality).reset(f"turn {self.turn}: ")  # gyro-scale always has one
         self.set_status(f"[b red]● recording[/] turn {self.turn}  t: next turn  space: stop")
+
+    def follow_turns(
+        self,
+        turns: NDArray[np.float64],
+        values: NDArray[np.float64],
+        times: NDArray[np.float64] | None,
+    ) -> None:
+        """Show each of the source's own turns from its start, as `t` does for a person's."""
+        if not self.own_turns:
+            self.own_turns = True
+            self.set_status(f"[b red]● recording[/] turn {self.turn}  space: stop")
+        quality = self.query_one(StepQuality)
+        starts = np.flatnonzero(np.r_[True, np.diff(turns) != 0])
+        for begin, end in zip(starts, [*starts[1:], len(turns)], strict=True):
+            if int(turns[begin]) != self.turn:
+                self.turn = int(turns[begin])
+                quality.reset(f"turn {self.turn}: ")
+                self.set_status(f"[b red]● recording[/] turn {self.turn}  space: stop")
+            quality.add(values[begin:end], None if times is None else times[begin:end])
 
     @on(Block)
     def show_block(self, message: Block) -> None:
@@ -194,7 +217,10 @@ class CaptureScreen(Screen[None]):
                 self.query_one(f"#map-{sensor}", CoverageMap).add(values)
             if sensor == self.guide.sensors[0] and self.query(StepQuality):
                 times = rows[:, columns.index("t_s")] if "t_s" in columns else None
-                self.query_one(StepQuality).add(values, times)
+                if "turn" in columns:  # a source that marks its own turns (the simulator)
+                    self.follow_turns(rows[:, columns.index("turn")], values, times)
+                else:
+                    self.query_one(StepQuality).add(values, times)
             if sensor == self.guide.sensors[-1]:  # one magnitude: mixing units misleads
                 self.norms += np.linalg.norm(values, axis=1).tolist()
         self.norms = self.norms[-NORM_HISTORY:]

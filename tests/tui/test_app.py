@@ -407,6 +407,38 @@ def test_turns_are_marked_with_t_during_gyro_scale(tmp_path) -> None:
     assert np.all(np.diff(turns) >= 0)
 
 
+def test_a_source_that_marks_its_own_turns_is_followed_turn_by_turn(tmp_path) -> None:
+    shown: list[str] = []  # what the turn's line read as each turn ended
+
+    async def drive() -> None:
+        app = TumblecalApp(lambda step: SimulatedBNO055(step=step, speed=10.0), tmp_path)
+        async with app.run_test(size=(80, 24)) as pilot:
+            notes = notifications(app)
+            await open_step(pilot, "gyro-scale")
+            quality = app.screen.query_one(StepQuality)
+            start_turn = quality.reset
+
+            def reset(label: str = "") -> None:
+                shown.append(quality.text)
+                start_turn(label)
+
+            quality.reset = reset  # type: ignore[method-assign]
+            await pilot.press("space")
+            await until(pilot, lambda: "turn 2" in status(app))
+            await pilot.press("t")  # the simulator turns by itself: nothing to mark
+            assert any("marks its own turns" in note for note in notes)
+            await until(pilot, lambda: "(complete)" in status(app))  # played once: it ends
+            shown.append(quality.text)
+
+    asyncio.run(drive())
+    # each turn read from its own start: about 180 deg about its own axis, the others near 0
+    assert [text.split(":")[0] for text in shown[1:]] == ["turn 2", "turn 3"]
+    for axis, text in zip("xyz", shown, strict=True):
+        angles = dict(re.findall(r"([xyz]) +([+-]\d+\.\d)", text))
+        assert abs(abs(float(angles[axis])) - 180) < 15, text
+        assert all(abs(float(v)) < 15 for k, v in angles.items() if k != axis), text
+
+
 def test_the_2d_ellipse_is_recorded_once_and_fitted_onto_the_circle(tmp_path) -> None:
     async def drive() -> None:
         app = TumblecalApp(
