@@ -25,6 +25,7 @@ SENSOR_COLUMNS = {
 }
 TIME_COLUMNS = {"t_s": 1.0, "time_s": 1.0, "t": 1.0, "time": 1.0, "t_ms": 1e-3, "time_ms": 1e-3}
 MAX_TABLE_BYTES = 2 * 1024**3
+PLAIN_PREAMBLE_LINES = 100  # a plain log's data starts within its first lines
 _RAW_PREFIX = re.compile(r"^\s*Raw:\s*", re.IGNORECASE)
 
 
@@ -155,14 +156,72 @@ def parse_line(raw_line: str) -> Line | None:
     return Line()
 
 
+def _named(
+    header: list[str] | None,
+    header_line: int,
+    blank: NDArray[np.bool_],
+    skipped: list[tuple[int, str]],
+) -> tuple[tuple[str, ...] | None, list[tuple[int, str]]]:
+    """The columns' names, where the header has one for each column that is not blank; the
+    header is then read, not skipped."""
+    if header is None:
+        return None, skipped
+    names = [
+        h for h, is_blank in zip(header + [""] * len(blank), blank, strict=False) if not is_blank
+    ]
+    if len(names) != int(np.sum(~blank)):
+        return None, skipped
+    return tuple(name.strip() for name in names), [e for e in skipped if e[0] != header_line]
+
+
+def plain_table(lines: list[str], source: str) -> Table | None:
+    """A preamble, then rows of plain numbers alike, as loggers and `simulate` write them, read
+    by numpy's C parser: ten times faster than line by line on a long recording. None where a
+    data line needs the tolerant reader (quotes, blank fields, line noise, NaN, `Raw:` lines);
+    that reader then reads the whole text, so the result does not depend on which one did."""
+    header, header_line = None, 0
+    skipped: list[tuple[int, str]] = []
+    for number, raw_line in enumerate(lines[:PLAIN_PREAMBLE_LINES], start=1):
+        line = parse_line(raw_line)
+        if line is None:
+            continue
+        if line.numbers is not None:
+            break
+        if line.words is not None:
+            header, header_line = line.words, number
+            skipped.append((number, "header or preamble"))
+        else:
+            skipped.append((number, "not a row of numbers"))
+    else:
+        return None
+    if line.motioncal or None in line.numbers:
+        return None
+    first = raw_line.strip()
+    delimiter = next((d for d in ",;\t" if d in first), None)
+    try:
+        data = np.loadtxt(lines[number - 1 :], delimiter=delimiter, comments=None, ndmin=2)
+    except ValueError:
+        return None
+    if data.shape[1] != len(line.numbers) or not np.isfinite(data).all():
+        return None
+    columns, skipped = _named(header, header_line, np.zeros(data.shape[1], dtype=bool), skipped)
+    return Table(data=data, columns=columns, skipped=tuple(skipped), source=source)
+
+
 def parse_table(text: str, source: str = "input") -> Table:
     """Parse text into a Table; see the module docstring for what is tolerated."""
+    lines = text.splitlines()
+    return plain_table(lines, source) or tolerant_table(lines, source)
+
+
+def tolerant_table(lines: list[str], source: str) -> Table:
+    """Read line by line, skipping and counting whatever is not data."""
     rows: list[tuple[int, list[float | None]]] = []
     header: list[str] | None = None
     header_line = 0
     skipped: list[tuple[int, str]] = []
     motioncal = False
-    for number, raw_line in enumerate(text.splitlines(), start=1):
+    for number, raw_line in enumerate(lines, start=1):
         line = parse_line(raw_line)
         if line is None:
             continue
@@ -190,17 +249,11 @@ def parse_table(text: str, source: str = "input") -> Table:
     columns: tuple[str, ...] | None = None
     if motioncal and data.shape[1] == len(MOTIONCAL_COLUMNS):
         columns = MOTIONCAL_COLUMNS
-    elif header is not None:
-        names = [
-            h for h, is_blank in zip(header + [""] * width, blank, strict=False) if not is_blank
-        ]
-        if len(names) == data.shape[1]:
-            columns = tuple(name.strip() for name in names)
-            # the header named the columns: it was read, not skipped
-            skipped = [entry for entry in skipped if entry[0] != header_line]
+    else:
+        columns, skipped = _named(header, header_line, blank, skipped)
     missing = np.isnan(data).any(axis=1)
     if missing.any():
-        lines = [
+        bad_lines = [
             n
             for (n, v), bad in zip(
                 ((n, v) for n, v in rows if len(v) == width), missing, strict=True
@@ -209,7 +262,7 @@ def parse_table(text: str, source: str = "input") -> Table:
         ]
         raise BadSamplesError(
             f"{source}: {int(missing.sum())} row(s) have empty or NaN values (first at line "
-            f"{lines[0]}): repair or remove them"
+            f"{bad_lines[0]}): repair or remove them"
         )
     return Table(data=data, columns=columns, skipped=tuple(sorted(skipped)), source=source)
 

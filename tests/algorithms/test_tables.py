@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 
 from tumblecal.algorithms.errors import BadSamplesError
-from tumblecal.algorithms.tables import TableError, parse_table, read_table
+from tumblecal.algorithms.tables import (
+    TableError,
+    format_rows,
+    parse_table,
+    plain_table,
+    read_table,
+    tolerant_table,
+)
 
 
 def test_coolterm_capture_with_preamble_quotes_and_blank_column() -> None:
@@ -71,6 +78,43 @@ def test_garbage_bytes_give_a_table_or_a_clear_error(tmp_path) -> None:
             assert len(table.data) + len(table.skipped) >= 40
             continue
         assert str(path) in message
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "t_s,mx,my,mz\n0,1,2,3\n0.01,-4.5,5e3,6\n",
+        "logger v2\nsensor on\n\nax ay az\n1 2 3\n\n4 5 6\n",
+        "1;2;3\n4;5;6\n",
+        "a\tb\tc\n1\t2\t3\n",
+        "x, y, z\n1, 2, 3\n4, 5, 6\n",
+        "\ufeffmx,my,mz\r\n1,2,3\r\n",
+        "# comment\n1,2,3\n4,5,6\n",
+        "1,2,3\n4,5\n7,8,9\n",
+        '"1","2","3"\n4,5,6\n',
+        "1,2,3,\n4,5,6,\n",
+        "1,2,3\nhello\n4,5,6\n",
+    ],
+)
+def test_plain_logs_read_fast_read_as_the_tolerant_reader_does(text: str) -> None:
+    fast = parse_table(text, "log.csv")  # numpy's parser where the log is plain
+    slow = tolerant_table(text.splitlines(), "log.csv")
+    np.testing.assert_array_equal(fast.data, slow.data)
+    assert (fast.columns, fast.skipped) == (slow.columns, slow.skipped)
+
+
+def test_a_long_plain_log_is_read_by_numpy_in_one_pass(tmp_path) -> None:
+    rows = np.random.default_rng(0).integers(-30000, 30000, size=(200_000, 7))
+    path = tmp_path / "long.csv"
+    path.write_text("t_s,ax,ay,az,mx,my,mz\n" + format_rows(rows.astype(float)))
+    lines = path.read_text().splitlines()
+    plain = plain_table(lines, str(path))
+    assert plain is not None  # the fast path took it
+    np.testing.assert_array_equal(plain.data, rows)
+    assert plain.columns == ("t_s", "ax", "ay", "az", "mx", "my", "mz")
+    noisy = [*lines[:1000], "12,\x00\xff,3", *lines[1000:]]  # one line of line noise
+    assert plain_table(noisy, "noisy.csv") is None  # the tolerant reader skips and counts it
+    assert tolerant_table(noisy, "noisy.csv").skipped == ((1001, "not a row of numbers"),)
 
 
 def test_utf16_logs_are_read_by_their_byte_order_mark(tmp_path) -> None:
