@@ -137,6 +137,24 @@ def fit_document(session: Session, step: StepFit, method: str, created: str) -> 
     )
 
 
+def whole_gyro(calibration: Calibration | None) -> Calibration | None:
+    """A gyro fit of all three axes, or None: the calibration file's A is 3 x 3, and a rest
+    recorded about fewer axes (the course's one file per axis) corrects no sensor whole."""
+    return calibration if calibration is not None and calibration.A.shape == (3, 3) else None
+
+
+def partial_gyro_note(fits: dict[str, StepFit], revision: str) -> str | None:
+    """What became of a gyro-bias fit of fewer than three axes, for the replay's notes."""
+    bias = fits["gyro-bias"].calibrations.get("gyro") if "gyro-bias" in fits else None
+    if bias is None or whole_gyro(bias) is not None:
+        return None
+    kept = "the turns' scale alone" if "gyro-scale" in fits else "no gyro"
+    return (
+        f"gyro-bias holds {', '.join(bias.details.get('axes', ()))} only, and a calibration "
+        f"file's gyro needs gx, gy, gz: it has {kept}; revision {revision} holds the bias fit"
+    )
+
+
 def calibration_document(
     session: Session, fits: dict[str, StepFit], revision: str, created: str
 ) -> dict[str, Any]:
@@ -154,7 +172,7 @@ def calibration_document(
     def gyro_of(step: str) -> Calibration | None:
         return fits[step].calibrations.get("gyro") if step in fits else None
 
-    gyro = combine_gyro(gyro_of("gyro-bias"), gyro_of("gyro-scale"))
+    gyro = combine_gyro(whole_gyro(gyro_of("gyro-bias")), gyro_of("gyro-scale"))
     if gyro is not None:
         steps = [s for s in ("gyro-bias", "gyro-scale") if s in fits]
         sensors["gyro"] = {
@@ -199,4 +217,5 @@ def replay_session(session: Session, options: StepOptions | None = None) -> Repl
     revision = session.write_revision(documents, residuals)
     calibration = calibration_document(session, fits, revision, created)
     session.write_calibration(calibration)
-    return Replay(revision, fits, calibration, tuple(notes), failed)
+    partial = partial_gyro_note(fits, revision)
+    return Replay(revision, fits, calibration, (*notes, *filter(None, [partial])), failed)

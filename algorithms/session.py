@@ -529,6 +529,14 @@ class Session:
             return revision
 
     def write_calibration(self, calibration: Mapping[str, Any]) -> None:
+        """Write calibration.json, only ever one its schema accepts: the file other tools read
+        is never one `tumblecal` itself would refuse."""
+        problem = schema_problem(calibration)
+        if problem is not None:
+            raise SessionError(
+                f"{self.id}: the calibration would not be a valid file ({problem}), so "
+                "calibration.json is left as it was; the fits are in the new revision"
+            )
         atomic_write_text(self.path / "calibration.json", _json_text(calibration))
 
     def read_calibration(self) -> dict[str, Any]:
@@ -552,14 +560,22 @@ def read_calibration_file(path: Path) -> dict[str, Any]:
     here, where the file is named, not as a failure wherever A or b is used."""
     data = read_json_file(Path(path), "calibration file", max_bytes=16 * MAX_MANIFEST_BYTES)
     check_format(data, "tumblecal-calibration", Path(path))
-    error = best_match(calibration_schema().iter_errors(data))
-    if error is not None:
-        where = "/".join(str(part) for part in error.absolute_path) or "the top level"
+    problem = schema_problem(data)
+    if problem is not None:
         raise ManifestError(
-            f"{path}: not a valid calibration file ({where}: {error.message}); "
-            "export it again with `tumblecal export`"
+            f"{path}: not a valid calibration file ({problem}); export it again with "
+            "`tumblecal export`"
         )
     return data
+
+
+def schema_problem(calibration: Mapping[str, Any]) -> str | None:
+    """Where a calibration breaks its schema, and how; None when it is valid."""
+    error = best_match(calibration_schema().iter_errors(calibration))
+    if error is None:
+        return None
+    where = "/".join(str(part) for part in error.absolute_path) or "the top level"
+    return f"{where}: {error.message}"
 
 
 def _parse_rows(body: str, width: int, path: Path) -> NDArray[np.float64]:

@@ -148,6 +148,17 @@ def test_an_interrupted_capture_resumes_after_its_rows(tmp_path) -> None:
         final.resume_step("gyro-scale", columns)
 
 
+def test_a_calibration_its_schema_refuses_is_never_written(tmp_path) -> None:
+    session = recorded_session(tmp_path)
+    replay_session(session)
+    before = (session.path / "calibration.json").read_text()
+    broken = json.loads(before)
+    broken["sensors"]["mag"]["b"] = [1.0]
+    with pytest.raises(SessionError, match="sensors/mag/b"):
+        session.write_calibration(broken)
+    assert (session.path / "calibration.json").read_text() == before
+
+
 def test_replays_add_revisions_and_never_change_earlier_ones(tmp_path) -> None:
     session = recorded_session(tmp_path)
     first = replay_session(session)

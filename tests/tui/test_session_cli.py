@@ -260,6 +260,22 @@ def test_import_of_the_course_files(real_data, tmp_path) -> None:
     assert calibration["sensors"]["mag"]["source"]["step"] == "tumble"
 
 
+def test_a_rest_of_one_axis_is_fitted_and_kept_out_of_the_calibration_file(tmp_path) -> None:
+    rest = tmp_path / "GyroY.csv"
+    rest.write_text("".join(f"{v}, 0\n" for v in [3, 5, 4, 8] * 5))  # the course's `rate, 0`
+    sessions = ("--sessions-dir", str(tmp_path / "s"))
+    imported = run_cli("import", str(rest), "--step", "gyro-bias", "--into", "axis", *sessions)
+    assert imported.returncode == 0, imported.stderr
+    replay = run_cli("replay", "axis", *sessions)
+    assert replay.returncode == 0, replay.stderr
+    assert "bias y +0.312 dps" in replay.stdout  # 5 counts at 16 counts/dps, about y
+    assert "note: gyro-bias holds gy only" in replay.stdout
+    assert run_cli("check", "axis", *sessions).returncode == 0  # a calibration file it accepts
+    exported = run_cli("export", "axis", "-o", "-", *sessions)
+    assert exported.returncode == 0, exported.stderr
+    assert "gyro" not in json.loads(exported.stdout)["sensors"]
+
+
 def test_import_of_motioncal_raw_lines(tmp_path) -> None:
     from tumblecal.algorithms.simulate import simulate_tumble
 
