@@ -13,7 +13,7 @@ from tumblecal.algorithms.result import jsonable
 from tumblecal.algorithms.session import read_calibration_file
 from tumblecal.algorithms.steps import SENSOR_COLUMNS
 from tumblecal.algorithms.tables import format_rows, read_table
-from tumblecal.tui.output import report, write_output
+from tumblecal.tui.output import named, report, write_output
 from tumblecal.tui.session_commands import open_session, session_argument, sessions_flag
 
 EXPORT_FORMATS = ("json", "c-header", "bno055-profile", "ros-yaml")
@@ -58,7 +58,8 @@ def run_export(args: argparse.Namespace) -> int:
     write_output(args.output, text)
     report(
         args.output,
-        f"wrote {args.format} of {session.id} revision {calibration['revision']} to {args.output}",
+        f"wrote {args.format} of {session.id} revision {calibration['revision']} to "
+        f"{named(args.output)}",
     )
     return 0
 
@@ -86,7 +87,7 @@ def run_apply(args: argparse.Namespace) -> int:
     write_output(args.output, ",".join(columns) + "\n" + format_rows(values))
     report(
         args.output,
-        f"corrected {len(values)} {args.sensor} rows into {args.output} "
+        f"corrected {len(values)} {args.sensor} rows into {named(args.output)} "
         f"(corrected = A @ raw + b, in {unit})",
     )
     return 0

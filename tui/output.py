@@ -23,6 +23,11 @@ def write_output(path: Path, text: str) -> None:
     atomic_write_text(path, text)
 
 
+def named(path: Path) -> str:
+    """The output as a message names it."""
+    return "stdout" if str(path) == "-" else str(path)
+
+
 def report(path: Path, message: str) -> None:
     """Say what was written: on stderr when the data itself went to stdout."""
     print(message, file=sys.stderr if str(path) == "-" else sys.stdout)
