@@ -19,9 +19,9 @@ from scipy.integrate import cumulative_trapezoid
 from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError
 from tumblecal.algorithms.result import Algorithm, Calibration
+from tumblecal.algorithms.tables import SENSOR_COLUMNS
 
 AXES = "xyz"
-GYRO_AXES = ("gx", "gy", "gz")
 # mean squared step over variance (von Neumann): 2 for the white noise of a rest, under 0.7 in
 # the course's turns, where the rates wander rather than jitter
 REST_WHITENESS = 1.0
@@ -60,7 +60,7 @@ def rest_warnings(samples: NDArray[np.float64]) -> tuple[str, ...]:
 
 def axis_names(axes: Sequence[str] | None, d: int) -> list[str]:
     """The rate columns' axes, in the order of A's rows: gx, gy, gz unless named."""
-    names = list(axes) if axes is not None else list(GYRO_AXES[:d])
+    names = list(axes) if axes is not None else list(SENSOR_COLUMNS["gyro"][:d])
     if len(names) != d:
         raise CalibrationError(f"{d} rate column(s) but {len(names)} axis name(s): {names}")
     return names

@@ -361,8 +361,13 @@ class Session:
         return RawWriter(self, step, tuple(columns))
 
     def resumable(self, step: str) -> bool:
-        """Whether the step holds an interrupted capture that `resume_step` can continue."""
-        return self.holds(step) and self.steps[step].get("status") != "complete"
+        """Whether the step holds an interrupted capture that `resume_step` can continue; a
+        gyro-scale turn cut short cannot be (its integral runs turn by turn)."""
+        return (
+            step != "gyro-scale"
+            and self.holds(step)
+            and self.steps[step].get("status") != "complete"
+        )
 
     def resume_step(self, step: str, columns: Sequence[str]) -> "RawWriter":
         """Continue an interrupted capture of `step` (an unplugged cable, a killed process).
@@ -373,7 +378,7 @@ class Session:
         capture that adds none leaves the step as it was, incomplete.
         """
         check_step(step)
-        if step == "gyro-scale":  # its integral runs turn by turn: half a turn is no turn
+        if step == "gyro-scale":
             raise SessionError(
                 "a gyro-scale turn cut short cannot be continued: capture gyro-scale into a new "
                 "session"

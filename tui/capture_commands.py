@@ -190,7 +190,7 @@ def run_capture(args: argparse.Namespace) -> int:
     if result.error is not None:
         raise SessionError(
             f"{result.error}; {result.samples} samples kept in {where} (incomplete)"
-            + ("" if args.step == "gyro-scale" else "; add --resume to continue it")
+            + ("; add --resume to continue it" if session.resumable(args.step) else "")
         )
     more = f" more, {result.samples} in all," if result.added < result.samples else ""
     print(f"captured {result.added} samples{more} into {where} ({session.path})")
@@ -202,7 +202,7 @@ def run_capture(args: argparse.Namespace) -> int:
 
 def already_recorded(session: Session, step: str) -> str:
     """Why a capture cannot start a recorded step, and what to do instead."""
-    if session.resumable(step) and step != "gyro-scale":
+    if session.resumable(step):
         return (
             f"{session.id} holds an interrupted {step} capture: add --resume to continue it, or "
             "capture into another session"

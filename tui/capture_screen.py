@@ -114,9 +114,10 @@ class CaptureScreen(Screen[None]):
             self.set_status("[b red]● recording[/] (continuing the capture)  space: stop")
             self.record(resume=True)
         elif self.bench.session is not None and self.bench.session.holds(self.step):
+            cut_short = self.bench.session.steps[self.step].get("status") != "complete"
             why = (
                 "a gyro-scale turn cut short cannot be continued"
-                if self.bench.session.resumable(self.step)
+                if cut_short  # every other step cut short is resumable, and space resumes it
                 else f"{self.step} is already recorded in this session, and a recorded step is "
                 "never rewritten"
             )
@@ -135,7 +136,7 @@ class CaptureScreen(Screen[None]):
         """Whether space continues this step's interrupted capture (a pulled cable) in the
         current session; a gyro-scale turn cut short cannot be continued."""
         session = self.bench.session
-        return session is not None and self.step != "gyro-scale" and session.resumable(self.step)
+        return session is not None and session.resumable(self.step)
 
     @work(thread=True, exclusive=True, group="capture", exit_on_error=False)
     def record(self, resume: bool = False) -> None:
@@ -165,7 +166,7 @@ class CaptureScreen(Screen[None]):
         problem = None
         if result.error is not None:
             problem = f"{result.error}; {result.samples} rows kept" + (
-                "" if self.step == "gyro-scale" else ", and space continues the capture"
+                ", and space continues the capture" if self.resuming() else ""
             )
         self.post_message(CaptureEnded(result, problem))
 

@@ -298,6 +298,6 @@ def run_check(args: argparse.Namespace) -> int:
     for line in notes:
         print(f"note: {line}")
     for step in incomplete:
-        if session.resumable(step) and step != "gyro-scale":
+        if session.resumable(step):
             print(f"note: `tumblecal capture {step} --into {session.id} --resume` continues {step}")
     return 0
