@@ -25,7 +25,8 @@ SENSOR_COLUMNS = {
 }
 TIME_COLUMNS = {"t_s": 1.0, "time_s": 1.0, "t": 1.0, "time": 1.0, "t_ms": 1e-3, "time_ms": 1e-3}
 MAX_TABLE_BYTES = 2 * 1024**3
-PLAIN_PREAMBLE_LINES = 100  # a plain log's data starts within its first lines
+CHUNK_LINES = 500  # lines numpy's parser reads at once once a log's data starts
+MIN_RUN_LINES = 16  # a run it cannot read is halved down to this, then read line by line
 _RAW_PREFIX = re.compile(r"^\s*Raw:\s*", re.IGNORECASE)
 
 
@@ -174,77 +175,125 @@ def _named(
     return tuple(name.strip() for name in names), [e for e in skipped if e[0] != header_line]
 
 
-def plain_table(lines: list[str], source: str) -> Table | None:
-    """A preamble, then rows of plain numbers alike, as loggers and `simulate` write them, read
-    by numpy's C parser: ten times faster than line by line on a long recording. None where a
-    data line needs the tolerant reader (quotes, blank fields, line noise, NaN, `Raw:` lines);
-    that reader then reads the whole text, so the result does not depend on which one did."""
-    header, header_line = None, 0
-    skipped: list[tuple[int, str]] = []
-    for number, raw_line in enumerate(lines[:PLAIN_PREAMBLE_LINES], start=1):
-        line = parse_line(raw_line)
-        if line is None:
-            continue
-        if line.numbers is not None:
-            break
-        if line.words is not None:
-            header, header_line = line.words, number
-            skipped.append((number, "header or preamble"))
-        else:
-            skipped.append((number, "not a row of numbers"))
-    else:
-        return None
-    if line.motioncal or None in line.numbers:
-        return None
-    first = raw_line.strip()
-    delimiter = next((d for d in ",;\t" if d in first), None)
-    try:
-        data = np.loadtxt(lines[number - 1 :], delimiter=delimiter, comments=None, ndmin=2)
-    except ValueError:
-        return None
-    if data.shape[1] != len(line.numbers) or not np.isfinite(data).all():
-        return None
-    columns, skipped = _named(header, header_line, np.zeros(data.shape[1], dtype=bool), skipped)
-    return Table(data=data, columns=columns, skipped=tuple(skipped), source=source)
-
-
 def parse_table(text: str, source: str = "input") -> Table:
     """Parse text into a Table; see the module docstring for what is tolerated."""
-    lines = text.splitlines()
-    return plain_table(lines, source) or tolerant_table(lines, source)
+    return read_lines(text.splitlines(), source)
 
 
-def tolerant_table(lines: list[str], source: str) -> Table:
-    """Read line by line, skipping and counting whatever is not data."""
-    rows: list[tuple[int, list[float | None]]] = []
+def _plain_block(lines: list[str], delimiter: str | None, width: int) -> NDArray[np.float64] | None:
+    """`lines` as rows of `width` plain numbers by numpy's C parser, or None where any line is
+    anything else (line noise, quotes, blank fields, NaN, a `Raw:` prefix, another width)."""
+    if not any(line.strip() for line in lines):
+        return None  # blank lines only: numpy warns of no data, line by line skips them
+    try:
+        block = np.loadtxt(lines, delimiter=delimiter, comments=None, ndmin=2)
+    except ValueError:
+        return None
+    if block.shape[1:] != (width,) or not len(block) or not np.isfinite(block).all():
+        return None
+    return block
+
+
+@dataclass
+class _Scan:
+    """What reading a log's lines has found so far, in the order of its lines."""
+
+    lines: list[str]
+    pieces: list[list[tuple[int, list[float | None]]] | NDArray[np.float64]] = field(
+        default_factory=list
+    )  # rows read alone (with their line numbers), or blocks numpy's parser read
     header: list[str] | None = None
-    header_line = 0
-    skipped: list[tuple[int, str]] = []
-    motioncal = False
-    for number, raw_line in enumerate(lines, start=1):
-        line = parse_line(raw_line)
+    header_line: int = 0
+    skipped: list[tuple[int, str]] = field(default_factory=list)
+    motioncal: bool = False
+    first: tuple[str | None, int] | None = None  # the first data row's delimiter and width
+
+    def one(self, number: int) -> None:
+        """Line `number` (from 1) alone."""
+        line = parse_line(self.lines[number - 1])
         if line is None:
-            continue
-        motioncal = motioncal or line.motioncal
+            return
+        self.motioncal = self.motioncal or line.motioncal
         if line.numbers is not None:
+            if self.first is None:
+                text = self.lines[number - 1]
+                self.first = (next((d for d in ",;\t" if d in text), None), len(line.numbers))
+            if not self.pieces or isinstance(self.pieces[-1], np.ndarray):
+                self.pieces.append([])
+            rows = self.pieces[-1]
+            assert isinstance(rows, list)
             rows.append((number, line.numbers))
-        elif not rows and line.words is not None:
-            header, header_line = line.words, number  # the last word-only line before the data
-            skipped.append((number, "header or preamble"))
+        elif self.first is None and line.words is not None:
+            self.header, self.header_line = line.words, number  # the last one before the data
+            self.skipped.append((number, "header or preamble"))
         else:
-            skipped.append((number, "not a row of numbers"))
-    if not rows:
+            self.skipped.append((number, "not a row of numbers"))
+
+    def run(self, start: int, end: int) -> None:
+        """Lines [start, end) whole by numpy's parser, else halved until the few lines it
+        cannot read are read alone."""
+        assert self.first is not None
+        block = _plain_block(self.lines[start:end], *self.first)
+        if block is not None:
+            self.pieces.append(block)
+        elif end - start > MIN_RUN_LINES:
+            middle = (start + end) // 2
+            self.run(start, middle)
+            self.run(middle, end)
+        else:
+            for number in range(start + 1, end + 1):
+                self.one(number)
+
+
+def read_lines(lines: list[str], source: str, chunk: int = CHUNK_LINES) -> Table:
+    """Read a log's lines, skipping and counting whatever is not data.
+
+    The preamble is read line by line; once the data starts, runs of `chunk` lines go to numpy's
+    parser whole, and a run it cannot read as plain numbers is halved until the lines it cannot
+    read (line noise, quotes, blank fields) are read alone. The table is the one reading every
+    line alone (`chunk=0`) gives, a 1,000,000-line log ten times sooner.
+    """
+    scan = _Scan(lines)
+    position = 0
+    while position < len(lines) and scan.first is None:
+        position += 1
+        scan.one(position)
+    if scan.first is None:
         raise TableError(f"{source}: no rows of numbers found; is this the right file?")
-    widths = np.array([len(values) for _, values in rows])
-    width = int(np.bincount(widths).argmax())
-    kept: list[list[float | None]] = []
-    for number, row in rows:
-        if len(row) != width:
-            skipped.append((number, f"{len(row)} values where the rows have {width}"))
-        else:
-            kept.append(row)
-    data = np.array([[np.nan if v is None else v for v in row] for row in kept])
-    blank = np.array([all(row[i] is None for row in kept) for i in range(width)])
+    if chunk:
+        for start in range(position, len(lines), chunk):
+            scan.run(start, min(start + chunk, len(lines)))
+    else:
+        for number in range(position + 1, len(lines) + 1):
+            scan.one(number)
+    pieces, skipped, first = scan.pieces, scan.skipped, scan.first
+    header, header_line, motioncal = scan.header, scan.header_line, scan.motioncal
+    listed = [row for piece in pieces if isinstance(piece, list) for row in piece]
+    blocks = [piece for piece in pieces if isinstance(piece, np.ndarray)]
+    widths = np.bincount(
+        [len(values) for _, values in listed] + [first[1]],
+        weights=[1.0] * len(listed) + [float(sum(len(b) for b in blocks))],
+    )
+    width = int(widths.argmax())
+    if blocks and width != first[1]:  # most rows are not as wide as the first: every line alone
+        return read_lines(lines, source, chunk=0)
+    parts: list[NDArray[np.float64]] = []
+    kept: list[tuple[int, list[float | None]]] = []
+    for piece in pieces:
+        if isinstance(piece, np.ndarray):
+            parts.append(piece)
+            continue
+        rows = [(n, v) for n, v in piece if len(v) == width]
+        skipped += [
+            (n, f"{len(v)} values where the rows have {width}") for n, v in piece if len(v) != width
+        ]
+        kept += rows
+        if rows:
+            parts.append(np.array([[np.nan if v is None else v for v in r] for _, r in rows]))
+    data = np.vstack(parts)
+    blank = np.array(
+        [not blocks and all(row[i] is None for _, row in kept) for i in range(width)], dtype=bool
+    )
     data = data[:, ~blank]
     columns: tuple[str, ...] | None = None
     if motioncal and data.shape[1] == len(MOTIONCAL_COLUMNS):
@@ -252,13 +301,11 @@ def tolerant_table(lines: list[str], source: str) -> Table:
     else:
         columns, skipped = _named(header, header_line, blank, skipped)
     missing = np.isnan(data).any(axis=1)
-    if missing.any():
+    if missing.any():  # only rows read line by line can have them
         bad_lines = [
             n
-            for (n, v), bad in zip(
-                ((n, v) for n, v in rows if len(v) == width), missing, strict=True
-            )
-            if bad
+            for n, row in kept
+            if any(v is None or np.isnan(v) for v, keep in zip(row, ~blank, strict=True) if keep)
         ]
         raise BadSamplesError(
             f"{source}: {int(missing.sum())} row(s) have empty or NaN values (first at line "

@@ -5,12 +5,12 @@ import pytest
 
 from tumblecal.algorithms.errors import BadSamplesError
 from tumblecal.algorithms.tables import (
+    CHUNK_LINES,
     TableError,
     format_rows,
     parse_table,
-    plain_table,
+    read_lines,
     read_table,
-    tolerant_table,
 )
 
 
@@ -96,25 +96,34 @@ def test_garbage_bytes_give_a_table_or_a_clear_error(tmp_path) -> None:
         "1,2,3\nhello\n4,5,6\n",
     ],
 )
-def test_plain_logs_read_fast_read_as_the_tolerant_reader_does(text: str) -> None:
-    fast = parse_table(text, "log.csv")  # numpy's parser where the log is plain
-    slow = tolerant_table(text.splitlines(), "log.csv")
-    np.testing.assert_array_equal(fast.data, slow.data)
-    assert (fast.columns, fast.skipped) == (slow.columns, slow.skipped)
+def test_logs_read_in_runs_read_as_line_by_line(text: str) -> None:
+    alone = read_lines(text.splitlines(), "log.csv", chunk=0)  # every line by itself
+    for chunk in (1, 2, 3, CHUNK_LINES):  # numpy's parser on runs of lines, cut anywhere
+        fast = read_lines(text.splitlines(), "log.csv", chunk=chunk)
+        np.testing.assert_array_equal(fast.data, alone.data)
+        assert (fast.columns, fast.skipped) == (alone.columns, alone.skipped)
 
 
-def test_a_long_plain_log_is_read_by_numpy_in_one_pass(tmp_path) -> None:
-    rows = np.random.default_rng(0).integers(-30000, 30000, size=(200_000, 7))
-    path = tmp_path / "long.csv"
-    path.write_text("t_s,ax,ay,az,mx,my,mz\n" + format_rows(rows.astype(float)))
-    lines = path.read_text().splitlines()
-    plain = plain_table(lines, str(path))
-    assert plain is not None  # the fast path took it
-    np.testing.assert_array_equal(plain.data, rows)
-    assert plain.columns == ("t_s", "ax", "ay", "az", "mx", "my", "mz")
-    noisy = [*lines[:1000], "12,\x00\xff,3", *lines[1000:]]  # one line of line noise
-    assert plain_table(noisy, "noisy.csv") is None  # the tolerant reader skips and counts it
-    assert tolerant_table(noisy, "noisy.csv").skipped == ((1001, "not a row of numbers"),)
+def test_a_long_log_with_line_noise_reads_as_line_by_line(tmp_path) -> None:
+    rng = np.random.default_rng(0)
+    rows = rng.integers(-30000, 30000, size=(20_000, 7)).astype(float)
+    lines = ["t_s,ax,ay,az,mx,my,mz", *format_rows(rows).splitlines()]
+    for position in rng.integers(1, len(lines), size=12):  # serial line noise, here and there
+        lines[position] = lines[position][:5] + "\x00\xff" + lines[position][9:]
+    lines.insert(7000, "1,2,3")  # a short row
+    lines.insert(9000, "nan,1,2,3,4,5,6")
+    with pytest.raises(BadSamplesError) as alone:
+        read_lines(lines, "long.csv", chunk=0)
+    with pytest.raises(BadSamplesError) as fast:
+        read_lines(lines, "long.csv")
+    assert str(fast.value) == str(alone.value)  # the NaN, said with its line
+    del lines[9000]
+    alone_table = read_lines(lines, "long.csv", chunk=0)
+    fast_table = read_lines(lines, "long.csv")
+    np.testing.assert_array_equal(fast_table.data, alone_table.data)
+    assert fast_table.skipped == alone_table.skipped
+    assert len(fast_table.skipped) >= 13
+    assert fast_table.columns == ("t_s", "ax", "ay", "az", "mx", "my", "mz")
 
 
 def test_utf16_logs_are_read_by_their_byte_order_mark(tmp_path) -> None:
