@@ -260,12 +260,20 @@ def read_lines(lines: list[str], source: str, chunk: int = CHUNK_LINES) -> Table
         scan.one(position)
     if scan.first is None:
         raise TableError(f"{source}: no rows of numbers found; is this the right file?")
-    if chunk:
-        for start in range(position, len(lines), chunk):
-            scan.run(start, min(start + chunk, len(lines)))
-    else:
-        for number in range(position + 1, len(lines) + 1):
-            scan.one(number)
+    # lines every one of which needs reading alone (MotionCal's `Raw:` prefix, CoolTerm's trailing
+    # commas) would only cost numpy's parser a failed try per run: after two runs it read none
+    # of, it tries again only every eighth run
+    unread = 0
+    for index, start in enumerate(range(position, len(lines), chunk or len(lines))):
+        end = min(start + (chunk or len(lines)), len(lines))
+        if not chunk or (unread >= 2 and index % 8):
+            for number in range(start + 1, end + 1):
+                scan.one(number)
+            continue
+        known = len(scan.pieces)
+        scan.run(start, end)
+        read = any(isinstance(piece, np.ndarray) for piece in scan.pieces[known:])
+        unread = 0 if read else unread + 1
     pieces, skipped, first = scan.pieces, scan.skipped, scan.first
     header, header_line, motioncal = scan.header, scan.header_line, scan.motioncal
     listed = [row for piece in pieces if isinstance(piece, list) for row in piece]

@@ -126,6 +126,20 @@ def test_a_long_log_with_line_noise_reads_as_line_by_line(tmp_path) -> None:
     assert fast_table.columns == ("t_s", "ax", "ay", "az", "mx", "my", "mz")
 
 
+def test_logs_no_line_of_which_is_plain_read_as_line_by_line() -> None:
+    rows = np.random.default_rng(1).integers(-3000, 3000, size=(3000, 9))
+    motioncal = ["Raw:" + ",".join(map(str, row)) for row in rows]
+    coolterm = [",".join(map(str, row)) + "," for row in rows]  # a trailing comma on every line
+    for lines in (motioncal, coolterm[:1500] + motioncal[1500:], coolterm[:1500] + [
+        ",".join(map(str, row)) for row in rows[1500:]
+    ]):  # fmt: skip
+        alone = read_lines(lines, "log.txt", chunk=0)
+        for chunk in (50, CHUNK_LINES):
+            runs = read_lines(lines, "log.txt", chunk=chunk)
+            np.testing.assert_array_equal(runs.data, alone.data)
+            assert (runs.columns, runs.skipped) == (alone.columns, alone.skipped)
+
+
 def test_utf16_logs_are_read_by_their_byte_order_mark(tmp_path) -> None:
     text = "t_s,mx,my,mz\r\n0,1,2,3\r\n0.01,4,5,6\r\n"
     for encoding in ("utf-16", "utf-16-be", "utf-8-sig"):
