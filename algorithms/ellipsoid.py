@@ -262,10 +262,14 @@ def _levenberg_marquardt(
         J = _jacobian(x, u, model, out=J)
         if root_weights is not None:
             J *= root_weights
-        J -= np.outer(_log_size_gradient(unpack(p, model)[0], model), r)  # of r / size
-        Jw = J * _cauchy_weights(r, c) if c else J
-        H = Jw @ J.T
-        gradient = Jw @ r
+        # the Jacobian of r / size is J - g r^T; its products are formed from J's, never it
+        g = _log_size_gradient(unpack(p, model)[0], model)
+        w = _cauchy_weights(r, c) if c else None
+        Jw = J * w if w is not None else J
+        a = Jw @ r
+        s = float((r * w) @ r) if w is not None else float(r @ r)
+        H = Jw @ J.T - np.outer(a, g) - np.outer(g, a) + s * np.outer(g, g)
+        gradient = a - s * g
         scale = np.exp(-2 * size)  # H and gradient of the sized loss, times size^2
         while True:
             step = -np.linalg.solve(H + damping * np.diag(np.diag(H)), gradient)
