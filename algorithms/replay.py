@@ -4,6 +4,7 @@ A replay reads only the session's raw files and manifest, so the same session re
 same numbers anywhere; each replay adds a revision and never touches the earlier ones.
 """
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
@@ -13,7 +14,9 @@ from tumblecal.algorithms.session import (
     FORMAT_VERSION,
     STEPS,
     Session,
+    SessionError,
     iso_utc,
+    read_json_file,
     tool_version,
     utc_now,
 )
@@ -155,30 +158,38 @@ def partial_gyro_note(fits: dict[str, StepFit], revision: str) -> str | None:
     )
 
 
-def calibration_document(
-    session: Session, fits: dict[str, StepFit], revision: str, created: str
+def calibration_sensors(
+    calibrations: Mapping[str, Mapping[str, Calibration]], revision: str
 ) -> dict[str, Any]:
-    """The calibration file: the best fit of each sensor, and where it came from."""
+    """The calibration file's sensors: the best fit of each, by step, and where it came from."""
     sensors: dict[str, Any] = {}
     for sensor, sources in CALIBRATION_SOURCES.items():
         for step in sources:
-            if step in fits and sensor in fits[step].calibrations:
+            if sensor in calibrations.get(step, {}):
                 sensors[sensor] = {
-                    **fits[step].calibrations[sensor].to_dict(),
+                    **calibrations[step][sensor].to_dict(),
                     "source": {"step": step, "revision": revision},
                 }
                 break
 
     def gyro_of(step: str) -> Calibration | None:
-        return fits[step].calibrations.get("gyro") if step in fits else None
+        return calibrations.get(step, {}).get("gyro")
 
     gyro = combine_gyro(whole_gyro(gyro_of("gyro-bias")), gyro_of("gyro-scale"))
     if gyro is not None:
-        steps = [s for s in ("gyro-bias", "gyro-scale") if s in fits]
+        steps = [s for s in ("gyro-bias", "gyro-scale") if s in calibrations]
         sensors["gyro"] = {
             **gyro.to_dict(),
             "source": {"step": "+".join(steps), "revision": revision},
         }
+    return sensors
+
+
+def calibration_document(
+    session: Session, fits: dict[str, StepFit], revision: str, created: str
+) -> dict[str, Any]:
+    """The calibration file: the best fit of each sensor, and where it came from."""
+    calibrations = {step: fit.calibrations for step, fit in fits.items()}
     return jsonable(
         {
             "format": CALIBRATION_FORMAT,
@@ -188,10 +199,84 @@ def calibration_document(
             "session": session.id,
             "revision": revision,
             "device": session.device,
-            "sensors": sensors,
+            "sensors": calibration_sensors(calibrations, revision),
             "cross_checks": fits["tumble"].cross_checks if "tumble" in fits else {},
         }
     )
+
+
+def calibration_findings(session: Session) -> tuple[list[str], list[str]]:
+    """Is calibration.json what its revision's fits give (problems), and is that revision still
+    of the raw data as it now is (notes)? An unreadable file is `Session.verify`'s to report."""
+    try:
+        calibration = session.read_calibration()
+    except SessionError:
+        return [], []
+    revision = str(calibration["revision"])
+    rewrite = f"`tumblecal replay {session.id}` writes it again"
+    folder = session.path / "fits" / revision
+    if not folder.is_dir():
+        return [f"calibration.json names revision {revision}, which fits/ lacks: {rewrite}"], []
+    documents: dict[str, dict[str, Any]] = {}
+    for sensor in calibration["sensors"].values():
+        for step in sensor["source"]["step"].split("+"):
+            try:
+                documents[step] = read_json_file(folder / f"{step}.json", "fit")
+            except SessionError as error:
+                return [f"calibration.json comes from a fit that cannot be read ({error})"], []
+    try:
+        calibrations = {
+            step: {name: Calibration.from_dict(c) for name, c in document["sensors"].items()}
+            for step, document in documents.items()
+        }
+    except (KeyError, TypeError, ValueError) as error:
+        return [f"revision {revision}'s fits are not ones tumblecal wrote ({error!r})"], []
+    expected = calibration_sensors(calibrations, revision)
+    problems = []
+    for name, sensor in calibration["sensors"].items():
+        source = f"revision {revision}'s {sensor['source']['step']} fit"
+        if name not in expected:
+            problems.append(f"calibration.json has a {name} that {source} does not give: {rewrite}")
+        elif sensor != expected[name]:
+            problems.append(
+                f"calibration.json's {name} is not {source} (its "
+                f"{first_difference(sensor, expected[name])} differs): it was changed after the "
+                f"replay that wrote it; {rewrite}, or restore it from a copy"
+            )
+    notes = [
+        f"calibration.json is of revision {revision}, fitted before raw/{step}.csv changed "
+        f"(resumed or recorded again): {rewrite} from the data as it now is"
+        for step, document in documents.items()
+        if step in session.steps
+        and document.get("raw", {}).get("sha256") != session.steps[step].get("sha256")
+    ]
+    newest = session.revisions()[-1]
+    if newest != revision:
+        notes.append(f"calibration.json is of revision {revision}; the newest is {newest}")
+    return problems, notes
+
+
+def checked_calibration(session: Session) -> dict[str, Any]:
+    """calibration.json for a tool or the chip to use: refused, saying why, if it is not what
+    its revision's fits give."""
+    calibration = session.read_calibration()
+    problems, _ = calibration_findings(session)
+    if problems:
+        raise SessionError(f"{session.id}: {problems[0]}")
+    return calibration
+
+
+def first_difference(one: Any, two: Any, at: str = "") -> str:
+    """Where two JSON values first differ, as a path such as `b` or `metrics/train/rms_pct`."""
+    if isinstance(one, dict) and isinstance(two, dict):
+        for key in sorted(set(one) | set(two)):
+            if one.get(key) != two.get(key):
+                return first_difference(one.get(key), two.get(key), f"{at}/{key}" if at else key)
+    if isinstance(one, list) and isinstance(two, list) and len(one) == len(two):
+        for index, (a, b) in enumerate(zip(one, two, strict=True)):
+            if a != b:
+                return first_difference(a, b, f"{at}[{index}]")
+    return at
 
 
 def replay_session(session: Session, options: StepOptions | None = None) -> Replay:

@@ -6,7 +6,7 @@ the sensor's counts and corrected values in physical units.
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -27,6 +27,10 @@ class Algorithm:
 
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, "version": self.version, "options": dict(self.options)}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Self:
+        return cls(data["name"], dict(data.get("options", {})), str(data["version"]))
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,6 +79,24 @@ class Calibration:
                 "warnings": list(self.warnings),
                 "details": self.details,
             }
+        )
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Self:
+        """The inverse of `to_dict` (a saved fit keeps no `rows`)."""
+        return cls(
+            sensor=data["sensor"],
+            A=np.array(data["A"], dtype=np.float64),
+            b=np.array(data["b"], dtype=np.float64),
+            raw_unit=data["raw_unit"],
+            unit=data["unit"],
+            reference_magnitude=data.get("reference_magnitude"),
+            algorithm=Algorithm.from_dict(data["algorithm"]),
+            metrics=data.get("metrics", {}),
+            coverage=data.get("coverage", {}),
+            split=data.get("split", {}),
+            warnings=tuple(data.get("warnings", ())),
+            details=data.get("details", {}),
         )
 
 

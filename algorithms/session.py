@@ -297,7 +297,7 @@ class Session:
     def open(cls, path: Path) -> Self:
         """Read and check a session's manifest, migrating older versions in memory."""
         path = Path(path)
-        check_session_id(path.name)
+        check_session_id(Path(os.path.abspath(path)).name)  # `.` from inside names its folder
         manifest = read_json_file(path / "session.json", "session manifest")
         version = check_format(manifest, SESSION_FORMAT, path / "session.json")
         while version < FORMAT_VERSION:

@@ -9,6 +9,7 @@ import numpy as np
 from tumblecal.algorithms.compare import diff_calibrations
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.export import bno055_profile, c_header, ros_yaml
+from tumblecal.algorithms.replay import checked_calibration
 from tumblecal.algorithms.result import jsonable
 from tumblecal.algorithms.session import read_calibration_file
 from tumblecal.algorithms.steps import SENSOR_COLUMNS
@@ -46,7 +47,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
 
 def run_export(args: argparse.Namespace) -> int:
     session = open_session(args.session, args)
-    calibration = session.read_calibration()
+    calibration = checked_calibration(session)
     if args.format == "json":
         text = json.dumps(calibration, indent=2) + "\n"
     elif args.format == "c-header":

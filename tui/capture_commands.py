@@ -11,6 +11,7 @@ from tumblecal.algorithms.coverage import RunningCoverage, coverage_summary, uni
 from tumblecal.algorithms.ellipsoid import sphere_fit
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.export import bno055_profile, profile_fields
+from tumblecal.algorithms.replay import checked_calibration
 from tumblecal.algorithms.session import RawTable, Session, SessionError, check_step
 from tumblecal.algorithms.simulate import BNO055_COUNTS, simulate_session
 from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS
@@ -352,7 +353,7 @@ def run_profile(args: argparse.Namespace) -> int:
     wanted = None
     if args.write:
         session = open_session(args.write, args)
-        wanted = bno055_profile(session.read_calibration())
+        wanted = bno055_profile(checked_calibration(session))
     chip = BNO055Uart(args.port)
     try:
         if wanted is not None:

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from tumblecal.algorithms.errors import CalibrationError
-from tumblecal.algorithms.replay import replay_session
+from tumblecal.algorithms.replay import calibration_findings, replay_session
 from tumblecal.algorithms.session import (
     Session,
     SessionError,
@@ -287,6 +287,8 @@ def run_sessions(args: argparse.Namespace) -> int:
 def run_check(args: argparse.Namespace) -> int:
     session = open_session(args.session, args)
     problems, notes = session.verify()
+    calibration_problems, calibration_notes = calibration_findings(session)
+    problems, notes = problems + calibration_problems, notes + calibration_notes
     incomplete = [s for s, r in session.steps.items() if r.get("status") != "complete"]
     if problems:
         raise SessionError(f"{session.id}: {len(problems)} problem(s): " + "; ".join(problems))

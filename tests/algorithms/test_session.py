@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from tumblecal.algorithms.errors import CalibrationError
-from tumblecal.algorithms.replay import replay_session
+from tumblecal.algorithms.replay import calibration_findings, replay_session
 from tumblecal.algorithms.session import (
     FormatVersionError,
     HashMismatchError,
@@ -24,7 +24,7 @@ from tumblecal.algorithms.session import (
     UnsafeSessionIdError,
     check_session_id,
 )
-from tumblecal.algorithms.simulate import simulate_session
+from tumblecal.algorithms.simulate import fibonacci_sphere, simulate_session
 
 SHORT = {
     "six-position": 12.0,
@@ -96,6 +96,26 @@ def test_a_killed_capture_keeps_every_flushed_row(tmp_path) -> None:
     # its rows are in the file though not yet in the manifest: the step is never begun again
     with pytest.raises(SessionError, match="already holds data"):
         session.begin_step("tumble", ["t_s", "mx", "my", "mz"], 100.0, {})
+
+
+def test_a_calibration_of_data_since_resumed_is_noted_as_stale(tmp_path) -> None:
+    columns = ["t_s", "mx", "my", "mz"]
+    directions = fibonacci_sphere(200)
+    session = Session.create(tmp_path, "stale", {})
+    writer = session.begin_step("minmax", columns, 10.0, {})
+    writer.append_block(np.column_stack([np.arange(100) / 10, 500 * directions[::2]]))
+    writer.close(complete=False)  # the cable pulled
+    replay_session(Session.open(session.path))
+    assert calibration_findings(Session.open(session.path)) == ([], [])
+    with Session.open(session.path).resume_step("minmax", columns) as more:
+        more.append_block(np.column_stack([np.arange(100, 200) / 10, 500 * directions[1::2]]))
+    problems, notes = calibration_findings(Session.open(session.path))
+    assert problems == []
+    assert notes == [
+        "calibration.json is of revision 0001, fitted before raw/minmax.csv changed (resumed "
+        f"or recorded again): `tumblecal replay {session.id}` writes it again from the data as "
+        "it now is"
+    ]
 
 
 def test_a_step_that_got_no_row_can_be_recorded_again(tmp_path) -> None:

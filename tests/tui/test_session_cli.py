@@ -479,6 +479,35 @@ def test_a_broken_calibration_is_found_by_check_and_mended_by_replay(simulated, 
     assert run_cli("check", str(session)).returncode == 0
 
 
+def test_a_calibration_changed_after_its_replay_is_found_and_not_exported(
+    simulated, tmp_path
+) -> None:
+    """A value edited by hand, the schema still met: check and export name it, replay mends."""
+    session = fresh_copy(simulated, tmp_path)
+    path = session / "calibration.json"
+    calibration = json.loads(path.read_text())
+    calibration["sensors"]["mag"]["b"][2] += 0.5
+    path.write_text(json.dumps(calibration, indent=2))
+    before = snapshot(session.parent)
+    said = ("calibration.json's mag is not revision 0001's tumble fit", "its b[2] differs")
+    one_line_error(run_cli("check", str(session)), *said)
+    one_line_error(
+        run_cli("export", str(session), "--format", "c-header", "-o", str(tmp_path / "c.h")), *said
+    )
+    assert snapshot(session.parent) == before
+    assert not (tmp_path / "c.h").exists()
+    assert run_cli("replay", str(session)).returncode == 0
+    assert run_cli("check", str(session)).returncode == 0
+
+
+def test_check_notes_a_calibration_older_than_the_newest_revision(simulated, tmp_path) -> None:
+    session = fresh_copy(simulated, tmp_path)
+    shutil.copytree(session / "fits" / "0001", session / "fits" / "0002")
+    result = run_cli("check", ".", cwd=session)  # from inside the session's folder
+    assert result.returncode == 0, result.stderr
+    assert "note: calibration.json is of revision 0001; the newest is 0002" in result.stdout
+
+
 def test_unknown_steps_and_unsafe_ids_fail_cleanly(simulated, tmp_path) -> None:
     folder = str(tmp_path)
     csv = tmp_path / "x.csv"
