@@ -18,3 +18,13 @@ class TooFewSamplesError(CalibrationError):
 
 class DegenerateDataError(CalibrationError):
     """The samples do not span what the model needs (a flat or one-sided tumble, no turn)."""
+
+
+class UnitMismatchError(DegenerateDataError):
+    """A known quantity reads as if the log were in another unit: `counts_per_unit` of `sensor`
+    is the one it reads in, for the caller to say how to give it (a flag, an import's units)."""
+
+    def __init__(self, message: str, sensor: str, counts_per_unit: float) -> None:
+        super().__init__(message)
+        self.sensor = sensor
+        self.counts_per_unit = counts_per_unit

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import cumulative_trapezoid
 
 from tumblecal.algorithms.checks import as_samples, require_samples
-from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError
+from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError, UnitMismatchError
 from tumblecal.algorithms.result import Algorithm, Calibration
 from tumblecal.algorithms.tables import SENSOR_COLUMNS
 
@@ -173,6 +173,23 @@ def gyro_drift(
     )
 
 
+# counts per dps of the units gyro logs come in; a turn that reads within 10% of one is in it
+GYRO_UNITS = {
+    1.0: "a log in dps",
+    np.pi / 180: "a log in rad/s",
+    16.0: "the BNO055's counts",
+    900 * np.pi / 180: "the BNO055's counts in rad/s mode",
+}
+
+
+def likely_gyro_unit(counts_per_dps: float) -> tuple[float, str]:
+    """The log unit a turn's reading points to, and its name (else the reading itself, '')."""
+    for value, name in GYRO_UNITS.items():
+        if abs(counts_per_dps / value - 1) < 0.1:
+            return float(value), f", as {name} would: {value:.6g}"
+    return float(f"{counts_per_dps:.3g}"), ""
+
+
 def gyro_scale(
     turns: list[tuple[ArrayLike, ArrayLike]],
     known_angle_deg: float,
@@ -213,11 +230,14 @@ def gyro_scale(
                 f"{known_angle_deg} deg about one axis while recording"
             )
         if not 0.5 < ratio < 2.0:  # no gyroscope is off by a factor of two
-            raise DegenerateDataError(
+            implied, named = likely_gyro_unit(counts_per_dps * ratio)
+            raise UnitMismatchError(
                 f"the turn integrates to {angle[axis]:.1f} deg at {counts_per_dps:g} counts/dps, "
                 f"not {known_angle_deg:g} deg: either it holds more than one turn (start each on "
-                "its own: a file each, or t in the app) or the log's unit differs (try "
-                f"--counts-per-dps {counts_per_dps * ratio:.3g})"
+                "its own: a file each, or t in the app) or the log's unit differs (it reads as "
+                f"{counts_per_dps * ratio:.3g} counts/dps{named})",
+                "gyro",
+                implied,
             )
         if AXES[axis] in measured:
             raise DegenerateDataError(

@@ -4,11 +4,12 @@ A replay reads only the session's raw files and manifest, so the same session re
 same numbers anywhere; each replay adds a revision and never touches the earlier ones.
 """
 
+import shlex
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
-from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.errors import CalibrationError, UnitMismatchError
 from tumblecal.algorithms.result import Calibration, jsonable
 from tumblecal.algorithms.session import (
     FORMAT_VERSION,
@@ -112,6 +113,13 @@ def fit_session(
             notes += list(validation.notes)
         try:
             fits[step] = fit_step(step, table, options, validation)
+        except UnitMismatchError as error:
+            files = session.steps[step].get("options", {}).get("source_files")
+            units = f"{error.sensor}={error.counts_per_unit:g}"
+            command = ["tumblecal", "import", *(files or ()), "--step", step, "--into", session.id]
+            failed[step] = str(error) + (
+                f"; if so, `{shlex.join([*command, '--units', units])}` records it" if files else ""
+            )
         except ValueError as error:  # CalibrationError, or numpy's on data it cannot take
             failed[step] = str(error)
     return fits, notes, failed
@@ -128,6 +136,7 @@ def fit_document(session: Session, step: StepFit, method: str, created: str) -> 
             "created_utc": created,
             "tool_version": tool_version(),
             "method": method,
+            "step_options": record.get("options", {}),
             "raw": {
                 "file": record["raw"],
                 "sha256": record.get("sha256"),
@@ -244,16 +253,24 @@ def calibration_findings(session: Session) -> tuple[list[str], list[str]]:
                 f"replay that wrote it; {rewrite}, or restore it from a copy"
             )
     notes = [
-        f"calibration.json is of revision {revision}, fitted before raw/{step}.csv changed "
-        f"(resumed or recorded again): {rewrite} from the data as it now is"
+        f"calibration.json is of revision {revision}, fitted before {change}: {rewrite}"
         for step, document in documents.items()
-        if step in session.steps
-        and document.get("raw", {}).get("sha256") != session.steps[step].get("sha256")
+        if (change := change_since(session, step, document))
     ]
     newest = session.revisions()[-1]
     if newest != revision:
         notes.append(f"calibration.json is of revision {revision}; the newest is {newest}")
     return problems, notes
+
+
+def change_since(session: Session, step: str, document: Mapping[str, Any]) -> str | None:
+    """What changed in a step since its fit `document` was made, or None."""
+    record = session.steps.get(step, {})
+    if document.get("raw", {}).get("sha256") != record.get("sha256"):
+        return f"raw/{step}.csv changed (resumed or recorded again)"
+    if "step_options" in document and document["step_options"] != record.get("options", {}):
+        return f"{step}'s options changed (its units restated)"
+    return None
 
 
 def checked_calibration(session: Session) -> dict[str, Any]:

@@ -400,6 +400,42 @@ class Session:
             self.save_manifest()
         return RawWriter(self, step, table.columns, kept=table.data)
 
+    def restate_units(
+        self,
+        step: str,
+        columns: Sequence[str],
+        data: NDArray[np.float64],
+        units: Mapping[str, Mapping[str, float]],
+    ) -> dict[str, Any]:
+        """Record the units an imported step's rows are in (`counts_per_unit`, `reference`),
+        when the same rows are imported again to correct them: the rows are never rewritten,
+        what they mean may be. The options replaced are kept in `restated`; returns them."""
+        record = self.steps[step]
+        options = record.setdefault("options", {})
+        if "source_files" not in options or record.get("status") != "complete":
+            raise SessionError(
+                f"{self.id} already holds a {step} step; import into another session "
+                "(a recorded step is never rewritten)"
+            )
+        recorded = self.read_raw(step)
+        if recorded.columns != tuple(columns) or not (
+            recorded.data.shape == data.shape and np.allclose(recorded.data, data, rtol=1e-8)
+        ):
+            raise SessionError(
+                f"{self.id} already holds a {step} step of other rows; import these into "
+                "another session (a recorded step is never rewritten)"
+            )
+        before = {key: options.get(key) for key in units}
+        after = {key: {**(before[key] or {}), **value} for key, value in units.items()}
+        if before == after:
+            raise SessionError(
+                f"{self.id}'s {step} already holds these rows in these units: nothing to do"
+            )
+        options.setdefault("restated", []).append({"at_utc": iso_utc(utc_now()), **before})
+        options.update(after)
+        self.save_manifest()
+        return before
+
     def holds(self, step: str) -> bool:
         """Whether the step is recorded: complete, or with a row past its raw file's header (a
         killed capture's rows are in the file before they are in the manifest). A step begun

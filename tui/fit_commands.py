@@ -6,7 +6,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.errors import CalibrationError, UnitMismatchError
 from tumblecal.algorithms.session import read_json_file
 from tumblecal.algorithms.simulate import BNO055_COUNTS, SensorTruth
 from tumblecal.algorithms.steps import StepOptions, fit_step, gyro_bias_counts
@@ -210,7 +210,12 @@ def run_fit(args: argparse.Namespace) -> int:
         warnings += rest.skipped_warnings()
         bias = fit_step("gyro-bias", rest.table, options)
         options = replace(options, gyro_bias_counts=gyro_bias_counts(bias))
-    fit = fit_step(args.step, loaded.table, options, validation)
+    try:
+        fit = fit_step(args.step, loaded.table, options, validation)
+    except UnitMismatchError as error:
+        raise CalibrationError(
+            f"{error}; if so, give --counts-per-dps {error.counts_per_unit:g}"
+        ) from None
     calibration = fit.calibrations[loaded.sensor]
     calibration = replace(calibration, warnings=(*warnings, *calibration.warnings))
     if truth is not None:

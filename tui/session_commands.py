@@ -9,6 +9,7 @@ from typing import Any
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.replay import calibration_findings, replay_session
 from tumblecal.algorithms.session import (
+    RawTable,
     Session,
     SessionError,
     atomic_write_text,
@@ -211,18 +212,39 @@ def run_import(args: argparse.Namespace) -> int:
         options["reference"] = {loaded.sensor: args.reference}
     options["source_files"] = [str(path) for path in args.files]
     session = session_for_import(args)
-    if session.holds(args.step):
-        raise SessionError(
-            f"{session.id} already holds a {args.step} step; import into another session "
-            "(a recorded step is never rewritten)"
-        )
     table = loaded.table
+    if session.holds(args.step):
+        return restate_units(session, args.step, table, options)
     units = {name: column_unit(name) for name in table.columns}
     with session.begin_step(args.step, table.columns, loaded.rate_hz, units, options) as writer:
         writer.append_block(table.data)
     for warning in loaded.skipped_warnings():
         print(f"warning: {warning}")
     print(f"imported {len(table.data)} rows into {session.id} step {args.step} ({session.path})")
+    return 0
+
+
+def restate_units(session: Session, step: str, table: RawTable, options: dict[str, Any]) -> int:
+    """The same rows imported again with --units or --reference: record what they are in."""
+    units = {key: options[key] for key in ("counts_per_unit", "reference") if key in options}
+    if not units:
+        raise SessionError(
+            f"{session.id} already holds a {step} step; import into another session "
+            "(a recorded step is never rewritten), or add --units to correct its units"
+        )
+    before = session.restate_units(step, table.columns, table.data, units)
+
+    def said(values: dict[str, float] | None) -> str:
+        return ", ".join(f"{k}={v:g}" for k, v in values.items()) if values else "the device's"
+
+    print(
+        f"{session.id} step {step} holds these rows already: recorded "
+        + "; ".join(
+            f"{key.replace('_', ' ')} {said(value)} (was {said(before[key])})"
+            for key, value in units.items()
+        )
+        + f". `tumblecal replay {session.id}` fits them so"
+    )
     return 0
 
 

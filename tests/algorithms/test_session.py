@@ -113,8 +113,7 @@ def test_a_calibration_of_data_since_resumed_is_noted_as_stale(tmp_path) -> None
     assert problems == []
     assert notes == [
         "calibration.json is of revision 0001, fitted before raw/minmax.csv changed (resumed "
-        f"or recorded again): `tumblecal replay {session.id}` writes it again from the data as "
-        "it now is"
+        f"or recorded again): `tumblecal replay {session.id}` writes it again"
     ]
 
 

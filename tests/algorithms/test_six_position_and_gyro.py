@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from tumblecal.algorithms.errors import DegenerateDataError
+from tumblecal.algorithms.errors import DegenerateDataError, UnitMismatchError
 from tumblecal.algorithms.gyro import allan_summary, gyro_bias, gyro_drift, gyro_scale
 from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
 from tumblecal.algorithms.six_position import (
@@ -96,6 +96,27 @@ def test_allan_deviation_reads_white_noise_as_angle_random_walk() -> None:
     assert summary["arw_deg_per_sqrt_h"][0] == pytest.approx(expected, rel=0.1)
 
 
+@pytest.mark.parametrize(
+    ("rate", "given", "reads_as", "named"),
+    [
+        (90.0, 16.0, 1.0, "a log in dps"),  # 180 deg in 2 s logged in dps reads 180 / 16 deg
+        (np.pi / 2, 1.0, np.pi / 180, "a log in rad/s"),  # taken for dps: pi deg
+        (90.0 * 3.3, 16.0, 3.3, None),  # no unit a log comes in: the reading itself
+    ],
+)
+def test_a_turn_in_another_unit_says_which(rate, given, reads_as, named) -> None:
+    t_s = np.arange(300) / 100
+    rates = np.zeros((300, 3))
+    rates[60:260, 2] = rate  # rest 0.6 s, turn 2 s about z, rest
+    with pytest.raises(UnitMismatchError) as unit:
+        gyro_scale([(rates, t_s)], 180.0, given)
+    assert unit.value.sensor == "gyro"
+    assert unit.value.counts_per_unit == pytest.approx(reads_as, rel=1e-3)
+    assert ("would" in str(unit.value)) == (named is not None)
+    if named:
+        assert named in str(unit.value)
+
+
 def test_course_six_position_and_turns(real_data) -> None:
     folder = real_data / "ece167-bno055"
     axes = [tuple(read_table(folder / f"Accel{a}.csv").data.T) for a in "XYZ"]
@@ -106,7 +127,8 @@ def test_course_six_position_and_turns(real_data) -> None:
     for axis in "XY":
         data = read_table(folder / f"Gyro_180_{axis}.csv").data
         turns.append((data[:, :3], data[:, 3] / 1000))
-    with pytest.raises(DegenerateDataError, match="counts-per-dps"):
+    with pytest.raises(UnitMismatchError, match="as a log in dps would: 1") as unit:
         gyro_scale(turns, 180.0, 16.0)
+    assert unit.value.counts_per_unit == 1.0
     scale = gyro_scale(turns, 180.0, 1.0)  # these logs are in dps
     assert all(abs(e) < 2 for e in scale.details["scale_error_pct"].values())

@@ -231,6 +231,25 @@ def test_bad_inputs_fail_with_one_line(tmp_path, simulated) -> None:
         one_line_error(run_cli("fit", "tumble", str(huge), "--sensor", sensor), "no sensor reads")
     # the magnetometer's field is estimated first: a NaN is said as a NaN, not as a still sensor
     one_line_error(run_cli("fit", "tumble", str(nan), "--sensor", "mag"), "NaN")
+    # a 180 deg turn logged in dps, fitted at the BNO055's 16 counts/dps: the flag that fixes it
+    turn = tmp_path / "turn.csv"
+    rates = np.zeros((300, 3))
+    rates[60:260, 1] = 90.0
+    np.savetxt(turn, np.column_stack([np.arange(300) / 100, rates]), delimiter=",")
+    one_line_error(
+        run_cli(
+            "fit",
+            "gyro-scale",
+            str(turn),
+            "--columns",
+            "1,2,3",
+            "--time-column",
+            "0",
+            "--time-unit",
+            "s",
+        ),
+        "reads as 1 counts/dps, as a log in dps would: 1); if so, give --counts-per-dps 1",
+    )
 
 
 def test_outputs_go_to_a_file_whole_or_to_stdout(tmp_path) -> None:

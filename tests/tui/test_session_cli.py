@@ -3,6 +3,7 @@
 import hashlib
 import json
 import re
+import shlex
 import shutil
 import subprocess
 from importlib import resources
@@ -506,6 +507,51 @@ def test_check_notes_a_calibration_older_than_the_newest_revision(simulated, tmp
     result = run_cli("check", ".", cwd=session)  # from inside the session's folder
     assert result.returncode == 0, result.stderr
     assert "note: calibration.json is of revision 0001; the newest is 0002" in result.stdout
+
+
+def test_an_import_in_the_wrong_unit_is_named_and_restated(tmp_path) -> None:
+    """A 180 deg turn logged in dps, imported without its unit, reads 180 / 16 = 11.25 deg."""
+    t_s = np.arange(300) / 100
+    rates = np.zeros((300, 3))
+    rates[60:260, 0] = 90.0  # dps, about x
+    turn = tmp_path / "turn.csv"
+    turn.write_text(
+        "t_s,gx,gy,gz\n"
+        + "".join(f"{t},{x},{y},{z}\n" for t, (x, y, z) in zip(t_s, rates, strict=True))
+    )
+    folder = ["--sessions-dir", str(tmp_path / "sessions")]
+    imported = run_cli("import", str(turn), "--step", "gyro-scale", "--into", "lab", *folder)
+    assert imported.returncode == 0, imported.stderr
+    replay = run_cli("replay", "lab", *folder)
+    one_line_error(replay, "it reads as 1 counts/dps, as a log in dps would: 1")
+    command = re.search(r"`(tumblecal import [^`]+)` records it", replay.stderr)
+    assert command is not None, replay.stderr
+    argv = shlex.split(command.group(1))[1:]
+    assert argv[-2:] == ["--units", "gyro=1"]
+    session = tmp_path / "sessions" / argv[argv.index("--into") + 1]
+    raw_before = (session / "raw" / "gyro-scale.csv").read_bytes()
+    restated = run_cli(*argv, *folder)  # the command the error gave, as printed
+    assert restated.returncode == 0, restated.stderr
+    assert "recorded counts per unit gyro=1 (was the device's)" in restated.stdout
+    assert (session / "raw" / "gyro-scale.csv").read_bytes() == raw_before
+    options = json.loads((session / "session.json").read_text())["steps"]["gyro-scale"]["options"]
+    assert options["counts_per_unit"] == {"gyro": 1.0}
+    assert options["restated"][0]["counts_per_unit"] is None
+    fitted = run_cli("replay", "lab", *folder, "--json")
+    assert fitted.returncode == 0, fitted.stderr
+    scale = json.loads(fitted.stdout)["sensors"]["gyro"]["A"]
+    assert scale[0][0] == pytest.approx(1.0, rel=1e-3)  # dps per dps
+    # the same units again, no units at all, or other rows: nothing is rewritten
+    one_line_error(run_cli(*argv, *folder), "already holds these rows in these units")
+    one_line_error(run_cli(*argv[:-2], *folder), "add --units to correct its units")
+    turn.write_text(turn.read_text().replace("90.0", "91.0", 1))
+    one_line_error(run_cli(*argv, *folder), "of other rows")
+    # a fit made before a restatement is noted as stale by check
+    turn.write_text(turn.read_text().replace("91.0", "90.0", 1))
+    assert run_cli(*argv[:-1], "gyro=2", *folder).returncode == 0
+    check = run_cli("check", "lab", *folder)
+    assert check.returncode == 0, check.stderr
+    assert "fitted before gyro-scale's options changed (its units restated)" in check.stdout
 
 
 def test_unknown_steps_and_unsafe_ids_fail_cleanly(simulated, tmp_path) -> None:
