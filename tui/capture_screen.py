@@ -20,10 +20,10 @@ from textual.widgets import Footer, Header, Sparkline, Static
 from textual.worker import get_current_worker
 
 from tumblecal.algorithms.errors import CalibrationError
-from tumblecal.algorithms.replay import Replay, replay_session
-from tumblecal.algorithms.session import Session
+from tumblecal.algorithms.replay import Replay, replay_session, session_options
+from tumblecal.algorithms.session import Session, SessionError
 from tumblecal.algorithms.simulate import BNO055_COUNTS
-from tumblecal.algorithms.steps import SENSOR_COLUMNS
+from tumblecal.algorithms.steps import SENSOR_COLUMNS, StepOptions
 from tumblecal.drivers.capture import Capture, capture
 from tumblecal.drivers.source import SourceError
 from tumblecal.tui.report import step_results
@@ -102,6 +102,32 @@ class CaptureScreen(Screen[None]):
         with VerticalScroll(id="results"):
             yield Static("", id="result")
         yield Footer()
+
+    def on_mount(self) -> None:
+        self.show_recorded()
+
+    def show_recorded(self) -> None:
+        """A step the session already holds opens showing it: its coverage, quality and count,
+        read in the step's own units (an imported log's may differ from the chip's)."""
+        session = self.bench.session
+        if session is None or not session.holds(self.step):
+            return
+        try:
+            table = session.read_raw(self.step)
+        except SessionError as error:
+            self.notify(str(error), severity="error", timeout=10)
+            return
+        counts = dict(session_options(session, self.step, StepOptions()).counts_per_unit)
+        self.query_one(Readout).counts_per_unit = counts
+        for quality in self.query(StepQuality):
+            quality.recorded_in(counts, session.steps[self.step].get("rate_hz"))
+        self.show_block(Block(table.data, table.columns))
+        self.say_recorded(self.samples, session.steps[self.step].get("status") == "complete")
+
+    def say_recorded(self, samples: int, complete: bool) -> None:
+        state = "complete" if complete else "incomplete"
+        more = "   space: continue" if self.resuming() else ""
+        self.set_status(f"{samples} samples recorded ({state}).  f: fit{more}   escape: back")
 
     # recording -------------------------------------------------------------------------------
 
@@ -244,11 +270,7 @@ class CaptureScreen(Screen[None]):
             )
             self.set_status("nothing recorded.  space: try again")
         elif message.result is not None:
-            state = "complete" if message.result.complete else "incomplete"
-            more = "   space: continue" if self.resuming() else ""
-            self.set_status(
-                f"{message.result.samples} samples recorded ({state}).  f: fit{more}   escape: back"
-            )
+            self.say_recorded(message.result.samples, message.result.complete)
         else:
             self.set_status("not recording.  space: try again")
 

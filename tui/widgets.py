@@ -143,6 +143,11 @@ class StepQuality(Widget):
         self.label = ""
         self.text = ""
 
+    def recorded_in(self, counts_per_unit: dict[str, float], rate_hz: float | None) -> None:
+        """Read recorded samples in their step's own units and rate (an imported log's)."""
+        self.counts_per_unit = counts_per_unit.get(sensor_of(self.step), self.counts_per_unit)
+        self.rate_hz = rate_hz or self.rate_hz
+
     def add(self, values: NDArray[np.float64], t_s: NDArray[np.float64] | None) -> None:
         """New samples (n, 3) of the step's sensor, counts, and their times."""
         if not len(values):

@@ -384,6 +384,38 @@ def test_going_on_with_a_session_records_into_it(tmp_path) -> None:
     assert set(Session.open(first.path).steps) == {"gyro-bias", "minmax"}
 
 
+def test_a_recorded_step_opens_showing_what_it_holds_in_its_own_units(tmp_path) -> None:
+    session = Session.create(tmp_path, "bench", {"driver": "simulator"})
+    captured = capture(simulator("tumble"), session, "tumble", seconds=0.5)
+    # a 180 deg turn about x imported from a log in dps (1 count per dps, not the chip's 16)
+    rates = np.zeros((450, 3))
+    rates[120:320, 0] = 90.0  # after the first second's rest, which the live angle subtracts
+    turn = np.column_stack([np.arange(450) / 100, rates, np.ones(450)])
+    options = {"counts_per_unit": {"gyro": 1.0}, "source_files": ["turn.csv"]}
+    units = {"t_s": "s", "gx": "counts", "gy": "counts", "gz": "counts", "turn": "index"}
+    columns = ["t_s", "gx", "gy", "gz", "turn"]
+    with session.begin_step("gyro-scale", columns, 100.0, units, options) as writer:
+        writer.append_block(turn)
+
+    async def drive() -> None:
+        app = TumblecalApp(simulator, tmp_path, session=Session.open(session.path))
+        async with app.run_test(size=(80, 24)) as pilot:
+            await open_step(pilot, "tumble")
+            assert f"{captured.samples} samples recorded (complete)" in status(app)
+            assert app.screen.query_one("#map-mag", CoverageMap).counts.sum() == captured.samples
+            await pilot.press("escape")
+            await open_step(pilot, "gyro-scale")
+            assert "450 samples recorded (complete)" in status(app)
+            angles = dict(
+                re.findall(r"([xyz]) +([+-]?\d+\.\d)", app.screen.query_one(StepQuality).text)
+            )
+            assert abs(float(angles["x"]) - 180) < 1, angles  # 11.2 at the chip's 16 counts/dps
+            await pilot.press("space")  # a recorded step is never rewritten: nothing recorded
+            assert not app.screen.recording
+
+    asyncio.run(drive())
+
+
 def test_turns_are_marked_with_t_during_gyro_scale(tmp_path) -> None:
     async def drive() -> None:
         app = TumblecalApp(lambda step: RatesOnly(step=step, speed=20.0), tmp_path)
