@@ -14,6 +14,7 @@ from tumblecal.algorithms.result import Calibration, jsonable
 from tumblecal.algorithms.session import (
     FORMAT_VERSION,
     STEPS,
+    RawTable,
     Session,
     SessionError,
     iso_utc,
@@ -113,16 +114,35 @@ def fit_session(
             notes += list(validation.notes)
         try:
             fits[step] = fit_step(step, table, options, validation)
-        except UnitMismatchError as error:
-            files = session.steps[step].get("options", {}).get("source_files")
-            units = f"{error.sensor}={error.counts_per_unit:g}"
-            command = ["tumblecal", "import", *(files or ()), "--step", step, "--into", session.id]
-            failed[step] = str(error) + (
-                f"; if so, `{shlex.join([*command, '--units', units])}` records it" if files else ""
-            )
         except ValueError as error:  # CalibrationError, or numpy's on data it cannot take
-            failed[step] = str(error)
+            failed[step] = str(error) + what_to_try(session, step, error, table, options)
     return fits, notes, failed
+
+
+def what_to_try(
+    session: Session, step: str, error: ValueError, table: RawTable, options: StepOptions
+) -> str:
+    """What a failed step's message adds in a session: the import that records a log's unit,
+    or that the rest's bias, not the turns, is what fails them."""
+    if isinstance(error, UnitMismatchError):
+        files = session.steps[step].get("options", {}).get("source_files")
+        if files:
+            units = f"{error.sensor}={error.counts_per_unit:g}"
+            command = ["tumblecal", "import", *files, "--step", step, "--into", session.id]
+            return f"; if so, `{shlex.join([*command, '--units', units])}` records it"
+    if step == "gyro-scale" and options.gyro_bias_counts is not None:
+        try:
+            fit_step(step, table, replace(options, gyro_bias_counts=None))
+        except ValueError:
+            return ""
+        bias = ", ".join(
+            f"{v / options.counts_per_unit['gyro']:.3g}" for v in options.gyro_bias_counts
+        )
+        return (
+            f" (with gyro-bias's bias of {bias} dps; each turn's own rest before it gives a fit: "
+            "are the rest and the turns in one unit? An import's --units records it)"
+        )
+    return ""
 
 
 def fit_document(session: Session, step: StepFit, method: str, created: str) -> dict[str, Any]:

@@ -117,6 +117,31 @@ def test_a_calibration_of_data_since_resumed_is_noted_as_stale(tmp_path) -> None
     ]
 
 
+def test_turns_the_rests_bias_fails_say_so(tmp_path) -> None:
+    """A rest reading 50 dps about z (another unit, or another sensor) sends both turns
+    about z; each turn's own rest fits them, and the failure says which bias was used."""
+    rng = np.random.default_rng(0)
+    session = Session.create(tmp_path, "bias", {})
+    rest = np.column_stack([np.arange(500) / 100, rng.normal([0, 0, 800], 2, (500, 3))])
+    with session.begin_step("gyro-bias", ["t_s", "gx", "gy", "gz"], 100.0, {}) as writer:
+        writer.append_block(rest)
+    turns = []
+    for number, axis in ((1, 0), (2, 1)):
+        rates = np.zeros((450, 3))
+        rates[120:320, axis] = 90.0 * 16  # 180 deg at the BNO055's 16 counts/dps
+        turns.append(np.column_stack([np.arange(450) / 100, rates, np.full(450, number)]))
+    columns = ["t_s", "gx", "gy", "gz", "turn"]
+    with session.begin_step("gyro-scale", columns, 100.0, {}) as writer:
+        writer.append_block(np.vstack(turns))
+    replay = replay_session(Session.open(session.path))
+    assert "gyro-bias" in replay.fits
+    why = replay.failed["gyro-scale"]
+    assert why.startswith("two turns are about the z axis")
+    assert "with gyro-bias's bias of" in why
+    assert ", 50 dps" in why
+    assert "each turn's own rest before it gives a fit" in why
+
+
 def test_a_step_that_got_no_row_can_be_recorded_again(tmp_path) -> None:
     session = Session.create(tmp_path, "empty", {})
     session.begin_step("minmax", ["mx", "my", "mz"], 10.0, {})  # then killed before any row
