@@ -293,6 +293,21 @@ class Session:
         session.save_manifest()
         return session
 
+    def remove_if_empty(self) -> bool:
+        """Remove a session that holds nothing (no step, no fit), as one made for a capture that
+        got no row; whether it was removed. Anything else in its folder keeps it."""
+        if self.steps or not (self.path / "session.json").is_file():
+            return False
+        try:
+            (self.path / "session.json").unlink()
+            (self.path / "raw").rmdir()
+            self.path.rmdir()
+        except OSError:  # something else was put there: leave it, and the manifest with it
+            if not (self.path / "session.json").exists():
+                self.save_manifest()
+            return False
+        return True
+
     @classmethod
     def open(cls, path: Path) -> Self:
         """Read and check a session's manifest, migrating older versions in memory."""

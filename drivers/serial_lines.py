@@ -13,11 +13,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from tumblecal.algorithms.tables import MOTIONCAL_COLUMNS, TIME_COLUMNS, parse_line
+from tumblecal.algorithms.tables import (
+    MOTIONCAL_COLUMNS,
+    SENSOR_COLUMNS,
+    TIME_COLUMNS,
+    parse_line,
+)
 from tumblecal.drivers.serial_port import close_port, open_port, port_kept
 from tumblecal.drivers.source import NINE_AXES, SourceError
 
 MAX_LINE_BYTES = 4096  # longer without a newline: not a text stream
+# lines in a row of one other width, before any row: the stream's columns are not the ones asked
+MISFIT_LINES = 20
+SENSOR_NAMES = frozenset(name for names in SENSOR_COLUMNS.values() for name in names)
 
 
 class SerialLines:
@@ -40,6 +48,8 @@ class SerialLines:
         self.columns = ("t_s", *(name for name in self._names if name not in TIME_COLUMNS))
         self.skipped = 0
         self.last_skip = ""
+        self.delivered = 0
+        self._misfits: list[int] = []  # widths of the lines skipped before any row
         self._serial = open_port(port, baud, 0.05)
         self._pending = bytearray()
         self._t0 = clock()
@@ -77,13 +87,22 @@ class SerialLines:
         if line.words is not None and set(self.columns[1:]) <= set(line.words):
             self._names = tuple(line.words)  # a header: the rows after it follow its order
             return None
+        if line.words is not None and SENSOR_NAMES & set(line.words) and not self.delivered:
+            absent = ",".join(name for name in self.columns[1:] if name not in line.words)
+            raise SourceError(
+                f"{self.port}'s header names {','.join(line.words)}, without {absent}: "
+                f"capture with --columns {','.join(line.words)}"
+            )
         names = MOTIONCAL_COLUMNS if line.motioncal else self._names
         values = line.numbers
         missing = line.motioncal and not set(self.columns[1:]) <= set(names)
         if values is None or len(values) != len(names) or any(v is None for v in values) or missing:
             self.skipped += 1
             self.last_skip = text.strip()[:60]
+            if values is not None and not self.delivered:
+                self._misfit(len(values), names)
             return None
+        self.delivered += 1
         by_name = dict(zip(names, values, strict=True))
         t_s = arrived - self._t0
         for name, scale in TIME_COLUMNS.items():
@@ -91,6 +110,16 @@ class SerialLines:
                 t_s = float(by_name[name] or 0.0) * scale
                 break
         return [t_s, *(float(by_name[name] or 0.0) for name in self.columns[1:])]
+
+    def _misfit(self, width: int, names: Sequence[str]) -> None:
+        """Say at once, not at the end, that every line has another width than `names`."""
+        self._misfits = [*self._misfits[-(MISFIT_LINES - 1) :], width]
+        if len(self._misfits) == MISFIT_LINES and len(set(self._misfits)) == 1:
+            raise SourceError(
+                f"{self.port} sends lines of {width} values, and {len(names)} columns are "
+                f"asked for ({','.join(names)}): name its {width} with --columns, or print a "
+                "header line naming them first"
+            )
 
     def close(self) -> None:
         close_port(self._serial)

@@ -151,6 +151,7 @@ def run_capture(args: argparse.Namespace) -> int:
         found = existing_session(args.into, args) if args.resume else None
         if args.resume and found is None:  # never a new, empty session to resume nothing in
             raise SessionError(f"no session {args.into} to resume: check --into")
+        made = found is None and existing_session(args.into, args) is None
         session = found or session_for_import(args, source.device())
         if session.holds(args.step) and not args.resume:
             raise SessionError(already_recorded(session, args.step))
@@ -169,15 +170,24 @@ def run_capture(args: argparse.Namespace) -> int:
         except KeyboardInterrupt as interrupt:
             progress.done()
             kept = session.steps.get(args.step, {}).get("samples", 0)
-            print(
-                f"tumblecal: {interrupted_by(interrupt)}; {kept} samples kept in "
-                f"{session.id} step {args.step} (incomplete)",
-                file=sys.stderr,
-            )
+            if not session.holds(args.step):
+                if made:
+                    session.remove_if_empty()
+                said = "nothing was recorded"
+            else:
+                said = f"{kept} samples kept in {session.id} step {args.step} (incomplete)"
+            print(f"tumblecal: {interrupted_by(interrupt)}; {said}", file=sys.stderr)
             return exit_code(interrupt)
         progress.done()
     finally:
         source.close()
+    # a session made for this capture that got no row is no session: `sessions` stays clean
+    gone = made and result.samples == 0 and session.remove_if_empty()
+    if result.samples == 0 and result.error is not None:
+        raise SessionError(
+            f"{result.error}; nothing was recorded"
+            + ("" if gone else f" ({session.id} is as it was)")
+        )
     if result.added == 0 and result.error is None:
         raise SessionError(
             f"no samples arrived in {args.seconds:g} s"

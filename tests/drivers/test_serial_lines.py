@@ -7,8 +7,8 @@ import tty
 import numpy as np
 import pytest
 
-from tumblecal.drivers.serial_lines import SerialLines
-from tumblecal.drivers.source import PortError
+from tumblecal.drivers.serial_lines import MISFIT_LINES, SerialLines
+from tumblecal.drivers.source import PortError, SourceError
 
 
 @pytest.fixture
@@ -57,3 +57,28 @@ def test_a_closed_line_is_a_port_error(line) -> None:
     with pytest.raises(PortError, match="went away"):
         source.read(0.2)
     source.close()
+
+
+def test_a_header_without_the_columns_asked_for_names_the_flag_that_reads_it(line) -> None:
+    master, path = line
+    source = SerialLines(path)  # nine axes asked for; the sketch prints six, and says so
+    os.write(master, b"boot v1.2\r\nt_s,ax,ay,az,mx,my,mz\r\n0.01,1,2,3,4,5,6\r\n")
+    with pytest.raises(SourceError, match="without gx,gy,gz: capture with --columns t_s,ax,ay,az"):
+        source.read(0.2)
+    source.close()
+
+
+def test_lines_of_another_width_stop_the_capture_only_before_its_first_row(line) -> None:
+    master, path = line
+    source = SerialLines(path, ("mx", "my", "mz"))
+    os.write(master, b"1,2\r\n" * (MISFIT_LINES - 1) + b"1,2,3\r\n")  # one row, in time
+    assert len(source.read(0.2)) == 1
+    os.write(master, b"1,2\r\n" * (2 * MISFIT_LINES))  # after a row: line noise, skipped
+    assert len(source.read(0.2)) == 0
+    assert source.skipped == 3 * MISFIT_LINES - 1
+    source.close()
+    fresh = SerialLines(path, ("mx", "my", "mz"))
+    os.write(master, b"1,2\r\n" * MISFIT_LINES)
+    with pytest.raises(SourceError, match="sends lines of 2 values, and 3 columns are asked for"):
+        fresh.read(0.2)
+    fresh.close()

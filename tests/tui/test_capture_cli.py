@@ -281,10 +281,22 @@ def test_a_capture_that_gets_no_rows_says_why_and_leaves_the_step_free(tmp_path)
     (line,) = garbage.stderr.splitlines()
     assert line.startswith("tumblecal: error: no samples arrived in 3 s (skipped 30 malformed")
     assert "check the port, the driver and its flags" in line
-    assert "minmax" not in only_session(tmp_path).steps  # nothing recorded, nothing held
+    assert list(tmp_path.iterdir()) == []  # the session made for it held nothing: it is gone
     again = capture_lines(tmp_path, [b"%d,%d,%d,%d\r\n" % (10 * k, k, -k, 2 * k) for k in range(9)])
     assert again.returncode == 0, again.stderr
     assert len(only_session(tmp_path).read_raw("minmax").data) == 9
+
+
+def test_lines_of_other_columns_are_said_at_once_and_leave_no_session(tmp_path) -> None:
+    """Lines of six values where --columns names four: said after 20, not after the capture."""
+    lines = [b"%d,%d,%d,%d,%d,%d\r\n" % (k, k, k, k, k, k) for k in range(40)]
+    result = capture_lines(tmp_path, lines)
+    one_line = result.stderr.strip().splitlines()
+    assert result.returncode == 1
+    assert len(one_line) == 1, result.stderr
+    assert "sends lines of 6 values, and 4 columns are asked for (t_ms,mx,my,mz)" in one_line[0]
+    assert one_line[0].endswith("; nothing was recorded")
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_a_chip_that_resets_mid_capture_is_set_up_again_and_said(emulator, tmp_path) -> None:
