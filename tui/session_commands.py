@@ -108,6 +108,9 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
 
     listing = commands.add_parser("sessions", help="list sessions with status and metrics")
     sessions_flag(listing)
+    listing.add_argument(
+        "--json", action="store_true", help="print one JSON list, an object per session"
+    )
     listing.set_defaults(run=run_sessions)
 
     check = commands.add_parser("check", help="verify a session's structure and hashes")
@@ -283,20 +286,29 @@ def session_summary(path: Path) -> dict[str, Any]:
     }
 
 
+def listed(path: Path) -> dict[str, Any]:
+    """A session's summary for `sessions --json`, or its folder and why it cannot be read."""
+    try:
+        return {**session_summary(path), "path": str(path)}
+    except SessionError as error:
+        return {"id": path.name, "status": "unreadable", "path": str(path), "error": str(error)}
+
+
 def run_sessions(args: argparse.Namespace) -> int:
     folder = sessions_dir(args)
     if folder.exists() and not folder.is_dir():
         raise SessionError(f"{folder} is not a folder; give --sessions-dir a directory")
     found = list(find_sessions(folder))
+    if args.json:
+        print(json.dumps([listed(path) for path in found], indent=2))
+        return 0
     if not found:
         print(f"no sessions in {folder}")
         return 0
     print(f"{'session':<40}{'status':<12}{'steps':>6}{'rev':>6}  validation norm RMS")
-    for path in found:
-        try:
-            info = session_summary(path)
-        except SessionError as error:
-            print(f"{path.name:<40}{'unreadable':<12}  {error}")
+    for info in map(listed, found):
+        if "error" in info:
+            print(f"{info['id']:<40}{info['status']:<12}  {info['error']}")
             continue
         metrics = ", ".join(f"{k} {v:.2f}%" for k, v in info["validation_norm_rms_pct"].items())
         print(

@@ -232,6 +232,28 @@ def test_listing_and_check(simulated, tmp_path) -> None:
     assert "hashes match" in check.stdout
 
 
+def test_sessions_as_json_for_scripts(simulated, tmp_path) -> None:
+    folder = tmp_path / "sessions"
+    fresh_copy(simulated, tmp_path)
+    broken = folder / "20261213T101500Z-broken"
+    broken.mkdir()
+    (broken / "session.json").write_text("{")
+    listing = run_cli("sessions", "--json", "--sessions-dir", str(folder))
+    assert listing.returncode == 0, listing.stderr
+    by_id = {entry["id"]: entry for entry in json.loads(listing.stdout)}
+    good = by_id[simulated.name]
+    assert (good["status"], good["steps"], good["revision"]) == ("complete", 8, "0001")
+    calibration = json.loads((simulated / "calibration.json").read_text())
+    assert (
+        good["validation_norm_rms_pct"]["mag"]
+        == (calibration["sensors"]["mag"]["metrics"]["validation"]["norm_rms_pct"])
+    )
+    assert by_id[broken.name]["status"] == "unreadable"
+    assert "not valid JSON" in by_id[broken.name]["error"]
+    empty = run_cli("sessions", "--json", "--sessions-dir", str(tmp_path / "none"))
+    assert json.loads(empty.stdout) == []
+
+
 def test_import_of_the_course_files(real_data, tmp_path) -> None:
     folder = real_data / "ece167-bno055"
     sessions = str(tmp_path)
