@@ -11,6 +11,7 @@ A process killed mid-capture leaves the step `incomplete` with every flushed row
 that completes records the sha256 of its raw file, checked on every read. Nothing here unpickles.
 """
 
+import contextlib
 import hashlib
 import io
 import json
@@ -84,6 +85,17 @@ class HashMismatchError(SessionError):
     """A completed raw file that changed after capture."""
 
 
+class StorageError(SessionError):
+    """The disk refused a write: full, read-only, or gone."""
+
+
+def storage_error(path: Path, error: OSError) -> StorageError:
+    return StorageError(
+        f"{path}: cannot be written ({error.strerror}): free space on its disk, or record into "
+        "another sessions folder"
+    )
+
+
 def tool_version() -> str:
     try:
         return metadata.version("tumblecal")
@@ -140,12 +152,16 @@ def column_unit(column: str) -> str:
 def atomic_write_text(path: Path, text: str) -> None:
     """Write via a temporary file, fsync, rename and fsync the folder: all or nothing."""
     temporary = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
-    with open(temporary, "w", encoding="utf-8") as handle:
-        handle.write(text)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(temporary, path)
-    _fsync_dir(path.parent)
+    try:
+        with open(temporary, "w", encoding="utf-8") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(temporary, path)
+        _fsync_dir(path.parent)
+    except OSError as error:  # a full disk: the old file stays whole, and no half copy lingers
+        temporary.unlink(missing_ok=True)
+        raise storage_error(path, error) from error
 
 
 def _fsync_dir(folder: Path) -> None:
@@ -679,7 +695,8 @@ class RawWriter:
         self.columns = columns
         self._digest = hashlib.sha256()
         self._last_sync = time.monotonic()
-        path = session.raw_path(step)
+        self._failed = False  # the disk refused a write: what reached it stays, as after a crash
+        path = self.path = session.raw_path(step)
         self._handle: BinaryIO
         self.added = 0  # rows this writer appended
         self._resumed_at = None if kept is None else len(kept)
@@ -698,12 +715,16 @@ class RawWriter:
         self._digest.update(whole)
 
     def _write(self, data: bytes) -> None:
-        self._handle.write(data)
-        self._handle.flush()
+        try:
+            self._handle.write(data)
+            self._handle.flush()
+            if time.monotonic() - self._last_sync >= FSYNC_INTERVAL_S:
+                os.fsync(self._handle.fileno())
+                self._last_sync = time.monotonic()
+        except OSError as error:
+            self._failed = True
+            raise storage_error(self.path, error) from error
         self._digest.update(data)
-        if time.monotonic() - self._last_sync >= FSYNC_INTERVAL_S:
-            os.fsync(self._handle.fileno())
-            self._last_sync = time.monotonic()
 
     def append(self, row: ArrayLike) -> None:
         """One sample: a row of len(columns) numbers."""
@@ -731,6 +752,15 @@ class RawWriter:
             return
         if self._resumed_at is not None and not self.added:
             complete = False  # nothing came to finish it: still the interrupted capture
+        if self._failed:  # the rows on disk are read as a crash's are; the manifest if it fits
+            with contextlib.suppress(OSError):
+                self._handle.close()  # its unwritten rest cannot reach the disk either
+            with open(self.path, "rb") as handle:  # the whole rows that did reach it
+                self.samples = max(0, handle.read().count(b"\n") - 1)
+            self.session.steps[self.step]["samples"] = self.samples
+            with contextlib.suppress(StorageError):
+                self.session.save_manifest()
+            return
         os.fsync(self._handle.fileno())
         self._handle.close()
         record = self.session.steps[self.step]

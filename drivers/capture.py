@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from tumblecal.algorithms.session import Session, column_unit
+from tumblecal.algorithms.session import Session, StorageError, column_unit
 from tumblecal.drivers.source import Source, SourceError
 
 BLOCK_S = 0.05  # 20 blocks a second: what a live screen redraws at most
@@ -28,7 +28,7 @@ class Capture:
     step: str
     samples: int  # in the step, with those an interrupted capture kept when this one resumed it
     added: int  # by this capture
-    error: SourceError | None = None
+    error: SourceError | StorageError | None = None  # the sensor's side, or the disk's
     notes: tuple[str, ...] = ()  # what the source rode out: malformed lines, chip resets
 
     @property
@@ -92,7 +92,8 @@ def capture(
             if getattr(source, "finished", False):
                 break
         complete = True
-    except SourceError as error:
+    except (SourceError, StorageError) as error:
+        writer.close(complete=False)  # first: it counts the rows a full disk took
         return Capture(session, step, writer.samples, writer.added, error, source_notes(source))
     finally:
         writer.close(complete=complete and writer.added > 0)

@@ -50,9 +50,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141  # 128 + SIGPIPE, the status a shell shows for such a tool
     except (CalibrationError, SourceError, OutputError, OSError) as error:
-        message = (
-            str(error) if not isinstance(error, OSError) else f"{error.strerror}: {error.filename}"
-        )
+        message = str(error)
+        if isinstance(error, OSError) and error.strerror:  # the OS's words, and where
+            message = error.strerror + (f": {error.filename}" if error.filename else "")
         print(f"tumblecal: error: {message}", file=sys.stderr)
         return 1
     except KeyboardInterrupt as interrupt:

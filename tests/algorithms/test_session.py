@@ -142,6 +142,30 @@ def test_turns_the_rests_bias_fails_say_so(tmp_path) -> None:
     assert "each turn's own rest before it gives a fit" in why
 
 
+def test_a_write_the_disk_refuses_leaves_the_old_file_whole_and_no_copy(tmp_path) -> None:
+    """Past RLIMIT_FSIZE the OS refuses the write as a full disk would (in a process of its own,
+    as the limit is the process's)."""
+    target = tmp_path / "session.json"
+    target.write_text("old\n")
+    script = textwrap.dedent(
+        f"""
+        import resource, signal, sys
+        from pathlib import Path
+        from tumblecal.algorithms.session import StorageError, atomic_write_text
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1000, resource.RLIM_INFINITY))
+        try:
+            atomic_write_text(Path({str(target)!r}), "x" * 5000)
+        except StorageError as error:
+            sys.exit(str(error))
+        """
+    )
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert "session.json: cannot be written (File too large)" in result.stderr
+    assert target.read_text() == "old\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["session.json"]
+
+
 def test_a_step_that_got_no_row_can_be_recorded_again(tmp_path) -> None:
     session = Session.create(tmp_path, "empty", {})
     session.begin_step("minmax", ["mx", "my", "mz"], 10.0, {})  # then killed before any row

@@ -3,6 +3,7 @@
 import json
 import os
 import re
+import resource
 import signal
 import subprocess
 import sys
@@ -297,6 +298,37 @@ def test_lines_of_other_columns_are_said_at_once_and_leave_no_session(tmp_path) 
     assert "sends lines of 6 values, and 4 columns are asked for (t_ms,mx,my,mz)" in one_line[0]
     assert one_line[0].endswith("; nothing was recorded")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_full_disk_ends_the_capture_with_every_row_it_took(tmp_path) -> None:
+    """The operating system refuses the raw file past 150 kB (RLIMIT_FSIZE: what a full disk
+    does to a write, without needing one): one line, the rows on disk kept, then resumed."""
+
+    def small_files() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a refused write, not a killed process
+        resource.setrlimit(resource.RLIMIT_FSIZE, (150_000, resource.RLIM_INFINITY))
+
+    folder = ["--sessions-dir", str(tmp_path)]
+    simulated = ["--driver", "simulator", "--speed", "50"]
+    full = subprocess.run(
+        [sys.executable, "-m", "tumblecal.tui.cli", "capture", "tumble", "--into", "disk",
+         *simulated, "--seconds", "60", *folder],
+        capture_output=True, text=True, timeout=120, preexec_fn=small_files,
+    )  # fmt: skip
+    assert full.returncode == 1
+    (line,) = full.stderr.splitlines()
+    assert "tumble.csv: cannot be written (File too large): free space on its disk" in line
+    kept = int(re.search(r"; (\d+) samples kept in \S+ step tumble \(incomplete\)", line)[1])
+    assert line.endswith("add --resume to continue it")
+    session = only_session(tmp_path)
+    assert len(session.read_raw("tumble").data) == kept  # every whole row on disk, and said
+    resumed = run_cli("capture", "tumble", "--into", "disk", *simulated, "--seconds", "1",
+                      "--resume", *folder)  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr
+    table = Session.open(session.path).read_raw("tumble")
+    assert len(table.data) > kept
+    assert np.all(np.diff(table.data[:, 0]) > 0)  # one recording, its time going on
+    assert run_cli("check", "disk", *folder).returncode == 0
 
 
 def test_a_chip_that_resets_mid_capture_is_set_up_again_and_said(emulator, tmp_path) -> None:
