@@ -18,6 +18,7 @@ import json
 import os
 import re
 import secrets
+import shutil
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -91,8 +92,8 @@ class StorageError(SessionError):
 
 def storage_error(path: Path, error: OSError) -> StorageError:
     return StorageError(
-        f"{path}: cannot be written ({error.strerror}): free space on its disk, or record into "
-        "another sessions folder"
+        f"{path}: cannot be written ({error.strerror}): free space on its disk, or use another "
+        "sessions folder"
     )
 
 
@@ -579,15 +580,23 @@ class Session:
         fits_dir.mkdir(exist_ok=True)
         staging = fits_dir / f".incoming-{secrets.token_hex(4)}"
         (staging / "residuals").mkdir(parents=True)
-        for step, fit in fits.items():
-            atomic_write_text(staging / f"{check_step(step)}.json", _json_text(fit))
-        for name, (columns, blocks) in residuals.items():
-            text = (
-                ",".join(columns)
-                + "\n"
-                + "".join(format_rows(rows, prefix=f"{label},") for label, rows in blocks)
-            )
-            atomic_write_text(staging / "residuals" / f"{name}.csv", text)
+        try:
+            for step, fit in fits.items():
+                atomic_write_text(staging / f"{check_step(step)}.json", _json_text(fit))
+            for name, (columns, blocks) in residuals.items():
+                text = (
+                    ",".join(columns)
+                    + "\n"
+                    + "".join(format_rows(rows, prefix=f"{label},") for label, rows in blocks)
+                )
+                atomic_write_text(staging / "residuals" / f"{name}.csv", text)
+        except BaseException as error:  # a full disk, a Ctrl-C: no half revision stays behind
+            shutil.rmtree(staging, ignore_errors=True)
+            if isinstance(error, StorageError):
+                raise StorageError(
+                    f"{self.id}: no new revision, fits/ is as it was: {error}"
+                ) from error
+            raise
         while True:
             existing = self.revisions()
             revision = f"{int(existing[-1]) + 1 if existing else 1:04d}"

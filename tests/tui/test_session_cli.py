@@ -3,9 +3,12 @@
 import hashlib
 import json
 import re
+import resource
 import shlex
 import shutil
+import signal
 import subprocess
+import sys
 from importlib import resources
 from pathlib import Path
 
@@ -521,6 +524,24 @@ def test_a_calibration_changed_after_its_replay_is_found_and_not_exported(
     assert not (tmp_path / "c.h").exists()
     assert run_cli("replay", str(session)).returncode == 0
     assert run_cli("check", str(session)).returncode == 0
+
+
+def test_a_replay_the_disk_refuses_leaves_the_session_as_it_was(simulated, tmp_path) -> None:
+    """Files past 60 kB refused (RLIMIT_FSIZE, as a full disk refuses them): no half revision."""
+    session = fresh_copy(simulated, tmp_path)
+    before = snapshot(session.parent)
+
+    def small_files() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (60_000, resource.RLIM_INFINITY))
+
+    replay = subprocess.run(
+        [sys.executable, "-m", "tumblecal.tui.cli", "replay", str(session)],
+        capture_output=True, text=True, timeout=120, preexec_fn=small_files,
+    )  # fmt: skip
+    one_line_error(replay, "no new revision, fits/ is as it was", "(File too large)")
+    assert snapshot(session.parent) == before
+    assert sorted(p.name for p in (session / "fits").iterdir()) == ["0001"]
 
 
 def test_check_notes_a_calibration_older_than_the_newest_revision(simulated, tmp_path) -> None:
