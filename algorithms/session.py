@@ -489,6 +489,14 @@ class Session:
             del self.steps[step]
             self.save_manifest()
 
+    def drop_partial_step(self, step: str) -> None:
+        """Forget an incomplete step whose rows are all in a file elsewhere (an import the disk
+        cut short): its part copy would only stand in the way of importing it whole."""
+        if step in self.steps and self.steps[step].get("status") != "complete":
+            self.raw_path(step).unlink(missing_ok=True)
+            del self.steps[step]
+            self.save_manifest()
+
     def read_raw(self, step: str) -> RawTable:
         """A step's rows; a completed step's hash is checked, a malformed row names its line.
 

@@ -1,6 +1,7 @@
 """Session commands: simulate a session, import into one, replay, list and check them."""
 
 import argparse
+import contextlib
 import json
 import os
 from pathlib import Path
@@ -12,6 +13,7 @@ from tumblecal.algorithms.session import (
     RawTable,
     Session,
     SessionError,
+    StorageError,
     atomic_write_text,
     check_session_id,
     check_step,
@@ -214,13 +216,21 @@ def run_import(args: argparse.Namespace) -> int:
             )
         options["reference"] = {loaded.sensor: args.reference}
     options["source_files"] = [str(path) for path in args.files]
+    made = existing_session(args.into, args) is None
     session = session_for_import(args)
     table = loaded.table
     if session.holds(args.step):
         return restate_units(session, args.step, table, options)
     units = {name: column_unit(name) for name in table.columns}
-    with session.begin_step(args.step, table.columns, loaded.rate_hz, units, options) as writer:
-        writer.append_block(table.data)
+    try:
+        with session.begin_step(args.step, table.columns, loaded.rate_hz, units, options) as w:
+            w.append_block(table.data)
+    except StorageError as error:  # the files imported hold every row: no part copy is kept
+        with contextlib.suppress(StorageError):
+            session.drop_partial_step(args.step)
+            if made:
+                session.remove_if_empty()
+        raise StorageError(f"{error}; nothing was imported, import again once it fits") from None
     for warning in loaded.skipped_warnings():
         print(f"warning: {warning}")
     print(f"imported {len(table.data)} rows into {session.id} step {args.step} ({session.path})")

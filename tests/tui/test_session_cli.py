@@ -544,6 +544,29 @@ def test_a_replay_the_disk_refuses_leaves_the_session_as_it_was(simulated, tmp_p
     assert sorted(p.name for p in (session / "fits").iterdir()) == ["0001"]
 
 
+def test_an_import_the_disk_refuses_keeps_no_part_of_it(tmp_path) -> None:
+    log = tmp_path / "tumble.csv"
+    rows = np.random.default_rng(0).integers(-900, 900, size=(5000, 3))
+    log.write_text("mx,my,mz\n" + "".join(f"{x},{y},{z}\n" for x, y, z in rows))
+    folder = tmp_path / "sessions"
+    argv = ["import", str(log), "--step", "tumble", "--sensor", "mag", "--into", "lab"]
+
+    def small_files() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, resource.RLIM_INFINITY))
+
+    refused = subprocess.run(
+        [sys.executable, "-m", "tumblecal.tui.cli", *argv, "--sessions-dir", str(folder)],
+        capture_output=True, text=True, timeout=120, preexec_fn=small_files,
+    )  # fmt: skip
+    one_line_error(refused, "(File too large)", "nothing was imported, import again once it fits")
+    assert list(folder.iterdir()) == []  # the session made for it held nothing: gone
+    imported = run_cli(*argv, "--sessions-dir", str(folder))
+    assert imported.returncode == 0, imported.stderr
+    (session,) = folder.iterdir()
+    assert len(Session.open(session).read_raw("tumble").data) == 5000
+
+
 def test_check_notes_a_calibration_older_than_the_newest_revision(simulated, tmp_path) -> None:
     session = fresh_copy(simulated, tmp_path)
     shutil.copytree(session / "fits" / "0001", session / "fits" / "0002")
