@@ -216,12 +216,17 @@ class _Start:
     coverage: dict[str, Any]
 
 
+def sampled(samples: NDArray[np.float64], seed: int) -> NDArray[np.float64]:
+    """At most GEOMETRIC_SUBSET of `samples`, chosen at random: all that a start, a gate or a
+    stillness threshold needs of a long recording."""
+    if len(samples) <= GEOMETRIC_SUBSET:
+        return samples
+    return samples[np.random.default_rng(seed).choice(len(samples), GEOMETRIC_SUBSET, False)]
+
+
 def _start(train: NDArray[np.float64], seed: int, still: bool) -> _Start:
-    """Refuse a one-sided tumble before any fit; starts and gates need no more than a random
-    subset of a long recording."""
-    sample = train
-    if len(train) > GEOMETRIC_SUBSET:
-        sample = train[np.random.default_rng(seed).choice(len(train), GEOMETRIC_SUBSET, False)]
+    """Refuse a one-sided tumble before any fit, from the start a random subset gives."""
+    sample = sampled(train, seed)
     start = sphere_fit(sample)
     return _Start(
         sample, start, refuse_one_sided(unit_directions(sample @ start.A.T + start.b), still)
@@ -341,7 +346,7 @@ def _choose_rows(
     ) -> tuple[NDArray[np.bool_], dict[str, Any]]:
         if not static_only:
             return np.ones(len(block), dtype=bool), {}
-        start = sphere_fit(block)
+        start = sphere_fit(sampled(block, options.seed))
         magnitude = 1.0 / float(np.exp(np.mean(np.log(np.linalg.eigvalsh(start.A)))))
         rate = rate_from_times(block_t, options.rate_hz)
         spread = window_spread(block, rate)
