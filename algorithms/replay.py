@@ -246,36 +246,45 @@ def calibration_findings(session: Session) -> tuple[list[str], list[str]]:
     folder = session.path / "fits" / revision
     if not folder.is_dir():
         return [f"calibration.json names revision {revision}, which fits/ lacks: {rewrite}"], []
-    documents: dict[str, dict[str, Any]] = {}
-    for sensor in calibration["sensors"].values():
-        for step in sensor["source"]["step"].split("+"):
-            try:
-                documents[step] = read_json_file(folder / f"{step}.json", "fit")
-            except SessionError as error:
-                return [f"calibration.json comes from a fit that cannot be read ({error})"], []
     try:
+        documents = {
+            path.stem: read_json_file(path, "fit")
+            for path in sorted(folder.glob("*.json"))
+            if path.stem in STEPS
+        }
         calibrations = {
             step: {name: Calibration.from_dict(c) for name, c in document["sensors"].items()}
             for step, document in documents.items()
         }
+    except SessionError as error:
+        return [f"calibration.json comes from a fit that cannot be read ({error})"], []
     except (KeyError, TypeError, ValueError) as error:
         return [f"revision {revision}'s fits are not ones tumblecal wrote ({error!r})"], []
     expected = calibration_sensors(calibrations, revision)
     problems = []
-    for name, sensor in calibration["sensors"].items():
-        source = f"revision {revision}'s {sensor['source']['step']} fit"
-        if name not in expected:
-            problems.append(f"calibration.json has a {name} that {source} does not give: {rewrite}")
-        elif sensor != expected[name]:
+    for name in sorted(set(calibration["sensors"]) | set(expected)):
+        given, fitted = calibration["sensors"].get(name), expected.get(name)
+        if given == fitted:
+            continue
+        if fitted is None:
+            problems.append(f"calibration.json has a {name} that revision {revision} lacks")
+        elif given is None:
+            problems.append(f"calibration.json lacks the {name} that revision {revision} gives")
+        else:
             problems.append(
-                f"calibration.json's {name} is not {source} (its "
-                f"{first_difference(sensor, expected[name])} differs): it was changed after the "
-                f"replay that wrote it; {rewrite}, or restore it from a copy"
+                f"calibration.json's {name} is not revision {revision}'s "
+                f"{fitted['source']['step']} fit (they differ at {first_difference(given, fitted)})"
             )
+    if problems:
+        return [
+            f"{'; '.join(problems)}: it was changed after the replay that wrote it; {rewrite}, "
+            "or restore it from a copy"
+        ], []
+    used = {step for sensor in expected.values() for step in sensor["source"]["step"].split("+")}
     notes = [
         f"calibration.json is of revision {revision}, fitted before {change}: {rewrite}"
-        for step, document in documents.items()
-        if (change := change_since(session, step, document))
+        for step in sorted(used)
+        if (change := change_since(session, step, documents[step]))
     ]
     newest = session.revisions()[-1]
     if newest != revision:

@@ -12,6 +12,7 @@ that completes records the sha256 of its raw file, checked on every read. Nothin
 """
 
 import contextlib
+import errno
 import hashlib
 import io
 import json
@@ -91,10 +92,13 @@ class StorageError(SessionError):
 
 
 def storage_error(path: Path, error: OSError) -> StorageError:
-    return StorageError(
-        f"{path}: cannot be written ({error.strerror}): free space on its disk, or use another "
-        "sessions folder"
-    )
+    if error.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+        advice = "free space on its disk, or use another sessions folder"
+    elif error.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        advice = "it may not be written here: use another sessions folder"
+    else:
+        advice = "check the disk, or use another sessions folder"
+    return StorageError(f"{path}: cannot be written ({error.strerror}): {advice}")
 
 
 def tool_version() -> str:

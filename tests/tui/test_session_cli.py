@@ -515,13 +515,17 @@ def test_a_calibration_changed_after_its_replay_is_found_and_not_exported(
     calibration["sensors"]["mag"]["b"][2] += 0.5
     path.write_text(json.dumps(calibration, indent=2))
     before = snapshot(session.parent)
-    said = ("calibration.json's mag is not revision 0001's tumble fit", "its b[2] differs")
+    said = ("calibration.json's mag is not revision 0001's tumble fit", "(they differ at b[2])")
     one_line_error(run_cli("check", str(session)), *said)
     one_line_error(
         run_cli("export", str(session), "--format", "c-header", "-o", str(tmp_path / "c.h")), *said
     )
     assert snapshot(session.parent) == before
     assert not (tmp_path / "c.h").exists()
+    calibration["sensors"]["mag"]["b"][2] -= 0.5
+    del calibration["sensors"]["accel"]  # a sensor left out is found too
+    path.write_text(json.dumps(calibration, indent=2))
+    one_line_error(run_cli("check", str(session)), "lacks the accel that revision 0001 gives")
     assert run_cli("replay", str(session)).returncode == 0
     assert run_cli("check", str(session)).returncode == 0
 
