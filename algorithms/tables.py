@@ -25,6 +25,7 @@ SENSOR_COLUMNS = {
 }
 TIME_COLUMNS = {"t_s": 1.0, "time_s": 1.0, "t": 1.0, "time": 1.0, "t_ms": 1e-3, "time_ms": 1e-3}
 MAX_TABLE_BYTES = 2 * 1024**3
+DECIMALS_KEPT = 6  # written numbers keep microseconds of a time in seconds, whatever its size
 CHUNK_LINES = 500  # lines numpy's parser reads at once once a log's data starts
 MIN_RUN_LINES = 16  # a run it cannot read is halved down to this, then read line by line
 _RAW_PREFIX = re.compile(r"^\s*Raw:\s*", re.IGNORECASE)
@@ -354,9 +355,17 @@ def decode_text(content: bytes) -> str:
 
 def format_rows(data: NDArray[np.float64], prefix: str = "") -> str:
     """CSV lines of numeric rows (each after `prefix`): whole-number columns as integers,
-    others to 9 significant digits. One format string per block: no per-value Python work."""
+    others to 9 significant digits and at least DECIMALS_KEPT decimals, so a log's epoch time
+    keeps its milliseconds. One format string per block: no per-value Python work."""
     if len(data) == 0:
         return ""
-    whole = [bool(np.all(np.mod(column, 1) == 0)) for column in data.T]
-    pattern = prefix + ",".join("%d" if is_whole else "%.9g" for is_whole in whole)
+    pattern = prefix + ",".join(_column_format(column) for column in data.T)
     return "\n".join([pattern % tuple(row) for row in data.tolist()]) + "\n"
+
+
+def _column_format(column: NDArray[np.float64]) -> str:
+    if np.all(np.mod(column, 1) == 0):
+        return "%d"
+    largest = float(np.max(np.abs(column)))
+    integer_digits = int(np.floor(np.log10(largest))) + 1 if largest >= 1 else 0
+    return f"%.{min(max(9, integer_digits + DECIMALS_KEPT), 17)}g"

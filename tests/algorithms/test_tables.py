@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from tumblecal.algorithms.errors import BadSamplesError
+from tumblecal.algorithms.session import Session
 from tumblecal.algorithms.tables import (
     CHUNK_LINES,
     TableError,
@@ -159,3 +160,26 @@ def test_a_header_naming_another_sensor_is_not_taken_for_this_one() -> None:
     np.testing.assert_array_equal(table.select("mx,my,mz", "accel"), [[1, 2, 3], [4, 5, 6]])
     # names it does not know leave the first three columns, as a file without a header does
     np.testing.assert_array_equal(parse_table("x,y,z\n1,2,3\n").select(None, "accel"), [[1, 2, 3]])
+
+
+@pytest.mark.parametrize("start", [0.0, 12.5, 3600.0, 259_200.0, 1_765_781_234.567])
+def test_written_times_keep_their_microseconds_at_any_size(start: float) -> None:
+    """A session's raw rows are written as text: a log's epoch time (1.7e9 s) once came back to
+    the nearest 10 s. Now every column keeps 6 decimals, and whole counts stay integers."""
+    times = start + np.arange(500) * 0.010001
+    rows = np.column_stack([times, np.arange(500) - 250])
+    text = format_rows(rows)
+    back = np.array([[float(v) for v in line.split(",")] for line in text.splitlines()])
+    assert np.max(np.abs(back - rows)) <= 5e-7
+    assert text.splitlines()[1].endswith(",-249")
+
+
+def test_a_logs_epoch_time_is_recorded_as_it_was(tmp_path) -> None:
+    log = tmp_path / "epoch.csv"
+    log.write_text("t_s,mx,my,mz\n" + "".join(f"{1765781234.567 + k / 100:.3f},{k},{-k},7\n"
+                                               for k in range(50)))  # fmt: skip
+    source = read_table(log)
+    session = Session.create(tmp_path, "epoch", {})
+    with session.begin_step("minmax", list(source.columns), 100.0, {}) as writer:
+        writer.append_block(source.data)
+    np.testing.assert_array_equal(Session.open(session.path).read_raw("minmax").data, source.data)
