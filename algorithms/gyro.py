@@ -25,6 +25,7 @@ AXES = "xyz"
 # mean squared step over variance (von Neumann): 2 for the white noise of a rest, under 0.7 in
 # the course's turns, where the rates wander rather than jitter
 REST_WHITENESS = 1.0
+TURN_REST_S = 0.5  # a turn's first half second, still, gives its bias where no rest was recorded
 
 
 def _rates(rates: ArrayLike) -> NDArray[np.float64]:
@@ -195,7 +196,7 @@ def gyro_scale(
     known_angle_deg: float,
     counts_per_dps: float,
     bias_counts: ArrayLike | None = None,
-    rest_s: float = 0.5,
+    rest_s: float = TURN_REST_S,
     raw_unit: str = "counts",
 ) -> Calibration:
     """Scale per axis from turns by a known angle ([1]): `integral * scale = known angle`.

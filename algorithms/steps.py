@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from tumblecal.algorithms.checks import as_samples
 from tumblecal.algorithms.ellipse2d import fit_ellipse_iterated, fit_ellipse_lab
 from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError
-from tumblecal.algorithms.gyro import gyro_bias, gyro_drift, gyro_scale
+from tumblecal.algorithms.gyro import TURN_REST_S, gyro_bias, gyro_drift, gyro_scale
 from tumblecal.algorithms.metrics import dip_summary
 from tumblecal.algorithms.result import Algorithm, Calibration
 from tumblecal.algorithms.session import SIDE_CODES, RawTable
@@ -56,7 +56,7 @@ class StepOptions:
     radius: float = 1.0
     iterated: bool = False
     known_angle_deg: float = 180.0
-    rest_s: float = 0.5
+    rest_s: float = TURN_REST_S
     gyro_bias_counts: tuple[float, ...] | None = None
 
 

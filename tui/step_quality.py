@@ -5,7 +5,7 @@ about each axis (gyro-scale). The app shows it live; a headless capture ends wit
 import numpy as np
 from numpy.typing import NDArray
 
-from tumblecal.algorithms.gyro import integrated_angle_deg, rest_warnings
+from tumblecal.algorithms.gyro import TURN_REST_S, integrated_angle_deg, rest_warnings
 from tumblecal.algorithms.session import SIDE_CODES as SIDES
 from tumblecal.algorithms.six_position import detect_sides, side_names
 
@@ -69,7 +69,8 @@ def wander_text(dps: NDArray[np.float64], times: NDArray[np.float64]) -> str:
 
 
 def turned_text(dps: NDArray[np.float64], times: NDArray[np.float64]) -> str:
-    """Integrated rate about each axis, less the first second's mean (the rest before)."""
-    rest = dps[times - times[0] < 1.0].mean(axis=0)
-    angle = np.trapezoid(dps - rest, times, axis=0) if len(dps) > 1 else np.zeros(3)
+    """Integrated rate about each axis, less the mean of the rest before it (as the fit takes
+    it where no rest was recorded)."""
+    rest = dps[times - times[0] <= TURN_REST_S].mean(axis=0)
+    angle = integrated_angle_deg(dps - rest, times)[-1]
     return "   ".join(f"{axis} {a:+7.1f}" for axis, a in zip("xyz", angle, strict=True))
