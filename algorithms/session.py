@@ -57,6 +57,8 @@ SAME_SECOND_TRIES = 60
 _LABEL = r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}"
 _SESSION_ID = re.compile(r"\d{8}T\d{6}Z(-" + _LABEL + r")?")
 _REVISION = re.compile(r"\d{4}")
+SUMS_FILE = "SHA256SUMS"  # in each revision: its files' sha256, as `sha256sum` writes them
+_SUMS_NAME = re.compile(r"(residuals/)?[a-z0-9-]+\.(json|csv)")
 
 
 class SessionError(CalibrationError):
@@ -563,12 +565,37 @@ class Session:
                     check_format(read_json_file(fit_file, "fit"), "tumblecal-fit", fit_file)
                 except SessionError as error:
                     problems.append(str(error))
+            problems += self._revision_sums(revision)
         if (self.path / "calibration.json").exists():
             try:
                 read_calibration_file(self.path / "calibration.json")
             except SessionError as error:
                 problems.append(str(error))
         return problems, notes
+
+    def _revision_sums(self, revision: str) -> list[str]:
+        """Each file of a revision against the SHA256SUMS written with it (`sha256sum -c`
+        reads it too); revisions from before it was written have none to check."""
+        folder = self.path / "fits" / revision
+        listed = folder / SUMS_FILE
+        if not listed.exists():
+            return []
+        fix = (
+            f"after the replay that wrote it; restore it from a copy (`tumblecal replay {self.id}` "
+            "fits the raw data again as a new revision)"
+        )
+        try:
+            sums = _read_sums(listed)
+        except (UnicodeDecodeError, ValueError) as error:
+            return [f"{listed}: not a list of sha256 sums ({error}); restore it from a copy"]
+        problems = []
+        for name, digest in sums.items():
+            path = folder / name
+            if not path.is_file():
+                problems.append(f"{path}: removed from revision {revision} {fix}")
+            elif hashlib.sha256(path.read_bytes()).hexdigest() != digest:
+                problems.append(f"{path}: not the file {SUMS_FILE} names: it changed {fix}")
+        return problems
 
     def revisions(self) -> list[str]:
         folder = self.path / "fits"
@@ -592,16 +619,19 @@ class Session:
         fits_dir.mkdir(exist_ok=True)
         staging = fits_dir / f".incoming-{secrets.token_hex(4)}"
         (staging / "residuals").mkdir(parents=True)
+        texts = {f"{check_step(step)}.json": _json_text(fit) for step, fit in fits.items()}
+        for name, (columns, blocks) in residuals.items():
+            texts[f"residuals/{name}.csv"] = (
+                ",".join(columns)
+                + "\n"
+                + "".join(format_rows(rows, prefix=f"{label},") for label, rows in blocks)
+            )
+        sums = "".join(
+            f"{hashlib.sha256(text.encode()).hexdigest()}  {name}\n" for name, text in texts.items()
+        )
         try:
-            for step, fit in fits.items():
-                atomic_write_text(staging / f"{check_step(step)}.json", _json_text(fit))
-            for name, (columns, blocks) in residuals.items():
-                text = (
-                    ",".join(columns)
-                    + "\n"
-                    + "".join(format_rows(rows, prefix=f"{label},") for label, rows in blocks)
-                )
-                atomic_write_text(staging / "residuals" / f"{name}.csv", text)
+            for name, text in {**texts, SUMS_FILE: sums}.items():
+                atomic_write_text(staging / name, text)
         except BaseException as error:  # a full disk, a Ctrl-C: no half revision stays behind
             shutil.rmtree(staging, ignore_errors=True)
             if isinstance(error, StorageError):
@@ -669,6 +699,17 @@ def schema_problem(calibration: Mapping[str, Any]) -> str | None:
         return None
     where = "/".join(str(part) for part in error.absolute_path) or "the top level"
     return f"{where}: {error.message}"
+
+
+def _read_sums(path: Path) -> dict[str, str]:
+    """`sha256sum`'s lines, `<64 hex>  <name>`, as name -> digest; names stay in their folder."""
+    sums = {}
+    for number, line in enumerate(path.read_bytes().decode("utf-8").splitlines(), start=1):
+        digest, _, name = line.partition("  ")
+        if not re.fullmatch(r"[0-9a-f]{64}", digest) or not _SUMS_NAME.fullmatch(name):
+            raise ValueError(f"line {number}: {line[:40]!r}")
+        sums[name] = digest
+    return sums
 
 
 def _parse_rows(body: str, width: int, path: Path) -> NDArray[np.float64]:

@@ -571,6 +571,23 @@ def test_an_import_the_disk_refuses_keeps_no_part_of_it(tmp_path) -> None:
     assert len(Session.open(session).read_raw("tumble").data) == 5000
 
 
+def test_each_revision_lists_its_files_sums_and_check_holds_them(simulated, tmp_path) -> None:
+    session = fresh_copy(simulated, tmp_path)
+    revision = session / "fits" / "0001"
+    listed = (revision / "SHA256SUMS").read_text().splitlines()
+    assert {line.split("  ")[1] for line in listed} == {
+        str(p.relative_to(revision)) for p in revision.rglob("*") if p.is_file()
+    } - {"SHA256SUMS"}
+    if shutil.which("sha256sum"):  # the format coreutils reads, so anyone can check a revision
+        coreutils = subprocess.run(["sha256sum", "-c", "--quiet", "SHA256SUMS"], cwd=revision)
+        assert coreutils.returncode == 0
+    residual = revision / "residuals" / "tumble-validation.csv"
+    residual.write_text(residual.read_text()[:-200])  # cut short: no longer the file written
+    one_line_error(run_cli("check", str(session)), "tumble-validation.csv: not the file SHA256SUMS")
+    residual.unlink()
+    one_line_error(run_cli("check", str(session)), "tumble-validation.csv: removed from revision")
+
+
 def test_check_notes_a_calibration_older_than_the_newest_revision(simulated, tmp_path) -> None:
     session = fresh_copy(simulated, tmp_path)
     shutil.copytree(session / "fits" / "0001", session / "fits" / "0002")
