@@ -25,6 +25,9 @@ AXES = "xyz"
 # mean squared step over variance (von Neumann): 2 for the white noise of a rest, under 0.7 in
 # the course's turns, where the rates wander rather than jitter
 REST_WHITENESS = 1.0
+# a MEMS gyroscope at rest jitters by about 0.1 dps (the BNO055's 0.014 dps/sqrt(Hz) over its
+# bandwidth); the course's BNO055 rests, by 1.1 to 1.2: past this, the unit is the likelier fault
+MAX_REST_NOISE_DPS = 3.0
 TURN_REST_S = 0.5  # a turn's first half second, still, gives its bias where no rest was recorded
 
 
@@ -44,19 +47,32 @@ def _times(t_s: ArrayLike, n: int) -> NDArray[np.float64]:
     return times
 
 
-def rest_warnings(samples: NDArray[np.float64]) -> tuple[str, ...]:
-    """A warning when rates (n, d) that should be a rest move: their bias would be a motion's."""
+def rest_warnings(
+    samples: NDArray[np.float64], counts_per_dps: float | None = None
+) -> tuple[str, ...]:
+    """A warning when rates (n, d) that should be a rest move: their bias would be a motion's.
+    With `counts_per_dps`, one too when a rest that jitters does so beyond any gyroscope's
+    noise: the log is then likely in another unit than the one given."""
     variance = samples.var(axis=0)
     steps = np.mean(np.diff(samples, axis=0) ** 2, axis=0)
     ratio = np.divide(steps, variance, out=np.full_like(variance, 2.0), where=variance > 0)
     moving = [AXES[axis] for axis in np.flatnonzero(ratio < REST_WHITENESS)]
-    if not moving:
+    if moving:
+        return (
+            f"the {', '.join(moving)} rates wander rather than jitter (step/variance ratio "
+            f"{float(ratio.min()):.2f}, where a rest gives 2): the sensor moved, so the bias is "
+            "the mean of a motion; record it lying still",
+        )
+    if counts_per_dps is None:
         return ()
-    return (
-        f"the {', '.join(moving)} rates wander rather than jitter (step/variance ratio "
-        f"{float(ratio.min()):.2f}, where a rest gives 2): the sensor moved, so the bias is the "
-        "mean of a motion; record it lying still",
-    )
+    noise_dps = float(np.sqrt(variance.max())) / counts_per_dps
+    if noise_dps > MAX_REST_NOISE_DPS and counts_per_dps < 16:  # more counts: already fine
+        return (
+            f"the rest jitters by {noise_dps:.3g} dps at {counts_per_dps:g} counts/dps, more than "
+            f"a gyroscope at rest ({MAX_REST_NOISE_DPS:g} dps): is the log in counts? At the "
+            f"BNO055's 16 counts/dps it reads {noise_dps * counts_per_dps / 16:.3g} dps",
+        )
+    return ()
 
 
 def axis_names(axes: Sequence[str] | None, d: int) -> list[str]:
@@ -108,7 +124,7 @@ def gyro_bias(
             "bias_dps": (bias / counts_per_dps).tolist(),
             "std_counts": std.tolist(),
         },
-        warnings=rest_warnings(samples),
+        warnings=rest_warnings(samples, counts_per_dps),
     )
 
 
@@ -170,7 +186,7 @@ def gyro_drift(
             "drift_deg_per_h": (np.atleast_1d(slope) * 3600).tolist(),
             "allan": allan,
         },
-        warnings=rest_warnings(samples),
+        warnings=rest_warnings(samples, counts_per_dps),
     )
 
 

@@ -78,6 +78,14 @@ def test_gyro_bias_drift_and_scale_on_simulated_gyro() -> None:
     # a turn recorded as the rest: the mean is no bias, and the fit says so
     (moved,) = gyro_bias(turns[0][0], truth.counts_per_dps).warnings
     assert moved.startswith("the x rates wander")
+    # a rest in counts as noisy as the course's (17 counts, 1.1 dps), read as if in dps
+    noisy = rng.normal(7.0, 17.0, (1000, 3))
+    noise = float(np.sqrt(noisy.var(axis=0).max()))
+    (unit,) = gyro_bias(noisy, 1.0).warnings
+    assert unit.startswith(f"the rest jitters by {noise:.3g} dps at 1 counts/dps")
+    assert unit.endswith(f"At the BNO055's 16 counts/dps it reads {noise / 16:.3g} dps")
+    assert gyro_drift(noisy, np.arange(1000) / 100, 1.0).warnings == (unit,)
+    assert gyro_bias(noisy, 16.0).warnings == ()  # in its unit, 1.1 dps is a rest
 
 
 def test_constant_bias_integrates_to_a_ramp() -> None:
