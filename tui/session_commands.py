@@ -118,6 +118,11 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     check = commands.add_parser("check", help="verify a session's structure and hashes")
     session_argument(check)
     sessions_flag(check)
+    check.add_argument(
+        "--json",
+        action="store_true",
+        help="print the findings as one JSON object (status 1 still means problems)",
+    )
     check.set_defaults(run=run_check)
 
 
@@ -334,6 +339,24 @@ def run_check(args: argparse.Namespace) -> int:
     calibration_problems, calibration_notes = calibration_findings(session)
     problems, notes = problems + calibration_problems, notes + calibration_notes
     incomplete = [s for s, r in session.steps.items() if r.get("status") != "complete"]
+    notes += [
+        f"`tumblecal capture {step} --into {session.id} --resume` continues {step}"
+        for step in incomplete
+        if session.resumable(step)
+    ]
+    if args.json:
+        findings = {
+            "id": session.id,
+            "path": str(session.path),
+            "ok": not problems,
+            "problems": problems,
+            "notes": notes,
+            "steps": len(session.steps),
+            "incomplete": incomplete,
+            "revisions": session.revisions(),
+        }
+        print(json.dumps(findings, indent=2))
+        return 1 if problems else 0
     if problems:
         raise SessionError(f"{session.id}: {len(problems)} problem(s): " + "; ".join(problems))
     note = f", incomplete: {', '.join(incomplete)}" if incomplete else ""
@@ -343,7 +366,4 @@ def run_check(args: argparse.Namespace) -> int:
     )
     for line in notes:
         print(f"note: {line}")
-    for step in incomplete:
-        if session.resumable(step):
-            print(f"note: `tumblecal capture {step} --into {session.id} --resume` continues {step}")
     return 0

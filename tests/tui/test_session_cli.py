@@ -588,6 +588,22 @@ def test_each_revision_lists_its_files_sums_and_check_holds_them(simulated, tmp_
     one_line_error(run_cli("check", str(session)), "tumble-validation.csv: removed from revision")
 
 
+def test_check_as_json_for_scripts(simulated, tmp_path) -> None:
+    session = fresh_copy(simulated, tmp_path)
+    good = run_cli("check", str(session), "--json")
+    assert good.returncode == 0, good.stderr
+    findings = json.loads(good.stdout)
+    assert (findings["ok"], findings["problems"], findings["revisions"]) == (True, [], ["0001"])
+    edit_raw_value(session)
+    bad = run_cli("check", str(session), "--json")
+    assert bad.returncode == 1  # a script hears it from the status, and reads why
+    assert bad.stderr == ""
+    findings = json.loads(bad.stdout)
+    assert findings["ok"] is False
+    (problem,) = findings["problems"]
+    assert "gyro-bias.csv:6: not a row of 4 numbers" in problem
+
+
 def test_check_notes_a_calibration_older_than_the_newest_revision(simulated, tmp_path) -> None:
     session = fresh_copy(simulated, tmp_path)
     shutil.copytree(session / "fits" / "0001", session / "fits" / "0002")
