@@ -4,6 +4,7 @@ import json
 import os
 import re
 import resource
+import shutil
 import signal
 import subprocess
 import sys
@@ -360,6 +361,17 @@ def test_a_sessions_profile_goes_into_the_chips_registers(emulator, tmp_path) ->
     assert result.returncode == 0, result.stderr
     assert wanted.hex(" ").upper() in result.stdout
     assert "mag radius" in result.stdout
+    # a calibration changed by hand after its replay never reaches the chip
+    edited = tmp_path / example.name
+    shutil.copytree(example, edited)
+    calibration = json.loads((edited / "calibration.json").read_text())
+    calibration["sensors"]["accel"]["b"][0] += 0.1
+    (edited / "calibration.json").write_text(json.dumps(calibration))
+    emulator.chip.page0[0x55:0x6B] = bytes(22)
+    refused = run_cli("profile", "--port", emulator.path, "--write", str(edited))
+    assert refused.returncode == 1
+    assert "calibration.json's accel is not revision 0003's tumble fit" in refused.stderr
+    assert bytes(emulator.chip.page0[0x55:0x6B]) == bytes(22)
 
 
 def test_a_capture_whose_field_changed_says_so_at_its_end(tmp_path) -> None:
