@@ -241,6 +241,12 @@ def calibration_findings(session: Session) -> tuple[list[str], list[str]]:
         calibration = session.read_calibration()
     except SessionError:
         return [], []
+    return _calibration_findings(session, calibration)
+
+
+def _calibration_findings(
+    session: Session, calibration: Mapping[str, Any]
+) -> tuple[list[str], list[str]]:
     revision = str(calibration["revision"])
     rewrite = f"`tumblecal replay {session.id}` writes it again"
     folder = session.path / "fits" / revision
@@ -306,7 +312,7 @@ def checked_calibration(session: Session) -> dict[str, Any]:
     """calibration.json for a tool or the chip to use: refused, saying why, if it is not what
     its revision's fits give."""
     calibration = session.read_calibration()
-    problems, _ = calibration_findings(session)
+    problems, _ = _calibration_findings(session, calibration)
     if problems:
         raise SessionError(f"{session.id}: {problems[0]}")
     return calibration

@@ -491,17 +491,18 @@ class Session:
     def discard_empty_step(self, step: str) -> None:
         """Forget a step begun that never got a row, so it can be recorded again."""
         if step in self.steps and not self.holds(step):
-            self.raw_path(step).unlink(missing_ok=True)
-            del self.steps[step]
-            self.save_manifest()
+            self._forget_step(step)
 
     def drop_partial_step(self, step: str) -> None:
         """Forget an incomplete step whose rows are all in a file elsewhere (an import the disk
         cut short): its part copy would only stand in the way of importing it whole."""
         if step in self.steps and self.steps[step].get("status") != "complete":
-            self.raw_path(step).unlink(missing_ok=True)
-            del self.steps[step]
-            self.save_manifest()
+            self._forget_step(step)
+
+    def _forget_step(self, step: str) -> None:
+        self.raw_path(step).unlink(missing_ok=True)
+        del self.steps[step]
+        self.save_manifest()
 
     def read_raw(self, step: str) -> RawTable:
         """A step's rows; a completed step's hash is checked, a malformed row names its line.

@@ -148,11 +148,10 @@ def run_capture(args: argparse.Namespace) -> int:
     check_step(args.step)
     source = open_source(args)
     try:
-        found = existing_session(args.into, args) if args.resume else None
-        if args.resume and found is None:  # never a new, empty session to resume nothing in
+        if args.resume and existing_session(args.into, args) is None:
+            # never a new, empty session to resume nothing in
             raise SessionError(f"no session {args.into} to resume: check --into")
-        made = found is None and existing_session(args.into, args) is None
-        session = found or session_for_import(args, source.device())
+        session, made = session_for_import(args, source.device())
         if session.holds(args.step) and not args.resume:
             raise SessionError(already_recorded(session, args.step))
         progress = Progress(args.step, source.columns)

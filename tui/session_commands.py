@@ -183,13 +183,15 @@ def run_simulate_session(args: argparse.Namespace) -> int:
     return 0
 
 
-def session_for_import(args: argparse.Namespace, device: dict[str, Any] | None = None) -> Session:
+def session_for_import(
+    args: argparse.Namespace, device: dict[str, Any] | None = None
+) -> tuple[Session, bool]:
     """--into names a session (path or id), or a label: the newest session with that label,
-    or a new one (recording `device`) when there is none."""
+    or a new one (recording `device`) when there is none; and whether it was made just now."""
     found = existing_session(args.into, args)
     if found is not None:
-        return found
-    return Session.create(sessions_dir(args), args.into, device or {"driver": "import"})
+        return found, False
+    return Session.create(sessions_dir(args), args.into, device or {"driver": "import"}), True
 
 
 def existing_session(name: str, args: argparse.Namespace) -> Session | None:
@@ -221,8 +223,7 @@ def run_import(args: argparse.Namespace) -> int:
             )
         options["reference"] = {loaded.sensor: args.reference}
     options["source_files"] = [str(path) for path in args.files]
-    made = existing_session(args.into, args) is None
-    session = session_for_import(args)
+    session, made = session_for_import(args)
     table = loaded.table
     if session.holds(args.step):
         return restate_units(session, args.step, table, options)
