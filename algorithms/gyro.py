@@ -28,6 +28,9 @@ REST_WHITENESS = 1.0
 # a MEMS gyroscope at rest jitters by about 0.1 dps (the BNO055's 0.014 dps/sqrt(Hz) over its
 # bandwidth); the course's BNO055 rests, by 1.1 to 1.2: past this, the unit is the likelier fault
 MAX_REST_NOISE_DPS = 3.0
+# a rest in whole numbers that jitters over several of them was logged in counts: rates in dps
+# or rad/s come with fractions (the BNO055's, in steps of 1/16 dps)
+MIN_WHOLE_JITTER = 1.0
 TURN_REST_S = 0.5  # a turn's first half second, still, gives its bias where no rest was recorded
 
 
@@ -65,12 +68,21 @@ def rest_warnings(
         )
     if counts_per_dps is None:
         return ()
-    noise_dps = float(np.sqrt(variance.max())) / counts_per_dps
-    if noise_dps > MAX_REST_NOISE_DPS and counts_per_dps < 16:  # more counts: already fine
+    if counts_per_dps >= 16:  # as many counts as the BNO055's or more: already fine
+        return ()
+    jitter = float(np.sqrt(variance.max()))
+    noise_dps = jitter / counts_per_dps
+    at_bno055 = f"At the BNO055's 16 counts/dps it reads {jitter / 16:.3g} dps"
+    if noise_dps > MAX_REST_NOISE_DPS:
         return (
             f"the rest jitters by {noise_dps:.3g} dps at {counts_per_dps:g} counts/dps, more than "
-            f"a gyroscope at rest ({MAX_REST_NOISE_DPS:g} dps): is the log in counts? At the "
-            f"BNO055's 16 counts/dps it reads {noise_dps * counts_per_dps / 16:.3g} dps",
+            f"a gyroscope at rest ({MAX_REST_NOISE_DPS:g} dps): is the log in counts? {at_bno055}",
+        )
+    if jitter >= MIN_WHOLE_JITTER and np.all(samples == np.round(samples)):
+        return (
+            f"every rate of the rest is a whole number, jittering by {jitter:.3g}, where rates "
+            f"at {counts_per_dps:g} counts/dps would show fractions: is the log in counts? "
+            f"{at_bno055}",
         )
     return ()
 

@@ -361,9 +361,10 @@ def run_check(args: argparse.Namespace) -> int:
     if problems:
         raise SessionError(f"{session.id}: {len(problems)} problem(s): " + "; ".join(problems))
     note = f", incomplete: {', '.join(incomplete)}" if incomplete else ""
+    steps, revisions = len(session.steps), len(session.revisions())
     print(
-        f"{session.id}: {len(session.steps)} steps, hashes match, "
-        f"{len(session.revisions())} revision(s){note}"
+        f"{session.id}: {steps} step{'s' * (steps != 1)}, hashes match, "
+        f"{revisions} revision{'s' * (revisions != 1)}{note}"
     )
     for line in notes:
         print(f"note: {line}")

@@ -88,6 +88,20 @@ def test_gyro_bias_drift_and_scale_on_simulated_gyro() -> None:
     assert gyro_bias(noisy, 16.0).warnings == ()  # in its unit, 1.1 dps is a rest
 
 
+def test_a_quiet_rest_in_whole_counts_given_as_dps_is_warned_of() -> None:
+    rng = np.random.default_rng(3)
+    counts = np.round(rng.normal(-5.0, 1.6, (1000, 3)))  # a quiet BNO055: 0.1 dps in counts
+    jitter = float(np.sqrt(counts.var(axis=0).max()))
+    (unit,) = gyro_bias(counts, 1.0).warnings
+    assert unit.startswith(f"every rate of the rest is a whole number, jittering by {jitter:.3g}")
+    assert unit.endswith(f"At the BNO055's 16 counts/dps it reads {jitter / 16:.3g} dps")
+    assert gyro_bias(counts, 16.0).warnings == ()
+    assert gyro_bias(counts / 16, 1.0).warnings == ()  # the same rest in dps: fractions
+    # a sketch that prints whole dps: its 0.1 dps jitter shows as a few steps of one
+    whole_dps = np.round(rng.normal(0.4, 0.3, (1000, 3)))
+    assert gyro_bias(whole_dps, 1.0).warnings == ()
+
+
 def test_constant_bias_integrates_to_a_ramp() -> None:
     t_s = np.linspace(0, 10, 101)
     rates = np.tile([16.0, 0.0, -32.0], (101, 1))

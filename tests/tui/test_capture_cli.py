@@ -134,6 +134,7 @@ def test_an_unplugged_cable_mid_capture_keeps_the_rows(emulator, tmp_path) -> No
     assert f"{kept} samples kept" in lines[0]
     assert "add --resume to continue it" in lines[0]
     told = run_cli("check", str(session.path)).stdout
+    assert told.startswith(f"{session.id}: 1 step, hashes match, 0 revisions, incomplete: tumble")
     assert f"capture tumble --into {session.id} --resume` continues tumble" in told
     # plugged in again, the step goes on where it stopped
     with PtyBNO055(BNO055Chip(COUNTS)) as again:
