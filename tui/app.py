@@ -44,6 +44,8 @@ class HomeScreen(Screen[None]):
 
     def compose(self) -> ComposeResult:
         yield Header()
+        if self.bench.source_name:
+            yield Static(f"source: {self.bench.source_name}", id="source")
         yield Static(id="session")
         yield DataTable(id="steps", cursor_type="row", zebra_stripes=True)
         yield Static("enter: open a step   n: new session   q: quit", id="help")
@@ -123,9 +125,10 @@ class TumblecalApp(App[None]):
         sessions_dir: Path,
         label: str = "tui",
         session: Session | None = None,
+        source_name: str | None = None,
     ) -> None:
         super().__init__()
-        self.bench = Workbench(open_source, sessions_dir, label, session)
+        self.bench = Workbench(open_source, sessions_dir, label, source_name, session)
 
     def on_mount(self) -> None:
         self.sub_title = "corrected = A @ raw + b"

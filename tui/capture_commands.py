@@ -3,6 +3,7 @@
 import argparse
 import sys
 import time
+from typing import Any
 
 import numpy as np
 from serial.tools import list_ports
@@ -107,41 +108,67 @@ def run_app(args: argparse.Namespace) -> int:
             return SimulatedBNO055(args.seed, step, args.speed)
         return open_source(argparse.Namespace(**{**vars(args), "step": step}))
 
+    check_source_flags(args)  # a missing --port is said now, not at the first capture
     # an existing session continues; a new label names the session the first capture makes
     session = existing_session(args.into, args) if args.into else None
     label = args.into if args.into and session is None else args.label
-    app = TumblecalApp(open_for, sessions_dir(args), label, session)
+    app = TumblecalApp(open_for, sessions_dir(args), label, session, source_name(args))
     app.run()
     return app.return_code or 0
 
 
-def open_source(args: argparse.Namespace) -> Source:
+def check_source_flags(args: argparse.Namespace) -> None:
+    """Refuse driver flags that cannot name a source, before a port is opened."""
     if args.driver in ("bno055", "lines") and not args.port:
         raise SessionError(f"--driver {args.driver} needs --port (`tumblecal ports` lists them)")
+    if args.driver == "hid":
+        hid_device(args.hid)
+    if args.driver == "replay":
+        replay_origin(args)
+
+
+def open_source(args: argparse.Namespace) -> Source:
+    check_source_flags(args)
     if args.driver == "bno055":
         return BNO055Uart(args.port, args.rate)
     if args.driver == "lines":
         columns = tuple(name.strip() for name in args.columns.split(",") if name.strip())
         return SerialLines(args.port, columns, args.baud, args.rate)
     if args.driver == "hid":
-        return open_hid(args.hid, args.rate)
+        return UsbHid(**hid_device(args.hid), rate_hz=args.rate)
     if args.driver == "simulator":
         return SimulatedBNO055(args.seed, args.step, args.speed)
-    if not args.origin:
-        raise SessionError("--driver replay needs --from SESSION")
-    return ReplayedStep(open_session(args.origin, args).path, args.step, args.speed)
+    return ReplayedStep(replay_origin(args).path, args.step, args.speed)
 
 
-def open_hid(spec: str | None, rate_hz: float) -> UsbHid:
+def source_name(args: argparse.Namespace) -> str:
+    """The source in a few words, for the app's home screen."""
+    return {
+        "bno055": f"BNO055 over UART on {args.port}, {args.rate:g} samples/s",
+        "lines": f"text lines on {args.port} at {args.baud} baud",
+        "hid": f"USB-HID {args.hid}",
+        "simulator": f"simulated BNO055 (seed {args.seed}, {args.speed:g}x speed)",
+        "replay": f"replay of {args.origin} ({args.speed:g}x speed)",
+    }[args.driver]
+
+
+def hid_device(spec: str | None) -> dict[str, Any]:
+    """UsbHid's arguments for `--hid`: a hidraw path, or VID:PID in hex."""
     if not spec:
         raise SessionError("--driver hid needs --hid VID:PID or --hid /dev/hidrawN")
     if spec.startswith("/"):
-        return UsbHid(path=spec.encode(), rate_hz=rate_hz)
+        return {"path": spec.encode()}
     try:
         vendor, product = (int(part, 16) for part in spec.split(":"))
     except ValueError:
         raise SessionError(f"--hid {spec!r}: give VID:PID in hex, such as 2341:8036") from None
-    return UsbHid(vendor, product, rate_hz=rate_hz)
+    return {"vendor_id": vendor, "product_id": product}
+
+
+def replay_origin(args: argparse.Namespace) -> Session:
+    if not args.origin:
+        raise SessionError("--driver replay needs --from SESSION")
+    return open_session(args.origin, args)
 
 
 def run_capture(args: argparse.Namespace) -> int:

@@ -17,6 +17,7 @@ class Workbench:
     open_source: Callable[[str], Source]  # a source for a step (the simulator plays that step)
     sessions_dir: Path
     label: str = "tui"
+    source_name: str | None = None  # shown on the home screen
     session: Session | None = None  # made on the first capture
     last_replay: Replay | None = None  # the newest fit, for the home screen
 

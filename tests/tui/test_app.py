@@ -500,3 +500,25 @@ def test_a_rest_that_moves_is_said_while_it_is_recorded() -> None:
     assert quality.text.startswith("bias so far (dps): ")
     quality.add(gyro_counts(truth, turning, 100.0, rng), None)
     assert quality.text.startswith("MOVING, hold still: ")
+
+
+def test_the_home_screen_names_the_source(tmp_path) -> None:
+    async def drive() -> None:
+        app = TumblecalApp(simulator, tmp_path, source_name="BNO055 over UART on /dev/ttyUSB0")
+        async with app.run_test(size=(80, 24)) as pilot:
+            source = app.screen.query_one("#source")
+            assert str(source.render()) == "source: BNO055 over UART on /dev/ttyUSB0"
+            assert source.size.height == 1
+            shown = str(app.screen.query_one("#session").render())
+            assert shown == "session: none yet (made on the first capture)"
+            await open_step(pilot, "minmax")
+            await pilot.press("space")
+            await until(pilot, lambda: "recording" in status(app))
+            await pilot.press("space", "escape")
+            await until(pilot, lambda: isinstance(app.screen, HomeScreen))
+            session = app.bench.session
+            assert session is not None
+            shown = str(app.screen.query_one("#session").render())
+            assert shown == f"session: {session.id}  ({session.path})"
+
+    asyncio.run(drive())

@@ -225,6 +225,22 @@ def test_capture_refusals_are_one_line(tmp_path) -> None:
     assert not any(tmp_path.iterdir())
 
 
+def test_the_app_refuses_flags_that_name_no_source_before_it_starts(tmp_path) -> None:
+    # said at once, in one line, not at the first capture inside the app
+    for args, words in (
+        (["--driver", "bno055"], "--driver bno055 needs --port"),
+        (["--driver", "lines"], "--driver lines needs --port"),
+        (["--driver", "hid", "--hid", "zz"], "VID:PID in hex"),
+        (["--driver", "replay"], "--driver replay needs --from SESSION"),
+        (["--driver", "replay", "--from", "nowhere"], "no session nowhere"),
+    ):
+        result = run_cli("app", "--sessions-dir", str(tmp_path), *args)
+        assert result.returncode == 1, result.stderr
+        assert words in result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1
+    assert not any(tmp_path.iterdir())
+
+
 def test_emulate_serves_a_port_that_capture_reads(tmp_path) -> None:
     emulate = subprocess.Popen(
         [sys.executable, "-m", "tumblecal.tui.cli", "emulate", "--seconds", "20"],
