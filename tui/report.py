@@ -13,9 +13,9 @@ SET_FIELDS = (
     (
         ("samples", "samples", "{:d}"),
         ("norm_rms_pct", "norm RMS", "{:.3f} %"),
-        ("fitness", "fitness", "{:.4g}"),
+        ("fitness", "fitness", "{:.4g} {unit}"),
         ("magcal_E", "magcal E", "{:.4g}"),
-        ("rms_error", "RMS error", "{:.4g}"),
+        ("rms_error", "RMS error", "{:.4g} {unit}"),
     ),
     (
         ("gap_error_pct", "gap error", "{:.1f} %"),
@@ -72,7 +72,7 @@ def summary(calibration: Calibration) -> str:
             if calibration.reference_magnitude is not None
             else ""
         ),
-        f"A ({unit} per {calibration.raw_unit}):",
+        f"A ({unit} per {'count' if calibration.raw_unit == 'counts' else calibration.raw_unit}):",
         *_matrix(calibration.A),
         f"b ({unit}):",
         *_matrix(calibration.b),
@@ -82,7 +82,7 @@ def summary(calibration: Calibration) -> str:
         head = name
         for group in SET_FIELDS:
             shown = [
-                label + " " + fmt.format(numbers[key])
+                label + " " + fmt.format(numbers[key], unit=unit)
                 for key, label, fmt in group
                 if numbers.get(key) is not None
             ]

@@ -111,7 +111,7 @@ def test_text_summary_and_every_step(simulated, real_data) -> None:
     text = run_cli("fit", "tumble", str(simulated), "--sensor", "mag", "--method", "ils")
     assert text.returncode == 0
     assert "validation" in text.stdout
-    assert "A (uT per counts)" in text.stdout
+    assert "A (uT per count)" in text.stdout
     motion = simulated.with_name("motion.csv")
     made = run_cli("simulate", "tumble", "--scenario", "motion", "--out", str(motion))
     assert made.returncode == 0, made.stderr
