@@ -9,10 +9,16 @@
 
 A process killed mid-capture leaves the step `incomplete` with every flushed row intact; a step
 that completes records the sha256 of its raw file, checked on every read. Nothing here unpickles.
+
+Several processes may record into one session at once (a capture in each SSH tab, the app beside
+a script): the manifest is re-read and written back under a lock on the session's folder, and a
+step being recorded holds a lock on its raw file, so no process drops another's step or writes
+into it. Both are `flock` locks, which the OS releases when a process dies.
 """
 
 import contextlib
 import errno
+import fcntl
 import hashlib
 import io
 import json
@@ -93,6 +99,10 @@ class StorageError(SessionError):
     """The disk refused a write: full, read-only, or gone."""
 
 
+class BeingRecordedError(SessionError):
+    """A step another process is recording right now."""
+
+
 def storage_error(path: Path, error: OSError) -> StorageError:
     if error.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
         advice = "free space on its disk, or use another sessions folder"
@@ -154,6 +164,27 @@ def column_unit(column: str) -> str:
     if column[:1] in "amg" and column[1:] in ("x", "y", "z"):
         return "counts"
     return {"temp": "degC", "calib_stat": "bits"}.get(column, "input")
+
+
+def being_recorded_error(session_id: str, step: str) -> BeingRecordedError:
+    return BeingRecordedError(
+        f"{step} in {session_id} is being recorded by another tumblecal right now: let that "
+        "capture end (or stop it), or record into another session"
+    )
+
+
+def checked_raw_path(session_path: Path, relative: str, step: str) -> Path:
+    """A step's raw file, refusing a manifest that points outside the session's raw/."""
+    candidate = Path(relative)
+    if candidate.is_absolute() or ".." in candidate.parts or candidate.parts[:1] != ("raw",):
+        raise ManifestError(
+            f"{session_path / 'session.json'}: step {step!r} points to {relative!r}, outside "
+            "the session's raw/ folder; a manifest may only name raw/<file>"
+        )
+    resolved = (session_path / candidate).resolve()
+    if not resolved.is_relative_to((session_path / "raw").resolve()):
+        raise ManifestError(f"{session_path}: raw file of {step!r} leads outside the session")
+    return session_path / candidate
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -266,6 +297,7 @@ class Session:
     def __init__(self, path: Path, manifest: dict[str, Any]) -> None:
         self.path = path
         self.manifest = manifest
+        self._lock: int | None = None  # the folder's descriptor while `changing` holds it
 
     @property
     def id(self) -> str:
@@ -321,54 +353,102 @@ class Session:
         got no row; whether it was removed. Anything else in its folder keeps it."""
         if self.steps or not (self.path / "session.json").is_file():
             return False
-        try:
-            (self.path / "session.json").unlink()
-            (self.path / "raw").rmdir()
-            self.path.rmdir()
-        except OSError:  # something else was put there: leave it, and the manifest with it
-            if not (self.path / "session.json").exists():
-                self.save_manifest()
-            return False
+        with self._locked():  # another process may have begun a step in it since
+            if self.steps:
+                return False
+            try:
+                (self.path / "session.json").unlink()
+                (self.path / "raw").rmdir()
+                self.path.rmdir()
+            except OSError:  # something else was put there: leave it, and the manifest with it
+                if not (self.path / "session.json").exists():
+                    self.save_manifest()
+                return False
         return True
 
     @classmethod
     def open(cls, path: Path) -> Self:
         """Read and check a session's manifest, migrating older versions in memory."""
         path = Path(path)
+        if path.is_dir() and not (path / "session.json").exists():
+            raise ManifestError(f"{path}: not a session folder (it has no session.json)")
         check_session_id(Path(os.path.abspath(path)).name)  # `.` from inside names its folder
-        manifest = read_json_file(path / "session.json", "session manifest")
-        version = check_format(manifest, SESSION_FORMAT, path / "session.json")
+        session = cls(path, {})
+        session.manifest = session._read_manifest()
+        return session
+
+    def _read_manifest(self) -> dict[str, Any]:
+        """The manifest on disk, checked and migrated to the current version in memory."""
+        manifest = read_json_file(self.path / "session.json", "session manifest")
+        version = check_format(manifest, SESSION_FORMAT, self.path / "session.json")
         while version < FORMAT_VERSION:
             manifest = MIGRATIONS[version](manifest)
             version = manifest["format_version"]
         check_session_id(str(manifest.get("id", "")))
         steps = manifest.get("steps")
         if not isinstance(steps, dict):
-            raise ManifestError(f"{path / 'session.json'}: 'steps' must be an object")
-        session = cls(path, manifest)
+            raise ManifestError(f"{self.path / 'session.json'}: 'steps' must be an object")
         for step, record in steps.items():
             check_step(step)
             if not isinstance(record, dict) or not isinstance(record.get("raw"), str):
-                raise ManifestError(f"{path / 'session.json'}: step {step!r} has no raw path")
-            session.raw_path(step)  # refuses paths that leave the session
-        return session
+                raise ManifestError(f"{self.path / 'session.json'}: step {step!r} has no raw path")
+            checked_raw_path(self.path, record["raw"], step)
+        return manifest
+
+    def reload(self) -> None:
+        """Take up what other processes recorded since; a manifest that cannot be read now
+        leaves this one as it was."""
+        with contextlib.suppress(SessionError):
+            self.manifest = self._read_manifest()
 
     def save_manifest(self) -> None:
         atomic_write_text(self.path / "session.json", _json_text(self.manifest))
 
+    @contextlib.contextmanager
+    def _locked(self) -> Iterator[None]:
+        """Hold the session's lock, with the manifest re-read as it is now; nested uses share
+        the outer one's lock and its manifest."""
+        if self._lock is not None:
+            yield
+            return
+        self._lock = os.open(self.path, os.O_RDONLY)
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX)
+            self.reload()
+            yield
+        finally:
+            os.close(self._lock)  # the lock goes with it
+            self._lock = None
+
+    @contextlib.contextmanager
+    def changing(self) -> Iterator[None]:
+        """Change the manifest as another process may be changing it too: under the session's
+        lock, re-read it (other steps as they are now), let the caller change it, write it back.
+        A change that raises writes nothing."""
+        with self._locked():
+            yield
+            self.save_manifest()
+
+    def being_recorded(self, step: str) -> bool:
+        """Whether another writer holds the step's raw file now: a capture still running."""
+        try:
+            handle = open(self.raw_path(step), "rb")  # noqa: SIM115 - closed below
+        except (FileNotFoundError, KeyError):
+            return False
+        with handle:
+            try:
+                fcntl.flock(handle.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return True
+        return False
+
+    def refuse_if_recorded_now(self, step: str) -> None:
+        if self.being_recorded(step):
+            raise being_recorded_error(self.id, step)
+
     def raw_path(self, step: str) -> Path:
         """The step's raw file, refusing a manifest that points outside the session."""
-        relative = self.steps[step]["raw"]
-        candidate = Path(relative)
-        if candidate.is_absolute() or ".." in candidate.parts or candidate.parts[:1] != ("raw",):
-            raise ManifestError(
-                f"{self.path / 'session.json'}: step {step!r} points to {relative!r}, outside "
-                "the session's raw/ folder; a manifest may only name raw/<file>"
-            )
-        resolved = (self.path / candidate).resolve()
-        if not resolved.is_relative_to((self.path / "raw").resolve()):
-            raise ManifestError(f"{self.path}: raw file of {step!r} leads outside the session")
-        return self.path / candidate
+        return checked_raw_path(self.path, self.steps[step]["raw"], step)
 
     def begin_step(
         self,
@@ -380,23 +460,31 @@ class Session:
     ) -> "RawWriter":
         """Start recording a step: the manifest marks it incomplete until the writer completes."""
         check_step(step)
-        self.discard_empty_step(step)
-        if step in self.steps:
-            raise SessionError(
-                f"step {step!r} already holds data in {self.path}: record it in a new session"
-            )
-        self.steps[step] = {
-            "raw": f"raw/{step}.csv",
-            "columns": list(columns),
-            "rate_hz": rate_hz,
-            "units": dict(units),
-            "status": "incomplete",
-            "samples": 0,
-            "sha256": None,
-            "options": dict(options or {}),
-        }
-        self.save_manifest()
-        return RawWriter(self, step, tuple(columns))
+        with self.changing():  # the check and the claim at once: no other process between
+            self.refuse_if_recorded_now(step)
+            self.discard_empty_step(step)
+            if step in self.steps:
+                raise SessionError(
+                    f"step {step!r} already holds data in {self.path}: record it in a new session"
+                )
+            unlisted = self.path / "raw" / f"{step}.csv"
+            if unlisted.exists():  # rows the manifest lost track of: never written over
+                raise SessionError(
+                    f"{unlisted} is not in {self.id}'s manifest but holds a file: move it aside "
+                    "(`tumblecal import` reads it into a session), then record again"
+                )
+            self.steps[step] = {
+                "raw": f"raw/{step}.csv",
+                "columns": list(columns),
+                "rate_hz": rate_hz,
+                "units": dict(units),
+                "status": "incomplete",
+                "samples": 0,
+                "sha256": None,
+                "options": dict(options or {}),
+            }
+            self.save_manifest()  # listed before its file is made: a crash between holds nothing
+            return RawWriter(self, step, tuple(columns))
 
     def resumable(self, step: str) -> bool:
         """Whether the step holds an interrupted capture that `resume_step` can continue; a
@@ -405,6 +493,7 @@ class Session:
             step != "gyro-scale"
             and self.holds(step)
             and self.steps[step].get("status") != "complete"
+            and not self.being_recorded(step)
         )
 
     def resume_step(self, step: str, columns: Sequence[str]) -> "RawWriter":
@@ -421,22 +510,26 @@ class Session:
                 "a gyro-scale turn cut short cannot be continued: capture gyro-scale into a new "
                 "session"
             )
-        if not self.resumable(step):
-            raise SessionError(
-                f"{self.id} holds no interrupted {step} capture to continue"
-                + (": it is complete; capture into a new session" if self.holds(step) else "")
-            )
-        table = self.read_raw(step)
-        if table.columns != tuple(columns):
-            raise SessionError(
-                f"{step} in {self.id} was recorded with columns {','.join(table.columns)}, this "
-                f"source gives {','.join(columns)}: continue it with the same driver, or capture "
-                "into a new session"
-            )
-        if table.notes:  # the writer truncates that line away
-            self.steps[step].setdefault("options", {}).setdefault("dropped", []).extend(table.notes)
-            self.save_manifest()
-        return RawWriter(self, step, table.columns, kept=table.data)
+        with self.changing():
+            if step in self.steps:
+                self.refuse_if_recorded_now(step)
+            if not self.resumable(step):
+                raise SessionError(
+                    f"{self.id} holds no interrupted {step} capture to continue"
+                    + (": it is complete; capture into a new session" if self.holds(step) else "")
+                )
+            table = self.read_raw(step)
+            if table.columns != tuple(columns):
+                raise SessionError(
+                    f"{step} in {self.id} was recorded with columns {','.join(table.columns)}, "
+                    f"this source gives {','.join(columns)}: continue it with the same driver, "
+                    "or capture into a new session"
+                )
+            if table.notes:  # said before the writer truncates that line away
+                options = self.steps[step].setdefault("options", {})
+                options.setdefault("dropped", []).extend(table.notes)
+                self.save_manifest()
+            return RawWriter(self, step, table.columns, kept=table.data)
 
     def restate_units(
         self,
@@ -448,6 +541,17 @@ class Session:
         """Record the units an imported step's rows are in (`counts_per_unit`, `reference`),
         when the same rows are imported again to correct them: the rows are never rewritten,
         what they mean may be. The options replaced are kept in `restated`; returns them."""
+        with self.changing():
+            self.refuse_if_recorded_now(step)
+            return self._restate_units(step, columns, data, units)
+
+    def _restate_units(
+        self,
+        step: str,
+        columns: Sequence[str],
+        data: NDArray[np.float64],
+        units: Mapping[str, Mapping[str, float]],
+    ) -> dict[str, Any]:
         record = self.steps[step]
         options = record.setdefault("options", {})
         if "source_files" not in options or record.get("status") != "complete":
@@ -471,7 +575,6 @@ class Session:
             )
         options.setdefault("restated", []).append({"at_utc": iso_utc(utc_now()), **before})
         options.update(after)
-        self.save_manifest()
         return before
 
     def holds(self, step: str) -> bool:
@@ -489,20 +592,26 @@ class Session:
             return len(handle.read(1 << 16).splitlines()) > 1
 
     def discard_empty_step(self, step: str) -> None:
-        """Forget a step begun that never got a row, so it can be recorded again."""
-        if step in self.steps and not self.holds(step):
-            self._forget_step(step)
+        """Forget a step begun that never got a row, so it can be recorded again (not one
+        another process has just begun)."""
+        with self.changing():
+            if step in self.steps and not self.holds(step) and not self.being_recorded(step):
+                self._forget_step(step)
 
     def drop_partial_step(self, step: str) -> None:
         """Forget an incomplete step whose rows are all in a file elsewhere (an import the disk
         cut short): its part copy would only stand in the way of importing it whole."""
-        if step in self.steps and self.steps[step].get("status") != "complete":
-            self._forget_step(step)
+        with self.changing():
+            if (
+                step in self.steps
+                and self.steps[step].get("status") != "complete"
+                and not self.being_recorded(step)
+            ):
+                self._forget_step(step)
 
     def _forget_step(self, step: str) -> None:
         self.raw_path(step).unlink(missing_ok=True)
         del self.steps[step]
-        self.save_manifest()
 
     def read_raw(self, step: str) -> RawTable:
         """A step's rows; a completed step's hash is checked, a malformed row names its line.
@@ -560,6 +669,16 @@ class Session:
                     f"{len(table.data)}"
                 )
             notes += list(table.notes)
+            if self.being_recorded(step):
+                notes.append(f"{step} is being recorded now: its last rows are still coming")
+        listed = {self.raw_path(step).resolve() for step in self.steps}
+        for unlisted in sorted(
+            p for p in (self.path / "raw").glob("*") if p.resolve() not in listed
+        ):
+            notes.append(
+                f"raw/{unlisted.name} is in no step of the manifest: its rows are not used; "
+                "`tumblecal import` reads them into a session"
+            )
         for revision in self.revisions():
             for fit_file in sorted((self.path / "fits" / revision).glob("*.json")):
                 try:
@@ -766,16 +885,26 @@ class RawWriter:
         if kept is None:
             self.samples, self.last_row = 0, None
             self._handle = open(path, "xb")  # noqa: SIM115 - closed by close()
+            self._hold(session)
             self._write((",".join(columns) + "\n").encode())
             return
         self.samples = len(kept)
         self.last_row = kept[-1] if len(kept) else None
         self._handle = open(path, "r+b")  # noqa: SIM115 - closed by close()
+        self._hold(session)
         content = self._handle.read()
         whole = content[: content.rfind(b"\n") + 1]  # every complete line
         self._handle.seek(len(whole))
         self._handle.truncate()
         self._digest.update(whole)
+
+    def _hold(self, session: Session) -> None:
+        """Lock the raw file while it is written: other processes see it being recorded."""
+        try:
+            fcntl.flock(self._handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._handle.close()
+            raise being_recorded_error(session.id, self.step) from None
 
     def _write(self, data: bytes) -> None:
         try:
@@ -802,9 +931,9 @@ class RawWriter:
                 f"got shape {block.shape}"
             )
         if self._resumed_at is not None and not self.added and len(block):
-            options = self.session.steps[self.step].setdefault("options", {})
-            options.setdefault("resumed_at_rows", []).append(self._resumed_at)
-            self.session.save_manifest()
+            with self.session.changing():
+                options = self.session.steps[self.step].setdefault("options", {})
+                options.setdefault("resumed_at_rows", []).append(self._resumed_at)
         self._write(format_rows(block).encode())
         self.samples += len(block)
         self.added += len(block)
@@ -820,18 +949,19 @@ class RawWriter:
                 self._handle.close()  # its unwritten rest cannot reach the disk either
             with open(self.path, "rb") as handle:  # the whole rows that did reach it
                 self.samples = max(0, handle.read().count(b"\n") - 1)
-            self.session.steps[self.step]["samples"] = self.samples
-            with contextlib.suppress(StorageError):
-                self.session.save_manifest()
+            with contextlib.suppress(StorageError), self.session.changing():
+                self.session.steps[self.step]["samples"] = self.samples
             return
-        os.fsync(self._handle.fileno())
-        self._handle.close()
-        record = self.session.steps[self.step]
-        record["samples"] = self.samples
-        if complete:
-            record["status"] = "complete"
-            record["sha256"] = self._digest.hexdigest()
-        self.session.save_manifest()
+        try:
+            os.fsync(self._handle.fileno())
+            with self.session.changing():  # recorded while the file is still held
+                record = self.session.steps[self.step]
+                record["samples"] = self.samples
+                if complete:
+                    record["status"] = "complete"
+                    record["sha256"] = self._digest.hexdigest()
+        finally:
+            self._handle.close()
 
     def __enter__(self) -> Self:
         return self

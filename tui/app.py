@@ -61,6 +61,8 @@ class HomeScreen(Screen[None]):
 
     def refresh_steps(self) -> None:
         session = self.bench.session
+        if session is not None:
+            session.reload()  # with what another tumblecal recorded into it meanwhile
         self.query_one("#session", Static).update(
             f"session: {session.id}  ({session.path})"
             if session

@@ -13,7 +13,13 @@ from tumblecal.algorithms.ellipsoid import sphere_fit
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.export import bno055_profile, profile_fields
 from tumblecal.algorithms.replay import checked_calibration
-from tumblecal.algorithms.session import RawTable, Session, SessionError, check_step
+from tumblecal.algorithms.session import (
+    RawTable,
+    Session,
+    SessionError,
+    being_recorded_error,
+    check_step,
+)
 from tumblecal.algorithms.simulate import BNO055_COUNTS, simulate_session
 from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS
 from tumblecal.algorithms.tumble import live_quality
@@ -239,6 +245,8 @@ def run_capture(args: argparse.Namespace) -> int:
 
 def already_recorded(session: Session, step: str) -> str:
     """Why a capture cannot start a recorded step, and what to do instead."""
+    if session.being_recorded(step):
+        return str(being_recorded_error(session.id, step))
     if session.resumable(step):
         return (
             f"{session.id} holds an interrupted {step} capture: add --resume to continue it, or "

@@ -42,9 +42,11 @@ def sessions_dir(args: argparse.Namespace) -> Path:
 def open_session(name: str, args: argparse.Namespace) -> Session:
     """A session by path, by id inside the sessions directory, or by label (its newest)."""
     candidate = Path(name)
-    if candidate.is_dir():
+    is_path = os.sep in name or "/" in name or name in (".", "..")
+    # a label may share its name with a folder here (./bench): only a session folder is a path
+    if (candidate / "session.json").is_file() or (is_path and candidate.is_dir()):
         return Session.open(candidate)
-    if os.sep in name or "/" in name:
+    if is_path:
         raise SessionError(f"{name}: no such session directory")
     folder = sessions_dir(args)
     if (folder / name).is_dir():
@@ -196,7 +198,6 @@ def session_for_import(
 
 def existing_session(name: str, args: argparse.Namespace) -> Session | None:
     """The session `name` names (a path, an id, or a label's newest), or None for a new label."""
-    # a label may share its name with a folder here (./bench): only a session folder is a path
     if (Path(name) / "session.json").is_file() or "/" in name or os.sep in name:
         return open_session(name, args)
     folder = sessions_dir(args)

@@ -14,6 +14,7 @@ import pytest
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.replay import calibration_findings, replay_session
 from tumblecal.algorithms.session import (
+    BeingRecordedError,
     FormatVersionError,
     HashMismatchError,
     ManifestError,
@@ -175,6 +176,64 @@ def test_a_step_that_got_no_row_can_be_recorded_again(tmp_path) -> None:
     assert len(Session.open(session.path).read_raw("minmax").data) == 1
     reopened.discard_empty_step("minmax")  # a step with rows is never discarded
     assert "minmax" in Session.open(session.path).steps
+
+
+def test_two_processes_recording_into_one_session_keep_both_steps(tmp_path) -> None:
+    # two handles on one session, as two captures in two SSH tabs have
+    first = Session.create(tmp_path, "two", {})
+    second = Session.open(first.path)
+    rates = np.arange(30.0).reshape(10, 3)
+    with first.begin_step("gyro-drift", ["gx", "gy", "gz"], 10.0, {}) as drift:
+        drift.append_block(rates)
+        with second.begin_step("gyro-bias", ["gx", "gy", "gz"], 10.0, {}) as bias:
+            bias.append_block(rates[:5])
+        drift.append_block(rates)  # the drift ends after the bias, and keeps it
+    final = Session.open(first.path)
+    assert {step: record["samples"] for step, record in final.steps.items()} == {
+        "gyro-drift": 20,
+        "gyro-bias": 5,
+    }
+    assert {record["status"] for record in final.steps.values()} == {"complete"}
+    assert final.verify() == ([], [])
+    assert set(first.steps) == set(second.steps) == {"gyro-drift", "gyro-bias"}
+
+
+def test_a_step_being_recorded_is_left_to_its_writer(tmp_path) -> None:
+    first = Session.create(tmp_path, "same", {})
+    second = Session.open(first.path)
+    columns = ["mx", "my", "mz"]
+    writer = first.begin_step("minmax", columns, 10.0, {})  # begun, no row yet
+    assert second.being_recorded("minmax") is False  # `second` has not seen it yet
+    second.reload()
+    assert second.being_recorded("minmax")
+    second.discard_empty_step("minmax")  # holds no row, but is not abandoned
+    assert "minmax" in Session.open(first.path).steps
+    with pytest.raises(BeingRecordedError, match="being recorded by another tumblecal"):
+        second.begin_step("minmax", columns, 10.0, {})
+    writer.append([1.0, 2.0, 3.0])
+    assert not second.resumable("minmax")
+    with pytest.raises(BeingRecordedError, match="let that capture end"):
+        second.resume_step("minmax", columns)
+    assert second.verify()[1] == ["minmax is being recorded now: its last rows are still coming"]
+    writer._handle.close()  # the capture is killed: the OS lets go of its lock
+    assert second.resumable("minmax")
+    with second.resume_step("minmax", columns) as more:
+        more.append([4.0, 5.0, 6.0])
+    np.testing.assert_array_equal(
+        Session.open(first.path).read_raw("minmax").data, [[1, 2, 3], [4, 5, 6]]
+    )
+
+
+def test_a_raw_file_the_manifest_lost_is_never_written_over(tmp_path) -> None:
+    session = Session.create(tmp_path, "lost", {})
+    lost = session.path / "raw" / "gyro-bias.csv"
+    lost.write_text("gx,gy,gz\n1,2,3\n")  # rows a manifest lost (two writers before the lock)
+    with pytest.raises(SessionError, match=r"manifest but holds a file: move it aside"):
+        session.begin_step("gyro-bias", ["gx", "gy", "gz"], 10.0, {})
+    assert lost.read_text() == "gx,gy,gz\n1,2,3\n"
+    assert "gyro-bias" not in Session.open(session.path).steps
+    (note,) = session.verify()[1]
+    assert note.startswith("raw/gyro-bias.csv is in no step of the manifest")
 
 
 def test_an_interrupted_last_line_is_dropped_and_said(tmp_path) -> None:

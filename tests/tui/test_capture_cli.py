@@ -241,6 +241,42 @@ def test_the_app_refuses_flags_that_name_no_source_before_it_starts(tmp_path) ->
     assert not any(tmp_path.iterdir())
 
 
+def test_captures_in_two_terminals_into_one_session_keep_every_step(tmp_path) -> None:
+    flags = ("--into", "bench", "--driver", "simulator", "--sessions-dir", str(tmp_path))
+    assert run_cli("capture", "minmax", *flags, "--seconds", "0.5").returncode == 0
+    (folder,) = tmp_path.iterdir()
+    long = subprocess.Popen(
+        [sys.executable, "-m", "tumblecal.tui.cli", "capture", "gyro-drift", *flags,
+         "--seconds", "6"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 30
+        while "gyro-drift" not in Session.open(folder).steps:
+            assert time.monotonic() < deadline, long.stderr
+            time.sleep(0.1)
+        # the same step from a second terminal is refused, and said why, in one line
+        for extra in ((), ("--resume",)):
+            same = run_cli("capture", "gyro-drift", *flags, "--seconds", "0.5", *extra)
+            assert same.returncode == 1
+            assert same.stderr.strip().splitlines() == [
+                f"tumblecal: error: gyro-drift in {folder.name} is being recorded by another "
+                "tumblecal right now: let that capture end (or stop it), or record into another "
+                "session"
+            ]
+        other = run_cli("capture", "gyro-bias", *flags, "--seconds", "0.5")
+        assert other.returncode == 0, other.stderr
+        assert long.poll() is None  # the other step began and ended inside the long one
+    finally:
+        _out, err = long.communicate(timeout=60)
+    assert long.returncode == 0, err
+    steps = Session.open(folder).steps
+    assert sorted(steps) == ["gyro-bias", "gyro-drift", "minmax"]
+    assert {record["status"] for record in steps.values()} == {"complete"}
+    check = run_cli("check", str(folder))
+    assert check.stdout.startswith(f"{folder.name}: 3 steps, hashes match")
+
+
 def test_emulate_serves_a_port_that_capture_reads(tmp_path) -> None:
     emulate = subprocess.Popen(
         [sys.executable, "-m", "tumblecal.tui.cli", "emulate", "--seconds", "20"],

@@ -377,6 +377,33 @@ def test_a_label_names_its_newest_session(simulated, tmp_path) -> None:
     assert len(list(older.parent.iterdir())) == 2  # no new session was made beside it
 
 
+def test_a_label_that_is_also_a_folder_here_names_the_session(tmp_path) -> None:
+    (tmp_path / "robot").mkdir()  # the user's own folder, beside where they work
+    folder = str(tmp_path / "sessions")
+    flags = (
+        "--into",
+        "robot",
+        "--driver",
+        "simulator",
+        "--seconds",
+        "0.3",
+        "--sessions-dir",
+        folder,
+    )
+    for step in ("minmax", "gyro-bias"):
+        result = run_cli("capture", step, *flags, cwd=tmp_path)
+        assert result.returncode == 0, result.stderr
+    (session,) = (tmp_path / "sessions").iterdir()
+    assert sorted(json.loads((session / "session.json").read_text())["steps"]) == [
+        "gyro-bias",
+        "minmax",
+    ]
+    check = run_cli("check", "robot", "--sessions-dir", folder, cwd=tmp_path)
+    assert check.stdout.startswith(f"{session.name}: 2 steps"), check.stderr
+    # a path is a path: a folder that is not a session says so
+    one_line_error(run_cli("check", "./robot", cwd=tmp_path), "robot: not a session folder")
+
+
 def test_replay_fits_what_it_can_and_says_what_it_could_not(tmp_path) -> None:
     steps, _, device = simulate_session(3, {"six-position": 12.0, "gyro-bias": 3.0})
     session = Session.create(tmp_path, "partial", device)
