@@ -44,13 +44,17 @@ def ils_step(corrected: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArr
 
 def _ils_step_columns(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """`ils_step` on samples stored as columns (d, n): every pass is then a contiguous BLAS call."""
+    n = x.shape[1]
     targets = x / np.sqrt(np.einsum("ij,ij->j", x, x))
-    # centring splits off the column of ones: M from the d x d normal matrix of the centred
-    # samples, then c = mean(targets) - M mean(x); well conditioned, one pass over the samples
+    # centring splits off the column of ones: M from the d x d covariance of the samples and
+    # their cross-covariance with the targets, then c = mean(targets) - M mean(x). Both come
+    # from moments, with no centred copy: the samples are centred near 0 from the first step
+    # (b starts at -mean(raw)), so the moments lose nothing to cancellation
     mean_x = x.mean(axis=1)
     mean_t = targets.mean(axis=1)
-    centred = x - mean_x[:, None]
-    M = np.linalg.solve(centred @ centred.T, centred @ (targets - mean_t[:, None]).T).T
+    covariance = x @ x.T / n - np.outer(mean_x, mean_x)
+    cross = x @ targets.T / n - np.outer(mean_x, mean_t)
+    M = np.linalg.solve(covariance, cross).T
     return M, mean_t - M @ mean_x
 
 

@@ -8,6 +8,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -301,6 +302,15 @@ def ils_direct(raw: np.ndarray, iterations: int) -> tuple[np.ndarray, np.ndarray
     return A, b
 
 
+def median_seconds(run: Callable[[], object], runs: int = 3) -> float:
+    times = []
+    for _ in range(runs):
+        start = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
 def speed() -> None:
     print("\n== speed")
     tumble = simulate_tumble(1_000_000, 11)
@@ -324,20 +334,19 @@ def speed() -> None:
             f"distortion left {100 * distortion_left(truth, fit.A, fit.b):.3f}%"
         )
     raw = tumble.mag[:100_000]
-    start = time.perf_counter()
     ours = iterated_least_squares(raw, max_iterations=20, tolerance=0)
-    ours_s = time.perf_counter() - start
-    start = time.perf_counter()
+    ours_s = median_seconds(lambda: iterated_least_squares(raw, max_iterations=20, tolerance=0))
     A, b = ils_direct(raw, ours.iterations)
-    direct_s = time.perf_counter() - start
+    direct_s = median_seconds(lambda: ils_direct(raw, ours.iterations))
     same = np.max(
         np.abs(
             np.linalg.norm(raw @ A.T + b, axis=1) - np.linalg.norm(raw @ ours.A.T + ours.b, axis=1)
         )
     )
     print(
-        f"  ILS at N = 100,000, {ours.iterations} steps: shared N x 4 design {ours_s:.3f} s, "
-        f"direct 3N x 12 {direct_s:.3f} s, ratio {direct_s / ours_s:.1f}x (target >= 20x), "
+        f"  ILS at N = 100,000, {ours.iterations} steps, median of 3 runs each: shared N x 4 "
+        f"design {ours_s:.3f} s, direct 3N x 12 {direct_s:.3f} s, ratio "
+        f"{direct_s / ours_s:.1f}x (target >= 20x), "
         f"largest norm difference {same:.1e}"
     )
     start = time.perf_counter()
