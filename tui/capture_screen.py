@@ -21,7 +21,7 @@ from textual.worker import get_current_worker
 
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.replay import Replay, replay_session, session_options
-from tumblecal.algorithms.session import Session, SessionError
+from tumblecal.algorithms.session import Session, SessionError, being_recorded_error
 from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, StepOptions
 from tumblecal.drivers.capture import Capture, capture
@@ -125,6 +125,12 @@ class CaptureScreen(Screen[None]):
         self.say_recorded(self.samples, session.steps[self.step].get("status") == "complete")
 
     def say_recorded(self, samples: int, complete: bool) -> None:
+        session = self.bench.session
+        if session is not None and session.being_recorded(self.step):
+            self.set_status(
+                f"{samples} samples so far: another tumblecal is recording this step.  escape: back"
+            )
+            return
         state = "complete" if complete else "incomplete"
         more = "   space: continue" if self.resuming() else ""
         self.set_status(f"{samples} samples recorded ({state}).  f: fit{more}   escape: back")
@@ -139,6 +145,12 @@ class CaptureScreen(Screen[None]):
             self.recording = True
             self.set_status("[b red]● recording[/] (continuing the capture)  space: stop")
             self.record(resume=True)
+        elif self.bench.session is not None and self.bench.session.being_recorded(self.step):
+            self.notify(
+                str(being_recorded_error(self.bench.session.id, self.step)),
+                severity="warning",
+                timeout=8,
+            )
         elif self.bench.session is not None and self.bench.session.holds(self.step):
             cut_short = self.bench.session.steps[self.step].get("status") != "complete"
             why = (

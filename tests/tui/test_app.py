@@ -384,6 +384,34 @@ def test_going_on_with_a_session_records_into_it(tmp_path) -> None:
     assert set(Session.open(first.path).steps) == {"gyro-bias", "minmax"}
 
 
+def test_a_step_another_process_records_is_shown_so_and_left_to_it(tmp_path) -> None:
+    session = Session.create(tmp_path, "bench", {"driver": "simulator"})
+    elsewhere = Session.open(session.path)  # as a capture in another terminal holds it
+    writer = elsewhere.begin_step("gyro-drift", ["t_s", "gx", "gy", "gz"], 100.0, {})
+    writer.append_block(np.column_stack([np.arange(50) / 100, np.ones((50, 3))]))
+
+    async def drive() -> None:
+        app = TumblecalApp(simulator, tmp_path, session=Session.open(session.path))
+        async with app.run_test(size=(80, 24)) as pilot:
+            notes = notifications(app)
+            assert app.screen.query_one("#steps").get_row("gyro-drift")[1] == "recording"
+            await open_step(pilot, "gyro-drift")
+            assert "50 samples so far: another tumblecal is recording this step" in status(app)
+            await pilot.press("space")
+            assert not app.screen.recording
+            assert notes == [
+                f"gyro-drift in {session.id} is being recorded by another tumblecal right now: "
+                "let that capture end (or stop it), or record into another session"
+            ]
+            await pilot.press("escape")
+            writer.close()  # the other capture ends
+            app.screen.refresh_steps()
+            assert app.screen.query_one("#steps").get_row("gyro-drift")[1] == "complete"
+
+    asyncio.run(drive())
+    assert Session.open(session.path).steps["gyro-drift"]["samples"] == 50
+
+
 def test_a_recorded_step_opens_showing_what_it_holds_in_its_own_units(tmp_path) -> None:
     session = Session.create(tmp_path, "bench", {"driver": "simulator"})
     captured = capture(simulator("tumble"), session, "tumble", seconds=0.5)
