@@ -1,6 +1,7 @@
 """Opening a serial port, and saying what went wrong with one, for the drivers that use one."""
 
 import contextlib
+import errno
 import termios
 from collections.abc import Iterator
 
@@ -22,10 +23,23 @@ def reason(error: BaseException) -> str:
 
 
 def open_port(port: str, baud: int, timeout_s: float) -> serial.SerialBase:
-    """A path or any pyserial URL (`socket://`, `rfc2217://`, `loop://`), opened, or PortError."""
+    """A path or any pyserial URL (`socket://`, `rfc2217://`, `loop://`), opened, or PortError.
+
+    A device is opened exclusively (an flock): two readers of one tty would each get part of its
+    bytes, and neither a whole sample."""
     try:
-        return serial.serial_for_url(port, baudrate=baud, timeout=timeout_s)
-    except (serial.SerialException, OSError, ValueError) as error:
+        return serial.serial_for_url(port, baudrate=baud, timeout=timeout_s, exclusive=True)
+    except serial.SerialException as error:
+        if error.errno == errno.EAGAIN:  # the lock is held
+            raise PortError(
+                f"{port} is in use by another program (another tumblecal capture or app?): "
+                "stop it, or give another --port"
+            ) from None
+        raise PortError(
+            f"cannot open {port} ({error}): check the path, that the sensor is plugged in, "
+            "and that no other program holds the port"
+        ) from None
+    except (OSError, ValueError) as error:
         raise PortError(
             f"cannot open {port} ({error}): check the path, that the sensor is plugged in, "
             "and that no other program holds the port"

@@ -86,6 +86,17 @@ def test_an_unplugged_cable_is_a_port_error(emulator) -> None:
     source.close()  # twice is fine
 
 
+def test_a_port_another_reader_holds_is_refused_and_said(emulator) -> None:
+    first = BNO055Uart(emulator.path)
+    try:  # a second reader would take half of each answer: it is refused before it reads
+        with pytest.raises(PortError, match=f"^{emulator.path} is in use by another program"):
+            BNO055Uart(emulator.path)
+        assert len(first.read(0.2)) > 0  # the first goes on undisturbed
+    finally:
+        first.close()
+    BNO055Uart(emulator.path).close()  # free again once the first lets go
+
+
 def test_another_chip_is_refused(emulator) -> None:
     emulator.chip.page0[0] = 0x42
     with pytest.raises(DeviceError, match="0x42, not a BNO055's 0xA0"):
