@@ -433,7 +433,7 @@ class Session:
         """Whether another writer holds the step's raw file now: a capture still running."""
         try:
             handle = open(self.raw_path(step), "rb")  # noqa: SIM115 - closed below
-        except (FileNotFoundError, KeyError):
+        except (OSError, KeyError):  # absent or unreadable: nobody writes it from here
             return False
         with handle:
             try:
