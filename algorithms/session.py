@@ -203,9 +203,14 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 
 def _fsync_dir(folder: Path) -> None:
+    """Make a rename in `folder` durable. Some network and FUSE mounts cannot sync a folder
+    (EINVAL); the rename has happened all the same, so that is no failure."""
     descriptor = os.open(folder, os.O_RDONLY)
     try:
         os.fsync(descriptor)
+    except OSError as error:
+        if error.errno not in (errno.EINVAL, errno.ENOTSUP):
+            raise
     finally:
         os.close(descriptor)
 

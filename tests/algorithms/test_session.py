@@ -1,7 +1,10 @@
 """Session directories: crash safety, versions, immutable revisions, refusals."""
 
+import errno
 import json
+import os
 import signal
+import stat
 import subprocess
 import sys
 import textwrap
@@ -165,6 +168,24 @@ def test_a_write_the_disk_refuses_leaves_the_old_file_whole_and_no_copy(tmp_path
     assert "session.json: cannot be written (File too large)" in result.stderr
     assert target.read_text() == "old\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["session.json"]
+
+
+def test_a_mount_that_cannot_sync_a_folder_still_records(tmp_path, monkeypatch) -> None:
+    real_fsync = os.fsync
+    folder_error = [errno.EINVAL]  # as some CIFS and FUSE mounts answer for a folder
+
+    def fsync(descriptor: int) -> None:
+        if stat.S_ISDIR(os.fstat(descriptor).st_mode):
+            raise OSError(folder_error[0], os.strerror(folder_error[0]))
+        real_fsync(descriptor)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    session = recorded_session(tmp_path)
+    replay_session(session)
+    assert Session.open(session.path).verify() == ([], [])
+    folder_error[0] = errno.EIO  # a real failure is still one
+    with pytest.raises(SessionError, match="Input/output error"):
+        Session.create(tmp_path, "eio", {})
 
 
 def test_a_step_that_got_no_row_can_be_recorded_again(tmp_path) -> None:
