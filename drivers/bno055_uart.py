@@ -36,6 +36,19 @@ MODE_SWITCH_S = 0.03  # datasheet 7 ms from CONFIG and 19 ms to it; drivers wait
 BOOT_S = 0.65  # datasheet: from a reset to CONFIG mode
 SAMPLE_START, SAMPLE_LENGTH = p.ACC_DATA, p.CALIB_STAT - p.ACC_DATA + 1  # 0x08..0x35
 COLUMNS = ("t_s", *NINE_AXES, "temp", "calib_stat")
+HEARD_KEPT = 512  # line noise kept while an answer is awaited, to tell a text stream by
+
+
+def text_line(noise: bytes | bytearray) -> str | None:
+    """The first whole line of `noise` when it is text (a board printing readings), else None."""
+    lines = bytes(noise).replace(b"\r", b"\n").split(b"\n")
+    whole = [line for line in lines[1:-1] if line.strip()]  # the first and last may be cut
+    if len(whole) < 2:
+        return None
+    sample = b"".join(whole)
+    if any(not (32 <= byte < 127 or byte == 9) for byte in sample):
+        return None
+    return whole[0].decode("ascii")[:60]
 
 
 class BNO055Uart:
@@ -60,6 +73,7 @@ class BNO055Uart:
         self.resets = 0  # times the chip reset during the capture and was set up again
         self._clock = clock
         self._sleep = sleep
+        self._heard = bytearray()  # what came instead of answers, in the current exchange
         self._serial = open_port(port, BAUD, ANSWER_TIMEOUT_S)
         try:
             self._ids, self._sw_rev = self._start()
@@ -199,6 +213,7 @@ class BNO055Uart:
     ) -> p.Answer:
         """Send `command` and return its good answer, retrying as the chip needs [1, 2]."""
         problem = "no answer"
+        self._heard = bytearray()
         for attempt in range(attempts):
             if attempt:
                 self._sleep(RETRY_PAUSE_S)
@@ -208,6 +223,13 @@ class BNO055Uart:
                 answer = self._await_answer(length)
             if answer is None:
                 problem = "no answer within 100 ms"
+                text = text_line(self._heard)
+                if text is not None:  # a sketch that prints values, on the default driver
+                    raise LinkError(
+                        f"{self.port} sends text lines ({text!r}), not the BNO055's UART "
+                        "answers: for a board that prints its readings, capture with "
+                        "--driver lines"
+                    )
             elif (answer.data is not None) if length is not None else answer.ok:
                 return answer
             elif answer.status is not None:
@@ -228,6 +250,8 @@ class BNO055Uart:
             answer, used = p.parse_answer(buffer, length)
             if answer is not None:
                 return answer
+            if len(self._heard) < HEARD_KEPT:
+                self._heard += buffer[:used]
             del buffer[:used]
         return None
 

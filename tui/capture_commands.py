@@ -221,11 +221,15 @@ def run_capture(args: argparse.Namespace) -> int:
             + ("" if gone else f" ({session.id} is as it was)")
         )
     if result.added == 0 and result.error is None:
+        # a BNO055 wired to its own UART speaks only when asked: silence on the lines driver
+        silent_chip = args.driver == "lines" and not result.notes
+        asked = " (a BNO055 on its own UART sends nothing until asked: use --driver bno055)"
+        asked = asked if silent_chip else ""
         raise SessionError(
             f"no samples arrived in {args.seconds:g} s"
             + (f" ({'; '.join(result.notes)})" if result.notes else "")
-            + f"; check the port, the driver and its flags, then capture {args.step} again"
-            + (" with --resume" if args.resume else "")
+            + f"; check the port, the driver and its flags{asked}, then capture {args.step} "
+            + ("again with --resume" if args.resume else "again")
         )
     for note in result.notes:
         print(f"warning: {note}", file=sys.stderr)

@@ -1,6 +1,8 @@
 """The UART driver against the emulated chip on a pseudo-terminal, through real pyserial."""
 
 import os
+import threading
+import time
 import tty
 
 import numpy as np
@@ -114,6 +116,34 @@ def test_a_silent_port_and_a_missing_one() -> None:
         os.close(slave)
     with pytest.raises(PortError, match="cannot open /dev/tumblecal-absent"):
         BNO055Uart("/dev/tumblecal-absent")
+
+
+def test_a_board_printing_text_lines_is_told_to_use_the_lines_driver() -> None:
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    printing = threading.Event()
+    printing.set()
+
+    def sketch() -> None:  # a board that prints its readings, 100 lines a second
+        while printing.is_set():
+            os.write(master, b"12,-5,1003,210,-33,400,1,0,-2\r\n")
+            time.sleep(0.01)
+
+    thread = threading.Thread(target=sketch, daemon=True)
+    thread.start()
+    name = os.ttyname(slave)
+    try:
+        with pytest.raises(LinkError) as refused:
+            BNO055Uart(name)
+    finally:
+        printing.clear()
+        thread.join()
+        os.close(master)
+        os.close(slave)
+    assert str(refused.value) == (
+        f"{name} sends text lines ('12,-5,1003,210,-33,400,1,0,-2'), not the BNO055's UART "
+        "answers: for a board that prints its readings, capture with --driver lines"
+    )
 
 
 def test_the_calibration_profile_is_written_in_config_mode_and_read_back(emulator) -> None:

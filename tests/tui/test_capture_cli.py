@@ -335,8 +335,14 @@ def test_a_capture_that_gets_no_rows_says_why_and_leaves_the_step_free(tmp_path)
     assert garbage.returncode == 1
     (line,) = garbage.stderr.splitlines()
     assert line.startswith("tumblecal: error: no samples arrived in 3 s (skipped 30 malformed")
-    assert "check the port, the driver and its flags" in line
+    assert "check the port, the driver and its flags, then" in line  # bytes came: no chip
     assert list(tmp_path.iterdir()) == []  # the session made for it held nothing: it is gone
+    silent = capture_lines(tmp_path, [])  # as a BNO055 on its UART is, until asked
+    assert silent.stderr.splitlines() == [
+        "tumblecal: error: no samples arrived in 3 s; check the port, the driver and its flags "
+        "(a BNO055 on its own UART sends nothing until asked: use --driver bno055), then "
+        "capture minmax again"
+    ]
     again = capture_lines(tmp_path, [b"%d,%d,%d,%d\r\n" % (10 * k, k, -k, 2 * k) for k in range(9)])
     assert again.returncode == 0, again.stderr
     assert len(only_session(tmp_path).read_raw("minmax").data) == 9
