@@ -309,16 +309,18 @@ def read_lines(lines: list[str], source: str, chunk: int = CHUNK_LINES) -> Table
         columns = MOTIONCAL_COLUMNS
     else:
         columns, skipped = _named(header, header_line, blank, skipped)
-    missing = np.isnan(data).any(axis=1)
+    missing = ~np.isfinite(data).all(axis=1)
     if missing.any():  # only rows read line by line can have them
         bad_lines = [
             n
             for n, row in kept
-            if any(v is None or np.isnan(v) for v, keep in zip(row, ~blank, strict=True) if keep)
+            if any(
+                v is None or not np.isfinite(v) for v, keep in zip(row, ~blank, strict=True) if keep
+            )
         ]
         raise BadSamplesError(
-            f"{source}: {int(missing.sum())} row(s) have empty or NaN values (first at line "
-            f"{bad_lines[0]}): repair or remove them"
+            f"{source}: {int(missing.sum())} row(s) have empty, NaN or infinite values (first at "
+            f"line {bad_lines[0]}): repair or remove them"
         )
     return Table(data=data, columns=columns, skipped=tuple(sorted(skipped)), source=source)
 

@@ -6,6 +6,7 @@ A line that is none of these, or has the wrong number of values, is skipped and 
 fatal: a boot banner, a half line after a reset or a burst of line noise costs that line only.
 """
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -96,7 +97,10 @@ class SerialLines:
         names = MOTIONCAL_COLUMNS if line.motioncal else self._names
         values = line.numbers
         missing = line.motioncal and not set(self.columns[1:]) <= set(names)
-        if values is None or len(values) != len(names) or any(v is None for v in values) or missing:
+        # a sketch's `nan`, `inf` (or `ovf`) is a reading that failed: a malformed line, never
+        # a row that would leave the step unfittable
+        unreadable = values is not None and any(v is None or not math.isfinite(v) for v in values)
+        if values is None or len(values) != len(names) or unreadable or missing:
             self.skipped += 1
             self.last_skip = text.strip()[:60]
             if values is not None and not self.delivered:

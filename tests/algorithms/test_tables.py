@@ -105,6 +105,18 @@ def test_logs_read_in_runs_read_as_line_by_line(text: str) -> None:
         assert (fast.columns, fast.skipped) == (alone.columns, alone.skipped)
 
 
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf", ""])
+def test_a_row_with_a_value_that_is_no_reading_is_said_with_its_line(value: str) -> None:
+    lines = ["mx,my,mz", "1,2,3", "4,5,6", f"7,{value},9", "1,1,1"]
+    for chunk in (0, CHUNK_LINES):
+        with pytest.raises(BadSamplesError) as refused:
+            read_lines(lines, "log.csv", chunk=chunk)
+        assert str(refused.value) == (
+            "log.csv: 1 row(s) have empty, NaN or infinite values (first at line 4): repair or "
+            "remove them"
+        )
+
+
 def test_a_long_log_with_line_noise_reads_as_line_by_line(tmp_path) -> None:
     rng = np.random.default_rng(0)
     rows = rng.integers(-30000, 30000, size=(20_000, 7)).astype(float)

@@ -48,6 +48,18 @@ def test_rows_headers_and_motioncal_lines(line) -> None:
     assert "garbage" in source.last_skip
 
 
+def test_a_failed_reading_printed_as_nan_or_inf_is_a_skipped_line(line) -> None:
+    master, path = line
+    source = SerialLines(path, ("mx", "my", "mz"))
+    # Arduino's Serial.print of a failed float reading: nan, inf, ovf
+    os.write(master, b"1,2,3\nnan,2,3\n4,inf,6\n7,8,-inf\n1,ovf,2\n7,8,9\n")
+    rows = source.read(0.3)
+    source.close()
+    np.testing.assert_array_equal(rows[:, 1:], [[1, 2, 3], [7, 8, 9]])
+    assert source.skipped == 4
+    assert np.isfinite(rows).all()
+
+
 def test_a_closed_line_is_a_port_error(line) -> None:
     master, path = line
     source = SerialLines(path)
