@@ -302,7 +302,7 @@ class Session:
     def __init__(self, path: Path, manifest: dict[str, Any]) -> None:
         self.path = path
         self.manifest = manifest
-        self._lock: int | None = None  # the folder's descriptor while `changing` holds it
+        self._lock: int | None = None  # the folder's descriptor while `_locked` holds it
 
     @property
     def id(self) -> str:
@@ -426,7 +426,7 @@ class Session:
             self._lock = None
 
     @contextlib.contextmanager
-    def changing(self) -> Iterator[None]:
+    def _changing(self) -> Iterator[None]:
         """Change the manifest as another process may be changing it too: under the session's
         lock, re-read it (other steps as they are now), let the caller change it, write it back.
         A change that raises writes nothing."""
@@ -465,7 +465,7 @@ class Session:
     ) -> "RawWriter":
         """Start recording a step: the manifest marks it incomplete until the writer completes."""
         check_step(step)
-        with self.changing():  # the check and the claim at once: no other process between
+        with self._changing():  # the check and the claim at once: no other process between
             self.refuse_if_recorded_now(step)
             self.discard_empty_step(step)
             if step in self.steps:
@@ -515,9 +515,8 @@ class Session:
                 "a gyro-scale turn cut short cannot be continued: capture gyro-scale into a new "
                 "session"
             )
-        with self.changing():
-            if step in self.steps:
-                self.refuse_if_recorded_now(step)
+        with self._changing():
+            self.refuse_if_recorded_now(step)
             if not self.resumable(step):
                 raise SessionError(
                     f"{self.id} holds no interrupted {step} capture to continue"
@@ -546,7 +545,7 @@ class Session:
         """Record the units an imported step's rows are in (`counts_per_unit`, `reference`),
         when the same rows are imported again to correct them: the rows are never rewritten,
         what they mean may be. The options replaced are kept in `restated`; returns them."""
-        with self.changing():
+        with self._changing():
             self.refuse_if_recorded_now(step)
             return self._restate_units(step, columns, data, units)
 
@@ -599,14 +598,14 @@ class Session:
     def discard_empty_step(self, step: str) -> None:
         """Forget a step begun that never got a row, so it can be recorded again (not one
         another process has just begun)."""
-        with self.changing():
+        with self._changing():
             if step in self.steps and not self.holds(step) and not self.being_recorded(step):
                 self._forget_step(step)
 
     def drop_partial_step(self, step: str) -> None:
         """Forget an incomplete step whose rows are all in a file elsewhere (an import the disk
         cut short): its part copy would only stand in the way of importing it whole."""
-        with self.changing():
+        with self._changing():
             if (
                 step in self.steps
                 and self.steps[step].get("status") != "complete"
@@ -936,7 +935,7 @@ class RawWriter:
                 f"got shape {block.shape}"
             )
         if self._resumed_at is not None and not self.added and len(block):
-            with self.session.changing():
+            with self.session._changing():
                 options = self.session.steps[self.step].setdefault("options", {})
                 options.setdefault("resumed_at_rows", []).append(self._resumed_at)
         self._write(format_rows(block).encode())
@@ -954,12 +953,12 @@ class RawWriter:
                 self._handle.close()  # its unwritten rest cannot reach the disk either
             with open(self.path, "rb") as handle:  # the whole rows that did reach it
                 self.samples = max(0, handle.read().count(b"\n") - 1)
-            with contextlib.suppress(StorageError), self.session.changing():
+            with contextlib.suppress(StorageError), self.session._changing():
                 self.session.steps[self.step]["samples"] = self.samples
             return
         try:
             os.fsync(self._handle.fileno())
-            with self.session.changing():  # recorded while the file is still held
+            with self.session._changing():  # recorded while the file is still held
                 record = self.session.steps[self.step]
                 record["samples"] = self.samples
                 if complete:

@@ -74,9 +74,7 @@ class HomeScreen(Screen[None]):
         replay = self.bench.last_replay
         for step in GUIDES:
             record = (session.steps.get(step) if session else None) or {}
-            recording = (
-                session is not None and step in session.steps and session.being_recorded(step)
-            )
+            recording = session is not None and session.being_recorded(step)
             table.add_row(
                 step,
                 "recording" if recording else record.get("status", "-"),
