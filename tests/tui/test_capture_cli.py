@@ -247,7 +247,7 @@ def test_captures_in_two_terminals_into_one_session_keep_every_step(tmp_path) ->
     (folder,) = tmp_path.iterdir()
     long = subprocess.Popen(
         [sys.executable, "-m", "tumblecal.tui.cli", "capture", "gyro-drift", *flags,
-         "--seconds", "6"],
+         "--seconds", "20"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:
