@@ -96,7 +96,12 @@ def fit_session(
             continue
         table = session.read_raw(step)
         notes += list(table.notes)
-        if session.steps[step].get("status") != "complete":
+        if session.being_recorded(step):
+            notes.append(
+                f"{step}: still being recorded; fitted the {len(table.data)} rows it holds so "
+                "far (replay again once that capture ends)"
+            )
+        elif session.steps[step].get("status") != "complete":
             notes.append(
                 f"{step}: the capture was interrupted; fitted the {len(table.data)} rows it holds"
             )

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from tumblecal.algorithms.errors import CalibrationError
-from tumblecal.algorithms.replay import calibration_findings, replay_session
+from tumblecal.algorithms.replay import calibration_findings, fit_session, replay_session
 from tumblecal.algorithms.session import (
     BeingRecordedError,
     FormatVersionError,
@@ -29,6 +29,7 @@ from tumblecal.algorithms.session import (
     check_session_id,
 )
 from tumblecal.algorithms.simulate import fibonacci_sphere, simulate_session
+from tumblecal.algorithms.steps import StepOptions
 
 SHORT = {
     "six-position": 12.0,
@@ -236,6 +237,11 @@ def test_a_step_being_recorded_is_left_to_its_writer(tmp_path) -> None:
     with pytest.raises(BeingRecordedError, match="let that capture end"):
         second.resume_step("minmax", columns)
     assert second.verify()[1] == ["minmax is being recorded now: its last rows are still coming"]
+    _fits, notes, _failed = fit_session(second, StepOptions())
+    assert notes == [
+        "minmax: still being recorded; fitted the 1 rows it holds so far (replay again once "
+        "that capture ends)"
+    ]
     writer._handle.close()  # the capture is killed: the OS lets go of its lock
     assert second.resumable("minmax")
     with second.resume_step("minmax", columns) as more:
