@@ -62,15 +62,16 @@ def failure_reasons(failed: dict[str, str]) -> str:
 
 
 def session_options(session: Session, step: str, base: StepOptions) -> StepOptions:
-    """`base`, with the device's sensitivities and the step's recorded options over it."""
-    device = session.device
+    """`base`, with the device's sensitivities and the step's recorded options over it; a step
+    from another source than the session's has its own device in its options."""
+    recorded = session.steps[step].get("options", {})
+    device = recorded.get("device") or session.device
     changes: dict[str, Any] = {}
     if "counts_per_unit" in device:
         changes["counts_per_unit"] = {**base.counts_per_unit, **device["counts_per_unit"]}
     if "reference" in device:
         changes["reference"] = {**device["reference"], **base.reference}
     known = {f.name for f in fields(StepOptions)}
-    recorded = session.steps[step].get("options", {})
     changes.update({k: v for k, v in recorded.items() if k in known and k not in changes})
     if "counts_per_unit" in recorded:
         changes["counts_per_unit"] = {

@@ -166,6 +166,17 @@ def column_unit(column: str) -> str:
     return {"temp": "degC", "calib_stat": "bits"}.get(column, "input")
 
 
+SENSOR_STEPS = STEPS[1:]  # what the calibration is made of; the 2D ellipse is simulated points
+# what tells one source from another: a port may be renamed, a replay names its origin step
+SOURCE_IDENTITY = ("driver", "chip_ids", "chip_id", "seed", "counts_per_unit", "reference")
+
+
+def same_source(device: Mapping[str, Any], other: Mapping[str, Any]) -> bool:
+    """Whether two device records are one sensor as far as a calibration is concerned: the same
+    driver and chip, read in the same units (the port it sits on may change)."""
+    return all(device.get(key) == other.get(key) for key in SOURCE_IDENTITY)
+
+
 def being_recorded_error(session_id: str, step: str) -> BeingRecordedError:
     return BeingRecordedError(
         f"{step} in {session_id} is being recorded by another tumblecal right now: let that "
@@ -454,6 +465,18 @@ class Session:
     def raw_path(self, step: str) -> Path:
         """The step's raw file, refusing a manifest that points outside the session."""
         return checked_raw_path(self.path, self.steps[step]["raw"], step)
+
+    def take_device(self, device: Mapping[str, Any]) -> bool:
+        """Make `device` the session's, when no sensor step is recorded yet (a session begun
+        with the simulated 2D ellipse, then a real chip); the steps already in it keep their
+        own device in their options. Whether it did."""
+        with self._changing():
+            if any(step in self.steps for step in SENSOR_STEPS):
+                return False
+            for record in self.steps.values():
+                record.setdefault("options", {}).setdefault("device", dict(self.device))
+            self.manifest["device"] = dict(device)
+            return True
 
     def begin_step(
         self,

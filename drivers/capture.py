@@ -10,11 +10,18 @@ import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from tumblecal.algorithms.session import Session, StorageError, column_unit
+from tumblecal.algorithms.session import (
+    SENSOR_STEPS,
+    Session,
+    StorageError,
+    column_unit,
+    same_source,
+)
 from tumblecal.drivers.source import Source, SourceError
 
 BLOCK_S = 0.05  # 20 blocks a second: what a live screen redraws at most
@@ -62,10 +69,17 @@ def capture(
     tags = {name: tag for name, tag in (tags or {}).items() if name not in source.columns}
     columns = (*source.columns, *tags)
     units = {name: column_unit(name) for name in columns}
-    options = {
-        "driver": source.device().get("driver"),
+    device = source.device()
+    options: dict[str, Any] = {
+        "driver": device.get("driver"),
         "requested_s": seconds if math.isfinite(seconds) else None,  # None: until stopped
     }
+    # the session's device is its sensor steps' source; a step from another says its own
+    other_device = not resume and not same_source(device, session.device)
+    if other_device and step in SENSOR_STEPS and session.take_device(device):
+        other_device = False
+    if other_device:
+        options["device"] = device
     if resume:
         writer = session.resume_step(step, columns)
     else:
@@ -99,7 +113,20 @@ def capture(
         writer.close(complete=complete and writer.added > 0)
         if not writer.samples:
             session.discard_empty_step(step)  # no row is no recording: the step stays free
-    return Capture(session, step, writer.samples, writer.added, notes=source_notes(source))
+    notes = source_notes(source)
+    if other_device and step in SENSOR_STEPS:
+        notes += (
+            f"{step} came from {device_name(device)}, the session's other steps from "
+            f"{device_name(session.device)}: its calibration combines the two sensors (the "
+            "step's options record its own device, and its fit uses that device's units)",
+        )
+    return Capture(session, step, writer.samples, writer.added, notes=notes)
+
+
+def device_name(device: Mapping[str, Any]) -> str:
+    """A source in a few words: its driver and port."""
+    port = device.get("port")
+    return str(device.get("driver", "an unknown source")) + (f" on {port}" if port else "")
 
 
 def source_notes(source: Source) -> tuple[str, ...]:

@@ -4,8 +4,12 @@ import numpy as np
 import pytest
 
 from tests.sources import PulledAfter, RatesOnly, Silent
+from tumblecal.algorithms.replay import session_options
 from tumblecal.algorithms.session import Session, SessionError
 from tumblecal.algorithms.simulate import simulate_session
+from tumblecal.algorithms.steps import StepOptions
+from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
+from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
 from tumblecal.drivers.replay import ReplayedStep
 from tumblecal.drivers.simulator import SimulatedBNO055
@@ -146,3 +150,39 @@ def test_tags_mark_the_rows_as_they_arrive(tmp_path) -> None:
     table = Session.open(own.path).read_raw("gyro-scale")
     assert table.columns == ("t_s", "gx", "gy", "gz", "turn")
     assert 9.0 not in table.get("turn")
+
+
+def test_a_session_begun_on_the_simulated_ellipse_takes_the_chips_device(tmp_path) -> None:
+    ellipse = SimulatedBNO055(seed=0, step="ellipse2d", speed=50.0)
+    session = Session.create(tmp_path, "bench", ellipse.device())  # as the app makes it
+    capture(ellipse, session, "ellipse2d", seconds=0.2)
+    counts = (np.arange(40 * 9).reshape(40, 9) * 7) % 301 - 150
+    with PtyBNO055(BNO055Chip(counts)) as chip:
+        uart = BNO055Uart(chip.path)
+        try:
+            rest = capture(uart, session, "gyro-bias", seconds=0.3)
+        finally:
+            uart.close()
+    assert rest.notes == ()
+    reopened = Session.open(session.path)
+    assert reopened.device["driver"] == "bno055-uart"
+    assert reopened.steps["ellipse2d"]["options"]["device"] == ellipse.device()
+    assert "device" not in reopened.steps["gyro-bias"]["options"]
+    # the chip's steps are fitted in its units, never with the simulator's field
+    assert session_options(reopened, "gyro-bias", StepOptions()).reference == {}
+    assert (
+        session_options(reopened, "ellipse2d", StepOptions()).reference
+        == (ellipse.device()["reference"])
+    )
+    # a step from yet another source keeps its own device, used for its fit, and is said
+    other = SimulatedBNO055(seed=3, step="tumble", speed=50.0)
+    tumble = capture(other, reopened, "tumble", seconds=0.2)
+    assert tumble.notes == (
+        f"tumble came from simulator, the session's other steps from bno055-uart on {chip.path}: "
+        "its calibration combines the two sensors (the step's options record its own device, "
+        "and its fit uses that device's units)",
+    )
+    final = Session.open(session.path)
+    assert final.device["driver"] == "bno055-uart"
+    assert final.steps["tumble"]["options"]["device"] == other.device()
+    assert session_options(final, "tumble", StepOptions()).reference == other.device()["reference"]
