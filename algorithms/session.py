@@ -570,39 +570,30 @@ class Session:
         what they mean may be. The options replaced are kept in `restated`; returns them."""
         with self._changing():
             self.refuse_if_recorded_now(step)
-            return self._restate_units(step, columns, data, units)
-
-    def _restate_units(
-        self,
-        step: str,
-        columns: Sequence[str],
-        data: NDArray[np.float64],
-        units: Mapping[str, Mapping[str, float]],
-    ) -> dict[str, Any]:
-        record = self.steps[step]
-        options = record.setdefault("options", {})
-        if "source_files" not in options or record.get("status") != "complete":
-            raise SessionError(
-                f"{self.id} already holds a {step} step; import into another session "
-                "(a recorded step is never rewritten)"
-            )
-        recorded = self.read_raw(step)
-        if recorded.columns != tuple(columns) or not (
-            recorded.data.shape == data.shape and np.allclose(recorded.data, data, rtol=1e-8)
-        ):
-            raise SessionError(
-                f"{self.id} already holds a {step} step of other rows; import these into "
-                "another session (a recorded step is never rewritten)"
-            )
-        before = {key: options.get(key) for key in units}
-        after = {key: {**(before[key] or {}), **value} for key, value in units.items()}
-        if before == after:
-            raise SessionError(
-                f"{self.id}'s {step} already holds these rows in these units: nothing to do"
-            )
-        options.setdefault("restated", []).append({"at_utc": iso_utc(utc_now()), **before})
-        options.update(after)
-        return before
+            record = self.steps[step]
+            options = record.setdefault("options", {})
+            if "source_files" not in options or record.get("status") != "complete":
+                raise SessionError(
+                    f"{self.id} already holds a {step} step; import into another session "
+                    "(a recorded step is never rewritten)"
+                )
+            recorded = self.read_raw(step)
+            if recorded.columns != tuple(columns) or not (
+                recorded.data.shape == data.shape and np.allclose(recorded.data, data, rtol=1e-8)
+            ):
+                raise SessionError(
+                    f"{self.id} already holds a {step} step of other rows; import these into "
+                    "another session (a recorded step is never rewritten)"
+                )
+            before = {key: options.get(key) for key in units}
+            after = {key: {**(before[key] or {}), **value} for key, value in units.items()}
+            if before == after:
+                raise SessionError(
+                    f"{self.id}'s {step} already holds these rows in these units: nothing to do"
+                )
+            options.setdefault("restated", []).append({"at_utc": iso_utc(utc_now()), **before})
+            options.update(after)
+            return before
 
     def holds(self, step: str) -> bool:
         """Whether the step is recorded: complete, or with a row past its raw file's header (a
