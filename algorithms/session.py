@@ -26,6 +26,7 @@ import os
 import re
 import secrets
 import shutil
+import threading
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -314,6 +315,8 @@ class Session:
         self.path = path
         self.manifest = manifest
         self._lock: int | None = None  # the folder's descriptor while `_locked` holds it
+        # threads of one process (the app's capture worker, its screens) take turns too
+        self._threads = threading.RLock()
 
     @property
     def id(self) -> str:
@@ -414,7 +417,7 @@ class Session:
     def reload(self) -> None:
         """Take up what other processes recorded since; a manifest that cannot be read now
         leaves this one as it was."""
-        with contextlib.suppress(SessionError):
+        with self._threads, contextlib.suppress(SessionError):
             self.manifest = self._read_manifest()
 
     def save_manifest(self) -> None:
@@ -424,17 +427,18 @@ class Session:
     def _locked(self) -> Iterator[None]:
         """Hold the session's lock, with the manifest re-read as it is now; nested uses share
         the outer one's lock and its manifest."""
-        if self._lock is not None:
-            yield
-            return
-        self._lock = os.open(self.path, os.O_RDONLY)
-        try:
-            fcntl.flock(self._lock, fcntl.LOCK_EX)
-            self.reload()
-            yield
-        finally:
-            os.close(self._lock)  # the lock goes with it
-            self._lock = None
+        with self._threads:
+            if self._lock is not None:
+                yield
+                return
+            self._lock = os.open(self.path, os.O_RDONLY)
+            try:
+                fcntl.flock(self._lock, fcntl.LOCK_EX)
+                self.reload()
+                yield
+            finally:
+                os.close(self._lock)  # the lock goes with it
+                self._lock = None
 
     @contextlib.contextmanager
     def _changing(self) -> Iterator[None]:

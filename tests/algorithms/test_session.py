@@ -8,6 +8,7 @@ import stat
 import subprocess
 import sys
 import textwrap
+import threading
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -249,6 +250,29 @@ def test_a_step_being_recorded_is_left_to_its_writer(tmp_path) -> None:
     np.testing.assert_array_equal(
         Session.open(first.path).read_raw("minmax").data, [[1, 2, 3], [4, 5, 6]]
     )
+
+
+def test_a_reload_from_another_thread_waits_for_a_change_to_be_written(tmp_path) -> None:
+    # the app's home screen re-reads the session while its capture worker closes a step
+    session = Session.create(tmp_path, "threads", {})
+    writer = session.begin_step("minmax", ["mx", "my", "mz"], 10.0, {})
+    writer.append([1.0, 2.0, 3.0])
+    closing, reloaded = threading.Event(), threading.Event()
+    real_save = session.save_manifest
+
+    def slow_save() -> None:  # the close has changed the record and is about to write it
+        closing.set()
+        assert not reloaded.wait(0.3)  # the reload waits meanwhile
+        real_save()
+
+    session.save_manifest = slow_save  # type: ignore[method-assign]
+    screen = threading.Thread(target=lambda: (closing.wait(), session.reload(), reloaded.set()))
+    screen.start()
+    writer.close()
+    screen.join()
+    assert reloaded.is_set()
+    assert session.steps["minmax"]["status"] == "complete"
+    assert Session.open(session.path).steps["minmax"]["status"] == "complete"
 
 
 def test_a_raw_file_the_manifest_lost_is_never_written_over(tmp_path) -> None:
