@@ -284,7 +284,10 @@ def run_replay(args: argparse.Namespace) -> int:
 def session_summary(path: Path) -> dict[str, Any]:
     session = Session.open(path)
     status = "complete"
-    for record in session.steps.values():
+    for step, record in session.steps.items():
+        if session.being_recorded(step):
+            status = "recording"  # a capture is writing it now
+            break
         if record.get("status") != "complete":
             status = "incomplete"
     revisions = session.revisions()

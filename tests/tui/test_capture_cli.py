@@ -266,6 +266,8 @@ def test_captures_in_two_terminals_into_one_session_keep_every_step(tmp_path) ->
             ]
         other = run_cli("capture", "gyro-bias", *flags, "--seconds", "0.5")
         assert other.returncode == 0, other.stderr
+        listing = run_cli("sessions", "--json", "--sessions-dir", str(tmp_path))
+        assert [entry["status"] for entry in json.loads(listing.stdout)] == ["recording"]
         assert long.poll() is None  # the other step began and ended inside the long one
     finally:
         _out, err = long.communicate(timeout=60)
