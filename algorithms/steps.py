@@ -16,7 +16,7 @@ as its steps were fitted from files.
 """
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -43,6 +43,10 @@ COVERAGE_SENSORS = {
     "minmax": ("mag",),
 }
 RESIDUAL_COLUMNS = ("sensor", "row", "x", "y", "z", "norm", "residual")
+# the BNO055 reads its temperature in whole degC. A MEMS gyroscope's bias moves by hundredths of
+# a dps per degC, so a swing past this during a gyroscope's step moves it by several times the
+# standard error of a 10 s rest's mean (about 0.003 dps)
+TEMPERATURE_SWING_C = 2.0
 
 
 @dataclass(frozen=True)
@@ -113,7 +117,43 @@ def _plain(step: str, sensor: str, calibration: Calibration, raw: NDArray[np.flo
 def fit_step(
     step: str, table: RawTable, options: StepOptions, validation: RawTable | None = None
 ) -> StepFit:
-    """Fit one step of the lab on its raw table (see the module docstring for layouts)."""
+    """Fit one step of the lab on its raw table (see the module docstring for layouts); where
+    the rows carry the chip's `temp`, each calibration says the temperature it was made at."""
+    return with_temperature(step, _fit_step(step, table, options, validation), table)
+
+
+def with_temperature(step: str, fit: StepFit, table: RawTable) -> StepFit:
+    """`fit` with the temperature over the step in each calibration's details, and a warning
+    where a gyroscope's step saw it change: its bias moves with temperature."""
+    if not table.has("temp") or not len(table.data):
+        return fit
+    temp = table.get("temp")[:, 0]
+    low, high, mean = float(temp.min()), float(temp.max()), float(temp.mean())
+    calibrations = {}
+    for sensor, calibration in fit.calibrations.items():
+        warnings = calibration.warnings
+        if sensor == "gyro" and high - low > TEMPERATURE_SWING_C:
+            then = (
+                "part of the drift is the bias following it"
+                if step == "gyro-drift"
+                else f"this bias holds near {mean:.1f} degC"
+            )
+            warnings += (
+                f"the chip's temperature went from {low:g} to {high:g} degC during {step}: a "
+                f"MEMS gyroscope's bias moves with its temperature, so {then}; let the board "
+                "warm up first, or record at the temperature it will run at",
+            )
+        details = {
+            **calibration.details,
+            "temperature_degC": {"mean": mean, "min": low, "max": high},
+        }
+        calibrations[sensor] = replace(calibration, details=details, warnings=warnings)
+    return replace(fit, calibrations=calibrations)
+
+
+def _fit_step(
+    step: str, table: RawTable, options: StepOptions, validation: RawTable | None = None
+) -> StepFit:
     if step == "ellipse2d":
         fit = fit_ellipse_iterated if options.iterated else fit_ellipse_lab
         xy = table.get("x", "y")

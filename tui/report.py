@@ -30,6 +30,8 @@ def _matrix(rows: Any) -> list[str]:
 
 
 def _numbers(value: Any) -> str:
+    if isinstance(value, Mapping):
+        return ", ".join(f"{key} {_numbers(v)}" for key, v in value.items())
     if isinstance(value, list | tuple):
         return "[" + ", ".join(_numbers(v) for v in value) + "]"
     if isinstance(value, float):

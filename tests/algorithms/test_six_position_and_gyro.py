@@ -3,6 +3,7 @@ import pytest
 
 from tumblecal.algorithms.errors import DegenerateDataError, UnitMismatchError
 from tumblecal.algorithms.gyro import allan_summary, gyro_bias, gyro_drift, gyro_scale
+from tumblecal.algorithms.session import RawTable
 from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
 from tumblecal.algorithms.six_position import (
     detect_sides,
@@ -11,6 +12,7 @@ from tumblecal.algorithms.six_position import (
     fit_minmax,
     side_names,
 )
+from tumblecal.algorithms.steps import StepOptions, fit_step
 from tumblecal.algorithms.stillness import static_mask
 from tumblecal.algorithms.tables import read_table
 
@@ -154,3 +156,30 @@ def test_course_six_position_and_turns(real_data) -> None:
     assert unit.value.counts_per_unit == 1.0
     scale = gyro_scale(turns, 180.0, 1.0)  # these logs are in dps
     assert all(abs(e) < 2 for e in scale.details["scale_error_pct"].values())
+
+
+def test_each_fit_says_the_temperature_it_was_made_at_and_a_warming_rest_is_warned_of() -> None:
+    rng = np.random.default_rng(4)
+    t_s = np.arange(2000) / 100
+    rates = rng.normal([-5.0, 2.0, 7.0], 1.6, (2000, 3))
+    columns = ("t_s", "gx", "gy", "gz", "temp")
+    steady = np.column_stack([t_s, rates, np.where(t_s < 10, 24.0, 25.0)])
+    (fit,) = fit_step("gyro-bias", RawTable(columns, steady), StepOptions()).calibrations.values()
+    assert fit.details["temperature_degC"] == {"mean": 24.5, "min": 24.0, "max": 25.0}
+    assert fit.warnings == ()
+    warming = np.column_stack([t_s, rates, np.round(24 + 5 * t_s / t_s[-1])])  # 24 to 29 degC
+    for step, then in (
+        ("gyro-bias", "so this bias holds near 26.5 degC"),
+        ("gyro-drift", "so part of the drift is the bias following it"),
+    ):
+        (fit,) = fit_step(step, RawTable(columns, warming), StepOptions()).calibrations.values()
+        assert fit.warnings[-1] == (
+            f"the chip's temperature went from 24 to 29 degC during {step}: a MEMS gyroscope's "
+            f"bias moves with its temperature, {then}; let the board warm up first, or record at "
+            "the temperature it will run at"
+        )
+    # rows without a temperature column say none
+    (plain,) = fit_step(
+        "gyro-bias", RawTable(columns[:4], steady[:, :4]), StepOptions()
+    ).calibrations.values()
+    assert "temperature_degC" not in plain.details
