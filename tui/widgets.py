@@ -114,6 +114,8 @@ class Readout(Widget):
         text = Text(f"{self.samples} samples" + (f", {self.elapsed_s:.1f} s" if timed else ""))
         if self.row is None:
             return text
+        if "temp" in self.columns:  # the chip's own: a gyroscope's bias follows it
+            text.append(f", chip at {self.row[self.columns.index('temp')]:g} degC")
         for sensor, unit in UNITS.items():
             names = SENSOR_COLUMNS[sensor]
             if not all(name in self.columns for name in names):

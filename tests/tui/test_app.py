@@ -12,6 +12,8 @@ from tumblecal.algorithms.gyro import gyro_drift
 from tumblecal.algorithms.session import Session
 from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
 from tumblecal.algorithms.tumble import LiveQuality
+from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
+from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import PortError
@@ -550,3 +552,28 @@ def test_the_home_screen_names_the_source(tmp_path) -> None:
             assert shown == f"session: {session.id}  ({session.path})"
 
     asyncio.run(drive())
+
+
+def test_the_app_records_from_the_chip_over_its_uart_and_shows_its_temperature(tmp_path) -> None:
+    counts = (np.arange(60 * 9).reshape(60, 9) * 11) % 201 - 100
+    with PtyBNO055(BNO055Chip(counts, temp_c=31)) as chip:
+
+        async def drive() -> None:
+            app = TumblecalApp(lambda step: BNO055Uart(chip.path), tmp_path)
+            async with app.run_test(size=(80, 24)) as pilot:
+                await open_step(pilot, "gyro-bias")
+                await pilot.press("space")
+                await until(pilot, lambda: app.screen.samples > 30)
+                shown = str(app.screen.query_one(Readout).render()).splitlines()[0]
+                assert re.fullmatch(r"\d+ samples, \d+\.\d s, chip at 31 degC", shown), shown
+                await pilot.press("space")
+                await until(pilot, lambda: "complete" in status(app))
+
+        asyncio.run(drive())
+    (folder,) = tmp_path.iterdir()
+    session = Session.open(folder)
+    assert session.device["driver"] == "bno055-uart"
+    table = session.read_raw("gyro-bias")
+    assert set(table.get("temp")[:, 0]) == {31.0}
+    chip_rates = {tuple(row) for row in counts[:, 6:9].astype(float)}
+    assert {tuple(row) for row in table.get("gx", "gy", "gz")} <= chip_rates  # the chip's own
