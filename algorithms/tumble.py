@@ -395,7 +395,14 @@ def _choose_rows(
             f"only {len(still_train)} of {len(all_train)} training samples are still, in "
             f"{stillness['orientations']} orientation(s)"
             if len(still_train)
-            else "no training sample is still (the sensor moved throughout)"
+            else "no training sample is still (the sensor moved throughout"
+            + (
+                f", or the samples, untimed and taken as {options.rate_hz:g} Hz, are further "
+                "apart: then give their rate"
+                if times is None
+                else ""
+            )
+            + ")"
         )
         warnings.append(
             f"{found}: fitted every sample, motion included; hold the sensor still for a moment "

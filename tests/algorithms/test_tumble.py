@@ -146,6 +146,11 @@ def test_a_recording_moving_throughout_has_no_still_samples() -> None:
     result, _ = fit(tumble, "accel")
     assert not result.metrics["fit"]["static_only"]
     assert any("fitted every sample" in w for w in result.warnings)
+    # untimed, its rate was assumed: a slower logger's holds would be missed, and it says so
+    untimed = fit_tumble(tumble.accel, "accel", 1.0, "g", TumbleOptions(rate_hz=100.0))
+    (said,) = [w for w in untimed.warnings if w.startswith("no training sample is still")]
+    assert "untimed and taken as 100 Hz, are further apart: then give their rate" in said
+    assert "untimed" not in next(w for w in result.warnings if "fitted every sample" in w)
 
 
 def test_motion_weights_trust_holds_and_doubt_motion() -> None:
