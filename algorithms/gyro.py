@@ -202,6 +202,33 @@ def gyro_drift(
     )
 
 
+MIN_TEMPERATURE_SPAN_C = 3.0  # a slope from fewer whole degrees is mostly their rounding
+
+
+def bias_temperature_slope(
+    rates_dps: NDArray[np.float64], temp_c: NDArray[np.float64]
+) -> dict[str, Any] | None:
+    """How a rest's bias follows the chip's temperature: the least-squares line of the rates
+    (n, d) in dps against temp (n,) degC, per axis, with standard errors (None where the
+    temperature spans under MIN_TEMPERATURE_SPAN_C). Reported, not applied: the model stays
+    `corrected = A @ raw + b`, valid near the temperature it was made at."""
+    span = float(np.ptp(temp_c)) if len(temp_c) else 0.0
+    if span < MIN_TEMPERATURE_SPAN_C:
+        return None
+    centred = temp_c - temp_c.mean()
+    slope = centred @ (rates_dps - rates_dps.mean(axis=0)) / (centred @ centred)
+    residual = rates_dps - rates_dps.mean(axis=0) - np.outer(centred, slope)
+    # neighbouring samples of a rest are not independent at the slow scale a temperature
+    # moves on, so the error is of the rates' noise alone: a lower bound
+    std_error = np.sqrt(np.sum(residual**2, axis=0) / (len(temp_c) - 2) / (centred @ centred))
+    return {
+        "dps_per_degC": slope.tolist(),
+        "std_error_dps_per_degC": std_error.tolist(),
+        "from_degC": float(temp_c.min()),
+        "to_degC": float(temp_c.max()),
+    }
+
+
 # counts per dps of the units gyro logs come in; a turn that reads within 10% of one is in it
 GYRO_UNITS = {
     1.0: "a log in dps",

@@ -25,7 +25,13 @@ from numpy.typing import NDArray
 from tumblecal.algorithms.checks import as_samples
 from tumblecal.algorithms.ellipse2d import fit_ellipse_iterated, fit_ellipse_lab
 from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError
-from tumblecal.algorithms.gyro import TURN_REST_S, gyro_bias, gyro_drift, gyro_scale
+from tumblecal.algorithms.gyro import (
+    TURN_REST_S,
+    bias_temperature_slope,
+    gyro_bias,
+    gyro_drift,
+    gyro_scale,
+)
 from tumblecal.algorithms.metrics import dip_summary
 from tumblecal.algorithms.result import Algorithm, Calibration
 from tumblecal.algorithms.session import SIDE_CODES, RawTable
@@ -213,7 +219,15 @@ def _fit_gyro_step(step: str, table: RawTable, options: StepOptions) -> StepFit:
         return StepFit(step, {"gyro": gyro_bias(rates, counts, axes=axes)})
     if step == "gyro-drift":
         times = _need_times(table, step)
-        return StepFit(step, {"gyro": gyro_drift(rates, times, counts, bias, axes=axes)})
+        drift = gyro_drift(rates, times, counts, bias, axes=axes)
+        slope = (
+            bias_temperature_slope(rates / counts, table.get("temp")[:, 0])
+            if table.has("temp")
+            else None
+        )
+        if slope is not None:  # a long rest as the chip warms: how its bias follows
+            drift = replace(drift, details={**drift.details, "bias_vs_temperature": slope})
+        return StepFit(step, {"gyro": drift})
     times = _need_times(table, step)
     turn = table.get("turn")[:, 0] if table.has("turn") else np.ones(len(rates))
     turns = [(rates[turn == k], times[turn == k]) for k in np.unique(turn[turn > 0])]

@@ -183,3 +183,26 @@ def test_each_fit_says_the_temperature_it_was_made_at_and_a_warming_rest_is_warn
         "gyro-bias", RawTable(columns[:4], steady[:, :4]), StepOptions()
     ).calibrations.values()
     assert "temperature_degC" not in plain.details
+
+
+def test_a_long_rest_as_the_chip_warms_gives_how_its_bias_follows_temperature() -> None:
+    rng = np.random.default_rng(5)
+    t_s = np.arange(18_000) / 10.0  # 30 min at 10 Hz
+    temp = np.round(24 + 6 * (1 - np.exp(-t_s / 600)))  # a board warming up, in whole degC
+    slope = np.array([0.02, 0.0, -0.01])  # dps per degC
+    rates_dps = np.array([-0.4, 0.2, 0.6]) + np.outer(temp - 24, slope)
+    counts = np.round(16 * (rates_dps + rng.normal(0, 0.1, rates_dps.shape)))
+    table = RawTable(("t_s", "gx", "gy", "gz", "temp"), np.column_stack([t_s, counts, temp]))
+    (drift,) = fit_step("gyro-drift", table, StepOptions()).calibrations.values()
+    found = drift.details["bias_vs_temperature"]
+    assert (found["from_degC"], found["to_degC"]) == (24.0, 30.0)
+    np.testing.assert_allclose(found["dps_per_degC"], slope, atol=0.002)
+    assert all(0 < e < 0.001 for e in found["std_error_dps_per_degC"])
+    assert any("temperature went from 24 to 30 degC during gyro-drift" in w for w in drift.warnings)
+    # a rest at one temperature says nothing of it
+    steady = table.data.copy()
+    steady[:, 4] = 24 + (steady[:, 0] > 900)  # one degree: under the span a slope needs
+    (flat,) = fit_step(
+        "gyro-drift", RawTable(table.columns, steady), StepOptions()
+    ).calibrations.values()
+    assert "bias_vs_temperature" not in flat.details
