@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from tumblecal.algorithms.session import (
     SENSOR_STEPS,
     Session,
+    SessionError,
     StorageError,
     column_unit,
     same_source,
@@ -74,6 +75,14 @@ def capture(
         "driver": device.get("driver"),
         "requested_s": seconds if math.isfinite(seconds) else None,  # None: until stopped
     }
+    if resume and step in session.steps:
+        recorded = session.steps[step].get("options", {}).get("device") or session.device
+        if not same_source(device, recorded):
+            raise SessionError(
+                f"{step} in {session.id} was recorded from {device_name(recorded)}, this source "
+                f"is {device_name(device)}: continue it from the same sensor, or capture into "
+                "another session"
+            )
     # the session's device is its sensor steps' source; a step from another says its own
     other_device = not resume and not same_source(device, session.device)
     if other_device and step in SENSOR_STEPS and session.take_device(device):
@@ -124,9 +133,13 @@ def capture(
 
 
 def device_name(device: Mapping[str, Any]) -> str:
-    """A source in a few words: its driver and port."""
-    port = device.get("port")
-    return str(device.get("driver", "an unknown source")) + (f" on {port}" if port else "")
+    """A source in a few words: its driver, seed (a simulated sensor) and port."""
+    seed, port = device.get("seed"), device.get("port")
+    return (
+        str(device.get("driver", "an unknown source"))
+        + (f" (seed {seed})" if seed is not None else "")
+        + (f" on {port}" if port else "")
+    )
 
 
 def source_notes(source: Source) -> tuple[str, ...]:

@@ -50,11 +50,18 @@ def test_a_pulled_cable_then_resume_continues_the_step_as_one_recording(tmp_path
     source = PulledAfter(seed=1, speed=10.0, good_reads=3)
     session = Session.create(tmp_path, "cable", source.device())
     kept = capture(source, session, "tumble", seconds=5.0).samples
-    silent = capture(Silent(seed=2, step="tumble"), session, "tumble", seconds=0.2, resume=True)
+    silent = capture(Silent(seed=1, step="tumble"), session, "tumble", seconds=0.2, resume=True)
     assert (silent.samples, silent.added) == (kept, 0)  # a resume that got nothing changed nothing
     assert session.steps["tumble"]["status"] == "incomplete"
     assert "resumed_at_rows" not in session.steps["tumble"]["options"]
-    again = SimulatedBNO055(seed=2, step="tumble", speed=10.0)  # reconnected: its clock restarts
+    # another sensor cannot continue it: its rows would join another calibration's
+    other = SimulatedBNO055(seed=2, step="tumble", speed=10.0)
+    with pytest.raises(
+        SessionError,
+        match=r"recorded from simulator \(seed 1\), this source is simulator \(seed 2\)",
+    ):
+        capture(other, session, "tumble", seconds=0.1, resume=True)
+    again = SimulatedBNO055(seed=1, step="tumble", speed=10.0)  # reconnected: its clock restarts
     result = capture(again, session, "tumble", seconds=0.3, resume=True)
     assert result.complete
     reopened = Session.open(session.path)
@@ -178,7 +185,8 @@ def test_a_session_begun_on_the_simulated_ellipse_takes_the_chips_device(tmp_pat
     other = SimulatedBNO055(seed=3, step="tumble", speed=50.0)
     tumble = capture(other, reopened, "tumble", seconds=0.2)
     assert tumble.notes == (
-        f"tumble came from simulator, the session's other steps from bno055-uart on {chip.path}: "
+        f"tumble came from simulator (seed 3), the session's other steps from bno055-uart on "
+        f"{chip.path}: "
         "its calibration combines the two sensors (the step's options record its own device, "
         "and its fit uses that device's units)",
     )

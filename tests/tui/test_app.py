@@ -200,7 +200,7 @@ def test_a_pulled_cable_is_resumed_and_a_missing_port_said_and_nothing_is_lost(t
             assert app.bench.session is not None
             kept = app.bench.session.steps["gyro-bias"]["samples"]
             # plugged in again: space goes on with the step
-            sources[0] = lambda step: SimulatedBNO055(seed=2, step=step, speed=20.0)
+            sources[0] = lambda step: SimulatedBNO055(seed=1, step=step, speed=20.0)
             await pilot.press("space")
             await until(pilot, lambda: app.screen.samples > kept + 50)
             await pilot.press("space")
