@@ -222,9 +222,11 @@ def run_capture(args: argparse.Namespace) -> int:
         )
     if result.added == 0 and result.error is None:
         # a BNO055 wired to its own UART speaks only when asked: silence on the lines driver
-        silent_chip = args.driver == "lines" and not result.notes
-        asked = " (a BNO055 on its own UART sends nothing until asked: use --driver bno055)"
-        asked = asked if silent_chip else ""
+        asked = (
+            " (a BNO055 on its own UART sends nothing until asked: use --driver bno055)"
+            if args.driver == "lines" and not result.notes
+            else ""
+        )
         raise SessionError(
             f"no samples arrived in {args.seconds:g} s"
             + (f" ({'; '.join(result.notes)})" if result.notes else "")
