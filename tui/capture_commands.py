@@ -427,5 +427,11 @@ def run_ports(args: argparse.Namespace) -> int:
     if not found:
         print("no serial ports found (a pyserial URL such as socket://host:port works too)")
     for port in found:
-        print(f"{port.device:<24}{port.description}")
+        usb = (
+            f"  USB {port.vid:04x}:{port.pid:04x}"
+            if port.vid is not None and port.pid is not None
+            else ""
+        )
+        serial_number = f" serial {port.serial_number}" if usb and port.serial_number else ""
+        print(f"{port.device:<24}{port.description}{usb}{serial_number}")
     return 0

@@ -1,5 +1,6 @@
 """`tumblecal capture` as a user runs it: from the emulated chip on a pty, through pyserial."""
 
+import argparse
 import json
 import os
 import re
@@ -13,6 +14,7 @@ import tty
 
 import numpy as np
 import pytest
+from serial.tools.list_ports_common import ListPortInfo
 
 from tests.conftest import run_cli
 from tests.real_data import ROOT
@@ -21,6 +23,7 @@ from tumblecal.algorithms.session import Session, column_unit
 from tumblecal.algorithms.simulate import simulate_tumble
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.capture import capture
+from tumblecal.tui import capture_commands
 from tumblecal.tui.interrupts import HeldStop, Stopped, exit_code
 
 COUNTS = np.arange(40 * 9).reshape(40, 9) - 100
@@ -489,3 +492,16 @@ def test_a_still_or_turning_step_ends_with_what_the_app_shows_of_it(tmp_path) ->
         angles = dict(re.findall(r"([xyz]) +([+-]\d+\.\d)", line))
         assert float(angles[axis]) == pytest.approx(measured[axis], abs=0.5)
         assert all(abs(float(a)) < 0.5 for other, a in angles.items() if other != axis)
+
+
+def test_ports_name_a_usb_adapters_ids_to_tell_the_sensor_by(monkeypatch, capsys) -> None:
+    adapter = ListPortInfo("/dev/ttyUSB0")
+    adapter.description, adapter.vid, adapter.pid = "CP2102 USB to UART", 0x10C4, 0xEA60
+    adapter.serial_number = "0001"
+    builtin = ListPortInfo("/dev/ttyS0")  # no USB ids: its description alone
+    monkeypatch.setattr(capture_commands.list_ports, "comports", lambda: [builtin, adapter])
+    assert capture_commands.run_ports(argparse.Namespace()) == 0
+    assert capsys.readouterr().out.splitlines() == [
+        "/dev/ttyS0              n/a",
+        "/dev/ttyUSB0            CP2102 USB to UART  USB 10c4:ea60 serial 0001",
+    ]
