@@ -444,7 +444,8 @@ class Session:
     def _changing(self) -> Iterator[None]:
         """Change the manifest as another process may be changing it too: under the session's
         lock, re-read it (other steps as they are now), let the caller change it, write it back.
-        A change that raises writes nothing."""
+        A change that raises writes nothing. (Where a change may turn out to be none, the
+        caller holds `_locked` and writes only when it changed something.)"""
         with self._locked():
             yield
             self.save_manifest()
@@ -474,12 +475,13 @@ class Session:
         """Make `device` the session's, when no sensor step is recorded yet (a session begun
         with the simulated 2D ellipse, then a real chip); the steps already in it keep their
         own device in their options. Whether it did."""
-        with self._changing():
+        with self._locked():
             if any(step in self.steps for step in SENSOR_STEPS):
                 return False
             for record in self.steps.values():
                 record.setdefault("options", {}).setdefault("device", dict(self.device))
             self.manifest["device"] = dict(device)
+            self.save_manifest()
             return True
 
     def begin_step(
@@ -492,7 +494,7 @@ class Session:
     ) -> "RawWriter":
         """Start recording a step: the manifest marks it incomplete until the writer completes."""
         check_step(step)
-        with self._changing():  # the check and the claim at once: no other process between
+        with self._locked():  # the check and the claim at once: no other process between
             self.refuse_if_recorded_now(step)
             self.discard_empty_step(step)
             if step in self.steps:
@@ -542,7 +544,7 @@ class Session:
                 "a gyro-scale turn cut short cannot be continued: capture gyro-scale into a new "
                 "session"
             )
-        with self._changing():
+        with self._locked():
             self.refuse_if_recorded_now(step)
             if not self.resumable(step):
                 raise SessionError(
@@ -616,14 +618,14 @@ class Session:
     def discard_empty_step(self, step: str) -> None:
         """Forget a step begun that never got a row, so it can be recorded again (not one
         another process has just begun)."""
-        with self._changing():
+        with self._locked():
             if step in self.steps and not self.holds(step) and not self.being_recorded(step):
                 self._forget_step(step)
 
     def drop_partial_step(self, step: str) -> None:
         """Forget an incomplete step whose rows are all in a file elsewhere (an import the disk
         cut short): its part copy would only stand in the way of importing it whole."""
-        with self._changing():
+        with self._locked():
             if (
                 step in self.steps
                 and self.steps[step].get("status") != "complete"
@@ -634,6 +636,7 @@ class Session:
     def _forget_step(self, step: str) -> None:
         self.raw_path(step).unlink(missing_ok=True)
         del self.steps[step]
+        self.save_manifest()
 
     def read_raw(self, step: str) -> RawTable:
         """A step's rows; a completed step's hash is checked, a malformed row names its line.
