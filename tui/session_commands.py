@@ -39,14 +39,18 @@ def sessions_dir(args: argparse.Namespace) -> Path:
     return Path(chosen or DEFAULT_SESSIONS_DIR)
 
 
+def names_a_path(name: str) -> bool:
+    """Whether a SESSION argument is a path by its form. A label may share its name with a
+    folder here (./bench), so a bare name is a path only where it holds a session.json."""
+    return os.sep in name or "/" in name or name in (".", "..")
+
+
 def open_session(name: str, args: argparse.Namespace) -> Session:
     """A session by path, by id inside the sessions directory, or by label (its newest)."""
     candidate = Path(name)
-    is_path = os.sep in name or "/" in name or name in (".", "..")
-    # a label may share its name with a folder here (./bench): only a session folder is a path
-    if (candidate / "session.json").is_file() or (is_path and candidate.is_dir()):
+    if (candidate / "session.json").is_file() or (names_a_path(name) and candidate.is_dir()):
         return Session.open(candidate)
-    if is_path:
+    if names_a_path(name):
         raise SessionError(f"{name}: no such session directory")
     folder = sessions_dir(args)
     if (folder / name).is_dir():
@@ -198,7 +202,7 @@ def session_for_import(
 
 def existing_session(name: str, args: argparse.Namespace) -> Session | None:
     """The session `name` names (a path, an id, or a label's newest), or None for a new label."""
-    if (Path(name) / "session.json").is_file() or "/" in name or os.sep in name:
+    if (Path(name) / "session.json").is_file() or names_a_path(name):
         return open_session(name, args)
     folder = sessions_dir(args)
     if (folder / name).is_dir() or labelled_sessions(folder, name):
