@@ -9,7 +9,9 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 
@@ -30,6 +32,7 @@ from tumblecal.algorithms.split import split_samples
 from tumblecal.algorithms.tables import read_table
 from tumblecal.algorithms.tumble import TumbleOptions, fit_simulated_tumble, fit_tumble
 
+T = TypeVar("T")
 SEEDS = range(20)
 SAMPLES = 2000
 DATA = real_data_dir()
@@ -302,13 +305,14 @@ def ils_direct(raw: np.ndarray, iterations: int) -> tuple[np.ndarray, np.ndarray
     return A, b
 
 
-def median_seconds(run: Callable[[], object], runs: int = 3) -> float:
+def timed(run: Callable[[], T], runs: int = 3) -> tuple[list[float], T]:
+    """The seconds of each of `runs` runs, and the last run's result."""
     times = []
     for _ in range(runs):
         start = time.perf_counter()
-        run()
+        result = run()
         times.append(time.perf_counter() - start)
-    return float(np.median(times))
+    return times, result
 
 
 def speed() -> None:
@@ -323,21 +327,16 @@ def speed() -> None:
         raw, truth = source.sensor(sensor)
         F = truth.reference_magnitude
         fit_tumble(raw[:5000], sensor, F, truth.unit)  # warm caches and imports
-        times = []
-        for _ in range(3):
-            start = time.perf_counter()
-            fit = fit_tumble(raw, sensor, F, truth.unit, t_s=source.t_s)
-            times.append(time.perf_counter() - start)
+        times, fit = timed(partial(fit_tumble, raw, sensor, F, truth.unit, t_s=source.t_s))
         print(
             f"  default fit of 1,000,000 samples, {what}: median {np.median(times):.3f} s of "
             f"{', '.join(f'{t:.3f}' for t in times)} (target < 1 s), "
             f"distortion left {100 * distortion_left(truth, fit.A, fit.b):.3f}%"
         )
     raw = tumble.mag[:100_000]
-    ours = iterated_least_squares(raw, max_iterations=20, tolerance=0)
-    ours_s = median_seconds(lambda: iterated_least_squares(raw, max_iterations=20, tolerance=0))
-    A, b = ils_direct(raw, ours.iterations)
-    direct_s = median_seconds(lambda: ils_direct(raw, ours.iterations))
+    ours_times, ours = timed(lambda: iterated_least_squares(raw, max_iterations=20, tolerance=0))
+    direct_times, (A, b) = timed(lambda: ils_direct(raw, ours.iterations))
+    ours_s, direct_s = float(np.median(ours_times)), float(np.median(direct_times))
     same = np.max(
         np.abs(
             np.linalg.norm(raw @ A.T + b, axis=1) - np.linalg.norm(raw @ ours.A.T + ours.b, axis=1)
