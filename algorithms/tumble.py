@@ -20,6 +20,7 @@ from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.coverage import (
     SECTIONS,
     coverage_summary,
+    gap_error_pct,
     section_of,
     sections_summary,
     unit_directions,
@@ -545,6 +546,11 @@ def fit_tumble(
     # the training metrics already hold the gap error of these samples
     gap = metrics["train"]["gap_error_pct"]
     coverage = {"gap_error_pct": gap, **sections_summary(unit_directions(corrected_train))}
+    if split_info["mode"] != "separate" and len(validation_index) and not static_only:
+        # held-out time blocks take their directions with them: the tumble as recorded may
+        # have covered what the training blocks miss
+        recorded = samples[np.concatenate([train_index, validation_index])] @ A.T + b
+        coverage["recording_gap_error_pct"] = gap_error_pct(unit_directions(recorded))
     changed = drift_warnings(metrics, sensor)
     warnings += quality_warnings(
         metrics, coverage, fit.converged, sensor, static_only, bool(changed)
@@ -614,12 +620,21 @@ def quality_warnings(
             f"validation norm RMS {validation_rms:.2f}% is well above training {train_rms:.2f}%: "
             "the fit may not hold beyond the training samples; record a fuller tumble"
         )
-    if not still and coverage["gap_error_pct"] > POOR_GAP_ERROR_PCT:
-        warnings.append(
-            f"gap error {coverage['gap_error_pct']:.1f}% is above {POOR_GAP_ERROR_PCT}%: "
-            "some directions were never visited; turn the sensor through them (the app's "
-            "coverage maps show which)"
-        )
+    gap, recorded_gap = coverage["gap_error_pct"], coverage.get("recording_gap_error_pct")
+    if not still and gap > POOR_GAP_ERROR_PCT:
+        if recorded_gap is not None and recorded_gap <= POOR_GAP_ERROR_PCT:
+            warnings.append(
+                f"gap error {gap:.1f}% of the training samples is above {POOR_GAP_ERROR_PCT}%, "
+                f"though the whole tumble's is {recorded_gap:.1f}%: some directions were visited "
+                "only in the stretches held out for validation, so the fit never saw them; "
+                "turn the sensor through every direction more than once"
+            )
+        else:
+            warnings.append(
+                f"gap error {gap:.1f}% is above {POOR_GAP_ERROR_PCT}%: some directions were "
+                "never visited; turn the sensor through them (the app's coverage maps show "
+                "which)"
+            )
     if not converged:
         warnings.append(
             "the fit did not converge within its iteration limit: its numbers are where it "

@@ -117,6 +117,11 @@ def summary(calibration: Calibration) -> str:
         lines.append(
             f"coverage    {c['sections_visited']} of {c['sections_total']} sections, "
             f"gap error {c['gap_error_pct']:.1f} %"
+            + (
+                f" (the whole tumble {c['recording_gap_error_pct']:.1f} %)"
+                if "recording_gap_error_pct" in c
+                else ""
+            )
         )
     for key, value in calibration.details.items():
         if key not in ("allan", "truth"):

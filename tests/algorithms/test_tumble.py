@@ -13,6 +13,7 @@ from tumblecal.algorithms.errors import (
     TooFewSamplesError,
 )
 from tumblecal.algorithms.simulate import SensorTruth, distortion_left, simulate_tumble
+from tumblecal.algorithms.split import split_samples
 from tumblecal.algorithms.stillness import motion_weights, static_mask, window_spread
 from tumblecal.algorithms.tumble import (
     TumbleOptions,
@@ -212,6 +213,28 @@ def test_poor_coverage_falls_back_with_a_reason() -> None:
     result = fit_tumble(tumble.mag[keep], "mag", tumble.mag_truth.reference_magnitude, "uT")
     assert result.metrics["fit"]["model"] in ("diag", "sphere")
     assert any("coverage" in w for w in result.warnings)
+
+
+def test_directions_only_the_held_out_blocks_visited_are_named_as_such() -> None:
+    tumble = simulate_tumble(4000, seed=0, noise_fraction=0.01)
+    direction = tumble.mag_field / np.linalg.norm(tumble.mag_field, axis=1, keepdims=True)
+    cap = direction[:, 2] > 0.5
+    split = split_samples(len(cap), 0.3)
+    # the cap's samples recorded in the validation stretches only, the rest where they fall
+    order = np.empty(len(cap), dtype=np.intp)
+    order[split.validation] = np.concatenate([np.flatnonzero(cap), np.flatnonzero(~cap)])[
+        : len(split.validation)
+    ]
+    order[split.train] = np.flatnonzero(~cap)[len(split.validation) - cap.sum() :]
+    result = fit_tumble(tumble.mag[order], "mag", tumble.mag_truth.reference_magnitude, "uT")
+    gap = result.coverage
+    assert gap["gap_error_pct"] > 15 >= gap["recording_gap_error_pct"], gap
+    assert any("held out for validation" in w for w in result.warnings), result.warnings
+    assert not any("never visited" in w for w in result.warnings)
+
+    thin = fit_tumble(tumble.mag[~cap], "mag", tumble.mag_truth.reference_magnitude, "uT")
+    assert thin.coverage["recording_gap_error_pct"] > 15
+    assert any("never visited" in w for w in thin.warnings), thin.warnings
 
 
 def test_few_still_orientations_fit_fewer_parameters() -> None:
