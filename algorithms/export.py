@@ -25,10 +25,19 @@ PROFILE_FIELDS = (  # register order [1]
 )
 
 
-def _sensor(calibration: Mapping[str, Any], name: str) -> tuple[np.ndarray, np.ndarray]:
+# the lab steps whose fit gives each sensor's calibration
+STEPS_GIVING = {"accel": "tumble or six-position", "mag": "tumble or minmax", "gyro": "gyro-bias"}
+
+
+def _sensor(
+    calibration: Mapping[str, Any], name: str, needed_by: str = "this format"
+) -> tuple[np.ndarray, np.ndarray]:
     sensors = calibration.get("sensors", {})
     if name not in sensors:
-        raise CalibrationError(f"the calibration has no {name} sensor; replay a session with it")
+        raise CalibrationError(
+            f"{needed_by} needs a {name} calibration, and this one has none: record a "
+            f"{STEPS_GIVING[name]} step into the session, then replay it"
+        )
     return np.array(sensors[name]["A"], dtype=float), np.array(sensors[name]["b"], dtype=float)
 
 
@@ -82,7 +91,7 @@ def bno055_profile(calibration: Mapping[str, Any]) -> dict[str, Any]:
     counts = {**BNO055_COUNTS, **calibration.get("device", {}).get("counts_per_unit", {})}
     values: dict[str, list[int]] = {}
     for field, name, size in PROFILE_FIELDS:
-        A, b = _sensor(calibration, name)
+        A, b = _sensor(calibration, name, "the BNO055 profile (accel, mag and gyro offsets)")
         to_lsb = BNO055_COUNTS[name] / counts[name]
         if size == 3:
             raw = -np.linalg.solve(A, b) * to_lsb
@@ -124,7 +133,7 @@ def ros_yaml(calibration: Mapping[str, Any]) -> str:
     ROS drivers publish m/s^2, so SM and bias act on the nominally scaled reading
     `raw_mps2 = counts / counts_per_g * g0`: SM = counts_per_g * A, bias = -g0 * b.
     """
-    A, b = _sensor(calibration, "accel")
+    A, b = _sensor(calibration, "accel", "imu_calib's YAML")
     counts_per_g = {**BNO055_COUNTS, **calibration.get("device", {}).get("counts_per_unit", {})}
     SM = counts_per_g["accel"] * A
     bias = -STANDARD_GRAVITY * b

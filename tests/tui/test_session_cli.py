@@ -139,6 +139,23 @@ def test_export_to_stdout_and_to_a_missing_folder(simulated, tmp_path) -> None:
     assert list(tmp_path.iterdir()) == []  # no stray temporary file
 
 
+def test_an_export_needing_a_sensor_the_session_lacks_names_the_step_to_record(tmp_path) -> None:
+    where = ("--sessions-dir", str(tmp_path / "sessions"))
+    for command in (
+        ("capture", "tumble", "--into", "tumble-only", "--driver", "simulator", "--seconds",
+         "20", "--speed", "20"),
+        ("replay", "tumble-only"),
+    ):  # fmt: skip
+        result = run_cli(*command, *where)
+        assert result.returncode == 0, result.stderr
+    out = tmp_path / "profile.json"
+    result = run_cli("export", "tumble-only", "--format", "bno055-profile", "-o", str(out), *where)
+    one_line_error(result, "needs a gyro calibration", "record a gyro-bias step")
+    assert not out.exists()
+    result = run_cli("export", "tumble-only", "--format", "ros-yaml", "-o", str(out), *where)
+    assert result.returncode == 0, result.stderr
+
+
 def test_apply_reproduces_the_stored_corrected_data(simulated, tmp_path) -> None:
     session = fresh_copy(simulated, tmp_path)
     out = tmp_path / "corrected.csv"
