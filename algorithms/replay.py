@@ -255,23 +255,12 @@ def _calibration_findings(
 ) -> tuple[list[str], list[str]]:
     revision = str(calibration["revision"])
     rewrite = f"`tumblecal replay {session.id}` writes it again"
-    folder = session.path / "fits" / revision
-    if not folder.is_dir():
+    if not (session.path / "fits" / revision).is_dir():
         return [f"calibration.json names revision {revision}, which fits/ lacks: {rewrite}"], []
     try:
-        documents = {
-            path.stem: read_json_file(path, "fit")
-            for path in sorted(folder.glob("*.json"))
-            if path.stem in STEPS
-        }
-        calibrations = {
-            step: {name: Calibration.from_dict(c) for name, c in document["sensors"].items()}
-            for step, document in documents.items()
-        }
+        documents, calibrations = _revision_fits(session, revision)
     except SessionError as error:
         return [f"calibration.json comes from a fit that cannot be read ({error})"], []
-    except (KeyError, TypeError, ValueError) as error:
-        return [f"revision {revision}'s fits are not ones tumblecal wrote ({error!r})"], []
     expected = calibration_sensors(calibrations, revision)
     problems = []
     for name in sorted(set(calibration["sensors"]) | set(expected)):
@@ -312,6 +301,62 @@ def change_since(session: Session, step: str, document: Mapping[str, Any]) -> st
     if "step_options" in document and document["step_options"] != record.get("options", {}):
         return f"{step}'s options changed (its units restated)"
     return None
+
+
+def _revision_fits(
+    session: Session, revision: str
+) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, Calibration]]]:
+    """A revision's fit documents by step, and their calibrations by step and sensor."""
+    folder = session.path / "fits" / revision
+    documents = {
+        path.stem: read_json_file(path, "fit")
+        for path in sorted(folder.glob("*.json"))
+        if path.stem in STEPS
+    }
+    try:
+        calibrations = {
+            step: {name: Calibration.from_dict(c) for name, c in document["sensors"].items()}
+            for step, document in documents.items()
+        }
+    except (KeyError, TypeError, ValueError) as error:
+        raise SessionError(
+            f"revision {revision}'s fits are not ones tumblecal wrote ({error!r})"
+        ) from error
+    return documents, calibrations
+
+
+def revision_calibration(session: Session, revision: str) -> dict[str, Any]:
+    """The calibration file an earlier replay wrote, rebuilt from its revision's fits (which
+    never change): for exporting or comparing a revision that calibration.json no longer is.
+    Refused, saying why, if the revision's files changed since."""
+    revisions = session.revisions()
+    if revision.isdigit():  # 1 names 0001
+        revision = f"{int(revision):04d}"
+    if revision not in revisions:
+        raise SessionError(
+            f"{session.id} has no revision {revision or 'named'}: it has "
+            f"{', '.join(revisions) or 'none yet (`tumblecal replay` writes the first)'}"
+        )
+    problems = session.revision_problems(revision)
+    if problems:
+        raise SessionError(problems[0])
+    documents, calibrations = _revision_fits(session, revision)
+    if not documents:
+        raise SessionError(f"{session.id}: revision {revision} holds no fit")
+    first = next(iter(documents.values()))
+    return jsonable(
+        {
+            "format": CALIBRATION_FORMAT,
+            "format_version": FORMAT_VERSION,
+            "created_utc": first["created_utc"],
+            "tool_version": first["tool_version"],
+            "session": session.id,
+            "revision": revision,
+            "device": session.device,
+            "sensors": calibration_sensors(calibrations, revision),
+            "cross_checks": documents["tumble"]["cross_checks"] if "tumble" in documents else {},
+        }
+    )
 
 
 def checked_calibration(session: Session) -> dict[str, Any]:

@@ -710,7 +710,7 @@ class Session:
                     check_format(read_json_file(fit_file, "fit"), "tumblecal-fit", fit_file)
                 except SessionError as error:
                     problems.append(str(error))
-            problems += self._revision_sums(revision)
+            problems += self.revision_problems(revision)
         if (self.path / "calibration.json").exists():
             try:
                 read_calibration_file(self.path / "calibration.json")
@@ -718,7 +718,7 @@ class Session:
                 problems.append(str(error))
         return problems, notes
 
-    def _revision_sums(self, revision: str) -> list[str]:
+    def revision_problems(self, revision: str) -> list[str]:
         """Each file of a revision against the SHA256SUMS written with it (`sha256sum -c`
         reads it too); revisions from before it was written have none to check."""
         folder = self.path / "fits" / revision

@@ -3,15 +3,16 @@
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from tumblecal.algorithms.compare import diff_calibrations
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.export import bno055_profile, c_header, ros_yaml
-from tumblecal.algorithms.replay import checked_calibration
+from tumblecal.algorithms.replay import checked_calibration, revision_calibration
 from tumblecal.algorithms.result import jsonable
-from tumblecal.algorithms.session import read_calibration_file
+from tumblecal.algorithms.session import Session, read_calibration_file
 from tumblecal.algorithms.steps import SENSOR_COLUMNS
 from tumblecal.algorithms.tables import format_rows, read_table
 from tumblecal.tui.output import named, report, write_output
@@ -25,6 +26,9 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     session_argument(export)
     export.add_argument("--format", choices=EXPORT_FORMATS, default="json", help="(json)")
     export.add_argument("-o", "--output", type=Path, required=True, help="a file, or - for stdout")
+    export.add_argument(
+        "--revision", help="an earlier revision's calibration (0001, ...), not calibration.json's"
+    )
     sessions_flag(export)
     export.set_defaults(run=run_export)
 
@@ -38,16 +42,36 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     apply.add_argument("-o", "--output", type=Path, required=True, help="a file, or - for stdout")
     apply.set_defaults(run=run_apply)
 
-    diff = commands.add_parser("diff", help="what changed between two calibration files")
-    diff.add_argument("first", type=Path, help="a calibration.json (the older)")
-    diff.add_argument("second", type=Path, help="a calibration.json (the newer)")
+    diff = commands.add_parser("diff", help="what changed between two calibrations")
+    for name, which in (("first", "older"), ("second", "newer")):
+        diff.add_argument(
+            name,
+            help=f"the {which}: a calibration file, or a session (its calibration.json) with "
+            "@NNNN for one of its revisions (bench@0001)",
+        )
     diff.add_argument("--json", action="store_true", help="print the differences as JSON")
+    sessions_flag(diff)
     diff.set_defaults(run=run_diff)
+
+
+def session_calibration(session: Session, revision: str | None) -> dict[str, Any]:
+    """calibration.json, checked against its revision's fits, or the named revision's."""
+    if revision is None:
+        return checked_calibration(session)
+    return revision_calibration(session, revision)
+
+
+def named_calibration(name: str, args: argparse.Namespace) -> dict[str, Any]:
+    """A diff argument's calibration: a file, else a session with an optional @revision."""
+    if Path(name).is_file():
+        return read_calibration_file(Path(name))
+    session_name, at, revision = name.rpartition("@") if "@" in name else (name, "", "")
+    return session_calibration(open_session(session_name, args), revision if at else None)
 
 
 def run_export(args: argparse.Namespace) -> int:
     session = open_session(args.session, args)
-    calibration = checked_calibration(session)
+    calibration = session_calibration(session, args.revision)
     if args.format == "json":
         text = json.dumps(calibration, indent=2) + "\n"
     elif args.format == "c-header":
@@ -95,8 +119,8 @@ def run_apply(args: argparse.Namespace) -> int:
 
 
 def run_diff(args: argparse.Namespace) -> int:
-    first = read_calibration_file(args.first)
-    second = read_calibration_file(args.second)
+    first = named_calibration(args.first, args)
+    second = named_calibration(args.second, args)
     result = diff_calibrations(first, second)
     if args.json:
         print(json.dumps(jsonable(result), indent=2))

@@ -156,6 +156,33 @@ def test_an_export_needing_a_sensor_the_session_lacks_names_the_step_to_record(t
     assert result.returncode == 0, result.stderr
 
 
+def test_an_earlier_revision_is_exported_and_compared_by_name(simulated, tmp_path) -> None:
+    session = fresh_copy(simulated, tmp_path)
+    where = ("--sessions-dir", str(session.parent))
+    written = json.loads((session / "calibration.json").read_text())
+    first = written["revision"]
+    assert run_cli("replay", session.name, "--method", "ils", *where).returncode == 0
+    old, new = tmp_path / "old.json", tmp_path / "new.json"
+    for revision, out in ((str(int(first)), old), (None, new)):  # "1" names 0001
+        picked = () if revision is None else ("--revision", revision)
+        result = run_cli("export", session.name, *picked, "-o", str(out), *where)
+        assert result.returncode == 0, result.stderr
+    # rebuilt from that revision's fits: the file its replay wrote, to the byte's meaning
+    assert json.loads(old.read_text()) == written
+    by_files = run_cli("diff", str(old), str(new), "--json")
+    by_name = run_cli("diff", f"{session.name}@{first}", session.name, "--json", *where)
+    assert by_name.returncode == 0, by_name.stderr
+    assert json.loads(by_name.stdout) == json.loads(by_files.stdout)
+    assert json.loads(by_name.stdout)["sensors"]["mag"]["norm_difference_rms_pct"] > 0
+
+    result = run_cli("export", session.name, "--revision", "9", "-o", str(old), *where)
+    one_line_error(result, "has no revision 0009", f"it has {first}, ")
+    fit = session / "fits" / first / "tumble.json"
+    fit.write_text(fit.read_text().replace('"A"', '"A" ', 1))
+    result = run_cli("diff", f"{session.name}@{first}", str(new), *where)
+    one_line_error(result, "tumble.json", "changed")
+
+
 def test_apply_reproduces_the_stored_corrected_data(simulated, tmp_path) -> None:
     session = fresh_copy(simulated, tmp_path)
     out = tmp_path / "corrected.csv"
