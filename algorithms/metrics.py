@@ -14,6 +14,9 @@ from numpy.typing import NDArray
 
 from tumblecal.algorithms.coverage import motioncal_quality, row_norms
 
+POOR_NORM_RMS_PCT = 4.5  # MotionCal's acceptance limit on magnitude variance
+POOR_GAP_ERROR_PCT = 15.0  # MotionCal's acceptance limit on gaps
+
 
 def norm_metrics(corrected: NDArray[np.float64], reference: float) -> dict[str, Any]:
     """Norm RMS %, fitness and magcal's E of corrected samples (n, d) against magnitude F."""

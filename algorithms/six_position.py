@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.errors import DegenerateDataError
-from tumblecal.algorithms.metrics import norm_metrics
+from tumblecal.algorithms.metrics import POOR_NORM_RMS_PCT, norm_metrics
 from tumblecal.algorithms.result import Algorithm, Calibration
 from tumblecal.algorithms.stillness import static_mask
 
@@ -199,6 +199,16 @@ def fit_minmax(
     A, b = minmax_map(samples)
     A, b = reference_magnitude * A, reference_magnitude * b
     half_range = 1 / np.diag(A) * reference_magnitude
+    metrics = {"train": norm_metrics(samples @ A.T + b, reference_magnitude)}
+    rms = metrics["train"]["norm_rms_pct"]
+    warnings = []
+    if rms > POOR_NORM_RMS_PCT:
+        warnings.append(
+            f"norm RMS {rms:.1f}% is above {POOR_NORM_RMS_PCT}%: the corrected samples are not "
+            "on one sphere; min/max takes each axis's two extremes as +-F, so one noisy or "
+            "missed extreme sets a whole axis: turn every axis slowly along the field and "
+            "against it, away from iron, or fit a tumble (`fit tumble`), which uses every sample"
+        )
     return Calibration(
         sensor=sensor,
         A=A,
@@ -207,9 +217,10 @@ def fit_minmax(
         unit=unit,
         reference_magnitude=reference_magnitude,
         algorithm=Algorithm("minmax"),
-        metrics={"train": norm_metrics(samples @ A.T + b, reference_magnitude)},
+        metrics=metrics,
         details={
             "bias_counts": (-b / np.diag(A)).tolist(),
             "half_range_counts": half_range.tolist(),
         },
+        warnings=tuple(warnings),
     )

@@ -47,7 +47,7 @@ from tumblecal.algorithms.ellipsoid import (
 )
 from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError
 from tumblecal.algorithms.ils import iterated_least_squares
-from tumblecal.algorithms.metrics import norm_metrics
+from tumblecal.algorithms.metrics import POOR_GAP_ERROR_PCT, POOR_NORM_RMS_PCT, norm_metrics
 from tumblecal.algorithms.result import Algorithm, Calibration
 from tumblecal.algorithms.simulate import Tumble
 from tumblecal.algorithms.six_position import minmax_map
@@ -71,8 +71,6 @@ HOLDS_FOR = {"ellipsoid": 9, "diag": 6, "sphere": 4}
 FLATNESS_LIMIT = 0.15  # smallest / largest principal spread of a tumble
 MAX_CENTRE_ERROR = 0.1  # of the field; a tumble fixes its centre to under 1%
 MAX_RADIUS_PER_SPREAD = 5.0  # samples on a hemisphere spread 0.87 radii, on a 30-degree cap 0.25
-POOR_NORM_RMS_PCT = 4.5  # MotionCal's acceptance limit on magnitude variance
-POOR_GAP_ERROR_PCT = 15.0  # MotionCal's acceptance limit on gaps
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ import pytest
 from tumblecal.algorithms.errors import DegenerateDataError, UnitMismatchError
 from tumblecal.algorithms.gyro import allan_summary, gyro_bias, gyro_drift, gyro_scale
 from tumblecal.algorithms.session import RawTable
-from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
+from tumblecal.algorithms.simulate import gyro_counts, simulate_tumble, simulated_gyro, turn_rates
 from tumblecal.algorithms.six_position import (
     detect_sides,
     fit_accel_axes,
@@ -59,6 +59,17 @@ def test_minmax_is_the_mid_range_and_half_range() -> None:
     result = fit_minmax(raw, 1.0, "uT")
     np.testing.assert_allclose(result.details["bias_counts"], [-10, -5, -1])
     np.testing.assert_allclose(np.diag(result.A), [1 / 20, 1 / 10, 1 / 10])
+
+
+def test_minmax_warns_when_an_axis_missed_an_extreme() -> None:
+    tumble = simulate_tumble(3000, seed=0, noise_fraction=0.005)
+    F = tumble.mag_truth.reference_magnitude
+    assert fit_minmax(tumble.mag, F, "uT").warnings == ()
+    direction = tumble.mag_field / np.linalg.norm(tumble.mag_field, axis=1, keepdims=True)
+    never_along_x = fit_minmax(tumble.mag[direction[:, 0] < 0.3], F, "uT")
+    (warning,) = never_along_x.warnings
+    assert "norm RMS" in warning
+    assert "along the field and against it" in warning
 
 
 def test_gyro_bias_drift_and_scale_on_simulated_gyro() -> None:
