@@ -31,6 +31,9 @@ MAX_REST_NOISE_DPS = 3.0
 # a rest in whole numbers that jitters over several of them was logged in counts: rates in dps
 # or rad/s come with fractions (the BNO055's, in steps of 1/16 dps)
 MIN_WHOLE_JITTER = 1.0
+# rests logged sparser than this are single readings far apart (the chip outputs 100/s): their
+# short-time Allan deviation is of one reading's noise, not of the noise averaged over the gap
+SPARSE_INTERVAL_S = 0.05
 TURN_REST_S = 0.5  # a turn's first half second, still, gives its bias where no rest was recorded
 
 
@@ -174,7 +177,16 @@ def gyro_drift(
     duration = float(times[-1] - times[0])
     slope = np.polyfit(times - times[0], angle, 1)[0]
     A = np.eye(samples.shape[1]) / counts_per_dps
-    allan = allan_summary(samples / counts_per_dps, float(1 / np.median(np.diff(times))))
+    interval = float(np.median(np.diff(times)))
+    allan = allan_summary(samples / counts_per_dps, 1 / interval)
+    warnings = rest_warnings(samples, counts_per_dps)
+    if interval > SPARSE_INTERVAL_S:
+        warnings += (
+            f"the rest's samples are {interval:.3g} s apart: if each is one reading, not the "
+            "mean over that gap, the ARW and bias instability read off the Allan deviation are "
+            "of single readings and too large (the bias and drift rate stand); record the rest "
+            "at the chip's 100 samples/s to measure them",
+        )
     return Calibration(
         sensor="gyro",
         A=A,
@@ -198,7 +210,7 @@ def gyro_drift(
             "drift_deg_per_h": (np.atleast_1d(slope) * 3600).tolist(),
             "allan": allan,
         },
-        warnings=rest_warnings(samples, counts_per_dps),
+        warnings=warnings,
     )
 
 

@@ -72,6 +72,17 @@ def test_minmax_warns_when_an_axis_missed_an_extreme() -> None:
     assert "along the field and against it" in warning
 
 
+def test_a_rest_logged_seconds_apart_is_warned_of_for_its_allan_numbers() -> None:
+    rng = np.random.default_rng(4)
+    truth = simulated_gyro(rng)
+    rest = gyro_counts(truth, np.zeros((600, 3)), 100.0, rng)
+    at_chip_rate = gyro_drift(rest, np.arange(600) / 100.0, truth.counts_per_dps)
+    assert at_chip_rate.warnings == ()
+    logged = gyro_drift(rest, np.arange(600) * 3.6, truth.counts_per_dps)
+    (warning,) = logged.warnings
+    assert "3.6 s apart" in warning
+
+
 def test_gyro_bias_drift_and_scale_on_simulated_gyro() -> None:
     rng = np.random.default_rng(1)
     truth = simulated_gyro(rng)
