@@ -63,7 +63,7 @@ def session_calibration(session: Session, revision: str | None) -> dict[str, Any
 
 def named_calibration(name: str, args: argparse.Namespace) -> dict[str, Any]:
     """A diff argument's calibration: a file, else a session with an optional @revision."""
-    if Path(name).is_file():
+    if Path(name).is_file() or name.endswith(".json"):  # a missing file is said to be one
         return read_calibration_file(Path(name))
     session_name, at, revision = name.rpartition("@") if "@" in name else (name, "", "")
     return session_calibration(open_session(session_name, args), revision if at else None)

@@ -181,6 +181,8 @@ def test_an_earlier_revision_is_exported_and_compared_by_name(simulated, tmp_pat
     fit.write_text(fit.read_text().replace('"A"', '"A" ', 1))
     result = run_cli("diff", f"{session.name}@{first}", str(new), *where)
     one_line_error(result, "tumble.json", "changed")
+    result = run_cli("diff", str(tmp_path / "gone.json"), session.name, *where)
+    one_line_error(result, "gone.json: no such file")
 
 
 def test_apply_reproduces_the_stored_corrected_data(simulated, tmp_path) -> None:
