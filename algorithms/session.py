@@ -296,6 +296,7 @@ class RawTable:
     columns: tuple[str, ...]
     data: NDArray[np.float64]
     notes: tuple[str, ...] = ()
+    end: int = 0  # the bytes of whole lines read: where rows appended since would begin
 
     def has(self, *names: str) -> bool:
         return all(name in self.columns for name in names)
@@ -657,7 +658,9 @@ class Session:
         header, _, body = text.partition("\n")
         columns = tuple(name.strip() for name in header.split(","))
         notes: list[str] = []
+        end = len(content)
         if body and not body.endswith("\n"):
+            end = content.rfind(b"\n") + 1
             cut = body.count("\n") + 2
             if complete:
                 raise RawFileError(
@@ -674,7 +677,11 @@ class Session:
                     f"{path}: sha256 {digest[:12]}... does not match the manifest's "
                     f"{record['sha256'][:12]}...: the file changed after capture; restore it"
                 )
-        return RawTable(columns=columns, data=data, notes=tuple(notes))
+        return RawTable(columns=columns, data=data, notes=tuple(notes), end=end)
+
+    def tail_raw(self, step: str, table: RawTable) -> "RawTail":
+        """What another process appends to a step's raw file after `table` (read_raw's)."""
+        return RawTail(self.raw_path(step), len(table.columns), table.end, len(table.data))
 
     def verify(self) -> tuple[list[str], list[str]]:
         """Problems of structure and hashes, and notes (an interrupted capture's cut line):
@@ -857,8 +864,9 @@ def _read_sums(path: Path) -> dict[str, str]:
     return sums
 
 
-def _parse_rows(body: str, width: int, path: Path) -> NDArray[np.float64]:
-    """Rows of numbers; a row that is not (a partial line, an edit) names its line."""
+def _parse_rows(body: str, width: int, path: Path, first_line: int = 2) -> NDArray[np.float64]:
+    """Rows of numbers, the first on line `first_line` of the file; a row that is not (a
+    partial line, an edit) names its line."""
     if not body.strip():
         return np.zeros((0, width))
     try:
@@ -867,7 +875,7 @@ def _parse_rows(body: str, width: int, path: Path) -> NDArray[np.float64]:
         data = None
     if data is not None and data.shape[1] == width and np.isfinite(data).all():
         return data
-    for number, line in enumerate(body.splitlines(), start=2):
+    for number, line in enumerate(body.splitlines(), start=first_line):
         values = line.split(",")
         try:
             parsed = [float(v) for v in values]
@@ -879,6 +887,32 @@ def _parse_rows(body: str, width: int, path: Path) -> NDArray[np.float64]:
                 f"remove that line (the {number - 2} rows before it are intact)"
             )
     raise RawFileError(f"{path}: could not be read as rows of {width} numbers")
+
+
+@dataclass(eq=False)
+class RawTail:
+    """The rows another process appends to a raw file, read as they arrive: whole lines only,
+    since the last may be half written."""
+
+    path: Path
+    width: int
+    offset: int  # bytes read, up to the end of a whole line
+    rows: int  # rows read, to name a bad line by its number
+
+    def read(self) -> NDArray[np.float64]:
+        """The rows appended since the last read, (n, width)."""
+        try:
+            with self.path.open("rb") as file:
+                file.seek(self.offset)
+                chunk = file.read()
+        except FileNotFoundError:
+            raise SessionError(f"{self.path}: the raw file is missing") from None
+        whole = chunk[: chunk.rfind(b"\n") + 1]
+        text = whole.decode("utf-8", errors="replace")
+        data = _parse_rows(text, self.width, self.path, first_line=self.rows + 2)
+        self.offset += len(whole)
+        self.rows += len(data)
+        return data
 
 
 class RawWriter:

@@ -16,12 +16,13 @@ from textual.binding import Binding, BindingType
 from textual.containers import Horizontal, VerticalScroll
 from textual.message import Message
 from textual.screen import Screen
+from textual.timer import Timer
 from textual.widgets import Footer, Header, Sparkline, Static
 from textual.worker import get_current_worker
 
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.replay import Replay, replay_session, session_options
-from tumblecal.algorithms.session import Session, SessionError, being_recorded_error
+from tumblecal.algorithms.session import RawTail, Session, SessionError, being_recorded_error
 from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, StepOptions
 from tumblecal.drivers.capture import Capture, capture
@@ -32,6 +33,7 @@ from tumblecal.tui.step_guide import GUIDES
 from tumblecal.tui.widgets import CoverageMap, Readout, ScatterPlot, StepQuality
 
 NORM_HISTORY = 200
+FOLLOW_INTERVAL_S = 0.5  # how often a step another tumblecal records is read for new rows
 
 
 class Block(Message, bubble=False):
@@ -83,6 +85,7 @@ class CaptureScreen(Screen[None]):
         self.has_maps = any(sensor in ("accel", "mag") for sensor in self.guide.sensors)
         self.turn = 1  # gyro-scale: the turn being recorded, one axis each
         self.own_turns = False  # the source marks the turns itself (the simulator does)
+        self.following: tuple[RawTail, tuple[str, ...], Timer] | None = None
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -122,6 +125,33 @@ class CaptureScreen(Screen[None]):
         for quality in self.query(StepQuality):
             quality.recorded_in(counts, session.steps[self.step].get("rate_hz"))
         self.show_block(Block(table.data, table.columns))
+        if session.being_recorded(self.step):  # in another terminal: show it as it grows
+            timer = self.set_interval(FOLLOW_INTERVAL_S, self.follow_recording)
+            self.following = (session.tail_raw(self.step, table), table.columns, timer)
+        self.say_recorded(self.samples, session.steps[self.step].get("status") == "complete")
+
+    def follow_recording(self) -> None:
+        """The rows another tumblecal records into this step, shown as they arrive, until it
+        ends: then the step reads as that capture left it."""
+        session = self.bench.session
+        if session is None or self.following is None:
+            return
+        tail, columns, timer = self.following
+        recording = session.being_recorded(self.step)  # asked first: rows until now are written
+        try:
+            rows = tail.read()
+        except SessionError as error:
+            recording = False
+            self.notify(str(error), severity="error", timeout=10)
+        else:
+            if len(rows):
+                self.show_block(Block(rows, columns))
+        if recording:
+            self.say_recorded(self.samples, False)
+            return
+        timer.stop()
+        self.following = None
+        session.reload()
         self.say_recorded(self.samples, session.steps[self.step].get("status") == "complete")
 
     def say_recorded(self, samples: int, complete: bool) -> None:

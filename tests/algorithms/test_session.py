@@ -287,6 +287,29 @@ def test_a_raw_file_the_manifest_lost_is_never_written_over(tmp_path) -> None:
     assert note.startswith("raw/gyro-bias.csv is in no step of the manifest")
 
 
+def test_rows_another_process_appends_are_read_as_they_come_in_whole_lines(tmp_path) -> None:
+    session = Session.create(tmp_path, "tail", {})
+    writer = session.begin_step("minmax", ["mx", "my", "mz"], 10.0, {})
+    writer.append_block(np.arange(6.0).reshape(2, 3))
+
+    def write(data: bytes) -> None:  # as the writer's process does, a line in two parts at times
+        writer._handle.write(data)
+        writer._handle.flush()
+
+    write(b"6,7")
+    reader = Session.open(session.path)
+    table = reader.read_raw("minmax")
+    tail = reader.tail_raw("minmax", table)
+    assert len(table.data) == 2
+    assert len(tail.read()) == 0
+    write(b",8\n9,10,11\n")
+    np.testing.assert_array_equal(tail.read(), [[6, 7, 8], [9, 10, 11]])
+    assert len(tail.read()) == 0
+    write(b"12,x,14\n")
+    with pytest.raises(RawFileError, match=r"minmax\.csv:6: not a row of 3 numbers"):
+        tail.read()
+
+
 def test_an_interrupted_last_line_is_dropped_and_said(tmp_path) -> None:
     session = Session.create(tmp_path, "cut", {})
     writer = session.begin_step("minmax", ["mx", "my", "mz"], 10.0, {})

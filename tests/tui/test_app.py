@@ -405,13 +405,19 @@ def test_a_step_another_process_records_is_shown_so_and_left_to_it(tmp_path) -> 
                 f"gyro-drift in {session.id} is being recorded by another tumblecal right now: "
                 "let that capture end (or stop it), or record into another session"
             ]
+            # its rows are shown as they come, and its end when it ends
+            writer.append_block(np.column_stack([np.arange(50, 80) / 100, np.full((30, 3), 2.0)]))
+            await until(pilot, lambda: app.screen.samples == 80)
+            assert "80 samples so far: another tumblecal" in status(app)
+            writer.close()
+            await until(pilot, lambda: "80 samples recorded (complete)" in status(app))
+            assert app.screen.following is None
             await pilot.press("escape")
-            writer.close()  # the other capture ends
             app.screen.refresh_steps()
             assert app.screen.query_one("#steps").get_row("gyro-drift")[1] == "complete"
 
     asyncio.run(drive())
-    assert Session.open(session.path).steps["gyro-drift"]["samples"] == 50
+    assert Session.open(session.path).steps["gyro-drift"]["samples"] == 80
 
 
 def test_a_recorded_step_opens_showing_what_it_holds_in_its_own_units(tmp_path) -> None:
