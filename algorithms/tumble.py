@@ -544,11 +544,12 @@ def fit_tumble(
     # the training metrics already hold the gap error of these samples
     gap = metrics["train"]["gap_error_pct"]
     coverage = {"gap_error_pct": gap, **sections_summary(unit_directions(corrected_train))}
-    if split_info["mode"] != "separate" and len(validation_index) and not static_only:
+    thin = gap > POOR_GAP_ERROR_PCT and not static_only
+    if thin and split_info["mode"] != "separate" and len(validation_index):
         # held-out time blocks take their directions with them: the tumble as recorded may
         # have covered what the training blocks miss
-        recorded = samples[np.concatenate([train_index, validation_index])] @ A.T + b
-        coverage["recording_gap_error_pct"] = gap_error_pct(unit_directions(recorded))
+        recorded = np.vstack([corrected_train, held_out @ A.T + b])
+        coverage["recording_gap_error_pct"] = gap_error_pct(recorded)
     changed = drift_warnings(metrics, sensor)
     warnings += quality_warnings(
         metrics, coverage, fit.converged, sensor, static_only, bool(changed)
