@@ -34,6 +34,10 @@ MIN_WHOLE_JITTER = 1.0
 # rests logged sparser than this are single readings far apart (the chip outputs 100/s): their
 # short-time Allan deviation is of one reading's noise, not of the noise averaged over the gap
 SPARSE_INTERVAL_S = 0.05
+# a rest's uncertainties come from the means of this many stretches of it: a bias wanders
+# slowly (bias instability), neighbouring samples share the wander, and a formula of
+# independent samples would call the bias known far better than it is
+ERROR_BLOCKS = 20
 TURN_REST_S = 0.5  # a turn's first half second, still, gives its bias where no rest was recorded
 
 
@@ -98,6 +102,20 @@ def axis_names(axes: Sequence[str] | None, d: int) -> list[str]:
     return names
 
 
+def block_means(values: NDArray[np.float64], blocks: int = ERROR_BLOCKS) -> NDArray[np.float64]:
+    """The means of `blocks` consecutive, near-equal stretches of `values` (n, ...)."""
+    edges = np.linspace(0, len(values), min(blocks, len(values)) + 1).astype(np.intp)
+    sums = np.add.reduceat(values, edges[:-1], axis=0)
+    return sums / np.diff(edges).reshape(-1, *([1] * (values.ndim - 1)))
+
+
+def mean_std_error(samples: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The standard error of a rest's mean (n, d), from its stretches' means: the wander they
+    share counts, where std / sqrt(n) counts only the jitter."""
+    means = block_means(samples)
+    return means.std(axis=0, ddof=1) / np.sqrt(len(means))
+
+
 def gyro_bias(
     rates: ArrayLike,
     counts_per_dps: float,
@@ -130,7 +148,7 @@ def gyro_bias(
             "train": {
                 "samples": len(samples),
                 "std_dps": (std / counts_per_dps).tolist(),
-                "bias_std_error_dps": (std / np.sqrt(len(samples)) / counts_per_dps).tolist(),
+                "bias_std_error_dps": (mean_std_error(samples) / counts_per_dps).tolist(),
             }
         },
         details={
@@ -229,10 +247,13 @@ def bias_temperature_slope(
         return None
     centred = temp_c - temp_c.mean()
     slope = centred @ (rates_dps - rates_dps.mean(axis=0)) / (centred @ centred)
-    residual = rates_dps - rates_dps.mean(axis=0) - np.outer(centred, slope)
-    # neighbouring samples of a rest are not independent at the slow scale a temperature
-    # moves on, so the error is of the rates' noise alone: a lower bound
-    std_error = np.sqrt(np.sum(residual**2, axis=0) / (len(temp_c) - 2) / (centred @ centred))
+    # its error from the line through the stretches' means: the bias's own slow wander moves
+    # neighbouring samples together, at the scale the temperature moves on
+    block_temp = block_means(centred)
+    residual = block_means(rates_dps - rates_dps.mean(axis=0)) - np.outer(block_temp, slope)
+    std_error = np.sqrt(
+        np.sum(residual**2, axis=0) / (len(block_temp) - 2) / (block_temp @ block_temp)
+    )
     return {
         "dps_per_degC": slope.tolist(),
         "std_error_dps_per_degC": std_error.tolist(),

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from scipy.signal import lfilter
 
 from tumblecal.algorithms.errors import DegenerateDataError, UnitMismatchError
 from tumblecal.algorithms.gyro import allan_summary, gyro_bias, gyro_drift, gyro_scale
@@ -81,6 +82,33 @@ def test_a_rest_logged_seconds_apart_is_warned_of_for_its_allan_numbers() -> Non
     logged = gyro_drift(rest, np.arange(600) * 3.6, truth.counts_per_dps)
     (warning,) = logged.warnings
     assert "3.6 s apart" in warning
+
+
+def wandering_rest(seed: int, wander_dps: float, n: int = 18_000) -> np.ndarray:
+    """30 min at 10 Hz of a bias (0.3, -0.2, 0.5) dps that wanders as a Gauss-Markov process
+    (60 s, `wander_dps`), plus 0.1 dps jitter, in the BNO055's counts."""
+    rng = np.random.default_rng(seed)
+    keep = np.exp(-1 / (10.0 * 60.0))
+    kicks = rng.normal(0, wander_dps * np.sqrt(1 - keep**2), (n, 3))
+    kicks[0] = rng.normal(0, wander_dps, 3)
+    wander = lfilter([1.0], [1.0, -keep], kicks, axis=0)
+    return 16 * (np.array([0.3, -0.2, 0.5]) + wander + rng.normal(0, 0.1, (n, 3)))
+
+
+def test_a_rests_bias_error_counts_its_slow_wander() -> None:
+    within, white_within = 0, 0
+    for seed in range(40):
+        rates = wandering_rest(seed, 0.05)
+        fit = gyro_bias(rates, 16)
+        error = np.abs(np.array(fit.details["bias_dps"]) - [0.3, -0.2, 0.5])
+        within += np.sum(error < 2 * np.array(fit.metrics["train"]["bias_std_error_dps"]))
+        white = rates.std(axis=0, ddof=1) / np.sqrt(len(rates)) / 16
+        white_within += np.sum(error < 2 * white)
+    assert within / 120 > 0.75  # 95% nominally; stretches of 1.5 time constants share a little
+    assert white_within / 120 < 0.3  # std / sqrt(n) would claim ten times the precision
+    still = gyro_bias(wandering_rest(0, 0.0), 16)  # jitter alone: the two agree
+    ratio = np.array(still.metrics["train"]["bias_std_error_dps"]) / (0.1 / np.sqrt(18_000))
+    assert np.all((ratio > 0.5) & (ratio < 1.6)), ratio
 
 
 def test_gyro_bias_drift_and_scale_on_simulated_gyro() -> None:
