@@ -42,7 +42,7 @@ def _checked(
 
 positive_float = _checked(_float, lambda v: v > 0, "positive")  # rates, fields, sensitivities
 non_negative_float = _checked(_float, lambda v: v >= 0, "0 or more")
-nonzero_float = _checked(_float, lambda v: v != 0, "a turn either way, not 0")  # a known angle
+nonzero_float = _checked(_float, lambda v: v != 0, "an angle turned either way (180, -90)")
 holdout_share = _checked(_float, lambda v: 0 <= v < 1, "from 0 up to 1 (not 1), e.g. 0.3")
 positive_int = _checked(_int, lambda v: v >= 1, "at least 1")
 random_seed = _checked(_int, lambda v: v >= 0, "0 or more")  # numpy's seeds
