@@ -81,7 +81,11 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         "profile", help="read the BNO055's calibration registers, or write a session's to it"
     )
     profile.add_argument("--port", required=True, help="serial port or pyserial URL")
-    profile.add_argument("--write", metavar="SESSION", help="write this session's calibration")
+    chosen = profile.add_mutually_exclusive_group()
+    chosen.add_argument("--write", metavar="SESSION", help="write this session's calibration")
+    chosen.add_argument(
+        "--compare", metavar="SESSION", help="the chip's profile beside this session's"
+    )
     sessions_flag(profile)
     profile.set_defaults(run=run_profile)
 
@@ -400,13 +404,11 @@ def run_emulate(args: argparse.Namespace) -> int:
 
 
 def run_profile(args: argparse.Namespace) -> int:
-    wanted = None
-    if args.write:
-        session = open_session(args.write, args)
-        wanted = bno055_profile(checked_calibration(session))
+    named = args.write or args.compare
+    wanted = bno055_profile(checked_calibration(open_session(named, args))) if named else None
     chip = BNO055Uart(args.port)
     try:
-        if wanted is not None:
+        if wanted is not None and args.write:
             chip.write_profile(bytes(wanted["bytes"]))
             print(
                 f"wrote the profile of {wanted['session']} revision {wanted['revision']} to "
@@ -415,11 +417,29 @@ def run_profile(args: argparse.Namespace) -> int:
         else:
             profile = chip.read_profile()
             print(f"{args.port} calibration profile 0x55..0x6A: {profile.hex(' ').upper()}")
-            for field, values in profile_fields(profile).items():
-                print(f"  {field.replace('_', ' '):<11}{' '.join(f'{v:>7d}' for v in values)}")
+            print_profile(profile_fields(profile), wanted)
     finally:
         chip.close()
     return 0
+
+
+def print_profile(chip: dict[str, list[int]], session: dict[str, Any] | None) -> None:
+    """The chip's profile fields, and beside them a session's and the difference."""
+    if session is not None:
+        print(f"beside {session['session']} revision {session['revision']}'s:")
+        print(f"  {'':<11}{'the chip':>24}   {'the session':>24}   (session - chip)")
+    for field, values in chip.items():
+        line = f"  {field.replace('_', ' '):<11}{' '.join(f'{v:>7d}' for v in values):>24}"
+        if session is not None:
+            theirs = session["fields"][field]
+            change = " ".join(f"{a - b:+d}" for a, b in zip(theirs, values, strict=True))
+            line += f"   {' '.join(f'{v:>7d}' for v in theirs):>24}   ({change})"
+        print(line)
+    if session is not None:
+        units = session["units"]
+        print(
+            f"  in LSB: acc {units['acc'].split(' (')[0]}, mag {units['mag']}, gyr {units['gyr']}"
+        )
 
 
 def run_ports(args: argparse.Namespace) -> int:

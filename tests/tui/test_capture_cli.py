@@ -425,6 +425,16 @@ def test_a_sessions_profile_goes_into_the_chips_registers(emulator, tmp_path) ->
     assert result.returncode == 0, result.stderr
     assert wanted.hex(" ").upper() in result.stdout
     assert "mag radius" in result.stdout
+    # beside the session's: what differs, field by field, after the chip's offsets moved
+    fields = json.loads(exported.read_text())["fields"]
+    moved = fields["acc_offset"][0] - 7
+    emulator.chip.page0[0x55:0x57] = moved.to_bytes(2, "little", signed=True)
+    result = run_cli("profile", "--port", emulator.path, "--compare", str(example))
+    assert result.returncode == 0, result.stderr
+    lines = {line.split("  ")[1]: line for line in result.stdout.splitlines()[3:8]}
+    assert lines["acc offset"].endswith("(+7 +0 +0)"), lines
+    assert lines["mag radius"].endswith("(+0)")
+    assert f"{moved:>7d}" in lines["acc offset"]
     # a calibration changed by hand after its replay never reaches the chip
     edited = tmp_path / example.name
     shutil.copytree(example, edited)
