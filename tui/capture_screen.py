@@ -5,6 +5,7 @@ block here; this screen only draws. Stopping, a pulled cable or leaving the scre
 rows already read.
 """
 
+import contextlib
 import math
 from typing import ClassVar
 
@@ -27,6 +28,7 @@ from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, StepOptions
 from tumblecal.drivers.capture import Capture, capture
 from tumblecal.drivers.source import SourceError
+from tumblecal.tui.live_check import LiveCheck
 from tumblecal.tui.report import step_results
 from tumblecal.tui.state import Workbench
 from tumblecal.tui.step_guide import GUIDES
@@ -86,6 +88,7 @@ class CaptureScreen(Screen[None]):
         self.turn = 1  # gyro-scale: the turn being recorded, one axis each
         self.own_turns = False  # the source marks the turns itself (the simulator does)
         self.following: tuple[RawTail, tuple[str, ...], Timer] | None = None
+        self.check: LiveCheck | None = None  # the session's calibration on a live capture
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -97,6 +100,8 @@ class CaptureScreen(Screen[None]):
                 if sensor in ("accel", "mag"):
                     yield CoverageMap(sensor, id=f"map-{sensor}")
         yield Readout((), dict(BNO055_COUNTS))
+        if self.has_maps:
+            yield Static("", id="check")
         if StepQuality.shown_for(self.step):
             yield StepQuality(self.step, dict(BNO055_COUNTS))
         if any(sensor != "xy" for sensor in self.guide.sensors):
@@ -107,6 +112,8 @@ class CaptureScreen(Screen[None]):
         yield Footer()
 
     def on_mount(self) -> None:
+        for check in self.query("#check"):
+            check.display = False
         self.show_recorded()
 
     def show_recorded(self) -> None:
@@ -173,6 +180,7 @@ class CaptureScreen(Screen[None]):
             self.set_status("stopping...")
         elif self.resuming():
             self.recording = True
+            self.start_check()
             self.set_status("[b red]● recording[/] (continuing the capture)  space: stop")
             self.record(resume=True)
         elif self.bench.session is not None and self.bench.session.being_recorded(self.step):
@@ -196,9 +204,21 @@ class CaptureScreen(Screen[None]):
             )
         else:
             self.recording = True
+            self.start_check()
             turns = f" turn {self.turn}  t: next turn " if self.step == "gyro-scale" else "  "
             self.set_status(f"[b red]● recording[/]{turns}space: stop")
             self.record()
+
+    def start_check(self) -> None:
+        """Apply the session's calibration, if it has one, to the capture about to start."""
+        session = self.bench.session
+        self.check = None
+        if session is not None and self.has_maps:
+            with contextlib.suppress(SessionError):  # none yet, or one `check` calls damaged
+                self.check = LiveCheck.of(session.read_calibration())
+        for widget in self.query("#check").results(Static):
+            widget.display = self.check is not None
+            widget.update(self.check.text() if self.check is not None else "")
 
     def resuming(self) -> bool:
         """Whether space continues this step's interrupted capture (a pulled cable) in the
@@ -293,6 +313,9 @@ class CaptureScreen(Screen[None]):
             if sensor == self.guide.sensors[-1]:  # one magnitude: mixing units misleads
                 self.norms += np.linalg.norm(values, axis=1).tolist()
         self.norms = self.norms[-NORM_HISTORY:]
+        if self.check is not None and self.recording:
+            self.check.add(rows, columns)
+            self.query_one("#check", Static).update(self.check.text())
         if self.query(Sparkline):
             self.query_one(Sparkline).data = self.norms
 

@@ -1,0 +1,106 @@
+"""A session's calibration applied to a capture as it arrives: the corrected magnitude of the
+newest sample and the norm error so far, against the field the fit was made for. A second
+tumble recorded after a fit is then checked while the sensor turns, as MotionCal shows its
+calibrated sphere, and not only once it is fitted."""
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from numpy.typing import NDArray
+
+from tumblecal.algorithms.steps import SENSOR_COLUMNS
+from tumblecal.algorithms.stillness import StillnessOptions, rate_from_times
+
+CHECKED = ("accel", "mag")  # the sensors whose corrected magnitude is a known field
+DEFAULT_RATE_HZ = 100.0  # where rows carry no time
+
+
+@dataclass
+class FieldMap:
+    """One sensor's `corrected = A @ raw + b`, raw in the capture's counts, and its field F."""
+
+    A: NDArray[np.float64]
+    b: NDArray[np.float64]
+    magnitude: float
+    unit: str
+    squares: float = 0.0  # sum of (|corrected| / F - 1)^2 over the samples so far
+    samples: int = 0
+    newest: float | None = None  # |corrected| of the newest sample
+    # the accelerometer reads gravity only at rest: its error counts the samples whose
+    # trailing window spreads as little as the fit's stillness detector lets a hold
+    still_only: bool = False
+    recent: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
+
+    def add(self, raw: NDArray[np.float64], rate_hz: float) -> None:
+        corrected = raw @ self.A.T + self.b
+        norms = np.linalg.norm(corrected, axis=1)
+        self.newest = float(norms[-1])
+        if self.still_only:
+            # each sample is judged once the window centred on it is complete, as the fit's
+            # detector judges it: half a window after it arrives
+            window = max(3, round(StillnessOptions().window_s * rate_hz))
+            rows = np.vstack([self.recent, corrected])
+            self.recent = rows[-(window - 1) :]
+            if len(rows) < window:
+                return
+            spread = np.sqrt(sliding_window_view(rows, window, axis=0).var(axis=2).sum(axis=1))
+            centres = np.linalg.norm(rows[window // 2 :][: len(spread)], axis=1)
+            norms = centres[spread <= StillnessOptions().absolute_threshold * self.magnitude]
+        self.squares += float(np.sum((norms / self.magnitude - 1) ** 2))
+        self.samples += len(norms)
+
+
+@dataclass
+class LiveCheck:
+    revision: str
+    maps: dict[str, FieldMap] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, calibration: Mapping[str, Any]) -> "LiveCheck | None":
+        """The check a calibration file gives, or None if it calibrates no field sensor."""
+        maps = {
+            name: FieldMap(
+                np.array(sensor["A"], dtype=float),
+                np.array(sensor["b"], dtype=float),
+                float(sensor["reference_magnitude"]),
+                sensor["unit"],
+                still_only=name == "accel",
+            )
+            for name, sensor in calibration.get("sensors", {}).items()
+            if name in CHECKED and sensor.get("reference_magnitude")
+        }
+        return cls(str(calibration["revision"]), maps) if maps else None
+
+    def add(self, rows: NDArray[np.float64], columns: tuple[str, ...]) -> None:
+        """Rows (n, k) of raw counts under `columns`, as the capture wrote them."""
+        times = rows[:, columns.index("t_s")] if "t_s" in columns else None
+        rate = rate_from_times(times, DEFAULT_RATE_HZ)
+        for name, fit in self.maps.items():
+            if not all(column in columns for column in SENSOR_COLUMNS[name]) or not len(rows):
+                continue
+            fit.add(rows[:, [columns.index(column) for column in SENSOR_COLUMNS[name]]], rate)
+
+    def rms_pct(self, sensor: str) -> float | None:
+        fit = self.maps[sensor]
+        return 100 * np.sqrt(fit.squares / fit.samples) if fit.samples else None
+
+    def text(self) -> str:
+        seen = {
+            name: (fit, fit.newest) for name, fit in self.maps.items() if fit.newest is not None
+        }
+        if not seen:
+            return f"calibration {self.revision} will be applied to these samples as they come"
+        newest = ", ".join(
+            f"|{name[0]}| {norm:.3f} {fit.unit} ({100 * (norm / fit.magnitude - 1):+.2f}%)"
+            for name, (fit, norm) in seen.items()
+        )
+        so_far = ", ".join(
+            f"{name} {rms:.2f}% of {fit.samples}{' still' if fit.still_only else ''}"
+            if (rms := self.rms_pct(name)) is not None
+            else f"{name}: no still sample yet"
+            for name, (fit, _) in seen.items()
+        )
+        return f"calibration {self.revision} applied: {newest}\nnorm error RMS so far: {so_far}"
