@@ -12,10 +12,11 @@ from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 
 from tumblecal.algorithms.steps import SENSOR_COLUMNS
-from tumblecal.algorithms.stillness import StillnessOptions, rate_from_times
+from tumblecal.algorithms.stillness import StillnessOptions, noise_floor, rate_from_times
 
 CHECKED = ("accel", "mag")  # the sensors whose corrected magnitude is a known field
 DEFAULT_RATE_HZ = 100.0  # where rows carry no time
+MAX_SPREADS = 20_000  # the windows behind the noise floor: a few minutes at 100 samples/s
 
 
 @dataclass
@@ -33,6 +34,7 @@ class FieldMap:
     # trailing window spreads as little as the fit's stillness detector lets a hold
     still_only: bool = False
     recent: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
+    spreads: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))  # for the floor
 
     def add(self, raw: NDArray[np.float64], rate_hz: float) -> None:
         corrected = raw @ self.A.T + self.b
@@ -47,10 +49,20 @@ class FieldMap:
             if len(rows) < window:
                 return
             spread = np.sqrt(sliding_window_view(rows, window, axis=0).var(axis=2).sum(axis=1))
+            self.spreads = np.concatenate([self.spreads, spread])[-MAX_SPREADS:]
             centres = np.linalg.norm(rows[window // 2 :][: len(spread)], axis=1)
-            norms = centres[spread <= StillnessOptions().absolute_threshold * self.magnitude]
+            norms = centres[spread <= self.still_threshold()]
         self.squares += float(np.sum((norms / self.magnitude - 1) ** 2))
         self.samples += len(norms)
+
+    def still_threshold(self) -> float:
+        """The fit's detector's threshold on a window's spread, from the spreads so far."""
+        options = StillnessOptions()
+        floor = options.floor_factor * noise_floor(self.spreads)
+        return min(
+            max(floor, options.absolute_threshold * self.magnitude),
+            options.ceiling_threshold * self.magnitude,
+        )
 
 
 @dataclass

@@ -58,6 +58,18 @@ def test_the_accelerometer_counts_its_still_samples_only() -> None:
     assert "accel 1.00% of 72 still" in check.text()
 
 
+def test_a_noisy_sensors_holds_count_as_still_above_its_own_noise_floor() -> None:
+    check = LiveCheck.of(calibration())
+    assert check is not None
+    rng = np.random.default_rng(0)
+    hold = np.array([10.0, 0, 1000]) + rng.normal(0, 50, (400, 3))  # 5% of g on each axis
+    for block in np.split(hold, 40):
+        check.add(rows(block, np.tile([0, 0, 1000.0], (10, 1))), COLUMNS)
+    # its windows spread 8.7% of g, over the 2.5% a quiet sensor's holds are held to
+    assert check.maps["accel"].samples > 300
+    assert 4 < check.rms_pct("accel") < 6
+
+
 def test_a_second_tumble_is_checked_live_against_the_first_ones_fit(tmp_path) -> None:
     async def drive() -> float:
         app = TumblecalApp(simulator, tmp_path)
