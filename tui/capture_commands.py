@@ -33,6 +33,7 @@ from tumblecal.drivers.source import NINE_AXES, Source
 from tumblecal.drivers.usb_hid import UsbHid
 from tumblecal.tui.arguments import non_negative_float, positive_float, positive_int, random_seed
 from tumblecal.tui.interrupts import HeldStop, exit_code, interrupted_by
+from tumblecal.tui.live_check import LiveCheck
 from tumblecal.tui.session_commands import (
     existing_session,
     open_session,
@@ -250,7 +251,21 @@ def run_capture(args: argparse.Namespace) -> int:
     table = session.read_raw(args.step)
     for line in coverage_lines(args.step, table) + quality_lines(args.step, table, session):
         print(line)
+    check = calibration_check(session, table) if args.step in COVERAGE_SENSORS else None
+    if check is not None:
+        print(f"  calibration {check.revision} on these samples: norm error RMS {check.errors()}")
     return 0
+
+
+def calibration_check(session: Session, table: RawTable) -> LiveCheck | None:
+    """The session's calibration applied to a step's samples, as the app applies it live."""
+    try:
+        check = LiveCheck.of(session.read_calibration())
+    except SessionError:  # none yet
+        return None
+    if check is not None:
+        check.add(table.data, table.columns)
+    return check
 
 
 def already_recorded(session: Session, step: str) -> str:

@@ -109,10 +109,16 @@ class LiveCheck:
             f"|{name[0]}| {norm:.3f} {fit.unit} ({100 * (norm / fit.magnitude - 1):+.2f}%)"
             for name, (fit, norm) in seen.items()
         )
-        so_far = ", ".join(
+        return (
+            f"calibration {self.revision} applied: {newest}\nnorm error RMS so far: {self.errors()}"
+        )
+
+    def errors(self) -> str:
+        """Each sensor's norm error over the samples it counted, as `mag 1.06% of 975`."""
+        return ", ".join(
             f"{name} {rms:.2f}% of {fit.samples}{' still' if fit.still_only else ''}"
             if (rms := self.rms_pct(name)) is not None
-            else f"{name}: no still sample yet"
-            for name, (fit, _) in seen.items()
+            else f"{name}: no {'still ' if fit.still_only else ''}sample"
+            for name, fit in self.maps.items()
+            if fit.newest is not None
         )
-        return f"calibration {self.revision} applied: {newest}\nnorm error RMS so far: {so_far}"

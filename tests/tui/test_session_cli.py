@@ -156,6 +156,36 @@ def test_an_export_needing_a_sensor_the_session_lacks_names_the_step_to_record(t
     assert result.returncode == 0, result.stderr
 
 
+def test_a_validation_tumble_captured_headless_is_checked_against_the_calibration(
+    tmp_path,
+) -> None:
+    where = ("--sessions-dir", str(tmp_path))
+    flags = ("--into", "check", "--driver", "simulator", "--speed", "20", *where)
+    for command in (
+        ("capture", "tumble", "--seconds", "2", *flags),
+        ("replay", "check", *where),
+        ("capture", "tumble-validation", "--seconds", "1", *flags),
+    ):
+        result = run_cli(*command)
+        assert result.returncode == 0, result.stderr
+    found = re.search(
+        r"calibration 0001 on these samples: norm error RMS accel (\d\.\d\d)% of (\d+) still, "
+        r"mag (\d\.\d\d)% of (\d+)\n",
+        result.stdout,
+    )
+    assert found, result.stdout
+    (folder,) = tmp_path.iterdir()
+    session = Session.open(folder)
+    mag = session.read_calibration()["sensors"]["mag"]
+    raw = session.read_raw("tumble-validation").get("mx", "my", "mz")
+    norms = np.linalg.norm(raw @ np.array(mag["A"]).T + mag["b"], axis=1)
+    norms /= mag["reference_magnitude"]
+    assert found[3] == f"{100 * np.sqrt(np.mean((norms - 1) ** 2)):.2f}"
+    assert int(found[4]) == len(raw)
+    assert 0 < int(found[2]) < len(raw)  # the tumble's still samples only
+    assert 0.5 < float(found[1]) < 2.0
+
+
 def test_an_earlier_revision_is_exported_and_compared_by_name(simulated, tmp_path) -> None:
     session = fresh_copy(simulated, tmp_path)
     where = ("--sessions-dir", str(session.parent))
