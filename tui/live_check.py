@@ -30,9 +30,10 @@ class FieldMap:
     squares: float = 0.0  # sum of (|corrected| / F - 1)^2 over the samples so far
     samples: int = 0
     newest: float | None = None  # |corrected| of the newest sample
-    # the accelerometer reads gravity only at rest: its error counts the samples whose
-    # trailing window spreads as little as the fit's stillness detector lets a hold
+    # the accelerometer reads gravity only at rest: its error counts the samples whose centred
+    # window spreads as little as the fit's stillness detector lets a hold's
     still_only: bool = False
+    window: int | None = None  # samples, set by the first block's rate
     recent: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
     spreads: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))  # for the floor
 
@@ -43,7 +44,9 @@ class FieldMap:
         if self.still_only:
             # each sample is judged once the window centred on it is complete, as the fit's
             # detector judges it: half a window after it arrives
-            window = max(3, round(StillnessOptions().window_s * rate_hz))
+            if self.window is None:
+                self.window = max(3, round(StillnessOptions().window_s * rate_hz))
+            window = self.window
             rows = np.vstack([self.recent, corrected])
             self.recent = rows[-(window - 1) :]
             if len(rows) < window:
