@@ -49,8 +49,11 @@ def symmetric_form(A: NDArray[np.float64], b: NDArray[np.float64]) -> UnitSphere
 def normalisation(raw: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
     """Centre and RMS radius used to condition the fits (the answer does not depend on them)."""
     centre = raw.mean(axis=0)
-    scale = float(np.sqrt(np.mean(np.sum((raw - centre) ** 2, axis=1))))
-    if scale == 0:
+    # from the moments, one pass and no centred copy; its rounding, ~1e-8 of |centre|, is far
+    # under any spread a sensor's counts can have
+    spread = float(np.einsum("ij,ij->", raw, raw)) / len(raw) - float(centre @ centre)
+    scale = float(np.sqrt(max(spread, 0.0)))
+    if scale <= 1e-6 * float(np.abs(centre).max()) or scale == 0:
         raise DegenerateDataError("all samples are identical: move the sensor through a tumble")
     return centre, scale
 
