@@ -526,6 +526,18 @@ def fit_tumble(
     if len(held_out):
         metrics["validation"] = norm_metrics(held_out @ A.T + b, F)
     std_errors = parameter_std_errors(train, fit.A, fit.b, model)
+    if options.method != "default":  # the default falls back instead (undetermined_problem)
+        worst = None if std_errors is None else max(std_errors["b"])
+        if worst is None or worst > MAX_CENTRE_ERROR:
+            reach = (
+                "leave it undetermined"
+                if worst is None
+                else f"fix its centre only to +-{100 * worst:.0f}% of the field"
+            )
+            warnings.append(
+                f"the samples {reach}: the {options.method} fit stands as asked, but guesses "
+                "where they do not reach; record a fuller tumble, or use the default method"
+            )
     metrics["fit"] = {
         "model": model,
         "parameters": MODEL_PARAMETERS[model] if options.method != "ils" else 12,

@@ -237,6 +237,21 @@ def test_directions_only_the_held_out_blocks_visited_are_named_as_such() -> None
     assert any("never visited" in w for w in thin.warnings), thin.warnings
 
 
+def test_a_method_asked_for_on_a_cap_that_cannot_fix_its_centre_is_warned_of() -> None:
+    tumble = simulate_tumble(4000, seed=0)
+    direction = tumble.mag_field / np.linalg.norm(tumble.mag_field, axis=1, keepdims=True)
+    F = tumble.mag_truth.reference_magnitude
+    for method in ("ils", "li-griffiths"):
+        result = fit_tumble(tumble.mag[direction[:, 2] > 0.6], "mag", F, "uT",
+                            TumbleOptions(method=method))  # fmt: skip
+        assert any(
+            w.startswith("the samples fix its centre only to") and f"the {method} fit" in w
+            for w in result.warnings
+        ), result.warnings
+        full = fit_tumble(tumble.mag, "mag", F, "uT", TumbleOptions(method=method))
+        assert not any("centre" in w for w in full.warnings)
+
+
 def test_few_still_orientations_fit_fewer_parameters() -> None:
     # 10 holds, 7 or so for training; at 1% noise a hold stays within its section
     tumble = simulate_tumble(1000, seed=3, scenario="motion", noise_fraction=0.01)
