@@ -15,6 +15,7 @@ from tumblecal.algorithms.result import jsonable
 from tumblecal.algorithms.session import Session, read_calibration_file
 from tumblecal.algorithms.steps import SENSOR_COLUMNS
 from tumblecal.algorithms.tables import format_rows, read_table
+from tumblecal.tui.live_check import LiveCheck
 from tumblecal.tui.output import named, report, write_output
 from tumblecal.tui.session_commands import open_session, session_argument, sessions_flag
 
@@ -101,7 +102,8 @@ def run_apply(args: argparse.Namespace) -> int:
     b = np.array(sensors[args.sensor]["b"], dtype=float)
     unit = sensors[args.sensor]["unit"]
     table = read_table(args.file)
-    corrected = table.select(args.columns, args.sensor) @ A.T + b
+    raw = table.select(args.columns, args.sensor)
+    corrected = raw @ A.T + b
     names = [f"{name}_{unit}" for name in SENSOR_COLUMNS[args.sensor]] + [f"norm_{unit}"]
     columns = [*names]
     values = np.column_stack([corrected, np.linalg.norm(corrected, axis=1)])
@@ -110,10 +112,19 @@ def run_apply(args: argparse.Namespace) -> int:
         columns.insert(0, "t_s")
         values = np.column_stack([times, values])
     write_output(args.output, ",".join(columns) + "\n" + format_rows(values))
+    # against the field the fit was made for, as the app checks a capture live
+    check = LiveCheck.of({**calibration, "sensors": {args.sensor: sensors[args.sensor]}})
+    if check is not None:
+        timed = () if times is None else ("t_s",)
+        check.add(
+            np.column_stack([*([times] if times is not None else []), raw]),
+            (*timed, *SENSOR_COLUMNS[args.sensor]),
+        )
     report(
         args.output,
         f"corrected {len(values)} {args.sensor} rows into {named(args.output)} "
-        f"(corrected = A @ raw + b, in {unit})",
+        f"(corrected = A @ raw + b, in {unit})"
+        + ("" if check is None else f"; norm error RMS {check.errors()}"),
     )
     return 0
 

@@ -240,6 +240,10 @@ def test_apply_reproduces_the_stored_corrected_data(simulated, tmp_path) -> None
     rows = np.array([int(r[1]) for r in stored])
     xyz = np.array([[float(v) for v in r[2:5]] for r in stored])
     np.testing.assert_allclose(corrected[rows, 1:4], xyz, rtol=1e-7, atol=1e-7)
+    # and says how far the corrected norms lie from the field the fit was made for
+    field = json.loads((session / "calibration.json").read_text())["sensors"]["mag"]
+    rms = 100 * np.sqrt(np.mean((corrected[:, 4] / field["reference_magnitude"] - 1) ** 2))
+    assert f"norm error RMS mag {rms:.2f}% of {len(corrected)}" in result.stdout + result.stderr
 
 
 def test_diff_reports_per_parameter_and_norm_changes(simulated, tmp_path) -> None:
