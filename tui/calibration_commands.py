@@ -10,12 +10,12 @@ import numpy as np
 from tumblecal.algorithms.compare import diff_calibrations
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.export import bno055_profile, c_header, ros_yaml
+from tumblecal.algorithms.live_check import LiveCheck
 from tumblecal.algorithms.replay import checked_calibration, revision_calibration
 from tumblecal.algorithms.result import jsonable
 from tumblecal.algorithms.session import Session, read_calibration_file
 from tumblecal.algorithms.steps import SENSOR_COLUMNS
 from tumblecal.algorithms.tables import format_rows, read_table
-from tumblecal.tui.live_check import LiveCheck
 from tumblecal.tui.output import named, report, write_output
 from tumblecal.tui.session_commands import open_session, session_argument, sessions_flag
 

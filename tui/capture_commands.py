@@ -12,6 +12,7 @@ from tumblecal.algorithms.coverage import RunningCoverage, coverage_summary, uni
 from tumblecal.algorithms.ellipsoid import sphere_fit
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.export import bno055_profile, profile_fields
+from tumblecal.algorithms.live_check import LiveCheck
 from tumblecal.algorithms.replay import checked_calibration
 from tumblecal.algorithms.session import (
     RawTable,
@@ -33,7 +34,6 @@ from tumblecal.drivers.source import NINE_AXES, Source
 from tumblecal.drivers.usb_hid import UsbHid
 from tumblecal.tui.arguments import non_negative_float, positive_float, positive_int, random_seed
 from tumblecal.tui.interrupts import HeldStop, exit_code, interrupted_by
-from tumblecal.tui.live_check import LiveCheck
 from tumblecal.tui.session_commands import (
     existing_session,
     open_session,

@@ -22,13 +22,13 @@ from textual.widgets import Footer, Header, Sparkline, Static
 from textual.worker import get_current_worker
 
 from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.live_check import LiveCheck
 from tumblecal.algorithms.replay import Replay, replay_session, session_options
 from tumblecal.algorithms.session import RawTail, Session, SessionError, being_recorded_error
 from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, StepOptions
 from tumblecal.drivers.capture import Capture, capture
 from tumblecal.drivers.source import SourceError
-from tumblecal.tui.live_check import LiveCheck
 from tumblecal.tui.report import step_results
 from tumblecal.tui.state import Workbench
 from tumblecal.tui.step_guide import GUIDES
