@@ -115,11 +115,11 @@ def run_apply(args: argparse.Namespace) -> int:
     # against the field the fit was made for, as the app checks a capture live
     check = LiveCheck.of({**calibration, "sensors": {args.sensor: sensors[args.sensor]}})
     if check is not None:
-        timed = () if times is None else ("t_s",)
-        check.add(
-            np.column_stack([*([times] if times is not None else []), raw]),
-            (*timed, *SENSOR_COLUMNS[args.sensor]),
-        )
+        axes = tuple(SENSOR_COLUMNS[args.sensor])
+        if times is None:
+            check.add(raw, axes)
+        else:
+            check.add(np.column_stack([times, raw]), ("t_s", *axes))
     report(
         args.output,
         f"corrected {len(values)} {args.sensor} rows into {named(args.output)} "
