@@ -13,9 +13,23 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tumblecal.algorithms.coverage import motioncal_quality, row_norms
+from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.result import Calibration
 
 POOR_NORM_RMS_PCT = 4.5  # MotionCal's acceptance limit on magnitude variance
 POOR_GAP_ERROR_PCT = 15.0  # MotionCal's acceptance limit on gaps
+
+
+def norm_errors(calibration: Calibration, raw: NDArray[np.float64]) -> NDArray[np.float64]:
+    """`|corrected| / F - 1` of raw samples (n, 3) under a calibration of a field sensor."""
+    if calibration.reference_magnitude is None:
+        raise CalibrationError(f"a {calibration.sensor} calibration has no field to norm against")
+    return row_norms(calibration.apply(raw)) / calibration.reference_magnitude - 1
+
+
+def norm_rms_pct(calibration: Calibration, raw: NDArray[np.float64]) -> float:
+    """The norm RMS % a calibration leaves on raw samples (n, 3)."""
+    return float(100 * np.sqrt(np.mean(norm_errors(calibration, raw) ** 2)))
 
 
 def norm_metrics(corrected: NDArray[np.float64], reference: float) -> dict[str, Any]:

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 from tumblecal.algorithms.errors import CalibrationError, UnitMismatchError
+from tumblecal.algorithms.metrics import norm_rms_pct
 from tumblecal.algorithms.result import Calibration, jsonable
 from tumblecal.algorithms.session import (
     FORMAT_VERSION,
@@ -24,12 +25,14 @@ from tumblecal.algorithms.session import (
 )
 from tumblecal.algorithms.steps import (
     RESIDUAL_COLUMNS,
+    SENSOR_COLUMNS,
     StepFit,
     StepOptions,
     combine_gyro,
     fit_step,
     gyro_bias_counts,
 )
+from tumblecal.algorithms.tumble import TumbleOptions
 
 CALIBRATION_FORMAT = "tumblecal-calibration"
 FIT_FORMAT = "tumblecal-fit"
@@ -380,6 +383,61 @@ def first_difference(one: Any, two: Any, at: str = "") -> str:
             if a != b:
                 return first_difference(a, b, f"{at}[{index}]")
     return at
+
+
+COMPARED_METHODS = ("default", "ils", "li-griffiths", "minmax")
+
+
+@dataclass(frozen=True)
+class MethodComparison:
+    """One sensor's tumble fitted by each method, each validated on the same samples: the
+    default's validation samples (for an accelerometer, the still ones)."""
+
+    sensor: str
+    samples: int  # the common validation samples
+    still: bool  # they are the still ones (the default fitted an accelerometer's holds)
+    train_pct: dict[str, float]  # each method's norm RMS % on the default's training samples
+    validation_pct: dict[str, float]  # and on its validation samples
+    failed: dict[str, str]  # the methods that could not fit it, with why
+
+
+def compare_methods(session: Session) -> list[MethodComparison]:
+    """The session's tumble fitted by every method, nothing written: what the default's fit
+    gains over the course's ILS, Li-Griffiths and min/max on this data, as the bench shows it
+    on the public recordings."""
+    if "tumble" not in session.steps:
+        raise SessionError(f"{session.id} has no tumble step to compare the methods on")
+    table = session.read_raw("tumble")
+    validation = (
+        session.read_raw("tumble-validation") if "tumble-validation" in session.steps else None
+    )
+    fits: dict[str, StepFit] = {}
+    failed: dict[str, str] = {}
+    for method in COMPARED_METHODS:
+        options = session_options(session, "tumble", StepOptions(TumbleOptions(method=method)))
+        try:
+            fits[method] = fit_step("tumble", table, options, validation)
+        except ValueError as error:
+            failed[method] = str(error)
+    if "default" not in fits:
+        raise CalibrationError(f"the default fit of the tumble failed: {failed['default']}")
+    held_in = validation if validation is not None else table
+    comparisons = []
+    for sensor, default in fits["default"].calibrations.items():
+        held = held_in.get(*SENSOR_COLUMNS[sensor])[default.rows["validation"]]
+        trained = table.get(*SENSOR_COLUMNS[sensor])[default.rows["train"]]
+        ours = {method: fit.calibrations[sensor] for method, fit in fits.items()}
+        comparisons.append(
+            MethodComparison(
+                sensor,
+                len(held),
+                bool(default.metrics["fit"]["static_only"]),
+                {m: norm_rms_pct(c, trained) for m, c in ours.items()},
+                {m: norm_rms_pct(c, held) for m, c in ours.items()},
+                failed,
+            )
+        )
+    return comparisons
 
 
 def replay_session(session: Session, options: StepOptions | None = None) -> Replay:

@@ -23,13 +23,13 @@ from textual.worker import get_current_worker
 
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.live_check import LiveCheck
-from tumblecal.algorithms.replay import Replay, replay_session, session_options
+from tumblecal.algorithms.replay import Replay, compare_methods, replay_session, session_options
 from tumblecal.algorithms.session import RawTail, Session, SessionError, being_recorded_error
 from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, StepOptions
 from tumblecal.drivers.capture import Capture, capture
 from tumblecal.drivers.source import SourceError
-from tumblecal.tui.report import step_results
+from tumblecal.tui.report import methods_text, step_results
 from tumblecal.tui.state import Workbench
 from tumblecal.tui.step_guide import GUIDES
 from tumblecal.tui.widgets import CoverageMap, Readout, ScatterPlot, StepQuality
@@ -65,6 +65,15 @@ class Fitted(Message, bubble=False):
         self.error = error
 
 
+class Compared(Message, bubble=False):
+    """The tumble fitted by every method, as text, or why it could not be."""
+
+    def __init__(self, text: str | None, error: str | None) -> None:
+        super().__init__()
+        self.text = text
+        self.error = error
+
+
 class CaptureScreen(Screen[None]):
     """Record one step; `space` starts and stops, `f` fits every recorded step, `escape` leaves."""
 
@@ -72,6 +81,7 @@ class CaptureScreen(Screen[None]):
         Binding("space", "record_or_stop", "Record/stop"),
         Binding("f", "fit", "Fit"),
         Binding("t", "next_turn", "Next turn", show=False),
+        Binding("m", "methods", "Methods"),  # the tumble steps only (check_action)
         Binding("escape", "leave", "Back"),
         Binding("q", "app.quit", "Quit"),  # a recording ends with its step closed, as on a hang-up
     ]
@@ -385,6 +395,37 @@ class CaptureScreen(Screen[None]):
         if fit is not None and "xy" in fit.calibrations:
             plot = self.query_one(ScatterPlot)
             plot.show_corrected(fit.calibrations["xy"].apply(plot.raw))
+
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        if action == "methods":
+            return self.step in ("tumble", "tumble-validation")
+        return True
+
+    def action_methods(self) -> None:
+        session = self.bench.session
+        if self.recording or session is None or "tumble" not in session.steps:
+            self.notify("record the tumble first (and stop it): m compares the methods on it")
+            return
+        self.set_status("fitting the tumble by every method...")
+        self.compare(session)
+
+    @work(thread=True, exclusive=True, group="fit", exit_on_error=False)
+    def compare(self, session: Session) -> None:
+        try:
+            text = methods_text(session.id, compare_methods(session))
+        except (CalibrationError, ValueError, OSError) as error:
+            self.post_message(Compared(None, str(error)))
+            return
+        self.post_message(Compared(text, None))
+
+    @on(Compared)
+    def compared(self, message: Compared) -> None:
+        if message.text is None:
+            self.set_status("the methods could not be compared")
+            self.notify(message.error or "compare failed", severity="error", timeout=10)
+            return
+        self.set_status("every method on the same samples (nothing written)")
+        self.query_one("#result", Static).update(message.text)
 
     def set_status(self, text: str) -> None:
         self.query_one("#status", Static).update(text)

@@ -5,7 +5,7 @@ from typing import Any
 
 import numpy as np
 
-from tumblecal.algorithms.replay import Replay
+from tumblecal.algorithms.replay import COMPARED_METHODS, MethodComparison, Replay
 from tumblecal.algorithms.result import MODEL, Calibration
 
 # a sample set's numbers, a line each group: ours, magcal's and ArduPilot's; then MotionCal's
@@ -244,3 +244,27 @@ def step_results(replay: Replay, step: str) -> str:
         lines.append(f"  {name}: {check['dip_mean_deg']:.2f} +- {check['dip_std_deg']:.2f} deg")
     # the numbers first: at 80x24 the warnings below them may need a scroll (up, down)
     return "\n".join(lines + warnings)
+
+
+def methods_text(session_id: str, comparisons: list[MethodComparison]) -> str:
+    """Each method's train and validation norm RMS per sensor, validated on common samples."""
+    lines = [
+        f"{session_id}'s tumble by each method, each on the same samples:",
+        f"{'':<7}{'method':<14}{'train %':>9}{'validation %':>14}",
+    ]
+    for comparison in comparisons:
+        best = min(comparison.validation_pct, key=comparison.validation_pct.__getitem__)
+        for row, method in enumerate(COMPARED_METHODS):
+            sensor = comparison.sensor if row == 0 else ""
+            if method in comparison.failed:
+                lines.append(f"{sensor:<7}{method:<14}  not fitted: {comparison.failed[method]}")
+                continue
+            lines.append(
+                f"{sensor:<7}{method:<14}{comparison.train_pct[method]:>9.3f}"
+                f"{comparison.validation_pct[method]:>14.3f}" + ("  best" if method == best else "")
+            )
+        still = "still " if comparison.still else ""
+        lines.append(
+            f"{'':<7}(on the default's training and {comparison.samples} {still}validation samples)"
+        )
+    return "\n".join(lines)

@@ -4,11 +4,12 @@ import argparse
 import contextlib
 import json
 import os
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 from tumblecal.algorithms.errors import CalibrationError
-from tumblecal.algorithms.replay import calibration_findings, replay_session
+from tumblecal.algorithms.replay import calibration_findings, compare_methods, replay_session
 from tumblecal.algorithms.session import (
     RawTable,
     Session,
@@ -26,7 +27,7 @@ from tumblecal.algorithms.simulate import SESSION_DURATIONS_S, simulate_session
 from tumblecal.algorithms.steps import StepOptions
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
 from tumblecal.tui.arguments import positive_float, random_seed
-from tumblecal.tui.report import describe_replay
+from tumblecal.tui.report import describe_replay, methods_text
 from tumblecal.tui.step_inputs import STEP_SENSOR, TimeSpec, load_step, load_tumble
 
 DEFAULT_SESSIONS_DIR = "sessions"
@@ -130,6 +131,14 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         help="print the findings as one JSON object (status 1 still means problems)",
     )
     check.set_defaults(run=run_check)
+
+    compare = commands.add_parser(
+        "compare", help="the session's tumble by every method, validated on the same samples"
+    )
+    session_argument(compare)
+    sessions_flag(compare)
+    compare.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    compare.set_defaults(run=run_compare)
 
 
 def register_simulate(kinds: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
@@ -339,6 +348,16 @@ def run_sessions(args: argparse.Namespace) -> int:
             f"{info['id']:<40}{info['status']:<12}{info['steps']:>6}"
             f"{info['revision'] or '-':>6}  {metrics or '-'}"
         )
+    return 0
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    session = open_session(args.session, args)
+    comparisons = compare_methods(session)
+    if args.json:
+        print(json.dumps({"session": session.id, "sensors": [asdict(c) for c in comparisons]}))
+    else:
+        print(methods_text(session.id, comparisons))
     return 0
 
 

@@ -104,6 +104,31 @@ def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
     assert len(session.read_raw("tumble").data) == session.steps["tumble"]["samples"] > 1000
 
 
+def test_m_compares_every_method_on_the_tumble_and_writes_nothing(tmp_path) -> None:
+    async def drive() -> None:
+        app = TumblecalApp(simulator, tmp_path)
+        async with app.run_test(size=(80, 24)) as pilot:
+            await open_step(pilot, "gyro-bias")
+            assert not app.screen.check_action("methods", ())  # no tumble on this screen
+            await pilot.press("escape")
+            await open_step(pilot, "tumble")
+            await pilot.press("space")
+            await until(pilot, lambda: app.screen.samples > 3000)
+            await pilot.press("space")
+            await until(pilot, lambda: "samples recorded (complete)" in status(app))
+            await pilot.press("m")
+            await until(pilot, lambda: "nothing written" in status(app))
+            lines = str(app.screen.query_one("#result").render()).splitlines()
+            assert lines[0].endswith("'s tumble by each method, each on the same samples:")
+            rows = [line.split() for line in lines if line.split()[:1] in (["accel"], ["mag"])]
+            assert [row[1] for row in rows] == ["default", "default"]
+            assert sum(len(line.split()) >= 3 for line in lines[2:]) == 8 + 2  # 4 methods x 2
+
+    asyncio.run(drive())
+    (folder,) = tmp_path.iterdir()
+    assert not (folder / "fits").exists()
+
+
 # The drift compares a recording's halves: a change at row A reads whole while most pairs are of
 # a changed second half and a steady first, from about 1.4 A rows to 4 A, and the fit after `f`
 # warns of it only if the recording stopped inside that window too. At 2000 rows a second the

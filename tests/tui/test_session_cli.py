@@ -186,6 +186,32 @@ def test_a_validation_tumble_captured_headless_is_checked_against_the_calibratio
     assert 0.5 < float(found[1]) < 2.0
 
 
+def test_the_methods_are_compared_on_the_same_samples(simulated, tmp_path) -> None:
+    session = fresh_copy(simulated, tmp_path)
+    before = snapshot(session)
+    result = run_cli("compare", str(session), "--json")
+    assert result.returncode == 0, result.stderr
+    compared = {c["sensor"]: c for c in json.loads(result.stdout)["sensors"]}
+    assert snapshot(session) == before  # nothing written
+    # the magnetometer's methods share the default's split: each one's own validation figure
+    for method in ("default", "ils"):
+        replayed = run_cli("replay", str(session), "--method", method, "--json")
+        mag = json.loads(replayed.stdout)["sensors"]["mag"]["metrics"]["validation"]
+        assert np.isclose(compared["mag"]["validation_pct"][method], mag["norm_rms_pct"])
+    # the accelerometer's holds joined by quick turns: the course's ILS fits the motion too,
+    # and on the still samples the default validates better
+    accel = compared["accel"]
+    assert accel["still"]
+    assert accel["validation_pct"]["default"] < accel["validation_pct"]["ils"]
+    text = run_cli("compare", str(session)).stdout
+    assert re.search(r"^accel  default +\d+\.\d{3} +\d+\.\d{3}  best$", text, re.MULTILINE)
+    assert f"{accel['samples']} still validation samples" in text
+    bare = tmp_path / "bare"
+    Session.create(bare, "none", {})
+    (empty,) = bare.iterdir()
+    one_line_error(run_cli("compare", str(empty)), "has no tumble step")
+
+
 def test_an_earlier_revision_is_exported_and_compared_by_name(simulated, tmp_path) -> None:
     session = fresh_copy(simulated, tmp_path)
     where = ("--sessions-dir", str(session.parent))
