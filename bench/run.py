@@ -19,6 +19,7 @@ from tests.real_data import CORRECTED, MAGNETO, TUMBLES, real_data_dir
 from tumblecal.algorithms.ellipsoid import li_griffiths
 from tumblecal.algorithms.foreign import parse_magneto_output
 from tumblecal.algorithms.ils import iterated_least_squares
+from tumblecal.algorithms.metrics import norm_errors
 from tumblecal.algorithms.result import Calibration
 from tumblecal.algorithms.session import Session
 from tumblecal.algorithms.simulate import (
@@ -194,10 +195,10 @@ def validation_errors(raw: np.ndarray, sensor: str, seed: int) -> dict[str, np.n
     """Corrected norm errors of every method on the default's validation samples of one split."""
     default = fit_tumble(raw, sensor, 1.0, "normalised", TumbleOptions(seed=seed))
     held = raw[default.rows["validation"]]  # every method on the same (still) samples
-    errors = {"default": np.linalg.norm(default.apply(held), axis=1) - 1}
+    errors = {"default": norm_errors(default, held)}
     for method in PLAIN_METHODS:
         fit = fit_tumble(raw, sensor, 1.0, "normalised", TumbleOptions(method=method, seed=seed))
-        errors[method] = np.linalg.norm(fit.apply(held), axis=1) - 1
+        errors[method] = norm_errors(fit, held)
     return errors
 
 
