@@ -38,6 +38,15 @@ async def open_step(pilot, step: str) -> None:
     assert pilot.app.screen.step == step
 
 
+async def record(pilot, step: str, samples: int) -> None:
+    """Open a step from the home screen, record it past `samples`, and stop, as a person would."""
+    await open_step(pilot, step)
+    await pilot.press("space")
+    await until(pilot, lambda: pilot.app.screen.samples > samples)
+    await pilot.press("space")
+    await until(pilot, lambda: "samples recorded (complete)" in status(pilot.app))
+
+
 def status(app) -> str:
     return str(app.screen.query_one("#status").render())
 
@@ -111,11 +120,7 @@ def test_m_compares_every_method_on_the_tumble_and_writes_nothing(tmp_path) -> N
             await open_step(pilot, "gyro-bias")
             assert not app.screen.check_action("methods", ())  # no tumble on this screen
             await pilot.press("escape")
-            await open_step(pilot, "tumble")
-            await pilot.press("space")
-            await until(pilot, lambda: app.screen.samples > 3000)
-            await pilot.press("space")
-            await until(pilot, lambda: "samples recorded (complete)" in status(app))
+            await record(pilot, "tumble", 3000)
             await pilot.press("m")
             await until(pilot, lambda: "nothing written" in status(app))
             lines = str(app.screen.query_one("#result").render()).splitlines()
@@ -278,11 +283,7 @@ def test_a_step_that_cannot_be_fitted_leaves_the_others_their_fits(tmp_path) -> 
             await pilot.press("space")
             await until(pilot, lambda: "incomplete" in status(app))
             await pilot.press("escape")
-            await open_step(pilot, "gyro-bias")
-            await pilot.press("space")
-            await until(pilot, lambda: app.screen.samples > 200)
-            await pilot.press("space")
-            await until(pilot, lambda: "samples recorded (complete)" in status(app))
+            await record(pilot, "gyro-bias", 200)
             await pilot.press("f")
             await until(pilot, lambda: "fitted: revision 0001" in status(app))
             shown = str(app.screen.query_one("#result").render())

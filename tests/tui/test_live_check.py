@@ -4,7 +4,7 @@ import asyncio
 
 import numpy as np
 
-from tests.tui.test_app import open_step, simulator, status, until
+from tests.tui.test_app import record, simulator, status, until
 from tumblecal.algorithms.session import Session
 from tumblecal.tui.app import TumblecalApp
 
@@ -13,20 +13,12 @@ def test_a_second_tumble_is_checked_live_against_the_first_ones_fit(tmp_path) ->
     async def drive() -> float:
         app = TumblecalApp(simulator, tmp_path)
         async with app.run_test(size=(80, 24)) as pilot:
-            await open_step(pilot, "tumble")
-            await pilot.press("space")
-            await until(pilot, lambda: app.screen.samples > 3000)
-            await pilot.press("space")
-            await until(pilot, lambda: "samples recorded (complete)" in status(app))
+            await record(pilot, "tumble", 3000)
             assert not app.screen.query_one("#check").display  # no calibration yet
             await pilot.press("f")
             await until(pilot, lambda: "fitted: revision 0001" in status(app))
             await pilot.press("escape")
-            await open_step(pilot, "tumble-validation")
-            await pilot.press("space")
-            await until(pilot, lambda: app.screen.samples > 3000)
-            await pilot.press("space")
-            await until(pilot, lambda: "samples recorded (complete)" in status(app))
+            await record(pilot, "tumble-validation", 3000)
             check = app.screen.query_one("#check")
             assert check.display
             text = str(check.render())
