@@ -38,6 +38,9 @@ SPARSE_INTERVAL_S = 0.05
 # slowly (bias instability), neighbouring samples share the wander, and a formula of
 # independent samples would call the bias known far better than it is
 ERROR_BLOCKS = 20
+# a turn about an axis tilted by t from the sensor's reads cos(t) of its angle on that axis:
+# past this the scale it gives is over 1% off
+MAX_TURN_TILT_DEG = 8.0
 TURN_REST_S = 0.5  # a turn's first half second, still, gives its bias where no rest was recorded
 
 
@@ -298,6 +301,7 @@ def gyro_scale(
     scale = np.ones(3)
     bias_used = np.zeros(3)
     measured: dict[str, float] = {}
+    tilt: dict[str, float] = {}
     for rates, t_s in turns:
         samples = _rates(rates)
         if samples.shape[1] != 3:
@@ -335,6 +339,9 @@ def gyro_scale(
         measured[AXES[axis]] = float(angle[axis])
         scale[axis] = abs(known_angle_deg) / abs(angle[axis])
         bias_used[axis] = bias[axis]
+        # the angle about the other axes when this one peaked: how far the turn's axis leaned
+        off_axis = float(np.linalg.norm(np.delete(path[np.argmax(np.abs(path[:, axis]))], axis)))
+        tilt[AXES[axis]] = float(np.degrees(np.arctan2(off_axis, abs(angle[axis]))))
     A = np.diag(scale) / counts_per_dps
     return Calibration(
         sensor="gyro",
@@ -354,11 +361,19 @@ def gyro_scale(
         metrics={"train": {"turns": len(turns)}},
         details={
             "measured_angle_deg": measured,
+            "tilt_deg": tilt,
             "scale": scale.tolist(),
             "scale_error_pct": {
                 k: 100 * (abs(v) / abs(known_angle_deg) - 1) for k, v in measured.items()
             },
         },
+        warnings=tuple(
+            f"the {axis} turn's axis leaned {lean:.0f} deg off the sensor's {axis} axis (it "
+            f"turned about the others as well), so its scale reads "
+            f"{100 * (1 - np.cos(np.radians(lean))):.1f}% low: turn against a straight edge"
+            for axis, lean in tilt.items()
+            if lean > MAX_TURN_TILT_DEG
+        ),
     )
 
 

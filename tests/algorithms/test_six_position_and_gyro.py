@@ -140,6 +140,24 @@ def test_gyro_bias_drift_and_scale_on_simulated_gyro() -> None:
     assert gyro_bias(noisy, 16.0).warnings == ()  # in its unit, 1.1 dps is a rest
 
 
+def test_a_turn_about_a_leaning_axis_is_measured_and_warned_of() -> None:
+    lean = np.radians(12.0)  # the x turn's axis leans 12 deg towards y
+    tilt = np.array([[np.cos(lean), -np.sin(lean), 0], [np.sin(lean), np.cos(lean), 0], [0, 0, 1]])
+    turns = []
+    for axis in range(3):
+        t, rate = turn_rates(axis, 180.0, 2.0, 1.0, 100.0)
+        turns.append((16 * (rate @ tilt.T if axis == 0 else rate), t))  # an ideal 16 counts/dps
+    scale = gyro_scale(turns, 180.0, 16.0)
+    tilts = scale.details["tilt_deg"]
+    assert np.isclose(tilts["x"], 12.0, atol=0.01)
+    assert tilts["y"] < 0.01
+    assert tilts["z"] < 0.01
+    assert np.isclose(scale.details["scale"][0], 1 / np.cos(lean), rtol=1e-3)  # reads cos low
+    (warning,) = scale.warnings
+    assert warning.startswith("the x turn's axis leaned 12 deg")
+    assert "reads 2.2% low" in warning
+
+
 def test_a_quiet_rest_in_whole_counts_given_as_dps_is_warned_of() -> None:
     rng = np.random.default_rng(3)
     counts = np.round(rng.normal(-5.0, 1.6, (1000, 3)))  # a quiet BNO055: 0.1 dps in counts
