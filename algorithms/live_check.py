@@ -72,6 +72,7 @@ class FieldMap:
 class LiveCheck:
     revision: str
     maps: dict[str, FieldMap] = field(default_factory=dict)
+    device: Mapping[str, Any] = field(default_factory=dict)  # the sensor it was made for
 
     @classmethod
     def of(cls, calibration: Mapping[str, Any]) -> "LiveCheck | None":
@@ -87,7 +88,8 @@ class LiveCheck:
             for name, sensor in calibration.get("sensors", {}).items()
             if name in CHECKED and sensor.get("reference_magnitude")
         }
-        return cls(str(calibration["revision"]), maps) if maps else None
+        device = calibration.get("device", {})
+        return cls(str(calibration["revision"]), maps, device) if maps else None
 
     def add(self, rows: NDArray[np.float64], columns: tuple[str, ...]) -> None:
         """Rows (n, k) of raw counts under `columns`, as the capture wrote them."""

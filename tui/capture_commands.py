@@ -20,6 +20,7 @@ from tumblecal.algorithms.session import (
     SessionError,
     being_recorded_error,
     check_step,
+    same_source,
 )
 from tumblecal.algorithms.simulate import BNO055_COUNTS, simulate_session
 from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS
@@ -251,20 +252,23 @@ def run_capture(args: argparse.Namespace) -> int:
     table = session.read_raw(args.step)
     for line in coverage_lines(args.step, table) + quality_lines(args.step, table, session):
         print(line)
-    check = calibration_check(session, table) if args.step in COVERAGE_SENSORS else None
+    check = calibration_check(session, args.step, table) if args.step in COVERAGE_SENSORS else None
     if check is not None:
         print(f"  calibration {check.revision} on these samples: norm error RMS {check.errors()}")
     return 0
 
 
-def calibration_check(session: Session, table: RawTable) -> LiveCheck | None:
-    """The session's calibration applied to a step's samples, as the app applies it live."""
+def calibration_check(session: Session, step: str, table: RawTable) -> LiveCheck | None:
+    """The session's calibration applied to a step's samples, as the app applies it live; none
+    where there is no calibration yet, or it is of another sensor than the step's."""
     try:
         check = LiveCheck.of(session.read_calibration())
-    except SessionError:  # none yet
+    except SessionError:
         return None
-    if check is not None:
-        check.add(table.data, table.columns)
+    recorded = session.steps[step].get("options", {}).get("device") or session.device
+    if check is None or not same_source(check.device, recorded):
+        return None
+    check.add(table.data, table.columns)
     return check
 
 

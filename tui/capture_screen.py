@@ -24,7 +24,13 @@ from textual.worker import get_current_worker
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.live_check import LiveCheck
 from tumblecal.algorithms.replay import Replay, compare_methods, replay_session, session_options
-from tumblecal.algorithms.session import RawTail, Session, SessionError, being_recorded_error
+from tumblecal.algorithms.session import (
+    RawTail,
+    Session,
+    SessionError,
+    being_recorded_error,
+    same_source,
+)
 from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, StepOptions
 from tumblecal.drivers.capture import Capture, capture
@@ -230,6 +236,13 @@ class CaptureScreen(Screen[None]):
             widget.display = self.check is not None
             widget.update(self.check.text() if self.check is not None else "")
 
+    def drop_check(self, check: LiveCheck) -> None:
+        """A calibration of another sensor says nothing of this one's samples."""
+        self.check = None
+        self.query_one("#check", Static).update(
+            f"calibration {check.revision} is of another sensor than this source: not applied"
+        )
+
     def resuming(self) -> bool:
         """Whether space continues this step's interrupted capture (a pulled cable) in the
         current session; a gyro-scale turn cut short cannot be continued."""
@@ -244,6 +257,9 @@ class CaptureScreen(Screen[None]):
         except (SourceError, CalibrationError, OSError) as error:
             self.post_message(CaptureEnded(None, str(error)))
             return
+        check = self.check
+        if check is not None and not same_source(check.device, source.device()):
+            self.app.call_from_thread(self.drop_check, check)
         try:
             session = self.bench.session_for(source.device())
             result = capture(

@@ -6,6 +6,7 @@ import numpy as np
 
 from tests.tui.test_app import record, simulator, status, until
 from tumblecal.algorithms.session import Session
+from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.tui.app import TumblecalApp
 
 
@@ -35,3 +36,22 @@ def test_a_second_tumble_is_checked_live_against_the_first_ones_fit(tmp_path) ->
     expected = 100 * np.sqrt(np.mean((norms / mag["reference_magnitude"] - 1) ** 2))
     assert np.isclose(shown, expected, rtol=1e-9)
     assert 0.5 < shown < 2.0  # the simulator's 1% noise under a good fit
+
+
+def test_a_calibration_of_another_sensor_is_not_applied(tmp_path) -> None:
+    def source(step: str) -> SimulatedBNO055:  # the validation tumble from another board
+        return SimulatedBNO055(seed=4 if step == "tumble-validation" else 3, step=step, speed=60)
+
+    async def drive() -> None:
+        app = TumblecalApp(source, tmp_path)
+        async with app.run_test(size=(80, 24)) as pilot:
+            await record(pilot, "tumble", 3000)
+            await pilot.press("f")
+            await until(pilot, lambda: "fitted: revision 0001" in status(app))
+            await pilot.press("escape")
+            await record(pilot, "tumble-validation", 1000)
+            assert app.screen.check is None
+            shown = str(app.screen.query_one("#check").render())
+            assert shown == "calibration 0001 is of another sensor than this source: not applied"
+
+    asyncio.run(drive())

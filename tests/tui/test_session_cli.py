@@ -184,6 +184,11 @@ def test_a_validation_tumble_captured_headless_is_checked_against_the_calibratio
     assert int(found[4]) == len(raw)
     assert 0 < int(found[2]) < len(raw)  # the tumble's still samples only
     assert 0.5 < float(found[1]) < 2.0
+    # another board's min/max into the same session: that calibration says nothing of it
+    other = run_cli("capture", "minmax", "--seconds", "1", "--seed", "9", *flags)
+    assert other.returncode == 0, other.stderr
+    assert "captured" in other.stdout
+    assert "calibration 0001" not in other.stdout
 
 
 def test_the_methods_are_compared_on_the_same_samples(simulated, tmp_path) -> None:
