@@ -251,9 +251,14 @@ def bias_temperature_slope(
     centred = temp_c - temp_c.mean()
     slope = centred @ (rates_dps - rates_dps.mean(axis=0)) / (centred @ centred)
     # its error from the line through the stretches' means: the bias's own slow wander moves
-    # neighbouring samples together, at the scale the temperature moves on
+    # neighbouring samples together, at the scale the temperature moves on. A temperature that
+    # only flickers between two degrees leaves the stretches level: then the samples' own line
     block_temp = block_means(centred)
-    residual = block_means(rates_dps - rates_dps.mean(axis=0)) - np.outer(block_temp, slope)
+    if block_temp @ block_temp < 1e-3 * (centred @ centred) / len(centred):
+        block_temp = centred
+    residual = block_means(rates_dps - rates_dps.mean(axis=0), len(block_temp)) - np.outer(
+        block_temp, slope
+    )
     std_error = np.sqrt(
         np.sum(residual**2, axis=0) / (len(block_temp) - 2) / (block_temp @ block_temp)
     )

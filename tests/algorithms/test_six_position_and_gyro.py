@@ -3,7 +3,13 @@ import pytest
 from scipy.signal import lfilter
 
 from tumblecal.algorithms.errors import DegenerateDataError, UnitMismatchError
-from tumblecal.algorithms.gyro import allan_summary, gyro_bias, gyro_drift, gyro_scale
+from tumblecal.algorithms.gyro import (
+    allan_summary,
+    bias_temperature_slope,
+    gyro_bias,
+    gyro_drift,
+    gyro_scale,
+)
 from tumblecal.algorithms.session import RawTable
 from tumblecal.algorithms.simulate import gyro_counts, simulate_tumble, simulated_gyro, turn_rates
 from tumblecal.algorithms.six_position import (
@@ -138,6 +144,16 @@ def test_gyro_bias_drift_and_scale_on_simulated_gyro() -> None:
     assert unit.endswith(f"At the BNO055's 16 counts/dps it reads {noise / 16:.3g} dps")
     assert gyro_drift(noisy, np.arange(1000) / 100, 1.0).warnings == (unit,)
     assert gyro_bias(noisy, 16.0).warnings == ()  # in its unit, 1.1 dps is a rest
+
+
+def test_a_temperature_flickering_between_two_degrees_still_gives_a_slope_and_error() -> None:
+    rng = np.random.default_rng(0)
+    temp = np.where(np.arange(2000) % 2 == 0, 24.0, 28.0)  # every stretch averages 26
+    rates = np.outer(temp - 24, [0.02, 0.0, -0.01]) + rng.normal(0, 0.1, (2000, 3))
+    found = bias_temperature_slope(rates, temp)
+    assert found is not None
+    np.testing.assert_allclose(found["dps_per_degC"], [0.02, 0.0, -0.01], atol=0.004)
+    np.testing.assert_allclose(found["std_error_dps_per_degC"], 0.1 / 2 / np.sqrt(2000), rtol=0.1)
 
 
 def test_a_turn_about_a_leaning_axis_is_measured_and_warned_of() -> None:
