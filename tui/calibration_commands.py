@@ -66,8 +66,10 @@ def named_calibration(name: str, args: argparse.Namespace) -> dict[str, Any]:
     """A diff argument's calibration: a file, else a session with an optional @revision."""
     if Path(name).is_file() or name.endswith(".json"):  # a missing file is said to be one
         return read_calibration_file(Path(name))
-    session_name, at, revision = name.rpartition("@") if "@" in name else (name, "", "")
-    return session_calibration(open_session(session_name, args), revision if at else None)
+    session_name, at, revision = name.rpartition("@")
+    if not at or not (revision.isdigit() or not revision):  # a path may hold an @ of its own
+        return session_calibration(open_session(name, args), None)
+    return session_calibration(open_session(session_name, args), revision)
 
 
 def run_export(args: argparse.Namespace) -> int:
