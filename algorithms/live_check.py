@@ -8,7 +8,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 
 from tumblecal.algorithms.steps import SENSOR_COLUMNS
@@ -17,6 +16,16 @@ from tumblecal.algorithms.stillness import StillnessOptions, noise_floor, rate_f
 CHECKED = ("accel", "mag")  # the sensors whose corrected magnitude is a known field
 DEFAULT_RATE_HZ = 100.0  # where rows carry no time
 MAX_SPREADS = 20_000  # the windows behind the noise floor: a few minutes at 100 samples/s
+
+
+def window_spreads(rows: NDArray[np.float64], window: int) -> NDArray[np.float64]:
+    """`stillness.window_std` of each whole window of `window` consecutive rows (n, 3), from
+    running sums: as cheap for an hour's log in one block as for a capture's tenth of a second."""
+    sums = np.cumsum(np.vstack([np.zeros((1, 3)), rows]), axis=0)
+    squares = np.cumsum(np.vstack([np.zeros((1, 3)), rows * rows]), axis=0)
+    mean = (sums[window:] - sums[:-window]) / window
+    mean_square = (squares[window:] - squares[:-window]) / window
+    return np.sqrt(np.clip(mean_square - mean * mean, 0, None).sum(axis=1))
 
 
 @dataclass
@@ -51,17 +60,18 @@ class FieldMap:
             self.recent = rows[-(window - 1) :]
             if len(rows) < window:
                 return
-            spread = np.sqrt(sliding_window_view(rows, window, axis=0).var(axis=2).sum(axis=1))
-            self.spreads = np.concatenate([self.spreads, spread])[-MAX_SPREADS:]
+            spread = window_spreads(rows, window)
+            spreads = np.concatenate([self.spreads, spread])
+            self.spreads = spreads[-MAX_SPREADS:]
             centres = np.linalg.norm(rows[window // 2 :][: len(spread)], axis=1)
-            norms = centres[spread <= self.still_threshold()]
+            norms = centres[spread <= self.still_threshold(spreads)]
         self.squares += float(np.sum((norms / self.magnitude - 1) ** 2))
         self.samples += len(norms)
 
-    def still_threshold(self) -> float:
+    def still_threshold(self, spreads: NDArray[np.float64]) -> float:
         """The fit's detector's threshold on a window's spread, from the spreads so far."""
         options = StillnessOptions()
-        floor = options.floor_factor * noise_floor(self.spreads)
+        floor = options.floor_factor * noise_floor(spreads)
         return min(
             max(floor, options.absolute_threshold * self.magnitude),
             options.ceiling_threshold * self.magnitude,
