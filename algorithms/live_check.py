@@ -16,6 +16,7 @@ from tumblecal.algorithms.stillness import StillnessOptions, noise_floor, rate_f
 CHECKED = ("accel", "mag")  # the sensors whose corrected magnitude is a known field
 DEFAULT_RATE_HZ = 100.0  # where rows carry no time
 MAX_SPREADS = 20_000  # the windows behind the noise floor: a few minutes at 100 samples/s
+MAX_BLOCK = 50_000  # rows taken at once: a long log costs the memory of a short one
 
 
 def window_spreads(rows: NDArray[np.float64], window: int) -> NDArray[np.float64]:
@@ -108,7 +109,9 @@ class LiveCheck:
         for name, fit in self.maps.items():
             if not all(column in columns for column in SENSOR_COLUMNS[name]) or not len(rows):
                 continue
-            fit.add(rows[:, [columns.index(column) for column in SENSOR_COLUMNS[name]]], rate)
+            raw = rows[:, [columns.index(column) for column in SENSOR_COLUMNS[name]]]
+            for start in range(0, len(raw), MAX_BLOCK):  # an hour's log as a capture's blocks
+                fit.add(raw[start : start + MAX_BLOCK], rate)
 
     def rms_pct(self, sensor: str) -> float | None:
         fit = self.maps[sensor]
