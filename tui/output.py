@@ -1,5 +1,6 @@
 """Where a command's output goes: a file written whole, or stdout for `-`."""
 
+import os
 import sys
 from pathlib import Path
 
@@ -11,11 +12,24 @@ class OutputError(Exception):
 
 
 def write_output(path: Path, text: str) -> None:
-    """Write `text` whole to `path` (atomically: no half-written file), or to stdout for `-`."""
+    """Write `text` whole to `path` (atomically: no half-written file), or to stdout for `-`.
+
+    A device, pipe or socket (`/dev/null`, `/dev/stdout`, a named pipe) is written to, never
+    replaced by a file; a link to a file keeps being a link, and the file it names is written.
+    """
     if str(path) == "-":
         sys.stdout.write(text)
         sys.stdout.flush()
         return
+    if path.exists() and not path.is_file() and not path.is_dir():  # both follow links
+        try:
+            with open(path, "w", encoding="utf-8") as handle:
+                handle.write(text)
+        except OSError as error:
+            raise OutputError(f"{path}: cannot be written ({error.strerror})") from error
+        return
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
     if not path.parent.is_dir():
         raise OutputError(f"{path}: the folder {path.parent} does not exist; create it first")
     if path.is_dir():

@@ -2,13 +2,16 @@
 
 import hashlib
 import json
+import os
 import re
 import resource
 import shlex
 import shutil
 import signal
+import stat
 import subprocess
 import sys
+import threading
 from importlib import resources
 from pathlib import Path
 
@@ -244,6 +247,29 @@ def test_an_earlier_revision_is_exported_and_compared_by_name(simulated, tmp_pat
     one_line_error(result, "tumble.json", "changed")
     result = run_cli("diff", str(tmp_path / "gone.json"), session.name, *where)
     one_line_error(result, "gone.json: no such file")
+
+
+def test_an_export_to_a_pipe_or_through_a_link_leaves_them_what_they_were(
+    simulated, tmp_path
+) -> None:
+    # as `-o /dev/null` or `-o /dev/stdout` would: a file renamed over them would replace them
+    pipe = tmp_path / "pipe"
+    os.mkfifo(pipe)
+    received: list[bytes] = []
+    reader = threading.Thread(target=lambda: received.append(pipe.read_bytes()), daemon=True)
+    reader.start()
+    result = run_cli("export", str(simulated), "--format", "c-header", "-o", str(pipe))
+    reader.join(timeout=30)
+    assert result.returncode == 0, result.stderr
+    assert stat.S_ISFIFO(pipe.stat().st_mode)
+    assert received[0].startswith(b"/* tumblecal calibration")
+    target, link = tmp_path / "calibration.h", tmp_path / "current.h"
+    target.write_text("old")
+    link.symlink_to(target)
+    result = run_cli("export", str(simulated), "--format", "c-header", "-o", str(link))
+    assert result.returncode == 0, result.stderr
+    assert link.is_symlink()
+    assert target.read_text().startswith("/* tumblecal calibration")
 
 
 def test_apply_reproduces_the_stored_corrected_data(simulated, tmp_path) -> None:
