@@ -11,7 +11,7 @@ from tumblecal.algorithms.tables import format_rows
 from tumblecal.algorithms.tumble import TumbleOptions, fit_simulated_tumble
 from tumblecal.tui import session_commands
 from tumblecal.tui.arguments import positive_float, positive_int, random_seed
-from tumblecal.tui.output import write_output
+from tumblecal.tui.output import OutputError, write_output
 from tumblecal.tui.report import summary
 
 SCENARIO_HELP = (
@@ -39,6 +39,11 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
 
 
 def run_tumble(args: argparse.Namespace) -> int:
+    if str(args.out) == "-" or (args.out.exists() and not args.out.is_file()):
+        raise OutputError(
+            f"--out {args.out}: give a file name; the ground truth is written beside it "
+            "(F.truth.json), which stdout or a device cannot hold"
+        )
     tumble = simulate_tumble(args.samples, args.seed, args.scenario, rate_hz=args.rate)
     data = np.column_stack([tumble.t_s, tumble.accel, tumble.mag])
     truth_path = args.out.with_suffix(".truth.json")

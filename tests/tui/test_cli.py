@@ -48,6 +48,17 @@ def test_simulate_writes_counts_and_truth(simulated) -> None:
     assert set(truth["sensors"]) == {"accel", "mag"}
 
 
+def test_simulate_needs_a_file_to_write_the_truth_beside(tmp_path) -> None:
+    for out in ("-", str(tmp_path)):
+        result = run_cli("simulate", "tumble", "--samples", "10", "--seed", "1", "--out", out,
+                         cwd=tmp_path)  # fmt: skip
+        assert result.returncode == 1, result.stderr
+        (line,) = result.stderr.strip().splitlines()
+        assert line.startswith(f"tumblecal: error: --out {out}: give a file name"), line
+        assert result.stdout == ""
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize("sensor", ["accel", "mag"])
 def test_fit_tumble_json_follows_the_contract_and_matches_truth(simulated, sensor) -> None:
     truth = json.loads(simulated.with_suffix(".truth.json").read_text())["sensors"][sensor]
