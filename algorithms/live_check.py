@@ -11,22 +11,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tumblecal.algorithms.steps import SENSOR_COLUMNS
-from tumblecal.algorithms.stillness import StillnessOptions, noise_floor, rate_from_times
+from tumblecal.algorithms.stillness import (
+    StillnessOptions,
+    noise_floor,
+    rate_from_times,
+    window_std,
+)
 
 CHECKED = ("accel", "mag")  # the sensors whose corrected magnitude is a known field
 DEFAULT_RATE_HZ = 100.0  # where rows carry no time
 MAX_SPREADS = 20_000  # the windows behind the noise floor: a few minutes at 100 samples/s
 MAX_BLOCK = 50_000  # rows taken at once: a long log costs the memory of a short one
-
-
-def window_spreads(rows: NDArray[np.float64], window: int) -> NDArray[np.float64]:
-    """`stillness.window_std` of each whole window of `window` consecutive rows (n, 3), from
-    running sums: as cheap for an hour's log in one block as for a capture's tenth of a second."""
-    sums = np.cumsum(np.vstack([np.zeros((1, 3)), rows]), axis=0)
-    squares = np.cumsum(np.vstack([np.zeros((1, 3)), rows * rows]), axis=0)
-    mean = (sums[window:] - sums[:-window]) / window
-    mean_square = (squares[window:] - squares[:-window]) / window
-    return np.sqrt(np.clip(mean_square - mean * mean, 0, None).sum(axis=1))
 
 
 @dataclass
@@ -61,7 +56,8 @@ class FieldMap:
             self.recent = rows[-(window - 1) :]
             if len(rows) < window:
                 return
-            spread = window_spreads(rows, window)
+            # the detector's own spread, of the windows the rows so far complete
+            spread = window_std(rows, window)[window // 2 :][: len(rows) - window + 1]
             spreads = np.concatenate([self.spreads, spread])
             self.spreads = spreads[-MAX_SPREADS:]
             centres = np.linalg.norm(rows[window // 2 :][: len(spread)], axis=1)
