@@ -660,7 +660,7 @@ class Session:
         notes: list[str] = []
         end = len(content)
         if body and not body.endswith("\n"):
-            end = content.rfind(b"\n") + 1
+            end = len(whole_lines(content))
             cut = body.count("\n") + 2
             if complete:
                 raise RawFileError(
@@ -864,6 +864,12 @@ def _read_sums(path: Path) -> dict[str, str]:
     return sums
 
 
+def whole_lines(data: bytes) -> bytes:
+    """`data` up to the end of its last complete line: a crash or a writer still at work may
+    leave the last one half written."""
+    return data[: data.rfind(b"\n") + 1]
+
+
 def _parse_rows(body: str, width: int, path: Path, first_line: int = 2) -> NDArray[np.float64]:
     """Rows of numbers, the first on line `first_line` of the file; a row that is not (a
     partial line, an edit) names its line."""
@@ -907,7 +913,7 @@ class RawTail:
                 chunk = file.read()
         except FileNotFoundError:
             raise SessionError(f"{self.path}: the raw file is missing") from None
-        whole = chunk[: chunk.rfind(b"\n") + 1]
+        whole = whole_lines(chunk)
         text = whole.decode("utf-8", errors="replace")
         data = _parse_rows(text, self.width, self.path, first_line=self.rows + 2)
         self.offset += len(whole)
@@ -952,7 +958,7 @@ class RawWriter:
         self._handle = open(path, "r+b")  # noqa: SIM115 - closed by close()
         self._hold(session)
         content = self._handle.read()
-        whole = content[: content.rfind(b"\n") + 1]  # every complete line
+        whole = whole_lines(content)
         self._handle.seek(len(whole))
         self._handle.truncate()
         self._digest.update(whole)
