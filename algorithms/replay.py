@@ -68,7 +68,7 @@ def session_options(session: Session, step: str, base: StepOptions) -> StepOptio
     """`base`, with the device's sensitivities and the step's recorded options over it; a step
     from another source than the session's has its own device in its options."""
     recorded = session.steps[step].get("options", {})
-    device = recorded.get("device") or session.device
+    device = session.step_device(step)
     changes: dict[str, Any] = {}
     if "counts_per_unit" in device:
         changes["counts_per_unit"] = {**base.counts_per_unit, **device["counts_per_unit"]}

@@ -472,6 +472,11 @@ class Session:
         """The step's raw file, refusing a manifest that points outside the session."""
         return checked_raw_path(self.path, self.steps[step]["raw"], step)
 
+    def step_device(self, step: str) -> dict[str, Any]:
+        """The sensor a step was recorded from: its own, where it came from another source
+        than the session's, else the session's."""
+        return self.steps[step].get("options", {}).get("device") or self.device
+
     def take_device(self, device: Mapping[str, Any]) -> bool:
         """Make `device` the session's, when no sensor step is recorded yet (a session begun
         with the simulated 2D ellipse, then a real chip); the steps already in it keep their

@@ -76,7 +76,7 @@ def capture(
         "requested_s": seconds if math.isfinite(seconds) else None,  # None: until stopped
     }
     if resume and step in session.steps:
-        recorded = session.steps[step].get("options", {}).get("device") or session.device
+        recorded = session.step_device(step)
         if not same_source(device, recorded):
             raise SessionError(
                 f"{step} in {session.id} was recorded from {device_name(recorded)}, this source "

@@ -265,7 +265,7 @@ def calibration_check(session: Session, step: str, table: RawTable) -> LiveCheck
         check = LiveCheck.of(session.read_calibration())
     except SessionError:
         return None
-    recorded = session.steps[step].get("options", {}).get("device") or session.device
+    recorded = session.step_device(step)
     if check is None or not same_source(check.device, recorded):
         return None
     check.add(table.data, table.columns)
