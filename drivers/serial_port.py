@@ -29,17 +29,12 @@ def open_port(port: str, baud: int, timeout_s: float) -> serial.SerialBase:
     bytes, and neither a whole sample."""
     try:
         return serial.serial_for_url(port, baudrate=baud, timeout=timeout_s, exclusive=True)
-    except serial.SerialException as error:
-        if error.errno == errno.EAGAIN:  # the lock is held
-            raise PortError(
+    except (serial.SerialException, OSError, ValueError) as error:
+        if isinstance(error, serial.SerialException) and error.errno == errno.EAGAIN:
+            raise PortError(  # the lock is held
                 f"{port} is in use by another program (another tumblecal capture or app?): "
                 "stop it, or give another --port"
             ) from None
-        raise PortError(
-            f"cannot open {port} ({error}): check the path, that the sensor is plugged in, "
-            "and that no other program holds the port"
-        ) from None
-    except (OSError, ValueError) as error:
         raise PortError(
             f"cannot open {port} ({error}): check the path, that the sensor is plugged in, "
             "and that no other program holds the port"
