@@ -12,17 +12,11 @@ from typing import Any
 from tumblecal.algorithms.errors import CalibrationError, UnitMismatchError
 from tumblecal.algorithms.metrics import norm_rms_pct
 from tumblecal.algorithms.result import Calibration, jsonable
-from tumblecal.algorithms.session import (
-    FORMAT_VERSION,
-    STEPS,
-    RawTable,
-    Session,
-    SessionError,
-    iso_utc,
-    read_json_file,
-    tool_version,
-    utc_now,
-)
+from tumblecal.algorithms.session.directory import Session
+from tumblecal.algorithms.session.errors import SessionError
+from tumblecal.algorithms.session.files import FORMAT_VERSION, read_json_file
+from tumblecal.algorithms.session.names import STEPS, iso_utc, tool_version, utc_now
+from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.steps import (
     RESIDUAL_COLUMNS,
     SENSOR_COLUMNS,

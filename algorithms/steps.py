@@ -34,7 +34,8 @@ from tumblecal.algorithms.gyro import (
 )
 from tumblecal.algorithms.metrics import dip_summary
 from tumblecal.algorithms.result import Algorithm, Calibration
-from tumblecal.algorithms.session import SIDE_CODES, RawTable
+from tumblecal.algorithms.session.names import SIDE_CODES
+from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.algorithms.six_position import fit_accel_axes, fit_accel_six_sides, fit_minmax
 from tumblecal.algorithms.stillness import rate_from_times

@@ -21,7 +21,7 @@ from tumblecal.algorithms.foreign import parse_magneto_output
 from tumblecal.algorithms.ils import iterated_least_squares
 from tumblecal.algorithms.metrics import norm_errors
 from tumblecal.algorithms.result import Calibration
-from tumblecal.algorithms.session import Session
+from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.simulate import (
     NOISE_FRACTION,
     Tumble,
@@ -367,7 +367,7 @@ LOAD_AND_REPLAY = """
 import json, sys, time
 from pathlib import Path
 from tumblecal.algorithms.replay import replay_session
-from tumblecal.algorithms.session import Session
+from tumblecal.algorithms.session.directory import Session
 
 def high_water_mb():  # this process's peak resident memory (ru_maxrss survives exec on Linux)
     for line in open("/proc/self/status"):

@@ -15,14 +15,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from tumblecal.algorithms.session import (
-    SENSOR_STEPS,
-    Session,
-    SessionError,
-    StorageError,
-    column_unit,
-    same_source,
-)
+from tumblecal.algorithms.session.directory import Session, same_source
+from tumblecal.algorithms.session.errors import SessionError, StorageError
+from tumblecal.algorithms.session.names import SENSOR_STEPS, column_unit
 from tumblecal.drivers.source import Source, SourceError
 
 BLOCK_S = 0.05  # 20 blocks a second: what a live screen redraws at most

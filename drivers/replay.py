@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from tumblecal.algorithms.session import Session
+from tumblecal.algorithms.session.directory import Session
 from tumblecal.drivers.source import SourceError
 
 

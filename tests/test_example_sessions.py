@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from tumblecal.algorithms.replay import replay_session
-from tumblecal.algorithms.session import Session, find_sessions
+from tumblecal.algorithms.session.directory import Session
+from tumblecal.algorithms.session.names import find_sessions
 
 # only the tracked examples: sessions a user records land beside them
 EXAMPLES = sorted(

@@ -20,7 +20,7 @@ from textual.widgets import DataTable, Footer, Header, Static
 from textual.worker import Worker, WorkerState
 
 from tumblecal.algorithms.replay import Replay
-from tumblecal.algorithms.session import Session
+from tumblecal.algorithms.session.directory import Session
 from tumblecal.drivers.source import Source
 from tumblecal.tui.capture_screen import CaptureScreen
 from tumblecal.tui.interrupts import STOP_SIGNALS

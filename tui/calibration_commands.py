@@ -13,7 +13,8 @@ from tumblecal.algorithms.export import bno055_profile, c_header, ros_yaml
 from tumblecal.algorithms.live_check import LiveCheck
 from tumblecal.algorithms.replay import checked_calibration, revision_calibration
 from tumblecal.algorithms.result import jsonable
-from tumblecal.algorithms.session import Session, read_calibration_file
+from tumblecal.algorithms.session.directory import Session
+from tumblecal.algorithms.session.files import read_calibration_file
 from tumblecal.algorithms.steps import SENSOR_COLUMNS
 from tumblecal.algorithms.tables import format_rows, read_table
 from tumblecal.tui.output import named, report, write_output

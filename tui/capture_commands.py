@@ -14,14 +14,10 @@ from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.export import bno055_profile, profile_fields
 from tumblecal.algorithms.live_check import LiveCheck
 from tumblecal.algorithms.replay import checked_calibration
-from tumblecal.algorithms.session import (
-    RawTable,
-    Session,
-    SessionError,
-    being_recorded_error,
-    check_step,
-    same_source,
-)
+from tumblecal.algorithms.session.directory import Session, same_source
+from tumblecal.algorithms.session.errors import SessionError, being_recorded_error
+from tumblecal.algorithms.session.names import check_step
+from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import BNO055_COUNTS, simulate_session
 from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS
 from tumblecal.algorithms.tumble import live_quality

@@ -24,13 +24,9 @@ from textual.worker import get_current_worker
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.live_check import LiveCheck
 from tumblecal.algorithms.replay import Replay, compare_methods, replay_session, session_options
-from tumblecal.algorithms.session import (
-    RawTail,
-    Session,
-    SessionError,
-    being_recorded_error,
-    same_source,
-)
+from tumblecal.algorithms.session.directory import Session, same_source
+from tumblecal.algorithms.session.errors import SessionError, being_recorded_error
+from tumblecal.algorithms.session.raw import RawTail
 from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, StepOptions
 from tumblecal.drivers.capture import Capture, capture

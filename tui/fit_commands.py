@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from tumblecal.algorithms.errors import CalibrationError, UnitMismatchError
-from tumblecal.algorithms.session import read_json_file
+from tumblecal.algorithms.session.files import read_json_file
 from tumblecal.algorithms.simulate import BNO055_COUNTS, SensorTruth
 from tumblecal.algorithms.steps import StepOptions, fit_step, gyro_bias_counts
 from tumblecal.algorithms.tables import SENSOR_COLUMNS

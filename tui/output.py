@@ -4,7 +4,7 @@ import os
 import sys
 from pathlib import Path
 
-from tumblecal.algorithms.session import atomic_write_text
+from tumblecal.algorithms.session.files import atomic_write_text
 
 
 class OutputError(Exception):

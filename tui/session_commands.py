@@ -10,12 +10,10 @@ from typing import Any
 
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.replay import calibration_findings, compare_methods, replay_session
-from tumblecal.algorithms.session import (
-    RawTable,
-    Session,
-    SessionError,
-    StorageError,
-    atomic_write_text,
+from tumblecal.algorithms.session.directory import Session
+from tumblecal.algorithms.session.errors import SessionError, StorageError
+from tumblecal.algorithms.session.files import atomic_write_text
+from tumblecal.algorithms.session.names import (
     check_session_id,
     check_step,
     column_unit,
@@ -23,6 +21,7 @@ from tumblecal.algorithms.session import (
     is_label,
     labelled_sessions,
 )
+from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import SESSION_DURATIONS_S, simulate_session
 from tumblecal.algorithms.steps import StepOptions
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions

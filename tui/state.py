@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from tumblecal.algorithms.replay import Replay
-from tumblecal.algorithms.session import Session
+from tumblecal.algorithms.session.directory import Session
 from tumblecal.drivers.source import Source
 
 

@@ -12,7 +12,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tumblecal.algorithms.errors import CalibrationError
-from tumblecal.algorithms.session import RawTable, check_step
+from tumblecal.algorithms.session.names import check_step
+from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.steps import SENSOR_COLUMNS
 from tumblecal.algorithms.tables import Table, read_table
 

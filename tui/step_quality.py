@@ -6,7 +6,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tumblecal.algorithms.gyro import TURN_REST_S, integrated_angle_deg, rest_warnings
-from tumblecal.algorithms.session import SIDE_CODES as SIDES
+from tumblecal.algorithms.session.names import SIDE_CODES as SIDES
 from tumblecal.algorithms.six_position import detect_sides, side_names
 
 

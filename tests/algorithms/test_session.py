@@ -17,18 +17,18 @@ import pytest
 
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.replay import calibration_findings, fit_session, replay_session
-from tumblecal.algorithms.session import (
+from tumblecal.algorithms.session.directory import Session
+from tumblecal.algorithms.session.errors import (
     BeingRecordedError,
     FormatVersionError,
     HashMismatchError,
     ManifestError,
     RawFileError,
-    Session,
     SessionError,
     UnknownStepError,
     UnsafeSessionIdError,
-    check_session_id,
 )
+from tumblecal.algorithms.session.names import check_session_id
 from tumblecal.algorithms.simulate import fibonacci_sphere, simulate_session
 from tumblecal.algorithms.steps import StepOptions
 
@@ -70,7 +70,7 @@ def test_completed_steps_record_count_and_hash(tmp_path) -> None:
 WRITER = textwrap.dedent("""
     import sys
     from pathlib import Path
-    from tumblecal.algorithms.session import Session
+    from tumblecal.algorithms.session.directory import Session
     session = Session.create(Path(sys.argv[1]), "killed", {"driver": "test"})
     print(session.path, flush=True)
     writer = session.begin_step("tumble", ["t_s", "mx", "my", "mz"], 100.0, {"t_s": "s"})
@@ -157,7 +157,8 @@ def test_a_write_the_disk_refuses_leaves_the_old_file_whole_and_no_copy(tmp_path
         f"""
         import resource, signal, sys
         from pathlib import Path
-        from tumblecal.algorithms.session import StorageError, atomic_write_text
+        from tumblecal.algorithms.session.errors import StorageError
+        from tumblecal.algorithms.session.files import atomic_write_text
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         resource.setrlimit(resource.RLIMIT_FSIZE, (1000, resource.RLIM_INFINITY))
         try:

@@ -10,7 +10,7 @@ from tumblecal.algorithms.gyro import (
     gyro_drift,
     gyro_scale,
 )
-from tumblecal.algorithms.session import RawTable
+from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import gyro_counts, simulate_tumble, simulated_gyro, turn_rates
 from tumblecal.algorithms.six_position import (
     detect_sides,

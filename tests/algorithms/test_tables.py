@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from tumblecal.algorithms.errors import BadSamplesError
-from tumblecal.algorithms.session import Session
+from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.tables import (
     CHUNK_LINES,
     TableError,

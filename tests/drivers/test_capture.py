@@ -5,7 +5,8 @@ import pytest
 
 from tests.sources import PulledAfter, RatesOnly, Silent
 from tumblecal.algorithms.replay import session_options
-from tumblecal.algorithms.session import Session, SessionError
+from tumblecal.algorithms.session.directory import Session
+from tumblecal.algorithms.session.errors import SessionError
 from tumblecal.algorithms.simulate import simulate_session
 from tumblecal.algorithms.steps import StepOptions
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055

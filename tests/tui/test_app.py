@@ -9,7 +9,7 @@ import numpy as np
 
 from tests.sources import FieldChangesAfter, PulledAfter, RatesOnly, Silent
 from tumblecal.algorithms.gyro import gyro_drift
-from tumblecal.algorithms.session import Session
+from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
 from tumblecal.algorithms.tumble import LiveQuality
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055

@@ -17,7 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from tumblecal.algorithms.session import Session, find_sessions
+from tumblecal.algorithms.session.directory import Session
+from tumblecal.algorithms.session.names import find_sessions
 
 DOWN, ENTER, SPACE = b"\x1b[B", b"\r", b" "
 

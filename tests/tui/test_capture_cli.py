@@ -19,7 +19,8 @@ from serial.tools.list_ports_common import ListPortInfo
 from tests.conftest import run_cli
 from tests.real_data import ROOT
 from tests.sources import SignalledMidRead
-from tumblecal.algorithms.session import Session, column_unit
+from tumblecal.algorithms.session.directory import Session
+from tumblecal.algorithms.session.names import column_unit
 from tumblecal.algorithms.simulate import simulate_tumble
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.capture import capture

@@ -5,7 +5,7 @@ import asyncio
 import numpy as np
 
 from tests.tui.test_app import record, simulator, status, until
-from tumblecal.algorithms.session import Session
+from tumblecal.algorithms.session.directory import Session
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.tui.app import TumblecalApp
 

@@ -21,7 +21,7 @@ import pytest
 
 from tests.conftest import run_cli
 from tumblecal.algorithms.export import profile_fields
-from tumblecal.algorithms.session import Session
+from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.simulate import simulate_session
 
 DURATIONS = [
