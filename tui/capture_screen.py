@@ -34,6 +34,7 @@ from tumblecal.drivers.source import SourceError
 from tumblecal.tui.report import methods_text, step_results
 from tumblecal.tui.state import Workbench
 from tumblecal.tui.step_guide import GUIDES
+from tumblecal.tui.step_quality import PLOT_TITLES
 from tumblecal.tui.widgets import CoverageMap, Readout, ScatterPlot, StepQuality
 
 NORM_HISTORY = 200
@@ -116,8 +117,8 @@ class CaptureScreen(Screen[None]):
             yield Static("", id="check")
         if StepQuality.shown_for(self.step):
             yield StepQuality(self.step, dict(BNO055_COUNTS))
-        if any(sensor != "xy" for sensor in self.guide.sensors):
-            yield Sparkline([], id="norms")
+        if any(sensor != "xy" for sensor in self.guide.sensors) and self.step not in PLOT_TITLES:
+            yield Sparkline([], id="norms")  # a rest's drift and a turn plot their angle instead
         yield Static("space: record", id="status")
         with VerticalScroll(id="results"):
             yield Static("", id="result")

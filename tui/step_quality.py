@@ -19,6 +19,12 @@ def sensor_of(step: str) -> str:
     return "accel" if step == "six-position" else "gyro"
 
 
+PLOT_TITLES = {  # the steps whose angle the app plots, and what the plot shows
+    "gyro-drift": "angle, bias removed (deg) against time: the drift",
+    "gyro-scale": "angle turned (deg) against time",
+}
+
+
 def step_quality_text(
     step: str,
     rows: NDArray[np.float64],
@@ -33,13 +39,31 @@ def step_quality_text(
     values = rows[:, 1:]
     if step == "six-position":
         return sides_text(values, rate_hz)
-    times = rows[:, 0] if not np.isnan(rows[:, 0]).any() else np.arange(len(rows)) / rate_hz
-    dps = values / counts_per_unit
+    times, dps = timed_rates(rows, counts_per_unit, rate_hz)
     if step == "gyro-scale":
-        return f"{label}turned{so_far} (deg): " + turned_text(dps, times)
+        return f"{label}turned{so_far} (deg): " + turned_text(angle_deg(step, dps, times))
     if step == "gyro-drift":
-        return bias_text(values, dps, so_far) + "\n" + wander_text(dps, times)
+        return bias_text(values, dps, so_far) + "\n" + wander_text(angle_deg(step, dps, times))
     return bias_text(values, dps, so_far)
+
+
+def timed_rates(
+    rows: NDArray[np.float64], counts_per_unit: float, rate_hz: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The rows' times (n,), spaced at `rate_hz` where untimed, and rates (n, 3) in dps."""
+    times = rows[:, 0] if not np.isnan(rows[:, 0]).any() else np.arange(len(rows)) / rate_hz
+    return times, rows[:, 1:] / counts_per_unit
+
+
+def angle_deg(
+    step: str, dps: NDArray[np.float64], times: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """The angle (n, 3) a plotted step is judged by: a rest's with its mean rate (the bias so
+    far) removed, as the drift fit takes it; a turn's less the mean of the rest before it, as
+    the scale fit takes it where no rest was recorded."""
+    if step == "gyro-scale":
+        return integrated_angle_deg(dps - dps[times - times[0] <= TURN_REST_S].mean(axis=0), times)
+    return integrated_angle_deg(dps - dps.mean(axis=0), times)
 
 
 def sides_text(accel: NDArray[np.float64], rate_hz: float) -> str:
@@ -57,20 +81,16 @@ def bias_text(counts: NDArray[np.float64], dps: NDArray[np.float64], so_far: str
     return label + "   ".join(parts)
 
 
-def wander_text(dps: NDArray[np.float64], times: NDArray[np.float64]) -> str:
+def wander_text(angle: NDArray[np.float64]) -> str:
     """How far the angle of the bias-removed rates has strayed: the drift fit's largest angle,
     as the rest goes on."""
-    if len(dps) < 2:
+    if len(angle) < 2:
         return ""
-    angle = integrated_angle_deg(dps - dps.mean(axis=0), times)
     wander = np.max(np.abs(angle), axis=0)
     parts = [f"{axis} {w:.3f}" for axis, w in zip("xyz", wander, strict=True)]
     return "angle wander, bias removed (deg): " + "   ".join(parts)
 
 
-def turned_text(dps: NDArray[np.float64], times: NDArray[np.float64]) -> str:
-    """Integrated rate about each axis, less the mean of the rest before it (as the fit takes
-    it where no rest was recorded)."""
-    rest = dps[times - times[0] <= TURN_REST_S].mean(axis=0)
-    angle = integrated_angle_deg(dps - rest, times)[-1]
-    return "   ".join(f"{axis} {a:+7.1f}" for axis, a in zip("xyz", angle, strict=True))
+def turned_text(angle: NDArray[np.float64]) -> str:
+    """The angle turned about each axis by the newest sample."""
+    return "   ".join(f"{axis} {a:+7.1f}" for axis, a in zip("xyz", angle[-1], strict=True))

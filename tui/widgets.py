@@ -11,7 +11,15 @@ from textual.widget import Widget
 from tumblecal.algorithms.coverage import RunningCoverage, kept
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
 from tumblecal.algorithms.tumble import LiveQuality, live_quality
-from tumblecal.tui.step_quality import sensor_of, shown_for, step_quality_text
+from tumblecal.tui.angle_plot import angle_plot
+from tumblecal.tui.step_quality import (
+    PLOT_TITLES,
+    angle_deg,
+    sensor_of,
+    shown_for,
+    step_quality_text,
+    timed_rates,
+)
 
 MAP_ROWS, MAP_COLUMNS = 5, 24  # latitude bands x longitude sectors
 SHADES = ((3, "█", "green"), (1, "▒", "yellow"), (0, "·", "grey50"))
@@ -131,9 +139,14 @@ class Readout(Widget):
 
 
 class StepQuality(Widget):
-    """What this step still needs, from the samples so far (see `step_quality`)."""
+    """What this step still needs, from the samples so far (see `step_quality`); under it, for
+    a rest's drift and a turn, the angle about each axis against time."""
 
-    DEFAULT_CSS = "StepQuality { height: 2; }"
+    DEFAULT_CSS = """
+    StepQuality { height: 2; }
+    StepQuality.plotted { height: 12; }
+    """
+    PLOT_ROWS = 8
     shown_for = staticmethod(shown_for)
 
     def __init__(self, step: str, counts_per_unit: dict[str, float], rate_hz: float = 100.0):
@@ -142,6 +155,7 @@ class StepQuality(Widget):
         self.counts_per_unit = counts_per_unit.get(sensor_of(step), 1.0)
         self.rate_hz = rate_hz
         self._rows = np.empty((0, 4))  # t_s, then the sensor's three axes
+        self._angle = np.empty(0), np.empty((0, 3))  # the plotted steps': times and angle
         self.label = ""
         self.text = ""
 
@@ -159,17 +173,30 @@ class StepQuality(Widget):
         self.text = step_quality_text(
             self.step, self._rows, self.counts_per_unit, self.rate_hz, self.label
         )
+        if self.step in PLOT_TITLES:
+            all_times, dps = timed_rates(self._rows, self.counts_per_unit, self.rate_hz)
+            self._angle = all_times, angle_deg(self.step, dps, all_times)
+            self.set_class(len(all_times) > 1, "plotted")  # room for the plot once it has a line
         self.refresh()
 
     def reset(self, label: str = "") -> None:
         """Start afresh, as a new turn begins."""
         self._rows = np.empty((0, 4))
+        self._angle = np.empty(0), np.empty((0, 3))
+        self.remove_class("plotted")
         self.label = label
         self.text = f"{label}turned so far (deg): waiting for samples"
         self.refresh()
 
     def render(self) -> Text:
-        return Text(self.text)
+        if not self.has_class("plotted"):
+            return Text(self.text)
+        times, angle = self._angle
+        plot = angle_plot(
+            PLOT_TITLES[self.step], times, angle, self.content_size.width, self.PLOT_ROWS
+        )
+        # the plot begins on the third line, under a turn's one line of text or a rest's two
+        return Text(self.text.ljust(len(self.text) + 2 - self.text.count("\n"), "\n")) + plot
 
 
 class ScatterPlot(Widget):

@@ -6,9 +6,10 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from textual.widgets import Sparkline
 
 from tests.sources import FieldChangesAfter, PulledAfter, RatesOnly, Silent
-from tumblecal.algorithms.gyro import gyro_drift
+from tumblecal.algorithms.gyro import gyro_drift, integrated_angle_deg
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
 from tumblecal.algorithms.tumble import LiveQuality
@@ -17,9 +18,11 @@ from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import PortError
+from tumblecal.tui.angle_plot import LABEL_WIDTH, plot_cells
 from tumblecal.tui.app import HomeScreen, TumblecalApp
 from tumblecal.tui.capture_screen import CaptureScreen
 from tumblecal.tui.step_guide import GUIDES
+from tumblecal.tui.step_quality import PLOT_TITLES
 from tumblecal.tui.widgets import CoverageMap, Readout, ScatterPlot, StepQuality
 
 
@@ -388,6 +391,36 @@ def test_live_quality_for_the_holds_and_the_rest(tmp_path) -> None:
             line = str(app.screen.query_one("#result").render()).splitlines()[1]
             bias = app.bench.last_replay.fits["gyro-bias"].calibrations["gyro"].details["bias_dps"]
             assert f"bias x {bias[0]:+.3f}  y {bias[1]:+.3f}  z {bias[2]:+.3f} dps" in line
+
+    asyncio.run(drive())
+
+
+def test_a_rest_plots_its_drift_as_the_lab_does(tmp_path) -> None:
+    """The drift's angle against time under the rest's numbers: the plot of the rows recorded,
+    bias removed, in place of the rate's sparkline."""
+
+    async def drive() -> None:
+        app = TumblecalApp(simulator, tmp_path)
+        async with app.run_test(size=(80, 24)) as pilot:
+            quality = await record_a_rest(pilot, "gyro-drift")
+            assert not app.screen.query(Sparkline)
+            table = Session.open(app.bench.session.path).read_raw("gyro-drift")
+            t_s, dps = table.get("t_s")[:, 0], table.get("gx", "gy", "gz") / 16
+            angle = integrated_angle_deg(dps - dps.mean(axis=0), t_s)
+            width = quality.content_size.width
+            cells, top, bottom = plot_cells(t_s, angle, width - LABEL_WIDTH, StepQuality.PLOT_ROWS)
+            lines = str(quality.render()).split("\n")
+            plotted = lines.index(PLOT_TITLES["gyro-drift"])
+            rows = lines[plotted + 1 : plotted + 1 + StepQuality.PLOT_ROWS]
+            assert [row[LABEL_WIDTH:] for row in rows] == ["".join(row) for row in cells]
+            assert rows[0].split()[0] == f"{top:+.3g}"
+            assert rows[-1].split()[0] == f"{bottom:+.3g}"
+            assert {"x", "y", "z"} <= set("".join(rows))
+            assert lines[plotted + 1 + StepQuality.PLOT_ROWS].split()[-2:] == [
+                f"{t_s[-1] - t_s[0]:.1f}",
+                "s",
+            ]
+            assert len(lines) <= quality.size.height  # the widget shows all of it at 80x24
 
     asyncio.run(drive())
 

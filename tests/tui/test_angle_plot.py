@@ -1,0 +1,60 @@
+"""The angle plot drawn by hand-computed cases: where each axis lands, what the labels say."""
+
+import numpy as np
+
+from tumblecal.tui.angle_plot import LABEL_WIDTH, angle_plot, plot_cells
+
+
+def ramps() -> tuple[np.ndarray, np.ndarray]:
+    """x climbs 0..4 deg over 4 s, y stays at 0, z falls 0..-4."""
+    t_s = np.arange(5.0)
+    return t_s, np.column_stack([t_s, np.zeros(5), -t_s])
+
+
+def test_each_axis_lands_where_its_angle_is() -> None:
+    cells, top, bottom = plot_cells(*ramps(), width=5, height=9)
+    assert (top, bottom) == (4.0, -4.0)
+    # one column a second, two degrees a row; zero is row 4, where all three start ("*")
+    assert ["".join(row) for row in cells] == [
+        "    x",
+        "   x ",
+        "  x  ",
+        " x   ",
+        "*yyyy",
+        " z   ",
+        "  z  ",
+        "   z ",
+        "    z",
+    ]
+
+
+def test_a_column_shows_its_last_sample_and_the_range_is_of_those_shown() -> None:
+    t_s = np.arange(9.0)  # over 3 columns: t 0-1, 2-5 and 6-8 (the nearest column to each)
+    angle = np.zeros((9, 3))
+    angle[:, 0] = [0, 1, 2, 100, 4, 5, 6, 7, 8]  # the spike at 3 s is not a column's last
+    cells, top, bottom = plot_cells(t_s, angle, width=3, height=9)
+    assert (top, bottom) == (8.0, 0.0)
+    columns = {c: r for r, row in enumerate(cells) for c, cell in enumerate(row) if cell == "x"}
+    assert columns == {0: 7, 1: 3, 2: 0}  # 1, 5 and 8 deg, a degree a row down from 8
+
+
+def test_a_still_trace_draws_its_zero_line_without_dividing_by_zero() -> None:
+    cells, top, bottom = plot_cells(np.arange(4.0), np.zeros((4, 3)), width=4, height=3)
+    assert top > 0 > bottom
+    assert ["".join(row) for row in cells] == ["    ", "****", "    "]
+
+
+def test_the_plot_is_labelled_with_its_range_and_its_time() -> None:
+    lines = str(angle_plot("angle (deg)", *ramps(), width=LABEL_WIDTH + 5, height=9)).split("\n")
+    assert lines[0] == "angle (deg)"
+    assert lines[1] == f"{'+4':>{LABEL_WIDTH - 2}} │    x"
+    assert lines[5] == f"{'':>{LABEL_WIDTH - 2}} │*yyyy"
+    assert lines[9] == f"{'-4':>{LABEL_WIDTH - 2}} │    z"
+    assert lines[10] == " " * LABEL_WIDTH + "0 s 4.0 s"  # past the plot's end: it is narrow
+
+
+def test_too_narrow_or_too_short_a_record_gives_the_title_alone() -> None:
+    assert str(angle_plot("angle", *ramps(), width=LABEL_WIDTH + 4, height=8)) == "angle"
+    assert str(angle_plot("angle", *ramps(), width=80, height=1)) == "angle"
+    t_s, angle = ramps()
+    assert str(angle_plot("angle", t_s[:1], angle[:1], width=80, height=8)) == "angle"

@@ -1,0 +1,62 @@
+"""The angle about each axis against time, drawn in characters: the lab's drift plot (a rest's
+bias-removed angle) and a turn's angle, live at 80x24. Each axis is its letter, so the plot
+reads without colour too; `*` marks where two axes meet."""
+
+import numpy as np
+from numpy.typing import NDArray
+from rich.text import Text
+
+AXIS_STYLES = (("x", "red"), ("y", "green"), ("z", "dodger_blue1"))
+LABEL_WIDTH = 10  # "-0.00193 │": three significant digits, a sign and the frame
+
+
+def plot_cells(
+    t_s: NDArray[np.float64], angle_deg: NDArray[np.float64], width: int, height: int
+) -> tuple[list[list[str]], float, float]:
+    """The plot's grid (`height` rows of `width` cells: an axis letter, `*`, `·` on the zero
+    line, or a space) and the angles its top and bottom rows stand for.
+
+    t_s : (n,) times, increasing; angle_deg : (n, 3). Each column shows the last sample of its
+    stretch of time, so a long rest costs `width` points to draw; the range is that of the
+    points shown, and always holds zero.
+    """
+    span_s = float(t_s[-1] - t_s[0])
+    column = np.zeros(len(t_s), dtype=int)
+    if span_s > 0:
+        column = np.floor((t_s - t_s[0]) / span_s * (width - 1) + 0.5).astype(int)
+    last = np.flatnonzero(np.r_[column[1:] != column[:-1], True])  # each column's last sample
+    shown = angle_deg[last]
+    top, bottom = max(0.0, float(shown.max())), min(0.0, float(shown.min()))
+    if top - bottom < 1e-9:  # a flat trace: a range around it, not a division by zero
+        top, bottom = top + 1e-3, bottom - 1e-3
+    rows = np.rint((top - shown) / (top - bottom) * (height - 1)).astype(int)
+    cells = [[" "] * width for _ in range(height)]
+    zero = round(top / (top - bottom) * (height - 1))
+    cells[zero] = ["·"] * width
+    for axis, (name, _) in enumerate(AXIS_STYLES):
+        for row, at in zip(rows[:, axis], column[last], strict=True):
+            cells[row][at] = "*" if cells[row][at] in ("x", "y", "z", "*") else name
+    return cells, top, bottom
+
+
+def angle_plot(
+    title: str, t_s: NDArray[np.float64], angle_deg: NDArray[np.float64], width: int, height: int
+) -> Text:
+    """`title`, then the angle's plot in `width` characters (labels included) by `height` rows,
+    then its time axis."""
+    text = Text(title)
+    plot_width = width - LABEL_WIDTH
+    if len(t_s) < 2 or plot_width < 5 or height < 2:
+        return text
+    cells, top, bottom = plot_cells(t_s, angle_deg, plot_width, height)
+    styles = dict(AXIS_STYLES)
+    for number, row in enumerate(cells):
+        label = {0: f"{top:+.3g}", height - 1: f"{bottom:+.3g}"}.get(number, "")
+        text.append(f"\n{label:>{LABEL_WIDTH - 2}} │", style="grey50")
+        for cell in row:
+            text.append(cell, style=styles.get(cell, "bold" if cell == "*" else "grey50"))
+    span = f"{t_s[-1] - t_s[0]:.1f} s"
+    text.append(
+        f"\n{' ' * LABEL_WIDTH}0 s{span:>{max(plot_width - 3, len(span) + 1)}}", style="grey50"
+    )
+    return text
