@@ -10,6 +10,7 @@ References
 """
 
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -17,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import cumulative_trapezoid
 
 from tumblecal.algorithms.checks import as_samples, require_samples
+from tumblecal.algorithms.coverage import kept
 from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError, UnitMismatchError
 from tumblecal.algorithms.result import Algorithm, Calibration
 from tumblecal.algorithms.tables import SENSOR_COLUMNS
@@ -169,6 +171,78 @@ def integrated_angle_deg(
 ) -> NDArray[np.float64]:
     """Cumulative trapezoid integral of rates (n, d) over t (n,): the angle (n, d), degrees."""
     return cumulative_trapezoid(rates_dps, t_s, axis=0, initial=0)
+
+
+def _zeros() -> NDArray[np.float64]:
+    return np.zeros(3)
+
+
+@dataclass(eq=False)
+class RateIntegral:
+    """A gyroscope's rates as their blocks arrive: their mean and spread, and the angle they
+    integrate to, exact at every sample kept however long the capture runs.
+
+    The angle less a bias b is the raw angle less `b (t - t0)` (the trapezoid is linear), so it
+    is kept without the bias and takes whichever is asked for: the mean so far (a drift), or
+    the mean of the first `rest_s` (a turn). Integrating only the samples kept for a live
+    picture instead, and removing their mean, reads a 30 min rest's 0.3 deg wander as 9 deg.
+    """
+
+    rest_s: float = TURN_REST_S
+    count: int = 0
+    history: NDArray[np.float64] = field(default_factory=lambda: np.empty((0, 4)))  # t, angle
+    t0_s: float = 0.0
+    _first: NDArray[np.float64] = field(default_factory=_zeros)  # sums are about it: no
+    _sum: NDArray[np.float64] = field(default_factory=_zeros)  # cancellation in the spread
+    _sum_sq: NDArray[np.float64] = field(default_factory=_zeros)
+    _rest_count: int = 0
+    _rest_sum: NDArray[np.float64] = field(default_factory=_zeros)
+    _last: tuple[float, NDArray[np.float64], NDArray[np.float64]] = field(
+        default_factory=lambda: (0.0, np.zeros(3), np.zeros(3))
+    )  # the newest sample's time, rate and angle
+
+    def add(self, t_s: NDArray[np.float64], rates_dps: NDArray[np.float64]) -> None:
+        """A block: times (n,), increasing, and rates (n, 3) in dps."""
+        if not len(t_s):
+            return
+        if not self.count:
+            self.t0_s, self._first = float(t_s[0]), rates_dps[0].copy()
+            self._last = (self.t0_s, self._first, np.zeros(3))
+        last_t, last_rate, last_angle = self._last
+        # the trapezoid goes on from the last sample of the block before
+        angle = last_angle + cumulative_trapezoid(
+            np.vstack([last_rate, rates_dps]), np.r_[last_t, t_s], axis=0
+        )
+        centred = rates_dps - self._first
+        self._sum += centred.sum(axis=0)
+        self._sum_sq += (centred**2).sum(axis=0)
+        resting = t_s - self.t0_s <= self.rest_s
+        self._rest_count += int(resting.sum())
+        self._rest_sum += rates_dps[resting].sum(axis=0)
+        self.count += len(t_s)
+        self.history = kept(self.history, np.column_stack([t_s, angle]))
+        self._last = (float(t_s[-1]), rates_dps[-1].copy(), angle[-1])
+
+    @property
+    def mean_dps(self) -> NDArray[np.float64]:
+        return self._first + self._sum / self.count
+
+    @property
+    def std_dps(self) -> NDArray[np.float64]:
+        offset = self._sum / self.count
+        return np.sqrt(np.maximum(self._sum_sq / self.count - offset**2, 0.0))
+
+    @property
+    def rest_mean_dps(self) -> NDArray[np.float64]:
+        """The mean of the first `rest_s` seconds: a turn's bias where no rest was recorded."""
+        return self._rest_sum / max(self._rest_count, 1)
+
+    def angle_deg(
+        self, bias_dps: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The kept samples' times (k,) and their angle (k, 3) with `bias_dps` removed."""
+        t_s = self.history[:, 0]
+        return t_s, self.history[:, 1:] - np.outer(t_s - self.t0_s, bias_dps)
 
 
 def gyro_drift(

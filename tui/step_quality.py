@@ -5,7 +5,7 @@ about each axis (gyro-scale). The app shows it live; a headless capture ends wit
 import numpy as np
 from numpy.typing import NDArray
 
-from tumblecal.algorithms.gyro import TURN_REST_S, integrated_angle_deg, rest_warnings
+from tumblecal.algorithms.gyro import RateIntegral, rest_warnings
 from tumblecal.algorithms.session.names import SIDE_CODES as SIDES
 from tumblecal.algorithms.six_position import detect_sides, side_names
 
@@ -39,31 +39,30 @@ def step_quality_text(
     values = rows[:, 1:]
     if step == "six-position":
         return sides_text(values, rate_hz)
-    times, dps = timed_rates(rows, counts_per_unit, rate_hz)
-    if step == "gyro-scale":
-        return f"{label}turned{so_far} (deg): " + turned_text(angle_deg(step, dps, times))
-    if step == "gyro-drift":
-        return bias_text(values, dps, so_far) + "\n" + wander_text(angle_deg(step, dps, times))
-    return bias_text(values, dps, so_far)
-
-
-def timed_rates(
-    rows: NDArray[np.float64], counts_per_unit: float, rate_hz: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """The rows' times (n,), spaced at `rate_hz` where untimed, and rates (n, 3) in dps."""
     times = rows[:, 0] if not np.isnan(rows[:, 0]).any() else np.arange(len(rows)) / rate_hz
-    return times, rows[:, 1:] / counts_per_unit
+    rates = RateIntegral()
+    rates.add(times, values / counts_per_unit)
+    return gyro_text(step, rates, values, label, so_far)
 
 
-def angle_deg(
-    step: str, dps: NDArray[np.float64], times: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """The angle (n, 3) a plotted step is judged by: a rest's with its mean rate (the bias so
-    far) removed, as the drift fit takes it; a turn's less the mean of the rest before it, as
-    the scale fit takes it where no rest was recorded."""
+def gyro_text(
+    step: str, rates: RateIntegral, counts: NDArray[np.float64], label: str, so_far: str
+) -> str:
+    """A gyroscope step's text from its rates so far; `counts` (n, 3) are its samples (or those
+    kept of them), whose jitter tells a rest that moved."""
     if step == "gyro-scale":
-        return integrated_angle_deg(dps - dps[times - times[0] <= TURN_REST_S].mean(axis=0), times)
-    return integrated_angle_deg(dps - dps.mean(axis=0), times)
+        return f"{label}turned{so_far} (deg): " + turned_text(judged_angle(step, rates)[1])
+    text = bias_text(rates, counts, so_far)
+    if step == "gyro-drift":
+        return text + "\n" + wander_text(judged_angle(step, rates)[1])
+    return text
+
+
+def judged_angle(step: str, rates: RateIntegral) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Times (k,) and the angle (k, 3) a rest or a turn is judged by: a rest's with its mean
+    rate (the bias so far) removed, as the drift fit takes it; a turn's less the mean of its
+    first half second, as the scale fit takes it where no rest was recorded."""
+    return rates.angle_deg(rates.rest_mean_dps if step == "gyro-scale" else rates.mean_dps)
 
 
 def sides_text(accel: NDArray[np.float64], rate_hz: float) -> str:
@@ -73,9 +72,11 @@ def sides_text(accel: NDArray[np.float64], rate_hz: float) -> str:
     return f"sides held: {marks}   ({len(seen)} of 6)"
 
 
-def bias_text(counts: NDArray[np.float64], dps: NDArray[np.float64], so_far: str) -> str:
-    mean, spread = dps.mean(axis=0), dps.std(axis=0)
-    parts = [f"{axis} {m:+.3f} ± {s:.3f}" for axis, m, s in zip("xyz", mean, spread, strict=True)]
+def bias_text(rates: RateIntegral, counts: NDArray[np.float64], so_far: str) -> str:
+    parts = [
+        f"{axis} {m:+.3f} ± {s:.3f}"
+        for axis, m, s in zip("xyz", rates.mean_dps, rates.std_dps, strict=True)
+    ]
     # a rest that moves gives no bias: said where the bias is, while there is time to redo it
     label = "MOVING, hold still: " if rest_warnings(counts) else f"bias{so_far} (dps): "
     return label + "   ".join(parts)

@@ -9,16 +9,17 @@ from rich.text import Text
 from textual.widget import Widget
 
 from tumblecal.algorithms.coverage import RunningCoverage, kept
+from tumblecal.algorithms.gyro import RateIntegral
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
 from tumblecal.algorithms.tumble import LiveQuality, live_quality
 from tumblecal.tui.angle_plot import angle_plot
 from tumblecal.tui.step_quality import (
     PLOT_TITLES,
-    angle_deg,
+    gyro_text,
+    judged_angle,
     sensor_of,
     shown_for,
-    step_quality_text,
-    timed_rates,
+    sides_text,
 )
 
 MAP_ROWS, MAP_COLUMNS = 5, 24  # latitude bands x longitude sectors
@@ -154,8 +155,8 @@ class StepQuality(Widget):
         self.step = step
         self.counts_per_unit = counts_per_unit.get(sensor_of(step), 1.0)
         self.rate_hz = rate_hz
-        self._rows = np.empty((0, 4))  # t_s, then the sensor's three axes
-        self._angle = np.empty(0), np.empty((0, 3))  # the plotted steps': times and angle
+        self._rows = np.empty((0, 4))  # t_s, then the sensor's three axes: those kept
+        self._rates = RateIntegral()  # a gyroscope's, over every sample
         self.label = ""
         self.text = ""
 
@@ -168,21 +169,23 @@ class StepQuality(Widget):
         """New samples (n, 3) of the step's sensor, counts, and their times."""
         if not len(values):
             return
-        times = t_s if t_s is not None else np.full(len(values), np.nan)
-        self._rows = kept(self._rows, np.column_stack([times, values]))
-        self.text = step_quality_text(
-            self.step, self._rows, self.counts_per_unit, self.rate_hz, self.label
-        )
-        if self.step in PLOT_TITLES:
-            all_times, dps = timed_rates(self._rows, self.counts_per_unit, self.rate_hz)
-            self._angle = all_times, angle_deg(self.step, dps, all_times)
-            self.set_class(len(all_times) > 1, "plotted")  # room for the plot once it has a line
+        if t_s is None:  # untimed: spaced at the rate, on from the samples before
+            start = self._rows[-1, 0] + 1 / self.rate_hz if len(self._rows) else 0.0
+            t_s = start + np.arange(len(values)) / self.rate_hz
+        self._rows = kept(self._rows, np.column_stack([t_s, values]))
+        if self.step == "six-position":
+            self.text = sides_text(self._rows[:, 1:], self.rate_hz)
+        else:
+            self._rates.add(t_s, values / self.counts_per_unit)
+            self.text = gyro_text(self.step, self._rates, self._rows[:, 1:], self.label, " so far")
+        # room for the plot once it has a line
+        self.set_class(self.step in PLOT_TITLES and self._rates.count > 1, "plotted")
         self.refresh()
 
     def reset(self, label: str = "") -> None:
         """Start afresh, as a new turn begins."""
         self._rows = np.empty((0, 4))
-        self._angle = np.empty(0), np.empty((0, 3))
+        self._rates = RateIntegral()
         self.remove_class("plotted")
         self.label = label
         self.text = f"{label}turned so far (deg): waiting for samples"
@@ -191,7 +194,7 @@ class StepQuality(Widget):
     def render(self) -> Text:
         if not self.has_class("plotted"):
             return Text(self.text)
-        times, angle = self._angle
+        times, angle = judged_angle(self.step, self._rates)
         plot = angle_plot(
             PLOT_TITLES[self.step], times, angle, self.content_size.width, self.PLOT_ROWS
         )

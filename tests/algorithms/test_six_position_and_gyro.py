@@ -2,13 +2,16 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
+from tumblecal.algorithms.coverage import MAX_KEPT
 from tumblecal.algorithms.errors import DegenerateDataError, UnitMismatchError
 from tumblecal.algorithms.gyro import (
+    RateIntegral,
     allan_summary,
     bias_temperature_slope,
     gyro_bias,
     gyro_drift,
     gyro_scale,
+    integrated_angle_deg,
 )
 from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import gyro_counts, simulate_tumble, simulated_gyro, turn_rates
@@ -115,6 +118,30 @@ def test_a_rests_bias_error_counts_its_slow_wander() -> None:
     still = gyro_bias(wandering_rest(0, 0.0), 16)  # jitter alone: the two agree
     ratio = np.array(still.metrics["train"]["bias_std_error_dps"]) / (0.1 / np.sqrt(18_000))
     assert np.all((ratio > 0.5) & (ratio < 1.6)), ratio
+
+
+def test_the_rates_integral_taken_block_by_block_is_the_whole_rests() -> None:
+    """Fed in blocks of every size and thinned for a live picture past MAX_KEPT, the angle at
+    each sample kept is the one integrated over every sample at once, bias removed."""
+    rng = np.random.default_rng(4)
+    t_s = np.cumsum(rng.uniform(0.008, 0.012, 3 * MAX_KEPT))  # a serial port's uneven spacing
+    dps = rng.normal([0.4, -0.2, 0.9], 0.1, size=(len(t_s), 3))
+    rates = RateIntegral()
+    cuts = np.cumsum(rng.integers(1, 400, size=len(t_s)))
+    for block in np.split(np.arange(len(t_s)), cuts[cuts < len(t_s)]):
+        rates.add(t_s[block], dps[block])
+    assert rates.count == len(t_s)
+    assert len(rates.history) <= MAX_KEPT < len(t_s)  # thinned
+    np.testing.assert_allclose(rates.mean_dps, dps.mean(axis=0), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(rates.std_dps, dps.std(axis=0), rtol=0, atol=1e-12)
+    first = t_s - t_s[0] <= 0.5
+    np.testing.assert_allclose(rates.rest_mean_dps, dps[first].mean(axis=0), atol=1e-12)
+    at = np.searchsorted(t_s, rates.history[:, 0])
+    for bias in (rates.mean_dps, rates.rest_mean_dps):
+        whole = integrated_angle_deg(dps - bias, t_s)
+        kept_t, angle = rates.angle_deg(bias)
+        np.testing.assert_array_equal(kept_t, t_s[at])
+        np.testing.assert_allclose(angle, whole[at], rtol=0, atol=1e-9)
 
 
 def test_gyro_bias_drift_and_scale_on_simulated_gyro() -> None:

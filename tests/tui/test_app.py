@@ -9,6 +9,7 @@ import numpy as np
 from textual.widgets import Sparkline
 
 from tests.sources import FieldChangesAfter, PulledAfter, RatesOnly, Silent
+from tumblecal.algorithms.coverage import MAX_KEPT
 from tumblecal.algorithms.gyro import gyro_drift, integrated_angle_deg
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
@@ -595,6 +596,26 @@ def test_a_rest_that_moves_is_said_while_it_is_recorded() -> None:
     assert quality.text.startswith("bias so far (dps): ")
     quality.add(gyro_counts(truth, turning, 100.0, rng), None)
     assert quality.text.startswith("MOVING, hold still: ")
+
+
+def test_a_long_rest_reads_the_wander_of_every_sample_not_of_those_kept() -> None:
+    """Past MAX_KEPT samples the live picture keeps every second one; the wander is still of
+    every sample, as the fit reads it (from those kept, a 30 min rest's 0.3 deg read 9 deg)."""
+    rng = np.random.default_rng(5)
+    truth = simulated_gyro(rng)
+    counts = gyro_counts(truth, np.zeros((4 * MAX_KEPT, 3)), 100.0, rng)
+    t_s = np.arange(len(counts)) / 100.0
+    quality = StepQuality("gyro-drift", {"gyro": truth.counts_per_dps})
+    for start in range(0, len(counts), 500):
+        quality.add(counts[start : start + 500], t_s[start : start + 500])
+    (line,) = re.findall(r"angle wander, bias removed \(deg\): (.*)", quality.text)
+    shown = np.array([float(v) for v in re.findall(r"[xyz] (\d+\.\d+)", line)])
+    fitted = gyro_drift(counts, t_s, truth.counts_per_dps).details["max_abs_angle_deg"]
+    # the largest of the samples kept: a little under that of every sample, never over
+    assert np.all(shown <= np.round(fitted, 3))
+    np.testing.assert_allclose(shown, fitted, rtol=0.05)
+    shown_bias = [float(v) for v in re.findall(r"[xyz] ([+-]\d+\.\d+) ±", quality.text)]
+    np.testing.assert_allclose(shown_bias, counts.mean(axis=0) / truth.counts_per_dps, atol=6e-4)
 
 
 def test_the_home_screen_names_the_source(tmp_path) -> None:
