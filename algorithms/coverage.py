@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from tumblecal.algorithms.ellipsoid import sphere_fit
 from tumblecal.algorithms.errors import DegenerateDataError
+from tumblecal.algorithms.thinned import ThinnedRows
 
 # MotionCal's 100 regions of equal area [1]: a cap above z = 0.98 (latitude 78.5 deg), 15 regions
 # of longitude down to z = 0.68 (42.8 deg), 34 down to the equator, and the same below it
@@ -215,16 +216,6 @@ def coverage_summary(directions: NDArray[np.float64]) -> dict[str, float | int]:
     return {"gap_error_pct": gap_error_pct(directions), **sections_summary(directions)}
 
 
-MAX_KEPT = 20_000  # samples behind a live picture: a few ms a redraw at any capture length
-
-
-def kept(history: NDArray[np.float64], block: NDArray[np.float64]) -> NDArray[np.float64]:
-    """`history` with `block` after it, every second row dropped once past MAX_KEPT rows: a
-    live picture costs the same to redraw at any capture length."""
-    rows = np.vstack([history, block])
-    return rows[::2] if len(rows) > MAX_KEPT else rows
-
-
 class RunningCoverage:
     """The coverage of a capture as its blocks arrive, over a bounded history: directions about
     the centre of a sphere fit, redone as the history grows by REFIT_GROWTH. Mid-range would be
@@ -239,7 +230,7 @@ class RunningCoverage:
         self._high = np.full(3, -np.inf)
         self._centre: NDArray[np.float64] | None = None
         self._fitted_on = 0
-        self.samples = np.empty((0, 3))  # the bounded history
+        self._history = ThinnedRows(3)
         self.directions = np.empty((0, 3))
         self.summary: dict[str, float | int] = {}
 
@@ -249,7 +240,7 @@ class RunningCoverage:
             return False
         self._low = np.minimum(self._low, samples.min(axis=0))
         self._high = np.maximum(self._high, samples.max(axis=0))
-        self.samples = kept(self.samples, samples)
+        self._history.add(samples)
         if np.any(self._high - self._low <= 0):
             return False
         count = len(self.samples)
@@ -262,6 +253,11 @@ class RunningCoverage:
         self.directions = unit_directions(self.samples - self._centre)
         self.summary = coverage_summary(self.directions)
         return True
+
+    @property
+    def samples(self) -> NDArray[np.float64]:
+        """The samples so far (n, 3), thinned evenly past MAX_KEPT."""
+        return self._history.rows
 
     def _fitted_centre(self) -> NDArray[np.float64]:
         middle = (self._low + self._high) / 2

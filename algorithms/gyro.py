@@ -18,10 +18,10 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import cumulative_trapezoid
 
 from tumblecal.algorithms.checks import as_samples, require_samples
-from tumblecal.algorithms.coverage import kept
 from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError, UnitMismatchError
 from tumblecal.algorithms.result import Algorithm, Calibration
 from tumblecal.algorithms.tables import SENSOR_COLUMNS
+from tumblecal.algorithms.thinned import ThinnedRows
 
 AXES = "xyz"
 # mean squared step over variance (von Neumann): 2 for the white noise of a rest, under 0.7 in
@@ -190,7 +190,7 @@ class RateIntegral:
 
     rest_s: float = TURN_REST_S
     count: int = 0
-    history: NDArray[np.float64] = field(default_factory=lambda: np.empty((0, 4)))  # t, angle
+    kept: ThinnedRows = field(default_factory=lambda: ThinnedRows(4))  # t, then the angle
     t0_s: float = 0.0
     _first: NDArray[np.float64] = field(default_factory=_zeros)  # sums are about it: no
     _sum: NDArray[np.float64] = field(default_factory=_zeros)  # cancellation in the spread
@@ -220,7 +220,7 @@ class RateIntegral:
         self._rest_count += int(resting.sum())
         self._rest_sum += rates_dps[resting].sum(axis=0)
         self.count += len(t_s)
-        self.history = kept(self.history, np.column_stack([t_s, angle]))
+        self.kept.add(np.column_stack([t_s, angle]))
         self._last = (float(t_s[-1]), rates_dps[-1].copy(), angle[-1])
 
     @property
@@ -241,8 +241,8 @@ class RateIntegral:
         self, bias_dps: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The kept samples' times (k,) and their angle (k, 3) with `bias_dps` removed."""
-        t_s = self.history[:, 0]
-        return t_s, self.history[:, 1:] - np.outer(t_s - self.t0_s, bias_dps)
+        t_s = self.kept.rows[:, 0]
+        return t_s, self.kept.rows[:, 1:] - np.outer(t_s - self.t0_s, bias_dps)
 
 
 def gyro_drift(

@@ -8,9 +8,10 @@ from numpy.typing import NDArray
 from rich.text import Text
 from textual.widget import Widget
 
-from tumblecal.algorithms.coverage import RunningCoverage, kept
+from tumblecal.algorithms.coverage import RunningCoverage
 from tumblecal.algorithms.gyro import RateIntegral
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
+from tumblecal.algorithms.thinned import ThinnedRows
 from tumblecal.algorithms.tumble import LiveQuality, live_quality
 from tumblecal.tui.angle_plot import angle_plot
 from tumblecal.tui.step_quality import (
@@ -155,7 +156,7 @@ class StepQuality(Widget):
         self.step = step
         self.counts_per_unit = counts_per_unit.get(sensor_of(step), 1.0)
         self.rate_hz = rate_hz
-        self._rows = np.empty((0, 4))  # t_s, then the sensor's three axes: those kept
+        self._rows = ThinnedRows(4)  # t_s, then the sensor's three axes
         self._rates = RateIntegral()  # a gyroscope's, over every sample
         self.label = ""
         self.text = ""
@@ -170,21 +171,21 @@ class StepQuality(Widget):
         if not len(values):
             return
         if t_s is None:  # untimed: spaced at the rate, on from the samples before
-            start = self._rows[-1, 0] + 1 / self.rate_hz if len(self._rows) else 0.0
-            t_s = start + np.arange(len(values)) / self.rate_hz
-        self._rows = kept(self._rows, np.column_stack([t_s, values]))
+            t_s = (self._rows.seen + np.arange(len(values))) / self.rate_hz
+        self._rows.add(np.column_stack([t_s, values]))
+        counts = self._rows.rows[:, 1:]
         if self.step == "six-position":
-            self.text = sides_text(self._rows[:, 1:], self.rate_hz)
+            self.text = sides_text(counts, self.rate_hz)
         else:
             self._rates.add(t_s, values / self.counts_per_unit)
-            self.text = gyro_text(self.step, self._rates, self._rows[:, 1:], self.label, " so far")
+            self.text = gyro_text(self.step, self._rates, counts, self.label, " so far")
         # room for the plot once it has a line
         self.set_class(self.step in PLOT_TITLES and self._rates.count > 1, "plotted")
         self.refresh()
 
     def reset(self, label: str = "") -> None:
         """Start afresh, as a new turn begins."""
-        self._rows = np.empty((0, 4))
+        self._rows = ThinnedRows(4)
         self._rates = RateIntegral()
         self.remove_class("plotted")
         self.label = label

@@ -2,7 +2,6 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from tumblecal.algorithms.coverage import MAX_KEPT
 from tumblecal.algorithms.errors import DegenerateDataError, UnitMismatchError
 from tumblecal.algorithms.gyro import (
     RateIntegral,
@@ -25,6 +24,7 @@ from tumblecal.algorithms.six_position import (
 from tumblecal.algorithms.steps import StepOptions, fit_step
 from tumblecal.algorithms.stillness import static_mask
 from tumblecal.algorithms.tables import read_table
+from tumblecal.algorithms.thinned import MAX_KEPT
 
 
 def test_per_axis_fit_is_exact_on_hand_computed_holds() -> None:
@@ -131,12 +131,12 @@ def test_the_rates_integral_taken_block_by_block_is_the_whole_rests() -> None:
     for block in np.split(np.arange(len(t_s)), cuts[cuts < len(t_s)]):
         rates.add(t_s[block], dps[block])
     assert rates.count == len(t_s)
-    assert len(rates.history) <= MAX_KEPT < len(t_s)  # thinned
+    assert len(rates.kept.rows) <= MAX_KEPT < len(t_s)  # thinned
     np.testing.assert_allclose(rates.mean_dps, dps.mean(axis=0), rtol=0, atol=1e-12)
     np.testing.assert_allclose(rates.std_dps, dps.std(axis=0), rtol=0, atol=1e-12)
     first = t_s - t_s[0] <= 0.5
     np.testing.assert_allclose(rates.rest_mean_dps, dps[first].mean(axis=0), atol=1e-12)
-    at = np.searchsorted(t_s, rates.history[:, 0])
+    at = np.searchsorted(t_s, rates.kept.rows[:, 0])
     for bias in (rates.mean_dps, rates.rest_mean_dps):
         whole = integrated_angle_deg(dps - bias, t_s)
         kept_t, angle = rates.angle_deg(bias)

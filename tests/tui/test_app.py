@@ -9,10 +9,10 @@ import numpy as np
 from textual.widgets import Sparkline
 
 from tests.sources import FieldChangesAfter, PulledAfter, RatesOnly, Silent
-from tumblecal.algorithms.coverage import MAX_KEPT
 from tumblecal.algorithms.gyro import gyro_drift, integrated_angle_deg
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
+from tumblecal.algorithms.thinned import MAX_KEPT
 from tumblecal.algorithms.tumble import LiveQuality
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
@@ -599,8 +599,8 @@ def test_a_rest_that_moves_is_said_while_it_is_recorded() -> None:
 
 
 def test_a_long_rest_reads_the_wander_of_every_sample_not_of_those_kept() -> None:
-    """Past MAX_KEPT samples the live picture keeps every second one; the wander is still of
-    every sample, as the fit reads it (from those kept, a 30 min rest's 0.3 deg read 9 deg)."""
+    """Past MAX_KEPT samples the live picture keeps one in two, then four; the wander is still
+    of every sample, as the fit reads it (from those kept, a 30 min rest's 0.24 deg read 8.5)."""
     rng = np.random.default_rng(5)
     truth = simulated_gyro(rng)
     counts = gyro_counts(truth, np.zeros((4 * MAX_KEPT, 3)), 100.0, rng)
