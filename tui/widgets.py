@@ -175,7 +175,7 @@ class StepQuality(Widget):
         self._rows.add(np.column_stack([t_s, values]))
         counts = self._rows.rows[:, 1:]
         if self.step == "six-position":
-            self.text = sides_text(counts, self.rate_hz)
+            self.text = sides_text(counts, self.rate_hz / self._rows.stride)  # as thinned
         else:
             self._rates.add(t_s, values / self.counts_per_unit)
             self.text = gyro_text(self.step, self._rates, counts, self.label, " so far")
