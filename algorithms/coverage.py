@@ -216,48 +216,99 @@ def coverage_summary(directions: NDArray[np.float64]) -> dict[str, float | int]:
     return {"gap_error_pct": gap_error_pct(directions), **sections_summary(directions)}
 
 
+def grid_cells(directions: NDArray[np.float64], rows: int, columns: int) -> NDArray[np.intp]:
+    """The cell of each unit direction (n, 3) in an equal-area latitude-longitude grid (rows of
+    equal height in z from the north down, columns from longitude -180 deg): flat indices
+    `row * columns + column`, for a map a person reads."""
+    z = np.clip(directions[:, 2], -1, 1)
+    row = rows - 1 - np.clip(((z + 1) / 2 * rows).astype(np.intp), 0, rows - 1)
+    turn = (np.arctan2(directions[:, 1], directions[:, 0]) + np.pi) / (2 * np.pi)
+    return row * columns + (turn * columns).astype(np.intp) % columns
+
+
 class RunningCoverage:
-    """The coverage of a capture as its blocks arrive, over a bounded history: directions about
-    the centre of a sphere fit, redone as the history grows by REFIT_GROWTH. Mid-range would be
-    cheaper, but one glitch (a bad byte, a magnet going past) moves it for the rest of the
-    capture; the fit barely notices. Until FIT_FROM samples, mid-range is all there is."""
+    """The coverage of a capture as its blocks arrive: directions about the centre of a sphere
+    fit, redone as the capture grows by REFIT_GROWTH. Mid-range would be cheaper, but one glitch
+    (a bad byte, a magnet going past) moves it for the rest of the capture; the fit barely
+    notices. Until FIT_FROM samples, mid-range is all there is.
+
+    Each block is counted into MotionCal's regions, the 80 sections and a map's grid as it
+    arrives, so a long capture forgets no direction: a quick sweep followed by minutes of rest
+    keeps its coverage. The fit takes the thinned history; where a refit moves the centre by
+    more than RECOUNT_SHIFT of the radius, the counts are made again about it from that history
+    (each sample kept standing for `stride` of them: exact until the capture is thinned).
+    """
 
     REFIT_GROWTH = 0.05
     FIT_FROM = 50
+    RECOUNT_SHIFT = 0.01
 
-    def __init__(self) -> None:
+    def __init__(self, grid: tuple[int, int] = (1, 1)) -> None:
+        self.grid = grid  # a map's rows and columns, counted in `grid_counts`
         self._low = np.full(3, np.inf)
         self._high = np.full(3, -np.inf)
         self._centre: NDArray[np.float64] | None = None
+        self._radius = 0.0
         self._fitted_on = 0
         self._history = ThinnedRows(3)
-        self.directions = np.empty((0, 3))
+        self.region_counts = np.zeros(100, dtype=np.intp)
+        self.section_counts = np.zeros(SECTIONS, dtype=np.intp)
+        self.grid_counts = np.zeros(grid[0] * grid[1], dtype=np.intp)
         self.summary: dict[str, float | int] = {}
 
     def add(self, samples: NDArray[np.float64]) -> bool:
-        """New samples (n, 3); True when the directions and summary were updated."""
+        """New samples (n, 3); True when the counts and summary were updated."""
         if not len(samples):
             return False
         self._low = np.minimum(self._low, samples.min(axis=0))
         self._high = np.maximum(self._high, samples.max(axis=0))
         self._history.add(samples)
         if np.any(self._high - self._low <= 0):
-            return False
-        count = len(self.samples)
-        if (
-            self._centre is None
-            or abs(count - self._fitted_on) >= self.REFIT_GROWTH * self._fitted_on
-        ):
-            self._centre = self._fitted_centre()
-            self._fitted_on = count
-        self.directions = unit_directions(self.samples - self._centre)
-        self.summary = coverage_summary(self.directions)
+            return False  # kept in the history: counted once there is a centre
+        seen = self._history.seen
+        recounted = False
+        if self._centre is None or seen - self._fitted_on >= self.REFIT_GROWTH * self._fitted_on:
+            recounted = self._refit()
+            self._fitted_on = seen
+        if not recounted and self._centre is not None:  # (it is: refitted above if not)
+            self._count(samples, self._centre, 1)
+        self.summary = {
+            "gap_error_pct": _gap_error(self.region_counts),
+            "sections_visited": int((self.section_counts > 0).sum()),
+            "sections_total": SECTIONS,
+            "sections_share": float((self.section_counts > 0).mean()),
+        }
         return True
 
     @property
     def samples(self) -> NDArray[np.float64]:
         """The samples so far (n, 3), thinned evenly past MAX_KEPT."""
         return self._history.rows
+
+    def _refit(self) -> bool:
+        """A new centre, and whether the counts were made again about it (from the history,
+        which holds the newest block): where it moved, or where nothing is thinned yet and
+        they come out exact."""
+        centre = self._fitted_centre()
+        moved = (
+            self._centre is None
+            or np.linalg.norm(centre - self._centre) > self.RECOUNT_SHIFT * self._radius
+        )
+        self._centre = centre
+        self._radius = float(np.median(row_norms(self.samples - centre)))
+        if not (moved or self._history.stride == 1):
+            return False
+        self.region_counts[:] = self.section_counts[:] = self.grid_counts[:] = 0
+        self._count(self.samples, centre, self._history.stride)
+        return True
+
+    def _count(self, samples: NDArray[np.float64], centre: NDArray[np.float64], each: int) -> None:
+        """Count samples (n, 3) about `centre`, each standing for `each` of the capture's."""
+        directions = unit_directions(samples - centre)
+        self.region_counts += each * np.bincount(region_of(directions), minlength=100)
+        self.section_counts += each * np.bincount(section_of(directions), minlength=SECTIONS)
+        cells = grid_cells(directions, *self.grid)
+        self.grid_counts += each * np.bincount(cells, minlength=len(self.grid_counts))
 
     def _fitted_centre(self) -> NDArray[np.float64]:
         middle = (self._low + self._high) / 2

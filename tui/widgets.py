@@ -40,8 +40,7 @@ class CoverageMap(Widget):
     def __init__(self, sensor: str, **kwargs: object) -> None:
         super().__init__(**kwargs)  # type: ignore[arg-type]
         self.sensor = sensor
-        self.counts = np.zeros((MAP_ROWS, MAP_COLUMNS), dtype=np.int64)
-        self.coverage = RunningCoverage()
+        self.coverage = RunningCoverage(grid=(MAP_ROWS, MAP_COLUMNS))
         self.quality: LiveQuality | None = None
         self._fitted_at = -np.inf
 
@@ -49,18 +48,15 @@ class CoverageMap(Widget):
     def summary(self) -> dict[str, float | int]:
         return self.coverage.summary
 
+    @property
+    def counts(self) -> NDArray[np.intp]:
+        """Samples per cell of the map (MAP_ROWS, MAP_COLUMNS), the north on top."""
+        return self.coverage.grid_counts.reshape(MAP_ROWS, MAP_COLUMNS)
+
     def add(self, samples: NDArray[np.float64]) -> None:
         """New samples (n, 3), counts."""
         if not self.coverage.add(samples):
             return
-        directions = self.coverage.directions
-        latitude = np.arcsin(np.clip(directions[:, 2], -1, 1))
-        longitude = np.arctan2(directions[:, 1], directions[:, 0])
-        # equal-area bands: sin(latitude) spaced evenly
-        rows = np.clip(((np.sin(latitude) + 1) / 2 * MAP_ROWS).astype(int), 0, MAP_ROWS - 1)
-        columns = ((longitude + np.pi) / (2 * np.pi) * MAP_COLUMNS).astype(int) % MAP_COLUMNS
-        self.counts = np.zeros((MAP_ROWS, MAP_COLUMNS), dtype=np.int64)
-        np.add.at(self.counts, (MAP_ROWS - 1 - rows, columns), 1)
         now = time.monotonic()
         # the magnetometer's only: an accelerometer's norm moves with every push of the hand
         if self.sensor == "mag" and now - self._fitted_at >= FIT_EVERY_S:

@@ -15,6 +15,7 @@ from tumblecal.algorithms.coverage import (
 )
 from tumblecal.algorithms.metrics import norm_metrics
 from tumblecal.algorithms.simulate import simulate_tumble
+from tumblecal.algorithms.thinned import MAX_KEPT
 from tumblecal.algorithms.tumble import live_quality
 
 
@@ -93,7 +94,31 @@ def test_running_coverage_fills_in_and_shrugs_off_a_glitch() -> None:
     assert shares[0] < 0.5  # twenty samples point a few ways only
     assert shares[-1] == 1.0  # a full tumble, centred by its fit and not by its extremes
     assert running.summary["gap_error_pct"] < 2
+    assert running.region_counts.sum() == running.section_counts.sum() == len(mag)
     assert not running.add(np.empty((0, 3)))
+
+
+def test_a_long_capture_forgets_no_direction_it_swept() -> None:
+    """A quick sweep over the sphere, then a minute and more at rest: the capture is thinned
+    for the live fit, and its coverage stays that of every sample."""
+    rng = np.random.default_rng(8)
+    k = np.arange(300)  # three samples a region, pole to pole: gaps count
+    z = 1 - 2 * (k + 0.5) / len(k)
+    sweep = np.column_stack(
+        [np.sqrt(1 - z**2) * np.cos(2.4 * k), np.sqrt(1 - z**2) * np.sin(2.4 * k), z]
+    )
+    centre = np.array([30.0, -20.0, 10.0])
+    directions = np.vstack([sweep, np.tile([0.0, 0.0, 1.0], (3 * MAX_KEPT, 1))])
+    raw = 500 * directions + centre + rng.normal(size=directions.shape)
+    running = RunningCoverage(grid=(5, 24))
+    for block in np.array_split(raw, len(raw) // 5):
+        running.add(block)
+    assert len(running.samples) < len(raw)  # thinned
+    every = coverage_summary(directions)
+    assert running.summary["sections_visited"] == every["sections_visited"]
+    assert running.summary["gap_error_pct"] == pytest.approx(every["gap_error_pct"], abs=0.05)
+    assert every["gap_error_pct"] < 1  # the thinned samples alone read 44%
+    assert running.region_counts.sum() == running.grid_counts.sum() == len(raw)
 
 
 def fit_error_pct(mag: np.ndarray) -> float:
