@@ -31,6 +31,7 @@ from tumblecal.algorithms.gyro import (
     gyro_bias,
     gyro_drift,
     gyro_scale,
+    integrated_angle_deg,
 )
 from tumblecal.algorithms.metrics import dip_summary
 from tumblecal.algorithms.result import Algorithm, Calibration
@@ -234,6 +235,24 @@ def _fit_gyro_step(step: str, table: RawTable, options: StepOptions) -> StepFit:
     turns = [(rates[turn == k], times[turn == k]) for k in np.unique(turn[turn > 0])]
     calibration = gyro_scale(turns, options.known_angle_deg, counts, bias, options.rest_s)
     return StepFit(step, {"gyro": calibration})
+
+
+def calibrated_angles(
+    step: str, table: RawTable, calibration: Calibration
+) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """What a rest's or a turn's calibrated rates integrate to, as the lab plots it: times (n,)
+    and the angle (n, d) in degrees, for the rest (its drift) or for each turn (its known angle,
+    once scaled), of the axes the recording has."""
+    rates, _ = _gyro_rates(table)
+    times = _need_times(table, step)
+    parts = [np.ones(len(rates), dtype=bool)]
+    if step == "gyro-scale" and table.has("turn"):  # one known-angle turn each, as fitted
+        turn = table.get("turn")[:, 0]
+        parts = [turn == k for k in np.unique(turn[turn > 0])]
+    return [
+        (times[part], integrated_angle_deg(calibration.apply(rates[part]), times[part]))
+        for part in parts
+    ]
 
 
 def _fit_tumble_step(

@@ -7,18 +7,23 @@ from numpy.typing import NDArray
 from rich.text import Text
 
 AXIS_STYLES = (("x", "red"), ("y", "green"), ("z", "dodger_blue1"))
+PLOT_ROWS = 8  # of the plot itself: with its title and time axis, ten lines of a terminal
 LABEL_WIDTH = 10  # "-0.00193 │": three significant digits, a sign and the frame
 
 
 def plot_cells(
-    t_s: NDArray[np.float64], angle_deg: NDArray[np.float64], width: int, height: int
+    t_s: NDArray[np.float64],
+    angle_deg: NDArray[np.float64],
+    width: int,
+    height: int,
+    axes: str = "xyz",
 ) -> tuple[list[list[str]], float, float]:
     """The plot's grid (`height` rows of `width` cells: an axis letter, `*`, `·` on the zero
     line, or a space) and the angles its top and bottom rows stand for.
 
-    t_s : (n,) times, increasing; angle_deg : (n, 3). Each column shows the last sample of its
-    stretch of time, so a long rest costs `width` points to draw; the range is that of the
-    points shown, and always holds zero.
+    t_s : (n,) times, increasing; angle_deg : (n, d), about `axes`. Each column shows the last
+    sample of its stretch of time, so a long rest costs `width` points to draw; the range is
+    that of the points shown, and always holds zero.
     """
     span_s = float(t_s[-1] - t_s[0])
     column = np.zeros(len(t_s), dtype=int)
@@ -33,14 +38,19 @@ def plot_cells(
     cells = [[" "] * width for _ in range(height)]
     zero = round(top / (top - bottom) * (height - 1))
     cells[zero] = ["·"] * width
-    for axis, (name, _) in enumerate(AXIS_STYLES):
+    for axis, name in enumerate(axes[: angle_deg.shape[1]]):
         for row, at in zip(rows[:, axis], column[last], strict=True):
             cells[row][at] = "*" if cells[row][at] in ("x", "y", "z", "*") else name
     return cells, top, bottom
 
 
 def angle_plot(
-    title: str, t_s: NDArray[np.float64], angle_deg: NDArray[np.float64], width: int, height: int
+    title: str,
+    t_s: NDArray[np.float64],
+    angle_deg: NDArray[np.float64],
+    width: int,
+    height: int,
+    axes: str = "xyz",
 ) -> Text:
     """`title`, then the angle's plot in `width` characters (labels included) by `height` rows,
     then its time axis."""
@@ -48,7 +58,7 @@ def angle_plot(
     plot_width = width - LABEL_WIDTH
     if len(t_s) < 2 or plot_width < 5 or height < 2:
         return text
-    cells, top, bottom = plot_cells(t_s, angle_deg, plot_width, height)
+    cells, top, bottom = plot_cells(t_s, angle_deg, plot_width, height, axes)
     styles = dict(AXIS_STYLES)
     for number, row in enumerate(cells):
         label = {0: f"{top:+.3g}", height - 1: f"{bottom:+.3g}"}.get(number, "")

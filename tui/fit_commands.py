@@ -2,16 +2,26 @@
 
 import argparse
 import json
+import shutil
+import sys
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 from tumblecal.algorithms.errors import CalibrationError, UnitMismatchError
+from tumblecal.algorithms.result import Calibration
 from tumblecal.algorithms.session.files import read_json_file
+from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import BNO055_COUNTS, SensorTruth
-from tumblecal.algorithms.steps import StepOptions, fit_step, gyro_bias_counts
+from tumblecal.algorithms.steps import (
+    StepOptions,
+    calibrated_angles,
+    fit_step,
+    gyro_bias_counts,
+)
 from tumblecal.algorithms.tables import SENSOR_COLUMNS
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
+from tumblecal.tui.angle_plot import PLOT_ROWS, angle_plot
 from tumblecal.tui.arguments import holdout_share, nonzero_float, positive_float, random_seed
 from tumblecal.tui.report import summary
 from tumblecal.tui.step_inputs import TimeSpec, load_step
@@ -133,6 +143,13 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
                 "--angle", type=nonzero_float, default=180.0, help="known angle, deg (180)"
             )
         _output_flag(gyro)
+        if name != "gyro-bias":
+            gyro.add_argument(
+                "--plot",
+                action="store_true",
+                help="also draw the angle the calibrated rates integrate to, against time "
+                "(on stderr with --json)",
+            )
         gyro.set_defaults(run=run_fit)
 
 
@@ -227,4 +244,24 @@ def run_fit(args: argparse.Namespace) -> int:
         print(json.dumps(calibration.to_dict(), indent=2))
     else:
         print(summary(calibration))
+    if getattr(args, "plot", False):
+        print_angle_plots(args.step, loaded.table, calibration, sys.stderr if args.json else None)
     return 0
+
+
+def print_angle_plots(
+    step: str, table: RawTable, calibration: Calibration, file: TextIO | None = None
+) -> None:
+    """The lab's plot of a rest (its drift) or of each turn (its known angle once scaled), at
+    the terminal's width: axes by letter, so it reads in any log or pipe."""
+    width = shutil.get_terminal_size().columns
+    axes = "".join(axis[-1] for axis in calibration.details.get("axes", ["x", "y", "z"]))
+    paths = calibrated_angles(step, table, calibration)
+    for number, (t_s, angle) in enumerate(paths, start=1):
+        title = (
+            "the drift: angle of the calibrated rates (deg) against time"
+            if step == "gyro-drift"
+            else f"turn {number} of {len(paths)}: angle of the calibrated rates (deg)"
+        )
+        lines = angle_plot(title, t_s, angle, width, PLOT_ROWS, axes).plain.splitlines()
+        print("", *(line.rstrip() for line in lines), sep="\n", file=file)

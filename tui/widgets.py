@@ -13,7 +13,7 @@ from tumblecal.algorithms.gyro import RateIntegral
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
 from tumblecal.algorithms.thinned import ThinnedRows
 from tumblecal.algorithms.tumble import LiveQuality, live_quality
-from tumblecal.tui.angle_plot import angle_plot
+from tumblecal.tui.angle_plot import PLOT_ROWS, angle_plot
 from tumblecal.tui.step_quality import (
     PLOT_TITLES,
     gyro_text,
@@ -142,9 +142,8 @@ class StepQuality(Widget):
 
     DEFAULT_CSS = """
     StepQuality { height: 2; }
-    StepQuality.plotted { height: 12; }
+    StepQuality.plotted { height: 12; }  /* two lines of text, the plot title, 8 rows, time */
     """
-    PLOT_ROWS = 8
     shown_for = staticmethod(shown_for)
 
     def __init__(self, step: str, counts_per_unit: dict[str, float], rate_hz: float = 100.0):
@@ -192,9 +191,7 @@ class StepQuality(Widget):
         if not self.has_class("plotted"):
             return Text(self.text)
         times, angle = judged_angle(self.step, self._rates)
-        plot = angle_plot(
-            PLOT_TITLES[self.step], times, angle, self.content_size.width, self.PLOT_ROWS
-        )
+        plot = angle_plot(PLOT_TITLES[self.step], times, angle, self.content_size.width, PLOT_ROWS)
         # the plot begins on the third line, under a turn's one line of text or a rest's two
         return Text(self.text.ljust(len(self.text) + 2 - self.text.count("\n"), "\n")) + plot
 

@@ -19,7 +19,7 @@ from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import PortError
-from tumblecal.tui.angle_plot import LABEL_WIDTH, plot_cells
+from tumblecal.tui.angle_plot import LABEL_WIDTH, PLOT_ROWS, plot_cells
 from tumblecal.tui.app import HomeScreen, TumblecalApp
 from tumblecal.tui.capture_screen import CaptureScreen
 from tumblecal.tui.step_guide import GUIDES
@@ -409,15 +409,15 @@ def test_a_rest_plots_its_drift_as_the_lab_does(tmp_path) -> None:
             t_s, dps = table.get("t_s")[:, 0], table.get("gx", "gy", "gz") / 16
             angle = integrated_angle_deg(dps - dps.mean(axis=0), t_s)
             width = quality.content_size.width
-            cells, top, bottom = plot_cells(t_s, angle, width - LABEL_WIDTH, StepQuality.PLOT_ROWS)
+            cells, top, bottom = plot_cells(t_s, angle, width - LABEL_WIDTH, PLOT_ROWS)
             lines = str(quality.render()).split("\n")
             plotted = lines.index(PLOT_TITLES["gyro-drift"])
-            rows = lines[plotted + 1 : plotted + 1 + StepQuality.PLOT_ROWS]
+            rows = lines[plotted + 1 : plotted + 1 + PLOT_ROWS]
             assert [row[LABEL_WIDTH:] for row in rows] == ["".join(row) for row in cells]
             assert rows[0].split()[0] == f"{top:+.3g}"
             assert rows[-1].split()[0] == f"{bottom:+.3g}"
             assert {"x", "y", "z"} <= set("".join(rows))
-            assert lines[plotted + 1 + StepQuality.PLOT_ROWS].split()[-2:] == [
+            assert lines[plotted + 1 + PLOT_ROWS].split()[-2:] == [
                 f"{t_s[-1] - t_s[0]:.1f}",
                 "s",
             ]

@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_cli
-from tumblecal.algorithms.gyro import gyro_bias
+from tumblecal.algorithms.gyro import gyro_bias, integrated_angle_deg
+from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
+from tumblecal.tui.angle_plot import LABEL_WIDTH, PLOT_ROWS, plot_cells
 from tumblecal.tui.cli import build_parser
 from tumblecal.tui.report import gyro_lines
 
@@ -261,6 +263,57 @@ def test_bad_inputs_fail_with_one_line(tmp_path, simulated) -> None:
         ),
         "reads as 1 counts/dps, as a log in dps would: 1); if so, give --counts-per-dps 1",
     )
+
+
+def plotted_rows(text: str, title: str) -> list[str]:
+    """The rows of the plot under `title` in printed output, labels and frame cut off."""
+    lines = text.splitlines()
+    start = lines.index(title) + 1
+    return [line[LABEL_WIDTH:] for line in lines[start : start + PLOT_ROWS]]
+
+
+def calibrated_plot(fit: dict, rows: np.ndarray) -> list[str]:
+    """The plot of what a fit's calibration makes of rows (t_s, gx, gy, gz), at 80 columns."""
+    corrected = rows[:, 1:] @ np.array(fit["A"]).T + np.array(fit["b"])
+    angle = integrated_angle_deg(corrected, rows[:, 0])
+    cells, _, _ = plot_cells(rows[:, 0], angle, 80 - LABEL_WIDTH, PLOT_ROWS)
+    return ["".join(row).rstrip() for row in cells]
+
+
+def test_a_rest_and_turns_are_plotted_as_their_calibration_integrates_them(tmp_path) -> None:
+    rng = np.random.default_rng(9)
+    truth = simulated_gyro(rng)
+    header = "t_s,gx,gy,gz"
+    rest = np.column_stack(
+        [np.arange(600) / 100, gyro_counts(truth, np.zeros((600, 3)), 100.0, rng)]
+    )
+    np.savetxt(tmp_path / "rest.csv", rest, delimiter=",", header=header, comments="")
+    plain = run_cli(
+        "fit", "gyro-drift", str(tmp_path / "rest.csv"), "--plot", env={"COLUMNS": "80"}
+    )
+    as_json = run_cli(
+        "fit", "gyro-drift", str(tmp_path / "rest.csv"), "--plot", "--json", env={"COLUMNS": "80"}
+    )
+    assert plain.returncode == as_json.returncode == 0, plain.stderr + as_json.stderr
+    fit = json.loads(as_json.stdout)  # the plot went to stderr: the JSON stays whole
+    title = "the drift: angle of the calibrated rates (deg) against time"
+    assert plotted_rows(plain.stdout, title) == calibrated_plot(fit, rest)
+    assert plotted_rows(as_json.stderr, title) == calibrated_plot(fit, rest)
+    files = []
+    for axis in range(2):
+        t_s, rates = turn_rates(axis, 180.0, 2.0, 0.5, 100.0)
+        turn = np.column_stack([t_s, gyro_counts(truth, rates, 100.0, rng)])
+        files.append(tmp_path / f"turn{axis}.csv")
+        np.savetxt(files[-1], turn, delimiter=",", header=header, comments="")
+    scaled = run_cli(
+        "fit", "gyro-scale", *map(str, files), "--plot", "--json", env={"COLUMNS": "80"}
+    )
+    fit = json.loads(scaled.stdout)
+    for number, path in enumerate(files, start=1):
+        turn = np.loadtxt(path, delimiter=",", skiprows=1)
+        title = f"turn {number} of 2: angle of the calibrated rates (deg)"
+        assert plotted_rows(scaled.stderr, title) == calibrated_plot(fit, turn)
+    assert run_cli("fit", "gyro-bias", str(tmp_path / "rest.csv"), "--plot").returncode == 2
 
 
 def test_outputs_go_to_a_file_whole_or_to_stdout(tmp_path) -> None:
