@@ -8,6 +8,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, TextIO
 
+from rich.text import Text
+
 from tumblecal.algorithms.errors import CalibrationError, UnitMismatchError
 from tumblecal.algorithms.result import Calibration
 from tumblecal.algorithms.session.files import read_json_file
@@ -21,10 +23,12 @@ from tumblecal.algorithms.steps import (
 )
 from tumblecal.algorithms.tables import SENSOR_COLUMNS
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
-from tumblecal.tui.angle_plot import PLOT_ROWS, angle_plot
 from tumblecal.tui.arguments import holdout_share, nonzero_float, positive_float, random_seed
+from tumblecal.tui.plots import PLOT_ROWS, angle_plot, circle_plot
 from tumblecal.tui.report import summary
 from tumblecal.tui.step_inputs import TimeSpec, load_step
+
+CIRCLE_ROWS = 16  # the 2D ellipse's plot: 16 lines by 33 columns
 
 
 def _output_flag(parser: argparse.ArgumentParser) -> None:
@@ -89,6 +93,9 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     ellipse.add_argument("--columns", help="two columns (default: the first two)")
     ellipse.add_argument("--radius", type=positive_float, default=1.0, help="R of the circle (1)")
     ellipse.add_argument("--iterated", action="store_true", help="the course's iterated 2D fit")
+    ellipse.add_argument(
+        "--plot", action="store_true", help="also draw the points and their correction"
+    )
     _output_flag(ellipse)
     ellipse.set_defaults(run=run_fit)
 
@@ -245,7 +252,13 @@ def run_fit(args: argparse.Namespace) -> int:
     else:
         print(summary(calibration))
     if getattr(args, "plot", False):
-        print_angle_plots(args.step, loaded.table, calibration, sys.stderr if args.json else None)
+        file = sys.stderr if args.json else None  # the JSON on stdout stays whole
+        if args.step == "ellipse2d":
+            points = loaded.table.get("x", "y")
+            plot = circle_plot(points, calibration.apply(points), args.radius, CIRCLE_ROWS)
+            print_plot(plot, file)
+        else:
+            print_angle_plots(args.step, loaded.table, calibration, file)
     return 0
 
 
@@ -263,5 +276,9 @@ def print_angle_plots(
             if step == "gyro-drift"
             else f"turn {number} of {len(paths)}: angle of the calibrated rates (deg)"
         )
-        lines = angle_plot(title, t_s, angle, width, PLOT_ROWS, axes).plain.splitlines()
-        print("", *(line.rstrip() for line in lines), sep="\n", file=file)
+        print_plot(angle_plot(title, t_s, angle, width, PLOT_ROWS, axes), file)
+
+
+def print_plot(plot: Text, file: TextIO | None) -> None:
+    """A plot after a blank line, in plain characters: a log or a pipe reads it as a terminal."""
+    print("", *(line.rstrip() for line in plot.plain.splitlines()), sep="\n", file=file)

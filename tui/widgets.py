@@ -13,7 +13,7 @@ from tumblecal.algorithms.gyro import RateIntegral
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
 from tumblecal.algorithms.thinned import ThinnedRows
 from tumblecal.algorithms.tumble import LiveQuality, live_quality
-from tumblecal.tui.angle_plot import PLOT_ROWS, angle_plot
+from tumblecal.tui.plots import PLOT_ROWS, angle_plot, circle_plot
 from tumblecal.tui.step_quality import (
     PLOT_TITLES,
     gyro_text,
@@ -201,7 +201,7 @@ class ScatterPlot(Widget):
     with the unit circle they should land on."""
 
     DEFAULT_CSS = "ScatterPlot { width: 36; height: 11; }"
-    COLUMNS, ROWS = 21, 10  # a character is about twice as tall as wide: a circle looks round
+    ROWS = 10
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__(**kwargs)  # type: ignore[arg-type]
@@ -217,26 +217,4 @@ class ScatterPlot(Widget):
         self.refresh()
 
     def render(self) -> Text:
-        circle = np.column_stack(
-            [np.cos(np.linspace(0, 2 * np.pi, 120)), np.sin(np.linspace(0, 2 * np.pi, 120))]
-        )
-        everything = np.vstack([self.raw, self.corrected, circle])
-        span = float(np.max(np.abs(everything))) * 1.05
-        grid = [[(" ", "")] * self.COLUMNS for _ in range(self.ROWS)]
-        layers = (
-            (circle, "·", "grey50"),
-            (self.raw, "o", "yellow"),
-            (self.corrected, "•", "green"),
-        )
-        for points, mark, style in layers:
-            columns = np.round((points[:, 0] / span + 1) / 2 * (self.COLUMNS - 1)).astype(int)
-            rows = np.round((1 - points[:, 1] / span) / 2 * (self.ROWS - 1)).astype(int)
-            for row, column in zip(rows, columns, strict=True):
-                grid[row][column] = (mark, style)
-        text = Text("o raw  • corrected  · unit circle\n", style="bold")
-        for number, row in enumerate(grid):
-            for mark, style in row:
-                text.append(mark, style=style)
-            if number < len(grid) - 1:
-                text.append("\n")
-        return text
+        return circle_plot(self.raw, self.corrected, rows=self.ROWS)

@@ -19,9 +19,9 @@ from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import PortError
-from tumblecal.tui.angle_plot import LABEL_WIDTH, PLOT_ROWS, plot_cells
 from tumblecal.tui.app import HomeScreen, TumblecalApp
 from tumblecal.tui.capture_screen import CaptureScreen
+from tumblecal.tui.plots import LABEL_WIDTH, PLOT_ROWS, plot_cells
 from tumblecal.tui.step_guide import GUIDES
 from tumblecal.tui.step_quality import PLOT_TITLES
 from tumblecal.tui.widgets import CoverageMap, Readout, ScatterPlot, StepQuality

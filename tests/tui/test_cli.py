@@ -13,8 +13,9 @@ import pytest
 from tests.conftest import run_cli
 from tumblecal.algorithms.gyro import gyro_bias, integrated_angle_deg
 from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
-from tumblecal.tui.angle_plot import LABEL_WIDTH, PLOT_ROWS, plot_cells
 from tumblecal.tui.cli import build_parser
+from tumblecal.tui.fit_commands import CIRCLE_ROWS
+from tumblecal.tui.plots import LABEL_WIDTH, PLOT_ROWS, circle_plot, plot_cells
 from tumblecal.tui.report import gyro_lines
 
 CONTRACT_KEYS = {
@@ -314,6 +315,20 @@ def test_a_rest_and_turns_are_plotted_as_their_calibration_integrates_them(tmp_p
         title = f"turn {number} of 2: angle of the calibrated rates (deg)"
         assert plotted_rows(scaled.stderr, title) == calibrated_plot(fit, turn)
     assert run_cli("fit", "gyro-bias", str(tmp_path / "rest.csv"), "--plot").returncode == 2
+
+
+def test_the_2d_ellipse_is_plotted_with_its_correction(tmp_path) -> None:
+    turn = np.linspace(0, 2 * np.pi, 150, endpoint=False)
+    points = np.column_stack([0.3 + 1.8 * np.cos(turn), -0.2 + 0.7 * np.sin(turn)])
+    np.savetxt(tmp_path / "xy.csv", points, delimiter=",", header="x,y", comments="")
+    result = run_cli("fit", "ellipse2d", str(tmp_path / "xy.csv"), "--json", "--plot")
+    assert result.returncode == 0, result.stderr
+    fit = json.loads(result.stdout)
+    corrected = points @ np.array(fit["A"]).T + np.array(fit["b"])
+    np.testing.assert_allclose(np.linalg.norm(corrected, axis=1), 1.0, atol=1e-9)  # exact data
+    expected = circle_plot(points, corrected, 1.0, CIRCLE_ROWS).plain.splitlines()
+    assert result.stderr.splitlines()[1:] == [line.rstrip() for line in expected]
+    assert "o raw  • corrected  · unit circle" in result.stderr
 
 
 def test_outputs_go_to_a_file_whole_or_to_stdout(tmp_path) -> None:

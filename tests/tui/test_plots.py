@@ -1,8 +1,8 @@
-"""The angle plot drawn by hand-computed cases: where each axis lands, what the labels say."""
+"""The lab's plots drawn by hand-computed cases: where each point and axis lands, and the labels."""
 
 import numpy as np
 
-from tumblecal.tui.angle_plot import LABEL_WIDTH, angle_plot, plot_cells
+from tumblecal.tui.plots import LABEL_WIDTH, angle_plot, circle_plot, plot_cells
 
 
 def ramps() -> tuple[np.ndarray, np.ndarray]:
@@ -58,3 +58,17 @@ def test_too_narrow_or_too_short_a_record_gives_the_title_alone() -> None:
     assert str(angle_plot("angle", *ramps(), width=80, height=1)) == "angle"
     t_s, angle = ramps()
     assert str(angle_plot("angle", t_s[:1], angle[:1], width=80, height=8)) == "angle"
+
+
+def test_the_circle_plot_puts_each_point_where_it_is() -> None:
+    """One raw point at (2, 0), corrected to (1, 0): a span of 2.1 (the largest, 5% more) over 5
+    rows of 11 columns, so x = 2 lands in column 10, x = 1 in column 7 and x = -1 in column 3."""
+    text = circle_plot(np.array([[2.0, 0.0]]), np.array([[1.0, 0.0]]), rows=5)
+    title, *grid = text.plain.split("\n")
+    assert title == "o raw  • corrected  · unit circle"
+    assert [len(row) for row in grid] == [11] * 5
+    assert grid[2][10] == "o"
+    assert grid[2][7] == "•"  # on the circle: the corrected point is drawn over it
+    assert grid[2][3] == "·"
+    assert grid[2][5] == " "  # the centre is empty
+    assert "circle of radius 2" in circle_plot(np.zeros((0, 2)), np.zeros((0, 2)), 2.0).plain

@@ -1,6 +1,7 @@
-"""The angle about each axis against time, drawn in characters: the lab's drift plot (a rest's
-bias-removed angle) and a turn's angle, live at 80x24. Each axis is its letter, so the plot
-reads without colour too; `*` marks where two axes meet."""
+"""The lab's plots drawn in characters, for the app at 80x24 and for `fit --plot` over SSH: the
+2D ellipse and its correction onto the circle, and the angle about each axis against time (a
+rest's bias-removed drift, a turn's angle). Marks are letters and symbols, so a plot reads
+without colour too."""
 
 import numpy as np
 from numpy.typing import NDArray
@@ -69,4 +70,34 @@ def angle_plot(
     text.append(
         f"\n{' ' * LABEL_WIDTH}0 s{span:>{max(plot_width - 3, len(span) + 1)}}", style="grey50"
     )
+    return text
+
+
+def circle_plot(
+    raw: NDArray[np.float64], corrected: NDArray[np.float64], radius: float = 1.0, rows: int = 10
+) -> Text:
+    """2D points (n, 2) before (`o`) and after (`•`) their correction, with the circle of
+    `radius` they should land on (`·`), on a grid of `rows` by 2 rows + 1 columns (a character
+    is about twice as tall as wide: a circle looks round)."""
+    columns = 2 * rows + 1
+    turn = np.linspace(0, 2 * np.pi, 120)
+    circle = radius * np.column_stack([np.cos(turn), np.sin(turn)])
+    span = float(np.max(np.abs(np.vstack([raw, corrected, circle])))) * 1.05
+    grid = [[(" ", "")] * columns for _ in range(rows)]
+    for points, mark, style in (
+        (circle, "·", "grey50"),
+        (raw, "o", "yellow"),
+        (corrected, "•", "green"),
+    ):
+        across = np.round((points[:, 0] / span + 1) / 2 * (columns - 1)).astype(int)
+        down = np.round((1 - points[:, 1] / span) / 2 * (rows - 1)).astype(int)
+        for row, column in zip(down, across, strict=True):
+            grid[row][column] = (mark, style)
+    circle_name = "unit circle" if radius == 1 else f"circle of radius {radius:g}"
+    text = Text(f"o raw  • corrected  · {circle_name}\n", style="bold")
+    for number, row in enumerate(grid):
+        for mark, style in row:
+            text.append(mark, style=style)
+        if number < rows - 1:
+            text.append("\n")
     return text
