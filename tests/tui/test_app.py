@@ -514,7 +514,8 @@ def test_a_recorded_step_opens_showing_what_it_holds_in_its_own_units(tmp_path) 
 
 def test_turns_are_marked_with_t_during_gyro_scale(tmp_path) -> None:
     async def drive() -> None:
-        app = TumblecalApp(lambda step: RatesOnly(step=step, speed=20.0), tmp_path)
+        # the turns play once (12 s): at 5x, time for a person's presses while they play
+        app = TumblecalApp(lambda step: RatesOnly(step=step, speed=5.0), tmp_path)
         async with app.run_test(size=(80, 24)) as pilot:
             await open_step(pilot, "gyro-scale")
             await pilot.press("space")
