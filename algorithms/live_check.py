@@ -39,8 +39,12 @@ class FieldMap:
     # window spreads as little as the fit's stillness detector lets a hold's
     still_only: bool = False
     window: int | None = None  # samples, set by the first block's rate
+    min_run: int | None = None  # the detector's shortest hold, samples
     recent: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
     spreads: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))  # for the floor
+    run: int = 0  # judged still samples in a row up to the newest judged one
+    pending: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))  # their norms,
+    # while the run is shorter than a hold: counted once it is one, dropped if it ends first
 
     def add(self, raw: NDArray[np.float64], rate_hz: float) -> None:
         corrected = raw @ self.A.T + self.b
@@ -50,7 +54,9 @@ class FieldMap:
             # each sample is judged once the window centred on it is complete, as the fit's
             # detector judges it: half a window after it arrives
             if self.window is None:
-                self.window = max(3, round(StillnessOptions().window_s * rate_hz))
+                options = StillnessOptions()
+                self.window = max(3, round(options.window_s * rate_hz))
+                self.min_run = max(1, round(options.min_hold_s * rate_hz))
             window = self.window
             rows = np.vstack([self.recent, corrected])
             self.recent = rows[-(window - 1) :]
@@ -61,9 +67,34 @@ class FieldMap:
             spreads = np.concatenate([self.spreads, spread])
             self.spreads = spreads[-MAX_SPREADS:]
             centres = np.linalg.norm(rows[window // 2 :][: len(spread)], axis=1)
-            norms = centres[spread <= self.still_threshold(spreads)]
+            norms = self.held(centres, spread <= self.still_threshold(spreads))
         self.squares += float(np.sum((norms / self.magnitude - 1) ** 2))
         self.samples += len(norms)
+
+    def held(self, norms: NDArray[np.float64], still: NDArray[np.bool_]) -> NDArray[np.float64]:
+        """The norms (n,) of the judged samples in runs of still ones as long as the detector's
+        shortest hold (0.2 s), a run going on from the block before: a moment's pause in a
+        turn is no hold, for the fit or here."""
+        min_run = self.min_run or 1
+        counted = []
+        going_on: tuple[int, NDArray[np.float64]] | None = None  # a run reaching the block's end
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], still.astype(np.int8), [0]])))
+        for start, stop in zip(edges[::2], edges[1::2], strict=True):
+            part = norms[start:stop]
+            run = len(part)
+            if start == 0:  # the run the block before ended with goes on
+                run += self.run
+                if self.run < min_run:
+                    part = np.concatenate([self.pending, part])
+            if run >= min_run:
+                counted.append(part)
+            if stop == len(still):
+                going_on = run, part
+        self.run, self.pending = 0, norms[:0]
+        if going_on is not None:
+            self.run = going_on[0]
+            self.pending = going_on[1] if self.run < min_run else norms[:0]
+        return np.concatenate(counted) if counted else norms[:0]
 
     def still_threshold(self, spreads: NDArray[np.float64]) -> float:
         """The fit's detector's threshold on a window's spread, from the spreads so far."""

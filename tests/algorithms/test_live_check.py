@@ -63,3 +63,21 @@ def test_a_noisy_sensors_holds_count_as_still_above_its_own_noise_floor() -> Non
     # its windows spread 8.7% of g, over the 2.5% a quiet sensor's holds are held to
     assert check.maps["accel"].samples > 300
     assert 4 < check.rms_pct("accel") < 6
+
+
+def test_a_pause_shorter_than_a_hold_is_not_counted_as_one() -> None:
+    """As the fit's detector holds a still run to 0.2 s (20 samples at 100 Hz): a pause judged
+    still for 15 samples is dropped, holds judged still for 36 and 30 count, though blocks of 10
+    cut them all."""
+    check = LiveCheck.of(calibration())
+    assert check is not None
+    shaking = np.tile([10.0, 0, 1000], (30, 1)) + np.array([[0, 300.0, 0], [0, -300.0, 0]] * 15)
+    first = np.tile([10.0, 0, 1000], (60, 1))  # 1 g: the capture's first 12 have no window
+    pause = np.tile([10.0, 0, 1020], (39, 1))  # 1.02 g: 39 - 24 = 15 windows all of it
+    hold = np.tile([10.0, 0, 1010], (54, 1))  # 1.01 g: 54 - 24 = 30 of them
+    accel = np.vstack([first, shaking, pause, shaking, hold, shaking])
+    for block in np.array_split(accel, 26):
+        check.add(rows(block, np.tile([0, 0, 1000.0], (len(block), 1))), COLUMNS)
+    fit = check.maps["accel"]
+    assert fit.samples == 36 + 30  # with the pause, 81 at 1.05%
+    assert np.isclose(check.rms_pct("accel"), np.sqrt(30 / 66))  # 30 of them 1% off
