@@ -22,6 +22,9 @@ CHECKED = ("accel", "mag")  # the sensors whose corrected magnitude is a known f
 DEFAULT_RATE_HZ = 100.0  # where rows carry no time
 MAX_SPREADS = 20_000  # the windows behind the noise floor: a few minutes at 100 samples/s
 MAX_BLOCK = 50_000  # rows taken at once: a long log costs the memory of a short one
+# a calibrated field that averages this far off (either way) is not that sensor in those units:
+# a tumble leaves a few % at worst, a wrong unit a factor (mg for counts, 1/16 uT for 1/0.15)
+MISMATCH_RATIO = 1.25
 
 
 @dataclass
@@ -33,6 +36,7 @@ class FieldMap:
     magnitude: float
     unit: str
     squares: float = 0.0  # sum of (|corrected| / F - 1)^2 over the samples so far
+    ratios: float = 0.0  # sum of |corrected| / F over them
     samples: int = 0
     newest: float | None = None  # |corrected| of the newest sample
     # the accelerometer reads gravity only at rest: its error counts the samples whose centred
@@ -69,6 +73,7 @@ class FieldMap:
             centres = np.linalg.norm(rows[window // 2 :][: len(spread)], axis=1)
             norms = self.held(centres, spread <= self.still_threshold(spreads))
         self.squares += float(np.sum((norms / self.magnitude - 1) ** 2))
+        self.ratios += float(np.sum(norms / self.magnitude))
         self.samples += len(norms)
 
     def held(self, norms: NDArray[np.float64], still: NDArray[np.bool_]) -> NDArray[np.float64]:
@@ -139,6 +144,22 @@ class LiveCheck:
             raw = rows[:, [columns.index(column) for column in SENSOR_COLUMNS[name]]]
             for start in range(0, len(raw), MAX_BLOCK):  # an hour's log as a capture's blocks
                 fit.add(raw[start : start + MAX_BLOCK], rate)
+
+    def mismatches(self) -> list[str]:
+        """What to say of each sensor whose corrected magnitudes average more than
+        MISMATCH_RATIO off its field: the log is not in the units the calibration was made
+        for, or not of its sensor, and no calibration error reads like that."""
+        said = []
+        for name, fit in self.maps.items():
+            mean = fit.ratios / fit.samples if fit.samples else 1.0
+            if not 1 / MISMATCH_RATIO <= mean <= MISMATCH_RATIO:
+                said.append(
+                    f"{name}: the corrected magnitudes average {mean:.2f} times the "
+                    f"{fit.magnitude:g} {fit.unit} the calibration was made for: this log is "
+                    "in other units (counts per unit) or from another sensor than the "
+                    "calibration's; check --columns, and calibrate this sensor as it logs"
+                )
+        return said
 
     def rms_pct(self, sensor: str) -> float | None:
         fit = self.maps[sensor]

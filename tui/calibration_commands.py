@@ -129,6 +129,8 @@ def run_apply(args: argparse.Namespace) -> int:
         f"(corrected = A @ raw + b, in {unit})"
         + ("" if check is None else f"; norm error RMS {check.errors()}"),
     )
+    for mismatch in [] if check is None else check.mismatches():
+        report(args.output, f"warning: {mismatch}")
     return 0
 
 

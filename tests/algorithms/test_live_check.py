@@ -81,3 +81,14 @@ def test_a_pause_shorter_than_a_hold_is_not_counted_as_one() -> None:
     fit = check.maps["accel"]
     assert fit.samples == 36 + 30  # with the pause, 81 at 1.05%
     assert np.isclose(check.rms_pct("accel"), np.sqrt(30 / 66))  # 30 of them 1% off
+
+
+def test_a_log_in_other_units_is_said_to_be_one() -> None:
+    check = LiveCheck.of(calibration())
+    assert check is not None
+    check.add(rows(np.tile([10.0, 0, 1000], (2, 1)), np.array([[0, 0, 1000.0]] * 2)), COLUMNS)
+    assert check.mismatches() == []  # 50 uT, as the fit's field
+    check.add(rows(np.tile([10.0, 0, 1000], (6, 1)), np.array([[0, 0, 400.0]] * 6)), COLUMNS)
+    # (2 x 1 + 6 x 0.4) / 8 = 0.55 of the field: past 1 / 1.25
+    (said,) = check.mismatches()
+    assert said.startswith("mag: the corrected magnitudes average 0.55 times the 50 uT ")

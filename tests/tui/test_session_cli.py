@@ -301,6 +301,21 @@ def test_apply_reproduces_the_stored_corrected_data(simulated, tmp_path) -> None
     field = json.loads((session / "calibration.json").read_text())["sensors"]["mag"]
     rms = 100 * np.sqrt(np.mean((corrected[:, 4] / field["reference_magnitude"] - 1) ** 2))
     assert f"norm error RMS mag {rms:.2f}% of {len(corrected)}" in result.stdout + result.stderr
+    assert "warning" not in result.stdout + result.stderr
+    # the same log in other units (another counts per uT): said, as no calibration error reads
+    log = np.loadtxt(session / "raw/tumble.csv", delimiter=",", skiprows=1)
+    header = (session / "raw/tumble.csv").read_text().splitlines()[0]
+    mag = [header.split(",").index(name) for name in ("mx", "my", "mz")]
+    log[:, mag] *= 2.4
+    np.savetxt(tmp_path / "other.csv", log, delimiter=",", header=header, comments="")
+    other = run_cli(
+        "apply", str(session / "calibration.json"), str(tmp_path / "other.csv"), "--sensor", "mag",
+        "-o", "-",
+    )  # fmt: skip
+    assert other.returncode == 0, other.stderr
+    (line,) = [line for line in other.stderr.splitlines() if line.startswith("warning: ")]
+    assert "mag: the corrected magnitudes average 2." in line
+    assert "this log is in other units (counts per unit)" in line
 
 
 def test_diff_reports_per_parameter_and_norm_changes(simulated, tmp_path) -> None:
