@@ -1,13 +1,12 @@
 """The lab's plots drawn in characters, for the app at 80x24 and for `fit --plot` over SSH: the
 2D ellipse and its correction onto the circle, and the angle about each axis against time (a
-rest's bias-removed drift, a turn's angle). Marks are letters and symbols, so a plot reads
-without colour too."""
+rest's bias-removed drift, a turn's angle). Marks are letters and symbols: a plot reads without
+colour, in a log, and redraws cheaply over SSH."""
 
 import numpy as np
 from numpy.typing import NDArray
 from rich.text import Text
 
-AXIS_STYLES = (("x", "red"), ("y", "green"), ("z", "dodger_blue1"))
 PLOT_ROWS = 8  # of the plot itself: with its title and time axis, ten lines of a terminal
 LABEL_WIDTH = 10  # "-0.00193 │": three significant digits, a sign and the frame
 
@@ -60,12 +59,12 @@ def angle_plot(
     if len(t_s) < 2 or plot_width < 5 or height < 2:
         return text
     cells, top, bottom = plot_cells(t_s, angle_deg, plot_width, height, axes)
-    styles = dict(AXIS_STYLES)
     for number, row in enumerate(cells):
         label = {0: f"{top:+.3g}", height - 1: f"{bottom:+.3g}"}.get(number, "")
         text.append(f"\n{label:>{LABEL_WIDTH - 2}} │", style="grey50")
-        for cell in row:
-            text.append(cell, style=styles.get(cell, "bold" if cell == "*" else "grey50"))
+        # one span a row: styled cell by cell, a live plot took 45 ms a redraw (and as many
+        # escape codes over SSH); the letters tell the axes apart
+        text.append("".join(row))
     span = f"{t_s[-1] - t_s[0]:.1f} s"
     text.append(
         f"\n{' ' * LABEL_WIDTH}0 s{span:>{max(plot_width - 3, len(span) + 1)}}", style="grey50"

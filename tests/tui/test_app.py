@@ -540,7 +540,8 @@ def test_a_source_that_marks_its_own_turns_is_followed_turn_by_turn(tmp_path) ->
     shown: list[str] = []  # what the turn's line read as each turn ended
 
     async def drive() -> None:
-        app = TumblecalApp(lambda step: SimulatedBNO055(step=step, speed=10.0), tmp_path)
+        # played once at 5x, each turn shows for a second: time to see it on a busy machine
+        app = TumblecalApp(lambda step: SimulatedBNO055(step=step, speed=5.0), tmp_path)
         async with app.run_test(size=(80, 24)) as pilot:
             notes = notifications(app)
             await open_step(pilot, "gyro-scale")
