@@ -203,7 +203,10 @@ def sections_visited(directions: NDArray[np.float64]) -> NDArray[np.bool_]:
 
 def sections_summary(directions: NDArray[np.float64]) -> dict[str, float | int]:
     """Section coverage [2] of unit directions (n, 3)."""
-    visited = sections_visited(directions)
+    return _sections_summary(sections_visited(directions))
+
+
+def _sections_summary(visited: NDArray[np.bool_]) -> dict[str, float | int]:
     return {
         "sections_visited": int(visited.sum()),
         "sections_total": SECTIONS,
@@ -274,9 +277,7 @@ class RunningCoverage:
             self._count(samples, self._centre, 1)
         self.summary = {
             "gap_error_pct": _gap_error(self.region_counts),
-            "sections_visited": int((self.section_counts > 0).sum()),
-            "sections_total": SECTIONS,
-            "sections_share": float((self.section_counts > 0).mean()),
+            **_sections_summary(self.section_counts > 0),
         }
         return True
 
