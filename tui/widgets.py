@@ -174,15 +174,14 @@ class StepQuality(Widget):
         else:
             self._rates.add(t_s, values / self.counts_per_unit)
             self.text = gyro_text(self.step, self._rates, counts, self.label, " so far")
-        # room for the plot once it has a line
-        self.set_class(self.step in PLOT_TITLES and self._rates.count > 1, "plotted")
+        if self.step in PLOT_TITLES and self._rates.count > 1:  # room for the plot, from its line
+            self.add_class("plotted")
         self.refresh()
 
     def reset(self, label: str = "") -> None:
         """Start afresh, as a new turn begins."""
         self._rows = ThinnedRows(4)
-        self._rates = RateIntegral()
-        self.remove_class("plotted")
+        self._rates = RateIntegral()  # the plot keeps its room: the screen does not jump
         self.label = label
         self.text = f"{label}turned so far (deg): waiting for samples"
         self.refresh()
