@@ -231,10 +231,16 @@ def _fit_gyro_step(step: str, table: RawTable, options: StepOptions) -> StepFit:
             drift = replace(drift, details={**drift.details, "bias_vs_temperature": slope})
         return StepFit(step, {"gyro": drift})
     times = _need_times(table, step)
-    turn = table.get("turn")[:, 0] if table.has("turn") else np.ones(len(rates))
-    turns = [(rates[turn == k], times[turn == k]) for k in np.unique(turn[turn > 0])]
+    turns = [(rates[part], times[part]) for part in _turns(table)]
     calibration = gyro_scale(turns, options.known_angle_deg, counts, bias, options.rest_s)
     return StepFit(step, {"gyro": calibration})
+
+
+def _turns(table: RawTable) -> list[NDArray[np.bool_]]:
+    """A gyro-scale recording's rows of each known-angle turn (turn 1, 2, ...), as masks; one
+    turn where the rows carry no `turn` column."""
+    turn = table.get("turn")[:, 0] if table.has("turn") else np.ones(len(table.data))
+    return [turn == k for k in np.unique(turn[turn > 0])]
 
 
 def calibrated_angles(
@@ -245,10 +251,7 @@ def calibrated_angles(
     once scaled), of the axes the recording has."""
     rates, _ = _gyro_rates(table)
     times = _need_times(table, step)
-    parts = [np.ones(len(rates), dtype=bool)]
-    if step == "gyro-scale" and table.has("turn"):  # one known-angle turn each, as fitted
-        turn = table.get("turn")[:, 0]
-        parts = [turn == k for k in np.unique(turn[turn > 0])]
+    parts = _turns(table) if step == "gyro-scale" else [np.ones(len(rates), dtype=bool)]
     return [
         (times[part], integrated_angle_deg(calibration.apply(rates[part]), times[part]))
         for part in parts
