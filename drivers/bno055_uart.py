@@ -143,7 +143,7 @@ class BNO055Uart:
                 break
             if wait > 0:
                 self._sleep(wait)
-            t_s = self._clock() - self._t0
+            started = self._clock()
             try:
                 data = self.read_registers(SAMPLE_START, SAMPLE_LENGTH, "read a sample")
             except LinkError as silent:
@@ -164,9 +164,10 @@ class BNO055Uart:
             temp = int.from_bytes(
                 data[p.TEMP - SAMPLE_START : p.CALIB_STAT - SAMPLE_START], signed=True
             )
-            rows.append([t_s, *axes, temp, data[p.CALIB_STAT - SAMPLE_START]])
-            # after a stall pacing resumes from now: missed samples are not made up for
-            self._next = max(self._next + 1 / self.rate_hz, self._clock())
+            rows.append([started - self._t0, *axes, temp, data[p.CALIB_STAT - SAMPLE_START]])
+            # a late read (a stall) moves the schedule: missed samples are not made up for, and
+            # the next read is still a period on, so the chip has a fresh sample for it
+            self._next = max(self._next, started) + 1 / self.rate_hz
         return np.asarray(rows, dtype=np.float64).reshape(-1, len(COLUMNS))
 
     def read_profile(self) -> bytes:

@@ -51,6 +51,28 @@ def test_opens_the_chip_and_reads_paced_samples(emulator) -> None:
     assert np.all(rows[:, COLUMNS.index("temp")] == 24)
 
 
+def test_a_late_read_is_still_a_period_before_the_next(emulator) -> None:
+    """A sleep that overshoots (a loaded machine) makes one read late. The one after it waits a
+    whole period, not only until the late read's slot ends, so a 100 Hz chip has a fresh sample
+    for it: a hurried read would record the late one's sample twice."""
+    now = [0.0]
+    sleeps = [0]
+
+    def sleep(seconds: float) -> None:
+        sleeps[0] += 1
+        time.sleep(max(seconds, 0.0))  # the chip's own mode switches take real time
+        overshoot = 0.008 if sleeps[0] % 7 == 0 else 0.0  # most of a 10 ms period
+        now[0] += max(seconds, 0.0) + overshoot
+
+    source = BNO055Uart(emulator.path, rate_hz=100.0, clock=lambda: now[0], sleep=sleep)
+    rows = source.read(0.5)
+    source.close()
+    assert len(rows) >= 30
+    spacing = np.diff(rows[:, 0])
+    assert np.any(spacing > 0.017)  # the late reads happened
+    assert np.all(spacing >= 0.01 - 1e-9)
+
+
 def test_line_noise_and_a_busy_chip_are_ridden_out(emulator) -> None:
     source = BNO055Uart(emulator.path)
     emulator.noise_before_next_answer(b"\x13\xbb\x05\xee\xfe\x00")
