@@ -12,7 +12,7 @@ from functools import cache
 import numpy as np
 from numpy.typing import NDArray
 
-from tumblecal.algorithms.ellipsoid import sphere_fit
+from tumblecal.algorithms.ellipsoid import MAX_CENTRE_ERROR, parameter_std_errors, sphere_fit
 from tumblecal.algorithms.errors import DegenerateDataError
 from tumblecal.algorithms.thinned import ThinnedRows
 
@@ -233,7 +233,12 @@ class RunningCoverage:
     """The coverage of a capture as its blocks arrive: directions about the centre of a sphere
     fit, redone as the capture grows by REFIT_GROWTH. Mid-range would be cheaper, but one glitch
     (a bad byte, a magnet going past) moves it for the rest of the capture; the fit barely
-    notices. Until FIT_FROM samples, mid-range is all there is.
+    notices.
+
+    Directions mean nothing about a centre the samples do not fix: about the middle of a rest's
+    blob of noise they point everywhere, and a sensor lying still would fill the map. So nothing
+    is counted, and `summary` stays empty, until a fit of FIT_FROM samples or more fixes its
+    centre to MAX_CENTRE_ERROR of the radius; then every sample so far is counted about it.
 
     Each block is counted into MotionCal's regions, the 80 sections and a map's grid as it
     arrives, so a long capture forgets no direction: a quick sweep followed by minutes of rest
@@ -248,8 +253,6 @@ class RunningCoverage:
 
     def __init__(self, grid: tuple[int, int] = (1, 1)) -> None:
         self.grid = grid  # a map's rows and columns, counted in `grid_counts`
-        self._low = np.full(3, np.inf)
-        self._high = np.full(3, -np.inf)
         self._centre: NDArray[np.float64] | None = None
         self._radius = 0.0
         self._fitted_on = 0
@@ -263,17 +266,15 @@ class RunningCoverage:
         """New samples (n, 3); True when the counts and summary were updated."""
         if not len(samples):
             return False
-        self._low = np.minimum(self._low, samples.min(axis=0))
-        self._high = np.maximum(self._high, samples.max(axis=0))
         self._history.add(samples)
-        if np.any(self._high - self._low <= 0):
-            return False  # kept in the history: counted once there is a centre
         seen = self._history.seen
         recounted = False
-        if self._centre is None or seen - self._fitted_on >= self.REFIT_GROWTH * self._fitted_on:
+        if seen - self._fitted_on >= self.REFIT_GROWTH * self._fitted_on:
             recounted = self._refit()
             self._fitted_on = seen
-        if not recounted and self._centre is not None:  # (it is: refitted above if not)
+        if self._centre is None:
+            return False  # kept in the history: counted once a fit fixes the centre
+        if not recounted:
             self._count(samples, self._centre, 1)
         self.summary = {
             "gap_error_pct": _gap_error(self.region_counts),
@@ -289,8 +290,10 @@ class RunningCoverage:
     def _refit(self) -> bool:
         """A new centre, and whether the counts were made again about it (from the history,
         which holds the newest block): where it moved, or where nothing is thinned yet and
-        they come out exact."""
+        they come out exact. A fit that leaves the centre loose keeps the one before."""
         centre = self._fitted_centre()
+        if centre is None:
+            return False
         moved = (
             self._centre is None
             or np.linalg.norm(centre - self._centre) > self.RECOUNT_SHIFT * self._radius
@@ -311,12 +314,15 @@ class RunningCoverage:
         cells = grid_cells(directions, *self.grid)
         self.grid_counts += each * np.bincount(cells, minlength=len(self.grid_counts))
 
-    def _fitted_centre(self) -> NDArray[np.float64]:
-        middle = (self._low + self._high) / 2
+    def _fitted_centre(self) -> NDArray[np.float64] | None:
+        """The centre of a sphere fit of the history, or None where it is not fixed."""
         if len(self.samples) < self.FIT_FROM:
-            return middle
+            return None
         try:
             fit = sphere_fit(self.samples)
         except DegenerateDataError:
-            return middle
+            return None
+        errors = parameter_std_errors(self.samples, fit.A, fit.b, "sphere")
+        if errors is None or max(errors["b"]) > MAX_CENTRE_ERROR:
+            return None
         return np.asarray(-np.linalg.solve(fit.A, fit.b))

@@ -22,6 +22,9 @@ from tumblecal.algorithms.errors import DegenerateDataError
 MODEL_PARAMETERS = {"ellipsoid": 9, "diag": 6, "sphere": 4}
 CAUCHY_TUNING = 1.5  # x sigma; tighter than the 95%-efficient 2.385: disturbances are common
 REJECT_SIGMA = 4.0
+# the largest standard error of a centre, in field radii, that a fit's samples fix it to: a
+# tumble fixes its centre to under 1%; a rest's blob of noise, or an arc, leaves it loose
+MAX_CENTRE_ERROR = 0.1
 GEOMETRIC_SUBSET = 50_000
 # the polish starts at the optimum of a subset or of the robust loss: a relative cost change of
 # 1e-6 is a parameter change of a thousandth of its standard error

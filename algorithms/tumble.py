@@ -34,6 +34,7 @@ from tumblecal.algorithms.drift import (
 )
 from tumblecal.algorithms.ellipsoid import (
     GEOMETRIC_SUBSET,
+    MAX_CENTRE_ERROR,
     MODEL_PARAMETERS,
     REJECT_SIGMA,
     UnitSphereMap,
@@ -69,7 +70,6 @@ MIN_HOLD_SPREAD = 0.03
 # standard error (MAX_CENTRE_ERROR) keep a fit through few holds from wandering elsewhere
 HOLDS_FOR = {"ellipsoid": 9, "diag": 6, "sphere": 4}
 FLATNESS_LIMIT = 0.15  # smallest / largest principal spread of a tumble
-MAX_CENTRE_ERROR = 0.1  # of the field; a tumble fixes its centre to under 1%
 MAX_RADIUS_PER_SPREAD = 5.0  # samples on a hemisphere spread 0.87 radii, on a 30-degree cap 0.25
 
 

@@ -55,8 +55,9 @@ class CoverageMap(Widget):
 
     def add(self, samples: NDArray[np.float64]) -> None:
         """New samples (n, 3), counts."""
-        if not self.coverage.add(samples):
+        if not len(samples):
             return
+        self.coverage.add(samples)  # counted once a fit fixes the centre; shown either way
         now = time.monotonic()
         # the magnetometer's only: an accelerometer's norm moves with every push of the hand
         if self.sensor == "mag" and now - self._fitted_at >= FIT_EVERY_S:
@@ -90,6 +91,8 @@ class CoverageMap(Widget):
                     )
                 elif quality.drift_pct is not None:
                     text.append(f"\ndrift {quality.drift_pct:+.1f}%, 2nd half vs 1st")
+        elif len(self.coverage.samples):
+            text.append("no centre fixed yet: keep turning")
         else:
             text.append("waiting for samples")
         return text

@@ -89,13 +89,36 @@ def test_running_coverage_fills_in_and_shrugs_off_a_glitch() -> None:
     running = RunningCoverage()
     shares = []
     for block in np.array_split(mag, 150):  # as a capture's blocks arrive
-        assert running.add(block)
-        shares.append(running.summary["sections_share"])
-    assert shares[0] < 0.5  # twenty samples point a few ways only
+        if running.add(block):
+            shares.append(running.summary["sections_share"])
+    assert 0 < 150 - len(shares) <= 5  # a few blocks to fix a centre, then every block counts
+    assert shares[0] < 0.5  # the first samples point a few ways only
     assert shares[-1] == 1.0  # a full tumble, centred by its fit and not by its extremes
     assert running.summary["gap_error_pct"] < 2
     assert running.region_counts.sum() == running.section_counts.sum() == len(mag)
     assert not running.add(np.empty((0, 3)))
+
+
+def test_a_sensor_lying_still_covers_nothing_until_it_turns() -> None:
+    """About the middle of a rest's blob of noise its samples point every way: a sensor left on
+    the bench would fill the map. No fit fixes a centre there, so nothing is counted; once the
+    sensor turns, every sample is, the rest's too, about the tumble's centre."""
+    rng = np.random.default_rng(3)
+    centre = np.array([30.0, -20.0, 10.0])
+    rest = np.round(centre + np.array([0.0, 0.0, 500.0]) + 2 * rng.normal(size=(3000, 3)))
+    running = RunningCoverage(grid=(5, 24))
+    for block in np.array_split(rest, 300):
+        assert not running.add(block)
+    assert running.summary == {}
+    assert running.grid_counts.sum() == 0
+    tumble = simulate_tumble(3000, seed=1, noise_fraction=0.01).mag.astype(float)
+    sphere = 500 * unit_directions(tumble - tumble.mean(axis=0)) + centre
+    sphere += 2 * rng.normal(size=sphere.shape)
+    for block in np.array_split(sphere, 300):
+        running.add(block)
+    assert running.summary["sections_share"] == 1.0
+    assert running.region_counts.sum() == running.grid_counts.sum() == 6000
+    assert running.grid_counts.reshape(5, 24)[0].sum() >= 3000  # the rest, pointing up
 
 
 def test_a_long_capture_forgets_no_direction_it_swept() -> None:

@@ -11,7 +11,12 @@ from textual.widgets import Sparkline
 from tests.sources import FieldChangesAfter, PulledAfter, RatesOnly, Silent
 from tumblecal.algorithms.gyro import gyro_drift, integrated_angle_deg
 from tumblecal.algorithms.session.directory import Session
-from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
+from tumblecal.algorithms.simulate import (
+    gyro_counts,
+    simulate_session,
+    simulated_gyro,
+    turn_rates,
+)
 from tumblecal.algorithms.thinned import MAX_KEPT
 from tumblecal.algorithms.tumble import LiveQuality
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
@@ -598,6 +603,21 @@ def test_a_rest_that_moves_is_said_while_it_is_recorded() -> None:
     assert quality.text.startswith("bias so far (dps): ")
     quality.add(gyro_counts(truth, turning, 100.0, rng), None)
     assert quality.text.startswith("MOVING, hold still: ")
+
+
+def test_the_map_of_a_sensor_lying_still_stays_empty_until_it_turns() -> None:
+    """The simulated tumble opens with the sensor still: its first samples fix no centre, and
+    the map says so rather than fill with the noise's directions (it read 39% at 40 samples)."""
+    recording = simulate_session(3)[0]["tumble"]
+    rows = recording.data[:, [recording.columns.index(name) for name in ("mx", "my", "mz")]]
+    mag = CoverageMap("mag")
+    mag.add(rows[:40])
+    assert mag.counts.sum() == 0
+    assert "no centre fixed yet: keep turning" in str(mag.render())
+    for start in range(40, 2000, 10):
+        mag.add(rows[start : start + 10])
+    assert mag.counts.sum() == 2000  # the still ones too, once a centre was fixed
+    assert re.search(r"\d+% of 80, gaps \d+%", str(mag.render()))
 
 
 def test_a_long_rest_reads_the_wander_of_every_sample_not_of_those_kept() -> None:
