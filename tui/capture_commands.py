@@ -209,7 +209,10 @@ def run_capture(args: argparse.Namespace) -> int:
                     session.remove_if_empty()
                 said = "nothing was recorded"
             else:
-                said = f"{kept} samples kept in {session.id} step {args.step} (incomplete)"
+                said = (
+                    f"{kept} samples kept in {session.id} step {args.step} (incomplete); add "
+                    "--resume to continue it"
+                )
             print(f"tumblecal: {interrupted_by(interrupt)}; {said}", file=sys.stderr)
             return exit_code(interrupt)
         progress.done()

@@ -176,6 +176,7 @@ def test_ctrl_c_or_a_stop_signal_keeps_the_rows_and_says_so(
     kept = len(session.read_raw("gyro-bias").data)
     assert session.steps["gyro-bias"]["status"] == "incomplete"
     assert f"{said}; {kept} samples kept" in err
+    assert err.strip().endswith("add --resume to continue it")
     assert kept > 0
 
 
