@@ -229,6 +229,20 @@ def grid_cells(directions: NDArray[np.float64], rows: int, columns: int) -> NDAr
     return row * columns + (turn * columns).astype(np.intp) % columns
 
 
+def fixed_centre(samples: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """The centre of a sphere fit of samples (n, 3), or None where they do not fix it to
+    MAX_CENTRE_ERROR of the radius (a rest's blob of noise, an arc): directions about it would
+    say nothing of where the sensor pointed."""
+    try:
+        fit = sphere_fit(samples)
+    except DegenerateDataError:
+        return None
+    errors = parameter_std_errors(samples, fit.A, fit.b, "sphere")
+    if errors is None or max(errors["b"]) > MAX_CENTRE_ERROR:
+        return None
+    return np.asarray(-np.linalg.solve(fit.A, fit.b))
+
+
 class RunningCoverage:
     """The coverage of a capture as its blocks arrive: directions about the centre of a sphere
     fit, redone as the capture grows by REFIT_GROWTH. Mid-range would be cheaper, but one glitch
@@ -315,14 +329,4 @@ class RunningCoverage:
         self.grid_counts += each * np.bincount(cells, minlength=len(self.grid_counts))
 
     def _fitted_centre(self) -> NDArray[np.float64] | None:
-        """The centre of a sphere fit of the history, or None where it is not fixed."""
-        if len(self.samples) < self.FIT_FROM:
-            return None
-        try:
-            fit = sphere_fit(self.samples)
-        except DegenerateDataError:
-            return None
-        errors = parameter_std_errors(self.samples, fit.A, fit.b, "sphere")
-        if errors is None or max(errors["b"]) > MAX_CENTRE_ERROR:
-            return None
-        return np.asarray(-np.linalg.solve(fit.A, fit.b))
+        return None if len(self.samples) < self.FIT_FROM else fixed_centre(self.samples)

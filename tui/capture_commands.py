@@ -8,9 +8,12 @@ from typing import Any
 import numpy as np
 from serial.tools import list_ports
 
-from tumblecal.algorithms.coverage import RunningCoverage, coverage_summary, unit_directions
-from tumblecal.algorithms.ellipsoid import sphere_fit
-from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.coverage import (
+    RunningCoverage,
+    coverage_summary,
+    fixed_centre,
+    unit_directions,
+)
 from tumblecal.algorithms.export import bno055_profile, profile_fields
 from tumblecal.algorithms.live_check import LiveCheck
 from tumblecal.algorithms.replay import checked_calibration
@@ -315,11 +318,11 @@ def coverage_lines(step: str, table: RawTable) -> list[str]:
         if not table.has(*names) or len(table.data) < 10:
             continue
         raw = table.get(*names)
-        try:
-            start = sphere_fit(raw)
-        except (CalibrationError, np.linalg.LinAlgError):
-            continue  # too flat to centre: the fit will say so
-        summary = coverage_summary(unit_directions(raw @ start.A.T + start.b))
+        centre = fixed_centre(raw)
+        if centre is None:
+            lines.append(f"  {sensor} coverage: none yet, the samples fix no centre (turn it)")
+            continue
+        summary = coverage_summary(unit_directions(raw - centre))
         line = (
             f"  {sensor} coverage: {100 * summary['sections_share']:.0f}% of 80 sections, "
             f"gap error {summary['gap_error_pct']:.0f}%"

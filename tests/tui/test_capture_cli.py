@@ -97,6 +97,21 @@ def test_the_progress_line_shows_coverage_live(tmp_path) -> None:
     assert "sphere" not in rest
 
 
+def test_a_tumble_capture_of_a_sensor_lying_still_claims_no_coverage(tmp_path) -> None:
+    """About the middle of a rest's noise the directions point everywhere: a sphere fit there
+    fixes no centre, so the capture says it covered nothing rather than most of the sphere."""
+    rng = np.random.default_rng(4)
+    lying = np.array([20, -300, 950, 100, 200, -300, 0, 0, 0]) + rng.integers(-2, 3, (500, 9))
+    with PtyBNO055(BNO055Chip(lying)) as chip:
+        result = run_cli(
+            "capture", "tumble", "--into", "bench", "--port", chip.path, "--seconds", "1",
+            "--sessions-dir", str(tmp_path),
+        )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    for sensor in ("accel", "mag"):
+        assert f"{sensor} coverage: none yet, the samples fix no centre (turn it)" in result.stdout
+
+
 def test_capture_from_the_chip_into_a_session(emulator, tmp_path) -> None:
     result = run_cli(
         "capture", "tumble", "--into", "bench", "--port", emulator.path, "--seconds", "0.5",
