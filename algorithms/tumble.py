@@ -20,6 +20,7 @@ from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.coverage import (
     SECTIONS,
     coverage_summary,
+    fixed_centre,
     gap_error_pct,
     section_of,
     sections_summary,
@@ -268,9 +269,12 @@ def _default_fit(
             return fit, model
         if model != "sphere":
             notes.append(f"the {model} fit was rejected ({problem}): fell back to fewer parameters")
+    reason = f"even the sphere fit fails ({problem})"
+    if fixed_centre(sample) is None:  # the likeliest cause, said plainly
+        reason = "the samples fix no centre (as when the sensor lay still, or turned along one arc)"
     raise DegenerateDataError(
-        f"no plausible calibration: even the sphere fit fails ({problem}); record a tumble that "
-        "points the sensor in every direction"
+        f"no plausible calibration: {reason}; record a tumble that points the sensor in every "
+        "direction"
     )
 
 

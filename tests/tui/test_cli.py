@@ -239,6 +239,13 @@ def test_bad_inputs_fail_with_one_line(tmp_path, simulated) -> None:
     still = tmp_path / "still.csv"
     still.write_text("10,20,30\n" * 50)
     one_line_error(run_cli("fit", "tumble", str(still), "--sensor", "mag"), "--reference")
+    lying = tmp_path / "lying.csv"  # a sensor left on the bench: a blob of noise, no tumble
+    noise = np.random.default_rng(1).normal(size=(3000, 3))
+    np.savetxt(lying, np.round([20, -300, 950] + 3 * noise), delimiter=",")
+    for sensor in ("accel", "mag"):
+        one_line_error(
+            run_cli("fit", "tumble", str(lying), "--sensor", sensor), "fix no centre", "lay still"
+        )
     huge = tmp_path / "huge.npy"  # squares of these overflow: once an internal error
     np.save(huge, np.full((100, 3), 1e308))
     for sensor in ("accel", "mag"):
