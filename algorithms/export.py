@@ -82,24 +82,47 @@ def profile_fields(data: bytes) -> dict[str, list[int]]:
     return fields
 
 
-def bno055_profile(calibration: Mapping[str, Any]) -> dict[str, Any]:
+def bno055_profile(calibration: Mapping[str, Any], chip: bytes | None = None) -> dict[str, Any]:
     """The 22 profile bytes of registers 0x55-0x6A [1], computed from the fit.
 
     Offsets are the raw values that correct to zero (`-inv(A) b`), and radii the fitted field
     radius, converted from the session's counts to the chip's LSB (1 mg, 1/16 uT, 1/16 dps).
+
+    `chip`, the chip's own 22 bytes, fills in the fields of a sensor the calibration lacks (a
+    session with a tumble and no gyro-bias keeps the chip's gyro offsets); without it such a
+    calibration is refused. The fields so kept are listed under "kept_from_chip".
     """
     counts = {**BNO055_COUNTS, **calibration.get("device", {}).get("counts_per_unit", {})}
+    sensors = calibration.get("sensors", {})
+    theirs = profile_fields(chip) if chip is not None else {}
     values: dict[str, list[int]] = {}
+    kept: list[str] = []
     for field, name, size in PROFILE_FIELDS:
-        A, b = _sensor(calibration, name, "the BNO055 profile (accel, mag and gyro offsets)")
+        if name not in sensors and field in theirs:
+            values[field] = theirs[field]
+            kept.append(field)
+            continue
+        if name not in sensors:
+            raise CalibrationError(
+                f"the BNO055 profile needs a {name} calibration, and this one has none: record "
+                f"a {STEPS_GIVING[name]} step into the session and replay it, or write the rest "
+                f"to the chip with `tumblecal profile --write`, which keeps the chip's own {name} "
+                "fields"
+            )
+        A, b = _sensor(calibration, name)
         to_lsb = BNO055_COUNTS[name] / counts[name]
         if size == 3:
             raw = -np.linalg.solve(A, b) * to_lsb
         else:
-            reference = calibration["sensors"][name]["reference_magnitude"]
+            reference = sensors[name]["reference_magnitude"]
             scale = float(np.exp(np.mean(np.log(np.abs(np.linalg.eigvals(A))))))
             raw = np.array([reference / scale * to_lsb])
         values[field] = [int(v) for v in np.clip(np.round(raw), -32768, 32767)]
+    if len(kept) == len(PROFILE_FIELDS):
+        raise CalibrationError(
+            "the calibration has no accel, mag or gyro fit for the chip's profile: record a "
+            "tumble (or six-position, minmax, gyro-bias) step into the session, then replay it"
+        )
     data = b"".join(
         int(v).to_bytes(2, "little", signed=True)
         for field, _, _ in PROFILE_FIELDS
@@ -114,6 +137,7 @@ def bno055_profile(calibration: Mapping[str, Any]) -> dict[str, Any]:
         "bytes": list(data),
         "hex": data.hex(" ").upper(),
         "fields": values,
+        "kept_from_chip": kept,
         "units": {
             "acc": "1 mg per LSB (UNIT_SEL bit 0 = 1)",
             "mag": "1/16 uT per LSB",

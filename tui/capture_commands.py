@@ -426,17 +426,25 @@ def run_emulate(args: argparse.Namespace) -> int:
 
 def run_profile(args: argparse.Namespace) -> int:
     named = args.write or args.compare
-    wanted = bno055_profile(checked_calibration(open_session(named, args))) if named else None
+    calibration = checked_calibration(open_session(named, args)) if named else None
     chip = BNO055Uart(args.port)
     try:
-        if wanted is not None and args.write:
+        profile = chip.read_profile()
+        if calibration is None:
+            print(f"{args.port} calibration profile 0x55..0x6A: {profile.hex(' ').upper()}")
+            print_profile(profile_fields(profile), None)
+            return 0
+        wanted = bno055_profile(calibration, chip=profile)
+        kept = ", ".join(field.replace("_", " ") for field in wanted["kept_from_chip"])
+        if args.write:
             chip.write_profile(bytes(wanted["bytes"]))
             print(
                 f"wrote the profile of {wanted['session']} revision {wanted['revision']} to "
                 f"{args.port} (CONFIG mode, read back and checked): {wanted['hex']}"
             )
+            if kept:
+                print(f"  kept the chip's own {kept}: the session has no fit for them")
         else:
-            profile = chip.read_profile()
             print(f"{args.port} calibration profile 0x55..0x6A: {profile.hex(' ').upper()}")
             print_profile(profile_fields(profile), wanted)
     finally:
@@ -451,7 +459,9 @@ def print_profile(chip: dict[str, list[int]], session: dict[str, Any] | None) ->
         print(f"  {'':<11}{'the chip':>24}   {'the session':>24}   (session - chip)")
     for field, values in chip.items():
         line = f"  {field.replace('_', ' '):<11}{' '.join(f'{v:>7d}' for v in values):>24}"
-        if session is not None:
+        if session is not None and field in session["kept_from_chip"]:
+            line += f"   {'-':>24}   (no fit in the session)"
+        elif session is not None:
             theirs = session["fields"][field]
             change = " ".join(f"{a - b:+d}" for a, b in zip(theirs, values, strict=True))
             line += f"   {' '.join(f'{v:>7d}' for v in theirs):>24}   ({change})"

@@ -19,6 +19,7 @@ from serial.tools.list_ports_common import ListPortInfo
 from tests.conftest import run_cli
 from tests.real_data import ROOT
 from tests.sources import SignalledMidRead
+from tumblecal.algorithms.export import profile_fields
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.names import column_unit
 from tumblecal.algorithms.simulate import simulate_tumble
@@ -463,6 +464,33 @@ def test_a_sessions_profile_goes_into_the_chips_registers(emulator, tmp_path) ->
     assert refused.returncode == 1
     assert "calibration.json's accel is not revision 0003's tumble fit" in refused.stderr
     assert bytes(emulator.chip.page0[0x55:0x6B]) == bytes(22)
+
+
+def test_a_tumble_only_profile_keeps_the_chips_own_gyro_offsets(emulator, tmp_path) -> None:
+    where = ("--sessions-dir", str(tmp_path))
+    for command in (
+        ("capture", "tumble", "--into", "tumble-only", "--driver", "simulator", "--seconds",
+         "20", "--speed", "20"),
+        ("replay", "tumble-only"),
+    ):  # fmt: skip
+        result = run_cli(*command, *where)
+        assert result.returncode == 0, result.stderr
+    gyro = (-3, 12, 250)  # the chip's own fusion calibration, written earlier
+    emulator.chip.page0[0x61:0x67] = b"".join(v.to_bytes(2, "little", signed=True) for v in gyro)
+    before = bytes(emulator.chip.page0[0x55:0x6B])
+    result = run_cli("profile", "--port", emulator.path, "--compare", "tumble-only", *where)
+    assert result.returncode == 0, result.stderr
+    lines = {line.split("  ")[1]: line for line in result.stdout.splitlines()[3:8]}
+    assert lines["gyr offset"].endswith("-   (no fit in the session)"), lines
+    assert lines["acc offset"].endswith(")") and "no fit" not in lines["acc offset"]
+    assert bytes(emulator.chip.page0[0x55:0x6B]) == before  # compared, not written
+    result = run_cli("profile", "--port", emulator.path, "--write", "tumble-only", *where)
+    assert result.returncode == 0, result.stderr
+    assert "kept the chip's own gyr offset: the session has no fit for them" in result.stdout
+    written = profile_fields(bytes(emulator.chip.page0[0x55:0x6B]))
+    assert written["gyr_offset"] == list(gyro)
+    assert 900 < written["acc_radius"][0] < 1100  # 1 g in mg: the session's fit went in
+    assert written["mag_offset"] != profile_fields(before)["mag_offset"]
 
 
 def test_a_capture_whose_field_changed_says_so_at_its_end(tmp_path) -> None:

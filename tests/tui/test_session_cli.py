@@ -154,6 +154,7 @@ def test_an_export_needing_a_sensor_the_session_lacks_names_the_step_to_record(t
     out = tmp_path / "profile.json"
     result = run_cli("export", "tumble-only", "--format", "bno055-profile", "-o", str(out), *where)
     one_line_error(result, "needs a gyro calibration", "record a gyro-bias step")
+    assert "`tumblecal profile --write`, which keeps the chip's own gyro fields" in result.stderr
     assert not out.exists()
     result = run_cli("export", "tumble-only", "--format", "ros-yaml", "-o", str(out), *where)
     assert result.returncode == 0, result.stderr
