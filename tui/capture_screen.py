@@ -28,7 +28,7 @@ from tumblecal.algorithms.session.directory import Session, same_source
 from tumblecal.algorithms.session.errors import SessionError, being_recorded_error
 from tumblecal.algorithms.session.raw import RawTail
 from tumblecal.algorithms.simulate import BNO055_COUNTS
-from tumblecal.algorithms.steps import SENSOR_COLUMNS, StepOptions
+from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS, StepOptions
 from tumblecal.drivers.capture import Capture, capture
 from tumblecal.drivers.source import SourceError
 from tumblecal.tui.report import methods_text, step_results
@@ -118,7 +118,10 @@ class CaptureScreen(Screen[None]):
         if StepQuality.shown_for(self.step):
             yield StepQuality(self.step, dict(BNO055_COUNTS))
         if any(sensor != "xy" for sensor in self.guide.sensors) and self.step not in PLOT_TITLES:
-            yield Sparkline([], id="norms")  # a rest's drift and a turn plot their angle instead
+            # a rest's drift and a turn plot their angle instead
+            with Horizontal(id="norm-trace"):
+                yield Static("", id="norms-range")  # the trace is scaled to its own range
+                yield Sparkline([], id="norms")
         yield Static("space: record", id="status")
         with VerticalScroll(id="results"):
             yield Static("", id="result")
@@ -339,8 +342,15 @@ class CaptureScreen(Screen[None]):
         if self.check is not None and self.recording:
             self.check.add(rows, columns)
             self.query_one("#check", Static).update(self.check.text())
-        if self.query(Sparkline):
+        if self.query(Sparkline) and self.norms:
             self.query_one(Sparkline).data = self.norms
+            sensor = self.guide.sensors[-1]
+            low, high = np.array([min(self.norms), max(self.norms)]) / self.query_one(
+                Readout
+            ).counts_per_unit.get(sensor, 1.0)
+            self.query_one("#norms-range", Static).update(
+                f"|{sensor[0]}| {low:#.3g}..{high:#.3g} {UNITS[sensor]}"
+            )
 
     @on(CaptureEnded)
     def capture_ended(self, message: CaptureEnded) -> None:

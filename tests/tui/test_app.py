@@ -25,7 +25,7 @@ from tumblecal.drivers.capture import capture
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import PortError
 from tumblecal.tui.app import HomeScreen, TumblecalApp
-from tumblecal.tui.capture_screen import CaptureScreen
+from tumblecal.tui.capture_screen import NORM_HISTORY, CaptureScreen
 from tumblecal.tui.plots import LABEL_WIDTH, PLOT_ROWS, plot_cells
 from tumblecal.tui.step_guide import GUIDES
 from tumblecal.tui.step_quality import PLOT_TITLES
@@ -504,6 +504,11 @@ def test_a_recorded_step_opens_showing_what_it_holds_in_its_own_units(tmp_path) 
             await open_step(pilot, "tumble")
             assert f"{captured.samples} samples recorded (complete)" in status(app)
             assert app.screen.query_one("#map-mag", CoverageMap).counts.sum() == captured.samples
+            # the trace of |m| is scaled to its own range, so the range is said beside it
+            mag = session.read_raw("tumble").get("mx", "my", "mz")[-NORM_HISTORY:]
+            norms = np.linalg.norm(mag, axis=1) / 16  # the chip's 16 counts per uT
+            shown = str(app.screen.query_one("#norms-range").render())
+            assert shown == f"|m| {norms.min():#.3g}..{norms.max():#.3g} uT"
             await pilot.press("escape")
             await open_step(pilot, "gyro-scale")
             assert "450 samples recorded (complete)" in status(app)

@@ -482,7 +482,7 @@ def test_a_tumble_only_profile_keeps_the_chips_own_gyro_offsets(emulator, tmp_pa
     assert result.returncode == 0, result.stderr
     lines = {line.split("  ")[1]: line for line in result.stdout.splitlines()[3:8]}
     assert lines["gyr offset"].endswith("-   (no fit in the session)"), lines
-    assert lines["acc offset"].endswith(")") and "no fit" not in lines["acc offset"]
+    assert re.search(r"\((?:[+-]\d+ ){2}[+-]\d+\)$", lines["acc offset"]), lines  # differences
     assert bytes(emulator.chip.page0[0x55:0x6B]) == before  # compared, not written
     result = run_cli("profile", "--port", emulator.path, "--write", "tumble-only", *where)
     assert result.returncode == 0, result.stderr
