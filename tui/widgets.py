@@ -202,8 +202,8 @@ class ScatterPlot(Widget):
     """2D points on a character grid: the raw ellipse, and after a fit the corrected circle,
     with the unit circle they should land on."""
 
-    DEFAULT_CSS = "ScatterPlot { width: 36; height: 11; }"
-    ROWS = 10
+    # as tall as 80x24 leaves beside the step's text, status and a three-line result
+    DEFAULT_CSS = "ScatterPlot { width: auto; height: 13; padding: 0 1; }"
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__(**kwargs)  # type: ignore[arg-type]
@@ -218,5 +218,5 @@ class ScatterPlot(Widget):
         self.corrected = points
         self.refresh()
 
-    def render(self) -> Text:
-        return circle_plot(self.raw, self.corrected, rows=self.ROWS)
+    def render(self) -> Text:  # a row under the legend for each row of height
+        return circle_plot(self.raw, self.corrected, rows=max(self.content_size.height - 1, 5))
