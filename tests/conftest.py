@@ -31,3 +31,17 @@ def run_cli(
         env={**os.environ, **(env or {})},
         timeout=120,
     )
+
+
+def tumble_only_session(sessions: Path, label: str = "tumble-only") -> tuple[str, ...]:
+    """A session labelled `label` in `sessions` whose one step, a simulated tumble, is fitted:
+    a calibration of accel and mag and no gyro. Gives the `--sessions-dir` flags that find it."""
+    where = ("--sessions-dir", str(sessions))
+    for command in (
+        ("capture", "tumble", "--into", label, "--driver", "simulator", "--seconds", "20",
+         "--speed", "20"),
+        ("replay", label),
+    ):  # fmt: skip
+        result = run_cli(*command, *where)
+        assert result.returncode == 0, result.stderr
+    return where

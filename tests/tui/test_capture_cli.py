@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from serial.tools.list_ports_common import ListPortInfo
 
-from tests.conftest import run_cli
+from tests.conftest import run_cli, tumble_only_session
 from tests.real_data import ROOT
 from tests.sources import SignalledMidRead
 from tumblecal.algorithms.export import profile_fields
@@ -467,14 +467,7 @@ def test_a_sessions_profile_goes_into_the_chips_registers(emulator, tmp_path) ->
 
 
 def test_a_tumble_only_profile_keeps_the_chips_own_gyro_offsets(emulator, tmp_path) -> None:
-    where = ("--sessions-dir", str(tmp_path))
-    for command in (
-        ("capture", "tumble", "--into", "tumble-only", "--driver", "simulator", "--seconds",
-         "20", "--speed", "20"),
-        ("replay", "tumble-only"),
-    ):  # fmt: skip
-        result = run_cli(*command, *where)
-        assert result.returncode == 0, result.stderr
+    where = tumble_only_session(tmp_path)
     gyro = (-3, 12, 250)  # the chip's own fusion calibration, written earlier
     emulator.chip.page0[0x61:0x67] = b"".join(v.to_bytes(2, "little", signed=True) for v in gyro)
     before = bytes(emulator.chip.page0[0x55:0x6B])

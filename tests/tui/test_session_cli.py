@@ -19,7 +19,7 @@ import jsonschema
 import numpy as np
 import pytest
 
-from tests.conftest import run_cli
+from tests.conftest import run_cli, tumble_only_session
 from tumblecal.algorithms.export import profile_fields
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.simulate import simulate_session
@@ -143,14 +143,7 @@ def test_export_to_stdout_and_to_a_missing_folder(simulated, tmp_path) -> None:
 
 
 def test_an_export_needing_a_sensor_the_session_lacks_names_the_step_to_record(tmp_path) -> None:
-    where = ("--sessions-dir", str(tmp_path / "sessions"))
-    for command in (
-        ("capture", "tumble", "--into", "tumble-only", "--driver", "simulator", "--seconds",
-         "20", "--speed", "20"),
-        ("replay", "tumble-only"),
-    ):  # fmt: skip
-        result = run_cli(*command, *where)
-        assert result.returncode == 0, result.stderr
+    where = tumble_only_session(tmp_path / "sessions")
     out = tmp_path / "profile.json"
     result = run_cli("export", "tumble-only", "--format", "bno055-profile", "-o", str(out), *where)
     one_line_error(result, "needs a gyro calibration", "record a gyro-bias step")
