@@ -345,12 +345,10 @@ class CaptureScreen(Screen[None]):
         if self.query(Sparkline) and self.norms:
             self.query_one(Sparkline).data = self.norms
             sensor = self.guide.sensors[-1]
-            low, high = np.array([min(self.norms), max(self.norms)]) / self.query_one(
-                Readout
-            ).counts_per_unit.get(sensor, 1.0)
-            self.query_one("#norms-range", Static).update(
-                f"|{sensor[0]}| {low:#.3g}..{high:#.3g} {UNITS[sensor]}"
-            )
+            per_unit = self.query_one(Readout).counts_per_unit.get(sensor, 1.0)
+            low, high = min(self.norms) / per_unit, max(self.norms) / per_unit
+            range_text = f"|{sensor[0]}| {low:#.3g}..{high:#.3g} {UNITS[sensor]}"
+            self.query_one("#norms-range", Static).update(range_text)
 
     @on(CaptureEnded)
     def capture_ended(self, message: CaptureEnded) -> None:

@@ -218,5 +218,5 @@ class ScatterPlot(Widget):
         self.corrected = points
         self.refresh()
 
-    def render(self) -> Text:  # a row under the legend for each row of height
+    def render(self) -> Text:  # the legend's line, then a grid row per line of height
         return circle_plot(self.raw, self.corrected, rows=max(self.content_size.height - 1, 5))
