@@ -50,7 +50,7 @@ COVERAGE_SENSORS = {
     "tumble-validation": ("accel", "mag"),
     "minmax": ("mag",),
 }
-RESIDUAL_COLUMNS = ("sensor", "row", "x", "y", "z", "norm", "residual")
+RESIDUAL_COLUMNS = ("sensor", "unit", "row", "x", "y", "z", "norm", "residual")
 # the BNO055 reads its temperature in whole degC. A MEMS gyroscope's bias moves by hundredths of
 # a dps per degC, so a swing past this during a gyroscope's step moves it by several times the
 # standard error of a 10 s rest's mean (about 0.003 dps)
@@ -104,21 +104,21 @@ def _times(table: RawTable) -> NDArray[np.float64] | None:
 
 
 def residual_block(
-    sensor: str, rows: NDArray[np.intp], corrected: NDArray[np.float64], reference: float | None
+    sensor: str, rows: NDArray[np.intp], corrected: NDArray[np.float64], calibration: Calibration
 ) -> tuple[str, NDArray[np.float64]]:
-    """One sensor's residuals: (sensor, rows (n, 6) of row, x, y, z, norm, norm - reference)."""
+    """One sensor's residuals: ("sensor,unit", rows (n, 6) of row, x, y, z, norm,
+    norm - reference), the corrected values in the calibration's unit, which each line says."""
     norms = np.linalg.norm(corrected, axis=1)
     padded = np.zeros((len(corrected), 3))
     padded[:, : corrected.shape[1]] = corrected
+    reference = calibration.reference_magnitude
     residual = norms - reference if reference is not None else norms
-    return sensor, np.column_stack([rows, padded, norms, residual])
+    return f"{sensor},{calibration.unit}", np.column_stack([rows, padded, norms, residual])
 
 
 def _plain(step: str, sensor: str, calibration: Calibration, raw: NDArray[np.float64]) -> StepFit:
     """A step fitted on every row: its residuals are all training residuals."""
-    block = residual_block(
-        sensor, np.arange(len(raw)), calibration.apply(raw), calibration.reference_magnitude
-    )
+    block = residual_block(sensor, np.arange(len(raw)), calibration.apply(raw), calibration)
     return StepFit(step, {sensor: calibration}, {"train": [block]})
 
 
@@ -294,9 +294,7 @@ def _fit_tumble_step(
         for name, rows in calibration.rows.items():
             values = calibration.apply(sources[name][rows])
             corrected[sensor][name] = (rows, values)
-            residuals[name].append(
-                residual_block(sensor, rows, values, calibration.reference_magnitude)
-            )
+            residuals[name].append(residual_block(sensor, rows, values, calibration))
     cross_checks = {}
     if len(corrected) == 2:
         for name in ("train", "validation"):

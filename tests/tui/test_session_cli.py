@@ -1,6 +1,8 @@
 """Session commands as a user runs them: a round trip, and every bad input refused cleanly."""
 
+import csv
 import hashlib
+import io
 import json
 import os
 import re
@@ -281,15 +283,11 @@ def test_apply_reproduces_the_stored_corrected_data(simulated, tmp_path) -> None
     assert result.returncode == 0, result.stderr
     corrected = np.loadtxt(out, delimiter=",", skiprows=1)
     revision = json.loads((session / "calibration.json").read_text())["revision"]
-    stored = [
-        line.split(",")
-        for line in (session / "fits" / revision / "residuals" / "tumble-train.csv")
-        .read_text()
-        .splitlines()[1:]
-        if line.startswith("mag,")
-    ]
-    rows = np.array([int(r[1]) for r in stored])
-    xyz = np.array([[float(v) for v in r[2:5]] for r in stored])
+    residuals = (session / "fits" / revision / "residuals" / "tumble-train.csv").read_text()
+    stored = [r for r in csv.DictReader(io.StringIO(residuals)) if r["sensor"] == "mag"]
+    assert {r["unit"] for r in stored} == {"uT"}  # each line says what its numbers are in
+    rows = np.array([int(r["row"]) for r in stored])
+    xyz = np.array([[float(r[axis]) for axis in "xyz"] for r in stored])
     np.testing.assert_allclose(corrected[rows, 1:4], xyz, rtol=1e-7, atol=1e-7)
     # and says how far the corrected norms lie from the field the fit was made for
     field = json.loads((session / "calibration.json").read_text())["sensors"]["mag"]
