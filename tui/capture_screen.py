@@ -7,6 +7,8 @@ rows already read.
 
 import contextlib
 import math
+import time
+from collections.abc import Callable
 from typing import ClassVar
 
 import numpy as np
@@ -35,10 +37,40 @@ from tumblecal.tui.report import methods_text, step_results
 from tumblecal.tui.state import Workbench
 from tumblecal.tui.step_guide import GUIDES
 from tumblecal.tui.step_quality import PLOT_TITLES
-from tumblecal.tui.widgets import CoverageMap, Readout, ScatterPlot, StepQuality
+from tumblecal.tui.widgets import CoverageMap, Readout, ScatterPlot, StepQuality, update_text
 
 NORM_HISTORY = 200
 FOLLOW_INTERVAL_S = 0.5  # how often a step another tumblecal records is read for new rows
+SHOW_EVERY_S = 0.2  # how often a capture's new rows reach the screen
+
+
+class RowBatch:
+    """A capture's rows, passed on to the screen at most every `interval_s` (and all of them
+    by `flush`): the capture writes a block 20 times a second, and redrawing the maps as often
+    took half a core, where a robot's computer has little to spare and SSH little bandwidth."""
+
+    def __init__(
+        self,
+        send: Callable[[NDArray[np.float64]], object],
+        interval_s: float = SHOW_EVERY_S,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.send = send
+        self.interval_s = interval_s
+        self.clock = clock
+        self._pending: list[NDArray[np.float64]] = []
+        self._sent_at = -math.inf
+
+    def add(self, rows: NDArray[np.float64]) -> None:
+        self._pending.append(rows)
+        if self.clock() - self._sent_at >= self.interval_s:
+            self.flush()
+
+    def flush(self) -> None:
+        if self._pending:
+            rows, self._pending = np.vstack(self._pending), []
+            self.send(rows)
+        self._sent_at = self.clock()
 
 
 class Block(Message, bubble=False):
@@ -260,6 +292,7 @@ class CaptureScreen(Screen[None]):
         check = self.check
         if check is not None and not same_source(check.device, source.device()):
             self.app.call_from_thread(self.drop_check, check)
+        batch = RowBatch(lambda rows: self.post_message(Block(rows, source.columns)))
         try:
             session = self.bench.session_for(source.device())
             result = capture(
@@ -267,7 +300,7 @@ class CaptureScreen(Screen[None]):
                 session,
                 self.step,
                 math.inf,
-                on_block=lambda rows: self.post_message(Block(rows, source.columns)),
+                on_block=batch.add,
                 stop=lambda: worker.is_cancelled,
                 tags={"turn": lambda: float(self.turn)} if self.step == "gyro-scale" else None,
                 resume=resume,
@@ -277,6 +310,7 @@ class CaptureScreen(Screen[None]):
             return
         finally:
             source.close()
+            batch.flush()  # every row the capture kept is shown before it is said to end
         problem = None
         if result.error is not None:
             problem = f"{result.error}; {result.samples} rows kept" + (
@@ -341,14 +375,14 @@ class CaptureScreen(Screen[None]):
         self.norms = self.norms[-NORM_HISTORY:]
         if self.check is not None and self.recording:
             self.check.add(rows, columns)
-            self.query_one("#check", Static).update(self.check.text())
+            update_text(self.query_one("#check", Static), self.check.text())
         if self.query(Sparkline) and self.norms:
             self.query_one(Sparkline).data = self.norms
             sensor = self.guide.sensors[-1]
             per_unit = self.query_one(Readout).counts_per_unit.get(sensor, 1.0)
             low, high = min(self.norms) / per_unit, max(self.norms) / per_unit
             range_text = f"|{sensor[0]}| {low:#.3g}..{high:#.3g} {UNITS[sensor]}"
-            self.query_one("#norms-range", Static).update(range_text)
+            update_text(self.query_one("#norms-range", Static), range_text)
 
     @on(CaptureEnded)
     def capture_ended(self, message: CaptureEnded) -> None:

@@ -7,6 +7,7 @@ import numpy as np
 from numpy.typing import NDArray
 from rich.text import Text
 from textual.widget import Widget
+from textual.widgets import Static
 
 from tumblecal.algorithms.coverage import RunningCoverage
 from tumblecal.algorithms.gyro import RateIntegral
@@ -98,6 +99,15 @@ class CoverageMap(Widget):
         return text
 
 
+def update_text(widget: Static, text: str) -> None:
+    """Show `text` in `widget`, laying the screen out again only when its shape changes: a
+    layout for every block of rows was most of the app's CPU while recording."""
+    old = str(widget.content)
+    if text != old:
+        same_shape = len(text) == len(old) and text.count("\n") == old.count("\n")
+        widget.update(text, layout=not same_shape)
+
+
 class Readout(Widget):
     """The newest sample in units a person reads: g, uT, dps, and the field magnitudes."""
 
@@ -110,13 +120,17 @@ class Readout(Widget):
         self.row: NDArray[np.float64] | None = None
         self.samples = 0
         self.elapsed_s = 0.0
+        self._lines = 0
 
     def show(self, rows: NDArray[np.float64], samples: int) -> None:
         self.row = rows[-1]
         self.samples = samples
         if self.columns and self.columns[0] == "t_s":
             self.elapsed_s = float(rows[-1, 0])
-        self.refresh(layout=True)  # its height follows the sensors the rows carry
+        lines = self.render().plain.count("\n")
+        # its height follows the sensors the rows carry; laid out again only when that changes
+        self.refresh(layout=lines != self._lines)
+        self._lines = lines
 
     def render(self) -> Text:
         timed = bool(self.columns) and self.columns[0] == "t_s"

@@ -25,7 +25,7 @@ from tumblecal.drivers.capture import capture
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import PortError
 from tumblecal.tui.app import HomeScreen, TumblecalApp
-from tumblecal.tui.capture_screen import NORM_HISTORY, CaptureScreen
+from tumblecal.tui.capture_screen import NORM_HISTORY, CaptureScreen, RowBatch
 from tumblecal.tui.plots import LABEL_WIDTH, PLOT_ROWS, plot_cells
 from tumblecal.tui.step_guide import GUIDES
 from tumblecal.tui.step_quality import PLOT_TITLES
@@ -690,3 +690,20 @@ def test_the_app_records_from_the_chip_over_its_uart_and_shows_its_temperature(t
     assert set(table.get("temp")[:, 0]) == {31.0}
     chip_rates = {tuple(row) for row in counts[:, 6:9].astype(float)}
     assert {tuple(row) for row in table.get("gx", "gy", "gz")} <= chip_rates  # the chip's own
+
+
+def test_a_captures_rows_reach_the_screen_batched_and_every_one_once() -> None:
+    now = [0.0]
+    sent: list[np.ndarray] = []
+    batch = RowBatch(sent.append, interval_s=0.2, clock=lambda: now[0])
+    blocks = [np.full((5, 2), float(k)) for k in range(10)]
+    for k, block in enumerate(blocks):  # 20 blocks a second, as a capture writes them
+        now[0] = k * 0.05
+        batch.add(block)
+    # the first at once, then one batch per 0.2 s: at 0.2 s (blocks 1..4) and 0.4 s (5..8)
+    assert [len(rows) for rows in sent] == [5, 20, 20]
+    batch.flush()  # the capture ended: the last block is shown too
+    assert [len(rows) for rows in sent] == [5, 20, 20, 5]
+    np.testing.assert_array_equal(np.vstack(sent), np.vstack(blocks))
+    batch.flush()
+    assert len(sent) == 4  # nothing pending: nothing sent
