@@ -1,12 +1,19 @@
-"""`make bench`: the accuracy, real-data, speed and session targets, side by side in one run.
+"""`make bench`: the accuracy, real-data, speed and session targets, side by side in one run,
+and the app's load while it records.
 
-`python -m bench.run accuracy|real|drift|speed|session` runs a part.
+`python -m bench.run accuracy|real|drift|speed|session|app` runs a part.
 """
 
+import fcntl
 import json
+import os
+import pty
+import select
+import struct
 import subprocess
 import sys
 import tempfile
+import termios
 import time
 from collections.abc import Callable
 from functools import partial
@@ -415,6 +422,68 @@ def session_load() -> None:
         )
 
 
+# the app recording the simulated tumble, its screen fed every 0.2 s (or every block)
+RECORD_IN_THE_APP = """
+import sys
+from tumblecal.tui import capture_screen
+capture_screen.SHOW_EVERY_S = float(sys.argv.pop(1))
+from tumblecal.tui.cli import main
+sys.exit(main())
+"""
+
+
+def app_on_a_terminal(show_every_s: float, seconds: float = 20.0) -> tuple[float, float]:
+    """The app on an 80x24 pty recording the simulated tumble, as over SSH: its CPU (share of
+    one core) and the bytes it writes to the terminal per second, once recording has settled."""
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 80, 0, 0))
+    with tempfile.TemporaryDirectory() as folder:
+        app = subprocess.Popen(
+            [sys.executable, "-c", RECORD_IN_THE_APP, str(show_every_s), "app", "--driver",
+             "simulator", "--sessions-dir", folder],
+            stdin=slave, stdout=slave, stderr=slave, start_new_session=True,
+            env={**os.environ, "TERM": "xterm-256color"},
+        )  # fmt: skip
+        os.close(slave)
+        written = 0
+
+        def drain(for_s: float) -> None:  # read the screen, as the terminal would
+            nonlocal written
+            end = time.monotonic() + for_s
+            while time.monotonic() < end:
+                if select.select([master], [], [], 0.05)[0]:
+                    written += len(os.read(master, 65536))
+
+        def cpu_s() -> float:
+            fields = Path(f"/proc/{app.pid}/stat").read_text().rsplit(")", 1)[1].split()
+            return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+        try:
+            drain(4)
+            for key in [b"\x1b[B"] * 6 + [b"\r", b" "]:  # down to the tumble, open, record
+                os.write(master, key)
+                drain(0.3)
+            drain(10)
+            cpu, before = cpu_s(), written
+            drain(seconds)
+            cpu, rate = (cpu_s() - cpu) / seconds, (written - before) / seconds
+        finally:
+            app.kill()
+            app.wait()
+            os.close(master)
+    return cpu, rate
+
+
+def app_load() -> None:
+    print("\n== app: recording the simulated tumble at 80x24 on a pty, 20 s once settled")
+    shown = {every: app_on_a_terminal(every) for every in (0.0, 0.2)}
+    for every, (cpu, rate) in shown.items():
+        label = "every block (20/s)" if every == 0 else f"every {every:g} s (the app's)"
+        print(f"  screen fed {label:<24} CPU {100 * cpu:3.0f}% of a core, {rate / 1024:6.1f} KiB/s")
+    (cpu_all, rate_all), (cpu, rate) = shown[0.0], shown[0.2]
+    print(f"  batched / every block: CPU {cpu / cpu_all:.2f}, terminal bytes {rate / rate_all:.2f}")
+
+
 def changed_halfway(
     tumble: Tumble, sensor: str, factor: float = 1.0, shift_pct: float = 0.0
 ) -> np.ndarray:
@@ -464,7 +533,7 @@ def drift() -> None:
 
 
 if __name__ == "__main__":
-    parts = sys.argv[1:] or ["accuracy", "real", "drift", "speed", "session"]
+    parts = sys.argv[1:] or ["accuracy", "real", "drift", "speed", "session", "app"]
     if "accuracy" in parts:
         accuracy()
     if "real" in parts:
@@ -475,3 +544,5 @@ if __name__ == "__main__":
         speed()
     if "session" in parts:
         session_load()
+    if "app" in parts:
+        app_load()

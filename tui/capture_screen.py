@@ -52,11 +52,11 @@ class RowBatch:
     def __init__(
         self,
         send: Callable[[NDArray[np.float64]], object],
-        interval_s: float = SHOW_EVERY_S,
+        interval_s: float | None = None,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.send = send
-        self.interval_s = interval_s
+        self.interval_s = SHOW_EVERY_S if interval_s is None else interval_s
         self.clock = clock
         self._pending: list[NDArray[np.float64]] = []
         self._sent_at = -math.inf
