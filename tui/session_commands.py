@@ -27,7 +27,13 @@ from tumblecal.algorithms.steps import StepOptions
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
 from tumblecal.tui.arguments import positive_float, random_seed
 from tumblecal.tui.report import describe_replay, methods_text
-from tumblecal.tui.step_inputs import STEP_SENSOR, TimeSpec, load_step, load_tumble
+from tumblecal.tui.step_inputs import (
+    STEP_SENSOR,
+    TimeSpec,
+    load_side_by_side,
+    load_step,
+    load_tumble,
+)
 
 DEFAULT_SESSIONS_DIR = "sessions"
 BLOCK_ROWS = 50  # rows per append: what a live capture writes per message
@@ -82,7 +88,10 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     importer.add_argument("files", type=Path, nargs="+", metavar="FILE", help="CSV or text logs")
     importer.add_argument("--step", required=True, help="the lab step the files record")
     importer.add_argument(
-        "--sensor", choices=("accel", "mag", "gyro"), help="whose columns (default: the step's)"
+        "--sensor",
+        type=sensor_list,
+        help="whose columns (default: the step's); for a tumble logged to a file per sensor, "
+        "one per file: accel,mag",
     )
     importer.add_argument("--columns", help="the sensor's columns, by number or name")
     importer.add_argument(
@@ -218,12 +227,38 @@ def existing_session(name: str, args: argparse.Namespace) -> Session | None:
     return None  # a label no session has yet
 
 
+def sensor_list(text: str) -> tuple[str, ...]:
+    """`--sensor accel`, or `accel,mag`: a sensor per file of one tumble."""
+    sensors = tuple(text.split(","))
+    unknown = [s for s in sensors if s not in ("accel", "mag", "gyro")]
+    if unknown:
+        raise argparse.ArgumentTypeError(
+            f"{unknown[0]!r} is no sensor: use accel, mag or gyro, or one per file (accel,mag)"
+        )
+    return sensors
+
+
 def run_import(args: argparse.Namespace) -> int:
     time = TimeSpec(args.time_column, args.time_unit, args.rate)
-    if args.sensor is None and args.columns is None and check_step(args.step) not in STEP_SENSOR:
+    step = check_step(args.step)
+    sensors = args.sensor or ()
+    if len(sensors) > 1 or (len(args.files) > 1 and sensors and step not in STEP_SENSOR):
+        if step in STEP_SENSOR:
+            raise CalibrationError(
+                f"--sensor {','.join(sensors)} names a sensor per file of one tumble: a {step} "
+                "step takes one sensor"
+            )
+        if args.columns is not None:
+            raise CalibrationError(
+                "--columns picks one file's columns: leave it out with a sensor per file"
+            )
+        loaded = load_side_by_side(step, args.files, sensors, time)
+    elif not sensors and args.columns is None and step not in STEP_SENSOR:
         loaded = load_tumble(args.step, args.files, time)  # every sensor the file names
     else:
-        loaded = load_step(args.step, args.files, args.sensor, args.columns, time)
+        loaded = load_step(
+            args.step, args.files, sensors[0] if sensors else None, args.columns, time
+        )
     options: dict[str, Any] = {}
     counts = _pairs(args.units, "--units")
     if counts:

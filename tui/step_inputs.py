@@ -184,6 +184,51 @@ def load_tumble(step: str, files: Sequence[Path], time: TimeSpec | None = None) 
     return StepInput(step, "+".join(sensors), raw, tables, _rate(raw, time or TimeSpec()))
 
 
+def load_side_by_side(
+    step: str, files: Sequence[Path], sensors: Sequence[str], time: TimeSpec | None = None
+) -> StepInput:
+    """One tumble's sensors logged to a file each (`icm_acc.csv icm_mag.csv --sensor
+    accel,mag`): row k of every file is the same moment, so the rows are joined side by side,
+    as a capture records them, and the dip between gravity and field can be checked."""
+    if len(files) != len(sensors):
+        raise CalibrationError(
+            f"--sensor {','.join(sensors)} names {len(sensors)} sensor(s) for {len(files)} "
+            "file(s): name one sensor per file, in their order"
+        )
+    if len(set(sensors)) < len(sensors):
+        raise CalibrationError(f"--sensor {','.join(sensors)} names a sensor twice: one file each")
+    tables = tuple(read_table(path) for path in files)
+    lengths = {len(t.data) for t in tables}
+    if len(lengths) > 1:
+        raise CalibrationError(
+            "the files hold "
+            + " and ".join(
+                f"{len(t.data)} rows ({path.name})" for t, path in zip(tables, files, strict=True)
+            )
+            + ": the sensors of one tumble give a row each per moment; a tumble recorded apart "
+            "goes into a session of its own"
+        )
+    spec = time or TimeSpec()
+    timed = [
+        (path, t)
+        for path, t in zip(files, (file_times(t, spec, len(t.data)) for t in tables), strict=True)
+        if t is not None
+    ]
+    for path, times in timed[1:]:
+        if not np.allclose(times, timed[0][1], rtol=0, atol=1e-3):
+            raise CalibrationError(
+                f"{path.name}'s times are not {timed[0][0].name}'s: the rows of one tumble's "
+                "sensors are of the same moments; a tumble recorded apart goes into a session of "
+                "its own"
+            )
+    names = [name for sensor in sensors for name in SENSOR_COLUMNS[sensor]]
+    values = np.column_stack(
+        [t.select(None, sensor) for t, sensor in zip(tables, sensors, strict=True)]
+    )
+    raw = _with_time(names, values, timed[0][1] if timed else None)
+    return StepInput(step, "+".join(sensors), raw, tables, _rate(raw, spec))
+
+
 def _rate(raw: RawTable, spec: TimeSpec) -> float | None:
     """The median sample rate of a `t_s` column, else the one given."""
     if "t_s" not in raw.columns or len(raw.data) < 2:

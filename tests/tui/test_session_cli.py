@@ -430,6 +430,53 @@ def test_import_of_the_course_files(real_data, tmp_path) -> None:
     assert calibration["sensors"]["mag"]["source"]["step"] == "tumble"
 
 
+def test_a_tumble_logged_to_a_file_per_sensor_is_imported_side_by_side(tmp_path) -> None:
+    from tumblecal.algorithms.metrics import dip_angles_deg
+    from tumblecal.algorithms.simulate import simulate_tumble
+
+    tumble = simulate_tumble(600, seed=4)
+    accel, mag = tmp_path / "acc.csv", tmp_path / "mag.csv"  # headerless, as Magneto's logs
+    for path, values in ((accel, tumble.accel), (mag, tumble.mag)):
+        path.write_text("".join(f"{x:.0f},{y:.0f},{z:.0f}\n" for x, y, z in values))
+    sessions = ("--sessions-dir", str(tmp_path / "s"))
+    files = (str(accel), str(mag), "--step", "tumble")
+    result = run_cli("import", *files, "--sensor", "accel,mag", "--into", "both", *sessions)
+    assert result.returncode == 0, result.stderr
+    (folder,) = (tmp_path / "s").iterdir()
+    table = Session.open(folder).read_raw("tumble")
+    assert table.columns == ("ax", "ay", "az", "mx", "my", "mz")
+    np.testing.assert_array_equal(table.data[:, :3], np.round(tumble.accel))
+    np.testing.assert_array_equal(table.data[:, 3:], np.round(tumble.mag))
+    replay = run_cli("replay", "both", *sessions, "--json")
+    assert replay.returncode == 0, replay.stderr
+    calibration = json.loads(replay.stdout)
+    assert set(calibration["sensors"]) == {"accel", "mag"}
+    dip = calibration["cross_checks"]["dip_validation"]["dip_mean_deg"]
+    true_dip = dip_angles_deg(tumble.accel_field, tumble.mag_field)[tumble.still].mean()
+    assert abs(dip - true_dip) < 1.0  # the rows joined are of one moment
+    # the files must be of the same moments: as many rows, the same times
+    short = tmp_path / "short.csv"
+    short.write_text("".join(mag.read_text().splitlines(keepends=True)[:500]))
+    refused = run_cli("import", str(accel), str(short), "--step", "tumble", "--sensor",
+                      "accel,mag", "--into", "apart", *sessions)  # fmt: skip
+    one_line_error(refused, "600 rows (acc.csv) and 500 rows (short.csv)", "a session of its own")
+    timed = tmp_path / "timed.csv"
+    timed.write_text("t_s,mx,my,mz\n" + "".join(
+        f"{k / 50:g},{line}" for k, line in enumerate(mag.read_text().splitlines(keepends=True))
+    ))  # fmt: skip
+    accel_timed = tmp_path / "acc-timed.csv"
+    accel_timed.write_text("t_s,ax,ay,az\n" + "".join(
+        f"{k / 100:g},{line}" for k, line in enumerate(accel.read_text().splitlines(keepends=True))
+    ))  # fmt: skip
+    refused = run_cli("import", str(accel_timed), str(timed), "--step", "tumble", "--sensor",
+                      "accel,mag", "--into", "apart", *sessions)  # fmt: skip
+    one_line_error(refused, "timed.csv's times are not acc-timed.csv's")
+    for sensors, why in (("accel", "names 1 sensor(s) for 2 file(s)"), ("mag,mag", "twice")):
+        refused = run_cli("import", *files, "--sensor", sensors, "--into", "apart", *sessions)
+        one_line_error(refused, why)
+    assert [p.name for p in (tmp_path / "s").iterdir()] == [folder.name]  # none made for them
+
+
 def test_a_rest_of_one_axis_is_fitted_and_kept_out_of_the_calibration_file(tmp_path) -> None:
     rest = tmp_path / "GyroY.csv"
     rest.write_text("".join(f"{v}, 0\n" for v in [3, 5, 4, 8] * 5))  # the course's `rate, 0`
