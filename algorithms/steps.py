@@ -33,7 +33,7 @@ from tumblecal.algorithms.gyro import (
     gyro_scale,
     integrated_angle_deg,
 )
-from tumblecal.algorithms.metrics import dip_summary
+from tumblecal.algorithms.metrics import axes_check, dip_summary
 from tumblecal.algorithms.result import Algorithm, Calibration
 from tumblecal.algorithms.session.names import SIDE_CODES
 from tumblecal.algorithms.session.raw import RawTable
@@ -303,6 +303,10 @@ def _fit_tumble_step(
             common, in_accel, in_mag = np.intersect1d(accel_rows, mag_rows, return_indices=True)
             if len(common) >= 2:
                 cross_checks[f"dip_{name}"] = dip_summary(accel[in_accel], mag[in_mag])
+            if name == "train" and len(common) >= 2:
+                axes = axes_check(accel[in_accel], mag[in_mag])
+                if axes is not None:
+                    cross_checks["axes"] = axes
     return StepFit(step, calibrations, residuals, cross_checks)
 
 

@@ -162,14 +162,21 @@ def describe_replay(replay: Replay) -> str:
             lines.append("  ".join(parts + numbers[:1]).rstrip())
             lines += [f"    {line}" for line in numbers[1:]]
             lines += [f"    warning: {w}" for w in calibration.warnings]
-        for name, check in fit.cross_checks.items():
+        for name, check in dips(fit.cross_checks):
             lines.append(
                 f"{step:<12} {name}: {check['dip_mean_deg']:.2f} deg +- "
                 f"{check['dip_std_deg']:.2f} over {check['samples']} samples"
             )
+        if "axes" in fit.cross_checks:
+            lines.append(f"    warning: {fit.cross_checks['axes']['warning']}")
     lines += [f"{step:<12} not fitted: {why}" for step, why in replay.failed.items()]
     lines += [f"note: {note}" for note in replay.notes]
     return "\n".join(lines)
+
+
+def dips(cross_checks: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+    """The dip summaries of a tumble's cross checks, train then validation."""
+    return [(name, check) for name, check in cross_checks.items() if name.startswith("dip_")]
 
 
 def _axes(values: Any, digits: int, sign: str = "+", axes: Any = "xyz") -> str:
@@ -240,8 +247,10 @@ def step_results(replay: Replay, step: str) -> str:
         lines.append("  ".join(parts + numbers[:1]))
         lines += [" " * 28 + line for line in numbers[1:]]  # under the first line's numbers
         warnings += [f"  ! {sensor}: {warning}" for warning in calibration.warnings]
-    for name, check in fit.cross_checks.items():
+    for name, check in dips(fit.cross_checks):
         lines.append(f"  {name}: {check['dip_mean_deg']:.2f} +- {check['dip_std_deg']:.2f} deg")
+    if "axes" in fit.cross_checks:
+        warnings.append(f"  ! accel+mag: {fit.cross_checks['axes']['warning']}")
     # the numbers first: at 80x24 the warnings below them may need a scroll (up, down)
     return "\n".join(lines + warnings)
 

@@ -477,6 +477,26 @@ def test_a_tumble_logged_to_a_file_per_sensor_is_imported_side_by_side(tmp_path)
     assert [p.name for p in (tmp_path / "s").iterdir()] == [folder.name]  # none made for them
 
 
+def test_the_icm_20948s_logs_imported_side_by_side_name_its_magnetometers_turned_axes(
+    real_data, tmp_path
+) -> None:
+    folder = real_data / "icm20948-magneto"
+    sessions = ("--sessions-dir", str(tmp_path))
+    files = [str(folder / f"icm_20948_cal_{sensor}.csv") for sensor in ("acc", "mag")]
+    result = run_cli("import", *files, "--step", "tumble", "--sensor", "accel,mag", "--into",
+                     "icm", *sessions)  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    replay = run_cli("replay", "icm", *sessions)
+    assert replay.returncode == 0, replay.stderr
+    # the datasheet's AK09916 has y and z opposite the accelerometer's: each fit is good alone,
+    # and the dip between them wanders until the magnetometer's axes are read so
+    (warning,) = [line for line in replay.stdout.splitlines() if "dip between" in line]
+    assert "read as (x, -y, -z)" in warning
+    (session,) = tmp_path.iterdir()
+    axes = json.loads((session / "calibration.json").read_text())["cross_checks"]["axes"]
+    assert axes["dip_std_deg"] > 30 > 5 > axes["dip_std_deg_so"]
+
+
 def test_a_rest_of_one_axis_is_fitted_and_kept_out_of_the_calibration_file(tmp_path) -> None:
     rest = tmp_path / "GyroY.csv"
     rest.write_text("".join(f"{v}, 0\n" for v in [3, 5, 4, 8] * 5))  # the course's `rate, 0`
