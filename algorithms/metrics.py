@@ -98,17 +98,17 @@ def axes_check(accel: NDArray[np.float64], mag: NDArray[np.float64]) -> dict[str
     spread = float(dip_angles_deg(accel, mag).std())
     if spread <= DIP_SPREAD_LIMIT_DEG:
         return None
-    spreads = {
-        (axes, signs): float(dip_angles_deg(accel, mag[:, list(axes)] * signs).std())
+    turned = {
+        _axes_name(axes, signs): dip_angles_deg(accel, mag[:, list(axes)] * signs)
         for axes, signs in SIGNED_AXES
     }
-    (axes, signs), best = min(spreads.items(), key=lambda item: item[1])
+    name, dips = min(turned.items(), key=lambda item: float(item[1].std()))
+    best = float(dips.std())
     check: dict[str, Any] = {"dip_std_deg": spread, "limit_deg": DIP_SPREAD_LIMIT_DEG}
     if best <= DIP_SPREAD_LIMIT_DEG and best < spread / 2:
-        name = _axes_name(axes, signs)
         check["mag_axes"] = name
         check["dip_std_deg_so"] = best
-        check["dip_mean_deg_so"] = float(dip_angles_deg(accel, mag[:, list(axes)] * signs).mean())
+        check["dip_mean_deg_so"] = float(dips.mean())
         check["warning"] = (
             f"the dip between gravity and field spreads {spread:.1f} deg, and {best:.1f} deg "
             f"with the magnetometer's axes read as ({name}): its axes are not the "

@@ -301,12 +301,12 @@ def _fit_tumble_step(
             accel_rows, accel = corrected["accel"][name]
             mag_rows, mag = corrected["mag"][name]
             common, in_accel, in_mag = np.intersect1d(accel_rows, mag_rows, return_indices=True)
-            if len(common) >= 2:
-                cross_checks[f"dip_{name}"] = dip_summary(accel[in_accel], mag[in_mag])
-            if name == "train" and len(common) >= 2:
-                axes = axes_check(accel[in_accel], mag[in_mag])
-                if axes is not None:
-                    cross_checks["axes"] = axes
+            if len(common) < 2:
+                continue
+            cross_checks[f"dip_{name}"] = dip_summary(accel[in_accel], mag[in_mag])
+            axes = axes_check(accel[in_accel], mag[in_mag]) if name == "train" else None
+            if axes is not None:
+                cross_checks["axes"] = axes
     return StepFit(step, calibrations, residuals, cross_checks)
 
 

@@ -209,11 +209,11 @@ def load_side_by_side(
             "goes into a session of its own"
         )
     spec = time or TimeSpec()
-    timed = [
-        (path, t)
-        for path, t in zip(files, (file_times(t, spec, len(t.data)) for t in tables), strict=True)
-        if t is not None
+    times_of = [
+        (path, file_times(table, spec, len(table.data)))
+        for path, table in zip(files, tables, strict=True)
     ]
+    timed = [(path, times) for path, times in times_of if times is not None]
     for path, times in timed[1:]:
         if not np.allclose(times, timed[0][1], rtol=0, atol=1e-3):
             raise CalibrationError(
