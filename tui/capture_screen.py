@@ -306,11 +306,12 @@ class CaptureScreen(Screen[None]):
                 resume=resume,
             )
         except (CalibrationError, OSError) as error:
+            batch.flush()  # every row the capture kept is shown before it is said to end
             self.post_message(CaptureEnded(None, str(error)))
             return
         finally:
             source.close()
-            batch.flush()  # every row the capture kept is shown before it is said to end
+        batch.flush()
         problem = None
         if result.error is not None:
             problem = f"{result.error}; {result.samples} rows kept" + (
