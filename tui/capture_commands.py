@@ -34,6 +34,7 @@ from tumblecal.drivers.source import NINE_AXES, Source
 from tumblecal.drivers.usb_hid import UsbHid
 from tumblecal.tui.arguments import non_negative_float, positive_float, positive_int, random_seed
 from tumblecal.tui.interrupts import HeldStop, exit_code, interrupted_by
+from tumblecal.tui.output import OutputError
 from tumblecal.tui.session_commands import (
     existing_session,
     open_session,
@@ -123,6 +124,11 @@ def run_app(args: argparse.Namespace) -> int:
     # an existing session continues; a new label names the session the first capture makes
     session = existing_session(args.into, args) if args.into else None
     label = args.into if args.into and session is None else args.label
+    if not (sys.stdin.isatty() and sys.stdout.isatty()):  # a script's pipe or cron: no screen
+        raise OutputError(
+            "the app needs a terminal to draw in (over SSH: ssh -t); to record without one, "
+            "use `tumblecal capture STEP --into LABEL`"
+        )
     app = TumblecalApp(open_for, sessions_dir(args), label, session, source_name(args))
     app.run()
     return app.return_code or 0

@@ -262,6 +262,17 @@ def test_the_app_refuses_flags_that_name_no_source_before_it_starts(tmp_path) ->
     assert not any(tmp_path.iterdir())
 
 
+def test_the_app_without_a_terminal_says_so_and_names_the_headless_capture(tmp_path) -> None:
+    # from a script's pipe or cron it drew escape codes into the file and waited for keys
+    result = run_cli("app", "--sessions-dir", str(tmp_path))
+    assert result.returncode == 1
+    assert result.stdout == ""
+    (line,) = result.stderr.strip().splitlines()
+    assert "the app needs a terminal" in line
+    assert "tumblecal capture STEP --into LABEL" in line
+    assert not any(tmp_path.iterdir())
+
+
 def test_captures_in_two_terminals_into_one_session_keep_every_step(tmp_path) -> None:
     flags = ("--into", "bench", "--driver", "simulator", "--sessions-dir", str(tmp_path))
     assert run_cli("capture", "minmax", *flags, "--seconds", "0.5").returncode == 0
