@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tumblecal.algorithms.coverage import motioncal_quality, row_norms
+from tumblecal.algorithms.ellipsoid import robust_sigma
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.result import Calibration
 
@@ -87,7 +88,9 @@ def _axes_name(axes: tuple[int, ...], signs: tuple[int, ...]) -> str:
 
 def axes_check(accel: NDArray[np.float64], mag: NDArray[np.float64]) -> dict[str, Any] | None:
     """Why the dip between simultaneous corrected samples (n, 3) spreads, where it spreads more
-    than DIP_SPREAD_LIMIT_DEG; None where it does not.
+    than DIP_SPREAD_LIMIT_DEG; None where it does not. The spread is the sigma of the dips'
+    median deviation: a tenth of samples disturbed by iron moves it little, where a sensor
+    turned moves every one.
 
     A magnetometer whose axes are not the accelerometer's (a die of its own, mounted turned
     [4]) calibrates well alone, yet the angle between the two then wanders with the attitude.
@@ -95,20 +98,20 @@ def axes_check(accel: NDArray[np.float64], mag: NDArray[np.float64]) -> dict[str
     holds the dip steadiest, where it holds it within the limit and to under half the
     spread as logged.
     """
-    spread = float(dip_angles_deg(accel, mag).std())
+    spread = robust_sigma(dip_angles_deg(accel, mag))
     if spread <= DIP_SPREAD_LIMIT_DEG:
         return None
     turned = {
         _axes_name(axes, signs): dip_angles_deg(accel, mag[:, list(axes)] * signs)
         for axes, signs in SIGNED_AXES
     }
-    name, dips = min(turned.items(), key=lambda item: float(item[1].std()))
-    best = float(dips.std())
-    check: dict[str, Any] = {"dip_std_deg": spread, "limit_deg": DIP_SPREAD_LIMIT_DEG}
+    name, dips = min(turned.items(), key=lambda item: robust_sigma(item[1]))
+    best = robust_sigma(dips)
+    check: dict[str, Any] = {"dip_spread_deg": spread, "limit_deg": DIP_SPREAD_LIMIT_DEG}
     if best <= DIP_SPREAD_LIMIT_DEG and best < spread / 2:
         check["mag_axes"] = name
-        check["dip_std_deg_so"] = best
-        check["dip_mean_deg_so"] = float(dips.mean())
+        check["dip_spread_deg_so"] = best
+        check["dip_median_deg_so"] = float(np.median(dips))
         check["warning"] = (
             f"the dip between gravity and field spreads {spread:.1f} deg, and {best:.1f} deg "
             f"with the magnetometer's axes read as ({name}): its axes are not the "

@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from tumblecal.algorithms.metrics import DIP_SPREAD_LIMIT_DEG, axes_check
+from tumblecal.algorithms.metrics import DIP_SPREAD_LIMIT_DEG, axes_check, dip_angles_deg
 from tumblecal.algorithms.simulate import simulate_tumble
 
 
-def true_fields(seed: int = 3) -> tuple[np.ndarray, np.ndarray]:
+def true_fields(seed: int = 3, scenario: str = "full") -> tuple[np.ndarray, np.ndarray]:
     """Gravity (g) and field (uT) at the still samples of a simulated tumble, with 1% noise."""
-    tumble = simulate_tumble(3000, seed=seed)
+    tumble = simulate_tumble(3000, seed=seed, scenario=scenario)
     rng = np.random.default_rng(seed)
     accel, mag = tumble.accel_field[tumble.still], tumble.mag_field[tumble.still]
     noisy = [
@@ -20,6 +20,12 @@ def true_fields(seed: int = 3) -> tuple[np.ndarray, np.ndarray]:
 
 def test_sensors_sharing_their_axes_pass() -> None:
     assert axes_check(*true_fields()) is None
+
+
+def test_a_tenth_of_samples_disturbed_by_iron_is_no_fault_of_the_axes() -> None:
+    accel, mag = true_fields(seed=1, scenario="outliers")
+    assert dip_angles_deg(accel, mag).std() > 9  # the disturbed samples' dips stray far
+    assert axes_check(accel, mag) is None
 
 
 @pytest.mark.parametrize(
@@ -37,9 +43,9 @@ def test_a_magnetometer_mounted_turned_is_named_with_the_axes_that_undo_it(
     logged = np.column_stack([sign * mag[:, axis] for axis, sign in logged_as])
     check = axes_check(accel, logged)
     assert check is not None
-    assert check["dip_std_deg"] > DIP_SPREAD_LIMIT_DEG
+    assert check["dip_spread_deg"] > DIP_SPREAD_LIMIT_DEG
     assert check["mag_axes"] == name
-    assert check["dip_std_deg_so"] < 1.0  # the noise alone
+    assert check["dip_spread_deg_so"] < 1.0  # the noise alone
     assert f"read as ({name})" in check["warning"]
     # read so, the field is the accelerometer's again
     axes = [("xyz".index(part[-1]), -1 if part.startswith("-") else 1) for part in name.split(", ")]

@@ -494,7 +494,7 @@ def test_the_icm_20948s_logs_imported_side_by_side_name_its_magnetometers_turned
     assert "read as (x, -y, -z)" in warning
     (session,) = tmp_path.iterdir()
     axes = json.loads((session / "calibration.json").read_text())["cross_checks"]["axes"]
-    assert axes["dip_std_deg"] > 30 > 5 > axes["dip_std_deg_so"]
+    assert axes["dip_spread_deg"] > 30 > 5 > axes["dip_spread_deg_so"]
 
 
 def test_a_rest_of_one_axis_is_fitted_and_kept_out_of_the_calibration_file(tmp_path) -> None:
