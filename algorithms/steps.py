@@ -50,6 +50,11 @@ COVERAGE_SENSORS = {
     "tumble-validation": ("accel", "mag"),
     "minmax": ("mag",),
 }
+# the Earth's field at its surface, uT (the World Magnetic Model's least and greatest)
+EARTH_FIELD_UT = (22.0, 67.0)
+# gravity at the nominal counts per g, beyond which the counts are another sensitivity: a
+# sensor's own scale error is a few percent
+NOMINAL_GRAVITY_RATIO = 1.25
 RESIDUAL_COLUMNS = ("sensor", "unit", "row", "x", "y", "z", "norm", "residual")
 # the BNO055 reads its temperature in whole degC. A MEMS gyroscope's bias moves by hundredths of
 # a dps per degC, so a swing past this during a gyroscope's step moves it by several times the
@@ -127,7 +132,54 @@ def fit_step(
 ) -> StepFit:
     """Fit one step of the lab on its raw table (see the module docstring for layouts); where
     the rows carry the chip's `temp`, each calibration says the temperature it was made at."""
-    return with_temperature(step, _fit_step(step, table, options, validation), table)
+    fit = with_sensitivity(_fit_step(step, table, options, validation), options)
+    return with_temperature(step, fit, table)
+
+
+def sensitivity_warning(calibration: Calibration, options: StepOptions) -> str | None:
+    """Why the counts per unit the step reads its raw values at cannot be this sensor's: an
+    accelerometer whose gravity is not about 1 g at them, or a field outside the Earth's.
+
+    The fit stands either way (a tumble is sized to its reference magnitude); what reads the
+    counts at the nominal sensitivity (the field's size, the app, the chip's profile) does not.
+    """
+    sensor, A = calibration.sensor, calibration.A
+    per_unit = options.counts_per_unit.get(sensor)
+    if sensor not in ("accel", "mag") or per_unit is None or A.shape != (3, 3):
+        return None
+    if sensor == "accel" and "accel" not in options.reference:
+        counts_per_g = 1 / float(np.cbrt(abs(np.linalg.det(A))))  # A is sized to 1 g
+        if not 1 / NOMINAL_GRAVITY_RATIO <= counts_per_g / per_unit <= NOMINAL_GRAVITY_RATIO:
+            return (
+                f"gravity reads {counts_per_g / per_unit:.3g} g at {per_unit:g} counts per g: "
+                f"the log's counts are another sensitivity, about {counts_per_g:.0f} per g; "
+                "the fit is sized to 1 g and stands, but what reads the counts at the nominal "
+                "sensitivity (the app, the BNO055 profile) is off: give its counts per g "
+                f"(import: --units accel={counts_per_g:.0f}; fit: --counts-per-unit "
+                f"{counts_per_g:.0f})"
+            )
+    field = calibration.reference_magnitude
+    if sensor == "mag" and "mag" not in options.reference and field is not None:
+        low, high = EARTH_FIELD_UT
+        if not low <= field <= high:
+            return (
+                f"the field reads {field:.1f} uT at {per_unit:g} counts per uT, outside the "
+                f"Earth's {low:g} to {high:g} uT: the log's counts are another sensitivity (or "
+                "iron is near), and the calibration's uT are off by as much: give the local "
+                "field with --reference (a geomagnetic calculator gives it), or the sensor's "
+                "counts per uT (import: --units mag=N; fit: --counts-per-unit N)"
+            )
+    return None
+
+
+def with_sensitivity(fit: StepFit, options: StepOptions) -> StepFit:
+    calibrations = {}
+    for sensor, calibration in fit.calibrations.items():
+        warning = sensitivity_warning(calibration, options)
+        if warning is not None:
+            calibration = replace(calibration, warnings=(*calibration.warnings, warning))
+        calibrations[sensor] = calibration
+    return replace(fit, calibrations=calibrations)
 
 
 def with_temperature(step: str, fit: StepFit, table: RawTable) -> StepFit:

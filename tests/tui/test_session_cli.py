@@ -492,6 +492,10 @@ def test_the_icm_20948s_logs_imported_side_by_side_name_its_magnetometers_turned
     # and the dip between them wanders until the magnetometer's axes are read so
     (warning,) = [line for line in replay.stdout.splitlines() if "dip between" in line]
     assert "read as (x, -y, -z)" in warning
+    # imported without --units, its counts are read as a BNO055's, and that is said
+    assert "gravity reads 16.5 g at 1000 counts per g" in replay.stdout  # 16384 per g
+    assert "--units accel=16534" in replay.stdout
+    assert "the field reads 20.3 uT at 16 counts per uT, outside the Earth's" in replay.stdout
     (session,) = tmp_path.iterdir()
     axes = json.loads((session / "calibration.json").read_text())["cross_checks"]["axes"]
     assert axes["dip_spread_deg"] > 30 > 5 > axes["dip_spread_deg_so"]
