@@ -322,6 +322,13 @@ def _revision_fits(
     return documents, calibrations
 
 
+def newest_fits(session: Session) -> dict[str, dict[str, Calibration]]:
+    """The calibrations of the session's newest revision, by step and sensor; none before its
+    first replay."""
+    revisions = session.revisions()
+    return _revision_fits(session, revisions[-1])[1] if revisions else {}
+
+
 def revision_calibration(session: Session, revision: str) -> dict[str, Any]:
     """The calibration file an earlier replay wrote, rebuilt from its revision's fits (which
     never change): for exporting or comparing a revision that calibration.json no longer is.

@@ -9,7 +9,7 @@ import asyncio
 import select
 import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import ClassVar
 
@@ -19,8 +19,10 @@ from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Static
 from textual.worker import Worker, WorkerState
 
-from tumblecal.algorithms.replay import Replay
+from tumblecal.algorithms.replay import Replay, newest_fits
+from tumblecal.algorithms.result import Calibration
 from tumblecal.algorithms.session.directory import Session
+from tumblecal.algorithms.session.errors import SessionError
 from tumblecal.drivers.source import Source
 from tumblecal.tui.capture_screen import CaptureScreen
 from tumblecal.tui.interrupts import STOP_SIGNALS
@@ -72,6 +74,7 @@ class HomeScreen(Screen[None]):
         row = table.cursor_row
         table.clear()
         replay = self.bench.last_replay
+        saved = saved_fits(session) if session is not None and replay is None else None
         for step in GUIDES:
             record = (session.steps.get(step) if session else None) or {}
             recording = session is not None and session.being_recorded(step)
@@ -79,7 +82,7 @@ class HomeScreen(Screen[None]):
                 step,
                 "recording" if recording else record.get("status", "-"),
                 str(record.get("samples", "")),
-                fit_summary(replay, step),
+                fit_summary(replay, step) if saved is None else summary(saved.get(step, {})),
                 key=step,
             )
         table.move_cursor(row=row)
@@ -104,16 +107,28 @@ def fit_summary(replay: Replay | None, step: str) -> str:
     if replay is not None and step in replay.failed:
         return "not fitted"
     fit = replay.fits.get(step) if replay else None  # tumble-validation shows under tumble
-    if fit is None:
-        return ""
+    return summary(fit.calibrations) if fit is not None else ""
+
+
+def summary(calibrations: Mapping[str, Calibration]) -> str:
+    """`accel 1.02  mag 1.06`: each sensor's validation (else train) norm RMS."""
     parts = []
-    for sensor, calibration in fit.calibrations.items():
+    for sensor, calibration in calibrations.items():
         rms = norm_rms_pct(calibration, "validation")
         if rms is None:
             rms = norm_rms_pct(calibration, "train")
         if rms is not None:
             parts.append(f"{sensor} {rms:.2f}")
     return "  ".join(parts)
+
+
+def saved_fits(session: Session) -> dict[str, dict[str, Calibration]]:
+    """The calibrations of the session's newest revision by step: what a session reopened
+    shows before this app has fitted anything (none, where its fits cannot be read)."""
+    try:
+        return newest_fits(session)
+    except SessionError:  # `check` names what is wrong with them
+        return {}
 
 
 class TumblecalApp(App[None]):

@@ -1,13 +1,16 @@
 """The Textual app driven as a person drives it: keys at 80x24, on the simulated BNO055."""
 
 import asyncio
+import json
 import re
+import shutil
 import time
 from collections.abc import Callable
 
 import numpy as np
 from textual.widgets import Sparkline
 
+from tests.real_data import ROOT
 from tests.sources import FieldChangesAfter, PulledAfter, RatesOnly, Silent
 from tumblecal.algorithms.gyro import gyro_drift, integrated_angle_deg
 from tumblecal.algorithms.session.directory import Session
@@ -449,6 +452,28 @@ def test_going_on_with_a_session_records_into_it(tmp_path) -> None:
     asyncio.run(drive())
     assert [p.name for p in tmp_path.iterdir()] == [first.path.name]
     assert set(Session.open(first.path).steps) == {"gyro-bias", "minmax"}
+
+
+def test_a_session_reopened_shows_its_newest_fits_on_the_home_screen(tmp_path) -> None:
+    example = ROOT / "sessions" / "20261214T004922Z-example-bench"
+    copy = tmp_path / example.name
+    shutil.copytree(example, copy)
+    sensors = json.loads((copy / "calibration.json").read_text())["sensors"]
+
+    def shown(sensor: str) -> str:
+        return f"{sensor} {sensors[sensor]['metrics']['validation']['norm_rms_pct']:.2f}"
+
+    async def drive() -> None:
+        app = TumblecalApp(simulator, tmp_path, session=Session.open(copy))
+        async with app.run_test(size=(80, 24)):
+            table = app.screen.query_one("#steps")
+            # what the newest revision holds of each step, before this app has fitted anything
+            assert table.get_row("tumble")[3] == f"{shown('accel')}  {shown('mag')}"
+            six = json.loads((copy / "fits" / "0003" / "six-position.json").read_text())
+            rms = six["sensors"]["accel"]["metrics"]["train"]["norm_rms_pct"]  # holds: no split
+            assert table.get_row("six-position")[3] == f"accel {rms:.2f}"
+
+    asyncio.run(drive())
 
 
 def test_a_step_another_process_records_is_shown_so_and_left_to_it(tmp_path) -> None:
