@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from tumblecal.algorithms.steps import SENSOR_COLUMNS
+from tumblecal.algorithms.steps import MISMATCH_RATIO, SENSOR_COLUMNS
 from tumblecal.algorithms.stillness import (
     StillnessOptions,
     noise_floor,
@@ -22,9 +22,6 @@ CHECKED = ("accel", "mag")  # the sensors whose corrected magnitude is a known f
 DEFAULT_RATE_HZ = 100.0  # where rows carry no time
 MAX_SPREADS = 20_000  # the windows behind the noise floor: a few minutes at 100 samples/s
 MAX_BLOCK = 50_000  # rows taken at once: a long log costs the memory of a short one
-# a calibrated field that averages this far off (either way) is not that sensor in those units:
-# a tumble leaves a few % at worst, a wrong unit a factor (mg for counts, 1/16 uT for 1/0.15)
-MISMATCH_RATIO = 1.25
 
 
 @dataclass

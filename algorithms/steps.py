@@ -52,9 +52,10 @@ COVERAGE_SENSORS = {
 }
 # the Earth's field at its surface, uT (the World Magnetic Model's least and greatest)
 EARTH_FIELD_UT = (22.0, 67.0)
-# gravity at the nominal counts per g, beyond which the counts are another sensitivity: a
-# sensor's own scale error is a few percent
-NOMINAL_GRAVITY_RATIO = 1.25
+# a field that reads this far off (either way) is not that sensor in those units: a tumble
+# leaves a few % at worst, a wrong unit a factor (mg for counts, 1/16 uT for 1/0.15). Said of
+# gravity at a step's nominal counts per g, and of a calibration applied to a log
+MISMATCH_RATIO = 1.25
 RESIDUAL_COLUMNS = ("sensor", "unit", "row", "x", "y", "z", "norm", "residual")
 # the BNO055 reads its temperature in whole degC. A MEMS gyroscope's bias moves by hundredths of
 # a dps per degC, so a swing past this during a gyroscope's step moves it by several times the
@@ -149,7 +150,7 @@ def sensitivity_warning(calibration: Calibration, options: StepOptions) -> str |
         return None
     if sensor == "accel" and "accel" not in options.reference:
         counts_per_g = 1 / float(np.cbrt(abs(np.linalg.det(A))))  # A is sized to 1 g
-        if not 1 / NOMINAL_GRAVITY_RATIO <= counts_per_g / per_unit <= NOMINAL_GRAVITY_RATIO:
+        if not 1 / MISMATCH_RATIO <= counts_per_g / per_unit <= MISMATCH_RATIO:
             return (
                 f"gravity reads {counts_per_g / per_unit:.3g} g at {per_unit:g} counts per g: "
                 f"the log's counts are another sensitivity, about {counts_per_g:.0f} per g; "
