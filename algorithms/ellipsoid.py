@@ -209,6 +209,12 @@ def _cauchy_cost(residuals: NDArray[np.float64], c: float) -> float:
     return float(0.5 * c * c * np.sum(np.log1p((residuals / c) ** 2)))
 
 
+def map_size(A: NDArray[np.float64]) -> float:
+    """|det A|^(1/3) of a (3, 3) map: its output units per count (a sphere fit's 1 / radius),
+    the geometric mean of its gains."""
+    return float(np.cbrt(abs(np.linalg.det(A))))
+
+
 def _log_size(A: NDArray[np.float64]) -> float:
     """log |det A|^(1/3), the map's size; -inf where A is singular."""
     sign, log_det = np.linalg.slogdet(A)

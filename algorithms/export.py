@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from tumblecal.algorithms.ellipsoid import map_size
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.simulate import BNO055_COUNTS
 
@@ -115,8 +116,7 @@ def bno055_profile(calibration: Mapping[str, Any], chip: bytes | None = None) ->
             raw = -np.linalg.solve(A, b) * to_lsb
         else:
             reference = sensors[name]["reference_magnitude"]
-            scale = float(np.exp(np.mean(np.log(np.abs(np.linalg.eigvals(A))))))
-            raw = np.array([reference / scale * to_lsb])
+            raw = np.array([reference / map_size(A) * to_lsb])
         values[field] = [int(v) for v in np.clip(np.round(raw), -32768, 32767)]
     if len(kept) == len(PROFILE_FIELDS):
         raise CalibrationError(

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from tumblecal.algorithms.checks import as_samples
 from tumblecal.algorithms.ellipse2d import fit_ellipse_iterated, fit_ellipse_lab
+from tumblecal.algorithms.ellipsoid import map_size
 from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError
 from tumblecal.algorithms.gyro import (
     TURN_REST_S,
@@ -149,7 +150,7 @@ def sensitivity_warning(calibration: Calibration, options: StepOptions) -> str |
     if sensor not in ("accel", "mag") or per_unit is None or A.shape != (3, 3):
         return None
     if sensor == "accel" and "accel" not in options.reference:
-        counts_per_g = 1 / float(np.cbrt(abs(np.linalg.det(A))))  # A is sized to 1 g
+        counts_per_g = 1 / map_size(A)  # A is sized to 1 g
         if not 1 / MISMATCH_RATIO <= counts_per_g / per_unit <= MISMATCH_RATIO:
             return (
                 f"gravity reads {counts_per_g / per_unit:.3g} g at {per_unit:g} counts per g: "

@@ -41,6 +41,7 @@ from tumblecal.algorithms.ellipsoid import (
     UnitSphereMap,
     geometric_fit,
     li_griffiths,
+    map_size,
     normalisation,
     parameter_std_errors,
     robust_sigma,
@@ -350,7 +351,7 @@ def _choose_rows(
         if not static_only:
             return np.ones(len(block), dtype=bool), {}
         start = sphere_fit(sampled(block, options.seed))
-        magnitude = 1.0 / float(np.exp(np.mean(np.log(np.linalg.eigvalsh(start.A)))))
+        magnitude = 1.0 / map_size(start.A)
         rate = rate_from_times(block_t, options.rate_hz)
         spread = window_spread(block, rate)
         mask = static_mask(block, rate, magnitude, spread=spread)
