@@ -120,17 +120,21 @@ class Readout(Widget):
         self.row: NDArray[np.float64] | None = None
         self.samples = 0
         self.elapsed_s = 0.0
-        self._lines = 0
+        self._shown: tuple[str, ...] | None = None  # the sensors of the lines laid out
+
+    def sensors(self) -> tuple[str, ...]:
+        """The sensors whose three columns the rows carry: a line each under the count."""
+        return tuple(s for s in UNITS if all(name in self.columns for name in SENSOR_COLUMNS[s]))
 
     def show(self, rows: NDArray[np.float64], samples: int) -> None:
         self.row = rows[-1]
         self.samples = samples
         if self.columns and self.columns[0] == "t_s":
             self.elapsed_s = float(rows[-1, 0])
-        lines = self.render().plain.count("\n")
         # its height follows the sensors the rows carry; laid out again only when that changes
-        self.refresh(layout=lines != self._lines)
-        self._lines = lines
+        shown = self.sensors()
+        self.refresh(layout=shown != self._shown)
+        self._shown = shown
 
     def render(self) -> Text:
         timed = bool(self.columns) and self.columns[0] == "t_s"
@@ -139,16 +143,13 @@ class Readout(Widget):
             return text
         if "temp" in self.columns:  # the chip's own: a gyroscope's bias follows it
             text.append(f", chip at {self.row[self.columns.index('temp')]:g} degC")
-        for sensor, unit in UNITS.items():
-            names = SENSOR_COLUMNS[sensor]
-            if not all(name in self.columns for name in names):
-                continue
-            values = np.array([self.row[self.columns.index(n)] for n in names])
+        for sensor in self.sensors():
+            values = np.array([self.row[self.columns.index(n)] for n in SENSOR_COLUMNS[sensor]])
             values = values / self.counts_per_unit.get(sensor, 1.0)
             text.append(
                 f"\n{sensor:<6}"
                 + "".join(f"{v:>9.3f}" for v in values)
-                + f"   |{sensor[0]}| {np.linalg.norm(values):7.3f} {unit}"
+                + f"   |{sensor[0]}| {np.linalg.norm(values):7.3f} {UNITS[sensor]}"
             )
         return text
 
