@@ -5,7 +5,7 @@ from typing import Any
 
 import numpy as np
 
-from tumblecal.algorithms.simulate import fibonacci_sphere
+from tumblecal.algorithms.ellipsoid import UnitSphereMap, norm_change
 
 GYRO_TEST_RATE_DPS = 100.0  # gyro calibrations are compared on turns at this rate
 DIRECTIONS = 2000
@@ -25,13 +25,13 @@ def diff_calibrations(first: Mapping[str, Any], second: Mapping[str, Any]) -> di
         A1, b1 = np.array(one[name]["A"], float), np.array(one[name]["b"], float)
         A2, b2 = np.array(two[name]["A"], float), np.array(two[name]["b"], float)
         magnitude = one[name].get("reference_magnitude") or GYRO_TEST_RATE_DPS
-        corrected = magnitude * fibonacci_sphere(DIRECTIONS)
-        ratios = []
-        for (Aa, ba), (Ab, bb) in (((A1, b1), (A2, b2)), ((A2, b2), (A1, b1))):
-            raw = np.linalg.solve(Aa, (corrected - ba).T).T
-            other = raw @ Ab.T + bb
-            ratios.append(np.linalg.norm(other, axis=1) / magnitude - 1)
-        both = np.concatenate(ratios)
+        maps = UnitSphereMap(A1, b1), UnitSphereMap(A2, b2)
+        both = np.concatenate(
+            [
+                norm_change(*maps, magnitude, DIRECTIONS),
+                norm_change(*maps[::-1], magnitude, DIRECTIONS),
+            ]
+        )
         result["sensors"][name] = {
             "unit": one[name].get("unit"),
             "A_change": (A2 - A1).tolist(),

@@ -399,6 +399,30 @@ def geometric_fit(
     )
 
 
+def _covariance(
+    raw: NDArray[np.float64],
+    sym: UnitSphereMap,
+    model: str,
+    radial_sigma: NDArray[np.float64] | None = None,
+) -> NDArray[np.float64] | None:
+    """The covariance of `model`'s parameters (see `parameter_std_errors`), or None."""
+    columns = np.ascontiguousarray(raw.T)
+    r, u = radial_residuals(columns, sym.A, sym.b)
+    J = _jacobian(columns, u, model)
+    n_params = J.shape[0]
+    if len(r) <= n_params:
+        return None
+    if radial_sigma is None:
+        information = J @ J.T / (float(r @ r) / (len(r) - n_params))
+    else:
+        weighted = J / np.asarray(radial_sigma, dtype=np.float64)
+        information = weighted @ weighted.T
+    try:
+        return np.asarray(np.linalg.inv(information))
+    except np.linalg.LinAlgError:
+        return None
+
+
 def parameter_std_errors(
     raw: NDArray[np.float64],
     A: NDArray[np.float64],
@@ -414,21 +438,8 @@ def parameter_std_errors(
     `sqrt(diag((J^T Sigma^-1 J)^-1))`: at the true A and b, the Cramer-Rao bound, the smallest
     spread an unbiased fit of these samples can have. None when J^T J is singular.
     """
-    sym = symmetric_form(A, b)
-    columns = np.ascontiguousarray(raw.T)
-    r, u = radial_residuals(columns, sym.A, sym.b)
-    J = _jacobian(columns, u, model)
-    n_params = J.shape[0]
-    if len(r) <= n_params:
-        return None
-    if radial_sigma is None:
-        information = J @ J.T / (float(r @ r) / (len(r) - n_params))
-    else:
-        weighted = J / np.asarray(radial_sigma, dtype=np.float64)
-        information = weighted @ weighted.T
-    try:
-        covariance = np.linalg.inv(information)
-    except np.linalg.LinAlgError:
+    covariance = _covariance(raw, symmetric_form(A, b), model, radial_sigma)
+    if covariance is None:
         return None
     errors = np.sqrt(np.clip(np.diag(covariance), 0, None))
     if model == "ellipsoid":
@@ -440,3 +451,42 @@ def parameter_std_errors(
     else:
         A_err = errors[0] * np.eye(3)
     return {"A": A_err.tolist(), "b": errors[-3:].tolist()}
+
+
+def fibonacci_sphere(n: int) -> NDArray[np.float64]:
+    """n unit vectors (n, 3) spread evenly over the sphere."""
+    index = np.arange(n) + 0.5
+    z = 1 - 2 * index / n
+    angle = np.pi * (1 + 5**0.5) * index
+    r = np.sqrt(1 - z * z)
+    return np.column_stack([r * np.cos(angle), r * np.sin(angle), z])
+
+
+SPHERE_DIRECTIONS = 500  # enough for an RMS over the sphere to 1% of itself
+
+
+def norm_change(
+    first: UnitSphereMap, second: UnitSphereMap, magnitude: float = 1.0, directions: int = 2000
+) -> NDArray[np.float64]:
+    """`|y2| / |y1| - 1` (directions,) at the raw values that `first` maps onto evenly spread
+    directions of `magnitude`: how differently the two maps correct the same field."""
+    corrected = magnitude * fibonacci_sphere(directions)
+    raw = np.linalg.solve(first.A, (corrected - first.b).T)
+    other = second.A @ raw + second.b[:, None]
+    return np.asarray(np.linalg.norm(other, axis=0) / magnitude - 1)
+
+
+def correction_std_error(raw: NDArray[np.float64], fit: UnitSphereMap, model: str) -> float | None:
+    """How closely `raw` (n, 3) fixes the corrected norm everywhere: the RMS over the whole
+    sphere of the standard error of `|A m + b|`, at the raw m the map sends to each direction
+    (the parameters' covariance carried to the norm). Where the samples cover part of the
+    sphere, it is large in the directions they never reached. None when J^T J is singular.
+    """
+    sym = symmetric_form(fit.A, fit.b)
+    covariance = _covariance(raw, sym, model)
+    if covariance is None:
+        return None
+    u = np.ascontiguousarray(fibonacci_sphere(SPHERE_DIRECTIONS).T)
+    m = np.asarray(np.linalg.solve(sym.A, u - sym.b[:, None]), dtype=np.float64)
+    J = _jacobian(m, u, model)
+    return float(np.sqrt(np.mean(np.einsum("ij,ij->j", J, covariance @ J))))

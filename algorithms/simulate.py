@@ -19,7 +19,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
-from tumblecal.algorithms.ellipsoid import pack, parameter_std_errors, symmetric_form
+from tumblecal.algorithms.ellipsoid import (
+    fibonacci_sphere,
+    pack,
+    parameter_std_errors,
+    symmetric_form,
+)
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.result import jsonable
 
@@ -345,14 +350,6 @@ def distortion_left(
     )
 
 
-def fibonacci_sphere(n: int) -> NDArray[np.float64]:
-    index = np.arange(n) + 0.5
-    z = 1 - 2 * index / n
-    angle = np.pi * (1 + 5**0.5) * index
-    r = np.sqrt(1 - z * z)
-    return np.column_stack([r * np.cos(angle), r * np.sin(angle), z])
-
-
 @dataclass(frozen=True, eq=False)
 class GyroTruth:
     """A simulated gyroscope: `counts = counts_per_dps * (scale * rate + bias_dps) + noise`."""
@@ -455,9 +452,13 @@ def _body_rates_dps(attitudes: Rotation, rate_hz: float) -> NDArray[np.float64]:
 
 
 def simulate_session(
-    seed: int, durations_s: dict[str, float] | None = None, rate_hz: float = 100.0
+    seed: int,
+    durations_s: dict[str, float] | None = None,
+    rate_hz: float = 100.0,
+    noise_fraction: float = SESSION_NOISE_FRACTION,
 ) -> tuple[dict[str, StepRecording], dict[str, Any], dict[str, Any]]:
-    """Every lab step of one simulated BNO055 (its counts: 1 mg, 1/16 uT, 1/16 dps per count).
+    """Every lab step of one simulated BNO055 (its counts: 1 mg, 1/16 uT, 1/16 dps per count),
+    its accelerometer and magnetometer noise `noise_fraction` of the field per axis.
 
     Returns the steps by name, the ground truth and the device description.
     """
@@ -479,7 +480,7 @@ def simulate_session(
         ):
             F = truth.reference_magnitude
             noisy = field @ truth.D.T + truth.B * F
-            noisy += SESSION_NOISE_FRACTION * F * rng.normal(size=field.shape)
+            noisy += noise_fraction * F * rng.normal(size=field.shape)
             columns.append(np.floor(truth.counts_per_unit * noisy))
         columns.append(gyro_counts(gyro, _body_rates_dps(attitudes, rate_hz), rate_hz, rng))
         return np.column_stack([columns[0], *columns[1:]])
@@ -547,7 +548,7 @@ def simulate_session(
     steps["tumble-validation"] = tumble("tumble-validation", 0.4, 0.4)
     truth = {
         "seed": seed,
-        "noise_fraction": SESSION_NOISE_FRACTION,
+        "noise_fraction": noise_fraction,
         "sensors": {"accel": accel.to_dict(), "mag": mag.to_dict(), "gyro": gyro.to_dict()},
         "ellipse2d": {"x0": x0, "y0": y0, "a": a, "b": b, "radius": 1.0},
     }

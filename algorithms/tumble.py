@@ -38,10 +38,13 @@ from tumblecal.algorithms.ellipsoid import (
     MAX_CENTRE_ERROR,
     MODEL_PARAMETERS,
     REJECT_SIGMA,
+    SPHERE_DIRECTIONS,
     UnitSphereMap,
+    correction_std_error,
     geometric_fit,
     li_griffiths,
     map_size,
+    norm_change,
     normalisation,
     parameter_std_errors,
     robust_sigma,
@@ -65,8 +68,13 @@ from tumblecal.algorithms.stillness import (
 
 METHODS = ("default", "ils", "li-griffiths", "diag", "sphere", "minmax")
 MIN_SECTIONS_SHARE = 0.15  # below this the centre itself is not determined
+MODELS = ("ellipsoid", "diag", "sphere")  # richest first
+# under this share of sections a tumble's fit is chosen by its expected error over the sphere
 ELLIPSOID_SECTIONS_SHARE = 0.5
-DIAG_SECTIONS_SHARE = 0.3
+# the largest RMS standard error over the sphere of a full ellipsoid's corrected norm, under
+# partial coverage; past a few percent the linear estimate of it fails (on simulated 4 s
+# captures at 1% noise, a 3% limit let through fits 20% off)
+PARTIAL_CORRECTION_LIMIT = 0.02
 MIN_HOLD_SPREAD = 0.03
 # distinct still sections: one per unknown; the moving samples weighted in and the centre's
 # standard error (MAX_CENTRE_ERROR) keep a fit through few holds from wandering elsewhere
@@ -179,33 +187,88 @@ def undetermined_problem(
     return None
 
 
-def _first_model(coverage: dict[str, Any], still: bool, notes: list[str]) -> str:
-    """The richest model the coverage supports: by the share of sections visited, or for still
-    holds (one direction each) by how many distinct sections they reach."""
-    share = coverage["sections_share"]
-    if still:
-        holds = coverage["sections_visited"]
-        if holds < HOLDS_FOR["sphere"]:
-            raise DegenerateDataError(
-                f"only {holds} distinct still orientation(s): hold the sensor still in at least "
-                f"{HOLDS_FOR['diag']} different orientations ({HOLDS_FOR['ellipsoid']} for the "
-                "full model)"
-            )
-        first = next(m for m in ("ellipsoid", "diag", "sphere") if holds >= HOLDS_FOR[m])
-        if first != "ellipsoid":
-            notes.append(
-                f"{holds} distinct still orientations are too few for a full ellipsoid (it needs "
-                f"{HOLDS_FOR['ellipsoid']}): fitted the {first} model instead"
-            )
-        return first
-    if share >= ELLIPSOID_SECTIONS_SHARE:
-        return "ellipsoid"
-    first = "diag" if share >= DIAG_SECTIONS_SHARE else "sphere"
-    notes.append(
-        f"coverage {100 * share:.0f}% of the sphere is too little for a full ellipsoid: "
-        f"fitted the {first} model instead"
-    )
+def _first_model(coverage: dict[str, Any], notes: list[str]) -> str:
+    """The richest model still holds support, by how many distinct sections they reach (a
+    hold's samples all point one way)."""
+    holds = coverage["sections_visited"]
+    if holds < HOLDS_FOR["sphere"]:
+        raise DegenerateDataError(
+            f"only {holds} distinct still orientation(s): hold the sensor still in at least "
+            f"{HOLDS_FOR['diag']} different orientations ({HOLDS_FOR['ellipsoid']} for the "
+            "full model)"
+        )
+    first = next(m for m in MODELS if holds >= HOLDS_FOR[m])
+    if first != "ellipsoid":
+        notes.append(
+            f"{holds} distinct still orientations are too few for a full ellipsoid (it needs "
+            f"{HOLDS_FOR['ellipsoid']}): fitted the {first} model instead"
+        )
     return first
+
+
+def _partial_choice(
+    kept: dict[str, UnitSphereMap],
+    sample: NDArray[np.float64],
+    share: float,
+    notes: list[str],
+    choice: dict[str, Any],
+) -> str:
+    """Of the plausible fits, richest first, of a tumble that covers under half the sphere, the
+    model whose correction has the least expected error over the whole sphere.
+
+    That is Mallows' Cp carried to the sphere: a richer model's expected squared error there is
+    its own variance (`correction_std_error`); a simpler one's is its squared difference from
+    the richer, less the part of that which the richer one's extra variance explains, plus its
+    own variance. A full ellipsoid the samples fix to no better than PARTIAL_CORRECTION_LIMIT is
+    left out: its nine parameters that loose, the linear estimate of its error no longer holds.
+    """
+    errors = {m: correction_std_error(sample, fit, m) for m, fit in kept.items()}
+    fixed = [
+        m
+        for m, e in errors.items()
+        if e is not None and (m != "ellipsoid" or e <= PARTIAL_CORRECTION_LIMIT)
+    ]
+    reasons: list[str] = []
+    chosen = fixed[0] if fixed else list(kept)[-1]
+    differences: dict[str, float] = {}
+    for simpler in fixed[1:]:
+        change = norm_change(kept[chosen], kept[simpler], directions=SPHERE_DIRECTIONS)
+        differences[simpler] = float(np.sqrt(np.mean(change**2)))
+        richer, error = chosen, errors[chosen] or 0.0
+        if differences[simpler] ** 2 > 2 * (error**2 - (errors[simpler] or 0.0) ** 2):
+            break
+        reasons.append(
+            f"the {richer} and {simpler} models correct all directions "
+            f"{100 * differences[simpler]:.2f}% apart, which the {richer} one's own "
+            f"+-{100 * error:.2f}% there accounts for"
+        )
+        chosen = simpler
+    passed_over = list(kept)[: list(kept).index(chosen)]
+    reasons[:0] = [
+        f"the samples fix the {m} model's correction only to +-{100 * e:.1f}% over all "
+        f"directions (more than {100 * PARTIAL_CORRECTION_LIMIT:g}%)"
+        if e is not None
+        else f"the samples leave the {m} model undetermined"
+        for m, e in errors.items()
+        if m in passed_over and m not in fixed
+    ]
+    choice.update(
+        {
+            "coverage_share": share,
+            "correction_std_error_pct": {
+                m: None if e is None else 100 * e for m, e in errors.items()
+            },
+            "difference_from_richer_pct": {m: 100 * d for m, d in differences.items()},
+            "limit_pct": 100 * PARTIAL_CORRECTION_LIMIT,
+            "model": chosen,
+        }
+    )
+    if reasons:
+        notes.append(
+            f"coverage {100 * share:.0f}% of the sphere: {'; '.join(reasons)}: fitted the "
+            f"{chosen} model instead"
+        )
+    return chosen
 
 
 @dataclass(frozen=True, eq=False)
@@ -240,21 +303,26 @@ def _default_fit(
     robust: bool,
     seed: int,
     notes: list[str],
+    choice: dict[str, Any],
     still: bool,
     weighted: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> tuple[UnitSphereMap, str]:
     """The gated chain ellipsoid -> diag -> sphere; `notes` collects the fallback reasons.
 
-    `still` says the samples are still holds only (the accelerometer's default); `weighted`, the
-    samples and weights the fit then refines on (see `stillness.motion_weights`).
+    `still` says the samples are still holds only (the accelerometer's default), whose count
+    of distinct sections sets the first model; `weighted`, the samples and weights the fit then
+    refines on (see `stillness.motion_weights`). A tumble that covers half the sphere or more
+    keeps the first plausible, determined model; one that covers less fits each and keeps the
+    one `_partial_choice` expects to correct best where it never reached (`choice` says how).
     """
     fit_samples, weights = weighted if weighted is not None else (train, None)
     sample, start, coverage = begin.sample, begin.sphere, begin.coverage
-    chain = ["ellipsoid", "diag", "sphere"]
-    chain = chain[chain.index(_first_model(coverage, still, notes)) :]
+    share = coverage["sections_share"]
+    partial = not still and share < ELLIPSOID_SECTIONS_SHARE
+    chain = list(MODELS[MODELS.index(_first_model(coverage, notes)) :] if still else MODELS)
     chain = [m for m in chain if len(train) >= 2 * MODEL_PARAMETERS[m]] or ["sphere"]
     require_samples(len(train), 2 * MODEL_PARAMETERS["sphere"], "training samples", "sphere fit")
-    fit = start
+    kept: dict[str, UnitSphereMap] = {}
     for model in chain:
         initial = start
         if model == "ellipsoid":
@@ -267,9 +335,14 @@ def _default_fit(
         )
         problem = plausibility_problem(fit, train) or undetermined_problem(fit, sample, model)
         if problem is None:
-            return fit, model
-        if model != "sphere":
+            if not partial:
+                return fit, model
+            kept[model] = fit
+        elif model != "sphere":
             notes.append(f"the {model} fit was rejected ({problem}): fell back to fewer parameters")
+    if kept:
+        model = _partial_choice(kept, sample, share, notes, choice)
+        return kept[model], model
     reason = f"even the sphere fit fails ({problem})"
     if fixed_centre(sample) is None:  # the likeliest cause, said plainly
         reason = "the samples fix no centre (as when the sensor lay still, or turned along one arc)"
@@ -428,7 +501,11 @@ def _choose_rows(
 
 
 def _fit_rows(
-    samples: NDArray[np.float64], rows: _Rows, options: TumbleOptions, notes: list[str]
+    samples: NDArray[np.float64],
+    rows: _Rows,
+    options: TumbleOptions,
+    notes: list[str],
+    choice: dict[str, Any],
 ) -> tuple[UnitSphereMap, str]:
     train, still = samples[rows.train], rows.static_only
     begin = _start(train, options.seed, still)
@@ -437,7 +514,9 @@ def _fit_rows(
         if rows.weighted is not None:
             weighted_rows, weights = rows.weighted
             weighted = samples[weighted_rows], weights
-        return _default_fit(train, begin, options.robust, options.seed, notes, still, weighted)
+        return _default_fit(
+            train, begin, options.robust, options.seed, notes, choice, still, weighted
+        )
     return _fixed_fit(train, begin.sphere, options)
 
 
@@ -508,8 +587,9 @@ def fit_tumble(
         samples, times, validation, validation_t_s, options, static_only, sensor, warnings
     )
     notes: list[str] = []
+    choice: dict[str, Any] = {}  # how a partial tumble's model was chosen
     try:
-        fit, model = _fit_rows(samples, rows, options, notes)
+        fit, model = _fit_rows(samples, rows, options, notes, choice)
     except DegenerateDataError as error:
         if not rows.static_only:
             raise
@@ -518,8 +598,8 @@ def fit_tumble(
         rows = _choose_rows(
             samples, times, validation, validation_t_s, options, False, sensor, warnings
         )
-        notes = []
-        fit, model = _fit_rows(samples, rows, options, notes)
+        notes, choice = [], {}
+        fit, model = _fit_rows(samples, rows, options, notes, choice)
     static_only = rows.static_only
     train_index, validation_index, split_info = rows.train, rows.validation, rows.split
     train, held_out = samples[train_index], rows.source[validation_index]
@@ -556,6 +636,7 @@ def fit_tumble(
         "outliers": fit.outliers,
         "static_only": static_only,
         "fallbacks": notes,
+        "model_choice": choice or None,
     }
     metrics.update(_drift_metrics(samples, rows, A, b, options.seed))
     # the training metrics already hold the gap error of these samples

@@ -1,7 +1,7 @@
 """`make bench`: the accuracy, real-data, speed and session targets, side by side in one run,
 and the app's load while it records.
 
-`python -m bench.run accuracy|real|drift|speed|session|app` runs a part.
+`python -m bench.run accuracy|short|real|drift|speed|session|app` runs a part.
 """
 
 import fcntl
@@ -24,6 +24,7 @@ import numpy as np
 
 from tests.real_data import CORRECTED, MAGNETO, TUMBLES, real_data_dir
 from tumblecal.algorithms.ellipsoid import li_griffiths
+from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.foreign import parse_magneto_output
 from tumblecal.algorithms.ils import iterated_least_squares
 from tumblecal.algorithms.metrics import norm_errors
@@ -31,6 +32,7 @@ from tumblecal.algorithms.result import Calibration
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.simulate import (
     NOISE_FRACTION,
+    SensorTruth,
     Tumble,
     distortion_left,
     simulate_session,
@@ -532,10 +534,58 @@ def drift() -> None:
         )
 
 
+SHORT_SECONDS = (4, 6, 8, 12)
+SHORT_METHODS = ("default", "diag", "sphere", "li-griffiths", "ils")
+
+
+def short_captures() -> None:
+    """Tumbles cut short: the default's choice of model under half the sphere, on truth."""
+    for noise in (0.01, NOISE_FRACTION):
+        print(
+            f"\n== short captures: the simulated BNO055's tumble cut to its first seconds, "
+            f"{100 * noise:g}% noise, {len(SEEDS)} seeds (magnetometer); median distortion "
+            "left % (largest)"
+        )
+        print(f"{'seconds':>8}{'share':>7}" + "".join(f"{m:>16}" for m in SHORT_METHODS))
+        for seconds in SHORT_SECONDS:
+            left: dict[str, list[float]] = {m: [] for m in SHORT_METHODS}
+            shares = []
+            for seed in SEEDS:
+                steps, truth, _ = simulate_session(seed, {"tumble": seconds}, noise_fraction=noise)
+                data, mag = steps["tumble"].data, truth["sensors"]["mag"]
+                sensor = SensorTruth(
+                    "mag", np.array(mag["D"]), np.array(mag["B"]),
+                    mag["reference_magnitude"], "uT", mag["counts_per_unit"],
+                )  # fmt: skip
+                for method in SHORT_METHODS:
+                    options = TumbleOptions(method=method)
+                    try:
+                        fit = fit_tumble(data[:, 4:7], "mag", sensor.reference_magnitude, "uT",
+                                         options, t_s=data[:, 0])  # fmt: skip
+                    except CalibrationError:
+                        continue  # a cut too short to fix a centre is refused, by every method
+                    left[method].append(100 * distortion_left(sensor, fit.A, fit.b))
+                    if method == "default":
+                        shares.append(fit.coverage["sections_share"])
+            print(
+                f"{seconds:>8}{100 * np.median(shares):>6.0f}%"
+                + "".join(
+                    f"{np.median(v):>9.2f} ({np.max(v):5.2f})" if v else f"{'refused':>16}"
+                    for v in left.values()
+                )
+            )
+            ratio = np.median(left["default"]) / min(
+                np.median(left[m]) for m in SHORT_METHODS[1:] if left[m]
+            )
+            print(f"{'':>15}default / best other method (medians) = {ratio:.3f}")
+
+
 if __name__ == "__main__":
-    parts = sys.argv[1:] or ["accuracy", "real", "drift", "speed", "session", "app"]
+    parts = sys.argv[1:] or ["accuracy", "short", "real", "drift", "speed", "session", "app"]
     if "accuracy" in parts:
         accuracy()
+    if "short" in parts:
+        short_captures()
     if "real" in parts:
         real_data()
     if "drift" in parts:

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from tumblecal.algorithms.drift import POOR_DRIFT_PCT, drift_warnings, drift_within
-from tumblecal.algorithms.simulate import fibonacci_sphere, simulate_tumble
+from tumblecal.algorithms.ellipsoid import fibonacci_sphere
+from tumblecal.algorithms.simulate import simulate_tumble
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
 
 IDENTITY = np.eye(3), np.zeros(3)

@@ -5,8 +5,11 @@ import pytest
 
 from tumblecal.algorithms.ellipsoid import (
     UnitSphereMap,
+    correction_std_error,
+    fibonacci_sphere,
     geometric_fit,
     li_griffiths,
+    norm_change,
     parameter_std_errors,
     sphere_fit,
     symmetric_form,
@@ -190,3 +193,31 @@ def test_a_singular_start_is_not_refined_and_says_so() -> None:
     flat = UnitSphereMap(A=np.diag([1e-3, 1e-3, 0.0]), b=np.zeros(3))
     fit = geometric_fit(raw, flat, model="ellipsoid", robust=False)
     assert not fit.converged
+
+
+@pytest.mark.parametrize("model", ["ellipsoid", "diag"])
+def test_the_correction_error_over_the_sphere_is_what_repeated_fits_show(model: str) -> None:
+    # a hemisphere of 400 samples at 1% noise, refitted 60 times: the spread of each fit's
+    # corrected norm over the whole sphere, unvisited half included, against the prediction
+    D = np.diag([1.0, 1.1, 0.9])
+    truth_raw = sphere_points(2000, 99) @ D.T  # where the true field's directions land raw
+    rng = np.random.default_rng(5)
+    predicted, seen = [], []
+    for _ in range(60):
+        h = sphere_points(400, int(rng.integers(1 << 30)))
+        h[:, 2] = np.abs(h[:, 2])
+        raw = (h + 0.01 * rng.normal(size=h.shape)) @ D.T
+        fit = geometric_fit(raw, sphere_fit(raw), model=model, robust=False)
+        predicted.append(correction_std_error(raw, fit, model))
+        seen.append(np.linalg.norm(truth_raw @ fit.A.T + fit.b, axis=1) - 1)
+    spread = np.sqrt(np.mean(np.concatenate(seen) ** 2))
+    assert 0.85 < np.sqrt(np.mean(np.square(predicted))) / spread < 1.15
+
+
+def test_norm_change_is_the_hand_computed_one() -> None:
+    unit = UnitSphereMap(np.eye(3), np.zeros(3))
+    assert np.allclose(norm_change(unit, UnitSphereMap(1.02 * np.eye(3), np.zeros(3))), 0.02)
+    # a centre moved by 0.1: |u + 0.1 z| - 1 at every direction u
+    shift = norm_change(unit, UnitSphereMap(np.eye(3), np.array([0, 0, 0.1])), directions=4)
+    u = fibonacci_sphere(4)
+    assert np.allclose(shift, np.linalg.norm(u + np.array([0, 0, 0.1]), axis=1) - 1)

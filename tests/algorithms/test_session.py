@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tumblecal.algorithms.ellipsoid import fibonacci_sphere
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.replay import calibration_findings, fit_session, replay_session
 from tumblecal.algorithms.session.directory import Session
@@ -29,7 +30,7 @@ from tumblecal.algorithms.session.errors import (
     UnsafeSessionIdError,
 )
 from tumblecal.algorithms.session.names import check_session_id
-from tumblecal.algorithms.simulate import fibonacci_sphere, simulate_session
+from tumblecal.algorithms.simulate import simulate_session
 from tumblecal.algorithms.steps import StepOptions
 
 SHORT = {

@@ -12,7 +12,12 @@ from tumblecal.algorithms.errors import (
     DegenerateDataError,
     TooFewSamplesError,
 )
-from tumblecal.algorithms.simulate import SensorTruth, distortion_left, simulate_tumble
+from tumblecal.algorithms.simulate import (
+    SensorTruth,
+    distortion_left,
+    simulate_session,
+    simulate_tumble,
+)
 from tumblecal.algorithms.split import split_samples
 from tumblecal.algorithms.stillness import motion_weights, static_mask, window_spread
 from tumblecal.algorithms.tumble import (
@@ -207,12 +212,65 @@ def test_a_short_tumble_of_holds_gets_the_full_model_and_validates_near_the_orac
 
 
 def test_poor_coverage_falls_back_with_a_reason() -> None:
-    tumble = simulate_tumble(4000, seed=0)
+    tumble = simulate_tumble(4000, seed=0)  # the course's 5% noise
     direction = tumble.mag_field / np.linalg.norm(tumble.mag_field, axis=1, keepdims=True)
     keep = direction[:, 2] > 0.3  # a cap of a third of the sphere
     result = fit_tumble(tumble.mag[keep], "mag", tumble.mag_truth.reference_magnitude, "uT")
     assert result.metrics["fit"]["model"] in ("diag", "sphere")
-    assert any("coverage" in w for w in result.warnings)
+    assert any("fell back to fewer parameters" in w for w in result.warnings)
+    assert result.metrics["fit"]["model_choice"]["model"] == result.metrics["fit"]["model"]
+
+
+def short_capture(seed: int, seconds: float) -> tuple[np.ndarray, np.ndarray, SensorTruth]:
+    """The first seconds of the simulated BNO055's tumble (1% noise): under half the sphere."""
+    steps, truth, _ = simulate_session(seed, {"tumble": seconds})
+    mag = truth["sensors"]["mag"]
+    data = steps["tumble"].data
+    keys = ("D", "B", "reference_magnitude", "unit", "counts_per_unit")
+    values = [np.array(mag[k]) if k in "DB" else mag[k] for k in keys]
+    return data[:, 4:7], data[:, 0], SensorTruth("mag", *values)
+
+
+def test_a_short_capture_keeps_the_full_ellipsoid_where_its_samples_fix_it() -> None:
+    # 8 s turn 40% of the sphere; the diag model, which coverage alone would pick, leaves the
+    # sensor's cross-axis terms uncorrected everywhere (a median 0.36% left against 1.19%)
+    ours, diag, choices = [], [], []
+    for seed in range(8):
+        raw, t_s, truth = short_capture(seed, 8.0)
+        F = truth.reference_magnitude
+        result = fit_tumble(raw, "mag", F, "uT", t_s=t_s)
+        assert result.coverage["sections_share"] < 0.5
+        assert result.metrics["fit"]["model"] == "ellipsoid", result.warnings
+        choices.append(result.metrics["fit"]["model_choice"])
+        ours.append(distortion_left(truth, result.A, result.b))
+        fixed = fit_tumble(raw, "mag", F, "uT", TumbleOptions(method="diag"), t_s=t_s)
+        diag.append(distortion_left(truth, fixed.A, fixed.b))
+    assert np.median(ours) < 0.5 * np.median(diag), (ours, diag)
+    # each chosen so, where the start's coverage put it to the choice (not seed 2's: 50% there)
+    assert [c and c["model"] for c in choices] == ["ellipsoid"] * 2 + [None] + ["ellipsoid"] * 5
+
+
+@pytest.mark.parametrize(
+    ("seed", "reason"),
+    [(2, "correct all directions"), (3, "only to +-2.8% over all directions")],
+)
+def test_a_shorter_capture_fits_fewer_parameters_saying_why(seed: int, reason: str) -> None:
+    # 4 s: a quarter of the sphere; the full ellipsoid is either loose where the samples never
+    # reached, or no better there than the diag model
+    raw, t_s, truth = short_capture(seed, 4.0)
+    result = fit_tumble(raw, "mag", truth.reference_magnitude, "uT", t_s=t_s)
+    assert result.metrics["fit"]["model"] == "diag"
+    note = next(w for w in result.warnings if w.startswith("coverage"))
+    assert reason in note, note
+    assert note.endswith("fitted the diag model instead"), note
+    errors = result.metrics["fit"]["model_choice"]["correction_std_error_pct"]
+    assert errors["ellipsoid"] > errors["diag"]
+
+
+def test_a_full_tumble_is_not_put_to_the_partial_choice() -> None:
+    tumble = simulate_tumble(2000, seed=1, noise_fraction=0.01)
+    result, _ = fit(tumble, "mag")
+    assert result.metrics["fit"]["model_choice"] is None
 
 
 def test_directions_only_the_held_out_blocks_visited_are_named_as_such() -> None:
