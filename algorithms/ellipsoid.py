@@ -462,7 +462,7 @@ def fibonacci_sphere(n: int) -> NDArray[np.float64]:
     return np.column_stack([r * np.cos(angle), r * np.sin(angle), z])
 
 
-SPHERE_DIRECTIONS = 500  # enough for an RMS over the sphere to 1% of itself
+SPHERE_DIRECTIONS = 500  # an RMS over the sphere to 1e-4 of what 50,000 directions give
 
 
 def norm_change(
