@@ -552,11 +552,8 @@ def short_captures() -> None:
             shares = []
             for seed in SEEDS:
                 steps, truth, _ = simulate_session(seed, {"tumble": seconds}, noise_fraction=noise)
-                data, mag = steps["tumble"].data, truth["sensors"]["mag"]
-                sensor = SensorTruth(
-                    "mag", np.array(mag["D"]), np.array(mag["B"]),
-                    mag["reference_magnitude"], "uT", mag["counts_per_unit"],
-                )  # fmt: skip
+                data = steps["tumble"].data
+                sensor = SensorTruth.from_dict(truth["sensors"]["mag"])
                 for method in SHORT_METHODS:
                     options = TumbleOptions(method=method)
                     try:

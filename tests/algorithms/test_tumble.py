@@ -224,11 +224,8 @@ def test_poor_coverage_falls_back_with_a_reason() -> None:
 def short_capture(seed: int, seconds: float) -> tuple[np.ndarray, np.ndarray, SensorTruth]:
     """The first seconds of the simulated BNO055's tumble (1% noise): under half the sphere."""
     steps, truth, _ = simulate_session(seed, {"tumble": seconds})
-    mag = truth["sensors"]["mag"]
     data = steps["tumble"].data
-    keys = ("D", "B", "reference_magnitude", "unit", "counts_per_unit")
-    values = [np.array(mag[k]) if k in "DB" else mag[k] for k in keys]
-    return data[:, 4:7], data[:, 0], SensorTruth("mag", *values)
+    return data[:, 4:7], data[:, 0], SensorTruth.from_dict(truth["sensors"]["mag"])
 
 
 def test_a_short_capture_keeps_the_full_ellipsoid_where_its_samples_fix_it() -> None:
