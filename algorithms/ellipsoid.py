@@ -404,8 +404,10 @@ def _covariance(
     sym: UnitSphereMap,
     model: str,
     radial_sigma: NDArray[np.float64] | None = None,
+    weights: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64] | None:
-    """The covariance of `model`'s parameters (see `parameter_std_errors`), or None."""
+    """The covariance of `model`'s parameters (see `parameter_std_errors`), or None; with
+    `weights` (n,), each sample's inverse variance relative to the others', of the weighted fit."""
     columns = np.ascontiguousarray(raw.T)
     r, u = radial_residuals(columns, sym.A, sym.b)
     J = _jacobian(columns, u, model)
@@ -413,7 +415,8 @@ def _covariance(
     if len(r) <= n_params:
         return None
     if radial_sigma is None:
-        information = J @ J.T / (float(r @ r) / (len(r) - n_params))
+        w = np.ones(len(r)) if weights is None else weights
+        information = (J * w) @ J.T / (float(w @ r**2) / (len(r) - n_params))
     else:
         weighted = J / np.asarray(radial_sigma, dtype=np.float64)
         information = weighted @ weighted.T
@@ -476,14 +479,20 @@ def norm_change(
     return np.asarray(np.linalg.norm(other, axis=0) / magnitude - 1)
 
 
-def correction_std_error(raw: NDArray[np.float64], fit: UnitSphereMap, model: str) -> float | None:
+def correction_std_error(
+    raw: NDArray[np.float64],
+    fit: UnitSphereMap,
+    model: str,
+    weights: NDArray[np.float64] | None = None,
+) -> float | None:
     """How closely `raw` (n, 3) fixes the corrected norm everywhere: the RMS over the whole
     sphere of the standard error of `|A m + b|`, at the raw m the map sends to each direction
     (the parameters' covariance carried to the norm). Where the samples cover part of the
-    sphere, it is large in the directions they never reached. None when J^T J is singular.
+    sphere, it is large in the directions they never reached. `weights` (n,) are those the fit
+    had (see `geometric_fit`). None when J^T J is singular.
     """
     sym = symmetric_form(fit.A, fit.b)
-    covariance = _covariance(raw, sym, model)
+    covariance = _covariance(raw, sym, model, weights=weights)
     if covariance is None:
         return None
     u = np.ascontiguousarray(fibonacci_sphere(SPHERE_DIRECTIONS).T)

@@ -76,9 +76,10 @@ ELLIPSOID_SECTIONS_SHARE = 0.5
 # captures at 1% noise, a 3% limit let through fits 20% off)
 PARTIAL_CORRECTION_LIMIT = 0.02
 MIN_HOLD_SPREAD = 0.03
-# distinct still sections: one per unknown; the moving samples weighted in and the centre's
-# standard error (MAX_CENTRE_ERROR) keep a fit through few holds from wandering elsewhere
-HOLDS_FOR = {"ellipsoid": 9, "diag": 6, "sphere": 4}
+# distinct still sections: at least one per unknown of the sphere; from twice the full model's
+# unknowns the holds alone fix it, and under that each model is fitted and one chosen
+MIN_HOLDS = 4
+SETTLED_HOLDS = 18
 FLATNESS_LIMIT = 0.15  # smallest / largest principal spread of a tumble
 MAX_RADIUS_PER_SPREAD = 5.0  # samples on a hemisphere spread 0.87 radii, on a 30-degree cap 0.25
 
@@ -187,46 +188,62 @@ def undetermined_problem(
     return None
 
 
-def _first_model(coverage: dict[str, Any], notes: list[str]) -> str:
-    """The richest model still holds support, by how many distinct sections they reach (a
+def _refuse_few_holds(holds: int) -> None:
+    """Still holds in fewer distinct sections than the sphere has unknowns fix no fit (a
     hold's samples all point one way)."""
-    holds = coverage["sections_visited"]
-    if holds < HOLDS_FOR["sphere"]:
+    if holds < MIN_HOLDS:
         raise DegenerateDataError(
             f"only {holds} distinct still orientation(s): hold the sensor still in at least "
-            f"{HOLDS_FOR['diag']} different orientations ({HOLDS_FOR['ellipsoid']} for the "
-            "full model)"
+            f"{MIN_HOLDS} different orientations ({SETTLED_HOLDS} or more for the full model to "
+            "rest on the holds alone)"
         )
-    first = next(m for m in MODELS if holds >= HOLDS_FOR[m])
-    if first != "ellipsoid":
-        notes.append(
-            f"{holds} distinct still orientations are too few for a full ellipsoid (it needs "
-            f"{HOLDS_FOR['ellipsoid']}): fitted the {first} model instead"
-        )
-    return first
+
+
+@dataclass(frozen=True, eq=False)
+class _ChoiceBasis:
+    """What `_partial_choice` weighs the fits on, and why there is a choice to make."""
+
+    samples: NDArray[np.float64]  # those the fits were refined on
+    weights: NDArray[np.float64] | None  # and their weights (see `stillness.motion_weights`)
+    share: float  # of the sphere's sections the samples (or the still ones) reach
+    holds: int | None  # the distinct still sections, where the samples are still holds
+    # the models the linear estimate of the error is trusted for only to
+    # PARTIAL_CORRECTION_LIMIT: the full ellipsoid; under still holds, also the diagonal, as
+    # the moving samples weighted in bias a fit by their own acceleration, which its
+    # covariance does not see
+    limited: tuple[str, ...]
+
+    @property
+    def why(self) -> str:
+        if self.holds is None:
+            return f"coverage {100 * self.share:.0f}% of the sphere"
+        return f"{self.holds} distinct still orientations (fewer than {SETTLED_HOLDS})"
 
 
 def _partial_choice(
     kept: dict[str, UnitSphereMap],
-    sample: NDArray[np.float64],
-    share: float,
+    basis: _ChoiceBasis,
     notes: list[str],
     choice: dict[str, Any],
 ) -> str:
-    """Of the plausible fits, richest first, of a tumble that covers under half the sphere, the
-    model whose correction has the least expected error over the whole sphere.
+    """Of the plausible fits, richest first, of a tumble that covers under half the sphere (or
+    holds still in too few places to fix the full model alone), the model whose correction has
+    the least expected error over the whole sphere.
 
     That is Mallows' Cp carried to the sphere: a richer model's expected squared error there is
     its own variance (`correction_std_error`); a simpler one's is its squared difference from
     the richer, less the part of that which the richer one's extra variance explains, plus its
-    own variance. A full ellipsoid the samples fix to no better than PARTIAL_CORRECTION_LIMIT is
-    left out: its nine parameters that loose, the linear estimate of its error no longer holds.
+    own variance. A `basis.limited` model the samples fix to no better than
+    PARTIAL_CORRECTION_LIMIT is left out: that loose, the linear estimate of its error no
+    longer holds.
     """
-    errors = {m: correction_std_error(sample, fit, m) for m, fit in kept.items()}
+    errors = {
+        m: correction_std_error(basis.samples, fit, m, basis.weights) for m, fit in kept.items()
+    }
     fixed = [
         m
         for m, e in errors.items()
-        if e is not None and (m != "ellipsoid" or e <= PARTIAL_CORRECTION_LIMIT)
+        if e is not None and (m not in basis.limited or e <= PARTIAL_CORRECTION_LIMIT)
     ]
     reasons: list[str] = []
     chosen = fixed[0] if fixed else list(kept)[-1]
@@ -254,20 +271,19 @@ def _partial_choice(
     ]
     choice.update(
         {
-            "coverage_share": share,
+            "coverage_share": basis.share,
+            "still_orientations": basis.holds,
             "correction_std_error_pct": {
                 m: None if e is None else 100 * e for m, e in errors.items()
             },
             "difference_from_richer_pct": {m: 100 * d for m, d in differences.items()},
             "limit_pct": 100 * PARTIAL_CORRECTION_LIMIT,
+            "limited_models": list(basis.limited),
             "model": chosen,
         }
     )
     if reasons:
-        notes.append(
-            f"coverage {100 * share:.0f}% of the sphere: {'; '.join(reasons)}: fitted the "
-            f"{chosen} model instead"
-        )
+        notes.append(f"{basis.why}: {'; '.join(reasons)}: fitted the {chosen} model instead")
     return chosen
 
 
@@ -309,18 +325,23 @@ def _default_fit(
 ) -> tuple[UnitSphereMap, str]:
     """The gated chain ellipsoid -> diag -> sphere; `notes` collects the fallback reasons.
 
-    `still` says the samples are still holds only (the accelerometer's default), whose count
-    of distinct sections sets the first model; `weighted`, the samples and weights the fit then
-    refines on (see `stillness.motion_weights`). A tumble that covers half the sphere or more
-    keeps the first plausible, determined model; one that covers less fits each and keeps the
-    one `_partial_choice` expects to correct best where it never reached (`choice` says how).
+    `still` says the samples are still holds only (the accelerometer's default); `weighted`,
+    the samples and weights the fit then refines on (see `stillness.motion_weights`). A tumble
+    that covers half the sphere or more, or holds still in SETTLED_HOLDS sections, keeps the
+    first plausible, determined model; one that covers less fits each and keeps the one
+    `_partial_choice` expects to correct best where it never reached (`choice` says how).
     """
     fit_samples, weights = weighted if weighted is not None else (train, None)
     sample, start, coverage = begin.sample, begin.sphere, begin.coverage
-    share = coverage["sections_share"]
-    partial = not still and share < ELLIPSOID_SECTIONS_SHARE
-    chain = list(MODELS[MODELS.index(_first_model(coverage, notes)) :] if still else MODELS)
-    chain = [m for m in chain if len(train) >= 2 * MODEL_PARAMETERS[m]] or ["sphere"]
+    share, holds = coverage["sections_share"], coverage["sections_visited"]
+    if still:
+        _refuse_few_holds(holds)
+        partial = holds < SETTLED_HOLDS
+        basis = _ChoiceBasis(fit_samples, weights, share, holds, ("ellipsoid", "diag"))
+    else:
+        partial = share < ELLIPSOID_SECTIONS_SHARE
+        basis = _ChoiceBasis(sample, None, share, None, ("ellipsoid",))
+    chain = [m for m in MODELS if len(train) >= 2 * MODEL_PARAMETERS[m]] or ["sphere"]
     require_samples(len(train), 2 * MODEL_PARAMETERS["sphere"], "training samples", "sphere fit")
     kept: dict[str, UnitSphereMap] = {}
     for model in chain:
@@ -341,7 +362,7 @@ def _default_fit(
         elif model != "sphere":
             notes.append(f"the {model} fit was rejected ({problem}): fell back to fewer parameters")
     if kept:
-        model = _partial_choice(kept, sample, share, notes, choice)
+        model = _partial_choice(kept, basis, notes, choice)
         return kept[model], model
     reason = f"even the sphere fit fails ({problem})"
     if fixed_centre(sample) is None:  # the likeliest cause, said plainly
@@ -467,7 +488,7 @@ def _choose_rows(
     stillness["moving_fitted"] = len(weighted) - len(still_train)
     split_info["stillness"] = {**StillnessOptions().to_dict(), **stillness}
     enough = len(still_train) >= max(2 * MODEL_PARAMETERS["ellipsoid"], 0.1 * len(all_train))
-    if not enough or stillness["orientations"] < HOLDS_FOR["sphere"]:
+    if not enough or stillness["orientations"] < MIN_HOLDS:
         found = (
             f"only {len(still_train)} of {len(all_train)} training samples are still, in "
             f"{stillness['orientations']} orientation(s)"

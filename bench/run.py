@@ -539,42 +539,55 @@ SHORT_METHODS = ("default", "diag", "sphere", "li-griffiths", "ils")
 
 
 def short_captures() -> None:
-    """Tumbles cut short: the default's choice of model under half the sphere, on truth."""
-    for noise in (0.01, NOISE_FRACTION):
-        print(
-            f"\n== short captures: the simulated BNO055's tumble cut to its first seconds, "
-            f"{100 * noise:g}% noise, {len(SEEDS)} seeds (magnetometer); median distortion "
-            "left % (largest)"
-        )
-        print(f"{'seconds':>8}{'share':>7}" + "".join(f"{m:>16}" for m in SHORT_METHODS))
-        for seconds in SHORT_SECONDS:
-            left: dict[str, list[float]] = {m: [] for m in SHORT_METHODS}
-            shares = []
-            for seed in SEEDS:
-                steps, truth, _ = simulate_session(seed, {"tumble": seconds}, noise_fraction=noise)
-                data = steps["tumble"].data
-                sensor = SensorTruth.from_dict(truth["sensors"]["mag"])
-                for method in SHORT_METHODS:
-                    options = TumbleOptions(method=method)
-                    try:
-                        fit = fit_tumble(data[:, 4:7], "mag", sensor.reference_magnitude, "uT",
-                                         options, t_s=data[:, 0])  # fmt: skip
-                    except CalibrationError:
-                        continue  # a cut too short to fix a centre is refused, by every method
-                    left[method].append(100 * distortion_left(sensor, fit.A, fit.b))
-                    if method == "default":
-                        shares.append(fit.coverage["sections_share"])
+    """Tumbles cut short: the default's choice of model under half the sphere (the
+    magnetometer) or under SETTLED_HOLDS distinct holds (the accelerometer), on truth."""
+    for sensor, columns, unit in (("mag", slice(4, 7), "uT"), ("accel", slice(1, 4), "g")):
+        for noise in (0.01, NOISE_FRACTION):
             print(
-                f"{seconds:>8}{100 * np.median(shares):>6.0f}%"
-                + "".join(
-                    f"{np.median(v):>9.2f} ({np.max(v):5.2f})" if v else f"{'refused':>16}"
-                    for v in left.values()
+                f"\n== short captures: the simulated BNO055's tumble cut to its first seconds, "
+                f"{100 * noise:g}% noise, {len(SEEDS)} seeds ({sensor}); median distortion "
+                "left % (largest)"
+            )
+            share = "holds" if sensor == "accel" else "share"
+            print(f"{'seconds':>8}{share:>7}" + "".join(f"{m:>16}" for m in SHORT_METHODS))
+            for seconds in SHORT_SECONDS:
+                short_capture_row(sensor, columns, unit, noise, seconds)
+
+
+def short_capture_row(sensor: str, columns: slice, unit: str, noise: float, seconds: int) -> None:
+    left: dict[str, list[float]] = {m: [] for m in SHORT_METHODS}
+    reach = []  # the default's share of the sphere (mag) or its distinct holds (accel)
+    for seed in SEEDS:
+        steps, truth, _ = simulate_session(seed, {"tumble": seconds}, noise_fraction=noise)
+        data = steps["tumble"].data
+        sensor_truth = SensorTruth.from_dict(truth["sensors"][sensor])
+        for method in SHORT_METHODS:
+            options = TumbleOptions(method=method)
+            try:
+                fit = fit_tumble(data[:, columns], sensor, sensor_truth.reference_magnitude, unit,
+                                 options, t_s=data[:, 0])  # fmt: skip
+            except CalibrationError:
+                continue  # a cut too short to fix a centre is refused, by every method
+            left[method].append(100 * distortion_left(sensor_truth, fit.A, fit.b))
+            if method == "default":
+                stillness = fit.split.get("stillness", {})
+                reach.append(
+                    stillness.get("orientations", 0)
+                    if sensor == "accel"
+                    else 100 * fit.coverage["sections_share"]
                 )
-            )
-            ratio = np.median(left["default"]) / min(
-                np.median(left[m]) for m in SHORT_METHODS[1:] if left[m]
-            )
-            print(f"{'':>15}default / best other method (medians) = {ratio:.3f}")
+    print(
+        f"{seconds:>8}{np.median(reach):>6.0f}{'' if sensor == 'accel' else '%'}"
+        + (" " if sensor == "accel" else "")
+        + "".join(
+            f"{np.median(v):>9.2f} ({np.max(v):5.2f})" if v else f"{'refused':>16}"
+            for v in left.values()
+        )
+    )
+    ratio = np.median(left["default"]) / min(
+        np.median(left[m]) for m in SHORT_METHODS[1:] if left[m]
+    )
+    print(f"{'':>15}default / best other method (medians) = {ratio:.3f}")
 
 
 if __name__ == "__main__":

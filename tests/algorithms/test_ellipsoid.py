@@ -195,10 +195,10 @@ def test_a_singular_start_is_not_refined_and_says_so() -> None:
     assert not fit.converged
 
 
-@pytest.mark.parametrize("model", ["ellipsoid", "diag"])
-def test_the_correction_error_over_the_sphere_is_what_repeated_fits_show(model: str) -> None:
-    # a hemisphere of 400 samples at 1% noise, refitted 60 times: the spread of each fit's
-    # corrected norm over the whole sphere, unvisited half included, against the prediction
+def predicted_and_seen_correction_error(model: str, weighted: bool) -> tuple[float, float]:
+    """A hemisphere of 400 samples at 1% noise (weighted: 5% within 30 degrees of the rim,
+    weighted as such), refitted 60 times: the RMS predicted standard error of the corrected
+    norm over the whole sphere, unvisited half included, and the spread the fits show there."""
     D = np.diag([1.0, 1.1, 0.9])
     truth_raw = sphere_points(2000, 99) @ D.T  # where the true field's directions land raw
     rng = np.random.default_rng(5)
@@ -206,12 +206,24 @@ def test_the_correction_error_over_the_sphere_is_what_repeated_fits_show(model: 
     for _ in range(60):
         h = sphere_points(400, int(rng.integers(1 << 30)))
         h[:, 2] = np.abs(h[:, 2])
-        raw = (h + 0.01 * rng.normal(size=h.shape)) @ D.T
-        fit = geometric_fit(raw, sphere_fit(raw), model=model, robust=False)
-        predicted.append(correction_std_error(raw, fit, model))
+        sigma = np.where(weighted & (h[:, 2] < 0.5), 0.05, 0.01)
+        weights = (0.01 / sigma) ** 2 if weighted else None
+        raw = (h + sigma[:, None] * rng.normal(size=h.shape)) @ D.T
+        fit = geometric_fit(raw, sphere_fit(raw), model=model, robust=False, weights=weights)
+        predicted.append(correction_std_error(raw, fit, model, weights))
         seen.append(np.linalg.norm(truth_raw @ fit.A.T + fit.b, axis=1) - 1)
-    spread = np.sqrt(np.mean(np.concatenate(seen) ** 2))
-    assert 0.85 < np.sqrt(np.mean(np.square(predicted))) / spread < 1.15
+    return np.sqrt(np.mean(np.square(predicted))), np.sqrt(np.mean(np.concatenate(seen) ** 2))
+
+
+@pytest.mark.parametrize("weighted", [False, True])
+@pytest.mark.parametrize("model", ["ellipsoid", "diag"])
+def test_the_correction_error_over_the_sphere_is_what_repeated_fits_show(
+    model: str, weighted: bool
+) -> None:
+    # measured 1.00 and 0.98 unweighted, 0.98 and 0.96 weighted (1.26 had the weights been
+    # left out of the prediction)
+    predicted, spread = predicted_and_seen_correction_error(model, weighted)
+    assert 0.85 < predicted / spread < 1.15
 
 
 def test_norm_change_is_the_hand_computed_one() -> None:

@@ -21,6 +21,7 @@ from tumblecal.algorithms.simulate import (
 from tumblecal.algorithms.split import split_samples
 from tumblecal.algorithms.stillness import motion_weights, static_mask, window_spread
 from tumblecal.algorithms.tumble import (
+    SETTLED_HOLDS,
     TumbleOptions,
     fit_simulated_tumble,
     fit_tumble,
@@ -221,11 +222,15 @@ def test_poor_coverage_falls_back_with_a_reason() -> None:
     assert result.metrics["fit"]["model_choice"]["model"] == result.metrics["fit"]["model"]
 
 
-def short_capture(seed: int, seconds: float) -> tuple[np.ndarray, np.ndarray, SensorTruth]:
-    """The first seconds of the simulated BNO055's tumble (1% noise): under half the sphere."""
+def short_capture(
+    seed: int, seconds: float, sensor: str = "mag"
+) -> tuple[np.ndarray, np.ndarray, SensorTruth]:
+    """The first seconds of the simulated BNO055's tumble (1% noise): under half the sphere,
+    in holds of 0.4 s joined by turns of 0.4 s."""
     steps, truth, _ = simulate_session(seed, {"tumble": seconds})
     data = steps["tumble"].data
-    return data[:, 4:7], data[:, 0], SensorTruth.from_dict(truth["sensors"]["mag"])
+    columns = slice(1, 4) if sensor == "accel" else slice(4, 7)
+    return data[:, columns], data[:, 0], SensorTruth.from_dict(truth["sensors"][sensor])
 
 
 def test_a_short_capture_keeps_the_full_ellipsoid_where_its_samples_fix_it() -> None:
@@ -308,12 +313,46 @@ def test_a_method_asked_for_on_a_cap_that_cannot_fix_its_centre_is_warned_of() -
 
 
 def test_few_still_orientations_fit_fewer_parameters() -> None:
-    # 10 holds, 7 or so for training; at 1% noise a hold stays within its section
+    # 10 holds, 8 sections of them for training: too few for the holds alone to fix the full model
     tumble = simulate_tumble(1000, seed=3, scenario="motion", noise_fraction=0.01)
     result, _ = fit(tumble, "accel")
     assert result.metrics["fit"]["static_only"]
     assert result.metrics["fit"]["model"] in ("diag", "sphere")
-    assert any("distinct still orientations" in w for w in result.warnings)
+    choice = result.metrics["fit"]["model_choice"]
+    assert choice["model"] == result.metrics["fit"]["model"]
+    assert choice["still_orientations"] < SETTLED_HOLDS
+
+
+def test_a_short_accelerometer_capture_keeps_the_model_its_holds_and_turns_fix() -> None:
+    # 8 s, 5 to 11 holds: a full ellipsoid through them and the turns' weighted samples is fixed
+    # only to about 3% where they never reached, and not kept; a fixed count of holds per model
+    # kept it from 9 (a median 5.1% left over these seeds, the worst 17.6%)
+    left, loose_seeds = [], []
+    for seed in range(8):
+        raw, t_s, truth = short_capture(seed, 8.0, "accel")
+        result = fit_tumble(raw, "accel", 1.0, "g", t_s=t_s)
+        choice = result.metrics["fit"]["model_choice"]
+        assert choice["still_orientations"] < SETTLED_HOLDS
+        loose = (choice["correction_std_error_pct"].get("ellipsoid") or 0) > choice["limit_pct"]
+        if loose:
+            loose_seeds.append(seed)
+            assert result.metrics["fit"]["model"] != "ellipsoid"
+            note = next(w for w in result.warnings if "distinct still orientations" in w)
+            assert "the ellipsoid model's correction only to" in note, note
+            assert note.endswith(f"fitted the {choice['model']} model instead"), note
+        left.append(100 * distortion_left(truth, result.A, result.b))
+    assert np.median(left) < 2.5, left  # measured 1.89
+    assert max(left) < 8, left  # measured 5.95
+    assert len(loose_seeds) >= 3, loose_seeds  # 0, 1, 3, 5 and 7
+
+
+def test_a_full_accelerometer_tumble_rests_on_its_holds() -> None:
+    steps, _, _ = simulate_session(0)
+    data = steps["tumble"].data
+    result = fit_tumble(data[:, 1:4], "accel", 1.0, "g", t_s=data[:, 0])
+    assert result.split["stillness"]["orientations"] >= SETTLED_HOLDS
+    assert result.metrics["fit"]["model"] == "ellipsoid"
+    assert result.metrics["fit"]["model_choice"] is None
 
 
 def test_degenerate_tumbles_are_refused() -> None:
