@@ -240,19 +240,19 @@ def _partial_choice(
     errors = {
         m: correction_std_error(basis.samples, fit, m, basis.weights) for m, fit in kept.items()
     }
-    fixed = [
-        m
+    fixed = {  # the models whose error the estimate is trusted for, richest first
+        m: e
         for m, e in errors.items()
         if e is not None and (m not in basis.limited or e <= PARTIAL_CORRECTION_LIMIT)
-    ]
+    }
     reasons: list[str] = []
-    chosen = fixed[0] if fixed else list(kept)[-1]
+    chosen = next(iter(fixed), list(kept)[-1])
     differences: dict[str, float] = {}
-    for simpler in fixed[1:]:
+    for simpler in list(fixed)[1:]:
         change = norm_change(kept[chosen], kept[simpler], directions=SPHERE_DIRECTIONS)
         differences[simpler] = float(np.sqrt(np.mean(change**2)))
-        richer, error = chosen, errors[chosen] or 0.0
-        if differences[simpler] ** 2 > 2 * (error**2 - (errors[simpler] or 0.0) ** 2):
+        richer, error = chosen, fixed[chosen]
+        if differences[simpler] ** 2 > 2 * (error**2 - fixed[simpler] ** 2):
             break
         reasons.append(
             f"the {richer} and {simpler} models correct all directions "
