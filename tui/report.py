@@ -163,10 +163,7 @@ def describe_replay(replay: Replay) -> str:
             lines += [f"    {line}" for line in numbers[1:]]
             lines += [f"    warning: {w}" for w in calibration.warnings]
         for name, check in dips(fit.cross_checks):
-            lines.append(
-                f"{step:<12} {name}: {check['dip_mean_deg']:.2f} deg +- "
-                f"{check['dip_std_deg']:.2f} over {check['samples']} samples"
-            )
+            lines.append(f"{step:<12} {name}: {dip_text(check)} over {check['samples']} samples")
         if "axes" in fit.cross_checks:
             lines.append(f"    warning: {fit.cross_checks['axes']['warning']}")
     lines += [f"{step:<12} not fitted: {why}" for step, why in replay.failed.items()]
@@ -177,6 +174,11 @@ def describe_replay(replay: Replay) -> str:
 def dips(cross_checks: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
     """The dip summaries of a tumble's cross checks, train then validation."""
     return [(name, check) for name, check in cross_checks.items() if name.startswith("dip_")]
+
+
+def dip_text(check: dict[str, Any]) -> str:
+    """A dip summary as `29.45 +- 0.80 deg`."""
+    return f"{check['dip_mean_deg']:.2f} +- {check['dip_std_deg']:.2f} deg"
 
 
 def _axes(values: Any, digits: int, sign: str = "+", axes: Any = "xyz") -> str:
@@ -248,7 +250,7 @@ def step_results(replay: Replay, step: str) -> str:
         lines += [" " * 28 + line for line in numbers[1:]]  # under the first line's numbers
         warnings += [f"  ! {sensor}: {warning}" for warning in calibration.warnings]
     for name, check in dips(fit.cross_checks):
-        lines.append(f"  {name}: {check['dip_mean_deg']:.2f} +- {check['dip_std_deg']:.2f} deg")
+        lines.append(f"  {name}: {dip_text(check)}")
     if "axes" in fit.cross_checks:
         warnings.append(f"  ! accel+mag: {fit.cross_checks['axes']['warning']}")
     # the numbers first: at 80x24 the warnings below them may need a scroll (up, down)
