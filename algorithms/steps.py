@@ -45,6 +45,7 @@ from tumblecal.algorithms.tables import SENSOR_COLUMNS
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
 
 UNITS = {"accel": "g", "mag": "uT", "gyro": "dps"}
+TUMBLE_STEPS = ("tumble", "tumble-validation")  # the ellipsoid fit's recordings
 # the steps that turn the sensor through every direction, and whose coverage they need
 COVERAGE_SENSORS = {
     "tumble": ("accel", "mag"),
@@ -244,7 +245,7 @@ def _fit_step(
         return _plain(step, "mag", fit_minmax(raw, magnitude, UNITS["mag"]), raw)
     if step in ("gyro-bias", "gyro-drift", "gyro-scale"):
         return _fit_gyro_step(step, table, options)
-    if step in ("tumble", "tumble-validation"):
+    if step in TUMBLE_STEPS:
         return _fit_tumble_step(step, table, options, validation)
     raise CalibrationError(f"no fit for step {step!r}")
 

@@ -7,14 +7,15 @@ MAX_KEPT = 20_000  # rows behind a live picture: a few ms a redraw at any captur
 
 
 class ThinnedRows:
-    """Every `stride`-th row of a capture, the stride doubling each time more than MAX_KEPT
+    """Every `stride`-th row of a capture, the stride doubling each time more than `max_kept`
     would be kept: a live picture costs the same at any length, and early rows count as much
     as late ones (its first half by count is the capture's first half in time, as the drift
     check takes it; thinning only the history, and keeping each new block whole, gave the
     newest rows the most say)."""
 
-    def __init__(self, width: int) -> None:
+    def __init__(self, width: int, max_kept: int = MAX_KEPT) -> None:
         self.rows = np.empty((0, width))
+        self.max_kept = max_kept
         self.stride = 1
         self.seen = 0  # rows given, kept or not
 
@@ -23,6 +24,6 @@ class ThinnedRows:
         first = -self.seen % self.stride  # the block's first row whose index the stride divides
         self.rows = np.vstack([self.rows, block[first :: self.stride]])
         self.seen += len(block)
-        while len(self.rows) > MAX_KEPT:
+        while len(self.rows) > self.max_kept:
             self.rows = self.rows[::2]
             self.stride *= 2

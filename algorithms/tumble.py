@@ -76,8 +76,9 @@ ELLIPSOID_SECTIONS_SHARE = 0.5
 # captures at 1% noise, a 3% limit let through fits 20% off)
 PARTIAL_CORRECTION_LIMIT = 0.02
 MIN_HOLD_SPREAD = 0.03
-# distinct still sections: at least one per unknown of the sphere; from twice the full model's
-# unknowns the holds alone fix it, and under that each model is fitted and one chosen
+# distinct still sections: under one per unknown of the sphere every sample is fitted instead;
+# from twice the full model's unknowns the holds alone fix it, and in between each model is
+# fitted and one chosen
 MIN_HOLDS = 4
 SETTLED_HOLDS = 18
 FLATNESS_LIMIT = 0.15  # smallest / largest principal spread of a tumble
@@ -186,17 +187,6 @@ def undetermined_problem(
     if worst > MAX_CENTRE_ERROR:
         return f"the samples fix its centre only to +-{100 * worst:.0f}% of the field"
     return None
-
-
-def _refuse_few_holds(holds: int) -> None:
-    """Still holds in fewer distinct sections than the sphere has unknowns fix no fit (a
-    hold's samples all point one way)."""
-    if holds < MIN_HOLDS:
-        raise DegenerateDataError(
-            f"only {holds} distinct still orientation(s): hold the sensor still in at least "
-            f"{MIN_HOLDS} different orientations ({SETTLED_HOLDS} or more for the full model to "
-            "rest on the holds alone)"
-        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -320,22 +310,22 @@ def _default_fit(
     seed: int,
     notes: list[str],
     choice: dict[str, Any],
-    still: bool,
+    holds: int | None,
     weighted: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> tuple[UnitSphereMap, str]:
     """The gated chain ellipsoid -> diag -> sphere; `notes` collects the fallback reasons.
 
-    `still` says the samples are still holds only (the accelerometer's default); `weighted`,
-    the samples and weights the fit then refines on (see `stillness.motion_weights`). A tumble
-    that covers half the sphere or more, or holds still in SETTLED_HOLDS sections, keeps the
-    first plausible, determined model; one that covers less fits each and keeps the one
+    `holds`, where the samples are still holds only (the accelerometer's default), is how
+    many distinct sections they reach (`split.stillness.orientations`); `weighted`, the
+    samples and weights the fit then refines on (see `stillness.motion_weights`). A tumble that
+    covers half the sphere or more, or holds still in SETTLED_HOLDS sections, keeps the first
+    plausible, determined model; one that covers less fits each and keeps the one
     `_partial_choice` expects to correct best where it never reached (`choice` says how).
     """
     fit_samples, weights = weighted if weighted is not None else (train, None)
     sample, start, coverage = begin.sample, begin.sphere, begin.coverage
-    share, holds = coverage["sections_share"], coverage["sections_visited"]
-    if still:
-        _refuse_few_holds(holds)
+    share = coverage["sections_share"]
+    if holds is not None:
         partial = holds < SETTLED_HOLDS
         basis = _ChoiceBasis(fit_samples, weights, share, holds, ("ellipsoid", "diag"))
     else:
@@ -422,6 +412,35 @@ class _Rows:
     weighted: tuple[NDArray[np.intp], NDArray[np.float64]] | None = None
 
 
+@dataclass(frozen=True, eq=False)
+class Holds:
+    """Where a tumble (n, 3, in time order) was held still, and where each sample points."""
+
+    still: NDArray[np.bool_]  # (n,) at rest (`stillness.static_mask`)
+    sections: NDArray[np.intp]  # (n,) of 80, about the centre of a sphere fit to the samples
+    weights: NDArray[np.float64]  # (n,) in a fit (`stillness.motion_weights`)
+    rate_hz: float
+
+
+def find_holds(
+    samples: NDArray[np.float64], t_s: ArrayLike | None, rate_hz: float = 100.0, seed: int = 0
+) -> Holds:
+    """The holds of a tumble; `rate_hz` where it has no timestamps `t_s`. Raises
+    DegenerateDataError where the samples fix no sphere."""
+    start = sphere_fit(sampled(samples, seed))
+    magnitude = 1.0 / map_size(start.A)
+    rate = rate_from_times(None if t_s is None else np.asarray(t_s, dtype=np.float64), rate_hz)
+    spread = window_spread(samples, rate)
+    corrected = samples @ start.A.T + start.b
+    norms = np.maximum(np.linalg.norm(corrected, axis=1, keepdims=True), 1e-300)
+    return Holds(
+        still=static_mask(samples, rate, magnitude, spread=spread),
+        sections=section_of(corrected / norms),  # one per sample, where unit_directions drops 0s
+        weights=motion_weights(spread, magnitude),
+        rate_hz=rate,
+    )
+
+
 def _choose_rows(
     samples: NDArray[np.float64],
     times: NDArray[np.float64] | None,
@@ -439,53 +458,39 @@ def _choose_rows(
     small weight, the moving rows pointing where no hold did (`stillness.motion_weights`): a
     tumble whose holds miss part of the sphere is then not extrapolated from the holds alone."""
 
-    def keep_static(
-        block: NDArray[np.float64], block_t: NDArray[np.float64] | None
-    ) -> tuple[NDArray[np.bool_], dict[str, Any]]:
-        if not static_only:
-            return np.ones(len(block), dtype=bool), {}
-        start = sphere_fit(sampled(block, options.seed))
-        magnitude = 1.0 / map_size(start.A)
-        rate = rate_from_times(block_t, options.rate_hz)
-        spread = window_spread(block, rate)
-        mask = static_mask(block, rate, magnitude, spread=spread)
-        return mask, {
-            "weights": motion_weights(spread, magnitude),
-            "rate_hz": rate,
-            "static": int(mask.sum()),
-            "samples": len(mask),
-            "start": start,
-        }
+    def holds_in(block: NDArray[np.float64], block_t: ArrayLike | None) -> Holds | None:
+        return find_holds(block, block_t, options.rate_hz, options.seed) if static_only else None
 
     if validation is None:
         split = split_samples(len(samples), options.holdout, options.split_mode, options.seed)
         source = samples
-        mask, stillness = keep_static(samples, times)
-        other_mask = mask
+        holds = other_holds = holds_in(samples, times)
         all_train, all_validation = split.train, split.validation
         split_info = split.to_dict()
     else:
         source = as_samples(validation, f"{sensor} validation samples")
-        other_t = None if validation_t_s is None else np.asarray(validation_t_s, dtype=np.float64)
-        mask, stillness = keep_static(samples, times)
-        other_mask, _ = keep_static(source, other_t)
+        holds, other_holds = holds_in(samples, times), holds_in(source, validation_t_s)
         all_train, all_validation = np.arange(len(samples)), np.arange(len(source))
         split_info = {
             "mode": "separate",
             "train_samples": len(samples),
             "validation_samples": len(source),
         }
-    if not static_only:
+    if holds is None or other_holds is None:
         return _Rows(all_train, all_validation, source, split_info, False)
-    start, weights = stillness.pop("start"), stillness.pop("weights")
+    mask = holds.still
     still_train = all_train[mask[all_train]]
-    sections = section_of(unit_directions(samples[all_train] @ start.A.T + start.b))
     held = np.zeros(SECTIONS, dtype=bool)
-    held[sections[mask[all_train]]] = True
-    stillness["orientations"] = int(held.sum())
+    held[holds.sections[still_train]] = True
     # moving samples only where no hold was: elsewhere their motion would bias what holds fix
-    weighted = all_train[mask[all_train] | ~held[sections]]
-    stillness["moving_fitted"] = len(weighted) - len(still_train)
+    weighted = all_train[mask[all_train] | ~held[holds.sections[all_train]]]
+    stillness = {
+        "rate_hz": holds.rate_hz,
+        "static": int(mask.sum()),
+        "samples": len(mask),
+        "orientations": int(held.sum()),
+        "moving_fitted": len(weighted) - len(still_train),
+    }
     split_info["stillness"] = {**StillnessOptions().to_dict(), **stillness}
     enough = len(still_train) >= max(2 * MODEL_PARAMETERS["ellipsoid"], 0.1 * len(all_train))
     if not enough or stillness["orientations"] < MIN_HOLDS:
@@ -507,7 +512,7 @@ def _choose_rows(
             "at each orientation"
         )
         return _Rows(all_train, all_validation, source, split_info, False)
-    still_validation = all_validation[other_mask[all_validation]]
+    still_validation = all_validation[other_holds.still[all_validation]]
     # a handful of still samples would make the validation numbers a matter of luck
     if len(still_validation) < min(len(all_validation), max(10, 0.1 * len(all_validation))):
         warnings.append(
@@ -517,7 +522,7 @@ def _choose_rows(
         )
         still_validation = all_validation
     return _Rows(
-        still_train, still_validation, source, split_info, True, (weighted, weights[weighted])
+        still_train, still_validation, source, split_info, True, (weighted, holds.weights[weighted])
     )
 
 
@@ -530,13 +535,14 @@ def _fit_rows(
 ) -> tuple[UnitSphereMap, str]:
     train, still = samples[rows.train], rows.static_only
     begin = _start(train, options.seed, still)
+    holds = rows.split["stillness"]["orientations"] if still else None
     if options.method == "default":
         weighted = None
         if rows.weighted is not None:
             weighted_rows, weights = rows.weighted
             weighted = samples[weighted_rows], weights
         return _default_fit(
-            train, begin, options.robust, options.seed, notes, choice, still, weighted
+            train, begin, options.robust, options.seed, notes, choice, holds, weighted
         )
     return _fixed_fit(train, begin.sphere, options)
 
@@ -773,6 +779,24 @@ class LiveQuality:
     drifting: bool  # the change is one the fit would warn of
     offset_shift_pct: float | None = None  # the size of its offset's shift, where measured
     offset_moving: bool = False  # a shift the fit would warn of
+
+
+def live_holds(
+    raw: NDArray[np.float64], rate_hz: float, options: TumbleOptions | None = None
+) -> int | None:
+    """The distinct sections a tumble so far (n, 3, in time order, at `rate_hz`) was held
+    still in, within the part `options`' split trains on: the places the accelerometer's
+    default fit would rest on were the capture stopped now (`split.stillness.orientations`).
+    None while the samples fix no sphere."""
+    options = options or TumbleOptions()
+    if len(raw) < 2 * MODEL_PARAMETERS["ellipsoid"]:
+        return None
+    try:
+        holds = find_holds(raw, None, rate_hz, options.seed)
+    except DegenerateDataError:
+        return None
+    train = split_samples(len(raw), options.holdout, options.split_mode, options.seed).train
+    return len(np.unique(holds.sections[train][holds.still[train]]))
 
 
 def live_quality(raw: NDArray[np.float64]) -> LiveQuality | None:

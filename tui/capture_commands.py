@@ -22,8 +22,9 @@ from tumblecal.algorithms.session.errors import SessionError, being_recorded_err
 from tumblecal.algorithms.session.names import check_step
 from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import BNO055_COUNTS, simulate_session
-from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS
-from tumblecal.algorithms.tumble import live_quality
+from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS, TUMBLE_STEPS
+from tumblecal.algorithms.stillness import rate_from_times
+from tumblecal.algorithms.tumble import SETTLED_HOLDS, live_holds, live_quality
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
@@ -333,8 +334,14 @@ def coverage_lines(step: str, table: RawTable) -> list[str]:
             f"  {sensor} coverage: {100 * summary['sections_share']:.0f}% of 80 sections, "
             f"gap error {summary['gap_error_pct']:.0f}%"
         )
-        # the app's live quality, once: an accelerometer's norm moves with the hand instead
+        # the app's live quality, once: an accelerometer's norm moves with the hand, and
+        # where it was held still counts instead
         quality = live_quality(raw) if sensor == "mag" else None
+        if sensor == "accel" and step in TUMBLE_STEPS:
+            times = table.get("t_s")[:, 0] if table.has("t_s") else None
+            holds = live_holds(raw, rate_from_times(times, 100.0))
+            if holds is not None:
+                line += f", held still in {holds} places ({SETTLED_HOLDS} settle the full model)"
         if quality is None:
             lines.append(line)
             continue

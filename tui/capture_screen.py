@@ -30,7 +30,7 @@ from tumblecal.algorithms.session.directory import Session, same_source
 from tumblecal.algorithms.session.errors import SessionError, being_recorded_error
 from tumblecal.algorithms.session.raw import RawTail
 from tumblecal.algorithms.simulate import BNO055_COUNTS
-from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS, StepOptions
+from tumblecal.algorithms.steps import SENSOR_COLUMNS, TUMBLE_STEPS, UNITS, StepOptions
 from tumblecal.drivers.capture import Capture, capture
 from tumblecal.drivers.source import SourceError
 from tumblecal.tui.report import methods_text, step_results
@@ -143,7 +143,8 @@ class CaptureScreen(Screen[None]):
         with Horizontal(id="maps", classes="" if self.has_maps else "empty"):
             for sensor in self.guide.sensors:
                 if sensor in ("accel", "mag"):
-                    yield CoverageMap(sensor, id=f"map-{sensor}")
+                    holds = sensor == "accel" and self.step in TUMBLE_STEPS
+                    yield CoverageMap(sensor, holds=holds, id=f"map-{sensor}")
         yield Readout((), dict(BNO055_COUNTS))
         if self.has_maps:
             yield Static("", id="check")
@@ -363,10 +364,10 @@ class CaptureScreen(Screen[None]):
             if not names or not all(name in columns for name in names):
                 continue
             values = rows[:, [columns.index(name) for name in names]]
+            times = rows[:, columns.index("t_s")] if "t_s" in columns else None
             if sensor != "gyro":
-                self.query_one(f"#map-{sensor}", CoverageMap).add(values)
+                self.query_one(f"#map-{sensor}", CoverageMap).add(values, times)
             if sensor == self.guide.sensors[0] and self.query(StepQuality):
-                times = rows[:, columns.index("t_s")] if "t_s" in columns else None
                 if "turn" in columns:  # a source that marks its own turns (the simulator)
                     self.follow_turns(rows[:, columns.index("turn")], values, times)
                 else:
@@ -454,7 +455,7 @@ class CaptureScreen(Screen[None]):
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         if action == "methods":
-            return self.step in ("tumble", "tumble-validation")
+            return self.step in TUMBLE_STEPS
         return True
 
     def action_methods(self) -> None:

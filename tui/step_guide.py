@@ -2,6 +2,8 @@
 
 from dataclasses import dataclass
 
+from tumblecal.algorithms.tumble import SETTLED_HOLDS
+
 
 @dataclass(frozen=True)
 class StepGuide:
@@ -56,8 +58,8 @@ GUIDES = {
         StepGuide(
             "tumble",
             "Tumble (ellipsoid fit)",
-            "Turn the sensor through every direction, pausing a moment now and then, until the "
-            "coverage maps are full.",
+            f"Turn the sensor through every direction, pausing in {SETTLED_HOLDS} places or more, "
+            "until the coverage maps are full.",
             ("accel", "mag"),
         ),
         StepGuide(

@@ -12,8 +12,9 @@ from textual.widgets import Static
 from tumblecal.algorithms.coverage import RunningCoverage
 from tumblecal.algorithms.gyro import RateIntegral
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
+from tumblecal.algorithms.stillness import rate_from_times
 from tumblecal.algorithms.thinned import ThinnedRows
-from tumblecal.algorithms.tumble import LiveQuality, live_quality
+from tumblecal.algorithms.tumble import SETTLED_HOLDS, LiveQuality, live_holds, live_quality
 from tumblecal.tui.plots import PLOT_ROWS, angle_plot, circle_plot
 from tumblecal.tui.step_quality import (
     PLOT_TITLES,
@@ -27,6 +28,9 @@ from tumblecal.tui.step_quality import (
 MAP_ROWS, MAP_COLUMNS = 5, 24  # latitude bands x longitude sectors
 SHADES = ((3, "█", "green"), (1, "▒", "yellow"), (0, "·", "grey50"))
 FIT_EVERY_S = 1.0  # the live fit is redone once a second, not on every block
+# accelerometer rows behind the live count of holds: 10 min at 100 Hz before the stride
+# doubles (a hold is found in 0.25 s windows, which the 20,000 a map keeps would thin out)
+HOLDS_KEPT = 60_000
 
 
 class CoverageMap(Widget):
@@ -34,15 +38,20 @@ class CoverageMap(Widget):
     (about the centre of a running sphere fit, as a tumble fills in), with the 80-section share,
     MotionCal's gap error and, for the magnetometer, a live fit error and drift, so a user sees
     which way to turn next, how well the samples so far lie on one ellipsoid, and whether the
-    field changed as they went (iron moved nearby: start again)."""
+    field changed as they went (iron moved nearby: start again). For the accelerometer it
+    counts the distinct places the sensor was held still, which its default fit rests on."""
 
     DEFAULT_CSS = "CoverageMap { width: 34; height: 8; }"
 
-    def __init__(self, sensor: str, **kwargs: object) -> None:
+    def __init__(self, sensor: str, holds: bool = False, **kwargs: object) -> None:
+        """`holds`: count the places an accelerometer was held still (in a tumble)."""
         super().__init__(**kwargs)  # type: ignore[arg-type]
         self.sensor = sensor
         self.coverage = RunningCoverage(grid=(MAP_ROWS, MAP_COLUMNS))
         self.quality: LiveQuality | None = None
+        self.holds: int | None = None
+        self._accel = ThinnedRows(3, HOLDS_KEPT) if holds else None
+        self._rate_hz = 100.0  # until timestamps say otherwise
         self._fitted_at = -np.inf
 
     @property
@@ -54,16 +63,23 @@ class CoverageMap(Widget):
         """Samples per cell of the map (MAP_ROWS, MAP_COLUMNS), the north on top."""
         return self.coverage.grid_counts.reshape(MAP_ROWS, MAP_COLUMNS)
 
-    def add(self, samples: NDArray[np.float64]) -> None:
-        """New samples (n, 3), counts."""
+    def add(self, samples: NDArray[np.float64], t_s: NDArray[np.float64] | None = None) -> None:
+        """New samples (n, 3), counts, and their times (n,) where the rows carry them."""
         if not len(samples):
             return
         self.coverage.add(samples)  # counted once a fit fixes the centre; shown either way
+        self._rate_hz = rate_from_times(t_s, self._rate_hz)
+        if self._accel is not None:
+            self._accel.add(samples)
         now = time.monotonic()
-        # the magnetometer's only: an accelerometer's norm moves with every push of the hand
-        if self.sensor == "mag" and now - self._fitted_at >= FIT_EVERY_S:
+        if now - self._fitted_at >= FIT_EVERY_S:
             self._fitted_at = now
-            self.quality = live_quality(self.coverage.samples)
+            # a magnetometer's fit error: an accelerometer's norm moves with every push of the
+            # hand, and its holds count instead
+            if self.sensor == "mag":
+                self.quality = live_quality(self.coverage.samples)
+            elif self._accel is not None and self.summary:
+                self.holds = live_holds(self._accel.rows, self._rate_hz / self._accel.stride)
         self.refresh()
 
     def render(self) -> Text:
@@ -92,6 +108,12 @@ class CoverageMap(Widget):
                     )
                 elif quality.drift_pct is not None:
                     text.append(f"\ndrift {quality.drift_pct:+.1f}%, 2nd half vs 1st")
+            if self.holds is not None:
+                settled = self.holds >= SETTLED_HOLDS
+                text.append(
+                    f"\nheld still in {self.holds}/{SETTLED_HOLDS} places",
+                    style="green" if settled else "yellow",
+                )
         elif len(self.coverage.samples):
             text.append("no centre fixed yet: keep turning")
         else:

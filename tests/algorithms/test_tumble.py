@@ -5,7 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from tumblecal.algorithms.ellipsoid import UnitSphereMap, sphere_fit
+from tumblecal.algorithms.coverage import section_of
+from tumblecal.algorithms.ellipsoid import UnitSphereMap, fibonacci_sphere, sphere_fit
 from tumblecal.algorithms.errors import (
     BadSamplesError,
     CalibrationError,
@@ -25,6 +26,7 @@ from tumblecal.algorithms.tumble import (
     TumbleOptions,
     fit_simulated_tumble,
     fit_tumble,
+    live_holds,
     plausibility_problem,
 )
 
@@ -344,6 +346,36 @@ def test_a_short_accelerometer_capture_keeps_the_model_its_holds_and_turns_fix()
     assert np.median(left) < 2.5, left  # measured 1.89
     assert max(left) < 8, left  # measured 5.95
     assert len(loose_seeds) >= 3, loose_seeds  # 0, 1, 3, 5 and 7
+
+
+def held_in(directions: np.ndarray, seed: int = 0) -> np.ndarray:
+    """An accelerometer (g) held still for 0.5 s at each of `directions` in turn (0.5% noise),
+    turned 0.3 s from one to the next with a push of 0.3 g: 100 Hz."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for here, there in zip(directions, np.roll(directions, -1, axis=0), strict=True):
+        rows.append(here + 0.005 * rng.normal(size=(50, 3)))
+        s = np.linspace(0, 1, 30)[:, None]
+        path = (1 - s) * here + s * there
+        rows.append(path / np.linalg.norm(path, axis=1, keepdims=True) + 0.3 * np.sin(np.pi * s))
+    return np.vstack(rows)
+
+
+def test_the_live_count_of_holds_is_the_places_held_and_the_fits_own() -> None:
+    directions = fibonacci_sphere(12)
+    raw = held_in(directions)
+    every = TumbleOptions(holdout=0.0)
+    held = len(np.unique(section_of(directions)))  # 12: each in a section of its own
+    assert live_holds(raw, 100.0, every) == held
+    result = fit_tumble(raw, "accel", 1.0, "g", every, t_s=np.arange(len(raw)) / 100)
+    assert result.split["stillness"]["orientations"] == held
+    # under SETTLED_HOLDS: the models are put to the choice, which says how many places it had
+    assert result.metrics["fit"]["model_choice"]["still_orientations"] == held
+    # under the default split, the count of the part it trains on
+    for seed in range(3):
+        raw, t_s, _ = short_capture(seed, 8.0, "accel")
+        fitted = fit_tumble(raw, "accel", 1.0, "g", t_s=t_s)
+        assert live_holds(raw, 100.0) == fitted.split["stillness"]["orientations"]
 
 
 def test_a_full_accelerometer_tumble_rests_on_its_holds() -> None:

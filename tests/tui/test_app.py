@@ -21,7 +21,7 @@ from tumblecal.algorithms.simulate import (
     turn_rates,
 )
 from tumblecal.algorithms.thinned import MAX_KEPT
-from tumblecal.algorithms.tumble import LiveQuality
+from tumblecal.algorithms.tumble import SETTLED_HOLDS, LiveQuality
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
@@ -97,6 +97,11 @@ def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
             assert abs(mag.quality.drift_pct) < 1.0
             assert not mag.quality.drifting
             assert "2nd half vs 1st" in str(mag.render())
+            # the accelerometer's: where it was held still, which its default fit rests on
+            accel = app.screen.query_one("#map-accel", CoverageMap)
+            await until(pilot, lambda: (accel.holds or 0) >= SETTLED_HOLDS)
+            assert f"held still in {accel.holds}/{SETTLED_HOLDS} places" in str(accel.render())
+            assert accel.quality is None
             await pilot.press("space")
             await until(pilot, lambda: "samples recorded (complete)" in status(app))
             await pilot.press("f")
@@ -368,6 +373,7 @@ def test_live_quality_for_the_holds_and_the_rest(tmp_path) -> None:
             await pilot.press("space")
             quality = app.screen.query_one(StepQuality)
             await until(pilot, lambda: "(6 of 6)" in quality.text)
+            assert app.screen.query_one("#map-accel", CoverageMap).holds is None  # no tumble
             await pilot.press("space")
             await until(pilot, lambda: "complete" in status(app))
             await pilot.press("escape")

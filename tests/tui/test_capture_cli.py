@@ -23,6 +23,7 @@ from tumblecal.algorithms.export import profile_fields
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.names import column_unit
 from tumblecal.algorithms.simulate import simulate_tumble
+from tumblecal.algorithms.tumble import SETTLED_HOLDS, fit_tumble
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.capture import capture
 from tumblecal.tui import capture_commands
@@ -495,6 +496,21 @@ def test_a_tumble_only_profile_keeps_the_chips_own_gyro_offsets(emulator, tmp_pa
     assert written["gyr_offset"] == list(gyro)
     assert 900 < written["acc_radius"][0] < 1100  # 1 g in mg: the session's fit went in
     assert written["mag_offset"] != profile_fields(before)["mag_offset"]
+
+
+def test_a_tumble_capture_ends_saying_where_the_accelerometer_was_held_still(tmp_path) -> None:
+    result = run_cli(
+        "capture", "tumble", "--into", "bench", "--driver", "simulator", "--speed", "20",
+        "--seconds", "0.5", "--sessions-dir", str(tmp_path),
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    settle = rf"\({SETTLED_HOLDS} settle the full model\)"
+    held = re.search(rf"accel coverage: .*, held still in (\d+) places {settle}", result.stdout)
+    assert held is not None, result.stdout
+    # the count the default fit then reports, and rests on
+    table = only_session(tmp_path).read_raw("tumble")
+    fitted = fit_tumble(table.get("ax", "ay", "az"), "accel", 1.0, "g", t_s=table.get("t_s")[:, 0])
+    assert int(held.group(1)) == fitted.split["stillness"]["orientations"] >= 4
 
 
 def test_a_capture_whose_field_changed_says_so_at_its_end(tmp_path) -> None:
