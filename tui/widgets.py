@@ -109,11 +109,12 @@ class CoverageMap(Widget):
                 elif quality.drift_pct is not None:
                     text.append(f"\ndrift {quality.drift_pct:+.1f}%, 2nd half vs 1st")
             if self.holds is not None:
-                settled = self.holds >= SETTLED_HOLDS
-                text.append(
-                    f"\nheld still in {self.holds}/{SETTLED_HOLDS} places",
-                    style="green" if settled else "yellow",
-                )
+                if self.holds >= SETTLED_HOLDS:
+                    text.append(f"\nheld still in {self.holds} places, enough", style="green")
+                else:
+                    text.append(
+                        f"\nheld still in {self.holds} of {SETTLED_HOLDS} places", style="yellow"
+                    )
         elif len(self.coverage.samples):
             text.append("no centre fixed yet: keep turning")
         else:

@@ -21,7 +21,7 @@ from tumblecal.algorithms.simulate import (
     turn_rates,
 )
 from tumblecal.algorithms.thinned import MAX_KEPT
-from tumblecal.algorithms.tumble import SETTLED_HOLDS, LiveQuality
+from tumblecal.algorithms.tumble import SETTLED_HOLDS, LiveQuality, live_holds
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
@@ -100,7 +100,7 @@ def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
             # the accelerometer's: where it was held still, which its default fit rests on
             accel = app.screen.query_one("#map-accel", CoverageMap)
             await until(pilot, lambda: (accel.holds or 0) >= SETTLED_HOLDS)
-            assert f"held still in {accel.holds}/{SETTLED_HOLDS} places" in str(accel.render())
+            assert f"held still in {accel.holds} places, enough" in str(accel.render())
             assert accel.quality is None
             await pilot.press("space")
             await until(pilot, lambda: "samples recorded (complete)" in status(app))
@@ -654,6 +654,20 @@ def test_the_map_of_a_sensor_lying_still_stays_empty_until_it_turns() -> None:
         mag.add(rows[start : start + 10])
     assert mag.counts.sum() == 2000  # the still ones too, once a centre was fixed
     assert re.search(r"\d+% of 80, gaps \d+%", str(mag.render()))
+
+
+def test_the_accelerometer_map_counts_the_places_held_still_toward_what_the_fit_needs() -> None:
+    recording = simulate_session(3, {"tumble": 8.0})[0]["tumble"]
+    rows = recording.data[:, [recording.columns.index(name) for name in ("ax", "ay", "az")]]
+    accel = CoverageMap("accel", holds=True)
+    accel.add(rows, recording.data[:, 0])
+    assert accel.holds == live_holds(rows, 100.0)
+    assert 4 <= accel.holds < SETTLED_HOLDS
+    assert f"held still in {accel.holds} of {SETTLED_HOLDS} places" in str(accel.render())
+    six_position = CoverageMap("accel")  # not a tumble: its holds are the six sides
+    six_position.add(rows, recording.data[:, 0])
+    assert six_position.holds is None
+    assert "held still" not in str(six_position.render())
 
 
 def test_a_long_rest_reads_the_wander_of_every_sample_not_of_those_kept() -> None:
