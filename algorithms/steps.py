@@ -385,6 +385,7 @@ def combine_gyro(bias: Calibration | None, scale: Calibration | None) -> Calibra
         algorithm=Algorithm(
             "gyro-bias+scale",
             {"bias": bias.algorithm.to_dict(), "scale": scale.algorithm.to_dict()},
+            scale.algorithm.version,  # the fits' own, not this code's: a revision is rechecked
         ),
         metrics={"bias": dict(bias.metrics), "scale": dict(scale.metrics)},
         details={"bias_counts": bias_counts.tolist(), "scale": scale.details.get("scale")},

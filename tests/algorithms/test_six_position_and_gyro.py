@@ -12,6 +12,7 @@ from tumblecal.algorithms.gyro import (
     gyro_scale,
     integrated_angle_deg,
 )
+from tumblecal.algorithms.result import ALGORITHMS_VERSION, Algorithm, Calibration
 from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import gyro_counts, simulate_tumble, simulated_gyro, turn_rates
 from tumblecal.algorithms.six_position import (
@@ -21,7 +22,7 @@ from tumblecal.algorithms.six_position import (
     fit_minmax,
     side_names,
 )
-from tumblecal.algorithms.steps import StepOptions, fit_step
+from tumblecal.algorithms.steps import StepOptions, combine_gyro, fit_step
 from tumblecal.algorithms.stillness import static_mask
 from tumblecal.algorithms.tables import read_table
 from tumblecal.algorithms.thinned import MAX_KEPT
@@ -317,3 +318,21 @@ def test_a_long_rest_as_the_chip_warms_gives_how_its_bias_follows_temperature() 
         "gyro-drift", RawTable(table.columns, steady), StepOptions()
     ).calibrations.values()
     assert "bias_vs_temperature" not in flat.details
+
+
+def test_a_gyro_combined_from_older_fits_says_their_algorithm_version() -> None:
+    # a revision is checked by combining its fits again: the combination names the version
+    # they were made by (here "2"), not the running code's, or every older one fails the check
+    made_by = {"raw_unit": "counts", "unit": "dps", "reference_magnitude": None}
+    bias = Calibration(
+        "gyro", np.eye(3) / 16, np.zeros(3), **made_by, algorithm=Algorithm("gyro-bias", {}, "2"),
+        details={"bias_counts": [16.0, -32.0, 8.0]},
+    )  # fmt: skip
+    scale = Calibration(
+        "gyro", np.diag([1.01, 0.99, 1.0]) / 16, np.zeros(3), **made_by,
+        algorithm=Algorithm("gyro-scale", {}, "2"),
+    )  # fmt: skip
+    combined = combine_gyro(bias, scale)
+    assert combined is not None
+    assert combined.algorithm.version == "2" != ALGORITHMS_VERSION
+    np.testing.assert_allclose(combined.b, [-1.01, 1.98, -0.5])  # -A @ bias, in dps
