@@ -396,7 +396,8 @@ class MethodComparison:
 
     sensor: str
     samples: int  # the common validation samples
-    still: bool  # they are the still ones (the default fitted an accelerometer's holds)
+    still: bool  # they are the still ones (the default fitted an accelerometer's holds, and
+    # validated on the still samples: not where too few of them were)
     train_pct: dict[str, float]  # each method's norm RMS % on the default's training samples
     validation_pct: dict[str, float]  # and on its validation samples
     failed: dict[str, str]  # the methods that could not fit it, with why
@@ -432,7 +433,7 @@ def compare_methods(session: Session) -> list[MethodComparison]:
             MethodComparison(
                 sensor,
                 len(held),
-                bool(default.metrics["fit"]["static_only"]),
+                bool(default.split.get("stillness", {}).get("validation_still")),
                 {m: norm_rms_pct(c, trained) for m, c in ours.items()},
                 {m: norm_rms_pct(c, held) for m, c in ours.items()},
                 failed,

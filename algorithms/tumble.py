@@ -514,7 +514,9 @@ def _choose_rows(
         return _Rows(all_train, all_validation, source, split_info, False)
     still_validation = all_validation[other_holds.still[all_validation]]
     # a handful of still samples would make the validation numbers a matter of luck
-    if len(still_validation) < min(len(all_validation), max(10, 0.1 * len(all_validation))):
+    few = len(still_validation) < min(len(all_validation), max(10, 0.1 * len(all_validation)))
+    split_info["stillness"]["validation_still"] = not few
+    if few:
         warnings.append(
             f"only {len(still_validation)} of the {len(all_validation)} validation samples are "
             "still: validated on all of them, motion included; hold still at a few orientations "

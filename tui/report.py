@@ -275,7 +275,10 @@ def methods_text(session_id: str, comparisons: list[MethodComparison]) -> str:
                 f"{comparison.validation_pct[method]:>14.3f}" + ("  best" if method == best else "")
             )
         still = "still " if comparison.still else ""
+        # an accelerometer's norm moves with the hand: its numbers then say more of the motion
+        moving = ", motion included" if comparison.sensor == "accel" and not still else ""
         lines.append(
-            f"{'':<7}(on the default's training and {comparison.samples} {still}validation samples)"
+            f"{'':<7}(on the default's training and {comparison.samples} {still}validation "
+            f"samples{moving})"
         )
     return "\n".join(lines)

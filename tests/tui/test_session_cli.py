@@ -24,7 +24,9 @@ import pytest
 from tests.conftest import run_cli, tumble_only_session
 from tumblecal.algorithms.export import profile_fields
 from tumblecal.algorithms.session.directory import Session
+from tumblecal.algorithms.session.names import column_unit
 from tumblecal.algorithms.simulate import simulate_session
+from tumblecal.algorithms.split import split_samples
 
 DURATIONS = [
     "--duration",
@@ -214,6 +216,29 @@ def test_the_methods_are_compared_on_the_same_samples(simulated, tmp_path) -> No
     Session.create(bare, "none", {})
     (empty,) = bare.iterdir()
     one_line_error(run_cli("compare", str(empty)), "has no tumble step")
+
+
+def test_a_comparison_validated_on_moving_samples_says_so(tmp_path) -> None:
+    # the simulated tumble's holds, shaken through the blocks the default split holds out: too
+    # few still samples there, so every method is validated on all of them, motion included
+    steps, _, _ = simulate_session(4, {"tumble": 20.0})
+    tumble = steps["tumble"]
+    data = tumble.data.copy()
+    held_out = split_samples(len(data), 0.3, "time", 0).validation
+    shake = 300 * np.sin(2 * np.pi * 3 * data[held_out, 0])  # 0.3 g at 3 Hz, in mg
+    data[held_out, 1:4] += shake[:, None]
+    session = Session.create(tmp_path, "shaken", {})
+    units = {name: column_unit(name) for name in tumble.columns}
+    with session.begin_step("tumble", tumble.columns, 100.0, units) as writer:
+        writer.append_block(data)
+    result = run_cli("compare", str(session.path), "--json")
+    assert result.returncode == 0, result.stderr
+    accel = {c["sensor"]: c for c in json.loads(result.stdout)["sensors"]}["accel"]
+    assert not accel["still"]
+    text = run_cli("compare", str(session.path)).stdout
+    assert f"{accel['samples']} validation samples, motion included)" in text
+    replayed = json.loads(run_cli("replay", str(session.path), "--json").stdout)
+    assert any("validated on all of them" in w for w in replayed["sensors"]["accel"]["warnings"])
 
 
 def test_an_earlier_revision_is_exported_and_compared_by_name(simulated, tmp_path) -> None:
