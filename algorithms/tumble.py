@@ -252,7 +252,7 @@ def _partial_choice(
         chosen = simpler
     passed_over = list(kept)[: list(kept).index(chosen)]
     reasons[:0] = [
-        f"the samples fix the {m} model's correction only to +-{100 * e:.1f}% over all "
+        f"the samples fix the {m} model's correction only to +-{100 * e:.2f}% over all "
         f"directions (more than {100 * PARTIAL_CORRECTION_LIMIT:g}%)"
         if e is not None
         else f"the samples leave the {m} model undetermined"

@@ -256,7 +256,7 @@ def test_a_short_capture_keeps_the_full_ellipsoid_where_its_samples_fix_it() -> 
 
 @pytest.mark.parametrize(
     ("seed", "reason"),
-    [(2, "correct all directions"), (3, "only to +-2.8% over all directions")],
+    [(2, "correct all directions"), (3, "only to +-2.83% over all directions")],
 )
 def test_a_shorter_capture_fits_fewer_parameters_saying_why(seed: int, reason: str) -> None:
     # 4 s: a quarter of the sphere; the full ellipsoid is either loose where the samples never
