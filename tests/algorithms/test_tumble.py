@@ -350,7 +350,7 @@ def test_a_short_accelerometer_capture_keeps_the_model_its_holds_and_turns_fix()
 
 def held_in(directions: np.ndarray, seed: int = 0) -> np.ndarray:
     """An accelerometer (g) held still for 0.5 s at each of `directions` in turn (0.5% noise),
-    turned 0.3 s from one to the next with a push of 0.3 g: 100 Hz."""
+    turned 0.3 s from one to the next with a push of up to 0.3 g an axis: 100 Hz."""
     rng = np.random.default_rng(seed)
     rows = []
     for here, there in zip(directions, np.roll(directions, -1, axis=0), strict=True):
