@@ -209,6 +209,12 @@ class _ChoiceBasis:
             return f"coverage {100 * self.share:.0f}% of the sphere"
         return f"{self.holds} distinct still orientations (fewer than {SETTLED_HOLDS})"
 
+    @property
+    def remedy(self) -> str:
+        if self.holds is None:
+            return "turn the sensor through the directions it missed for the full model"
+        return f"hold the sensor still in {SETTLED_HOLDS} places or more for the full model"
+
 
 def _partial_choice(
     kept: dict[str, UnitSphereMap],
@@ -273,7 +279,9 @@ def _partial_choice(
         }
     )
     if reasons:
-        notes.append(f"{basis.why}: {'; '.join(reasons)}: fitted the {chosen} model instead")
+        notes.append(
+            f"{basis.why}: {'; '.join(reasons)}: fitted the {chosen} model instead; " + basis.remedy
+        )
     return chosen
 
 

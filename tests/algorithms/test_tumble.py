@@ -266,7 +266,10 @@ def test_a_shorter_capture_fits_fewer_parameters_saying_why(seed: int, reason: s
     assert result.metrics["fit"]["model"] == "diag"
     note = next(w for w in result.warnings if w.startswith("coverage"))
     assert reason in note, note
-    assert note.endswith("fitted the diag model instead"), note
+    assert note.endswith(
+        "fitted the diag model instead; turn the sensor through the directions it missed for "
+        "the full model"
+    ), note
     errors = result.metrics["fit"]["model_choice"]["correction_std_error_pct"]
     assert errors["ellipsoid"] > errors["diag"]
 
@@ -341,7 +344,7 @@ def test_a_short_accelerometer_capture_keeps_the_model_its_holds_and_turns_fix()
             assert result.metrics["fit"]["model"] != "ellipsoid"
             note = next(w for w in result.warnings if "distinct still orientations" in w)
             assert "the ellipsoid model's correction only to" in note, note
-            assert note.endswith(f"fitted the {choice['model']} model instead"), note
+            assert f"fitted the {choice['model']} model instead; hold the sensor still" in note
         left.append(100 * distortion_left(truth, result.A, result.b))
     assert np.median(left) < 2.5, left  # measured 1.89
     assert max(left) < 8, left  # measured 5.95
