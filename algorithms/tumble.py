@@ -429,6 +429,13 @@ class Holds:
     weights: NDArray[np.float64]  # (n,) in a fit (`stillness.motion_weights`)
     rate_hz: float
 
+    def held(self, rows: NDArray[np.intp]) -> NDArray[np.bool_]:
+        """The sections (SECTIONS,) a still one of `rows` points into: their count is the
+        distinct orientations the accelerometer's default fit weighs its models by."""
+        held = np.zeros(SECTIONS, dtype=bool)
+        held[self.sections[rows[self.still[rows]]]] = True
+        return held
+
 
 def find_holds(
     samples: NDArray[np.float64], t_s: ArrayLike | None, rate_hz: float = 100.0, seed: int = 0
@@ -488,8 +495,7 @@ def _choose_rows(
         return _Rows(all_train, all_validation, source, split_info, False)
     mask = holds.still
     still_train = all_train[mask[all_train]]
-    held = np.zeros(SECTIONS, dtype=bool)
-    held[holds.sections[still_train]] = True
+    held = holds.held(all_train)
     # moving samples only where no hold was: elsewhere their motion would bias what holds fix
     weighted = all_train[mask[all_train] | ~held[holds.sections[all_train]]]
     stillness = {
@@ -806,7 +812,7 @@ def live_holds(
     except DegenerateDataError:
         return None
     train = split_samples(len(raw), options.holdout, options.split_mode, options.seed).train
-    return len(np.unique(holds.sections[train][holds.still[train]]))
+    return int(holds.held(train).sum())
 
 
 def live_quality(raw: NDArray[np.float64]) -> LiveQuality | None:
