@@ -577,8 +577,7 @@ def short_capture_row(sensor: str, columns: slice, unit: str, noise: float, seco
                     else 100 * fit.coverage["sections_share"]
                 )
     print(
-        f"{seconds:>8}{np.median(reach):>6.0f}{'' if sensor == 'accel' else '%'}"
-        + (" " if sensor == "accel" else "")
+        f"{seconds:>8}{np.median(reach):>6.0f}{' ' if sensor == 'accel' else '%'}"
         + "".join(
             f"{np.median(v):>9.2f} ({np.max(v):5.2f})" if v else f"{'refused':>16}"
             for v in left.values()
