@@ -23,6 +23,7 @@ SENSOR_COLUMNS = {
     "mag": ("mx", "my", "mz"),
     "gyro": ("gx", "gy", "gz"),
 }
+PLANE_COLUMNS = ("x", "y")  # the 2D ellipse's points
 TIME_COLUMNS = {"t_s": 1.0, "time_s": 1.0, "t": 1.0, "time": 1.0, "t_ms": 1e-3, "time_ms": 1e-3}
 MAX_TABLE_BYTES = 2 * 1024**3
 DECIMALS_KEPT = 6  # written numbers keep microseconds of a time in seconds, whatever its size
@@ -60,23 +61,28 @@ class Table:
         raise TableError(f"{self.source}: no column named {spec!r} (columns: {known})")
 
     def select(self, spec: str | None, sensor: str | None = None) -> NDArray[np.float64]:
-        """Three columns (n, 3): by `spec` ("0,1,2" or "mx,my,mz"), else the sensor's names,
-        else the first three columns."""
+        """A sensor's three columns (n, 3), or the plane's two for `sensor` "xy": by `spec`
+        ("0,1,2" or "mx,my,mz"), else by their names, else the first columns that are not
+        times."""
+        wanted = PLANE_COLUMNS if sensor == "xy" else SENSOR_COLUMNS.get(sensor or "", ())
+        count = len(wanted) or 3
+        example = "0,1 or x,y" if count == 2 else "0,1,2 or mx,my,mz"
+        needed = "the 2D ellipse has two" if count == 2 else "a sensor has three"
         if spec:
             indices = [self.column(part) for part in spec.split(",")]
-            if len(indices) != 3:
+            if len(indices) != count:
                 raise TableError(
-                    f"--columns {spec} names {len(indices)} column(s), where a sensor has three: "
-                    "give e.g. 0,1,2 or mx,my,mz"
+                    f"--columns {spec} names {len(indices)} column(s), where {needed}: "
+                    f"give e.g. {example}"
                 )
-        elif sensor and self.columns and all(c in self.columns for c in SENSOR_COLUMNS[sensor]):
-            indices = [self.columns.index(c) for c in SENSOR_COLUMNS[sensor]]
+        elif wanted and self.columns and all(c in self.columns for c in wanted):
+            indices = [self.columns.index(c) for c in wanted]
         elif sensor and self.columns and self._other_sensors(sensor):
             # the header says whose columns these are: another sensor's are never taken for these
+            check = "pick two" if count == 2 else "check --sensor, or pick the columns"
             raise TableError(
                 f"{self.source}: the columns are {', '.join(self.columns)}, with no "
-                f"{', '.join(SENSOR_COLUMNS[sensor])}: check --sensor, or pick the columns "
-                "with --columns"
+                f"{', '.join(wanted)}: {check} with --columns"
             )
         else:
             names = self.columns or ()
@@ -84,10 +90,10 @@ class Table:
                 i
                 for i in range(self.data.shape[1])
                 if i >= len(names) or names[i] not in TIME_COLUMNS
-            ][:3]
-            if len(indices) < 3:
+            ][:count]
+            if len(indices) < count:
                 raise TableError(
-                    f"{self.source}: {len(indices)} data column(s), where a sensor has three; "
+                    f"{self.source}: {len(indices)} data column(s), where {needed}; "
                     "is this the right file for the step?"
                 )
         return self.data[:, indices]

@@ -90,7 +90,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
 
     ellipse = steps.add_parser("ellipse2d", help="the lab's 2D ellipse -> circle")
     ellipse.add_argument("files", type=Path, nargs=1, metavar="FILE", help="x, y points")
-    ellipse.add_argument("--columns", help="two columns (default: the first two)")
+    ellipse.add_argument("--columns", help="two columns (default: x, y, else the first two)")
     ellipse.add_argument("--radius", type=positive_float, default=1.0, help="R of the circle (1)")
     ellipse.add_argument("--iterated", action="store_true", help="the course's iterated 2D fit")
     ellipse.add_argument(

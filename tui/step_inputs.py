@@ -15,7 +15,7 @@ from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.session.names import check_step
 from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.steps import SENSOR_COLUMNS
-from tumblecal.algorithms.tables import Table, read_table
+from tumblecal.algorithms.tables import PLANE_COLUMNS, Table, read_table
 
 STEP_SENSOR = {
     "ellipse2d": "xy",
@@ -125,9 +125,8 @@ def load_step(
     if not tables:
         raise CalibrationError(f"{step} needs at least one file")
     if step == "ellipse2d":
-        table = tables[0]
-        indices = [table.column(c) for c in columns.split(",")] if columns else [0, 1]
-        return StepInput(step, sensor, RawTable(("x", "y"), table.data[:, indices]), tables, None)
+        points = RawTable(PLANE_COLUMNS, tables[0].select(columns, sensor))
+        return StepInput(step, sensor, points, tables, None)
     if step == "six-position" and len(tables) == 3 and all(t.data.shape[1] == 2 for t in tables):
         rows = [
             np.column_stack([np.full(len(t.data), axis), t.data[:, :2]])

@@ -42,6 +42,17 @@ def test_putty_log_without_header_and_motioncal_raw_lines() -> None:
     np.testing.assert_array_equal(raw.select("gx,gy,gz"), [[4, 5, 6], [40, 50, 60]])
 
 
+def test_the_planes_two_columns_are_found_by_name_past_a_time_column() -> None:
+    named = parse_table("t_s,y,x\n0,2,1\n0.1,4,3\n")
+    np.testing.assert_array_equal(named.select(None, "xy"), [[1, 2], [3, 4]])
+    untimed = parse_table("t_s,u,v,w\n0,1,2,3\n0.1,4,5,6\n")
+    np.testing.assert_array_equal(untimed.select(None, "xy"), [[1, 2], [4, 5]])
+    with pytest.raises(TableError, match="with no x, y: pick two with --columns"):
+        parse_table("t_s,ax,ay,az\n0,1,2,3\n").select(None, "xy")
+    with pytest.raises(TableError, match=r"names 3 column.*the 2D ellipse has two"):
+        parse_table("1,2,3\n").select("0,1,2", "xy")
+
+
 def test_unusable_files_are_refused_with_the_reason(tmp_path) -> None:
     with pytest.raises(TableError, match="no rows of numbers"):
         parse_table("just words\nand more words\n")

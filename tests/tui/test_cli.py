@@ -371,6 +371,8 @@ def test_a_split_or_columns_no_fit_can_use_is_said_in_one_line(simulated) -> Non
     fit = ("fit", "tumble", str(simulated), "--sensor", "mag")
     one_line_error(run_cli(*fit, "--holdout", "0.99"), "leaving none to train on")
     one_line_error(run_cli(*fit, "--columns", "4,5"), "names 2 column(s)")
+    # a tumble's file is no 2D ellipse: its time and accelerometer are not taken as x and y
+    one_line_error(run_cli("fit", "ellipse2d", str(simulated)), "with no x, y: pick two")
 
 
 def test_every_command_says_what_each_argument_is() -> None:
