@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tumblecal.algorithms.metrics import POOR_NORM_RMS_PCT
 from tumblecal.algorithms.simulate import SCENARIOS, simulate_tumble
 from tumblecal.algorithms.tables import format_rows
 from tumblecal.algorithms.tumble import TumbleOptions, fit_simulated_tumble
@@ -73,6 +74,12 @@ def run_demo(args: argparse.Namespace) -> int:
         "of its Cramer-Rao bound: about 1 is as close as any unbiased fit of the samples gets\n"
         "(the bound is of Gaussian noise alone: outliers and motion add to the error)\n"
     )
+    if 100 * tumble.noise_fraction > POOR_NORM_RMS_PCT:
+        print(
+            f"the course's noise scatters every fit's norms past the {POOR_NORM_RMS_PCT}% that "
+            "marks a poor real tumble,\nso the warnings below say what they would of a real one "
+            "(a BNO055's is under 1%)\n"
+        )
     for sensor in ("accel", "mag"):
         raw, truth = tumble.sensor(sensor)
         print(

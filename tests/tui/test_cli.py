@@ -416,12 +416,15 @@ def test_a_reader_that_goes_away_ends_the_output_quietly(simulated) -> None:
 def test_demo_holds_every_method_against_the_truth_and_its_bound() -> None:
     result = run_cli("demo", "--scenario", "partial")
     assert result.returncode == 0, result.stderr
-    accel_table = result.stdout.split("\n\n")[1]  # after the title and the legend
+    tables = [block for block in result.stdout.split("\n\n") if block.startswith("method")]
+    accel_table = tables[0]
     rows = {
         line.split()[0]: [float(value) for value in line.split()[1:]]
         for line in accel_table.splitlines()[1:]
     }
     assert list(rows) == ["default", "ils", "li-griffiths", "minmax"]
+    assert len(tables) == 2  # and the magnetometer's
+    assert "the warnings below say what they would of a real one" in result.stdout
     # one half rarely visited: the default stays near the bound, the course's ILS does not
     assert rows["default"][2] < 1.5
     assert rows["ils"][2] > 3 * rows["default"][2]
