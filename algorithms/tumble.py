@@ -418,6 +418,9 @@ class _Rows:
     # what the default's geometric fit refines on when static_only: the still rows and the
     # moving rows in orientations no hold reached, with each one's weight (how little it moves)
     weighted: tuple[NDArray[np.intp], NDArray[np.float64]] | None = None
+    # the accelerometer's still rows of the recording and of `source`, where holds were sought:
+    # its drift is read on them alone, as motion changes its norm from one moment to the next
+    at_rest: tuple[NDArray[np.bool_], NDArray[np.bool_]] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -493,6 +496,7 @@ def _choose_rows(
         }
     if holds is None or other_holds is None:
         return _Rows(all_train, all_validation, source, split_info, False)
+    at_rest = holds.still, other_holds.still
     mask = holds.still
     still_train = all_train[mask[all_train]]
     held = holds.held(all_train)
@@ -525,7 +529,7 @@ def _choose_rows(
             f"{found}: fitted every sample, motion included; hold the sensor still for a moment "
             "at each orientation"
         )
-        return _Rows(all_train, all_validation, source, split_info, False)
+        return _Rows(all_train, all_validation, source, split_info, False, at_rest=at_rest)
     still_validation = all_validation[other_holds.still[all_validation]]
     # a handful of still samples would make the validation numbers a matter of luck
     few = len(still_validation) < min(len(all_validation), max(10, 0.1 * len(all_validation)))
@@ -538,7 +542,13 @@ def _choose_rows(
         )
         still_validation = all_validation
     return _Rows(
-        still_train, still_validation, source, split_info, True, (weighted, holds.weights[weighted])
+        still_train,
+        still_validation,
+        source,
+        split_info,
+        True,
+        (weighted, holds.weights[weighted]),
+        at_rest,
     )
 
 
@@ -570,19 +580,28 @@ def _drift_metrics(
     b: NDArray[np.float64],
     seed: int,
 ) -> dict[str, dict[str, Any]]:
-    """The field's drift within the recording, over the samples the metrics are of (the still
-    ones, where those) in time order; with a separate validation recording, also between the
-    two."""
+    """The field's drift within the recording, over the samples the metrics are of (of an
+    accelerometer, the still ones only) in time order; with a separate validation recording,
+    also between the two."""
+    train_rows, validation_rows = rows.train, rows.validation
+    if rows.at_rest is not None:
+        train_rest, validation_rest = rows.at_rest
+        train_rows = train_rows[train_rest[train_rows]]
+        validation_rows = validation_rows[validation_rest[validation_rows]]
+    at_rest = {"still_only": rows.at_rest is not None}
     if rows.source is not samples:
-        train = samples[rows.train]
+        train = samples[train_rows]
         return {
-            "drift": drift_within(train, A, b, seed),
-            "validation_drift": norm_drift(train, rows.source[rows.validation], A, b, seed),
+            "drift": {**drift_within(train, A, b, seed), **at_rest},
+            "validation_drift": {
+                **norm_drift(train, rows.source[validation_rows], A, b, seed),
+                **at_rest,
+            },
         }
     recorded = np.zeros(len(samples), dtype=bool)  # a mask: union1d's sort costs 0.4 s per 1M
-    recorded[rows.train] = True
-    recorded[rows.validation] = True
-    return {"drift": drift_within(samples[recorded], A, b, seed)}
+    recorded[train_rows] = True
+    recorded[validation_rows] = True
+    return {"drift": {**drift_within(samples[recorded], A, b, seed), **at_rest}}
 
 
 def fit_tumble(

@@ -271,6 +271,10 @@ def real_data() -> None:
     for path, sensor in TUMBLES:
         result = fit_tumble(read_table(DATA / path).data[:, :3], sensor, 1.0, "normalised")
         drift = result.metrics["drift"]
+        if drift["change_pct"] is None:  # an accelerometer's is read at rest, and none was
+            seen = "still orientations" if drift["still_only"] else "orientations"
+            print(f"  {path:<40} unread: too few {seen} in both halves ({drift['pairs']} pairs)")
+            continue
         shift = drift["offset_shift_pct"]
         offset = (
             "offset: too few ways"

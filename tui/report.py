@@ -49,7 +49,8 @@ DRIFTS = (
 def _drift(drift: Mapping[str, Any], later: str, earlier: str) -> str:
     within = f"{drift['pairs']} pairs within {drift['match_angle_deg']:g} deg"
     if drift["change_pct"] is None:
-        return f"{later} vs {earlier}: too few orientations seen in both ({within})"
+        seen = "still orientations" if drift.get("still_only") else "orientations"
+        return f"{later} vs {earlier}: too few {seen} seen in both ({within})"
     shift = drift.get("offset_shift_pct")
     offset = (
         ""

@@ -7,7 +7,7 @@ import pytest
 
 from tumblecal.algorithms.drift import POOR_DRIFT_PCT, drift_warnings, drift_within
 from tumblecal.algorithms.ellipsoid import fibonacci_sphere
-from tumblecal.algorithms.simulate import simulate_tumble
+from tumblecal.algorithms.simulate import simulate_session, simulate_tumble
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
 
 IDENTITY = np.eye(3), np.zeros(3)
@@ -95,6 +95,26 @@ def test_steady_simulated_tumbles_are_not_called_drifting(scenario: str) -> None
                 sensor,
                 result.metrics["drift"],
             )
+
+
+def test_an_accelerometers_drift_is_read_at_rest_not_through_its_motion() -> None:
+    # 6 s of the simulated BNO055's tumble: too few holds, so every sample is fitted, and the
+    # turns' own acceleration once read as gravity 5.2% stronger in the second half
+    steps, _, _ = simulate_session(19, {"tumble": 6.0})
+    data = steps["tumble"].data
+    short = fit_tumble(data[:, 1:4], "accel", 1.0, "g", t_s=data[:, 0])
+    assert not short.metrics["fit"]["static_only"]
+    assert short.metrics["drift"]["still_only"]
+    assert not any("second half" in w or "offset moved" in w for w in short.warnings)
+    # a tumble in holds whose scale warms up by 6% halfway is still told, from its holds
+    tumble = simulate_tumble(4000, seed=4, scenario="motion", noise_fraction=0.01)
+    raw, truth = tumble.sensor("accel")
+    changed = raw.copy()
+    changed[2000:] = truth.changed(raw[2000:], 1.06)
+    warmed = fit_tumble(changed, "accel", 1.0, "g", t_s=tumble.t_s)
+    assert warmed.metrics["fit"]["static_only"]
+    assert warmed.metrics["drift"]["change_pct"] == pytest.approx(6.0, abs=1.0)
+    assert any("stronger in the second half" in w for w in warmed.warnings)
 
 
 def test_a_validation_recording_made_in_a_changed_field_is_said_as_such() -> None:

@@ -100,6 +100,9 @@ def test_only_the_course_magnetometer_read_weaker_as_it_went(
         assert result.metrics["drift"]["change_pct"] < -10
         assert drifted
         assert "weaker" in drifted[0]
+    elif path.endswith("icm_20948_cal_acc.csv"):  # no sample still: an accelerometer's is unread
+        assert result.metrics["drift"]["change_pct"] is None
+        assert not drifted
     else:
         assert abs(result.metrics["drift"]["change_pct"]) < 3
         assert not drifted
