@@ -16,6 +16,7 @@ from tumblecal.algorithms.coverage import (
 )
 from tumblecal.algorithms.export import bno055_profile, profile_fields
 from tumblecal.algorithms.live_check import LiveCheck
+from tumblecal.algorithms.live_quality import live_holds, live_quality
 from tumblecal.algorithms.replay import checked_calibration
 from tumblecal.algorithms.session.directory import Session, same_source
 from tumblecal.algorithms.session.errors import SessionError, being_recorded_error
@@ -24,7 +25,7 @@ from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import BNO055_COUNTS, simulate_session
 from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS, TUMBLE_STEPS
 from tumblecal.algorithms.stillness import rate_from_times
-from tumblecal.algorithms.tumble import SETTLED_HOLDS, live_holds, live_quality
+from tumblecal.algorithms.tumble import SETTLED_HOLDS
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture

@@ -11,10 +11,11 @@ from textual.widgets import Static
 
 from tumblecal.algorithms.coverage import RunningCoverage
 from tumblecal.algorithms.gyro import RateIntegral
+from tumblecal.algorithms.live_quality import LiveQuality, live_holds, live_quality
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
 from tumblecal.algorithms.stillness import rate_from_times
 from tumblecal.algorithms.thinned import ThinnedRows
-from tumblecal.algorithms.tumble import SETTLED_HOLDS, LiveQuality, live_holds, live_quality
+from tumblecal.algorithms.tumble import SETTLED_HOLDS
 from tumblecal.tui.plots import PLOT_ROWS, angle_plot, circle_plot
 from tumblecal.tui.step_quality import (
     PLOT_TITLES,

@@ -13,10 +13,10 @@ from tumblecal.algorithms.coverage import (
     region_of,
     unit_directions,
 )
+from tumblecal.algorithms.live_quality import live_quality
 from tumblecal.algorithms.metrics import norm_metrics
 from tumblecal.algorithms.simulate import simulate_tumble
 from tumblecal.algorithms.thinned import MAX_KEPT
-from tumblecal.algorithms.tumble import live_quality
 
 
 def test_hand_made_directions() -> None:

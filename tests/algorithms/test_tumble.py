@@ -13,6 +13,7 @@ from tumblecal.algorithms.errors import (
     DegenerateDataError,
     TooFewSamplesError,
 )
+from tumblecal.algorithms.live_quality import live_holds
 from tumblecal.algorithms.simulate import (
     SensorTruth,
     distortion_left,
@@ -26,7 +27,6 @@ from tumblecal.algorithms.tumble import (
     TumbleOptions,
     fit_simulated_tumble,
     fit_tumble,
-    live_holds,
     plausibility_problem,
 )
 

@@ -13,6 +13,7 @@ from textual.widgets import Sparkline
 from tests.real_data import ROOT
 from tests.sources import FieldChangesAfter, PulledAfter, RatesOnly, Silent
 from tumblecal.algorithms.gyro import gyro_drift, integrated_angle_deg
+from tumblecal.algorithms.live_quality import LiveQuality, live_holds
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.simulate import (
     gyro_counts,
@@ -21,7 +22,7 @@ from tumblecal.algorithms.simulate import (
     turn_rates,
 )
 from tumblecal.algorithms.thinned import MAX_KEPT
-from tumblecal.algorithms.tumble import SETTLED_HOLDS, LiveQuality, live_holds
+from tumblecal.algorithms.tumble import SETTLED_HOLDS
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
