@@ -25,7 +25,7 @@ from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import BNO055_COUNTS, simulate_session
 from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS, TUMBLE_STEPS
 from tumblecal.algorithms.stillness import rate_from_times
-from tumblecal.algorithms.tumble import SETTLED_HOLDS
+from tumblecal.algorithms.tumble import SETTLED_HOLDS, TumbleOptions
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
@@ -340,9 +340,12 @@ def coverage_lines(step: str, table: RawTable) -> list[str]:
         quality = live_quality(raw) if sensor == "mag" else None
         if sensor == "accel" and step in TUMBLE_STEPS:
             times = table.get("t_s")[:, 0] if table.has("t_s") else None
-            holds = live_holds(raw, rate_from_times(times, 100.0))
+            validating = step == "tumble-validation"  # its still samples check the fit
+            every = TumbleOptions(holdout=0) if validating else None
+            holds = live_holds(raw, rate_from_times(times, 100.0), every)
             if holds is not None:
-                line += f", held still in {holds} places ({SETTLED_HOLDS} settle the full model)"
+                line += f", held still in {holds} places"
+                line += "" if validating else f" ({SETTLED_HOLDS} settle the full model)"
         if quality is None:
             lines.append(line)
             continue

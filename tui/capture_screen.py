@@ -144,7 +144,8 @@ class CaptureScreen(Screen[None]):
             for sensor in self.guide.sensors:
                 if sensor in ("accel", "mag"):
                     holds = sensor == "accel" and self.step in TUMBLE_STEPS
-                    yield CoverageMap(sensor, holds=holds, id=f"map-{sensor}")
+                    validating = self.step == "tumble-validation"
+                    yield CoverageMap(sensor, holds, validating, id=f"map-{sensor}")
         yield Readout((), dict(BNO055_COUNTS))
         if self.has_maps:
             yield Static("", id="check")

@@ -15,7 +15,7 @@ from tumblecal.algorithms.live_quality import LiveQuality, live_holds, live_qual
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
 from tumblecal.algorithms.stillness import rate_from_times
 from tumblecal.algorithms.thinned import ThinnedRows
-from tumblecal.algorithms.tumble import SETTLED_HOLDS
+from tumblecal.algorithms.tumble import SETTLED_HOLDS, TumbleOptions
 from tumblecal.tui.plots import PLOT_ROWS, angle_plot, circle_plot
 from tumblecal.tui.step_quality import (
     PLOT_TITLES,
@@ -44,10 +44,14 @@ class CoverageMap(Widget):
 
     DEFAULT_CSS = "CoverageMap { width: 34; height: 8; }"
 
-    def __init__(self, sensor: str, holds: bool = False, **kwargs: object) -> None:
-        """`holds`: count the places an accelerometer was held still (in a tumble)."""
+    def __init__(
+        self, sensor: str, holds: bool = False, validating: bool = False, **kwargs: object
+    ) -> None:
+        """`holds`: count the places an accelerometer was held still (in a tumble), in the
+        part of it the fit trains on, or in all of it where it is `validating` one."""
         super().__init__(**kwargs)  # type: ignore[arg-type]
         self.sensor = sensor
+        self.validating = validating
         self.coverage = RunningCoverage(grid=(MAP_ROWS, MAP_COLUMNS))
         self.quality: LiveQuality | None = None
         self.holds: int | None = None
@@ -80,7 +84,9 @@ class CoverageMap(Widget):
             if self.sensor == "mag":
                 self.quality = live_quality(self.coverage.samples)
             elif self._accel is not None and self.summary:
-                self.holds = live_holds(self._accel.rows, self._rate_hz / self._accel.stride)
+                rate_hz = self._rate_hz / self._accel.stride
+                every = TumbleOptions(holdout=0) if self.validating else None
+                self.holds = live_holds(self._accel.rows, rate_hz, every)
         self.refresh()
 
     def render(self) -> Text:
@@ -110,7 +116,9 @@ class CoverageMap(Widget):
                 elif quality.drift_pct is not None:
                     text.append(f"\ndrift {quality.drift_pct:+.1f}%, 2nd half vs 1st")
             if self.holds is not None:
-                if self.holds >= SETTLED_HOLDS:
+                if self.validating:  # its still samples check the fit: no number is enough
+                    text.append(f"\nheld still in {self.holds} places")
+                elif self.holds >= SETTLED_HOLDS:
                     text.append(f"\nheld still in {self.holds} places, enough", style="green")
                 else:
                     text.append(

@@ -22,7 +22,7 @@ from tumblecal.algorithms.simulate import (
     turn_rates,
 )
 from tumblecal.algorithms.thinned import MAX_KEPT
-from tumblecal.algorithms.tumble import SETTLED_HOLDS
+from tumblecal.algorithms.tumble import SETTLED_HOLDS, TumbleOptions
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
@@ -669,6 +669,12 @@ def test_the_accelerometer_map_counts_the_places_held_still_toward_what_the_fit_
     six_position.add(rows, recording.data[:, 0])
     assert six_position.holds is None
     assert "held still" not in str(six_position.render())
+    # a validation tumble's still samples check the fit, wherever they are: all of it counts
+    validation = CoverageMap("accel", holds=True, validating=True)
+    validation.add(rows, recording.data[:, 0])
+    assert validation.holds == live_holds(rows, 100.0, TumbleOptions(holdout=0)) > accel.holds
+    assert f"held still in {validation.holds} places" in str(validation.render())
+    assert "of 18" not in str(validation.render())
 
 
 def test_a_long_rest_reads_the_wander_of_every_sample_not_of_those_kept() -> None:

@@ -20,10 +20,11 @@ from tests.conftest import run_cli, tumble_only_session
 from tests.real_data import ROOT
 from tests.sources import SignalledMidRead
 from tumblecal.algorithms.export import profile_fields
+from tumblecal.algorithms.live_quality import live_holds
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.names import column_unit
 from tumblecal.algorithms.simulate import simulate_tumble
-from tumblecal.algorithms.tumble import SETTLED_HOLDS, fit_tumble
+from tumblecal.algorithms.tumble import SETTLED_HOLDS, TumbleOptions, fit_tumble
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.capture import capture
 from tumblecal.tui import capture_commands
@@ -511,6 +512,18 @@ def test_a_tumble_capture_ends_saying_where_the_accelerometer_was_held_still(tmp
     table = only_session(tmp_path).read_raw("tumble")
     fitted = fit_tumble(table.get("ax", "ay", "az"), "accel", 1.0, "g", t_s=table.get("t_s")[:, 0])
     assert int(held.group(1)) == fitted.split["stillness"]["orientations"] >= 4
+    # a validation tumble's still samples check the fit, wherever they are: all of it counts
+    session = only_session(tmp_path)
+    result = run_cli(
+        "capture", "tumble-validation", "--into", str(session.path), "--driver", "simulator",
+        "--speed", "20", "--seconds", "0.5", "--sessions-dir", str(tmp_path),
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    held = re.search(r"accel coverage: .*, held still in (\d+) places$", result.stdout, re.M)
+    assert held is not None, result.stdout
+    table = only_session(tmp_path).read_raw("tumble-validation")
+    every = live_holds(table.get("ax", "ay", "az"), 100.0, TumbleOptions(holdout=0))
+    assert int(held.group(1)) == every
 
 
 def test_a_capture_whose_field_changed_says_so_at_its_end(tmp_path) -> None:
