@@ -74,3 +74,31 @@ def split_samples(
         seed=seed,
         blocks=blocks,
     )
+
+
+REPEATED_CHECKED = 2000  # validation rows looked up: the share is then known to about 1%
+
+
+def repeated_share(
+    train: NDArray[np.float64], validation: NDArray[np.float64], seed: int = 0
+) -> float:
+    """The share of `validation` rows (m, k) that repeat a `train` row (n, k) exactly, from
+    REPEATED_CHECKED of them at most: about 1 where one recording was given as both.
+
+    Two tumbles recorded apart share a row only where every axis reads the same count again,
+    which noise makes rare."""
+    if not len(train) or not len(validation):
+        return 0.0
+    rng = np.random.default_rng(seed)
+    if len(validation) > REPEATED_CHECKED:
+        validation = validation[rng.choice(len(validation), REPEATED_CHECKED, replace=False)]
+    # the rows whose weighted sum a validation row shares, then the rows themselves compared
+    weights = rng.uniform(1.0, 2.0, size=train.shape[1])
+    candidates = train[np.isin(train @ weights, validation @ weights)]
+    return float(np.isin(_row_keys(validation), _row_keys(candidates)).mean())
+
+
+def _row_keys(rows: NDArray[np.float64]) -> NDArray[np.void]:
+    """Each row as one opaque value, equal where the rows are (+0.0 stands for -0.0)."""
+    rows = np.ascontiguousarray(rows, dtype=np.float64) + 0.0
+    return rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()

@@ -53,7 +53,7 @@ from tumblecal.algorithms.metrics import POOR_GAP_ERROR_PCT, POOR_NORM_RMS_PCT, 
 from tumblecal.algorithms.result import Algorithm, Calibration
 from tumblecal.algorithms.simulate import Tumble
 from tumblecal.algorithms.six_position import minmax_map
-from tumblecal.algorithms.split import split_samples
+from tumblecal.algorithms.split import repeated_share, split_samples
 from tumblecal.algorithms.stillness import (
     StillnessOptions,
     motion_weights,
@@ -77,6 +77,9 @@ MIN_HOLD_SPREAD = 0.03
 # fitted and one chosen
 MIN_HOLDS = 4
 SETTLED_HOLDS = 18
+# validation rows that repeat training rows exactly, past which both are one recording: two
+# tumbles recorded apart repeat under 0.1% (the simulated BNO055's, in its counts)
+REPEATED_LIMIT = 0.5
 FLATNESS_LIMIT = 0.15  # smallest / largest principal spread of a tumble
 MAX_RADIUS_PER_SPREAD = 5.0  # samples on a hemisphere spread 0.87 radii, on a 30-degree cap 0.25
 
@@ -485,11 +488,20 @@ def _choose_rows(
         source = as_samples(validation, f"{sensor} validation samples")
         holds, other_holds = holds_in(samples, times), holds_in(source, validation_t_s)
         all_train, all_validation = np.arange(len(samples)), np.arange(len(source))
+        repeated = repeated_share(samples, source, options.seed)
         split_info = {
             "mode": "separate",
             "train_samples": len(samples),
             "validation_samples": len(source),
+            "repeated_share": repeated,
         }
+        if repeated >= REPEATED_LIMIT:
+            warnings.append(
+                f"{100 * repeated:.0f}% of the validation samples repeat training samples "
+                "exactly: the validation recording holds the training one (one file given "
+                "twice?), so its numbers say nothing of new samples; validate on a tumble "
+                "recorded apart"
+            )
     if holds is None or other_holds is None:
         return _Rows(all_train, all_validation, source, split_info, False)
     at_rest = holds.still, other_holds.still

@@ -20,7 +20,7 @@ from tumblecal.algorithms.simulate import (
     simulate_session,
     simulate_tumble,
 )
-from tumblecal.algorithms.split import split_samples
+from tumblecal.algorithms.split import repeated_share, split_samples
 from tumblecal.algorithms.stillness import motion_weights, static_mask, window_spread
 from tumblecal.algorithms.tumble import (
     SETTLED_HOLDS,
@@ -96,6 +96,24 @@ def test_result_records_split_and_model() -> None:
     assert data["algorithm"]["options"]["seed"] == 0
     again, _ = fit(simulate_tumble(1000, seed=1), "mag")
     np.testing.assert_array_equal(again.A, result.A)
+
+
+def test_rows_repeated_exactly_are_counted_however_their_axes_are_ordered() -> None:
+    train = np.array([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [0.0, 7.0, 8.0]])
+    validation = np.array([[1.0, 2.0, 3.0], [3.0, 2.0, 1.0], [-0.0, 7.0, 8.0], [4.0, 5.0, 7.0]])
+    assert repeated_share(train, validation) == 0.5  # the first and the third
+    assert repeated_share(train, validation[1:2]) == 0.0
+
+
+def test_a_validation_recording_that_is_the_training_one_is_said_to_be() -> None:
+    steps, _, _ = simulate_session(2)
+    train, apart = steps["tumble"].data[:, 4:7], steps["tumble-validation"].data[:, 4:7]
+    same = fit_tumble(train, "mag", 1.0, "normalised", validation=train[::2])
+    assert same.split["repeated_share"] == 1.0
+    assert any("one file given twice?" in w for w in same.warnings)
+    recorded_apart = fit_tumble(train, "mag", 1.0, "normalised", validation=apart)
+    assert recorded_apart.split["repeated_share"] < 0.01
+    assert not any("given twice" in w for w in recorded_apart.warnings)
 
 
 def test_partial_tumble_stays_close_where_the_course_ils_lands_far_off() -> None:
