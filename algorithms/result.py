@@ -15,7 +15,8 @@ MODEL = "corrected = A @ raw + b"
 # 2: the loss is divided by |det A|^(2/3); 3: the accelerometer weighs in moving samples and
 # asks for one hold per unknown; 4: a tumble under half the sphere, or still in fewer than 18
 # places, keeps the model it expects to correct best over the whole sphere; 5: an
-# accelerometer's drift is read on its still samples alone
+# accelerometer's drift is read on its still samples alone, and a separate validation recording
+# is checked for repeating the training one
 ALGORITHMS_VERSION = "5"
 
 
