@@ -5,17 +5,14 @@ References
 .. [1] MATLAB magcal: `E = sqrt(mean((|C|^2 - F^2)^2)) / (2 F^2)`.
 .. [2] ArduPilot CompassCalibrator: fitness, the RMS of `F - |y|` in sensor units.
 .. [3] MotionCal (PJRC), quality.c: gap error, magnitude variance and wobble.
-.. [4] InvenSense ICM-20948 datasheet, orientation of axes: the AK09916
-   magnetometer's y and z point opposite the accelerometer's; the MPU-9250's AK8963 has x and y
-   swapped and z reversed.
 """
 
-import itertools
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from tumblecal.algorithms.axes import SIGNED_AXES, axes_name
 from tumblecal.algorithms.coverage import motioncal_quality, row_norms
 from tumblecal.algorithms.ellipsoid import robust_sigma
 from tumblecal.algorithms.errors import CalibrationError
@@ -26,15 +23,6 @@ POOR_GAP_ERROR_PCT = 15.0  # MotionCal's acceptance limit on gaps
 # a calibration good to a few percent holds the dip to a couple of degrees, a hand-held
 # accelerometer's motion to a few more: a wider spread is a fault, not noise
 DIP_SPREAD_LIMIT_DEG = 10.0
-# the 24 ways a die can be mounted turned to another, each (axes, signs): axis i of the other's
-# frame is signs[i] times axis axes[i] of this one. Rotations only: a mirrored frame reverses
-# the field, which moves the dip to 180 deg less and leaves its spread as it was
-SIGNED_AXES = tuple(
-    (axes, signs)
-    for axes in itertools.permutations(range(3))
-    for signs in itertools.product((1, -1), repeat=3)
-    if round(np.linalg.det(np.eye(3)[list(axes)] * np.array(signs)[:, None])) == 1
-)
 
 
 def norm_errors(calibration: Calibration, raw: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -80,20 +68,14 @@ def dip_summary(accel: NDArray[np.float64], mag: NDArray[np.float64]) -> dict[st
     return {"dip_mean_deg": float(dip.mean()), "dip_std_deg": float(dip.std()), "samples": len(dip)}
 
 
-def _axes_name(axes: tuple[int, ...], signs: tuple[int, ...]) -> str:
-    return ", ".join(
-        f"{'-' if sign < 0 else ''}{'xyz'[axis]}" for axis, sign in zip(axes, signs, strict=True)
-    )
-
-
 def axes_check(accel: NDArray[np.float64], mag: NDArray[np.float64]) -> dict[str, Any] | None:
     """Why the dip between simultaneous corrected samples (n, 3) spreads, where it spreads more
     than DIP_SPREAD_LIMIT_DEG; None where it does not. The spread is the sigma of the dips'
     median deviation: a tenth of samples disturbed by iron moves it little, where a sensor
     turned moves every one.
 
-    A magnetometer whose axes are not the accelerometer's (a die of its own, mounted turned
-    [4]) calibrates well alone, yet the angle between the two then wanders with the attitude.
+    A magnetometer whose axes are not the accelerometer's (a die of its own, mounted turned:
+    `axes`) calibrates well alone, yet the angle between the two then wanders with the attitude.
     The check tries the magnetometer's axes turned each of the 24 ways and names the one that
     holds the dip steadiest, where it holds it within the limit and to under half the
     spread as logged.
@@ -102,7 +84,7 @@ def axes_check(accel: NDArray[np.float64], mag: NDArray[np.float64]) -> dict[str
     if spread <= DIP_SPREAD_LIMIT_DEG:
         return None
     turned = {
-        _axes_name(axes, signs): dip_angles_deg(accel, mag[:, list(axes)] * signs)
+        axes_name(axes, signs): dip_angles_deg(accel, mag[:, list(axes)] * signs)
         for axes, signs in SIGNED_AXES
     }
     name, dips = min(turned.items(), key=lambda item: robust_sigma(item[1]))
@@ -116,8 +98,9 @@ def axes_check(accel: NDArray[np.float64], mag: NDArray[np.float64]) -> dict[str
             f"the dip between gravity and field spreads {spread:.1f} deg, and {best:.1f} deg "
             f"with the magnetometer's axes read as ({name}): its axes are not the "
             "accelerometer's (an ICM-20948's or MPU-9250's magnetometer is a die of its own, "
-            "mounted turned); each calibration holds in its own sensor's axes, so turn the "
-            f"magnetometer's corrected ones into ({name}) before fusing the two"
+            "mounted turned); each calibration holds in its own sensor's axes, so before "
+            "fusing the two, calibrate the magnetometer into the accelerometer's: replay (or "
+            f"import, or fit) with --mag-axes {name.replace(' ', '')}"
         )
     else:
         check["warning"] = (

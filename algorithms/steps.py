@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from tumblecal.algorithms.axes import in_axes
 from tumblecal.algorithms.checks import as_samples
 from tumblecal.algorithms.ellipse2d import fit_ellipse_iterated, fit_ellipse_lab
 from tumblecal.algorithms.ellipsoid import map_size
@@ -78,6 +79,9 @@ class StepOptions:
     known_angle_deg: float = 180.0
     rest_s: float = TURN_REST_S
     gyro_bias_counts: tuple[float, ...] | None = None
+    # the magnetometer's axes that are the accelerometer's x, y, z ("x, -y, -z", `axes`): its
+    # tumble calibration then corrects into the accelerometer's axes
+    mag_axes: str | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -340,6 +344,8 @@ def _fit_tumble_step(
             validation=None if held is None else held.get(*SENSOR_COLUMNS[sensor]),
             validation_t_s=None if held is None else _times(held),
         )
+        if sensor == "mag" and options.mag_axes is not None:
+            calibration = in_axes(calibration, options.mag_axes)
         calibrations[sensor] = calibration
         sources = {
             "train": raw,

@@ -6,6 +6,9 @@ import math
 from collections.abc import Callable
 from typing import TypeVar
 
+from tumblecal.algorithms.axes import canonical_axes
+from tumblecal.algorithms.errors import CalibrationError
+
 Number = TypeVar("Number", int, float)
 
 
@@ -46,3 +49,17 @@ nonzero_float = _checked(_float, lambda v: v != 0, "an angle turned either way (
 holdout_share = _checked(_float, lambda v: 0 <= v < 1, "from 0 up to 1 (not 1), e.g. 0.3")
 positive_int = _checked(_int, lambda v: v >= 1, "at least 1")
 random_seed = _checked(_int, lambda v: v >= 0, "0 or more")  # numpy's seeds
+
+
+def signed_axes(text: str) -> str:
+    """--mag-axes x,-y,-z: the magnetometer's axes that are the accelerometer's x, y, z."""
+    try:
+        return canonical_axes(text)
+    except CalibrationError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+MAG_AXES_HELP = (
+    "the magnetometer's axes that are the accelerometer's x, y, z (e.g. x,-y,-z, as the dip "
+    "check names them): its calibration then corrects into the accelerometer's axes"
+)

@@ -23,7 +23,14 @@ from tumblecal.algorithms.steps import (
 )
 from tumblecal.algorithms.tables import SENSOR_COLUMNS
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
-from tumblecal.tui.arguments import holdout_share, nonzero_float, positive_float, random_seed
+from tumblecal.tui.arguments import (
+    MAG_AXES_HELP,
+    holdout_share,
+    nonzero_float,
+    positive_float,
+    random_seed,
+    signed_axes,
+)
 from tumblecal.tui.plots import PLOT_ROWS, angle_plot, circle_plot
 from tumblecal.tui.report import summary
 from tumblecal.tui.step_inputs import TimeSpec, load_step
@@ -80,6 +87,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     )
     tumble.add_argument("--seed", type=random_seed, default=0, help="seed of the split (0)")
     tumble.add_argument("--rate", type=positive_float, help="sample rate when untimed, Hz (100)")
+    tumble.add_argument("--mag-axes", type=signed_axes, help=MAG_AXES_HELP)
     tumble.add_argument(
         "--truth",
         type=Path,
@@ -175,6 +183,7 @@ def step_options(args: argparse.Namespace, sensor: str) -> StepOptions:
         ("radius", "radius"),
         ("iterated", "iterated"),
         ("angle", "known_angle_deg"),
+        ("mag_axes", "mag_axes"),
     ):
         if flags.get(flag) is not None:
             changes[option] = flags[flag]
@@ -222,6 +231,11 @@ def run_fit(args: argparse.Namespace) -> int:
         getattr(args, "rate", None),
     )
     loaded = load_step(args.step, args.files, getattr(args, "sensor", None), args.columns, time)
+    if getattr(args, "mag_axes", None) is not None and loaded.sensor != "mag":
+        raise CalibrationError(
+            f"--mag-axes turns the magnetometer's calibration, and this fit is of the "
+            f"{loaded.sensor}: leave it out, or fit with --sensor mag"
+        )
     options = step_options(args, loaded.sensor)
     warnings = loaded.skipped_warnings()
     validation = None

@@ -23,9 +23,9 @@ from tumblecal.algorithms.session.names import (
 )
 from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import SESSION_DURATIONS_S, simulate_session
-from tumblecal.algorithms.steps import StepOptions
+from tumblecal.algorithms.steps import TUMBLE_STEPS, StepOptions
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
-from tumblecal.tui.arguments import positive_float, random_seed
+from tumblecal.tui.arguments import MAG_AXES_HELP, positive_float, random_seed, signed_axes
 from tumblecal.tui.report import describe_replay, methods_text
 from tumblecal.tui.step_inputs import (
     STEP_SENSOR,
@@ -107,6 +107,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         help="counts per unit of a sensor (per g, uT or dps), e.g. gyro=1",
     )
     importer.add_argument("--reference", type=positive_float, help="the field magnitude (g or uT)")
+    importer.add_argument("--mag-axes", type=signed_axes, help=MAG_AXES_HELP)
     importer.add_argument(
         "--into",
         required=True,
@@ -120,6 +121,9 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     session_argument(replay)
     replay.add_argument("--method", choices=METHODS, default="default", help="tumble fit method")
     replay.add_argument("--json", action="store_true", help="print the calibration file")
+    replay.add_argument(
+        "--mag-axes", type=signed_axes, help=MAG_AXES_HELP + "; recorded with the tumble"
+    )
     sessions_flag(replay)
     replay.set_defaults(run=run_replay)
 
@@ -270,10 +274,16 @@ def run_import(args: argparse.Namespace) -> int:
                 f"{loaded.sensor.replace('+', ' and ')}: add --sensor"
             )
         options["reference"] = {loaded.sensor: args.reference}
+    if args.mag_axes is not None:
+        options["mag_axes"] = args.mag_axes
     options["source_files"] = [str(path) for path in args.files]
     session, made = session_for_import(args)
     table = loaded.table
     if session.holds(args.step):
+        if "mag_axes" in options:  # what the recorded rows are read in, whichever they are
+            restate_mag_axes(session, options["mag_axes"], (args.step,))
+            if not {"counts_per_unit", "reference"} & set(options):
+                return 0
         return restate_units(session, args.step, table, options)
     units = {name: column_unit(name) for name in table.columns}
     try:
@@ -315,8 +325,23 @@ def restate_units(session: Session, step: str, table: RawTable, options: dict[st
     return 0
 
 
+def restate_mag_axes(session: Session, name: str, steps: tuple[str, ...] = TUMBLE_STEPS) -> None:
+    """Record the magnetometer axes the session's tumbles are to be calibrated into."""
+    tumbles = [step for step in steps if step in TUMBLE_STEPS and step in session.steps]
+    if not tumbles:
+        raise SessionError(
+            f"{session.id} holds no tumble{' here' if steps != TUMBLE_STEPS else ''}: "
+            "--mag-axes is of a tumble's fit"
+        )
+    for step in tumbles:
+        before = session.restate_option(step, "mag_axes", name)
+        print(f"{session.id} step {step}: magnetometer axes {name} (was {before or 'its own'})")
+
+
 def run_replay(args: argparse.Namespace) -> int:
     session = open_session(args.session, args)
+    if args.mag_axes is not None:
+        restate_mag_axes(session, args.mag_axes)
     replay = replay_session(session, StepOptions(tumble=TumbleOptions(method=args.method)))
     if args.json:
         print(json.dumps(replay.calibration, indent=2))

@@ -384,6 +384,20 @@ class Session:
             options.update(after)
             return before
 
+    def restate_option(self, step: str, key: str, value: Any) -> Any:
+        """Record one of a step's options anew (`StepOptions.mag_axes`): what its rows mean,
+        never the rows. The value replaced is kept in `restated`; returns it."""
+        with self._locked():
+            self.refuse_if_recorded_now(step)
+            options = self.steps[step].setdefault("options", {})
+            before = options.get(key)
+            if before != value:  # the same again changes nothing, and writes nothing
+                restated = {"at_utc": iso_utc(utc_now()), key: before}
+                options.setdefault("restated", []).append(restated)
+                options[key] = value
+                self.save_manifest()
+            return before
+
     def holds(self, step: str) -> bool:
         """Whether the step is recorded: complete, or with a row past its raw file's header (a
         killed capture's rows are in the file before they are in the manifest). A step begun

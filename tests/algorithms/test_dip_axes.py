@@ -3,8 +3,14 @@
 import numpy as np
 import pytest
 
+from tumblecal.algorithms.axes import axes_matrix, canonical_axes
+from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.metrics import DIP_SPREAD_LIMIT_DEG, axes_check, dip_angles_deg
+from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import simulate_tumble
+from tumblecal.algorithms.steps import StepOptions, fit_step
+
+COLUMNS = ("t_s", "ax", "ay", "az", "mx", "my", "mz")
 
 
 def true_fields(seed: int = 3, scenario: str = "full") -> tuple[np.ndarray, np.ndarray]:
@@ -60,3 +66,48 @@ def test_rows_of_different_moments_are_said_with_no_axes_named() -> None:
     assert check is not None
     assert "mag_axes" not in check
     assert "not of the same moments" in check["warning"]
+
+
+def test_axes_are_read_as_the_signed_permutation_they_name() -> None:
+    np.testing.assert_array_equal(axes_matrix("y,x,-z"), [[0, 1, 0], [1, 0, 0], [0, 0, -1]])
+    assert canonical_axes("+Y, x,-z") == "y, x, -z"
+    for wrong in ("x,y", "x,x,z", "x,--y,z", "x,y,w"):
+        with pytest.raises(CalibrationError, match="each of x, y and z once"):
+            axes_matrix(wrong)
+
+
+@pytest.mark.parametrize(
+    ("logged_as", "name"),
+    [
+        (((0, 1), (1, -1), (2, -1)), "x, -y, -z"),  # ICM-20948: y and z reversed
+        (((1, 1), (2, 1), (0, 1)), "z, x, y"),  # turned a third about the diagonal: no mirror
+    ],
+)
+def test_a_magnetometer_mounted_turned_is_calibrated_into_the_accelerometers_axes(
+    logged_as: tuple[tuple[int, int], ...], name: str
+) -> None:
+    tumble = simulate_tumble(3000, seed=3, noise_fraction=0.01, counts_per_g=1000, counts_per_ut=16)
+    logged = np.column_stack([sign * tumble.mag[:, axis] for axis, sign in logged_as])
+    rows = RawTable(COLUMNS, np.column_stack([tumble.t_s, tumble.accel, logged]))
+    own = fit_step("tumble", rows, StepOptions())
+    assert own.cross_checks["axes"]["mag_axes"] == name
+    turned = fit_step("tumble", rows, StepOptions(mag_axes=name))
+    assert "axes" not in turned.cross_checks
+    assert turned.cross_checks["dip_train"]["dip_std_deg"] < 2
+    mag, was = turned.calibrations["mag"], own.calibrations["mag"]
+    P = axes_matrix(name)
+    np.testing.assert_allclose(mag.A, P @ was.A)
+    np.testing.assert_allclose(mag.b, P @ was.b)
+    errors, were = (c.metrics["fit"]["parameter_std_errors"] for c in (mag, was))
+    np.testing.assert_allclose(errors["A"], np.abs(P) @ np.array(were["A"]))
+    assert mag.metrics["train"] == was.metrics["train"]  # norms: every metric as it was
+
+    # corrected, the field points as the truth's in the accelerometer's axes; as logged, not
+    def off_deg(calibration) -> float:
+        corrected, truth = calibration.apply(logged), tumble.mag_field
+        cosine = np.sum(corrected * truth, axis=1) / (
+            np.linalg.norm(corrected, axis=1) * np.linalg.norm(truth, axis=1)
+        )
+        return float(np.degrees(np.arccos(np.clip(cosine, -1, 1))).mean())
+
+    assert off_deg(mag) < 3 < 60 < off_deg(was)

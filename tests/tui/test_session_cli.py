@@ -522,8 +522,55 @@ def test_the_icm_20948s_logs_imported_side_by_side_name_its_magnetometers_turned
     assert "--units accel=16534" in replay.stdout
     assert "the field reads 20.3 uT at 16 counts per uT, outside the Earth's" in replay.stdout
     (session,) = tmp_path.iterdir()
-    axes = json.loads((session / "calibration.json").read_text())["cross_checks"]["axes"]
+    before = json.loads((session / "calibration.json").read_text())
+    axes = before["cross_checks"]["axes"]
     assert axes["dip_spread_deg"] > 30 > 5 > axes["dip_spread_deg_so"]
+    # as the warning says: replayed with --mag-axes, the magnetometer is calibrated into the
+    # accelerometer's axes, the dip holds, and the axes are recorded with the session's tumble
+    assert "replay (or import, or fit) with --mag-axes x,-y,-z" in warning
+    turned = run_cli("replay", "icm", "--mag-axes", "x,-y,-z", *sessions)
+    assert turned.returncode == 0, turned.stderr
+    assert "dip between" not in turned.stdout
+    after = json.loads((session / "calibration.json").read_text())
+    assert "axes" not in after["cross_checks"]
+    assert after["cross_checks"]["dip_train"]["dip_std_deg"] < 5
+    mag, was = after["sensors"]["mag"], before["sensors"]["mag"]
+    assert mag["details"]["axes"] == "x, -y, -z"
+    flip = np.diag([1.0, -1.0, -1.0])
+    np.testing.assert_allclose(mag["A"], flip @ np.array(was["A"]), rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(mag["b"], flip @ np.array(was["b"]), rtol=1e-9, atol=1e-12)
+    again = run_cli("replay", "icm", *sessions)  # the axes stay with the session
+    assert again.returncode == 0, again.stderr
+    assert "dip between" not in again.stdout
+    assert run_cli("check", "icm", *sessions).returncode == 0
+
+
+def test_a_magnetometers_axes_given_at_import_are_recorded_and_can_be_restated(tmp_path) -> None:
+    steps, _, _ = simulate_session(4, {"tumble": 20.0})
+    table = steps["tumble"]
+    data = table.data.copy()
+    data[:, 4:7] = data[:, [5, 6, 4]]  # logged turned a third about the diagonal
+    log = tmp_path / "tumble.csv"
+    np.savetxt(log, data, delimiter=",", header=",".join(table.columns), comments="")
+    sessions = ("--sessions-dir", str(tmp_path / "s"))
+    imported = run_cli("import", str(log), "--step", "tumble", "--into", "turned",
+                       "--mag-axes", "z,x,y", *sessions)  # fmt: skip
+    assert imported.returncode == 0, imported.stderr
+    replay = run_cli("replay", "turned", "--json", *sessions)
+    assert replay.returncode == 0, replay.stderr
+    calibration = json.loads(replay.stdout)
+    assert calibration["sensors"]["mag"]["details"]["axes"] == "z, x, y"
+    assert "axes" not in calibration["cross_checks"]
+    # imported again with the magnetometer's own axes: recorded so, and the dip check warns
+    again = run_cli("import", str(log), "--step", "tumble", "--into", "turned",
+                    "--mag-axes", "x,y,z", *sessions)  # fmt: skip
+    assert again.returncode == 0, again.stderr
+    assert "magnetometer axes x, y, z (was z, x, y)" in again.stdout
+    replay = run_cli("replay", "turned", "--json", *sessions)
+    assert json.loads(replay.stdout)["cross_checks"]["axes"]["mag_axes"] == "z, x, y"
+    refused = run_cli("replay", "turned", "--mag-axes", "x,y", *sessions)
+    assert refused.returncode == 2
+    assert "each of x, y and z once" in refused.stderr
 
 
 def test_a_rest_of_one_axis_is_fitted_and_kept_out_of_the_calibration_file(tmp_path) -> None:
