@@ -36,7 +36,7 @@ _SIGNED_AXIS = re.compile(r"^[+-]?[xyz]$")
 
 
 def axes_name(axes: tuple[int, ...], signs: tuple[int, ...]) -> str:
-    """ "x, -y, -z" for axes (0, 1, 2) and signs (1, -1, -1)."""
+    """A turn's name: "x, -y, -z" for axes (0, 1, 2) and signs (1, -1, -1)."""
     return ", ".join(
         f"{'-' if sign < 0 else ''}{'xyz'[axis]}" for axis, sign in zip(axes, signs, strict=True)
     )
