@@ -16,7 +16,7 @@ from tumblecal.algorithms.ellipsoid import (
 )
 from tumblecal.algorithms.errors import DegenerateDataError
 from tumblecal.algorithms.split import split_samples
-from tumblecal.algorithms.tumble import TumbleOptions, find_holds
+from tumblecal.algorithms.tumble import SETTLED_HOLDS, TumbleOptions, find_holds
 
 LIVE_FIT_SAMPLES = 5000  # a direct fit of this many takes a few ms: cheap enough to redo live
 
@@ -30,6 +30,30 @@ class LiveQuality:
     drifting: bool  # the change is one the fit would warn of
     offset_shift_pct: float | None = None  # the size of its offset's shift, where measured
     offset_moving: bool = False  # a shift the fit would warn of
+
+
+@dataclass(frozen=True)
+class HoldsCount:
+    """How a tumble step's holds are counted live: over the rows its fit will use, toward the
+    count that settles the full model where they train it, toward none where they check it."""
+
+    every_row: bool  # the fit uses every row, not the default split's training part
+    target: int | None  # SETTLED_HOLDS, or None for a validation tumble
+
+    @property
+    def options(self) -> TumbleOptions | None:
+        return TumbleOptions(holdout=0) if self.every_row else None
+
+
+def holds_count(step: str, validated_apart: bool) -> HoldsCount | None:
+    """The count a `step` shows: a tumble trains on every row where a separate validation
+    tumble is recorded (`validated_apart`), else on its split's training part; a validation
+    tumble's still samples, all of them, check the fit. None for the other steps."""
+    if step == "tumble":
+        return HoldsCount(every_row=validated_apart, target=SETTLED_HOLDS)
+    if step == "tumble-validation":
+        return HoldsCount(every_row=True, target=None)
+    return None
 
 
 def live_holds(

@@ -16,16 +16,15 @@ from tumblecal.algorithms.coverage import (
 )
 from tumblecal.algorithms.export import bno055_profile, profile_fields
 from tumblecal.algorithms.live_check import LiveCheck
-from tumblecal.algorithms.live_quality import live_holds, live_quality
+from tumblecal.algorithms.live_quality import holds_count, live_holds, live_quality
 from tumblecal.algorithms.replay import checked_calibration
 from tumblecal.algorithms.session.directory import Session, same_source
 from tumblecal.algorithms.session.errors import SessionError, being_recorded_error
 from tumblecal.algorithms.session.names import check_step
 from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import BNO055_COUNTS, simulate_session
-from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS, TUMBLE_STEPS
+from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS
 from tumblecal.algorithms.stillness import rate_from_times
-from tumblecal.algorithms.tumble import SETTLED_HOLDS, TumbleOptions
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
@@ -260,7 +259,8 @@ def run_capture(args: argparse.Namespace) -> int:
     more = f" more, {result.samples} in all," if result.added < result.samples else ""
     print(f"captured {result.added} samples{more} into {where} ({session.path})")
     table = session.read_raw(args.step)
-    for line in coverage_lines(args.step, table) + quality_lines(args.step, table, session):
+    apart = session.holds("tumble-validation")
+    for line in coverage_lines(args.step, table, apart) + quality_lines(args.step, table, session):
         print(line)
     check = calibration_check(session, args.step, table) if args.step in COVERAGE_SENSORS else None
     if check is not None:
@@ -318,8 +318,9 @@ def quality_lines(step: str, table: RawTable, session: Session) -> list[str]:
     ]
 
 
-def coverage_lines(step: str, table: RawTable) -> list[str]:
-    """How much of the sphere each field covered, for the steps that turn the sensor."""
+def coverage_lines(step: str, table: RawTable, validated_apart: bool = False) -> list[str]:
+    """How much of the sphere each field covered, for the steps that turn the sensor; a
+    tumble `validated_apart` (the session holds a validation tumble) trains on every row."""
     lines = []
     for sensor in COVERAGE_SENSORS.get(step, ()):
         names = SENSOR_COLUMNS[sensor]
@@ -338,14 +339,14 @@ def coverage_lines(step: str, table: RawTable) -> list[str]:
         # the app's live quality, once: an accelerometer's norm moves with the hand, and
         # where it was held still counts instead
         quality = live_quality(raw) if sensor == "mag" else None
-        if sensor == "accel" and step in TUMBLE_STEPS:
+        counted = holds_count(step, validated_apart) if sensor == "accel" else None
+        if counted is not None:
             times = table.get("t_s")[:, 0] if table.has("t_s") else None
-            validating = step == "tumble-validation"  # its still samples check the fit
-            every = TumbleOptions(holdout=0) if validating else None
-            holds = live_holds(raw, rate_from_times(times, 100.0), every)
+            holds = live_holds(raw, rate_from_times(times, 100.0), counted.options)
             if holds is not None:
                 line += f", held still in {holds} places"
-                line += "" if validating else f" ({SETTLED_HOLDS} settle the full model)"
+                if counted.target is not None:
+                    line += f" ({counted.target} settle the full model)"
         if quality is None:
             lines.append(line)
             continue

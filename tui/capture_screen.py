@@ -25,6 +25,7 @@ from textual.worker import get_current_worker
 
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.live_check import LiveCheck
+from tumblecal.algorithms.live_quality import holds_count
 from tumblecal.algorithms.replay import Replay, compare_methods, replay_session, session_options
 from tumblecal.algorithms.session.directory import Session, same_source
 from tumblecal.algorithms.session.errors import SessionError, being_recorded_error
@@ -143,9 +144,10 @@ class CaptureScreen(Screen[None]):
         with Horizontal(id="maps", classes="" if self.has_maps else "empty"):
             for sensor in self.guide.sensors:
                 if sensor in ("accel", "mag"):
-                    holds = sensor == "accel" and self.step in TUMBLE_STEPS
-                    validating = self.step == "tumble-validation"
-                    yield CoverageMap(sensor, holds, validating, id=f"map-{sensor}")
+                    session = self.bench.session
+                    apart = session is not None and session.holds("tumble-validation")
+                    holds = holds_count(self.step, apart) if sensor == "accel" else None
+                    yield CoverageMap(sensor, holds, id=f"map-{sensor}")
         yield Readout((), dict(BNO055_COUNTS))
         if self.has_maps:
             yield Static("", id="check")

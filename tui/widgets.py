@@ -11,11 +11,10 @@ from textual.widgets import Static
 
 from tumblecal.algorithms.coverage import RunningCoverage
 from tumblecal.algorithms.gyro import RateIntegral
-from tumblecal.algorithms.live_quality import LiveQuality, live_holds, live_quality
+from tumblecal.algorithms.live_quality import HoldsCount, LiveQuality, live_holds, live_quality
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
 from tumblecal.algorithms.stillness import rate_from_times
 from tumblecal.algorithms.thinned import ThinnedRows
-from tumblecal.algorithms.tumble import SETTLED_HOLDS, TumbleOptions
 from tumblecal.tui.plots import PLOT_ROWS, angle_plot, circle_plot
 from tumblecal.tui.step_quality import (
     PLOT_TITLES,
@@ -44,18 +43,15 @@ class CoverageMap(Widget):
 
     DEFAULT_CSS = "CoverageMap { width: 34; height: 8; }"
 
-    def __init__(
-        self, sensor: str, holds: bool = False, validating: bool = False, **kwargs: object
-    ) -> None:
-        """`holds`: count the places an accelerometer was held still (in a tumble), in the
-        part of it the fit trains on, or in all of it where it is `validating` one."""
+    def __init__(self, sensor: str, holds: HoldsCount | None = None, **kwargs: object) -> None:
+        """`holds`: count the places an accelerometer was held still (in a tumble) so."""
         super().__init__(**kwargs)  # type: ignore[arg-type]
         self.sensor = sensor
-        self.validating = validating
+        self.counted = holds
         self.coverage = RunningCoverage(grid=(MAP_ROWS, MAP_COLUMNS))
         self.quality: LiveQuality | None = None
         self.holds: int | None = None
-        self._accel = ThinnedRows(3, HOLDS_KEPT) if holds else None
+        self._accel = ThinnedRows(3, HOLDS_KEPT) if holds is not None else None
         self._rate_hz = 100.0  # until timestamps say otherwise
         self._fitted_at = -np.inf
 
@@ -83,10 +79,9 @@ class CoverageMap(Widget):
             # hand, and its holds count instead
             if self.sensor == "mag":
                 self.quality = live_quality(self.coverage.samples)
-            elif self._accel is not None and self.summary:
+            elif self._accel is not None and self.counted is not None and self.summary:
                 rate_hz = self._rate_hz / self._accel.stride
-                every = TumbleOptions(holdout=0) if self.validating else None
-                self.holds = live_holds(self._accel.rows, rate_hz, every)
+                self.holds = live_holds(self._accel.rows, rate_hz, self.counted.options)
         self.refresh()
 
     def render(self) -> Text:
@@ -115,15 +110,14 @@ class CoverageMap(Widget):
                     )
                 elif quality.drift_pct is not None:
                     text.append(f"\ndrift {quality.drift_pct:+.1f}%, 2nd half vs 1st")
+            target = None if self.counted is None else self.counted.target
             if self.holds is not None:
-                if self.validating:  # its still samples check the fit: no number is enough
+                if target is None:  # a validation tumble's: no number is enough
                     text.append(f"\nheld still in {self.holds} places")
-                elif self.holds >= SETTLED_HOLDS:
+                elif self.holds >= target:
                     text.append(f"\nheld still in {self.holds} places, enough", style="green")
                 else:
-                    text.append(
-                        f"\nheld still in {self.holds} of {SETTLED_HOLDS} places", style="yellow"
-                    )
+                    text.append(f"\nheld still in {self.holds} of {target} places", style="yellow")
         elif len(self.coverage.samples):
             text.append("no centre fixed yet: keep turning")
         else:

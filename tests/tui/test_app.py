@@ -13,7 +13,7 @@ from textual.widgets import Sparkline
 from tests.real_data import ROOT
 from tests.sources import FieldChangesAfter, PulledAfter, RatesOnly, Silent
 from tumblecal.algorithms.gyro import gyro_drift, integrated_angle_deg
-from tumblecal.algorithms.live_quality import LiveQuality, live_holds
+from tumblecal.algorithms.live_quality import LiveQuality, holds_count, live_holds
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.simulate import (
     gyro_counts,
@@ -660,7 +660,7 @@ def test_the_map_of_a_sensor_lying_still_stays_empty_until_it_turns() -> None:
 def test_the_accelerometer_map_counts_the_places_held_still_toward_what_the_fit_needs() -> None:
     recording = simulate_session(3, {"tumble": 8.0})[0]["tumble"]
     rows = recording.data[:, [recording.columns.index(name) for name in ("ax", "ay", "az")]]
-    accel = CoverageMap("accel", holds=True)
+    accel = CoverageMap("accel", holds_count("tumble", validated_apart=False))
     accel.add(rows, recording.data[:, 0])
     assert accel.holds == live_holds(rows, 100.0)
     assert 4 <= accel.holds < SETTLED_HOLDS
@@ -669,11 +669,18 @@ def test_the_accelerometer_map_counts_the_places_held_still_toward_what_the_fit_
     six_position.add(rows, recording.data[:, 0])
     assert six_position.holds is None
     assert "held still" not in str(six_position.render())
-    # a validation tumble's still samples check the fit, wherever they are: all of it counts
-    validation = CoverageMap("accel", holds=True, validating=True)
+    # beside a validation tumble the fit trains on every row, and the count is of them all
+    every = live_holds(rows, 100.0, TumbleOptions(holdout=0))
+    assert every > accel.holds
+    apart = CoverageMap("accel", holds_count("tumble", validated_apart=True))
+    apart.add(rows, recording.data[:, 0])
+    assert apart.holds == every
+    assert f"held still in {every} of {SETTLED_HOLDS} places" in str(apart.render())
+    # a validation tumble's still samples check the fit, wherever they are: no target
+    validation = CoverageMap("accel", holds_count("tumble-validation", validated_apart=False))
     validation.add(rows, recording.data[:, 0])
-    assert validation.holds == live_holds(rows, 100.0, TumbleOptions(holdout=0)) > accel.holds
-    assert f"held still in {validation.holds} places" in str(validation.render())
+    assert validation.holds == every
+    assert f"held still in {every} places" in str(validation.render())
     assert "of 18" not in str(validation.render())
 
 

@@ -526,6 +526,22 @@ def test_a_tumble_capture_ends_saying_where_the_accelerometer_was_held_still(tmp
     assert int(held.group(1)) == every
 
 
+def test_a_tumble_captured_beside_a_validation_one_counts_the_holds_of_every_row(tmp_path) -> None:
+    # recorded second, the tumble trains on every row, its validation being the other tumble
+    capture = ("--driver", "simulator", "--speed", "20", "--sessions-dir", str(tmp_path))
+    first = run_cli("capture", "tumble-validation", "--into", "bench", "--seconds", "0.3", *capture)
+    assert first.returncode == 0, first.stderr
+    into = str(only_session(tmp_path).path)
+    result = run_cli("capture", "tumble", "--into", into, "--seconds", "0.5", *capture)
+    assert result.returncode == 0, result.stderr
+    held = re.search(r"accel coverage: .*, held still in (\d+) places \(18 settle", result.stdout)
+    assert held is not None, result.stdout
+    replay = run_cli("replay", into, "--json", "--sessions-dir", str(tmp_path))
+    fitted = json.loads(replay.stdout)["sensors"]["accel"]
+    assert fitted["split"]["mode"] == "separate"
+    assert int(held.group(1)) == fitted["split"]["stillness"]["orientations"]
+
+
 def test_a_capture_whose_field_changed_says_so_at_its_end(tmp_path) -> None:
     # a recorded tumble whose magnetometer reads 12% weaker from halfway (iron moved), played
     # back through the replay driver as a headless capture over SSH would record it
