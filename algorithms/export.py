@@ -61,9 +61,13 @@ def c_header(calibration: Mapping[str, Any]) -> str:
     for name, sensor in calibration["sensors"].items():
         A, b = _sensor(calibration, name)
         rows = ", ".join("{" + _floats(row) + "}" for row in A)
+        axes = sensor.get("details", {}).get("axes")
+        turned = (
+            "" if axes is None else f", in the accelerometer's axes (the magnetometer's {axes})"
+        )
         lines += [
             f"/* {name}: {sensor['algorithm']['name']}, raw {sensor['raw_unit']} -> "
-            f"{sensor['unit']} */",
+            f"{sensor['unit']}{turned} */",
             f"static const float tumblecal_{name}_A[3][3] = {{{rows}}};",
             f"static const float tumblecal_{name}_b[3] = {{{_floats(b)}}};",
             "",

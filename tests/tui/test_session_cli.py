@@ -543,6 +543,8 @@ def test_the_icm_20948s_logs_imported_side_by_side_name_its_magnetometers_turned
     assert again.returncode == 0, again.stderr
     assert "dip between" not in again.stdout
     assert run_cli("check", "icm", *sessions).returncode == 0
+    header = run_cli("export", "icm", "--format", "c-header", "-o", "-", *sessions).stdout
+    assert "raw counts -> uT, in the accelerometer's axes (the magnetometer's x, -y, -z)" in header
 
 
 def test_a_magnetometers_axes_given_at_import_are_recorded_and_can_be_restated(tmp_path) -> None:
