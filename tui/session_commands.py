@@ -275,15 +275,13 @@ def run_import(args: argparse.Namespace) -> int:
             )
         options["reference"] = {loaded.sensor: args.reference}
     if args.mag_axes is not None:
+        if step not in TUMBLE_STEPS:
+            raise CalibrationError(f"--mag-axes is of a tumble's fit, and this is {step}")
         options["mag_axes"] = args.mag_axes
     options["source_files"] = [str(path) for path in args.files]
     session, made = session_for_import(args)
     table = loaded.table
     if session.holds(args.step):
-        if "mag_axes" in options:  # what the recorded rows are read in, whichever they are
-            restate_mag_axes(session, options["mag_axes"], (args.step,))
-            if not {"counts_per_unit", "reference"} & set(options):
-                return 0
         return restate_units(session, args.step, table, options)
     units = {name: column_unit(name) for name in table.columns}
     try:
@@ -302,8 +300,10 @@ def run_import(args: argparse.Namespace) -> int:
 
 
 def restate_units(session: Session, step: str, table: RawTable, options: dict[str, Any]) -> int:
-    """The same rows imported again with --units or --reference: record what they are in."""
-    units = {key: options[key] for key in ("counts_per_unit", "reference") if key in options}
+    """The same rows imported again with --units, --reference or --mag-axes: record what
+    they are in."""
+    restated = ("counts_per_unit", "reference", "mag_axes")
+    units = {key: options[key] for key in restated if key in options}
     if not units:
         raise SessionError(
             f"{session.id} already holds a {step} step; import into another session "
@@ -311,7 +311,9 @@ def restate_units(session: Session, step: str, table: RawTable, options: dict[st
         )
     before = session.restate_units(step, table.columns, table.data, units)
 
-    def said(values: dict[str, float] | None) -> str:
+    def said(values: dict[str, float] | str | None) -> str:
+        if isinstance(values, str):  # the magnetometer's axes
+            return values
         return ", ".join(f"{k}={v:g}" for k, v in values.items()) if values else "the device's"
 
     print(
@@ -325,14 +327,11 @@ def restate_units(session: Session, step: str, table: RawTable, options: dict[st
     return 0
 
 
-def restate_mag_axes(session: Session, name: str, steps: tuple[str, ...] = TUMBLE_STEPS) -> None:
+def restate_mag_axes(session: Session, name: str) -> None:
     """Record the magnetometer axes the session's tumbles are to be calibrated into."""
-    tumbles = [step for step in steps if step in TUMBLE_STEPS and step in session.steps]
+    tumbles = [step for step in TUMBLE_STEPS if step in session.steps]
     if not tumbles:
-        raise SessionError(
-            f"{session.id} holds no tumble{' here' if steps != TUMBLE_STEPS else ''}: "
-            "--mag-axes is of a tumble's fit"
-        )
+        raise SessionError(f"{session.id} holds no tumble: --mag-axes is of a tumble's fit")
     for step in tumbles:
         before = session.restate_option(step, "mag_axes", name)
         print(f"{session.id} step {step}: magnetometer axes {name} (was {before or 'its own'})")

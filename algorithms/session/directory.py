@@ -352,11 +352,12 @@ class Session:
         step: str,
         columns: Sequence[str],
         data: NDArray[np.float64],
-        units: Mapping[str, Mapping[str, float]],
+        units: Mapping[str, Any],
     ) -> dict[str, Any]:
-        """Record the units an imported step's rows are in (`counts_per_unit`, `reference`),
-        when the same rows are imported again to correct them: the rows are never rewritten,
-        what they mean may be. The options replaced are kept in `restated`; returns them."""
+        """Record the units an imported step's rows are in (`counts_per_unit`, `reference`;
+        a tumble's `mag_axes`), when the same rows are imported again to correct them: the
+        rows are never rewritten, what they mean may be. The options replaced are kept in
+        `restated`; returns them."""
         with self.changing():
             self.refuse_if_recorded_now(step)
             record = self.steps[step]
@@ -375,7 +376,10 @@ class Session:
                     "another session (a recorded step is never rewritten)"
                 )
             before = {key: options.get(key) for key in units}
-            after = {key: {**(before[key] or {}), **value} for key, value in units.items()}
+            after = {
+                key: {**(before[key] or {}), **value} if isinstance(value, Mapping) else value
+                for key, value in units.items()
+            }
             if before == after:
                 raise SessionError(
                     f"{self.id}'s {step} already holds these rows in these units: nothing to do"

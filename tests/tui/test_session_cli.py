@@ -567,12 +567,23 @@ def test_a_magnetometers_axes_given_at_import_are_recorded_and_can_be_restated(t
     again = run_cli("import", str(log), "--step", "tumble", "--into", "turned",
                     "--mag-axes", "x,y,z", *sessions)  # fmt: skip
     assert again.returncode == 0, again.stderr
-    assert "magnetometer axes x, y, z (was z, x, y)" in again.stdout
+    assert "recorded mag axes x, y, z (was z, x, y)" in again.stdout
     replay = run_cli("replay", "turned", "--json", *sessions)
     assert json.loads(replay.stdout)["cross_checks"]["axes"]["mag_axes"] == "z, x, y"
     refused = run_cli("replay", "turned", "--mag-axes", "x,y", *sessions)
     assert refused.returncode == 2
     assert "each of x, y and z once" in refused.stderr
+    # other rows with the axes are not taken for a restatement: nothing is lost unsaid
+    data[:, 4] += 1
+    np.savetxt(log, data, delimiter=",", header=",".join(table.columns), comments="")
+    other = run_cli("import", str(log), "--step", "tumble", "--into", "turned",
+                    "--mag-axes", "z,x,y", *sessions)  # fmt: skip
+    assert other.returncode == 1
+    assert "already holds a tumble step of other rows" in other.stderr
+    minmax = run_cli("import", str(log), "--step", "minmax", "--into", "turned",
+                     "--mag-axes", "z,x,y", *sessions)  # fmt: skip
+    assert minmax.returncode == 1
+    assert "--mag-axes is of a tumble's fit, and this is minmax" in minmax.stderr
 
 
 def test_a_rest_of_one_axis_is_fitted_and_kept_out_of_the_calibration_file(tmp_path) -> None:
