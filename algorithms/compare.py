@@ -40,5 +40,10 @@ def diff_calibrations(first: Mapping[str, Any], second: Mapping[str, Any]) -> di
             "norm_difference_rms_pct": float(100 * np.sqrt(np.mean(both**2))),
             "norm_difference_max_pct": float(100 * np.max(np.abs(both))),
             "algorithms": [one[name]["algorithm"]["name"], two[name]["algorithm"]["name"]],
+            # the axes each corrects into (`axes.in_axes`): None, the sensor's own
+            "axes": [
+                one[name].get("details", {}).get("axes"),
+                two[name].get("details", {}).get("axes"),
+            ],
         }
     return result

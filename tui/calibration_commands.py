@@ -147,6 +147,9 @@ def run_diff(args: argparse.Namespace) -> int:
     )
     for name, change in result["sensors"].items():
         print(f"{name}: {change['algorithms'][0]} -> {change['algorithms'][1]}")
+        before, after = (axes or "its own" for axes in change["axes"])
+        if before != after:  # A and b turn whole; the norms say whether the fit changed
+            print(f"  axes: {before} -> {after}, so A and b turn; the norms compare the fits")
         print(
             f"  change in A (largest {100 * change['A_change_max_relative']:.3f}% of its "
             "largest entry):"

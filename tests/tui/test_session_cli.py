@@ -570,6 +570,9 @@ def test_a_magnetometers_axes_given_at_import_are_recorded_and_can_be_restated(t
     assert "recorded mag axes x, y, z (was z, x, y)" in again.stdout
     replay = run_cli("replay", "turned", "--json", *sessions)
     assert json.loads(replay.stdout)["cross_checks"]["axes"]["mag_axes"] == "z, x, y"
+    diff = run_cli("diff", "turned@0001", "turned", *sessions).stdout
+    assert "axes: z, x, y -> x, y, z, so A and b turn" in diff
+    assert "corrected norms differ by 0.000% RMS" in diff.split("\nmag: ")[1]  # the same fit
     refused = run_cli("replay", "turned", "--mag-axes", "x,y", *sessions)
     assert refused.returncode == 2
     assert "each of x, y and z once" in refused.stderr
