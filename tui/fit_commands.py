@@ -87,7 +87,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     )
     tumble.add_argument("--seed", type=random_seed, default=0, help="seed of the split (0)")
     tumble.add_argument("--rate", type=positive_float, help="sample rate when untimed, Hz (100)")
-    tumble.add_argument("--mag-axes", type=signed_axes, help=MAG_AXES_HELP)
+    tumble.add_argument("--mag-axes", type=signed_axes, metavar="AXES", help=MAG_AXES_HELP)
     tumble.add_argument(
         "--truth",
         type=Path,

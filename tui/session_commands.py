@@ -107,7 +107,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         help="counts per unit of a sensor (per g, uT or dps), e.g. gyro=1",
     )
     importer.add_argument("--reference", type=positive_float, help="the field magnitude (g or uT)")
-    importer.add_argument("--mag-axes", type=signed_axes, help=MAG_AXES_HELP)
+    importer.add_argument("--mag-axes", type=signed_axes, metavar="AXES", help=MAG_AXES_HELP)
     importer.add_argument(
         "--into",
         required=True,
@@ -122,7 +122,10 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     replay.add_argument("--method", choices=METHODS, default="default", help="tumble fit method")
     replay.add_argument("--json", action="store_true", help="print the calibration file")
     replay.add_argument(
-        "--mag-axes", type=signed_axes, help=MAG_AXES_HELP + "; recorded with the tumble"
+        "--mag-axes",
+        type=signed_axes,
+        metavar="AXES",
+        help=MAG_AXES_HELP + "; recorded with the tumble",
     )
     sessions_flag(replay)
     replay.set_defaults(run=run_replay)
