@@ -10,7 +10,7 @@ References
 .. [2] MATLAB magcal `auto`: keep the richer fit only if it is a real, positive-definite ellipsoid.
 """
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -458,52 +458,58 @@ def find_holds(
     )
 
 
-def _choose_rows(
+def _split_rows(
     samples: NDArray[np.float64],
-    times: NDArray[np.float64] | None,
     validation: ArrayLike | None,
-    validation_t_s: ArrayLike | None,
     options: TumbleOptions,
-    static_only: bool,
     sensor: str,
     warnings: list[str],
 ) -> _Rows:
-    """Split (or take the separate validation recording), then keep still rows if asked and
-    there are enough of them in enough orientations; else say so in `warnings` and keep all.
+    """Every row, split into training and validation (or beside the separate validation
+    recording, said in `warnings` where it repeats the training one)."""
+    if validation is None:
+        split = split_samples(len(samples), options.holdout, options.split_mode, options.seed)
+        return _Rows(split.train, split.validation, samples, split.to_dict(), False)
+    source = as_samples(validation, f"{sensor} validation samples")
+    repeated = repeated_share(samples, source, options.seed)
+    split_info = {
+        "mode": "separate",
+        "train_samples": len(samples),
+        "validation_samples": len(source),
+        "repeated_share": repeated,
+    }
+    if repeated >= REPEATED_LIMIT:
+        warnings.append(
+            f"{100 * repeated:.0f}% of the validation samples repeat training samples "
+            "exactly: the validation recording holds the training one (one file given "
+            "twice?), so its numbers say nothing of new samples; validate on a tumble "
+            "recorded apart"
+        )
+    return _Rows(np.arange(len(samples)), np.arange(len(source)), source, split_info, False)
+
+
+def _still_rows(
+    samples: NDArray[np.float64],
+    times: NDArray[np.float64] | None,
+    every: _Rows,
+    validation_t_s: ArrayLike | None,
+    options: TumbleOptions,
+    warnings: list[str],
+) -> _Rows:
+    """Of `every` row, the still ones, where there are enough of them in enough orientations;
+    else say so in `warnings` and keep all.
 
     The still rows train (gates, metrics) and validate; the default's fit also hears, with a
     small weight, the moving rows pointing where no hold did (`stillness.motion_weights`): a
     tumble whose holds miss part of the sphere is then not extrapolated from the holds alone."""
-
-    def holds_in(block: NDArray[np.float64], block_t: ArrayLike | None) -> Holds | None:
-        return find_holds(block, block_t, options.rate_hz, options.seed) if static_only else None
-
-    if validation is None:
-        split = split_samples(len(samples), options.holdout, options.split_mode, options.seed)
-        source = samples
-        holds = other_holds = holds_in(samples, times)
-        all_train, all_validation = split.train, split.validation
-        split_info = split.to_dict()
-    else:
-        source = as_samples(validation, f"{sensor} validation samples")
-        holds, other_holds = holds_in(samples, times), holds_in(source, validation_t_s)
-        all_train, all_validation = np.arange(len(samples)), np.arange(len(source))
-        repeated = repeated_share(samples, source, options.seed)
-        split_info = {
-            "mode": "separate",
-            "train_samples": len(samples),
-            "validation_samples": len(source),
-            "repeated_share": repeated,
-        }
-        if repeated >= REPEATED_LIMIT:
-            warnings.append(
-                f"{100 * repeated:.0f}% of the validation samples repeat training samples "
-                "exactly: the validation recording holds the training one (one file given "
-                "twice?), so its numbers say nothing of new samples; validate on a tumble "
-                "recorded apart"
-            )
-    if holds is None or other_holds is None:
-        return _Rows(all_train, all_validation, source, split_info, False)
+    source, all_train, all_validation = every.source, every.train, every.validation
+    holds = find_holds(samples, times, options.rate_hz, options.seed)
+    other_holds = (
+        holds
+        if source is samples
+        else find_holds(source, validation_t_s, options.rate_hz, options.seed)
+    )
+    split_info = dict(every.split)
     at_rest = holds.still, other_holds.still
     mask = holds.still
     still_train = all_train[mask[all_train]]
@@ -653,8 +659,11 @@ def fit_tumble(
         else options.static_only
     )
     warnings: list[str] = []
-    rows = _choose_rows(
-        samples, times, validation, validation_t_s, options, static_only, sensor, warnings
+    every = _split_rows(samples, validation, options, sensor, warnings)
+    rows = (
+        _still_rows(samples, times, every, validation_t_s, options, warnings)
+        if static_only
+        else every
     )
     notes: list[str] = []
     choice: dict[str, Any] = {}  # how a partial tumble's model was chosen
@@ -665,9 +674,7 @@ def fit_tumble(
             raise
         # the still holds alone may be too few or too clustered where the tumble is not
         warnings.append(f"the still holds gave no calibration ({error}): fitted every sample")
-        rows = _choose_rows(
-            samples, times, validation, validation_t_s, options, False, sensor, warnings
-        )
+        rows = replace(every, at_rest=rows.at_rest)  # the drift is still read at rest
         notes, choice = [], {}
         fit, model = _fit_rows(samples, rows, options, notes, choice)
     static_only = rows.static_only

@@ -65,6 +65,7 @@ def test_clustered_still_samples_fall_back_to_every_sample(real_data) -> None:
     result = fit_tumble(raw, "accel", 1.0, "normalised", TumbleOptions(seed=36))
     assert not result.metrics["fit"]["static_only"]
     assert any("still holds gave no calibration" in w for w in result.warnings)
+    assert result.metrics["drift"]["still_only"]  # its drift is still read at rest
 
 
 def test_a_validation_part_without_still_samples_is_said(real_data) -> None:
