@@ -384,8 +384,7 @@ class Session:
                 raise SessionError(
                     f"{self.id}'s {step} already holds these rows in these units: nothing to do"
                 )
-            options.setdefault("restated", []).append({"at_utc": iso_utc(utc_now()), **before})
-            options.update(after)
+            _restate(options, before, after)
             return before
 
     def restate_option(self, step: str, key: str, value: Any) -> Any:
@@ -396,9 +395,7 @@ class Session:
             options = self.steps[step].setdefault("options", {})
             before = options.get(key)
             if before != value:  # the same again changes nothing, and writes nothing
-                restated = {"at_utc": iso_utc(utc_now()), key: before}
-                options.setdefault("restated", []).append(restated)
-                options[key] = value
+                _restate(options, {key: before}, {key: value})
                 self.save_manifest()
             return before
 
@@ -596,3 +593,9 @@ class Session:
                 f"{self.id} has no calibration yet: run `tumblecal replay {self.id}`"
             )
         return read_calibration_file(path)
+
+
+def _restate(options: dict[str, Any], before: dict[str, Any], after: dict[str, Any]) -> None:
+    """Replace a step's `options` by `after`, keeping what they were under `restated`."""
+    options.setdefault("restated", []).append({"at_utc": iso_utc(utc_now()), **before})
+    options.update(after)
