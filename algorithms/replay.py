@@ -149,27 +149,40 @@ def what_to_try(
 
 
 def fit_document(session: Session, step: StepFit, method: str, created: str) -> dict[str, Any]:
+    """A step's fit as its revision keeps it, with the rows it fitted (and a tumble's, those it
+    was validated on) named by file and hash: enough to rebuild the manifest from."""
     record = session.steps[step.step]
-    return jsonable(
-        {
-            "format": FIT_FORMAT,
-            "format_version": FORMAT_VERSION,
-            "step": step.step,
-            "session": session.id,
-            "created_utc": created,
-            "tool_version": tool_version(),
-            "method": method,
-            "step_options": record.get("options", {}),
-            "raw": {
-                "file": record["raw"],
-                "sha256": record.get("sha256"),
-                "status": record.get("status"),
-                "samples": record.get("samples"),
-            },
-            "sensors": {name: c.to_dict() for name, c in step.calibrations.items()},
-            "cross_checks": step.cross_checks,
+    document = {
+        "format": FIT_FORMAT,
+        "format_version": FORMAT_VERSION,
+        "step": step.step,
+        "session": session.id,
+        "created_utc": created,
+        "tool_version": tool_version(),
+        "method": method,
+        "step_options": record.get("options", {}),
+        "raw": raw_record(record),
+        "sensors": {name: c.to_dict() for name, c in step.calibrations.items()},
+        "cross_checks": step.cross_checks,
+    }
+    if step.step == "tumble" and "tumble-validation" in session.steps:
+        held = session.steps["tumble-validation"]
+        document["validated_on"] = {
+            "step": "tumble-validation",
+            "step_options": held.get("options", {}),
+            "raw": raw_record(held),
         }
-    )
+    return jsonable(document)
+
+
+def raw_record(record: Mapping[str, Any]) -> dict[str, Any]:
+    """A step's raw file as a fit records it: which, its hash, status and row count."""
+    return {
+        "file": record["raw"],
+        "sha256": record.get("sha256"),
+        "status": record.get("status"),
+        "samples": record.get("samples"),
+    }
 
 
 def whole_gyro(calibration: Calibration | None) -> Calibration | None:

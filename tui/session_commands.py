@@ -22,6 +22,7 @@ from tumblecal.algorithms.session.names import (
     labelled_sessions,
 )
 from tumblecal.algorithms.session.raw import RawTable
+from tumblecal.algorithms.session.recovery import recover_session
 from tumblecal.algorithms.simulate import SESSION_DURATIONS_S, simulate_session
 from tumblecal.algorithms.steps import TUMBLE_STEPS, StepOptions
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
@@ -53,17 +54,22 @@ def names_a_path(name: str) -> bool:
 
 def open_session(name: str, args: argparse.Namespace) -> Session:
     """A session by path, by id inside the sessions directory, or by label (its newest)."""
+    return Session.open(session_folder(name, args))
+
+
+def session_folder(name: str, args: argparse.Namespace) -> Path:
+    """The folder of the session `name` names (see `open_session`), not yet read."""
     candidate = Path(name)
     if (candidate / "session.json").is_file() or (names_a_path(name) and candidate.is_dir()):
-        return Session.open(candidate)
+        return candidate
     if names_a_path(name):
         raise SessionError(f"{name}: no such session directory")
     folder = sessions_dir(args)
     if (folder / name).is_dir():
-        return Session.open(folder / check_session_id(name))
+        return folder / check_session_id(name)
     labelled = labelled_sessions(folder, name)
     if labelled:
-        return Session.open(labelled[-1])
+        return labelled[-1]
     if not is_label(name):
         check_session_id(name)  # not an id either: raises, saying what ids look like
     raise SessionError(
@@ -154,6 +160,13 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     sessions_flag(compare)
     compare.add_argument("--json", action="store_true", help="print the comparison as JSON")
     compare.set_defaults(run=run_compare)
+
+    recover = commands.add_parser(
+        "recover", help="rebuild a session's lost or damaged session.json from its files"
+    )
+    session_argument(recover)
+    sessions_flag(recover)
+    recover.set_defaults(run=run_recover)
 
 
 def register_simulate(kinds: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
@@ -456,4 +469,19 @@ def run_check(args: argparse.Namespace) -> int:
     )
     for line in notes:
         print(f"note: {line}")
+    return 0
+
+
+def run_recover(args: argparse.Namespace) -> int:
+    recovery = recover_session(session_folder(args.session, args))
+    session = recovery.session
+    kept = "" if recovery.kept_as is None else f"; the damaged one is kept as {recovery.kept_as}"
+    steps, revisions = len(session.steps), len(session.revisions())
+    print(
+        f"rebuilt {session.id}'s manifest from its files: {steps} step{'s' * (steps != 1)}, "
+        f"{revisions} revision{'s' * (revisions != 1)}{kept}"
+    )
+    for line in recovery.findings:
+        print(f"  {line}")
+    print(f"next: `tumblecal check {session.path}`, then `tumblecal replay {session.path}`")
     return 0

@@ -6,6 +6,7 @@
       fits/<NNNN>/<step>.json      fit revisions 0001, 0002, ...: never overwritten
       fits/<NNNN>/residuals/<step>-train.csv, <step>-validation.csv
       calibration.json             the newest combined calibration (written atomically)
+      session.json.damaged         a damaged manifest `recovery` wrote a new one in place of
 
 A process killed mid-capture leaves the step `incomplete` with every flushed row intact; a step
 that completes records the sha256 of its raw file, checked on every read. Nothing here unpickles.

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tumblecal.algorithms.session.errors import (
+    FormatVersionError,
     ManifestError,
     SessionError,
     StorageError,
@@ -81,6 +82,41 @@ def _migrate_from_0(manifest: dict[str, Any]) -> dict[str, Any]:
             {"raw": raw, "status": "incomplete", "units": {}} if isinstance(raw, str) else raw
         )
     return {**manifest, "steps": steps, "format_version": 1, "migrated_from": 0}
+
+
+@contextlib.contextmanager
+def folder_lock(path: Path) -> Iterator[int]:
+    """Hold the lock on a session's folder that every change of its manifest takes; yields the
+    folder's descriptor, whose closing releases it."""
+    descriptor = os.open(path, os.O_RDONLY)
+    try:
+        fcntl.flock(descriptor, fcntl.LOCK_EX)
+        yield descriptor
+    finally:
+        os.close(descriptor)
+
+
+def being_written(raw: Path) -> bool:
+    """Whether a writer holds `raw`'s lock now (see `RawWriter`); an absent or unreadable file
+    is written by nobody."""
+    try:
+        handle = open(raw, "rb")  # noqa: SIM115 - closed below
+    except OSError:
+        return False
+    with handle:
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return True
+    return False
+
+
+def revisions_in(path: Path) -> list[str]:
+    """The fit revisions in a session's folder, oldest first: fits/NNNN."""
+    folder = path / "fits"
+    if not folder.is_dir():
+        return []
+    return sorted(p.name for p in folder.iterdir() if p.is_dir() and _REVISION.fullmatch(p.name))
 
 
 MIGRATIONS = {0: _migrate_from_0}  # version -> function giving the next version, in memory
@@ -168,10 +204,23 @@ class Session:
         """Read and check a session's manifest, migrating older versions in memory."""
         path = Path(path)
         if path.is_dir() and not (path / "session.json").exists():
+            if any((path / "raw").glob("*.csv")):
+                raise ManifestError(
+                    f"{path}: its session.json is gone, but raw/ holds recordings: "
+                    f"`tumblecal recover {path}` rebuilds the manifest from them"
+                )
             raise ManifestError(f"{path}: not a session folder (it has no session.json)")
         check_session_id(Path(os.path.abspath(path)).name)  # `.` from inside names its folder
         session = cls(path, {})
-        session.manifest = session._read_manifest()
+        try:
+            session.manifest = session._read_manifest()
+        except FormatVersionError:
+            raise
+        except SessionError as error:  # damaged: by hand, a sync tool, a failing disk
+            raise type(error)(
+                f"{error}; or `tumblecal recover {path}` rebuilds session.json from the files "
+                "beside it"
+            ) from None
         return session
 
     def _read_manifest(self) -> dict[str, Any]:
@@ -209,14 +258,12 @@ class Session:
             if self._lock is not None:
                 yield
                 return
-            self._lock = os.open(self.path, os.O_RDONLY)
-            try:
-                fcntl.flock(self._lock, fcntl.LOCK_EX)
-                self.reload()
-                yield
-            finally:
-                os.close(self._lock)  # the lock goes with it
-                self._lock = None
+            with folder_lock(self.path) as self._lock:
+                try:
+                    self.reload()
+                    yield
+                finally:
+                    self._lock = None
 
     @contextlib.contextmanager
     def changing(self) -> Iterator[None]:
@@ -231,15 +278,9 @@ class Session:
     def being_recorded(self, step: str) -> bool:
         """Whether another writer holds the step's raw file now: a capture still running."""
         try:
-            handle = open(self.raw_path(step), "rb")  # noqa: SIM115 - closed below
-        except (OSError, KeyError):  # absent or unreadable: nobody writes it from here
+            return being_written(self.raw_path(step))
+        except KeyError:
             return False
-        with handle:
-            try:
-                fcntl.flock(handle.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)
-            except BlockingIOError:
-                return True
-        return False
 
     def refuse_if_recorded_now(self, step: str) -> None:
         if self.being_recorded(step):
@@ -522,12 +563,7 @@ class Session:
         return problems
 
     def revisions(self) -> list[str]:
-        folder = self.path / "fits"
-        if not folder.is_dir():
-            return []
-        return sorted(
-            p.name for p in folder.iterdir() if p.is_dir() and _REVISION.fullmatch(p.name)
-        )
+        return revisions_in(self.path)
 
     def write_revision(
         self,

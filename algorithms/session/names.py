@@ -95,10 +95,15 @@ def labelled_sessions(sessions_dir: Path, label: str) -> list[Path]:
 
 
 def find_sessions(sessions_dir: Path) -> Iterator[Path]:
-    """Session directories under `sessions_dir` (by their safe ids), oldest first."""
+    """Session directories under `sessions_dir` (by their safe ids), oldest first: those with a
+    manifest, and those whose manifest is lost but whose recordings are not (see `recover`)."""
     folder = Path(sessions_dir)
     if not folder.is_dir():
         return
     for path in sorted(folder.iterdir()):
-        if path.is_dir() and _SESSION_ID.fullmatch(path.name) and (path / "session.json").exists():
+        if (
+            path.is_dir()
+            and _SESSION_ID.fullmatch(path.name)
+            and ((path / "session.json").exists() or any((path / "raw").glob("*.csv")))
+        ):
             yield path

@@ -1,0 +1,237 @@
+"""Rebuild a session's manifest from the files beside it, where session.json is lost or damaged.
+
+Every recording is in `raw/<step>.csv` and every fit revision records the raw file it fitted
+(its hash, status and row count) and the step's options, so the manifest can be written again
+from them: a hand edit gone wrong, a sync tool or a failing disk need cost no recorded row. The
+damaged manifest is kept beside it, never written over.
+"""
+
+import hashlib
+import os
+import shutil
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from tumblecal.algorithms.session.directory import (
+    SESSION_FORMAT,
+    Session,
+    being_written,
+    folder_lock,
+    revisions_in,
+)
+from tumblecal.algorithms.session.errors import (
+    FormatVersionError,
+    SessionError,
+    being_recorded_error,
+)
+from tumblecal.algorithms.session.files import (
+    FORMAT_VERSION,
+    atomic_write_text,
+    check_format,
+    fsync_dir,
+    json_text,
+    read_calibration_file,
+    read_json_file,
+)
+from tumblecal.algorithms.session.names import (
+    STEPS,
+    check_session_id,
+    column_unit,
+    iso_utc,
+    tool_version,
+    utc_now,
+)
+from tumblecal.algorithms.session.raw import read_raw_file
+from tumblecal.algorithms.stillness import rate_from_times
+
+DAMAGED_NAME = "session.json.damaged"
+
+
+@dataclass(frozen=True, eq=False)
+class Recovery:
+    """The session with its manifest rebuilt, where the damaged one went, and where each part
+    of the new one came from (a line per step, one for the device)."""
+
+    session: Session
+    kept_as: Path | None  # the damaged manifest, None where there was none
+    findings: tuple[str, ...]
+
+
+def recover_session(path: Path) -> Recovery:
+    """Write `path`'s manifest anew from its raw files, fit revisions and calibration.
+
+    A step's status, hash and row count come from the newest revision that fitted it: the rows
+    it fitted stay checked against that hash, so a file changed since is still found by
+    `check`. A step no revision fitted is marked incomplete (nothing says its capture ended):
+    its rows are all kept, a replay fits them and a capture can resume it. The device comes from
+    calibration.json. Refused for a manifest that reads as it should, one a newer tumblecal
+    wrote, and while a step is being recorded.
+    """
+    path = Path(path)
+    if not path.is_dir():
+        raise SessionError(f"{path}: no such session directory")
+    session_id = check_session_id(Path(os.path.abspath(path)).name)
+    try:
+        Session.open(path)
+    except FormatVersionError:
+        raise  # a newer tumblecal's manifest is whole: upgrade, never rewrite it
+    except SessionError:
+        pass
+    else:
+        raise SessionError(
+            f"{session_id}'s manifest reads as it should: nothing to recover (`tumblecal check "
+            f"{path}` verifies its files)"
+        )
+    raws = sorted((path / "raw").glob("*.csv")) if (path / "raw").is_dir() else []
+    if not raws:
+        raise SessionError(f"{path}: no raw/*.csv recordings to rebuild a session from")
+    with folder_lock(path):
+        for raw in raws:
+            if being_written(raw):
+                raise being_recorded_error(session_id, raw.stem)
+        fits = _newest_fits(path)
+        salvaged = _salvaged(path / "session.json")
+        device, device_finding = _device(path, salvaged)
+        findings = [device_finding]
+        if "notes" not in salvaged:
+            findings.append("notes: they were in the manifest alone, so there are none now")
+        steps: dict[str, dict[str, Any]] = {}
+        for raw in sorted(raws, key=lambda p: STEPS.index(p.stem) if p.stem in STEPS else 99):
+            if raw.stem not in STEPS:
+                findings.append(f"raw/{raw.name} names no step: left as it is, in no step")
+                continue
+            steps[raw.stem], finding = _step_record(raw, fits.get(raw.stem))
+            findings.append(f"{raw.stem}: {finding}")
+        manifest = {
+            "format": SESSION_FORMAT,
+            "format_version": FORMAT_VERSION,
+            "id": session_id,
+            "created_utc": iso_utc(_created(session_id)),
+            "tool_version": tool_version(),
+            "device": device,
+            "steps": steps,
+            "notes": salvaged.get("notes") if isinstance(salvaged.get("notes"), str) else "",
+            "recovered": {"at_utc": iso_utc(utc_now()), "findings": findings},
+        }
+        kept_as = _keep_damaged(path / "session.json")
+        atomic_write_text(path / "session.json", json_text(manifest))
+    return Recovery(Session.open(path), kept_as, tuple(findings))
+
+
+def _newest_fits(path: Path) -> dict[str, tuple[str, dict[str, Any]]]:
+    """Each step's newest readable fit, with its revision: revisions are never rewritten, so
+    the newest says most about the rows as they are now."""
+    newest: dict[str, tuple[str, dict[str, Any]]] = {}
+    for revision in revisions_in(path):
+        for fit_file in sorted((path / "fits" / revision).glob("*.json")):
+            try:
+                fit = read_json_file(fit_file, "fit")
+                check_format(fit, "tumblecal-fit", fit_file)
+            except SessionError:
+                continue  # a damaged fit says nothing; an older one may
+            # a tumble's fit also names the validation recording it was checked on
+            for record in (fit, fit.get("validated_on")):
+                if (
+                    isinstance(record, dict)
+                    and isinstance(record.get("raw"), dict)
+                    and record.get("step") in STEPS
+                ):
+                    newest[record["step"]] = (revision, record)
+    return newest
+
+
+def _salvaged(manifest: Path) -> dict[str, Any]:
+    """What the damaged manifest still says, where it is JSON at all (a hand edit that broke
+    one step): its device and notes are in no other file."""
+    try:
+        return read_json_file(manifest, "session manifest")
+    except SessionError:
+        return {}
+
+
+def _device(path: Path, salvaged: dict[str, Any]) -> tuple[dict[str, Any], str]:
+    """The session's device: the damaged manifest's, else the copy its calibration keeps."""
+    if isinstance(salvaged.get("device"), dict):
+        return dict(salvaged["device"]), "device: from the damaged manifest"
+    try:
+        device = read_calibration_file(path / "calibration.json").get("device", {})
+    except SessionError:
+        return {}, (
+            "device: unknown (no readable calibration.json): its sensors' units are taken as a "
+            "BNO055's, and a capture into this session names its own"
+        )
+    return dict(device), "device: from calibration.json"
+
+
+def _step_record(
+    raw: Path, fitted: tuple[str, dict[str, Any]] | None
+) -> tuple[dict[str, Any], str]:
+    """A step's manifest entry from its raw file and its newest fit, and how it was found."""
+    table = read_raw_file(raw, complete=False, sha256=None)  # a bad row is named: repair it
+    record: dict[str, Any] = {
+        "raw": f"raw/{raw.name}",
+        "columns": list(table.columns),
+        "rate_hz": _rate(table.columns, table.data),
+        "units": {name: column_unit(name) for name in table.columns},
+        "status": "incomplete",
+        "samples": len(table.data),
+        "sha256": None,
+        "options": {},
+    }
+    cut = " (its last line, cut short, is left out)" if table.notes else ""
+    if fitted is None:
+        return record, (
+            f"{len(table.data)} rows{cut}; no revision fitted it, so it is marked incomplete: a "
+            "replay fits every row, and a capture may resume it"
+        )
+    revision, fit = fitted
+    record["options"] = dict(fit.get("step_options") or {})
+    fitted_raw = fit["raw"]
+    if fitted_raw.get("status") == "complete":
+        record.update(
+            status="complete",
+            samples=fitted_raw.get("samples"),
+            sha256=fitted_raw.get("sha256"),
+        )
+        digest = hashlib.sha256(raw.read_bytes()).hexdigest()
+        if digest == record["sha256"]:
+            return (
+                record,
+                f"complete, as revision {revision} recorded it and its rows are those fitted",
+            )
+        return record, (
+            f"complete, as revision {revision} recorded it, but its rows changed since: "
+            "`tumblecal check` names how"
+        )
+    return record, (
+        f"{len(table.data)} rows{cut}, incomplete, as revision {revision} recorded it; its "
+        "options from that revision"
+    )
+
+
+def _rate(columns: tuple[str, ...], data: Any) -> float | None:
+    """The median rate of the step's times, None where it has none to tell."""
+    if "t_s" not in columns or len(data) < 2:
+        return None
+    return round(rate_from_times(data[:, columns.index("t_s")], 0.0), 6) or None
+
+
+def _created(session_id: str) -> datetime:
+    """The moment a session id was made, from its UTC stamp."""
+    return datetime.strptime(session_id[:16], "%Y%m%dT%H%M%SZ").replace(tzinfo=UTC)
+
+
+def _keep_damaged(manifest: Path) -> Path | None:
+    """Copy the damaged manifest aside (never over an earlier copy); None where there is none."""
+    if not manifest.exists():
+        return None
+    target = manifest.with_name(DAMAGED_NAME)
+    number = 1
+    while target.exists():
+        target = manifest.with_name(f"{DAMAGED_NAME}.{number}")
+        number += 1
+    shutil.copy2(manifest, target)
+    fsync_dir(manifest.parent)
+    return target
