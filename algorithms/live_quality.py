@@ -16,7 +16,8 @@ from tumblecal.algorithms.ellipsoid import (
 )
 from tumblecal.algorithms.errors import DegenerateDataError
 from tumblecal.algorithms.split import split_samples
-from tumblecal.algorithms.tumble import SETTLED_HOLDS, TumbleOptions, find_holds
+from tumblecal.algorithms.tumble import TumbleOptions
+from tumblecal.algorithms.tumble_rows import SETTLED_HOLDS, find_holds
 
 LIVE_FIT_SAMPLES = 5000  # a direct fit of this many takes a few ms: cheap enough to redo live
 

@@ -2,12 +2,8 @@
 
 The default method is a robust geometric fit started from a direct ellipsoid fit, gated on coverage
 and plausibility, falling back to fewer parameters (diagonal, then sphere) with a stated reason.
-
-References
-----------
-.. [1] ArduPilot CompassCalibrator: coverage gating and plausibility bounds (diagonals 0.2..5,
-   |off-diagonals| < 1) with a named reason on failure.
-.. [2] MATLAB magcal `auto`: keep the richer fit only if it is a real, positive-definite ellipsoid.
+The gates are in `tumble_gates`, the rows a fit trains and validates on in `tumble_rows`, and
+the choice of model under partial coverage in `model_choice`.
 """
 
 from dataclasses import asdict, dataclass, replace
@@ -18,11 +14,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.coverage import (
-    SECTIONS,
-    coverage_summary,
     fixed_centre,
     gap_error_pct,
-    section_of,
     sections_summary,
     unit_directions,
 )
@@ -32,17 +25,11 @@ from tumblecal.algorithms.drift import (
     norm_drift,
 )
 from tumblecal.algorithms.ellipsoid import (
-    GEOMETRIC_SUBSET,
     MAX_CENTRE_ERROR,
     MODEL_PARAMETERS,
-    SPHERE_DIRECTIONS,
     UnitSphereMap,
-    correction_std_error,
     geometric_fit,
     li_griffiths,
-    map_size,
-    norm_change,
-    normalisation,
     parameter_std_errors,
     sphere_fit,
     symmetric_form,
@@ -50,38 +37,29 @@ from tumblecal.algorithms.ellipsoid import (
 from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError
 from tumblecal.algorithms.ils import iterated_least_squares
 from tumblecal.algorithms.metrics import POOR_GAP_ERROR_PCT, POOR_NORM_RMS_PCT, norm_metrics
+from tumblecal.algorithms.model_choice import ChoiceBasis, partial_choice
 from tumblecal.algorithms.result import Algorithm, Calibration
 from tumblecal.algorithms.simulate import Tumble
 from tumblecal.algorithms.six_position import minmax_map
-from tumblecal.algorithms.split import repeated_share, split_samples
-from tumblecal.algorithms.stillness import (
-    StillnessOptions,
-    motion_weights,
-    rate_from_times,
-    static_mask,
-    window_spread,
+from tumblecal.algorithms.tumble_gates import (
+    check_spread,
+    collapse_problem,
+    plausibility_problem,
+    refuse_one_sided,
+    undetermined_problem,
+)
+from tumblecal.algorithms.tumble_rows import (
+    SETTLED_HOLDS,
+    TumbleRows,
+    sampled,
+    split_rows,
+    still_rows,
 )
 
 METHODS = ("default", "ils", "li-griffiths", "diag", "sphere", "minmax")
-MIN_SECTIONS_SHARE = 0.15  # below this the centre itself is not determined
 MODELS = ("ellipsoid", "diag", "sphere")  # richest first
 # under this share of sections a tumble's fit is chosen by its expected error over the sphere
 ELLIPSOID_SECTIONS_SHARE = 0.5
-# the largest RMS standard error over the sphere of a full ellipsoid's corrected norm, under
-# partial coverage; past a few percent the linear estimate of it fails (on simulated 4 s
-# captures at 1% noise, a 3% limit let through fits 20% off)
-PARTIAL_CORRECTION_LIMIT = 0.02
-MIN_HOLD_SPREAD = 0.03
-# distinct still sections: under one per unknown of the sphere every sample is fitted instead;
-# from twice the full model's unknowns the holds alone fix it, and in between each model is
-# fitted and one chosen
-MIN_HOLDS = 4
-SETTLED_HOLDS = 18
-# validation rows that repeat training rows exactly, past which both are one recording: two
-# tumbles recorded apart repeat under 0.1% (the simulated BNO055's, in its counts)
-REPEATED_LIMIT = 0.5
-FLATNESS_LIMIT = 0.15  # smallest / largest principal spread of a tumble
-MAX_RADIUS_PER_SPREAD = 5.0  # samples on a hemisphere spread 0.87 radii, on a 30-degree cap 0.25
 
 
 @dataclass(frozen=True)
@@ -98,192 +76,6 @@ class TumbleOptions:
     robust: bool = True
 
 
-def check_spread(raw: NDArray[np.float64]) -> None:
-    """Refuse a flat tumble (samples near a plane: turned about one axis only)."""
-    sample = raw[:: max(1, len(raw) // GEOMETRIC_SUBSET)]  # a plane shows in any even sample
-    spread = np.linalg.svd(sample - sample.mean(axis=0), compute_uv=False)
-    if spread[0] == 0 or spread[2] / spread[0] < FLATNESS_LIMIT:
-        raise DegenerateDataError(
-            f"the tumble is flat: the samples lie near a plane (spread ratio "
-            f"{spread[2] / max(spread[0], 1e-300):.3f} < {FLATNESS_LIMIT}), so the sensor turned "
-            "about one axis only or stayed on one side; rotate it about all three axes"
-        )
-
-
-def refuse_one_sided(directions: NDArray[np.float64], still: bool) -> dict[str, Any]:
-    """Refuse directions (n, 3) that cover too little of the sphere to fix even a centre.
-
-    A continuous tumble is judged by the sections it visits; still holds, one direction each,
-    by their spread: the smallest eigenvalue of the mean of `d d^T` (1/3 when all-round).
-    Returns the coverage summary.
-    """
-    coverage = coverage_summary(directions)
-    share = coverage["sections_share"]
-    if not still and share < MIN_SECTIONS_SHARE:
-        raise DegenerateDataError(
-            f"only {100 * share:.0f}% of the sphere is covered ({coverage['sections_visited']} of "
-            "80 sections): the tumble is one-sided; point the sensor in every direction"
-        )
-    if still:
-        spread = float(np.linalg.eigvalsh(directions.T @ directions / len(directions))[0])
-        if spread < MIN_HOLD_SPREAD:
-            raise DegenerateDataError(
-                f"the still orientations are one-sided (spread {spread:.3f} < {MIN_HOLD_SPREAD}):"
-                " hold the sensor still facing every direction, upside down too"
-            )
-    return coverage
-
-
-def collapse_problem(A: NDArray[np.float64], samples: NDArray[np.float64]) -> str | None:
-    """The radial residual also falls towards zero as A -> 0 with |b| = 1: a huge sphere through
-    a small patch of samples, which maps every reading to one point. A's size is |det A|^(1/3),
-    the geometric mean of its eigenvalues."""
-    radii = 1 / (float(np.abs(np.linalg.det(A))) ** (1 / 3) * normalisation(samples)[1])
-    if radii > MAX_RADIUS_PER_SPREAD:
-        return (
-            f"the fitted field is {radii:.3g} times the samples' spread, so they cover too "
-            "little of it to fix its size"
-        )
-    return None
-
-
-def plausibility_problem(fit: UnitSphereMap, samples: NDArray[np.float64]) -> str | None:
-    """Why a unit-sphere map of `samples` is implausible [1, 2], or None when it passes."""
-    eigenvalues = np.linalg.eigvalsh((fit.A + fit.A.T) / 2)
-    if np.any(eigenvalues <= 0):
-        return "the fitted ellipsoid is not positive definite"
-    scale = float(np.exp(np.mean(np.log(eigenvalues))))
-    collapse = collapse_problem(fit.A, samples)
-    if collapse is not None:
-        return collapse
-    normalised = fit.A / scale
-    diagonal = np.diag(normalised)
-    if np.any(diagonal < 0.2) or np.any(diagonal > 5):
-        return f"a scale factor is outside 0.2..5 ({np.round(diagonal, 3).tolist()})"
-    off_diagonal = normalised[~np.eye(3, dtype=bool)]
-    if np.any(np.abs(off_diagonal) >= 1):
-        return "an off-diagonal term is 1 or more"
-    centre = -np.linalg.solve(fit.A, fit.b)
-    if np.linalg.norm(centre) * scale > 50:
-        return "the offset is more than 50 field radii"
-    if not fit.converged:
-        return "the refinement did not converge"
-    return None
-
-
-def undetermined_problem(
-    fit: UnitSphereMap, samples: NDArray[np.float64], model: str
-) -> str | None:
-    """Why `samples` cannot pin down `fit`'s centre (a cap of a few degrees, say), or None.
-
-    A cap that the noise thickens fits a small sphere as well as the true one: only the
-    parameters' standard errors show that nothing decided between them.
-    """
-    errors = parameter_std_errors(samples, fit.A, fit.b, model)
-    if errors is None:
-        return "the samples leave the fit undetermined"
-    worst = max(errors["b"])
-    if worst > MAX_CENTRE_ERROR:
-        return f"the samples fix its centre only to +-{100 * worst:.0f}% of the field"
-    return None
-
-
-@dataclass(frozen=True, eq=False)
-class _ChoiceBasis:
-    """What `_partial_choice` weighs the fits on, and why there is a choice to make."""
-
-    samples: NDArray[np.float64]  # those the fits were refined on
-    weights: NDArray[np.float64] | None  # and their weights (see `stillness.motion_weights`)
-    share: float  # of the sphere's sections the samples (or the still ones) reach
-    holds: int | None  # the distinct still sections, where the samples are still holds
-    # the models the linear estimate of the error is trusted for only to
-    # PARTIAL_CORRECTION_LIMIT: the full ellipsoid; under still holds, also the diagonal, as
-    # the moving samples weighted in bias a fit by their own acceleration, which its
-    # covariance does not see
-    limited: tuple[str, ...]
-
-    @property
-    def why(self) -> str:
-        if self.holds is None:
-            return f"coverage {100 * self.share:.0f}% of the sphere"
-        return f"{self.holds} distinct still orientations (fewer than {SETTLED_HOLDS})"
-
-    @property
-    def remedy(self) -> str:
-        if self.holds is None:
-            return "turn the sensor through the directions it missed for the full model"
-        return f"hold the sensor still in {SETTLED_HOLDS} places or more for the full model"
-
-
-def _partial_choice(
-    kept: dict[str, UnitSphereMap],
-    basis: _ChoiceBasis,
-    notes: list[str],
-    choice: dict[str, Any],
-) -> str:
-    """Of the plausible fits, richest first, of a tumble that covers under half the sphere (or
-    holds still in too few places to fix the full model alone), the model whose correction has
-    the least expected error over the whole sphere.
-
-    That is Mallows' Cp carried to the sphere: a richer model's expected squared error there is
-    its own variance (`correction_std_error`); a simpler one's is its squared difference from
-    the richer, less the part of that which the richer one's extra variance explains, plus its
-    own variance. A `basis.limited` model the samples fix to no better than
-    PARTIAL_CORRECTION_LIMIT is left out: that loose, the linear estimate of its error no
-    longer holds.
-    """
-    errors = {
-        m: correction_std_error(basis.samples, fit, m, basis.weights) for m, fit in kept.items()
-    }
-    fixed = {  # the models whose error the estimate is trusted for, richest first
-        m: e
-        for m, e in errors.items()
-        if e is not None and (m not in basis.limited or e <= PARTIAL_CORRECTION_LIMIT)
-    }
-    reasons: list[str] = []
-    chosen = next(iter(fixed), list(kept)[-1])
-    differences: dict[str, float] = {}
-    for simpler in list(fixed)[1:]:
-        change = norm_change(kept[chosen], kept[simpler], directions=SPHERE_DIRECTIONS)
-        differences[simpler] = float(np.sqrt(np.mean(change**2)))
-        richer, error = chosen, fixed[chosen]
-        if differences[simpler] ** 2 > 2 * (error**2 - fixed[simpler] ** 2):
-            break
-        reasons.append(
-            f"the {richer} and {simpler} models correct all directions "
-            f"{100 * differences[simpler]:.2f}% apart, which the {richer} one's own "
-            f"+-{100 * error:.2f}% there accounts for"
-        )
-        chosen = simpler
-    passed_over = list(kept)[: list(kept).index(chosen)]
-    reasons[:0] = [
-        f"the samples fix the {m} model's correction only to +-{100 * e:.2f}% over all "
-        f"directions (more than {100 * PARTIAL_CORRECTION_LIMIT:g}%)"
-        if e is not None
-        else f"the samples leave the {m} model undetermined"
-        for m, e in errors.items()
-        if m in passed_over and m not in fixed
-    ]
-    choice.update(
-        {
-            "coverage_share": basis.share,
-            "still_orientations": basis.holds,
-            "correction_std_error_pct": {
-                m: None if e is None else 100 * e for m, e in errors.items()
-            },
-            "difference_from_richer_pct": {m: 100 * d for m, d in differences.items()},
-            "limit_pct": 100 * PARTIAL_CORRECTION_LIMIT,
-            "limited_models": list(basis.limited),
-            "model": chosen,
-        }
-    )
-    if reasons:
-        notes.append(
-            f"{basis.why}: {'; '.join(reasons)}: fitted the {chosen} model instead; " + basis.remedy
-        )
-    return chosen
-
-
 @dataclass(frozen=True, eq=False)
 class _Start:
     """A sphere fit on (a subset of) the training samples, and the coverage it shows."""
@@ -291,14 +83,6 @@ class _Start:
     sample: NDArray[np.float64]
     sphere: UnitSphereMap
     coverage: dict[str, Any]
-
-
-def sampled(samples: NDArray[np.float64], seed: int) -> NDArray[np.float64]:
-    """At most GEOMETRIC_SUBSET of `samples`, chosen at random: all that a start, a gate or a
-    stillness threshold needs of a long recording."""
-    if len(samples) <= GEOMETRIC_SUBSET:
-        return samples
-    return samples[np.random.default_rng(seed).choice(len(samples), GEOMETRIC_SUBSET, False)]
 
 
 def _start(train: NDArray[np.float64], seed: int, still: bool) -> _Start:
@@ -327,17 +111,17 @@ def _default_fit(
     samples and weights the fit then refines on (see `stillness.motion_weights`). A tumble that
     covers half the sphere or more, or holds still in SETTLED_HOLDS sections, keeps the first
     plausible, determined model; one that covers less fits each and keeps the one
-    `_partial_choice` expects to correct best where it never reached (`choice` says how).
+    `partial_choice` expects to correct best where it never reached (`choice` says how).
     """
     fit_samples, weights = weighted if weighted is not None else (train, None)
     sample, start, coverage = begin.sample, begin.sphere, begin.coverage
     share = coverage["sections_share"]
     if holds is not None:
         partial = holds < SETTLED_HOLDS
-        basis = _ChoiceBasis(fit_samples, weights, share, holds, ("ellipsoid", "diag"))
+        basis = ChoiceBasis(fit_samples, weights, share, holds, ("ellipsoid", "diag"))
     else:
         partial = share < ELLIPSOID_SECTIONS_SHARE
-        basis = _ChoiceBasis(sample, None, share, None, ("ellipsoid",))
+        basis = ChoiceBasis(sample, None, share, None, ("ellipsoid",))
     chain = [m for m in MODELS if len(train) >= 2 * MODEL_PARAMETERS[m]] or ["sphere"]
     require_samples(len(train), 2 * MODEL_PARAMETERS["sphere"], "training samples", "sphere fit")
     kept: dict[str, UnitSphereMap] = {}
@@ -359,7 +143,7 @@ def _default_fit(
         elif model != "sphere":
             notes.append(f"the {model} fit was rejected ({problem}): fell back to fewer parameters")
     if kept:
-        model = _partial_choice(kept, basis, notes, choice)
+        model = partial_choice(kept, basis, notes, choice)
         return kept[model], model
     reason = f"even the sphere fit fails ({problem})"
     if fixed_centre(sample) is None:  # the likeliest cause, said plainly
@@ -405,170 +189,9 @@ def _method_fit(
     return geometric_fit(train, start, model=model, robust=options.robust, seed=options.seed), model
 
 
-@dataclass(frozen=True, eq=False)
-class _Rows:
-    """Which rows train and validate a tumble fit, and how they were chosen."""
-
-    train: NDArray[np.intp]
-    validation: NDArray[np.intp]
-    source: NDArray[np.float64]  # the recording the validation rows index
-    split: dict[str, Any]
-    static_only: bool
-    # what the default's geometric fit refines on when static_only: the still rows and the
-    # moving rows in orientations no hold reached, with each one's weight (how little it moves)
-    weighted: tuple[NDArray[np.intp], NDArray[np.float64]] | None = None
-    # the accelerometer's still rows of the recording and of `source`, where holds were sought:
-    # its drift is read on them alone, as motion changes its norm from one moment to the next
-    at_rest: tuple[NDArray[np.bool_], NDArray[np.bool_]] | None = None
-
-
-@dataclass(frozen=True, eq=False)
-class Holds:
-    """Where a tumble (n, 3, in time order) was held still, and where each sample points."""
-
-    still: NDArray[np.bool_]  # (n,) at rest (`stillness.static_mask`)
-    sections: NDArray[np.intp]  # (n,) of 80, about the centre of a sphere fit to the samples
-    weights: NDArray[np.float64]  # (n,) in a fit (`stillness.motion_weights`)
-    rate_hz: float
-
-    def held(self, rows: NDArray[np.intp]) -> NDArray[np.bool_]:
-        """The sections (SECTIONS,) a still one of `rows` points into: their count is the
-        distinct orientations the accelerometer's default fit weighs its models by."""
-        held = np.zeros(SECTIONS, dtype=bool)
-        held[self.sections[rows[self.still[rows]]]] = True
-        return held
-
-
-def find_holds(
-    samples: NDArray[np.float64], t_s: ArrayLike | None, rate_hz: float = 100.0, seed: int = 0
-) -> Holds:
-    """The holds of a tumble; `rate_hz` where it has no timestamps `t_s`. Raises
-    DegenerateDataError where the samples fix no sphere."""
-    start = sphere_fit(sampled(samples, seed))
-    magnitude = 1.0 / map_size(start.A)
-    rate = rate_from_times(None if t_s is None else np.asarray(t_s, dtype=np.float64), rate_hz)
-    spread = window_spread(samples, rate)
-    corrected = samples @ start.A.T + start.b
-    norms = np.maximum(np.linalg.norm(corrected, axis=1, keepdims=True), 1e-300)
-    return Holds(
-        still=static_mask(samples, rate, magnitude, spread=spread),
-        sections=section_of(corrected / norms),  # one per sample, where unit_directions drops 0s
-        weights=motion_weights(spread, magnitude),
-        rate_hz=rate,
-    )
-
-
-def _split_rows(
-    samples: NDArray[np.float64],
-    validation: ArrayLike | None,
-    options: TumbleOptions,
-    sensor: str,
-    warnings: list[str],
-) -> _Rows:
-    """Every row, split into training and validation (or beside the separate validation
-    recording, said in `warnings` where it repeats the training one)."""
-    if validation is None:
-        split = split_samples(len(samples), options.holdout, options.split_mode, options.seed)
-        return _Rows(split.train, split.validation, samples, split.to_dict(), False)
-    source = as_samples(validation, f"{sensor} validation samples")
-    repeated = repeated_share(samples, source, options.seed)
-    split_info = {
-        "mode": "separate",
-        "train_samples": len(samples),
-        "validation_samples": len(source),
-        "repeated_share": repeated,
-    }
-    if repeated >= REPEATED_LIMIT:
-        warnings.append(
-            f"{100 * repeated:.0f}% of the validation samples repeat training samples "
-            "exactly: the validation recording holds the training one (one file given "
-            "twice?), so its numbers say nothing of new samples; validate on a tumble "
-            "recorded apart"
-        )
-    return _Rows(np.arange(len(samples)), np.arange(len(source)), source, split_info, False)
-
-
-def _still_rows(
-    samples: NDArray[np.float64],
-    times: NDArray[np.float64] | None,
-    every: _Rows,
-    validation_t_s: ArrayLike | None,
-    options: TumbleOptions,
-    warnings: list[str],
-) -> _Rows:
-    """Of `every` row, the still ones, where there are enough of them in enough orientations;
-    else say so in `warnings` and keep all.
-
-    The still rows train (gates, metrics) and validate; the default's fit also hears, with a
-    small weight, the moving rows pointing where no hold did (`stillness.motion_weights`): a
-    tumble whose holds miss part of the sphere is then not extrapolated from the holds alone."""
-    source, all_train, all_validation = every.source, every.train, every.validation
-    holds = find_holds(samples, times, options.rate_hz, options.seed)
-    other_holds = (
-        holds
-        if source is samples
-        else find_holds(source, validation_t_s, options.rate_hz, options.seed)
-    )
-    split_info = dict(every.split)
-    at_rest = holds.still, other_holds.still
-    mask = holds.still
-    still_train = all_train[mask[all_train]]
-    held = holds.held(all_train)
-    # moving samples only where no hold was: elsewhere their motion would bias what holds fix
-    weighted = all_train[mask[all_train] | ~held[holds.sections[all_train]]]
-    stillness = {
-        "rate_hz": holds.rate_hz,
-        "static": int(mask.sum()),
-        "samples": len(mask),
-        "orientations": int(held.sum()),
-        "moving_fitted": len(weighted) - len(still_train),
-    }
-    split_info["stillness"] = {**StillnessOptions().to_dict(), **stillness}
-    enough = len(still_train) >= max(2 * MODEL_PARAMETERS["ellipsoid"], 0.1 * len(all_train))
-    if not enough or stillness["orientations"] < MIN_HOLDS:
-        found = (
-            f"only {len(still_train)} of {len(all_train)} training samples are still, in "
-            f"{stillness['orientations']} orientation(s)"
-            if len(still_train)
-            else "no training sample is still (the sensor moved throughout"
-            + (
-                f", or the samples, untimed and taken as {options.rate_hz:g} Hz, are further "
-                "apart: then give their rate"
-                if times is None
-                else ""
-            )
-            + ")"
-        )
-        warnings.append(
-            f"{found}: fitted every sample, motion included; hold the sensor still for a moment "
-            "at each orientation"
-        )
-        return _Rows(all_train, all_validation, source, split_info, False, at_rest=at_rest)
-    still_validation = all_validation[other_holds.still[all_validation]]
-    # a handful of still samples would make the validation numbers a matter of luck
-    few = len(still_validation) < min(len(all_validation), max(10, 0.1 * len(all_validation)))
-    split_info["stillness"]["validation_still"] = not few
-    if few:
-        warnings.append(
-            f"only {len(still_validation)} of the {len(all_validation)} validation samples are "
-            "still: validated on all of them, motion included; hold still at a few orientations "
-            "in the validation part too"
-        )
-        still_validation = all_validation
-    return _Rows(
-        still_train,
-        still_validation,
-        source,
-        split_info,
-        True,
-        (weighted, holds.weights[weighted]),
-        at_rest,
-    )
-
-
 def _fit_rows(
     samples: NDArray[np.float64],
-    rows: _Rows,
+    rows: TumbleRows,
     options: TumbleOptions,
     notes: list[str],
     choice: dict[str, Any],
@@ -589,7 +212,7 @@ def _fit_rows(
 
 def _drift_metrics(
     samples: NDArray[np.float64],
-    rows: _Rows,
+    rows: TumbleRows,
     A: NDArray[np.float64],
     b: NDArray[np.float64],
     seed: int,
@@ -659,9 +282,9 @@ def fit_tumble(
         else options.static_only
     )
     warnings: list[str] = []
-    every = _split_rows(samples, validation, options, sensor, warnings)
+    every = split_rows(samples, validation, options, sensor, warnings)
     rows = (
-        _still_rows(samples, times, every, validation_t_s, options, warnings)
+        still_rows(samples, times, every, validation_t_s, options, warnings)
         if static_only
         else every
     )

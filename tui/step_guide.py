@@ -2,7 +2,7 @@
 
 from dataclasses import dataclass
 
-from tumblecal.algorithms.tumble import SETTLED_HOLDS
+from tumblecal.algorithms.tumble_rows import SETTLED_HOLDS
 
 
 @dataclass(frozen=True)

@@ -22,13 +22,9 @@ from tumblecal.algorithms.simulate import (
 )
 from tumblecal.algorithms.split import repeated_share, split_samples
 from tumblecal.algorithms.stillness import motion_weights, static_mask, window_spread
-from tumblecal.algorithms.tumble import (
-    SETTLED_HOLDS,
-    TumbleOptions,
-    fit_simulated_tumble,
-    fit_tumble,
-    plausibility_problem,
-)
+from tumblecal.algorithms.tumble import TumbleOptions, fit_simulated_tumble, fit_tumble
+from tumblecal.algorithms.tumble_gates import plausibility_problem
+from tumblecal.algorithms.tumble_rows import SETTLED_HOLDS
 
 
 def fit(tumble, sensor: str, **options):

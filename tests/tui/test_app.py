@@ -22,7 +22,8 @@ from tumblecal.algorithms.simulate import (
     turn_rates,
 )
 from tumblecal.algorithms.thinned import MAX_KEPT
-from tumblecal.algorithms.tumble import SETTLED_HOLDS, TumbleOptions
+from tumblecal.algorithms.tumble import TumbleOptions
+from tumblecal.algorithms.tumble_rows import SETTLED_HOLDS
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture

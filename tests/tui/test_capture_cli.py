@@ -24,7 +24,8 @@ from tumblecal.algorithms.live_quality import live_holds
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.names import column_unit
 from tumblecal.algorithms.simulate import simulate_tumble
-from tumblecal.algorithms.tumble import SETTLED_HOLDS, TumbleOptions, fit_tumble
+from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
+from tumblecal.algorithms.tumble_rows import SETTLED_HOLDS
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.capture import capture
 from tumblecal.tui import capture_commands
