@@ -166,6 +166,9 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     )
     session_argument(recover)
     sessions_flag(recover)
+    recover.add_argument(
+        "--json", action="store_true", help="print what was rebuilt as one JSON object"
+    )
     recover.set_defaults(run=run_recover)
 
 
@@ -475,6 +478,17 @@ def run_check(args: argparse.Namespace) -> int:
 def run_recover(args: argparse.Namespace) -> int:
     recovery = recover_session(session_folder(args.session, args))
     session = recovery.session
+    if args.json:
+        rebuilt = {
+            "id": session.id,
+            "path": str(session.path),
+            "kept_as": None if recovery.kept_as is None else str(recovery.kept_as),
+            "steps": {step: record["status"] for step, record in session.steps.items()},
+            "revisions": session.revisions(),
+            "findings": list(recovery.findings),
+        }
+        print(json.dumps(rebuilt, indent=2))
+        return 0
     kept = "" if recovery.kept_as is None else f"; the damaged one is kept as {recovery.kept_as}"
     steps, revisions = len(session.steps), len(session.revisions())
     print(

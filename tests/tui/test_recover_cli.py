@@ -59,10 +59,15 @@ def test_a_lost_manifest_is_listed_and_recovered_by_id(fitted, tmp_path) -> None
     listed = run_cli("sessions", *where)
     assert path.name in listed.stdout
     assert "session.json is gone" in listed.stdout
-    recovered = run_cli("recover", path.name, *where)
+    recovered = run_cli("recover", path.name, "--json", *where)
 
     assert recovered.returncode == 0, recovered.stderr
-    assert "notes: they were in the manifest alone" in recovered.stdout
+    rebuilt = json.loads(recovered.stdout)  # for scripts: one object
+    assert rebuilt["id"] == path.name
+    assert rebuilt["kept_as"] is None
+    assert rebuilt["steps"] == {"tumble": "complete"}
+    assert rebuilt["revisions"] == ["0001"]
+    assert "notes: they were in the manifest alone, so there are none now" in rebuilt["findings"]
     assert run_cli("check", path.name, *where).returncode == 0
 
 
