@@ -292,15 +292,32 @@ def _calibration_findings(
             "or restore it from a copy"
         ], []
     used = {step for sensor in expected.values() for step in sensor["source"]["step"].split("+")}
+    changes = [change_since(session, step, documents[step]) for step in sorted(used)]
+    if "tumble" in used:
+        changes.append(validation_change(session, documents["tumble"]))
     notes = [
         f"calibration.json is of revision {revision}, fitted before {change}: {rewrite}"
-        for step in sorted(used)
-        if (change := change_since(session, step, documents[step]))
+        for change in changes
+        if change
     ]
     newest = session.revisions()[-1]
     if newest != revision:
         notes.append(f"calibration.json is of revision {revision}; the newest is {newest}")
     return problems, notes
+
+
+def validation_change(session: Session, tumble: Mapping[str, Any]) -> str | None:
+    """What changed in the tumble's validation recording since its fit `tumble`, or None: one
+    recorded since (the fit was validated on a held-out part), resumed or restated."""
+    if "tumble-validation" not in session.steps:
+        return None
+    held = tumble.get("validated_on")
+    if held is not None:
+        return change_since(session, "tumble-validation", held)
+    separate = any(
+        fit.get("split", {}).get("mode") == "separate" for fit in tumble.get("sensors", {}).values()
+    )  # a fit from before fits named their validation recording: it was validated on it
+    return None if separate else "tumble-validation was recorded (it validated on a held-out part)"
 
 
 def change_since(session: Session, step: str, document: Mapping[str, Any]) -> str | None:

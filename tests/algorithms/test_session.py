@@ -124,6 +124,34 @@ def test_a_calibration_of_data_since_resumed_is_noted_as_stale(tmp_path) -> None
     ]
 
 
+def test_a_calibration_older_than_its_validation_tumble_is_noted_as_stale(tmp_path) -> None:
+    recordings, _, device = simulate_session(6, SHORT)
+    session = Session.create(tmp_path, "stale", device)
+    tumble, held = recordings["tumble"], recordings["tumble-validation"]
+    with session.begin_step("tumble", tumble.columns, tumble.rate_hz, {}) as writer:
+        writer.append_block(tumble.data)
+    replay_session(Session.open(session.path))  # validated on held-out time blocks
+    writer = session.begin_step("tumble-validation", held.columns, held.rate_hz, {})
+    writer.append_block(held.data[:400])
+    writer.close(complete=False)  # the cable pulled
+    stale = (
+        "calibration.json is of revision 0001, fitted before tumble-validation was recorded (it "
+        f"validated on a held-out part): `tumblecal replay {session.id}` writes it again"
+    )
+    assert calibration_findings(Session.open(session.path)) == ([], [stale])
+    replay_session(Session.open(session.path))  # now on the validation tumble
+    assert calibration_findings(Session.open(session.path)) == ([], [])
+    with Session.open(session.path).resume_step("tumble-validation", held.columns) as more:
+        more.append_block(held.data[400:])
+    assert calibration_findings(Session.open(session.path)) == (
+        [],
+        [
+            "calibration.json is of revision 0002, fitted before raw/tumble-validation.csv "
+            f"changed (resumed or recorded again): `tumblecal replay {session.id}` writes it again"
+        ],
+    )
+
+
 def test_turns_the_rests_bias_fails_say_so(tmp_path) -> None:
     """A rest reading 50 dps about z (another unit, or another sensor) sends both turns
     about z; each turn's own rest fits them, and the failure says which bias was used."""
