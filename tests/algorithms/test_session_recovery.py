@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.algorithms.test_session import SHORT
 from tumblecal.algorithms.replay import replay_session
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.errors import (
@@ -17,16 +18,6 @@ from tumblecal.algorithms.session.errors import (
 from tumblecal.algorithms.session.names import column_unit
 from tumblecal.algorithms.session.recovery import recover_session
 from tumblecal.algorithms.simulate import simulate_session
-
-SHORT = {
-    "six-position": 12.0,
-    "minmax": 8.0,
-    "gyro-bias": 3.0,
-    "gyro-drift": 6.0,
-    "gyro-scale": 6.0,
-    "tumble": 24.0,
-    "tumble-validation": 8.0,
-}
 
 
 def recorded(folder: Path, steps: tuple[str, ...] = tuple(SHORT), notes: str = "") -> Session:
