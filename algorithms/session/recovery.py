@@ -23,6 +23,7 @@ from tumblecal.algorithms.session.directory import (
 )
 from tumblecal.algorithms.session.errors import (
     FormatVersionError,
+    RawFileError,
     SessionError,
     being_recorded_error,
 )
@@ -169,45 +170,49 @@ def _step_record(
     raw: Path, fitted: tuple[str, dict[str, Any]] | None
 ) -> tuple[dict[str, Any], str]:
     """A step's manifest entry from its raw file and its newest fit, and how it was found."""
-    table = read_raw_file(raw, complete=False, sha256=None)  # a bad row is named: repair it
+    content = raw.read_bytes()
+    columns = tuple(
+        name.strip() for name in content.partition(b"\n")[0].decode(errors="replace").split(",")
+    )
+    try:
+        table = read_raw_file(raw, complete=False, sha256=None)
+    except RawFileError as error:  # listed all the same: `check` names the line to repair
+        rows, rate, read = content.count(b"\n") - 1, None, f"a row cannot be read ({error}); "
+        cut = ""
+    else:
+        rows, rate, read = len(table.data), _rate(columns, table.data), ""
+        cut = " (its last line, cut short, is left out)" if table.notes else ""
     record: dict[str, Any] = {
         "raw": f"raw/{raw.name}",
-        "columns": list(table.columns),
-        "rate_hz": _rate(table.columns, table.data),
-        "units": {name: column_unit(name) for name in table.columns},
+        "columns": list(columns),
+        "rate_hz": rate,
+        "units": {name: column_unit(name) for name in columns},
         "status": "incomplete",
-        "samples": len(table.data),
+        "samples": rows,
         "sha256": None,
         "options": {},
     }
-    cut = " (its last line, cut short, is left out)" if table.notes else ""
     if fitted is None:
         return record, (
-            f"{len(table.data)} rows{cut}; no revision fitted it, so it is marked incomplete: a "
+            f"{read}{rows} rows{cut}; no revision fitted it, so it is marked incomplete: a "
             "replay fits every row, and a capture may resume it"
         )
     revision, fit = fitted
     record["options"] = dict(fit.get("step_options") or {})
     fitted_raw = fit["raw"]
-    if fitted_raw.get("status") == "complete":
-        record.update(
-            status="complete",
-            samples=fitted_raw.get("samples"),
-            sha256=fitted_raw.get("sha256"),
-        )
-        digest = hashlib.sha256(raw.read_bytes()).hexdigest()
-        if digest == record["sha256"]:
-            return (
-                record,
-                f"complete, as revision {revision} recorded it and its rows are those fitted",
-            )
+    if fitted_raw.get("status") != "complete":
         return record, (
-            f"complete, as revision {revision} recorded it, but its rows changed since: "
-            "`tumblecal check` names how"
+            f"{read}{rows} rows{cut}, incomplete, as revision {revision} recorded it; its "
+            "options from that revision"
         )
+    record.update(
+        status="complete", samples=fitted_raw.get("samples"), sha256=fitted_raw.get("sha256")
+    )
+    if hashlib.sha256(content).hexdigest() == record["sha256"]:
+        return record, f"complete, as revision {revision} recorded it and its rows are those fitted"
     return record, (
-        f"{len(table.data)} rows{cut}, incomplete, as revision {revision} recorded it; its "
-        "options from that revision"
+        f"{read}complete, as revision {revision} recorded it, but its rows changed since: "
+        "`tumblecal check` names how"
     )
 
 

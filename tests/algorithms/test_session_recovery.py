@@ -121,6 +121,26 @@ def test_rows_changed_after_their_fit_are_still_found(tmp_path) -> None:
     assert any("sha256" in problem for problem in problems)
 
 
+def test_a_row_that_cannot_be_read_keeps_no_other_step_from_its_manifest(tmp_path) -> None:
+    session = recorded(tmp_path, ("gyro-bias", "tumble"))
+    replay_session(Session.open(session.path))
+    raw = session.path / "raw" / "gyro-bias.csv"
+    lines = raw.read_text().splitlines(keepends=True)
+    raw.write_text("".join([*lines[:9], "0.08,oops,1,2\n", *lines[10:]]))
+    (session.path / "session.json").unlink()
+
+    recovery = recover_session(session.path)
+
+    (finding,) = [line for line in recovery.findings if line.startswith("gyro-bias")]
+    assert "a row cannot be read" in finding
+    assert "gyro-bias.csv:10" in finding
+    assert recovery.session.steps["gyro-bias"]["samples"] == len(lines) - 1
+    assert recovery.session.steps["tumble"]["status"] == "complete"
+    problems, _ = recovery.session.verify()
+    assert len(problems) == 1
+    assert "gyro-bias.csv:10" in problems[0]
+
+
 def test_recovery_refuses_what_it_must_not_rewrite(tmp_path) -> None:
     session = recorded(tmp_path, ("gyro-bias",))
     path = session.path / "session.json"
