@@ -26,6 +26,7 @@ from tumblecal.algorithms.session.errors import (
     RawFileError,
     SessionError,
     being_recorded_error,
+    storage_error,
 )
 from tumblecal.algorithms.session.files import (
     FORMAT_VERSION,
@@ -66,9 +67,10 @@ def recover_session(path: Path) -> Recovery:
     A step's status, hash and row count come from the newest revision that fitted it: the rows
     it fitted stay checked against that hash, so a file changed since is still found by
     `check`. A step no revision fitted is marked incomplete (nothing says its capture ended):
-    its rows are all kept, a replay fits them and a capture can resume it. The device comes from
-    calibration.json. Refused for a manifest that reads as it should, one a newer tumblecal
-    wrote, and while a step is being recorded.
+    its rows are all kept, a replay fits them and a capture can resume it. The device and notes
+    come from the damaged manifest where it is still JSON, else the device from calibration.json.
+    Refused for a manifest that reads as it should, one a newer tumblecal wrote, and while a step
+    is being recorded.
     """
     path = Path(path)
     if not path.is_dir():
@@ -171,16 +173,16 @@ def _step_record(
 ) -> tuple[dict[str, Any], str]:
     """A step's manifest entry from its raw file and its newest fit, and how it was found."""
     content = raw.read_bytes()
-    columns = tuple(
-        name.strip() for name in content.partition(b"\n")[0].decode(errors="replace").split(",")
-    )
     try:
         table = read_raw_file(raw, complete=False, sha256=None)
     except RawFileError as error:  # listed all the same: `check` names the line to repair
+        header = content.partition(b"\n")[0].decode("utf-8", errors="replace")
+        columns = tuple(name.strip() for name in header.split(","))
         rows, rate, read = content.count(b"\n") - 1, None, f"a row cannot be read ({error}); "
         cut = ""
     else:
-        rows, rate, read = len(table.data), _rate(columns, table.data), ""
+        columns, rows, read = table.columns, len(table.data), ""
+        rate = _rate(columns, table.data)
         cut = " (its last line, cut short, is left out)" if table.notes else ""
     record: dict[str, Any] = {
         "raw": f"raw/{raw.name}",
@@ -237,6 +239,10 @@ def _keep_damaged(manifest: Path) -> Path | None:
     while target.exists():
         target = manifest.with_name(f"{DAMAGED_NAME}.{number}")
         number += 1
-    shutil.copy2(manifest, target)
+    try:
+        shutil.copy2(manifest, target)
+    except OSError as error:  # a full disk: nothing is rewritten
+        target.unlink(missing_ok=True)
+        raise storage_error(target, error) from error
     fsync_dir(manifest.parent)
     return target
