@@ -1,7 +1,11 @@
 """`tumblecal recover` as a user meets it: a damaged or lost session.json, named and mended."""
 
 import json
+import resource
 import shutil
+import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -76,3 +80,26 @@ def test_recover_of_no_session_is_one_line(tmp_path) -> None:
     assert result.returncode == 1
     assert result.stderr.startswith("tumblecal: error: ")
     assert result.stderr.count("\n") == 1
+
+
+def test_a_recovery_the_disk_refuses_rewrites_nothing(fitted, tmp_path) -> None:
+    """Files past 1 kB refused (RLIMIT_FSIZE, as a full disk refuses them)."""
+    path, _ = copied(fitted, tmp_path)
+    manifest = path / "session.json"
+    damaged = manifest.read_bytes()[:-40]
+    manifest.write_bytes(damaged)
+
+    def small_files() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1000, resource.RLIM_INFINITY))
+
+    refused = subprocess.run(
+        [sys.executable, "-m", "tumblecal.tui.cli", "recover", str(path)],
+        capture_output=True, text=True, timeout=120, preexec_fn=small_files,
+    )  # fmt: skip
+    assert refused.returncode == 1
+    assert refused.stderr.count("\n") == 1
+    assert "cannot be written (File too large)" in refused.stderr
+    assert manifest.read_bytes() == damaged
+    (original,) = fitted.iterdir()
+    assert sorted(p.name for p in path.iterdir()) == sorted(p.name for p in original.iterdir())
