@@ -61,7 +61,16 @@ def axes_matrix(name: str) -> NDArray[np.float64]:
 
 def canonical_axes(name: str) -> str:
     """`name` as the dip check writes it ("x, -y, -z"), once checked."""
-    P = axes_matrix(name)
+    return _matrix_name(axes_matrix(name))
+
+
+def then_axes(first: str, then: str) -> str:
+    """The one turn that reads the magnetometer as `first`, then that as `then`: the name of
+    P_then @ P_first. A dip check of a calibration already turned by `first` names `then`."""
+    return _matrix_name(axes_matrix(then) @ axes_matrix(first))
+
+
+def _matrix_name(P: NDArray[np.float64]) -> str:
     columns = np.argmax(np.abs(P), axis=1)
     return axes_name(
         tuple(columns), tuple(int(P[row, column]) for row, column in enumerate(columns))

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from tumblecal.algorithms.axes import SIGNED_AXES, axes_name
+from tumblecal.algorithms.axes import SIGNED_AXES, axes_name, then_axes
 from tumblecal.algorithms.coverage import motioncal_quality, row_norms
 from tumblecal.algorithms.ellipsoid import robust_sigma
 from tumblecal.algorithms.errors import CalibrationError
@@ -68,7 +68,9 @@ def dip_summary(accel: NDArray[np.float64], mag: NDArray[np.float64]) -> dict[st
     return {"dip_mean_deg": float(dip.mean()), "dip_std_deg": float(dip.std()), "samples": len(dip)}
 
 
-def axes_check(accel: NDArray[np.float64], mag: NDArray[np.float64]) -> dict[str, Any] | None:
+def axes_check(
+    accel: NDArray[np.float64], mag: NDArray[np.float64], mag_axes: str | None = None
+) -> dict[str, Any] | None:
     """Why the dip between simultaneous corrected samples (n, 3) spreads, where it spreads more
     than DIP_SPREAD_LIMIT_DEG; None where it does not. The spread is the sigma of the dips'
     median deviation: a tenth of samples disturbed by iron moves it little, where a sensor
@@ -78,7 +80,8 @@ def axes_check(accel: NDArray[np.float64], mag: NDArray[np.float64]) -> dict[str
     `axes`) calibrates well alone, yet the angle between the two then wanders with the attitude.
     The check tries the magnetometer's axes turned each of the 24 ways and names the one that
     holds the dip steadiest, where it holds it within the limit and to under half the
-    spread as logged.
+    spread as logged. Where `mag` is already read in axes `mag_axes` (`axes.in_axes`), the
+    turn named is the whole one, from the magnetometer's own axes.
     """
     spread = robust_sigma(dip_angles_deg(accel, mag))
     if spread <= DIP_SPREAD_LIMIT_DEG:
@@ -91,16 +94,22 @@ def axes_check(accel: NDArray[np.float64], mag: NDArray[np.float64]) -> dict[str
     best = robust_sigma(dips)
     check: dict[str, Any] = {"dip_spread_deg": spread, "limit_deg": DIP_SPREAD_LIMIT_DEG}
     if best <= DIP_SPREAD_LIMIT_DEG and best < spread / 2:
+        if mag_axes is not None:
+            name = then_axes(mag_axes, name)
         check["mag_axes"] = name
         check["dip_spread_deg_so"] = best
         check["dip_median_deg_so"] = float(np.median(dips))
+        advice = f"replay (or import, or fit) with --mag-axes {name.replace(' ', '')}"
         check["warning"] = (
             f"the dip between gravity and field spreads {spread:.1f} deg, and {best:.1f} deg "
             f"with the magnetometer's axes read as ({name}): its axes are not the "
             "accelerometer's (an ICM-20948's or MPU-9250's magnetometer is a die of its own, "
             "mounted turned); each calibration holds in its own sensor's axes, so before "
-            "fusing the two, calibrate the magnetometer into the accelerometer's: replay (or "
-            f"import, or fit) with --mag-axes {name.replace(' ', '')}"
+            f"fusing the two, calibrate the magnetometer into the accelerometer's: {advice}"
+            if mag_axes is None
+            else f"the dip between gravity and field spreads {spread:.1f} deg with the "
+            f"magnetometer's axes read as ({mag_axes}), as asked, and {best:.1f} deg read as "
+            f"({name}): the turn between the two sensors is ({name}); {advice}"
         )
     else:
         check["warning"] = (

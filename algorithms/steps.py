@@ -365,7 +365,11 @@ def _fit_tumble_step(
             if len(common) < 2:
                 continue
             cross_checks[f"dip_{name}"] = dip_summary(accel[in_accel], mag[in_mag])
-            axes = axes_check(accel[in_accel], mag[in_mag]) if name == "train" else None
+            axes = (
+                axes_check(accel[in_accel], mag[in_mag], options.mag_axes)
+                if name == "train"
+                else None
+            )
             if axes is not None:
                 cross_checks["axes"] = axes
     return StepFit(step, calibrations, residuals, cross_checks)

@@ -111,3 +111,24 @@ def test_a_magnetometer_mounted_turned_is_calibrated_into_the_accelerometers_axe
         return float(np.degrees(np.arccos(np.clip(cosine, -1, 1))).mean())
 
     assert off_deg(mag) < 3 < 60 < off_deg(was)
+
+
+def test_a_turn_given_wrong_is_named_whole_from_the_magnetometers_own_axes() -> None:
+    tumble = simulate_tumble(3000, seed=3, noise_fraction=0.01, counts_per_g=1000, counts_per_ut=16)
+    logged = tumble.mag * [1, -1, -1]  # an ICM-20948's: y and z reversed
+    rows = RawTable(COLUMNS, np.column_stack([tumble.t_s, tumble.accel, logged]))
+    wrong = fit_step("tumble", rows, StepOptions(mag_axes="y, x, -z"))  # the MPU-9250's turn
+    check = wrong.cross_checks["axes"]
+    assert check["mag_axes"] == "x, -y, -z"  # not the turn left after "y, x, -z"
+    assert "read as (y, x, -z), as asked" in check["warning"]
+    assert check["warning"].endswith("--mag-axes x,-y,-z")
+    right = fit_step("tumble", rows, StepOptions(mag_axes=check["mag_axes"]))
+    assert "axes" not in right.cross_checks
+    assert right.cross_checks["dip_train"]["dip_std_deg"] < 2
+    # turning back to its own axes is named too
+    needless = fit_step(
+        "tumble",
+        RawTable(COLUMNS, np.column_stack([tumble.t_s, tumble.accel, tumble.mag])),
+        StepOptions(mag_axes="x, -y, -z"),
+    )
+    assert needless.cross_checks["axes"]["mag_axes"] == "x, y, z"
