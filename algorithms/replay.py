@@ -20,6 +20,7 @@ from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.steps import (
     RESIDUAL_COLUMNS,
     SENSOR_COLUMNS,
+    TUMBLE_STEPS,
     StepFit,
     StepOptions,
     combine_gyro,
@@ -78,6 +79,21 @@ def session_options(session: Session, step: str, base: StepOptions) -> StepOptio
     if "reference" in recorded:
         changes["reference"] = {**changes.get("reference", base.reference), **recorded["reference"]}
     return replace(base, **changes)
+
+
+def restate_mag_axes(session: Session, name: str) -> dict[str, str | None]:
+    """Record the magnetometer axes `name` the session's tumbles are to be calibrated into
+    (`StepOptions.mag_axes`); gives each tumble step's axes before."""
+    tumbles = [step for step in TUMBLE_STEPS if step in session.steps]
+    if not tumbles:
+        raise SessionError(f"{session.id} holds no tumble: --mag-axes is of a tumble's fit")
+    return {step: session.restate_option(step, "mag_axes", name) for step in tumbles}
+
+
+def suggested_mag_axes(replay: Replay) -> str | None:
+    """The magnetometer axes the tumble's dip check names, where it names a turn."""
+    tumble = replay.fits.get("tumble")
+    return None if tumble is None else tumble.cross_checks.get("axes", {}).get("mag_axes")
 
 
 def fit_session(

@@ -26,7 +26,14 @@ from textual.worker import get_current_worker
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.live_check import LiveCheck
 from tumblecal.algorithms.live_quality import holds_count
-from tumblecal.algorithms.replay import Replay, compare_methods, replay_session, session_options
+from tumblecal.algorithms.replay import (
+    Replay,
+    compare_methods,
+    replay_session,
+    restate_mag_axes,
+    session_options,
+    suggested_mag_axes,
+)
 from tumblecal.algorithms.session.directory import Session, same_source
 from tumblecal.algorithms.session.errors import SessionError, being_recorded_error
 from tumblecal.algorithms.session.raw import RawTail
@@ -118,6 +125,7 @@ class CaptureScreen(Screen[None]):
         Binding("f", "fit", "Fit"),
         Binding("t", "next_turn", "Next turn", show=False),
         Binding("m", "methods", "Methods"),  # the tumble steps only (check_action)
+        Binding("a", "mag_axes", "Mag axes"),  # where the tumble's dip check names a turn
         Binding("escape", "leave", "Back"),
         Binding("q", "app.quit", "Quit"),  # a recording ends with its step closed, as on a hang-up
     ]
@@ -438,6 +446,7 @@ class CaptureScreen(Screen[None]):
             self.notify(message.error or "fit failed", severity="error", timeout=10)
             return
         self.bench.last_replay = message.replay
+        self.refresh_bindings()  # `a` where the dip check names a turn
         fit = message.replay.fits.get(self.step)
         warned = fit is not None and any(c.warnings for c in fit.calibrations.values())
         self.set_status(
@@ -459,7 +468,28 @@ class CaptureScreen(Screen[None]):
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         if action == "methods":
             return self.step in TUMBLE_STEPS
+        if action == "mag_axes":
+            return self.step in TUMBLE_STEPS and self.turn_named() is not None
         return True
+
+    def turn_named(self) -> str | None:
+        """The magnetometer axes the newest fit's dip check names (`--mag-axes`), if any."""
+        replay = self.bench.last_replay
+        return None if replay is None else suggested_mag_axes(replay)
+
+    def action_mag_axes(self) -> None:
+        """Calibrate the magnetometer into the accelerometer's axes, as the dip check names
+        them: recorded with the tumble, as `replay --mag-axes` records them, and fitted."""
+        name, session = self.turn_named(), self.bench.session
+        if name is None or session is None or self.recording:
+            return
+        try:
+            restate_mag_axes(session, name)
+        except SessionError as error:
+            self.notify(str(error), severity="error", timeout=10)
+            return
+        self.set_status(f"magnetometer axes {name} recorded with the tumble; fitting...")
+        self.fit(session)
 
     def action_methods(self) -> None:
         session = self.bench.session

@@ -247,6 +247,8 @@ def step_results(replay: Replay, step: str) -> str:
             if rms is not None:
                 parts.append(f"{name} {rms:.3f}%")
         numbers = gyro_lines(calibration) if sensor == "gyro" else []
+        if "axes" in calibration.details and sensor == "mag":
+            numbers = [f"axes {calibration.details['axes']}"]  # the accelerometer's, as turned
         lines.append("  ".join(parts + numbers[:1]))
         lines += [" " * 28 + line for line in numbers[1:]]  # under the first line's numbers
         warnings += [f"  ! {sensor}: {warning}" for warning in calibration.warnings]
@@ -254,6 +256,8 @@ def step_results(replay: Replay, step: str) -> str:
         lines.append(f"  {name}: {dip_text(check)}")
     if "axes" in fit.cross_checks:
         warnings.append(f"  ! accel+mag: {fit.cross_checks['axes']['warning']}")
+        if "mag_axes" in fit.cross_checks["axes"]:
+            warnings.append(f"  a: calibrate so here ({fit.cross_checks['axes']['mag_axes']})")
     # the numbers first: at 80x24 the warnings below them may need a scroll (up, down)
     return "\n".join(lines + warnings)
 

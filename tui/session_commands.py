@@ -9,7 +9,12 @@ from pathlib import Path
 from typing import Any
 
 from tumblecal.algorithms.errors import CalibrationError
-from tumblecal.algorithms.replay import calibration_findings, compare_methods, replay_session
+from tumblecal.algorithms.replay import (
+    calibration_findings,
+    compare_methods,
+    replay_session,
+    restate_mag_axes,
+)
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.errors import SessionError, StorageError
 from tumblecal.algorithms.session.files import atomic_write_text
@@ -346,20 +351,16 @@ def restate_units(session: Session, step: str, table: RawTable, options: dict[st
     return 0
 
 
-def restate_mag_axes(session: Session, name: str) -> None:
-    """Record the magnetometer axes the session's tumbles are to be calibrated into."""
-    tumbles = [step for step in TUMBLE_STEPS if step in session.steps]
-    if not tumbles:
-        raise SessionError(f"{session.id} holds no tumble: --mag-axes is of a tumble's fit")
-    for step in tumbles:
-        before = session.restate_option(step, "mag_axes", name)
+def print_restated_axes(session: Session, name: str) -> None:
+    """Record the magnetometer axes the session's tumbles are to be calibrated into, and say so."""
+    for step, before in restate_mag_axes(session, name).items():
         print(f"{session.id} step {step}: magnetometer axes {name} (was {before or 'its own'})")
 
 
 def run_replay(args: argparse.Namespace) -> int:
     session = open_session(args.session, args)
     if args.mag_axes is not None:
-        restate_mag_axes(session, args.mag_axes)
+        print_restated_axes(session, args.mag_axes)
     replay = replay_session(session, StepOptions(tumble=TumbleOptions(method=args.method)))
     if args.json:
         print(json.dumps(replay.calibration, indent=2))

@@ -15,9 +15,11 @@ from tests.sources import FieldChangesAfter, PulledAfter, RatesOnly, Silent
 from tumblecal.algorithms.gyro import gyro_drift, integrated_angle_deg
 from tumblecal.algorithms.live_quality import LiveQuality, holds_count, live_holds
 from tumblecal.algorithms.session.directory import Session
+from tumblecal.algorithms.session.names import column_unit
 from tumblecal.algorithms.simulate import (
     gyro_counts,
     simulate_session,
+    simulate_tumble,
     simulated_gyro,
     turn_rates,
 )
@@ -553,6 +555,43 @@ def test_a_recorded_step_opens_showing_what_it_holds_in_its_own_units(tmp_path) 
             assert not app.screen.recording
 
     asyncio.run(drive())
+
+
+def test_a_magnetometer_mounted_turned_is_calibrated_into_the_accelerometers_axes_with_a(
+    tmp_path,
+) -> None:
+    tumble = simulate_tumble(3000, seed=3, noise_fraction=0.01, counts_per_g=1000, counts_per_ut=16)
+    logged = tumble.mag * [1, -1, -1]  # an ICM-20948 board's: the magnetometer's y, z reversed
+    columns = ["t_s", "ax", "ay", "az", "mx", "my", "mz"]
+    session = Session.create(tmp_path, "icm", {"driver": "serial-lines"})
+    with session.begin_step(
+        "tumble", columns, 100.0, {c: column_unit(c) for c in columns}
+    ) as writer:
+        writer.append_block(np.column_stack([tumble.t_s, tumble.accel, logged]))
+
+    async def drive() -> None:
+        app = TumblecalApp(simulator, tmp_path, session=Session.open(session.path))
+        async with app.run_test(size=(80, 24)) as pilot:
+            await open_step(pilot, "tumble")
+            assert not app.screen.check_action("mag_axes", ())  # no fit yet: nothing named
+            await pilot.press("f")
+            await until(pilot, lambda: "fitted: revision 0001" in status(app))
+            result = str(app.screen.query_one("#result").render())
+            assert "--mag-axes x,-y,-z" in result
+            assert "a: calibrate so here (x, -y, -z)" in result
+            assert app.screen.check_action("mag_axes", ())
+            await pilot.press("a")
+            await until(pilot, lambda: "fitted: revision 0002" in status(app))
+            result = str(app.screen.query_one("#result").render())
+            assert "axes x, -y, -z" in result
+            assert "--mag-axes" not in result  # the dip holds steady: no warning
+            assert not app.screen.check_action("mag_axes", ())
+
+    asyncio.run(drive())
+    assert Session.open(session.path).steps["tumble"]["options"]["mag_axes"] == "x, -y, -z"
+    calibration = json.loads((session.path / "calibration.json").read_text())
+    assert calibration["sensors"]["mag"]["details"]["axes"] == "x, -y, -z"
+    assert calibration["cross_checks"]["dip_train"]["dip_std_deg"] < 2
 
 
 def test_turns_are_marked_with_t_during_gyro_scale(tmp_path) -> None:
