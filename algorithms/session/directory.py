@@ -501,6 +501,12 @@ class Session:
         both as messages, problems empty when all is well."""
         problems: list[str] = []
         notes: list[str] = []
+        recovered = self.manifest.get("recovered")
+        if isinstance(recovered, dict):
+            notes.append(
+                f"this manifest was rebuilt by `tumblecal recover` at {recovered.get('at_utc')}: "
+                "session.json's `recovered` says where each step came from"
+            )
         for step in self.steps:
             try:
                 table = self.read_raw(step)

@@ -48,7 +48,9 @@ def test_a_damaged_manifest_is_named_with_its_remedy_and_recovered(fitted, tmp_p
     assert recovered.stdout.startswith(f"rebuilt {path.name}'s manifest from its files: 1 step")
     assert "tumble: complete, as revision 0001 recorded it" in recovered.stdout
     assert json.loads(manifest.read_text())["steps"] == before["steps"]
-    assert run_cli("check", "bench", *where).returncode == 0
+    checked = run_cli("check", "bench", *where)
+    assert checked.returncode == 0
+    assert "note: this manifest was rebuilt by `tumblecal recover` at " in checked.stdout
     assert run_cli("replay", "bench", *where).returncode == 0
     again = run_cli("recover", "bench", *where)
     assert again.returncode == 1
