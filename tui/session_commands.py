@@ -5,6 +5,7 @@ import contextlib
 import json
 import os
 from dataclasses import asdict
+from math import inf
 from pathlib import Path
 from typing import Any
 
@@ -213,6 +214,12 @@ def run_simulate_session(args: argparse.Namespace) -> int:
         raise CalibrationError(
             f"no step {', '.join(sorted(unknown))} has a duration: use "
             f"{', '.join(SESSION_DURATIONS_S)}"
+        )
+    wrong = [f"{step}={seconds:g}" for step, seconds in durations.items() if not 0 < seconds < inf]
+    if wrong:
+        raise CalibrationError(
+            f"--duration {', '.join(wrong)}: a step lasts a positive, finite number of seconds "
+            f"(e.g. tumble={SESSION_DURATIONS_S['tumble']:g})"
         )
     steps, truth, device = simulate_session(args.seed, durations, args.rate)
     session = Session.create(

@@ -1002,6 +1002,15 @@ def test_unknown_steps_and_unsafe_ids_fail_cleanly(simulated, tmp_path) -> None:
         run_cli("simulate", "session", "--label", "../escape", "--sessions-dir", folder),
         "not allowed",
     )
+    for duration in ("tumble=-3", "tumble=0", "gyro-drift=nan", "minmax=inf"):
+        one_line_error(
+            run_cli("simulate", "session", "--duration", duration, "--sessions-dir", folder),
+            f"--duration {duration}: a step lasts a positive, finite number of seconds",
+        )
+    one_line_error(
+        run_cli("simulate", "session", "--duration", "juggling=3", "--sessions-dir", folder),
+        "no step juggling has a duration",
+    )
     one_line_error(
         run_cli(
             "import", str(csv), "--step", "minmax", "--into", "a/../b", "--sessions-dir", folder
