@@ -3,7 +3,7 @@ names the flag, never a traceback or a fit on nonsense such as an infinite field
 
 import argparse
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TypeVar
 
 from tumblecal.algorithms.axes import canonical_axes
@@ -49,6 +49,24 @@ nonzero_float = _checked(_float, lambda v: v != 0, "an angle turned either way (
 holdout_share = _checked(_float, lambda v: 0 <= v < 1, "from 0 up to 1 (not 1), e.g. 0.3")
 positive_int = _checked(_int, lambda v: v >= 1, "at least 1")
 random_seed = _checked(_int, lambda v: v >= 0, "0 or more")  # numpy's seeds
+
+
+def named_positive(names: Sequence[str], example: str) -> Callable[[str], tuple[str, float]]:
+    """NAME=NUMBER, NAME one of `names` and the number positive (`--units gyro=16`,
+    `--duration tumble=40`): a zero sensitivity or a negative length is a usage error."""
+
+    def parse(text: str) -> tuple[str, float]:
+        name, equals, value = (part.strip() for part in text.partition("="))
+        if not equals or name not in names:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not NAME=NUMBER with NAME one of {', '.join(names)} (e.g. {example})"
+            )
+        try:
+            return name, positive_float(value)
+        except argparse.ArgumentTypeError as error:
+            raise argparse.ArgumentTypeError(f"{text!r}: {error}") from None
+
+    return parse
 
 
 def signed_axes(text: str) -> str:

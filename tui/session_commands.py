@@ -5,7 +5,6 @@ import contextlib
 import json
 import os
 from dataclasses import asdict
-from math import inf
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +31,13 @@ from tumblecal.algorithms.session.recovery import recover_session
 from tumblecal.algorithms.simulate import SESSION_DURATIONS_S, simulate_session
 from tumblecal.algorithms.steps import TUMBLE_STEPS, StepOptions
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
-from tumblecal.tui.arguments import MAG_AXES_HELP, positive_float, random_seed, signed_axes
+from tumblecal.tui.arguments import (
+    MAG_AXES_HELP,
+    named_positive,
+    positive_float,
+    random_seed,
+    signed_axes,
+)
 from tumblecal.tui.report import describe_replay, methods_text
 from tumblecal.tui.step_inputs import (
     STEP_SENSOR,
@@ -115,6 +120,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         "--units",
         action="append",
         default=[],
+        type=named_positive(("accel", "mag", "gyro"), "gyro=16"),
         metavar="SENSOR=COUNTS",
         help="counts per unit of a sensor (per g, uT or dps), e.g. gyro=1",
     )
@@ -189,6 +195,7 @@ def register_simulate(kinds: "argparse._SubParsersAction[argparse.ArgumentParser
         "--duration",
         action="append",
         default=[],
+        type=named_positive(tuple(SESSION_DURATIONS_S), "tumble=40"),
         metavar="STEP=SECONDS",
         help=f"length of a step ({', '.join(SESSION_DURATIONS_S)})",
     )
@@ -196,31 +203,8 @@ def register_simulate(kinds: "argparse._SubParsersAction[argparse.ArgumentParser
     simulate.set_defaults(run=run_simulate_session)
 
 
-def _pairs(items: list[str], what: str) -> dict[str, float]:
-    result = {}
-    for item in items:
-        key, _, value = item.partition("=")
-        try:
-            result[key.strip()] = float(value)
-        except ValueError:
-            raise CalibrationError(f"{what} {item!r} is not NAME=NUMBER") from None
-    return result
-
-
 def run_simulate_session(args: argparse.Namespace) -> int:
-    durations = _pairs(args.duration, "--duration")
-    unknown = set(durations) - set(SESSION_DURATIONS_S)
-    if unknown:
-        raise CalibrationError(
-            f"no step {', '.join(sorted(unknown))} has a duration: use "
-            f"{', '.join(SESSION_DURATIONS_S)}"
-        )
-    wrong = [f"{step}={seconds:g}" for step, seconds in durations.items() if not 0 < seconds < inf]
-    if wrong:
-        raise CalibrationError(
-            f"--duration {', '.join(wrong)}: a step lasts a positive, finite number of seconds "
-            f"(e.g. tumble={SESSION_DURATIONS_S['tumble']:g})"
-        )
+    durations = dict(args.duration)
     steps, truth, device = simulate_session(args.seed, durations, args.rate)
     session = Session.create(
         sessions_dir(args), args.label, device, notes=f"simulated by tumblecal, seed {args.seed}"
@@ -295,7 +279,13 @@ def run_import(args: argparse.Namespace) -> int:
             args.step, args.files, sensors[0] if sensors else None, args.columns, time
         )
     options: dict[str, Any] = {}
-    counts = _pairs(args.units, "--units")
+    counts = dict(args.units)
+    absent = sorted(set(counts) - set(loaded.sensor.split("+")))
+    if absent:
+        raise CalibrationError(
+            f"--units {absent[0]}=...: the {step} step imported holds no {absent[0]} columns "
+            f"(it holds {loaded.sensor.replace('+', ' and ')})"
+        )
     if counts:
         options["counts_per_unit"] = counts
     if args.reference is not None:

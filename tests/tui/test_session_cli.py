@@ -1002,15 +1002,34 @@ def test_unknown_steps_and_unsafe_ids_fail_cleanly(simulated, tmp_path) -> None:
         run_cli("simulate", "session", "--label", "../escape", "--sessions-dir", folder),
         "not allowed",
     )
-    for duration in ("tumble=-3", "tumble=0", "gyro-drift=nan", "minmax=inf"):
-        one_line_error(
-            run_cli("simulate", "session", "--duration", duration, "--sessions-dir", folder),
-            f"--duration {duration}: a step lasts a positive, finite number of seconds",
+    # a length or a sensitivity no step can use is a usage error naming its flag, before any
+    # session is made
+    for flag, value, said in (
+        ("--duration", "tumble=-3", "'tumble=-3': must be positive"),
+        ("--duration", "tumble=0", "'tumble=0': must be positive"),
+        ("--duration", "gyro-drift=nan", "must be a finite number"),
+        ("--duration", "juggling=3", "NAME one of six-position, minmax"),
+        ("--units", "gyro=0", "'gyro=0': must be positive"),
+        ("--units", "gyro=-16", "must be positive"),
+        ("--units", "gyro=nan", "must be a finite number"),
+        ("--units", "bogus=3", "NAME one of accel, mag, gyro (e.g. gyro=16)"),
+    ):
+        command = (
+            ("simulate", "session")
+            if flag == "--duration"
+            else ("import", str(csv), "--step", "gyro-bias", "--into", "new")
         )
+        result = run_cli(*command, flag, value, "--sessions-dir", folder)
+        assert result.returncode == 2, result.stderr
+        assert f"argument {flag}: " in result.stderr
+        assert said in result.stderr
     one_line_error(
-        run_cli("simulate", "session", "--duration", "juggling=3", "--sessions-dir", folder),
-        "no step juggling has a duration",
-    )
+        run_cli(
+            "import", str(csv), "--step", "gyro-bias", "--units", "accel=1000", "--into", "new",
+            "--sessions-dir", folder,
+        ),
+        "the gyro-bias step imported holds no accel columns (it holds gyro)",
+    )  # fmt: skip
     one_line_error(
         run_cli(
             "import", str(csv), "--step", "minmax", "--into", "a/../b", "--sessions-dir", folder
