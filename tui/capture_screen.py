@@ -481,7 +481,10 @@ class CaptureScreen(Screen[None]):
         """Calibrate the magnetometer into the accelerometer's axes, as the dip check names
         them: recorded with the tumble, as `replay --mag-axes` records them, and fitted."""
         name, session = self.turn_named(), self.bench.session
-        if name is None or session is None or self.recording:
+        if self.recording:
+            self.notify("stop the recording first (space)", severity="warning")
+            return
+        if name is None or session is None:
             return
         try:
             restate_mag_axes(session, name)
