@@ -83,8 +83,13 @@ def session_folder(name: str, args: argparse.Namespace) -> Path:
         return labelled[-1]
     if not is_label(name):
         check_session_id(name)  # not an id either: raises, saying what ids look like
+    here = (
+        f"; the folder {name} here holds no session.json: give it as ./{name}"
+        if candidate.is_dir()
+        else ""
+    )
     raise SessionError(
-        f"no session {name} in {folder} (by id or label): `tumblecal sessions` lists them"
+        f"no session {name} in {folder} (by id or label): `tumblecal sessions` lists them{here}"
     )
 
 

@@ -65,6 +65,9 @@ def test_a_lost_manifest_is_listed_and_recovered_by_id(fitted, tmp_path) -> None
     listed = run_cli("sessions", *where)
     assert path.name in listed.stdout
     assert "session.json is gone" in listed.stdout
+    beside = run_cli("recover", path.name, cwd=path.parent)  # from where it lies, by its name
+    assert beside.returncode == 1
+    assert f"the folder {path.name} here holds no session.json: give it as ./" in beside.stderr
     recovered = run_cli("recover", path.name, "--json", *where)
 
     assert recovered.returncode == 0, recovered.stderr
