@@ -25,6 +25,7 @@ from tumblecal.algorithms.session.names import (
     find_sessions,
     is_label,
     labelled_sessions,
+    path_argument,
 )
 from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.session.recovery import recover_session
@@ -500,5 +501,6 @@ def run_recover(args: argparse.Namespace) -> int:
     )
     for line in recovery.findings:
         print(f"  {line}")
-    print(f"next: `tumblecal check {session.path}`, then `tumblecal replay {session.path}`")
+    shown = path_argument(session.path)
+    print(f"next: `tumblecal check {shown}`, then `tumblecal replay {shown}`")
     return 0

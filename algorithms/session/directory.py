@@ -41,6 +41,7 @@ from tumblecal.algorithms.session.names import (
     check_step,
     iso_utc,
     new_session_id,
+    path_argument,
     tool_version,
     utc_now,
 )
@@ -207,7 +208,7 @@ class Session:
             if any((path / "raw").glob("*.csv")):
                 raise ManifestError(
                     f"{path}: its session.json is gone, but raw/ holds recordings: "
-                    f"`tumblecal recover {path}` rebuilds the manifest from them"
+                    f"`tumblecal recover {path_argument(path)}` rebuilds the manifest from them"
                 )
             raise ManifestError(f"{path}: not a session folder (it has no session.json)")
         check_session_id(Path(os.path.abspath(path)).name)  # `.` from inside names its folder
@@ -218,7 +219,8 @@ class Session:
             raise
         except SessionError as error:  # damaged: by hand, a sync tool, a failing disk
             raise type(error)(
-                f"{error}; or `tumblecal recover {path}` rebuilds session.json from the files "
+                f"{error}; or `tumblecal recover {path_argument(path)}` rebuilds session.json "
+                "from the files "
                 "beside it"
             ) from None
         return session

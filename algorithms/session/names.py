@@ -81,6 +81,13 @@ def column_unit(column: str) -> str:
 SENSOR_STEPS = STEPS[1:]  # what the calibration is made of; the 2D ellipse is simulated points
 
 
+def path_argument(path: Path) -> str:
+    """`path` as a command's SESSION argument that names it as a path: with a `/` (./ID), as
+    a bare name is looked for in the sessions folder instead."""
+    text = str(path)
+    return text if "/" in text else f"./{text}"
+
+
 def is_label(text: str) -> bool:
     """Whether `text` can label a session (see `new_session_id`)."""
     return re.fullmatch(_LABEL, text) is not None

@@ -142,7 +142,22 @@ def _newest_fits(path: Path) -> dict[str, tuple[str, dict[str, Any]]]:
                     and record.get("step") in STEPS
                 ):
                     newest[record["step"]] = (revision, record)
+            held = _unnamed_validation(fit)
+            if held is not None:
+                newest["tumble-validation"] = (revision, held)
     return newest
+
+
+def _unnamed_validation(fit: dict[str, Any]) -> dict[str, Any] | None:
+    """What a tumble's fit from before fits named their validation recording says of it: how
+    many rows it validated on, and no hash."""
+    if fit.get("step") != "tumble" or "validated_on" in fit:
+        return None
+    splits = [s.get("split", {}) for s in fit.get("sensors", {}).values() if isinstance(s, dict)]
+    counts = {s.get("validation_samples") for s in splits if s.get("mode") == "separate"}
+    if len(counts) != 1:
+        return None
+    return {"step": "tumble-validation", "raw": {"status": "unhashed", "samples": counts.pop()}}
 
 
 def _salvaged(manifest: Path) -> dict[str, Any]:
@@ -201,20 +216,31 @@ def _step_record(
         )
     revision, fit = fitted
     record["options"] = dict(fit.get("step_options") or {})
+    # fits written before revisions kept their step's options leave them to their defaults
+    options = (
+        "" if "step_options" in fit else "; older revisions keep no options: the defaults stand"
+    )
     fitted_raw = fit["raw"]
+    if fitted_raw.get("status") == "unhashed":
+        return record, (
+            f"{read}{rows} rows{cut}; revision {revision} validated the tumble on "
+            f"{fitted_raw.get('samples')} but, older than fits that name their validation "
+            "recording, keeps no hash of them: marked incomplete"
+        )
     if fitted_raw.get("status") != "complete":
         return record, (
-            f"{read}{rows} rows{cut}, incomplete, as revision {revision} recorded it; its "
-            "options from that revision"
+            f"{read}{rows} rows{cut}, incomplete, as revision {revision} recorded it{options}"
         )
     record.update(
         status="complete", samples=fitted_raw.get("samples"), sha256=fitted_raw.get("sha256")
     )
     if hashlib.sha256(content).hexdigest() == record["sha256"]:
-        return record, f"complete, as revision {revision} recorded it and its rows are those fitted"
+        return record, (
+            f"complete, as revision {revision} recorded it and its rows are those fitted{options}"
+        )
     return record, (
         f"{read}complete, as revision {revision} recorded it, but its rows changed since: "
-        "`tumblecal check` names how"
+        f"`tumblecal check` names how{options}"
     )
 
 

@@ -2,11 +2,13 @@
 
 import hashlib
 import json
+import shutil
 from pathlib import Path
 
 import pytest
 
 from tests.algorithms.test_session import SHORT
+from tests.real_data import ROOT
 from tumblecal.algorithms.replay import replay_session
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.errors import (
@@ -187,3 +189,25 @@ def test_the_rebuilt_manifest_says_how_it_was_made(tmp_path) -> None:
     assert (session.path / "raw" / "notes.csv").exists()
     recovery.session.read_raw("minmax")
     assert hashlib.sha256((session.path / "raw" / "minmax.csv").read_bytes()).hexdigest() == digest
+
+
+def test_a_session_from_before_fits_kept_options_says_what_it_could_not_rebuild(tmp_path) -> None:
+    (example,) = (ROOT / "sessions").glob("*-example-bench")
+    session = tmp_path / example.name
+    shutil.copytree(example, session)
+    before = json.loads((session / "session.json").read_text())
+    (session / "session.json").unlink()
+
+    recovery = recover_session(session)
+
+    findings = dict(line.split(": ", 1) for line in recovery.findings)
+    assert findings["gyro-scale"].endswith("older revisions keep no options: the defaults stand")
+    assert "validated the tumble on 800 but" in findings["tumble-validation"]
+    steps = recovery.session.steps
+    assert steps["tumble-validation"]["status"] == "incomplete"
+    assert steps["tumble-validation"]["samples"] == before["steps"]["tumble-validation"]["samples"]
+    for step, record in before["steps"].items():  # what the revisions keep is as it was
+        assert steps[step]["columns"] == record["columns"]
+        if step != "tumble-validation":
+            assert steps[step]["sha256"] == record["sha256"]
+    assert recovery.session.verify()[0] == []

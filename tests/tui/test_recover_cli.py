@@ -68,6 +68,8 @@ def test_a_lost_manifest_is_listed_and_recovered_by_id(fitted, tmp_path) -> None
     beside = run_cli("recover", path.name, cwd=path.parent)  # from where it lies, by its name
     assert beside.returncode == 1
     assert f"the folder {path.name} here holds no session.json: give it as ./" in beside.stderr
+    checked = run_cli("check", f"./{path.name}", cwd=path.parent)
+    assert f"`tumblecal recover ./{path.name}` rebuilds the manifest" in checked.stderr
     recovered = run_cli("recover", path.name, "--json", *where)
 
     assert recovered.returncode == 0, recovered.stderr
