@@ -1,6 +1,8 @@
 """Shared fixtures: where the real recordings are, and a way to run the command line."""
 
 import os
+import resource
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -20,9 +22,20 @@ def real_data() -> Path:
 
 
 def run_cli(
-    *args: str, cwd: Path | None = None, env: dict[str, str] | None = None
+    *args: str,
+    cwd: Path | None = None,
+    env: dict[str, str] | None = None,
+    file_limit: int | None = None,
 ) -> subprocess.CompletedProcess[str]:
-    """Run `tumblecal ARGS` as a user would, in a separate process (`env` adds variables)."""
+    """Run `tumblecal ARGS` as a user would, in a separate process (`env` adds variables).
+
+    `file_limit` has the operating system refuse writes past that many bytes of a file
+    (RLIMIT_FSIZE): what a full disk does to a write, without needing one."""
+
+    def small_files() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a refused write, not a killed process
+        resource.setrlimit(resource.RLIMIT_FSIZE, (file_limit, resource.RLIM_INFINITY))
+
     return subprocess.run(
         [sys.executable, "-m", "tumblecal.tui.cli", *args],
         capture_output=True,
@@ -30,6 +43,7 @@ def run_cli(
         cwd=cwd,
         env={**os.environ, **(env or {})},
         timeout=120,
+        preexec_fn=None if file_limit is None else small_files,
     )
 
 

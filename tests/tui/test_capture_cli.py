@@ -4,7 +4,6 @@ import argparse
 import json
 import os
 import re
-import resource
 import shutil
 import signal
 import subprocess
@@ -401,16 +400,11 @@ def test_a_full_disk_ends_the_capture_with_every_row_it_took(tmp_path) -> None:
     """The operating system refuses the raw file past 150 kB (RLIMIT_FSIZE: what a full disk
     does to a write, without needing one): one line, the rows on disk kept, then resumed."""
 
-    def small_files() -> None:
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a refused write, not a killed process
-        resource.setrlimit(resource.RLIMIT_FSIZE, (150_000, resource.RLIM_INFINITY))
-
     folder = ["--sessions-dir", str(tmp_path)]
     simulated = ["--driver", "simulator", "--speed", "50"]
-    full = subprocess.run(
-        [sys.executable, "-m", "tumblecal.tui.cli", "capture", "tumble", "--into", "disk",
-         *simulated, "--seconds", "60", *folder],
-        capture_output=True, text=True, timeout=120, preexec_fn=small_files,
+    full = run_cli(
+        "capture", "tumble", "--into", "disk", *simulated, "--seconds", "60", *folder,
+        file_limit=150_000,
     )  # fmt: skip
     assert full.returncode == 1
     (line,) = full.stderr.splitlines()

@@ -1,11 +1,7 @@
 """`tumblecal recover` as a user meets it: a damaged or lost session.json, named and mended."""
 
 import json
-import resource
 import shutil
-import signal
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -96,14 +92,7 @@ def test_a_recovery_the_disk_refuses_rewrites_nothing(fitted, tmp_path) -> None:
     damaged = manifest.read_bytes()[:-40]
     manifest.write_bytes(damaged)
 
-    def small_files() -> None:
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-        resource.setrlimit(resource.RLIMIT_FSIZE, (1000, resource.RLIM_INFINITY))
-
-    refused = subprocess.run(
-        [sys.executable, "-m", "tumblecal.tui.cli", "recover", str(path)],
-        capture_output=True, text=True, timeout=120, preexec_fn=small_files,
-    )  # fmt: skip
+    refused = run_cli("recover", str(path), file_limit=1000)
     assert refused.returncode == 1
     assert refused.stderr.count("\n") == 1
     assert "cannot be written (File too large)" in refused.stderr

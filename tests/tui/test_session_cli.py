@@ -6,13 +6,10 @@ import io
 import json
 import os
 import re
-import resource
 import shlex
 import shutil
-import signal
 import stat
 import subprocess
-import sys
 import threading
 from importlib import resources
 from pathlib import Path
@@ -865,14 +862,7 @@ def test_a_replay_the_disk_refuses_leaves_the_session_as_it_was(simulated, tmp_p
     session = fresh_copy(simulated, tmp_path)
     before = snapshot(session.parent)
 
-    def small_files() -> None:
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-        resource.setrlimit(resource.RLIMIT_FSIZE, (60_000, resource.RLIM_INFINITY))
-
-    replay = subprocess.run(
-        [sys.executable, "-m", "tumblecal.tui.cli", "replay", str(session)],
-        capture_output=True, text=True, timeout=120, preexec_fn=small_files,
-    )  # fmt: skip
+    replay = run_cli("replay", str(session), file_limit=60_000)
     one_line_error(replay, "no new revision, fits/ is as it was", "(File too large)")
     assert snapshot(session.parent) == before
     assert sorted(p.name for p in (session / "fits").iterdir()) == ["0001"]
@@ -885,14 +875,7 @@ def test_an_import_the_disk_refuses_keeps_no_part_of_it(tmp_path) -> None:
     folder = tmp_path / "sessions"
     argv = ["import", str(log), "--step", "tumble", "--sensor", "mag", "--into", "lab"]
 
-    def small_files() -> None:
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, resource.RLIM_INFINITY))
-
-    refused = subprocess.run(
-        [sys.executable, "-m", "tumblecal.tui.cli", *argv, "--sessions-dir", str(folder)],
-        capture_output=True, text=True, timeout=120, preexec_fn=small_files,
-    )  # fmt: skip
+    refused = run_cli(*argv, "--sessions-dir", str(folder), file_limit=20_000)
     one_line_error(refused, "(File too large)", "nothing was imported, import again once it fits")
     assert list(folder.iterdir()) == []  # the session made for it held nothing: gone
     imported = run_cli(*argv, "--sessions-dir", str(folder))
