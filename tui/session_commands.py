@@ -85,7 +85,7 @@ def session_folder(name: str, args: argparse.Namespace) -> Path:
     if not is_label(name):
         check_session_id(name)  # not an id either: raises, saying what ids look like
     here = (
-        f"; the folder {name} here holds no session.json: give it as ./{name}"
+        f"; the folder {name} here holds no session.json: give it as {path_argument(candidate)}"
         if candidate.is_dir()
         else ""
     )

@@ -42,6 +42,7 @@ from tumblecal.algorithms.session.names import (
     iso_utc,
     new_session_id,
     path_argument,
+    raw_recordings,
     tool_version,
     utc_now,
 )
@@ -205,7 +206,7 @@ class Session:
         """Read and check a session's manifest, migrating older versions in memory."""
         path = Path(path)
         if path.is_dir() and not (path / "session.json").exists():
-            if any((path / "raw").glob("*.csv")):
+            if raw_recordings(path):
                 raise ManifestError(
                     f"{path}: its session.json is gone, but raw/ holds recordings: "
                     f"`tumblecal recover {path_argument(path)}` rebuilds the manifest from them"
@@ -220,8 +221,7 @@ class Session:
         except SessionError as error:  # damaged: by hand, a sync tool, a failing disk
             raise type(error)(
                 f"{error}; or `tumblecal recover {path_argument(path)}` rebuilds session.json "
-                "from the files "
-                "beside it"
+                "from the files beside it"
             ) from None
         return session
 

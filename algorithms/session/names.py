@@ -81,6 +81,12 @@ def column_unit(column: str) -> str:
 SENSOR_STEPS = STEPS[1:]  # what the calibration is made of; the 2D ellipse is simulated points
 
 
+def raw_recordings(path: Path) -> list[Path]:
+    """The raw files in a session's folder, `raw/<step>.csv` (and any other CSV put there), by
+    name: what a session holds even where its manifest is lost."""
+    return sorted((path / "raw").glob("*.csv"))
+
+
 def path_argument(path: Path) -> str:
     """`path` as a command's SESSION argument that names it as a path: with a `/` (./ID), as
     a bare name is looked for in the sessions folder instead."""
@@ -111,6 +117,6 @@ def find_sessions(sessions_dir: Path) -> Iterator[Path]:
         if (
             path.is_dir()
             and _SESSION_ID.fullmatch(path.name)
-            and ((path / "session.json").exists() or any((path / "raw").glob("*.csv")))
+            and ((path / "session.json").exists() or bool(raw_recordings(path)))
         ):
             yield path

@@ -42,6 +42,7 @@ from tumblecal.algorithms.session.names import (
     check_session_id,
     column_unit,
     iso_utc,
+    raw_recordings,
     tool_version,
     utc_now,
 )
@@ -87,7 +88,7 @@ def recover_session(path: Path) -> Recovery:
             f"{session_id}'s manifest reads as it should: nothing to recover (`tumblecal check "
             f"{path}` verifies its files)"
         )
-    raws = sorted((path / "raw").glob("*.csv")) if (path / "raw").is_dir() else []
+    raws = raw_recordings(path)
     if not raws:
         raise SessionError(f"{path}: no raw/*.csv recordings to rebuild a session from")
     with folder_lock(path):
