@@ -18,9 +18,8 @@ can. Two changes have a signature:
 from typing import Any
 
 import numpy as np
+import scipy
 from numpy.typing import NDArray
-from scipy.optimize import least_squares
-from scipy.spatial import KDTree
 
 from tumblecal.algorithms.coverage import row_norms
 from tumblecal.algorithms.ellipsoid import robust_sigma
@@ -64,7 +63,9 @@ def _pairs(
     if not len(early_norms) or not len(late_norms):
         return np.empty(0), np.empty((0, 3)), 0
     chord = 2 * np.sin(np.radians(MATCH_ANGLE_DEG) / 2)
-    distance, nearest = KDTree(early_directions).query(late_directions, distance_upper_bound=chord)
+    distance, nearest = scipy.spatial.KDTree(early_directions).query(
+        late_directions, distance_upper_bound=chord
+    )
     paired = np.isfinite(distance)
     matched = nearest[paired]
     ratios = late_norms[paired] / early_norms[matched] - 1
@@ -84,7 +85,7 @@ def _offset_shift(
     if np.linalg.eigvalsh(np.cov(directions.T))[0] < MIN_DIRECTION_SPREAD:
         return None
     design = np.column_stack([np.ones(len(ratios)), directions])
-    solution = least_squares(
+    solution = scipy.optimize.least_squares(
         lambda p: design @ p - ratios,
         [change, 0.0, 0.0, 0.0],
         loss="soft_l1",

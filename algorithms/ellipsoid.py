@@ -14,8 +14,8 @@ References
 from dataclasses import dataclass
 
 import numpy as np
+import scipy
 from numpy.typing import NDArray
-from scipy.linalg import polar
 
 from tumblecal.algorithms.errors import DegenerateDataError
 
@@ -45,7 +45,7 @@ class UnitSphereMap:
 
 def symmetric_form(A: NDArray[np.float64], b: NDArray[np.float64]) -> UnitSphereMap:
     """The same correction with A symmetric: `A = R @ P` gives `|P x + R^T b| = |A x + b|`."""
-    R, P = polar(A)
+    R, P = scipy.linalg.polar(A)
     return UnitSphereMap(A=(P + P.T) / 2, b=R.T @ b)
 
 

@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import scipy
 from numpy.typing import ArrayLike, NDArray
-from scipy.integrate import cumulative_trapezoid
 
 from tumblecal.algorithms.checks import as_samples, require_samples
 from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError, UnitMismatchError
@@ -170,7 +170,7 @@ def integrated_angle_deg(
     rates_dps: NDArray[np.float64], t_s: NDArray[np.float64]
 ) -> NDArray[np.float64]:
     """Cumulative trapezoid integral of rates (n, d) over t (n,): the angle (n, d), degrees."""
-    return cumulative_trapezoid(rates_dps, t_s, axis=0, initial=0)
+    return scipy.integrate.cumulative_trapezoid(rates_dps, t_s, axis=0, initial=0)
 
 
 def _zeros() -> NDArray[np.float64]:
@@ -210,7 +210,7 @@ class RateIntegral:
             self._last = (self.t0_s, self._first, np.zeros(3))
         last_t, last_rate, last_angle = self._last
         # the trapezoid goes on from the last sample of the block before
-        angle = last_angle + cumulative_trapezoid(
+        angle = last_angle + scipy.integrate.cumulative_trapezoid(
             np.vstack([last_rate, rates_dps]), np.r_[last_t, t_s], axis=0
         )
         centred = rates_dps - self._first

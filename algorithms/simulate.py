@@ -13,11 +13,11 @@ References
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import scipy
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial.transform import Rotation, Slerp
 
 from tumblecal.algorithms.ellipsoid import (
     fibonacci_sphere,
@@ -27,6 +27,9 @@ from tumblecal.algorithms.ellipsoid import (
 )
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.result import jsonable
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
 
 GRAVITY_G = np.array([0.0, 0.0, 1.0])
 COURSE_FIELD_UT = np.array([22.770, 5.329, 41.5102])
@@ -224,27 +227,27 @@ PARTIAL_CAP_Z = 0.0
 PARTIAL_VISITS = 0.01  # the share of attitudes that still reach the cap
 
 
-def _partial_attitudes(n: int, rng: np.random.Generator) -> Rotation:
+def _partial_attitudes(n: int, rng: np.random.Generator) -> "Rotation":
     """Attitudes that rarely turn the sensor upside down: gravity seldom points into the cap
     z < PARTIAL_CAP_Z, as in a hand-held tumble whose user never quite turns it over."""
     kept: list[Rotation] = []
     count = 0
     while count < n:
-        candidates = Rotation.random(2 * n, random_state=rng)
+        candidates = scipy.spatial.transform.Rotation.random(2 * n, random_state=rng)
         down = candidates.apply(GRAVITY_G)[:, 2] < PARTIAL_CAP_Z
         keep = ~down | (rng.random(2 * n) < PARTIAL_VISITS)
         chosen = candidates[keep][: n - count]
         kept.append(chosen)
         count += len(chosen)
-    return Rotation.concatenate(kept)
+    return scipy.spatial.transform.Rotation.concatenate(kept)
 
 
 def _motion_path(
     n: int, rate_hz: float, rng: np.random.Generator, hold_s: float = 0.5, move_s: float = 0.5
-) -> tuple[Rotation, NDArray[np.float64], NDArray[np.bool_]]:
+) -> tuple["Rotation", NDArray[np.float64], NDArray[np.bool_]]:
     """Holds at random attitudes joined by quick turns with linear acceleration (g)."""
     hold, move = round(hold_s * rate_hz), round(move_s * rate_hz)
-    poses = Rotation.random(n // (hold + move) + 2, random_state=rng)
+    poses = scipy.spatial.transform.Rotation.random(n // (hold + move) + 2, random_state=rng)
     rotations: list[Rotation] = []
     linear = np.zeros((0, 3))
     still: list[NDArray[np.bool_]] = []
@@ -254,7 +257,7 @@ def _motion_path(
         still.append(np.ones(hold, dtype=bool))
         s = np.linspace(0, 1, move + 2)[1:-1]
         ease = 3 * s**2 - 2 * s**3
-        rotations.append(Slerp([0, 1], poses[[k, k + 1]])(ease))
+        rotations.append(scipy.spatial.transform.Slerp([0, 1], poses[[k, k + 1]])(ease))
         direction = rng.normal(size=3)
         bump = (
             rng.uniform(0.2, 0.6)
@@ -264,7 +267,11 @@ def _motion_path(
         )
         linear = np.vstack([linear, bump])
         still.append(np.zeros(move, dtype=bool))
-    return Rotation.concatenate(rotations)[:n], linear[:n], np.concatenate(still)[:n]
+    return (
+        scipy.spatial.transform.Rotation.concatenate(rotations)[:n],
+        linear[:n],
+        np.concatenate(still)[:n],
+    )
 
 
 def _random_unit(n: int, rng: np.random.Generator) -> NDArray[np.float64]:
@@ -300,7 +307,7 @@ def simulate_tumble(
     elif scenario == "motion":
         attitudes, linear, still = _motion_path(samples, rate_hz, rng)
     else:
-        attitudes = Rotation.random(samples, random_state=rng)
+        attitudes = scipy.spatial.transform.Rotation.random(samples, random_state=rng)
     accel_field = attitudes.apply(GRAVITY_G) + linear
     mag_field = attitudes.apply(COURSE_FIELD_UT)
     # noise is drawn before the disturbances, so "outliers" and "full" of one seed share both
@@ -444,7 +451,7 @@ SESSION_NOISE_FRACTION = 0.01  # a BNO055 at rest: about 1% of the field per axi
 NINE_AXES = ("t_s", "ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
 
 
-def _body_rates_dps(attitudes: Rotation, rate_hz: float) -> NDArray[np.float64]:
+def _body_rates_dps(attitudes: "Rotation", rate_hz: float) -> NDArray[np.float64]:
     """Body angular rate (n, 3) of attitudes that map world vectors into the body frame."""
     steps = attitudes[1:] * attitudes[:-1].inv()
     rates = -np.degrees(steps.as_rotvec()) * rate_hz
@@ -471,7 +478,7 @@ def simulate_session(
     )
     gyro = simulated_gyro(rng)
 
-    def sensors(attitudes: Rotation, linear: NDArray[np.float64]) -> NDArray[np.float64]:
+    def sensors(attitudes: "Rotation", linear: NDArray[np.float64]) -> NDArray[np.float64]:
         n = len(attitudes)
         columns = [np.arange(n) / rate_hz]
         for truth, field in (
@@ -498,16 +505,22 @@ def simulate_session(
     move = round(1.0 * rate_hz)  # a second to turn to the next side, the rest held still
     hold = max(10, round(samples("six-position") / 6 - move))
     sides = [np.eye(3)[i] * sign for i in range(3) for sign in (1, -1)]
-    poses = [Rotation.align_vectors([side], [GRAVITY_G])[0] for side in sides]
+    poses = [
+        scipy.spatial.transform.Rotation.align_vectors([side], [GRAVITY_G])[0] for side in sides
+    ]
     attitude_parts, side_parts = [], []
     for k, pose in enumerate(poses):
-        attitude_parts.append(Rotation.concatenate([pose] * hold))
+        attitude_parts.append(scipy.spatial.transform.Rotation.concatenate([pose] * hold))
         side_parts.append(np.full(hold, k + 1))
         following = poses[(k + 1) % len(poses)]
         s = np.linspace(0, 1, move + 2)[1:-1]
-        attitude_parts.append(Slerp([0, 1], Rotation.concatenate([pose, following]))(s))
+        attitude_parts.append(
+            scipy.spatial.transform.Slerp(
+                [0, 1], scipy.spatial.transform.Rotation.concatenate([pose, following])
+            )(s)
+        )
         side_parts.append(np.zeros(move))
-    attitudes = Rotation.concatenate(attitude_parts)
+    attitudes = scipy.spatial.transform.Rotation.concatenate(attitude_parts)
     data = sensors(attitudes, np.zeros((len(attitudes), 3)))
     steps["six-position"] = StepRecording(
         (*NINE_AXES[:4], "side"),

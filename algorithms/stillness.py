@@ -11,8 +11,8 @@ References
 from dataclasses import dataclass
 
 import numpy as np
+import scipy
 from numpy.typing import NDArray
-from scipy.ndimage import uniform_filter1d
 
 MIN_NOISE = 1e-4  # of the field's magnitude
 
@@ -39,8 +39,8 @@ class StillnessOptions:
 
 def window_std(samples: NDArray[np.float64], window: int) -> NDArray[np.float64]:
     """RMS over axes of each axis's standard deviation in a centred window (n,)."""
-    mean = uniform_filter1d(samples, window, axis=0, mode="nearest")
-    mean_square = uniform_filter1d(samples * samples, window, axis=0, mode="nearest")
+    mean = scipy.ndimage.uniform_filter1d(samples, window, axis=0, mode="nearest")
+    mean_square = scipy.ndimage.uniform_filter1d(samples * samples, window, axis=0, mode="nearest")
     return np.sqrt(np.clip(mean_square - mean * mean, 0, None).sum(axis=1))
 
 

@@ -2,6 +2,8 @@
 
 import ast
 import importlib
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -61,3 +63,25 @@ def test_no_pickle_anywhere() -> None:
         for path in (ROOT / top).rglob("*.py"):
             assert "pickle" not in _imports(path), path
             assert "allow_pickle=True" not in path.read_text(encoding="utf-8"), path
+
+
+def test_the_command_starts_without_scipys_submodules_or_textual() -> None:
+    """scipy's submodules (half a second of import) load where a fit or simulation first uses
+    them, and textual where the app starts: `sessions`, `check` or `export` need neither."""
+    loaded = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import sys, tumblecal.tui.cli; print(' '.join(sys.modules))",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
+    heavy = [
+        name
+        for name in loaded
+        if name.split(".")[0] == "textual"
+        or (name.startswith("scipy.") and not name.startswith(("scipy._", "scipy.version")))
+    ]
+    assert heavy == []
