@@ -77,8 +77,8 @@ def session_folder(name: str, args: argparse.Namespace) -> Path:
     if names_a_path(name):
         raise SessionError(f"{name}: no such session directory")
     folder = sessions_dir(args)
-    if (folder / name).is_dir():
-        return folder / check_session_id(name)
+    if (folder / name).is_dir():  # Session.open says how a folder not named by an id fails
+        return folder / name
     labelled = labelled_sessions(folder, name)
     if labelled:
         return labelled[-1]

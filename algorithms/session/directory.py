@@ -21,6 +21,7 @@ from tumblecal.algorithms.session.errors import (
     ManifestError,
     SessionError,
     StorageError,
+    UnsafeSessionIdError,
     being_recorded_error,
 )
 from tumblecal.algorithms.session.files import (
@@ -39,6 +40,8 @@ from tumblecal.algorithms.session.names import (
     SENSOR_STEPS,
     check_session_id,
     check_step,
+    is_label,
+    is_session_id,
     iso_utc,
     new_session_id,
     path_argument,
@@ -124,6 +127,20 @@ def revisions_in(path: Path) -> list[str]:
 MIGRATIONS = {0: _migrate_from_0}  # version -> function giving the next version, in memory
 
 
+def _id_for(path: Path) -> str:
+    """An id to rename a folder not named by one to: its session.json's time stamp (or an
+    example's) with the folder's name as the label."""
+    stamp = "20261213T101500Z"
+    try:
+        recorded = read_json_file(path / "session.json", "session manifest")
+    except SessionError:
+        recorded = None
+    if isinstance(recorded, dict) and is_session_id(str(recorded.get("id"))):
+        stamp = str(recorded["id"])[: len(stamp)]
+    name = Path(os.path.abspath(path)).name
+    return f"{stamp}-{name}" if is_label(name) else f"{stamp}-label"
+
+
 class Session:
     """One session directory: its manifest, raw files, fit revisions and calibration."""
 
@@ -136,7 +153,9 @@ class Session:
 
     @property
     def id(self) -> str:
-        return str(self.manifest["id"])
+        """Its folder's name, by which every command finds it: a copy (`cp -r ID ID-before`)
+        keeps the original's id in session.json, which would name the original instead."""
+        return Path(os.path.abspath(self.path)).name
 
     @property
     def steps(self) -> dict[str, dict[str, Any]]:
@@ -212,8 +231,12 @@ class Session:
                     f"`tumblecal recover {path_argument(path)}` rebuilds the manifest from them"
                 )
             raise ManifestError(f"{path}: not a session folder (it has no session.json)")
-        check_session_id(Path(os.path.abspath(path)).name)  # `.` from inside names its folder
         session = cls(path, {})
+        if not is_session_id(session.id):
+            raise UnsafeSessionIdError(
+                f"{path}: a session's folder is named as a session id is (20261213T101500Z-label), "
+                f"and {session.id!r} is not: rename it ({_id_for(path)}, say)"
+            )
         try:
             session.manifest = session._read_manifest()
         except FormatVersionError:
@@ -503,6 +526,11 @@ class Session:
         both as messages, problems empty when all is well."""
         problems: list[str] = []
         notes: list[str] = []
+        if self.manifest["id"] != self.id:
+            notes.append(
+                f"session.json names it {self.manifest['id']}: a copy or a renamed folder, "
+                f"known by its folder's name {self.id} from here on"
+            )
         recovered = self.manifest.get("recovered")
         if isinstance(recovered, dict):
             notes.append(

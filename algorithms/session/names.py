@@ -51,9 +51,13 @@ def new_session_id(label: str = "", now: datetime | None = None) -> str:
     return f"{stamp}-{label}" if label else stamp
 
 
+def is_session_id(name: str) -> bool:
+    return bool(_SESSION_ID.fullmatch(name))
+
+
 def check_session_id(session_id: str) -> str:
     """Return the id if it is safe (UTC stamp plus optional label), else raise."""
-    if not _SESSION_ID.fullmatch(session_id):
+    if not is_session_id(session_id):
         raise UnsafeSessionIdError(
             f"{session_id!r} is not a session id: ids look like 20261213T101500Z-label (letters, "
             "digits, '.', '_' and '-' only)"
@@ -104,19 +108,20 @@ def labelled_sessions(sessions_dir: Path, label: str) -> list[Path]:
     cannot be a label."""
     if not is_label(label):
         return []
-    return [path for path in find_sessions(sessions_dir) if path.name.endswith(f"Z-{label}")]
+    return [
+        path
+        for path in find_sessions(sessions_dir)
+        if is_session_id(path.name) and path.name.endswith(f"Z-{label}")
+    ]
 
 
 def find_sessions(sessions_dir: Path) -> Iterator[Path]:
-    """Session directories under `sessions_dir` (by their safe ids), oldest first: those with a
-    manifest, and those whose manifest is lost but whose recordings are not (see `recover`)."""
+    """Session directories under `sessions_dir`, oldest first: those with a manifest, and those
+    whose manifest is lost but whose recordings are not (see `recover`). One renamed to what is
+    no id is listed too, for `Session.open` to say so: it sorts after the ids."""
     folder = Path(sessions_dir)
     if not folder.is_dir():
         return
     for path in sorted(folder.iterdir()):
-        if (
-            path.is_dir()
-            and _SESSION_ID.fullmatch(path.name)
-            and ((path / "session.json").exists() or bool(raw_recordings(path)))
-        ):
+        if path.is_dir() and ((path / "session.json").exists() or bool(raw_recordings(path))):
             yield path

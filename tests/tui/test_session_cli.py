@@ -656,9 +656,7 @@ def test_import_of_motioncal_raw_lines(tmp_path) -> None:
 def test_a_label_names_its_newest_session(simulated, tmp_path) -> None:
     older = fresh_copy(simulated, tmp_path)
     newer = older.parent / ("29991231T235959Z-" + older.name.split("Z-", 1)[1])
-    shutil.copytree(older, newer)
-    manifest = json.loads((newer / "session.json").read_text())
-    (newer / "session.json").write_text(json.dumps({**manifest, "id": newer.name}))
+    shutil.copytree(older, newer)  # a copy, its session.json naming the original
     folder = str(older.parent)
     result = run_cli("check", "round-trip", "--sessions-dir", folder)
     assert result.returncode == 0, result.stderr
@@ -675,6 +673,38 @@ def test_a_label_names_its_newest_session(simulated, tmp_path) -> None:
     (tmp_path / "x.csv").write_text("1,2,3\n4,5,7\n" * 10)
     one_line_error(run_cli(*args, "--sessions-dir", folder), "not valid JSON")
     assert len(list(older.parent.iterdir())) == 2  # no new session was made beside it
+
+
+def test_a_copied_session_is_known_by_its_folder_and_a_renamed_one_says_how_to_name_it(
+    simulated, tmp_path
+) -> None:
+    original = fresh_copy(simulated, tmp_path)
+    backup = original.parent / f"{original.name}-before"
+    shutil.copytree(original, backup)  # as `cp -r ID ID-before` makes one
+    before = snapshot(original)
+    folder = str(original.parent)
+    checked = run_cli("check", backup.name, "--sessions-dir", folder)
+    assert checked.returncode == 0, checked.stderr
+    assert checked.stdout.startswith(f"{backup.name}: ")
+    assert f"session.json names it {original.name}: a copy" in checked.stdout
+    replayed = run_cli("replay", backup.name, "--sessions-dir", folder, "--json")
+    assert replayed.returncode == 0, replayed.stderr
+    assert json.loads(replayed.stdout)["session"] == backup.name
+    assert (backup / "fits" / "0002").is_dir()
+    assert snapshot(original) == before  # what the copy's commands did stayed in the copy
+    listed = json.loads(run_cli("sessions", "--sessions-dir", folder, "--json").stdout)
+    assert [entry["id"] for entry in listed] == [original.name, backup.name]
+    # a folder renamed to what is no id is listed, and refused saying what to rename it to
+    renamed = original.parent / "robot-cal"
+    original.rename(renamed)
+    stamp = original.name.split("Z-")[0]
+    for result in (
+        run_cli("check", "robot-cal", "--sessions-dir", folder),
+        run_cli("check", str(renamed)),
+    ):
+        one_line_error(result, f"and 'robot-cal' is not: rename it ({stamp}Z-robot-cal, say)")
+    listing = run_cli("sessions", "--sessions-dir", folder).stdout.splitlines()
+    assert listing[-1].split()[:2] == ["robot-cal", "unreadable"]
 
 
 def test_a_label_that_is_also_a_folder_here_names_the_session(tmp_path) -> None:
