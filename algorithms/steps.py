@@ -15,7 +15,7 @@ The layouts (columns of `raw/<step>.csv`):
 as its steps were fitted from files.
 """
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -42,11 +42,21 @@ from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.algorithms.six_position import fit_accel_axes, fit_accel_six_sides, fit_minmax
 from tumblecal.algorithms.stillness import rate_from_times
-from tumblecal.algorithms.tables import SENSOR_COLUMNS
+from tumblecal.algorithms.tables import PLANE_COLUMNS, SENSOR_COLUMNS
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
 
 UNITS = {"accel": "g", "mag": "uT", "gyro": "dps"}
 TUMBLE_STEPS = ("tumble", "tumble-validation")  # the ellipsoid fit's recordings
+# the sensor each step's fit reads; a tumble's reads the accelerometer, the magnetometer or both
+STEP_SENSOR = {
+    "ellipse2d": "xy",
+    "six-position": "accel",
+    "minmax": "mag",
+    "gyro-bias": "gyro",
+    "gyro-drift": "gyro",
+    "gyro-scale": "gyro",
+}
+SENSOR_WORDS = {"accel": "accelerometer", "mag": "magnetometer", "gyro": "gyroscope"}
 # the steps that turn the sensor through every direction, and whose coverage they need
 COVERAGE_SENSORS = {
     "tumble": ("accel", "mag"),
@@ -64,6 +74,21 @@ RESIDUAL_COLUMNS = ("sensor", "unit", "row", "x", "y", "z", "norm", "residual")
 # a dps per degC, so a swing past this during a gyroscope's step moves it by several times the
 # standard error of a 10 s rest's mean (about 0.003 dps)
 TEMPERATURE_SWING_C = 2.0
+
+
+def unrecordable(step: str, columns: Sequence[str]) -> str | None:
+    """What rows of `columns` lack for `step`'s fit: a sensor's three axes (a gyroscope's rest
+    or turn, one of them), else None."""
+    sensors = [STEP_SENSOR[step]] if step in STEP_SENSOR else ["accel", "mag"]
+    if sensors == ["xy"]:
+        return None if set(PLANE_COLUMNS) <= set(columns) else "the points' x and y"
+    for sensor in sensors:
+        needed = set(SENSOR_COLUMNS[sensor])
+        if needed <= set(columns) or (sensor == "gyro" and needed & set(columns)):
+            return None
+    return " or ".join(
+        f"the {SENSOR_WORDS[sensor]}'s {', '.join(SENSOR_COLUMNS[sensor])}" for sensor in sensors
+    )
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ from tumblecal.algorithms.session.errors import SessionError, being_recorded_err
 from tumblecal.algorithms.session.names import check_step
 from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import BNO055_COUNTS, simulate_session
-from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS
+from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS, unrecordable
 from tumblecal.algorithms.stillness import rate_from_times
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
@@ -31,7 +31,7 @@ from tumblecal.drivers.capture import capture
 from tumblecal.drivers.replay import ReplayedStep
 from tumblecal.drivers.serial_lines import SerialLines
 from tumblecal.drivers.simulator import SimulatedBNO055
-from tumblecal.drivers.source import NINE_AXES, Source
+from tumblecal.drivers.source import NINE_AXES, Source, SourceError
 from tumblecal.drivers.usb_hid import UsbHid
 from tumblecal.tui.arguments import non_negative_float, positive_float, positive_int, random_seed
 from tumblecal.tui.interrupts import HeldStop, exit_code, interrupted_by
@@ -146,6 +146,24 @@ def check_source_flags(args: argparse.Namespace) -> None:
 
 
 def open_source(args: argparse.Namespace) -> Source:
+    """The source the flags name, refused at once where its rows cannot make the step."""
+    source = _source(args)
+    lacking = unrecordable(args.step, source.columns)
+    if lacking is not None:
+        source.close()
+        how = (
+            "name its values with --columns, or have the sketch print them"
+            if args.driver == "lines"
+            else "capture it from a source that reads them"
+        )
+        raise SourceError(
+            f"{args.step} needs {lacking}, and the source ({source_name(args)}) reads "
+            f"{', '.join(source.columns[1:])}: {how}; nothing was recorded"
+        )
+    return source
+
+
+def _source(args: argparse.Namespace) -> Source:
     check_source_flags(args)
     if args.driver == "bno055":
         return BNO055Uart(args.port, args.rate)

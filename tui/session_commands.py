@@ -30,7 +30,7 @@ from tumblecal.algorithms.session.names import (
 from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.session.recovery import recover_session
 from tumblecal.algorithms.simulate import SESSION_DURATIONS_S, simulate_session
-from tumblecal.algorithms.steps import TUMBLE_STEPS, StepOptions
+from tumblecal.algorithms.steps import STEP_SENSOR, TUMBLE_STEPS, StepOptions
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
 from tumblecal.tui.arguments import (
     MAG_AXES_HELP,
@@ -41,7 +41,6 @@ from tumblecal.tui.arguments import (
 )
 from tumblecal.tui.report import describe_replay, methods_text
 from tumblecal.tui.step_inputs import (
-    STEP_SENSOR,
     TimeSpec,
     load_side_by_side,
     load_step,

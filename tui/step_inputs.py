@@ -14,17 +14,9 @@ from numpy.typing import NDArray
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.session.names import check_step
 from tumblecal.algorithms.session.raw import RawTable
-from tumblecal.algorithms.steps import SENSOR_COLUMNS
+from tumblecal.algorithms.steps import SENSOR_COLUMNS, STEP_SENSOR
 from tumblecal.algorithms.tables import PLANE_COLUMNS, Table, read_table
 
-STEP_SENSOR = {
-    "ellipse2d": "xy",
-    "six-position": "accel",
-    "minmax": "mag",
-    "gyro-bias": "gyro",
-    "gyro-drift": "gyro",
-    "gyro-scale": "gyro",
-}
 TIME_UNITS = {"s": 1.0, "ms": 1e-3}
 
 

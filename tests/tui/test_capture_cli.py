@@ -396,6 +396,37 @@ def test_lines_of_other_columns_are_said_at_once_and_leave_no_session(tmp_path) 
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize(
+    ("step", "columns", "said"),
+    [
+        ("gyro-bias", "ax,ay,az,mx,my,mz", "gyro-bias needs the gyroscope's gx, gy, gz, and"),
+        ("six-position", "t_ms,mx,my,mz", "six-position needs the accelerometer's ax, ay, az,"),
+        ("tumble", "gx,gy,gz", "the accelerometer's ax, ay, az or the magnetometer's mx, my,"),
+    ],
+)
+def test_a_step_its_source_cannot_record_is_refused_before_anything_is_made(
+    tmp_path, step, columns, said
+) -> None:
+    """A gyroscope's rest from a sketch that prints accel and mag would record for its whole
+    length, then fit nothing: said before the first row, with the flag that fixes it."""
+    master, slave = os.openpty()
+    try:
+        result = run_cli(
+            "capture", step, "--into", "sketch", "--driver", "lines", "--port",
+            os.ttyname(slave), "--columns", columns, "--seconds", "30",
+            "--sessions-dir", str(tmp_path),
+        )  # fmt: skip
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert result.returncode == 1
+    (line,) = result.stderr.splitlines()
+    assert said in line
+    assert f"reads {', '.join(columns.replace('t_ms,', '').split(','))}: name its values" in line
+    assert line.endswith("with --columns, or have the sketch print them; nothing was recorded")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_a_full_disk_ends_the_capture_with_every_row_it_took(tmp_path) -> None:
     """The operating system refuses the raw file past 150 kB (RLIMIT_FSIZE: what a full disk
     does to a write, without needing one): one line, the rows on disk kept, then resumed."""
