@@ -24,6 +24,9 @@ from tumblecal.drivers.serial_port import close_port, open_port, port_kept
 from tumblecal.drivers.source import NINE_AXES, SourceError
 
 MAX_LINE_BYTES = 4096  # longer without a newline: not a text stream
+# how long a stream with no --columns is given to print a header before its first row: a board
+# that resets as its port opens (an Arduino Uno) prints one after booting, in 1 to 2 s
+HEADER_WAIT_S = 3.0
 # lines in a row of one other width, before any row: the stream's columns are not the ones asked
 MISFIT_LINES = 20
 SENSOR_NAMES = frozenset(name for names in SENSOR_COLUMNS.values() for name in names)
@@ -32,12 +35,15 @@ SENSOR_NAMES = frozenset(name for names in SENSOR_COLUMNS.values() for name in n
 class SerialLines:
     """Rows from text lines; `columns` names the values of a line, a time column among them
     (`t_ms`, `t_s`) becomes `t_s`, else the arrival time is. A header line may reorder the values
-    or add others (ignored); the rows keep the columns they started with."""
+    or add others (ignored); the rows keep the columns they started with.
+
+    Without `columns`, a header the stream prints before its first row names them (its sensors'
+    axes; other names are read past), else they are the nine axes."""
 
     def __init__(
         self,
         port: str,
-        columns: Sequence[str] = NINE_AXES,
+        columns: Sequence[str] | None = None,
         baud: int = 115200,
         rate_hz: float = 100.0,
         clock: Callable[[], float] = time.monotonic,
@@ -45,15 +51,40 @@ class SerialLines:
         self.port = port
         self.rate_hz = rate_hz
         self._clock = clock
-        self._names = tuple(columns)
-        self.columns = ("t_s", *(name for name in self._names if name not in TIME_COLUMNS))
         self.skipped = 0
         self.last_skip = ""
         self.delivered = 0
         self._misfits: list[int] = []  # widths of the lines skipped before any row
         self._serial = open_port(port, baud, 0.05)
         self._pending = bytearray()
+        try:
+            self._names = tuple(columns) if columns is not None else self._header_names()
+        except BaseException:  # the port went away while the header was waited for
+            self.close()
+            raise
+        self.columns = ("t_s", *(name for name in self._names if name not in TIME_COLUMNS))
         self._t0 = clock()
+
+    def _header_names(self) -> tuple[str, ...]:
+        """The sensor axes (and time) of a header the stream prints before its first row, within
+        HEADER_WAIT_S; the nine axes where a row, or nothing, comes first. What arrives is kept
+        for `read`, the header too, which then names the rows' order."""
+        deadline = self._clock() + HEADER_WAIT_S
+        while self._clock() < deadline and len(self._pending) <= MAX_LINE_BYTES:
+            with port_kept(self.port):
+                self._pending += self._serial.read(max(1, self._serial.in_waiting))
+            for text in bytes(self._pending).split(b"\n")[:-1]:
+                line = parse_line(text.decode("utf-8", errors="replace"))
+                if line is None or (line.words is None and line.numbers is None):
+                    continue  # a blank line, or noise
+                if line.words is None:
+                    return NINE_AXES  # a row before any header
+                named = [
+                    name for name in line.words if name in SENSOR_NAMES or name in TIME_COLUMNS
+                ]
+                if SENSOR_NAMES & set(named):
+                    return tuple(named)
+        return NINE_AXES
 
     def device(self) -> dict[str, Any]:
         return {"driver": "serial-lines", "port": self.port, "line_columns": list(self._names)}

@@ -102,8 +102,9 @@ def driver_flags(parser: argparse.ArgumentParser, default: str) -> None:
     parser.add_argument("--baud", type=positive_int, default=115200, help="lines: the port's speed")
     parser.add_argument(
         "--columns",
-        default=",".join(NINE_AXES),
-        help="lines: the names of a line's values (a header line in the stream also works)",
+        help="lines: the names of a line's values (default: those a header line names, else "
+        + ",".join(NINE_AXES)
+        + ")",
     )
     parser.add_argument("--hid", help="hid: VID:PID in hex (2341:8036) or a hidraw path")
     parser.add_argument("--rate", type=positive_float, default=100.0, help="samples/s")
@@ -168,7 +169,9 @@ def _source(args: argparse.Namespace) -> Source:
     if args.driver == "bno055":
         return BNO055Uart(args.port, args.rate)
     if args.driver == "lines":
-        columns = tuple(name.strip() for name in args.columns.split(",") if name.strip())
+        columns = None
+        if args.columns is not None:
+            columns = tuple(name.strip() for name in args.columns.split(",") if name.strip())
         return SerialLines(args.port, columns, args.baud, args.rate)
     if args.driver == "hid":
         return UsbHid(**hid_device(args.hid), rate_hz=args.rate)

@@ -2,13 +2,14 @@
 
 import contextlib
 import os
+import threading
 import tty
 
 import numpy as np
 import pytest
 
 from tumblecal.drivers.serial_lines import MISFIT_LINES, SerialLines
-from tumblecal.drivers.source import PortError, SourceError
+from tumblecal.drivers.source import NINE_AXES, PortError, SourceError
 
 
 @pytest.fixture
@@ -24,7 +25,7 @@ def line():
 
 def test_rows_headers_and_motioncal_lines(line) -> None:
     master, path = line
-    source = SerialLines(path)
+    source = SerialLines(path, NINE_AXES)
     os.write(master, b"BNO055 bridge v2 booting...\r\n1,2,3,4,5,6,7,8,9\r\n")
     os.write(master, b"Raw:10,20,30,70,80,90,40,50,60\n")  # MotionCal: accel, gyro, mag
     os.write(master, b"t_ms gx gy gz ax ay az mx my mz temp\n1500 7 8 9 1 2 3 4 5 6 25\n")
@@ -62,7 +63,7 @@ def test_a_failed_reading_printed_as_nan_or_inf_is_a_skipped_line(line) -> None:
 
 def test_a_closed_line_is_a_port_error(line) -> None:
     master, path = line
-    source = SerialLines(path)
+    source = SerialLines(path, NINE_AXES)
     os.write(master, b"1,2,3,4,5,6,7,8,9\n")
     assert len(source.read(0.1)) == 1
     os.close(master)
@@ -73,11 +74,32 @@ def test_a_closed_line_is_a_port_error(line) -> None:
 
 def test_a_header_without_the_columns_asked_for_names_the_flag_that_reads_it(line) -> None:
     master, path = line
-    source = SerialLines(path)  # nine axes asked for; the sketch prints six, and says so
+    source = SerialLines(path, NINE_AXES)  # nine axes asked for; the sketch prints six, and says so
     os.write(master, b"boot v1.2\r\nt_s,ax,ay,az,mx,my,mz\r\n0.01,1,2,3,4,5,6\r\n")
     with pytest.raises(SourceError, match="without gx,gy,gz: capture with --columns t_s,ax,ay,az"):
         source.read(0.2)
     source.close()
+
+
+def test_with_no_columns_asked_for_the_header_before_the_first_row_names_them(line) -> None:
+    master, path = line
+    # a board that boots as the port opens (opening flushes what came before): a banner, then
+    # its header, then rows
+    boot = b"boot v1.2\r\n\r\nt_ms,mx,my,mz,temp,ax,ay,az\r\n10,4,5,6,25,1,2,3\r\n"
+    threading.Timer(0.5, os.write, (master, boot)).start()
+    source = SerialLines(path)
+    assert source.columns == ("t_s", "mx", "my", "mz", "ax", "ay", "az")
+    os.write(master, b"20,14,15,16,25,11,12,13\r\n")
+    rows = source.read(0.2)
+    source.close()
+    np.testing.assert_array_equal(rows, [[0.01, 4, 5, 6, 1, 2, 3], [0.02, 14, 15, 16, 11, 12, 13]])
+    assert source.device()["line_columns"] == ["t_ms", "mx", "my", "mz", "temp", "ax", "ay", "az"]
+    assert source.skipped == 1  # the banner
+    # a row before any header leaves the nine axes
+    threading.Timer(0.5, os.write, (master, b"1,2,3,4,5,6,7,8,9\r\nax,ay,az\r\n")).start()
+    again = SerialLines(path)
+    again.close()
+    assert again.columns == ("t_s", *NINE_AXES)
 
 
 def test_lines_of_another_width_stop_the_capture_only_before_its_first_row(line) -> None:

@@ -396,6 +396,34 @@ def test_lines_of_other_columns_are_said_at_once_and_leave_no_session(tmp_path) 
     assert list(tmp_path.iterdir()) == []
 
 
+def test_with_no_columns_given_the_header_a_sketch_prints_names_them(tmp_path) -> None:
+    """A sketch printing accel and mag under a header records a tumble of both, no flag needed."""
+    master, slave = os.openpty()
+    tty.setraw(master)
+    tty.setraw(slave)
+    capture = start_capture(
+        tmp_path, "tumble", "sketch", "--driver", "lines", "--port", os.ttyname(slave),
+        "--seconds", "1",
+    )  # fmt: skip
+    try:
+        k = 0
+        while capture.poll() is None and k < 1000:  # a header now and then, as some sketches do
+            block = b"".join(b"%d,%d,%d,%d,%d,%d,%d\r\n" % (10 * i, i, -i, 9, 2 * i, 3, -i)
+                             for i in range(k, k + 10))  # fmt: skip
+            os.write(master, b"t_ms,ax,ay,az,mx,my,mz\r\n" + block)
+            k += 10
+            time.sleep(0.1)
+        err = capture.communicate(timeout=30)[1]
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert capture.returncode == 0, err
+    table = only_session(tmp_path).read_raw("tumble")
+    assert table.columns == ("t_s", "ax", "ay", "az", "mx", "my", "mz")
+    np.testing.assert_array_equal(table.data[:, 4], 2 * table.data[:, 1])  # mx: each row's own
+    np.testing.assert_allclose(table.data[:, 0], table.data[:, 1] / 100)  # t_ms, as seconds
+
+
 @pytest.mark.parametrize(
     ("step", "columns", "said"),
     [
