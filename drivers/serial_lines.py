@@ -66,9 +66,9 @@ class SerialLines:
         self._t0 = clock()
 
     def _header_names(self) -> tuple[str, ...]:
-        """The sensor axes (and time) of a header the stream prints before its first row, within
-        HEADER_WAIT_S; the nine axes where a row, or nothing, comes first. What arrives is kept
-        for `read`, the header too, which then names the rows' order."""
+        """The sensor axes (and time) of a header the stream prints within HEADER_WAIT_S (a sketch
+        may repeat it now and then), unless rows of the nine axes come first; else the nine
+        axes. What arrives is kept for `read`, the header too, which then names the rows' order."""
         deadline = self._clock() + HEADER_WAIT_S
         while self._clock() < deadline and len(self._pending) <= MAX_LINE_BYTES:
             with port_kept(self.port):
@@ -78,7 +78,9 @@ class SerialLines:
                 if line is None or (line.words is None and line.numbers is None):
                     continue  # a blank line, or noise
                 if line.words is None:
-                    return NINE_AXES  # a row before any header
+                    if line.motioncal or len(line.numbers or ()) == len(NINE_AXES):
+                        return NINE_AXES  # rows of the nine axes, before any header
+                    continue  # rows of another width: a header may yet name them
                 named = [
                     name for name in line.words if name in SENSOR_NAMES or name in TIME_COLUMNS
                 ]

@@ -81,7 +81,7 @@ def test_a_header_without_the_columns_asked_for_names_the_flag_that_reads_it(lin
     source.close()
 
 
-def test_with_no_columns_asked_for_the_header_before_the_first_row_names_them(line) -> None:
+def test_with_no_columns_asked_for_a_header_in_the_stream_names_them(line) -> None:
     master, path = line
     # a board that boots as the port opens (opening flushes what came before): a banner, then
     # its header, then rows
@@ -95,7 +95,14 @@ def test_with_no_columns_asked_for_the_header_before_the_first_row_names_them(li
     np.testing.assert_array_equal(rows, [[0.01, 4, 5, 6, 1, 2, 3], [0.02, 14, 15, 16, 11, 12, 13]])
     assert source.device()["line_columns"] == ["t_ms", "mx", "my", "mz", "temp", "ax", "ay", "az"]
     assert source.skipped == 1  # the banner
-    # a row before any header leaves the nine axes
+    # a sketch that repeats its header now and then: the rows before it are read by it too
+    repeated = b"7,8,9\r\n" * 5 + b"mx,my,mz\r\n" + b"4,5,6\r\n"
+    threading.Timer(0.5, os.write, (master, repeated)).start()
+    joined = SerialLines(path)
+    assert joined.columns == ("t_s", "mx", "my", "mz")
+    np.testing.assert_array_equal(joined.read(0.2)[:, 1:], [[7, 8, 9]] * 5 + [[4, 5, 6]])
+    joined.close()
+    # rows of the nine axes before any header: the nine axes
     threading.Timer(0.5, os.write, (master, b"1,2,3,4,5,6,7,8,9\r\nax,ay,az\r\n")).start()
     again = SerialLines(path)
     again.close()
