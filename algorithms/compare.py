@@ -12,7 +12,8 @@ DIRECTIONS = 2000
 
 
 def diff_calibrations(first: Mapping[str, Any], second: Mapping[str, Any]) -> dict[str, Any]:
-    """Per sensor in both files: A and b differences, and how their corrected norms differ.
+    """Per sensor in both files: A and b differences, and how their corrected norms differ
+    (`same`: A, b and the axes they correct into are equal to the bit).
 
     The norms are compared on raw values that `first` maps onto evenly spread directions at the
     reference magnitude (and the other way round): the RMS and largest of `|y2| / |y1| - 1`.
@@ -32,7 +33,9 @@ def diff_calibrations(first: Mapping[str, Any], second: Mapping[str, Any]) -> di
                 norm_change(*maps[::-1], magnitude, DIRECTIONS),
             ]
         )
+        axes = [one[name].get("details", {}).get("axes"), two[name].get("details", {}).get("axes")]
         result["sensors"][name] = {
+            "same": bool(np.array_equal(A1, A2) and np.array_equal(b1, b2) and axes[0] == axes[1]),
             "unit": one[name].get("unit"),
             "A_change": (A2 - A1).tolist(),
             "A_change_max_relative": float(np.max(np.abs(A2 - A1)) / np.max(np.abs(A1))),
@@ -40,10 +43,6 @@ def diff_calibrations(first: Mapping[str, Any], second: Mapping[str, Any]) -> di
             "norm_difference_rms_pct": float(100 * np.sqrt(np.mean(both**2))),
             "norm_difference_max_pct": float(100 * np.max(np.abs(both))),
             "algorithms": [one[name]["algorithm"]["name"], two[name]["algorithm"]["name"]],
-            # the axes each corrects into (`axes.in_axes`): None, the sensor's own
-            "axes": [
-                one[name].get("details", {}).get("axes"),
-                two[name].get("details", {}).get("axes"),
-            ],
+            "axes": axes,  # what each corrects into (`axes.in_axes`): None, the sensor's own
         }
     return result

@@ -146,7 +146,11 @@ def run_diff(args: argparse.Namespace) -> int:
         f"{args.second} (session {second['session']}, revision {second['revision']})"
     )
     for name, change in result["sensors"].items():
-        print(f"{name}: {change['algorithms'][0]} -> {change['algorithms'][1]}")
+        was, now = change["algorithms"]
+        if change["same"]:
+            print(f"{name}: {was if was == now else f'{was} -> {now}'}, the same A and b")
+            continue
+        print(f"{name}: {was} -> {now}")
         before, after = (axes or "its own" for axes in change["axes"])
         if before != after:  # A and b turn whole; the norms say whether the fit changed
             print(f"  axes: {before} -> {after}, so A and b turn; the norms compare the fits")

@@ -255,7 +255,12 @@ def test_an_earlier_revision_is_exported_and_compared_by_name(simulated, tmp_pat
     by_name = run_cli("diff", f"{session.name}@{first}", session.name, "--json", *where)
     assert by_name.returncode == 0, by_name.stderr
     assert json.loads(by_name.stdout) == json.loads(by_files.stdout)
-    assert json.loads(by_name.stdout)["sensors"]["mag"]["norm_difference_rms_pct"] > 0
+    changes = json.loads(by_name.stdout)["sensors"]
+    assert changes["mag"]["norm_difference_rms_pct"] > 0
+    assert [name for name, change in changes.items() if change["same"]] == ["gyro"]
+    text = run_cli("diff", str(old), str(new)).stdout
+    assert "gyro: gyro-bias+scale, the same A and b\n" in text  # the ILS left the rates alone
+    assert "mag: tumble-default -> tumble-ils\n" in text
 
     result = run_cli("export", session.name, "--revision", "9", "-o", str(old), *where)
     one_line_error(result, "has no revision 0009", f"it has {first}, ")
