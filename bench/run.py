@@ -407,20 +407,25 @@ def session_load() -> None:
             ) as writer:
                 writer.append_block(recording.data)
         rows = sum(len(r.data) for r in steps.values())
-        runs = []
+        runs, whole = [], []
         for _ in range(3):  # a fresh process each time: cold imports, honest peak memory
+            start = time.perf_counter()
             result = subprocess.run(
                 [sys.executable, "-c", LOAD_AND_REPLAY, str(session.path)],
                 capture_output=True,
                 text=True,
                 check=True,
             )
+            whole.append(time.perf_counter() - start)
             runs.append(json.loads(result.stdout))
         elapsed = [r["elapsed_s"] for r in runs]
         peak = max(r["peak_mb"] for r in runs)
+        # the whole process is what `tumblecal replay` costs; scipy's submodules load where a
+        # fit first uses them, so the part after the imports holds theirs
         print(
-            f"  {rows:,} rows: open + replay of every step, median {np.median(elapsed):.3f} s "
-            f"of {', '.join(f'{t:.3f}' for t in elapsed)} (target < 2 s)"
+            f"  {rows:,} rows: the whole process, imports included, median {np.median(whole):.3f}"
+            f" s of {', '.join(f'{t:.3f}' for t in whole)} (target < 2 s); open + replay "
+            f"after the imports {np.median(elapsed):.3f} s"
         )
         print(
             f"  peak memory of the whole process {peak:.0f} MB, of which imports "
