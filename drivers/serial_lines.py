@@ -24,8 +24,8 @@ from tumblecal.drivers.serial_port import close_port, open_port, port_kept
 from tumblecal.drivers.source import NINE_AXES, SourceError
 
 MAX_LINE_BYTES = 4096  # longer without a newline: not a text stream
-# how long a stream with no --columns is given to print a header before its first row: a board
-# that resets as its port opens (an Arduino Uno) prints one after booting, in 1 to 2 s
+# how long a stream with no --columns is given to print a header: a board that resets as its
+# port opens (an Arduino Uno) prints one after booting, in 1 to 2 s
 HEADER_WAIT_S = 3.0
 # lines in a row of one other width, before any row: the stream's columns are not the ones asked
 MISFIT_LINES = 20
@@ -37,8 +37,8 @@ class SerialLines:
     (`t_ms`, `t_s`) becomes `t_s`, else the arrival time is. A header line may reorder the values
     or add others (ignored); the rows keep the columns they started with.
 
-    Without `columns`, a header the stream prints before its first row names them (its sensors'
-    axes; other names are read past), else they are the nine axes."""
+    Without `columns`, a header the stream prints soon names them (its sensors' axes; other
+    names are read past), else they are the nine axes: see `_header_names`."""
 
     def __init__(
         self,
