@@ -127,6 +127,17 @@ def revisions_in(path: Path) -> list[str]:
 MIGRATIONS = {0: _migrate_from_0}  # version -> function giving the next version, in memory
 
 
+def folder_session_id(path: Path) -> str:
+    """A session folder's id, its name (`.` from inside names its folder), or why it is none."""
+    name = Path(os.path.abspath(path)).name
+    if not is_session_id(name):
+        raise UnsafeSessionIdError(
+            f"{path}: a session's folder is named as a session id is (20261213T101500Z-label), "
+            f"and {name!r} is not: rename it ({_id_for(path)}, say)"
+        )
+    return name
+
+
 def _id_for(path: Path) -> str:
     """An id to rename a folder not named by one to: its session.json's time stamp (or an
     example's) with the folder's name as the label."""
@@ -231,12 +242,8 @@ class Session:
                     f"`tumblecal recover {path_argument(path)}` rebuilds the manifest from them"
                 )
             raise ManifestError(f"{path}: not a session folder (it has no session.json)")
+        folder_session_id(path)
         session = cls(path, {})
-        if not is_session_id(session.id):
-            raise UnsafeSessionIdError(
-                f"{path}: a session's folder is named as a session id is (20261213T101500Z-label), "
-                f"and {session.id!r} is not: rename it ({_id_for(path)}, say)"
-            )
         try:
             session.manifest = session._read_manifest()
         except FormatVersionError:

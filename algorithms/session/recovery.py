@@ -7,7 +7,6 @@ damaged manifest is kept beside it, never written over.
 """
 
 import hashlib
-import os
 import shutil
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -19,6 +18,7 @@ from tumblecal.algorithms.session.directory import (
     Session,
     being_written,
     folder_lock,
+    folder_session_id,
     revisions_in,
 )
 from tumblecal.algorithms.session.errors import (
@@ -39,7 +39,6 @@ from tumblecal.algorithms.session.files import (
 )
 from tumblecal.algorithms.session.names import (
     STEPS,
-    check_session_id,
     column_unit,
     iso_utc,
     raw_recordings,
@@ -76,7 +75,7 @@ def recover_session(path: Path) -> Recovery:
     path = Path(path)
     if not path.is_dir():
         raise SessionError(f"{path}: no such session directory")
-    session_id = check_session_id(Path(os.path.abspath(path)).name)
+    session_id = folder_session_id(path)
     try:
         Session.open(path)
     except FormatVersionError:

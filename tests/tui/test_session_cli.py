@@ -706,6 +706,7 @@ def test_a_copied_session_is_known_by_its_folder_and_a_renamed_one_says_how_to_n
     for result in (
         run_cli("check", "robot-cal", "--sessions-dir", folder),
         run_cli("check", str(renamed)),
+        run_cli("recover", str(renamed)),
     ):
         one_line_error(result, f"and 'robot-cal' is not: rename it ({stamp}Z-robot-cal, say)")
     listing = run_cli("sessions", "--sessions-dir", folder).stdout.splitlines()
