@@ -43,7 +43,14 @@ ERROR_BLOCKS = 20
 # a turn about an axis tilted by t from the sensor's reads cos(t) of its angle on that axis:
 # past this the scale it gives is over 1% off
 MAX_TURN_TILT_DEG = 8.0
-TURN_REST_S = 0.5  # a turn's first half second, still, gives its bias where no rest was recorded
+# a turn's first half second gives its bias where no rest was recorded: its median, so a turn
+# begun within it (the course's z turn starts at 0.28 s) moves it only past half of it
+TURN_REST_S = 0.5
+# a turn's scale read with its own first rest's bias, against the bias it was given (gyro-bias's):
+# past this apart, and past BIAS_APART_ERRORS standard errors of that rest's mean, the bias moved
+# between the two recordings, and the scale depends on which one is right
+SCALE_APART = 0.01
+BIAS_APART_ERRORS = 4.0
 
 
 def _rates(rates: ArrayLike) -> NDArray[np.float64]:
@@ -184,8 +191,9 @@ class RateIntegral:
 
     The angle less a bias b is the raw angle less `b (t - t0)` (the trapezoid is linear), so it
     is kept without the bias and takes whichever is asked for: the mean so far (a drift), or
-    the mean of the first `rest_s` (a turn). Integrating only the samples kept for a live
-    picture instead, and removing their mean, reads a 30 min rest's 0.3 deg wander as 9 deg.
+    the median of the first `rest_s` (a turn, as `gyro_scale` takes it). Integrating only the
+    samples kept for a live picture instead, and removing their mean, reads a 30 min rest's
+    0.3 deg wander as 9 deg.
     """
 
     rest_s: float = TURN_REST_S
@@ -195,8 +203,7 @@ class RateIntegral:
     _first: NDArray[np.float64] = field(default_factory=_zeros)  # sums are about it: no
     _sum: NDArray[np.float64] = field(default_factory=_zeros)  # cancellation in the spread
     _sum_sq: NDArray[np.float64] = field(default_factory=_zeros)
-    _rest_count: int = 0
-    _rest_sum: NDArray[np.float64] = field(default_factory=_zeros)
+    _rest: list[NDArray[np.float64]] = field(default_factory=list)  # the first rest_s's rates
     _last: tuple[float, NDArray[np.float64], NDArray[np.float64]] = field(
         default_factory=lambda: (0.0, np.zeros(3), np.zeros(3))
     )  # the newest sample's time, rate and angle
@@ -217,8 +224,8 @@ class RateIntegral:
         self._sum += centred.sum(axis=0)
         self._sum_sq += (centred**2).sum(axis=0)
         resting = t_s - self.t0_s <= self.rest_s
-        self._rest_count += int(resting.sum())
-        self._rest_sum += rates_dps[resting].sum(axis=0)
+        if resting.any():
+            self._rest.append(rates_dps[resting])
         self.count += len(t_s)
         self.kept.add(np.column_stack([t_s, angle]))
         self._last = (float(t_s[-1]), rates_dps[-1].copy(), angle[-1])
@@ -233,9 +240,9 @@ class RateIntegral:
         return np.sqrt(np.maximum(self._sum_sq / self.count - offset**2, 0.0))
 
     @property
-    def rest_mean_dps(self) -> NDArray[np.float64]:
-        """The mean of the first `rest_s` seconds: a turn's bias where no rest was recorded."""
-        return self._rest_sum / max(self._rest_count, 1)
+    def rest_bias_dps(self) -> NDArray[np.float64]:
+        """The median of the first `rest_s` seconds: a turn's bias where no rest was recorded."""
+        return np.median(np.vstack(self._rest), axis=0) if self._rest else np.zeros(3)
 
     def angle_deg(
         self, bias_dps: NDArray[np.float64]
@@ -375,26 +382,27 @@ def gyro_scale(
     ----------
     turns : one (rates (n, 3) counts, t_s (n,)) per turn; each turn's axis is the one whose
         integral peaks highest, and the peak is the turn's angle (a turn out and back counts once)
-    bias_counts : (3,) bias; None takes the mean of each turn's first `rest_s` seconds
+    bias_counts : (3,) bias; None takes the median of each turn's first `rest_s` seconds
     """
     scale = np.ones(3)
     bias_used = np.zeros(3)
     measured: dict[str, float] = {}
     tilt: dict[str, float] = {}
+    apart: list[str] = []
     for rates, t_s in turns:
         samples = _rates(rates)
         if samples.shape[1] != 3:
             raise CalibrationError("a turn needs three rate columns (gx, gy, gz)")
         times = _times(t_s, len(samples))
-        if bias_counts is None:
-            rest = times - times[0] <= rest_s
-            bias = samples[rest].mean(axis=0)
-        else:
-            bias = np.asarray(bias_counts, dtype=float)
+        rest = times - times[0] <= rest_s
+        own_bias = np.median(samples[rest], axis=0)
+        bias = own_bias if bias_counts is None else np.asarray(bias_counts, dtype=float)
         # the peak, not the end: a turn out and back (as the course recorded) ends near zero
         path = integrated_angle_deg((samples - bias) / counts_per_dps, times)
         angle = path[np.argmax(np.abs(path), axis=0), np.arange(3)]
         axis = int(np.argmax(np.abs(angle)))
+        if bias_counts is not None:
+            apart += _bias_apart(samples, times, rest, bias, axis, known_angle_deg, counts_per_dps)
         ratio = abs(angle[axis]) / abs(known_angle_deg)
         if abs(angle[axis]) < 1.0:
             raise DegenerateDataError(
@@ -452,8 +460,44 @@ def gyro_scale(
             f"{100 * (1 - np.cos(np.radians(lean))):.1f}% low: turn against a straight edge"
             for axis, lean in tilt.items()
             if lean > MAX_TURN_TILT_DEG
-        ),
+        )
+        + tuple(apart),
     )
+
+
+def _bias_apart(
+    samples: NDArray[np.float64],
+    times: NDArray[np.float64],
+    rest: NDArray[np.bool_],
+    bias: NDArray[np.float64],
+    axis: int,
+    known_angle_deg: float,
+    counts_per_dps: float,
+) -> list[str]:
+    """A warning where the turn's own first rest, still, reads a bias that moves its scale past
+    SCALE_APART from the one the given bias gives: the bias changed between the recordings (a
+    power cycle, warming), or the turns were logged already corrected (a fusion mode's rates)."""
+    still = samples[rest, axis]
+    own = float(np.median(still))
+    spread = 1.4826 * float(np.median(np.abs(still - own)))  # the noise, past a turn's start
+    if len(still) < 5 or spread / counts_per_dps > MAX_REST_NOISE_DPS:
+        return []
+    if abs(own - bias[axis]) <= BIAS_APART_ERRORS * 1.2533 * spread / np.sqrt(len(still)):
+        return []  # within the median's standard error, 1.2533 sigma / sqrt(n)
+    scales = []
+    for value in (bias[axis], own):
+        path = integrated_angle_deg((samples[:, axis] - value) / counts_per_dps, times)
+        scales.append(abs(known_angle_deg) / max(float(np.max(np.abs(path))), 1e-12))
+    if abs(scales[1] / scales[0] - 1) <= SCALE_APART:
+        return []
+    name = AXES[axis]
+    return [
+        f"the {name} turn's own first rest reads a bias {(own - bias[axis]) / counts_per_dps:+.3g} "
+        f"dps from the one given (gyro-bias's, or --bias-from), which would make its scale "
+        f"{scales[1]:.4f}, not {scales[0]:.4f}: the bias changed between the two recordings (a "
+        "power cycle, warming), or the turns were logged already corrected; record the rest just "
+        "before the turns, from the same power-up"
+    ]
 
 
 def allan_deviation(

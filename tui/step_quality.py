@@ -60,9 +60,9 @@ def gyro_text(
 
 def judged_angle(step: str, rates: RateIntegral) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Times (k,) and the angle (k, 3) a rest or a turn is judged by: a rest's with its mean
-    rate (the bias so far) removed, as the drift fit takes it; a turn's less the mean of its
+    rate (the bias so far) removed, as the drift fit takes it; a turn's less the median of its
     first half second, as the scale fit takes it where no rest was recorded."""
-    return rates.angle_deg(rates.rest_mean_dps if step == "gyro-scale" else rates.mean_dps)
+    return rates.angle_deg(rates.rest_bias_dps if step == "gyro-scale" else rates.mean_dps)
 
 
 def sides_text(accel: NDArray[np.float64], rate_hz: float) -> str:

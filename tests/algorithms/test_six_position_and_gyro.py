@@ -1,3 +1,5 @@
+import re
+
 import numpy as np
 import pytest
 from scipy.signal import lfilter
@@ -136,9 +138,9 @@ def test_the_rates_integral_taken_block_by_block_is_the_whole_rests() -> None:
     np.testing.assert_allclose(rates.mean_dps, dps.mean(axis=0), rtol=0, atol=1e-12)
     np.testing.assert_allclose(rates.std_dps, dps.std(axis=0), rtol=0, atol=1e-12)
     first = t_s - t_s[0] <= 0.5
-    np.testing.assert_allclose(rates.rest_mean_dps, dps[first].mean(axis=0), atol=1e-12)
+    np.testing.assert_allclose(rates.rest_bias_dps, np.median(dps[first], axis=0), atol=1e-12)
     at = np.searchsorted(t_s, rates.kept.rows[:, 0])
-    for bias in (rates.mean_dps, rates.rest_mean_dps):
+    for bias in (rates.mean_dps, rates.rest_bias_dps):
         whole = integrated_angle_deg(dps - bias, t_s)
         kept_t, angle = rates.angle_deg(bias)
         np.testing.assert_array_equal(kept_t, t_s[at])
@@ -172,6 +174,33 @@ def test_gyro_bias_drift_and_scale_on_simulated_gyro() -> None:
     assert unit.endswith(f"At the BNO055's 16 counts/dps it reads {noise / 16:.3g} dps")
     assert gyro_drift(noisy, np.arange(1000) / 100, 1.0).warnings == (unit,)
     assert gyro_bias(noisy, 16.0).warnings == ()  # in its unit, 1.1 dps is a rest
+
+
+def test_a_turn_begun_early_and_a_bias_that_moved_between_recordings() -> None:
+    """Each turn rests 0.3 s, then starts within its first half second: its bias is read from
+    that rest all the same. Given another recording's bias that is 1 dps off (a power cycle
+    between them), the scale follows it, and says which scale its own rest would give."""
+    rng = np.random.default_rng(2)
+    truth = simulated_gyro(rng)
+    counts = truth.counts_per_dps
+    turns = []
+    for axis in range(3):
+        t, rate = turn_rates(axis, 180.0, 2.0, 0.3, 100.0)
+        turns.append((gyro_counts(truth, rate, 100.0, rng), t))
+    own = gyro_scale(turns, 180.0, counts)
+    np.testing.assert_allclose(np.diag(own.A), np.diag(truth.A), rtol=0.003)
+    assert own.warnings == ()
+    assert gyro_scale(turns, 180.0, counts, truth.bias_dps * counts).warnings == ()
+    moved = gyro_scale(turns, 180.0, counts, np.add(truth.bias_dps, [1.0, 0, 0]) * counts)
+    (warning,) = moved.warnings
+    apart = re.match(
+        r"the x turn's own first rest reads a bias (\S+) dps from the one given", warning
+    )
+    assert apart is not None, warning
+    assert abs(float(apart[1]) + 1.0) < 0.1  # to a count (1/16 dps) or so
+    off, back = (float(v) for v in re.findall(r"scale (\d\.\d+), not (\d\.\d+)", warning)[0])
+    assert np.isclose(back, moved.details["scale"][0], atol=1e-4)  # the scale it was given
+    assert np.isclose(off, own.details["scale"][0], atol=2e-4)  # its own rest's
 
 
 def test_a_temperature_flickering_between_two_degrees_still_gives_a_slope_and_error() -> None:
@@ -260,14 +289,18 @@ def test_course_six_position_and_turns(real_data) -> None:
     np.testing.assert_allclose(np.diag(result.A), 0.0010, rtol=0.02)  # the report's ~0.0010
     assert all(-0.05 < b < 0.1 for b in result.details["bias_g"])
     turns = []
-    for axis in "XY":
+    for axis in "XYZ":
         data = read_table(folder / f"Gyro_180_{axis}.csv").data
         turns.append((data[:, :3], data[:, 3] / 1000))
     with pytest.raises(UnitMismatchError, match="as a log in dps would: 1") as unit:
         gyro_scale(turns, 180.0, 16.0)
     assert unit.value.counts_per_unit == 1.0
     scale = gyro_scale(turns, 180.0, 1.0)  # these logs are in dps
-    assert all(abs(e) < 2 for e in scale.details["scale_error_pct"].values())
+    # the rests before and after each turn read whole zeros: no bias. The x and z turns start
+    # within their first half second (at 0.36 s and 0.28 s), whose mean read 0.52 and 1.64 dps
+    # and set the z scale 10% off; the median reads the rest
+    np.testing.assert_array_equal(scale.b, np.zeros(3))
+    assert all(abs(e) < 3 for e in scale.details["scale_error_pct"].values())  # hand turns
 
 
 def test_each_fit_says_the_temperature_it_was_made_at_and_a_warming_rest_is_warned_of() -> None:
