@@ -298,8 +298,34 @@ def _fit_gyro_step(step: str, table: RawTable, options: StepOptions) -> StepFit:
     rates, axes = _gyro_rates(table)
     counts = options.counts_per_unit["gyro"]
     bias = options.gyro_bias_counts  # x, y, z: those of the axes recorded
+    lacking: list[str] = []
     if bias is not None:
         bias = tuple(bias[SENSOR_COLUMNS["gyro"].index(axis)] for axis in axes)
+        lacking = [axis for axis, value in zip(axes, bias, strict=True) if np.isnan(value)]
+        if lacking:  # the rest's own, or each turn's own, then stands in for all of them
+            bias = None
+    fit = _fit_gyro_rates(step, table, rates, axes, counts, bias, options)
+    if lacking:
+        own = "its own mean" if step == "gyro-drift" else "each turn's own first rest"
+        calibration = fit.calibrations["gyro"]
+        note = (
+            f"the gyro-bias rest holds no {', '.join(lacking)} rates, so {own} gave every axis's "
+            "bias: record (or import) the rest of every axis the step has"
+        )
+        noted = replace(calibration, warnings=(*calibration.warnings, note))
+        fit = replace(fit, calibrations={"gyro": noted})
+    return fit
+
+
+def _fit_gyro_rates(
+    step: str,
+    table: RawTable,
+    rates: NDArray[np.float64],
+    axes: list[str],
+    counts: float,
+    bias: tuple[float, ...] | None,
+    options: StepOptions,
+) -> StepFit:
     # a rest's residuals would be its raw rates again: gyro steps keep none
     if step == "gyro-bias":
         return StepFit(step, {"gyro": gyro_bias(rates, counts, axes=axes)})
@@ -428,8 +454,10 @@ def combine_gyro(bias: Calibration | None, scale: Calibration | None) -> Calibra
 
 
 def gyro_bias_counts(fit: StepFit | None) -> tuple[float, ...] | None:
-    """The bias a gyro-bias fit found, for the drift and scale steps that follow it."""
+    """The bias a gyro-bias fit found, x, y, z, for the drift and scale steps that follow it:
+    NaN on an axis its rest did not record (a course rest of one axis)."""
     if fit is None:
         return None
-    values = fit.calibrations["gyro"].details["bias_counts"]
-    return tuple(float(v) for v in values) if len(values) == 3 else None
+    details = fit.calibrations["gyro"].details
+    found = dict(zip(details["axes"], details["bias_counts"], strict=True))
+    return tuple(float(found.get(axis, np.nan)) for axis in SENSOR_COLUMNS["gyro"])

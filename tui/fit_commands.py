@@ -2,6 +2,7 @@
 
 import argparse
 import json
+import math
 import shutil
 import sys
 from dataclasses import replace
@@ -152,7 +153,12 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         )
         _time_flags(gyro)
         if name != "gyro-bias":
-            gyro.add_argument("--bias-from", type=Path, help="a rest giving the bias")
+            gyro.add_argument(
+                "--bias-from",
+                type=Path,
+                action="append",
+                help="a rest giving the bias (once per file: one-axis rests, GyroX.csv ...)",
+            )
         if name == "gyro-scale":
             gyro.add_argument(
                 "--angle", type=nonzero_float, default=180.0, help="known angle, deg (180)"
@@ -244,10 +250,21 @@ def run_fit(args: argparse.Namespace) -> int:
         validation = other.table
         warnings += other.skipped_warnings()
     if getattr(args, "bias_from", None) is not None:
-        rest = load_step("gyro-bias", [args.bias_from], None, args.columns, time)
+        rest = load_step("gyro-bias", args.bias_from, None, args.columns, time)
         warnings += rest.skipped_warnings()
-        bias = fit_step("gyro-bias", rest.table, options)
-        options = replace(options, gyro_bias_counts=gyro_bias_counts(bias))
+        bias = gyro_bias_counts(fit_step("gyro-bias", rest.table, options))
+        assert bias is not None  # a fit gives one
+        lacking = [
+            axis
+            for axis, value in zip(SENSOR_COLUMNS["gyro"], bias, strict=True)
+            if math.isnan(value) and loaded.table.has(axis)
+        ]
+        if lacking:  # asked for, never passed over
+            raise CalibrationError(
+                f"--bias-from gives no {', '.join(lacking)} rates, which the {args.step} has: "
+                "give a rest of them too (--bias-from once per file)"
+            )
+        options = replace(options, gyro_bias_counts=bias)
     try:
         fit = fit_step(args.step, loaded.table, options, validation)
     except UnitMismatchError as error:

@@ -203,6 +203,29 @@ def test_a_turn_begun_early_and_a_bias_that_moved_between_recordings() -> None:
     assert np.isclose(off, own.details["scale"][0], atol=2e-4)  # its own rest's
 
 
+def test_a_session_rest_of_fewer_axes_than_the_turns_gives_way_to_their_own_and_says_so() -> None:
+    t_s, rows, turn = [], [], []
+    for axis in range(3):
+        t, rate = turn_rates(axis, 180.0, 2.0, 1.0, 100.0)
+        t_s.append(t + 10.0 * axis)
+        rows.append(16 * rate + [3.0, -2.0, 1.0])  # an ideal 16 counts/dps, biased
+        turn.append(np.full(len(t), axis + 1.0))
+    columns = ("t_s", "gx", "gy", "gz", "turn")
+    table = RawTable(
+        columns, np.column_stack([np.concatenate(t_s), np.vstack(rows), np.hstack(turn)])
+    )
+    alone = fit_step("gyro-scale", table, StepOptions()).calibrations["gyro"]
+    options = StepOptions(gyro_bias_counts=(3.0, np.nan, np.nan))  # a course rest of x alone
+    given = fit_step("gyro-scale", table, options).calibrations["gyro"]
+    np.testing.assert_array_equal(given.A, alone.A)
+    np.testing.assert_allclose(np.diag(given.A), 1 / 16, rtol=1e-3)
+    assert given.warnings == (
+        *alone.warnings,
+        "the gyro-bias rest holds no gy, gz rates, so each turn's own first rest gave every "
+        "axis's bias: record (or import) the rest of every axis the step has",
+    )
+
+
 def test_a_temperature_flickering_between_two_degrees_still_gives_a_slope_and_error() -> None:
     rng = np.random.default_rng(0)
     temp = np.where(np.arange(2000) % 2 == 0, 24.0, 28.0)  # every stretch averages 26

@@ -173,6 +173,20 @@ def test_one_axis_rest_files_are_named_by_their_axis(tmp_path) -> None:
     assert details["bias_counts"] == [2.0]
     # the trapezoid rule over 0.1 s steps of 1, 3, 2, 6 (x 5) counts, at 16 counts/dps
     assert details["final_angle_deg"] == pytest.approx([(5 * 12 - (1 + 6) / 2) * 0.1 / 16])
+    # a one-axis rest gives that axis's bias (it was passed over), and no other axis's
+    np.savetxt(tmp_path / "RestY.csv", [[4.0, 0]] * 20, delimiter=",", fmt="%g")
+    drift = run_cli(
+        "fit", "gyro-drift", str(tmp_path / "GyroY.csv"), "--rate", "10",
+        "--bias-from", str(tmp_path / "RestY.csv"), "--json",
+    )  # fmt: skip
+    assert drift.returncode == 0, drift.stderr
+    assert json.loads(drift.stdout)["details"]["bias_counts"] == [4.0]
+    np.savetxt(tmp_path / "turns.csv", [[1, 2, 3, 0], [1, 2, 3, 10]] * 6, delimiter=",", fmt="%g")
+    result = run_cli(
+        "fit", "gyro-drift", str(tmp_path / "turns.csv"), "--time-column", "3", "--time-unit",
+        "ms", "--bias-from", str(tmp_path / "RestY.csv"),
+    )  # fmt: skip
+    one_line_error(result, "--bias-from gives no gx, gz rates, which the gyro-drift has")
 
 
 def test_validation_file_and_npy_input(simulated, tmp_path) -> None:
