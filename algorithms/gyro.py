@@ -47,8 +47,8 @@ MAX_TURN_TILT_DEG = 8.0
 # begun within it (the course's z turn starts at 0.28 s) moves it only past half of it
 TURN_REST_S = 0.5
 # a turn's scale read with its own first rest's bias, against the bias it was given (gyro-bias's):
-# past this apart, and past BIAS_APART_ERRORS standard errors of that rest's mean, the bias moved
-# between the two recordings, and the scale depends on which one is right
+# past this apart, and past BIAS_APART_ERRORS standard errors of that rest's median, the bias
+# moved between the two recordings, and the scale depends on which one is right
 SCALE_APART = 0.01
 BIAS_APART_ERRORS = 4.0
 
