@@ -298,10 +298,9 @@ def _fit_gyro_step(step: str, table: RawTable, options: StepOptions) -> StepFit:
     rates, axes = _gyro_rates(table)
     counts = options.counts_per_unit["gyro"]
     bias = options.gyro_bias_counts  # x, y, z: those of the axes recorded
-    lacking: list[str] = []
+    lacking = [] if bias is None else bias_lacking(bias, axes)
     if bias is not None:
         bias = tuple(bias[SENSOR_COLUMNS["gyro"].index(axis)] for axis in axes)
-        lacking = [axis for axis, value in zip(axes, bias, strict=True) if np.isnan(value)]
         if lacking:  # the rest's own, or each turn's own, then stands in for all of them
             bias = None
     fit = _fit_gyro_rates(step, table, rates, axes, counts, bias, options)
@@ -451,6 +450,12 @@ def combine_gyro(bias: Calibration | None, scale: Calibration | None) -> Calibra
         metrics={"bias": dict(bias.metrics), "scale": dict(scale.metrics)},
         details={"bias_counts": bias_counts.tolist(), "scale": scale.details.get("scale")},
     )
+
+
+def bias_lacking(bias_counts: Sequence[float], axes: Sequence[str]) -> list[str]:
+    """The rate axes of `axes` a gyro-bias (x, y, z, as `gyro_bias_counts` gives it) has no
+    bias for: its rest did not record them."""
+    return [axis for axis in axes if np.isnan(bias_counts[SENSOR_COLUMNS["gyro"].index(axis)])]
 
 
 def gyro_bias_counts(fit: StepFit | None) -> tuple[float, ...] | None:

@@ -2,7 +2,6 @@
 
 import argparse
 import json
-import math
 import shutil
 import sys
 from dataclasses import replace
@@ -18,6 +17,7 @@ from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import BNO055_COUNTS, SensorTruth
 from tumblecal.algorithms.steps import (
     StepOptions,
+    bias_lacking,
     calibrated_angles,
     fit_step,
     gyro_bias_counts,
@@ -254,11 +254,7 @@ def run_fit(args: argparse.Namespace) -> int:
         warnings += rest.skipped_warnings()
         bias = gyro_bias_counts(fit_step("gyro-bias", rest.table, options))
         assert bias is not None  # a fit gives one
-        lacking = [
-            axis
-            for axis, value in zip(SENSOR_COLUMNS["gyro"], bias, strict=True)
-            if math.isnan(value) and loaded.table.has(axis)
-        ]
+        lacking = bias_lacking(bias, [a for a in SENSOR_COLUMNS["gyro"] if loaded.table.has(a)])
         if lacking:  # asked for, never passed over
             raise CalibrationError(
                 f"--bias-from gives no {', '.join(lacking)} rates, which the {args.step} has: "
