@@ -127,28 +127,33 @@ def revisions_in(path: Path) -> list[str]:
 MIGRATIONS = {0: _migrate_from_0}  # version -> function giving the next version, in memory
 
 
+def readable_manifest(path: Path) -> dict[str, Any]:
+    """What a session folder's session.json says where it is JSON at all, else nothing: a
+    damaged one (a hand edit that broke one step) still names its id, device and notes."""
+    try:
+        return read_json_file(path / "session.json", "session manifest")
+    except SessionError:
+        return {}
+
+
 def folder_session_id(path: Path) -> str:
     """A session folder's id, its name (`.` from inside names its folder), or why it is none."""
     name = Path(os.path.abspath(path)).name
     if not is_session_id(name):
         raise UnsafeSessionIdError(
             f"{path}: a session's folder is named as a session id is (20261213T101500Z-label), "
-            f"and {name!r} is not: rename it ({_id_for(path)}, say)"
+            f"and {name!r} is not: rename it ({_id_for(path, name)}, say)"
         )
     return name
 
 
-def _id_for(path: Path) -> str:
-    """An id to rename a folder not named by one to: its session.json's time stamp (or an
-    example's) with the folder's name as the label."""
+def _id_for(path: Path, name: str) -> str:
+    """An id to rename the folder `name` to: its session.json's time stamp (or an example's)
+    with the folder's name as the label."""
     stamp = "20261213T101500Z"
-    try:
-        recorded = read_json_file(path / "session.json", "session manifest")
-    except SessionError:
-        recorded = None
-    if isinstance(recorded, dict) and is_session_id(str(recorded.get("id"))):
-        stamp = str(recorded["id"])[: len(stamp)]
-    name = Path(os.path.abspath(path)).name
+    recorded = str(readable_manifest(path).get("id"))
+    if is_session_id(recorded):
+        stamp = recorded[: len(stamp)]
     return f"{stamp}-{name}" if is_label(name) else f"{stamp}-label"
 
 

@@ -19,6 +19,7 @@ from tumblecal.algorithms.session.directory import (
     being_written,
     folder_lock,
     folder_session_id,
+    readable_manifest,
     revisions_in,
 )
 from tumblecal.algorithms.session.errors import (
@@ -95,7 +96,7 @@ def recover_session(path: Path) -> Recovery:
             if being_written(raw):
                 raise being_recorded_error(session_id, raw.stem)
         fits = _newest_fits(path)
-        salvaged = _salvaged(path / "session.json")
+        salvaged = readable_manifest(path)  # its device and notes are in no other file
         device, device_finding = _device(path, salvaged)
         findings = [device_finding]
         if "notes" not in salvaged:
@@ -158,15 +159,6 @@ def _unnamed_validation(fit: dict[str, Any]) -> dict[str, Any] | None:
     if len(counts) != 1:
         return None
     return {"step": "tumble-validation", "raw": {"status": "unhashed", "samples": counts.pop()}}
-
-
-def _salvaged(manifest: Path) -> dict[str, Any]:
-    """What the damaged manifest still says, where it is JSON at all (a hand edit that broke
-    one step): its device and notes are in no other file."""
-    try:
-        return read_json_file(manifest, "session manifest")
-    except SessionError:
-        return {}
 
 
 def _device(path: Path, salvaged: dict[str, Any]) -> tuple[dict[str, Any], str]:
