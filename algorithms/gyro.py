@@ -11,6 +11,7 @@ References
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from itertools import pairwise
 from typing import Any
 
 import numpy as np
@@ -51,6 +52,13 @@ TURN_REST_S = 0.5
 # moved between the two recordings, and the scale depends on which one is right
 SCALE_APART = 0.01
 BIAS_APART_ERRORS = 4.0
+# one recording of several turns is cut where the sensor rests between them: it turns where
+# its rate, averaged over TURN_SMOOTH_S, is past TURN_MOVING_DPS (a hand turns at tens of dps,
+# the course's slowest at 8; a rest averaged so jitters by well under 1), and a stretch of
+# turning under TURN_MIN_SHARE of the known angle is a knock, not a turn
+TURN_SMOOTH_S = 0.25
+TURN_MOVING_DPS = 3.0
+TURN_MIN_SHARE = 0.1
 
 
 def _rates(rates: ArrayLike) -> NDArray[np.float64]:
@@ -380,8 +388,10 @@ def gyro_scale(
 
     Parameters
     ----------
-    turns : one (rates (n, 3) counts, t_s (n,)) per turn; each turn's axis is the one whose
-        integral peaks highest, and the peak is the turn's angle (a turn out and back counts once)
+    turns : (rates (n, 3) counts, t_s (n,)) of each turn, or of recordings of several turns
+        about different axes with a rest between, which are cut into turns there (see
+        `turn_spans`); each turn's axis is the one whose integral peaks highest, and the peak is
+        the turn's angle (a turn out and back counts once)
     bias_counts : (3,) bias; None takes the median of each turn's first `rest_s` seconds
     """
     scale = np.ones(3)
@@ -389,11 +399,8 @@ def gyro_scale(
     measured: dict[str, float] = {}
     tilt: dict[str, float] = {}
     apart: list[str] = []
-    for rates, t_s in turns:
-        samples = _rates(rates)
-        if samples.shape[1] != 3:
-            raise CalibrationError("a turn needs three rate columns (gx, gy, gz)")
-        times = _times(t_s, len(samples))
+    spans: dict[str, list[float]] = {}
+    for samples, times in _each_turn(turns, known_angle_deg, counts_per_dps, bias_counts, rest_s):
         rest = times - times[0] <= rest_s
         own_bias = np.median(samples[rest], axis=0)
         bias = own_bias if bias_counts is None else np.asarray(bias_counts, dtype=float)
@@ -424,6 +431,7 @@ def gyro_scale(
                 f"two turns are about the {AXES[axis]} axis: turn about each once"
             )
         measured[AXES[axis]] = float(angle[axis])
+        spans[AXES[axis]] = [float(times[0]), float(times[-1])]
         scale[axis] = abs(known_angle_deg) / abs(angle[axis])
         bias_used[axis] = bias[axis]
         # the angle about the other axes when this one peaked: how far the turn's axis leaned
@@ -445,8 +453,9 @@ def gyro_scale(
                 "rest_s": rest_s,
             },
         ),
-        metrics={"train": {"turns": len(turns)}},
+        metrics={"train": {"turns": len(spans)}},
         details={
+            "turn_span_s": spans,
             "measured_angle_deg": measured,
             "tilt_deg": tilt,
             "scale": scale.tolist(),
@@ -463,6 +472,64 @@ def gyro_scale(
         )
         + tuple(apart),
     )
+
+
+def _each_turn(
+    recordings: list[tuple[ArrayLike, ArrayLike]],
+    known_angle_deg: float,
+    counts_per_dps: float,
+    bias_counts: ArrayLike | None,
+    rest_s: float,
+) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """The rates (n, 3) and times (n,) of each turn the recordings hold."""
+    parts = []
+    for rates, t_s in recordings:
+        samples = _rates(rates)
+        if samples.shape[1] != 3:
+            raise CalibrationError("a turn needs three rate columns (gx, gy, gz)")
+        times = _times(t_s, len(samples))
+        spans = turn_spans(samples, times, known_angle_deg, counts_per_dps, bias_counts, rest_s)
+        parts += [(samples[begin:end], times[begin:end]) for begin, end in spans]
+    return parts
+
+
+def turn_spans(
+    samples: NDArray[np.float64],
+    times: NDArray[np.float64],
+    known_angle_deg: float,
+    counts_per_dps: float,
+    bias_counts: ArrayLike | None = None,
+    rest_s: float = TURN_REST_S,
+) -> list[tuple[int, int]]:
+    """Where a recording of rates (n, 3) counts at times (n,) holds turns about different axes
+    one after another, the rows (begin, end) of each, cut halfway through the rest between;
+    else the whole recording.
+
+    The stretches of turning each turn about the axis their angle moves furthest on; those
+    about one axis in a row are one turn (out and back, or paused midway). The bias is
+    `bias_counts`, else the median of the first `rest_s`, as `gyro_scale` takes it.
+    """
+    rest = times - times[0] <= rest_s
+    bias = np.median(samples[rest], axis=0) if bias_counts is None else np.asarray(bias_counts)
+    rates_dps = (samples - bias) / counts_per_dps
+    interval = float(np.median(np.diff(times))) if len(times) > 1 else 1.0
+    window = max(1, round(TURN_SMOOTH_S / max(interval, 1e-9)))
+    smoothed = scipy.ndimage.uniform_filter1d(rates_dps, window, axis=0, mode="nearest")
+    moving = np.linalg.norm(smoothed, axis=1) > TURN_MOVING_DPS
+    edges = np.flatnonzero(np.diff(np.r_[0, moving.astype(np.int8), 0]))
+    path = integrated_angle_deg(rates_dps, times)
+    turns: list[list[int]] = []  # [first row turning, row after the last, axis]
+    for begin, end in zip(edges[::2], edges[1::2], strict=True):
+        reach = np.abs(path[begin:end] - path[begin]).max(axis=0)
+        if reach.max() < TURN_MIN_SHARE * abs(known_angle_deg):
+            continue
+        axis = int(np.argmax(reach))
+        if turns and turns[-1][2] == axis:
+            turns[-1][1] = end
+        else:
+            turns.append([begin, end, axis])
+    cuts = [0, *((done[1] + after[0]) // 2 for done, after in pairwise(turns)), len(times)]
+    return list(pairwise(cuts))
 
 
 def _bias_apart(

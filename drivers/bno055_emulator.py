@@ -36,7 +36,9 @@ class BNO055Chip:
     """The chip behind the UART: registers, modes and the command parser.
 
     `counts` (n, 9) are the samples it measures, in its default units (accel 1 mg, mag 1/16 uT,
-    gyro 1/16 dps per count), played in a loop at `rate_hz` from the moment it leaves CONFIG.
+    gyro 1/16 dps per count), played in a loop at `rate_hz` from the moment it leaves CONFIG;
+    with `resting_rows`, played once, then their last `resting_rows` loop: turns, after which
+    the sensor rests where they left it (looped, the turns would add up past their angle).
     """
 
     def __init__(
@@ -45,11 +47,13 @@ class BNO055Chip:
         rate_hz: float = 100.0,
         calib_stat: int = 0xFF,
         temp_c: int = 24,
+        resting_rows: int | None = None,
     ) -> None:
         self.counts = np.asarray(counts, dtype=np.float64)
         if self.counts.ndim != 2 or self.counts.shape[1] != 9 or not len(self.counts):
             raise ValueError("the emulator plays samples of shape (n, 9): accel, mag, gyro")
         self.rate_hz = rate_hz
+        self.resting_rows = None if resting_rows is None else min(resting_rows, len(self.counts))
         self.calib_stat = calib_stat
         self.temp_c = temp_c
         self.busy_until = 0.0
@@ -127,7 +131,7 @@ class BNO055Chip:
             page[p.ACC_DATA : p.ACC_DATA + p.DATA_LENGTH] = bytes(p.DATA_LENGTH)
             page[p.TEMP] = 0
             return
-        row = self.counts[int((now - self.started) * self.rate_hz) % len(self.counts)].copy()
+        row = self.counts[self._row_due(now)].copy()
         if not page[p.UNIT_SEL] & 0x01:  # m/s^2
             row[0:3] *= MG_TO_CENTI_MS2
         if page[p.UNIT_SEL] & 0x02:  # rad/s
@@ -136,6 +140,12 @@ class BNO055Chip:
         page[p.TEMP] = self.temp_c & 0xFF
         page[p.CALIB_STAT] = self.calib_stat
         page[p.SYS_STATUS] = 6 if self.mode <= p.Mode.AMG else 5
+
+    def _row_due(self, now: float) -> int:
+        due, n = int((now - self.started) * self.rate_hz), len(self.counts)
+        if self.resting_rows is None or due < n:
+            return due % n
+        return n - self.resting_rows + (due - n) % self.resting_rows
 
     def _write(self, register: int, data: bytes, now: float) -> bytes:
         page = self._page()

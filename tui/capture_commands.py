@@ -448,8 +448,15 @@ def run_emulate(args: argparse.Namespace) -> int:
             for c in columns
         ]
     )
-    with PtyBNO055(BNO055Chip(counts, float(recording.rate_hz or 100.0))) as emulator:
-        print(f"BNO055 emulator on {emulator.path} (115200 8N1), playing {args.step}", flush=True)
+    rate_hz = float(recording.rate_hz or 100.0)
+    # turns play once and the sensor then rests, as each simulated turn ends: its last second
+    resting = round(rate_hz) if args.step == "gyro-scale" else None
+    with PtyBNO055(BNO055Chip(counts, rate_hz, resting_rows=resting)) as emulator:
+        once = f" once ({len(counts) / rate_hz:g} s), then resting" if resting else ""
+        print(
+            f"BNO055 emulator on {emulator.path} (115200 8N1), playing {args.step}{once}",
+            flush=True,
+        )
         print(
             f"capture from it: tumblecal capture {args.step} --into LABEL --port {emulator.path}",
             flush=True,

@@ -140,7 +140,10 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     for name, helptext in (
         ("gyro-bias", "gyroscope bias from a rest (one file per axis, or one of gx,gy,gz)"),
         ("gyro-drift", "bias drift over a long rest, with Allan deviation"),
-        ("gyro-scale", "scale from turns by a known angle, one file per turn"),
+        (
+            "gyro-scale",
+            "scale from turns by a known angle: a file per turn, or turns with a rest between",
+        ),
     ):
         gyro = steps.add_parser(name, help=helptext)
         gyro.add_argument("files", type=Path, nargs="+", help="gx, gy, gz logs (course: + t_ms)")

@@ -203,6 +203,53 @@ def test_a_turn_begun_early_and_a_bias_that_moved_between_recordings() -> None:
     assert np.isclose(off, own.details["scale"][0], atol=2e-4)  # its own rest's
 
 
+def _in_a_row(*parts: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Recordings (times (n,), rates (n, 3)) one after another as one: times and rates."""
+    times, rates, start = [], [], 0.0
+    for t, rate in parts:
+        times.append(t + start)
+        rates.append(rate)
+        start += t[-1] + 0.01
+    return np.concatenate(times), np.vstack(rates)
+
+
+def test_one_recording_of_three_turns_is_cut_into_each_turn() -> None:
+    """Captured headless, the turns about x, y and z come in one recording with no `turn`
+    column: each is cut out at the rest before it, and gives its own axis's scale."""
+    rng = np.random.default_rng(4)
+    truth = simulated_gyro(rng)
+    t, rate = _in_a_row(*(turn_rates(axis, 180.0, 2.0, 1.0, 100.0) for axis in range(3)))
+    scale = gyro_scale([(gyro_counts(truth, rate, 100.0, rng), t)], 180.0, truth.counts_per_dps)
+    np.testing.assert_allclose(np.diag(scale.A), np.diag(truth.A), rtol=0.003)
+    assert scale.metrics["train"] == {"turns": 3}
+    assert scale.warnings == ()  # no turn leans: each is measured alone
+    spans = scale.details["turn_span_s"]
+    assert list(spans) == ["x", "y", "z"]
+    # each turn of 4 s (a rest, 2 s turning, a rest) is cut in the rests on either side of it
+    for number, axis in enumerate("xyz"):
+        begin, end = spans[axis]
+        assert 4.01 * number - 1.0 < begin <= 4.01 * number + 1.0
+        assert 4.01 * number + 3.0 <= end < 4.01 * number + 5.0
+    # the session's step, as a headless capture records it: the fit is the same
+    table = RawTable(("t_s", "gx", "gy", "gz"), np.column_stack([t, 16 * rate]))
+    fitted = fit_step("gyro-scale", table, StepOptions()).calibrations["gyro"]
+    np.testing.assert_allclose(fitted.details["scale"], 1.0, atol=1e-3)
+
+
+def test_a_turn_out_and_back_is_one_turn_and_a_knock_between_turns_none() -> None:
+    """Stretches of turning about one axis in a row are one turn, and a knock of a few
+    degrees between turns none: x out by 180, a pause, back; a 5 deg knock about z; then y."""
+    out = turn_rates(0, 180.0, 2.0, 1.0, 100.0)
+    back = turn_rates(0, -180.0, 2.0, 1.0, 100.0)
+    knock = turn_rates(2, 5.0, 0.2, 1.0, 100.0)
+    t, rate = _in_a_row(out, back, knock, turn_rates(1, 180.0, 2.0, 1.0, 100.0))
+    scale = gyro_scale([(16 * rate, t)], 180.0, 16.0)
+    assert scale.details["measured_angle_deg"] == pytest.approx({"x": 180.0, "y": 180.0}, 1e-3)
+    (begin, end), (after, last) = scale.details["turn_span_s"].values()
+    assert (begin, last) == (0.0, t[-1])  # two turns, cut once, between the back and the y turn
+    assert t[len(out[0]) + len(back[0]) - 100] < end < after < t[-len(out[0]) + 100]
+
+
 def test_a_session_rest_of_fewer_axes_than_the_turns_gives_way_to_their_own_and_says_so() -> None:
     t_s, rows, turn = [], [], []
     for axis in range(3):

@@ -35,6 +35,15 @@ def test_samples_follow_the_clock_from_leaving_config() -> None:
     assert p.unpack_data(read(c, p.ACC_DATA, 18, 1.0 + 0.125)) == tuple(COUNTS[2])  # looped
 
 
+def test_turns_play_once_and_then_their_last_rows_rest() -> None:
+    c = BNO055Chip(COUNTS, rate_hz=100.0, resting_rows=3)
+    c.feed(p.write_command(p.OPR_MODE, bytes([p.Mode.AMG])), 0.0)
+    # from the ninth sample since AMG began (past the 7 ms switch)
+    played = [p.unpack_data(read(c, p.ACC_DATA, 18, 0.0805 + i / 100))[6:] for i in range(7)]
+    rows = [8, 9, 7, 8, 9, 7, 8]  # once through, then the last three over again
+    assert played == [tuple(COUNTS[row, 6:]) for row in rows]
+
+
 def test_default_units_are_metres_per_second_squared() -> None:
     c = chip()  # UNIT_SEL left at its power-on value: accel 0.01 m/s^2 per LSB
     c.feed(p.write_command(p.OPR_MODE, bytes([p.Mode.AMG])), 0.0)

@@ -22,7 +22,7 @@ from tumblecal.algorithms.export import profile_fields
 from tumblecal.algorithms.live_quality import live_holds
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.names import column_unit
-from tumblecal.algorithms.simulate import simulate_tumble
+from tumblecal.algorithms.simulate import simulate_session, simulate_tumble
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
 from tumblecal.algorithms.tumble_rows import SETTLED_HOLDS
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
@@ -333,6 +333,35 @@ def test_emulate_serves_a_port_that_capture_reads(tmp_path) -> None:
         emulate.send_signal(signal.SIGINT)
         emulate.wait(timeout=10)
     assert emulate.returncode == 0
+
+
+def test_turns_captured_headless_from_the_chip_give_every_axis_its_scale(tmp_path) -> None:
+    """The emulator plays the simulated turns about x, y and z once, then rests, as a person
+    turns the sensor and sets it down; the capture has no `turn` marks, and each turn is found."""
+    emulate = subprocess.Popen(
+        [sys.executable, "-m", "tumblecal.tui.cli", "emulate", "--step", "gyro-scale",
+         "--seconds", "60"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert emulate.stdout is not None
+        announced = emulate.stdout.readline()
+        assert announced.endswith("playing gyro-scale once (12 s), then resting\n")
+        result = run_cli(
+            "capture", "gyro-scale", "--into", "turns", "--port", announced.split()[3],
+            "--seconds", "14", "--sessions-dir", str(tmp_path),
+        )  # fmt: skip
+        assert result.returncode == 0, result.stderr
+    finally:
+        emulate.send_signal(signal.SIGINT)
+        emulate.wait(timeout=10)
+    replayed = run_cli("replay", "turns", "--sessions-dir", str(tmp_path))
+    assert replayed.returncode == 0, replayed.stderr
+    session = only_session(tmp_path)
+    gyro = json.loads((session.path / "calibration.json").read_text())["sensors"]["gyro"]
+    assert list(gyro["details"]["measured_angle_deg"]) == ["x", "y", "z"]
+    truth = simulate_session(0)[1]["sensors"]["gyro"]
+    np.testing.assert_allclose(np.diag(gyro["A"]), np.diag(truth["A"]), rtol=0.005)
 
 
 def capture_lines(tmp_path, lines: list[bytes]) -> subprocess.CompletedProcess[str]:
