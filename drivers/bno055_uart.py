@@ -138,8 +138,8 @@ class BNO055Uart:
         while True:
             wait = self._next - self._clock()
             if self._next > deadline:
-                if deadline - self._clock() > 0:
-                    self._sleep(deadline - self._clock())
+                # one look at the clock: a busy machine (the app drawing) moves it on between two
+                self._sleep(max(0.0, deadline - self._clock()))
                 break
             if wait > 0:
                 self._sleep(wait)

@@ -73,6 +73,32 @@ def test_a_late_read_is_still_a_period_before_the_next(emulator) -> None:
     assert np.all(spacing >= 0.01 - 1e-9)
 
 
+def test_a_machine_busy_between_the_drivers_steps_never_makes_it_sleep_backwards(
+    emulator,
+) -> None:
+    """Time moves on between any two looks at the clock (the app drawing in another thread):
+    a read that ends past its deadline ends, where it asked to sleep a negative time, which
+    time.sleep refuses, and the app's capture stopped at 4 s without a word."""
+    now = [0.0]
+    busy = np.random.default_rng(0)
+
+    def clock() -> float:
+        now[0] += busy.uniform(0.0, 0.004)
+        return now[0]
+
+    def sleep(seconds: float) -> None:
+        if seconds < 0:
+            raise ValueError("sleep length must be non-negative")  # as time.sleep has it
+        time.sleep(seconds)
+        now[0] += seconds
+
+    source = BNO055Uart(emulator.path, rate_hz=100.0, clock=clock, sleep=sleep)
+    blocks = [source.read(0.015) for _ in range(300)]
+    source.close()
+    sample_indices(np.vstack(blocks))
+    assert sum(map(len, blocks)) >= 300
+
+
 def test_line_noise_and_a_busy_chip_are_ridden_out(emulator) -> None:
     source = BNO055Uart(emulator.path)
     emulator.noise_before_next_answer(b"\x13\xbb\x05\xee\xfe\x00")
