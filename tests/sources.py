@@ -25,6 +25,17 @@ class PulledAfter(SimulatedBNO055):
         return super().read(timeout_s)
 
 
+class FaultsAfter(PulledAfter):
+    """The simulator until a fault in the code reading it (no port error: a bug) ends a read,
+    as a sleep of a negative time once did."""
+
+    def read(self, timeout_s: float) -> np.ndarray:
+        try:
+            return super().read(timeout_s)
+        except PortError:
+            raise ValueError("sleep length must be non-negative") from None
+
+
 class RatesOnly(SimulatedBNO055):
     """The simulated turns without their turn column, as a real gyroscope gives them."""
 

@@ -41,6 +41,7 @@ from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, TUMBLE_STEPS, UNITS, StepOptions
 from tumblecal.drivers.capture import Capture, capture
 from tumblecal.drivers.source import SourceError
+from tumblecal.tui.faults import debugging, fault_text
 from tumblecal.tui.report import methods_text, step_results
 from tumblecal.tui.state import Workbench
 from tumblecal.tui.step_guide import GUIDES
@@ -321,6 +322,15 @@ class CaptureScreen(Screen[None]):
             batch.flush()  # every row the capture kept is shown before it is said to end
             self.post_message(CaptureEnded(None, str(error)))
             return
+        except Exception as error:  # a bug: said, where the screen went on saying "recording"
+            if debugging():
+                raise
+            batch.flush()
+            kept = "the rows read are kept" + (
+                ", and space continues the capture" if self.resuming() else ""
+            )
+            self.post_message(CaptureEnded(None, f"{fault_text(error)}; {kept}"))
+            return
         finally:
             source.close()
         batch.flush()
@@ -437,6 +447,11 @@ class CaptureScreen(Screen[None]):
         except (CalibrationError, ValueError, OSError) as error:
             self.post_message(Fitted(None, str(error)))
             return
+        except Exception as error:  # a bug: said, where the screen went on saying "fitting"
+            if debugging():
+                raise
+            self.post_message(Fitted(None, fault_text(error)))
+            return
         self.post_message(Fitted(replay, None))
 
     @on(Fitted)
@@ -508,6 +523,11 @@ class CaptureScreen(Screen[None]):
             text = methods_text(session.id, compare_methods(session))
         except (CalibrationError, ValueError, OSError) as error:
             self.post_message(Compared(None, str(error)))
+            return
+        except Exception as error:  # a bug: said, where the screen went on saying "fitting"
+            if debugging():
+                raise
+            self.post_message(Compared(None, fault_text(error)))
             return
         self.post_message(Compared(text, None))
 

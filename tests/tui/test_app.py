@@ -11,7 +11,7 @@ import numpy as np
 from textual.widgets import Sparkline
 
 from tests.real_data import ROOT
-from tests.sources import FieldChangesAfter, PulledAfter, RatesOnly, Silent
+from tests.sources import FaultsAfter, FieldChangesAfter, PulledAfter, RatesOnly, Silent
 from tumblecal.algorithms.gyro import gyro_drift, integrated_angle_deg
 from tumblecal.algorithms.live_quality import LiveQuality, holds_count, live_holds
 from tumblecal.algorithms.session.directory import Session
@@ -287,6 +287,32 @@ def test_a_pulled_cable_is_resumed_and_a_missing_port_said_and_nothing_is_lost(t
     assert first.verify() == ([], [])
     assert list(second.steps) == ["minmax"]
     assert second.steps["minmax"]["status"] == "complete"
+
+
+def test_a_fault_in_the_code_mid_capture_is_said_and_the_rows_are_kept(tmp_path) -> None:
+    """A bug that ends a read (not a port error) stopped the capture, and the screen went on
+    saying it recorded, with nothing said: it ends the capture, in one line, as a command does."""
+
+    async def drive() -> Session:
+        app = TumblecalApp(lambda step: FaultsAfter(seed=1, step=step, speed=20.0), tmp_path)
+        async with app.run_test(size=(80, 24)) as pilot:
+            notes = notifications(app)
+            await open_step(pilot, "gyro-bias")
+            await pilot.press("space")
+            await until(pilot, lambda: "try again" in status(app))
+            assert not app.screen.recording
+            assert notes == [
+                "internal error: ValueError: sleep length must be non-negative (this is a bug: "
+                "run again with TUMBLECAL_DEBUG=1 and report the traceback); the rows read are "
+                "kept, and space continues the capture"
+            ]
+            assert app.bench.session is not None
+            return app.bench.session
+
+    session = asyncio.run(drive())
+    step = Session.open(session.path).steps["gyro-bias"]
+    assert step["status"] == "incomplete"
+    assert step["samples"] == len(session.read_raw("gyro-bias").data) > 0
 
 
 def test_a_step_that_cannot_be_fitted_leaves_the_others_their_fits(tmp_path) -> None:

@@ -13,7 +13,8 @@ import pytest
 from tests.conftest import run_cli
 from tumblecal.algorithms.gyro import gyro_bias, integrated_angle_deg
 from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
-from tumblecal.tui.cli import build_parser
+from tumblecal.tui import capture_commands
+from tumblecal.tui.cli import build_parser, main
 from tumblecal.tui.fit_commands import CIRCLE_ROWS
 from tumblecal.tui.plots import LABEL_WIDTH, PLOT_ROWS, circle_plot, plot_cells
 from tumblecal.tui.report import gyro_lines
@@ -357,6 +358,24 @@ def test_outputs_go_to_a_file_whole_or_to_stdout(tmp_path) -> None:
     result = run_cli("simulate", "tumble", "--samples", "50", "--seed", "1", "--out", str(missing))
     one_line_error(result, "does not exist", "create it first")
     assert not missing.parent.exists()
+
+
+def test_a_fault_in_the_code_is_one_line_unless_its_traceback_is_asked_for(
+    monkeypatch, capsys
+) -> None:
+    def broken(args: argparse.Namespace) -> int:
+        raise ValueError("sleep length must be non-negative")
+
+    monkeypatch.setattr(capture_commands, "run_ports", broken)
+    monkeypatch.delenv("TUMBLECAL_DEBUG", raising=False)
+    assert main(["ports"]) == 70
+    assert capsys.readouterr().err == (
+        "tumblecal: internal error: ValueError: sleep length must be non-negative (this is a "
+        "bug: run again with TUMBLECAL_DEBUG=1 and report the traceback)\n"
+    )
+    monkeypatch.setenv("TUMBLECAL_DEBUG", "1")
+    with pytest.raises(ValueError, match="sleep length"):
+        main(["ports"])
 
 
 def test_usage_errors_exit_2() -> None:
