@@ -51,8 +51,8 @@ GUIDES = {
         StepGuide(
             "gyro-scale",
             "Gyroscope scale",
-            "From rest, turn the sensor by exactly 180 deg about one axis, then rest; press t and "
-            "do the same about the next axis.",
+            "From rest, turn the sensor by exactly 180 deg about one axis, then rest; do the "
+            "same about the next axis (a rest parts the turns; t marks one as well).",
             ("gyro",),
         ),
         StepGuide(
