@@ -184,9 +184,13 @@ def still_rows(
         )
         return TumbleRows(all_train, all_validation, source, split_info, False, at_rest=at_rest)
     still_validation = all_validation[other_holds.still[all_validation]]
-    # a handful of still samples would make the validation numbers a matter of luck
-    few = len(still_validation) < min(len(all_validation), max(10, 0.1 * len(all_validation)))
+    reached = int(other_holds.held(all_validation).sum())
+    # fewer still samples than the full model has unknowns make an RMS a handful's luck; past
+    # that they validate, however few of the whole they are: a brisk tumble's moving samples,
+    # validated on, read its motion (10% on an emulated one whose holds read 1%)
+    few = len(still_validation) < min(len(all_validation), 2 * MODEL_PARAMETERS["ellipsoid"])
     split_info["stillness"]["validation_still"] = not few
+    split_info["stillness"]["validation_orientations"] = reached
     if few:
         warnings.append(
             f"only {len(still_validation)} of the {len(all_validation)} validation samples are "
@@ -194,6 +198,12 @@ def still_rows(
             "in the validation part too"
         )
         still_validation = all_validation
+    elif reached < MIN_HOLDS:
+        warnings.append(
+            f"the {len(still_validation)} still validation samples were held in "
+            f"{reached} orientation(s): the validation numbers vouch for the fit there alone; "
+            "hold still at a few more orientations in the validation part"
+        )
     return TumbleRows(
         still_train,
         still_validation,

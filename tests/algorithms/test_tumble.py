@@ -176,6 +176,48 @@ def test_a_recording_moving_throughout_has_no_still_samples() -> None:
     assert "untimed" not in next(w for w in result.warnings if "fitted every sample" in w)
 
 
+def _brisk_validation(tumble, hold_rows: int, seed: int) -> np.ndarray:
+    """Another tumble of `tumble`'s accelerometer along its path, each hold cut to `hold_rows`
+    samples: as briskly turned, held still only a moment each time (fresh noise, 1%)."""
+    truth = tumble.accel_truth
+    starts = np.flatnonzero(np.diff(np.r_[False, tumble.still].astype(int)) == 1)
+    kept = ~tumble.still
+    for start in starts:
+        kept[start : start + hold_rows] = True
+    field = tumble.accel_field[kept]
+    noise = 0.01 * np.random.default_rng(seed).normal(size=field.shape)
+    F = truth.reference_magnitude
+    return np.floor(truth.counts_per_unit * (field @ truth.D.T + truth.B * F + F * noise))
+
+
+def test_a_brisk_validation_tumble_is_validated_on_its_few_still_samples() -> None:
+    """Still samples a few percent of a validation tumble, as a brisk one has, validate: on
+    every sample, its motion set the numbers (10% on an emulated tumble whose holds read 1%)."""
+    tumble = simulate_tumble(4000, 5, "motion", noise_fraction=0.01)
+    F = tumble.accel_truth.reference_magnitude
+    for hold_rows, orientations in ((33, 4), (22, 3)):
+        validation = _brisk_validation(tumble, hold_rows, seed=1)
+        result = fit_tumble(
+            tumble.accel, "accel", F, "g", TumbleOptions(), t_s=tumble.t_s,
+            validation=validation, validation_t_s=np.arange(len(validation)) / 100,
+        )  # fmt: skip
+        stillness = result.split["stillness"]
+        still = len(result.rows["validation"])
+        assert stillness["validation_still"]
+        assert 2 * 9 <= still < 0.05 * len(validation)
+        assert stillness["validation_orientations"] == orientations
+        # near the training samples' 0.97%, where all of them, motion and all, read several %
+        assert result.metrics["validation"]["norm_rms_pct"] < 1.6
+        moving = result.apply(validation)
+        assert 100 * np.sqrt(np.mean((np.linalg.norm(moving, axis=1) / F - 1) ** 2)) > 5
+        few = [w for w in result.warnings if "still validation samples were held in" in w]
+        assert few == ([] if orientations >= 4 else [
+            f"the {still} still validation samples were held in 3 orientation(s): the validation "
+            "numbers vouch for the fit there alone; hold still at a few more orientations in the "
+            "validation part"
+        ])  # fmt: skip
+
+
 def test_motion_weights_trust_holds_and_doubt_motion() -> None:
     rng = np.random.default_rng(0)
     hold = np.tile([0.0, 0.0, 1000.0], (200, 1))  # quantised to a constant: spread exactly 0
