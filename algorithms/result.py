@@ -16,8 +16,9 @@ MODEL = "corrected = A @ raw + b"
 # asks for one hold per unknown; 4: a tumble under half the sphere, or still in fewer than 18
 # places, keeps the model it expects to correct best over the whole sphere; 5: an
 # accelerometer's drift is read on its still samples alone, and a separate validation recording
-# is checked for repeating the training one
-ALGORITHMS_VERSION = "5"
+# is checked for repeating the training one; 6: a gyro-scale recording of several turns is cut
+# into them at the rests between, and a tumble validates on its still samples from 18 of them
+ALGORITHMS_VERSION = "6"
 
 
 @dataclass(frozen=True)
