@@ -434,11 +434,18 @@ class Progress:
             print(file=sys.stderr)
 
 
-def run_emulate(args: argparse.Namespace) -> int:
-    steps, _, _ = simulate_session(args.seed)
-    if args.step not in steps:
-        raise SessionError(f"no simulated step {args.step!r}: use one of {', '.join(steps)}")
-    recording = steps[args.step]
+# steps that are one rest: served for a set time, the emulator simulates that long a rest, where
+# looped its noise and bias walk would repeat every minute and jump at each repeat
+RESTS = ("gyro-bias", "gyro-drift")
+
+
+def emulated_chip(step: str, seed: int, seconds: float) -> BNO055Chip:
+    """A chip playing the simulated `step`, served for `seconds` (0: until stopped)."""
+    stretched = {step: seconds} if step in RESTS and seconds > 0 else None
+    steps, _, _ = simulate_session(seed, stretched)
+    if step not in steps:
+        raise SessionError(f"no simulated step {step!r}: use one of {', '.join(steps)}")
+    recording = steps[step]
     columns = ("ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
     counts = np.column_stack(
         [
@@ -450,9 +457,15 @@ def run_emulate(args: argparse.Namespace) -> int:
     )
     rate_hz = float(recording.rate_hz or 100.0)
     # turns play once and the sensor then rests, as each simulated turn ends: its last second
-    resting = round(rate_hz) if args.step == "gyro-scale" else None
-    with PtyBNO055(BNO055Chip(counts, rate_hz, resting_rows=resting)) as emulator:
-        once = f" once ({len(counts) / rate_hz:g} s), then resting" if resting else ""
+    resting = round(rate_hz) if step == "gyro-scale" else None
+    return BNO055Chip(counts, rate_hz, resting_rows=resting)
+
+
+def run_emulate(args: argparse.Namespace) -> int:
+    chip = emulated_chip(args.step, args.seed, args.seconds)
+    with PtyBNO055(chip) as emulator:
+        played = len(chip.counts) / chip.rate_hz
+        once = f" once ({played:g} s), then resting" if chip.resting_rows else ""
         print(
             f"BNO055 emulator on {emulator.path} (115200 8N1), playing {args.step}{once}",
             flush=True,

@@ -335,6 +335,19 @@ def test_emulate_serves_a_port_that_capture_reads(tmp_path) -> None:
     assert emulate.returncode == 0
 
 
+def test_a_rest_served_longer_than_its_simulation_is_simulated_that_long() -> None:
+    """Looped, a 10 min drift capture from the emulator was its first minute ten times over."""
+    rate = 100
+    served = capture_commands.emulated_chip("gyro-drift", 0, 150.0)
+    assert len(served.counts) == 150 * rate
+    minutes = served.counts[: 60 * rate, 6:], served.counts[60 * rate : 120 * rate, 6:]
+    assert not np.array_equal(*minutes)
+    assert len(capture_commands.emulated_chip("gyro-drift", 0, 0.0).counts) == 60 * rate
+    tumble = capture_commands.emulated_chip("tumble", 0, 150.0)  # the tumble loops, as before
+    assert len(tumble.counts) == 40 * rate
+    assert tumble.resting_rows is None
+
+
 def test_turns_captured_headless_from_the_chip_give_every_axis_its_scale(tmp_path) -> None:
     """The emulator plays the simulated turns about x, y and z once, then rests, as a person
     turns the sensor and sets it down; the capture has no `turn` marks, and each turn is found."""
