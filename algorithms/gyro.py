@@ -11,7 +11,6 @@ References
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from itertools import pairwise
 from typing import Any
 
 import numpy as np
@@ -54,11 +53,14 @@ SCALE_APART = 0.01
 BIAS_APART_ERRORS = 4.0
 # one recording of several turns is cut where the sensor rests between them: it turns where
 # its rate, averaged over TURN_SMOOTH_S, is past TURN_MOVING_DPS (a hand turns at tens of dps,
-# the course's slowest at 8; a rest averaged so jitters by well under 1), and a stretch of
-# turning under TURN_MIN_SHARE of the known angle is a knock, not a turn
+# the course's slowest at 8; a rest averaged so jitters by well under 1); a stretch of turning
+# under TURN_KNOCK_SHARE of the known angle is a knock, and turning about one axis under
+# TURN_LEAST_SHARE of it (less than `gyro_scale` takes for a turn) a repositioning: neither is
+# a turn of its own
 TURN_SMOOTH_S = 0.25
 TURN_MOVING_DPS = 3.0
-TURN_MIN_SHARE = 0.1
+TURN_KNOCK_SHARE = 0.1
+TURN_LEAST_SHARE = 0.5
 
 
 def _rates(rates: ArrayLike) -> NDArray[np.float64]:
@@ -502,12 +504,13 @@ def turn_spans(
     rest_s: float = TURN_REST_S,
 ) -> list[tuple[int, int]]:
     """Where a recording of rates (n, 3) counts at times (n,) holds turns about different axes
-    one after another, the rows (begin, end) of each, cut halfway through the rest between;
-    else the whole recording.
+    one after another, the rows (begin, end) of each, from halfway through the rest before it
+    to halfway through the rest after; else the whole recording.
 
     The stretches of turning each turn about the axis their angle moves furthest on; those
-    about one axis in a row are one turn (out and back, or paused midway). The bias is
-    `bias_counts`, else the median of the first `rest_s`, as `gyro_scale` takes it.
+    about one axis in a row are one turn (out and back, or paused midway), and one that turns
+    under half the known angle about it (a knock, a repositioning) is no turn: it is left out.
+    The bias is `bias_counts`, else the median of the first `rest_s`, as `gyro_scale` takes it.
     """
     rest = times - times[0] <= rest_s
     bias = np.median(samples[rest], axis=0) if bias_counts is None else np.asarray(bias_counts)
@@ -518,18 +521,45 @@ def turn_spans(
     moving = np.linalg.norm(smoothed, axis=1) > TURN_MOVING_DPS
     edges = np.flatnonzero(np.diff(np.r_[0, moving.astype(np.int8), 0]))
     path = integrated_angle_deg(rates_dps, times)
-    turns: list[list[int]] = []  # [first row turning, row after the last, axis]
-    for begin, end in zip(edges[::2], edges[1::2], strict=True):
-        reach = np.abs(path[begin:end] - path[begin]).max(axis=0)
-        if reach.max() < TURN_MIN_SHARE * abs(known_angle_deg):
-            continue
-        axis = int(np.argmax(reach))
-        if turns and turns[-1][2] == axis:
-            turns[-1][1] = end
+
+    def reach(begin: int, end: int) -> NDArray[np.float64]:
+        return np.abs(path[begin:end] - path[begin]).max(axis=0)
+
+    runs = list(zip(edges[::2], edges[1::2], strict=True))
+    stretches = [
+        (begin, end, int(np.argmax(reach(begin, end))))
+        for begin, end in runs
+        if reach(begin, end).max() >= TURN_KNOCK_SHARE * abs(known_angle_deg)
+    ]
+    turns = _about_one_axis(stretches)
+    least = TURN_LEAST_SHARE * abs(known_angle_deg)
+    turns = _about_one_axis([t for t in turns if reach(t[0], t[1])[t[2]] >= least])
+    if len(turns) < 2:
+        return [(0, len(times))]
+    # each turn from halfway through the rest before it to halfway through the one after: a
+    # knock or repositioning between turns is in neither, where it would read as a lean
+    spans = []
+    for begin, end, _ in turns:
+        before = max((stop for _, stop in runs if stop <= begin), default=None)
+        after = min((start for start, _ in runs if start >= end), default=None)
+        spans.append(
+            (
+                0 if before is None else (before + begin) // 2,
+                len(times) if after is None else (end + after) // 2,
+            )
+        )
+    return spans
+
+
+def _about_one_axis(stretches: list[tuple[int, int, int]]) -> list[tuple[int, int, int]]:
+    """Stretches (begin, end, axis) in order, those about one axis in a row joined."""
+    joined: list[tuple[int, int, int]] = []
+    for begin, end, axis in stretches:
+        if joined and joined[-1][2] == axis:
+            joined[-1] = (joined[-1][0], end, axis)
         else:
-            turns.append([begin, end, axis])
-    cuts = [0, *((done[1] + after[0]) // 2 for done, after in pairwise(turns)), len(times)]
-    return list(pairwise(cuts))
+            joined.append((begin, end, axis))
+    return joined
 
 
 def _bias_apart(

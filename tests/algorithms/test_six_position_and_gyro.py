@@ -237,17 +237,23 @@ def test_one_recording_of_three_turns_is_cut_into_each_turn() -> None:
 
 
 def test_a_turn_out_and_back_is_one_turn_and_a_knock_between_turns_none() -> None:
-    """Stretches of turning about one axis in a row are one turn, and a knock of a few
-    degrees between turns none: x out by 180, a pause, back; a 5 deg knock about z; then y."""
+    """Stretches of turning about one axis in a row are one turn, and a knock or a
+    repositioning between turns none: x out by 180, a pause, back; a 5 deg knock and a 60 deg
+    turn about z, each from rest to rest; then y."""
     out = turn_rates(0, 180.0, 2.0, 1.0, 100.0)
     back = turn_rates(0, -180.0, 2.0, 1.0, 100.0)
     knock = turn_rates(2, 5.0, 0.2, 1.0, 100.0)
-    t, rate = _in_a_row(out, back, knock, turn_rates(1, 180.0, 2.0, 1.0, 100.0))
+    moved = turn_rates(2, 60.0, 1.0, 1.0, 100.0)
+    t, rate = _in_a_row(out, back, knock, moved, turn_rates(1, 180.0, 2.0, 1.0, 100.0))
     scale = gyro_scale([(16 * rate, t)], 180.0, 16.0)
     assert scale.details["measured_angle_deg"] == pytest.approx({"x": 180.0, "y": 180.0}, 1e-3)
     (begin, end), (after, last) = scale.details["turn_span_s"].values()
-    assert (begin, last) == (0.0, t[-1])  # two turns, cut once, between the back and the y turn
-    assert t[len(out[0]) + len(back[0]) - 100] < end < after < t[-len(out[0]) + 100]
+    assert (begin, last) == (0.0, t[-1])
+    # the knock and the 60 deg between the back and the y turn are in neither turn
+    z_turned = len(out[0]) + len(back[0]) + len(knock[0]) + 100
+    assert t[len(out[0]) + len(back[0]) - 100] < end < t[len(out[0]) + len(back[0]) + 100]
+    assert t[z_turned] < after < t[-len(out[0]) + 100]
+    assert scale.warnings == ()  # so neither reads as a lean
 
 
 def test_a_session_rest_of_fewer_axes_than_the_turns_gives_way_to_their_own_and_says_so() -> None:
