@@ -526,10 +526,12 @@ def turn_spans(
         return np.abs(path[begin:end] - path[begin]).max(axis=0)
 
     runs = list(zip(edges[::2], edges[1::2], strict=True))
+    reaches = [reach(begin, end) for begin, end in runs]
+    knock = TURN_KNOCK_SHARE * abs(known_angle_deg)
     stretches = [
-        (begin, end, int(np.argmax(reach(begin, end))))
-        for begin, end in runs
-        if reach(begin, end).max() >= TURN_KNOCK_SHARE * abs(known_angle_deg)
+        (begin, end, int(np.argmax(far)))
+        for (begin, end), far in zip(runs, reaches, strict=True)
+        if far.max() >= knock
     ]
     turns = _about_one_axis(stretches)
     least = TURN_LEAST_SHARE * abs(known_angle_deg)
