@@ -15,15 +15,21 @@ from tumblecal.algorithms.coverage import (
     unit_directions,
 )
 from tumblecal.algorithms.export import bno055_profile, profile_fields
+from tumblecal.algorithms.gyro import turn_spans
 from tumblecal.algorithms.live_check import LiveCheck
 from tumblecal.algorithms.live_quality import holds_count, live_holds, live_quality
-from tumblecal.algorithms.replay import checked_calibration
+from tumblecal.algorithms.replay import checked_calibration, session_options
 from tumblecal.algorithms.session.directory import Session, same_source
 from tumblecal.algorithms.session.errors import SessionError, being_recorded_error
 from tumblecal.algorithms.session.names import check_step
 from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import BNO055_COUNTS, simulate_session
-from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS, unrecordable
+from tumblecal.algorithms.steps import (
+    COVERAGE_SENSORS,
+    SENSOR_COLUMNS,
+    StepOptions,
+    unrecordable,
+)
 from tumblecal.algorithms.stillness import rate_from_times
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
@@ -329,13 +335,21 @@ def quality_lines(step: str, table: RawTable, session: Session) -> list[str]:
     rate = float(session.steps[step].get("rate_hz") or 100.0)
     times = table.get("t_s")[:, 0] if table.has("t_s") else np.full(len(table.data), np.nan)
     rows = np.column_stack([times, table.get(*names)])
-    if step != "gyro-scale" or not table.has("turn"):
+    if step != "gyro-scale":
         text = step_quality_text(step, rows, counts, rate, so_far="")
         return ["  " + line for line in text.splitlines()]
-    turns = table.get("turn")[:, 0]
+    if table.has("turn"):
+        turns = table.get("turn")[:, 0]
+        parts = {f"turn {k:g}: ": turns == k for k in np.unique(turns)}
+    else:  # unmarked, as a headless capture is: the turns the fit will find in it
+        angle = session_options(session, step, StepOptions()).known_angle_deg
+        times_s = rows[:, 0] if not np.isnan(rows[:, 0]).any() else np.arange(len(rows)) / rate
+        spans = turn_spans(rows[:, 1:], times_s, angle, counts)
+        labels = [f"turn {k}: " if len(spans) > 1 else "" for k in range(1, len(spans) + 1)]
+        parts = {label: slice(*span) for label, span in zip(labels, spans, strict=True)}
     return [
-        "  " + step_quality_text(step, rows[turns == k], counts, rate, f"turn {k:g}: ", so_far="")
-        for k in np.unique(turns)
+        "  " + step_quality_text(step, rows[part], counts, rate, label, so_far="")
+        for label, part in parts.items()
     ]
 
 

@@ -368,6 +368,13 @@ def test_turns_captured_headless_from_the_chip_give_every_axis_its_scale(tmp_pat
     finally:
         emulate.send_signal(signal.SIGINT)
         emulate.wait(timeout=10)
+    # the capture ends with each turn it holds, as the app shows a turn marked with t
+    turns = result.stdout.splitlines()[1:]
+    assert [line.split(":")[0] for line in turns] == ["  turn 1", "  turn 2", "  turn 3"]
+    for axis, line in zip("xyz", turns, strict=True):
+        angles = {a: float(v) for a, v in re.findall(r"([xyz]) +([+-]\d+\.\d)", line)}
+        assert abs(angles[axis]) == pytest.approx(180.0, rel=0.03)
+        assert all(abs(v) < 1.0 for other, v in angles.items() if other != axis)
     replayed = run_cli("replay", "turns", "--sessions-dir", str(tmp_path))
     assert replayed.returncode == 0, replayed.stderr
     session = only_session(tmp_path)
