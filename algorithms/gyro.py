@@ -403,9 +403,7 @@ def gyro_scale(
     apart: list[str] = []
     spans: dict[str, list[float]] = {}
     for samples, times in _each_turn(turns, known_angle_deg, counts_per_dps, bias_counts, rest_s):
-        rest = times - times[0] <= rest_s
-        own_bias = np.median(samples[rest], axis=0)
-        bias = own_bias if bias_counts is None else np.asarray(bias_counts, dtype=float)
+        rest, bias = _turn_bias(samples, times, bias_counts, rest_s)
         # the peak, not the end: a turn out and back (as the course recorded) ends near zero
         path = integrated_angle_deg((samples - bias) / counts_per_dps, times)
         angle = path[np.argmax(np.abs(path), axis=0), np.arange(3)]
@@ -476,6 +474,19 @@ def gyro_scale(
     )
 
 
+def _turn_bias(
+    samples: NDArray[np.float64],
+    times: NDArray[np.float64],
+    bias_counts: ArrayLike | None,
+    rest_s: float,
+) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    """A turn's first `rest_s` (a mask) and its bias: `bias_counts`, else that rest's median."""
+    rest = times - times[0] <= rest_s
+    if bias_counts is None:
+        return rest, np.median(samples[rest], axis=0)
+    return rest, np.asarray(bias_counts, dtype=float)
+
+
 def _each_turn(
     recordings: list[tuple[ArrayLike, ArrayLike]],
     known_angle_deg: float,
@@ -512,8 +523,7 @@ def turn_spans(
     under half the known angle about it (a knock, a repositioning) is no turn: it is left out.
     The bias is `bias_counts`, else the median of the first `rest_s`, as `gyro_scale` takes it.
     """
-    rest = times - times[0] <= rest_s
-    bias = np.median(samples[rest], axis=0) if bias_counts is None else np.asarray(bias_counts)
+    _, bias = _turn_bias(samples, times, bias_counts, rest_s)
     rates_dps = (samples - bias) / counts_per_dps
     interval = float(np.median(np.diff(times))) if len(times) > 1 else 1.0
     window = max(1, round(TURN_SMOOTH_S / max(interval, 1e-9)))
