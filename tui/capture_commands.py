@@ -49,7 +49,7 @@ from tumblecal.tui.session_commands import (
     sessions_dir,
     sessions_flag,
 )
-from tumblecal.tui.step_quality import sensor_of, shown_for, step_quality_text
+from tumblecal.tui.step_quality import row_times, sensor_of, shown_for, step_quality_text
 
 DRIVERS = ("bno055", "lines", "hid", "simulator", "replay")
 
@@ -343,8 +343,7 @@ def quality_lines(step: str, table: RawTable, session: Session) -> list[str]:
         parts = {f"turn {k:g}: ": turns == k for k in np.unique(turns)}
     else:  # unmarked, as a headless capture is: the turns the fit will find in it
         angle = session_options(session, step, StepOptions()).known_angle_deg
-        times_s = rows[:, 0] if not np.isnan(rows[:, 0]).any() else np.arange(len(rows)) / rate
-        spans = turn_spans(rows[:, 1:], times_s, angle, counts)
+        spans = turn_spans(rows[:, 1:], row_times(rows, rate), angle, counts)
         labels = [f"turn {k}: " if len(spans) > 1 else "" for k in range(1, len(spans) + 1)]
         parts = {label: slice(*span) for label, span in zip(labels, spans, strict=True)}
     return [

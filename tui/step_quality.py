@@ -39,10 +39,15 @@ def step_quality_text(
     values = rows[:, 1:]
     if step == "six-position":
         return sides_text(values, rate_hz)
-    times = rows[:, 0] if not np.isnan(rows[:, 0]).any() else np.arange(len(rows)) / rate_hz
+    times = row_times(rows, rate_hz)
     rates = RateIntegral()
     rates.add(times, values / counts_per_unit)
     return gyro_text(step, rates, values, label, so_far)
+
+
+def row_times(rows: NDArray[np.float64], rate_hz: float) -> NDArray[np.float64]:
+    """The t_s of rows (n, k), or, where any is NaN (untimed), times spaced at `rate_hz`."""
+    return rows[:, 0] if not np.isnan(rows[:, 0]).any() else np.arange(len(rows)) / rate_hz
 
 
 def gyro_text(
