@@ -34,6 +34,7 @@ from tumblecal.algorithms.gyro import (
     gyro_drift,
     gyro_scale,
     integrated_angle_deg,
+    turn_spans,
 )
 from tumblecal.algorithms.metrics import axes_check, dip_summary
 from tumblecal.algorithms.result import Algorithm, Calibration
@@ -294,15 +295,24 @@ def _need_times(table: RawTable, step: str) -> NDArray[np.float64]:
     return times
 
 
+def _given_bias(
+    options: StepOptions, axes: list[str]
+) -> tuple[tuple[float, ...] | None, list[str]]:
+    """The given bias of the axes recorded, and the axes it lacks; None where it lacks any (the
+    rest's own, or each turn's own, then stands in for all of them)."""
+    bias = options.gyro_bias_counts  # x, y, z
+    if bias is None:
+        return None, []
+    lacking = bias_lacking(bias, axes)
+    if lacking:
+        return None, lacking
+    return tuple(bias[SENSOR_COLUMNS["gyro"].index(axis)] for axis in axes), []
+
+
 def _fit_gyro_step(step: str, table: RawTable, options: StepOptions) -> StepFit:
     rates, axes = _gyro_rates(table)
     counts = options.counts_per_unit["gyro"]
-    bias = options.gyro_bias_counts  # x, y, z: those of the axes recorded
-    lacking = [] if bias is None else bias_lacking(bias, axes)
-    if bias is not None:
-        bias = tuple(bias[SENSOR_COLUMNS["gyro"].index(axis)] for axis in axes)
-        if lacking:  # the rest's own, or each turn's own, then stands in for all of them
-            bias = None
+    bias, lacking = _given_bias(options, axes)
     fit = _fit_gyro_rates(step, table, rates, axes, counts, bias, options)
     if lacking:
         own = "its own mean" if step == "gyro-drift" else "each turn's own first rest"
@@ -340,30 +350,47 @@ def _fit_gyro_rates(
             drift = replace(drift, details={**drift.details, "bias_vs_temperature": slope})
         return StepFit(step, {"gyro": drift})
     times = _need_times(table, step)
-    turns = [(rates[part], times[part]) for part in _turns(table)]
+    turns = [(rates[rows], times[rows]) for rows in turn_rows(table, times, options)]
     calibration = gyro_scale(turns, options.known_angle_deg, counts, bias, options.rest_s)
     return StepFit(step, {"gyro": calibration})
 
 
-def _turns(table: RawTable) -> list[NDArray[np.bool_]]:
-    """A gyro-scale recording's rows of each known-angle turn (turn 1, 2, ...), as masks; one
-    turn where the rows carry no `turn` column."""
+def turn_rows(
+    table: RawTable, times: NDArray[np.float64], options: StepOptions
+) -> list[NDArray[np.intp]]:
+    """The rows of each turn of a gyro-scale recording at `times`, as its fit takes them: each
+    marked turn (`turn` 1, 2, ...), or the whole recording where none is marked, cut at the
+    rests between turns where it holds more than one (see `turn_spans`)."""
+    rates, axes = _gyro_rates(table)
+    bias, _ = _given_bias(options, axes)
     turn = table.get("turn")[:, 0] if table.has("turn") else np.ones(len(table.data))
-    return [turn == k for k in np.unique(turn[turn > 0])]
+    rows = []
+    for k in np.unique(turn[turn > 0]):
+        part = np.flatnonzero(turn == k)
+        spans = turn_spans(
+            rates[part],
+            times[part],
+            options.known_angle_deg,
+            options.counts_per_unit["gyro"],
+            bias,
+            options.rest_s,
+        )
+        rows += [part[begin:end] for begin, end in spans]
+    return rows
 
 
 def calibrated_angles(
-    step: str, table: RawTable, calibration: Calibration
+    step: str, table: RawTable, calibration: Calibration, options: StepOptions
 ) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
     """What a rest's or a turn's calibrated rates integrate to, as the lab plots it: times (n,)
-    and the angle (n, d) in degrees, for the rest (its drift) or for each turn (its known angle,
-    once scaled), of the axes the recording has."""
+    and the angle (n, d) in degrees, for the rest (its drift) or for each turn its fit took (its
+    known angle, once scaled), of the axes the recording has."""
     rates, _ = _gyro_rates(table)
     times = _need_times(table, step)
-    parts = _turns(table) if step == "gyro-scale" else [np.ones(len(rates), dtype=bool)]
+    parts = turn_rows(table, times, options) if step == "gyro-scale" else [np.arange(len(rates))]
     return [
-        (times[part], integrated_angle_deg(calibration.apply(rates[part]), times[part]))
-        for part in parts
+        (times[rows], integrated_angle_deg(calibration.apply(rates[rows]), times[rows]))
+        for rows in parts
     ]
 
 

@@ -15,7 +15,6 @@ from tumblecal.algorithms.coverage import (
     unit_directions,
 )
 from tumblecal.algorithms.export import bno055_profile, profile_fields
-from tumblecal.algorithms.gyro import turn_spans
 from tumblecal.algorithms.live_check import LiveCheck
 from tumblecal.algorithms.live_quality import holds_count, live_holds, live_quality
 from tumblecal.algorithms.replay import checked_calibration, session_options
@@ -28,6 +27,7 @@ from tumblecal.algorithms.steps import (
     COVERAGE_SENSORS,
     SENSOR_COLUMNS,
     StepOptions,
+    turn_rows,
     unrecordable,
 )
 from tumblecal.algorithms.stillness import rate_from_times
@@ -338,17 +338,15 @@ def quality_lines(step: str, table: RawTable, session: Session) -> list[str]:
     if step != "gyro-scale":
         text = step_quality_text(step, rows, counts, rate, so_far="")
         return ["  " + line for line in text.splitlines()]
-    if table.has("turn"):
-        turns = table.get("turn")[:, 0]
-        parts = {f"turn {k:g}: ": turns == k for k in np.unique(turns)}
-    else:  # unmarked, as a headless capture is: the turns the fit will find in it
-        angle = session_options(session, step, StepOptions()).known_angle_deg
-        spans = turn_spans(rows[:, 1:], row_times(rows, rate), angle, counts)
-        labels = [f"turn {k}: " if len(spans) > 1 else "" for k in range(1, len(spans) + 1)]
-        parts = {label: slice(*span) for label, span in zip(labels, spans, strict=True)}
+    # the turns the fit will take: those marked, each cut where it holds more than one, or
+    # those found in an unmarked recording, as a headless capture's is
+    options = session_options(session, step, StepOptions())
+    turns = turn_rows(table, row_times(rows, rate), options)
+    numbered = table.has("turn") or len(turns) > 1
     return [
-        "  " + step_quality_text(step, rows[part], counts, rate, label, so_far="")
-        for label, part in parts.items()
+        "  "
+        + step_quality_text(step, rows[part], counts, rate, f"turn {k}: " * numbered, so_far="")
+        for k, part in enumerate(turns, start=1)
     ]
 
 

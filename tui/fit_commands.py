@@ -288,18 +288,22 @@ def run_fit(args: argparse.Namespace) -> int:
             plot = circle_plot(points, calibration.apply(points), args.radius, CIRCLE_ROWS)
             print_plot(plot, file)
         else:
-            print_angle_plots(args.step, loaded.table, calibration, file)
+            print_angle_plots(args.step, loaded.table, calibration, options, file)
     return 0
 
 
 def print_angle_plots(
-    step: str, table: RawTable, calibration: Calibration, file: TextIO | None = None
+    step: str,
+    table: RawTable,
+    calibration: Calibration,
+    options: StepOptions,
+    file: TextIO | None = None,
 ) -> None:
     """The lab's plot of a rest (its drift) or of each turn (its known angle once scaled), at
     the terminal's width: axes by letter, so it reads in any log or pipe."""
     width = shutil.get_terminal_size().columns
     axes = "".join(axis[-1] for axis in calibration.details.get("axes", ["x", "y", "z"]))
-    paths = calibrated_angles(step, table, calibration)
+    paths = calibrated_angles(step, table, calibration, options)
     for number, (t_s, angle) in enumerate(paths, start=1):
         title = (
             "the drift: angle of the calibrated rates (deg) against time"

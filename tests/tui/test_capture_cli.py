@@ -701,6 +701,30 @@ def test_a_still_or_turning_step_ends_with_what_the_app_shows_of_it(tmp_path) ->
         assert all(abs(float(a)) < 0.5 for other, a in angles.items() if other != axis)
 
 
+def test_a_marked_turn_holding_two_turns_ends_with_a_line_for_each(tmp_path) -> None:
+    """Marked `t` once for turns about x and y, then again for z: the capture's end lines are
+    the three turns the fit takes, each with its own axis's angle; the rest before the first
+    mark (turn 0) is no turn, as it is none to the fit."""
+    session = Session.create(tmp_path, "turns", {})
+    parts = [(0, np.zeros((100, 3)))]
+    for mark, axis in ((1, 0), (1, 1), (2, 2)):
+        rates = np.zeros((400, 3))
+        rates[100:300, axis] = 90.0 * 16  # 180 deg at the BNO055's 16 counts/dps
+        parts.append((mark, rates))
+    rows = np.vstack([rates for _, rates in parts])
+    marks = np.concatenate([np.full(len(rates), mark) for mark, rates in parts])
+    columns = ["t_s", "gx", "gy", "gz", "turn"]
+    with session.begin_step("gyro-scale", columns, 100.0, {}) as writer:
+        writer.append_block(np.column_stack([np.arange(len(rows)) / 100, rows, marks]))
+    table = session.read_raw("gyro-scale")
+    lines = capture_commands.quality_lines("gyro-scale", table, session)
+    assert [line.split(":")[0] for line in lines] == ["  turn 1", "  turn 2", "  turn 3"]
+    for axis, line in zip("xyz", lines, strict=True):
+        angles = dict(re.findall(r"([xyz]) +([+-]\d+\.\d)", line))
+        assert float(angles[axis]) == pytest.approx(180.0, abs=0.5)
+        assert all(float(a) == 0.0 for other, a in angles.items() if other != axis)
+
+
 def test_ports_name_a_usb_adapters_ids_to_tell_the_sensor_by(monkeypatch, capsys) -> None:
     adapter = ListPortInfo("/dev/ttyUSB0")
     adapter.description, adapter.vid, adapter.pid = "CP2102 USB to UART", 0x10C4, 0xEA60

@@ -339,6 +339,32 @@ def test_a_rest_and_turns_are_plotted_as_their_calibration_integrates_them(tmp_p
     assert run_cli("fit", "gyro-bias", str(tmp_path / "rest.csv"), "--plot").returncode == 2
 
 
+def test_one_log_of_three_turns_is_plotted_turn_by_turn_as_its_fit_took_them(tmp_path) -> None:
+    """A headless capture's turns come in one log with no `turn` column: the fit cuts it at
+    the rests between turns, and the plot draws each turn it took, not the log as one."""
+    rng = np.random.default_rng(5)
+    truth = simulated_gyro(rng)
+    times, rates, start = [], [], 0.0
+    for axis in range(3):
+        t_s, rate = turn_rates(axis, 180.0, 2.0, 1.0, 100.0)
+        times.append(t_s + start)
+        rates.append(gyro_counts(truth, rate, 100.0, rng))
+        start += t_s[-1] + 0.01
+    log = np.column_stack([np.concatenate(times), np.vstack(rates)])
+    np.savetxt(tmp_path / "turns.csv", log, delimiter=",", header="t_s,gx,gy,gz", comments="")
+    scaled = run_cli(
+        "fit", "gyro-scale", str(tmp_path / "turns.csv"), "--plot", "--json", env={"COLUMNS": "80"}
+    )
+    assert scaled.returncode == 0, scaled.stderr
+    fit = json.loads(scaled.stdout)
+    spans = fit["details"]["turn_span_s"]
+    assert list(spans) == ["x", "y", "z"]
+    for number, (begin, end) in enumerate(spans.values(), start=1):
+        turn = log[(log[:, 0] >= begin) & (log[:, 0] <= end)]
+        title = f"turn {number} of 3: angle of the calibrated rates (deg)"
+        assert plotted_rows(scaled.stderr, title) == calibrated_plot(fit, turn)
+
+
 def test_the_2d_ellipse_is_plotted_with_its_correction(tmp_path) -> None:
     turn = np.linspace(0, 2 * np.pi, 150, endpoint=False)
     points = np.column_stack([0.3 + 1.8 * np.cos(turn), -0.2 + 0.7 * np.sin(turn)])
