@@ -340,7 +340,7 @@ def change_since(session: Session, step: str, document: Mapping[str, Any]) -> st
     """What changed in a step since its fit `document` was made, or None."""
     record = session.steps.get(step, {})
     if document.get("raw", {}).get("sha256") != record.get("sha256"):
-        return f"raw/{step}.csv changed (resumed or recorded again)"
+        return f"raw/{step}.csv changed (resumed, recorded again or salvaged)"
     if "step_options" in document and document["step_options"] != record.get("options", {}):
         return f"{step}'s options changed (its units restated)"
     return None

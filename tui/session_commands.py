@@ -29,6 +29,7 @@ from tumblecal.algorithms.session.names import (
 )
 from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.session.recovery import recover_session
+from tumblecal.algorithms.session.salvage import salvage_step
 from tumblecal.algorithms.simulate import SESSION_DURATIONS_S, simulate_session
 from tumblecal.algorithms.steps import STEP_SENSOR, TUMBLE_STEPS, StepOptions
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
@@ -179,10 +180,17 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     compare.set_defaults(run=run_compare)
 
     recover = commands.add_parser(
-        "recover", help="rebuild a session's lost or damaged session.json from its files"
+        "recover",
+        help="rebuild a session's lost or damaged session.json from its files, or keep the "
+        "readable rows of a step's damaged raw file",
     )
     session_argument(recover)
     sessions_flag(recover)
+    recover.add_argument(
+        "--step",
+        help="keep this step's readable rows where its raw file was cut short, garbled or "
+        "changed (the file as it was is kept beside them)",
+    )
     recover.add_argument(
         "--json", action="store_true", help="print what was rebuilt as one JSON object"
     )
@@ -479,6 +487,8 @@ def run_check(args: argparse.Namespace) -> int:
 
 
 def run_recover(args: argparse.Namespace) -> int:
+    if args.step is not None:
+        return run_salvage(args)
     recovery = recover_session(session_folder(args.session, args))
     session = recovery.session
     if args.json:
@@ -500,6 +510,32 @@ def run_recover(args: argparse.Namespace) -> int:
     )
     for line in recovery.findings:
         print(f"  {line}")
+    shown = path_argument(session.path)
+    print(f"next: `tumblecal check {shown}`, then `tumblecal replay {shown}`")
+    return 0
+
+
+def run_salvage(args: argparse.Namespace) -> int:
+    check_step(args.step)
+    session = open_session(args.session, args)
+    salvage = salvage_step(session, args.step)
+    if args.json:
+        kept = {
+            "id": session.id,
+            "path": str(session.path),
+            "step": salvage.step,
+            "rows": salvage.rows,
+            "left_out_lines": list(salvage.left_out),
+            "kept_as": str(salvage.kept_as),
+            "damage": salvage.damage,
+        }
+        print(json.dumps(kept, indent=2))
+        return 0
+    lines = ", ".join(map(str, salvage.left_out)) or "none"
+    print(
+        f"kept {salvage.rows} readable rows of {salvage.step} in {session.id}; lines left out: "
+        f"{lines}; the file as it was is kept as {salvage.kept_as}"
+    )
     shown = path_argument(session.path)
     print(f"next: `tumblecal check {shown}`, then `tumblecal replay {shown}`")
     return 0

@@ -18,7 +18,9 @@ from numpy.typing import NDArray
 
 from tumblecal.algorithms.session.errors import (
     FormatVersionError,
+    HashMismatchError,
     ManifestError,
+    RawFileError,
     SessionError,
     StorageError,
     UnsafeSessionIdError,
@@ -523,11 +525,17 @@ class Session:
         if step not in self.steps:
             raise SessionError(f"{self.path}: no {step!r} step recorded")
         record = self.steps[step]
-        return read_raw_file(
-            self.raw_path(step),
-            complete=record.get("status") == "complete",
-            sha256=record.get("sha256"),
-        )
+        try:
+            return read_raw_file(
+                self.raw_path(step),
+                complete=record.get("status") == "complete",
+                sha256=record.get("sha256"),
+            )
+        except (RawFileError, HashMismatchError) as error:  # with no copy, the rest is the data
+            raise type(error)(
+                f"{error}; or keep its readable rows as they are: `tumblecal recover "
+                f"{self.path} --step {step}`"
+            ) from None
 
     def tail_raw(self, step: str, table: RawTable) -> RawTail:
         """What another process appends to a step's raw file after `table` (read_raw's)."""
@@ -562,9 +570,19 @@ class Session:
                     f"{len(table.data)}"
                 )
             notes += list(table.notes)
+            for salvage in record.get("salvaged", []):
+                notes.append(
+                    f"{step}: `tumblecal recover --step` kept its readable rows at "
+                    f"{salvage.get('at_utc')}, {len(salvage.get('left_out_lines', []))} line(s) "
+                    f"left out; the file as it was is {salvage.get('kept_as')}"
+                )
             if self.being_recorded(step):
                 notes.append(f"{step} is being recorded now: its last rows are still coming")
-        listed = {self.raw_path(step).resolve() for step in self.steps}
+        listed = {self.raw_path(step).resolve() for step in self.steps} | {
+            (self.path / salvage["kept_as"]).resolve()
+            for record in self.steps.values()
+            for salvage in record.get("salvaged", [])
+        }
         for unlisted in sorted(
             p for p in (self.path / "raw").glob("*") if p.resolve() not in listed
         ):

@@ -5,6 +5,7 @@ import json
 import os
 import re
 import secrets
+import shutil
 from collections.abc import Mapping
 from functools import cache
 from importlib import resources
@@ -35,6 +36,23 @@ def atomic_write_text(path: Path, text: str) -> None:
     except OSError as error:  # a full disk: the old file stays whole, and no half copy lingers
         temporary.unlink(missing_ok=True)
         raise storage_error(path, error) from error
+
+
+def copy_aside(path: Path) -> Path:
+    """Copy a damaged file to `<name>.damaged` beside it, never over an earlier copy (then
+    `.damaged.1`, `.2`, ...), before anything rewrites it: the copy."""
+    target = path.with_name(f"{path.name}.damaged")
+    number = 1
+    while target.exists():
+        target = path.with_name(f"{path.name}.damaged.{number}")
+        number += 1
+    try:
+        shutil.copy2(path, target)
+    except OSError as error:  # a full disk: nothing is rewritten
+        target.unlink(missing_ok=True)
+        raise storage_error(target, error) from error
+    fsync_dir(path.parent)
+    return target
 
 
 def fsync_dir(folder: Path) -> None:

@@ -56,6 +56,16 @@ def whole_lines(data: bytes) -> bytes:
     return data[: data.rfind(b"\n") + 1]
 
 
+def is_row(line: str, width: int) -> bool:
+    """Whether a raw file's line is a row of `width` finite numbers."""
+    values = line.split(",")
+    try:
+        parsed = [float(v) for v in values]
+    except ValueError:
+        return False
+    return len(parsed) == width and bool(np.isfinite(parsed).all())
+
+
 def _parse_rows(body: str, width: int, path: Path, first_line: int = 2) -> NDArray[np.float64]:
     """Rows of numbers, the first on line `first_line` of the file; a row that is not (a
     partial line, an edit) names its line."""
@@ -68,12 +78,7 @@ def _parse_rows(body: str, width: int, path: Path, first_line: int = 2) -> NDArr
     if data is not None and data.shape[1] == width and np.isfinite(data).all():
         return data
     for number, line in enumerate(body.splitlines(), start=first_line):
-        values = line.split(",")
-        try:
-            parsed = [float(v) for v in values]
-        except ValueError:
-            parsed = []
-        if len(values) != width or len(parsed) != width or not np.isfinite(parsed).all():
+        if not is_row(line, width):
             raise RawFileError(
                 f"{path}:{number}: not a row of {width} numbers ({line[:40]!r}); repair or "
                 f"remove that line (the {number - 2} rows before it are intact)"

@@ -7,7 +7,6 @@ damaged manifest is kept beside it, never written over.
 """
 
 import hashlib
-import shutil
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -27,13 +26,12 @@ from tumblecal.algorithms.session.errors import (
     RawFileError,
     SessionError,
     being_recorded_error,
-    storage_error,
 )
 from tumblecal.algorithms.session.files import (
     FORMAT_VERSION,
     atomic_write_text,
     check_format,
-    fsync_dir,
+    copy_aside,
     json_text,
     read_calibration_file,
     read_json_file,
@@ -48,8 +46,6 @@ from tumblecal.algorithms.session.names import (
 )
 from tumblecal.algorithms.session.raw import read_raw_file
 from tumblecal.algorithms.stillness import rate_from_times
-
-DAMAGED_NAME = "session.json.damaged"
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,7 +115,8 @@ def recover_session(path: Path) -> Recovery:
             "notes": salvaged.get("notes") if isinstance(salvaged.get("notes"), str) else "",
             "recovered": {"at_utc": iso_utc(utc_now()), "findings": findings},
         }
-        kept_as = _keep_damaged(path / "session.json")
+        manifest_path = path / "session.json"
+        kept_as = copy_aside(manifest_path) if manifest_path.exists() else None
         atomic_write_text(path / "session.json", json_text(manifest))
     return Recovery(Session.open(path), kept_as, tuple(findings))
 
@@ -246,21 +243,3 @@ def _rate(columns: tuple[str, ...], data: Any) -> float | None:
 def _created(session_id: str) -> datetime:
     """The moment a session id was made, from its UTC stamp."""
     return datetime.strptime(session_id[:16], "%Y%m%dT%H%M%SZ").replace(tzinfo=UTC)
-
-
-def _keep_damaged(manifest: Path) -> Path | None:
-    """Copy the damaged manifest aside (never over an earlier copy); None where there is none."""
-    if not manifest.exists():
-        return None
-    target = manifest.with_name(DAMAGED_NAME)
-    number = 1
-    while target.exists():
-        target = manifest.with_name(f"{DAMAGED_NAME}.{number}")
-        number += 1
-    try:
-        shutil.copy2(manifest, target)
-    except OSError as error:  # a full disk: nothing is rewritten
-        target.unlink(missing_ok=True)
-        raise storage_error(target, error) from error
-    fsync_dir(manifest.parent)
-    return target

@@ -119,8 +119,8 @@ def test_a_calibration_of_data_since_resumed_is_noted_as_stale(tmp_path) -> None
     problems, notes = calibration_findings(Session.open(session.path))
     assert problems == []
     assert notes == [
-        "calibration.json is of revision 0001, fitted before raw/minmax.csv changed (resumed "
-        f"or recorded again): `tumblecal replay {session.id}` writes it again"
+        "calibration.json is of revision 0001, fitted before raw/minmax.csv changed (resumed, "
+        f"recorded again or salvaged): `tumblecal replay {session.id}` writes it again"
     ]
 
 
@@ -147,7 +147,8 @@ def test_a_calibration_older_than_its_validation_tumble_is_noted_as_stale(tmp_pa
         [],
         [
             "calibration.json is of revision 0002, fitted before raw/tumble-validation.csv "
-            f"changed (resumed or recorded again): `tumblecal replay {session.id}` writes it again"
+            "changed (resumed, recorded again or salvaged): "
+            f"`tumblecal replay {session.id}` writes it again"
         ],
     )
 

@@ -850,6 +850,32 @@ def test_bad_sessions_fail_with_one_line_and_change_nothing(simulated, tmp_path,
         assert snapshot(session.parent) == before
 
 
+def test_a_raw_file_cut_short_is_named_by_check_and_its_rows_kept_by_recover(
+    simulated, tmp_path
+) -> None:
+    """No copy left to restore: check and replay say how to keep the rows before the cut,
+    and recover --step keeps them, the cut file beside them, so replay fits the step again."""
+    session = fresh_copy(simulated, tmp_path)
+    raw = session / "raw" / "tumble.csv"
+    raw.write_bytes(raw.read_bytes()[:-20])
+    cut = raw.read_bytes()
+    advice = f"`tumblecal recover {session} --step tumble`"
+    for command in ("check", "replay"):
+        one_line_error(run_cli(command, str(session)), "the last line is cut short", advice)
+    one_line_error(run_cli("recover", str(session), "--step", "six-side"), "six-side")
+    result = run_cli("recover", str(session), "--step", "tumble", "--json")
+    assert result.returncode == 0, result.stderr
+    kept = json.loads(result.stdout)
+    rows = cut.count(b"\n") - 1
+    assert (kept["rows"], kept["left_out_lines"]) == (rows, [rows + 2])
+    assert Path(kept["kept_as"]).read_bytes() == cut
+    checked = run_cli("check", str(session))
+    assert checked.returncode == 0, checked.stderr
+    assert "tumble: `tumblecal recover --step` kept its readable rows" in checked.stdout
+    assert run_cli("replay", str(session)).returncode == 0
+    one_line_error(run_cli("recover", str(session), "--step", "tumble"), "nothing to salvage")
+
+
 def test_a_broken_calibration_is_found_by_check_and_mended_by_replay(simulated, tmp_path) -> None:
     session = fresh_copy(simulated, tmp_path)
     path = session / "calibration.json"
