@@ -1,6 +1,7 @@
 """Headless capture into a session, the BNO055 emulator on a pseudo-terminal, and port listing."""
 
 import argparse
+import json
 import sys
 import time
 from typing import Any
@@ -8,29 +9,14 @@ from typing import Any
 import numpy as np
 from serial.tools import list_ports
 
-from tumblecal.algorithms.coverage import (
-    RunningCoverage,
-    coverage_summary,
-    fixed_centre,
-    unit_directions,
-)
+from tumblecal.algorithms.coverage import RunningCoverage
 from tumblecal.algorithms.export import bno055_profile, profile_fields
-from tumblecal.algorithms.live_check import LiveCheck
-from tumblecal.algorithms.live_quality import holds_count, live_holds, live_quality
-from tumblecal.algorithms.replay import checked_calibration, session_options
-from tumblecal.algorithms.session.directory import Session, same_source
+from tumblecal.algorithms.replay import checked_calibration
+from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.errors import SessionError, being_recorded_error
 from tumblecal.algorithms.session.names import check_step
-from tumblecal.algorithms.session.raw import RawTable
-from tumblecal.algorithms.simulate import BNO055_COUNTS, simulate_session
-from tumblecal.algorithms.steps import (
-    COVERAGE_SENSORS,
-    SENSOR_COLUMNS,
-    StepOptions,
-    turn_rows,
-    unrecordable,
-)
-from tumblecal.algorithms.stillness import rate_from_times
+from tumblecal.algorithms.simulate import simulate_session
+from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS, unrecordable
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
@@ -40,6 +26,7 @@ from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import NINE_AXES, Source, SourceError
 from tumblecal.drivers.usb_hid import UsbHid
 from tumblecal.tui.arguments import non_negative_float, positive_float, positive_int, random_seed
+from tumblecal.tui.capture_summary import summary_json, summary_lines
 from tumblecal.tui.interrupts import HeldStop, exit_code, interrupted_by
 from tumblecal.tui.output import OutputError
 from tumblecal.tui.session_commands import (
@@ -49,7 +36,6 @@ from tumblecal.tui.session_commands import (
     sessions_dir,
     sessions_flag,
 )
-from tumblecal.tui.step_quality import row_times, sensor_of, shown_for, step_quality_text
 
 DRIVERS = ("bno055", "lines", "hid", "simulator", "replay")
 
@@ -68,6 +54,11 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         "--resume",
         action="store_true",
         help="continue the step's interrupted capture (a pulled cable, a killed process)",
+    )
+    grab.add_argument(
+        "--json",
+        action="store_true",
+        help="print what was captured as one JSON object: the session, the rows, coverage",
     )
     driver_flags(grab, default="bno055")
     grab.set_defaults(run=run_capture)
@@ -283,30 +274,15 @@ def run_capture(args: argparse.Namespace) -> int:
             f"{result.error}; {result.samples} samples kept in {where} (incomplete)"
             + ("; add --resume to continue it" if session.resumable(args.step) else "")
         )
+    table = session.read_raw(args.step)
+    if args.json:
+        print(json.dumps(summary_json(session, args.step, table, result), indent=2))
+        return 0
     more = f" more, {result.samples} in all," if result.added < result.samples else ""
     print(f"captured {result.added} samples{more} into {where} ({session.path})")
-    table = session.read_raw(args.step)
-    apart = session.holds("tumble-validation")
-    for line in coverage_lines(args.step, table, apart) + quality_lines(args.step, table, session):
+    for line in summary_lines(session, args.step, table):
         print(line)
-    check = calibration_check(session, args.step, table) if args.step in COVERAGE_SENSORS else None
-    if check is not None:
-        print(f"  calibration {check.revision} on these samples: norm error RMS {check.errors()}")
     return 0
-
-
-def calibration_check(session: Session, step: str, table: RawTable) -> LiveCheck | None:
-    """The session's calibration applied to a step's samples, as the app applies it live; none
-    where there is no calibration yet, or it is of another sensor than the step's."""
-    try:
-        check = LiveCheck.of(session.read_calibration())
-    except SessionError:
-        return None
-    recorded = session.step_device(step)
-    if check is None or not same_source(check.device, recorded):
-        return None
-    check.add(table.data, table.columns)
-    return check
 
 
 def already_recorded(session: Session, step: str) -> str:
@@ -322,84 +298,6 @@ def already_recorded(session: Session, step: str) -> str:
         f"{session.id} already holds a {step} step; capture into another session (a recorded "
         "step is never rewritten)"
     )
-
-
-def quality_lines(step: str, table: RawTable, session: Session) -> list[str]:
-    """What the app shows of a still or turning step, once, as a capture ends: the sides held,
-    the bias and its spread, the angle's wander, or each turn's angle."""
-    sensor = sensor_of(step)
-    names = SENSOR_COLUMNS[sensor]
-    if not shown_for(step) or not table.has(*names) or len(table.data) < 2:
-        return []
-    counts = {**BNO055_COUNTS, **session.device.get("counts_per_unit", {})}[sensor]
-    rate = float(session.steps[step].get("rate_hz") or 100.0)
-    times = table.get("t_s")[:, 0] if table.has("t_s") else np.full(len(table.data), np.nan)
-    rows = np.column_stack([times, table.get(*names)])
-    if step != "gyro-scale":
-        text = step_quality_text(step, rows, counts, rate, so_far="")
-        return ["  " + line for line in text.splitlines()]
-    # the turns the fit will take: those marked, each cut where it holds more than one, or
-    # those found in an unmarked recording, as a headless capture's is
-    options = session_options(session, step, StepOptions())
-    turns = turn_rows(table, row_times(rows, rate), options)
-    numbered = table.has("turn") or len(turns) > 1
-    return [
-        "  "
-        + step_quality_text(step, rows[part], counts, rate, f"turn {k}: " * numbered, so_far="")
-        for k, part in enumerate(turns, start=1)
-    ]
-
-
-def coverage_lines(step: str, table: RawTable, validated_apart: bool = False) -> list[str]:
-    """How much of the sphere each field covered, for the steps that turn the sensor; a
-    tumble `validated_apart` (the session holds a validation tumble) trains on every row."""
-    lines = []
-    for sensor in COVERAGE_SENSORS.get(step, ()):
-        names = SENSOR_COLUMNS[sensor]
-        if not table.has(*names) or len(table.data) < 10:
-            continue
-        raw = table.get(*names)
-        centre = fixed_centre(raw)
-        if centre is None:
-            lines.append(f"  {sensor} coverage: none yet, the samples fix no centre (turn it)")
-            continue
-        summary = coverage_summary(unit_directions(raw - centre))
-        line = (
-            f"  {sensor} coverage: {100 * summary['sections_share']:.0f}% of 80 sections, "
-            f"gap error {summary['gap_error_pct']:.0f}%"
-        )
-        # the app's live quality, once: an accelerometer's norm moves with the hand, and
-        # where it was held still counts instead
-        quality = live_quality(raw) if sensor == "mag" else None
-        counted = holds_count(step, validated_apart) if sensor == "accel" else None
-        if counted is not None:
-            times = table.get("t_s")[:, 0] if table.has("t_s") else None
-            holds = live_holds(raw, rate_from_times(times, 100.0), counted.options)
-            if holds is not None:
-                line += f", held still in {holds} places"
-                if counted.target is not None:
-                    line += f" ({counted.target} settle the full model)"
-        if quality is None:
-            lines.append(line)
-            continue
-        line += f", fit error {quality.fit_error_pct:.1f}%"
-        if quality.drift_pct is not None:
-            line += f", drift {quality.drift_pct:+.1f}% (second half vs first)"
-        lines.append(line)
-        changed = []
-        if quality.drifting:
-            changed.append(f"the {sensor} field read {quality.drift_pct:+.1f}%")
-        if quality.offset_moving:
-            changed.append(
-                f"the {sensor} offset moved by {quality.offset_shift_pct:.1f}% of the field"
-            )
-        lines += [
-            f"warning: {what} in the second half of the capture against the first, at the same "
-            "orientations: something near the sensor changed while recording; keep it as it "
-            "will be in use and capture again"
-            for what in changed
-        ]
-    return lines
 
 
 class Progress:

@@ -39,10 +39,14 @@ def step_quality_text(
     values = rows[:, 1:]
     if step == "six-position":
         return sides_text(values, rate_hz)
-    times = row_times(rows, rate_hz)
+    return gyro_text(step, rates_of(rows, counts_per_unit, rate_hz), values, label, so_far)
+
+
+def rates_of(rows: NDArray[np.float64], counts_per_dps: float, rate_hz: float) -> RateIntegral:
+    """The integral of rows (n, 4) of t_s (as `row_times` takes it) and rates in counts."""
     rates = RateIntegral()
-    rates.add(times, values / counts_per_unit)
-    return gyro_text(step, rates, values, label, so_far)
+    rates.add(row_times(rows, rate_hz), rows[:, 1:] / counts_per_dps)
+    return rates
 
 
 def row_times(rows: NDArray[np.float64], rate_hz: float) -> NDArray[np.float64]:
@@ -70,9 +74,15 @@ def judged_angle(step: str, rates: RateIntegral) -> tuple[NDArray[np.float64], N
     return rates.angle_deg(rates.rest_bias_dps if step == "gyro-scale" else rates.mean_dps)
 
 
-def sides_text(accel: NDArray[np.float64], rate_hz: float) -> str:
+def sides_held(accel: NDArray[np.float64], rate_hz: float) -> list[str]:
+    """The sides (+x, -x, ...) the accelerometer samples (n, 3) were held still on, in order."""
     still, expected = detect_sides(accel, rate_hz)
     seen = set(side_names(expected[still])) if still.any() else set()
+    return [side for side in SIDES if side in seen]
+
+
+def sides_text(accel: NDArray[np.float64], rate_hz: float) -> str:
+    seen = sides_held(accel, rate_hz)
     marks = "  ".join(f"{side} {'✓' if side in seen else '·'}" for side in SIDES)
     return f"sides held: {marks}   ({len(seen)} of 6)"
 
@@ -87,12 +97,16 @@ def bias_text(rates: RateIntegral, counts: NDArray[np.float64], so_far: str) -> 
     return label + "   ".join(parts)
 
 
+def angle_wander(angle: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """How far the angle (k, 3) of the bias-removed rates has strayed: the drift fit's largest
+    angle by axis, as the rest goes on; None before there are two samples."""
+    return np.max(np.abs(angle), axis=0) if len(angle) >= 2 else None
+
+
 def wander_text(angle: NDArray[np.float64]) -> str:
-    """How far the angle of the bias-removed rates has strayed: the drift fit's largest angle,
-    as the rest goes on."""
-    if len(angle) < 2:
+    wander = angle_wander(angle)
+    if wander is None:
         return ""
-    wander = np.max(np.abs(angle), axis=0)
     parts = [f"{axis} {w:.3f}" for axis, w in zip("xyz", wander, strict=True)]
     return "angle wander, bias removed (deg): " + "   ".join(parts)
 

@@ -27,7 +27,7 @@ from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
 from tumblecal.algorithms.tumble_rows import SETTLED_HOLDS
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.capture import capture
-from tumblecal.tui import capture_commands
+from tumblecal.tui import capture_commands, capture_summary
 from tumblecal.tui.interrupts import HeldStop, Stopped, exit_code
 
 COUNTS = np.arange(40 * 9).reshape(40, 9) - 100
@@ -701,6 +701,54 @@ def test_a_still_or_turning_step_ends_with_what_the_app_shows_of_it(tmp_path) ->
         assert all(abs(float(a)) < 0.5 for other, a in angles.items() if other != axis)
 
 
+def test_a_capture_as_json_says_in_numbers_what_its_lines_say(tmp_path) -> None:
+    """For scripts: the session and rows it went to, the coverage, a rest's bias, each turn's
+    angle and the session's calibration on a validation tumble, as one JSON object."""
+    where = ("--sessions-dir", str(tmp_path))
+    flags = ("--into", "scripted", "--driver", "simulator", "--speed", "20", *where)
+
+    def captured(step: str, *more: str) -> dict:
+        result = run_cli("capture", step, "--json", *more)
+        assert result.returncode == 0, result.stderr
+        return json.loads(result.stdout)
+
+    tumble = captured("tumble", "--seconds", "2", *flags)
+    session = only_session(tmp_path)
+    assert (tumble["id"], tumble["path"]) == (session.id, str(session.path))
+    assert tumble["samples"] == tumble["added"] == len(session.read_raw("tumble").data)
+    assert tumble["status"] == "complete"
+    assert tumble["calibration_check"] is None  # nothing fitted yet
+    accel, mag = tumble["coverage"]["accel"], tumble["coverage"]["mag"]
+    assert accel["holds_target"] == SETTLED_HOLDS <= accel["holds"]
+    assert 0.9 <= accel["sections_share"] <= 1
+    assert 0.9 <= mag["sections_share"] <= 1
+    assert 0.5 < mag["fit_error_pct"] < 2
+    assert not mag["drifting"]
+    assert run_cli("replay", "scripted", *where).returncode == 0
+    checked = captured("tumble-validation", "--seconds", "1", *flags)["calibration_check"]
+    assert checked["revision"] == "0001"
+    fit = Session.open(session.path).read_calibration()["sensors"]["mag"]
+    raw = Session.open(session.path).read_raw("tumble-validation").get("mx", "my", "mz")
+    norms = np.linalg.norm(raw @ np.array(fit["A"]).T + fit["b"], axis=1)
+    rms = 100 * np.sqrt(np.mean((norms / fit["reference_magnitude"] - 1) ** 2))
+    assert checked["norm_error_rms_pct"]["mag"] == pytest.approx(rms, rel=1e-9)
+    assert 0.5 < checked["norm_error_rms_pct"]["accel"] < 2
+    rest = captured("gyro-bias", "--seconds", "1.2", *flags)["quality"]
+    rates = Session.open(session.path).read_raw("gyro-bias").get("gx", "gy", "gz") / 16
+    means = [rest["bias_dps"][axis]["mean"] for axis in "xyz"]
+    np.testing.assert_allclose(means, rates.mean(axis=0), atol=1e-3)
+    assert rest["moving"] is False
+    example = ROOT / "sessions" / "20261214T004922Z-example-bench"
+    replayed = ("--driver", "replay", "--from", str(example), "--speed", "50")
+    turns = captured("gyro-scale", "--into", "scripted", *replayed, *where)["quality"]["turns"]
+    fitted = json.loads((example / "fits" / "0003" / "gyro-scale.json").read_text())
+    measured = fitted["sensors"]["gyro"]["details"]["measured_angle_deg"]
+    assert [axis for axis in measured] == ["x", "y", "z"]
+    for turn, axis in zip(turns, measured, strict=True):
+        assert turn["turned_deg"][axis] == pytest.approx(measured[axis], abs=0.5)
+    assert [turn["rows"][0] for turn in turns] == sorted(turn["rows"][0] for turn in turns)
+
+
 def test_a_marked_turn_holding_two_turns_ends_with_a_line_for_each(tmp_path) -> None:
     """Marked `t` once for turns about x and y, then again for z: the capture's end lines are
     the three turns the fit takes, each with its own axis's angle; the rest before the first
@@ -717,7 +765,7 @@ def test_a_marked_turn_holding_two_turns_ends_with_a_line_for_each(tmp_path) -> 
     with session.begin_step("gyro-scale", columns, 100.0, {}) as writer:
         writer.append_block(np.column_stack([np.arange(len(rows)) / 100, rows, marks]))
     table = session.read_raw("gyro-scale")
-    lines = capture_commands.quality_lines("gyro-scale", table, session)
+    lines = capture_summary.quality_lines("gyro-scale", table, session)
     assert [line.split(":")[0] for line in lines] == ["  turn 1", "  turn 2", "  turn 3"]
     for axis, line in zip("xyz", lines, strict=True):
         angles = dict(re.findall(r"([xyz]) +([+-]\d+\.\d)", line))
