@@ -53,8 +53,9 @@ def capture(
 ) -> Capture:
     """Record `seconds` of `source` (or until it runs out, or `stop()`) into `session`'s `step`.
 
-    With `resume`, an interrupted capture of the step is continued: its rows stay, and `t_s`
-    goes on one sample period after the last of them, so the step reads as one recording.
+    With `resume`, an interrupted capture of the step is continued, or a complete recording of
+    one of ADDABLE_STEPS added to: its rows stay, and `t_s` goes on one sample period after the
+    last of them, so the step reads as one recording.
 
     `tags` adds columns whose value is read as each block arrives, such as the `turn` a user is
     on. A source failure ends the capture early and comes back in the result, not as an

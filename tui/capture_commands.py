@@ -53,7 +53,8 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     grab.add_argument(
         "--resume",
         action="store_true",
-        help="continue the step's interrupted capture (a pulled cable, a killed process)",
+        help="continue the step's interrupted capture (a pulled cable, a killed process), or "
+        "add to a recorded six-position, minmax or tumble (a side missed, a gap in the coverage)",
     )
     grab.add_argument(
         "--json",
@@ -293,6 +294,11 @@ def already_recorded(session: Session, step: str) -> str:
         return (
             f"{session.id} holds an interrupted {step} capture: add --resume to continue it, or "
             "capture into another session"
+        )
+    if session.can_add_to(step):
+        return (
+            f"{session.id} already holds a {step} step: add --resume to record more into it (a "
+            "side missed, a gap in the coverage), or capture into another session"
         )
     return (
         f"{session.id} already holds a {step} step; capture into another session (a recorded "

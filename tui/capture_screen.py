@@ -230,7 +230,9 @@ class CaptureScreen(Screen[None]):
             )
             return
         state = "complete" if complete else "incomplete"
-        more = "   space: continue" if self.resuming() else ""
+        more = ""
+        if self.resuming():
+            more = "   space: record more" if complete else "   space: continue"
         self.set_status(f"{samples} samples recorded ({state}).  f: fit{more}   escape: back")
 
     # recording -------------------------------------------------------------------------------
@@ -242,7 +244,9 @@ class CaptureScreen(Screen[None]):
         elif self.resuming():
             self.recording = True
             self.start_check()
-            self.set_status("[b red]● recording[/] (continuing the capture)  space: stop")
+            adding = self.bench.session is not None and self.bench.session.can_add_to(self.step)
+            how = "adding to the rows recorded" if adding else "continuing the capture"
+            self.set_status(f"[b red]● recording[/] ({how})  space: stop")
             self.record(resume=True)
         elif self.bench.session is not None and self.bench.session.being_recorded(self.step):
             self.notify(
@@ -289,10 +293,13 @@ class CaptureScreen(Screen[None]):
         )
 
     def resuming(self) -> bool:
-        """Whether space continues this step's interrupted capture (a pulled cable) in the
-        current session; a gyro-scale turn cut short cannot be continued."""
+        """Whether space continues this step's capture in the current session: an interrupted
+        one (a pulled cable), or a complete one more can be added to (a side missed, a gap in
+        the coverage); a gyro-scale turn cut short cannot be continued."""
         session = self.bench.session
-        return session is not None and session.resumable(self.step)
+        return session is not None and (
+            session.resumable(self.step) or session.can_add_to(self.step)
+        )
 
     @work(thread=True, exclusive=True, group="capture", exit_on_error=False)
     def record(self, resume: bool = False) -> None:

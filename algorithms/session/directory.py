@@ -39,6 +39,7 @@ from tumblecal.algorithms.session.files import (
     schema_problem,
 )
 from tumblecal.algorithms.session.names import (
+    ADDABLE_STEPS,
     SENSOR_STEPS,
     check_session_id,
     check_step,
@@ -393,13 +394,25 @@ class Session:
             and not self.being_recorded(step)
         )
 
+    def can_add_to(self, step: str) -> bool:
+        """Whether the step holds a complete recording that `resume_step` can add rows to (one
+        of ADDABLE_STEPS: a side missed, a gap in the coverage)."""
+        return (
+            step in ADDABLE_STEPS
+            and self.holds(step)
+            and self.steps[step].get("status") == "complete"
+            and not self.being_recorded(step)
+        )
+
     def resume_step(self, step: str, columns: Sequence[str]) -> RawWriter:
-        """Continue an interrupted capture of `step` (an unplugged cable, a killed process).
+        """Continue an interrupted capture of `step` (an unplugged cable, a killed process), or
+        add to a complete recording of one of ADDABLE_STEPS.
 
         The rows kept stay as they are; a last line cut short by a crash (no sample: its values
         are partial) is dropped, and said in the step's options. The new rows must have the
-        recorded columns; the first of them records the join (`resumed_at_rows`), and a resumed
-        capture that adds none leaves the step as it was, incomplete.
+        recorded columns; the first of them records the join (`resumed_at_rows`, or
+        `added_at_rows` for a complete step, which is incomplete from then until the capture
+        ends), and a capture that adds none leaves the step as it was.
         """
         check_step(step)
         if step == "gyro-scale":
@@ -409,10 +422,15 @@ class Session:
             )
         with self._locked():
             self.refuse_if_recorded_now(step)
-            if not self.resumable(step):
+            if not self.resumable(step) and not self.can_add_to(step):
                 raise SessionError(
                     f"{self.id} holds no interrupted {step} capture to continue"
-                    + (": it is complete; capture into a new session" if self.holds(step) else "")
+                    + (
+                        f": it is complete, and a {step} continued after a pause would not be "
+                        "one recording; capture into a new session"
+                        if self.holds(step)
+                        else ""
+                    )
                 )
             table = self.read_raw(step)
             if table.columns != tuple(columns):

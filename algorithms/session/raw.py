@@ -222,8 +222,12 @@ class RawWriter:
             )
         if self._resumed_at is not None and not self.added and len(block):
             with self.session.changing():
-                options = self.session.steps[self.step].setdefault("options", {})
-                options.setdefault("resumed_at_rows", []).append(self._resumed_at)
+                record = self.session.steps[self.step]
+                join = "added_at_rows" if record.get("status") == "complete" else "resumed_at_rows"
+                record.setdefault("options", {}).setdefault(join, []).append(self._resumed_at)
+                # the hash is of the rows before: a crash from here on leaves a capture to
+                # resume, its close a new hash
+                record.update(status="incomplete", sha256=None)
         self._write(format_rows(block).encode())
         self.samples += len(block)
         self.added += len(block)

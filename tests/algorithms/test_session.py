@@ -105,6 +105,40 @@ def test_a_killed_capture_keeps_every_flushed_row(tmp_path) -> None:
         session.begin_step("tumble", ["t_s", "mx", "my", "mz"], 100.0, {})
 
 
+def test_more_is_added_to_a_complete_tumble_and_a_rest_is_refused(tmp_path) -> None:
+    """A gap in the coverage: rows go on after the recorded ones, the step is incomplete while
+    they come (a crash leaves a capture to resume, never a stale hash) and complete after."""
+    session = recorded_session(tmp_path)
+    path = session.raw_path("tumble")
+    before = path.read_bytes()
+    recorded = session.read_raw("tumble")
+    columns = list(recorded.columns)
+    with Session.open(session.path).resume_step("tumble", columns):
+        pass  # nothing came: the step is as it was
+    assert path.read_bytes() == before
+    assert Session.open(session.path).verify() == ([], [])
+    more = recorded.data[:50].copy()
+    more[:, 0] += recorded.data[-1, 0] + 0.01
+    writer = Session.open(session.path).resume_step("tumble", columns)
+    writer.append_block(more[:20])
+    middle = Session.open(session.path).steps["tumble"]
+    assert (middle["status"], middle["sha256"]) == ("incomplete", None)
+    assert Session.open(session.path).being_recorded("tumble")  # resumable once it ends
+    writer.append_block(more[20:])
+    writer.close()
+    reopened = Session.open(session.path)
+    record = reopened.steps["tumble"]
+    assert record["status"] == "complete"
+    assert record["options"]["added_at_rows"] == [len(recorded.data)]
+    assert path.read_bytes().startswith(before)
+    np.testing.assert_array_equal(reopened.read_raw("tumble").data[-50:], more)
+    assert record["samples"] == len(recorded.data) + 50
+    assert reopened.verify() == ([], [])
+    for step in ("gyro-bias", "gyro-drift", "gyro-scale"):
+        with pytest.raises(SessionError, match=f"{step}"):
+            reopened.resume_step(step, list(reopened.read_raw(step).columns))
+
+
 def test_a_calibration_of_data_since_resumed_is_noted_as_stale(tmp_path) -> None:
     columns = ["t_s", "mx", "my", "mz"]
     directions = fibonacci_sphere(200)
@@ -374,8 +408,6 @@ def test_an_interrupted_capture_resumes_after_its_rows(tmp_path) -> None:
     assert "line 12 was cut short" in record["options"]["dropped"][0]
     np.testing.assert_array_equal(final.read_raw("minmax").data, np.arange(60.0).reshape(15, 4))
     assert final.verify() == ([], [])
-    with pytest.raises(SessionError, match="no interrupted minmax capture"):
-        final.resume_step("minmax", columns)
     with pytest.raises(SessionError, match="turn cut short"):
         final.resume_step("gyro-scale", columns)
 

@@ -77,8 +77,12 @@ def test_a_pulled_cable_then_resume_continues_the_step_as_one_recording(tmp_path
     np.testing.assert_array_equal(
         table.data[:kept, 1:], simulate_session(1)[0]["tumble"].data[:kept, 1:]
     )
-    with pytest.raises(SessionError, match="it is complete"):
-        capture(again, reopened, "tumble", seconds=0.1, resume=True)
+    # complete, more rows are added after these: a join of its own
+    more = capture(again, reopened, "tumble", seconds=0.1, resume=True)
+    assert more.samples == kept + result.added + more.added
+    assert Session.open(session.path).steps["tumble"]["options"]["added_at_rows"] == [
+        kept + result.added
+    ]
 
 
 def test_rests_and_turns_play_once_where_a_tumble_loops(tmp_path) -> None:

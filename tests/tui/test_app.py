@@ -79,7 +79,7 @@ def simulator(step: str) -> SimulatedBNO055:
 
 
 def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
-    async def drive() -> None:
+    async def drive() -> int:
         app = TumblecalApp(simulator, tmp_path)
         async with app.run_test(size=(80, 24)) as pilot:
             assert isinstance(app.screen, HomeScreen)
@@ -121,17 +121,22 @@ def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
             table = app.screen.query_one("#steps")
             assert table.get_row("tumble")[1] == "complete"
             assert re.fullmatch(r"accel \d\.\d\d  mag \d\.\d\d", table.get_row("tumble")[3])
-            notes = notifications(app)
-            await pilot.press("enter", "space")  # the tumble again: refused, nothing recorded
-            assert not app.screen.recording
-            assert any("already recorded" in note and "new session" in note for note in notes)
+            assert app.bench.session is not None
+            first = app.bench.session.steps["tumble"]["samples"]
+            await pilot.press("enter", "space")  # the tumble again: more rows, after the first
+            await until(pilot, lambda: "adding to the rows recorded" in status(app))
+            await until(pilot, lambda: app.screen.samples > first + 200)
+            await pilot.press("space")
+            await until(pilot, lambda: "samples recorded (complete)" in status(app))
+            return first
 
-    asyncio.run(drive())
+    first = asyncio.run(drive())
     (folder,) = tmp_path.iterdir()
     session = Session.open(folder)
     assert session.device["driver"] == "simulator"
     assert (folder / "calibration.json").is_file()
-    assert len(session.read_raw("tumble").data) == session.steps["tumble"]["samples"] > 1000
+    assert len(session.read_raw("tumble").data) == session.steps["tumble"]["samples"] > first
+    assert session.steps["tumble"]["options"]["added_at_rows"] == [first]
 
 
 def test_m_compares_every_method_on_the_tumble_and_writes_nothing(tmp_path) -> None:
@@ -347,6 +352,49 @@ def test_a_step_that_cannot_be_fitted_leaves_the_others_their_fits(tmp_path) -> 
             assert app.screen.query_one("#steps").get_row("six-position")[3] == "not fitted"
 
     asyncio.run(drive())
+
+
+def test_a_side_missed_is_added_to_the_recorded_six_position(tmp_path) -> None:
+    """Stopped before every side was held, the fit names the sides missing: space records more
+    into the same step, and the fit then takes every row."""
+
+    speeds = [2.0]  # slow at first, so that the first recording stops within its first sides
+
+    async def drive() -> Session:
+        app = TumblecalApp(
+            lambda step: SimulatedBNO055(seed=1, step=step, speed=speeds[0]), tmp_path
+        )
+        async with app.run_test(size=(80, 24)) as pilot:
+            notes = notifications(app)
+            await record(pilot, "six-position", 300)
+            assert "space: record more" in status(app)
+            await pilot.press("f")
+            await until(pilot, lambda: "fit failed" in status(app))
+            assert any("missing" in note for note in notes), notes
+            assert app.bench.session is not None
+            speeds[0] = 40.0
+            first = app.bench.session.steps["six-position"]["samples"]
+            await pilot.press("space")
+            await until(pilot, lambda: "adding to the rows recorded" in status(app))
+            await until(pilot, lambda: app.screen.samples > first + 2500)
+            await pilot.press("space")
+            await until(pilot, lambda: "samples recorded (complete)" in status(app))
+            await pilot.press("f")
+            await until(pilot, lambda: "fitted: revision 0001" in status(app))
+            shown = str(app.screen.query_one("#result").render())
+            assert "not fitted" not in shown
+            options = app.bench.session.steps["six-position"]["options"]
+            assert options["added_at_rows"] == [first]
+            await pilot.press("escape")
+            await record(pilot, "gyro-bias", 200)
+            await pilot.press("space")  # a rest again: refused, nothing recorded
+            assert not app.screen.recording
+            assert any("already recorded" in note and "new session" in note for note in notes)
+            return app.bench.session
+
+    session = asyncio.run(drive())
+    assert session.verify() == ([], [])
+    assert len(session.read_raw("six-position").data) == session.steps["six-position"]["samples"]
 
 
 def test_a_validation_tumble_shows_the_tumble_validated_on_it(tmp_path) -> None:

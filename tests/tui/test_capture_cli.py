@@ -749,6 +749,27 @@ def test_a_capture_as_json_says_in_numbers_what_its_lines_say(tmp_path) -> None:
     assert [turn["rows"][0] for turn in turns] == sorted(turn["rows"][0] for turn in turns)
 
 
+def test_sides_missed_are_added_with_resume_to_the_recorded_six_position(tmp_path) -> None:
+    flags = ("--into", "sides", "--driver", "simulator", "--speed", "20")
+    where = ("--sessions-dir", str(tmp_path))
+    assert run_cli("capture", "six-position", "--seconds", "0.6", *flags, *where).returncode == 0
+    failed = run_cli("replay", "sides", *where)
+    assert failed.returncode == 1
+    assert "missing" in failed.stderr
+    again = run_cli("capture", "six-position", "--seconds", "1.5", *flags, *where)
+    assert again.returncode == 1
+    assert "add --resume to record more into it" in again.stderr
+    added = run_cli("capture", "six-position", "--seconds", "1.5", "--resume", *flags, *where)
+    assert added.returncode == 0, added.stderr
+    assert " more, " in added.stdout
+    assert "(6 of 6)" in added.stdout
+    fitted = run_cli("replay", "sides", *where)
+    assert fitted.returncode == 0, fitted.stderr
+    session = only_session(tmp_path)
+    assert session.verify() == ([], [])
+    assert session.steps["six-position"]["options"]["added_at_rows"] != []
+
+
 def test_a_marked_turn_holding_two_turns_ends_with_a_line_for_each(tmp_path) -> None:
     """Marked `t` once for turns about x and y, then again for z: the capture's end lines are
     the three turns the fit takes, each with its own axis's angle; the rest before the first
