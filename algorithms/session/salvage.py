@@ -38,7 +38,8 @@ def salvage_step(session: Session, step: str) -> Salvage:
     line cut short may have lost digits). The header is written from the manifest's columns.
     The step keeps its status; its row count and, once complete, its hash become those of the
     rows kept, and `salvaged` in its record says when, from what and what was left out.
-    Refused for a file that reads as it should, a missing one and a step being recorded.
+    Refused for a file that reads as it should, a missing one, one with no readable row, and
+    a step being recorded.
     """
     if step not in session.steps:
         raise SessionError(f"{session.id} holds no {step} step: `tumblecal check` lists them")
@@ -58,6 +59,11 @@ def salvage_step(session: Session, step: str) -> Salvage:
         content = path.read_bytes()
         columns = list(record["columns"])
         kept, left_out = _readable_lines(content, len(columns))
+        if not kept:
+            raise SessionError(
+                f"{path} holds no readable row of {step} ({damage}): there is nothing to keep; "
+                "restore the file from a copy, or record the step again in a new session"
+            )
         kept_as = copy_aside(path)
         text = ",".join(columns) + "\n" + "".join(kept)
         atomic_write_text(path, text)

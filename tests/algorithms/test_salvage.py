@@ -87,3 +87,12 @@ def test_a_file_changed_after_capture_is_taken_as_it_is_now(tmp_path) -> None:
     assert again.kept_as.name == "minmax.csv.damaged.1"
     assert salvage.kept_as.read_bytes() == b"".join(lines[:500])
     assert len(Session.open(session.path).steps["minmax"]["salvaged"]) == 2
+
+
+def test_a_file_with_no_readable_row_is_refused_and_left_as_it_is(tmp_path) -> None:
+    session = recorded_session(tmp_path)
+    cut, _ = damaged(session, "gyro-bias", lambda content: content[:20])  # a row begun
+    with pytest.raises(SessionError, match="no readable row of gyro-bias"):
+        salvage_step(Session.open(session.path), "gyro-bias")
+    assert session.raw_path("gyro-bias").read_bytes() == cut
+    assert not list(session.raw_path("gyro-bias").parent.glob("*.damaged*"))
