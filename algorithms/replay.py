@@ -9,7 +9,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
-from tumblecal.algorithms.errors import CalibrationError, UnitMismatchError
+from tumblecal.algorithms.errors import (
+    CalibrationError,
+    DegenerateDataError,
+    TooFewSamplesError,
+    UnitMismatchError,
+)
 from tumblecal.algorithms.metrics import norm_rms_pct
 from tumblecal.algorithms.result import Calibration, jsonable
 from tumblecal.algorithms.session.directory import Session
@@ -142,7 +147,8 @@ def what_to_try(
     session: Session, step: str, error: ValueError, table: RawTable, options: StepOptions
 ) -> str:
     """What a failed step's message adds in a session: the import that records a log's unit,
-    or that the rest's bias, not the turns, is what fails them."""
+    that the rest's bias, not the turns, is what fails them, or the capture that records more
+    into a step too short or one-sided to fit (a side missed, a flat tumble)."""
     if isinstance(error, UnitMismatchError):
         files = session.steps[step].get("options", {}).get("source_files")
         if files:
@@ -160,6 +166,13 @@ def what_to_try(
         return (
             f" (with gyro-bias's bias of {bias} dps; each turn's own rest before it gives a fit: "
             "are the rest and the turns in one unit? An import's --units records it)"
+        )
+    short = isinstance(error, DegenerateDataError | TooFewSamplesError)
+    captured = "source_files" not in session.steps[step].get("options", {})  # not imported
+    if short and not isinstance(error, UnitMismatchError) and captured and session.can_add_to(step):
+        return (
+            f" (`tumblecal capture {step} --into {session.id} --resume`, or space in the app, "
+            "records more into it)"
         )
     return ""
 

@@ -756,6 +756,9 @@ def test_sides_missed_are_added_with_resume_to_the_recorded_six_position(tmp_pat
     failed = run_cli("replay", "sides", *where)
     assert failed.returncode == 1
     assert "missing" in failed.stderr
+    session = only_session(tmp_path)
+    advice = f"(`tumblecal capture six-position --into {session.id} --resume`, or space in the app,"
+    assert advice in failed.stderr
     again = run_cli("capture", "six-position", "--seconds", "1.5", *flags, *where)
     assert again.returncode == 1
     assert "add --resume to record more into it" in again.stderr
