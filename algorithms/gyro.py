@@ -470,7 +470,23 @@ def gyro_scale(
             for axis, lean in tilt.items()
             if lean > MAX_TURN_TILT_DEG
         )
-        + tuple(apart),
+        + tuple(apart)
+        + _unturned(measured, known_angle_deg, counts_per_dps),
+    )
+
+
+def _unturned(
+    measured: dict[str, float], known_angle_deg: float, counts_per_dps: float
+) -> tuple[str, ...]:
+    """A warning where some axis had no turn: its scale is the nominal one, not measured."""
+    missing = [axis for axis in AXES if axis not in measured]
+    if not missing:
+        return ()
+    named = " and ".join(missing)
+    return (
+        f"no turn about {named}: {'its scale stays' if len(missing) == 1 else 'their scales stay'}"
+        f" 1 (the nominal {counts_per_dps:g} counts/dps), unmeasured; turn by "
+        f"{abs(known_angle_deg):g} deg about {named} too",
     )
 
 

@@ -236,6 +236,16 @@ def test_one_recording_of_three_turns_is_cut_into_each_turn() -> None:
     np.testing.assert_allclose(fitted.details["scale"], 1.0, atol=1e-3)
 
 
+def test_an_axis_with_no_turn_is_said_to_keep_its_nominal_scale_unmeasured() -> None:
+    t, rate = turn_rates(1, -90.0, 1.5, 1.0, 100.0)
+    scale = gyro_scale([(16 * 1.02 * rate, t)], 90.0, 16.0)
+    np.testing.assert_allclose(scale.details["scale"], [1.0, 1 / 1.02, 1.0], rtol=1e-3)
+    assert scale.warnings == (
+        "no turn about x and z: their scales stay 1 (the nominal 16 counts/dps), unmeasured; "
+        "turn by 90 deg about x and z too",
+    )
+
+
 def test_a_turn_out_and_back_is_one_turn_and_a_knock_between_turns_none() -> None:
     """Stretches of turning about one axis in a row are one turn, and a knock or a
     repositioning between turns none: x out by 180, a pause, back; a 5 deg knock and a 60 deg
@@ -253,7 +263,9 @@ def test_a_turn_out_and_back_is_one_turn_and_a_knock_between_turns_none() -> Non
     z_turned = len(out[0]) + len(back[0]) + len(knock[0]) + 100
     assert t[len(out[0]) + len(back[0]) - 100] < end < t[len(out[0]) + len(back[0]) + 100]
     assert t[z_turned] < after < t[-len(out[0]) + 100]
-    assert scale.warnings == ()  # so neither reads as a lean
+    # so neither reads as a lean, and z, never turned by the known angle, is said to be unmeasured
+    (unturned,) = scale.warnings
+    assert unturned.startswith("no turn about z: its scale stays 1")
 
 
 def test_a_session_rest_of_fewer_axes_than_the_turns_gives_way_to_their_own_and_says_so() -> None:
