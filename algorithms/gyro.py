@@ -402,12 +402,18 @@ def gyro_scale(
     tilt: dict[str, float] = {}
     apart: list[str] = []
     spans: dict[str, list[float]] = {}
+    cut: list[str] = []
     for samples, times in _each_turn(turns, known_angle_deg, counts_per_dps, bias_counts, rest_s):
         rest, bias = _turn_bias(samples, times, bias_counts, rest_s)
         # the peak, not the end: a turn out and back (as the course recorded) ends near zero
         path = integrated_angle_deg((samples - bias) / counts_per_dps, times)
         angle = path[np.argmax(np.abs(path), axis=0), np.arange(3)]
         axis = int(np.argmax(np.abs(angle)))
+        still = _end_rate_dps((samples - bias) / counts_per_dps, times)
+        if still > TURN_MOVING_DPS:
+            # stopped partway, it would read as a turn by the known angle: never a scale
+            cut.append(f"{AXES[axis]} (at {angle[axis]:+.1f} deg, {still:.1f} dps)")
+            continue
         if bias_counts is not None:
             apart += _bias_apart(samples, times, rest, bias, axis, known_angle_deg, counts_per_dps)
         ratio = abs(angle[axis]) / abs(known_angle_deg)
@@ -437,6 +443,12 @@ def gyro_scale(
         # the angle about the other axes when this one peaked: how far the turn's axis leaned
         off_axis = float(np.linalg.norm(np.delete(path[np.argmax(np.abs(path[:, axis]))], axis)))
         tilt[AXES[axis]] = float(np.degrees(np.arctan2(off_axis, abs(angle[axis]))))
+    if not measured:
+        raise DegenerateDataError(
+            f"the turn about {_listed(cut)} was still turning when its recording ended: record "
+            f"each turn by {abs(known_angle_deg):g} deg from rest to rest"
+            + (" (or the bias given is off by that rate)" if bias_counts is not None else "")
+        )
     A = np.diag(scale) / counts_per_dps
     return Calibration(
         sensor="gyro",
@@ -471,22 +483,40 @@ def gyro_scale(
             if lean > MAX_TURN_TILT_DEG
         )
         + tuple(apart)
-        + _unturned(measured, known_angle_deg, counts_per_dps),
+        + _unturned(measured, known_angle_deg, counts_per_dps, cut),
     )
 
 
+def _listed(names: list[str]) -> str:
+    return " and ".join(names) if len(names) < 3 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def _end_rate_dps(rates_dps: NDArray[np.float64], times: NDArray[np.float64]) -> float:
+    """How fast a turn's rates (n, 3) dps, bias removed, still turn over its last
+    TURN_SMOOTH_S: past TURN_MOVING_DPS, its recording (or its mark) ended before the turn."""
+    last = times >= times[-1] - TURN_SMOOTH_S
+    return float(np.linalg.norm(rates_dps[last].mean(axis=0)))
+
+
 def _unturned(
-    measured: dict[str, float], known_angle_deg: float, counts_per_dps: float
+    measured: dict[str, float], known_angle_deg: float, counts_per_dps: float, cut: list[str]
 ) -> tuple[str, ...]:
-    """A warning where some axis had no turn: its scale is the nominal one, not measured."""
+    """A warning where some axis had no whole turn (none, or one `cut` short: "y (at +115.7
+    deg)"): its scale is the nominal one, not measured."""
     missing = [axis for axis in AXES if axis not in measured]
     if not missing:
         return ()
-    named = " and ".join(missing)
+    named = _listed(missing)
+    short = (
+        f"; the turn about {_listed(cut)} was still turning when its recording ended, so it is "
+        "left out"
+        if cut
+        else ""
+    )
     return (
         f"no turn about {named}: {'its scale stays' if len(missing) == 1 else 'their scales stay'}"
-        f" 1 (the nominal {counts_per_dps:g} counts/dps), unmeasured; turn by "
-        f"{abs(known_angle_deg):g} deg about {named} too",
+        f" 1 (the nominal {counts_per_dps:g} counts/dps), unmeasured{short}; turn by "
+        f"{abs(known_angle_deg):g} deg about {named} too, from rest to rest",
     )
 
 

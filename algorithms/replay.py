@@ -167,9 +167,9 @@ def what_to_try(
             f" (with gyro-bias's bias of {bias} dps; each turn's own rest before it gives a fit: "
             "are the rest and the turns in one unit? An import's --units records it)"
         )
-    short = isinstance(error, DegenerateDataError | TooFewSamplesError)
-    captured = "source_files" not in session.steps[step].get("options", {})  # not imported
-    if short and not isinstance(error, UnitMismatchError) and captured and session.can_add_to(step):
+    # a gyro-scale fails on its turns as they are (two about one axis): more would not mend it
+    short = isinstance(error, DegenerateDataError | TooFewSamplesError) and step != "gyro-scale"
+    if short and not isinstance(error, UnitMismatchError) and session.can_add_to(step):
         return (
             f" (`tumblecal capture {step} --into {session.id} --resume`, or space in the app, "
             "records more into it)"

@@ -17,8 +17,9 @@ MODEL = "corrected = A @ raw + b"
 # places, keeps the model it expects to correct best over the whole sphere; 5: an
 # accelerometer's drift is read on its still samples alone, and a separate validation recording
 # is checked for repeating the training one; 6: a gyro-scale recording of several turns is cut
-# into them at the rests between, and a tumble validates on its still samples from 18 of them
-ALGORITHMS_VERSION = "6"
+# into them at the rests between, and a tumble validates on its still samples from 18 of them;
+# 7: a gyro-scale turn still turning when its recording ends is left out, never a scale
+ALGORITHMS_VERSION = "7"
 
 
 @dataclass(frozen=True)

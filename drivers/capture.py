@@ -92,6 +92,10 @@ def capture(
     # the source's clock starts again at its own zero: shift it to follow the kept rows
     follows = None if writer.last_row is None else writer.last_row[0] + 1.0 / source.rate_hz
     shift: float | None = None
+    # a source that numbers its own turns starts again at 1: number them after those kept
+    turns_after = 0.0
+    if writer.last_row is not None and "turn" in source.columns:
+        turns_after = float(writer.last_row[columns.index("turn")])
     complete = False
     try:
         start = clock()
@@ -102,6 +106,9 @@ def capture(
                     shift = follows - rows[0, 0] if shift is None else shift
                     rows = rows.copy()
                     rows[:, 0] += shift
+                    if turns_after:
+                        turn = rows[:, columns.index("turn")]  # a view: numbered in place
+                        turn[turn > 0] += turns_after
                 if tags:
                     values = [tag() for tag in tags.values()]
                     rows = np.column_stack([rows, np.tile(values, (len(rows), 1))])

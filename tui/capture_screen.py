@@ -246,6 +246,11 @@ class CaptureScreen(Screen[None]):
             self.start_check()
             adding = self.bench.session is not None and self.bench.session.can_add_to(self.step)
             how = "adding to the rows recorded" if adding else "continuing the capture"
+            if self.step == "gyro-scale":  # a turn after those recorded, marked as they were
+                self.own_turns = False  # until the source shows it marks its own
+                self.turn += 1
+                self.query_one(StepQuality).reset(f"turn {self.turn}: ")
+                how = f"turn {self.turn}, added  t: next turn"
             self.set_status(f"[b red]● recording[/] ({how})  space: stop")
             self.record(resume=True)
         elif self.bench.session is not None and self.bench.session.being_recorded(self.step):
@@ -295,7 +300,7 @@ class CaptureScreen(Screen[None]):
     def resuming(self) -> bool:
         """Whether space continues this step's capture in the current session: an interrupted
         one (a pulled cable), or a complete one more can be added to (a side missed, a gap in
-        the coverage); a gyro-scale turn cut short cannot be continued."""
+        the coverage, a turn); a gyro-scale turn cut short cannot be continued."""
         session = self.bench.session
         return session is not None and (
             session.resumable(self.step) or session.can_add_to(self.step)

@@ -395,12 +395,14 @@ class Session:
         )
 
     def can_add_to(self, step: str) -> bool:
-        """Whether the step holds a complete recording that `resume_step` can add rows to (one
-        of ADDABLE_STEPS: a side missed, a gap in the coverage)."""
+        """Whether the step holds a complete capture that `resume_step` can add rows to (one of
+        ADDABLE_STEPS: a side missed, a gap in the coverage, a turn); an imported log takes no
+        rows from a sensor."""
         return (
             step in ADDABLE_STEPS
             and self.holds(step)
             and self.steps[step].get("status") == "complete"
+            and "source_files" not in self.steps[step].get("options", {})
             and not self.being_recorded(step)
         )
 
@@ -415,7 +417,7 @@ class Session:
         ends), and a capture that adds none leaves the step as it was.
         """
         check_step(step)
-        if step == "gyro-scale":
+        if step == "gyro-scale" and not self.can_add_to(step):
             raise SessionError(
                 "a gyro-scale turn cut short cannot be continued: capture gyro-scale into a new "
                 "session"

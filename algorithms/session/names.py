@@ -83,10 +83,10 @@ def column_unit(column: str) -> str:
 
 
 SENSOR_STEPS = STEPS[1:]  # what the calibration is made of; the 2D ellipse is simulated points
-# the steps a recording may be added to once complete (a side missed, a gap in the coverage):
-# their fits take samples, not a time series, where a rest or a turn continued after a pause
-# would be two rests or a turn broken
-ADDABLE_STEPS = ("six-position", "minmax", "tumble", "tumble-validation")
+# the steps a recording may be added to once complete (a side missed, a gap in the coverage, a
+# turn about an axis missed): their fits take holds, samples or whole turns, where a rest
+# continued after a pause would be two rests
+ADDABLE_STEPS = ("six-position", "minmax", "gyro-scale", "tumble", "tumble-validation")
 
 
 def raw_recordings(path: Path) -> list[Path]:

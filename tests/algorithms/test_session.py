@@ -134,8 +134,8 @@ def test_more_is_added_to_a_complete_tumble_and_a_rest_is_refused(tmp_path) -> N
     np.testing.assert_array_equal(reopened.read_raw("tumble").data[-50:], more)
     assert record["samples"] == len(recorded.data) + 50
     assert reopened.verify() == ([], [])
-    for step in ("gyro-bias", "gyro-drift", "gyro-scale"):
-        with pytest.raises(SessionError, match=f"{step}"):
+    for step in ("gyro-bias", "gyro-drift"):
+        with pytest.raises(SessionError, match=f"a {step} continued after a pause"):
             reopened.resume_step(step, list(reopened.read_raw(step).columns))
 
 
@@ -188,8 +188,9 @@ def test_a_calibration_older_than_its_validation_tumble_is_noted_as_stale(tmp_pa
 
 
 def test_turns_the_rests_bias_fails_say_so(tmp_path) -> None:
-    """A rest reading 50 dps about z (another unit, or another sensor) sends both turns
-    about z; each turn's own rest fits them, and the failure says which bias was used."""
+    """A rest reading 50 dps about z (another unit, or another sensor) leaves both turns
+    turning about z at 50 dps as they end; each turn's own rest fits them, and the failure
+    says so, with the bias that was used."""
     rng = np.random.default_rng(0)
     session = Session.create(tmp_path, "bias", {})
     rest = np.column_stack([np.arange(500) / 100, rng.normal([0, 0, 800], 2, (500, 3))])
@@ -206,7 +207,9 @@ def test_turns_the_rests_bias_fails_say_so(tmp_path) -> None:
     replay = replay_session(Session.open(session.path))
     assert "gyro-bias" in replay.fits
     why = replay.failed["gyro-scale"]
-    assert why.startswith("two turns are about the z axis")
+    assert why.startswith("the turn about z (at -224.5 deg, 50.0 dps) and z (")
+    assert "still turning when its recording ended" in why
+    assert "(or the bias given is off by that rate)" in why
     assert "with gyro-bias's bias of" in why
     assert ", 50 dps" in why
     assert "each turn's own rest before it gives a fit" in why

@@ -242,8 +242,23 @@ def test_an_axis_with_no_turn_is_said_to_keep_its_nominal_scale_unmeasured() -> 
     np.testing.assert_allclose(scale.details["scale"], [1.0, 1 / 1.02, 1.0], rtol=1e-3)
     assert scale.warnings == (
         "no turn about x and z: their scales stay 1 (the nominal 16 counts/dps), unmeasured; "
-        "turn by 90 deg about x and z too",
+        "turn by 90 deg about x and z too, from rest to rest",
     )
+
+
+def test_a_turn_the_recording_ends_in_is_left_out_not_taken_for_the_known_angle() -> None:
+    """A capture stopped while the sensor still turned: over half the angle, it would read as a
+    turn by the known angle and give a scale 50% off; it is left out, and said."""
+    t, rate = _in_a_row(*(turn_rates(axis, 180.0, 2.0, 1.0, 100.0) for axis in range(2)))
+    stopped = len(t) - 150  # 0.5 s before the y turn ends: at 164 deg of 180
+    scale = gyro_scale([(16 * rate[:stopped], t[:stopped])], 180.0, 16.0)
+    np.testing.assert_allclose(scale.details["scale"], 1.0, atol=1e-3)
+    assert list(scale.details["measured_angle_deg"]) == ["x"]
+    (said,) = scale.warnings
+    assert "the turn about y (at +16" in said  # and the rate it still turned at
+    assert "was still turning when its recording ended, so it is left out" in said
+    with pytest.raises(DegenerateDataError, match="still turning when its recording ended"):
+        gyro_scale([(16 * rate[400:stopped], t[400:stopped])], 180.0, 16.0)
 
 
 def test_a_turn_out_and_back_is_one_turn_and_a_knock_between_turns_none() -> None:

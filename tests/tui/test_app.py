@@ -625,7 +625,7 @@ def test_a_recorded_step_opens_showing_what_it_holds_in_its_own_units(tmp_path) 
                 re.findall(r"([xyz]) +([+-]?\d+\.\d)", app.screen.query_one(StepQuality).text)
             )
             assert abs(float(angles["x"]) - 180) < 1, angles  # 11.2 at the chip's 16 counts/dps
-            await pilot.press("space")  # a recorded step is never rewritten: nothing recorded
+            await pilot.press("space")  # an imported log takes no rows from a sensor
             assert not app.screen.recording
 
     asyncio.run(drive())
@@ -683,13 +683,26 @@ def test_turns_are_marked_with_t_during_gyro_scale(tmp_path) -> None:
             await until(pilot, lambda: app.screen.samples > before + 100)
             await pilot.press("space")
             await until(pilot, lambda: "complete" in status(app))
+            assert "space: record more" in status(app)
+            # a turn missed: space adds it, numbered after those recorded
+            await pilot.press("space")
+            assert "turn 3, added" in status(app)
+            assert app.screen.query_one(StepQuality).text.startswith("turn 3: ")
+            await until(pilot, lambda: app.screen.samples > before + 250)
+            await pilot.press("space")
+            await until(pilot, lambda: "complete" in status(app))
 
     asyncio.run(drive())
     (folder,) = tmp_path.iterdir()
-    table = Session.open(folder).read_raw("gyro-scale")
+    session = Session.open(folder)
+    table = session.read_raw("gyro-scale")
     turns = table.get("turn")[:, 0]
-    assert set(np.unique(turns)) == {1.0, 2.0}
+    assert set(np.unique(turns)) == {1.0, 2.0, 3.0}
     assert np.all(np.diff(turns) >= 0)
+    (added,) = session.steps["gyro-scale"]["options"]["added_at_rows"]
+    assert np.all(turns[added:] == 3)
+    assert np.all(turns[:added] < 3)
+    assert session.verify() == ([], [])
 
 
 def test_a_source_that_marks_its_own_turns_is_followed_turn_by_turn(tmp_path) -> None:

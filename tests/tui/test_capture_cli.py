@@ -773,6 +773,27 @@ def test_sides_missed_are_added_with_resume_to_the_recorded_six_position(tmp_pat
     assert session.steps["six-position"]["options"]["added_at_rows"] != []
 
 
+def test_turns_added_to_a_recorded_gyro_scale_are_numbered_after_those_kept(tmp_path) -> None:
+    """Stopped in the y turn: the fit leaves it out and says so; --resume adds turns, and a
+    source that numbers its own (the simulator) has them numbered on from those recorded."""
+    flags = ("--into", "turns", "--driver", "simulator", "--speed", "20")
+    where = ("--sessions-dir", str(tmp_path))
+    assert run_cli("capture", "gyro-scale", "--seconds", "0.3", *flags, *where).returncode == 0
+    fitted = run_cli("replay", "turns", *where)
+    assert fitted.returncode == 0, fitted.stderr
+    assert "the turn about y (at +" in fitted.stdout
+    assert "was still turning when its recording ended, so it is left out" in fitted.stdout
+    first = only_session(tmp_path).read_raw("gyro-scale").get("turn")[:, 0]
+    added = run_cli("capture", "gyro-scale", "--seconds", "0.4", "--resume", *flags, *where)
+    assert added.returncode == 0, added.stderr
+    session = only_session(tmp_path)
+    turns = session.read_raw("gyro-scale").get("turn")[:, 0]
+    np.testing.assert_array_equal(turns[: len(first)], first)
+    assert turns[len(first)] == first.max() + 1
+    assert np.all(np.diff(turns) >= 0)
+    assert session.steps["gyro-scale"]["options"]["added_at_rows"] == [len(first)]
+
+
 def test_a_marked_turn_holding_two_turns_ends_with_a_line_for_each(tmp_path) -> None:
     """Marked `t` once for turns about x and y, then again for z: the capture's end lines are
     the three turns the fit takes, each with its own axis's angle; the rest before the first
