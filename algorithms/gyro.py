@@ -483,7 +483,11 @@ def gyro_scale(
             if lean > MAX_TURN_TILT_DEG
         )
         + tuple(apart)
-        + _unturned(measured, known_angle_deg, counts_per_dps, cut),
+        + tuple(
+            f"the turn about {axis} was still turning when its recording ended: it is left out"
+            for axis in cut
+        )
+        + _unturned(measured, known_angle_deg, counts_per_dps),
     )
 
 
@@ -499,23 +503,16 @@ def _end_rate_dps(rates_dps: NDArray[np.float64], times: NDArray[np.float64]) ->
 
 
 def _unturned(
-    measured: dict[str, float], known_angle_deg: float, counts_per_dps: float, cut: list[str]
+    measured: dict[str, float], known_angle_deg: float, counts_per_dps: float
 ) -> tuple[str, ...]:
-    """A warning where some axis had no whole turn (none, or one `cut` short: "y (at +115.7
-    deg)"): its scale is the nominal one, not measured."""
+    """A warning where some axis had no whole turn: its scale is the nominal one, unmeasured."""
     missing = [axis for axis in AXES if axis not in measured]
     if not missing:
         return ()
     named = _listed(missing)
-    short = (
-        f"; the turn about {_listed(cut)} was still turning when its recording ended, so it is "
-        "left out"
-        if cut
-        else ""
-    )
     return (
         f"no turn about {named}: {'its scale stays' if len(missing) == 1 else 'their scales stay'}"
-        f" 1 (the nominal {counts_per_dps:g} counts/dps), unmeasured{short}; turn by "
+        f" 1 (the nominal {counts_per_dps:g} counts/dps), unmeasured; turn by "
         f"{abs(known_angle_deg):g} deg about {named} too, from rest to rest",
     )
 

@@ -254,9 +254,10 @@ def test_a_turn_the_recording_ends_in_is_left_out_not_taken_for_the_known_angle(
     scale = gyro_scale([(16 * rate[:stopped], t[:stopped])], 180.0, 16.0)
     np.testing.assert_allclose(scale.details["scale"], 1.0, atol=1e-3)
     assert list(scale.details["measured_angle_deg"]) == ["x"]
-    (said,) = scale.warnings
-    assert "the turn about y (at +16" in said  # and the rate it still turned at
-    assert "was still turning when its recording ended, so it is left out" in said
+    cut, unturned = scale.warnings
+    assert cut.startswith("the turn about y (at +16")  # and the rate it still turned at
+    assert cut.endswith("was still turning when its recording ended: it is left out")
+    assert unturned.startswith("no turn about y and z: their scales stay 1")
     with pytest.raises(DegenerateDataError, match="still turning when its recording ended"):
         gyro_scale([(16 * rate[400:stopped], t[400:stopped])], 180.0, 16.0)
 

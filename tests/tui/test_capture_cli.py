@@ -782,7 +782,7 @@ def test_turns_added_to_a_recorded_gyro_scale_are_numbered_after_those_kept(tmp_
     fitted = run_cli("replay", "turns", *where)
     assert fitted.returncode == 0, fitted.stderr
     assert "the turn about y (at +" in fitted.stdout
-    assert "was still turning when its recording ended, so it is left out" in fitted.stdout
+    assert "was still turning when its recording ended: it is left out" in fitted.stdout
     first = only_session(tmp_path).read_raw("gyro-scale").get("turn")[:, 0]
     added = run_cli("capture", "gyro-scale", "--seconds", "0.4", "--resume", *flags, *where)
     assert added.returncode == 0, added.stderr
