@@ -386,7 +386,8 @@ def gyro_scale(
     rest_s: float = TURN_REST_S,
     raw_unit: str = "counts",
 ) -> Calibration:
-    """Scale per axis from turns by a known angle ([1]): `integral * scale = known angle`.
+    """Scale per axis from turns by a known angle ([1]): `integral * scale = known angle`; of
+    turns about one axis, the last (one recorded again), and a turn cut short, none.
 
     Parameters
     ----------
@@ -403,6 +404,7 @@ def gyro_scale(
     apart: list[str] = []
     spans: dict[str, list[float]] = {}
     cut: list[str] = []
+    again: list[str] = []
     for samples, times in _each_turn(turns, known_angle_deg, counts_per_dps, bias_counts, rest_s):
         rest, bias = _turn_bias(samples, times, bias_counts, rest_s)
         # the peak, not the end: a turn out and back (as the course recorded) ends near zero
@@ -432,10 +434,8 @@ def gyro_scale(
                 "gyro",
                 implied,
             )
-        if AXES[axis] in measured:
-            raise DegenerateDataError(
-                f"two turns are about the {AXES[axis]} axis: turn about each once"
-            )
+        if AXES[axis] in measured:  # a turn recorded again, or added since: the later stands
+            again.append(AXES[axis])
         measured[AXES[axis]] = float(angle[axis])
         spans[AXES[axis]] = [float(times[0]), float(times[-1])]
         scale[axis] = abs(known_angle_deg) / abs(angle[axis])
@@ -486,6 +486,11 @@ def gyro_scale(
         + tuple(
             f"the turn about {axis} was still turning when its recording ended: it is left out"
             for axis in cut
+        )
+        + tuple(
+            f"more than one turn is about the {axis} axis: the last of them gives its scale, as a "
+            "turn recorded again"
+            for axis in dict.fromkeys(again)
         )
         + _unturned(measured, known_angle_deg, counts_per_dps),
     )

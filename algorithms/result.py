@@ -18,7 +18,8 @@ MODEL = "corrected = A @ raw + b"
 # accelerometer's drift is read on its still samples alone, and a separate validation recording
 # is checked for repeating the training one; 6: a gyro-scale recording of several turns is cut
 # into them at the rests between, and a tumble validates on its still samples from 18 of them;
-# 7: a gyro-scale turn still turning when its recording ends is left out, never a scale
+# 7: a gyro-scale turn still turning when its recording ends is left out, never a scale, and
+# of turns about one axis the last gives its scale
 ALGORITHMS_VERSION = "7"
 
 

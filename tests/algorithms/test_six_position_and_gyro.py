@@ -246,6 +246,22 @@ def test_an_axis_with_no_turn_is_said_to_keep_its_nominal_scale_unmeasured() -> 
     )
 
 
+def test_a_turn_recorded_again_gives_its_axis_the_scale() -> None:
+    """x turned, then y, then x again (a turn added to the recording, its first thought
+    wrong): the last x turn gives the x scale, and it is said."""
+    first, y_turn, again = (turn_rates(axis, 180.0, 2.0, 1.0, 100.0) for axis in (0, 1, 0))
+    t, rate = _in_a_row(first, y_turn, again)
+    rate[: len(first[0])] *= 0.9  # the first x turn reads 10% short
+    rate[-len(again[0]) :] *= 1.02
+    scale = gyro_scale([(16 * rate, t)], 180.0, 16.0)
+    np.testing.assert_allclose(scale.details["scale"][:2], [1 / 1.02, 1.0], rtol=1e-3)
+    assert scale.details["turn_span_s"]["x"][0] > t[len(first[0]) + len(y_turn[0]) - 100]
+    assert (
+        "more than one turn is about the x axis: the last of them gives its scale, as a turn "
+        "recorded again"
+    ) in scale.warnings
+
+
 def test_a_turn_the_recording_ends_in_is_left_out_not_taken_for_the_known_angle() -> None:
     """A capture stopped while the sensor still turned: over half the angle, it would read as a
     turn by the known angle and give a scale 50% off; it is left out, and said."""

@@ -784,7 +784,7 @@ def test_turns_added_to_a_recorded_gyro_scale_are_numbered_after_those_kept(tmp_
     assert "the turn about y (at +" in fitted.stdout
     assert "was still turning when its recording ended: it is left out" in fitted.stdout
     first = only_session(tmp_path).read_raw("gyro-scale").get("turn")[:, 0]
-    added = run_cli("capture", "gyro-scale", "--seconds", "0.4", "--resume", *flags, *where)
+    added = run_cli("capture", "gyro-scale", "--seconds", "1", "--resume", *flags, *where)
     assert added.returncode == 0, added.stderr
     session = only_session(tmp_path)
     turns = session.read_raw("gyro-scale").get("turn")[:, 0]
@@ -792,6 +792,12 @@ def test_turns_added_to_a_recorded_gyro_scale_are_numbered_after_those_kept(tmp_
     assert turns[len(first)] == first.max() + 1
     assert np.all(np.diff(turns) >= 0)
     assert session.steps["gyro-scale"]["options"]["added_at_rows"] == [len(first)]
+    # the simulator turned x and y again: the turns added give their scales, and z's
+    refitted = run_cli("replay", "turns", *where)
+    assert refitted.returncode == 0, refitted.stderr
+    gyro = json.loads((session.path / "calibration.json").read_text())["sensors"]["gyro"]
+    assert list(gyro["details"]["measured_angle_deg"]) == ["x", "y", "z"]
+    assert "more than one turn is about the x axis" in refitted.stdout
 
 
 def test_a_marked_turn_holding_two_turns_ends_with_a_line_for_each(tmp_path) -> None:
