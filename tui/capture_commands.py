@@ -54,7 +54,8 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         "--resume",
         action="store_true",
         help="continue the step's interrupted capture (a pulled cable, a killed process), or "
-        "add to a recorded six-position, minmax or tumble (a side missed, a gap in the coverage)",
+        "add to a recorded six-position, minmax, gyro-scale or tumble (a side missed, a gap in "
+        "the coverage, a turn)",
     )
     grab.add_argument(
         "--json",
@@ -298,7 +299,7 @@ def already_recorded(session: Session, step: str) -> str:
     if session.can_add_to(step):
         return (
             f"{session.id} already holds a {step} step: add --resume to record more into it (a "
-            "side missed, a gap in the coverage), or capture into another session"
+            "side missed, a gap in the coverage, a turn), or capture into another session"
         )
     return (
         f"{session.id} already holds a {step} step; capture into another session (a recorded "
