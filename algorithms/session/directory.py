@@ -436,10 +436,19 @@ class Session:
                 )
             table = self.read_raw(step)
             if table.columns != tuple(columns):
+                how = "continue it with the same driver"
+                if set(table.columns) ^ set(columns) == {"turn"}:  # the app marks turns with t
+                    how = (
+                        "its turns were marked with t in the app: add to them there"
+                        if "turn" in table.columns
+                        else "it was captured headless, its turns found at the rests, where the "
+                        f"app marks them: add to it headless (`tumblecal capture {step} --into "
+                        f"{self.id} --resume`)"
+                    )
                 raise SessionError(
                     f"{step} in {self.id} was recorded with columns {','.join(table.columns)}, "
-                    f"this source gives {','.join(columns)}: continue it with the same driver, "
-                    "or capture into a new session"
+                    f"this source gives {','.join(columns)}: {how}, or capture into a new "
+                    "session"
                 )
             if table.notes:  # said before the writer truncates that line away
                 options = self.steps[step].setdefault("options", {})

@@ -137,6 +137,15 @@ def test_more_is_added_to_a_complete_tumble_and_a_rest_is_refused(tmp_path) -> N
     for step in ("gyro-bias", "gyro-drift"):
         with pytest.raises(SessionError, match=f"a {step} continued after a pause"):
             reopened.resume_step(step, list(reopened.read_raw(step).columns))
+    # turns marked in the app are added to there, and those a headless capture found, headless
+    marked = list(reopened.read_raw("gyro-scale").columns)
+    with pytest.raises(SessionError, match="its turns were marked with t in the app"):
+        reopened.resume_step("gyro-scale", [name for name in marked if name != "turn"])
+    headless = Session.create(tmp_path / "headless", "turns", {})
+    with headless.begin_step("gyro-scale", ["t_s", "gx", "gy", "gz"], 100.0, {}) as writer:
+        writer.append_block(np.zeros((10, 4)))
+    with pytest.raises(SessionError, match=r"add to it headless \(`tumblecal capture gyro-scale"):
+        Session.open(headless.path).resume_step("gyro-scale", ["t_s", "gx", "gy", "gz", "turn"])
 
 
 def test_a_calibration_of_data_since_resumed_is_noted_as_stale(tmp_path) -> None:
