@@ -407,11 +407,12 @@ def gyro_scale(
     again: list[str] = []
     for samples, times in _each_turn(turns, known_angle_deg, counts_per_dps, bias_counts, rest_s):
         rest, bias = _turn_bias(samples, times, bias_counts, rest_s)
+        rates_dps = (samples - bias) / counts_per_dps
         # the peak, not the end: a turn out and back (as the course recorded) ends near zero
-        path = integrated_angle_deg((samples - bias) / counts_per_dps, times)
+        path = integrated_angle_deg(rates_dps, times)
         angle = path[np.argmax(np.abs(path), axis=0), np.arange(3)]
         axis = int(np.argmax(np.abs(angle)))
-        still = _end_rate_dps((samples - bias) / counts_per_dps, times)
+        still = _end_rate_dps(rates_dps, times)
         if still > TURN_MOVING_DPS:
             # stopped partway, it would read as a turn by the known angle: never a scale
             cut.append(f"{AXES[axis]} (at {angle[axis]:+.1f} deg, {still:.1f} dps)")

@@ -350,23 +350,29 @@ def _fit_gyro_rates(
             drift = replace(drift, details={**drift.details, "bias_vs_temperature": slope})
         return StepFit(step, {"gyro": drift})
     times = _need_times(table, step)
-    turns = [(rates[rows], times[rows]) for rows in turn_rows(table, times, options)]
+    # `gyro_scale` cuts each marked part at the rests between its turns, as `turn_rows` does
+    turns = [(rates[part], times[part]) for part in _marked_parts(table)]
     calibration = gyro_scale(turns, options.known_angle_deg, counts, bias, options.rest_s)
     return StepFit(step, {"gyro": calibration})
+
+
+def _marked_parts(table: RawTable) -> list[NDArray[np.intp]]:
+    """A gyro-scale recording's rows of each marked turn (`turn` 1, 2, ...), or all its rows
+    where none is marked."""
+    turn = table.get("turn")[:, 0] if table.has("turn") else np.ones(len(table.data))
+    return [np.flatnonzero(turn == k) for k in np.unique(turn[turn > 0])]
 
 
 def turn_rows(
     table: RawTable, times: NDArray[np.float64], options: StepOptions
 ) -> list[NDArray[np.intp]]:
     """The rows of each turn of a gyro-scale recording at `times`, as its fit takes them: each
-    marked turn (`turn` 1, 2, ...), or the whole recording where none is marked, cut at the
-    rests between turns where it holds more than one (see `turn_spans`)."""
+    marked part (`_marked_parts`) cut at the rests between turns where it holds more than one
+    (see `turn_spans`)."""
     rates, axes = _gyro_rates(table)
     bias, _ = _given_bias(options, axes)
-    turn = table.get("turn")[:, 0] if table.has("turn") else np.ones(len(table.data))
     rows = []
-    for k in np.unique(turn[turn > 0]):
-        part = np.flatnonzero(turn == k)
+    for part in _marked_parts(table):
         spans = turn_spans(
             rates[part],
             times[part],
