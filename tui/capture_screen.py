@@ -41,7 +41,7 @@ from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, TUMBLE_STEPS, UNITS, StepOptions
 from tumblecal.drivers.capture import Capture, capture
 from tumblecal.drivers.source import SourceError
-from tumblecal.tui.faults import debugging, fault_text
+from tumblecal.tui.faults import fault_text
 from tumblecal.tui.report import methods_text, step_results
 from tumblecal.tui.state import Workbench
 from tumblecal.tui.step_guide import GUIDES
@@ -335,13 +335,12 @@ class CaptureScreen(Screen[None]):
             self.post_message(CaptureEnded(None, str(error)))
             return
         except Exception as error:  # a bug: said, where the screen went on saying "recording"
-            if debugging():
-                raise
+            said = fault_text(error)
             batch.flush()
             kept = "the rows read are kept" + (
                 ", and space continues the capture" if self.resuming() else ""
             )
-            self.post_message(CaptureEnded(None, f"{fault_text(error)}; {kept}"))
+            self.post_message(CaptureEnded(None, f"{said}; {kept}"))
             return
         finally:
             source.close()
@@ -460,8 +459,6 @@ class CaptureScreen(Screen[None]):
             self.post_message(Fitted(None, str(error)))
             return
         except Exception as error:  # a bug: said, where the screen went on saying "fitting"
-            if debugging():
-                raise
             self.post_message(Fitted(None, fault_text(error)))
             return
         self.post_message(Fitted(replay, None))
@@ -537,8 +534,6 @@ class CaptureScreen(Screen[None]):
             self.post_message(Compared(None, str(error)))
             return
         except Exception as error:  # a bug: said, where the screen went on saying "fitting"
-            if debugging():
-                raise
             self.post_message(Compared(None, fault_text(error)))
             return
         self.post_message(Compared(text, None))

@@ -18,7 +18,7 @@ from tumblecal.tui import (
     session_commands,
     simulate_commands,
 )
-from tumblecal.tui.faults import debugging, fault_text
+from tumblecal.tui.faults import fault_text
 from tumblecal.tui.interrupts import exit_code, interrupted_by, raise_on_stop_signals
 from tumblecal.tui.output import OutputError
 
@@ -60,8 +60,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"tumblecal: {interrupted_by(interrupt)}", file=sys.stderr)
         return exit_code(interrupt)
     except Exception as error:  # a bug: one line, not a traceback; set TUMBLECAL_DEBUG for one
-        if debugging():
-            raise
         print(f"tumblecal: {fault_text(error)}", file=sys.stderr)
         return 70
 
