@@ -51,7 +51,8 @@ def capture(
     tags: Mapping[str, Callable[[], float]] | None = None,
     resume: bool = False,
 ) -> Capture:
-    """Record `seconds` of `source` (or until it runs out, or `stop()`) into `session`'s `step`.
+    """Record `seconds` of `source`'s time (or until it runs out, or `stop()`) into `session`'s
+    `step`.
 
     With `resume`, an interrupted capture of the step is continued, or a complete recording of
     one of ADDABLE_STEPS added to: its rows stay, and `t_s` goes on one sample period after the
@@ -96,11 +97,13 @@ def capture(
     turns_after = 0.0
     if writer.last_row is not None and "turn" in source.columns:
         turns_after = float(writer.last_row[columns.index("turn")])
+    # `seconds` are the recording's: a simulator or replay plays `pace` of them a wall second
+    pace = float(getattr(source, "pace", 1.0))
     complete = False
     try:
         start = clock()
-        while clock() - start < seconds and not stop():
-            rows = source.read(min(BLOCK_S, max(0.0, seconds - (clock() - start))))
+        while (left := seconds - (clock() - start) * pace) > 0 and not stop():
+            rows = source.read(min(BLOCK_S, left / pace))
             if len(rows):
                 if follows is not None:
                     shift = follows - rows[0, 0] if shift is None else shift

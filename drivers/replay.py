@@ -45,6 +45,11 @@ class ReplayedStep:
         self._next = 0
 
     @property
+    def pace(self) -> float:
+        """Seconds of the recording played a second (all at once: in the first read)."""
+        return 1.0 if self._speed is None else self._speed
+
+    @property
     def finished(self) -> bool:
         return self._next >= len(self._data)
 

@@ -49,6 +49,11 @@ class SimulatedBNO055:
         self._loop = step in LOOPED_STEPS if loop is None else loop
 
     @property
+    def pace(self) -> float:
+        """Seconds of the recording played a second."""
+        return self._speed
+
+    @property
     def finished(self) -> bool:
         """Every row played, when not looping."""
         return not self._loop and self._served >= len(self._data)

@@ -29,7 +29,11 @@ class LinkError(SourceError):
 
 class Source(Protocol):
     """Where samples come from: the BNO055 over UART, serial text lines, USB-HID, a replayed
-    session or the simulator."""
+    session or the simulator.
+
+    A source that plays faster than real time (the simulator, a replay) says how much faster
+    in `pace`, and one that ends says so in `finished`; a sensor has neither.
+    """
 
     @property
     def columns(self) -> tuple[str, ...]:

@@ -48,7 +48,8 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         "--seconds",
         type=positive_float,
         default=60.0,
-        help="how long (with --resume: how much more)",
+        help="how long a recording, in its own time: --speed 10 records 60 s in 6 (with "
+        "--resume: how much more)",
     )
     grab.add_argument(
         "--resume",

@@ -20,7 +20,7 @@ from tumblecal.drivers.source import PortError
 def test_a_simulated_capture_is_complete_and_exact(tmp_path) -> None:
     source = SimulatedBNO055(seed=4, step="tumble", speed=40.0)
     session = Session.create(tmp_path, "sim", source.device())
-    result = capture(source, session, "tumble", seconds=0.5)
+    result = capture(source, session, "tumble", seconds=20.0)  # in half a second
     assert result.complete
     assert result.error is None
     reopened = Session.open(session.path)
@@ -28,7 +28,8 @@ def test_a_simulated_capture_is_complete_and_exact(tmp_path) -> None:
     assert record["status"] == "complete"
     assert record["sha256"]
     table = reopened.read_raw("tumble")  # checks the hash
-    assert len(table.data) == result.samples >= 1000  # 0.5 s at 40x 100 Hz
+    # 20 s of the recording at 100 Hz, not 20 s of the wall clock's; the last block may run on
+    assert 2000 <= len(table.data) == result.samples < 2000 + 40 * 100 * 0.05
     expected = simulate_session(4)[0]["tumble"].data
     np.testing.assert_array_equal(table.data[:, 1:], expected[: len(table.data), 1:])
 
@@ -37,7 +38,7 @@ def test_a_pulled_cable_keeps_every_row_read(tmp_path) -> None:
     source = PulledAfter(seed=1, speed=10.0, good_reads=3)
     session = Session.create(tmp_path, "cable", source.device())
     kept: list[np.ndarray] = []
-    result = capture(source, session, "tumble", seconds=5.0, on_block=kept.append)
+    result = capture(source, session, "tumble", seconds=50.0, on_block=kept.append)
     assert not result.complete
     assert isinstance(result.error, PortError)
     reopened = Session.open(session.path)
@@ -50,7 +51,7 @@ def test_a_pulled_cable_keeps_every_row_read(tmp_path) -> None:
 def test_a_pulled_cable_then_resume_continues_the_step_as_one_recording(tmp_path) -> None:
     source = PulledAfter(seed=1, speed=10.0, good_reads=3)
     session = Session.create(tmp_path, "cable", source.device())
-    kept = capture(source, session, "tumble", seconds=5.0).samples
+    kept = capture(source, session, "tumble", seconds=50.0).samples
     silent = capture(Silent(seed=1, step="tumble"), session, "tumble", seconds=0.2, resume=True)
     assert (silent.samples, silent.added) == (kept, 0)  # a resume that got nothing changed nothing
     assert session.steps["tumble"]["status"] == "incomplete"
@@ -61,9 +62,9 @@ def test_a_pulled_cable_then_resume_continues_the_step_as_one_recording(tmp_path
         SessionError,
         match=r"recorded from simulator \(seed 1\), this source is simulator \(seed 2\)",
     ):
-        capture(other, session, "tumble", seconds=0.1, resume=True)
+        capture(other, session, "tumble", seconds=1.0, resume=True)
     again = SimulatedBNO055(seed=1, step="tumble", speed=10.0)  # reconnected: its clock restarts
-    result = capture(again, session, "tumble", seconds=0.3, resume=True)
+    result = capture(again, session, "tumble", seconds=3.0, resume=True)
     assert result.complete
     reopened = Session.open(session.path)
     record = reopened.steps["tumble"]
@@ -78,7 +79,7 @@ def test_a_pulled_cable_then_resume_continues_the_step_as_one_recording(tmp_path
         table.data[:kept, 1:], simulate_session(1)[0]["tumble"].data[:kept, 1:]
     )
     # complete, more rows are added after these: a join of its own
-    more = capture(again, reopened, "tumble", seconds=0.1, resume=True)
+    more = capture(again, reopened, "tumble", seconds=1.0, resume=True)
     assert more.samples == kept + result.added + more.added
     assert Session.open(session.path).steps["tumble"]["options"]["added_at_rows"] == [
         kept + result.added
@@ -88,12 +89,12 @@ def test_a_pulled_cable_then_resume_continues_the_step_as_one_recording(tmp_path
 def test_rests_and_turns_play_once_where_a_tumble_loops(tmp_path) -> None:
     steps = simulate_session(0)[0]
     session = Session.create(tmp_path, "once", {"driver": "simulator"})
-    turns = capture(SimulatedBNO055(step="gyro-scale", speed=400.0), session, "gyro-scale", 10.0)
+    turns = capture(SimulatedBNO055(step="gyro-scale", speed=400.0), session, "gyro-scale", 4000)
     assert turns.complete
     assert turns.samples == len(steps["gyro-scale"].data)  # ended by itself, three turns once
     table = Session.open(session.path).read_raw("gyro-scale")
     np.testing.assert_array_equal(table.data, steps["gyro-scale"].data)
-    tumble = capture(SimulatedBNO055(step="tumble", speed=400.0), session, "tumble", 0.2)
+    tumble = capture(SimulatedBNO055(step="tumble", speed=400.0), session, "tumble", 80.0)
     assert tumble.samples > len(steps["tumble"].data)  # more of the same sphere
     times = Session.open(session.path).read_raw("tumble").get("t_s")[:, 0]
     assert np.all(np.diff(times) > 0)
@@ -102,7 +103,7 @@ def test_rests_and_turns_play_once_where_a_tumble_loops(tmp_path) -> None:
 def test_a_replayed_step_captures_the_same_rows(tmp_path) -> None:
     source = SimulatedBNO055(seed=2, step="gyro-bias", speed=50.0)
     first = Session.create(tmp_path, "first", source.device())
-    capture(source, first, "gyro-bias", seconds=0.3)
+    capture(source, first, "gyro-bias", seconds=15.0)
     replayed = ReplayedStep(first.path, "gyro-bias", speed=None)
     second = Session.create(tmp_path, "second", replayed.device())
     result = capture(replayed, second, "gyro-bias", seconds=10.0)
@@ -117,7 +118,7 @@ def test_a_replayed_step_captures_the_same_rows(tmp_path) -> None:
 def test_a_paced_replay_releases_rows_as_they_fall_due(tmp_path) -> None:
     source = SimulatedBNO055(seed=2, step="gyro-bias", speed=50.0)
     session = Session.create(tmp_path, "paced", source.device())
-    capture(source, session, "gyro-bias", seconds=0.2)
+    capture(source, session, "gyro-bias", seconds=10.0)
     now = [0.0]
     replay = ReplayedStep(
         session.path, "gyro-bias", speed=2.0, clock=lambda: now[0], sleep=lambda s: None
@@ -141,7 +142,7 @@ def test_tags_mark_the_rows_as_they_arrive(tmp_path) -> None:
         turn[0] = 2.0  # every block after the first belongs to turn 2
 
     capture(
-        RatesOnly(step="gyro-scale", speed=20.0), session, "gyro-scale", 0.3,
+        RatesOnly(step="gyro-scale", speed=20.0), session, "gyro-scale", 6.0,
         on_block=on_block, tags={"turn": lambda: turn[0]},
     )  # fmt: skip
     table = Session.open(session.path).read_raw("gyro-scale")
@@ -156,7 +157,7 @@ def test_tags_mark_the_rows_as_they_arrive(tmp_path) -> None:
         SimulatedBNO055(step="gyro-scale", speed=20.0),
         own,
         "gyro-scale",
-        0.2,
+        4.0,
         tags={"turn": lambda: 9.0},
     )
     table = Session.open(own.path).read_raw("gyro-scale")
@@ -167,7 +168,7 @@ def test_tags_mark_the_rows_as_they_arrive(tmp_path) -> None:
 def test_a_session_begun_on_the_simulated_ellipse_takes_the_chips_device(tmp_path) -> None:
     ellipse = SimulatedBNO055(seed=0, step="ellipse2d", speed=50.0)
     session = Session.create(tmp_path, "bench", ellipse.device())  # as the app makes it
-    capture(ellipse, session, "ellipse2d", seconds=0.2)
+    capture(ellipse, session, "ellipse2d", seconds=10.0)
     counts = (np.arange(40 * 9).reshape(40, 9) * 7) % 301 - 150
     with PtyBNO055(BNO055Chip(counts)) as chip:
         uart = BNO055Uart(chip.path)
@@ -188,7 +189,7 @@ def test_a_session_begun_on_the_simulated_ellipse_takes_the_chips_device(tmp_pat
     )
     # a step from yet another source keeps its own device, used for its fit, and is said
     other = SimulatedBNO055(seed=3, step="tumble", speed=50.0)
-    tumble = capture(other, reopened, "tumble", seconds=0.2)
+    tumble = capture(other, reopened, "tumble", seconds=10.0)
     assert tumble.notes == (
         f"tumble came from simulator (seed 3), the session's other steps from bno055-uart on "
         f"{chip.path}: "

@@ -520,7 +520,7 @@ def test_a_rest_plots_its_drift_as_the_lab_does(tmp_path) -> None:
 
 def test_going_on_with_a_session_records_into_it(tmp_path) -> None:
     first = Session.create(tmp_path, "bench", {"driver": "simulator"})
-    capture(simulator("gyro-bias"), first, "gyro-bias", seconds=0.2)
+    capture(simulator("gyro-bias"), first, "gyro-bias", seconds=12.0)
 
     async def drive() -> None:
         app = TumblecalApp(simulator, tmp_path, session=Session.open(first.path))
@@ -596,7 +596,7 @@ def test_a_step_another_process_records_is_shown_so_and_left_to_it(tmp_path) -> 
 
 def test_a_recorded_step_opens_showing_what_it_holds_in_its_own_units(tmp_path) -> None:
     session = Session.create(tmp_path, "bench", {"driver": "simulator"})
-    captured = capture(simulator("tumble"), session, "tumble", seconds=0.5)
+    captured = capture(simulator("tumble"), session, "tumble", seconds=30.0)
     # a 180 deg turn about x imported from a log in dps (1 count per dps, not the chip's 16)
     rates = np.zeros((450, 3))
     rates[120:320, 0] = 90.0  # after the first second's rest, which the live angle subtracts

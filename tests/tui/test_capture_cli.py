@@ -86,7 +86,7 @@ def capture_on_a_terminal(tmp_path, step: str, seconds: str) -> str:
 
 
 def test_the_progress_line_shows_coverage_live(tmp_path) -> None:
-    shown = capture_on_a_terminal(tmp_path / "tumble", "tumble", "3")
+    shown = capture_on_a_terminal(tmp_path / "tumble", "tumble", "180")
     shares = [
         (int(accel), int(mag))
         for accel, mag in re.findall(r"accel (\d+)% mag (\d+)% of the sphere", shown)
@@ -95,7 +95,7 @@ def test_the_progress_line_shows_coverage_live(tmp_path) -> None:
     assert shares[-1][0] > shares[0][0]  # it fills in as the sensor turns
     assert shares[-1][1] > 50
     # a rest turns nothing: its line counts samples only
-    rest = capture_on_a_terminal(tmp_path / "rest", "gyro-bias", "1.5")
+    rest = capture_on_a_terminal(tmp_path / "rest", "gyro-bias", "90")
     assert "gyro-bias:" in rest
     assert "sphere" not in rest
 
@@ -511,7 +511,7 @@ def test_a_full_disk_ends_the_capture_with_every_row_it_took(tmp_path) -> None:
     folder = ["--sessions-dir", str(tmp_path)]
     simulated = ["--driver", "simulator", "--speed", "50"]
     full = run_cli(
-        "capture", "tumble", "--into", "disk", *simulated, "--seconds", "60", *folder,
+        "capture", "tumble", "--into", "disk", *simulated, "--seconds", "3000", *folder,
         file_limit=150_000,
     )  # fmt: skip
     assert full.returncode == 1
@@ -521,7 +521,7 @@ def test_a_full_disk_ends_the_capture_with_every_row_it_took(tmp_path) -> None:
     assert line.endswith("add --resume to continue it")
     session = only_session(tmp_path)
     assert len(session.read_raw("tumble").data) == kept  # every whole row on disk, and said
-    resumed = run_cli("capture", "tumble", "--into", "disk", *simulated, "--seconds", "1",
+    resumed = run_cli("capture", "tumble", "--into", "disk", *simulated, "--seconds", "50",
                       "--resume", *folder)  # fmt: skip
     assert resumed.returncode == 0, resumed.stderr
     table = Session.open(session.path).read_raw("tumble")
@@ -605,7 +605,7 @@ def test_a_tumble_only_profile_keeps_the_chips_own_gyro_offsets(emulator, tmp_pa
 def test_a_tumble_capture_ends_saying_where_the_accelerometer_was_held_still(tmp_path) -> None:
     result = run_cli(
         "capture", "tumble", "--into", "bench", "--driver", "simulator", "--speed", "20",
-        "--seconds", "0.5", "--sessions-dir", str(tmp_path),
+        "--seconds", "10", "--sessions-dir", str(tmp_path),
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     settle = rf"\({SETTLED_HOLDS} settle the full model\)"
@@ -619,7 +619,7 @@ def test_a_tumble_capture_ends_saying_where_the_accelerometer_was_held_still(tmp
     session = only_session(tmp_path)
     result = run_cli(
         "capture", "tumble-validation", "--into", str(session.path), "--driver", "simulator",
-        "--speed", "20", "--seconds", "0.5", "--sessions-dir", str(tmp_path),
+        "--speed", "20", "--seconds", "10", "--sessions-dir", str(tmp_path),
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     held = re.search(r"accel coverage: .*, held still in (\d+) places$", result.stdout, re.M)
@@ -632,10 +632,10 @@ def test_a_tumble_capture_ends_saying_where_the_accelerometer_was_held_still(tmp
 def test_a_tumble_captured_beside_a_validation_one_counts_the_holds_of_every_row(tmp_path) -> None:
     # recorded second, the tumble trains on every row, its validation being the other tumble
     capture = ("--driver", "simulator", "--speed", "20", "--sessions-dir", str(tmp_path))
-    first = run_cli("capture", "tumble-validation", "--into", "bench", "--seconds", "0.3", *capture)
+    first = run_cli("capture", "tumble-validation", "--into", "bench", "--seconds", "6", *capture)
     assert first.returncode == 0, first.stderr
     into = str(only_session(tmp_path).path)
-    result = run_cli("capture", "tumble", "--into", into, "--seconds", "0.5", *capture)
+    result = run_cli("capture", "tumble", "--into", into, "--seconds", "10", *capture)
     assert result.returncode == 0, result.stderr
     held = re.search(r"accel coverage: .*, held still in (\d+) places \(18 settle", result.stdout)
     assert held is not None, result.stdout
@@ -674,8 +674,8 @@ def test_a_still_or_turning_step_ends_with_what_the_app_shows_of_it(tmp_path) ->
     example = ROOT / "sessions" / "20261214T004922Z-example-bench"
     ends = {}
     for step, source in (
-        ("six-position", ("--driver", "simulator", "--speed", "20", "--seconds", "1.2")),
-        ("gyro-bias", ("--driver", "simulator", "--speed", "20", "--seconds", "1.2")),
+        ("six-position", ("--driver", "simulator", "--speed", "20", "--seconds", "24")),
+        ("gyro-bias", ("--driver", "simulator", "--speed", "20", "--seconds", "24")),
         # the example's turns, played once through: one line a turn
         ("gyro-scale", ("--driver", "replay", "--from", str(example), "--speed", "50")),
     ):
@@ -712,7 +712,7 @@ def test_a_capture_as_json_says_in_numbers_what_its_lines_say(tmp_path) -> None:
         assert result.returncode == 0, result.stderr
         return json.loads(result.stdout)
 
-    tumble = captured("tumble", "--seconds", "2", *flags)
+    tumble = captured("tumble", "--seconds", "40", *flags)
     session = only_session(tmp_path)
     assert (tumble["id"], tumble["path"]) == (session.id, str(session.path))
     assert tumble["samples"] == tumble["added"] == len(session.read_raw("tumble").data)
@@ -725,7 +725,7 @@ def test_a_capture_as_json_says_in_numbers_what_its_lines_say(tmp_path) -> None:
     assert 0.5 < mag["fit_error_pct"] < 2
     assert not mag["drifting"]
     assert run_cli("replay", "scripted", *where).returncode == 0
-    checked = captured("tumble-validation", "--seconds", "1", *flags)["calibration_check"]
+    checked = captured("tumble-validation", "--seconds", "20", *flags)["calibration_check"]
     assert checked["revision"] == "0001"
     fit = Session.open(session.path).read_calibration()["sensors"]["mag"]
     raw = Session.open(session.path).read_raw("tumble-validation").get("mx", "my", "mz")
@@ -733,7 +733,7 @@ def test_a_capture_as_json_says_in_numbers_what_its_lines_say(tmp_path) -> None:
     rms = 100 * np.sqrt(np.mean((norms / fit["reference_magnitude"] - 1) ** 2))
     assert checked["norm_error_rms_pct"]["mag"] == pytest.approx(rms, rel=1e-9)
     assert 0.5 < checked["norm_error_rms_pct"]["accel"] < 2
-    rest = captured("gyro-bias", "--seconds", "1.2", *flags)["quality"]
+    rest = captured("gyro-bias", "--seconds", "24", *flags)["quality"]
     rates = Session.open(session.path).read_raw("gyro-bias").get("gx", "gy", "gz") / 16
     means = [rest["bias_dps"][axis]["mean"] for axis in "xyz"]
     np.testing.assert_allclose(means, rates.mean(axis=0), atol=1e-3)
@@ -752,17 +752,17 @@ def test_a_capture_as_json_says_in_numbers_what_its_lines_say(tmp_path) -> None:
 def test_sides_missed_are_added_with_resume_to_the_recorded_six_position(tmp_path) -> None:
     flags = ("--into", "sides", "--driver", "simulator", "--speed", "20")
     where = ("--sessions-dir", str(tmp_path))
-    assert run_cli("capture", "six-position", "--seconds", "0.6", *flags, *where).returncode == 0
+    assert run_cli("capture", "six-position", "--seconds", "12", *flags, *where).returncode == 0
     failed = run_cli("replay", "sides", *where)
     assert failed.returncode == 1
     assert "missing" in failed.stderr
     session = only_session(tmp_path)
     advice = f"(`tumblecal capture six-position --into {session.id} --resume`, or space in the app,"
     assert advice in failed.stderr
-    again = run_cli("capture", "six-position", "--seconds", "1.5", *flags, *where)
+    again = run_cli("capture", "six-position", "--seconds", "30", *flags, *where)
     assert again.returncode == 1
     assert "add --resume to record more into it" in again.stderr
-    added = run_cli("capture", "six-position", "--seconds", "1.5", "--resume", *flags, *where)
+    added = run_cli("capture", "six-position", "--seconds", "30", "--resume", *flags, *where)
     assert added.returncode == 0, added.stderr
     assert " more, " in added.stdout
     assert "(6 of 6)" in added.stdout
@@ -778,13 +778,13 @@ def test_turns_added_to_a_recorded_gyro_scale_are_numbered_after_those_kept(tmp_
     source that numbers its own (the simulator) has them numbered on from those recorded."""
     flags = ("--into", "turns", "--driver", "simulator", "--speed", "20")
     where = ("--sessions-dir", str(tmp_path))
-    assert run_cli("capture", "gyro-scale", "--seconds", "0.3", *flags, *where).returncode == 0
+    assert run_cli("capture", "gyro-scale", "--seconds", "6", *flags, *where).returncode == 0
     fitted = run_cli("replay", "turns", *where)
     assert fitted.returncode == 0, fitted.stderr
     assert "the turn about y (at +" in fitted.stdout
     assert "was still turning when its recording ended: it is left out" in fitted.stdout
     first = only_session(tmp_path).read_raw("gyro-scale").get("turn")[:, 0]
-    added = run_cli("capture", "gyro-scale", "--seconds", "1", "--resume", *flags, *where)
+    added = run_cli("capture", "gyro-scale", "--seconds", "20", "--resume", *flags, *where)
     assert added.returncode == 0, added.stderr
     session = only_session(tmp_path)
     turns = session.read_raw("gyro-scale").get("turn")[:, 0]

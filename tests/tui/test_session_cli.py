@@ -160,9 +160,9 @@ def test_a_validation_tumble_captured_headless_is_checked_against_the_calibratio
     where = ("--sessions-dir", str(tmp_path))
     flags = ("--into", "check", "--driver", "simulator", "--speed", "20", *where)
     for command in (
-        ("capture", "tumble", "--seconds", "2", *flags),
+        ("capture", "tumble", "--seconds", "40", *flags),
         ("replay", "check", *where),
-        ("capture", "tumble-validation", "--seconds", "1", *flags),
+        ("capture", "tumble-validation", "--seconds", "20", *flags),
     ):
         result = run_cli(*command)
         assert result.returncode == 0, result.stderr
@@ -183,7 +183,7 @@ def test_a_validation_tumble_captured_headless_is_checked_against_the_calibratio
     assert 0 < int(found[2]) < len(raw)  # the tumble's still samples only
     assert 0.5 < float(found[1]) < 2.0
     # another board's min/max into the same session: that calibration says nothing of it
-    other = run_cli("capture", "minmax", "--seconds", "1", "--seed", "9", *flags)
+    other = run_cli("capture", "minmax", "--seconds", "20", "--seed", "9", *flags)
     assert other.returncode == 0, other.stderr
     assert "captured" in other.stdout
     assert "calibration 0001" not in other.stdout
