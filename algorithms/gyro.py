@@ -291,7 +291,8 @@ def gyro_drift(
     A = np.eye(samples.shape[1]) / counts_per_dps
     interval = float(np.median(np.diff(times)))
     allan = allan_summary(samples / counts_per_dps, 1 / interval)
-    warnings = rest_warnings(samples, counts_per_dps)
+    names = axis_names(axes, samples.shape[1])
+    warnings = rest_warnings(samples, counts_per_dps) + allan_warnings(allan, names, duration)
     if interval > SPARSE_INTERVAL_S:
         warnings += (
             f"the rest's samples are {interval:.3g} s apart: if each is one reading, not the "
@@ -315,7 +316,7 @@ def gyro_drift(
         ),
         metrics={"train": {"samples": len(samples), "duration_s": duration}},
         details={
-            "axes": axis_names(axes, samples.shape[1]),
+            "axes": names,
             "bias_counts": bias.tolist(),
             "final_angle_deg": angle[-1].tolist(),
             "max_abs_angle_deg": np.max(np.abs(angle), axis=0).tolist(),
@@ -693,23 +694,73 @@ def _line_at(
     return float(np.exp(intercept + slope * np.log(at)))
 
 
+# the numbers are read off taus the rest holds this many times: the deviation at a tau of a
+# few clusters is off by half or more, and the lowest of a noisy tail (which bias instability
+# reads) lands far below the curve: a tenth of it, on a simulated minute's rest read to half
+MIN_CLUSTERS = 9
+
+
 def allan_summary(rates_dps: NDArray[np.float64], rate_hz: float) -> dict[str, Any]:
-    """Angle random walk (deg/sqrt(h)), bias instability (deg/h) and rate random walk per axis."""
+    """Angle random walk (deg/sqrt(h)), bias instability (deg/h) and rate random walk per axis,
+    read off the taus of at least MIN_CLUSTERS clusters.
+
+    Bias instability is the lowest deviation read; where that is at the longest tau read, the
+    curve is still falling there (`bias_instability_floor_reached` false): its flat part lies
+    further out, lower, and the number is an upper bound.
+    """
     if len(rates_dps) < 16:
         return {}
     tau, sigma = allan_deviation(rates_dps, rate_hz)
-    arw, bias_instability, rrw = [], [], []
+    read = tau * rate_hz <= len(rates_dps) / MIN_CLUSTERS
+    arw, bias_instability, floor_reached, rrw = [], [], [], []
     for axis in range(sigma.shape[1]):
-        s = sigma[:, axis]
-        n_value = _line_at(tau, s, -0.5, 1.0)
-        k_value = _line_at(tau, s, 0.5, 3.0)
+        s = sigma[read, axis]
+        n_value = _line_at(tau[read], s, -0.5, 1.0)
+        k_value = _line_at(tau[read], s, 0.5, 3.0)
         arw.append(None if n_value is None else 60 * n_value)  # deg/sqrt(s) -> deg/sqrt(h)
-        bias_instability.append(float(np.min(s) / 0.664 * 3600))
+        lowest = int(np.argmin(s))
+        bias_instability.append(float(s[lowest] / 0.664 * 3600))
+        floor_reached.append(lowest < len(s) - 1)
         rrw.append(k_value)
     return {
         "tau_s": tau.tolist(),
         "adev_dps": sigma.tolist(),
+        "read_to_tau_s": float(tau[read][-1]),
         "arw_deg_per_sqrt_h": arw,
         "bias_instability_deg_per_h": bias_instability,
+        "bias_instability_floor_reached": floor_reached,
         "rrw_dps_per_sqrt_s": rrw,
     }
+
+
+def allan_warnings(
+    allan: dict[str, Any], axes: Sequence[str], duration_s: float
+) -> tuple[str, ...]:
+    """A warning of the axes whose bias instability is an upper bound: their curve still fell."""
+    falling = [
+        (axis[-1], value)
+        for axis, value, reached in zip(
+            axes,
+            allan.get("bias_instability_deg_per_h", ()),
+            allan.get("bias_instability_floor_reached", ()),
+            strict=True,
+        )
+        if not reached
+    ]
+    if not falling:
+        return ()
+    *first, last = [axis for axis, _ in falling]
+    names = f"{', '.join(first)} and {last}" if first else last
+    values = ", ".join(f"{value:.3g}" for _, value in falling)
+    bounds = "are upper bounds" if first else "is an upper bound"
+    longer = (
+        "of 30 min or more"
+        if duration_s < 1800
+        else f"longer than this one's {duration_s / 60:.0f} min"
+    )
+    return (
+        f"the Allan deviation about {names} still falls at the longest tau read "
+        f"({allan['read_to_tau_s']:.3g} s, at most a ninth of the rest): its flat part, where "
+        f"bias instability is read, lies further out, so {values} deg/h {bounds}; record a "
+        f"rest {longer} to read it",
+    )

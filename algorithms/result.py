@@ -19,8 +19,9 @@ MODEL = "corrected = A @ raw + b"
 # is checked for repeating the training one; 6: a gyro-scale recording of several turns is cut
 # into them at the rests between, and a tumble validates on its still samples from 18 of them;
 # 7: a gyro-scale turn still turning when its recording ends is left out, never a scale, and
-# of turns about one axis the last gives its scale
-ALGORITHMS_VERSION = "7"
+# of turns about one axis the last gives its scale; 8: the Allan numbers are read off taus of 9
+# clusters or more, and a bias instability whose curve still falls there is an upper bound
+ALGORITHMS_VERSION = "8"
 
 
 @dataclass(frozen=True)

@@ -90,9 +90,9 @@ def test_a_rest_logged_seconds_apart_is_warned_of_for_its_allan_numbers() -> Non
     truth = simulated_gyro(rng)
     rest = gyro_counts(truth, np.zeros((600, 3)), 100.0, rng)
     at_chip_rate = gyro_drift(rest, np.arange(600) / 100.0, truth.counts_per_dps)
-    assert at_chip_rate.warnings == ()
+    assert not [w for w in at_chip_rate.warnings if "apart" in w]
     logged = gyro_drift(rest, np.arange(600) * 3.6, truth.counts_per_dps)
-    (warning,) = logged.warnings
+    (warning,) = [w for w in logged.warnings if "apart" in w]
     assert "3.6 s apart" in warning
 
 
@@ -162,7 +162,9 @@ def test_gyro_bias_drift_and_scale_on_simulated_gyro() -> None:
         turns.append((gyro_counts(truth, rate, 100.0, rng), t))
     scale = gyro_scale(turns, 90.0, truth.counts_per_dps)
     np.testing.assert_allclose(np.diag(scale.A), np.diag(truth.A), rtol=0.01)
-    assert bias.warnings == drift.warnings == ()  # a rest
+    assert bias.warnings == ()  # a rest: nothing moved
+    (short,) = drift.warnings  # 20 s, short of the floor at 8.8 s in the taus read, and said
+    assert "still falls at the longest tau read (2.02 s" in short
     # a turn recorded as the rest: the mean is no bias, and the fit says so
     (moved,) = gyro_bias(turns[0][0], truth.counts_per_dps).warnings
     assert moved.startswith("the x rates wander")
@@ -172,7 +174,7 @@ def test_gyro_bias_drift_and_scale_on_simulated_gyro() -> None:
     (unit,) = gyro_bias(noisy, 1.0).warnings
     assert unit.startswith(f"the rest jitters by {noise:.3g} dps at 1 counts/dps")
     assert unit.endswith(f"At the BNO055's 16 counts/dps it reads {noise / 16:.3g} dps")
-    assert gyro_drift(noisy, np.arange(1000) / 100, 1.0).warnings == (unit,)
+    assert gyro_drift(noisy, np.arange(1000) / 100, 1.0).warnings[0] == unit
     assert gyro_bias(noisy, 16.0).warnings == ()  # in its unit, 1.1 dps is a rest
 
 
@@ -371,6 +373,62 @@ def test_constant_bias_integrates_to_a_ramp() -> None:
     drift = gyro_drift(rates, t_s, 16.0, bias_counts=[0.0, 0.0, 0.0])
     np.testing.assert_allclose(drift.details["final_angle_deg"], [10.0, 0.0, -20.0])
     np.testing.assert_allclose(drift.details["drift_deg_per_h"], [3600.0, 0.0, -7200.0])
+
+
+def simulated_floor_deg_per_h(truth) -> float:
+    """The simulated gyroscope's bias instability: the lowest of its Allan deviation, white noise
+    (rounded to counts) and a random-walk bias, sigma^2 = N^2 / tau + K^2 tau / 3, over 0.664."""
+    noise = np.sqrt(truth.noise_dps**2 + 1 / (12 * truth.counts_per_dps**2)) / np.sqrt(100.0)
+    walk = truth.bias_walk_dps_per_sqrt_s
+    tau = np.logspace(-2, 4, 4000)
+    return float(np.min(np.sqrt(noise**2 / tau + walk**2 * tau / 3)) / 0.664 * 3600)
+
+
+def simulated_rests(seconds: float, seeds: range) -> list[tuple[Calibration, float]]:
+    """Drift fits of simulated rests at 100 Hz, each with its gyroscope's bias instability."""
+    fits = []
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        truth = simulated_gyro(rng)
+        n = round(seconds * 100)
+        rest = gyro_counts(truth, np.zeros((n, 3)), 100.0, rng)
+        fit = gyro_drift(rest, np.arange(n) / 100.0, truth.counts_per_dps)
+        fits.append((fit, simulated_floor_deg_per_h(truth)))
+    return fits
+
+
+def test_bias_instability_is_read_where_the_rest_holds_the_tau_often_enough() -> None:
+    # a minute's rest reaches the floor (at 8.8 s): its lowest deviation out to a ninth of the
+    # rest reads it; out to half, the few clusters there read a median 30% low, some 8x
+    ratios = [
+        value / floor
+        for fit, floor in simulated_rests(60.0, range(10))
+        for value in fit.details["allan"]["bias_instability_deg_per_h"]
+    ]
+    assert np.median(ratios) == pytest.approx(1.0, abs=0.1)
+    assert min(ratios) > 0.6
+
+
+def test_a_rest_too_short_for_the_floor_says_its_bias_instability_is_an_upper_bound() -> None:
+    for fit, floor in simulated_rests(10.0, range(5)):
+        allan = fit.details["allan"]
+        assert allan["read_to_tau_s"] <= 10.0 / 9
+        assert min(allan["bias_instability_deg_per_h"]) > floor  # still falling: above it
+        falling = [
+            axis
+            for axis, reached in zip("xyz", allan["bias_instability_floor_reached"], strict=True)
+            if not reached
+        ]
+        (warning,) = [w for w in fit.warnings if "Allan" in w]
+        assert re.search(rf"about {' and '.join(falling)}|about {falling[0]}, ", warning)
+        assert "upper bound" in warning
+        assert "record a rest of 30 min or more" in warning
+    # a 30 min rest reads the floor itself, and says nothing
+    ((long_fit, floor),) = simulated_rests(1800.0, range(1))
+    allan = long_fit.details["allan"]
+    assert all(allan["bias_instability_floor_reached"])
+    np.testing.assert_allclose(allan["bias_instability_deg_per_h"], floor, rtol=0.1)
+    assert not [w for w in long_fit.warnings if "Allan" in w]
 
 
 def test_allan_deviation_reads_white_noise_as_angle_random_walk() -> None:

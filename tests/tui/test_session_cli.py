@@ -85,7 +85,8 @@ def test_round_trip(simulated, tmp_path) -> None:
     assert sorted(p.name for p in (session / "fits").iterdir()) == ["0001", "0002", "0003"]
     text = run_cli("replay", session.name, "--sessions-dir", folder).stdout
     assert "gyro-bias    gyro  gyro-bias               bias x " in text  # the numbers, not a name
-    assert re.search(r"gyro-drift +gyro +gyro-drift +drift x [+-]\d+\.\d  y ", text)
+    # the simulated minute's rest is short of its bias instability's floor, and says so
+    assert re.search(r"gyro-drift +gyro +gyro-drift +1 warning\(s\)  drift x [+-]\d+\.\d  y ", text)
     assert "\n    ARW x " in text
     assert re.search(r"gyro-scale +gyro +gyro-scale +scale x \d\.\d{4}  y ", text)
     outputs = {}
