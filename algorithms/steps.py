@@ -169,6 +169,17 @@ def fit_step(
     return with_temperature(step, fit, table)
 
 
+# counts per g, and per uT, of the units logs of the physical values come in
+ACCEL_UNITS = {1.0: "g", 9.80665: "m/s^2", 1000.0: "mg"}
+MAG_UNITS = {1.0: "uT", 0.01: "gauss", 10.0: "mG", 1000.0: "nT"}
+
+
+def likely_unit(counts_per_unit: float, units: dict[float, str]) -> tuple[float, str] | None:
+    """The unit (its counts per g or uT, and name) within 10% of `counts_per_unit`, if any."""
+    value = min(units, key=lambda unit: abs(np.log(counts_per_unit / unit)))
+    return (value, units[value]) if abs(counts_per_unit / value - 1) < 0.1 else None
+
+
 def sensitivity_warning(calibration: Calibration, options: StepOptions) -> str | None:
     """Why the counts per unit the step reads its raw values at cannot be this sensor's: an
     accelerometer whose gravity is not about 1 g at them, or a field outside the Earth's.
@@ -183,24 +194,39 @@ def sensitivity_warning(calibration: Calibration, options: StepOptions) -> str |
     if sensor == "accel" and "accel" not in options.reference:
         counts_per_g = 1 / map_size(A)  # A is sized to 1 g
         if not 1 / MISMATCH_RATIO <= counts_per_g / per_unit <= MISMATCH_RATIO:
+            unit = likely_unit(counts_per_g, ACCEL_UNITS)
+            about = f"{counts_per_g:.0f}" if counts_per_g >= 100 else f"{counts_per_g:.3g}"
+            given = about if unit is None else f"{unit[0]:g}"
+            named = "" if unit is None else f", as a log in {unit[1]} reads"
             return (
                 f"gravity reads {counts_per_g / per_unit:.3g} g at {per_unit:g} counts per g: "
-                f"the log's counts are another sensitivity, about {counts_per_g:.0f} per g; "
-                "the fit is sized to 1 g and stands, but what reads the counts at the nominal "
-                "sensitivity (the app, the BNO055 profile) is off: give its counts per g "
-                f"(import: --units accel={counts_per_g:.0f}; fit: --counts-per-unit "
-                f"{counts_per_g:.0f})"
+                f"the log's counts are another sensitivity, about {about} per "
+                f"g{named}; the fit is sized to 1 g and stands, but what reads the counts at "
+                "the nominal sensitivity (the app, the BNO055 profile) is off: give its counts "
+                f"per g (import: --units accel={given}; fit: --counts-per-unit {given})"
             )
     field = calibration.reference_magnitude
     if sensor == "mag" and "mag" not in options.reference and field is not None:
         low, high = EARTH_FIELD_UT
         if not low <= field <= high:
+            counts = field * per_unit
+            units = [u for u in MAG_UNITS if u != per_unit and low <= counts / u <= high]
+            if len(units) == 1:  # one unit the field is the Earth's in
+                (per_ut,) = units
+                named = (
+                    f": at {per_ut:g} per uT, as a log in {MAG_UNITS[per_ut]} reads, it is "
+                    f"{counts / per_ut:.1f} uT"
+                )
+                given = f"{per_ut:g}"
+            else:
+                named, given = "", "N"
             return (
                 f"the field reads {field:.1f} uT at {per_unit:g} counts per uT, outside the "
                 f"Earth's {low:g} to {high:g} uT: the log's counts are another sensitivity (or "
-                "iron is near), and the calibration's uT are off by as much: give the local "
-                "field with --reference (a geomagnetic calculator gives it), or the sensor's "
-                "counts per uT (import: --units mag=N; fit: --counts-per-unit N)"
+                f"iron is near){named}, and the calibration's uT are off by as much: give the "
+                "local field with --reference (a geomagnetic calculator gives it), or the "
+                f"sensor's counts per uT (import: --units mag={given}; fit: --counts-per-unit "
+                f"{given})"
             )
     return None
 

@@ -3,6 +3,8 @@
 The course's simulator counts as an ICM-20948 does (16383.5 per g, 1 / 0.15 per uT); these
 tumbles count as a BNO055 (1000, 16), then are scaled to another sensor's counts."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -54,3 +56,37 @@ def test_a_stated_field_or_sensitivity_is_taken_as_given() -> None:
     assert sensitivity(told["accel"]) == sensitivity(told["mag"]) == []
     referenced = tumble_fit(**scales, reference={"mag": 48.0, "accel": 1.0})
     assert sensitivity(referenced["mag"]) == []
+
+
+@pytest.mark.parametrize(
+    ("accel_per_g", "accel_unit", "mag_per_ut", "mag_unit"),
+    [(9.80665, "m/s^2", 1.0, "uT"), (1.0, "g", 0.01, "gauss")],
+)
+def test_a_log_of_physical_values_is_named_with_the_counts_that_read_it(
+    accel_per_g: float, accel_unit: str, mag_per_ut: float, mag_unit: str
+) -> None:
+    # a sketch that prints the values in m/s^2 and uT, or g and mG, read as the BNO055's counts
+    gain = float(np.cbrt(abs(np.linalg.det(TUMBLE.accel_truth.D))))
+    warnings = tumble_fit(accel_scale=accel_per_g / 1000, mag_scale=mag_per_ut / 16)
+    (accel,) = sensitivity(warnings["accel"])
+    assert f"about {accel_per_g * gain:.3g} per g, as a log in {accel_unit} reads" in accel
+    assert accel.endswith(f"(import: --units accel={accel_per_g:g}; fit: --counts-per-unit "
+                          f"{accel_per_g:g})")  # fmt: skip
+    (mag,) = sensitivity(warnings["mag"])
+    gain = float(np.cbrt(abs(np.linalg.det(TUMBLE.mag_truth.D))))
+    field = np.linalg.norm(COURSE_FIELD_UT) * gain  # the field in uT, as the log's unit reads it
+    read = re.search(
+        rf"at {mag_per_ut:g} per uT, as a log in {mag_unit} reads, it is (\S+) uT", mag
+    )
+    assert read is not None, mag
+    assert float(read[1]) == pytest.approx(field, rel=0.01)
+    assert mag.endswith(
+        f"(import: --units mag={mag_per_ut:g}; fit: --counts-per-unit {mag_per_ut:g})"
+    )
+    # the counts named read it: nothing more is said
+    told = tumble_fit(
+        accel_scale=accel_per_g / 1000,
+        mag_scale=mag_per_ut / 16,
+        counts_per_unit={"accel": accel_per_g, "mag": mag_per_ut},
+    )
+    assert sensitivity(told["accel"]) == sensitivity(told["mag"]) == []
