@@ -95,6 +95,34 @@ def restate_mag_axes(session: Session, name: str) -> dict[str, str | None]:
     return {step: session.restate_option(step, "mag_axes", name) for step in tumbles}
 
 
+def restate_counts(session: Session, units: Mapping[str, float]) -> dict[str, dict[str, float]]:
+    """Record the counts per unit (`StepOptions.counts_per_unit`) that every step holding one of
+    `units`' sensors reads its rows at, as a sketch's m/s^2 logged as counts needs; gives each
+    step's counts before (the device's where the step stated none)."""
+    held = {
+        step: {
+            sensor: counts
+            for sensor, counts in units.items()
+            if set(SENSOR_COLUMNS[sensor]) & set(record.get("columns", ()))
+        }
+        for step, record in session.steps.items()
+    }
+    for sensor in units:
+        if not any(sensor in counts for counts in held.values()):
+            raise SessionError(
+                f"--units {sensor}=...: no step of {session.id} holds {sensor} columns; leave it "
+                "out"
+            )
+    before: dict[str, dict[str, float]] = {}
+    for step, counts in held.items():
+        if counts:
+            read_at = session_options(session, step, StepOptions()).counts_per_unit
+            before[step] = {sensor: read_at[sensor] for sensor in counts}
+            stated = session.steps[step].get("options", {}).get("counts_per_unit") or {}
+            session.restate_option(step, "counts_per_unit", {**stated, **counts})
+    return before
+
+
 def suggested_mag_axes(replay: Replay) -> str | None:
     """The magnetometer axes the tumble's dip check names, where it names a turn."""
     tumble = replay.fits.get("tumble")

@@ -203,7 +203,8 @@ def sensitivity_warning(calibration: Calibration, options: StepOptions) -> str |
                 f"the log's counts are another sensitivity, about {about} per "
                 f"g{named}; the fit is sized to 1 g and stands, but what reads the counts at "
                 "the nominal sensitivity (the app, the BNO055 profile) is off: give its counts "
-                f"per g (import: --units accel={given}; fit: --counts-per-unit {given})"
+                f"per g, --units accel={given} (capture, import, replay) or fit "
+                f"--counts-per-unit {given}"
             )
     field = calibration.reference_magnitude
     if sensor == "mag" and "mag" not in options.reference and field is not None:
@@ -225,8 +226,8 @@ def sensitivity_warning(calibration: Calibration, options: StepOptions) -> str |
                 f"Earth's {low:g} to {high:g} uT: the log's counts are another sensitivity (or "
                 f"iron is near){named}, and the calibration's uT are off by as much: give the "
                 "local field with --reference (a geomagnetic calculator gives it), or the "
-                f"sensor's counts per uT (import: --units mag={given}; fit: --counts-per-unit "
-                f"{given})"
+                f"sensor's counts per uT, --units mag={given} (capture, import, replay) or fit "
+                f"--counts-per-unit {given}"
             )
     return None
 

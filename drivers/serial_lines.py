@@ -8,7 +8,7 @@ fatal: a boot banner, a half line after a reset or a burst of line noise costs t
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -47,9 +47,11 @@ class SerialLines:
         baud: int = 115200,
         rate_hz: float = 100.0,
         clock: Callable[[], float] = time.monotonic,
+        counts_per_unit: Mapping[str, float] | None = None,
     ) -> None:
         self.port = port
         self.rate_hz = rate_hz
+        self._counts_per_unit = dict(counts_per_unit or {})  # a sketch's own: m/s^2 is 9.80665
         self._clock = clock
         self.skipped = 0
         self.last_skip = ""
@@ -89,7 +91,12 @@ class SerialLines:
         return NINE_AXES
 
     def device(self) -> dict[str, Any]:
-        return {"driver": "serial-lines", "port": self.port, "line_columns": list(self._names)}
+        device = {"driver": "serial-lines", "port": self.port, "line_columns": list(self._names)}
+        return (
+            {**device, "counts_per_unit": self._counts_per_unit}
+            if self._counts_per_unit
+            else device
+        )
 
     def read(self, timeout_s: float) -> NDArray[np.float64]:
         deadline = self._clock() + timeout_s

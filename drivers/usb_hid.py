@@ -8,7 +8,7 @@ little-endian accel, mag, gyro X, Y, Z, in the chip's counts (1 mg, 1/16 uT, 1/1
 
 import struct
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -75,9 +75,11 @@ class UsbHid:
         rate_hz: float = 100.0,
         device_factory: Callable[[], HidDevice] = hidapi_device,
         clock: Callable[[], float] = time.monotonic,
+        counts_per_unit: Mapping[str, float] | None = None,
     ) -> None:
         self.name = path.decode(errors="replace") if path else f"{vendor_id:04x}:{product_id:04x}"
         self._layout = layout
+        self._counts_per_unit = dict(counts_per_unit or {})  # a bridge's own, not the chip's
         self.columns = ("t_s", *layout.fields)
         self.rate_hz = rate_hz
         self._clock = clock
@@ -108,6 +110,7 @@ class UsbHid:
                 "fields": list(layout.fields),
                 "field_format": layout.field_format,
             },
+            **({"counts_per_unit": self._counts_per_unit} if self._counts_per_unit else {}),
         }
 
     def read(self, timeout_s: float) -> NDArray[np.float64]:

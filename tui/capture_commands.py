@@ -25,7 +25,13 @@ from tumblecal.drivers.serial_lines import SerialLines
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import NINE_AXES, Source, SourceError
 from tumblecal.drivers.usb_hid import UsbHid
-from tumblecal.tui.arguments import non_negative_float, positive_float, positive_int, random_seed
+from tumblecal.tui.arguments import (
+    named_positive,
+    non_negative_float,
+    positive_float,
+    positive_int,
+    random_seed,
+)
 from tumblecal.tui.capture_summary import summary_json, summary_lines
 from tumblecal.tui.interrupts import HeldStop, exit_code, interrupted_by
 from tumblecal.tui.output import OutputError
@@ -107,6 +113,15 @@ def driver_flags(parser: argparse.ArgumentParser, default: str) -> None:
         + ")",
     )
     parser.add_argument("--hid", help="hid: VID:PID in hex (2341:8036) or a hidraw path")
+    parser.add_argument(
+        "--units",
+        action="append",
+        default=[],
+        type=named_positive(("accel", "mag", "gyro"), "accel=9.80665"),
+        metavar="SENSOR=COUNTS",
+        help="lines, hid: what one unit (g, uT, dps) reads as, where not the BNO055's counts "
+        "(1000, 16, 16): a sketch printing m/s^2 and uT gives accel=9.80665 and mag=1",
+    )
     parser.add_argument("--rate", type=positive_float, default=100.0, help="samples/s")
     parser.add_argument("--seed", type=random_seed, default=0, help="simulator seed")
     parser.add_argument("--speed", type=positive_float, default=1.0, help="simulator/replay pace")
@@ -144,11 +159,24 @@ def check_source_flags(args: argparse.Namespace) -> None:
         hid_device(args.hid)
     if args.driver == "replay":
         replay_origin(args)
+    if args.units and args.driver not in ("lines", "hid"):
+        own = "its session's" if args.driver == "replay" else "the chip's (1 mg, 1/16 uT, 1/16 dps)"
+        raise SessionError(
+            f"--units is for a sketch's or a bridge's values (--driver lines or hid): the "
+            f"{args.driver} driver's counts are {own}; leave it out"
+        )
 
 
 def open_source(args: argparse.Namespace) -> Source:
     """The source the flags name, refused at once where its rows cannot make the step."""
     source = _source(args)
+    unread = [sensor for sensor, _ in args.units if SENSOR_COLUMNS[sensor][0] not in source.columns]
+    if unread:
+        source.close()
+        raise SourceError(
+            f"--units {unread[0]}=...: the source ({source_name(args)}) reads no {unread[0]} "
+            f"(it reads {', '.join(source.columns[1:])}); leave it out"
+        )
     lacking = unrecordable(args.step, source.columns)
     if lacking is not None:
         source.close()
@@ -166,15 +194,16 @@ def open_source(args: argparse.Namespace) -> Source:
 
 def _source(args: argparse.Namespace) -> Source:
     check_source_flags(args)
+    units = dict(args.units)
     if args.driver == "bno055":
         return BNO055Uart(args.port, args.rate)
     if args.driver == "lines":
         columns = None
         if args.columns is not None:
             columns = tuple(name.strip() for name in args.columns.split(",") if name.strip())
-        return SerialLines(args.port, columns, args.baud, args.rate)
+        return SerialLines(args.port, columns, args.baud, args.rate, counts_per_unit=units)
     if args.driver == "hid":
-        return UsbHid(**hid_device(args.hid), rate_hz=args.rate)
+        return UsbHid(**hid_device(args.hid), rate_hz=args.rate, counts_per_unit=units)
     if args.driver == "simulator":
         return SimulatedBNO055(args.seed, args.step, args.speed)
     return ReplayedStep(replay_origin(args).path, args.step, args.speed)

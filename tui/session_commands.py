@@ -4,6 +4,7 @@ import argparse
 import contextlib
 import json
 import os
+import sys
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -13,6 +14,7 @@ from tumblecal.algorithms.replay import (
     calibration_findings,
     compare_methods,
     replay_session,
+    restate_counts,
     restate_mag_axes,
 )
 from tumblecal.algorithms.session.directory import Session
@@ -31,7 +33,7 @@ from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.session.recovery import recover_session
 from tumblecal.algorithms.session.salvage import salvage_step
 from tumblecal.algorithms.simulate import SESSION_DURATIONS_S, simulate_session
-from tumblecal.algorithms.steps import STEP_SENSOR, TUMBLE_STEPS, StepOptions
+from tumblecal.algorithms.steps import STEP_SENSOR, TUMBLE_STEPS, UNITS, StepOptions
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
 from tumblecal.tui.arguments import (
     MAG_AXES_HELP,
@@ -150,6 +152,16 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         type=signed_axes,
         metavar="AXES",
         help=MAG_AXES_HELP + "; recorded with the tumble",
+    )
+    replay.add_argument(
+        "--units",
+        action="append",
+        default=[],
+        type=named_positive(("accel", "mag", "gyro"), "accel=9.80665"),
+        metavar="SENSOR=COUNTS",
+        help="what one unit (g, uT, dps) of a sensor read as in the session's rows, where the "
+        "device's counts were not (a sketch printing m/s^2: accel=9.80665); recorded with its "
+        "steps",
     )
     sessions_flag(replay)
     replay.set_defaults(run=run_replay)
@@ -361,16 +373,31 @@ def restate_units(session: Session, step: str, table: RawTable, options: dict[st
     return 0
 
 
-def print_restated_axes(session: Session, name: str) -> None:
-    """Record the magnetometer axes the session's tumbles are to be calibrated into, and say so."""
-    for step, before in restate_mag_axes(session, name).items():
-        print(f"{session.id} step {step}: magnetometer axes {name} (was {before or 'its own'})")
+def restated_lines(session: Session, args: argparse.Namespace) -> list[str]:
+    """Record what --mag-axes and --units say the session's rows are, and say what changed."""
+    lines = []
+    if args.mag_axes is not None:
+        for step, axes in restate_mag_axes(session, args.mag_axes).items():
+            lines.append(
+                f"{session.id} step {step}: magnetometer axes {args.mag_axes} (was "
+                f"{axes or 'its own'})"
+            )
+    units = dict(args.units)
+    for step, counts in (restate_counts(session, units) if units else {}).items():
+        lines.append(
+            f"{session.id} step {step}: "
+            + ", ".join(
+                f"{sensor} at {units[sensor]:g} counts per {UNITS[sensor]} (was {was:g})"
+                for sensor, was in counts.items()
+            )
+        )
+    return lines
 
 
 def run_replay(args: argparse.Namespace) -> int:
     session = open_session(args.session, args)
-    if args.mag_axes is not None:
-        print_restated_axes(session, args.mag_axes)
+    for line in restated_lines(session, args):
+        print(line, file=sys.stderr if args.json else sys.stdout)  # --json: stdout is the file
     replay = replay_session(session, StepOptions(tumble=TumbleOptions(method=args.method)))
     if args.json:
         print(json.dumps(replay.calibration, indent=2))

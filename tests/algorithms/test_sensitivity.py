@@ -40,7 +40,7 @@ def test_an_icm_20948s_counts_are_named_with_the_sensitivity_they_have() -> None
     # the sensor's own gain, |det D|^(1/3) (the course's distortion), comes with the counts
     gain = float(np.cbrt(abs(np.linalg.det(TUMBLE.accel_truth.D))))
     assert f"gravity reads {16.384 * gain:.3g} g at 1000 counts per g" in accel
-    stated = int(accel.split("--units accel=")[1].split(";")[0])
+    stated = int(accel.split("--units accel=")[1].split(" ")[0])
     assert stated == pytest.approx(16384 * gain, rel=0.01)
     (mag,) = sensitivity(warnings["mag"])
     gain = float(np.cbrt(abs(np.linalg.det(TUMBLE.mag_truth.D))))
@@ -70,8 +70,8 @@ def test_a_log_of_physical_values_is_named_with_the_counts_that_read_it(
     warnings = tumble_fit(accel_scale=accel_per_g / 1000, mag_scale=mag_per_ut / 16)
     (accel,) = sensitivity(warnings["accel"])
     assert f"about {accel_per_g * gain:.3g} per g, as a log in {accel_unit} reads" in accel
-    assert accel.endswith(f"(import: --units accel={accel_per_g:g}; fit: --counts-per-unit "
-                          f"{accel_per_g:g})")  # fmt: skip
+    assert accel.endswith(f"--units accel={accel_per_g:g} (capture, import, replay) or fit "
+                          f"--counts-per-unit {accel_per_g:g}")  # fmt: skip
     (mag,) = sensitivity(warnings["mag"])
     gain = float(np.cbrt(abs(np.linalg.det(TUMBLE.mag_truth.D))))
     field = np.linalg.norm(COURSE_FIELD_UT) * gain  # the field in uT, as the log's unit reads it
@@ -81,7 +81,8 @@ def test_a_log_of_physical_values_is_named_with_the_counts_that_read_it(
     assert read is not None, mag
     assert float(read[1]) == pytest.approx(field, rel=0.01)
     assert mag.endswith(
-        f"(import: --units mag={mag_per_ut:g}; fit: --counts-per-unit {mag_per_ut:g})"
+        f"--units mag={mag_per_ut:g} (capture, import, replay) or fit --counts-per-unit "
+        f"{mag_per_ut:g}"
     )
     # the counts named read it: nothing more is said
     told = tumble_fit(

@@ -384,17 +384,19 @@ def test_turns_captured_headless_from_the_chip_give_every_axis_its_scale(tmp_pat
     np.testing.assert_allclose(np.diag(gyro["A"]), np.diag(truth["A"]), rtol=0.005)
 
 
-def capture_lines(tmp_path, lines: list[bytes]) -> subprocess.CompletedProcess[str]:
-    """`capture minmax --driver lines` of a port that sends `lines`, into the session "sketch"."""
+def capture_lines(
+    tmp_path, lines: list[bytes], step: str = "minmax", columns: str = "t_ms,mx,my,mz", *flags: str
+) -> subprocess.CompletedProcess[str]:
+    """`capture STEP --driver lines` of a port that sends `lines`, into the session "sketch"."""
     master, slave = os.openpty()
     tty.setraw(master)
     tty.setraw(slave)
     capture = start_capture(
-        tmp_path, "minmax", "sketch", "--driver", "lines", "--port", os.ttyname(slave),
-        "--columns", "t_ms,mx,my,mz", "--seconds", "3",
+        tmp_path, step, "sketch", "--driver", "lines", "--port", os.ttyname(slave),
+        "--columns", columns, "--seconds", "3", *flags,
     )  # fmt: skip
     try:
-        wait_for_rows(tmp_path, "minmax", rows=0)  # the port is open and the step begun
+        wait_for_rows(tmp_path, step, rows=0)  # the port is open and the step begun
         os.write(master, b"".join(lines))
         out, err = capture.communicate(timeout=30)
     finally:
@@ -413,6 +415,56 @@ def test_capture_of_text_lines_from_a_port(tmp_path) -> None:
     assert table.columns == ("t_s", "mx", "my", "mz")
     np.testing.assert_array_equal(table.data[:, 0], np.arange(50) / 100)
     np.testing.assert_array_equal(table.data[:, 3], 2 * np.arange(50))
+
+
+def test_a_sketch_printing_m_s2_and_ut_is_captured_in_the_units_it_gives(tmp_path) -> None:
+    tumble = simulate_tumble(1200, seed=5, noise_fraction=0.01, counts_per_g=1000, counts_per_ut=16)
+    values = np.column_stack([tumble.accel * 9.80665 / 1000, tumble.mag / 16])  # m/s^2, uT
+    lines = [
+        f"{10 * k},{','.join(f'{v:.4f}' for v in row)}\r\n".encode() for k, row in enumerate(values)
+    ]
+    where = ("--sessions-dir", str(tmp_path / "told"))
+    told = capture_lines(
+        tmp_path / "told", lines, "tumble", "t_ms,ax,ay,az,mx,my,mz",
+        "--units", "accel=9.80665", "--units", "mag=1",
+    )  # fmt: skip
+    assert told.returncode == 0, told.stderr
+    assert only_session(tmp_path / "told").device["counts_per_unit"] == {"accel": 9.80665, "mag": 1}
+    fitted = run_cli("replay", "sketch", "--json", *where)
+    assert fitted.returncode == 0, fitted.stderr
+    sensors = json.loads(fitted.stdout)["sensors"]
+    for sensor in ("accel", "mag"):
+        assert not [w for w in sensors[sensor]["warnings"] if "another sensitivity" in w]
+    # read as the chip's counts, the fit names the units; stated afterwards, it fits as told
+    where = ("--sessions-dir", str(tmp_path / "untold"))
+    untold = capture_lines(tmp_path / "untold", lines, "tumble", "t_ms,ax,ay,az,mx,my,mz")
+    assert untold.returncode == 0, untold.stderr
+    warned = run_cli("replay", "sketch", *where).stdout
+    assert re.search(r"about \S+ per g, as a log in m/s\^2 reads", warned), warned
+    assert "--units accel=9.80665 (capture, import, replay)" in warned
+    assert "--units mag=1 (capture, import, replay)" in warned
+    restated = run_cli(
+        "replay", "sketch", "--units", "accel=9.80665", "--units", "mag=1", "--json", *where
+    )
+    assert restated.returncode == 0, restated.stderr
+    assert restated.stderr.endswith(  # beside the JSON, which stdout holds alone
+        "step tumble: accel at 9.80665 counts per g (was 1000), mag at 1 counts per uT (was 16)\n"
+    )
+    for sensor, fit in json.loads(restated.stdout)["sensors"].items():
+        assert not [w for w in fit["warnings"] if "another sensitivity" in w]
+        np.testing.assert_allclose(fit["A"], sensors[sensor]["A"], rtol=1e-9)
+        np.testing.assert_allclose(fit["b"], sensors[sensor]["b"], rtol=1e-9, atol=1e-12)
+    step = only_session(tmp_path / "untold").steps["tumble"]["options"]
+    assert step["counts_per_unit"] == {"accel": 9.80665, "mag": 1}
+    assert step["restated"][0]["counts_per_unit"] is None  # the device's, before
+    # what cannot be said: the chip's own counts, a sensor the source or session lacks
+    flags = ("--into", "x", "--sessions-dir", str(tmp_path / "told"))
+    chip = run_cli("capture", "tumble", "--driver", "simulator", "--units", "accel=9.8", *flags)
+    assert chip.returncode == 1
+    assert "the simulator driver's counts are the chip's (1 mg, 1/16 uT, 1/16 dps)" in chip.stderr
+    gyro = run_cli("replay", "sketch", "--units", "gyro=1", *where)
+    assert gyro.returncode == 1
+    assert "--units gyro=...: no step of " in gyro.stderr
 
 
 def test_a_capture_that_gets_no_rows_says_why_and_leaves_the_step_free(tmp_path) -> None:
