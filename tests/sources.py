@@ -6,6 +6,7 @@ import time
 import numpy as np
 
 from tumblecal.algorithms.ellipsoid import sphere_fit
+from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import PortError
 
@@ -99,3 +100,22 @@ class FieldChangesAfter(SimulatedBNO055):
         rows[np.ix_(changed, self.mag)] = changed_mag
         self.served += len(rows)
         return rows
+
+
+IN_UNITS = {"accel": 9.80665, "mag": 1.0, "gyro": 1.0}  # counts per g, uT, dps: m/s^2, uT, dps
+
+
+class InUnits(SimulatedBNO055):
+    """The simulator as a sketch that prints its values in m/s^2, uT and dps, with the counts
+    per unit it was given (`--units accel=9.80665 --units mag=1 --units gyro=1`)."""
+
+    def read(self, timeout_s: float) -> np.ndarray:
+        rows = super().read(timeout_s)
+        for sensor, axes in (("accel", "ax"), ("mag", "mx"), ("gyro", "gx")):
+            if axes in self.columns:
+                first = self.columns.index(axes)
+                rows[:, first : first + 3] *= IN_UNITS[sensor] / BNO055_COUNTS[sensor]
+        return rows
+
+    def device(self) -> dict:
+        return {**super().device(), "counts_per_unit": dict(IN_UNITS)}

@@ -177,6 +177,12 @@ class CaptureScreen(Screen[None]):
             check.display = False
         self.show_recorded()
 
+    def read_in(self, counts_per_unit: dict[str, float], rate_hz: float | None = None) -> None:
+        """Show the samples at these counts per unit (and rate, where known)."""
+        self.query_one(Readout).counts_per_unit = counts_per_unit
+        for quality in self.query(StepQuality):
+            quality.recorded_in(counts_per_unit, rate_hz)
+
     def show_recorded(self) -> None:
         """A step the session already holds opens showing it: its coverage, quality and count,
         read in the step's own units (an imported log's may differ from the chip's)."""
@@ -189,9 +195,7 @@ class CaptureScreen(Screen[None]):
             self.notify(str(error), severity="error", timeout=10)
             return
         counts = dict(session_options(session, self.step, StepOptions()).counts_per_unit)
-        self.query_one(Readout).counts_per_unit = counts
-        for quality in self.query(StepQuality):
-            quality.recorded_in(counts, session.steps[self.step].get("rate_hz"))
+        self.read_in(counts, session.steps[self.step].get("rate_hz"))
         self.show_block(Block(table.data, table.columns))
         if session.being_recorded(self.step):  # in another terminal: show it as it grows
             timer = self.set_interval(FOLLOW_INTERVAL_S, self.follow_recording)
@@ -317,6 +321,9 @@ class CaptureScreen(Screen[None]):
         check = self.check
         if check is not None and not same_source(check.device, source.device()):
             self.app.call_from_thread(self.drop_check, check)
+        # a sketch's values in m/s^2 or uT (`--units`) are shown as what they are
+        counts = {**BNO055_COUNTS, **source.device().get("counts_per_unit", {})}
+        self.app.call_from_thread(self.read_in, counts)
         batch = RowBatch(lambda rows: self.post_message(Block(rows, source.columns)))
         try:
             session = self.bench.session_for(source.device())

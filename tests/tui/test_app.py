@@ -11,7 +11,14 @@ import numpy as np
 from textual.widgets import Sparkline
 
 from tests.real_data import ROOT
-from tests.sources import FaultsAfter, FieldChangesAfter, PulledAfter, RatesOnly, Silent
+from tests.sources import (
+    FaultsAfter,
+    FieldChangesAfter,
+    InUnits,
+    PulledAfter,
+    RatesOnly,
+    Silent,
+)
 from tumblecal.algorithms.gyro import gyro_drift, integrated_angle_deg
 from tumblecal.algorithms.live_quality import LiveQuality, holds_count, live_holds
 from tumblecal.algorithms.session.directory import Session
@@ -441,6 +448,30 @@ async def record_a_rest(pilot, step: str) -> StepQuality:
     await pilot.press("space")
     await until(pilot, lambda: "complete" in status(pilot.app))
     return quality
+
+
+def test_a_source_of_values_in_m_s2_ut_and_dps_is_shown_in_g_ut_and_dps(tmp_path) -> None:
+    async def drive() -> None:
+        app = TumblecalApp(lambda step: InUnits(seed=3, step=step, speed=60.0), tmp_path)
+        async with app.run_test(size=(80, 24)) as pilot:
+            await open_step(pilot, "tumble")
+            await pilot.press("space")
+            readout = app.screen.query_one(Readout)
+            await until(pilot, lambda: readout.row is not None)
+            shown = str(readout.render())
+            accel = np.linalg.norm(readout.row[1:4]) / 9.80665  # the row is in m/s^2
+            assert 0.5 < accel < 1.5  # about 1 g, the course's distortion and motion aside
+            assert re.search(rf"\|a\| +{accel:.3f} g", shown), shown
+            assert re.search(rf"\|m\| +{np.linalg.norm(readout.row[4:7]):.3f} uT", shown), shown
+            await pilot.press("space")
+            await until(pilot, lambda: "complete" in status(app))
+            await pilot.press("escape")
+            quality = await record_a_rest(pilot, "gyro-bias")
+            bias = [float(v) for v in re.findall(r"[xyz] ([+-]\d+\.\d+) ±", quality.text)]
+            rates = Session.open(app.bench.session.path).read_raw("gyro-bias").get("gx", "gy", "gz")
+            np.testing.assert_allclose(bias, rates.mean(axis=0), atol=6e-4)  # dps, as recorded
+
+    asyncio.run(drive())
 
 
 def test_live_quality_for_the_holds_and_the_rest(tmp_path) -> None:
