@@ -16,7 +16,7 @@ from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rate
 from tumblecal.tui import capture_commands
 from tumblecal.tui.cli import build_parser, main
 from tumblecal.tui.fit_commands import CIRCLE_ROWS
-from tumblecal.tui.plots import LABEL_WIDTH, PLOT_ROWS, circle_plot, plot_cells
+from tumblecal.tui.plots import LABEL_WIDTH, PLOT_ROWS, allan_plot, circle_plot, plot_cells
 from tumblecal.tui.report import gyro_lines
 
 CONTRACT_KEYS = {
@@ -322,6 +322,13 @@ def test_a_rest_and_turns_are_plotted_as_their_calibration_integrates_them(tmp_p
     title = "the drift: angle of the calibrated rates (deg) against time"
     assert plotted_rows(plain.stdout, title) == calibrated_plot(fit, rest)
     assert plotted_rows(as_json.stderr, title) == calibrated_plot(fit, rest)
+    # then the rest's Allan deviation, as the fit read it
+    allan = fit["details"]["allan"]
+    drawn = allan_plot(
+        np.array(allan["tau_s"]), np.array(allan["adev_dps"]), allan["read_to_tau_s"], 80, PLOT_ROWS
+    )
+    assert "\n".join(line.rstrip() for line in drawn.plain.splitlines()) in plain.stdout
+    assert "¦" in drawn.plain  # 6 s of rest: its taus past 0.67 s are too few to read
     files = []
     for axis in range(2):
         t_s, rates = turn_rates(axis, 180.0, 2.0, 0.5, 100.0)

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from tumblecal.tui.plots import LABEL_WIDTH, angle_plot, circle_plot, plot_cells
+from tumblecal.tui.plots import LABEL_WIDTH, allan_plot, angle_plot, circle_plot, plot_cells
 
 
 def ramps() -> tuple[np.ndarray, np.ndarray]:
@@ -72,3 +72,24 @@ def test_the_circle_plot_puts_each_point_where_it_is() -> None:
     assert grid[2][3] == "·"
     assert grid[2][5] == " "  # the centre is empty
     assert "circle of radius 2" in circle_plot(np.zeros((0, 2)), np.zeros((0, 2)), 2.0).plain
+
+
+def test_the_allan_deviation_is_drawn_on_log_scales_with_the_taus_read_marked() -> None:
+    # a decade of sigma a row over a decade of tau a column: x falls as 1 / tau, z as 10 / tau
+    tau = 10.0 ** np.arange(5)
+    adev = np.column_stack([1 / tau, np.full(5, 1e-4), 10 / tau])
+    plot = allan_plot(tau, adev, read_to_tau_s=100.0, width=LABEL_WIDTH + 5, height=6, axes="xyz")
+    lines = plot.plain.splitlines()
+    assert lines[0].startswith("Allan deviation (dps) against tau, log-log; past ¦")
+    assert [line[LABEL_WIDTH:] for line in lines[1:-1]] == [
+        "z  ¦ ",
+        "xz ¦ ",
+        " xz¦ ",
+        "  xz ",
+        "   xz",
+        "yyyy*",  # x meets y at 1e-4
+    ]
+    # the top and bottom rows are 10 and 1e-4 dps; the taus run 1 s to 10,000 s
+    assert lines[1].startswith(f"{'10':>{LABEL_WIDTH - 2}} │")
+    assert lines[6].startswith(f"{'0.0001':>{LABEL_WIDTH - 2}} │")
+    assert lines[-1].split() == ["1", "s", "1e+04", "s"]
