@@ -85,9 +85,7 @@ def allan_plot(
 ) -> Text:
     """The Allan deviation (k, d) against tau (k,), both on log scales, in `width` characters
     by `height` rows: past the `¦` column, taus the rest holds too few times to read."""
-    text = Text(
-        "Allan deviation (dps) against tau, log-log; past ¦, too few clusters to read"
-    )
+    text = Text("Allan deviation (dps) against tau, log-log; past ¦, too few clusters to read")
     plot_width = width - LABEL_WIDTH
     shown = np.all(adev_dps > 0, axis=1)
     if shown.sum() < 2 or plot_width < 5 or height < 2:

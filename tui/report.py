@@ -7,6 +7,10 @@ import numpy as np
 
 from tumblecal.algorithms.replay import COMPARED_METHODS, MethodComparison, Replay
 from tumblecal.algorithms.result import MODEL, Calibration
+from tumblecal.algorithms.steps import StepFit
+from tumblecal.tui.plots import PLOT_ROWS, allan_plot
+
+RESULT_WIDTH = 76  # the app's results at 80 columns, inside the screen's padding and scrollbar
 
 # a sample set's numbers, a line each group: ours, magcal's and ArduPilot's; then MotionCal's
 SET_FIELDS = (
@@ -258,8 +262,27 @@ def step_results(replay: Replay, step: str) -> str:
         warnings.append(f"  ! accel+mag: {fit.cross_checks['axes']['warning']}")
         if "mag_axes" in fit.cross_checks["axes"]:
             warnings.append(f"  a: calibrate so here ({fit.cross_checks['axes']['mag_axes']})")
-    # the numbers first: at 80x24 the warnings below them may need a scroll (up, down)
-    return "\n".join(lines + warnings)
+    # the numbers first: at 80x24 the warnings below them, and a rest's Allan deviation, may
+    # need a scroll (up, down)
+    return "\n".join(lines + warnings + allan_lines(fit))
+
+
+def allan_lines(fit: StepFit) -> list[str]:
+    """A blank line, then the Allan deviation of a rest's fit, for the app's results."""
+    gyro = fit.calibrations.get("gyro")
+    allan = {} if gyro is None else gyro.details.get("allan") or {}
+    if not allan:
+        return []
+    axes = "".join(axis[-1] for axis in gyro.details.get("axes", ["x", "y", "z"]))
+    plot = allan_plot(
+        np.asarray(allan["tau_s"], dtype=float),
+        np.asarray(allan["adev_dps"], dtype=float),
+        allan["read_to_tau_s"],
+        RESULT_WIDTH,
+        PLOT_ROWS,
+        axes,
+    )
+    return ["", *plot.plain.splitlines()]
 
 
 def methods_text(session_id: str, comparisons: list[MethodComparison]) -> str:

@@ -40,7 +40,8 @@ from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import PortError
 from tumblecal.tui.app import HomeScreen, TumblecalApp
 from tumblecal.tui.capture_screen import NORM_HISTORY, CaptureScreen, RowBatch
-from tumblecal.tui.plots import LABEL_WIDTH, PLOT_ROWS, plot_cells
+from tumblecal.tui.plots import LABEL_WIDTH, PLOT_ROWS, allan_plot, plot_cells
+from tumblecal.tui.report import RESULT_WIDTH
 from tumblecal.tui.step_guide import GUIDES
 from tumblecal.tui.step_quality import PLOT_TITLES
 from tumblecal.tui.widgets import CoverageMap, Readout, ScatterPlot, StepQuality
@@ -508,6 +509,14 @@ def test_live_quality_for_the_holds_and_the_rest(tmp_path) -> None:
             assert lines[1].endswith(f"drift {drift} deg/h")
             assert lines[2].split()[0] == "ARW"
             assert lines[3].lstrip().startswith("bias instability x ")
+            # under the warnings, its Allan deviation as the fit read it, in the results' width
+            allan = fitted["allan"]
+            plot = allan_plot(
+                np.array(allan["tau_s"]), np.array(allan["adev_dps"]), allan["read_to_tau_s"],
+                RESULT_WIDTH, PLOT_ROWS,
+            ).plain.splitlines()  # fmt: skip
+            assert lines[-len(plot) :] == plot
+            assert app.screen.query_one("#result").size.width >= RESULT_WIDTH
             await pilot.press("escape")
             await open_step(pilot, "gyro-bias")  # fitted by the same f: its bias, in dps
             await pilot.press("f")
