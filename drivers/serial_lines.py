@@ -91,12 +91,12 @@ class SerialLines:
         return NINE_AXES
 
     def device(self) -> dict[str, Any]:
-        device = {"driver": "serial-lines", "port": self.port, "line_columns": list(self._names)}
-        return (
-            {**device, "counts_per_unit": self._counts_per_unit}
-            if self._counts_per_unit
-            else device
-        )
+        return {
+            "driver": "serial-lines",
+            "port": self.port,
+            "line_columns": list(self._names),
+            **({"counts_per_unit": self._counts_per_unit} if self._counts_per_unit else {}),
+        }
 
     def read(self, timeout_s: float) -> NDArray[np.float64]:
         deadline = self._clock() + timeout_s
