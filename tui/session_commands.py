@@ -418,6 +418,11 @@ def session_summary(path: Path) -> dict[str, Any]:
             break
         if record.get("status") != "complete":
             status = "incomplete"
+    # a raw file changed or cut since its capture: its step can be fitted no more until
+    # restored or recovered, whatever the manifest says
+    damaged = [step for step in session.steps if not session.raw_intact(step)]
+    if damaged and status != "recording":
+        status = "damaged"
     revisions = session.revisions()
     newest: dict[str, Any] = {}
     if (session.path / "calibration.json").exists():
@@ -429,6 +434,7 @@ def session_summary(path: Path) -> dict[str, Any]:
         "id": session.id,
         "status": status if session.steps else "empty",
         "steps": len(session.steps),
+        "damaged_steps": damaged,
         "revision": revisions[-1] if revisions else None,
         "validation_norm_rms_pct": newest,
     }
@@ -454,7 +460,8 @@ def run_sessions(args: argparse.Namespace) -> int:
         print(f"no sessions in {folder}")
         return 0
     print(f"{'session':<40}{'status':<12}{'steps':>6}{'rev':>6}  validation norm RMS")
-    for info in map(listed, found):
+    infos = [listed(path) for path in found]
+    for info in infos:
         if "error" in info:
             print(f"{info['id']:<40}{info['status']:<12}  {info['error']}")
             continue
@@ -462,6 +469,14 @@ def run_sessions(args: argparse.Namespace) -> int:
         print(
             f"{info['id']:<40}{info['status']:<12}{info['steps']:>6}"
             f"{info['revision'] or '-':>6}  {metrics or '-'}"
+        )
+    for info in (info for info in infos if info.get("damaged_steps")):
+        steps = info["damaged_steps"]
+        step = steps[0] if len(steps) == 1 else "STEP"
+        print(
+            f"{info['id']}: the raw file of {', '.join(steps)} changed since its capture; "
+            f"`tumblecal check {info['id']}` says how, and `tumblecal recover {info['id']} "
+            f"--step {step}` keeps its readable rows where no copy is left"
         )
     return 0
 

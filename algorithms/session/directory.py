@@ -330,6 +330,18 @@ class Session:
         """The step's raw file, refusing a manifest that points outside the session."""
         return checked_raw_path(self.path, self.steps[step]["raw"], step)
 
+    def raw_intact(self, step: str) -> bool:
+        """Whether a complete step's raw file is there and hashes as the manifest says (an
+        incomplete one has no hash to check); the rows are not parsed."""
+        record = self.steps[step]
+        if record.get("status") != "complete" or not record.get("sha256"):
+            return True
+        try:
+            with open(self.raw_path(step), "rb") as handle:
+                return bool(hashlib.file_digest(handle, "sha256").hexdigest() == record["sha256"])
+        except (OSError, SessionError):
+            return False
+
     def step_device(self, step: str) -> dict[str, Any]:
         """The sensor a step was recorded from: its own, where it came from another source
         than the session's, else the session's."""

@@ -407,6 +407,31 @@ def test_listing_and_check(simulated, tmp_path) -> None:
     assert "hashes match" in check.stdout
 
 
+def test_a_session_whose_raw_file_changed_is_listed_as_damaged(simulated, tmp_path) -> None:
+    session = fresh_copy(simulated, tmp_path)
+    folder = str(session.parent)
+    raw = session / "raw" / "tumble.csv"
+    kept = raw.read_bytes()
+    raw.write_bytes(kept[: len(kept) // 2])  # cut, as a copy stopped halfway leaves it
+    listing = run_cli("sessions", "--sessions-dir", folder)
+    assert listing.returncode == 0, listing.stderr
+    row = next(line for line in listing.stdout.splitlines() if line.startswith(session.name))
+    assert row.split()[1] == "damaged"
+    assert listing.stdout.splitlines()[-1] == (
+        f"{session.name}: the raw file of tumble changed since its capture; `tumblecal check "
+        f"{session.name}` says how, and `tumblecal recover {session.name} --step tumble` keeps "
+        "its readable rows where no copy is left"
+    )
+    (entry,) = json.loads(run_cli("sessions", "--json", "--sessions-dir", folder).stdout)
+    assert (entry["status"], entry["damaged_steps"]) == ("damaged", ["tumble"])
+    raw.unlink()  # gone is damaged too
+    (entry,) = json.loads(run_cli("sessions", "--json", "--sessions-dir", folder).stdout)
+    assert entry["damaged_steps"] == ["tumble"]
+    raw.write_bytes(kept)  # restored from a copy: complete again
+    (entry,) = json.loads(run_cli("sessions", "--json", "--sessions-dir", folder).stdout)
+    assert (entry["status"], entry["damaged_steps"]) == ("complete", [])
+
+
 def test_sessions_as_json_for_scripts(simulated, tmp_path) -> None:
     folder = tmp_path / "sessions"
     fresh_copy(simulated, tmp_path)
