@@ -375,6 +375,16 @@ class GyroTruth:
     def b(self) -> NDArray[np.float64]:
         return -self.A @ (self.counts_per_dps * self.bias_dps)
 
+    def bias_instability_deg_per_h(self, rate_hz: float) -> float:
+        """The lowest of its Allan deviation over 0.664 (IEEE 952's reading), sampled at
+        `rate_hz`: white noise, rounded to counts, and the random-walk bias give
+        sigma^2 = N^2 / tau + K^2 tau / 3, lowest at tau = sqrt(3) N / K."""
+        rounding = 1 / (12 * self.counts_per_dps**2)  # a uniform count's variance, in dps^2
+        white = np.sqrt(self.noise_dps**2 + rounding) / np.sqrt(rate_hz)  # N, dps sqrt(s)
+        walk = self.bias_walk_dps_per_sqrt_s  # K
+        lowest = np.sqrt(2 * white * walk / np.sqrt(3))  # sigma at that tau
+        return float(lowest / 0.664 * 3600)
+
     def to_dict(self) -> dict[str, Any]:
         return jsonable(
             {

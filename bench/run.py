@@ -26,6 +26,7 @@ from tests.real_data import CORRECTED, MAGNETO, TUMBLES, real_data_dir
 from tumblecal.algorithms.ellipsoid import li_griffiths
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.foreign import parse_magneto_output
+from tumblecal.algorithms.gyro import allan_deviation, gyro_drift
 from tumblecal.algorithms.ils import iterated_least_squares
 from tumblecal.algorithms.metrics import norm_errors
 from tumblecal.algorithms.result import Calibration
@@ -35,8 +36,10 @@ from tumblecal.algorithms.simulate import (
     SensorTruth,
     Tumble,
     distortion_left,
+    gyro_counts,
     simulate_session,
     simulate_tumble,
+    simulated_gyro,
 )
 from tumblecal.algorithms.split import split_samples
 from tumblecal.algorithms.tables import read_table
@@ -508,6 +511,41 @@ def changed_halfway(
     return changed
 
 
+ALLAN_RESTS_S = (60.0, 300.0, 1800.0)
+
+
+def allan() -> None:
+    """Bias instability read off a simulated rest, against its gyroscope's own (the lowest of
+    its Allan deviation over 0.664), side by side with reading every tau out to half the rest."""
+    print(
+        "\n== Allan deviation: bias instability read / the simulated gyroscope's, 20 seeds x "
+        "3 axes\n   median (5th..95th percentile)"
+    )
+    print(f"{'rest':>8}{'taus of 9 clusters or more':>30}{'every tau':>22}{'upper bound said':>18}")
+    for seconds in ALLAN_RESTS_S:
+        read, every, bounded = [], [], 0
+        for seed in SEEDS:
+            rng = np.random.default_rng(seed)
+            truth = simulated_gyro(rng)
+            n = round(seconds * 100)
+            rest = gyro_counts(truth, np.zeros((n, 3)), 100.0, rng)
+            floor = truth.bias_instability_deg_per_h(100.0)
+            details = gyro_drift(rest, np.arange(n) / 100.0, truth.counts_per_dps).details
+            read += [v / floor for v in details["allan"]["bias_instability_deg_per_h"]]
+            bounded += sum(not r for r in details["allan"]["bias_instability_floor_reached"])
+            _, sigma = allan_deviation(rest / truth.counts_per_dps, 100.0)
+            every += list(sigma.min(axis=0) / 0.664 * 3600 / floor)
+
+        def spread(ratios: list[float]) -> str:
+            low, mid, high = np.percentile(ratios, [5, 50, 95])
+            return f"{mid:.3f} ({low:.2f}..{high:.2f})"
+
+        print(
+            f"{seconds:>7.0f}s{spread(read):>30}{spread(every):>22}"
+            f"{f'{bounded} of {len(read)}':>18}"
+        )
+
+
 def drift_warned(result: Calibration) -> bool:
     return any("at the same orientations" in w or "offset moved" in w for w in result.warnings)
 
@@ -599,7 +637,9 @@ def short_capture_row(sensor: str, columns: slice, unit: str, noise: float, seco
 
 
 if __name__ == "__main__":
-    parts = sys.argv[1:] or ["accuracy", "short", "real", "drift", "speed", "session", "app"]
+    parts = sys.argv[1:] or [
+        "accuracy", "short", "real", "drift", "allan", "speed", "session", "app",
+    ]  # fmt: skip
     if "accuracy" in parts:
         accuracy()
     if "short" in parts:
@@ -608,6 +648,8 @@ if __name__ == "__main__":
         real_data()
     if "drift" in parts:
         drift()
+    if "allan" in parts:
+        allan()
     if "speed" in parts:
         speed()
     if "session" in parts:

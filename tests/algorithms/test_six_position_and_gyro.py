@@ -375,15 +375,6 @@ def test_constant_bias_integrates_to_a_ramp() -> None:
     np.testing.assert_allclose(drift.details["drift_deg_per_h"], [3600.0, 0.0, -7200.0])
 
 
-def simulated_floor_deg_per_h(truth) -> float:
-    """The simulated gyroscope's bias instability: the lowest of its Allan deviation, white noise
-    (rounded to counts) and a random-walk bias, sigma^2 = N^2 / tau + K^2 tau / 3, over 0.664."""
-    noise = np.sqrt(truth.noise_dps**2 + 1 / (12 * truth.counts_per_dps**2)) / np.sqrt(100.0)
-    walk = truth.bias_walk_dps_per_sqrt_s
-    tau = np.logspace(-2, 4, 4000)
-    return float(np.min(np.sqrt(noise**2 / tau + walk**2 * tau / 3)) / 0.664 * 3600)
-
-
 def simulated_rests(seconds: float, seeds: range) -> list[tuple[Calibration, float]]:
     """Drift fits of simulated rests at 100 Hz, each with its gyroscope's bias instability."""
     fits = []
@@ -393,7 +384,7 @@ def simulated_rests(seconds: float, seeds: range) -> list[tuple[Calibration, flo
         n = round(seconds * 100)
         rest = gyro_counts(truth, np.zeros((n, 3)), 100.0, rng)
         fit = gyro_drift(rest, np.arange(n) / 100.0, truth.counts_per_dps)
-        fits.append((fit, simulated_floor_deg_per_h(truth)))
+        fits.append((fit, truth.bias_instability_deg_per_h(100.0)))
     return fits
 
 
