@@ -64,11 +64,14 @@ def failure_reasons(failed: dict[str, str]) -> str:
     return "; ".join(f"{step}: {why}" for step, why in failed.items())
 
 
-def session_options(session: Session, step: str, base: StepOptions) -> StepOptions:
-    """`base`, with the device's sensitivities and the step's recorded options over it; a step
-    from another source than the session's has its own device in its options."""
-    recorded = session.steps[step].get("options", {})
-    device = session.step_device(step)
+def session_options(
+    session: Session, step: str, base: StepOptions, recorded: Mapping[str, Any] | None = None
+) -> StepOptions:
+    """`base`, with the device's sensitivities and the step's recorded options over it (or
+    `recorded`, as a fit of it kept them); a step from another source than the session's has
+    its own device in its options."""
+    recorded = session.steps[step].get("options", {}) if recorded is None else recorded
+    device = recorded.get("device") or session.device
     changes: dict[str, Any] = {}
     if "counts_per_unit" in device:
         changes["counts_per_unit"] = {**base.counts_per_unit, **device["counts_per_unit"]}
@@ -287,11 +290,33 @@ def calibration_sensors(
     return sensors
 
 
+def calibration_device(
+    session: Session,
+    sensors: Mapping[str, Mapping[str, Any]],
+    recorded: Mapping[str, Mapping[str, Any]] | None = None,
+) -> dict[str, Any]:
+    """The session's device, with the counts per unit each sensor's calibration read its raw
+    values at where they are not the device's (an imported log's `--units`, a step's restated
+    ones): what an export converts the counts with. `recorded` gives the steps' options as
+    their fits kept them; else the steps' own."""
+    device = dict(session.device)
+    assumed = {**StepOptions().counts_per_unit, **device.get("counts_per_unit", {})}
+    counts = dict(device.get("counts_per_unit", {}))
+    for name, sensor in sensors.items():
+        step = sensor["source"]["step"].split("+")[0]  # a gyro's bias and scale read alike
+        options = None if recorded is None else recorded.get(step, {})
+        read_at = session_options(session, step, StepOptions(), options).counts_per_unit
+        if name in assumed and read_at[name] != assumed[name]:
+            counts[name] = read_at[name]
+    return {**device, "counts_per_unit": counts} if counts else device
+
+
 def calibration_document(
     session: Session, fits: dict[str, StepFit], revision: str, created: str
 ) -> dict[str, Any]:
     """The calibration file: the best fit of each sensor, and where it came from."""
     calibrations = {step: fit.calibrations for step, fit in fits.items()}
+    sensors = calibration_sensors(calibrations, revision)
     return jsonable(
         {
             "format": CALIBRATION_FORMAT,
@@ -300,8 +325,8 @@ def calibration_document(
             "tool_version": tool_version(),
             "session": session.id,
             "revision": revision,
-            "device": session.device,
-            "sensors": calibration_sensors(calibrations, revision),
+            "device": calibration_device(session, sensors),
+            "sensors": sensors,
             "cross_checks": fits["tumble"].cross_checks if "tumble" in fits else {},
         }
     )
@@ -435,6 +460,8 @@ def revision_calibration(session: Session, revision: str) -> dict[str, Any]:
     if not documents:
         raise SessionError(f"{session.id}: revision {revision} holds no fit")
     first = next(iter(documents.values()))
+    sensors = calibration_sensors(calibrations, revision)
+    kept = {step: document.get("step_options", {}) for step, document in documents.items()}
     return jsonable(
         {
             "format": CALIBRATION_FORMAT,
@@ -443,8 +470,8 @@ def revision_calibration(session: Session, revision: str) -> dict[str, Any]:
             "tool_version": first["tool_version"],
             "session": session.id,
             "revision": revision,
-            "device": session.device,
-            "sensors": calibration_sensors(calibrations, revision),
+            "device": calibration_device(session, sensors, kept),
+            "sensors": sensors,
             "cross_checks": documents["tumble"]["cross_checks"] if "tumble" in documents else {},
         }
     )

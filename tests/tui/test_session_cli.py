@@ -144,6 +144,49 @@ def test_export_to_stdout_and_to_a_missing_folder(simulated, tmp_path) -> None:
     assert list(tmp_path.iterdir()) == []  # no stray temporary file
 
 
+def ros_sm(text: str) -> np.ndarray:
+    """The SM matrix of an imu_calib YAML."""
+    (line,) = [line for line in text.splitlines() if line.startswith("SM: ")]
+    return np.array(json.loads(line[4:])).reshape(3, 3)
+
+
+def test_an_export_converts_at_the_counts_the_fit_read_the_log_at(tmp_path) -> None:
+    # the course's simulated tumble counts as an ICM-20948 does: 16383.5 per g
+    log = tmp_path / "icm.csv"
+    assert (
+        run_cli(
+            "simulate", "tumble", "--samples", "2000", "--seed", "4", "--out", str(log)
+        ).returncode
+        == 0
+    )
+    where = ("--sessions-dir", str(tmp_path / "sessions"))
+    imported = ("import", str(log), "--step", "tumble", "--sensor", "accel", "--into")
+    assert run_cli(*imported, "told", "--units", "accel=16384", *where).returncode == 0
+    assert run_cli("replay", "told", *where).returncode == 0
+    told = Session.open(next((tmp_path / "sessions").glob("*-told")))
+    calibration = told.read_calibration()
+    assert calibration["device"]["counts_per_unit"] == {"accel": 16384}
+    A = np.array(calibration["sensors"]["accel"]["A"])
+    exported = run_cli("export", "told", "--format", "ros-yaml", "-o", "-", *where).stdout
+    np.testing.assert_allclose(ros_sm(exported), 16384 * A, rtol=1e-8)  # about the identity
+    assert np.allclose(np.diag(ros_sm(exported)), 1, atol=0.1)
+    # stated after the fit: each revision's export reads at the counts its own fit read
+    assert run_cli(*imported, "later", *where).returncode == 0
+    assert run_cli("replay", "later", *where).returncode == 0
+    assert run_cli("replay", "later", "--units", "accel=16384", *where).returncode == 0
+    later = Session.open(next((tmp_path / "sessions").glob("*-later")))
+    assert "counts_per_unit" not in later.device  # the import's: none stated
+    first, second = (
+        run_cli(
+            "export", "later", "--revision", revision, "--format", "ros-yaml", "-o", "-", *where
+        )
+        for revision in ("0001", "0002")
+    )
+    assert "SM = 1000 A" in first.stdout
+    assert "SM = 16384 A" in second.stdout
+    np.testing.assert_allclose(ros_sm(second.stdout), ros_sm(exported), rtol=1e-8)
+
+
 def test_an_export_needing_a_sensor_the_session_lacks_names_the_step_to_record(tmp_path) -> None:
     where = tumble_only_session(tmp_path / "sessions")
     out = tmp_path / "profile.json"
