@@ -9,6 +9,13 @@ from tumblecal.algorithms.ellipsoid import UnitSphereMap, norm_change
 
 GYRO_TEST_RATE_DPS = 100.0  # gyro calibrations are compared on turns at this rate
 DIRECTIONS = 2000
+SENSOR_IDENTITY = ("driver", "chip_ids", "chip_id", "seed")  # what tells two sensors apart
+
+
+def counts_read_at(calibration: Mapping[str, Any], sensor: str) -> float | None:
+    """The counts per unit the calibration's raw values of `sensor` are in, where it says."""
+    value = calibration.get("device", {}).get("counts_per_unit", {}).get(sensor)
+    return None if value is None else float(value)
 
 
 def diff_calibrations(first: Mapping[str, Any], second: Mapping[str, Any]) -> dict[str, Any]:
@@ -18,7 +25,16 @@ def diff_calibrations(first: Mapping[str, Any], second: Mapping[str, Any]) -> di
     The norms are compared on raw values that `first` maps onto evenly spread directions at the
     reference magnitude (and the other way round): the RMS and largest of `|y2| / |y1| - 1`.
     """
-    result: dict[str, Any] = {"sensors": {}, "only_in_first": [], "only_in_second": []}
+    devices = first.get("device", {}), second.get("device", {})
+    result: dict[str, Any] = {
+        "sensors": {},
+        "only_in_first": [],
+        "only_in_second": [],
+        # what of the device differs: A and b of two sensors say nothing of either's change
+        "device_changes": [
+            key for key in SENSOR_IDENTITY if devices[0].get(key) != devices[1].get(key)
+        ],
+    }
     one, two = first.get("sensors", {}), second.get("sensors", {})
     result["only_in_first"] = sorted(set(one) - set(two))
     result["only_in_second"] = sorted(set(two) - set(one))
@@ -44,5 +60,7 @@ def diff_calibrations(first: Mapping[str, Any], second: Mapping[str, Any]) -> di
             "norm_difference_max_pct": float(100 * np.max(np.abs(both))),
             "algorithms": [one[name]["algorithm"]["name"], two[name]["algorithm"]["name"]],
             "axes": axes,  # what each corrects into (`axes.in_axes`): None, the sensor's own
+            # raw values in other units: A and b differ by their ratio, the norms by as much
+            "counts_per_unit": [counts_read_at(first, name), counts_read_at(second, name)],
         }
     return result

@@ -145,12 +145,29 @@ def run_diff(args: argparse.Namespace) -> int:
         f"{args.first} (session {first['session']}, revision {first['revision']}) -> "
         f"{args.second} (session {second['session']}, revision {second['revision']})"
     )
+    if result["device_changes"]:
+        print(
+            "devices: "
+            + ", ".join(
+                f"{key} {first['device'].get(key)} -> {second['device'].get(key)}"
+                for key in result["device_changes"]
+            )
+            + ": two sensors' calibrations, so the changes below are between sensors"
+        )
     for name, change in result["sensors"].items():
         was, now = change["algorithms"]
         if change["same"]:
             print(f"{name}: {was if was == now else f'{was} -> {now}'}, the same A and b")
             continue
         print(f"{name}: {was} -> {now}")
+        if len(set(change["counts_per_unit"])) > 1:
+            before, after = (
+                "unstated" if c is None else f"{c:g}" for c in change["counts_per_unit"]
+            )
+            print(
+                f"  raw values read at {before} -> {after} counts per {change['unit']}: A and b "
+                "map other units, and the norms compare the fits on the first one's raw values"
+            )
         before, after = (axes or "its own" for axes in change["axes"])
         if before != after:  # A and b turn whole; the norms say whether the fit changed
             print(f"  axes: {before} -> {after}, so A and b turn; the norms compare the fits")

@@ -399,6 +399,31 @@ def test_diff_reports_per_parameter_and_norm_changes(simulated, tmp_path) -> Non
     assert "corrected norms differ" in text.stdout
 
 
+def test_diff_says_when_the_two_are_of_other_sensors_or_counts(simulated, tmp_path) -> None:
+    first = simulated / "calibration.json"
+    calibration = json.loads(first.read_text())
+    # a sketch's m/s^2 of another board, fitted to the same map of its own raw values
+    calibration["device"] = {"driver": "serial-lines", "counts_per_unit": {"accel": 9.80665}}
+    accel = calibration["sensors"]["accel"]
+    accel["A"] = (np.array(accel["A"]) * 1000 / 9.80665).tolist()
+    second = tmp_path / "sketch.json"
+    second.write_text(json.dumps(calibration))
+    result = json.loads(run_cli("diff", str(first), str(second), "--json").stdout)
+    assert result["device_changes"] == ["driver", "chip_id", "seed"]
+    assert result["sensors"]["accel"]["counts_per_unit"] == [1000, 9.80665]
+    assert result["sensors"]["mag"]["counts_per_unit"] == [16, None]
+    text = run_cli("diff", str(first), str(second)).stdout.splitlines()
+    assert text[1].startswith("devices: driver simulator -> serial-lines, chip_id 0xA0 -> None")
+    assert text[1].endswith("two sensors' calibrations, so the changes below are between sensors")
+    assert (
+        "  raw values read at 1000 -> 9.80665 counts per g: A and b map other units, and the "
+        "norms compare the fits on the first one's raw values"
+    ) in text
+    same = run_cli("diff", str(first), str(first)).stdout
+    assert "devices:" not in same
+    assert "raw values read at" not in same
+
+
 @pytest.mark.parametrize(
     ("edit", "said"),
     [
