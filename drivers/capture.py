@@ -138,13 +138,19 @@ def capture(
     return Capture(session, step, writer.samples, writer.added, notes=notes)
 
 
+TOLD_UNITS = ("serial-lines", "usb-hid")  # drivers whose counts per unit a user states
+
+
 def device_name(device: Mapping[str, Any]) -> str:
-    """A source in a few words: its driver, seed (a simulated sensor) and port."""
+    """A source in a few words: its driver, seed (a simulated sensor), port, and the units a
+    sketch's or a bridge's values were said to be in (`--units`)."""
     seed, port = device.get("seed"), device.get("port")
+    told = device.get("counts_per_unit") if device.get("driver") in TOLD_UNITS else None
     return (
         str(device.get("driver", "an unknown source"))
         + (f" (seed {seed})" if seed is not None else "")
         + (f" on {port}" if port else "")
+        + (" with --units " + " ".join(f"{k}={v:g}" for k, v in told.items()) if told else "")
     )
 
 

@@ -457,6 +457,13 @@ def test_a_sketch_printing_m_s2_and_ut_is_captured_in_the_units_it_gives(tmp_pat
     step = only_session(tmp_path / "untold").steps["tumble"]["options"]
     assert step["counts_per_unit"] == {"accel": 9.80665, "mag": 1}
     assert step["restated"][0]["counts_per_unit"] is None  # the device's, before
+    # a capture added to it in other units would join two calibrations' rows: refused, named
+    again = capture_lines(
+        tmp_path / "told", lines[:200], "tumble", "t_ms,ax,ay,az,mx,my,mz", "--resume"
+    )
+    assert again.returncode == 1
+    assert "was recorded from serial-lines on " in again.stderr
+    assert " with --units accel=9.80665 mag=1, this source is serial-lines on " in again.stderr
     # what cannot be said: the chip's own counts, a sensor the source or session lacks
     flags = ("--into", "x", "--sessions-dir", str(tmp_path / "told"))
     chip = run_cli("capture", "tumble", "--driver", "simulator", "--units", "accel=9.8", *flags)
