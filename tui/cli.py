@@ -5,6 +5,7 @@ errors exit with status 2 (argparse); nothing prints a traceback.
 """
 
 import argparse
+import io
 import os
 import sys
 from collections.abc import Sequence
@@ -40,6 +41,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    # a terminal whose encoding lacks a mark (`✓`, a plot's `│`) shows `?` there: the output,
+    # and the capture it reports, go on
+    for stream in (sys.stdout, sys.stderr):
+        if isinstance(stream, io.TextIOWrapper):
+            stream.reconfigure(errors="replace")
     parser = build_parser()
     args = parser.parse_args(argv)
     raise_on_stop_signals()

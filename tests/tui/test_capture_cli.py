@@ -894,3 +894,26 @@ def test_ports_name_a_usb_adapters_ids_to_tell_the_sensor_by(monkeypatch, capsys
         "/dev/ttyS0              n/a",
         "/dev/ttyUSB0            CP2102 USB to UART  USB 10c4:ea60 serial 0001",
     ]
+
+
+def test_a_terminal_without_the_marks_shows_question_marks_and_the_capture_stands(
+    tmp_path,
+) -> None:
+    # an ASCII or Latin-1 terminal (an old robot image's locale) cannot show `✓` or `│`
+    ascii_only = {"PYTHONIOENCODING": "ascii"}
+    flags = ("--into", "plain", "--driver", "simulator", "--speed", "50", "--seconds", "24")
+    result = run_cli(
+        "capture", "six-position", *flags, "--sessions-dir", str(tmp_path), env=ascii_only
+    )
+    assert result.returncode == 0, result.stderr
+    assert "  sides held: +x ?  -x ?  +y ?  -y ?  +z ?  -z ?   (6 of 6)" in result.stdout
+    session = only_session(tmp_path)
+    assert session.steps["six-position"]["status"] == "complete"
+    rest = tmp_path / "rest.csv"
+    rates = np.random.default_rng(1).normal(0, 2, (600, 3)).round()
+    np.savetxt(rest, np.column_stack([np.arange(600) / 100, rates]), delimiter=",",
+               header="t_s,gx,gy,gz", comments="")  # fmt: skip
+    plot = run_cli("fit", "gyro-drift", str(rest), "--plot", env=ascii_only)
+    assert plot.returncode == 0, plot.stderr
+    assert " ? " in plot.stdout  # the plot's frame
+    assert "error" not in plot.stderr
