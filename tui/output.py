@@ -34,7 +34,7 @@ def write_output(path: Path, text: str) -> None:
         raise OutputError(f"{path}: the folder {path.parent} does not exist; create it first")
     if path.is_dir():
         raise OutputError(f"{path} is a folder; give a file name")
-    atomic_write_text(path, text)
+    atomic_write_text(path, text, elsewhere="give a file on another disk or folder")
 
 
 def named(path: Path) -> str:

@@ -42,13 +42,16 @@ class BeingRecordedError(SessionError):
     """A step another process is recording right now."""
 
 
-def storage_error(path: Path, error: OSError) -> StorageError:
+def storage_error(
+    path: Path, error: OSError, elsewhere: str = "use another sessions folder"
+) -> StorageError:
+    """What the disk refused, and what to do: free space, or write `elsewhere`."""
     if error.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
-        advice = "free space on its disk, or use another sessions folder"
+        advice = f"free space on its disk, or {elsewhere}"
     elif error.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
-        advice = "it may not be written here: use another sessions folder"
+        advice = f"it may not be written here: {elsewhere}"
     else:
-        advice = "check the disk, or use another sessions folder"
+        advice = f"check the disk, or {elsewhere}"
     return StorageError(f"{path}: cannot be written ({error.strerror}): {advice}")
 
 

@@ -23,8 +23,11 @@ SUMS_FILE = "SHA256SUMS"  # in each revision: its files' sha256, as `sha256sum` 
 _SUMS_NAME = re.compile(r"(residuals/)?[a-z0-9-]+\.(json|csv)")
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write via a temporary file, fsync, rename and fsync the folder: all or nothing."""
+def atomic_write_text(
+    path: Path, text: str, elsewhere: str = "use another sessions folder"
+) -> None:
+    """Write via a temporary file, fsync, rename and fsync the folder: all or nothing; a
+    refusal says to free space or write `elsewhere`."""
     temporary = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
     try:
         with open(temporary, "w", encoding="utf-8") as handle:
@@ -35,7 +38,7 @@ def atomic_write_text(path: Path, text: str) -> None:
         fsync_dir(path.parent)
     except OSError as error:  # a full disk: the old file stays whole, and no half copy lingers
         temporary.unlink(missing_ok=True)
-        raise storage_error(path, error) from error
+        raise storage_error(path, error, elsewhere) from error
 
 
 def copy_aside(path: Path) -> Path:

@@ -187,6 +187,18 @@ def test_an_export_converts_at_the_counts_the_fit_read_the_log_at(tmp_path) -> N
     np.testing.assert_allclose(ros_sm(second.stdout), ros_sm(exported), rtol=1e-8)
 
 
+def test_an_export_the_disk_refuses_says_to_free_space_or_write_elsewhere(
+    simulated, tmp_path
+) -> None:
+    out = tmp_path / "calibration.json"
+    result = run_cli("export", str(simulated), "-o", str(out), file_limit=1000)
+    one_line_error(result, f"{out}: cannot be written (File too large)")
+    assert result.stderr.rstrip().endswith(
+        "free space on its disk, or give a file on another disk or folder"
+    )
+    assert list(tmp_path.iterdir()) == []  # neither the file nor a part of it
+
+
 def test_an_export_needing_a_sensor_the_session_lacks_names_the_step_to_record(tmp_path) -> None:
     where = tumble_only_session(tmp_path / "sessions")
     out = tmp_path / "profile.json"
