@@ -1,7 +1,8 @@
 """Reading numeric tables from the logs people actually have.
 
 CSV with or without a header, CoolTerm and PuTTY captures (a preamble, quoted numbers, blank
-columns), MotionCal's `Raw:` lines, and `.npy` arrays. Lines that are not data are skipped and
+columns), a spreadsheet's `;`-separated numbers with decimal commas, MotionCal's `Raw:` lines,
+and `.npy` arrays. Lines that are not data are skipped and
 counted, with the line number of each, so nothing is dropped silently.
 """
 
@@ -115,15 +116,22 @@ class Table:
         return None
 
 
+def _delimiter(line: str) -> str | None:
+    """A line's field separator: `;` (a spreadsheet's in a locale whose numbers take a decimal
+    comma, `17,914;-13,112`), `,`, a tab, else runs of spaces (None)."""
+    return next((d for d in ";,\t" if d in line), None)
+
+
+def _decimal_points(line: str, delimiter: str | None) -> str:
+    """The line with a `;`-separated log's decimal commas as points."""
+    return line.replace(",", ".") if delimiter == ";" else line
+
+
 def _fields(line: str) -> list[str]:
-    if "," in line:
-        delimiter = ","
-    elif ";" in line:
-        delimiter = ";"
-    elif "\t" in line:
-        delimiter = "\t"
-    else:
+    delimiter = _delimiter(line)
+    if delimiter is None:
         return line.split()
+    line = _decimal_points(line, delimiter)
     row = next(csv.reader(io.StringIO(line), delimiter=delimiter, skipinitialspace=True))
     return [value.strip().strip("'\"") for value in row]
 
@@ -192,6 +200,8 @@ def _plain_block(lines: list[str], delimiter: str | None, width: int) -> NDArray
     anything else (line noise, quotes, blank fields, NaN, a `Raw:` prefix, another width)."""
     if not any(line.strip() for line in lines):
         return None  # blank lines only: numpy warns of no data, line by line skips them
+    if delimiter == ";":
+        lines = [_decimal_points(line, delimiter) for line in lines]
     try:
         block = np.loadtxt(lines, delimiter=delimiter, comments=None, ndmin=2)
     except ValueError:
@@ -224,7 +234,7 @@ class _Scan:
         if line.numbers is not None:
             if self.first is None:
                 text = self.lines[number - 1]
-                self.first = (next((d for d in ",;\t" if d in text), None), len(line.numbers))
+                self.first = (_delimiter(text), len(line.numbers))
             if not self.pieces or isinstance(self.pieces[-1], np.ndarray):
                 self.pieces.append([])
             rows = self.pieces[-1]

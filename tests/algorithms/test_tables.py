@@ -106,6 +106,7 @@ def test_garbage_bytes_give_a_table_or_a_clear_error(tmp_path) -> None:
         '"1","2","3"\n4,5,6\n',
         "1,2,3,\n4,5,6,\n",
         "1,2,3\nhello\n4,5,6\n",
+        "mx;my;mz\n1,5;-2,25;3\n4;5,125;-6,5\n",  # a decimal comma's spreadsheet
     ],
 )
 def test_logs_read_in_runs_read_as_line_by_line(text: str) -> None:
@@ -114,6 +115,20 @@ def test_logs_read_in_runs_read_as_line_by_line(text: str) -> None:
         fast = read_lines(text.splitlines(), "log.csv", chunk=chunk)
         np.testing.assert_array_equal(fast.data, alone.data)
         assert (fast.columns, fast.skipped) == (alone.columns, alone.skipped)
+
+
+def test_a_spreadsheet_of_decimal_commas_reads_as_one_of_points() -> None:
+    # Excel or LibreOffice in a German or French locale: fields by `;`, numbers by `,`
+    points = ["t_s;mx;my;mz", "0.00;17.914;-13.112;41.107", '0.01;"-1.5";2.25e-3;3']
+    commas = [line.replace(".", ",") for line in points]
+    commas.insert(2, "17,9;oops;41,1")  # line noise is still skipped, and said
+    for chunk in (0, CHUNK_LINES):
+        read = read_lines(commas, "log.csv", chunk=chunk)
+        np.testing.assert_array_equal(
+            read.data, [[0, 17.914, -13.112, 41.107], [0.01, -1.5, 2.25e-3, 3]]
+        )
+        assert read.columns == ("t_s", "mx", "my", "mz")
+        assert read.skipped == ((3, "not a row of numbers"),)
 
 
 @pytest.mark.parametrize("value", ["nan", "inf", "-inf", ""])
