@@ -31,6 +31,9 @@ DECIMALS_KEPT = 6  # written numbers keep microseconds of a time in seconds, wha
 CHUNK_LINES = 500  # lines numpy's parser reads at once once a log's data starts
 MIN_RUN_LINES = 16  # a run it cannot read is halved down to this, then read line by line
 _RAW_PREFIX = re.compile(r"^\s*Raw:\s*", re.IGNORECASE)
+# MotionCal's sketches print each reading twice: `Raw:` counts, then `Uni:` the same in units
+_UNI_PREFIX = re.compile(r"^\s*Uni:", re.IGNORECASE)
+UNI_LINE = "MotionCal's Uni: line, the Raw: line's readings in units (the counts are read)"
 
 
 class TableError(CalibrationError):
@@ -125,6 +128,11 @@ def _delimiter(line: str) -> str | None:
 def _decimal_points(line: str, delimiter: str | None) -> str:
     """The line with a `;`-separated log's decimal commas as points."""
     return line.replace(",", ".") if delimiter == ";" else line
+
+
+def is_uni_line(line: str) -> bool:
+    """Whether the line is one of MotionCal's `Uni:` lines: a `Raw:` line's readings in units."""
+    return bool(_UNI_PREFIX.match(line))
 
 
 def _fields(line: str) -> list[str]:
@@ -243,6 +251,8 @@ class _Scan:
         elif self.first is None and line.words is not None:
             self.header, self.header_line = line.words, number  # the last one before the data
             self.skipped.append((number, "header or preamble"))
+        elif is_uni_line(self.lines[number - 1]):
+            self.skipped.append((number, UNI_LINE))
         else:
             self.skipped.append((number, "not a row of numbers"))
 

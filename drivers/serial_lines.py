@@ -18,6 +18,7 @@ from tumblecal.algorithms.tables import (
     MOTIONCAL_COLUMNS,
     SENSOR_COLUMNS,
     TIME_COLUMNS,
+    is_uni_line,
     parse_line,
 )
 from tumblecal.drivers.serial_port import close_port, open_port, port_kept
@@ -123,7 +124,7 @@ class SerialLines:
 
     def _row(self, text: str, arrived: float) -> list[float] | None:
         line = parse_line(text)
-        if line is None:
+        if line is None or is_uni_line(text):  # MotionCal's readings again, in units
             return None
         if line.words is not None and set(self.columns[1:]) <= set(line.words):
             self._names = tuple(line.words)  # a header: the rows after it follow its order

@@ -40,13 +40,21 @@ class StepInput:
     rate_hz: float | None
 
     def skipped_warnings(self) -> list[str]:
+        """A line a file: how many of its lines were skipped, and why, by reason."""
         warnings = []
         for source in self.sources:
             if source.skipped:
-                line, reason = source.skipped[0]
+                reasons: dict[str, list[int]] = {}
+                for line, reason in source.skipped:
+                    reasons.setdefault(reason, []).append(line)
+                said = [
+                    f"first: line {lines[0]}, {reason}"
+                    if len(reasons) == 1
+                    else f"{len(lines)} from line {lines[0]}: {reason}"
+                    for reason, lines in reasons.items()
+                ]
                 warnings.append(
-                    f"skipped {len(source.skipped)} line(s) of {source.source} "
-                    f"(first: line {line}, {reason})"
+                    f"skipped {len(source.skipped)} line(s) of {source.source} ({'; '.join(said)})"
                 )
         return warnings
 

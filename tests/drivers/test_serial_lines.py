@@ -28,6 +28,7 @@ def test_rows_headers_and_motioncal_lines(line) -> None:
     source = SerialLines(path, NINE_AXES)
     os.write(master, b"BNO055 bridge v2 booting...\r\n1,2,3,4,5,6,7,8,9\r\n")
     os.write(master, b"Raw:10,20,30,70,80,90,40,50,60\n")  # MotionCal: accel, gyro, mag
+    os.write(master, b"Uni:0.01,0.02,0.03,0.07,0.08,0.09,4.0,5.0,6.0\n")  # the same, in units
     os.write(master, b"t_ms gx gy gz ax ay az mx my mz temp\n1500 7 8 9 1 2 3 4 5 6 25\n")
     os.write(master, b"1,2,\xff\xfe garbage\n2000 17 18")  # a broken line, and half of one
     rows = source.read(0.3)
@@ -45,7 +46,7 @@ def test_rows_headers_and_motioncal_lines(line) -> None:
         ],
     )
     np.testing.assert_array_equal(rows[2:, 0], [1.5, 2.0])  # the lines' own t_ms
-    assert source.skipped == 2  # the banner and the broken line
+    assert source.skipped == 2  # the banner and the broken line: the Uni: line is no fault
     assert "garbage" in source.last_skip
 
 

@@ -718,7 +718,10 @@ def test_import_of_motioncal_raw_lines(tmp_path) -> None:
 
     tumble = simulate_tumble(600, seed=2)
     lines = [
-        f"Raw:{a[0]:.0f},{a[1]:.0f},{a[2]:.0f},0,0,0,{m[0]:.0f},{m[1]:.0f},{m[2]:.0f}"
+        f"Raw:{a[0]:.0f},{a[1]:.0f},{a[2]:.0f},0,0,0,{m[0]:.0f},{m[1]:.0f},{m[2]:.0f}\n"
+        # its sketches print each reading again in units: left out, and said as such
+        f"Uni:{a[0] / 1670:.2f},{a[1] / 1670:.2f},{a[2] / 1670:.2f},0,0,0,{m[0] / 6.7:.2f},"
+        f"{m[1] / 6.7:.2f},{m[2] / 6.7:.2f}"
         for a, m in zip(tumble.accel, tumble.mag, strict=True)
     ]
     log = tmp_path / "motioncal.txt"
@@ -737,7 +740,10 @@ def test_import_of_motioncal_raw_lines(tmp_path) -> None:
     )
     assert result.returncode == 0, result.stderr
     assert "imported 600 rows" in result.stdout
-    assert "skipped 1 line" in result.stdout
+    assert (
+        "skipped 601 line(s) of " + str(log) + " (1 from line 1: header or preamble; 600 from "
+        "line 3: MotionCal's Uni: line, the Raw: line's readings in units (the counts are read))"
+    ) in result.stdout
     # without --sensor, a tumble takes every sensor the lines name, and both get calibrated
     every = ("import", str(log), "--step", "tumble", "--into", "both",
              "--sessions-dir", str(tmp_path / "s"))  # fmt: skip
