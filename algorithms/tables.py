@@ -158,6 +158,23 @@ class Line:
     numbers: list[float | None] | None = None
     words: list[str] | None = None
     motioncal: bool = False  # a MotionCal `Raw:` line: ax, ay, az, gx, gy, gz, mx, my, mz
+    names: list[str] | None = None  # a labelled line's (`ax:12,ay:-3`): its numbers' names
+
+
+# the Arduino IDE's Serial Plotter reads `name:value` pairs, so sketches print `ax:12,ay:-3`
+_LABELLED = re.compile(r"([A-Za-z_]\w*)\s*:\s*(\S+)")
+
+
+def _labelled(values: list[str]) -> Line | None:
+    """A line of `name:value` pairs as its numbers and their names, else None."""
+    pairs = [_LABELLED.fullmatch(value) for value in values if value]
+    if not pairs or not all(pairs):
+        return None
+    names = [pair[1] for pair in pairs if pair]
+    numbers = [_number(pair[2]) for pair in pairs if pair]
+    if any(number is None for number in numbers) or len(set(names)) < len(names):
+        return None
+    return Line(numbers=numbers, names=names)
 
 
 def parse_line(raw_line: str) -> Line | None:
@@ -170,6 +187,8 @@ def parse_line(raw_line: str) -> Line | None:
     if motioncal:
         line = _RAW_PREFIX.sub("", line)
     values = _fields(line)
+    if not motioncal and ":" in line and (labelled := _labelled(values)) is not None:
+        return labelled
     numbers = [None if v == "" else _number(v) for v in values]
     if all(v == "" or n is not None for v, n in zip(values, numbers, strict=True)) and any(
         n is not None for n in numbers
@@ -243,6 +262,8 @@ class _Scan:
             if self.first is None:
                 text = self.lines[number - 1]
                 self.first = (_delimiter(text), len(line.numbers))
+                if line.names is not None:  # the first labelled row names the columns
+                    self.header, self.header_line = line.names, 0
             if not self.pieces or isinstance(self.pieces[-1], np.ndarray):
                 self.pieces.append([])
             rows = self.pieces[-1]

@@ -39,7 +39,8 @@ class SerialLines:
     or add others (ignored); the rows keep the columns they started with.
 
     Without `columns`, a header the stream prints soon names them (its sensors' axes; other
-    names are read past), else they are the nine axes: see `_header_names`."""
+    names are read past), else they are the nine axes: see `_header_names`. A line of
+    `name:value` pairs, as the Arduino Serial Plotter reads them, names its own values."""
 
     def __init__(
         self,
@@ -80,6 +81,9 @@ class SerialLines:
                 line = parse_line(text.decode("utf-8", errors="replace"))
                 if line is None or (line.words is None and line.numbers is None):
                     continue  # a blank line, or noise
+                if line.names is not None and SENSOR_NAMES & set(line.names):
+                    # a labelled row (`ax:12,ay:-3`, for the Serial Plotter) names itself
+                    return tuple(n for n in line.names if n in SENSOR_NAMES or n in TIME_COLUMNS)
                 if line.words is None:
                     if line.motioncal or len(line.numbers or ()) == len(NINE_AXES):
                         return NINE_AXES  # rows of the nine axes, before any header
@@ -135,9 +139,11 @@ class SerialLines:
                 f"{self.port}'s header names {','.join(line.words)}, without {absent}: "
                 f"capture with --columns {','.join(line.words)}"
             )
-        names = MOTIONCAL_COLUMNS if line.motioncal else self._names
+        names = MOTIONCAL_COLUMNS if line.motioncal else line.names or self._names
         values = line.numbers
-        missing = line.motioncal and not set(self.columns[1:]) <= set(names)
+        missing = (line.motioncal or line.names is not None) and not set(self.columns[1:]) <= set(
+            names
+        )
         # a sketch's `nan`, `inf` (or `ovf`) is a reading that failed: a malformed line, never
         # a row that would leave the step unfittable
         unreadable = values is not None and any(v is None or not math.isfinite(v) for v in values)

@@ -131,6 +131,22 @@ def test_a_spreadsheet_of_decimal_commas_reads_as_one_of_points() -> None:
         assert read.skipped == ((3, "not a row of numbers"),)
 
 
+def test_a_serial_plotter_log_of_name_value_pairs_reads_as_a_table_of_those_names() -> None:
+    lines = [
+        "BNO055 ready",
+        "ax:12,ay:-3,az:1000,mx:-20,my:15,mz:40",
+        "ax:13,ay:-2,az:999,mx:-21,my:16,mz:41",
+        "ax: 14, ay: -1, az: 998, mx:-22, my:17, mz:42",
+    ]
+    for chunk in (0, CHUNK_LINES):
+        table = read_lines(lines, "plotter.log", chunk=chunk)
+        assert table.columns == ("ax", "ay", "az", "mx", "my", "mz")
+        np.testing.assert_array_equal(
+            table.select(None, "mag"), [[-20, 15, 40], [-21, 16, 41], [-22, 17, 42]]
+        )
+        assert table.skipped == ((1, "header or preamble"),)
+
+
 @pytest.mark.parametrize("value", ["nan", "inf", "-inf", ""])
 def test_a_row_with_a_value_that_is_no_reading_is_said_with_its_line(value: str) -> None:
     lines = ["mx,my,mz", "1,2,3", "4,5,6", f"7,{value},9", "1,1,1"]

@@ -124,3 +124,23 @@ def test_lines_of_another_width_stop_the_capture_only_before_its_first_row(line)
     with pytest.raises(SourceError, match="sends lines of 2 values, and 3 columns are asked for"):
         fresh.read(0.2)
     fresh.close()
+
+
+def test_a_sketch_printing_for_the_serial_plotter_names_its_values(line) -> None:
+    # `name:value` pairs, as the Arduino IDE's Serial Plotter reads them: in any order, with
+    # values the step does not read (heading) beside them
+    master, path = line
+    boot = b"BNO055 ready\r\nt_ms:0,heading:12.5,mx:-20,my:15,mz:40\r\n"
+    threading.Timer(0.5, os.write, (master, boot)).start()  # once the port is open, as a reset
+    source = SerialLines(path)
+    assert source.columns == ("t_s", "mx", "my", "mz")
+    os.write(master, b"t_ms:10,heading:12.6,my:16,mx:-21,mz:41\r\n")  # another order
+    os.write(master, b"t_ms:20,heading:12.7,mx:-22\r\n")  # half a reading: skipped, said
+    os.write(master, b"t_ms:30 heading:12.8 mx:-23 my:17 mz:42\r\n")  # spaces between
+    rows = source.read(0.3)
+    source.close()
+    np.testing.assert_array_equal(
+        rows, [[0, -20, 15, 40], [0.01, -21, 16, 41], [0.03, -23, 17, 42]]
+    )
+    assert source.skipped == 2  # the banner, and the half reading
+    assert source.last_skip == "t_ms:20,heading:12.7,mx:-22"
