@@ -81,3 +81,15 @@ MAG_AXES_HELP = (
     "the magnetometer's axes that are the accelerometer's x, y, z (e.g. x,-y,-z, as the dip "
     "check names them): its calibration then corrects into the accelerometer's axes"
 )
+
+
+def units_flag(parser: argparse.ArgumentParser, help_text: str) -> None:
+    """`--units SENSOR=COUNTS`, again for each sensor: what one g, uT or dps reads as."""
+    parser.add_argument(
+        "--units",
+        action="append",
+        default=[],
+        type=named_positive(("accel", "mag", "gyro"), "accel=9.80665"),
+        metavar="SENSOR=COUNTS",
+        help=help_text,
+    )

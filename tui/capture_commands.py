@@ -26,11 +26,11 @@ from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import NINE_AXES, Source, SourceError
 from tumblecal.drivers.usb_hid import UsbHid
 from tumblecal.tui.arguments import (
-    named_positive,
     non_negative_float,
     positive_float,
     positive_int,
     random_seed,
+    units_flag,
 )
 from tumblecal.tui.capture_summary import summary_json, summary_lines
 from tumblecal.tui.interrupts import HeldStop, exit_code, interrupted_by
@@ -113,13 +113,9 @@ def driver_flags(parser: argparse.ArgumentParser, default: str) -> None:
         + ")",
     )
     parser.add_argument("--hid", help="hid: VID:PID in hex (2341:8036) or a hidraw path")
-    parser.add_argument(
-        "--units",
-        action="append",
-        default=[],
-        type=named_positive(("accel", "mag", "gyro"), "accel=9.80665"),
-        metavar="SENSOR=COUNTS",
-        help="lines, hid: what one unit (g, uT, dps) reads as, where not the BNO055's counts "
+    units_flag(
+        parser,
+        "lines, hid: what one unit (g, uT, dps) reads as, where not the BNO055's counts "
         "(1000, 16, 16): a sketch printing m/s^2 and uT gives accel=9.80665 and mag=1",
     )
     parser.add_argument("--rate", type=positive_float, default=100.0, help="samples/s")

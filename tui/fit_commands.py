@@ -8,7 +8,6 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, TextIO
 
-import numpy as np
 from rich.text import Text
 
 from tumblecal.algorithms.errors import CalibrationError, UnitMismatchError
@@ -33,7 +32,7 @@ from tumblecal.tui.arguments import (
     random_seed,
     signed_axes,
 )
-from tumblecal.tui.plots import PLOT_ROWS, allan_plot, angle_plot, circle_plot
+from tumblecal.tui.plots import PLOT_ROWS, angle_plot, circle_plot, rest_allan_plot
 from tumblecal.tui.report import summary
 from tumblecal.tui.step_inputs import TimeSpec, load_step
 
@@ -312,17 +311,9 @@ def print_angle_plots(
             else f"turn {number} of {len(paths)}: angle of the calibrated rates (deg)"
         )
         print_plot(angle_plot(title, t_s, angle, width, PLOT_ROWS, axes), file)
-    allan = calibration.details.get("allan") or {}
-    if step == "gyro-drift" and allan:
-        plot = allan_plot(
-            np.asarray(allan["tau_s"], dtype=float),
-            np.asarray(allan["adev_dps"], dtype=float),
-            allan["read_to_tau_s"],
-            width,
-            PLOT_ROWS,
-            axes,
-        )
-        print_plot(plot, file)
+    allan = rest_allan_plot(calibration, width)
+    if allan is not None:
+        print_plot(allan, file)
 
 
 def print_plot(plot: Text, file: TextIO | None) -> None:

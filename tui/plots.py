@@ -7,6 +7,8 @@ import numpy as np
 from numpy.typing import NDArray
 from rich.text import Text
 
+from tumblecal.algorithms.result import Calibration
+
 PLOT_ROWS = 8  # of the plot itself: with its title and time axis, ten lines of a terminal
 LABEL_WIDTH = 10  # "-0.00193 │": three significant digits, a sign and the frame
 
@@ -108,6 +110,21 @@ def allan_plot(
         style="grey50",
     )
     return text
+
+
+def rest_allan_plot(calibration: Calibration, width: int) -> Text | None:
+    """A fitted rest's Allan deviation, as its fit read it; None for a fit without one."""
+    allan = calibration.details.get("allan") or {}
+    if not allan:
+        return None
+    return allan_plot(
+        np.asarray(allan["tau_s"], dtype=float),
+        np.asarray(allan["adev_dps"], dtype=float),
+        allan["read_to_tau_s"],
+        width,
+        PLOT_ROWS,
+        "".join(axis[-1] for axis in calibration.details.get("axes", ["x", "y", "z"])),
+    )
 
 
 def circle_plot(

@@ -8,7 +8,7 @@ import numpy as np
 from tumblecal.algorithms.replay import COMPARED_METHODS, MethodComparison, Replay
 from tumblecal.algorithms.result import MODEL, Calibration
 from tumblecal.algorithms.steps import StepFit
-from tumblecal.tui.plots import PLOT_ROWS, allan_plot
+from tumblecal.tui.plots import rest_allan_plot
 
 RESULT_WIDTH = 76  # the app's results at 80 columns, inside the screen's padding and scrollbar
 
@@ -270,19 +270,8 @@ def step_results(replay: Replay, step: str) -> str:
 def allan_lines(fit: StepFit) -> list[str]:
     """A blank line, then the Allan deviation of a rest's fit, for the app's results."""
     gyro = fit.calibrations.get("gyro")
-    allan = {} if gyro is None else gyro.details.get("allan") or {}
-    if not allan:
-        return []
-    axes = "".join(axis[-1] for axis in gyro.details.get("axes", ["x", "y", "z"]))
-    plot = allan_plot(
-        np.asarray(allan["tau_s"], dtype=float),
-        np.asarray(allan["adev_dps"], dtype=float),
-        allan["read_to_tau_s"],
-        RESULT_WIDTH,
-        PLOT_ROWS,
-        axes,
-    )
-    return ["", *plot.plain.splitlines()]
+    plot = None if gyro is None else rest_allan_plot(gyro, RESULT_WIDTH)
+    return [] if plot is None else ["", *plot.plain.splitlines()]
 
 
 def methods_text(session_id: str, comparisons: list[MethodComparison]) -> str:

@@ -41,6 +41,7 @@ from tumblecal.tui.arguments import (
     positive_float,
     random_seed,
     signed_axes,
+    units_flag,
 )
 from tumblecal.tui.report import describe_replay, methods_text
 from tumblecal.tui.step_inputs import (
@@ -124,14 +125,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     )
     importer.add_argument("--time-column", help="time column (default: t_s/t_ms by name)")
     importer.add_argument("--time-unit", choices=("s", "ms"), help="of the time column")
-    importer.add_argument(
-        "--units",
-        action="append",
-        default=[],
-        type=named_positive(("accel", "mag", "gyro"), "gyro=16"),
-        metavar="SENSOR=COUNTS",
-        help="counts per unit of a sensor (per g, uT or dps), e.g. gyro=1",
-    )
+    units_flag(importer, "counts per unit of a sensor (per g, uT or dps), e.g. gyro=1")
     importer.add_argument("--reference", type=positive_float, help="the field magnitude (g or uT)")
     importer.add_argument("--mag-axes", type=signed_axes, metavar="AXES", help=MAG_AXES_HELP)
     importer.add_argument(
@@ -153,13 +147,9 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         metavar="AXES",
         help=MAG_AXES_HELP + "; recorded with the tumble",
     )
-    replay.add_argument(
-        "--units",
-        action="append",
-        default=[],
-        type=named_positive(("accel", "mag", "gyro"), "accel=9.80665"),
-        metavar="SENSOR=COUNTS",
-        help="what one unit (g, uT, dps) of a sensor read as in the session's rows, where the "
+    units_flag(
+        replay,
+        "what one unit (g, uT, dps) of a sensor read as in the session's rows, where the "
         "device's counts were not (a sketch printing m/s^2: accel=9.80665); recorded with its "
         "steps",
     )
