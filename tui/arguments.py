@@ -51,6 +51,14 @@ positive_int = _checked(_int, lambda v: v >= 1, "at least 1")
 random_seed = _checked(_int, lambda v: v >= 0, "0 or more")  # numpy's seeds
 
 
+def session_name(text: str) -> str:
+    """A session id, path or label: never empty (a script's unset variable would make a
+    session of no name, or name the sessions folder itself)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("is empty: give a session id, path or label")
+    return text
+
+
 def named_positive(names: Sequence[str], example: str) -> Callable[[str], tuple[str, float]]:
     """NAME=NUMBER, NAME one of `names` and the number positive (`--units gyro=16`,
     `--duration tumble=40`): a zero sensitivity or a negative length is a usage error."""

@@ -30,6 +30,7 @@ from tumblecal.tui.arguments import (
     positive_float,
     positive_int,
     random_seed,
+    session_name,
     units_flag,
 )
 from tumblecal.tui.capture_summary import summary_json, summary_lines
@@ -49,7 +50,9 @@ DRIVERS = ("bno055", "lines", "hid", "simulator", "replay")
 def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     grab = commands.add_parser("capture", help="record a step from a sensor into a session")
     grab.add_argument("step", help="the lab step: tumble, gyro-bias, six-position, ...")
-    grab.add_argument("--into", required=True, help="a session id or path, or a label")
+    grab.add_argument(
+        "--into", required=True, type=session_name, help="a session id or path, or a label"
+    )
     grab.add_argument(
         "--seconds",
         type=positive_float,
@@ -75,7 +78,9 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     app = commands.add_parser("app", help="the interactive app: every step, live coverage")
     app.add_argument("--label", default="tui", help="label of the new session it records into")
     app.add_argument(
-        "--into", help="go on with a session (id, path, or the newest with this label)"
+        "--into",
+        type=session_name,
+        help="go on with a session (id, path, or the newest with this label)",
     )
     driver_flags(app, default="simulator")
     app.set_defaults(run=run_app)

@@ -40,6 +40,7 @@ from tumblecal.tui.arguments import (
     named_positive,
     positive_float,
     random_seed,
+    session_name,
     signed_axes,
     units_flag,
 )
@@ -98,7 +99,9 @@ def session_folder(name: str, args: argparse.Namespace) -> Path:
 
 
 def session_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("session", help="a session id or path, or a label (its newest session)")
+    parser.add_argument(
+        "session", type=session_name, help="a session id or path, or a label (its newest session)"
+    )
 
 
 def sessions_flag(parser: argparse.ArgumentParser) -> None:
@@ -131,6 +134,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     importer.add_argument(
         "--into",
         required=True,
+        type=session_name,
         metavar="SESSION",
         help="a session (path or id), or a label for a new one",
     )

@@ -418,6 +418,19 @@ def test_usage_errors_exit_2() -> None:
 
 
 @pytest.mark.parametrize(
+    "command",
+    [("capture", "tumble", "--driver", "simulator", "--into", ""), ("replay", ""), ("check", " "),
+     ("import", "x.csv", "--step", "tumble", "--into", ""), ("app", "--into", "")],
+)  # fmt: skip
+def test_an_empty_session_name_is_a_usage_error(tmp_path, command: tuple[str, ...]) -> None:
+    # a script's unset $LABEL: never a session of no name, nor the sessions folder taken for one
+    result = run_cli(*command, "--sessions-dir", str(tmp_path))
+    assert result.returncode == 2, result.stderr
+    assert "is empty: give a session id, path or label" in result.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
     ("flag", "value", "said"),
     [("--reference", "inf", "finite"), ("--reference", "-5", "positive"),
      ("--counts-per-unit", "0", "positive"), ("--rate", "0", "positive"),
