@@ -1169,7 +1169,7 @@ def test_unknown_steps_and_unsafe_ids_fail_cleanly(simulated, tmp_path) -> None:
         ("--units", "gyro=0", "'gyro=0': must be positive"),
         ("--units", "gyro=-16", "must be positive"),
         ("--units", "gyro=nan", "must be a finite number"),
-        ("--units", "bogus=3", "NAME one of accel, mag, gyro (e.g. gyro=16)"),
+        ("--units", "bogus=3", "NAME one of accel, mag, gyro (e.g. accel=9.80665)"),
     ):
         command = (
             ("simulate", "session")
