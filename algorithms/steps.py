@@ -180,6 +180,49 @@ def likely_unit(counts_per_unit: float, units: dict[float, str]) -> tuple[float,
     return (value, units[value]) if abs(counts_per_unit / value - 1) < 0.1 else None
 
 
+def gravity_warning(counts_per_g: float, per_unit: float) -> str | None:
+    """Why `per_unit` counts per g cannot be an accelerometer's whose gravity reads
+    `counts_per_g` counts, else None."""
+    if 1 / MISMATCH_RATIO <= counts_per_g / per_unit <= MISMATCH_RATIO:
+        return None
+    unit = likely_unit(counts_per_g, ACCEL_UNITS)
+    about = f"{counts_per_g:.0f}" if counts_per_g >= 100 else f"{counts_per_g:.3g}"
+    given = about if unit is None else f"{unit[0]:g}"
+    named = "" if unit is None else f", as a log in {unit[1]} reads"
+    return (
+        f"gravity reads {counts_per_g / per_unit:.3g} g at {per_unit:g} counts per g: the log's "
+        f"counts are another sensitivity, about {about} per g{named}; the fit is sized to 1 g "
+        "and stands, but what reads the counts at the nominal sensitivity (the app, the BNO055 "
+        f"profile) is off: give its counts per g, --units accel={given} (capture, import, "
+        f"replay) or fit --counts-per-unit {given}"
+    )
+
+
+def field_warning(field_ut: float, per_unit: float) -> str | None:
+    """Why `per_unit` counts per uT cannot be a magnetometer's whose field reads `field_ut` at
+    them (outside the Earth's), else None."""
+    low, high = EARTH_FIELD_UT
+    if low <= field_ut <= high:
+        return None
+    counts = field_ut * per_unit
+    units = [u for u in MAG_UNITS if u != per_unit and low <= counts / u <= high]
+    named, given = "", "N"
+    if len(units) == 1:  # one unit the field is the Earth's in
+        (per_ut,) = units
+        named = (
+            f": at {per_ut:g} per uT, as a log in {MAG_UNITS[per_ut]} reads, it is "
+            f"{counts / per_ut:.1f} uT"
+        )
+        given = f"{per_ut:g}"
+    return (
+        f"the field reads {field_ut:.1f} uT at {per_unit:g} counts per uT, outside the Earth's "
+        f"{low:g} to {high:g} uT: the log's counts are another sensitivity (or iron is "
+        f"near){named}, and the calibration's uT are off by as much: give the local field with "
+        "--reference (a geomagnetic calculator gives it), or the sensor's counts per uT, "
+        f"--units mag={given} (capture, import, replay) or fit --counts-per-unit {given}"
+    )
+
+
 def sensitivity_warning(calibration: Calibration, options: StepOptions) -> str | None:
     """Why the counts per unit the step reads its raw values at cannot be this sensor's: an
     accelerometer whose gravity is not about 1 g at them, or a field outside the Earth's.
@@ -191,6 +234,12 @@ def sensitivity_warning(calibration: Calibration, options: StepOptions) -> str |
     per_unit = options.counts_per_unit.get(sensor)
     if sensor not in ("accel", "mag") or per_unit is None or A.shape != (3, 3):
         return None
+    if sensor == "accel" and "accel" not in options.reference:
+        return gravity_warning(1 / map_size(A), per_unit)  # A is sized to 1 g
+    field = calibration.reference_magnitude
+    if sensor == "mag" and "mag" not in options.reference and field is not None:
+        return field_warning(field, per_unit)
+    return None
     if sensor == "accel" and "accel" not in options.reference:
         counts_per_g = 1 / map_size(A)  # A is sized to 1 g
         if not 1 / MISMATCH_RATIO <= counts_per_g / per_unit <= MISMATCH_RATIO:
