@@ -191,7 +191,7 @@ def gravity_warning(counts_per_g: float, per_unit: float) -> str | None:
     named = "" if unit is None else f", as a log in {unit[1]} reads"
     return (
         f"gravity reads {counts_per_g / per_unit:.3g} g at {per_unit:g} counts per g: the log's "
-        f"counts are another sensitivity, about {about} per g{named}; the fit is sized to 1 g "
+        f"counts are another sensitivity, about {about} per g{named}; a fit is sized to 1 g "
         "and stands, but what reads the counts at the nominal sensitivity (the app, the BNO055 "
         f"profile) is off: give its counts per g, --units accel={given} (capture, import, "
         f"replay) or fit --counts-per-unit {given}"

@@ -16,7 +16,14 @@ from tumblecal.algorithms.session.directory import Session, same_source
 from tumblecal.algorithms.session.errors import SessionError
 from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import BNO055_COUNTS
-from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS, StepOptions, turn_rows
+from tumblecal.algorithms.steps import (
+    COVERAGE_SENSORS,
+    SENSOR_COLUMNS,
+    StepOptions,
+    field_warning,
+    gravity_warning,
+    turn_rows,
+)
 from tumblecal.algorithms.stillness import rate_from_times
 from tumblecal.drivers.capture import Capture
 from tumblecal.tui.step_quality import (
@@ -35,7 +42,9 @@ AXES = ("x", "y", "z")
 
 def summary_lines(session: Session, step: str, table: RawTable) -> list[str]:
     """The lines under a capture's `captured ...` line."""
-    lines = coverage_lines(coverage_facts(step, table, session.holds("tumble-validation")))
+    coverage = coverage_facts(step, table, session.holds("tumble-validation"))
+    lines = coverage_lines(coverage)
+    lines += [f"warning: {warning}" for warning in units_warnings(session, step, coverage)]
     lines += quality_lines(step, table, session)
     check = calibration_check(session, step, table)
     if check is not None:
@@ -66,7 +75,7 @@ def summary_json(session: Session, step: str, table: RawTable, result: Capture) 
             "revision": check.revision,
             "norm_error_rms_pct": {name: check.rms_pct(name) for name in check.maps},
         },
-        "warnings": changed_warnings(coverage),
+        "warnings": changed_warnings(coverage) + units_warnings(session, step, coverage),
     }
 
 
@@ -92,6 +101,8 @@ def coverage_facts(
             "centre_fixed": True,
             "sections_share": float(summary["sections_share"]),
             "gap_error_pct": float(summary["gap_error_pct"]),
+            # the field's size in counts, about the centre: hard iron moves it, never this
+            "magnitude_counts": float(np.median(np.linalg.norm(raw - centre, axis=1))),
         }
         # an accelerometer's norm moves with the hand: where it was held still counts instead
         counted = holds_count(step, validated_apart) if sensor == "accel" else None
@@ -152,6 +163,25 @@ def changed_warnings(facts: dict[str, dict[str, Any]]) -> list[str]:
         "be in use and capture again"
         for what in changed
     ]
+
+
+def units_warnings(session: Session, step: str, facts: dict[str, dict[str, Any]]) -> list[str]:
+    """Where the field's size in counts says the step's counts per unit are not the sensor's
+    (a sketch's m/s^2 read as the chip's mg): said as the capture ends, before a fit."""
+    counts = session_options(session, step, StepOptions()).counts_per_unit
+    said = []
+    for sensor, fact in facts.items():
+        magnitude = fact.get("magnitude_counts")
+        if magnitude is None or sensor not in counts:
+            continue
+        per_unit = counts[sensor]
+        if sensor == "accel":
+            warning = gravity_warning(magnitude, per_unit)
+        else:
+            warning = field_warning(magnitude / per_unit, per_unit)
+        if warning is not None:
+            said.append(warning)
+    return said
 
 
 def quality_lines(step: str, table: RawTable, session: Session) -> list[str]:

@@ -439,6 +439,11 @@ def test_a_sketch_printing_m_s2_and_ut_is_captured_in_the_units_it_gives(tmp_pat
     where = ("--sessions-dir", str(tmp_path / "untold"))
     untold = capture_lines(tmp_path / "untold", lines, "tumble", "t_ms,ax,ay,az,mx,my,mz")
     assert untold.returncode == 0, untold.stderr
+    # said as the capture ends, before any fit, from the fields' sizes about their centres
+    assert re.search(r"^warning: gravity reads 0\.0\d+ g at 1000 counts per g", untold.stdout, re.M)
+    assert "as a log in m/s^2 reads" in untold.stdout
+    assert "at 1 per uT, as a log in uT reads" in untold.stdout
+    assert "warning" not in told.stdout
     warned = run_cli("replay", "sketch", *where).stdout
     assert re.search(r"about \S+ per g, as a log in m/s\^2 reads", warned), warned
     assert "--units accel=9.80665 (capture, import, replay)" in warned
