@@ -240,45 +240,6 @@ def sensitivity_warning(calibration: Calibration, options: StepOptions) -> str |
     if sensor == "mag" and "mag" not in options.reference and field is not None:
         return field_warning(field, per_unit)
     return None
-    if sensor == "accel" and "accel" not in options.reference:
-        counts_per_g = 1 / map_size(A)  # A is sized to 1 g
-        if not 1 / MISMATCH_RATIO <= counts_per_g / per_unit <= MISMATCH_RATIO:
-            unit = likely_unit(counts_per_g, ACCEL_UNITS)
-            about = f"{counts_per_g:.0f}" if counts_per_g >= 100 else f"{counts_per_g:.3g}"
-            given = about if unit is None else f"{unit[0]:g}"
-            named = "" if unit is None else f", as a log in {unit[1]} reads"
-            return (
-                f"gravity reads {counts_per_g / per_unit:.3g} g at {per_unit:g} counts per g: "
-                f"the log's counts are another sensitivity, about {about} per "
-                f"g{named}; the fit is sized to 1 g and stands, but what reads the counts at "
-                "the nominal sensitivity (the app, the BNO055 profile) is off: give its counts "
-                f"per g, --units accel={given} (capture, import, replay) or fit "
-                f"--counts-per-unit {given}"
-            )
-    field = calibration.reference_magnitude
-    if sensor == "mag" and "mag" not in options.reference and field is not None:
-        low, high = EARTH_FIELD_UT
-        if not low <= field <= high:
-            counts = field * per_unit
-            units = [u for u in MAG_UNITS if u != per_unit and low <= counts / u <= high]
-            if len(units) == 1:  # one unit the field is the Earth's in
-                (per_ut,) = units
-                named = (
-                    f": at {per_ut:g} per uT, as a log in {MAG_UNITS[per_ut]} reads, it is "
-                    f"{counts / per_ut:.1f} uT"
-                )
-                given = f"{per_ut:g}"
-            else:
-                named, given = "", "N"
-            return (
-                f"the field reads {field:.1f} uT at {per_unit:g} counts per uT, outside the "
-                f"Earth's {low:g} to {high:g} uT: the log's counts are another sensitivity (or "
-                f"iron is near){named}, and the calibration's uT are off by as much: give the "
-                "local field with --reference (a geomagnetic calculator gives it), or the "
-                f"sensor's counts per uT, --units mag={given} (capture, import, replay) or fit "
-                f"--counts-per-unit {given}"
-            )
-    return None
 
 
 def with_sensitivity(fit: StepFit, options: StepOptions) -> StepFit:
