@@ -2,8 +2,8 @@
 
 CSV with or without a header, CoolTerm and PuTTY captures (a preamble, quoted numbers, blank
 columns), a spreadsheet's `;`-separated numbers with decimal commas, MotionCal's `Raw:` lines,
-and `.npy` arrays. Lines that are not data are skipped and
-counted, with the line number of each, so nothing is dropped silently.
+the Serial Plotter's `name:value` pairs, and `.npy` arrays. Lines that are not data are skipped
+and counted, with the line number of each, so nothing is dropped silently.
 """
 
 import codecs
