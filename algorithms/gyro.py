@@ -749,10 +749,9 @@ def allan_warnings(
     ]
     if not falling:
         return ()
-    *first, last = [axis for axis, _ in falling]
-    names = f"{', '.join(first)} and {last}" if first else last
+    names = _listed([axis for axis, _ in falling])
     values = ", ".join(f"{value:.3g}" for _, value in falling)
-    bounds = "are upper bounds" if first else "is an upper bound"
+    bounds = "are upper bounds" if len(falling) > 1 else "is an upper bound"
     longer = (
         "of 30 min or more"
         if duration_s < 1800
