@@ -15,7 +15,6 @@ from tumblecal.algorithms.replay import session_options
 from tumblecal.algorithms.session.directory import Session, same_source
 from tumblecal.algorithms.session.errors import SessionError
 from tumblecal.algorithms.session.raw import RawTable
-from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.algorithms.steps import (
     COVERAGE_SENSORS,
     SENSOR_COLUMNS,
@@ -247,7 +246,7 @@ def _shown_rows(
     names = SENSOR_COLUMNS[sensor]
     if not shown_for(step) or not table.has(*names) or len(table.data) < 2:
         return None
-    counts = {**BNO055_COUNTS, **session.device.get("counts_per_unit", {})}[sensor]
+    counts = session_options(session, step, StepOptions()).counts_per_unit[sensor]
     rate = float(session.steps[step].get("rate_hz") or 100.0)
     times = table.get("t_s")[:, 0] if table.has("t_s") else np.full(len(table.data), np.nan)
     return np.column_stack([times, table.get(*names)]), counts, rate
