@@ -318,15 +318,17 @@ class CaptureScreen(Screen[None]):
         except (SourceError, CalibrationError, OSError) as error:
             self.post_message(CaptureEnded(None, str(error)))
             return
+        device = source.device()
         check = self.check
-        if check is not None and not same_source(check.device, source.device()):
+        if check is not None and not same_source(check.device, device):
             self.app.call_from_thread(self.drop_check, check)
         # a sketch's values in m/s^2 or uT (`--units`) are shown as what they are
-        counts = {**BNO055_COUNTS, **source.device().get("counts_per_unit", {})}
-        self.app.call_from_thread(self.read_in, counts)
+        self.app.call_from_thread(
+            self.read_in, {**BNO055_COUNTS, **device.get("counts_per_unit", {})}
+        )
         batch = RowBatch(lambda rows: self.post_message(Block(rows, source.columns)))
         try:
-            session = self.bench.session_for(source.device())
+            session = self.bench.session_for(device)
             result = capture(
                 source,
                 session,
