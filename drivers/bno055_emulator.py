@@ -36,9 +36,12 @@ class BNO055Chip:
     """The chip behind the UART: registers, modes and the command parser.
 
     `counts` (n, 9) are the samples it measures, in its default units (accel 1 mg, mag 1/16 uT,
-    gyro 1/16 dps per count), played in a loop at `rate_hz` from the moment it leaves CONFIG;
-    with `resting_rows`, played once, then their last `resting_rows` loop: turns, after which
-    the sensor rests where they left it (looped, the turns would add up past their angle).
+    gyro 1/16 dps per count), played in a loop at `rate_hz` while it is out of CONFIG; with
+    `resting_rows`, played once, then their last `resting_rows` loop: turns, after which the
+    sensor rests where they left it (looped, the turns would add up past their angle). A host
+    that sets it up again (CONFIG, then a mode) finds the sensor where it left it, as a resumed
+    capture expects: the sides or orientations it had not reached yet, not the start again;
+    the turns start again, as a user turns again.
     """
 
     def __init__(
@@ -59,9 +62,12 @@ class BNO055Chip:
         self.busy_until = 0.0
         self._pending = bytearray()
         self._last_byte = 0.0
+        self.played_s = 0.0  # of samples out of CONFIG, before the mode set at `started`
+        self.page0 = bytearray(0x80)  # CONFIG, until `_reset` fills it in
         self._reset(0.0)
 
     def _reset(self, now: float) -> None:
+        self._pause(now)  # the chip restarts; the sensor's motion does not
         self.page0 = bytearray(0x80)
         self.page0[0:4] = p.CHIP_IDS
         self.page0[p.SW_REV : p.SW_REV + 2] = bytes(SW_REV)
@@ -75,6 +81,14 @@ class BNO055Chip:
     @property
     def mode(self) -> int:
         return self.page0[p.OPR_MODE] & 0x0F
+
+    def _pause(self, now: float) -> None:
+        """Stop the samples where they are, to go on from there out of CONFIG (turns: at
+        their start)."""
+        if self.resting_rows is not None:
+            self.played_s = 0.0
+        elif self.mode != p.Mode.CONFIG:
+            self.played_s += now - self.started
 
     def feed(self, data: bytes, now: float) -> bytes:
         """Bytes from the host at time `now`; returns the chip's answers."""
@@ -142,7 +156,7 @@ class BNO055Chip:
         page[p.SYS_STATUS] = 6 if self.mode <= p.Mode.AMG else 5
 
     def _row_due(self, now: float) -> int:
-        due, n = int((now - self.started) * self.rate_hz), len(self.counts)
+        due, n = int((self.played_s + now - self.started) * self.rate_hz), len(self.counts)
         if self.resting_rows is None or due < n:
             return due % n
         return n - self.resting_rows + (due - n) % self.resting_rows
@@ -163,12 +177,14 @@ class BNO055Chip:
             self.asleep_until = now + RESET_S
             return b""  # a reset answers nothing
         was_config = self.mode == p.Mode.CONFIG
+        switches = page is self.page0 and p.OPR_MODE in span
+        if switches:
+            self._pause(now)
+            self.started = now
         page[register : register + len(data)] = data
-        if page is self.page0 and p.OPR_MODE in span:
+        if switches:
             # the datasheet's switching times: 7 ms out of CONFIG, 19 ms into it, busy meanwhile
             self.busy_until = now + (0.007 if was_config else 0.019)
-        if page is self.page0 and was_config and self.mode != p.Mode.CONFIG:
-            self.started = now
         return bytes([p.STATUS_ANSWER, p.Status.WRITE_SUCCESS])
 
 

@@ -88,6 +88,9 @@ def capture(
         options["device"] = device
     if resume:
         writer = session.resume_step(step, columns)
+        go_on_after = getattr(source, "go_on_after", None)
+        if go_on_after is not None:  # a recording played again would repeat the kept rows
+            go_on_after(writer.samples)
     else:
         writer = session.begin_step(step, columns, source.rate_hz, units, options)
     # the source's clock starts again at its own zero: shift it to follow the kept rows

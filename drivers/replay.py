@@ -56,6 +56,13 @@ class ReplayedStep:
     def device(self) -> dict[str, Any]:
         return dict(self._device)
 
+    def go_on_after(self, samples: int) -> None:
+        """Play on from the row after the `samples` a resumed capture kept, so none is
+        recorded twice; past the last row, it is finished."""
+        self._next = min(samples, len(self._data))
+        if self._speed is not None and not self.finished:
+            self._t0 = self._clock() - self._due_s[self._next] / self._speed
+
     def read(self, timeout_s: float) -> NDArray[np.float64]:
         if self._speed is None:
             end = len(self._data)

@@ -61,6 +61,16 @@ class SimulatedBNO055:
     def device(self) -> dict[str, Any]:
         return dict(self._device)
 
+    def go_on_after(self, samples: int) -> None:
+        """Play on from the row after the `samples` a resumed capture kept, as the sensor would
+        have gone on: to the sides and orientations it had not reached, or on through a rest
+        (played again, its noise would repeat). The turns start again: a turn cut short cannot
+        be finished, and more turns are what a resumed gyro-scale adds."""
+        if "turn" in self.columns:
+            return
+        self._served = samples if self._loop else min(samples, len(self._data))
+        self._t0 = self._clock() - self._served / (self.rate_hz * self._speed)
+
     def read(self, timeout_s: float) -> NDArray[np.float64]:
         self._sleep(timeout_s)
         due = int((self._clock() - self._t0) * self.rate_hz * self._speed)

@@ -32,7 +32,9 @@ class Source(Protocol):
     session or the simulator.
 
     A source that plays faster than real time (the simulator, a replay) says how much faster
-    in `pace`, and one that ends says so in `finished`; a sensor has neither.
+    in `pace`, and one that ends says so in `finished`; one that plays a recording goes on,
+    for a resumed capture, after the rows the step kept (`go_on_after(samples)`), where a
+    sensor goes on by itself. A sensor has none of the three.
     """
 
     @property

@@ -35,6 +35,33 @@ def test_samples_follow_the_clock_from_leaving_config() -> None:
     assert p.unpack_data(read(c, p.ACC_DATA, 18, 1.0 + 0.125)) == tuple(COUNTS[2])  # looped
 
 
+def test_a_host_setting_the_chip_up_again_finds_the_samples_where_it_left_them() -> None:
+    """A resumed capture goes on to the sides it had not reached, through a reset too."""
+    c = chip()
+
+    def gyro_at(now: float) -> tuple[int, ...]:
+        return p.unpack_data(read(c, p.ACC_DATA, 18, now))[6:]
+
+    c.feed(p.write_command(p.OPR_MODE, bytes([p.Mode.AMG])), 1.0)
+    c.feed(p.write_command(p.OPR_MODE, bytes([p.Mode.CONFIG])), 1.055)  # 5.5 samples played
+    assert read(c, p.ACC_DATA, 18, 1.5) == bytes(18)
+    c.feed(p.write_command(p.OPR_MODE, bytes([p.Mode.AMG])), 2.0)
+    assert gyro_at(2.034) == tuple(COUNTS[8, 6:])
+    c.feed(p.write_command(p.OPR_MODE, bytes([p.Mode.NDOF])), 2.04)  # one mode to another
+    assert gyro_at(2.061) == tuple(COUNTS[1, 6:])  # 11.6 played: looped
+    c.feed(p.write_command(p.SYS_TRIGGER, b"\x20"), 2.07)  # reset: back in CONFIG
+    c.feed(p.write_command(p.OPR_MODE, bytes([p.Mode.AMG])), 3.0)
+    assert gyro_at(3.009) == tuple(COUNTS[3, 6:])  # 13.4 played
+
+
+def test_turns_start_again_for_a_host_that_sets_the_chip_up_again() -> None:
+    c = BNO055Chip(COUNTS, rate_hz=100.0, resting_rows=3)
+    c.feed(p.write_command(p.OPR_MODE, bytes([p.Mode.AMG])), 0.0)
+    c.feed(p.write_command(p.OPR_MODE, bytes([p.Mode.CONFIG])), 0.2)  # turned, then rested
+    c.feed(p.write_command(p.OPR_MODE, bytes([p.Mode.AMG])), 1.0)
+    assert p.unpack_data(read(c, p.ACC_DATA, 18, 1.0405))[6:] == tuple(COUNTS[4, 6:])
+
+
 def test_turns_play_once_and_then_their_last_rows_rest() -> None:
     c = BNO055Chip(COUNTS, rate_hz=100.0, resting_rows=3)
     c.feed(p.write_command(p.OPR_MODE, bytes([p.Mode.AMG])), 0.0)

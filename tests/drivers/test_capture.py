@@ -86,6 +86,35 @@ def test_a_pulled_cable_then_resume_continues_the_step_as_one_recording(tmp_path
     ]
 
 
+def test_a_resumed_simulator_goes_on_to_the_sides_it_had_not_reached(tmp_path) -> None:
+    """Played from the start again, a resume would hold the first sides a second time."""
+    session = Session.create(tmp_path, "sides", {"driver": "simulator"})
+    first = capture(SimulatedBNO055(seed=1, step="six-position", speed=50.0), session,
+                    "six-position", seconds=12.0)  # fmt: skip
+    more = capture(SimulatedBNO055(seed=1, step="six-position", speed=50.0), session,
+                   "six-position", seconds=12.0, resume=True)  # fmt: skip
+    table = Session.open(session.path).read_raw("six-position")
+    assert len(table.data) == first.samples + more.added
+    expected = simulate_session(1)[0]["six-position"].data  # 24 s, looped
+    looped = expected[np.arange(len(table.data)) % len(expected)]
+    np.testing.assert_array_equal(table.data[:, 1:], looped[:, 1:])
+    assert set(table.get("side")[:, 0]) == {0, 1, 2, 3, 4, 5, 6}
+    assert np.all(np.diff(table.get("t_s")[:, 0]) > 0)
+
+
+def test_a_resumed_replay_goes_on_after_the_rows_kept_and_ends_with_its_origin(tmp_path) -> None:
+    origin = Session.create(tmp_path, "origin", {"driver": "simulator"})
+    capture(SimulatedBNO055(seed=2, step="tumble", speed=400.0), origin, "tumble", 8.0)
+    session = Session.create(tmp_path, "copy", {"driver": "simulator"})
+    replayed = ReplayedStep(origin.path, "tumble", speed=50.0)
+    kept = capture(replayed, session, "tumble", seconds=3.0).samples
+    again = ReplayedStep(origin.path, "tumble", speed=50.0)
+    result = capture(again, session, "tumble", seconds=60.0, resume=True)
+    assert 0 < kept < result.samples
+    copied, played = Session.open(session.path).read_raw("tumble"), origin.read_raw("tumble")
+    np.testing.assert_array_equal(copied.data, played.data)  # each row once, and all of them
+
+
 def test_rests_and_turns_play_once_where_a_tumble_loops(tmp_path) -> None:
     steps = simulate_session(0)[0]
     session = Session.create(tmp_path, "once", {"driver": "simulator"})
