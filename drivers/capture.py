@@ -33,6 +33,7 @@ class Capture:
     added: int  # by this capture
     error: SourceError | StorageError | None = None  # the sensor's side, or the disk's
     notes: tuple[str, ...] = ()  # what the source rode out: malformed lines, chip resets
+    ran_out: bool = False  # a recording played (a replay) had no row after those the step held
 
     @property
     def complete(self) -> bool:
@@ -138,7 +139,8 @@ def capture(
             f"{device_name(session.device)}: its calibration combines the two sensors (the "
             "step's options record its own device, and its fit uses that device's units)",
         )
-    return Capture(session, step, writer.samples, writer.added, notes=notes)
+    ran_out = not writer.added and bool(getattr(source, "finished", False))
+    return Capture(session, step, writer.samples, writer.added, notes=notes, ran_out=ran_out)
 
 
 TOLD_UNITS = ("serial-lines", "usb-hid")  # drivers whose counts per unit a user states

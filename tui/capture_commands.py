@@ -286,6 +286,11 @@ def run_capture(args: argparse.Namespace) -> int:
             f"{result.error}; nothing was recorded"
             + ("" if gone else f" ({session.id} is as it was)")
         )
+    if result.ran_out:
+        raise SessionError(
+            f"the {source_name(args)} has no rows after the {result.samples} that {args.step} "
+            f"in {session.id} holds: nothing was added, and the step is as it was"
+        )
     if result.added == 0 and result.error is None:
         # a BNO055 wired to its own UART speaks only when asked: silence on the lines driver
         asked = (

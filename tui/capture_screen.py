@@ -434,7 +434,15 @@ class CaptureScreen(Screen[None]):
             self.notify(message.error, severity="error", timeout=10)
         for note in message.result.notes if message.result is not None else ():
             self.notify(note, severity="warning", timeout=10)
-        if message.result is not None and not message.result.added:
+        if message.result is not None and message.result.ran_out:
+            self.notify(
+                f"the source has no rows after the {message.result.samples} the step holds: "
+                "nothing was added",
+                severity="warning",
+                timeout=10,
+            )
+            self.set_status("nothing recorded: the source played to its end.")
+        elif message.result is not None and not message.result.added:
             kept = "as it was" if message.result.samples else "still free"
             self.notify(
                 f"no samples arrived: check the port and the driver flags; the step is {kept}",

@@ -113,6 +113,10 @@ def test_a_resumed_replay_goes_on_after_the_rows_kept_and_ends_with_its_origin(t
     assert 0 < kept < result.samples
     copied, played = Session.open(session.path).read_raw("tumble"), origin.read_raw("tumble")
     np.testing.assert_array_equal(copied.data, played.data)  # each row once, and all of them
+    done = capture(ReplayedStep(origin.path, "tumble", speed=50.0), session, "tumble", 60.0,
+                   resume=True)  # fmt: skip
+    assert (done.samples, done.added, done.ran_out) == (result.samples, 0, True)
+    assert Session.open(session.path).steps["tumble"]["status"] == "complete"
 
 
 def test_rests_and_turns_play_once_where_a_tumble_loops(tmp_path) -> None:

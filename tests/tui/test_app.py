@@ -36,6 +36,7 @@ from tumblecal.algorithms.tumble_rows import SETTLED_HOLDS
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
+from tumblecal.drivers.replay import ReplayedStep
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import PortError
 from tumblecal.tui.app import HomeScreen, TumblecalApp
@@ -576,6 +577,28 @@ def test_going_on_with_a_session_records_into_it(tmp_path) -> None:
     asyncio.run(drive())
     assert [p.name for p in tmp_path.iterdir()] == [first.path.name]
     assert set(Session.open(first.path).steps) == {"gyro-bias", "minmax"}
+
+
+def test_adding_to_a_step_from_a_replay_played_to_its_end_says_so(tmp_path) -> None:
+    origin = Session.create(tmp_path / "origin", "bench", {"driver": "simulator"})
+    capture(simulator("tumble"), origin, "tumble", seconds=6.0)
+    copy = Session.create(tmp_path, "copy", {"driver": "simulator"})
+    held = capture(ReplayedStep(origin.path, "tumble", speed=None), copy, "tumble", 60.0).samples
+
+    async def drive() -> None:
+        replay = lambda step: ReplayedStep(origin.path, step, speed=50.0)  # noqa: E731
+        app = TumblecalApp(replay, tmp_path, session=Session.open(copy.path))
+        async with app.run_test(size=(80, 24)) as pilot:
+            await open_step(pilot, "tumble")
+            notes = notifications(app)
+            await pilot.press("space")
+            await until(pilot, lambda: "played to its end" in status(app))
+            assert notes == [
+                f"the source has no rows after the {held} the step holds: nothing was added"
+            ]
+
+    asyncio.run(drive())
+    assert Session.open(copy.path).steps["tumble"]["samples"] == held
 
 
 def test_a_session_reopened_shows_its_newest_fits_on_the_home_screen(tmp_path) -> None:

@@ -813,6 +813,22 @@ def test_a_capture_as_json_says_in_numbers_what_its_lines_say(tmp_path) -> None:
     assert [turn["rows"][0] for turn in turns] == sorted(turn["rows"][0] for turn in turns)
 
 
+def test_a_resume_from_a_replay_played_to_its_end_says_so(tmp_path) -> None:
+    example = ROOT / "sessions" / "20261214T004922Z-example-bench"
+    flags = ("tumble", "--into", "copy", "--driver", "replay", "--from", str(example))
+    where = ("--speed", "1000", "--seconds", "1000", "--sessions-dir", str(tmp_path))
+    assert run_cli("capture", *flags, *where).returncode == 0
+    again = run_cli("capture", *flags, *where, "--resume")
+    assert again.returncode == 1
+    session = only_session(tmp_path)
+    held = session.steps["tumble"]["samples"]
+    assert again.stderr.strip() == (
+        f"tumblecal: error: the replay of {example} (1000x speed) has no rows after the {held} "
+        f"that tumble in {session.id} holds: nothing was added, and the step is as it was"
+    )
+    assert session.steps["tumble"]["status"] == "complete"
+
+
 def test_sides_missed_are_added_with_resume_to_the_recorded_six_position(tmp_path) -> None:
     flags = ("--into", "sides", "--driver", "simulator", "--speed", "20")
     where = ("--sessions-dir", str(tmp_path))
