@@ -77,10 +77,9 @@ class HomeScreen(Screen[None]):
         saved = saved_fits(session) if session is not None and replay is None else None
         for step in GUIDES:
             record = (session.steps.get(step) if session else None) or {}
-            recording = session is not None and session.being_recorded(step)
             table.add_row(
                 step,
-                "recording" if recording else record.get("status", "-"),
+                step_state(session, step),
                 str(record.get("samples", "")),
                 fit_summary(replay, step) if saved is None else summary(saved.get(step, {})),
                 key=step,
@@ -99,6 +98,20 @@ class HomeScreen(Screen[None]):
         self.bench.new_session()
         self.refresh_steps()
         self.notify("the next capture starts a new session")
+
+
+def step_state(session: Session | None, step: str) -> str:
+    """A step's state on the home screen: as its manifest has it, unless it is being recorded
+    now, or its raw file is gone or changed since its capture (then no fit can read it)."""
+    if session is None or step not in session.steps:
+        return "-"
+    if session.being_recorded(step):
+        return "recording"
+    if session.raw_missing(step):
+        return "missing"
+    if not session.raw_intact(step):
+        return "damaged"
+    return str(session.steps[step].get("status", "-"))
 
 
 def fit_summary(replay: Replay | None, step: str) -> str:

@@ -193,6 +193,7 @@ class CaptureScreen(Screen[None]):
             table = session.read_raw(self.step)
         except SessionError as error:
             self.notify(str(error), severity="error", timeout=10)
+            self.set_status("its recorded rows cannot be read: the message says why.  escape: back")
             return
         counts = dict(session_options(session, self.step, StepOptions()).counts_per_unit)
         self.read_in(counts, session.steps[self.step].get("rate_hz"))

@@ -414,7 +414,8 @@ def session_summary(path: Path) -> dict[str, Any]:
             status = "incomplete"
     # a raw file changed or cut since its capture: its step can be fitted no more until
     # restored or recovered, whatever the manifest says
-    damaged = [step for step in session.steps if not session.raw_intact(step)]
+    missing = [step for step in session.steps if session.raw_missing(step)]
+    damaged = [step for step in session.steps if step in missing or not session.raw_intact(step)]
     if damaged and status != "recording":
         status = "damaged"
     revisions = session.revisions()
@@ -429,6 +430,7 @@ def session_summary(path: Path) -> dict[str, Any]:
         "status": status if session.steps else "empty",
         "steps": len(session.steps),
         "damaged_steps": damaged,
+        "missing_steps": missing,
         "revision": revisions[-1] if revisions else None,
         "validation_norm_rms_pct": newest,
     }
@@ -465,13 +467,20 @@ def run_sessions(args: argparse.Namespace) -> int:
             f"{info['revision'] or '-':>6}  {metrics or '-'}"
         )
     for info in (info for info in infos if info.get("damaged_steps")):
-        steps = info["damaged_steps"]
-        step = steps[0] if len(steps) == 1 else "STEP"
-        print(
-            f"{info['id']}: the raw file of {', '.join(steps)} changed since its capture; "
-            f"`tumblecal check {info['id']}` says how, and `tumblecal recover {info['id']} "
-            f"--step {step}` keeps its readable rows where no copy is left"
-        )
+        missing = info["missing_steps"]
+        if missing:
+            print(
+                f"{info['id']}: the raw file of {', '.join(missing)} is missing: restore it from "
+                f"a copy, or record {'it' if len(missing) == 1 else 'them'} again in a new session"
+            )
+        steps = [step for step in info["damaged_steps"] if step not in missing]
+        if steps:
+            step = steps[0] if len(steps) == 1 else "STEP"
+            print(
+                f"{info['id']}: the raw file of {', '.join(steps)} changed since its capture; "
+                f"`tumblecal check {info['id']}` says how, and `tumblecal recover {info['id']} "
+                f"--step {step}` keeps its readable rows where no copy is left"
+            )
     return 0
 
 

@@ -20,6 +20,7 @@ from tumblecal.algorithms.session.errors import (
     FormatVersionError,
     HashMismatchError,
     ManifestError,
+    MissingRawFileError,
     RawFileError,
     SessionError,
     StorageError,
@@ -330,6 +331,13 @@ class Session:
         """The step's raw file, refusing a manifest that points outside the session."""
         return checked_raw_path(self.path, self.steps[step]["raw"], step)
 
+    def raw_missing(self, step: str) -> bool:
+        """Whether a step's raw file is not there, complete or not."""
+        try:
+            return not self.raw_path(step).is_file()
+        except SessionError:  # a manifest naming a file outside the session: none is there
+            return True
+
     def raw_intact(self, step: str) -> bool:
         """Whether a complete step's raw file is there and hashes as the manifest says (an
         incomplete one has no hash to check); the rows are not parsed."""
@@ -572,6 +580,8 @@ class Session:
                 complete=record.get("status") == "complete",
                 sha256=record.get("sha256"),
             )
+        except MissingRawFileError as error:
+            raise MissingRawFileError(f"{error}, or record {step} again in a new session") from None
         except (RawFileError, HashMismatchError) as error:  # with no copy, the rest is the data
             raise type(error)(
                 f"{error}; or keep its readable rows as they are: `tumblecal recover "

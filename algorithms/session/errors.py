@@ -30,6 +30,10 @@ class RawFileError(SessionError):
     """A raw file with a row that is not data."""
 
 
+class MissingRawFileError(SessionError):
+    """A step's raw file that is not there: its rows are gone unless a copy is."""
+
+
 class HashMismatchError(SessionError):
     """A completed raw file that changed after capture."""
 

@@ -16,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from tumblecal.algorithms.session.errors import (
     HashMismatchError,
+    MissingRawFileError,
     RawFileError,
     SessionError,
     StorageError,
@@ -93,7 +94,9 @@ def read_raw_file(path: Path, complete: bool, sha256: str | None) -> RawTable:
     try:
         content = path.read_bytes()
     except FileNotFoundError:
-        raise SessionError(f"{path}: the raw file is missing") from None
+        raise MissingRawFileError(
+            f"{path}: the raw file is missing; restore it from a copy"
+        ) from None
     text = content.decode("utf-8", errors="replace")
     header, _, body = text.partition("\n")
     columns = tuple(name.strip() for name in header.split(","))

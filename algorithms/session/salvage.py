@@ -13,7 +13,12 @@ from pathlib import Path
 from typing import Any
 
 from tumblecal.algorithms.session.directory import Session
-from tumblecal.algorithms.session.errors import HashMismatchError, RawFileError, SessionError
+from tumblecal.algorithms.session.errors import (
+    HashMismatchError,
+    MissingRawFileError,
+    RawFileError,
+    SessionError,
+)
 from tumblecal.algorithms.session.files import atomic_write_text, copy_aside
 from tumblecal.algorithms.session.names import iso_utc, utc_now
 from tumblecal.algorithms.session.raw import is_row, read_raw_file
@@ -51,6 +56,11 @@ def salvage_step(session: Session, step: str) -> Salvage:
             read_raw_file(path, record.get("status") == "complete", record.get("sha256"))
         except (RawFileError, HashMismatchError) as error:
             damage = str(error)
+        except MissingRawFileError:
+            raise SessionError(
+                f"{path} is missing: there is no row of {step} to keep; restore the file from a "
+                "copy, or record the step again in a new session"
+            ) from None
         else:
             raise SessionError(
                 f"{step} in {session.id} reads as it should: nothing to salvage (`tumblecal "

@@ -623,6 +623,35 @@ def test_a_session_reopened_shows_its_newest_fits_on_the_home_screen(tmp_path) -
     asyncio.run(drive())
 
 
+def test_a_step_whose_raw_file_is_gone_or_changed_says_so_and_keeps_what_is_left(tmp_path) -> None:
+    session = Session.create(tmp_path, "bench", {"driver": "simulator"})
+    for step in ("gyro-bias", "minmax", "tumble"):
+        capture(simulator(step), session, step, seconds=10.0)
+    session.raw_path("gyro-bias").unlink()
+    minmax = session.raw_path("minmax")
+    cut = minmax.read_bytes()[:-100]
+    minmax.write_bytes(cut)  # as a copy stopped short leaves it
+
+    async def drive() -> None:
+        app = TumblecalApp(simulator, tmp_path, session=Session.open(session.path))
+        async with app.run_test(size=(80, 24)) as pilot:
+            table = app.screen.query_one("#steps")
+            states = {step: table.get_row(step)[1] for step in ("gyro-bias", "minmax", "tumble")}
+            assert states == {"gyro-bias": "missing", "minmax": "damaged", "tumble": "complete"}
+            notes = notifications(app)
+            await open_step(pilot, "gyro-bias")
+            assert status(app) == (
+                "its recorded rows cannot be read: the message says why.  escape: back"
+            )
+            assert notes[0].endswith(
+                "gyro-bias.csv: the raw file is missing; restore it from a copy, or record "
+                "gyro-bias again in a new session"
+            )
+
+    asyncio.run(drive())
+    assert minmax.read_bytes() == cut  # the app leaves it for `recover`
+
+
 def test_a_step_another_process_records_is_shown_so_and_left_to_it(tmp_path) -> None:
     session = Session.create(tmp_path, "bench", {"driver": "simulator"})
     elsewhere = Session.open(session.path)  # as a capture in another terminal holds it

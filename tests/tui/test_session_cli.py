@@ -504,9 +504,26 @@ def test_a_session_whose_raw_file_changed_is_listed_as_damaged(simulated, tmp_pa
     )
     (entry,) = json.loads(run_cli("sessions", "--json", "--sessions-dir", folder).stdout)
     assert (entry["status"], entry["damaged_steps"]) == ("damaged", ["tumble"])
-    raw.unlink()  # gone is damaged too
+    raw.unlink()  # gone is damaged too, and said so: there is no row left to recover
     (entry,) = json.loads(run_cli("sessions", "--json", "--sessions-dir", folder).stdout)
-    assert entry["damaged_steps"] == ["tumble"]
+    assert entry["damaged_steps"] == entry["missing_steps"] == ["tumble"]
+    listing = run_cli("sessions", "--sessions-dir", folder)
+    assert listing.stdout.splitlines()[-1] == (
+        f"{session.name}: the raw file of tumble is missing: restore it from a copy, or record "
+        "it again in a new session"
+    )
+    replayed = run_cli("replay", session.name, "--sessions-dir", folder)
+    assert replayed.returncode == 1
+    assert replayed.stderr.strip().endswith(
+        "tumble.csv: the raw file is missing; restore it from a copy, or record tumble again in "
+        "a new session"
+    )
+    recovered = run_cli("recover", session.name, "--step", "tumble", "--sessions-dir", folder)
+    assert recovered.returncode == 1
+    assert recovered.stderr.strip().endswith(
+        "tumble.csv is missing: there is no row of tumble to keep; restore the file from a copy, "
+        "or record the step again in a new session"
+    )
     raw.write_bytes(kept)  # restored from a copy: complete again
     (entry,) = json.loads(run_cli("sessions", "--json", "--sessions-dir", folder).stdout)
     assert (entry["status"], entry["damaged_steps"]) == ("complete", [])
