@@ -692,10 +692,6 @@ class Session:
         A residual table is its columns and blocks of rows, each block after a text label
         (the sensor) in the first column.
         """
-        fits_dir = self.path / "fits"
-        fits_dir.mkdir(exist_ok=True)
-        staging = fits_dir / f".incoming-{secrets.token_hex(4)}"
-        (staging / "residuals").mkdir(parents=True)
         texts = {f"{check_step(step)}.json": json_text(fit) for step, fit in fits.items()}
         for name, (columns, blocks) in residuals.items():
             texts[f"residuals/{name}.csv"] = (
@@ -706,7 +702,11 @@ class Session:
         sums = "".join(
             f"{hashlib.sha256(text.encode()).hexdigest()}  {name}\n" for name, text in texts.items()
         )
+        fits_dir = self.path / "fits"
+        fits_dir.mkdir(exist_ok=True)
+        staging = fits_dir / f".incoming-{secrets.token_hex(4)}"
         try:
+            (staging / "residuals").mkdir(parents=True)
             for name, text in {**texts, SUMS_FILE: sums}.items():
                 atomic_write_text(staging / name, text)
         except BaseException as error:  # a full disk, a Ctrl-C: no half revision stays behind

@@ -449,6 +449,23 @@ def test_replays_add_revisions_and_never_change_earlier_ones(tmp_path) -> None:
     assert set(calibration["sensors"]) == {"accel", "mag", "gyro"}
 
 
+def test_a_replay_stopped_while_it_writes_its_revision_leaves_none_of_it(
+    tmp_path, monkeypatch
+) -> None:
+    """A Ctrl-C lands where the time goes: in formatting the residual tables."""
+    session = recorded_session(tmp_path)
+    replay_session(session)
+    before = sorted(p.name for p in (session.path / "fits").iterdir())
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("tumblecal.algorithms.session.directory.format_rows", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        replay_session(Session.open(session.path))
+    assert sorted(p.name for p in (session.path / "fits").iterdir()) == before == ["0001"]
+
+
 def test_a_step_that_cannot_be_fitted_keeps_none_of_the_others_from_theirs(tmp_path) -> None:
     steps, _, device = simulate_session(3, SHORT)
     session = Session.create(tmp_path, "partial", device)
