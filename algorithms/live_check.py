@@ -3,7 +3,7 @@ newest sample and the norm error so far, against the field the fit was made for.
 tumble recorded after a fit is then checked while the sensor turns, as MotionCal shows its
 calibrated sphere, and not only once it is fitted."""
 
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -115,8 +115,11 @@ class LiveCheck:
     device: Mapping[str, Any] = field(default_factory=dict)  # the sensor it was made for
 
     @classmethod
-    def of(cls, calibration: Mapping[str, Any]) -> "LiveCheck | None":
-        """The check a calibration file gives, or None if it calibrates no field sensor."""
+    def of(
+        cls, calibration: Mapping[str, Any], sensors: Collection[str] = CHECKED
+    ) -> "LiveCheck | None":
+        """The check a calibration file gives of `sensors` (those a step records), or None if
+        it calibrates no field sensor of them."""
         maps = {
             name: FieldMap(
                 np.array(sensor["A"], dtype=float),
@@ -126,7 +129,7 @@ class LiveCheck:
                 still_only=name == "accel",
             )
             for name, sensor in calibration.get("sensors", {}).items()
-            if name in CHECKED and sensor.get("reference_magnitude")
+            if name in CHECKED and name in sensors and sensor.get("reference_magnitude")
         }
         device = calibration.get("device", {})
         return cls(str(calibration["revision"]), maps, device) if maps else None

@@ -290,7 +290,7 @@ class CaptureScreen(Screen[None]):
         self.check = None
         if session is not None and self.has_maps:
             with contextlib.suppress(SessionError):  # none yet, or one `check` calls damaged
-                self.check = LiveCheck.of(session.read_calibration())
+                self.check = LiveCheck.of(session.read_calibration(), self.guide.sensors)
         for widget in self.query("#check").results(Static):
             widget.display = self.check is not None
             widget.update(self.check.text() if self.check is not None else "")

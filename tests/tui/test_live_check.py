@@ -55,3 +55,24 @@ def test_a_calibration_of_another_sensor_is_not_applied(tmp_path) -> None:
             assert shown == "calibration 0001 is of another sensor than this source: not applied"
 
     asyncio.run(drive())
+
+
+def test_a_calibration_of_none_of_the_steps_sensors_shows_no_check(tmp_path) -> None:
+    """An accelerometer's six-position fit says nothing of a magnetometer's min/max turns."""
+
+    async def drive() -> None:
+        app = TumblecalApp(simulator, tmp_path)
+        async with app.run_test(size=(80, 24)) as pilot:
+            await record(pilot, "six-position", 2500)
+            await pilot.press("f")
+            await until(pilot, lambda: "fitted: revision 0001" in status(app))
+            await pilot.press("escape")
+            await record(pilot, "minmax", 1000)
+            assert app.screen.check is None
+            assert not app.screen.query_one("#check").display
+            await pilot.press("escape")
+            await record(pilot, "tumble", 1000)  # its accelerometer is checked
+            assert set(app.screen.check.maps) == {"accel"}
+            assert app.screen.query_one("#check").display
+
+    asyncio.run(drive())
