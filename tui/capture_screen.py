@@ -193,7 +193,7 @@ class CaptureScreen(Screen[None]):
             table = session.read_raw(self.step)
         except SessionError as error:
             self.notify(str(error), severity="error", timeout=10)
-            self.set_status("its recorded rows cannot be read: the message says why.  escape: back")
+            self.set_status("its recorded rows cannot be read: the message says why.  esc: back")
             return
         counts = dict(session_options(session, self.step, StepOptions()).counts_per_unit)
         self.read_in(counts, session.steps[self.step].get("rate_hz"))
@@ -231,14 +231,14 @@ class CaptureScreen(Screen[None]):
         session = self.bench.session
         if session is not None and session.being_recorded(self.step):
             self.set_status(
-                f"{samples} samples so far: another tumblecal is recording this step.  escape: back"
+                f"{samples} samples so far: another tumblecal is recording this step.  esc: back"
             )
             return
         state = "complete" if complete else "incomplete"
         more = ""
         if self.resuming():
             more = "   space: record more" if complete else "   space: continue"
-        self.set_status(f"{samples} samples recorded ({state}).  f: fit{more}   escape: back")
+        self.set_status(f"{samples} samples recorded ({state}).  f: fit{more}   esc: back")
 
     # recording -------------------------------------------------------------------------------
 

@@ -641,7 +641,7 @@ def test_a_step_whose_raw_file_is_gone_or_changed_says_so_and_keeps_what_is_left
             notes = notifications(app)
             await open_step(pilot, "gyro-bias")
             assert status(app) == (
-                "its recorded rows cannot be read: the message says why.  escape: back"
+                "its recorded rows cannot be read: the message says why.  esc: back"
             )
             assert notes[0].endswith(
                 "gyro-bias.csv: the raw file is missing; restore it from a copy, or record "
