@@ -168,6 +168,12 @@ def source_notes(source: Source) -> tuple[str, ...]:
             f"skipped {skipped} malformed line(s) or report(s)"
             + (f", the last {last!r}" if last else "")
         )
+    restarts = getattr(source, "clock_restarts", 0)
+    if restarts:
+        notes.append(
+            f"the sketch's time went back {restarts} time(s) (the board reset, or its counter "
+            "wrapped): the rows after go on in time from those before"
+        )
     resets = getattr(source, "resets", 0)
     if resets:
         notes.append(

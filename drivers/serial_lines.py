@@ -36,7 +36,10 @@ SENSOR_NAMES = frozenset(name for names in SENSOR_COLUMNS.values() for name in n
 class SerialLines:
     """Rows from text lines; `columns` names the values of a line, a time column among them
     (`t_ms`, `t_s`) becomes `t_s`, else the arrival time is. A header line may reorder the values
-    or add others (ignored); the rows keep the columns they started with.
+    or add others (ignored); the rows keep the columns they started with. Where the sketch's
+    time goes back (the board reset, or its counter wrapped), the rows go on from those before
+    by the time that passed here, and `clock_restarts` counts it: a rest's times never run
+    backwards into its integral.
 
     Without `columns`, a header the stream prints soon names them (its sensors' axes; other
     names are read past), else they are the nine axes: see `_header_names`. A line of
@@ -58,6 +61,9 @@ class SerialLines:
         self.skipped = 0
         self.last_skip = ""
         self.delivered = 0
+        self.clock_restarts = 0
+        self._time_shift = 0.0  # added to the sketch's time, since it last went back
+        self._last: tuple[float, float] | None = None  # the last row's t_s, and its arrival
         self._misfits: list[int] = []  # widths of the lines skipped before any row
         self._serial = open_port(port, baud, 0.05)
         self._pending = bytearray()
@@ -158,9 +164,20 @@ class SerialLines:
         t_s = arrived - self._t0
         for name, scale in TIME_COLUMNS.items():
             if name in by_name:
-                t_s = float(by_name[name] or 0.0) * scale
+                t_s = self._going_on(float(by_name[name] or 0.0) * scale, arrived)
                 break
         return [t_s, *(float(by_name[name] or 0.0) for name in self.columns[1:])]
+
+    def _going_on(self, sketch_s: float, arrived: float) -> float:
+        """The sketch's time as t_s, shifted on past each time it went back."""
+        t_s = sketch_s + self._time_shift
+        if self._last is not None and t_s < self._last[0]:
+            last_s, last_arrived = self._last
+            self.clock_restarts += 1
+            t_s = last_s + max(arrived - last_arrived, 1.0 / self.rate_hz)
+            self._time_shift = t_s - sketch_s
+        self._last = (t_s, arrived)
+        return t_s
 
     def _misfit(self, width: int, names: Sequence[str]) -> None:
         """Say at once, not at the end, that every line has another width than `names`."""

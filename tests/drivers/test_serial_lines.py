@@ -8,6 +8,7 @@ import tty
 import numpy as np
 import pytest
 
+from tumblecal.drivers.capture import source_notes
 from tumblecal.drivers.serial_lines import MISFIT_LINES, SerialLines
 from tumblecal.drivers.source import NINE_AXES, PortError, SourceError
 
@@ -48,6 +49,28 @@ def test_rows_headers_and_motioncal_lines(line) -> None:
     np.testing.assert_array_equal(rows[2:, 0], [1.5, 2.0])  # the lines' own t_ms
     assert source.skipped == 2  # the banner and the broken line: the Uni: line is no fault
     assert "garbage" in source.last_skip
+
+
+def test_a_sketch_whose_time_goes_back_has_its_rows_go_on_in_time(line) -> None:
+    """A board that resets mid-capture starts its millis() again: a rest's times must not run
+    backwards into its integral, and the rows keep their own spacing."""
+    master, path = line
+    source = SerialLines(path, ("t_ms", "gx", "gy", "gz"))
+    os.write(master, b"1000,1,2,3\n1010,1,2,3\n1020,1,2,3\n")
+    os.write(master, b"BNO055 sketch v1\nt_ms,gx,gy,gz\n5,4,5,6\n15,4,5,6\n")  # reset
+    rows = source.read(0.3)
+    source.close()
+    times = rows[:, 0]
+    np.testing.assert_allclose(times[:3], [1.0, 1.01, 1.02])
+    assert times[2] < times[3] < times[2] + 0.05  # the time that passed here, at least 10 ms
+    assert times[4] - times[3] == pytest.approx(0.010)
+    np.testing.assert_array_equal(rows[3:, 1:], [[4, 5, 6], [4, 5, 6]])
+    assert source.clock_restarts == 1
+    assert source_notes(source) == (
+        "skipped 1 malformed line(s) or report(s), the last 'BNO055 sketch v1'",
+        "the sketch's time went back 1 time(s) (the board reset, or its counter wrapped): the "
+        "rows after go on in time from those before",
+    )
 
 
 def test_a_failed_reading_printed_as_nan_or_inf_is_a_skipped_line(line) -> None:
