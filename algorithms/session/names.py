@@ -45,7 +45,7 @@ def new_session_id(label: str = "", now: datetime | None = None) -> str:
     stamp = (now or utc_now()).astimezone(UTC).strftime("%Y%m%dT%H%M%SZ")
     if label and not re.fullmatch(_LABEL, label):
         raise UnsafeSessionIdError(
-            f"label {label!r} is not allowed: use up to 64 letters, digits, '.', '_' or '-', "
+            f"label {label!r} is not allowed: use up to 64 ASCII letters, digits, '.', '_' or '-', "
             "starting with a letter or digit"
         )
     return f"{stamp}-{label}" if label else stamp

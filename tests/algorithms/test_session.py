@@ -29,7 +29,7 @@ from tumblecal.algorithms.session.errors import (
     UnknownStepError,
     UnsafeSessionIdError,
 )
-from tumblecal.algorithms.session.names import check_session_id
+from tumblecal.algorithms.session.names import check_session_id, new_session_id
 from tumblecal.algorithms.simulate import simulate_session
 from tumblecal.algorithms.steps import StepOptions
 
@@ -534,6 +534,9 @@ def test_bad_sessions_are_refused_with_the_reason(tmp_path) -> None:
     for bad in ("../etc", "20261213T101500Z-a/b", "x; rm -rf", ""):
         with pytest.raises(UnsafeSessionIdError):
             check_session_id(bad)
+    for label in ("my bench", "café", "-x"):  # a label the message's rule refuses, as it says
+        with pytest.raises(UnsafeSessionIdError, match="up to 64 ASCII letters, digits"):
+            new_session_id(label)
 
 
 def test_edited_raw_files_name_the_file_and_line(tmp_path) -> None:
