@@ -180,6 +180,8 @@ def what_to_try(
     """What a failed step's message adds in a session: the import that records a log's unit,
     that the rest's bias, not the turns, is what fails them, or the capture that records more
     into a step too short or one-sided to fit (a side missed, a flat tumble)."""
+    if session.being_recorded(step):  # its rows are the start of a capture going on now
+        return f" ({step} is still being recorded: replay again once that capture ends)"
     if isinstance(error, UnitMismatchError):
         files = session.steps[step].get("options", {}).get("source_files")
         if files:

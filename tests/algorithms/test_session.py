@@ -315,11 +315,15 @@ def test_a_step_being_recorded_is_left_to_its_writer(tmp_path) -> None:
     with pytest.raises(BeingRecordedError, match="let that capture end"):
         second.resume_step("minmax", columns)
     assert second.verify()[1] == ["minmax is being recorded now: its last rows are still coming"]
-    _fits, notes, _failed = fit_session(second, StepOptions())
+    _fits, notes, failed = fit_session(second, StepOptions())
     assert notes == [
         "minmax: still being recorded; fitted the 1 rows it holds so far (replay again once "
         "that capture ends)"
     ]
+    # too few rows to fit yet: the failure says why there are so few
+    assert failed["minmax"].endswith(
+        " (minmax is still being recorded: replay again once that capture ends)"
+    )
     writer._handle.close()  # the capture is killed: the OS lets go of its lock
     assert second.resumable("minmax")
     with second.resume_step("minmax", columns) as more:
