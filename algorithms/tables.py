@@ -402,14 +402,20 @@ def decode_text(content: bytes) -> str:
     return content.decode("utf-8", errors="replace")
 
 
+FORMAT_ROWS = 20_000  # rows made Python floats at once: a million rows' output costs its text
+
+
 def format_rows(data: NDArray[np.float64], prefix: str = "") -> str:
     """CSV lines of numeric rows (each after `prefix`): whole-number columns as integers,
     others to 9 significant digits and at least DECIMALS_KEPT decimals, so a log's epoch time
     keeps its milliseconds. One format string per block: no per-value Python work."""
     if len(data) == 0:
         return ""
-    pattern = prefix + ",".join(_column_format(column) for column in data.T)
-    return "\n".join([pattern % tuple(row) for row in data.tolist()]) + "\n"
+    pattern = prefix + ",".join(_column_format(column) for column in data.T) + "\n"
+    return "".join(
+        "".join([pattern % tuple(row) for row in data[start : start + FORMAT_ROWS].tolist()])
+        for start in range(0, len(data), FORMAT_ROWS)
+    )
 
 
 def _column_format(column: NDArray[np.float64]) -> str:

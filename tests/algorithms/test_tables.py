@@ -7,6 +7,7 @@ from tumblecal.algorithms.errors import BadSamplesError
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.tables import (
     CHUNK_LINES,
+    FORMAT_ROWS,
     TableError,
     format_rows,
     parse_table,
@@ -226,6 +227,21 @@ def test_written_times_keep_their_microseconds_at_any_size(start: float) -> None
     back = np.array([[float(v) for v in line.split(",")] for line in text.splitlines()])
     assert np.max(np.abs(back - rows)) <= 5e-7
     assert text.splitlines()[1].endswith(",-249")
+
+
+def test_rows_formatted_in_blocks_read_back_whole_and_in_order() -> None:
+    """Made Python floats a block at a time (for the memory), one format for the whole table:
+    a column whole in every row stays integer past the first block."""
+    n = 2 * FORMAT_ROWS + 3
+    rows = np.column_stack([np.arange(n) / 100, np.arange(n) % 7 - 3])
+    rows[-1, 0] = 1.25  # the one non-integer value after the first block's
+    text = format_rows(rows, prefix="accel,")
+    lines = text.splitlines()
+    assert len(lines) == n
+    assert text.endswith("\n")
+    assert lines[FORMAT_ROWS] == f"accel,{FORMAT_ROWS / 100:.9g},{FORMAT_ROWS % 7 - 3}"
+    back = np.array([[float(v) for v in line.split(",")[1:]] for line in lines])
+    np.testing.assert_array_equal(back, rows)
 
 
 def test_a_logs_epoch_time_is_recorded_as_it_was(tmp_path) -> None:
