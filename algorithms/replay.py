@@ -28,6 +28,7 @@ from tumblecal.algorithms.steps import (
     TUMBLE_STEPS,
     StepFit,
     StepOptions,
+    bias_blamed,
     combine_gyro,
     fit_step,
     gyro_bias_counts,
@@ -188,18 +189,9 @@ def what_to_try(
             units = f"{error.sensor}={error.counts_per_unit:g}"
             command = ["tumblecal", "import", *files, "--step", step, "--into", session.id]
             return f"; if so, `{shlex.join([*command, '--units', units])}` records it"
-    if step == "gyro-scale" and options.gyro_bias_counts is not None:
-        try:
-            fit_step(step, table, replace(options, gyro_bias_counts=None))
-        except ValueError:
-            return ""
-        bias = ", ".join(
-            f"{v / options.counts_per_unit['gyro']:.3g}" for v in options.gyro_bias_counts
-        )
-        return (
-            f" (with gyro-bias's bias of {bias} dps; each turn's own rest before it gives a fit: "
-            "are the rest and the turns in one unit? An import's --units records it)"
-        )
+    blamed = bias_blamed(step, table, options, "gyro-bias's")
+    if blamed is not None:
+        return f" ({blamed} An import's --units records it)"
     # a gyro-scale fails on its turns as they are (two about one axis): more would not mend it
     short = isinstance(error, DegenerateDataError | TooFewSamplesError) and step != "gyro-scale"
     if short and not isinstance(error, UnitMismatchError) and session.can_add_to(step):

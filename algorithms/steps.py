@@ -169,6 +169,23 @@ def fit_step(
     return with_temperature(step, fit, table)
 
 
+def bias_blamed(step: str, table: RawTable, options: StepOptions, given: str) -> str | None:
+    """Where a gyro-scale with a given bias (`given` says whose) failed: what its own rests
+    say, if each turn's rest before it gives a fit, as where the rest and the turns were logged
+    in two units (the course's rests in the chip's counts, its turns in dps)."""
+    if step != "gyro-scale" or options.gyro_bias_counts is None:
+        return None
+    try:
+        fit_step(step, table, replace(options, gyro_bias_counts=None))
+    except ValueError:
+        return None
+    bias = ", ".join(f"{v / options.counts_per_unit['gyro']:.3g}" for v in options.gyro_bias_counts)
+    return (
+        f"with {given} bias of {bias} dps; each turn's own rest before it gives a fit: are the "
+        "rest and the turns in one unit?"
+    )
+
+
 # counts per g, and per uT, of the units logs of the physical values come in
 ACCEL_UNITS = {1.0: "g", 9.80665: "m/s^2", 1000.0: "mg"}
 MAG_UNITS = {1.0: "uT", 0.01: "gauss", 10.0: "mG", 1000.0: "nT"}

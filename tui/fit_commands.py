@@ -17,6 +17,7 @@ from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import BNO055_COUNTS, SensorTruth
 from tumblecal.algorithms.steps import (
     StepOptions,
+    bias_blamed,
     bias_lacking,
     calibrated_angles,
     fit_step,
@@ -266,10 +267,8 @@ def run_fit(args: argparse.Namespace) -> int:
         options = replace(options, gyro_bias_counts=bias)
     try:
         fit = fit_step(args.step, loaded.table, options, validation)
-    except UnitMismatchError as error:
-        raise CalibrationError(
-            f"{error}; if so, give --counts-per-dps {error.counts_per_unit:g}"
-        ) from None
+    except CalibrationError as error:
+        raise CalibrationError(failed_fit(args.step, loaded.table, options, error)) from None
     calibration = fit.calibrations[loaded.sensor]
     calibration = replace(calibration, warnings=(*warnings, *calibration.warnings))
     if truth is not None:
@@ -290,6 +289,32 @@ def run_fit(args: argparse.Namespace) -> int:
         else:
             print_angle_plots(args.step, loaded.table, calibration, options, file)
     return 0
+
+
+def failed_fit(step: str, table: RawTable, options: StepOptions, error: CalibrationError) -> str:
+    """A failed fit's message, with what to try: the turns' own rests where --bias-from's bias
+    fails them (a rest logged in another unit), and the unit the turns read in alone."""
+    blamed = bias_blamed(step, table, options, "--bias-from's")
+    if blamed is not None:
+        return (
+            f"{error} ({blamed} If not, leave --bias-from out, or give a rest logged as they are)"
+        )
+    if not isinstance(error, UnitMismatchError):
+        return str(error)
+    if options.gyro_bias_counts is not None:  # a rest in another unit skews the unit read
+        try:
+            fit_step(step, table, replace(options, gyro_bias_counts=None))
+        except UnitMismatchError as alone:
+            if alone.counts_per_unit != error.counts_per_unit:
+                return (
+                    f"{error}; without --bias-from's bias the turns read as "
+                    f"{alone.counts_per_unit:g} counts/dps: give --counts-per-dps "
+                    f"{alone.counts_per_unit:g} and leave --bias-from out, or give a rest "
+                    "logged as they are"
+                )
+        except ValueError:
+            pass
+    return f"{error}; if so, give --counts-per-dps {error.counts_per_unit:g}"
 
 
 def print_angle_plots(

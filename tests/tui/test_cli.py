@@ -152,6 +152,31 @@ def test_text_summary_and_every_step(simulated, real_data) -> None:
         assert json.loads(result.stdout)["model"] == "corrected = A @ raw + b"
 
 
+def test_the_courses_rest_in_counts_beside_its_turns_in_dps_is_said_so(real_data) -> None:
+    """The course's rests are in the chip's counts, its turn logs in dps: given as one, the
+    turns fail, and the unit they read in alone, not the one the rest's bias skews, is said."""
+    folder = real_data / "ece167-bno055"
+    turns = [str(folder / f"Gyro_180_{a}.csv") for a in "XYZ"]
+    rest = ["--bias-from", str(folder / "Gyro_Bias1.csv")]
+    skewed = run_cli("fit", "gyro-scale", *turns, *rest)
+    assert skewed.returncode == 1
+    assert skewed.stderr.strip().endswith(
+        "; without --bias-from's bias the turns read as 1 counts/dps: give --counts-per-dps 1 "
+        "and leave --bias-from out, or give a rest logged as they are"
+    )
+    in_dps = run_cli("fit", "gyro-scale", *turns, *rest, "--counts-per-dps", "1")
+    assert in_dps.returncode == 1
+    assert re.search(
+        r"\(with --bias-from's bias of -10\.\d+, .* dps; each turn's own rest before it gives a "
+        r"fit: are the rest and the turns in one unit\? If not, leave --bias-from out",
+        in_dps.stderr,
+    )
+    followed = run_cli("fit", "gyro-scale", *turns, "--counts-per-dps", "1", "--json")
+    assert followed.returncode == 0, followed.stderr
+    scale = json.loads(followed.stdout)["details"]["scale"]
+    assert all(0.95 < value < 1.05 for value in scale)
+
+
 def test_one_axis_rest_files_are_named_by_their_axis(tmp_path) -> None:
     rates = np.array([[3.0, 0], [5.0, 0], [4.0, 0], [8.0, 0]] * 5)  # the course's `rate, 0`
     np.savetxt(tmp_path / "GyroY.csv", rates, delimiter=",", fmt="%g")
