@@ -32,6 +32,7 @@ from tumblecal.algorithms.steps import (
     combine_gyro,
     fit_step,
     gyro_bias_counts,
+    unit_without_bias,
 )
 from tumblecal.algorithms.tumble import TumbleOptions
 
@@ -186,9 +187,13 @@ def what_to_try(
     if isinstance(error, UnitMismatchError):
         files = session.steps[step].get("options", {}).get("source_files")
         if files:
-            units = f"{error.sensor}={error.counts_per_unit:g}"
+            read, alone = unit_without_bias(step, table, options, error)
+            said = (
+                f"without gyro-bias's bias the turns read as {read:g} counts/dps; " if alone else ""
+            )
+            units = f"{error.sensor}={read:g}"
             command = ["tumblecal", "import", *files, "--step", step, "--into", session.id]
-            return f"; if so, `{shlex.join([*command, '--units', units])}` records it"
+            return f"; {said}if so, `{shlex.join([*command, '--units', units])}` records it"
     blamed = bias_blamed(step, table, options, "gyro-bias's")
     if blamed is not None:
         return f" ({blamed} An import's --units records it)"

@@ -26,7 +26,7 @@ from tumblecal.algorithms.axes import in_axes
 from tumblecal.algorithms.checks import as_samples
 from tumblecal.algorithms.ellipse2d import fit_ellipse_iterated, fit_ellipse_lab
 from tumblecal.algorithms.ellipsoid import map_size
-from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError
+from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError, UnitMismatchError
 from tumblecal.algorithms.gyro import (
     TURN_REST_S,
     bias_temperature_slope,
@@ -184,6 +184,22 @@ def bias_blamed(step: str, table: RawTable, options: StepOptions, given: str) ->
         f"with {given} bias of {bias} dps; each turn's own rest before it gives a fit: are the "
         "rest and the turns in one unit?"
     )
+
+
+def unit_without_bias(
+    step: str, table: RawTable, options: StepOptions, error: UnitMismatchError
+) -> tuple[float, bool]:
+    """The counts per unit a failed fit's log reads in, and whether it took leaving the given
+    bias out to read it: a rest in another unit than the turns skews what they read as."""
+    if step == "gyro-scale" and options.gyro_bias_counts is not None:
+        try:
+            fit_step(step, table, replace(options, gyro_bias_counts=None))
+        except UnitMismatchError as alone:
+            if alone.counts_per_unit != error.counts_per_unit:
+                return alone.counts_per_unit, True
+        except ValueError:
+            pass
+    return error.counts_per_unit, False
 
 
 # counts per g, and per uT, of the units logs of the physical values come in

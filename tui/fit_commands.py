@@ -22,6 +22,7 @@ from tumblecal.algorithms.steps import (
     calibrated_angles,
     fit_step,
     gyro_bias_counts,
+    unit_without_bias,
 )
 from tumblecal.algorithms.tables import SENSOR_COLUMNS
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
@@ -301,20 +302,14 @@ def failed_fit(step: str, table: RawTable, options: StepOptions, error: Calibrat
         )
     if not isinstance(error, UnitMismatchError):
         return str(error)
-    if options.gyro_bias_counts is not None:  # a rest in another unit skews the unit read
-        try:
-            fit_step(step, table, replace(options, gyro_bias_counts=None))
-        except UnitMismatchError as alone:
-            if alone.counts_per_unit != error.counts_per_unit:
-                return (
-                    f"{error}; without --bias-from's bias the turns read as "
-                    f"{alone.counts_per_unit:g} counts/dps: give --counts-per-dps "
-                    f"{alone.counts_per_unit:g} and leave --bias-from out, or give a rest "
-                    "logged as they are"
-                )
-        except ValueError:
-            pass
-    return f"{error}; if so, give --counts-per-dps {error.counts_per_unit:g}"
+    read, alone = unit_without_bias(step, table, options, error)
+    if alone:  # a rest in another unit skews the unit the turns read in with its bias
+        return (
+            f"{error}; without --bias-from's bias the turns read as {read:g} counts/dps: give "
+            f"--counts-per-dps {read:g} and leave --bias-from out, or give a rest logged as "
+            "they are"
+        )
+    return f"{error}; if so, give --counts-per-dps {read:g}"
 
 
 def print_angle_plots(

@@ -580,6 +580,36 @@ def test_import_of_the_course_files(real_data, tmp_path) -> None:
     assert calibration["sensors"]["mag"]["source"]["step"] == "tumble"
 
 
+def test_the_courses_turns_imported_beside_its_rest_are_told_their_unit(
+    real_data, tmp_path
+) -> None:
+    """Its rest is in the chip's counts, its turns in dps: the unit to import the turns with is
+    the one they read in without the rest's bias, which a rest in counts skews."""
+    folder = real_data / "ece167-bno055"
+    where = ("--into", "course", "--sessions-dir", str(tmp_path))
+    rest = run_cli("import", str(folder / "Gyro_Bias1.csv"), "--step", "gyro-bias", *where)
+    assert rest.returncode == 0, rest.stderr
+    turns = [str(folder / f"Gyro_180_{a}.csv") for a in "XYZ"]
+    assert run_cli("import", *turns, "--step", "gyro-scale", *where).returncode == 0
+    (session,) = tmp_path.iterdir()
+    failed = run_cli("replay", session.name, "--sessions-dir", str(tmp_path))
+    assert failed.returncode == 1
+    command = shlex.join(
+        ["tumblecal", "import", *turns, "--step", "gyro-scale", "--into", session.name,
+         "--units", "gyro=1"]
+    )  # fmt: skip
+    assert (
+        f"without gyro-bias's bias the turns read as 1 counts/dps; if so, `{command}` records it"
+        in failed.stdout
+    )
+    told = run_cli("import", *turns, "--step", "gyro-scale", "--units", "gyro=1", *where)
+    assert told.returncode == 0, told.stderr
+    fitted = run_cli("replay", session.name, "--sessions-dir", str(tmp_path), "--json")
+    assert fitted.returncode == 0, fitted.stderr
+    scale = json.loads(fitted.stdout)["sensors"]["gyro"]["details"]["scale"]
+    assert all(0.9 < value < 1.1 for value in scale)
+
+
 def test_a_tumble_logged_to_a_file_per_sensor_is_imported_side_by_side(tmp_path) -> None:
     from tumblecal.algorithms.metrics import dip_angles_deg
     from tumblecal.algorithms.simulate import simulate_tumble
