@@ -57,9 +57,16 @@ BLOCK_ROWS = 50  # rows per append: what a live capture writes per message
 
 
 def sessions_dir(args: argparse.Namespace) -> Path:
-    """--sessions-dir, else $TUMBLECAL_SESSIONS, else ./sessions."""
-    chosen = getattr(args, "sessions_dir", None) or os.environ.get("TUMBLECAL_SESSIONS")
-    return Path(chosen or DEFAULT_SESSIONS_DIR)
+    """--sessions-dir, else $TUMBLECAL_SESSIONS, else ./sessions; refused where it is a file."""
+    given, variable = getattr(args, "sessions_dir", None), os.environ.get("TUMBLECAL_SESSIONS")
+    folder = Path(given or variable or DEFAULT_SESSIONS_DIR)
+    if folder.exists() and not folder.is_dir():
+        named = "--sessions-dir" if given else "TUMBLECAL_SESSIONS" if variable else None
+        raise SessionError(
+            f"{folder} is a file, not a folder of sessions: give "
+            + (f"{named} a folder" if named else "--sessions-dir (or TUMBLECAL_SESSIONS) a folder")
+        )
+    return folder
 
 
 def names_a_path(name: str) -> bool:
@@ -446,8 +453,6 @@ def listed(path: Path) -> dict[str, Any]:
 
 def run_sessions(args: argparse.Namespace) -> int:
     folder = sessions_dir(args)
-    if folder.exists() and not folder.is_dir():
-        raise SessionError(f"{folder} is not a folder; give --sessions-dir a directory")
     found = list(find_sessions(folder))
     if args.json:
         print(json.dumps([listed(path) for path in found], indent=2))

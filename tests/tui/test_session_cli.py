@@ -1254,3 +1254,23 @@ def test_a_sessions_dir_that_is_a_file_is_refused(tmp_path) -> None:
     not_a_folder = tmp_path / "file"
     not_a_folder.write_text("x")
     one_line_error(run_cli("sessions", "--sessions-dir", str(not_a_folder)), "not a folder")
+
+
+def test_a_file_where_the_sessions_folder_should_be_names_the_setting_to_change(tmp_path) -> None:
+    (tmp_path / "sessions").write_text("not a folder")
+    simulated = ("--driver", "simulator", "--speed", "100", "--seconds", "2")
+    said = "sessions is a file, not a folder of sessions: give "
+    runs = {
+        "TUMBLECAL_SESSIONS a folder": run_cli(
+            "capture", "gyro-bias", "--into", "a", *simulated, cwd=tmp_path,
+            env={"TUMBLECAL_SESSIONS": "sessions"},
+        ),
+        "--sessions-dir a folder": run_cli("sessions", "--sessions-dir", "sessions", cwd=tmp_path),
+        "--sessions-dir (or TUMBLECAL_SESSIONS) a folder": run_cli(
+            "sessions", cwd=tmp_path, env={"TUMBLECAL_SESSIONS": ""}
+        ),
+    }  # fmt: skip
+    for named, result in runs.items():
+        assert result.returncode == 1
+        assert result.stderr == f"tumblecal: error: {said}{named}\n"
+    assert (tmp_path / "sessions").read_text() == "not a folder"
