@@ -26,6 +26,7 @@ from tumblecal.algorithms.session.names import (
     column_unit,
     find_sessions,
     is_label,
+    is_session_id,
     labelled_sessions,
     path_argument,
 )
@@ -269,6 +270,11 @@ def existing_session(name: str, args: argparse.Namespace) -> Session | None:
     folder = sessions_dir(args)
     if (folder / name).is_dir() or labelled_sessions(folder, name):
         return open_session(name, args)
+    if is_session_id(name):  # an id no session has is a mistyped one, never a new label
+        raise SessionError(
+            f"no session {name} in {folder}: `tumblecal sessions` lists them; a new session is "
+            "named by a label alone (--into bench), its id made from the time"
+        )
     return None  # a label no session has yet
 
 

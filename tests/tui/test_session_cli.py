@@ -1274,3 +1274,19 @@ def test_a_file_where_the_sessions_folder_should_be_names_the_setting_to_change(
         assert result.returncode == 1
         assert result.stderr == f"tumblecal: error: {said}{named}\n"
     assert (tmp_path / "sessions").read_text() == "not a folder"
+
+
+def test_an_id_no_session_has_is_refused_where_a_label_would_make_a_session(tmp_path) -> None:
+    """A mistyped id once made a session labelled with it (20261218T...Z-20261218T000000Z-x)."""
+    where = ("--sessions-dir", str(tmp_path))
+    simulated = ("--driver", "simulator", "--speed", "100", "--seconds", "2")
+    for typo in ("20261218T000000Z-bench", "20261218T000000Z"):
+        result = run_cli("capture", "gyro-bias", "--into", typo, *simulated, *where)
+        assert result.returncode == 1
+        assert result.stderr == (
+            f"tumblecal: error: no session {typo} in {tmp_path}: `tumblecal sessions` lists "
+            "them; a new session is named by a label alone (--into bench), its id made from the "
+            "time\n"
+        )
+    assert list(tmp_path.iterdir()) == []
+    assert run_cli("capture", "gyro-bias", "--into", "bench", *simulated, *where).returncode == 0
