@@ -108,7 +108,12 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
 
 
 def driver_flags(parser: argparse.ArgumentParser, default: str) -> None:
-    parser.add_argument("--driver", choices=DRIVERS, default=default, help=f"({default})")
+    parser.add_argument(
+        "--driver",
+        choices=DRIVERS,
+        help=f"({default}; without it, --port means bno055, --hid hid and --from replay)",
+    )
+    parser.set_defaults(default_driver=default)
     parser.add_argument("--port", help="serial port or pyserial URL (bno055, lines)")
     parser.add_argument("--baud", type=positive_int, default=115200, help="lines: the port's speed")
     parser.add_argument(
@@ -152,8 +157,30 @@ def run_app(args: argparse.Namespace) -> int:
     return app.return_code or 0
 
 
+# flags that only some drivers read: given to another, a flag is refused, never ignored (a
+# --port beside the app's default simulator would record simulated rows as the sensor's)
+DRIVER_FLAGS = {"port": ("bno055", "lines"), "hid": ("hid",), "origin": ("replay",)}
+FLAG_NAMES = {"port": "--port", "hid": "--hid", "origin": "--from"}
+
+
+def chosen_driver(args: argparse.Namespace) -> str:
+    """--driver, else the one driver the flags given name (--port: the BNO055's own UART),
+    else the command's default."""
+    if args.driver is None:
+        implied = [drivers[0] for flag, drivers in DRIVER_FLAGS.items() if getattr(args, flag)]
+        args.driver = implied[0] if len(implied) == 1 else args.default_driver
+    return str(args.driver)
+
+
 def check_source_flags(args: argparse.Namespace) -> None:
     """Refuse driver flags that cannot name a source, before a port is opened."""
+    driver = chosen_driver(args)
+    for flag, drivers in DRIVER_FLAGS.items():
+        if getattr(args, flag) and driver not in drivers:
+            raise SessionError(
+                f"{FLAG_NAMES[flag]} is for --driver {' or '.join(drivers)}, and the {driver} "
+                f"driver reads none: leave it out, or give --driver {drivers[0]}"
+            )
     if args.driver in ("bno055", "lines") and not args.port:
         raise SessionError(f"--driver {args.driver} needs --port (`tumblecal ports` lists them)")
     if args.driver == "hid":

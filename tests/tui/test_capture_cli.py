@@ -21,6 +21,7 @@ from tests.sources import SignalledMidRead
 from tumblecal.algorithms.export import profile_fields
 from tumblecal.algorithms.live_quality import live_holds
 from tumblecal.algorithms.session.directory import Session
+from tumblecal.algorithms.session.errors import SessionError
 from tumblecal.algorithms.session.names import column_unit
 from tumblecal.algorithms.simulate import simulate_session, simulate_tumble
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
@@ -28,6 +29,8 @@ from tumblecal.algorithms.tumble_rows import SETTLED_HOLDS
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.capture import capture
 from tumblecal.tui import capture_commands, capture_summary
+from tumblecal.tui.capture_commands import check_source_flags, source_name
+from tumblecal.tui.cli import build_parser
 from tumblecal.tui.interrupts import HeldStop, Stopped, exit_code
 
 COUNTS = np.arange(40 * 9).reshape(40, 9) - 100
@@ -212,6 +215,26 @@ def test_a_signal_mid_block_keeps_that_block_and_counts_it(tmp_path, number: int
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handed back
 
 
+def test_a_flag_only_one_driver_reads_names_it_and_the_app_never_ignores_a_port() -> None:
+    """The app's default is the simulator: beside it, a --port once recorded simulated rows."""
+    parser = build_parser()
+
+    def source(*argv: str) -> str:
+        args = parser.parse_args(argv)
+        check_source_flags(args)
+        return source_name(args)
+
+    assert source("app") == "simulated BNO055 (seed 0, 1x speed)"
+    assert source("app", "--port", "/dev/ttyUSB0") == (
+        "BNO055 over UART on /dev/ttyUSB0, 100 samples/s"
+    )
+    assert source("app", "--driver", "lines", "--port", "/dev/ttyUSB0").startswith("text lines")
+    assert source("capture", "tumble", "--into", "x", "--hid", "2341:8036") == "USB-HID 2341:8036"
+    said = "the simulator driver reads none: leave it out, or give --driver bno055"
+    with pytest.raises(SessionError, match=said):
+        source("app", "--driver", "simulator", "--port", "/dev/ttyUSB0")
+
+
 def test_a_second_signal_does_not_wait_for_the_block() -> None:
     with HeldStop() as held:
         os.kill(os.getpid(), signal.SIGTERM)
@@ -230,6 +253,9 @@ def test_capture_refusals_are_one_line(tmp_path) -> None:
         (["--driver", "hid", "--hid", "2341:8036"], "cannot open the HID device 2341:8036"),
         (["--driver", "hid", "--hid", "zz"], "VID:PID in hex"),
         (["--driver", "simulator", "--resume"], "no session x to resume"),
+        (["--driver", "simulator", "--port", "/dev/ttyUSB0"], "--port is for --driver bno055 or"),
+        (["--port", "/dev/ttyUSB0", "--hid", "2341:8036"], "--hid is for --driver hid, and the"),
+        (["--driver", "lines", "--port", "/dev/x", "--from", "y"], "--from is for --driver replay"),
     ):
         result = run_cli("capture", "tumble", "--into", "x", "--sessions-dir", str(tmp_path), *args)
         assert result.returncode == 1, result.stderr
