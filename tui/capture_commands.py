@@ -157,17 +157,27 @@ def run_app(args: argparse.Namespace) -> int:
     return app.return_code or 0
 
 
-# flags that only some drivers read: given to another, a flag is refused, never ignored (a
-# --port beside the app's default simulator would record simulated rows as the sensor's)
-DRIVER_FLAGS = {"port": ("bno055", "lines"), "hid": ("hid",), "origin": ("replay",)}
-FLAG_NAMES = {"port": "--port", "hid": "--hid", "origin": "--from"}
+# flags that only some drivers read, and their defaults: given another value for another
+# driver, a flag is refused, never ignored (a --port beside the app's default simulator would
+# record simulated rows as the sensor's, a --rate beside it would not be the rows' rate)
+DRIVER_FLAGS: dict[str, tuple[str, tuple[str, ...], object]] = {
+    "port": ("--port", ("bno055", "lines"), None),
+    "hid": ("--hid", ("hid",), None),
+    "origin": ("--from", ("replay",), None),
+    "columns": ("--columns", ("lines",), None),
+    "baud": ("--baud", ("lines",), 115200),
+    "rate": ("--rate", ("bno055", "lines", "hid"), 100.0),
+    "seed": ("--seed", ("simulator",), 0),
+    "speed": ("--speed", ("simulator", "replay"), 1.0),
+}
+NAMING_FLAGS = ("port", "hid", "origin")  # each names its driver where --driver is not given
 
 
 def chosen_driver(args: argparse.Namespace) -> str:
     """--driver, else the one driver the flags given name (--port: the BNO055's own UART),
     else the command's default."""
     if args.driver is None:
-        implied = [drivers[0] for flag, drivers in DRIVER_FLAGS.items() if getattr(args, flag)]
+        implied = [DRIVER_FLAGS[flag][1][0] for flag in NAMING_FLAGS if getattr(args, flag)]
         args.driver = implied[0] if len(implied) == 1 else args.default_driver
     return str(args.driver)
 
@@ -175,11 +185,12 @@ def chosen_driver(args: argparse.Namespace) -> str:
 def check_source_flags(args: argparse.Namespace) -> None:
     """Refuse driver flags that cannot name a source, before a port is opened."""
     driver = chosen_driver(args)
-    for flag, drivers in DRIVER_FLAGS.items():
-        if getattr(args, flag) and driver not in drivers:
+    for flag, (name, drivers, default) in DRIVER_FLAGS.items():
+        if getattr(args, flag) not in (None, default) and driver not in drivers:
+            listed = " or ".join([", ".join(drivers[:-1]), drivers[-1]] if drivers[1:] else drivers)
             raise SessionError(
-                f"{FLAG_NAMES[flag]} is for --driver {' or '.join(drivers)}, and the {driver} "
-                f"driver reads none: leave it out, or give --driver {drivers[0]}"
+                f"{name} is for --driver {listed}, and the {driver} driver takes none: leave it "
+                f"out, or give --driver {drivers[0]}"
             )
     if args.driver in ("bno055", "lines") and not args.port:
         raise SessionError(f"--driver {args.driver} needs --port (`tumblecal ports` lists them)")

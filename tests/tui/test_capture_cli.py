@@ -230,7 +230,7 @@ def test_a_flag_only_one_driver_reads_names_it_and_the_app_never_ignores_a_port(
     )
     assert source("app", "--driver", "lines", "--port", "/dev/ttyUSB0").startswith("text lines")
     assert source("capture", "tumble", "--into", "x", "--hid", "2341:8036") == "USB-HID 2341:8036"
-    said = "the simulator driver reads none: leave it out, or give --driver bno055"
+    said = "the simulator driver takes none: leave it out, or give --driver bno055"
     with pytest.raises(SessionError, match=said):
         source("app", "--driver", "simulator", "--port", "/dev/ttyUSB0")
 
@@ -256,6 +256,9 @@ def test_capture_refusals_are_one_line(tmp_path) -> None:
         (["--driver", "simulator", "--port", "/dev/ttyUSB0"], "--port is for --driver bno055 or"),
         (["--port", "/dev/ttyUSB0", "--hid", "2341:8036"], "--hid is for --driver hid, and the"),
         (["--driver", "lines", "--port", "/dev/x", "--from", "y"], "--from is for --driver replay"),
+        (["--driver", "simulator", "--rate", "50"], "--rate is for --driver bno055, lines or hid"),
+        (["--port", "/dev/x", "--speed", "10"], "--speed is for --driver simulator or replay"),
+        (["--port", "/dev/x", "--columns", "ax,ay,az"], "--columns is for --driver lines, and"),
     ):
         result = run_cli("capture", "tumble", "--into", "x", "--sessions-dir", str(tmp_path), *args)
         assert result.returncode == 1, result.stderr
