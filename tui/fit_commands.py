@@ -255,7 +255,10 @@ def run_fit(args: argparse.Namespace) -> int:
         validation = other.table
         warnings += other.skipped_warnings()
     if getattr(args, "bias_from", None) is not None:
-        rest = load_step("gyro-bias", args.bias_from, None, args.columns, time)
+        # a bias needs no times: the --rate of untimed turns is not the rest's
+        rest = load_step(
+            "gyro-bias", args.bias_from, None, args.columns, replace(time, rate_hz=None)
+        )
         warnings += rest.skipped_warnings()
         bias = gyro_bias_counts(fit_step("gyro-bias", rest.table, options))
         assert bias is not None  # a fit gives one

@@ -90,17 +90,32 @@ def axis_columns(files: Sequence[Path]) -> tuple[str, ...]:
 
 def file_times(table: Table, spec: TimeSpec, rows: int) -> NDArray[np.float64] | None:
     """Seconds per row: --time-column, a t_s/t_ms column, the 4th of four unnamed columns in
-    ms (as the course logs), or --rate; None when there is nothing to go by."""
-    if spec.column:
-        return table.data[:, table.column(spec.column)] * TIME_UNITS[spec.unit or "s"]
-    named = table.times_s()
-    if named is not None:
-        return named
-    if table.data.shape[1] == 4 and table.columns is None:
-        return table.data[:, 3] * TIME_UNITS[spec.unit or "ms"]
+    ms (as the course logs), or --rate; None when there is nothing to go by. A --rate beside
+    a file's own times is refused: one of the two would be ignored."""
+    own, which = _own_times(table, spec)
+    if own is not None and spec.rate_hz:
+        raise CalibrationError(
+            f"--rate {spec.rate_hz:g}: {table.source} gives its own times ({which}), which the "
+            "fit goes by: leave --rate out"
+        )
+    if own is not None:
+        return own
     if spec.rate_hz:
         return np.arange(rows) / spec.rate_hz
     return None
+
+
+def _own_times(table: Table, spec: TimeSpec) -> tuple[NDArray[np.float64] | None, str]:
+    """A file's times in seconds, and where they come from."""
+    if spec.column:
+        times = table.data[:, table.column(spec.column)] * TIME_UNITS[spec.unit or "s"]
+        return times, f"--time-column {spec.column}"
+    named = table.times_s()
+    if named is not None:
+        return named, "its time column"
+    if table.data.shape[1] == 4 and table.columns is None:
+        return table.data[:, 3] * TIME_UNITS[spec.unit or "ms"], "its 4th column, in ms"
+    return None, ""
 
 
 def _with_time(

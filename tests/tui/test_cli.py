@@ -177,6 +177,17 @@ def test_the_courses_rest_in_counts_beside_its_turns_in_dps_is_said_so(real_data
     assert all(0.95 < value < 1.05 for value in scale)
 
 
+def test_a_rate_beside_a_files_own_times_is_refused(tmp_path) -> None:
+    """One of the two would be ignored: the rows' own times are what a drift integrates."""
+    rest = tmp_path / "rest.csv"
+    rest.write_text("t_ms,gx,gy,gz\n" + "".join(f"{10 * k},1,2,3\n" for k in range(40)))
+    result = run_cli("fit", "gyro-drift", str(rest), "--rate", "50")
+    one_line_error(
+        result, f"--rate 50: {rest} gives its own times (its time column), which the fit goes by"
+    )
+    assert run_cli("fit", "gyro-drift", str(rest)).returncode == 0
+
+
 def test_one_axis_rest_files_are_named_by_their_axis(tmp_path) -> None:
     rates = np.array([[3.0, 0], [5.0, 0], [4.0, 0], [8.0, 0]] * 5)  # the course's `rate, 0`
     np.savetxt(tmp_path / "GyroY.csv", rates, delimiter=",", fmt="%g")
