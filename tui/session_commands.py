@@ -321,6 +321,11 @@ def run_import(args: argparse.Namespace) -> int:
     if counts:
         options["counts_per_unit"] = counts
     if args.reference is not None:
+        if not {"accel", "mag"} & set(loaded.sensor.split("+")):  # a gyro's, or 2D points
+            raise CalibrationError(
+                f"--reference is the field an accelerometer or magnetometer reads (g or uT), "
+                f"and {step} records neither: leave it out"
+            )
         if "+" in loaded.sensor:
             raise CalibrationError(
                 f"--reference is one sensor's field, and {args.files[0]} holds the "

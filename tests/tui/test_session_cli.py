@@ -1290,3 +1290,16 @@ def test_an_id_no_session_has_is_refused_where_a_label_would_make_a_session(tmp_
         )
     assert list(tmp_path.iterdir()) == []
     assert run_cli("capture", "gyro-bias", "--into", "bench", *simulated, *where).returncode == 0
+
+
+def test_a_reference_for_a_step_of_no_field_is_refused(tmp_path) -> None:
+    rest = tmp_path / "rest.csv"
+    rest.write_text("t_s,gx,gy,gz\n" + "".join(f"{k / 100},1,2,3\n" for k in range(50)))
+    where = ("--into", "bench", "--sessions-dir", str(tmp_path / "s"))
+    result = run_cli("import", str(rest), "--step", "gyro-bias", "--reference", "45", *where)
+    assert result.returncode == 1
+    assert result.stderr == (
+        "tumblecal: error: --reference is the field an accelerometer or magnetometer reads (g or "
+        "uT), and gyro-bias records neither: leave it out\n"
+    )
+    assert not (tmp_path / "s").exists()
