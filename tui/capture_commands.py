@@ -437,6 +437,12 @@ def emulated_chip(step: str, seed: int, seconds: float) -> BNO055Chip:
         raise SessionError(f"no simulated step {step!r}: use one of {', '.join(steps)}")
     recording = steps[step]
     columns = ("ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
+    if not set(columns) & set(recording.columns):  # the 2D points: no sensor reads them
+        played = [name for name, rows in steps.items() if set(columns) & set(rows.columns)]
+        raise SessionError(
+            f"{step} is the lab's simulated points, which no sensor reads (the app and "
+            f"`capture {step} --driver simulator` make them): emulate one of {', '.join(played)}"
+        )
     counts = np.column_stack(
         [
             recording.data[:, recording.columns.index(c)]

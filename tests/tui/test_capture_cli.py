@@ -377,6 +377,17 @@ def test_a_rest_served_longer_than_its_simulation_is_simulated_that_long() -> No
     assert tumble.resting_rows is None
 
 
+def test_the_2d_points_are_no_step_to_emulate() -> None:
+    """Served, the chip read zeros on every axis: a capture of nothing."""
+    result = run_cli("emulate", "--step", "ellipse2d")
+    assert result.returncode == 1
+    assert result.stderr.startswith(
+        "tumblecal: error: ellipse2d is the lab's simulated points, which no sensor reads"
+    )
+    played = "six-position, minmax, gyro-bias, gyro-drift, gyro-scale, tumble, tumble-validation"
+    assert result.stderr.strip().endswith(f"emulate one of {played}")
+
+
 def test_turns_captured_headless_from_the_chip_give_every_axis_its_scale(tmp_path) -> None:
     """The emulator plays the simulated turns about x, y and z once, then rests, as a person
     turns the sensor and sets it down; the capture has no `turn` marks, and each turn is found."""
