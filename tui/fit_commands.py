@@ -250,6 +250,11 @@ def run_fit(args: argparse.Namespace) -> int:
     options = step_options(args, loaded.sensor)
     warnings = loaded.skipped_warnings()
     validation = None
+    if getattr(args, "validation", None) is not None and args.split != "time":
+        raise CalibrationError(
+            f"--split {args.split} is how --holdout splits one recording, and --validation "
+            "gives the validation samples: leave --split out"
+        )
     if getattr(args, "validation", None) is not None:
         other = load_step(args.step, [args.validation], loaded.sensor, args.columns, time)
         validation = other.table

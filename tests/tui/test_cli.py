@@ -177,6 +177,14 @@ def test_the_courses_rest_in_counts_beside_its_turns_in_dps_is_said_so(real_data
     assert all(0.95 < value < 1.05 for value in scale)
 
 
+def test_a_split_beside_a_validation_file_is_refused(simulated) -> None:
+    """With a second recording for validation there is no split to make: never ignored."""
+    result = run_cli("fit", "tumble", str(simulated), "--sensor", "mag",
+                     "--validation", str(simulated), "--split", "random")  # fmt: skip
+    one_line_error(result, "--split random is how --holdout splits one recording, and "
+                   "--validation gives the validation samples: leave --split out")  # fmt: skip
+
+
 def test_a_rate_beside_a_files_own_times_is_refused(tmp_path) -> None:
     """One of the two would be ignored: the rows' own times are what a drift integrates."""
     rest = tmp_path / "rest.csv"
