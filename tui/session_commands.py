@@ -408,6 +408,11 @@ def restated_lines(session: Session, args: argparse.Namespace) -> list[str]:
 
 def run_replay(args: argparse.Namespace) -> int:
     session = open_session(args.session, args)
+    if args.method != "default" and not any(step in session.steps for step in TUMBLE_STEPS):
+        raise SessionError(
+            f"{session.id} holds no tumble: --method {args.method} is a tumble's fit method; "
+            "leave it out"
+        )
     for line in restated_lines(session, args):
         print(line, file=sys.stderr if args.json else sys.stdout)  # --json: stdout is the file
     replay = replay_session(session, StepOptions(tumble=TumbleOptions(method=args.method)))

@@ -1303,3 +1303,15 @@ def test_a_reference_for_a_step_of_no_field_is_refused(tmp_path) -> None:
         "uT), and gyro-bias records neither: leave it out\n"
     )
     assert not (tmp_path / "s").exists()
+
+
+def test_a_tumble_fit_method_for_a_session_of_no_tumble_is_refused(tmp_path) -> None:
+    where = ("--sessions-dir", str(tmp_path))
+    simulated = ("--driver", "simulator", "--speed", "100", "--seconds", "2")
+    assert run_cli("capture", "gyro-bias", "--into", "rest", *simulated, *where).returncode == 0
+    (session,) = tmp_path.iterdir()
+    for flag in (("--method", "ils"), ("--mag-axes", "x,-y,-z")):
+        result = run_cli("replay", "rest", *flag, *where)
+        assert result.returncode == 1
+        assert result.stderr.startswith(f"tumblecal: error: {session.name} holds no tumble: ")
+    assert not (session / "fits").exists()  # refused before any fit
