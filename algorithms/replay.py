@@ -33,6 +33,7 @@ from tumblecal.algorithms.steps import (
     fit_step,
     gyro_bias_counts,
     unit_without_bias,
+    without_given_bias,
 )
 from tumblecal.algorithms.tumble import TumbleOptions
 
@@ -184,17 +185,20 @@ def what_to_try(
     into a step too short or one-sided to fit (a side missed, a flat tumble)."""
     if session.being_recorded(step):  # its rows are the start of a capture going on now
         return f" ({step} is still being recorded: replay again once that capture ends)"
+    alone = without_given_bias(step, table, options)
     if isinstance(error, UnitMismatchError):
         files = session.steps[step].get("options", {}).get("source_files")
         if files:
-            read, alone = unit_without_bias(step, table, options, error)
+            read, skewed = unit_without_bias(error, alone)
             said = (
-                f"without gyro-bias's bias the turns read as {read:g} counts/dps; " if alone else ""
+                f"without gyro-bias's bias the turns read as {read:g} counts/dps; "
+                if skewed
+                else ""
             )
             units = f"{error.sensor}={read:g}"
             command = ["tumblecal", "import", *files, "--step", step, "--into", session.id]
             return f"; {said}if so, `{shlex.join([*command, '--units', units])}` records it"
-    blamed = bias_blamed(step, table, options, "gyro-bias's")
+    blamed = bias_blamed(options, "gyro-bias's", alone)
     if blamed is not None:
         return f" ({blamed} An import's --units records it)"
     # a gyro-scale fails on its turns as they are (two about one axis): more would not mend it

@@ -169,15 +169,34 @@ def fit_step(
     return with_temperature(step, fit, table)
 
 
-def bias_blamed(step: str, table: RawTable, options: StepOptions, given: str) -> str | None:
-    """Where a gyro-scale with a given bias (`given` says whose) failed: what its own rests
-    say, if each turn's rest before it gives a fit, as where the rest and the turns were logged
-    in two units (the course's rests in the chip's counts, its turns in dps)."""
+@dataclass(frozen=True)
+class WithoutBias:
+    """How a gyro-scale given a bias fares without it, each turn's own rest giving its bias."""
+
+    fits: bool
+    unit: float | None  # the counts per dps its turns read as, where they fail on their unit
+
+
+def without_given_bias(step: str, table: RawTable, options: StepOptions) -> WithoutBias | None:
+    """The gyro-scale fitted once more without the bias it was given (None where it was given
+    none): a rest logged in another unit than the turns fails them, and skews what unit they
+    read as."""
     if step != "gyro-scale" or options.gyro_bias_counts is None:
         return None
     try:
         fit_step(step, table, replace(options, gyro_bias_counts=None))
+    except UnitMismatchError as error:
+        return WithoutBias(False, error.counts_per_unit)
     except ValueError:
+        return WithoutBias(False, None)
+    return WithoutBias(True, None)
+
+
+def bias_blamed(options: StepOptions, given: str, alone: WithoutBias | None) -> str | None:
+    """Where each turn's own rest fits a gyro-scale the bias given (`given` says whose)
+    failed: that said, as where the rest and the turns were logged in two units (the course's
+    rests in the chip's counts, its turns in dps)."""
+    if alone is None or not alone.fits or options.gyro_bias_counts is None:
         return None
     bias = ", ".join(f"{v / options.counts_per_unit['gyro']:.3g}" for v in options.gyro_bias_counts)
     return (
@@ -186,19 +205,11 @@ def bias_blamed(step: str, table: RawTable, options: StepOptions, given: str) ->
     )
 
 
-def unit_without_bias(
-    step: str, table: RawTable, options: StepOptions, error: UnitMismatchError
-) -> tuple[float, bool]:
+def unit_without_bias(error: UnitMismatchError, alone: WithoutBias | None) -> tuple[float, bool]:
     """The counts per unit a failed fit's log reads in, and whether it took leaving the given
-    bias out to read it: a rest in another unit than the turns skews what they read as."""
-    if step == "gyro-scale" and options.gyro_bias_counts is not None:
-        try:
-            fit_step(step, table, replace(options, gyro_bias_counts=None))
-        except UnitMismatchError as alone:
-            if alone.counts_per_unit != error.counts_per_unit:
-                return alone.counts_per_unit, True
-        except ValueError:
-            pass
+    bias out to read it."""
+    if alone is not None and alone.unit is not None and alone.unit != error.counts_per_unit:
+        return alone.unit, True
     return error.counts_per_unit, False
 
 

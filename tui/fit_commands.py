@@ -23,6 +23,7 @@ from tumblecal.algorithms.steps import (
     fit_step,
     gyro_bias_counts,
     unit_without_bias,
+    without_given_bias,
 )
 from tumblecal.algorithms.tables import SENSOR_COLUMNS
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
@@ -303,15 +304,16 @@ def run_fit(args: argparse.Namespace) -> int:
 def failed_fit(step: str, table: RawTable, options: StepOptions, error: CalibrationError) -> str:
     """A failed fit's message, with what to try: the turns' own rests where --bias-from's bias
     fails them (a rest logged in another unit), and the unit the turns read in alone."""
-    blamed = bias_blamed(step, table, options, "--bias-from's")
+    alone = without_given_bias(step, table, options)  # fitted once, read twice
+    blamed = bias_blamed(options, "--bias-from's", alone)
     if blamed is not None:
         return (
             f"{error} ({blamed} If not, leave --bias-from out, or give a rest logged as they are)"
         )
     if not isinstance(error, UnitMismatchError):
         return str(error)
-    read, alone = unit_without_bias(step, table, options, error)
-    if alone:  # a rest in another unit skews the unit the turns read in with its bias
+    read, skewed = unit_without_bias(error, alone)
+    if skewed:  # a rest in another unit skews the unit the turns read in with its bias
         return (
             f"{error}; without --bias-from's bias the turns read as {read:g} counts/dps: give "
             f"--counts-per-dps {read:g} and leave --bias-from out, or give a rest logged as "
