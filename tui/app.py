@@ -107,11 +107,7 @@ def step_state(session: Session | None, step: str) -> str:
         return "-"
     if session.being_recorded(step):
         return "recording"
-    if session.raw_missing(step):
-        return "missing"
-    if not session.raw_intact(step):
-        return "damaged"
-    return str(session.steps[step].get("status", "-"))
+    return session.raw_damage(step) or str(session.steps[step].get("status", "-"))
 
 
 def fit_summary(replay: Replay | None, step: str) -> str:

@@ -437,8 +437,9 @@ def session_summary(path: Path) -> dict[str, Any]:
             status = "incomplete"
     # a raw file changed or cut since its capture: its step can be fitted no more until
     # restored or recovered, whatever the manifest says
-    missing = [step for step in session.steps if session.raw_missing(step)]
-    damaged = [step for step in session.steps if step in missing or not session.raw_intact(step)]
+    damage = {step: session.raw_damage(step) for step in session.steps}
+    missing = [step for step, said in damage.items() if said == "missing"]
+    damaged = [step for step, said in damage.items() if said is not None]
     if damaged and status != "recording":
         status = "damaged"
     revisions = session.revisions()

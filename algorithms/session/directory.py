@@ -331,24 +331,25 @@ class Session:
         """The step's raw file, refusing a manifest that points outside the session."""
         return checked_raw_path(self.path, self.steps[step]["raw"], step)
 
-    def raw_missing(self, step: str) -> bool:
-        """Whether a step's raw file is not there, complete or not."""
+    def raw_damage(self, step: str) -> str | None:
+        """`missing` where a step's raw file is not there, `damaged` where a complete one no
+        longer hashes as the manifest says (an incomplete one has no hash to check), else
+        None; the rows are not parsed."""
         try:
-            return not self.raw_path(step).is_file()
+            path = self.raw_path(step)
         except SessionError:  # a manifest naming a file outside the session: none is there
-            return True
-
-    def raw_intact(self, step: str) -> bool:
-        """Whether a complete step's raw file is there and hashes as the manifest says (an
-        incomplete one has no hash to check); the rows are not parsed."""
+            return "missing"
+        if not path.is_file():
+            return "missing"
         record = self.steps[step]
         if record.get("status") != "complete" or not record.get("sha256"):
-            return True
+            return None
         try:
-            with open(self.raw_path(step), "rb") as handle:
-                return bool(hashlib.file_digest(handle, "sha256").hexdigest() == record["sha256"])
-        except (OSError, SessionError):
-            return False
+            with open(path, "rb") as handle:
+                intact = hashlib.file_digest(handle, "sha256").hexdigest() == record["sha256"]
+        except OSError:
+            intact = False
+        return None if intact else "damaged"
 
     def step_device(self, step: str) -> dict[str, Any]:
         """The sensor a step was recorded from: its own, where it came from another source
