@@ -107,6 +107,22 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     ports.set_defaults(run=run_ports)
 
 
+# flags that only some drivers read, and their defaults: given another value for another
+# driver, a flag is refused, never ignored (a --port beside the app's default simulator would
+# record simulated rows as the sensor's, a --rate beside it would not be the rows' rate)
+DRIVER_FLAGS: dict[str, tuple[str, tuple[str, ...], object]] = {
+    "port": ("--port", ("bno055", "lines"), None),
+    "hid": ("--hid", ("hid",), None),
+    "origin": ("--from", ("replay",), None),
+    "columns": ("--columns", ("lines",), None),
+    "baud": ("--baud", ("lines",), 115200),
+    "rate": ("--rate", ("bno055", "lines", "hid"), 100.0),
+    "seed": ("--seed", ("simulator",), 0),
+    "speed": ("--speed", ("simulator", "replay"), 1.0),
+}
+NAMING_FLAGS = ("port", "hid", "origin")  # each names its driver where --driver is not given
+
+
 def driver_flags(parser: argparse.ArgumentParser, default: str) -> None:
     parser.add_argument(
         "--driver",
@@ -115,7 +131,7 @@ def driver_flags(parser: argparse.ArgumentParser, default: str) -> None:
     )
     parser.set_defaults(default_driver=default)
     parser.add_argument("--port", help="serial port or pyserial URL (bno055, lines)")
-    parser.add_argument("--baud", type=positive_int, default=115200, help="lines: the port's speed")
+    parser.add_argument("--baud", type=positive_int, help="lines: the port's speed")
     parser.add_argument(
         "--columns",
         help="lines: the names of a line's values (default: those a header line names, else "
@@ -128,10 +144,12 @@ def driver_flags(parser: argparse.ArgumentParser, default: str) -> None:
         "lines, hid: what one unit (g, uT, dps) reads as, where not the BNO055's counts "
         "(1000, 16, 16): a sketch printing m/s^2 and uT gives accel=9.80665 and mag=1",
     )
-    parser.add_argument("--rate", type=positive_float, default=100.0, help="samples/s")
-    parser.add_argument("--seed", type=random_seed, default=0, help="simulator seed")
-    parser.add_argument("--speed", type=positive_float, default=1.0, help="simulator/replay pace")
+    parser.add_argument("--rate", type=positive_float, help="samples/s")
+    parser.add_argument("--seed", type=random_seed, help="simulator seed")
+    parser.add_argument("--speed", type=positive_float, help="simulator/replay pace")
     parser.add_argument("--from", dest="origin", help="session to replay (replay)")
+    # the defaults the refusals in check_source_flags tell a flag given from
+    parser.set_defaults(**{flag: default for flag, (_, _, default) in DRIVER_FLAGS.items()})
     sessions_flag(parser)
 
 
@@ -155,22 +173,6 @@ def run_app(args: argparse.Namespace) -> int:
     app = TumblecalApp(open_for, sessions_dir(args), label, session, source_name(args))
     app.run()
     return app.return_code or 0
-
-
-# flags that only some drivers read, and their defaults: given another value for another
-# driver, a flag is refused, never ignored (a --port beside the app's default simulator would
-# record simulated rows as the sensor's, a --rate beside it would not be the rows' rate)
-DRIVER_FLAGS: dict[str, tuple[str, tuple[str, ...], object]] = {
-    "port": ("--port", ("bno055", "lines"), None),
-    "hid": ("--hid", ("hid",), None),
-    "origin": ("--from", ("replay",), None),
-    "columns": ("--columns", ("lines",), None),
-    "baud": ("--baud", ("lines",), 115200),
-    "rate": ("--rate", ("bno055", "lines", "hid"), 100.0),
-    "seed": ("--seed", ("simulator",), 0),
-    "speed": ("--speed", ("simulator", "replay"), 1.0),
-}
-NAMING_FLAGS = ("port", "hid", "origin")  # each names its driver where --driver is not given
 
 
 def chosen_driver(args: argparse.Namespace) -> str:
