@@ -224,8 +224,14 @@ class CaptureScreen(Screen[None]):
             return
         timer.stop()
         self.following = None
+        self.catch_up_maps()
         session.reload()
         self.say_recorded(self.samples, session.steps[self.step].get("status") == "complete")
+
+    def catch_up_maps(self) -> None:
+        """A capture that ended shows the live figures of every row it recorded."""
+        for coverage in self.query(CoverageMap):
+            coverage.catch_up()
 
     def say_recorded(self, samples: int, complete: bool) -> None:
         session = self.bench.session
@@ -431,6 +437,7 @@ class CaptureScreen(Screen[None]):
     @on(CaptureEnded)
     def capture_ended(self, message: CaptureEnded) -> None:
         self.recording = False
+        self.catch_up_maps()
         if message.error:
             self.notify(message.error, severity="error", timeout=10)
         for note in message.result.notes if message.result is not None else ():

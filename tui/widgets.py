@@ -54,6 +54,7 @@ class CoverageMap(Widget):
         self._accel = ThinnedRows(3, HOLDS_KEPT) if holds is not None else None
         self._rate_hz = 100.0  # until timestamps say otherwise
         self._fitted_at = -np.inf
+        self._unfitted = False  # samples arrived since the live fit was last redone
 
     @property
     def summary(self) -> dict[str, float | int]:
@@ -72,16 +73,25 @@ class CoverageMap(Widget):
         self._rate_hz = rate_from_times(t_s, self._rate_hz)
         if self._accel is not None:
             self._accel.add(samples)
-        now = time.monotonic()
-        if now - self._fitted_at >= FIT_EVERY_S:
-            self._fitted_at = now
-            # a magnetometer's fit error: an accelerometer's norm moves with every push of the
-            # hand, and its holds count instead
-            if self.sensor == "mag":
-                self.quality = live_quality(self.coverage.samples)
-            elif self._accel is not None and self.counted is not None and self.summary:
-                rate_hz = self._rate_hz / self._accel.stride
-                self.holds = live_holds(self._accel.rows, rate_hz, self.counted.options)
+        self._unfitted = True
+        if time.monotonic() - self._fitted_at >= FIT_EVERY_S:
+            self.catch_up()
+        self.refresh()
+
+    def catch_up(self) -> None:
+        """Redo the live fit on every sample added, as a stopped capture's figures must be:
+        between the once-a-second fits the last second's holds went uncounted (a tumble
+        stopped showing 16 of 18 places held that its 18 then fitted on)."""
+        if not self._unfitted:
+            return
+        self._fitted_at, self._unfitted = time.monotonic(), False
+        # a magnetometer's fit error: an accelerometer's norm moves with every push of the
+        # hand, and its holds count instead
+        if self.sensor == "mag":
+            self.quality = live_quality(self.coverage.samples)
+        elif self._accel is not None and self.counted is not None and self.summary:
+            rate_hz = self._rate_hz / self._accel.stride
+            self.holds = live_holds(self._accel.rows, rate_hz, self.counted.options)
         self.refresh()
 
     def render(self) -> Text:

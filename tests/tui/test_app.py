@@ -20,7 +20,12 @@ from tests.sources import (
     Silent,
 )
 from tumblecal.algorithms.gyro import gyro_drift, integrated_angle_deg
-from tumblecal.algorithms.live_quality import LiveQuality, holds_count, live_holds
+from tumblecal.algorithms.live_quality import (
+    LiveQuality,
+    holds_count,
+    live_holds,
+    live_quality,
+)
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.names import column_unit
 from tumblecal.algorithms.simulate import (
@@ -117,6 +122,12 @@ def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
             assert accel.quality is None
             await pilot.press("space")
             await until(pilot, lambda: "samples recorded (complete)" in status(app))
+            # stopped, the count is of every row recorded, as the fit will find them
+            raw = app.bench.session.read_raw("tumble")
+            held = live_holds(
+                raw.data[:, [raw.columns.index(a) for a in ("ax", "ay", "az")]], 100.0
+            )
+            assert accel.holds == held
             await pilot.press("f")
             await until(pilot, lambda: "fitted: revision 0001" in status(app))
             result = str(app.screen.query_one("#result").render())
@@ -874,6 +885,25 @@ def test_the_map_of_a_sensor_lying_still_stays_empty_until_it_turns() -> None:
         mag.add(rows[start : start + 10])
     assert mag.counts.sum() == 2000  # the still ones too, once a centre was fixed
     assert re.search(r"\d+% of 80, gaps \d+%", str(mag.render()))
+
+
+def test_a_map_catches_up_with_the_rows_its_once_a_second_fit_skipped(monkeypatch) -> None:
+    recording = simulate_session(3, {"tumble": 8.0})[0]["tumble"]
+    columns = [recording.columns.index(name) for name in ("ax", "ay", "az", "mx", "my", "mz")]
+    rows, times = recording.data[:, columns], recording.data[:, 0]
+    monkeypatch.setattr("tumblecal.tui.widgets.FIT_EVERY_S", 3600.0)  # one fit, at the start
+    accel = CoverageMap("accel", holds_count("tumble", validated_apart=False))
+    mag = CoverageMap("mag")
+    for start in range(0, len(rows), 100):
+        accel.add(rows[start : start + 100, :3], times[start : start + 100])
+        mag.add(rows[start : start + 100, 3:], times[start : start + 100])
+    assert accel.holds is None  # as of the first 100 rows, which hold still nowhere yet
+    assert mag.quality == live_quality(rows[:100, 3:]) != live_quality(rows[:, 3:])
+    accel.catch_up()
+    mag.catch_up()
+    assert accel.holds == live_holds(rows[:, :3], 100.0) >= 4
+    assert mag.quality == live_quality(rows[:, 3:])
+    assert f"held still in {accel.holds} of {SETTLED_HOLDS} places" in str(accel.render())
 
 
 def test_the_accelerometer_map_counts_the_places_held_still_toward_what_the_fit_needs() -> None:
