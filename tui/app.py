@@ -26,7 +26,7 @@ from tumblecal.algorithms.session.errors import SessionError
 from tumblecal.drivers.source import Source
 from tumblecal.tui.capture_screen import CaptureScreen
 from tumblecal.tui.interrupts import STOP_SIGNALS
-from tumblecal.tui.report import norm_rms_pct
+from tumblecal.tui.report import norm_rms_pct, rms_error
 from tumblecal.tui.state import Workbench
 from tumblecal.tui.step_guide import GUIDES
 
@@ -120,14 +120,18 @@ def fit_summary(replay: Replay | None, step: str) -> str:
 
 
 def summary(calibrations: Mapping[str, Calibration]) -> str:
-    """`accel 1.02  mag 1.06`: each sensor's validation (else train) norm RMS."""
+    """`accel 1.02  mag 1.06`: each sensor's validation (else train) norm RMS; a fit with no
+    norm, its RMS error in its units (`accel 0.0053 g`)."""
     parts = []
     for sensor, calibration in calibrations.items():
         rms = norm_rms_pct(calibration, "validation")
         if rms is None:
             rms = norm_rms_pct(calibration, "train")
+        error = rms_error(calibration)
         if rms is not None:
             parts.append(f"{sensor} {rms:.2f}")
+        elif error is not None:
+            parts.append(f"{sensor} {error:.2g} {calibration.unit}")
     return "  ".join(parts)
 
 

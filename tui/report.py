@@ -152,6 +152,15 @@ def norm_rms_pct(calibration: Calibration, part: str) -> float | None:
     return None if value is None else float(value)
 
 
+def rms_error(calibration: Calibration) -> float | None:
+    """The RMS error on its training samples, in its units, of a fit that has no norm RMS: the
+    course's per-axis six-position, whose files hold one axis each and so no norm."""
+    if norm_rms_pct(calibration, "train") is not None:
+        return None
+    value = (calibration.metrics.get("train") or {}).get("rms_error")
+    return None if value is None else float(value)
+
+
 def describe_replay(replay: Replay) -> str:
     lines = [f"revision {replay.revision}"]
     for step, fit in replay.fits.items():
@@ -161,6 +170,9 @@ def describe_replay(replay: Replay) -> str:
                 rms = norm_rms_pct(calibration, name)
                 if rms is not None:
                     parts.append(f"{name} norm RMS {rms:.3f}%")
+            error = rms_error(calibration)
+            if error is not None:
+                parts.append(f"train RMS error {error:.4g} {calibration.unit}")
             numbers = gyro_lines(calibration) if sensor == "gyro" else []
             if calibration.warnings:
                 parts.append(f"{len(calibration.warnings)} warning(s)")
@@ -250,6 +262,9 @@ def step_results(replay: Replay, step: str) -> str:
             rms = norm_rms_pct(calibration, name)
             if rms is not None:
                 parts.append(f"{name} {rms:.3f}%")
+        error = rms_error(calibration)
+        if error is not None:
+            parts.append(f"train {error:.4g} {calibration.unit}")
         numbers = gyro_lines(calibration) if sensor == "gyro" else []
         if "axes" in calibration.details and sensor == "mag":
             numbers = [f"axes {calibration.details['axes']}"]  # the accelerometer's, as turned

@@ -26,6 +26,7 @@ from tumblecal.algorithms.live_quality import (
     live_holds,
     live_quality,
 )
+from tumblecal.algorithms.replay import Replay
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.names import column_unit
 from tumblecal.algorithms.simulate import (
@@ -35,6 +36,8 @@ from tumblecal.algorithms.simulate import (
     simulated_gyro,
     turn_rates,
 )
+from tumblecal.algorithms.six_position import fit_accel_axes
+from tumblecal.algorithms.steps import StepFit
 from tumblecal.algorithms.thinned import MAX_KEPT
 from tumblecal.algorithms.tumble import TumbleOptions
 from tumblecal.algorithms.tumble_rows import SETTLED_HOLDS
@@ -44,10 +47,10 @@ from tumblecal.drivers.capture import capture
 from tumblecal.drivers.replay import ReplayedStep
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import PortError
-from tumblecal.tui.app import HomeScreen, TumblecalApp
+from tumblecal.tui.app import HomeScreen, TumblecalApp, summary
 from tumblecal.tui.capture_screen import NORM_HISTORY, CaptureScreen, RowBatch
 from tumblecal.tui.plots import LABEL_WIDTH, PLOT_ROWS, allan_plot, plot_cells
-from tumblecal.tui.report import RESULT_WIDTH
+from tumblecal.tui.report import RESULT_WIDTH, step_results
 from tumblecal.tui.step_guide import GUIDES
 from tumblecal.tui.step_quality import PLOT_TITLES
 from tumblecal.tui.widgets import CoverageMap, Readout, ScatterPlot, StepQuality
@@ -870,6 +873,17 @@ def test_a_rest_that_moves_is_said_while_it_is_recorded() -> None:
     assert quality.text.startswith("bias so far (dps): ")
     quality.add(gyro_counts(truth, turning, 100.0, rng), None)
     assert quality.text.startswith("MOVING, hold still: ")
+
+
+def test_a_fit_with_no_norm_is_summed_up_by_its_rms_error() -> None:
+    """The course's six-position holds one axis a file: x read 10 counts either side of 1000
+    at +1 g, so its residuals are +-0.01 g on two of the twelve holds, RMS sqrt(2e-4 / 12)."""
+    exact = ([1000.0, 1000.0, -1000.0, -1000.0], [1.0, 1.0, -1.0, -1.0])
+    axes = [([1010.0, 990.0, -1000.0, -1000.0], exact[1]), exact, exact]
+    fit = fit_accel_axes(axes)
+    assert summary({"accel": fit}) == "accel 0.0041 g"
+    fits = {"six-position": StepFit("six-position", {"accel": fit})}
+    assert "train 0.004082 g" in step_results(Replay("0001", fits, {}, ()), "six-position")
 
 
 def test_the_map_of_a_sensor_lying_still_stays_empty_until_it_turns() -> None:

@@ -578,6 +578,10 @@ def test_import_of_the_course_files(real_data, tmp_path) -> None:
     jsonschema.validate(calibration, schema())
     assert calibration["sensors"]["accel"]["source"]["step"] == "six-position"
     assert calibration["sensors"]["mag"]["source"]["step"] == "tumble"
+    # the course's one-axis holds have no norm: the listing gives their RMS error instead
+    error = calibration["sensors"]["accel"]["metrics"]["train"]["rms_error"]
+    listing = run_cli("replay", session.name, "--sessions-dir", sessions)
+    assert f"six-position-per-axis   train RMS error {error:.4g} g\n" in listing.stdout
 
 
 def test_the_courses_turns_imported_beside_its_rest_are_told_their_unit(
