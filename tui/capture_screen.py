@@ -45,7 +45,7 @@ from tumblecal.tui.faults import fault_text
 from tumblecal.tui.report import methods_text, step_results
 from tumblecal.tui.state import Workbench
 from tumblecal.tui.step_guide import GUIDES
-from tumblecal.tui.step_quality import PLOT_TITLES
+from tumblecal.tui.step_quality import PLOT_TITLES, axis_sides_text
 from tumblecal.tui.widgets import CoverageMap, Readout, ScatterPlot, StepQuality, update_text
 
 NORM_HISTORY = 200
@@ -198,10 +198,24 @@ class CaptureScreen(Screen[None]):
         counts = dict(session_options(session, self.step, StepOptions()).counts_per_unit)
         self.read_in(counts, session.steps[self.step].get("rate_hz"))
         self.show_block(Block(table.data, table.columns))
+        if table.has("axis", "reading", "expected"):
+            self.show_axis_holds(table.get("axis", "expected"))
         if session.being_recorded(self.step):  # in another terminal: show it as it grows
             timer = self.set_interval(FOLLOW_INTERVAL_S, self.follow_recording)
             self.following = (session.tail_raw(self.step, table), table.columns, timer)
         self.say_recorded(self.samples, session.steps[self.step].get("status") == "complete")
+
+    def show_axis_holds(self, axis_expected: NDArray[np.float64]) -> None:
+        """The course's six-position holds, a reading of one axis a row (imported from its
+        AccelX/Y/Z files): the sides they hold, and no map, as they point no way."""
+        for coverage in self.query(CoverageMap):
+            coverage.unmapped = "one axis a row: nothing to map"
+            coverage.refresh()
+        for quality in self.query(StepQuality):
+            quality.text = axis_sides_text(*axis_expected.T)
+            quality.refresh()
+        for trace in self.query("#norm-trace"):  # nor a norm
+            trace.display = False
 
     def follow_recording(self) -> None:
         """The rows another tumblecal records into this step, shown as they arrive, until it

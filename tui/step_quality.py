@@ -82,9 +82,23 @@ def sides_held(accel: NDArray[np.float64], rate_hz: float) -> list[str]:
 
 
 def sides_text(accel: NDArray[np.float64], rate_hz: float) -> str:
-    seen = sides_held(accel, rate_hz)
+    return _sides_line(sides_held(accel, rate_hz))
+
+
+def axis_sides_text(axis: NDArray[np.float64], expected: NDArray[np.float64]) -> str:
+    """The sides held in the course's one-axis form: a row is an axis (0..2), its reading, and
+    the value it should read (+-1 g in any unit)."""
+    seen = [
+        side
+        for side in SIDES
+        if np.any((axis == "xyz".index(side[1])) & (np.sign(expected) == int(f"{side[0]}1")))
+    ]
+    return _sides_line(seen, ", one axis a row")
+
+
+def _sides_line(seen: list[str], form: str = "") -> str:
     marks = "  ".join(f"{side} {'✓' if side in seen else '·'}" for side in SIDES)
-    return f"sides held: {marks}   ({len(seen)} of 6)"
+    return f"sides held: {marks}   ({len(seen)} of 6{form})"
 
 
 def bias_text(rates: RateIntegral, counts: NDArray[np.float64], so_far: str) -> str:

@@ -55,6 +55,7 @@ class CoverageMap(Widget):
         self._rate_hz = 100.0  # until timestamps say otherwise
         self._fitted_at = -np.inf
         self._unfitted = False  # samples arrived since the live fit was last redone
+        self.unmapped: str | None = None  # why the step's rows point nowhere, where they don't
 
     @property
     def summary(self) -> dict[str, float | int]:
@@ -131,7 +132,7 @@ class CoverageMap(Widget):
         elif len(self.coverage.samples):
             text.append("no centre fixed yet: keep turning")
         else:
-            text.append("waiting for samples")
+            text.append(self.unmapped or "waiting for samples")
         return text
 
 

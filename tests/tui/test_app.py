@@ -10,6 +10,7 @@ from collections.abc import Callable
 import numpy as np
 from textual.widgets import Sparkline
 
+from tests.conftest import run_cli
 from tests.real_data import ROOT
 from tests.sources import (
     FaultsAfter,
@@ -664,6 +665,43 @@ def test_a_step_whose_raw_file_is_gone_or_changed_says_so_and_keeps_what_is_left
 
     asyncio.run(drive())
     assert minmax.read_bytes() == cut  # the app leaves it for `recover`
+
+
+def test_the_courses_one_axis_holds_show_their_sides_and_no_map(tmp_path) -> None:
+    """AccelX/Y/Z.csv hold a reading and its expected value a row, one axis a file: the step
+    opened shows the sides they hold, where it showed an empty map waiting for samples."""
+    files = []
+    for axis, expected in zip("XYZ", ([1000, -1000], [1000], [1000, -1000]), strict=True):
+        path = tmp_path / f"Accel{axis}.csv"
+        path.write_text("".join(f"{1000 if e > 0 else -1000}, {e}\n" for e in expected * 20))
+        files.append(str(path))
+    sessions = tmp_path / "sessions"
+    imported = run_cli(
+        "import",
+        *files,
+        "--step",
+        "six-position",
+        "--into",
+        "course",
+        "--sessions-dir",
+        str(sessions),
+    )
+    assert imported.returncode == 0, imported.stderr
+    (folder,) = sessions.iterdir()
+
+    async def drive() -> None:
+        app = TumblecalApp(simulator, sessions, session=Session.open(folder))
+        async with app.run_test(size=(80, 24)) as pilot:
+            await open_step(pilot, "six-position")
+            quality = app.screen.query_one(StepQuality)
+            assert quality.text == (
+                "sides held: +x ✓  -x ✓  +y ✓  -y ·  +z ✓  -z ✓   (5 of 6, one axis a row)"
+            )
+            accel = str(app.screen.query_one("#map-accel", CoverageMap).render())
+            assert accel.endswith("one axis a row: nothing to map")
+            assert status(app).startswith("100 samples recorded (complete).")
+
+    asyncio.run(drive())
 
 
 def test_a_step_another_process_records_is_shown_so_and_left_to_it(tmp_path) -> None:
