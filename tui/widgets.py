@@ -145,6 +145,13 @@ def update_text(widget: Static, text: str) -> None:
         widget.update(text, layout=not same_shape)
 
 
+def elapsed_s(t_s: NDArray[np.float64], before: float | None = None) -> float:
+    """The time rows at `t_s` span, going on from a row at `before`: an imported log's clock
+    need not start at 0, and the course's files, one after another, start theirs again."""
+    steps = np.diff(t_s if before is None else np.concatenate([[before], t_s]))
+    return float(steps[steps > 0].sum())
+
+
 class Readout(Widget):
     """The newest sample in units a person reads: g, uT, dps, and the field magnitudes."""
 
@@ -156,7 +163,8 @@ class Readout(Widget):
         self.counts_per_unit = counts_per_unit
         self.row: NDArray[np.float64] | None = None
         self.samples = 0
-        self.elapsed_s = 0.0
+        self.elapsed_s = 0.0  # the time the rows span, from their first
+        self._last_t: float | None = None
         self._shown: tuple[str, ...] | None = None  # the sensors of the lines laid out
 
     def sensors(self) -> tuple[str, ...]:
@@ -167,7 +175,8 @@ class Readout(Widget):
         self.row = rows[-1]
         self.samples = samples
         if self.columns and self.columns[0] == "t_s":
-            self.elapsed_s = float(rows[-1, 0])
+            self.elapsed_s += elapsed_s(rows[:, 0], self._last_t)
+            self._last_t = float(rows[-1, 0])
         # its height follows the sensors the rows carry; laid out again only when that changes
         shown = self.sensors()
         self.refresh(layout=shown != self._shown)

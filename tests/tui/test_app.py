@@ -1027,6 +1027,20 @@ def test_the_home_screen_names_the_source(tmp_path) -> None:
     asyncio.run(drive())
 
 
+def test_the_readout_gives_the_time_the_rows_span_from_their_first() -> None:
+    """An imported rest's clock read 1839.6 s at its first row and 3600 s at its last: it
+    was shown as 3600 s. The course's min/max files, one after another, start again."""
+    readout = Readout(("t_s", "gx", "gy", "gz"), {})
+    readout.show(np.array([[1839.5, 0, 0, 0], [1843.25, 0, 0, 0]]), 2)
+    readout.show(np.array([[3600.0, 0, 0, 0]]), 3)
+    assert str(readout.render()).splitlines()[0] == "3 samples, 1760.5 s"
+    again = Readout(("t_s", "mx", "my", "mz"), {})
+    again.show(
+        np.array([[271.0, 0, 0, 0], [300.5, 0, 0, 0], [134.0, 0, 0, 0], [160.0, 0, 0, 0]]), 4
+    )
+    assert again.elapsed_s == 29.5 + 26.0
+
+
 def test_the_app_records_from_the_chip_over_its_uart_and_shows_its_temperature(tmp_path) -> None:
     counts = (np.arange(60 * 9).reshape(60, 9) * 11) % 201 - 100
     with PtyBNO055(BNO055Chip(counts, temp_c=31)) as chip:
