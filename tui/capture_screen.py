@@ -139,6 +139,7 @@ class CaptureScreen(Screen[None]):
         self.samples = 0
         self.recording = False
         self.norms: list[float] = []
+        self.norm_sensor: str | None = None  # whose magnitude the trace shows
         self.has_maps = any(sensor in ("accel", "mag") for sensor in self.guide.sensors)
         self.turn = 1  # gyro-scale: the turn being recorded, one axis each
         self.own_turns = False  # the source marks the turns itself (the simulator does)
@@ -421,9 +422,20 @@ class CaptureScreen(Screen[None]):
         readout.show(rows, self.samples)
         if "xy" in self.guide.sensors and all(name in columns for name in ("x", "y")):
             self.query_one(ScatterPlot).add(rows[:, [columns.index("x"), columns.index("y")]])
+        carried = [  # the sensors whose three columns the rows have (none for the 2D points)
+            s
+            for s in self.guide.sensors
+            if SENSOR_COLUMNS.get(s) and all(name in columns for name in SENSOR_COLUMNS[s])
+        ]
+        if self.norm_sensor is None and carried and len(rows):
+            self.norm_sensor = carried[-1]  # one magnitude, kept: mixing units misleads
         for sensor in self.guide.sensors:
-            names = SENSOR_COLUMNS.get(sensor, ())  # none for the 2D points
-            if not names or not all(name in columns for name in names):
+            names = SENSOR_COLUMNS.get(sensor, ())
+            if sensor not in carried:
+                if names and sensor != "gyro" and len(rows):  # a log of the accelerometer alone
+                    coverage = self.query_one(f"#map-{sensor}", CoverageMap)
+                    coverage.unmapped = f"the rows carry no {', '.join(names)}"
+                    coverage.refresh()
                 continue
             values = rows[:, [columns.index(name) for name in names]]
             times = rows[:, columns.index("t_s")] if "t_s" in columns else None
@@ -434,15 +446,15 @@ class CaptureScreen(Screen[None]):
                     self.follow_turns(rows[:, columns.index("turn")], values, times)
                 else:
                     self.query_one(StepQuality).add(values, times)
-            if sensor == self.guide.sensors[-1]:  # one magnitude: mixing units misleads
+            if sensor == self.norm_sensor:
                 self.norms += np.linalg.norm(values, axis=1).tolist()
         self.norms = self.norms[-NORM_HISTORY:]
         if self.check is not None and self.recording:
             self.check.add(rows, columns)
             update_text(self.query_one("#check", Static), self.check.text())
-        if self.query(Sparkline) and self.norms:
+        if self.query(Sparkline) and self.norms and self.norm_sensor is not None:
             self.query_one(Sparkline).data = self.norms
-            sensor = self.guide.sensors[-1]
+            sensor = self.norm_sensor
             per_unit = self.query_one(Readout).counts_per_unit.get(sensor, 1.0)
             low, high = min(self.norms) / per_unit, max(self.norms) / per_unit
             range_text = f"|{sensor[0]}| {low:#.3g}..{high:#.3g} {UNITS[sensor]}"

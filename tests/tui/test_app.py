@@ -8,7 +8,8 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-from textual.widgets import Sparkline
+import pytest
+from textual.widgets import Sparkline, Static
 
 from tests.conftest import run_cli
 from tests.real_data import ROOT
@@ -31,6 +32,7 @@ from tumblecal.algorithms.replay import Replay
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.names import column_unit
 from tumblecal.algorithms.simulate import (
+    BNO055_COUNTS,
     gyro_counts,
     simulate_session,
     simulate_tumble,
@@ -700,6 +702,35 @@ def test_the_courses_one_axis_holds_show_their_sides_and_no_map(tmp_path) -> Non
             accel = str(app.screen.query_one("#map-accel", CoverageMap).render())
             assert accel.endswith("one axis a row: nothing to map")
             assert status(app).startswith("100 samples recorded (complete).")
+
+    asyncio.run(drive())
+
+
+def test_a_tumble_of_the_accelerometer_alone_shows_its_norms_and_no_magnetometer(tmp_path) -> None:
+    """The course's AccelUncal.csv: the mag map waited for samples, and the norm trace, of the
+    magnetometer's, stayed flat."""
+    recording = simulate_session(3, {"tumble": 8.0})[0]["tumble"]
+    accel = recording.data[:, [recording.columns.index(name) for name in ("ax", "ay", "az")]]
+    log = tmp_path / "AccelUncal.csv"
+    np.savetxt(log, accel, fmt="%d", delimiter=",")
+    sessions = tmp_path / "sessions"
+    flags = ("--step", "tumble", "--sensor", "accel", "--into", "course")
+    imported = run_cli("import", str(log), *flags, "--sessions-dir", str(sessions))
+    assert imported.returncode == 0, imported.stderr
+    (folder,) = sessions.iterdir()
+
+    async def drive() -> None:
+        app = TumblecalApp(simulator, sessions, session=Session.open(folder))
+        async with app.run_test(size=(80, 24)) as pilot:
+            await open_step(pilot, "tumble")
+            mag = str(app.screen.query_one("#map-mag", CoverageMap).render())
+            assert mag.endswith("the rows carry no mx, my, mz")
+            norms = np.linalg.norm(accel[-NORM_HISTORY:], axis=1) / BNO055_COUNTS["accel"]
+            shown = str(app.screen.query_one("#norms-range", Static).render())
+            assert shown == f"|a| {norms.min():#.3g}..{norms.max():#.3g} g"
+            assert app.screen.query_one(Sparkline).data == pytest.approx(
+                norms * BNO055_COUNTS["accel"]
+            )
 
     asyncio.run(drive())
 
