@@ -296,7 +296,10 @@ def methods_text(session_id: str, comparisons: list[MethodComparison]) -> str:
         f"{'':<7}{'method':<14}{'train %':>9}{'validation %':>14}",
     ]
     for comparison in comparisons:
-        best = min(comparison.validation_pct, key=comparison.validation_pct.__getitem__)
+        # every method the printed figure cannot tell from the lowest: a difference in the
+        # fourth decimal is no reason to change methods
+        lowest = round(min(comparison.validation_pct.values()), 3)
+        best = {m for m, pct in comparison.validation_pct.items() if round(pct, 3) == lowest}
         for row, method in enumerate(COMPARED_METHODS):
             sensor = comparison.sensor if row == 0 else ""
             if method in comparison.failed:
@@ -304,7 +307,7 @@ def methods_text(session_id: str, comparisons: list[MethodComparison]) -> str:
                 continue
             lines.append(
                 f"{sensor:<7}{method:<14}{comparison.train_pct[method]:>9.3f}"
-                f"{comparison.validation_pct[method]:>14.3f}" + ("  best" if method == best else "")
+                f"{comparison.validation_pct[method]:>14.3f}" + ("  best" if method in best else "")
             )
         still = "still " if comparison.still else ""
         # an accelerometer's norm moves with the hand: its numbers then say more of the motion

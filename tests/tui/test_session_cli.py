@@ -20,10 +20,12 @@ import pytest
 
 from tests.conftest import run_cli, tumble_only_session
 from tumblecal.algorithms.export import profile_fields
+from tumblecal.algorithms.replay import MethodComparison
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.names import column_unit
 from tumblecal.algorithms.simulate import simulate_session
 from tumblecal.algorithms.split import split_samples
+from tumblecal.tui.report import methods_text
 
 DURATIONS = [
     "--duration",
@@ -269,6 +271,17 @@ def test_the_methods_are_compared_on_the_same_samples(simulated, tmp_path) -> No
     Session.create(bare, "none", {})
     (empty,) = bare.iterdir()
     one_line_error(run_cli("compare", str(empty)), "has no tumble step")
+
+
+def test_every_method_the_printed_figure_cannot_tell_from_the_lowest_is_marked_best() -> None:
+    """The simulated magnetometer's fits differ past the third decimal: only Li-Griffiths
+    was marked best, as if it were worth changing methods for."""
+    tied = {"default": 1.0412, "ils": 1.0409, "li-griffiths": 1.0406, "minmax": 1.956}
+    apart = {"default": 1.0404, "ils": 1.0416, "li-griffiths": 1.0406, "minmax": 1.956}
+    for validation, marked in ((tied, ["default", "ils", "li-griffiths"]), (apart, ["default"])):
+        comparison = MethodComparison("mag", 907, False, dict(validation), validation, {})
+        lines = methods_text("bench", [comparison]).splitlines()
+        assert [line.split()[-4] for line in lines if line.endswith("  best")] == marked
 
 
 def test_a_comparison_validated_on_moving_samples_says_so(tmp_path) -> None:
