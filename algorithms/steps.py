@@ -23,10 +23,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tumblecal.algorithms.axes import in_axes
-from tumblecal.algorithms.checks import as_samples
 from tumblecal.algorithms.ellipse2d import fit_ellipse_iterated, fit_ellipse_lab
 from tumblecal.algorithms.ellipsoid import map_size
-from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError, UnitMismatchError
+from tumblecal.algorithms.errors import CalibrationError, UnitMismatchError
 from tumblecal.algorithms.gyro import (
     TURN_REST_S,
     bias_temperature_slope,
@@ -44,7 +43,7 @@ from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.algorithms.six_position import fit_accel_axes, fit_accel_six_sides, fit_minmax
 from tumblecal.algorithms.stillness import rate_from_times
 from tumblecal.algorithms.tables import PLANE_COLUMNS, SENSOR_COLUMNS
-from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
+from tumblecal.algorithms.tumble import FittedField, TumbleOptions, fit_tumble
 
 UNITS = {"accel": "g", "mag": "uT", "gyro": "dps"}
 TUMBLE_STEPS = ("tumble", "tumble-validation")  # the ellipsoid fit's recordings
@@ -121,20 +120,13 @@ class StepFit:
     cross_checks: dict[str, Any] = field(default_factory=dict)
 
 
-def reference_magnitude(sensor: str, raw: NDArray[np.float64], options: StepOptions) -> float:
-    """The field magnitude: given, 1 g, or the mag's median radius at nominal sensitivity."""
+def reference_magnitude(sensor: str, options: StepOptions) -> float | FittedField:
+    """The field magnitude: given, 1 g, or the mag's fitted size at nominal sensitivity."""
     if sensor in options.reference:
         return float(options.reference[sensor])
     if sensor == "accel":
         return 1.0
-    raw = as_samples(raw, f"{sensor} samples")  # NaN or a bad shape: said as such, not as flat
-    radius = np.median(np.linalg.norm(raw - np.median(raw, axis=0), axis=1))
-    if not radius > 0:
-        raise DegenerateDataError(
-            f"the {sensor} samples barely move (median radius 0): rotate the sensor through a "
-            "tumble, or give the field's magnitude with --reference"
-        )
-    return float(radius / options.counts_per_unit[sensor])
+    return FittedField(options.counts_per_unit[sensor])
 
 
 def _times(table: RawTable) -> NDArray[np.float64] | None:
@@ -501,7 +493,7 @@ def _fit_tumble_step(
         calibration = fit_tumble(
             raw,
             sensor,
-            reference_magnitude(sensor, raw, options),
+            reference_magnitude(sensor, options),
             UNITS[sensor],
             options.tumble,
             t_s=_times(table),

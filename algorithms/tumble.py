@@ -30,6 +30,7 @@ from tumblecal.algorithms.ellipsoid import (
     UnitSphereMap,
     geometric_fit,
     li_griffiths,
+    map_size,
     parameter_std_errors,
     sphere_fit,
     symmetric_form,
@@ -74,6 +75,20 @@ class TumbleOptions:
     rate_hz: float = 100.0  # used where the samples carry no timestamps
     max_iterations: int = 20  # the course's ILS runs 2 to 20 steps
     robust: bool = True
+
+
+@dataclass(frozen=True)
+class FittedField:
+    """A reference magnitude read off the fit, where none is given: the fitted ellipsoid's
+    size (the geometric mean of its radii, as magcal's expected field strength) at
+    `counts_per_unit`. It is the shape's, not the samples' spread: a median radius about the
+    samples' median read an emulated tumble's field 39.3 uT at 8 s and 45.2 uT at 30 s, where
+    the fit read 45.36 uT at both."""
+
+    counts_per_unit: float
+
+    def of(self, fit: UnitSphereMap) -> float:
+        return 1 / (map_size(fit.A) * self.counts_per_unit)  # fit.A is sized to 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -244,7 +259,7 @@ def _drift_metrics(
 def fit_tumble(
     raw: ArrayLike,
     sensor: str,
-    reference_magnitude: float,
+    reference_magnitude: float | FittedField,
     unit: str,
     options: TumbleOptions | None = None,
     t_s: ArrayLike | None = None,
@@ -258,7 +273,8 @@ def fit_tumble(
     ----------
     raw : (n, 3) array-like, counts, the tumble
     sensor : "accel" or "mag"
-    reference_magnitude : F, the field's magnitude in `unit` (1 g, or the local field in uT)
+    reference_magnitude : F, the field's magnitude in `unit` (1 g, or the local field in uT),
+        or a `FittedField` to read it off the fit at the sensor's nominal sensitivity
     t_s : (n,) timestamps, seconds; used by the accelerometer's stillness detector
     validation : (m, 3) a separately recorded validation tumble; else `options.holdout` of `raw`
         is held out
@@ -268,10 +284,12 @@ def fit_tumble(
         raise CalibrationError(
             f"unknown method {options.method!r}: use one of {', '.join(METHODS)}"
         )
-    if not 0 < reference_magnitude < np.inf:
-        raise CalibrationError(
-            f"the reference magnitude must be positive and finite, got {reference_magnitude}"
-        )
+    if isinstance(reference_magnitude, FittedField):
+        given, what = reference_magnitude.counts_per_unit, "counts per unit"
+    else:
+        given, what = reference_magnitude, "reference magnitude"
+    if not 0 < given < np.inf:
+        raise CalibrationError(f"the {what} must be positive and finite, got {given}")
     samples = as_samples(raw, f"{sensor} samples")
     require_samples(len(samples), 8, f"{sensor} samples", "tumble fit")
     times = None if t_s is None else np.asarray(t_s, dtype=np.float64)
@@ -304,7 +322,11 @@ def fit_tumble(
     train_index, validation_index, split_info = rows.train, rows.validation, rows.split
     train, held_out = samples[train_index], rows.source[validation_index]
     warnings += notes
-    F = float(reference_magnitude)
+    F = (
+        reference_magnitude.of(fit)
+        if isinstance(reference_magnitude, FittedField)
+        else float(reference_magnitude)
+    )
     A, b = F * fit.A, F * fit.b
     corrected_train = train @ A.T + b
     metrics: dict[str, Any] = {"train": norm_metrics(corrected_train, F)}

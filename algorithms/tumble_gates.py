@@ -32,10 +32,15 @@ def check_spread(raw: NDArray[np.float64]) -> None:
     """Refuse a flat tumble (samples near a plane: turned about one axis only)."""
     sample = raw[:: max(1, len(raw) // GEOMETRIC_SUBSET)]  # a plane shows in any even sample
     spread = np.linalg.svd(sample - sample.mean(axis=0), compute_uv=False)
-    if spread[0] == 0 or spread[2] / spread[0] < FLATNESS_LIMIT:
+    if spread[0] == 0:
+        raise DegenerateDataError(
+            "every sample reads the same: the sensor did not move (or its readings are stuck); "
+            "turn it through every direction while recording"
+        )
+    if spread[2] / spread[0] < FLATNESS_LIMIT:
         raise DegenerateDataError(
             f"the tumble is flat: the samples lie near a plane (spread ratio "
-            f"{spread[2] / max(spread[0], 1e-300):.3f} < {FLATNESS_LIMIT}), so the sensor turned "
+            f"{spread[2] / spread[0]:.3f} < {FLATNESS_LIMIT}), so the sensor turned "
             "about one axis only or stayed on one side; rotate it about all three axes"
         )
 

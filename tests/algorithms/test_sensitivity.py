@@ -8,8 +8,9 @@ import re
 import numpy as np
 import pytest
 
+from tumblecal.algorithms.ellipsoid import map_size
 from tumblecal.algorithms.session.raw import RawTable
-from tumblecal.algorithms.simulate import COURSE_FIELD_UT, simulate_tumble
+from tumblecal.algorithms.simulate import COURSE_FIELD_UT, simulate_session, simulate_tumble
 from tumblecal.algorithms.steps import StepOptions, fit_step
 
 COLUMNS = ("t_s", "ax", "ay", "az", "mx", "my", "mz")
@@ -91,3 +92,17 @@ def test_a_log_of_physical_values_is_named_with_the_counts_that_read_it(
         counts_per_unit={"accel": accel_per_g, "mag": mag_per_ut},
     )
     assert sensitivity(told["accel"]) == sensitivity(told["mag"]) == []
+
+
+def test_a_magnetometers_field_is_read_off_its_fit_however_the_samples_fall() -> None:
+    """Unstated, the field is the fitted ellipsoid's size at 16 counts per uT: the truth's
+    field through the sensor's own gain. A median radius about the samples' median read the
+    first 8 s of this tumble 14.7% low, and the whole 40 s 2.7% low; the fit, 0.24% and 0.04%
+    off, at 1% noise."""
+    steps, truth, _ = simulate_session(0)
+    recording, mag = steps["tumble"], truth["sensors"]["mag"]
+    expected = mag["reference_magnitude"] / (map_size(np.array(mag["A"])) * 16)
+    for rows in (800, len(recording.data)):
+        table = RawTable(recording.columns, recording.data[:rows])
+        fit = fit_step("tumble", table, StepOptions())
+        assert fit.calibrations["mag"].reference_magnitude == pytest.approx(expected, rel=0.005)

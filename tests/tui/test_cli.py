@@ -297,7 +297,10 @@ def test_bad_inputs_fail_with_one_line(tmp_path, simulated) -> None:
     one_line_error(run_cli("fit", "tumble", str(tmp_path), "--sensor", "mag"), "is a folder")
     still = tmp_path / "still.csv"
     still.write_text("10,20,30\n" * 50)
-    one_line_error(run_cli("fit", "tumble", str(still), "--sensor", "mag"), "--reference")
+    for sensor in ("accel", "mag"):
+        one_line_error(
+            run_cli("fit", "tumble", str(still), "--sensor", sensor), "the sensor did not move"
+        )
     lying = tmp_path / "lying.csv"  # a sensor left on the bench: a blob of noise, no tumble
     noise = np.random.default_rng(1).normal(size=(3000, 3))
     np.savetxt(lying, np.round([20, -300, 950] + 3 * noise), delimiter=",")
@@ -309,7 +312,7 @@ def test_bad_inputs_fail_with_one_line(tmp_path, simulated) -> None:
     np.save(huge, np.full((100, 3), 1e308))
     for sensor in ("accel", "mag"):
         one_line_error(run_cli("fit", "tumble", str(huge), "--sensor", sensor), "no sensor reads")
-    # the magnetometer's field is estimated first: a NaN is said as a NaN, not as a still sensor
+    # a NaN is said as a NaN, not as a still sensor
     one_line_error(run_cli("fit", "tumble", str(nan), "--sensor", "mag"), "NaN")
     # a 180 deg turn logged in dps, fitted at the BNO055's 16 counts/dps: the flag that fixes it
     turn = tmp_path / "turn.csv"

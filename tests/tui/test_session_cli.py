@@ -692,7 +692,7 @@ def test_the_icm_20948s_logs_imported_side_by_side_name_its_magnetometers_turned
     # imported without --units, its counts are read as a BNO055's, and that is said
     assert "gravity reads 16.5 g at 1000 counts per g" in replay.stdout  # 16384 per g
     assert "--units accel=16534" in replay.stdout
-    assert "the field reads 20.3 uT at 16 counts per uT, outside the Earth's" in replay.stdout
+    assert "the field reads 20.8 uT at 16 counts per uT, outside the Earth's" in replay.stdout
     (session,) = tmp_path.iterdir()
     before = json.loads((session / "calibration.json").read_text())
     axes = before["cross_checks"]["axes"]
