@@ -468,18 +468,36 @@ def _body_rates_dps(attitudes: "Rotation", rate_hz: float) -> NDArray[np.float64
     return np.vstack([rates, rates[-1:]]) if len(rates) else np.zeros((1, 3))
 
 
+def _turned(rates_dps: NDArray[np.float64], rate_hz: float) -> "Rotation":
+    """The attitudes (n,) of a body turning at `rates_dps` (n, 3) from lying flat: those whose
+    `_body_rates_dps` they are."""
+    rotation = scipy.spatial.transform.Rotation
+    attitudes = [rotation.identity()]
+    for step in rotation.from_rotvec(-np.radians(rates_dps[:-1]) / rate_hz):
+        attitudes.append(step * attitudes[-1])
+    return rotation.concatenate(attitudes)
+
+
 def simulate_session(
     seed: int,
     durations_s: dict[str, float] | None = None,
     rate_hz: float = 100.0,
     noise_fraction: float = SESSION_NOISE_FRACTION,
+    every_axis: bool = False,
 ) -> tuple[dict[str, StepRecording], dict[str, Any], dict[str, Any]]:
     """Every lab step of one simulated BNO055 (its counts: 1 mg, 1/16 uT, 1/16 dps per count),
     its accelerometer and magnetometer noise `noise_fraction` of the field per axis.
 
+    A step's rows are its own sensor's, as a sketch printing that sensor logs them; with
+    `every_axis`, all nine axes, as the chip reads them: a gyroscope's rest lies flat, its
+    turns carry gravity and the field round with them. The step's own readings are the same
+    either way.
+
     Returns the steps by name, the ground truth and the device description.
     """
     rng = np.random.default_rng(seed)
+    # the other sensors of the gyro steps, drawn apart: the gyro readings do not change
+    others = np.random.default_rng([seed, 1])
     durations = {**SESSION_DURATIONS_S, **(durations_s or {})}
     D, B = course_distortion(rng)
     accel = SensorTruth("accel", D, B, 1.0, "g", BNO055_COUNTS["accel"])
@@ -488,19 +506,30 @@ def simulate_session(
     )
     gyro = simulated_gyro(rng)
 
-    def sensors(attitudes: "Rotation", linear: NDArray[np.float64]) -> NDArray[np.float64]:
-        n = len(attitudes)
-        columns = [np.arange(n) / rate_hz]
+    def fields(
+        attitudes: "Rotation", linear: NDArray[np.float64], draw: np.random.Generator
+    ) -> list[NDArray[np.float64]]:
+        """The accelerometer's and the magnetometer's counts (n, 3) at these attitudes."""
+        columns = []
         for truth, field in (
             (accel, attitudes.apply(GRAVITY_G) + linear),
             (mag, attitudes.apply(COURSE_FIELD_UT)),
         ):
             F = truth.reference_magnitude
             noisy = field @ truth.D.T + truth.B * F
-            noisy += noise_fraction * F * rng.normal(size=field.shape)
+            noisy += noise_fraction * F * draw.normal(size=field.shape)
             columns.append(np.floor(truth.counts_per_unit * noisy))
+        return columns
+
+    def sensors(attitudes: "Rotation", linear: NDArray[np.float64]) -> NDArray[np.float64]:
+        columns = [np.arange(len(attitudes)) / rate_hz, *fields(attitudes, linear, rng)]
         columns.append(gyro_counts(gyro, _body_rates_dps(attitudes, rate_hz), rate_hz, rng))
-        return np.column_stack([columns[0], *columns[1:]])
+        return np.column_stack(columns)
+
+    def with_fields(rates: NDArray[np.float64], attitudes: "Rotation") -> NDArray[np.float64]:
+        """t_s and every axis, about gyro readings (n, 3) at these attitudes."""
+        t_s = np.arange(len(rates)) / rate_hz
+        return np.column_stack([t_s, *fields(attitudes, np.zeros((len(rates), 3)), others), rates])
 
     def samples(step: str) -> int:
         return max(2, round(durations[step] * rate_hz))
@@ -532,9 +561,10 @@ def simulate_session(
         side_parts.append(np.zeros(move))
     attitudes = scipy.spatial.transform.Rotation.concatenate(attitude_parts)
     data = sensors(attitudes, np.zeros((len(attitudes), 3)))
+    kept = len(NINE_AXES) if every_axis else 4
     steps["six-position"] = StepRecording(
-        (*NINE_AXES[:4], "side"),
-        np.column_stack([data[:, :4], np.concatenate(side_parts)]),
+        (*NINE_AXES[:kept], "side"),
+        np.column_stack([data[:, :kept], np.concatenate(side_parts)]),
         rate_hz,
         {},
     )
@@ -544,25 +574,35 @@ def simulate_session(
         return StepRecording(NINE_AXES, sensors(attitudes, linear), rate_hz, {})
 
     minmax = tumble("minmax", 0.2, 0.8)
-    steps["minmax"] = StepRecording(
-        ("t_s", "mx", "my", "mz"), minmax.data[:, [0, 4, 5, 6]], rate_hz, {}
+    steps["minmax"] = (
+        minmax
+        if every_axis
+        else StepRecording(("t_s", "mx", "my", "mz"), minmax.data[:, [0, 4, 5, 6]], rate_hz, {})
     )
+    gyro_columns = NINE_AXES if every_axis else ("t_s", "gx", "gy", "gz")
     for step in ("gyro-bias", "gyro-drift"):
         n = samples(step)
         rates = gyro_counts(gyro, np.zeros((n, 3)), rate_hz, rng)
-        steps[step] = StepRecording(
-            ("t_s", "gx", "gy", "gz"), np.column_stack([np.arange(n) / rate_hz, rates]), rate_hz, {}
+        rows = (
+            with_fields(rates, scipy.spatial.transform.Rotation.identity(n))  # lying flat
+            if every_axis
+            else np.column_stack([np.arange(n) / rate_hz, rates])
         )
-    turn_parts = []
+        steps[step] = StepRecording(gyro_columns, rows, rate_hz, {})
+    turn_parts, true_rates = [], []
     per_turn_s = durations["gyro-scale"] / 3
     for axis in range(3):
         t_s, rate = turn_rates(axis, 180.0, per_turn_s / 2, per_turn_s / 4, rate_hz)
         counts = gyro_counts(gyro, rate, rate_hz, rng)
         turn_parts.append(np.column_stack([counts, np.full(len(t_s), axis + 1)]))
+        true_rates.append(rate)
     turns = np.vstack(turn_parts)
+    rows = np.column_stack([np.arange(len(turns)) / rate_hz, turns[:, :3]])
+    if every_axis:
+        rows = with_fields(turns[:, :3], _turned(np.vstack(true_rates), rate_hz))
     steps["gyro-scale"] = StepRecording(
-        ("t_s", "gx", "gy", "gz", "turn"),
-        np.column_stack([np.arange(len(turns)) / rate_hz, turns]),
+        (*gyro_columns, "turn"),
+        np.column_stack([rows, turns[:, 3]]),
         rate_hz,
         {"known_angle_deg": 180.0},
     )

@@ -434,25 +434,18 @@ RESTS = ("gyro-bias", "gyro-drift")
 def emulated_chip(step: str, seed: int, seconds: float) -> BNO055Chip:
     """A chip playing the simulated `step`, served for `seconds` (0: until stopped)."""
     stretched = {step: seconds} if step in RESTS and seconds > 0 else None
-    steps, _, _ = simulate_session(seed, stretched)
+    steps, _, _ = simulate_session(seed, stretched, every_axis=True)  # as the chip reads
     if step not in steps:
         raise SessionError(f"no simulated step {step!r}: use one of {', '.join(steps)}")
     recording = steps[step]
-    columns = ("ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
-    if not set(columns) & set(recording.columns):  # the 2D points: no sensor reads them
-        played = [name for name, rows in steps.items() if set(columns) & set(rows.columns)]
+    columns = NINE_AXES
+    if not set(columns) <= set(recording.columns):  # the 2D points: no sensor reads them
+        played = [name for name, rows in steps.items() if set(columns) <= set(rows.columns)]
         raise SessionError(
             f"{step} is the lab's simulated points, which no sensor reads (the app and "
             f"`capture {step} --driver simulator` make them): emulate one of {', '.join(played)}"
         )
-    counts = np.column_stack(
-        [
-            recording.data[:, recording.columns.index(c)]
-            if c in recording.columns
-            else np.zeros(len(recording.data))
-            for c in columns
-        ]
-    )
+    counts = recording.data[:, [recording.columns.index(c) for c in columns]]
     rate_hz = float(recording.rate_hz or 100.0)
     # turns play once and the sensor then rests, as each simulated turn ends: its last second
     resting = round(rate_hz) if step == "gyro-scale" else None

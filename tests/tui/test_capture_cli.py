@@ -377,6 +377,26 @@ def test_a_rest_served_longer_than_its_simulation_is_simulated_that_long() -> No
     assert tumble.resting_rows is None
 
 
+def test_the_emulated_chip_reads_gravity_and_the_field_through_the_gyro_steps() -> None:
+    """It read zeros there, |a| 0.000 g, as no BNO055 does: lying flat at rest, its gravity
+    points up; each 180 deg turn, about x, then y, then z, turns it over and back."""
+    steps, truth, _ = simulate_session(0, every_axis=True)
+    accel, mag = (truth["sensors"][s] for s in ("accel", "mag"))
+
+    def corrected(rows: np.ndarray, sensor: dict) -> np.ndarray:  # by the true calibration
+        return rows @ np.array(sensor["A"]).T + np.array(sensor["b"])
+
+    rest = capture_commands.emulated_chip("gyro-bias", 0, 0.0).counts
+    np.testing.assert_allclose(corrected(rest[:, :3], accel).mean(axis=0), [0, 0, 1], atol=0.003)
+    field = np.linalg.norm(corrected(rest[:, 3:6], mag), axis=1).mean()
+    assert field == pytest.approx(mag["reference_magnitude"], rel=0.003)
+    served = capture_commands.emulated_chip("gyro-scale", 0, 0.0).counts
+    turn = steps["gyro-scale"].data[:, -1]
+    ends = [np.flatnonzero(turn == k)[-10:] for k in (1, 2, 3)]  # each turn's closing rest
+    up = [corrected(served[rows, :3], accel).mean(axis=0) for rows in ends]
+    np.testing.assert_allclose(up, [[0, 0, -1], [0, 0, 1], [0, 0, 1]], atol=0.02)
+
+
 def test_the_2d_points_are_no_step_to_emulate() -> None:
     """Served, the chip read zeros on every axis: a capture of nothing."""
     result = run_cli("emulate", "--step", "ellipse2d")
