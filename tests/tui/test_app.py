@@ -6,6 +6,7 @@ import re
 import shutil
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -669,6 +670,16 @@ def test_a_step_whose_raw_file_is_gone_or_changed_says_so_and_keeps_what_is_left
     assert minmax.read_bytes() == cut  # the app leaves it for `recover`
 
 
+def imported_session(tmp_path: Path, files: list[str], *flags: str) -> tuple[Path, Path]:
+    """The sessions folder, and the session in it that `import FILES FLAGS` made."""
+    sessions = tmp_path / "sessions"
+    where = ("--into", "course", "--sessions-dir", str(sessions))
+    imported = run_cli("import", *files, *flags, *where)
+    assert imported.returncode == 0, imported.stderr
+    (folder,) = sessions.iterdir()
+    return sessions, folder
+
+
 def test_the_courses_one_axis_holds_show_their_sides_and_no_map(tmp_path) -> None:
     """AccelX/Y/Z.csv hold a reading and its expected value a row, one axis a file: the step
     opened shows the sides they hold, where it showed an empty map waiting for samples."""
@@ -677,19 +688,7 @@ def test_the_courses_one_axis_holds_show_their_sides_and_no_map(tmp_path) -> Non
         path = tmp_path / f"Accel{axis}.csv"
         path.write_text("".join(f"{1000 if e > 0 else -1000}, {e}\n" for e in expected * 20))
         files.append(str(path))
-    sessions = tmp_path / "sessions"
-    imported = run_cli(
-        "import",
-        *files,
-        "--step",
-        "six-position",
-        "--into",
-        "course",
-        "--sessions-dir",
-        str(sessions),
-    )
-    assert imported.returncode == 0, imported.stderr
-    (folder,) = sessions.iterdir()
+    sessions, folder = imported_session(tmp_path, files, "--step", "six-position")
 
     async def drive() -> None:
         app = TumblecalApp(simulator, sessions, session=Session.open(folder))
@@ -713,11 +712,9 @@ def test_a_tumble_of_the_accelerometer_alone_shows_its_norms_and_no_magnetometer
     accel = recording.data[:, [recording.columns.index(name) for name in ("ax", "ay", "az")]]
     log = tmp_path / "AccelUncal.csv"
     np.savetxt(log, accel, fmt="%d", delimiter=",")
-    sessions = tmp_path / "sessions"
-    flags = ("--step", "tumble", "--sensor", "accel", "--into", "course")
-    imported = run_cli("import", str(log), *flags, "--sessions-dir", str(sessions))
-    assert imported.returncode == 0, imported.stderr
-    (folder,) = sessions.iterdir()
+    sessions, folder = imported_session(
+        tmp_path, [str(log)], "--step", "tumble", "--sensor", "accel"
+    )
 
     async def drive() -> None:
         app = TumblecalApp(simulator, sessions, session=Session.open(folder))
