@@ -57,6 +57,26 @@ def noise_floor(spread: NDArray[np.float64]) -> float:
     return float(np.percentile(spread, 10))
 
 
+# at rest a window spreads about as far as neighbouring samples differ: calmest windows spread
+# over this many times that were still moving
+NEVER_RESTED_RATIO = 2.0
+
+
+def rest_floor(samples: NDArray[np.float64], spread: NDArray[np.float64]) -> float:
+    """The noise at rest: the calmest tenth of windows' spread, unless that is motion.
+
+    A sensor turned steadily throughout never rests, and its calmest windows spread by the
+    turn: half of a tumble turned at 150 deg/s passed as held still. Its noise then shows in
+    neighbouring samples' differences (their median, so turns between holds do not count),
+    far below the calmest windows' spread."""
+    floor = noise_floor(spread)
+    if len(samples) < 3:
+        return floor
+    sigma = 1.4826 * np.median(np.abs(np.diff(samples, axis=0)), axis=0) / np.sqrt(2)
+    step = float(np.sqrt(np.sum(sigma**2)))
+    return step if NEVER_RESTED_RATIO * step < floor else floor
+
+
 def motion_weights(spread: NDArray[np.float64], magnitude: float) -> NDArray[np.float64]:
     """Each sample's weight in a tumble fit (n,), the inverse of its residual's variance, largest 1.
 
@@ -93,7 +113,7 @@ def static_mask(
     options = options or StillnessOptions()
     if spread is None:
         spread = window_spread(samples, rate_hz, options)
-    floor = noise_floor(spread)
+    floor = rest_floor(samples, spread)
     threshold = min(
         max(options.floor_factor * floor, options.absolute_threshold * magnitude),
         options.ceiling_threshold * magnitude,

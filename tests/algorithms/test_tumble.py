@@ -176,6 +176,33 @@ def test_a_recording_moving_throughout_has_no_still_samples() -> None:
     assert "untimed" not in next(w for w in result.warnings if "fitted every sample" in w)
 
 
+def _steady_turn(turning: np.ndarray, rate_hz: float = 100.0) -> np.ndarray:
+    """An accelerometer turned at 75 deg/s where `turning` (n,) is true, else held still, with
+    1% noise: gravity in counts of 1 mg (the course's distortion aside)."""
+    angle = np.radians(75) * np.cumsum(turning) / rate_hz
+    g = np.column_stack(
+        [
+            np.cos(angle) * np.cos(0.55 * angle),
+            np.sin(angle) * np.cos(0.55 * angle),
+            np.sin(0.55 * angle),
+        ]
+    )
+    return np.round(1000 * g + np.random.default_rng(7).normal(0, 10, g.shape))
+
+
+def test_a_sensor_turned_steadily_without_a_pause_is_never_held_still() -> None:
+    """Its calmest windows spread by the turn: taken for the noise at rest, half of its samples
+    passed as held still (a board turned so read `held still in 9 places`)."""
+    turning = _steady_turn(np.ones(3000, dtype=bool))
+    assert not static_mask(turning, 100.0, 1000.0).any()
+    assert live_holds(turning, 100.0) == 0
+    # the same turn paused for 1 s every 2 s: the pauses, and only they, are still
+    paused = np.arange(3000) % 200 >= 100
+    still = static_mask(_steady_turn(~paused), 100.0, 1000.0)
+    assert np.mean(still[paused]) > 0.8
+    assert not still[~paused].any()
+
+
 def _brisk_validation(tumble, hold_rows: int, seed: int) -> np.ndarray:
     """Another tumble of `tumble`'s accelerometer along its path, each hold cut to `hold_rows`
     samples: as briskly turned, held still only a moment each time (fresh noise, 1%)."""
