@@ -13,8 +13,8 @@ from numpy.typing import NDArray
 from tumblecal.algorithms.steps import MISMATCH_RATIO, SENSOR_COLUMNS
 from tumblecal.algorithms.stillness import (
     StillnessOptions,
-    noise_floor,
     rate_from_times,
+    rest_floor,
     window_std,
 )
 
@@ -43,6 +43,7 @@ class FieldMap:
     min_run: int | None = None  # the detector's shortest hold, samples
     recent: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
     spreads: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))  # for the floor
+    steps: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))  # and these
     run: int = 0  # judged still samples in a row up to the newest judged one
     pending: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))  # their norms,
     # while the run is shorter than a hold: counted once it is one, dropped if it ends first
@@ -61,6 +62,8 @@ class FieldMap:
             window = self.window
             rows = np.vstack([self.recent, corrected])
             self.recent = rows[-(window - 1) :]
+            self.steps = np.vstack([self.steps, np.abs(np.diff(rows[-len(raw) - 1 :], axis=0))])
+            self.steps = self.steps[-MAX_SPREADS:]
             if len(rows) < window:
                 return
             # the detector's own spread, of the windows the rows so far complete
@@ -99,9 +102,10 @@ class FieldMap:
         return np.concatenate(counted) if counted else norms[:0]
 
     def still_threshold(self, spreads: NDArray[np.float64]) -> float:
-        """The fit's detector's threshold on a window's spread, from the spreads so far."""
+        """The fit's detector's threshold on a window's spread, from the spreads and the
+        neighbouring samples' steps so far."""
         options = StillnessOptions()
-        floor = options.floor_factor * noise_floor(spreads)
+        floor = options.floor_factor * rest_floor(spreads, self.steps)
         return min(
             max(floor, options.absolute_threshold * self.magnitude),
             options.ceiling_threshold * self.magnitude,

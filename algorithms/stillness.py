@@ -62,17 +62,17 @@ def noise_floor(spread: NDArray[np.float64]) -> float:
 NEVER_RESTED_RATIO = 2.0
 
 
-def rest_floor(samples: NDArray[np.float64], spread: NDArray[np.float64]) -> float:
+def rest_floor(spread: NDArray[np.float64], steps: NDArray[np.float64]) -> float:
     """The noise at rest: the calmest tenth of windows' spread, unless that is motion.
 
-    A sensor turned steadily throughout never rests, and its calmest windows spread by the
-    turn: half of a tumble turned at 150 deg/s passed as held still. Its noise then shows in
-    neighbouring samples' differences (their median, so turns between holds do not count),
-    far below the calmest windows' spread."""
+    `steps` are neighbouring samples' absolute differences (n - 1, 3). A sensor turned steadily
+    throughout never rests, and its calmest windows spread by the turn: half of a tumble
+    turned at 75 deg/s passed as held still. Its noise then shows in the steps (their median,
+    so turns between holds do not count), far below the calmest windows' spread."""
     floor = noise_floor(spread)
-    if len(samples) < 3:
+    if len(steps) < 2:
         return floor
-    sigma = 1.4826 * np.median(np.abs(np.diff(samples, axis=0)), axis=0) / np.sqrt(2)
+    sigma = 1.4826 * np.median(steps, axis=0) / np.sqrt(2)
     step = float(np.sqrt(np.sum(sigma**2)))
     return step if NEVER_RESTED_RATIO * step < floor else floor
 
@@ -113,7 +113,7 @@ def static_mask(
     options = options or StillnessOptions()
     if spread is None:
         spread = window_spread(samples, rate_hz, options)
-    floor = rest_floor(samples, spread)
+    floor = rest_floor(spread, np.abs(np.diff(samples, axis=0)))
     threshold = min(
         max(options.floor_factor * floor, options.absolute_threshold * magnitude),
         options.ceiling_threshold * magnitude,

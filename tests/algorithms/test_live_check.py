@@ -92,3 +92,19 @@ def test_a_log_in_other_units_is_said_to_be_one() -> None:
     # (2 x 1 + 6 x 0.4) / 8 = 0.55 of the field: past 1 / 1.25
     (said,) = check.mismatches()
     assert said.startswith("mag: the corrected magnitudes average 0.55 times the 50 uT ")
+
+
+def test_a_sensor_turned_without_a_pause_has_no_still_sample() -> None:
+    """As the fit's detector judges it: turned at 75 deg/s, its calmest windows are the turn,
+    and half its samples counted as still against that floor."""
+    check = LiveCheck.of(calibration())
+    assert check is not None
+    angle = np.radians(75) * np.arange(3000) / 100
+    tilt = 0.55 * angle
+    gravity = np.column_stack(
+        [np.cos(angle) * np.cos(tilt), np.sin(angle) * np.cos(tilt), np.sin(tilt)]
+    )
+    accel = np.round(1000 * gravity + np.random.default_rng(7).normal(0, 10, gravity.shape))
+    for block in np.split(accel, 60):
+        check.add(rows(block, np.tile([0, 0, 1000.0], (len(block), 1))), COLUMNS)
+    assert check.maps["accel"].samples == 0
