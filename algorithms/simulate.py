@@ -527,7 +527,7 @@ def simulate_session(
         return np.column_stack(columns)
 
     def with_fields(rates: NDArray[np.float64], attitudes: "Rotation") -> NDArray[np.float64]:
-        """t_s and every axis, about gyro readings (n, 3) at these attitudes."""
+        """t_s, then the accelerometer and magnetometer at these attitudes, then `rates`."""
         t_s = np.arange(len(rates)) / rate_hz
         return np.column_stack([t_s, *fields(attitudes, np.zeros((len(rates), 3)), others), rates])
 

@@ -57,8 +57,8 @@ def noise_floor(spread: NDArray[np.float64]) -> float:
     return float(np.percentile(spread, 10))
 
 
-# at rest a window spreads about as far as neighbouring samples differ: calmest windows spread
-# over this many times that were still moving
+# at rest a window spreads about as far as neighbouring samples differ (1.3 times on the
+# course's AccelUncal.csv): calmest windows spreading over this many times that are a motion's
 NEVER_RESTED_RATIO = 2.0
 
 

@@ -91,7 +91,9 @@ def axis_sides_text(axis: NDArray[np.float64], expected: NDArray[np.float64]) ->
     seen = [
         side
         for side in SIDES
-        if np.any((axis == "xyz".index(side[1])) & (np.sign(expected) == int(f"{side[0]}1")))
+        if np.any(
+            (axis == "xyz".index(side[1])) & (np.sign(expected) == (-1 if side[0] == "-" else 1))
+        )
     ]
     return _sides_line(seen, ", one axis a row")
 
