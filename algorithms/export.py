@@ -15,6 +15,7 @@ import numpy as np
 from tumblecal.algorithms.ellipsoid import map_size
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.simulate import BNO055_COUNTS
+from tumblecal.algorithms.steps import MISMATCH_RATIO, UNITS
 
 STANDARD_GRAVITY = 9.80665
 PROFILE_FIELDS = (  # register order [1]
@@ -25,6 +26,10 @@ PROFILE_FIELDS = (  # register order [1]
     ("mag_radius", "mag", 1),
 )
 
+
+# the radius registers' ranges [1], LSB; a fit past one by over MISMATCH_RATIO is of counts
+# that are not the chip's (an ICM-20948's 16384 per g read as the BNO055's 1000)
+RADIUS_RANGE = {"acc_radius": 1000, "mag_radius": 960}
 
 # the lab steps whose fit gives each sensor's calibration
 STEPS_GIVING = {"accel": "tumble or six-position", "mag": "tumble or minmax", "gyro": "gyro-bias"}
@@ -102,6 +107,7 @@ def bno055_profile(calibration: Mapping[str, Any], chip: bytes | None = None) ->
     theirs = profile_fields(chip) if chip is not None else {}
     values: dict[str, list[int]] = {}
     kept: list[str] = []
+    clipped: list[str] = []
     for field, name, size in PROFILE_FIELDS:
         if name not in sensors and field in theirs:
             values[field] = theirs[field]
@@ -121,6 +127,7 @@ def bno055_profile(calibration: Mapping[str, Any], chip: bytes | None = None) ->
         else:
             reference = sensors[name]["reference_magnitude"]
             raw = np.array([reference / map_size(A) * to_lsb])
+            raw = _in_range(field, name, float(raw[0]), counts[name], clipped)
         values[field] = [int(v) for v in np.clip(np.round(raw), -32768, 32767)]
     if len(kept) == len(PROFILE_FIELDS):
         raise CalibrationError(
@@ -142,6 +149,7 @@ def bno055_profile(calibration: Mapping[str, Any], chip: bytes | None = None) ->
         "hex": data.hex(" ").upper(),
         "fields": values,
         "kept_from_chip": kept,
+        "clipped": clipped,
         "units": {
             "acc": "1 mg per LSB (UNIT_SEL bit 0 = 1)",
             "mag": "1/16 uT per LSB",
@@ -153,6 +161,26 @@ def bno055_profile(calibration: Mapping[str, Any], chip: bytes | None = None) ->
         "note": "the chip applies offsets and radii only: the fit's scale and cross-axis terms "
         "are not part of the profile",
     }
+
+
+def _in_range(
+    field: str, sensor: str, radius: float, per_unit: float, clipped: list[str]
+) -> np.ndarray:
+    """A radius (LSB) within its register's range; one a little past it is clipped to it, and
+    said in `clipped`; one far past it is refused, its counts being no BNO055's."""
+    limit = RADIUS_RANGE[field]
+    if abs(radius) > MISMATCH_RATIO * limit:
+        unit = UNITS[sensor]
+        raise CalibrationError(
+            f"the {field.replace('_', ' ')} comes to {radius:.0f} LSB, far past the chip's "
+            f"+-{limit}: the calibration's counts are not the BNO055's ({per_unit:g} per {unit} "
+            "here), and its profile would be off by as much; write a calibration recorded from "
+            f"the chip, or give the log's counts (import --units {sensor}=N) and replay it"
+        )
+    if abs(radius) > limit:
+        clipped.append(f"the {field.replace('_', ' ')} from {radius:.0f} to the chip's {limit} LSB")
+        return np.array([np.sign(radius) * limit])
+    return np.array([radius])
 
 
 def ros_yaml(calibration: Mapping[str, Any]) -> str:

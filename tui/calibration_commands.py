@@ -76,19 +76,27 @@ def named_calibration(name: str, args: argparse.Namespace) -> dict[str, Any]:
 def run_export(args: argparse.Namespace) -> int:
     session = open_session(args.session, args)
     calibration = session_calibration(session, args.revision)
+    notes = []
     if args.format == "json":
         text = json.dumps(calibration, indent=2) + "\n"
     elif args.format == "c-header":
         text = c_header(calibration)
     elif args.format == "bno055-profile":
-        text = json.dumps(bno055_profile(calibration), indent=2) + "\n"
+        profile = bno055_profile(calibration)
+        text = json.dumps(profile, indent=2) + "\n"
+        notes = [f"  clipped {clipped}" for clipped in profile["clipped"]]
     else:
         text = ros_yaml(calibration)
     write_output(args.output, text)
     report(
         args.output,
-        f"wrote {args.format} of {session.id} revision {calibration['revision']} to "
-        f"{named(args.output)}",
+        "\n".join(
+            [
+                f"wrote {args.format} of {session.id} revision {calibration['revision']} to "
+                f"{named(args.output)}",
+                *notes,
+            ]
+        ),
     )
     return 0
 

@@ -494,6 +494,8 @@ def run_profile(args: argparse.Namespace) -> int:
             )
             if kept:
                 print(f"  kept the chip's own {kept}: the session has no fit for them")
+            for clipped in wanted["clipped"]:
+                print(f"  clipped {clipped}")
         else:
             print(f"{args.port} calibration profile 0x55..0x6A: {profile.hex(' ').upper()}")
             print_profile(profile_fields(profile), wanted)
