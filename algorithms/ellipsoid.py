@@ -221,6 +221,17 @@ def _log_size(A: NDArray[np.float64]) -> float:
     return log_det / 3 if sign > 0 else -np.inf
 
 
+def sized_cost(cost: float, size: float) -> float:
+    """A loss divided by |det A|^(2/3), from its `_log_size`: infinite for a singular or flipped
+    A, or one so small the division overflows. A map collapsing to a point through samples
+    that all lie on it costs 0 before the division, and 0 * inf had made it NaN (said as a
+    RuntimeWarning on a replay of a crashed capture's one-sided tumble)."""
+    if not np.isfinite(size):
+        return np.inf
+    with np.errstate(over="ignore"):
+        return float(cost * np.exp(-2 * size))
+
+
 def _log_size_gradient(A: NDArray[np.float64], model: str) -> NDArray[np.float64]:
     """d log |det A|^(1/3) / d(parameters): (1/3) tr(A^-1 dA) for each packed parameter."""
     inverse = np.linalg.inv(A)
@@ -264,7 +275,7 @@ def _levenberg_marquardt(
         if root_weights is not None:
             r *= root_weights
         cost = _cauchy_cost(r, c) if c else 0.5 * float(r @ r)
-        return r, u, cost * np.exp(-2 * size), size  # inf for a singular or flipped A
+        return r, u, sized_cost(cost, size), size
 
     r, u, cost, size = evaluate(p)
     if not np.isfinite(size):  # a singular or flipped start: nothing to refine

@@ -11,6 +11,7 @@ from tumblecal.algorithms.ellipsoid import (
     li_griffiths,
     norm_change,
     parameter_std_errors,
+    sized_cost,
     sphere_fit,
     symmetric_form,
 )
@@ -233,3 +234,12 @@ def test_norm_change_is_the_hand_computed_one() -> None:
     shift = norm_change(unit, UnitSphereMap(np.eye(3), np.array([0, 0, 0.1])), directions=4)
     u = fibonacci_sphere(4)
     assert np.allclose(shift, np.linalg.norm(u + np.array([0, 0, 0.1]), axis=1) - 1)
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+def test_the_sized_loss_of_a_collapsed_or_vanishing_map_is_infinite_without_a_warning() -> None:
+    assert sized_cost(2.0, 0.5) == pytest.approx(2.0 * np.exp(-1.0))
+    assert sized_cost(0.0, -np.inf) == np.inf  # a point through samples all on it: was NaN
+    assert sized_cost(1.0, -np.inf) == np.inf  # singular or flipped
+    assert sized_cost(1.0, -400.0) == np.inf  # |det A|^(2/3) under the smallest float
+    assert sized_cost(0.0, -3.0) == 0.0
