@@ -766,6 +766,32 @@ def test_a_step_another_process_records_is_shown_so_and_left_to_it(tmp_path) -> 
     assert Session.open(session.path).steps["gyro-drift"]["samples"] == 80
 
 
+def test_a_followed_capture_that_ends_shows_the_holds_of_every_row(tmp_path, monkeypatch) -> None:
+    """Recorded by another tumblecal, a tumble's rows arrive between the map's once-a-second
+    fits: when that capture ends, the count is of them all."""
+    monkeypatch.setattr("tumblecal.tui.widgets.FIT_EVERY_S", 3600.0)  # one fit, on opening
+    recording = simulate_session(3, {"tumble": 12.0})[0]["tumble"]
+    session = Session.create(tmp_path, "bench", {"driver": "simulator"})
+    writer = Session.open(session.path).begin_step("tumble", list(recording.columns), 100.0, {})
+    writer.append_block(recording.data[:400])
+    accel = recording.data[:, [recording.columns.index(name) for name in ("ax", "ay", "az")]]
+
+    async def drive() -> None:
+        app = TumblecalApp(simulator, tmp_path, session=Session.open(session.path))
+        async with app.run_test(size=(80, 24)) as pilot:
+            await open_step(pilot, "tumble")
+            shown = app.screen.query_one("#map-accel", CoverageMap)
+            assert shown.holds == live_holds(accel[:400], 100.0)
+            writer.append_block(recording.data[400:])
+            await until(pilot, lambda: app.screen.samples == len(recording.data))
+            assert shown.holds == live_holds(accel[:400], 100.0)  # not fitted again yet
+            writer.close()
+            await until(pilot, lambda: "samples recorded (complete)" in status(app))
+            assert shown.holds == live_holds(accel, 100.0) > live_holds(accel[:400], 100.0)
+
+    asyncio.run(drive())
+
+
 def test_a_recorded_step_opens_showing_what_it_holds_in_its_own_units(tmp_path) -> None:
     session = Session.create(tmp_path, "bench", {"driver": "simulator"})
     captured = capture(simulator("tumble"), session, "tumble", seconds=30.0)
