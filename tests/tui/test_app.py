@@ -204,13 +204,19 @@ async def record_a_tumble_until(pilot, seen: Callable[[LiveQuality], bool]) -> C
     return mag
 
 
+async def fit(pilot, revision: str = "0001") -> str:
+    """Press `f`, wait for the fit to be written as `revision`, and return the step's results
+    as shown."""
+    await pilot.press("f")
+    await until(pilot, lambda: f"fitted: revision {revision}" in status(pilot.app))
+    return str(pilot.app.screen.query_one("#result").render())
+
+
 async def stop_and_fit(pilot) -> str:
     """Stop recording, press `f`, and return the step's results as shown."""
     await pilot.press("space")
     await until(pilot, lambda: "samples recorded (complete)" in status(pilot.app))
-    await pilot.press("f")
-    await until(pilot, lambda: "fitted: revision 0001" in status(pilot.app))
-    return str(pilot.app.screen.query_one("#result").render())
+    return await fit(pilot)
 
 
 def test_a_field_that_changes_while_recording_is_shown_live(tmp_path) -> None:
@@ -972,9 +978,9 @@ def test_a_fit_with_no_norm_is_summed_up_by_its_rms_error() -> None:
     at +1 g, so its residuals are +-0.01 g on two of the twelve holds, RMS sqrt(2e-4 / 12)."""
     exact = ([1000.0, 1000.0, -1000.0, -1000.0], [1.0, 1.0, -1.0, -1.0])
     axes = [([1010.0, 990.0, -1000.0, -1000.0], exact[1]), exact, exact]
-    fit = fit_accel_axes(axes)
-    assert summary({"accel": fit}) == "accel 0.0041 g"
-    fits = {"six-position": StepFit("six-position", {"accel": fit})}
+    held = fit_accel_axes(axes)
+    assert summary({"accel": held}) == "accel 0.0041 g"
+    fits = {"six-position": StepFit("six-position", {"accel": held})}
     assert "train 0.004082 g" in step_results(Replay("0001", fits, {}, ()), "six-position")
 
 

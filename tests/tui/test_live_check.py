@@ -4,7 +4,7 @@ import asyncio
 
 import numpy as np
 
-from tests.tui.test_app import record, simulator, status, until
+from tests.tui.test_app import fit, record, simulator
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.tui.app import TumblecalApp
@@ -16,8 +16,7 @@ def test_a_second_tumble_is_checked_live_against_the_first_ones_fit(tmp_path) ->
         async with app.run_test(size=(80, 24)) as pilot:
             await record(pilot, "tumble", 3000)
             assert not app.screen.query_one("#check").display  # no calibration yet
-            await pilot.press("f")
-            await until(pilot, lambda: "fitted: revision 0001" in status(app))
+            await fit(pilot)
             await pilot.press("escape")
             await record(pilot, "tumble-validation", 3000)
             check = app.screen.query_one("#check")
@@ -38,6 +37,15 @@ def test_a_second_tumble_is_checked_live_against_the_first_ones_fit(tmp_path) ->
     assert 0.5 < shown < 2.0  # the simulator's 1% noise under a good fit
 
 
+async def fit_then_record(pilot, fitted: tuple[str, int], then: tuple[str, int]) -> None:
+    """Record a step of so many samples and fit it, then record another: the second capture
+    is where the first one's calibration would be checked live."""
+    await record(pilot, *fitted)
+    await fit(pilot)
+    await pilot.press("escape")
+    await record(pilot, *then)
+
+
 def test_a_calibration_of_another_sensor_is_not_applied(tmp_path) -> None:
     def source(step: str) -> SimulatedBNO055:  # the validation tumble from another board
         return SimulatedBNO055(seed=4 if step == "tumble-validation" else 3, step=step, speed=60)
@@ -45,11 +53,7 @@ def test_a_calibration_of_another_sensor_is_not_applied(tmp_path) -> None:
     async def drive() -> None:
         app = TumblecalApp(source, tmp_path)
         async with app.run_test(size=(80, 24)) as pilot:
-            await record(pilot, "tumble", 3000)
-            await pilot.press("f")
-            await until(pilot, lambda: "fitted: revision 0001" in status(app))
-            await pilot.press("escape")
-            await record(pilot, "tumble-validation", 1000)
+            await fit_then_record(pilot, ("tumble", 3000), ("tumble-validation", 1000))
             assert app.screen.check is None
             shown = str(app.screen.query_one("#check").render())
             assert shown == "calibration 0001 is of another sensor than this source: not applied"
@@ -63,11 +67,7 @@ def test_a_calibration_of_none_of_the_steps_sensors_shows_no_check(tmp_path) -> 
     async def drive() -> None:
         app = TumblecalApp(simulator, tmp_path)
         async with app.run_test(size=(80, 24)) as pilot:
-            await record(pilot, "six-position", 2500)
-            await pilot.press("f")
-            await until(pilot, lambda: "fitted: revision 0001" in status(app))
-            await pilot.press("escape")
-            await record(pilot, "minmax", 1000)
+            await fit_then_record(pilot, ("six-position", 2500), ("minmax", 1000))
             assert app.screen.check is None
             assert not app.screen.query_one("#check").display
             await pilot.press("escape")
