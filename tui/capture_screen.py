@@ -434,8 +434,9 @@ class CaptureScreen(Screen[None]):
             if sensor not in carried:
                 if names and sensor != "gyro" and len(rows):  # a log of the accelerometer alone
                     coverage = self.query_one(f"#map-{sensor}", CoverageMap)
-                    coverage.unmapped = f"the rows carry no {', '.join(names)}"
-                    coverage.refresh()
+                    if coverage.unmapped is None:  # said once, not redrawn every block
+                        coverage.unmapped = f"the rows carry no {', '.join(names)}"
+                        coverage.refresh()
                 continue
             values = rows[:, [columns.index(name) for name in names]]
             times = rows[:, columns.index("t_s")] if "t_s" in columns else None
