@@ -2,7 +2,8 @@
 
 CSV with or without a header, CoolTerm and PuTTY captures (a preamble, quoted numbers, blank
 columns), a spreadsheet's `;`-separated numbers with decimal commas, MotionCal's `Raw:` lines,
-the Serial Plotter's `name:value` pairs, and `.npy` arrays. Lines that are not data are skipped
+the Serial Plotter's `name:value` pairs, the Adafruit library's `Accl:`/`Mag:`/`Gyro:` event
+lines (see `sketch_events`), and `.npy` arrays. Lines that are not data are skipped
 and counted, with the line number of each, so nothing is dropped silently.
 """
 
@@ -10,6 +11,7 @@ import codecs
 import csv
 import io
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -17,6 +19,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tumblecal.algorithms.errors import BadSamplesError, CalibrationError
+from tumblecal.algorithms.sketch_events import (
+    EVENT_COUNTS_PER_UNIT,
+    LOOP_END,
+    Loop,
+    Loops,
+    event_sensors,
+    is_sketch_line,
+    loop_row,
+    marked,
+    missing_from,
+    parse_event,
+)
 
 MOTIONCAL_COLUMNS = ("ax", "ay", "az", "gx", "gy", "gz", "mx", "my", "mz")
 SENSOR_COLUMNS = {
@@ -30,6 +44,9 @@ MAX_TABLE_BYTES = 2 * 1024**3
 DECIMALS_KEPT = 6  # written numbers keep microseconds of a time in seconds, whatever its size
 CHUNK_LINES = 500  # lines numpy's parser reads at once once a log's data starts
 MIN_RUN_LINES = 16  # a run it cannot read is halved down to this, then read line by line
+EVENT_LOG_LINES = 200  # a log whose first lines hold a sensor's event line is read as events
+NOT_A_ROW = "not a row of numbers"
+OTHER_EVENTS = "the sketch's other output (Orient:, Linear:, Gravity:, temperature, status)"
 _RAW_PREFIX = re.compile(r"^\s*Raw:\s*", re.IGNORECASE)
 # MotionCal's sketches print each reading twice: `Raw:` counts, then `Uni:` the same in units
 _UNI_PREFIX = re.compile(r"^\s*Uni:", re.IGNORECASE)
@@ -42,12 +59,14 @@ class TableError(CalibrationError):
 
 @dataclass(frozen=True, eq=False)
 class Table:
-    """Numeric rows (n, k), their column names where a header gave them, and skipped lines."""
+    """Numeric rows (n, k), their column names where a header gave them, skipped lines, and
+    what one g, uT or dps reads as where the format says (Adafruit's events: m/s^2, uT, rad/s)."""
 
     data: NDArray[np.float64]
     columns: tuple[str, ...] | None
     skipped: tuple[tuple[int, str], ...] = field(default=())
     source: str = ""
+    counts_per_unit: Mapping[str, float] = field(default_factory=dict)
 
     def column(self, spec: str) -> int:
         """Index of a column given by name or by 0-based number."""
@@ -275,7 +294,7 @@ class _Scan:
         elif is_uni_line(self.lines[number - 1]):
             self.skipped.append((number, UNI_LINE))
         else:
-            self.skipped.append((number, "not a row of numbers"))
+            self.skipped.append((number, NOT_A_ROW))
 
     def run(self, start: int, end: int) -> None:
         """Lines [start, end) whole by numpy's parser, else halved until the few lines it
@@ -301,6 +320,11 @@ def read_lines(lines: list[str], source: str, chunk: int = CHUNK_LINES) -> Table
     read (line noise, quotes, blank fields) are read alone. The table is the one reading every
     line alone (`chunk=0`) gives, a 1,000,000-line log ten times sooner.
     """
+    if any(
+        (event := parse_event(line)) is not None and event.sensor is not None
+        for line in lines[:EVENT_LOG_LINES]
+    ):
+        return _read_events(lines, source)
     scan = _Scan(lines)
     position = 0
     while position < len(lines) and scan.first is None:
@@ -370,6 +394,46 @@ def read_lines(lines: list[str], source: str, chunk: int = CHUNK_LINES) -> Table
             f"line {bad_lines[0]}): repair or remove them"
         )
     return Table(data=data, columns=columns, skipped=tuple(sorted(skipped)), source=source)
+
+
+def _read_events(lines: list[str], source: str) -> Table:
+    """A log of the Adafruit sketch's event lines: a row a loop, of every sensor its first loops
+    hold (see `sketch_events`)."""
+    sensors = event_sensors(lines, final=True) or ()
+    loops = Loops(marked(lines))
+    ended: list[Loop] = []
+    skipped: list[tuple[int, str]] = []
+    begun = False  # whether an event has come: the lines before are a preamble
+    for number, text in enumerate(lines, start=1):
+        ended += loops.feed(text, number)
+        event = parse_event(text)
+        if (event is not None and event.sensor is not None) or text.strip() in ("", LOOP_END):
+            pass
+        elif event is None and not begun:
+            skipped.append((number, "header or preamble"))
+        else:
+            skipped.append((number, OTHER_EVENTS if is_sketch_line(text) else NOT_A_ROW))
+        begun = begun or event is not None
+    rows = []
+    for loop in [*ended, *loops.end()]:
+        row = loop_row(loop, sensors)
+        if row is None:
+            skipped.append((loop.line, missing_from(loop, sensors)))
+        else:
+            rows.append(row)
+    names = tuple(name for sensor in sensors for name in SENSOR_COLUMNS[sensor])
+    if not rows:
+        raise TableError(
+            f"{source}: no loop of the sketch's lines holds a number for each of "
+            f"{', '.join(names)}; is the sensor connected?"
+        )
+    return Table(
+        data=np.array(rows),
+        columns=names,
+        skipped=tuple(sorted(skipped)),
+        source=source,
+        counts_per_unit={sensor: EVENT_COUNTS_PER_UNIT[sensor] for sensor in sensors},
+    )
 
 
 def read_table(path: str | Path) -> Table:

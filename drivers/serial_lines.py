@@ -1,7 +1,9 @@
 """Text lines over a serial port as a `Source`: what a microcontroller sketch prints.
 
 Each line is a row of numbers (comma, semicolon, tab or space separated), a MotionCal `Raw:` line
-(ax, ay, az, gx, gy, gz, mx, my, mz), or a header of column names that names the rows after it.
+(ax, ay, az, gx, gy, gz, mx, my, mz), or a header of column names that names the rows after it;
+or the stream is the Adafruit library's example, a line per sensor (`Accl:`, `Mag:`, `Gyro:`) and
+a row a loop (see `algorithms.sketch_events`), in its m/s^2, uT and rad/s unless --units says.
 A line that is none of these, or has the wrong number of values, is skipped and counted, never
 fatal: a boot banner, a half line after a reset or a burst of line noise costs that line only.
 """
@@ -14,6 +16,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from tumblecal.algorithms.sketch_events import (
+    EVENT_COUNTS_PER_UNIT,
+    Loops,
+    event_sensors,
+    is_sketch_line,
+    loop_row,
+    marked,
+    missing_from,
+    parse_event,
+)
 from tumblecal.algorithms.tables import (
     MOTIONCAL_COLUMNS,
     SENSOR_COLUMNS,
@@ -67,12 +79,17 @@ class SerialLines:
         self._misfits: list[int] = []  # widths of the lines skipped before any row
         self._serial = open_port(port, baud, 0.05)
         self._pending = bytearray()
+        self._loops: Loops | None = None  # the Adafruit sketch's loops, where it prints events
+        self._sensors: tuple[str, ...] = ()
         try:
             self._names = tuple(columns) if columns is not None else self._header_names()
         except BaseException:  # the port went away while the header was waited for
             self.close()
             raise
         self.columns = ("t_s", *(name for name in self._names if name not in TIME_COLUMNS))
+        if self._loops is not None:
+            told = self._counts_per_unit
+            self._counts_per_unit = {s: EVENT_COUNTS_PER_UNIT[s] for s in self._sensors} | told
         self._t0 = clock()
 
     def _header_names(self) -> tuple[str, ...]:
@@ -83,8 +100,11 @@ class SerialLines:
         while self._clock() < deadline and len(self._pending) <= MAX_LINE_BYTES:
             with port_kept(self.port):
                 self._pending += self._serial.read(max(1, self._serial.in_waiting))
-            for text in bytes(self._pending).split(b"\n")[:-1]:
-                line = parse_line(text.decode("utf-8", errors="replace"))
+            events = self._event_names(final=False)
+            if events is not None:
+                return events
+            for text in self._pending_lines():
+                line = parse_line(text)
                 if line is None or (line.words is None and line.numbers is None):
                     continue  # a blank line, or noise
                 if line.names is not None and SENSOR_NAMES & set(line.names):
@@ -99,13 +119,30 @@ class SerialLines:
                 ]
                 if SENSOR_NAMES & set(named):
                     return tuple(named)
-        return NINE_AXES
+        return self._event_names(final=True) or NINE_AXES
+
+    def _pending_lines(self) -> list[str]:
+        """The whole lines that have arrived, kept for `read`."""
+        return [t.decode("utf-8", errors="replace") for t in bytes(self._pending).split(b"\n")[:-1]]
+
+    def _event_names(self, final: bool) -> tuple[str, ...] | None:
+        """The columns of the sensors the Adafruit sketch's first loops print, once two have
+        ended (or at the deadline, `final`), where the stream is that sketch's; else None."""
+        texts = self._pending_lines()
+        if not any((e := parse_event(t)) is not None and e.sensor is not None for t in texts):
+            return None
+        sensors = event_sensors(texts, final)
+        if sensors is None:
+            return None
+        self._loops, self._sensors = Loops(marked(texts)), sensors
+        return tuple(name for sensor in sensors for name in SENSOR_COLUMNS[sensor])
 
     def device(self) -> dict[str, Any]:
         return {
             "driver": "serial-lines",
             "port": self.port,
             "line_columns": list(self._names),
+            **({"line_format": "Adafruit_BNO055 events"} if self._loops is not None else {}),
             **({"counts_per_unit": self._counts_per_unit} if self._counts_per_unit else {}),
         }
 
@@ -120,8 +157,10 @@ class SerialLines:
             *lines, rest = self._pending.split(b"\n")
             self._pending = bytearray(rest)
             for line in lines:
-                row = self._row(line.decode("utf-8", errors="replace"), arrived)
-                if row is not None:
+                text = line.decode("utf-8", errors="replace")
+                if self._loops is not None:
+                    rows += self._event_rows(text, arrived)
+                elif (row := self._row(text, arrived)) is not None:
                     rows.append(row)
             if len(self._pending) > MAX_LINE_BYTES:
                 raise SourceError(
@@ -133,6 +172,12 @@ class SerialLines:
         return np.asarray(rows, dtype=np.float64).reshape(-1, len(self.columns))
 
     def _row(self, text: str, arrived: float) -> list[float] | None:
+        event = parse_event(text)
+        if event is not None and event.sensor is not None and not self.delivered:
+            raise SourceError(
+                f"{self.port} prints the Adafruit sketch's lines, a sensor each (Accl:, Mag:, "
+                "Gyro:), which name their own values: capture without --columns"
+            )
         line = parse_line(text)
         if line is None or is_uni_line(text):  # MotionCal's readings again, in units
             return None
@@ -167,6 +212,24 @@ class SerialLines:
                 t_s = self._going_on(float(by_name[name] or 0.0) * scale, arrived)
                 break
         return [t_s, *(float(by_name[name] or 0.0) for name in self.columns[1:])]
+
+    def _event_rows(self, text: str, arrived: float) -> list[list[float]]:
+        """The rows of the Adafruit sketch's loops `text` ends; its other lines (an
+        orientation, the temperature, the calibration status) are read past."""
+        assert self._loops is not None
+        rows = []
+        for loop in self._loops.feed(text):
+            row = loop_row(loop, self._sensors)
+            if row is None:
+                self.skipped += 1
+                self.last_skip = missing_from(loop, self._sensors)
+            else:
+                self.delivered += 1
+                rows.append([arrived - self._t0, *row])
+        if not is_sketch_line(text):
+            self.skipped += 1
+            self.last_skip = text.strip()[:60]
+        return rows
 
     def _going_on(self, sketch_s: float, arrived: float) -> float:
         """The sketch's time as t_s, shifted on past each time it went back."""

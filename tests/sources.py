@@ -119,3 +119,23 @@ class InUnits(SimulatedBNO055):
 
     def device(self) -> dict:
         return {**super().device(), "counts_per_unit": dict(IN_UNITS)}
+
+
+def adafruit_loop(accel, mag, gyro, with_end: bool = True) -> str:
+    """One loop of the Adafruit_BNO055 read_all_data sketch, as it prints it (Serial.print of a
+    double: two decimals)."""
+
+    def event(label: str, values) -> str:
+        x, y, z = (f"{v:.2f}" if isinstance(v, float) else v for v in values)
+        return f"{label}:\tx= {x} |\ty= {y} |\tz= {z}\r\n"
+
+    return (
+        event("Orient", (359.94, -1.94, 0.12))
+        + event("Gyro", gyro)
+        + event("Linear", (0.02, 0.0, 0.12))
+        + event("Mag", mag)
+        + event("Accl", accel)
+        + event("Gravity", accel)
+        + "\r\ntemperature: 27\r\n\r\nCalibration: Sys=0 Gyro=3 Accel=0 Mag=1\r\n"
+        + ("--\r\n" if with_end else "")
+    )

@@ -4,6 +4,7 @@ import argparse
 import json
 import shutil
 import sys
+from collections.abc import Mapping
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, TextIO
@@ -15,6 +16,7 @@ from tumblecal.algorithms.result import Calibration
 from tumblecal.algorithms.session.files import read_json_file
 from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import BNO055_COUNTS, SensorTruth
+from tumblecal.algorithms.sketch_events import event_units_said
 from tumblecal.algorithms.steps import (
     StepOptions,
     bias_blamed,
@@ -134,8 +136,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     minmax.add_argument(
         "--counts-per-unit",
         type=positive_float,
-        default=BNO055_COUNTS["mag"],
-        help="counts per uT (16)",
+        help="counts per uT (BNO055: 16)",
     )
     _output_flag(minmax)
     minmax.set_defaults(run=run_fit)
@@ -154,7 +155,6 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         gyro.add_argument(
             "--counts-per-dps",
             type=positive_float,
-            default=BNO055_COUNTS["gyro"],
             help="(BNO055: 16)",
         )
         _time_flags(gyro)
@@ -180,10 +180,13 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         gyro.set_defaults(run=run_fit)
 
 
-def step_options(args: argparse.Namespace, sensor: str) -> StepOptions:
-    """The fit's options from the flags this step has."""
+def step_options(
+    args: argparse.Namespace, sensor: str, implied: Mapping[str, float] | None = None
+) -> StepOptions:
+    """The fit's options from the flags this step has; the counts per unit are the BNO055's,
+    else those the file's format `implied`, else the flags'."""
     flags: dict[str, Any] = vars(args)
-    counts = dict(BNO055_COUNTS)
+    counts = {**BNO055_COUNTS, **(implied or {})}
     if flags.get("counts_per_unit") is not None:
         counts[sensor] = flags["counts_per_unit"]
     if flags.get("counts_per_dps") is not None:
@@ -248,8 +251,12 @@ def run_fit(args: argparse.Namespace) -> int:
             f"--mag-axes turns the magnetometer's calibration, and this fit is of the "
             f"{loaded.sensor}: leave it out, or fit with --sensor mag"
         )
-    options = step_options(args, loaded.sensor)
+    options = step_options(args, loaded.sensor, loaded.counts_per_unit)
     warnings = loaded.skipped_warnings()
+    flag = "counts_per_dps" if loaded.sensor == "gyro" else "counts_per_unit"
+    if loaded.counts_per_unit and getattr(args, flag, None) is None:
+        again = "fit again with --counts-per-dps 1"
+        warnings.append(event_units_said(loaded.counts_per_unit, again))
     validation = None
     if getattr(args, "validation", None) is not None and args.split != "time":
         raise CalibrationError(

@@ -34,6 +34,7 @@ from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.session.recovery import recover_session
 from tumblecal.algorithms.session.salvage import salvage_step
 from tumblecal.algorithms.simulate import SESSION_DURATIONS_S, simulate_session
+from tumblecal.algorithms.sketch_events import event_units_said
 from tumblecal.algorithms.steps import STEP_SENSOR, TUMBLE_STEPS, UNITS, StepOptions
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
 from tumblecal.tui.arguments import (
@@ -318,6 +319,8 @@ def run_import(args: argparse.Namespace) -> int:
             f"--units {absent[0]}=...: the {step} step imported holds no {absent[0]} columns "
             f"(it holds {loaded.sensor.replace('+', ' and ')})"
         )
+    implied = {s: c for s, c in loaded.counts_per_unit.items() if s not in counts}
+    counts = {**implied, **counts}
     if counts:
         options["counts_per_unit"] = counts
     if args.reference is not None:
@@ -354,6 +357,8 @@ def run_import(args: argparse.Namespace) -> int:
     for warning in loaded.skipped_warnings():
         print(f"warning: {warning}")
     print(f"imported {len(table.data)} rows into {session.id} step {args.step} ({session.path})")
+    if implied:
+        print(event_units_said(implied, "import again with --units gyro=1"))
     return 0
 
 

@@ -39,6 +39,17 @@ class StepInput:
     sources: tuple[Table, ...]
     rate_hz: float | None
 
+    @property
+    def counts_per_unit(self) -> dict[str, float]:
+        """What one g, uT or dps reads as, of the step's sensors, where its files' format says."""
+        sensors = self.sensor.split("+")
+        return {
+            sensor: counts
+            for source in self.sources
+            for sensor, counts in source.counts_per_unit.items()
+            if sensor in sensors
+        }
+
     def skipped_warnings(self) -> list[str]:
         """A line a file: how many of its lines were skipped, and why, by reason."""
         warnings = []

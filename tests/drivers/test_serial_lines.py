@@ -8,6 +8,7 @@ import tty
 import numpy as np
 import pytest
 
+from tests.sources import adafruit_loop
 from tumblecal.drivers.capture import source_notes
 from tumblecal.drivers.serial_lines import MISFIT_LINES, SerialLines
 from tumblecal.drivers.source import NINE_AXES, PortError, SourceError
@@ -167,3 +168,40 @@ def test_a_sketch_printing_for_the_serial_plotter_names_its_values(line) -> None
     )
     assert source.skipped == 2  # the banner, and the half reading
     assert source.last_skip == "t_ms:20,heading:12.7,mx:-22"
+
+
+def test_the_adafruit_sketchs_lines_are_read_a_row_a_loop_in_its_units(line) -> None:
+    master, path = line
+    first = adafruit_loop((0.12, -0.3, 9.79), (20.44, -4.56, -45.31), (0.01, 0.0, -0.02))
+    boot = "Orientation Sensor Test\r\n\r\n" + first[first.index("Mag:") :]  # joined mid-loop
+    boot += adafruit_loop((9.81, 0.0, 0.05), (-30.0, 12.5, 7.25), (0.0, 0.5, 0.25))
+    threading.Timer(0.5, os.write, (master, boot.encode())).start()
+    source = SerialLines(path, counts_per_unit={"gyro": 1.0})  # a library printing dps
+    assert source.columns == ("t_s", "ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
+    loop = adafruit_loop((-9.8, 0.1, 0.2), (1.0, 2.0, 3.0), (4.0, 5.0, 6.0))
+    os.write(master, loop.encode() + b"\x00\xff#noise\r\n" + loop.encode())
+    rows = source.read(0.3)
+    source.close()
+    np.testing.assert_array_equal(
+        rows[:, 1:],
+        [
+            [9.81, 0.0, 0.05, -30.0, 12.5, 7.25, 0.0, 0.5, 0.25],
+            [-9.8, 0.1, 0.2, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+            [-9.8, 0.1, 0.2, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+        ],
+    )
+    assert source.device()["counts_per_unit"] == {"accel": 9.80665, "mag": 1.0, "gyro": 1.0}
+    assert source.device()["line_format"] == "Adafruit_BNO055 events"
+    # the banner, the loop joined midway (no Gyro:) and the noise; the sketch's other lines are
+    # no fault
+    assert source.skipped == 3
+    assert source.last_skip == "\x00\ufffd#noise"
+
+
+def test_columns_asked_of_the_adafruit_sketch_are_refused_for_its_own(line) -> None:
+    master, path = line
+    source = SerialLines(path, ("mx", "my", "mz"))
+    os.write(master, adafruit_loop((0.0,) * 3, (1.0,) * 3, (2.0,) * 3).encode())
+    with pytest.raises(SourceError, match="name their own values: capture without --columns"):
+        source.read(0.2)
+    source.close()

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_cli, tumble_only_session
+from tests.sources import adafruit_loop
 from tumblecal.algorithms.export import profile_fields
 from tumblecal.algorithms.replay import MethodComparison
 from tumblecal.algorithms.session.directory import Session
@@ -1332,3 +1333,64 @@ def test_a_tumble_fit_method_for_a_session_of_no_tumble_is_refused(tmp_path) -> 
         assert result.returncode == 1
         assert result.stderr.startswith(f"tumblecal: error: {session.name} holds no tumble: ")
     assert not (session / "fits").exists()  # refused before any fit
+
+
+def test_import_of_the_adafruit_sketchs_lines_reads_them_in_its_units(tmp_path) -> None:
+    """The same tumble logged as BNO055 counts and as the Adafruit sketch prints it (m/s^2, uT,
+    rad/s, two decimals) imports to one calibration: the sketch's units are the format's."""
+    from tumblecal.algorithms.simulate import simulate_tumble
+
+    tumble = simulate_tumble(1500, seed=4, counts_per_g=1000, counts_per_ut=16)
+    counts = tmp_path / "counts.csv"
+    counts.write_text(
+        "ax,ay,az,mx,my,mz\n"
+        + "".join(
+            f"{a[0]},{a[1]},{a[2]},{m[0]},{m[1]},{m[2]}\n"
+            for a, m in zip(tumble.accel, tumble.mag, strict=True)
+        )
+    )
+    log = tmp_path / "read_all_data.log"
+    log.write_text(
+        "Orientation Sensor Test\n\n"
+        + "".join(
+            adafruit_loop(tuple(a * 9.80665 / 1000), tuple(m / 16), (0.01, -0.02, 0.0))
+            for a, m in zip(tumble.accel, tumble.mag, strict=True)
+        )
+    )
+    sessions = str(tmp_path / "s")
+    for path, label in ((counts, "counts"), (log, "sketch")):
+        result = run_cli("import", str(path), "--step", "tumble", "--into", label,
+                         "--sessions-dir", sessions)  # fmt: skip
+        assert result.returncode == 0, result.stderr
+    assert "imported 1500 rows" in result.stdout
+    assert (
+        "read the sketch's values as m/s^2, uT, rad/s (accel=9.80665 mag=1 gyro=0.0174533); if "
+        "its gyro printed dps (Adafruit_BNO055 before 1.5.0), import again with --units gyro=1"
+    ) in result.stdout
+    fits = {}
+    for label in ("counts", "sketch"):
+        replayed = run_cli("replay", label, "--json", "--sessions-dir", sessions)
+        assert replayed.returncode == 0, replayed.stderr
+        fits[label] = json.loads(replayed.stdout)["sensors"]
+    for sensor, raw, per_count in (
+        ("accel", tumble.accel, 9.80665 / 1000),
+        ("mag", tumble.mag, 1 / 16),
+    ):
+        corrected = {
+            label: raw * (per_count if label == "sketch" else 1) @ np.array(fit[sensor]["A"]).T
+            + fit[sensor]["b"]
+            for label, fit in fits.items()
+        }
+        norms = {label: np.linalg.norm(c, axis=1) for label, c in corrected.items()}
+        # the two decimals a sketch prints are all that differs
+        np.testing.assert_allclose(norms["sketch"], norms["counts"], rtol=2e-3)
+        assert fits["sketch"][sensor]["reference_magnitude"] == pytest.approx(
+            fits["counts"][sensor]["reference_magnitude"], rel=1e-3
+        )
+    # a library that printed dps: said again, recorded as the step's units
+    again = run_cli("import", str(log), "--step", "tumble", "--into", "sketch", "--units",
+                    "gyro=1", "--sessions-dir", sessions)  # fmt: skip
+    assert again.returncode == 0, again.stderr
+    (sketch,) = (tmp_path / "s").glob("*-sketch")
+    options = Session.open(sketch).steps["tumble"]["options"]
+    assert options["counts_per_unit"]["gyro"] == 1
