@@ -168,6 +168,11 @@ def source_notes(source: Source) -> tuple[str, ...]:
             f"skipped {skipped} malformed line(s) or report(s)"
             + (f", the last {last!r}" if last else "")
         )
+    if getattr(source, "pipe_ended", False):
+        notes.append(
+            f"the input on {getattr(source, 'port', 'the pipe')} ended (the program writing it "
+            "closed it)"
+        )
     restarts = getattr(source, "clock_restarts", 0)
     if restarts:
         notes.append(

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from tumblecal.algorithms.sketch_events import (
     EVENT_COUNTS_PER_UNIT,
+    Loop,
     Loops,
     event_sensors,
     is_sketch_line,
@@ -33,7 +34,8 @@ from tumblecal.algorithms.tables import (
     is_uni_line,
     parse_line,
 )
-from tumblecal.drivers.serial_port import close_port, open_port, port_kept
+from tumblecal.drivers.pipe_stream import PipeStream
+from tumblecal.drivers.serial_port import close_port, open_stream, port_kept
 from tumblecal.drivers.source import NINE_AXES, SourceError
 
 MAX_LINE_BYTES = 4096  # longer without a newline: not a text stream
@@ -77,10 +79,11 @@ class SerialLines:
         self._time_shift = 0.0  # added to the sketch's time, since it last went back
         self._last: tuple[float, float] | None = None  # the last row's t_s, and its arrival
         self._misfits: list[int] = []  # widths of the lines skipped before any row
-        self._serial = open_port(port, baud, 0.05)
+        self._serial = open_stream(port, baud, 0.05)
         self._pending = bytearray()
         self._loops: Loops | None = None  # the Adafruit sketch's loops, where it prints events
         self._sensors: tuple[str, ...] = ()
+        self._columns_given = columns is not None
         try:
             self._names = tuple(columns) if columns is not None else self._header_names()
         except BaseException:  # the port went away while the header was waited for
@@ -98,6 +101,11 @@ class SerialLines:
         axes. What arrives is kept for `read`, the header too, which then names the rows' order."""
         deadline = self._clock() + HEADER_WAIT_S
         while self._clock() < deadline and len(self._pending) <= MAX_LINE_BYTES:
+            if self.finished:
+                break
+            if isinstance(self._serial, PipeStream) and not self._serial.written:
+                self._serial.wait_for_writer()  # the header's wait starts with its writer
+                deadline = self._clock() + HEADER_WAIT_S
             with port_kept(self.port):
                 self._pending += self._serial.read(max(1, self._serial.in_waiting))
             events = self._event_names(final=False)
@@ -167,16 +175,49 @@ class SerialLines:
                     f"{self.port} sends no line breaks ({MAX_LINE_BYTES} bytes without one): is "
                     "this a binary protocol? Try --driver bno055, or check the baud rate"
                 )
+            if self.finished:
+                rows += self._last_rows(arrived)
+                break
             if arrived >= deadline:
                 break
         return np.asarray(rows, dtype=np.float64).reshape(-1, len(self.columns))
 
+    @property
+    def finished(self) -> bool:
+        """Whether the stream ended: a pipe's writer closed it (a serial port never ends)."""
+        return self.pipe_ended
+
+    @property
+    def pipe_ended(self) -> bool:
+        return isinstance(self._serial, PipeStream) and self._serial.ended
+
+    def _last_rows(self, arrived: float) -> list[list[float]]:
+        """At a pipe's end, the rows of a last line printed without its line break, and of the
+        sketch's last loop; a pipe that gave no row is said to have ended without one."""
+        text = self._pending.decode("utf-8", errors="replace")
+        self._pending = bytearray()
+        rows = []
+        if self._loops is not None:
+            rows = self._event_rows(text, arrived) + self._loop_rows(self._loops.end(), arrived)
+        elif text.strip() and (row := self._row(text, arrived)) is not None:
+            rows = [row]
+        if not self.delivered:
+            skipped = f" (skipped {self.skipped} line(s), the last {self.last_skip!r})"
+            raise SourceError(
+                f"the input on {self.port} ended before a row came"
+                + (skipped if self.skipped else "")
+                + ": check what the program writing it prints"
+            )
+        return rows
+
     def _row(self, text: str, arrived: float) -> list[float] | None:
         event = parse_event(text)
         if event is not None and event.sensor is not None and not self.delivered:
+            late = f"began after the {HEADER_WAIT_S:g} s they were waited for: capture again"
             raise SourceError(
                 f"{self.port} prints the Adafruit sketch's lines, a sensor each (Accl:, Mag:, "
-                "Gyro:), which name their own values: capture without --columns"
+                "Gyro:), which name their own values: "
+                + ("capture without --columns" if self._columns_given else late)
             )
         line = parse_line(text)
         if line is None or is_uni_line(text):  # MotionCal's readings again, in units
@@ -217,8 +258,15 @@ class SerialLines:
         """The rows of the Adafruit sketch's loops `text` ends; its other lines (an
         orientation, the temperature, the calibration status) are read past."""
         assert self._loops is not None
+        rows = self._loop_rows(self._loops.feed(text), arrived)
+        if not is_sketch_line(text):
+            self.skipped += 1
+            self.last_skip = text.strip()[:60]
+        return rows
+
+    def _loop_rows(self, loops: list[Loop], arrived: float) -> list[list[float]]:
         rows = []
-        for loop in self._loops.feed(text):
+        for loop in loops:
             row = loop_row(loop, self._sensors)
             if row is None:
                 self.skipped += 1
@@ -226,9 +274,6 @@ class SerialLines:
             else:
                 self.delivered += 1
                 rows.append([arrived - self._t0, *row])
-        if not is_sketch_line(text):
-            self.skipped += 1
-            self.last_skip = text.strip()[:60]
         return rows
 
     def _going_on(self, sketch_s: float, arrived: float) -> float:

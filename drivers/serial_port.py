@@ -7,6 +7,7 @@ from collections.abc import Iterator
 
 import serial
 
+from tumblecal.drivers.pipe_stream import PipeStream, is_pipe
 from tumblecal.drivers.source import PortError
 
 # a vanished port fails in the write, the read or the flush (termios.error is no OSError)
@@ -27,6 +28,11 @@ def open_port(port: str, baud: int, timeout_s: float) -> serial.SerialBase:
 
     A device is opened exclusively (an flock): two readers of one tty would each get part of its
     bytes, and neither a whole sample."""
+    if is_pipe(port):
+        raise PortError(
+            f"{port} is a pipe, and the BNO055's protocol asks the chip for each reading, over a "
+            "serial port both ways: for the lines a program prints, --driver lines"
+        )
     try:
         return serial.serial_for_url(port, baudrate=baud, timeout=timeout_s, exclusive=True)
     except (serial.SerialException, OSError, ValueError) as error:
@@ -41,6 +47,13 @@ def open_port(port: str, baud: int, timeout_s: float) -> serial.SerialBase:
         ) from None
 
 
+def open_stream(port: str, baud: int, timeout_s: float) -> serial.SerialBase | PipeStream:
+    """A port to read only, as `open_port`, or stdin (`-`) or a FIFO, a program's output."""
+    if is_pipe(port):
+        return PipeStream(port, timeout_s)
+    return open_port(port, baud, timeout_s)
+
+
 @contextlib.contextmanager
 def port_kept(port: str) -> Iterator[None]:
     """Turn a port that vanished mid-use (an unplugged cable) into one PortError."""
@@ -50,6 +63,6 @@ def port_kept(port: str) -> Iterator[None]:
         raise PortError(f"{port} went away ({reason(error)}): reconnect the sensor") from None
 
 
-def close_port(handle: serial.SerialBase) -> None:
+def close_port(handle: serial.SerialBase | PipeStream) -> None:
     with contextlib.suppress(*PORT_FAILURES):  # already gone: nothing left to release
         handle.close()

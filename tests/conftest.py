@@ -26,8 +26,10 @@ def run_cli(
     cwd: Path | None = None,
     env: dict[str, str] | None = None,
     file_limit: int | None = None,
+    stdin: str | None = None,
 ) -> subprocess.CompletedProcess[str]:
-    """Run `tumblecal ARGS` as a user would, in a separate process (`env` adds variables).
+    """Run `tumblecal ARGS` as a user would, in a separate process (`env` adds variables,
+    `stdin` is piped in).
 
     `file_limit` has the operating system refuse writes past that many bytes of a file
     (RLIMIT_FSIZE): what a full disk does to a write, without needing one."""
@@ -40,6 +42,7 @@ def run_cli(
         [sys.executable, "-m", "tumblecal.tui.cli", *args],
         capture_output=True,
         text=True,
+        input=stdin,
         cwd=cwd,
         env={**os.environ, **(env or {})},
         timeout=120,

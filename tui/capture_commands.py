@@ -20,6 +20,7 @@ from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS, unrecor
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
+from tumblecal.drivers.pipe_stream import STDIN_PORT, is_pipe
 from tumblecal.drivers.replay import ReplayedStep
 from tumblecal.drivers.serial_lines import SerialLines
 from tumblecal.drivers.simulator import SimulatedBNO055
@@ -130,7 +131,11 @@ def driver_flags(parser: argparse.ArgumentParser, default: str) -> None:
         help=f"({default}; without it, --port means bno055, --hid hid and --from replay)",
     )
     parser.set_defaults(default_driver=default)
-    parser.add_argument("--port", help="serial port or pyserial URL (bno055, lines)")
+    parser.add_argument(
+        "--port",
+        help="serial port or pyserial URL (bno055, lines); - or a FIFO: the lines a program "
+        "prints (lines)",
+    )
     parser.add_argument("--baud", type=positive_int, help="lines: the port's speed")
     parser.add_argument(
         "--columns",
@@ -165,6 +170,12 @@ def run_app(args: argparse.Namespace) -> int:
     # an existing session continues; a new label names the session the first capture makes
     session = existing_session(args.into, args) if args.into else None
     label = args.into if args.into and session is None else args.label
+    if args.driver == "lines" and args.port == STDIN_PORT:
+        raise SessionError(
+            "the app reads its keys from the terminal, so --port - cannot bring it the lines: "
+            "have the program write to a FIFO (mkfifo /tmp/imu) and give --port /tmp/imu, or "
+            "record with `tumblecal capture STEP --port -`"
+        )
     if not (sys.stdin.isatty() and sys.stdout.isatty()):  # a script's pipe or cron: no screen
         raise OutputError(
             "the app needs a terminal to draw in (over SSH: ssh -t); to record without one, "
@@ -176,11 +187,13 @@ def run_app(args: argparse.Namespace) -> int:
 
 
 def chosen_driver(args: argparse.Namespace) -> str:
-    """--driver, else the one driver the flags given name (--port: the BNO055's own UART),
-    else the command's default."""
+    """--driver, else the one driver the flags given name (--port: the BNO055's own UART, or
+    the lines a program prints where it is a pipe), else the command's default."""
     if args.driver is None:
         implied = [DRIVER_FLAGS[flag][1][0] for flag in NAMING_FLAGS if getattr(args, flag)]
         args.driver = implied[0] if len(implied) == 1 else args.default_driver
+        if implied == ["bno055"] and is_pipe(args.port):
+            args.driver = "lines"
     return str(args.driver)
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from tests.sources import adafruit_loop
+from tumblecal.drivers import pipe_stream
 from tumblecal.drivers.capture import source_notes
 from tumblecal.drivers.serial_lines import MISFIT_LINES, SerialLines
 from tumblecal.drivers.source import NINE_AXES, PortError, SourceError
@@ -205,3 +206,34 @@ def test_columns_asked_of_the_adafruit_sketch_are_refused_for_its_own(line) -> N
     with pytest.raises(SourceError, match="name their own values: capture without --columns"):
         source.read(0.2)
     source.close()
+
+
+def test_a_fifo_is_waited_on_for_its_writer_and_read_to_its_end(tmp_path) -> None:
+    fifo = tmp_path / "imu"
+    os.mkfifo(fifo)
+    loops = [
+        adafruit_loop((0.1 * k, 0.2, 9.8), (20.0, k, -40.0), (0.0, 0.0, 0.01)) for k in range(3)
+    ]
+
+    def program() -> None:  # starts after the capture, as a script run in another terminal
+        with open(fifo, "w") as out:
+            out.write("".join(loops)[: -len("--\r\n")])  # stopped before its last `--`
+
+    threading.Timer(0.5, program).start()
+    source = SerialLines(str(fifo))
+    assert source.columns == ("t_s", "ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
+    rows = source.read(0.5)
+    while not source.finished:
+        rows = np.vstack([rows, source.read(0.5)])
+    source.close()
+    np.testing.assert_array_equal(rows[:, 5], [0, 1, 2])  # the last loop's too, at the end
+    assert source_notes(source) == ("the input on " + str(fifo) + " ended (the program writing "
+                                    "it closed it)",)  # fmt: skip
+
+
+def test_a_fifo_nothing_writes_to_is_said_to_be_one(tmp_path, monkeypatch) -> None:
+    monkeypatch.setattr(pipe_stream, "WRITER_WAIT_S", 0.3)
+    fifo = tmp_path / "imu"
+    os.mkfifo(fifo)
+    with pytest.raises(PortError, match=f"no program has written to {fifo} in 0.3 s: start"):
+        SerialLines(str(fifo))

@@ -998,3 +998,56 @@ def test_a_terminal_without_the_marks_shows_question_marks_and_the_capture_stand
     assert plot.returncode == 0, plot.stderr
     assert " ? " in plot.stdout  # the plot's frame
     assert "error" not in plot.stderr
+
+
+def test_lines_a_program_pipes_in_are_captured_to_their_end(tmp_path) -> None:
+    """`producer | tumblecal capture STEP --port -`: a sensor on I2C has no serial port, so the
+    script reading it prints its lines; --port - is the lines driver, and the pipe's end ends
+    the capture with every row, a last line without its line break too."""
+    lines = "t_ms,mx,my,mz\n" + "".join(f"{10 * k},{k},{-k},{2 * k}\n" for k in range(50))
+    where = ("--sessions-dir", str(tmp_path))
+    piped = run_cli("capture", "minmax", "--into", "pipe", "--port", "-", "--seconds", "60",
+                    *where, stdin=lines + "500,50,-50,100")  # fmt: skip
+    assert piped.returncode == 0, piped.stderr
+    assert "captured 51 samples" in piped.stdout
+    assert "the input on - ended (the program writing it closed it)" in piped.stderr
+    table = only_session(tmp_path).read_raw("minmax")
+    np.testing.assert_array_equal(table.data[:, 0], np.arange(51) / 100)
+    np.testing.assert_array_equal(table.data[:, 3], 2 * np.arange(51))
+    # a program that prints no row: said, and nothing is made
+    noise = run_cli("capture", "minmax", "--into", "noise", "--port", "-", *where,
+                    stdin="Traceback (most recent call last):\nOSError: [Errno 121]\n")  # fmt: skip
+    assert noise.returncode == 1
+    assert noise.stderr == (
+        "tumblecal: error: the input on - ended before a row came (skipped 2 line(s), the last "
+        "'OSError: [Errno 121]'): check what the program writing it prints; nothing was "
+        "recorded\n"
+    )
+    assert not list(tmp_path.glob("*-noise"))
+
+
+def test_a_terminal_is_no_pipe_and_the_chip_is_never_read_through_one(tmp_path) -> None:
+    master, slave = os.openpty()
+    tty.setraw(master)
+    where = ("--sessions-dir", str(tmp_path))
+    try:
+        typed = subprocess.run(
+            [sys.executable, "-m", "tumblecal.tui.cli", "capture", "minmax", "--into", "t",
+             "--port", "-", *where],
+            stdin=slave, capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert typed.returncode == 1
+    assert "--port - reads the lines a program pipes in" in typed.stderr
+    assert "stdin here is the terminal" in typed.stderr
+    fifo = tmp_path / "imu"
+    os.mkfifo(fifo)
+    chip = run_cli("capture", "tumble", "--into", "t", "--driver", "bno055", "--port", str(fifo),
+                   *where)  # fmt: skip
+    assert chip.returncode == 1
+    assert f"{fifo} is a pipe, and the BNO055's protocol asks the chip" in chip.stderr
+    app = run_cli("app", "--port", "-", *where)
+    assert app.returncode == 1
+    assert "the app reads its keys from the terminal, so --port - cannot" in app.stderr
