@@ -1,11 +1,13 @@
-"""The Adafruit BNO055 library's example output: a line per sensor, several lines a sample.
+"""The Adafruit BNO055 libraries' example output: a line per sensor, several lines a sample.
 
-Its `read_all_data` sketch, the one most BNO055 breakouts are first run with, prints each loop
-`Orient:`, `Gyro:`, `Linear:`, `Mag:`, `Accl:` and `Gravity:` events as
+The Arduino library's `read_all_data` sketch, the one most BNO055 breakouts are first run with,
+prints each loop `Orient:`, `Gyro:`, `Linear:`, `Mag:`, `Accl:` and `Gravity:` events as
 `Accl:<tab>x= 0.12 |<tab>y= -0.30 |<tab>z= 9.79`, then the chip's temperature, its calibration
-status, and `--`, which ends the loop (see `Loops` for a sketch that prints no `--`). Its values
-are the unified sensor library's: m/s^2, uT, and rad/s for the gyro (`getEvent` since
-Adafruit_BNO055 1.5.0; dps before it, `--units gyro=1`).
+status, and `--`, which ends the loop. The CircuitPython library's `bno055_simpletest.py` (on a
+Raspberry Pi through Blinka too) prints `Accelerometer (m/s^2): (0.12, -0.3, 9.79)`, then the
+magnetometer, gyroscope, Euler angle, quaternion, linear acceleration and gravity, and a blank
+line. See `Loops` for a stream that prints no end line. Both give the unified sensor units: m/s^2,
+uT, and rad/s for the gyro (the Arduino library's `getEvent` since 1.5.0; dps before it).
 """
 
 import math
@@ -13,30 +15,65 @@ import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
-EVENT_LINE = re.compile(r"\s*([A-Za-z]+):\s*x=\s*(\S+)\s*\|\s*y=\s*(\S+)\s*\|\s*z=\s*(\S+)\s*")
-LOOP_END = "--"
-EVENT_SENSORS = {"Accl": "accel", "Mag": "mag", "Gyro": "gyro"}
 SENSOR_ORDER = ("accel", "mag", "gyro")
 # what one g, uT and dps read as in the events: m/s^2, uT, rad/s
 EVENT_COUNTS_PER_UNIT = {"accel": 9.80665, "mag": 1.0, "gyro": math.pi / 180}
 EVENT_UNITS = {"accel": "m/s^2", "mag": "uT", "gyro": "rad/s"}
-# the sketch's own lines that are not events: its temperature and calibration status
-STATUS_LINE = re.compile(r"\s*[A-Za-z][A-Za-z ]*:.*")
+# the sketch's own lines that are not a sensor's: its temperature and calibration status, an
+# orientation, gravity (`Gravity (m/s^2): (...)`)
+STATUS_LINE = re.compile(r"\s*[A-Za-z][A-Za-z ]*(\([^)]*\))?\s*:.*")
 LOOPS_TO_NAME = 2  # loops read before the columns are named: a log may start mid-loop
 
 Values = tuple[float | None, float | None, float | None]
 
 
 @dataclass(frozen=True)
+class EventFormat:
+    """One library's example: how it prints a sensor's reading, the line that ends a loop, and
+    its other lines (as a skipped line's reason names them)."""
+
+    name: str
+    line: re.Pattern[str]  # its groups: the label, then x, y, z
+    labels: Mapping[str, str]  # a sensor's label: accel `Accl`
+    loop_end: str
+    others: str
+    dps_before: str = ""  # the versions that printed the gyro in dps, where some did
+
+    @property
+    def loop_end_said(self) -> str:
+        return f"`{self.loop_end}`" if self.loop_end else "blank line"
+
+
+ARDUINO = EventFormat(
+    name="Adafruit_BNO055 events",
+    line=re.compile(r"\s*([A-Za-z]+):\s*x=\s*(\S+)\s*\|\s*y=\s*(\S+)\s*\|\s*z=\s*(\S+)\s*"),
+    labels={"accel": "Accl:", "mag": "Mag:", "gyro": "Gyro:"},
+    loop_end="--",
+    others="Orient:, Linear:, Gravity:, temperature, status",
+    dps_before="Adafruit_BNO055 before 1.5.0",
+)
+CIRCUITPYTHON = EventFormat(
+    name="adafruit_bno055 readings",
+    line=re.compile(r"\s*([A-Za-z][A-Za-z ]*?)\s*\([^)]*\):\s*\(([^,]+),([^,]+),([^,)]+)\)\s*"),
+    labels={"accel": "Accelerometer", "mag": "Magnetometer", "gyro": "Gyroscope"},
+    loop_end="",
+    others="Euler angle, Quaternion, Linear acceleration, Gravity, Temperature",
+)
+FORMATS = (ARDUINO, CIRCUITPYTHON)
+
+
+@dataclass(frozen=True)
 class Event:
-    """One event line: its label (`Accl`) and its x, y, z (None where not a number)."""
+    """One event line: its label (`Accl:`), its x, y, z (None where not a number), and the
+    format it is of."""
 
     label: str
     values: Values
+    format: EventFormat
 
     @property
     def sensor(self) -> str | None:
-        return EVENT_SENSORS.get(self.label)
+        return next((s for s, label in self.format.labels.items() if label == self.label), None)
 
 
 def _number(text: str) -> float | None:
@@ -44,25 +81,33 @@ def _number(text: str) -> float | None:
         value = float(text)
     except ValueError:
         return None
-    return value if math.isfinite(value) else None  # a failed reading prints nan or ovf
+    return value if math.isfinite(value) else None  # a failed reading prints nan, ovf, None
 
 
-def parse_event(text: str) -> Event | None:
-    """The event a line is, else None."""
-    match = EVENT_LINE.fullmatch(text)
-    if match is None:
-        return None
-    x, y, z = (_number(match[i]) for i in (2, 3, 4))
-    return Event(match[1], (x, y, z))
+def parse_event(text: str, format: EventFormat | None = None) -> Event | None:
+    """The event a line is (of `format`, else of any), else None."""
+    for candidate in (format,) if format else FORMATS:
+        match = candidate.line.fullmatch(text)
+        if match is not None:
+            label = match[1] + (":" if candidate is ARDUINO else "")
+            x, y, z = (_number(match[i].strip()) for i in (2, 3, 4))
+            return Event(label, (x, y, z), candidate)
+    return None
+
+
+def event_format(lines: Iterable[str]) -> EventFormat | None:
+    """The format of the first sensor's event among `lines`, if one comes."""
+    for text in lines:
+        event = parse_event(text)
+        if event is not None and event.sensor is not None:
+            return event.format
+    return None
 
 
 def is_sketch_line(text: str) -> bool:
-    """Whether a line is the sketch's own: an event, `--`, a status line, or blank."""
+    """Whether a line is the sketch's own: an event, an end line, a status line, or blank."""
     line = text.strip()
-    return not line or line == LOOP_END or bool(STATUS_LINE.fullmatch(line))
-
-
-LABELS = {sensor: label for label, sensor in EVENT_SENSORS.items()}
+    return not line or line == ARDUINO.loop_end or bool(STATUS_LINE.fullmatch(line))
 
 
 @dataclass(frozen=True)
@@ -75,12 +120,14 @@ class Loop:
 
 
 class Loops:
-    """A stream of lines made into loops, line by line. A stream that prints `--` (`marked`)
-    ends its loops there, so one joined mid-loop ends that part loop before the next begins.
-    Else a loop ends where a sensor it holds prints again: its sensors are then paired in the
-    order the stream began in, which may put a loop between two sensors' readings of a row."""
+    """A stream of lines in `format` made into loops, line by line. A stream that prints the
+    format's end line (`marked`) ends its loops there, so one joined mid-loop ends that part
+    loop before the next begins. Else a loop ends where a sensor it holds prints again: its
+    sensors are then paired in the order the stream began in, which may put a loop between two
+    sensors' readings of a row."""
 
-    def __init__(self, marked: bool) -> None:
+    def __init__(self, format: EventFormat, marked: bool) -> None:
+        self._format = format
         self._marked = marked
         self._readings: dict[str, Values] = {}
         self._line = 0
@@ -88,18 +135,21 @@ class Loops:
 
     def feed(self, text: str, line: int = 0) -> list[Loop]:
         """The loops this line (numbered `line`) ends."""
-        event = parse_event(text)
+        event = parse_event(text, self._format)
         if event is not None and event.sensor is not None:
             if event.sensor not in self._readings:
                 self._add(event.sensor, event.values, line)
                 return []
-            if self._marked:  # its `--` was lost: two loops' lines, no one moment's
-                self._broken = self._broken or f"a loop with two {event.label}: lines (a lost --)"
+            if self._marked and not self._broken:  # its end was lost: two loops' lines
+                lost = self._format.loop_end_said
+                self._broken = f"a loop with two {event.label} lines (its {lost} lost)"
+                return []
+            if self._marked:
                 return []
             ended = self.end()
             self._add(event.sensor, event.values, line)
             return ended
-        if self._marked and text.strip() == LOOP_END:
+        if self._marked and text.strip() == self._format.loop_end:
             return self.end()
         return []
 
@@ -109,7 +159,7 @@ class Loops:
         self._readings[sensor] = values
 
     def end(self) -> list[Loop]:
-        """The loop open, ended: where its `--` came, or the lines stop."""
+        """The loop open, ended: where its end line came, or the lines stop."""
         if not self._readings:
             return []
         loop = Loop(dict(self._readings), self._line, self._broken)
@@ -117,9 +167,9 @@ class Loops:
         return [loop]
 
 
-def marked(lines: Iterable[str]) -> bool:
-    """Whether the stream ends its loops with `--`."""
-    return any(text.strip() == LOOP_END for text in lines)
+def marked(lines: Iterable[str], format: EventFormat) -> bool:
+    """Whether the stream ends its loops with the format's end line."""
+    return any(text.strip() == format.loop_end for text in lines)
 
 
 def loop_columns(loops: Iterable[Loop]) -> tuple[str, ...]:
@@ -128,10 +178,12 @@ def loop_columns(loops: Iterable[Loop]) -> tuple[str, ...]:
     return tuple(sensor for sensor in SENSOR_ORDER if sensor in held)
 
 
-def event_sensors(lines: Sequence[str], final: bool = False) -> tuple[str, ...] | None:
+def event_sensors(
+    lines: Sequence[str], format: EventFormat, final: bool = False
+) -> tuple[str, ...] | None:
     """The sensors a stream's events name, once LOOPS_TO_NAME loops have ended (or where the
     lines stop, `final`); None where no sensor's event has come, or too few loops yet."""
-    loops = Loops(marked(lines))
+    loops = Loops(format, marked(lines, format))
     ended: list[Loop] = []
     for text in lines:
         ended += loops.feed(text)
@@ -151,22 +203,23 @@ def loop_row(loop: Loop, sensors: Sequence[str]) -> list[float] | None:
     return [float(value) for value in values if value is not None]
 
 
-def missing_from(loop: Loop, sensors: Sequence[str]) -> str:
+def missing_from(loop: Loop, sensors: Sequence[str], format: EventFormat) -> str:
     """Why a loop makes no row: broken, the sensor it lacks, or the one that read no number."""
     if loop.broken:
         return loop.broken
-    absent = [f"{LABELS[s]}:" for s in sensors if s not in loop.readings]
+    absent = [format.labels[s] for s in sensors if s not in loop.readings]
     if absent:
         return f"a loop without its {' or '.join(absent)} line"
-    unread = [f"{LABELS[s]}:" for s in sensors if any(v is None for v in loop.readings[s])]
+    unread = [format.labels[s] for s in sensors if any(v is None for v in loop.readings[s])]
     return f"a loop whose {' and '.join(unread)} line reads no number"
 
 
-def event_units_said(counts: Mapping[str, float], again: str) -> str:
-    """What the events' values were read as, and, where the gyro's are among them, what to do
-    (`again`) if they were dps."""
+def event_units_said(counts: Mapping[str, float], format: EventFormat, again: str) -> str:
+    """What the events' values were read as, and, where the gyro's are among them and a version
+    of the library printed dps, what to do (`again`) if they were."""
     told = " ".join(f"{sensor}={counts[sensor]:g}" for sensor in counts)
-    said = f"read the sketch's values as {', '.join(EVENT_UNITS[s] for s in counts)} ({told})"
-    if "gyro" in counts:
-        said += f"; if its gyro printed dps (Adafruit_BNO055 before 1.5.0), {again}"
+    units = ", ".join(EVENT_UNITS[s] for s in counts)
+    said = f"read the values as {format.name} give them: {units} ({told})"
+    if "gyro" in counts and format.dps_before:
+        said += f"; if its gyro printed dps ({format.dps_before}), {again}"
     return said

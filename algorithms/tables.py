@@ -21,9 +21,10 @@ from numpy.typing import NDArray
 from tumblecal.algorithms.errors import BadSamplesError, CalibrationError
 from tumblecal.algorithms.sketch_events import (
     EVENT_COUNTS_PER_UNIT,
-    LOOP_END,
+    EventFormat,
     Loop,
     Loops,
+    event_format,
     event_sensors,
     is_sketch_line,
     loop_row,
@@ -46,7 +47,6 @@ CHUNK_LINES = 500  # lines numpy's parser reads at once once a log's data starts
 MIN_RUN_LINES = 16  # a run it cannot read is halved down to this, then read line by line
 EVENT_LOG_LINES = 200  # a log whose first lines hold a sensor's event line is read as events
 NOT_A_ROW = "not a row of numbers"
-OTHER_EVENTS = "the sketch's other output (Orient:, Linear:, Gravity:, temperature, status)"
 _RAW_PREFIX = re.compile(r"^\s*Raw:\s*", re.IGNORECASE)
 # MotionCal's sketches print each reading twice: `Raw:` counts, then `Uni:` the same in units
 _UNI_PREFIX = re.compile(r"^\s*Uni:", re.IGNORECASE)
@@ -60,13 +60,15 @@ class TableError(CalibrationError):
 @dataclass(frozen=True, eq=False)
 class Table:
     """Numeric rows (n, k), their column names where a header gave them, skipped lines, and
-    what one g, uT or dps reads as where the format says (Adafruit's events: m/s^2, uT, rad/s)."""
+    what one g, uT or dps reads as where the format says (Adafruit's examples: m/s^2, uT,
+    rad/s, `events`)."""
 
     data: NDArray[np.float64]
     columns: tuple[str, ...] | None
     skipped: tuple[tuple[int, str], ...] = field(default=())
     source: str = ""
     counts_per_unit: Mapping[str, float] = field(default_factory=dict)
+    events: EventFormat | None = None  # the library example whose lines these were
 
     def column(self, spec: str) -> int:
         """Index of a column given by name or by 0-based number."""
@@ -320,11 +322,9 @@ def read_lines(lines: list[str], source: str, chunk: int = CHUNK_LINES) -> Table
     read (line noise, quotes, blank fields) are read alone. The table is the one reading every
     line alone (`chunk=0`) gives, a 1,000,000-line log ten times sooner.
     """
-    if any(
-        (event := parse_event(line)) is not None and event.sensor is not None
-        for line in lines[:EVENT_LOG_LINES]
-    ):
-        return _read_events(lines, source)
+    events = event_format(lines[:EVENT_LOG_LINES])
+    if events is not None:
+        return _read_events(lines, source, events)
     scan = _Scan(lines)
     position = 0
     while position < len(lines) and scan.first is None:
@@ -396,29 +396,30 @@ def read_lines(lines: list[str], source: str, chunk: int = CHUNK_LINES) -> Table
     return Table(data=data, columns=columns, skipped=tuple(sorted(skipped)), source=source)
 
 
-def _read_events(lines: list[str], source: str) -> Table:
-    """A log of the Adafruit sketch's event lines: a row a loop, of every sensor its first loops
+def _read_events(lines: list[str], source: str, events: EventFormat) -> Table:
+    """A log of an Adafruit example's event lines: a row a loop, of every sensor its first loops
     hold (see `sketch_events`)."""
-    sensors = event_sensors(lines, final=True) or ()
-    loops = Loops(marked(lines))
+    sensors = event_sensors(lines, events, final=True) or ()
+    loops = Loops(events, marked(lines, events))
     ended: list[Loop] = []
     skipped: list[tuple[int, str]] = []
     begun = False  # whether an event has come: the lines before are a preamble
     for number, text in enumerate(lines, start=1):
         ended += loops.feed(text, number)
-        event = parse_event(text)
-        if (event is not None and event.sensor is not None) or text.strip() in ("", LOOP_END):
+        event = parse_event(text, events)
+        if (event is not None and event.sensor is not None) or not text.strip():
             pass
         elif event is None and not begun:
             skipped.append((number, "header or preamble"))
-        else:
-            skipped.append((number, OTHER_EVENTS if is_sketch_line(text) else NOT_A_ROW))
+        elif text.strip() != events.loop_end:
+            other = f"the sketch's other output ({events.others})"
+            skipped.append((number, other if is_sketch_line(text) else NOT_A_ROW))
         begun = begun or event is not None
     rows = []
     for loop in [*ended, *loops.end()]:
         row = loop_row(loop, sensors)
         if row is None:
-            skipped.append((loop.line, missing_from(loop, sensors)))
+            skipped.append((loop.line, missing_from(loop, sensors, events)))
         else:
             rows.append(row)
     names = tuple(name for sensor in sensors for name in SENSOR_COLUMNS[sensor])
@@ -433,6 +434,7 @@ def _read_events(lines: list[str], source: str) -> Table:
         skipped=tuple(sorted(skipped)),
         source=source,
         counts_per_unit={sensor: EVENT_COUNTS_PER_UNIT[sensor] for sensor in sensors},
+        events=events,
     )
 
 

@@ -2,8 +2,9 @@
 
 Each line is a row of numbers (comma, semicolon, tab or space separated), a MotionCal `Raw:` line
 (ax, ay, az, gx, gy, gz, mx, my, mz), or a header of column names that names the rows after it;
-or the stream is the Adafruit library's example, a line per sensor (`Accl:`, `Mag:`, `Gyro:`) and
-a row a loop (see `algorithms.sketch_events`), in its m/s^2, uT and rad/s unless --units says.
+or the stream is one of the Adafruit libraries' examples, a line per sensor (`Accl:`, or
+`Accelerometer (m/s^2):`) and a row a loop (see `algorithms.sketch_events`), in their m/s^2, uT
+and rad/s unless --units says.
 A line that is none of these, or has the wrong number of values, is skipped and counted, never
 fatal: a boot banner, a half line after a reset or a burst of line noise costs that line only.
 """
@@ -17,9 +18,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tumblecal.algorithms.sketch_events import (
+    ARDUINO,
     EVENT_COUNTS_PER_UNIT,
     Loop,
     Loops,
+    event_format,
     event_sensors,
     is_sketch_line,
     loop_row,
@@ -81,7 +84,8 @@ class SerialLines:
         self._misfits: list[int] = []  # widths of the lines skipped before any row
         self._serial = open_stream(port, baud, 0.05)
         self._pending = bytearray()
-        self._loops: Loops | None = None  # the Adafruit sketch's loops, where it prints events
+        self._loops: Loops | None = None  # an Adafruit example's loops, where it prints one
+        self._events = ARDUINO  # the format of its lines, once they are known
         self._sensors: tuple[str, ...] = ()
         self._columns_given = columns is not None
         try:
@@ -134,15 +138,15 @@ class SerialLines:
         return [t.decode("utf-8", errors="replace") for t in bytes(self._pending).split(b"\n")[:-1]]
 
     def _event_names(self, final: bool) -> tuple[str, ...] | None:
-        """The columns of the sensors the Adafruit sketch's first loops print, once two have
-        ended (or at the deadline, `final`), where the stream is that sketch's; else None."""
+        """The columns of the sensors an Adafruit example's first loops print, once two have
+        ended (or at the deadline, `final`), where the stream is one's; else None."""
         texts = self._pending_lines()
-        if not any((e := parse_event(t)) is not None and e.sensor is not None for t in texts):
+        events = event_format(texts)
+        sensors = None if events is None else event_sensors(texts, events, final)
+        if events is None or sensors is None:
             return None
-        sensors = event_sensors(texts, final)
-        if sensors is None:
-            return None
-        self._loops, self._sensors = Loops(marked(texts)), sensors
+        self._events, self._sensors = events, sensors
+        self._loops = Loops(events, marked(texts, events))
         return tuple(name for sensor in sensors for name in SENSOR_COLUMNS[sensor])
 
     def device(self) -> dict[str, Any]:
@@ -150,7 +154,7 @@ class SerialLines:
             "driver": "serial-lines",
             "port": self.port,
             "line_columns": list(self._names),
-            **({"line_format": "Adafruit_BNO055 events"} if self._loops is not None else {}),
+            **({"line_format": self._events.name} if self._loops is not None else {}),
             **({"counts_per_unit": self._counts_per_unit} if self._counts_per_unit else {}),
         }
 
@@ -214,9 +218,10 @@ class SerialLines:
         event = parse_event(text)
         if event is not None and event.sensor is not None and not self.delivered:
             late = f"began after the {HEADER_WAIT_S:g} s they were waited for: capture again"
+            labels = ", ".join(event.format.labels.values())
             raise SourceError(
-                f"{self.port} prints the Adafruit sketch's lines, a sensor each (Accl:, Mag:, "
-                "Gyro:), which name their own values: "
+                f"{self.port} prints {event.format.name}, a line a sensor ({labels}), which "
+                "name their own values: "
                 + ("capture without --columns" if self._columns_given else late)
             )
         line = parse_line(text)
@@ -255,7 +260,7 @@ class SerialLines:
         return [t_s, *(float(by_name[name] or 0.0) for name in self.columns[1:])]
 
     def _event_rows(self, text: str, arrived: float) -> list[list[float]]:
-        """The rows of the Adafruit sketch's loops `text` ends; its other lines (an
+        """The rows of the Adafruit example's loops `text` ends; its other lines (an
         orientation, the temperature, the calibration status) are read past."""
         assert self._loops is not None
         rows = self._loop_rows(self._loops.feed(text), arrived)
@@ -270,7 +275,7 @@ class SerialLines:
             row = loop_row(loop, self._sensors)
             if row is None:
                 self.skipped += 1
-                self.last_skip = missing_from(loop, self._sensors)
+                self.last_skip = missing_from(loop, self._sensors, self._events)
             else:
                 self.delivered += 1
                 rows.append([arrived - self._t0, *row])

@@ -139,3 +139,23 @@ def adafruit_loop(accel, mag, gyro, with_end: bool = True) -> str:
         + "\r\ntemperature: 27\r\n\r\nCalibration: Sys=0 Gyro=3 Accel=0 Mag=1\r\n"
         + ("--\r\n" if with_end else "")
     )
+
+
+def circuitpython_loop(accel, mag, gyro) -> str:
+    """One loop of the adafruit_bno055 CircuitPython library's simpletest, as it prints it (a
+    tuple's repr; None where a reading failed)."""
+
+    def printed(values) -> str:
+        return repr(tuple(None if v is None else float(v) for v in values))
+
+    return (
+        "Temperature: 27 degrees C\n"
+        f"Accelerometer (m/s^2): {printed(accel)}\n"
+        f"Magnetometer (microteslas): {printed(mag)}\n"
+        f"Gyroscope (rad/sec): {printed(gyro)}\n"
+        "Euler angle: (359.9375, -1.9375, 0.125)\n"
+        "Quaternion: (0.99, 0.0, 0.01, -0.02)\n"
+        "Linear acceleration (m/s^2): (0.02, 0.0, 0.12)\n"
+        f"Gravity (m/s^2): {printed(accel)}\n"
+        "\n"
+    )

@@ -16,7 +16,6 @@ from tumblecal.algorithms.result import Calibration
 from tumblecal.algorithms.session.files import read_json_file
 from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.simulate import BNO055_COUNTS, SensorTruth
-from tumblecal.algorithms.sketch_events import event_units_said
 from tumblecal.algorithms.steps import (
     StepOptions,
     bias_blamed,
@@ -254,9 +253,9 @@ def run_fit(args: argparse.Namespace) -> int:
     options = step_options(args, loaded.sensor, loaded.counts_per_unit)
     warnings = loaded.skipped_warnings()
     flag = "counts_per_dps" if loaded.sensor == "gyro" else "counts_per_unit"
-    if loaded.counts_per_unit and getattr(args, flag, None) is None:
-        again = "fit again with --counts-per-dps 1"
-        warnings.append(event_units_said(loaded.counts_per_unit, again))
+    said = loaded.units_said("fit again with --counts-per-dps 1")
+    if said is not None and getattr(args, flag, None) is None:
+        warnings.append(said)
     validation = None
     if getattr(args, "validation", None) is not None and args.split != "time":
         raise CalibrationError(

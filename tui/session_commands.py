@@ -34,7 +34,6 @@ from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.session.recovery import recover_session
 from tumblecal.algorithms.session.salvage import salvage_step
 from tumblecal.algorithms.simulate import SESSION_DURATIONS_S, simulate_session
-from tumblecal.algorithms.sketch_events import event_units_said
 from tumblecal.algorithms.steps import STEP_SENSOR, TUMBLE_STEPS, UNITS, StepOptions
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
 from tumblecal.tui.arguments import (
@@ -357,8 +356,9 @@ def run_import(args: argparse.Namespace) -> int:
     for warning in loaded.skipped_warnings():
         print(f"warning: {warning}")
     print(f"imported {len(table.data)} rows into {session.id} step {args.step} ({session.path})")
-    if implied:
-        print(event_units_said(implied, "import again with --units gyro=1"))
+    said = loaded.units_said("import again with --units gyro=1", implied)
+    if said is not None:
+        print(said)
     return 0
 
 

@@ -4,7 +4,7 @@
 so a file fits the same way whether or not it went through a session first.
 """
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.session.names import check_step
 from tumblecal.algorithms.session.raw import RawTable
+from tumblecal.algorithms.sketch_events import event_units_said
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, STEP_SENSOR
 from tumblecal.algorithms.tables import PLANE_COLUMNS, Table, read_table
 
@@ -49,6 +50,13 @@ class StepInput:
             for sensor, counts in source.counts_per_unit.items()
             if sensor in sensors
         }
+
+    def units_said(self, again: str, taken: Mapping[str, float] | None = None) -> str | None:
+        """What the values were read as, where its files' format implied their units (`taken`:
+        those of them that were not given), if it did."""
+        events = next((source.events for source in self.sources if source.events), None)
+        counts = self.counts_per_unit if taken is None else taken
+        return None if events is None or not counts else event_units_said(counts, events, again)
 
     def skipped_warnings(self) -> list[str]:
         """A line a file: how many of its lines were skipped, and why, by reason."""

@@ -5,15 +5,17 @@ import math
 import numpy as np
 import pytest
 
-from tests.sources import adafruit_loop
+from tests.sources import adafruit_loop, circuitpython_loop
 from tumblecal.algorithms.sketch_events import (
+    ARDUINO,
+    CIRCUITPYTHON,
     Loops,
     event_sensors,
     loop_row,
     marked,
     parse_event,
 )
-from tumblecal.algorithms.tables import NOT_A_ROW, OTHER_EVENTS, TableError, parse_table
+from tumblecal.algorithms.tables import NOT_A_ROW, TableError, parse_table
 
 NINE = ("ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
 
@@ -52,7 +54,7 @@ def test_a_log_of_the_sketch_reads_as_a_row_a_whole_loop() -> None:
     assert skipped[1] == "header or preamble"
     assert skipped[3] == "a loop without its Mag: or Gyro: line"  # its Accl: line
     loop = 3 + joined_mid_loop.count("\n")  # where the first whole loop starts
-    assert skipped[loop] == OTHER_EVENTS  # its Orient: line
+    assert skipped[loop] == f"the sketch's other output ({ARDUINO.others})"  # its Orient: line
     assert skipped[loop + 12] == "a loop whose Mag: line reads no number"  # its Gyro: line
     assert skipped[loop + 22] == NOT_A_ROW  # the line noise
     # every line but a sensor's reading, a blank and `--` is said
@@ -72,7 +74,7 @@ def test_a_sketch_that_prints_one_sensor_and_no_end_line_gives_a_row_a_line() ->
     assert table.columns == ("mx", "my", "mz")
     np.testing.assert_array_equal(table.data[:, 0], [0, 1, 2, 3, 4])
     assert table.counts_per_unit == {"mag": 1.0}
-    assert event_sensors(text.splitlines()) == ("mag",)  # two loops have ended: named
+    assert event_sensors(text.splitlines(), ARDUINO) == ("mag",)  # two loops ended: named
 
 
 def test_a_sketch_whose_readings_all_fail_is_refused() -> None:
@@ -87,20 +89,46 @@ def test_a_stream_joined_mid_loop_pairs_the_readings_of_one_loop() -> None:
     part = adafruit_loop((1.0,) * 3, (2.0,) * 3, (3.0,) * 3)
     lines = part[part.index("Accl:") :] + adafruit_loop((4.0,) * 3, (5.0,) * 3, (6.0,) * 3)
     lines = lines.splitlines()
-    assert event_sensors(lines) == ("accel", "mag", "gyro")
-    loops = Loops(marked(lines))
+    assert event_sensors(lines, ARDUINO) == ("accel", "mag", "gyro")
+    loops = Loops(ARDUINO, marked(lines, ARDUINO))
     ended = [loop for number, text in enumerate(lines, 1) for loop in loops.feed(text, number)]
     assert [(loop.line, dict(loop.readings)) for loop in ended] == [
         (1, {"accel": (1.0,) * 3}),
         (9, {"gyro": (6.0,) * 3, "mag": (5.0,) * 3, "accel": (4.0,) * 3}),
     ]
-    assert event_sensors(lines[:7]) is None  # one loop has ended: not named yet
-    assert event_sensors(lines[:7], final=True) == ("accel",)
+    assert event_sensors(lines[:7], ARDUINO) is None  # one loop has ended: not named yet
+    assert event_sensors(lines[:7], ARDUINO, final=True) == ("accel",)
 
 
 def test_a_lost_end_line_breaks_the_loop_it_joined() -> None:
-    loops = Loops(marked=True)
+    loops = Loops(ARDUINO, marked=True)
     text = adafruit_loop((1.0,) * 3, (2.0,) * 3, (3.0,) * 3).replace("--\r\n", "") * 2 + "--\n"
     (loop,) = [loop for line in text.splitlines() for loop in loops.feed(line)]
-    assert loop.broken == "a loop with two Gyro: lines (a lost --)"
+    assert loop.broken == "a loop with two Gyro: lines (its `--` lost)"
     assert loop_row(loop, ("accel", "mag", "gyro")) is None
+
+
+def test_the_circuitpython_librarys_readings_read_a_row_a_loop_to_its_blank_line() -> None:
+    """adafruit_bno055's simpletest, as a Raspberry Pi prints it: a failed reading is None."""
+    text = (
+        circuitpython_loop((0.12, -0.3, 9.79), (20.44, -4.56, -45.31), (0.001, 0.0, -0.002))
+        + circuitpython_loop((0.1, 0.2, 0.3), (None, None, None), (0.0, 0.0, 0.0))
+        + circuitpython_loop((-9.81, 0.0, 0.05), (-30.0, 12.5, 7.25), (0.0, 0.5, 0.25))
+    )
+    table = parse_table(text, "simpletest.log")
+    assert table.columns == NINE
+    assert table.events is CIRCUITPYTHON
+    np.testing.assert_array_equal(
+        table.data,
+        [
+            [0.12, -0.3, 9.79, 20.44, -4.56, -45.31, 0.001, 0.0, -0.002],
+            [-9.81, 0.0, 0.05, -30.0, 12.5, 7.25, 0.0, 0.5, 0.25],
+        ],
+    )
+    assert table.counts_per_unit == {"accel": 9.80665, "mag": 1.0, "gyro": math.pi / 180}
+    other = f"the sketch's other output ({CIRCUITPYTHON.others})"
+    assert dict(table.skipped) == {
+        1: "header or preamble",  # its first Temperature: line, before any reading
+        11: "a loop whose Magnetometer line reads no number",  # its Accelerometer line
+        **{n: other for n in (5, 6, 7, 8, 10, 14, 15, 16, 17, 19, 23, 24, 25, 26)},
+    }

@@ -17,7 +17,7 @@ from serial.tools.list_ports_common import ListPortInfo
 
 from tests.conftest import run_cli, tumble_only_session
 from tests.real_data import ROOT
-from tests.sources import SignalledMidRead
+from tests.sources import SignalledMidRead, circuitpython_loop
 from tumblecal.algorithms.export import profile_fields
 from tumblecal.algorithms.live_quality import live_holds
 from tumblecal.algorithms.session.directory import Session
@@ -1051,3 +1051,25 @@ def test_a_terminal_is_no_pipe_and_the_chip_is_never_read_through_one(tmp_path) 
     app = run_cli("app", "--port", "-", *where)
     assert app.returncode == 1
     assert "the app reads its keys from the terminal, so --port - cannot" in app.stderr
+
+
+def test_a_raspberry_pis_circuitpython_readings_piped_in_are_captured_in_their_units(
+    tmp_path,
+) -> None:
+    """`python3 bno055_simpletest.py | tumblecal capture tumble --port -`: the library's lines
+    name their sensors, and its m/s^2, uT and rad/s are recorded as the device's."""
+    tumble = simulate_tumble(40, seed=6, counts_per_g=1000, counts_per_ut=16)
+    lines = "".join(
+        circuitpython_loop(np.round(a * 9.80665e-3, 4), m / 16, (0.001, 0.0, 0.0))
+        for a, m in zip(tumble.accel, tumble.mag, strict=True)
+    )
+    piped = run_cli("capture", "tumble", "--into", "pi", "--port", "-", "--sessions-dir",
+                    str(tmp_path), stdin=lines)  # fmt: skip
+    assert piped.returncode == 0, piped.stderr
+    assert "captured 40 samples" in piped.stdout
+    session = only_session(tmp_path)
+    assert session.device["line_format"] == "adafruit_bno055 readings"
+    assert session.device["counts_per_unit"] == {"accel": 9.80665, "mag": 1.0, "gyro": np.pi / 180}
+    table = session.read_raw("tumble")
+    np.testing.assert_allclose(table.get("mx", "my", "mz"), tumble.mag / 16)
+    np.testing.assert_allclose(table.get("ax", "ay", "az"), tumble.accel * 9.80665e-3, atol=1e-4)

@@ -1364,8 +1364,9 @@ def test_import_of_the_adafruit_sketchs_lines_reads_them_in_its_units(tmp_path) 
         assert result.returncode == 0, result.stderr
     assert "imported 1500 rows" in result.stdout
     assert (
-        "read the sketch's values as m/s^2, uT, rad/s (accel=9.80665 mag=1 gyro=0.0174533); if "
-        "its gyro printed dps (Adafruit_BNO055 before 1.5.0), import again with --units gyro=1"
+        "read the values as Adafruit_BNO055 events give them: m/s^2, uT, rad/s (accel=9.80665 "
+        "mag=1 gyro=0.0174533); if its gyro printed dps (Adafruit_BNO055 before 1.5.0), import "
+        "again with --units gyro=1"
     ) in result.stdout
     fits = {}
     for label in ("counts", "sketch"):
