@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from tumblecal.algorithms.session.directory import Session, same_source
 from tumblecal.algorithms.session.errors import SessionError, StorageError
 from tumblecal.algorithms.session.names import SENSOR_STEPS, column_unit
+from tumblecal.drivers.serial_lines import BURST_ROWS
 from tumblecal.drivers.source import Source, SourceError
 
 BLOCK_S = 0.05  # 20 blocks a second: what a live screen redraws at most
@@ -172,6 +173,14 @@ def source_notes(source: Source) -> tuple[str, ...]:
         notes.append(
             f"the input on {getattr(source, 'port', 'the pipe')} ended (the program writing it "
             "closed it)"
+        )
+    bursts, delivered = getattr(source, "burst_rows", 0), getattr(source, "delivered", 0)
+    if bursts > delivered / 2:
+        notes.append(
+            f"{bursts} of the {delivered} rows came {BURST_ROWS} or more at once: the program "
+            "writing them holds its output in a buffer, so their times are guessed (spread "
+            "between the bursts) and the app lags; have it write each line at once (python3 -u, "
+            "or stdbuf -oL); a log file goes in with `tumblecal import`"
         )
     restarts = getattr(source, "clock_restarts", 0)
     if restarts:

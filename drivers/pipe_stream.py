@@ -59,11 +59,6 @@ class PipeStream:
         flags = fcntl.fcntl(self._fd, fcntl.F_GETFL)
         fcntl.fcntl(self._fd, fcntl.F_SETFL, flags & ~os.O_NONBLOCK)
 
-    @property
-    def written(self) -> bool:
-        """Whether a program has written to it (stdin's is there from the start)."""
-        return self._written
-
     def wait_for_writer(self) -> None:
         """Wait, up to WRITER_WAIT_S, for a program to write to the FIFO: for its first bytes,
         which stay to be read."""

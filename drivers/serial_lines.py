@@ -47,6 +47,9 @@ MAX_LINE_BYTES = 4096  # longer without a newline: not a text stream
 HEADER_WAIT_S = 3.0
 # lines in a row of one other width, before any row: the stream's columns are not the ones asked
 MISFIT_LINES = 20
+# rows a pipe brings at once, past which its writer's output waits in a buffer: a serial port's
+# 50 ms reads bring 5 of 100 a second, a buffered pipe 19 of the Adafruit examples' loops
+BURST_ROWS = 10
 SENSOR_NAMES = frozenset(name for names in SENSOR_COLUMNS.values() for name in names)
 
 
@@ -79,6 +82,9 @@ class SerialLines:
         self.last_skip = ""
         self.delivered = 0
         self.clock_restarts = 0
+        self.burst_rows = 0  # rows a pipe brought BURST_ROWS or more at once
+        self._last_arrival = 0.0  # when the last rows timed by arrival came
+        self._timed_by_arrival = False  # whether the last row's time is its arrival
         self._time_shift = 0.0  # added to the sketch's time, since it last went back
         self._last: tuple[float, float] | None = None  # the last row's t_s, and its arrival
         self._misfits: list[int] = []  # widths of the lines skipped before any row
@@ -89,6 +95,10 @@ class SerialLines:
         self._sensors: tuple[str, ...] = ()
         self._columns_given = columns is not None
         try:
+            if isinstance(self._serial, PipeStream):
+                self._serial.wait_for_writer()  # a FIFO's program may start after the capture
+            # rows timed by arrival count from here, and the first that come at once spread back
+            self._t0 = self._last_arrival = clock()
             self._names = tuple(columns) if columns is not None else self._header_names()
         except BaseException:  # the port went away while the header was waited for
             self.close()
@@ -97,7 +107,6 @@ class SerialLines:
         if self._loops is not None:
             told = self._counts_per_unit
             self._counts_per_unit = {s: EVENT_COUNTS_PER_UNIT[s] for s in self._sensors} | told
-        self._t0 = clock()
 
     def _header_names(self) -> tuple[str, ...]:
         """The sensor axes (and time) of a header the stream prints within HEADER_WAIT_S (a sketch
@@ -107,9 +116,6 @@ class SerialLines:
         while self._clock() < deadline and len(self._pending) <= MAX_LINE_BYTES:
             if self.finished:
                 break
-            if isinstance(self._serial, PipeStream) and not self._serial.written:
-                self._serial.wait_for_writer()  # the header's wait starts with its writer
-                deadline = self._clock() + HEADER_WAIT_S
             with port_kept(self.port):
                 self._pending += self._serial.read(max(1, self._serial.in_waiting))
             events = self._event_names(final=False)
@@ -168,12 +174,18 @@ class SerialLines:
             self._pending += chunk
             *lines, rest = self._pending.split(b"\n")
             self._pending = bytearray(rest)
+            arrival_timed: list[list[float]] = []  # this chunk's rows timed by their arrival
             for line in lines:
                 text = line.decode("utf-8", errors="replace")
                 if self._loops is not None:
-                    rows += self._event_rows(text, arrived)
+                    looped = self._event_rows(text, arrived)
+                    rows += looped
+                    arrival_timed += looped
                 elif (row := self._row(text, arrived)) is not None:
                     rows.append(row)
+                    if self._timed_by_arrival:
+                        arrival_timed.append(row)
+            self._spread(arrival_timed, arrived)
             if len(self._pending) > MAX_LINE_BYTES:
                 raise SourceError(
                     f"{self.port} sends no line breaks ({MAX_LINE_BYTES} bytes without one): is "
@@ -253,11 +265,26 @@ class SerialLines:
         self.delivered += 1
         by_name = dict(zip(names, values, strict=True))
         t_s = arrived - self._t0
+        self._timed_by_arrival = True
         for name, scale in TIME_COLUMNS.items():
             if name in by_name:
                 t_s = self._going_on(float(by_name[name] or 0.0) * scale, arrived)
+                self._timed_by_arrival = False
                 break
         return [t_s, *(float(by_name[name] or 0.0) for name in self.columns[1:])]
+
+    def _spread(self, rows: list[list[float]], arrived: float) -> None:
+        """Rows whose lines arrived together, timed evenly over the time since the last ones
+        did (the last at its arrival): their lines were printed one by one as that time went
+        by. A pipe's writer whose output waits in a buffer brings them BURST_ROWS at once."""
+        if len(rows) > 1:
+            step = (arrived - self._last_arrival) / len(rows)
+            for back, row in enumerate(reversed(rows)):
+                row[0] -= back * step
+        if isinstance(self._serial, PipeStream) and len(rows) >= BURST_ROWS:
+            self.burst_rows += len(rows)
+        if rows:
+            self._last_arrival = arrived
 
     def _event_rows(self, text: str, arrived: float) -> list[list[float]]:
         """The rows of the Adafruit example's loops `text` ends; its other lines (an

@@ -3,6 +3,7 @@
 import contextlib
 import os
 import threading
+import time
 import tty
 
 import numpy as np
@@ -237,3 +238,33 @@ def test_a_fifo_nothing_writes_to_is_said_to_be_one(tmp_path, monkeypatch) -> No
     os.mkfifo(fifo)
     with pytest.raises(PortError, match=f"no program has written to {fifo} in 0.3 s: start"):
         SerialLines(str(fifo))
+
+
+def test_rows_a_buffered_pipe_brings_at_once_are_spread_over_the_time_between(tmp_path) -> None:
+    """A script's prints to a pipe wait in a buffer: its rows come in bursts. Timed by their
+    arrival, a burst would be one instant, and a tumble's stillness read off no time at all."""
+    fifo = tmp_path / "imu"
+    os.mkfifo(fifo)
+
+    def program() -> None:
+        with open(fifo, "w") as out:
+            for burst in range(2):
+                out.write("".join(f"{k},{burst},0\n" for k in range(12)))
+                out.flush()
+                time.sleep(0.5)
+
+    threading.Thread(target=program).start()
+    source = SerialLines(str(fifo), ("mx", "my", "mz"))
+    rows = source.read(0.2)
+    while not source.finished:
+        rows = np.vstack([rows, source.read(0.2)])
+    source.close()
+    second = rows[rows[:, 2] == 1, 0]
+    steps = np.diff(second)
+    assert len(second) == 12
+    np.testing.assert_allclose(steps, steps.mean(), rtol=1e-9)  # evenly, in order
+    assert 0.5 / 12 * 0.8 < steps.mean() < 0.5 / 12 * 1.5  # over the half second between
+    assert source.burst_rows == 24
+    assert "24 of the 24 rows came 10 or more at once: the program writing them holds its " in (
+        " ".join(source_notes(source))
+    )
