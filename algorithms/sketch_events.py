@@ -12,7 +12,7 @@ uT, and rad/s for the gyro (the Arduino library's `getEvent` since 1.5.0; dps be
 
 import math
 import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 SENSOR_ORDER = ("accel", "mag", "gyro")
@@ -24,7 +24,29 @@ EVENT_UNITS = {"accel": "m/s^2", "mag": "uT", "gyro": "rad/s"}
 STATUS_LINE = re.compile(r"\s*[A-Za-z][A-Za-z ]*(\([^)]*\))?\s*:.*")
 LOOPS_TO_NAME = 2  # loops read before the columns are named: a log may start mid-loop
 
-Values = tuple[float | None, float | None, float | None]
+Values = tuple[float | None, ...]  # a sensor's x, y, z, or one value of the chip's own
+
+
+def _value(match: re.Match[str]) -> float | None:
+    return _number(match[1])
+
+
+def _calib_stat(match: re.Match[str]) -> float:
+    """The CALIB_STAT register the status line reads out: sys, gyro, accel, mag, 2 bits each."""
+    system, gyro, accel, mag = (int(match[i]) for i in (1, 2, 3, 4))
+    return float(system << 6 | gyro << 4 | accel << 2 | mag)
+
+
+@dataclass(frozen=True)
+class ChipLine:
+    """A line of the chip's own in a loop, recorded as a column as the BNO055 driver records
+    it: its temperature (a gyroscope's bias follows it), its calibration status."""
+
+    line: re.Pattern[str]
+    value: Callable[[re.Match[str]], float | None]
+
+
+EXTRAS = ("temp", "calib_stat")  # their columns, in the order the BNO055 driver's rows have
 
 
 @dataclass(frozen=True)
@@ -37,6 +59,7 @@ class EventFormat:
     labels: Mapping[str, str]  # a sensor's label: accel `Accl`
     loop_end: str
     others: str
+    extras: Mapping[str, ChipLine]
     dps_before: str = ""  # the versions that printed the gyro in dps, where some did
 
     @property
@@ -49,7 +72,14 @@ ARDUINO = EventFormat(
     line=re.compile(r"\s*([A-Za-z]+):\s*x=\s*(\S+)\s*\|\s*y=\s*(\S+)\s*\|\s*z=\s*(\S+)\s*"),
     labels={"accel": "Accl:", "mag": "Mag:", "gyro": "Gyro:"},
     loop_end="--",
-    others="Orient:, Linear:, Gravity:, temperature, status",
+    others="Orient:, Linear:, Gravity:",
+    extras={
+        "temp": ChipLine(re.compile(r"\s*temperature:\s*(\S+)\s*"), _value),
+        "calib_stat": ChipLine(
+            re.compile(r"\s*Calibration:\s*Sys=(\d)\s*Gyro=(\d)\s*Accel=(\d)\s*Mag=(\d)\s*"),
+            _calib_stat,
+        ),
+    },
     dps_before="Adafruit_BNO055 before 1.5.0",
 )
 CIRCUITPYTHON = EventFormat(
@@ -57,7 +87,8 @@ CIRCUITPYTHON = EventFormat(
     line=re.compile(r"\s*([A-Za-z][A-Za-z ]*?)\s*\([^)]*\):\s*\(([^,]+),([^,]+),([^,)]+)\)\s*"),
     labels={"accel": "Accelerometer", "mag": "Magnetometer", "gyro": "Gyroscope"},
     loop_end="",
-    others="Euler angle, Quaternion, Linear acceleration, Gravity, Temperature",
+    others="Euler angle, Quaternion, Linear acceleration, Gravity",
+    extras={"temp": ChipLine(re.compile(r"\s*Temperature:\s*(\S+)\s*degrees C\s*"), _value)},
 )
 FORMATS = (ARDUINO, CIRCUITPYTHON)
 
@@ -92,6 +123,15 @@ def parse_event(text: str, format: EventFormat | None = None) -> Event | None:
             label = match[1] + (":" if candidate is ARDUINO else "")
             x, y, z = (_number(match[i].strip()) for i in (2, 3, 4))
             return Event(label, (x, y, z), candidate)
+    return None
+
+
+def parse_extra(text: str, format: EventFormat) -> tuple[str, float | None] | None:
+    """The chip's own value a line of `format` reads, by its column, else None."""
+    for name, extra in format.extras.items():
+        match = extra.line.fullmatch(text)
+        if match is not None:
+            return name, extra.value(match)
     return None
 
 
@@ -130,6 +170,7 @@ class Loops:
         self._format = format
         self._marked = marked
         self._readings: dict[str, Values] = {}
+        self._extras: dict[str, Values] = {}
         self._line = 0
         self._broken = ""
 
@@ -149,6 +190,10 @@ class Loops:
             ended = self.end()
             self._add(event.sensor, event.values, line)
             return ended
+        extra = parse_extra(text, self._format)
+        if extra is not None:
+            self._extras[extra[0]] = (extra[1],)
+            return []
         if self._marked and text.strip() == self._format.loop_end:
             return self.end()
         return []
@@ -160,11 +205,10 @@ class Loops:
 
     def end(self) -> list[Loop]:
         """The loop open, ended: where its end line came, or the lines stop."""
-        if not self._readings:
-            return []
-        loop = Loop(dict(self._readings), self._line, self._broken)
-        self._readings, self._broken = {}, ""
-        return [loop]
+        loop = Loop({**self._readings, **self._extras}, self._line, self._broken)
+        ended = [loop] if self._readings else []
+        self._readings, self._extras, self._broken = {}, {}, ""
+        return ended
 
 
 def marked(lines: Iterable[str], format: EventFormat) -> bool:
@@ -173,16 +217,18 @@ def marked(lines: Iterable[str], format: EventFormat) -> bool:
 
 
 def loop_columns(loops: Iterable[Loop]) -> tuple[str, ...]:
-    """The sensors the loops hold between them, in the order ax..az, mx..mz, gx..gz."""
-    held = {sensor for loop in loops for sensor in loop.readings}
-    return tuple(sensor for sensor in SENSOR_ORDER if sensor in held)
+    """The sensors the loops hold between them, in the order ax..az, mx..mz, gx..gz, then the
+    chip's own values (`EXTRAS`)."""
+    held = {name for loop in loops for name in loop.readings}
+    return tuple(name for name in (*SENSOR_ORDER, *EXTRAS) if name in held)
 
 
 def event_sensors(
     lines: Sequence[str], format: EventFormat, final: bool = False
 ) -> tuple[str, ...] | None:
-    """The sensors a stream's events name, once LOOPS_TO_NAME loops have ended (or where the
-    lines stop, `final`); None where no sensor's event has come, or too few loops yet."""
+    """The sensors (and chip's values) a stream's events name, once LOOPS_TO_NAME loops have
+    ended (or where the lines stop, `final`); None where no sensor's event has come, or too
+    few loops yet."""
     loops = Loops(format, marked(lines, format))
     ended: list[Loop] = []
     for text in lines:
@@ -195,9 +241,9 @@ def event_sensors(
 
 
 def loop_row(loop: Loop, sensors: Sequence[str]) -> list[float] | None:
-    """The loop's values for `sensors` in order, or None where it is broken, or one of them is
-    missing or unreadable."""
-    values = [value for sensor in sensors for value in loop.readings.get(sensor, (None,) * 3)]
+    """The loop's values for `sensors` (and chip's values) in order, or None where it is
+    broken, or one of them is missing or unreadable."""
+    values = [value for sensor in sensors for value in loop.readings.get(sensor, (None,))]
     if loop.broken or any(value is None for value in values):
         return None
     return [float(value) for value in values if value is not None]
@@ -207,10 +253,10 @@ def missing_from(loop: Loop, sensors: Sequence[str], format: EventFormat) -> str
     """Why a loop makes no row: broken, the sensor it lacks, or the one that read no number."""
     if loop.broken:
         return loop.broken
-    absent = [format.labels[s] for s in sensors if s not in loop.readings]
+    absent = [format.labels.get(s, s) for s in sensors if s not in loop.readings]
     if absent:
         return f"a loop without its {' or '.join(absent)} line"
-    unread = [format.labels[s] for s in sensors if any(v is None for v in loop.readings[s])]
+    unread = [format.labels.get(s, s) for s in sensors if any(v is None for v in loop.readings[s])]
     return f"a loop whose {' and '.join(unread)} line reads no number"
 
 

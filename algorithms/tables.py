@@ -11,7 +11,7 @@ import codecs
 import csv
 import io
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,6 +31,7 @@ from tumblecal.algorithms.sketch_events import (
     marked,
     missing_from,
     parse_event,
+    parse_extra,
 )
 
 MOTIONCAL_COLUMNS = ("ax", "ay", "az", "gx", "gy", "gz", "mx", "my", "mz")
@@ -396,6 +397,11 @@ def read_lines(lines: list[str], source: str, chunk: int = CHUNK_LINES) -> Table
     return Table(data=data, columns=columns, skipped=tuple(sorted(skipped)), source=source)
 
 
+def event_columns(parts: Sequence[str]) -> tuple[str, ...]:
+    """The columns of an Adafruit example's sensors (ax, ay, az, ...) and the chip's values."""
+    return tuple(name for part in parts for name in SENSOR_COLUMNS.get(part, (part,)))
+
+
 def _read_events(lines: list[str], source: str, events: EventFormat) -> Table:
     """A log of an Adafruit example's event lines: a row a loop, of every sensor its first loops
     hold (see `sketch_events`)."""
@@ -407,7 +413,8 @@ def _read_events(lines: list[str], source: str, events: EventFormat) -> Table:
     for number, text in enumerate(lines, start=1):
         ended += loops.feed(text, number)
         event = parse_event(text, events)
-        if (event is not None and event.sensor is not None) or not text.strip():
+        read = event is not None and event.sensor is not None
+        if read or not text.strip() or parse_extra(text, events) is not None:
             pass
         elif event is None and not begun:
             skipped.append((number, "header or preamble"))
@@ -422,7 +429,7 @@ def _read_events(lines: list[str], source: str, events: EventFormat) -> Table:
             skipped.append((loop.line, missing_from(loop, sensors, events)))
         else:
             rows.append(row)
-    names = tuple(name for sensor in sensors for name in SENSOR_COLUMNS[sensor])
+    names = event_columns(sensors)
     if not rows:
         raise TableError(
             f"{source}: no loop of the sketch's lines holds a number for each of "
@@ -433,7 +440,7 @@ def _read_events(lines: list[str], source: str, events: EventFormat) -> Table:
         columns=names,
         skipped=tuple(sorted(skipped)),
         source=source,
-        counts_per_unit={sensor: EVENT_COUNTS_PER_UNIT[sensor] for sensor in sensors},
+        counts_per_unit={s: EVENT_COUNTS_PER_UNIT[s] for s in sensors if s in SENSOR_COLUMNS},
         events=events,
     )
 

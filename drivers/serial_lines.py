@@ -34,6 +34,7 @@ from tumblecal.algorithms.tables import (
     MOTIONCAL_COLUMNS,
     SENSOR_COLUMNS,
     TIME_COLUMNS,
+    event_columns,
     is_uni_line,
     parse_line,
 )
@@ -106,7 +107,8 @@ class SerialLines:
         self.columns = ("t_s", *(name for name in self._names if name not in TIME_COLUMNS))
         if self._loops is not None:
             told = self._counts_per_unit
-            self._counts_per_unit = {s: EVENT_COUNTS_PER_UNIT[s] for s in self._sensors} | told
+            implied = {s: EVENT_COUNTS_PER_UNIT[s] for s in self._sensors if s in SENSOR_COLUMNS}
+            self._counts_per_unit = implied | told
 
     def _header_names(self) -> tuple[str, ...]:
         """The sensor axes (and time) of a header the stream prints within HEADER_WAIT_S (a sketch
@@ -153,7 +155,7 @@ class SerialLines:
             return None
         self._events, self._sensors = events, sensors
         self._loops = Loops(events, marked(texts, events))
-        return tuple(name for sensor in sensors for name in SENSOR_COLUMNS[sensor])
+        return event_columns(sensors)
 
     def device(self) -> dict[str, Any]:
         return {

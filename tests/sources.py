@@ -121,9 +121,12 @@ class InUnits(SimulatedBNO055):
         return {**super().device(), "counts_per_unit": dict(IN_UNITS)}
 
 
-def adafruit_loop(accel, mag, gyro, with_end: bool = True) -> str:
+def adafruit_loop(
+    accel, mag, gyro, with_end: bool = True, temperature: int = 27, status=(0, 3, 0, 1)
+) -> str:
     """One loop of the Adafruit_BNO055 read_all_data sketch, as it prints it (Serial.print of a
-    double: two decimals)."""
+    double: two decimals), with the chip's temperature and calibration status (sys, gyro,
+    accel, mag)."""
 
     def event(label: str, values) -> str:
         x, y, z = (f"{v:.2f}" if isinstance(v, float) else v for v in values)
@@ -136,12 +139,12 @@ def adafruit_loop(accel, mag, gyro, with_end: bool = True) -> str:
         + event("Mag", mag)
         + event("Accl", accel)
         + event("Gravity", accel)
-        + "\r\ntemperature: 27\r\n\r\nCalibration: Sys=0 Gyro=3 Accel=0 Mag=1\r\n"
-        + ("--\r\n" if with_end else "")
+        + f"\r\ntemperature: {temperature}\r\n\r\nCalibration: Sys={status[0]} Gyro={status[1]} "
+        f"Accel={status[2]} Mag={status[3]}\r\n" + ("--\r\n" if with_end else "")
     )
 
 
-def circuitpython_loop(accel, mag, gyro) -> str:
+def circuitpython_loop(accel, mag, gyro, temperature: int = 27) -> str:
     """One loop of the adafruit_bno055 CircuitPython library's simpletest, as it prints it (a
     tuple's repr; None where a reading failed)."""
 
@@ -149,7 +152,7 @@ def circuitpython_loop(accel, mag, gyro) -> str:
         return repr(tuple(None if v is None else float(v) for v in values))
 
     return (
-        "Temperature: 27 degrees C\n"
+        f"Temperature: {temperature} degrees C\n"
         f"Accelerometer (m/s^2): {printed(accel)}\n"
         f"Magnetometer (microteslas): {printed(mag)}\n"
         f"Gyroscope (rad/sec): {printed(gyro)}\n"

@@ -14,6 +14,7 @@ from tumblecal.algorithms.sketch_events import (
     loop_row,
     marked,
     parse_event,
+    parse_extra,
 )
 from tumblecal.algorithms.tables import NOT_A_ROW, TableError, parse_table
 
@@ -38,15 +39,18 @@ def test_a_log_of_the_sketch_reads_as_a_row_a_whole_loop() -> None:
         + adafruit_loop((0.12, -0.3, 9.79), (20.44, -4.56, -45.31), (0.01, 0.0, -0.02))
         + adafruit_loop((0.1, 0.2, 0.3), ("nan", 1.0, 2.0), (0.0, 0.0, 0.0))
         + "\x00\xff#!\r\n"
-        + adafruit_loop((-9.81, 0.0, 0.05), (-30.0, 12.5, 7.25), (0.0, 0.5, 0.25), with_end=False)
+        + adafruit_loop(
+            (-9.81, 0.0, 0.05), (-30.0, 12.5, 7.25), (0.0, 0.5, 0.25), False, 28, (3, 3, 2, 1)
+        )
     )
     table = parse_table(text, "ada.log")
-    assert table.columns == NINE
+    assert table.columns == (*NINE, "temp", "calib_stat")  # the chip's own, as the UART's
     np.testing.assert_array_equal(
         table.data,
         [
-            [0.12, -0.3, 9.79, 20.44, -4.56, -45.31, 0.01, 0.0, -0.02],
-            [-9.81, 0.0, 0.05, -30.0, 12.5, 7.25, 0.0, 0.5, 0.25],  # ended by the lines' end
+            [0.12, -0.3, 9.79, 20.44, -4.56, -45.31, 0.01, 0.0, -0.02, 27, 0b00110001],
+            # ended by the lines' end; CALIB_STAT's sys, gyro, accel and mag, 2 bits each
+            [-9.81, 0.0, 0.05, -30.0, 12.5, 7.25, 0.0, 0.5, 0.25, 28, 0b11111001],
         ],
     )
     assert table.counts_per_unit == {"accel": 9.80665, "mag": 1.0, "gyro": math.pi / 180}
@@ -57,13 +61,14 @@ def test_a_log_of_the_sketch_reads_as_a_row_a_whole_loop() -> None:
     assert skipped[loop] == f"the sketch's other output ({ARDUINO.others})"  # its Orient: line
     assert skipped[loop + 12] == "a loop whose Mag: line reads no number"  # its Gyro: line
     assert skipped[loop + 22] == NOT_A_ROW  # the line noise
-    # every line but a sensor's reading, a blank and `--` is said
+    # every line but a sensor's reading, the chip's own, a blank and `--` is said
     silent = [
         number
         for number, line in enumerate(text.splitlines(), start=1)
         if number not in skipped
         and line.strip() not in ("", "--")
         and getattr(parse_event(line), "sensor", None) is None
+        and parse_extra(line, ARDUINO) is None
     ]
     assert silent == []
 
@@ -89,15 +94,16 @@ def test_a_stream_joined_mid_loop_pairs_the_readings_of_one_loop() -> None:
     part = adafruit_loop((1.0,) * 3, (2.0,) * 3, (3.0,) * 3)
     lines = part[part.index("Accl:") :] + adafruit_loop((4.0,) * 3, (5.0,) * 3, (6.0,) * 3)
     lines = lines.splitlines()
-    assert event_sensors(lines, ARDUINO) == ("accel", "mag", "gyro")
+    assert event_sensors(lines, ARDUINO) == ("accel", "mag", "gyro", "temp", "calib_stat")
     loops = Loops(ARDUINO, marked(lines, ARDUINO))
     ended = [loop for number, text in enumerate(lines, 1) for loop in loops.feed(text, number)]
+    chip = {"temp": (27.0,), "calib_stat": (49.0,)}
     assert [(loop.line, dict(loop.readings)) for loop in ended] == [
-        (1, {"accel": (1.0,) * 3}),
-        (9, {"gyro": (6.0,) * 3, "mag": (5.0,) * 3, "accel": (4.0,) * 3}),
+        (1, {"accel": (1.0,) * 3, **chip}),
+        (9, {"gyro": (6.0,) * 3, "mag": (5.0,) * 3, "accel": (4.0,) * 3, **chip}),
     ]
     assert event_sensors(lines[:7], ARDUINO) is None  # one loop has ended: not named yet
-    assert event_sensors(lines[:7], ARDUINO, final=True) == ("accel",)
+    assert event_sensors(lines[:7], ARDUINO, final=True) == ("accel", "temp", "calib_stat")
 
 
 def test_a_lost_end_line_breaks_the_loop_it_joined() -> None:
@@ -113,22 +119,21 @@ def test_the_circuitpython_librarys_readings_read_a_row_a_loop_to_its_blank_line
     text = (
         circuitpython_loop((0.12, -0.3, 9.79), (20.44, -4.56, -45.31), (0.001, 0.0, -0.002))
         + circuitpython_loop((0.1, 0.2, 0.3), (None, None, None), (0.0, 0.0, 0.0))
-        + circuitpython_loop((-9.81, 0.0, 0.05), (-30.0, 12.5, 7.25), (0.0, 0.5, 0.25))
+        + circuitpython_loop((-9.81, 0.0, 0.05), (-30.0, 12.5, 7.25), (0.0, 0.5, 0.25), 29)
     )
     table = parse_table(text, "simpletest.log")
-    assert table.columns == NINE
+    assert table.columns == (*NINE, "temp")
     assert table.events is CIRCUITPYTHON
     np.testing.assert_array_equal(
         table.data,
         [
-            [0.12, -0.3, 9.79, 20.44, -4.56, -45.31, 0.001, 0.0, -0.002],
-            [-9.81, 0.0, 0.05, -30.0, 12.5, 7.25, 0.0, 0.5, 0.25],
+            [0.12, -0.3, 9.79, 20.44, -4.56, -45.31, 0.001, 0.0, -0.002, 27],
+            [-9.81, 0.0, 0.05, -30.0, 12.5, 7.25, 0.0, 0.5, 0.25, 29],
         ],
     )
     assert table.counts_per_unit == {"accel": 9.80665, "mag": 1.0, "gyro": math.pi / 180}
     other = f"the sketch's other output ({CIRCUITPYTHON.others})"
     assert dict(table.skipped) == {
-        1: "header or preamble",  # its first Temperature: line, before any reading
         11: "a loop whose Magnetometer line reads no number",  # its Accelerometer line
-        **{n: other for n in (5, 6, 7, 8, 10, 14, 15, 16, 17, 19, 23, 24, 25, 26)},
+        **{n: other for n in (5, 6, 7, 8, 14, 15, 16, 17, 23, 24, 25, 26)},
     }

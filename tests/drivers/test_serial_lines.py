@@ -179,17 +179,17 @@ def test_the_adafruit_sketchs_lines_are_read_a_row_a_loop_in_its_units(line) -> 
     boot += adafruit_loop((9.81, 0.0, 0.05), (-30.0, 12.5, 7.25), (0.0, 0.5, 0.25))
     threading.Timer(0.5, os.write, (master, boot.encode())).start()
     source = SerialLines(path, counts_per_unit={"gyro": 1.0})  # a library printing dps
-    assert source.columns == ("t_s", "ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
-    loop = adafruit_loop((-9.8, 0.1, 0.2), (1.0, 2.0, 3.0), (4.0, 5.0, 6.0))
+    assert source.columns == ("t_s", *NINE_AXES, "temp", "calib_stat")  # the UART driver's
+    loop = adafruit_loop((-9.8, 0.1, 0.2), (1.0, 2.0, 3.0), (4.0, 5.0, 6.0), True, 31, (3,) * 4)
     os.write(master, loop.encode() + b"\x00\xff#noise\r\n" + loop.encode())
     rows = source.read(0.3)
     source.close()
     np.testing.assert_array_equal(
         rows[:, 1:],
         [
-            [9.81, 0.0, 0.05, -30.0, 12.5, 7.25, 0.0, 0.5, 0.25],
-            [-9.8, 0.1, 0.2, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
-            [-9.8, 0.1, 0.2, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+            [9.81, 0.0, 0.05, -30.0, 12.5, 7.25, 0.0, 0.5, 0.25, 27, 0b00110001],
+            [-9.8, 0.1, 0.2, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 31, 0xFF],
+            [-9.8, 0.1, 0.2, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 31, 0xFF],
         ],
     )
     assert source.device()["counts_per_unit"] == {"accel": 9.80665, "mag": 1.0, "gyro": 1.0}
@@ -222,7 +222,7 @@ def test_a_fifo_is_waited_on_for_its_writer_and_read_to_its_end(tmp_path) -> Non
 
     threading.Timer(0.5, program).start()
     source = SerialLines(str(fifo))
-    assert source.columns == ("t_s", "ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
+    assert source.columns == ("t_s", *NINE_AXES, "temp", "calib_stat")
     rows = source.read(0.5)
     while not source.finished:
         rows = np.vstack([rows, source.read(0.5)])
