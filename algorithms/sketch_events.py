@@ -15,6 +15,8 @@ import re
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
+from tumblecal.algorithms.skipped import NOT_A_ROW, PREAMBLE
+
 SENSOR_ORDER = ("accel", "mag", "gyro")
 # what one g, uT and dps read as in the events: m/s^2, uT, rad/s
 EVENT_COUNTS_PER_UNIT = {"accel": 9.80665, "mag": 1.0, "gyro": math.pi / 180}
@@ -258,6 +260,48 @@ def missing_from(loop: Loop, sensors: Sequence[str], format: EventFormat) -> str
         return f"a loop without its {' or '.join(absent)} line"
     unread = [format.labels.get(s, s) for s in sensors if any(v is None for v in loop.readings[s])]
     return f"a loop whose {' and '.join(unread)} line reads no number"
+
+
+class EventRows:
+    """An example's lines in `format` made into rows of `parts` (its sensors, then the chip's
+    values), line by line; each line read into no row is said, with why."""
+
+    def __init__(self, format: EventFormat, parts: Sequence[str], marked: bool) -> None:
+        self.format = format
+        self.parts = tuple(parts)
+        self.other = f"the sketch's other output ({format.others})"
+        self._loops = Loops(format, marked)
+        self._begun = False  # whether an event has come: the lines before are a preamble
+
+    def feed(self, text: str, line: int = 0) -> tuple[list[list[float]], list[tuple[int, str]]]:
+        """The rows of the loops line `line` ends, and the lines skipped, with their reasons:
+        a loop's at its first line, and this one where it is no sensor's reading, the chip's
+        value, blank or the loop's end."""
+        rows, skipped = self._rows(self._loops.feed(text, line))
+        event = parse_event(text, self.format)
+        read = event is not None and event.sensor is not None
+        if read or text.strip() in ("", self.format.loop_end) or parse_extra(text, self.format):
+            pass
+        elif event is None and not self._begun:
+            skipped.append((line, PREAMBLE))
+        else:
+            skipped.append((line, self.other if is_sketch_line(text) else NOT_A_ROW))
+        self._begun = self._begun or event is not None
+        return rows, skipped
+
+    def end(self) -> tuple[list[list[float]], list[tuple[int, str]]]:
+        """The rows of the loop left open where the lines stop."""
+        return self._rows(self._loops.end())
+
+    def _rows(self, loops: list[Loop]) -> tuple[list[list[float]], list[tuple[int, str]]]:
+        rows, skipped = [], []
+        for loop in loops:
+            row = loop_row(loop, self.parts)
+            if row is None:
+                skipped.append((loop.line, missing_from(loop, self.parts, self.format)))
+            else:
+                rows.append(row)
+        return rows, skipped
 
 
 def event_units_said(counts: Mapping[str, float], format: EventFormat, again: str) -> str:

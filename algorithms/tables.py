@@ -22,17 +22,12 @@ from tumblecal.algorithms.errors import BadSamplesError, CalibrationError
 from tumblecal.algorithms.sketch_events import (
     EVENT_COUNTS_PER_UNIT,
     EventFormat,
-    Loop,
-    Loops,
+    EventRows,
     event_format,
     event_sensors,
-    is_sketch_line,
-    loop_row,
     marked,
-    missing_from,
-    parse_event,
-    parse_extra,
 )
+from tumblecal.algorithms.skipped import NOT_A_ROW, PREAMBLE
 
 MOTIONCAL_COLUMNS = ("ax", "ay", "az", "gx", "gy", "gz", "mx", "my", "mz")
 SENSOR_COLUMNS = {
@@ -47,7 +42,6 @@ DECIMALS_KEPT = 6  # written numbers keep microseconds of a time in seconds, wha
 CHUNK_LINES = 500  # lines numpy's parser reads at once once a log's data starts
 MIN_RUN_LINES = 16  # a run it cannot read is halved down to this, then read line by line
 EVENT_LOG_LINES = 200  # a log whose first lines hold a sensor's event line is read as events
-NOT_A_ROW = "not a row of numbers"
 _RAW_PREFIX = re.compile(r"^\s*Raw:\s*", re.IGNORECASE)
 # MotionCal's sketches print each reading twice: `Raw:` counts, then `Uni:` the same in units
 _UNI_PREFIX = re.compile(r"^\s*Uni:", re.IGNORECASE)
@@ -293,7 +287,7 @@ class _Scan:
             rows.append((number, line.numbers))
         elif self.first is None and line.words is not None:
             self.header, self.header_line = line.words, number  # the last one before the data
-            self.skipped.append((number, "header or preamble"))
+            self.skipped.append((number, PREAMBLE))
         elif is_uni_line(self.lines[number - 1]):
             self.skipped.append((number, UNI_LINE))
         else:
@@ -406,29 +400,16 @@ def _read_events(lines: list[str], source: str, events: EventFormat) -> Table:
     """A log of an Adafruit example's event lines: a row a loop, of every sensor its first loops
     hold (see `sketch_events`)."""
     sensors = event_sensors(lines, events, final=True) or ()
-    loops = Loops(events, marked(lines, events))
-    ended: list[Loop] = []
+    reader = EventRows(events, sensors, marked(lines, events))
+    rows: list[list[float]] = []
     skipped: list[tuple[int, str]] = []
-    begun = False  # whether an event has come: the lines before are a preamble
     for number, text in enumerate(lines, start=1):
-        ended += loops.feed(text, number)
-        event = parse_event(text, events)
-        read = event is not None and event.sensor is not None
-        if read or not text.strip() or parse_extra(text, events) is not None:
-            pass
-        elif event is None and not begun:
-            skipped.append((number, "header or preamble"))
-        elif text.strip() != events.loop_end:
-            other = f"the sketch's other output ({events.others})"
-            skipped.append((number, other if is_sketch_line(text) else NOT_A_ROW))
-        begun = begun or event is not None
-    rows = []
-    for loop in [*ended, *loops.end()]:
-        row = loop_row(loop, sensors)
-        if row is None:
-            skipped.append((loop.line, missing_from(loop, sensors, events)))
-        else:
-            rows.append(row)
+        read, passed = reader.feed(text, number)
+        rows += read
+        skipped += passed
+    read, passed = reader.end()
+    rows += read
+    skipped += passed
     names = event_columns(sensors)
     if not rows:
         raise TableError(

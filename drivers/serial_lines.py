@@ -18,18 +18,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tumblecal.algorithms.sketch_events import (
-    ARDUINO,
     EVENT_COUNTS_PER_UNIT,
-    Loop,
-    Loops,
+    EventRows,
     event_format,
     event_sensors,
-    is_sketch_line,
-    loop_row,
     marked,
-    missing_from,
     parse_event,
 )
+from tumblecal.algorithms.skipped import NOT_A_ROW, PREAMBLE
 from tumblecal.algorithms.tables import (
     MOTIONCAL_COLUMNS,
     SENSOR_COLUMNS,
@@ -91,9 +87,7 @@ class SerialLines:
         self._misfits: list[int] = []  # widths of the lines skipped before any row
         self._serial = open_stream(port, baud, 0.05)
         self._pending = bytearray()
-        self._loops: Loops | None = None  # an Adafruit example's loops, where it prints one
-        self._events = ARDUINO  # the format of its lines, once they are known
-        self._sensors: tuple[str, ...] = ()
+        self._events: EventRows | None = None  # an Adafruit example's rows, where it prints one
         self._columns_given = columns is not None
         try:
             if isinstance(self._serial, PipeStream):
@@ -105,9 +99,10 @@ class SerialLines:
             self.close()
             raise
         self.columns = ("t_s", *(name for name in self._names if name not in TIME_COLUMNS))
-        if self._loops is not None:
+        if self._events is not None:
             told = self._counts_per_unit
-            implied = {s: EVENT_COUNTS_PER_UNIT[s] for s in self._sensors if s in SENSOR_COLUMNS}
+            parts = self._events.parts
+            implied = {s: EVENT_COUNTS_PER_UNIT[s] for s in parts if s in SENSOR_COLUMNS}
             self._counts_per_unit = implied | told
 
     def _header_names(self) -> tuple[str, ...]:
@@ -153,8 +148,7 @@ class SerialLines:
         sensors = None if events is None else event_sensors(texts, events, final)
         if events is None or sensors is None:
             return None
-        self._events, self._sensors = events, sensors
-        self._loops = Loops(events, marked(texts, events))
+        self._events = EventRows(events, sensors, marked(texts, events))
         return event_columns(sensors)
 
     def device(self) -> dict[str, Any]:
@@ -162,7 +156,7 @@ class SerialLines:
             "driver": "serial-lines",
             "port": self.port,
             "line_columns": list(self._names),
-            **({"line_format": self._events.name} if self._loops is not None else {}),
+            **({"line_format": self._events.format.name} if self._events is not None else {}),
             **({"counts_per_unit": self._counts_per_unit} if self._counts_per_unit else {}),
         }
 
@@ -179,8 +173,8 @@ class SerialLines:
             arrival_timed: list[list[float]] = []  # this chunk's rows timed by their arrival
             for line in lines:
                 text = line.decode("utf-8", errors="replace")
-                if self._loops is not None:
-                    looped = self._event_rows(text, arrived)
+                if self._events is not None:
+                    looped = self._event_rows(self._events.feed(text), text, arrived)
                     rows += looped
                     arrival_timed += looped
                 elif (row := self._row(text, arrived)) is not None:
@@ -215,8 +209,9 @@ class SerialLines:
         text = self._pending.decode("utf-8", errors="replace")
         self._pending = bytearray()
         rows = []
-        if self._loops is not None:
-            rows = self._event_rows(text, arrived) + self._loop_rows(self._loops.end(), arrived)
+        if self._events is not None:
+            rows = self._event_rows(self._events.feed(text), text, arrived)
+            rows += self._event_rows(self._events.end(), "", arrived)
         elif text.strip() and (row := self._row(text, arrived)) is not None:
             rows = [row]
         if not self.delivered:
@@ -288,27 +283,19 @@ class SerialLines:
         if rows:
             self._last_arrival = arrived
 
-    def _event_rows(self, text: str, arrived: float) -> list[list[float]]:
-        """The rows of the Adafruit example's loops `text` ends; its other lines (an
-        orientation, the temperature, the calibration status) are read past."""
-        assert self._loops is not None
-        rows = self._loop_rows(self._loops.feed(text), arrived)
-        if not is_sketch_line(text):
-            self.skipped += 1
-            self.last_skip = text.strip()[:60]
-        return rows
-
-    def _loop_rows(self, loops: list[Loop], arrived: float) -> list[list[float]]:
-        rows = []
-        for loop in loops:
-            row = loop_row(loop, self._sensors)
-            if row is None:
+    def _event_rows(
+        self, read: tuple[list[list[float]], list[tuple[int, str]]], text: str, arrived: float
+    ) -> list[list[float]]:
+        """The rows an Adafruit example's line `text` ended a loop with, timed by `arrived`, and
+        what it skipped counted; its other lines (an orientation, gravity) are no fault."""
+        assert self._events is not None
+        rows, skipped = read
+        for _, reason in skipped:
+            if reason != self._events.other:
                 self.skipped += 1
-                self.last_skip = missing_from(loop, self._sensors, self._events)
-            else:
-                self.delivered += 1
-                rows.append([arrived - self._t0, *row])
-        return rows
+                self.last_skip = text.strip()[:60] if reason in (NOT_A_ROW, PREAMBLE) else reason
+        self.delivered += len(rows)
+        return [[arrived - self._t0, *row] for row in rows]
 
     def _going_on(self, sketch_s: float, arrived: float) -> float:
         """The sketch's time as t_s, shifted on past each time it went back."""

@@ -16,7 +16,8 @@ from tumblecal.algorithms.sketch_events import (
     parse_event,
     parse_extra,
 )
-from tumblecal.algorithms.tables import NOT_A_ROW, TableError, parse_table
+from tumblecal.algorithms.skipped import NOT_A_ROW
+from tumblecal.algorithms.tables import TableError, parse_table
 
 NINE = ("ax", "ay", "az", "mx", "my", "mz", "gx", "gy", "gz")
 
