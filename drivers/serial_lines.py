@@ -10,6 +10,7 @@ fatal: a boot banner, a half line after a reset or a burst of line noise costs t
 """
 
 import math
+import re
 import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -39,6 +40,9 @@ from tumblecal.drivers.serial_port import close_port, open_stream, port_kept
 from tumblecal.drivers.source import NINE_AXES, SourceError
 
 MAX_LINE_BYTES = 4096  # longer without a newline: not a text stream
+# \r\n, \n, or a \r alone (some firmware's, and a classic Mac terminal's): a \r the chunk ends
+# with waits for the next byte, so one \r\n split across two reads is still one line break
+LINE_BREAK = re.compile(rb"\r\n|\n|\r(?=[^\n])")
 # how long a stream with no --columns is given to print a header: a board that resets as its
 # port opens (an Arduino Uno) prints one after booting, in 1 to 2 s
 HEADER_WAIT_S = 3.0
@@ -138,7 +142,7 @@ class SerialLines:
 
     def _pending_lines(self) -> list[str]:
         """The whole lines that have arrived, kept for `read`."""
-        return [t.decode("utf-8", errors="replace") for t in bytes(self._pending).split(b"\n")[:-1]]
+        return [t.decode("utf-8", errors="replace") for t in LINE_BREAK.split(self._pending)[:-1]]
 
     def _event_names(self, final: bool) -> tuple[str, ...] | None:
         """The columns of the sensors an Adafruit example's first loops print, once two have
@@ -168,7 +172,7 @@ class SerialLines:
                 chunk = self._serial.read(max(1, self._serial.in_waiting))
             arrived = self._clock()
             self._pending += chunk
-            *lines, rest = self._pending.split(b"\n")
+            *lines, rest = LINE_BREAK.split(self._pending)
             self._pending = bytearray(rest)
             arrival_timed: list[list[float]] = []  # this chunk's rows timed by their arrival
             for line in lines:

@@ -268,3 +268,17 @@ def test_rows_a_buffered_pipe_brings_at_once_are_spread_over_the_time_between(tm
     assert "24 of the 24 rows came 10 or more at once: the program writing them holds its " in (
         " ".join(source_notes(source))
     )
+
+
+def test_lines_ended_by_a_carriage_return_alone_are_lines(line) -> None:
+    """Some firmware ends its lines with \\r alone; a \\r\\n split across two reads is one break,
+    so a blank line (the CircuitPython example's loop end) is never made of it."""
+    master, path = line
+    source = SerialLines(path, ("mx", "my", "mz"))
+    os.write(master, b"1,2,3\r4,5,6\r7,8,9\r")
+    rows = source.read(0.2)
+    os.write(master, b"\n10,11,12\r\n")
+    rows = np.vstack([rows, source.read(0.2)])
+    source.close()
+    np.testing.assert_array_equal(rows[:, 1:], [[1, 2, 3], [4, 5, 6], [7, 8, 9], [10, 11, 12]])
+    assert source.skipped == 0
