@@ -53,9 +53,8 @@ class PipeStream:
         try:  # without O_NONBLOCK, opening a FIFO waits for a writer
             self._fd = os.open(port, os.O_RDONLY | os.O_NONBLOCK)
         except OSError as error:
-            raise PortError(
-                f"cannot open {port} ({error.strerror}): check its permissions"
-            ) from None
+            said = (error.strerror or str(error)).lower()
+            raise PortError(f"cannot open {port} ({said}): check its permissions") from None
         flags = fcntl.fcntl(self._fd, fcntl.F_GETFL)
         fcntl.fcntl(self._fd, fcntl.F_SETFL, flags & ~os.O_NONBLOCK)
 

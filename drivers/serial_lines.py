@@ -205,6 +205,7 @@ class SerialLines:
 
     @property
     def pipe_ended(self) -> bool:
+        """Whether the program writing to the pipe closed it: said as the capture ends."""
         return isinstance(self._serial, PipeStream) and self._serial.ended
 
     def _last_rows(self, arrived: float) -> list[list[float]]:
