@@ -550,4 +550,10 @@ def run_ports(args: argparse.Namespace) -> int:
         )
         serial_number = f" serial {port.serial_number}" if usb and port.serial_number else ""
         print(f"{port.device:<24}{port.description}{usb}{serial_number}")
+    if not any(port.vid is not None for port in found):
+        # no USB adapter, a board's own UART at most (ttyS0, ttyAMA0): its BNO055 may be on I2C
+        print(
+            "a BNO055 on I2C has no port: pipe the lines its script prints, "
+            "`python3 -u read_imu.py | tumblecal capture tumble --port - --into LABEL`"
+        )
     return 0

@@ -975,6 +975,14 @@ def test_ports_name_a_usb_adapters_ids_to_tell_the_sensor_by(monkeypatch, capsys
         "/dev/ttyS0              n/a",
         "/dev/ttyUSB0            CP2102 USB to UART  USB 10c4:ea60 serial 0001",
     ]
+    # a Raspberry Pi's own UART alone: its BNO055 may be on I2C, whose script's lines are piped
+    monkeypatch.setattr(capture_commands.list_ports, "comports", lambda: [builtin])
+    assert capture_commands.run_ports(argparse.Namespace()) == 0
+    assert capsys.readouterr().out.splitlines() == [
+        "/dev/ttyS0              n/a",
+        "a BNO055 on I2C has no port: pipe the lines its script prints, `python3 -u read_imu.py "
+        "| tumblecal capture tumble --port - --into LABEL`",
+    ]
 
 
 def test_a_terminal_without_the_marks_shows_question_marks_and_the_capture_stands(
