@@ -17,7 +17,10 @@ import time
 from tumblecal.drivers.source import PortError
 
 STDIN_PORT = "-"
-WRITER_WAIT_S = 30.0  # how long a FIFO is waited on for a program to write to it
+# how long a FIFO is waited on for a program to write to it: one started first waits, in its
+# open(), for the capture to open the FIFO, then writes within its first loop; and a wait
+# cannot be stopped, as a header's cannot
+WRITER_WAIT_S = 5.0
 
 
 def is_pipe(port: str) -> bool:
@@ -69,7 +72,8 @@ class PipeStream:
             if time.monotonic() > deadline:
                 raise PortError(
                     f"no program has written to {self.port} in {WRITER_WAIT_S:g} s: start the "
-                    f"one that writes its lines to it (producer > {self.port})"
+                    f"one that writes its lines to it first (producer > {self.port}), then "
+                    "capture"
                 )
             time.sleep(self.timeout)
 
