@@ -188,8 +188,13 @@ class SerialLines:
             self._spread(arrival_timed, arrived)
             if len(self._pending) > MAX_LINE_BYTES:
                 raise SourceError(
-                    f"{self.port} sends no line breaks ({MAX_LINE_BYTES} bytes without one): is "
-                    "this a binary protocol? Try --driver bno055, or check the baud rate"
+                    f"{self.port} sends no line breaks ({MAX_LINE_BYTES} bytes without one): "
+                    + (
+                        "does the program writing it print text lines?"
+                        if isinstance(self._serial, PipeStream)
+                        else "is this a binary protocol? Try --driver bno055, or check the baud "
+                        "rate"
+                    )
                 )
             if self.finished:
                 rows += self._last_rows(arrived)

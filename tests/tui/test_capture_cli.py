@@ -1032,6 +1032,12 @@ def test_lines_a_program_pipes_in_are_captured_to_their_end(tmp_path) -> None:
         "recorded\n"
     )
     assert not list(tmp_path.glob("*-noise"))
+    binary = run_cli("capture", "minmax", "--into", "binary", "--port", "-", *where,
+                     stdin="\x7f" * 5000)  # fmt: skip
+    assert binary.returncode == 1
+    assert "sends no line breaks (4096 bytes without one): does the program writing it print " in (
+        binary.stderr
+    )
 
 
 def test_a_terminal_is_no_pipe_and_the_chip_is_never_read_through_one(tmp_path) -> None:
