@@ -58,7 +58,7 @@ class EventFormat:
 
     name: str
     line: re.Pattern[str]  # its groups: the label, then x, y, z
-    labels: Mapping[str, str]  # a sensor's label: accel `Accl`
+    labels: Mapping[str, str]  # a sensor's label, as its line begins: accel `Accl:`
     loop_end: str
     others: str
     extras: Mapping[str, ChipLine]
@@ -71,7 +71,7 @@ class EventFormat:
 
 ARDUINO = EventFormat(
     name="Adafruit_BNO055 events",
-    line=re.compile(r"\s*([A-Za-z]+):\s*x=\s*(\S+)\s*\|\s*y=\s*(\S+)\s*\|\s*z=\s*(\S+)\s*"),
+    line=re.compile(r"\s*([A-Za-z]+:)\s*x=\s*(\S+)\s*\|\s*y=\s*(\S+)\s*\|\s*z=\s*(\S+)\s*"),
     labels={"accel": "Accl:", "mag": "Mag:", "gyro": "Gyro:"},
     loop_end="--",
     others="Orient:, Linear:, Gravity:",
@@ -122,9 +122,8 @@ def parse_event(text: str, format: EventFormat | None = None) -> Event | None:
     for candidate in (format,) if format else FORMATS:
         match = candidate.line.fullmatch(text)
         if match is not None:
-            label = match[1] + (":" if candidate is ARDUINO else "")
             x, y, z = (_number(match[i].strip()) for i in (2, 3, 4))
-            return Event(label, (x, y, z), candidate)
+            return Event(match[1], (x, y, z), candidate)
     return None
 
 
@@ -183,11 +182,11 @@ class Loops:
             if event.sensor not in self._readings:
                 self._add(event.sensor, event.values, line)
                 return []
-            if self._marked and not self._broken:  # its end was lost: two loops' lines
+            if self._marked:  # its end was lost: two loops' lines, of no one moment
                 lost = self._format.loop_end_said
-                self._broken = f"a loop with two {event.label} lines (its {lost} lost)"
-                return []
-            if self._marked:
+                self._broken = (
+                    self._broken or f"a loop with two {event.label} lines (its {lost} lost)"
+                )
                 return []
             ended = self.end()
             self._add(event.sensor, event.values, line)
