@@ -2,9 +2,9 @@
 
 CSV with or without a header, CoolTerm and PuTTY captures (a preamble, quoted numbers, blank
 columns), a spreadsheet's `;`-separated numbers with decimal commas, MotionCal's `Raw:` lines,
-the Serial Plotter's `name:value` pairs, the Adafruit library's `Accl:`/`Mag:`/`Gyro:` event
-lines (see `sketch_events`), and `.npy` arrays. Lines that are not data are skipped
-and counted, with the line number of each, so nothing is dropped silently.
+the Serial Plotter's `name:value` pairs, the Adafruit BNO055 libraries' examples (a line per
+sensor, see `sketch_events`), and `.npy` arrays. Lines that are not data are skipped and
+counted, with the line number of each, so nothing is dropped silently.
 """
 
 import codecs
@@ -397,10 +397,10 @@ def event_columns(parts: Sequence[str]) -> tuple[str, ...]:
 
 
 def _read_events(lines: list[str], source: str, events: EventFormat) -> Table:
-    """A log of an Adafruit example's event lines: a row a loop, of every sensor its first loops
-    hold (see `sketch_events`)."""
-    sensors = event_sensors(lines, events, final=True) or ()
-    reader = EventRows(events, sensors, marked(lines, events))
+    """A log of an Adafruit example's event lines: a row a loop, of every sensor (and chip's
+    value) its first loops hold (see `sketch_events`)."""
+    parts = event_sensors(lines, events, final=True) or ()
+    reader = EventRows(events, parts, marked(lines, events))
     rows: list[list[float]] = []
     skipped: list[tuple[int, str]] = []
     for number, text in enumerate(lines, start=1):
@@ -410,7 +410,7 @@ def _read_events(lines: list[str], source: str, events: EventFormat) -> Table:
     read, passed = reader.end()
     rows += read
     skipped += passed
-    names = event_columns(sensors)
+    names = event_columns(parts)
     if not rows:
         raise TableError(
             f"{source}: no loop of the sketch's lines holds a number for each of "
@@ -421,7 +421,7 @@ def _read_events(lines: list[str], source: str, events: EventFormat) -> Table:
         columns=names,
         skipped=tuple(sorted(skipped)),
         source=source,
-        counts_per_unit={s: EVENT_COUNTS_PER_UNIT[s] for s in sensors if s in SENSOR_COLUMNS},
+        counts_per_unit={s: EVENT_COUNTS_PER_UNIT[s] for s in parts if s in SENSOR_COLUMNS},
         events=events,
     )
 
