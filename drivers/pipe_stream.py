@@ -23,10 +23,10 @@ STDIN_PORT = "-"
 WRITER_WAIT_S = 5.0
 
 
-def is_pipe(port: str) -> bool:
+def is_pipe(port: str | None) -> bool:
     """Whether `port` names stdin (`-`) or a FIFO, which no serial port library opens."""
-    if port == STDIN_PORT:
-        return True
+    if port is None or port == STDIN_PORT:
+        return port is not None
     try:
         return stat.S_ISFIFO(os.stat(port).st_mode)
     except (OSError, ValueError):  # a pyserial URL, or no such path: not a pipe

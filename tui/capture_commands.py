@@ -267,7 +267,13 @@ def source_name(args: argparse.Namespace) -> str:
     """The source in a few words, for the app's home screen."""
     return {
         "bno055": f"BNO055 over UART on {args.port}, {args.rate:g} samples/s",
-        "lines": f"text lines on {args.port} at {args.baud} baud",
+        "lines": (
+            "text lines piped in"
+            if args.port == STDIN_PORT
+            else f"text lines a program writes to {args.port}"
+            if is_pipe(args.port)
+            else f"text lines on {args.port} at {args.baud} baud"
+        ),
         "hid": f"USB-HID {args.hid}",
         "simulator": f"simulated BNO055 (seed {args.seed}, {args.speed:g}x speed)",
         "replay": f"replay of {args.origin} ({args.speed:g}x speed)",

@@ -215,8 +215,11 @@ def test_a_signal_mid_block_keeps_that_block_and_counts_it(tmp_path, number: int
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handed back
 
 
-def test_a_flag_only_one_driver_reads_names_it_and_the_app_never_ignores_a_port() -> None:
-    """The app's default is the simulator: beside it, a --port once recorded simulated rows."""
+def test_a_flag_only_one_driver_reads_names_it_and_the_app_never_ignores_a_port(
+    tmp_path,
+) -> None:
+    """The app's default is the simulator: beside it, a --port once recorded simulated rows.
+    A pipe as --port is a program's printed lines."""
     parser = build_parser()
 
     def source(*argv: str) -> str:
@@ -230,6 +233,11 @@ def test_a_flag_only_one_driver_reads_names_it_and_the_app_never_ignores_a_port(
     )
     assert source("app", "--driver", "lines", "--port", "/dev/ttyUSB0").startswith("text lines")
     assert source("capture", "tumble", "--into", "x", "--hid", "2341:8036") == "USB-HID 2341:8036"
+    assert source("capture", "tumble", "--into", "x", "--port", "-") == "text lines piped in"
+    os.mkfifo(tmp_path / "imu")
+    assert source("app", "--port", str(tmp_path / "imu")) == (
+        f"text lines a program writes to {tmp_path / 'imu'}"
+    )
     said = "the simulator driver takes none: leave it out, or give --driver bno055"
     with pytest.raises(SessionError, match=said):
         source("app", "--driver", "simulator", "--port", "/dev/ttyUSB0")
