@@ -97,16 +97,13 @@ FORMATS = (ARDUINO, CIRCUITPYTHON)
 
 @dataclass(frozen=True)
 class Event:
-    """One event line: its label (`Accl:`), its x, y, z (None where not a number), and the
-    format it is of."""
+    """One event line: its label (`Accl:`), its x, y, z (None where not a number), the format
+    it is of, and its sensor."""
 
     label: str
     values: Values
     format: EventFormat
-
-    @property
-    def sensor(self) -> str | None:
-        return next((s for s, label in self.format.labels.items() if label == self.label), None)
+    sensor: str | None  # whose reading it is, where a sensor's
 
 
 def _number(text: str) -> float | None:
@@ -123,7 +120,8 @@ def parse_event(text: str, format: EventFormat | None = None) -> Event | None:
         match = candidate.line.fullmatch(text)
         if match is not None:
             x, y, z = (_number(match[i].strip()) for i in (2, 3, 4))
-            return Event(match[1], (x, y, z), candidate)
+            labelled = (s for s, label in candidate.labels.items() if label == match[1])
+            return Event(match[1], (x, y, z), candidate, next(labelled, None))
     return None
 
 
@@ -178,6 +176,16 @@ class Loops:
     def feed(self, text: str, line: int = 0) -> list[Loop]:
         """The loops this line (numbered `line`) ends."""
         event = parse_event(text, self._format)
+        return self.take(text, event, None if event else parse_extra(text, self._format), line)
+
+    def take(
+        self,
+        text: str,
+        event: Event | None,
+        extra: tuple[str, float | None] | None,
+        line: int = 0,
+    ) -> list[Loop]:
+        """`feed` of a line already parsed: its event, or the chip's value it reads."""
         if event is not None and event.sensor is not None:
             if event.sensor not in self._readings:
                 self._add(event.sensor, event.values, line)
@@ -191,7 +199,6 @@ class Loops:
             ended = self.end()
             self._add(event.sensor, event.values, line)
             return ended
-        extra = parse_extra(text, self._format)
         if extra is not None:
             self._extras[extra[0]] = (extra[1],)
             return []
@@ -276,10 +283,11 @@ class EventRows:
         """The rows of the loops line `line` ends, and the lines skipped, with their reasons:
         a loop's at its first line, and this one where it is no sensor's reading, the chip's
         value, blank or the loop's end."""
-        rows, skipped = self._rows(self._loops.feed(text, line))
         event = parse_event(text, self.format)
+        extra = None if event else parse_extra(text, self.format)
+        rows, skipped = self._rows(self._loops.take(text, event, extra, line))
         read = event is not None and event.sensor is not None
-        if read or text.strip() in ("", self.format.loop_end) or parse_extra(text, self.format):
+        if read or extra is not None or text.strip() in ("", self.format.loop_end):
             pass
         elif event is None and not self._begun:
             skipped.append((line, PREAMBLE))
