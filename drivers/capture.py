@@ -105,6 +105,7 @@ def capture(
     # `seconds` are the recording's: a simulator or replay plays `pace` of them a wall second
     pace = float(getattr(source, "pace", 1.0))
     complete = False
+    span = [math.inf, -math.inf]  # the first and last time of the rows this capture added
     try:
         start = clock()
         while (left := seconds - (clock() - start) * pace) > 0 and not stop():
@@ -121,6 +122,7 @@ def capture(
                     values = [tag() for tag in tags.values()]
                     rows = np.column_stack([rows, np.tile(values, (len(rows), 1))])
                 writer.append_block(rows)
+                span = [min(span[0], rows[0, 0]), max(span[1], rows[-1, 0])]
                 if on_block is not None:
                     on_block(rows)
             if getattr(source, "finished", False):
@@ -133,7 +135,7 @@ def capture(
         writer.close(complete=complete and writer.added > 0)
         if not writer.samples:
             session.discard_empty_step(step)  # no row is no recording: the step stays free
-    notes = source_notes(source)
+    notes = source_notes(source) + slow_rows(writer.added, span[1] - span[0])
     if other_device and step in SENSOR_STEPS:
         notes += (
             f"{step} came from {device_name(device)}, the session's other steps from "
@@ -145,6 +147,22 @@ def capture(
 
 
 TOLD_UNITS = ("serial-lines", "usb-hid")  # drivers whose counts per unit a user states
+# rows a second under which a capture of SLOW_SPAN_S or more is said to be slow: a hold is
+# found in 3 samples or more, and a turn integrated from them
+SLOW_RATE_HZ = 5.0
+SLOW_SPAN_S = 3.0
+
+
+def slow_rows(added: int, seconds: float) -> tuple[str, ...]:
+    """A note where the `added` rows came slower than SLOW_RATE_HZ over `seconds`."""
+    if added < 3 or seconds < SLOW_SPAN_S or (added - 1) / seconds >= SLOW_RATE_HZ:
+        return ()
+    return (
+        f"the rows came {(added - 1) / seconds:.1f} a second ({added} over {seconds:.1f} s), "
+        "where a capture wants 10 or more: holds and turns are read off them; a program that "
+        "sleeps between readings (the CircuitPython simpletest's time.sleep(1)) wants a "
+        "shorter sleep",
+    )
 
 
 def device_name(device: Mapping[str, Any]) -> str:

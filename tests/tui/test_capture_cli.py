@@ -1048,6 +1048,22 @@ def test_lines_a_program_pipes_in_are_captured_to_their_end(tmp_path) -> None:
     )
 
 
+def test_rows_that_come_a_second_apart_are_said_to_be_too_slow(tmp_path) -> None:
+    """The CircuitPython simpletest sleeps a second a loop: a tumble of it holds a row a
+    second, too few to find a hold in."""
+    lines = "t_ms,mx,my,mz\n" + "".join(f"{1000 * k},{k},{-k},{2 * k}\n" for k in range(10))
+    where = ("--sessions-dir", str(tmp_path))
+    slow = run_cli("capture", "minmax", "--into", "slow", "--port", "-", *where, stdin=lines)
+    assert slow.returncode == 0, slow.stderr
+    assert "the rows came 1.0 a second (10 over 9.0 s), where a capture wants 10 or more" in (
+        slow.stderr
+    )
+    fast = "t_ms,mx,my,mz\n" + "".join(f"{100 * k},{k},{-k},{2 * k}\n" for k in range(100))
+    quick = run_cli("capture", "minmax", "--into", "quick", "--port", "-", *where, stdin=fast)
+    assert quick.returncode == 0, quick.stderr
+    assert "a second (" not in quick.stderr  # 10 a second
+
+
 def test_a_terminal_is_no_pipe_and_the_chip_is_never_read_through_one(tmp_path) -> None:
     master, slave = os.openpty()
     tty.setraw(master)
