@@ -85,7 +85,6 @@ class SerialLines:
         self.clock_restarts = 0
         self.burst_rows = 0  # rows a pipe brought BURST_ROWS or more at once
         self._last_arrival = 0.0  # when the last rows timed by arrival came
-        self._timed_by_arrival = False  # whether the last row's time is its arrival
         self._time_shift = 0.0  # added to the sketch's time, since it last went back
         self._last: tuple[float, float] | None = None  # the last row's t_s, and its arrival
         self._misfits: list[int] = []  # widths of the lines skipped before any row
@@ -181,9 +180,10 @@ class SerialLines:
                     looped = self._event_rows(self._events.feed(text), text, arrived)
                     rows += looped
                     arrival_timed += looped
-                elif (row := self._row(text, arrived)) is not None:
+                elif (read := self._row(text, arrived)) is not None:
+                    row, by_arrival = read
                     rows.append(row)
-                    if self._timed_by_arrival:
+                    if by_arrival:
                         arrival_timed.append(row)
             self._spread(arrival_timed, arrived)
             if len(self._pending) > MAX_LINE_BYTES:
@@ -222,8 +222,8 @@ class SerialLines:
         if self._events is not None:
             rows = self._event_rows(self._events.feed(text), text, arrived)
             rows += self._event_rows(self._events.end(), "", arrived)
-        elif text.strip() and (row := self._row(text, arrived)) is not None:
-            rows = [row]
+        elif text.strip() and (read := self._row(text, arrived)) is not None:
+            rows = [read[0]]
         if not self.delivered:
             skipped = f" (skipped {self.skipped} line(s), the last {self.last_skip!r})"
             raise SourceError(
@@ -233,7 +233,9 @@ class SerialLines:
             )
         return rows
 
-    def _row(self, text: str, arrived: float) -> list[float] | None:
+    def _row(self, text: str, arrived: float) -> tuple[list[float], bool] | None:
+        """A line's row, and whether its time is its arrival (the line gives none); None for a
+        line that is no row."""
         event = parse_event(text)
         if event is not None and event.sensor is not None and not self.delivered:
             late = f"began after the {HEADER_WAIT_S:g} s they were waited for: capture again"
@@ -271,14 +273,12 @@ class SerialLines:
             return None
         self.delivered += 1
         by_name = dict(zip(names, values, strict=True))
-        t_s = arrived - self._t0
-        self._timed_by_arrival = True
-        for name, scale in TIME_COLUMNS.items():
-            if name in by_name:
-                t_s = self._going_on(float(by_name[name] or 0.0) * scale, arrived)
-                self._timed_by_arrival = False
-                break
-        return [t_s, *(float(by_name[name] or 0.0) for name in self.columns[1:])]
+        own = next((name for name in TIME_COLUMNS if name in by_name), None)
+        if own is None:
+            t_s = arrived - self._t0
+        else:
+            t_s = self._going_on(float(by_name[own] or 0.0) * TIME_COLUMNS[own], arrived)
+        return [t_s, *(float(by_name[name] or 0.0) for name in self.columns[1:])], own is None
 
     def _spread(self, rows: list[list[float]], arrived: float) -> None:
         """Rows whose lines arrived together, timed evenly over the time since the last ones
