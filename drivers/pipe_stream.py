@@ -13,13 +13,13 @@ import struct
 import sys
 import termios
 import time
+from collections.abc import Callable
 
-from tumblecal.drivers.source import PortError
+from tumblecal.drivers.source import PortError, Stopped
 
 STDIN_PORT = "-"
 # how long a FIFO is waited on for a program to write to it: one started first waits, in its
-# open(), for the capture to open the FIFO, then writes within its first loop; and a wait
-# cannot be stopped, as a header's cannot
+# open(), for the capture to open the FIFO, then writes within its first loop
 WRITER_WAIT_S = 5.0
 
 
@@ -61,14 +61,16 @@ class PipeStream:
         flags = fcntl.fcntl(self._fd, fcntl.F_GETFL)
         fcntl.fcntl(self._fd, fcntl.F_SETFL, flags & ~os.O_NONBLOCK)
 
-    def wait_for_writer(self) -> None:
-        """Wait, up to WRITER_WAIT_S, for a program to write to the FIFO: for its first bytes,
-        which stay to be read."""
+    def wait_for_writer(self, stop: Callable[[], bool]) -> None:
+        """Wait, up to WRITER_WAIT_S or until `stop()`, for a program to write to the FIFO: for
+        its first bytes, which stay to be read."""
         deadline = time.monotonic() + WRITER_WAIT_S
         while not self._written:
             if self.in_waiting:
                 self._written = True
                 return
+            if stop():
+                raise Stopped(f"stopped while waiting for a program to write to {self.port}")
             if time.monotonic() > deadline:
                 raise PortError(
                     f"no program has written to {self.port} in {WRITER_WAIT_S:g} s: start the "

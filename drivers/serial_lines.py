@@ -37,7 +37,7 @@ from tumblecal.algorithms.tables import (
 )
 from tumblecal.drivers.pipe_stream import PipeStream
 from tumblecal.drivers.serial_port import close_port, open_stream, port_kept
-from tumblecal.drivers.source import NINE_AXES, SourceError
+from tumblecal.drivers.source import NINE_AXES, SourceError, Stopped, never
 
 MAX_LINE_BYTES = 4096  # longer without a newline: not a text stream
 # \r\n, \n, or a \r alone (some firmware's, and a classic Mac terminal's): a \r the chunk ends
@@ -64,7 +64,11 @@ class SerialLines:
 
     Without `columns`, a header the stream prints soon names them (its sensors' axes; other
     names are read past), else they are the nine axes: see `_header_names`. A line of
-    `name:value` pairs, as the Arduino Serial Plotter reads them, names its own values."""
+    `name:value` pairs, as the Arduino Serial Plotter reads them, names its own values.
+
+    Opening may wait seconds: for a program to write to a FIFO, and for a header. `stop()` is
+    asked as it waits, and where it says so the opening ends with Stopped (the app's space or q
+    is not kept waiting)."""
 
     def __init__(
         self,
@@ -74,6 +78,7 @@ class SerialLines:
         rate_hz: float = 100.0,
         clock: Callable[[], float] = time.monotonic,
         counts_per_unit: Mapping[str, float] | None = None,
+        stop: Callable[[], bool] = never,
     ) -> None:
         self.port = port
         self.rate_hz = rate_hz
@@ -94,10 +99,10 @@ class SerialLines:
         self._columns_given = columns is not None
         try:
             if isinstance(self._serial, PipeStream):
-                self._serial.wait_for_writer()  # a FIFO's program may start after the capture
+                self._serial.wait_for_writer(stop)  # a FIFO's program may start after us
             # rows timed by arrival count from here, and the first that come at once spread back
             self._t0 = self._last_arrival = clock()
-            self._names = tuple(columns) if columns is not None else self._header_names()
+            self._names = tuple(columns) if columns is not None else self._header_names(stop)
         except BaseException:  # the port went away while the header was waited for
             self.close()
             raise
@@ -108,14 +113,17 @@ class SerialLines:
             implied = {s: EVENT_COUNTS_PER_UNIT[s] for s in parts if s in SENSOR_COLUMNS}
             self._counts_per_unit = implied | told
 
-    def _header_names(self) -> tuple[str, ...]:
+    def _header_names(self, stop: Callable[[], bool]) -> tuple[str, ...]:
         """The sensor axes (and time) of a header the stream prints within HEADER_WAIT_S (a sketch
         may repeat it now and then), unless rows of the nine axes come first; else the nine
-        axes. What arrives is kept for `read`, the header too, which then names the rows' order."""
+        axes. What arrives is kept for `read`, the header too, which then names the rows' order.
+        The wait ends early, raising Stopped, where `stop()` says so."""
         deadline = self._clock() + HEADER_WAIT_S
         while self._clock() < deadline and len(self._pending) <= MAX_LINE_BYTES:
             if self.finished:
                 break
+            if stop():
+                raise Stopped(f"stopped while waiting for the first lines on {self.port}")
             with port_kept(self.port):
                 self._pending += self._serial.read(max(1, self._serial.in_waiting))
             events = self._event_names(final=False)

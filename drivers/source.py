@@ -27,6 +27,16 @@ class LinkError(SourceError):
     """The device stopped answering sensibly: timeouts or garbage beyond the retries."""
 
 
+class Stopped(SourceError):
+    """The capture was stopped while its source still waited to open (for a header, or for a
+    program to write to a FIFO): nothing was read."""
+
+
+def never() -> bool:
+    """A `stop` for a source opened where an interrupt stops it (a command's Ctrl-C)."""
+    return False
+
+
 class Source(Protocol):
     """Where samples come from: the BNO055 over UART, serial text lines, USB-HID, a replayed
     session or the simulator.

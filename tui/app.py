@@ -152,7 +152,7 @@ class TumblecalApp(App[None]):
 
     def __init__(
         self,
-        open_source: Callable[[str], Source],
+        open_source: Callable[[str, Callable[[], bool]], Source],
         sessions_dir: Path,
         label: str = "tui",
         session: Session | None = None,

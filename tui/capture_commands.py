@@ -4,6 +4,7 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -24,7 +25,7 @@ from tumblecal.drivers.pipe_stream import STDIN_PORT, is_pipe
 from tumblecal.drivers.replay import ReplayedStep
 from tumblecal.drivers.serial_lines import SerialLines
 from tumblecal.drivers.simulator import SimulatedBNO055
-from tumblecal.drivers.source import NINE_AXES, Source, SourceError
+from tumblecal.drivers.source import NINE_AXES, Source, SourceError, never
 from tumblecal.drivers.usb_hid import UsbHid
 from tumblecal.tui.arguments import (
     non_negative_float,
@@ -158,13 +159,19 @@ def driver_flags(parser: argparse.ArgumentParser, default: str) -> None:
     sessions_flag(parser)
 
 
-def run_app(args: argparse.Namespace) -> int:
-    from tumblecal.tui.app import TumblecalApp  # textual loads only for the app
+def step_opener(args: argparse.Namespace) -> Callable[[str, Callable[[], bool]], Source]:
+    """How the app opens the flags' source for a step; `stop()` ends a wait to open."""
 
-    def open_for(step: str) -> Source:
+    def open_for(step: str, stop: Callable[[], bool]) -> Source:
         if step == "ellipse2d":  # the lab's first step is on simulated points, whatever the sensor
             return SimulatedBNO055(args.seed, step, args.speed)
-        return open_source(argparse.Namespace(**{**vars(args), "step": step}))
+        return open_source(argparse.Namespace(**{**vars(args), "step": step}), stop)
+
+    return open_for
+
+
+def run_app(args: argparse.Namespace) -> int:
+    from tumblecal.tui.app import TumblecalApp  # textual loads only for the app
 
     check_source_flags(args)  # a missing --port is said now, not at the first capture
     # an existing session continues; a new label names the session the first capture makes
@@ -181,7 +188,7 @@ def run_app(args: argparse.Namespace) -> int:
             "the app needs a terminal to draw in (over SSH: ssh -t); to record without one, "
             "use `tumblecal capture STEP --into LABEL`"
         )
-    app = TumblecalApp(open_for, sessions_dir(args), label, session, source_name(args))
+    app = TumblecalApp(step_opener(args), sessions_dir(args), label, session, source_name(args))
     app.run()
     return app.return_code or 0
 
@@ -221,9 +228,10 @@ def check_source_flags(args: argparse.Namespace) -> None:
         )
 
 
-def open_source(args: argparse.Namespace) -> Source:
-    """The source the flags name, refused at once where its rows cannot make the step."""
-    source = _source(args)
+def open_source(args: argparse.Namespace, stop: Callable[[], bool] = never) -> Source:
+    """The source the flags name, refused at once where its rows cannot make the step. A
+    source that waits to open (for a header, or a FIFO's writer) gives up where `stop()`."""
+    source = _source(args, stop)
     unread = [sensor for sensor, _ in args.units if SENSOR_COLUMNS[sensor][0] not in source.columns]
     if unread:
         source.close()
@@ -246,7 +254,7 @@ def open_source(args: argparse.Namespace) -> Source:
     return source
 
 
-def _source(args: argparse.Namespace) -> Source:
+def _source(args: argparse.Namespace, stop: Callable[[], bool]) -> Source:
     check_source_flags(args)
     units = dict(args.units)
     if args.driver == "bno055":
@@ -255,7 +263,9 @@ def _source(args: argparse.Namespace) -> Source:
         columns = None
         if args.columns is not None:
             columns = tuple(name.strip() for name in args.columns.split(",") if name.strip())
-        return SerialLines(args.port, columns, args.baud, args.rate, counts_per_unit=units)
+        return SerialLines(
+            args.port, columns, args.baud, args.rate, counts_per_unit=units, stop=stop
+        )
     if args.driver == "hid":
         return UsbHid(**hid_device(args.hid), rate_hz=args.rate, counts_per_unit=units)
     if args.driver == "simulator":

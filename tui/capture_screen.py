@@ -40,7 +40,7 @@ from tumblecal.algorithms.session.raw import RawTail
 from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, TUMBLE_STEPS, UNITS, StepOptions
 from tumblecal.drivers.capture import Capture, capture
-from tumblecal.drivers.source import SourceError
+from tumblecal.drivers.source import SourceError, Stopped
 from tumblecal.tui.faults import fault_text
 from tumblecal.tui.report import methods_text, step_results
 from tumblecal.tui.state import Workbench
@@ -336,7 +336,10 @@ class CaptureScreen(Screen[None]):
     def record(self, resume: bool = False) -> None:
         worker = get_current_worker()
         try:
-            source = self.bench.open_source(self.step)
+            source = self.bench.open_source(self.step, lambda: worker.is_cancelled)
+        except Stopped:  # space again, or q, while it waited: nothing to say but that
+            self.post_message(CaptureEnded(None, None))
+            return
         except (SourceError, CalibrationError, OSError) as error:
             self.post_message(CaptureEnded(None, str(error)))
             return

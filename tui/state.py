@@ -14,7 +14,8 @@ from tumblecal.drivers.source import Source
 class Workbench:
     """The app's long-lived parts; screens get it when they are made."""
 
-    open_source: Callable[[str], Source]  # a source for a step (the simulator plays that step)
+    # a source for a step (the simulator plays that step); its opening ends early on `stop()`
+    open_source: Callable[[str, Callable[[], bool]], Source]
     sessions_dir: Path
     label: str = "tui"
     source_name: str | None = None  # shown on the home screen

@@ -1,6 +1,7 @@
 """Text lines from a serial port: a pty carries what a sketch would print, through pyserial."""
 
 import contextlib
+import itertools
 import os
 import threading
 import time
@@ -10,10 +11,10 @@ import numpy as np
 import pytest
 
 from tests.sources import adafruit_loop
-from tumblecal.drivers import pipe_stream
+from tumblecal.drivers import pipe_stream, serial_lines
 from tumblecal.drivers.capture import source_notes
 from tumblecal.drivers.serial_lines import MISFIT_LINES, SerialLines
-from tumblecal.drivers.source import NINE_AXES, PortError, SourceError
+from tumblecal.drivers.source import NINE_AXES, PortError, SourceError, Stopped
 
 
 @pytest.fixture
@@ -238,6 +239,28 @@ def test_a_fifo_nothing_writes_to_is_said_to_be_one(tmp_path, monkeypatch) -> No
     os.mkfifo(fifo)
     with pytest.raises(PortError, match=f"no program has written to {fifo} in 0.3 s: start"):
         SerialLines(str(fifo))
+
+
+def test_a_wait_to_open_ends_where_the_capture_is_stopped(line, tmp_path, monkeypatch) -> None:
+    """The app's space or q, while a FIFO waits for its program or a port for its first lines,
+    ends the wait, and the port is closed."""
+    monkeypatch.setattr(pipe_stream, "WRITER_WAIT_S", 60.0)
+    monkeypatch.setattr(serial_lines, "HEADER_WAIT_S", 60.0)
+    fifo = tmp_path / "imu"
+    os.mkfifo(fifo)
+    _, silent_port = line
+    opened = len(os.listdir("/proc/self/fd"))
+    for port, waited_for in [
+        (str(fifo), "a program to write to"),
+        (silent_port, "the first lines on"),
+    ]:
+        asked = itertools.count(1)
+        with pytest.raises(Stopped, match=f"stopped while waiting for {waited_for} {port}$"):
+            SerialLines(
+                port, stop=lambda asked=asked: next(asked) >= 3
+            )  # asked thrice: a key, mid-wait
+        assert next(asked) == 4
+        assert len(os.listdir("/proc/self/fd")) == opened
 
 
 def test_rows_a_buffered_pipe_brings_at_once_are_spread_over_the_time_between(tmp_path) -> None:

@@ -2,6 +2,7 @@
 
 import asyncio
 import json
+import os
 import re
 import shutil
 import time
@@ -45,6 +46,7 @@ from tumblecal.algorithms.steps import StepFit
 from tumblecal.algorithms.thinned import MAX_KEPT
 from tumblecal.algorithms.tumble import TumbleOptions
 from tumblecal.algorithms.tumble_rows import SETTLED_HOLDS
+from tumblecal.drivers import pipe_stream
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
@@ -52,7 +54,9 @@ from tumblecal.drivers.replay import ReplayedStep
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import PortError
 from tumblecal.tui.app import HomeScreen, TumblecalApp, summary
+from tumblecal.tui.capture_commands import step_opener
 from tumblecal.tui.capture_screen import NORM_HISTORY, CaptureScreen, RowBatch
+from tumblecal.tui.cli import build_parser
 from tumblecal.tui.plots import LABEL_WIDTH, PLOT_ROWS, allan_plot, plot_cells
 from tumblecal.tui.report import RESULT_WIDTH, step_results
 from tumblecal.tui.step_guide import GUIDES
@@ -95,7 +99,7 @@ def notifications(app) -> list[str]:
     return notes
 
 
-def simulator(step: str) -> SimulatedBNO055:
+def simulator(step: str, _stop: object = None) -> SimulatedBNO055:
     return SimulatedBNO055(seed=3, step=step, speed=60.0)
 
 
@@ -221,7 +225,7 @@ async def stop_and_fit(pilot) -> str:
 
 def test_a_field_that_changes_while_recording_is_shown_live(tmp_path) -> None:
     # iron moves beside the bench 20 s into the tumble: the field reads 12% weaker from then on
-    def source(step: str) -> SimulatedBNO055:
+    def source(step: str, _stop: object = None) -> SimulatedBNO055:
         return FieldChangesAfter(seed=3, step=step, speed=LIVE_DRIFT_SPEED, after=2000, factor=0.88)
 
     async def drive() -> None:
@@ -250,7 +254,7 @@ def test_a_field_that_changes_while_recording_is_shown_live(tmp_path) -> None:
 def test_an_offset_that_moves_while_recording_is_shown_live(tmp_path) -> None:
     # a motor switches on beside the magnetometer 20 s in: its offset moves by 48 counts (3 uT,
     # 6% of the simulated 48 uT field), the field itself is unchanged
-    def source(step: str) -> SimulatedBNO055:
+    def source(step: str, _stop: object = None) -> SimulatedBNO055:
         return FieldChangesAfter(
             seed=3, step=step, speed=LIVE_DRIFT_SPEED, after=2000, shift=(0, 48, 0)
         )
@@ -278,7 +282,7 @@ def test_a_pulled_cable_is_resumed_and_a_missing_port_said_and_nothing_is_lost(t
         raise PortError("cannot open /dev/ttyUSB0 (no such file): check the path")
 
     async def drive() -> None:
-        app = TumblecalApp(lambda step: sources[0](step), tmp_path)
+        app = TumblecalApp(lambda step, _stop: sources[0](step), tmp_path)
         async with app.run_test(size=(80, 24)) as pilot:
             notes = notifications(app)
             await open_step(pilot, "gyro-bias")
@@ -327,12 +331,33 @@ def test_a_pulled_cable_is_resumed_and_a_missing_port_said_and_nothing_is_lost(t
     assert second.steps["minmax"]["status"] == "complete"
 
 
+def test_space_while_a_fifo_waits_for_its_program_stops_the_wait(tmp_path, monkeypatch) -> None:
+    """Opening a FIFO waits for the program that writes to it; space (or q) does not."""
+    monkeypatch.setattr(pipe_stream, "WRITER_WAIT_S", 60.0)
+    fifo = tmp_path / "imu"
+    os.mkfifo(fifo)
+    args = build_parser().parse_args(["app", "--port", str(fifo)])
+
+    async def drive() -> None:
+        app = TumblecalApp(step_opener(args), tmp_path)
+        async with app.run_test(size=(80, 24)) as pilot:
+            await open_step(pilot, "tumble")
+            await pilot.press("space")
+            await until(pilot, lambda: app.screen.recording)
+            await pilot.press("space")
+            await until(pilot, lambda: "not recording" in status(app), timeout_s=10)
+            assert app.bench.session is None  # nothing was read, so no session was made
+
+    asyncio.run(drive())
+    assert list(tmp_path.iterdir()) == [fifo]
+
+
 def test_a_fault_in_the_code_mid_capture_is_said_and_the_rows_are_kept(tmp_path) -> None:
     """A bug that ends a read (not a port error) stopped the capture, and the screen went on
     saying it recorded, with nothing said: it ends the capture, in one line, as a command does."""
 
     async def drive() -> Session:
-        app = TumblecalApp(lambda step: FaultsAfter(seed=1, step=step, speed=20.0), tmp_path)
+        app = TumblecalApp(lambda step, _stop: FaultsAfter(seed=1, step=step, speed=20.0), tmp_path)
         async with app.run_test(size=(80, 24)) as pilot:
             notes = notifications(app)
             await open_step(pilot, "gyro-bias")
@@ -355,7 +380,7 @@ def test_a_fault_in_the_code_mid_capture_is_said_and_the_rows_are_kept(tmp_path)
 
 def test_a_step_that_cannot_be_fitted_leaves_the_others_their_fits(tmp_path) -> None:
     # the six-position capture ends (a pulled cable) before every side is held
-    def source(step: str) -> SimulatedBNO055:
+    def source(step: str, _stop: object = None) -> SimulatedBNO055:
         if step == "six-position":
             return PulledAfter(seed=1, step=step, speed=20.0, good_reads=3)
         return SimulatedBNO055(seed=1, step=step, speed=20.0)
@@ -395,7 +420,7 @@ def test_a_side_missed_is_added_to_the_recorded_six_position(tmp_path) -> None:
 
     async def drive() -> Session:
         app = TumblecalApp(
-            lambda step: SimulatedBNO055(seed=1, step=step, speed=speeds[0]), tmp_path
+            lambda step, _stop: SimulatedBNO055(seed=1, step=step, speed=speeds[0]), tmp_path
         )
         async with app.run_test(size=(80, 24)) as pilot:
             notes = notifications(app)
@@ -478,7 +503,7 @@ async def record_a_rest(pilot, step: str) -> StepQuality:
 
 def test_a_source_of_values_in_m_s2_ut_and_dps_is_shown_in_g_ut_and_dps(tmp_path) -> None:
     async def drive() -> None:
-        app = TumblecalApp(lambda step: InUnits(seed=3, step=step, speed=60.0), tmp_path)
+        app = TumblecalApp(lambda step, _stop: InUnits(seed=3, step=step, speed=60.0), tmp_path)
         async with app.run_test(size=(80, 24)) as pilot:
             await open_step(pilot, "tumble")
             await pilot.press("space")
@@ -610,7 +635,7 @@ def test_adding_to_a_step_from_a_replay_played_to_its_end_says_so(tmp_path) -> N
     held = capture(ReplayedStep(origin.path, "tumble", speed=None), copy, "tumble", 60.0).samples
 
     async def drive() -> None:
-        replay = lambda step: ReplayedStep(origin.path, step, speed=50.0)  # noqa: E731
+        replay = lambda step, _stop: ReplayedStep(origin.path, step, speed=50.0)  # noqa: E731
         app = TumblecalApp(replay, tmp_path, session=Session.open(copy.path))
         async with app.run_test(size=(80, 24)) as pilot:
             await open_step(pilot, "tumble")
@@ -875,7 +900,7 @@ def test_a_magnetometer_mounted_turned_is_calibrated_into_the_accelerometers_axe
 def test_turns_are_marked_with_t_during_gyro_scale(tmp_path) -> None:
     async def drive() -> None:
         # the turns play once (12 s): at 5x, time for a person's presses while they play
-        app = TumblecalApp(lambda step: RatesOnly(step=step, speed=5.0), tmp_path)
+        app = TumblecalApp(lambda step, _stop: RatesOnly(step=step, speed=5.0), tmp_path)
         async with app.run_test(size=(80, 24)) as pilot:
             await open_step(pilot, "gyro-scale")
             await pilot.press("space")
@@ -914,7 +939,7 @@ def test_a_source_that_marks_its_own_turns_is_followed_turn_by_turn(tmp_path) ->
 
     async def drive() -> None:
         # played once at 5x, each turn shows for a second: time to see it on a busy machine
-        app = TumblecalApp(lambda step: SimulatedBNO055(step=step, speed=5.0), tmp_path)
+        app = TumblecalApp(lambda step, _stop: SimulatedBNO055(step=step, speed=5.0), tmp_path)
         async with app.run_test(size=(80, 24)) as pilot:
             notes = notifications(app)
             await open_step(pilot, "gyro-scale")
@@ -945,7 +970,7 @@ def test_a_source_that_marks_its_own_turns_is_followed_turn_by_turn(tmp_path) ->
 def test_the_2d_ellipse_is_recorded_once_and_fitted_onto_the_circle(tmp_path) -> None:
     async def drive() -> None:
         app = TumblecalApp(
-            lambda step: SimulatedBNO055(step=step, speed=20.0, loop=False), tmp_path
+            lambda step, _stop: SimulatedBNO055(step=step, speed=20.0, loop=False), tmp_path
         )
         async with app.run_test(size=(80, 24)) as pilot:
             await open_step(pilot, "ellipse2d")
@@ -1106,7 +1131,7 @@ def test_the_app_records_from_the_chip_over_its_uart_and_shows_its_temperature(t
     with PtyBNO055(BNO055Chip(counts, temp_c=31)) as chip:
 
         async def drive() -> None:
-            app = TumblecalApp(lambda step: BNO055Uart(chip.path), tmp_path)
+            app = TumblecalApp(lambda step, _stop: BNO055Uart(chip.path), tmp_path)
             async with app.run_test(size=(80, 24)) as pilot:
                 await open_step(pilot, "gyro-bias")
                 await pilot.press("space")

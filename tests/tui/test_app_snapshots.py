@@ -8,7 +8,9 @@ from tumblecal.tui.step_guide import GUIDES
 
 def app(tmp_path) -> TumblecalApp:
     return TumblecalApp(
-        lambda step: SimulatedBNO055(step=step), tmp_path, source_name="simulated BNO055 (seed 0)"
+        lambda step, _stop: SimulatedBNO055(step=step),
+        tmp_path,
+        source_name="simulated BNO055 (seed 0)",
     )
 
 

@@ -47,7 +47,9 @@ async def fit_then_record(pilot, fitted: tuple[str, int], then: tuple[str, int])
 
 
 def test_a_calibration_of_another_sensor_is_not_applied(tmp_path) -> None:
-    def source(step: str) -> SimulatedBNO055:  # the validation tumble from another board
+    def source(
+        step: str, _stop: object = None
+    ) -> SimulatedBNO055:  # the validation tumble from another board
         return SimulatedBNO055(seed=4 if step == "tumble-validation" else 3, step=step, speed=60)
 
     async def drive() -> None:
