@@ -30,6 +30,10 @@ PROFILE_FIELDS = (  # register order [1]
 # the radius registers' ranges [1], LSB; a fit past one by over MISMATCH_RATIO is of counts
 # that are not the chip's (an ICM-20948's 16384 per g read as the BNO055's 1000)
 RADIUS_RANGE = {"acc_radius": 1000, "mag_radius": 960}
+# the offset registers' ranges [1], LSB, at the chip's default ranges (4 g, which its fusion
+# modes also use, and 2000 dps); the chip cannot take an offset past one, and a clipped one
+# would leave the rest of the bias in every reading
+OFFSET_RANGE = {"acc_offset": 4000, "mag_offset": 6400, "gyr_offset": 32000}
 
 # the lab steps whose fit gives each sensor's calibration
 STEPS_GIVING = {"accel": "tumble or six-position", "mag": "tumble or minmax", "gyro": "gyro-bias"}
@@ -124,6 +128,7 @@ def bno055_profile(calibration: Mapping[str, Any], chip: bytes | None = None) ->
         to_lsb = BNO055_COUNTS[name] / counts[name]
         if size == 3:
             raw = -np.linalg.solve(A, b) * to_lsb
+            _offset_in_range(field, name, raw, counts[name])
         else:
             reference = sensors[name]["reference_magnitude"]
             raw = np.array([reference / map_size(A) * to_lsb])
@@ -181,6 +186,31 @@ def _in_range(
         clipped.append(f"the {field.replace('_', ' ')} from {radius:.0f} to the chip's {limit} LSB")
         return np.array([np.sign(radius) * limit])
     return np.array([radius])
+
+
+def _offset_in_range(field: str, sensor: str, offset: np.ndarray, per_unit: float) -> None:
+    """Refuse an offset (LSB) past its register's range, saying why it may be."""
+    limit = OFFSET_RANGE[field]
+    worst = int(np.argmax(np.abs(offset)))
+    if abs(offset[worst]) <= limit:
+        return
+    unit = UNITS[sensor]
+    said = (
+        f"the {field.replace('_', ' ')} on {'xyz'[worst]} comes to {offset[worst]:.0f} LSB "
+        f"({offset[worst] / BNO055_COUNTS[sensor]:.0f} {unit}), past the chip's +-{limit} "
+        f"({limit / BNO055_COUNTS[sensor]:g} {unit}), so the chip cannot take it"
+    )
+    if sensor == "mag" and abs(offset[worst]) <= MISMATCH_RATIO * limit:
+        raise CalibrationError(
+            f"{said}: a magnet or steel that moves with the board? Move the sensor away from "
+            "it and record again, or correct with the calibration file (export --format json "
+            "or c-header) rather than the chip's profile"
+        )
+    raise CalibrationError(
+        f"{said}: the calibration's counts are not the BNO055's ({per_unit:g} per {unit} "
+        "here); write a calibration recorded from the chip, or give the log's counts (import "
+        f"--units {sensor}=N) and replay it"
+    )
 
 
 def ros_yaml(calibration: Mapping[str, Any]) -> str:
