@@ -106,6 +106,7 @@ def capture(
     pace = float(getattr(source, "pace", 1.0))
     complete = False
     span = [math.inf, -math.inf]  # the first and last time of the rows this capture added
+    past_end = False
     try:
         start = clock()
         while (left := seconds - (clock() - start) * pace) > 0 and not stop():
@@ -118,6 +119,11 @@ def capture(
                     if turns_after:
                         turn = rows[:, columns.index("turn")]  # a view: numbered in place
                         turn[turn > 0] += turns_after
+                # `seconds` of the rows' own time: a read that runs past them is cut there
+                within = rows[:, 0] < min(span[0], rows[0, 0]) + seconds
+                past_end = not within.all()
+                rows = rows[within]
+            if len(rows):
                 if tags:
                     values = [tag() for tag in tags.values()]
                     rows = np.column_stack([rows, np.tile(values, (len(rows), 1))])
@@ -125,7 +131,7 @@ def capture(
                 span = [min(span[0], rows[0, 0]), max(span[1], rows[-1, 0])]
                 if on_block is not None:
                     on_block(rows)
-            if getattr(source, "finished", False):
+            if getattr(source, "finished", False) or past_end:
                 break
         complete = True
     except (SourceError, StorageError) as error:

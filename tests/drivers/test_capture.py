@@ -28,8 +28,9 @@ def test_a_simulated_capture_is_complete_and_exact(tmp_path) -> None:
     assert record["status"] == "complete"
     assert record["sha256"]
     table = reopened.read_raw("tumble")  # checks the hash
-    # 20 s of the recording at 100 Hz, not 20 s of the wall clock's; the last block may run on
-    assert 2000 <= len(table.data) == result.samples < 2000 + 40 * 100 * 0.05
+    # 20 s of the recording at 100 Hz, not 20 s of the wall clock's, nor a last read past them
+    assert len(table.data) == result.samples == 2000
+    assert table.data[-1, 0] - table.data[0, 0] == pytest.approx(20.0 - 0.01)
     expected = simulate_session(4)[0]["tumble"].data
     np.testing.assert_array_equal(table.data[:, 1:], expected[: len(table.data), 1:])
 
@@ -72,6 +73,7 @@ def test_a_pulled_cable_then_resume_continues_the_step_as_one_recording(tmp_path
     assert record["options"]["resumed_at_rows"] == [kept]
     table = reopened.read_raw("tumble")  # the hash covers the rows of both captures
     assert len(table.data) == record["samples"] == result.samples == kept + result.added
+    assert result.added == 300  # 3 s of its own time
     steps = np.diff(table.data[:, 0])
     assert steps[kept - 1] == pytest.approx(1 / again.rate_hz)  # time goes on over the join
     assert np.all(steps > 0)
@@ -81,6 +83,7 @@ def test_a_pulled_cable_then_resume_continues_the_step_as_one_recording(tmp_path
     # complete, more rows are added after these: a join of its own
     more = capture(again, reopened, "tumble", seconds=1.0, resume=True)
     assert more.samples == kept + result.added + more.added
+    assert more.added == 100
     assert Session.open(session.path).steps["tumble"]["options"]["added_at_rows"] == [
         kept + result.added
     ]
