@@ -39,6 +39,14 @@ def _calib_stat(match: re.Match[str]) -> float:
     return float(system << 6 | gyro << 4 | accel << 2 | mag)
 
 
+def calib_stat_said(value: float) -> str:
+    """CALIB_STAT as `S3 G3 A2 M1`: sys, gyro, accel and mag, each 0 (none) to 3 (calibrated)."""
+    bits = int(value)
+    return " ".join(
+        f"{name}{bits >> shift & 3}" for name, shift in zip("SGAM", (6, 4, 2, 0), strict=True)
+    )
+
+
 @dataclass(frozen=True)
 class ChipLine:
     """A line of the chip's own in a loop, recorded as a column as the BNO055 driver records

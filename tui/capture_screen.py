@@ -9,7 +9,7 @@ import contextlib
 import math
 import time
 from collections.abc import Callable
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -89,6 +89,13 @@ class Block(Message, bubble=False):
         super().__init__()
         self.rows = rows
         self.columns = columns
+
+
+def runs_fusion(device: dict[str, Any]) -> bool:
+    """Whether the source runs the chip in a fusion mode, where it calibrates itself and its
+    CALIB_STAT says how far: an Adafruit example's lines (NDOF, their default), not the BNO055
+    driver's AMG."""
+    return "line_format" in device
 
 
 class CaptureEnded(Message, bubble=False):
@@ -178,9 +185,14 @@ class CaptureScreen(Screen[None]):
             check.display = False
         self.show_recorded()
 
-    def read_in(self, counts_per_unit: dict[str, float], rate_hz: float | None = None) -> None:
-        """Show the samples at these counts per unit (and rate, where known)."""
-        self.query_one(Readout).counts_per_unit = counts_per_unit
+    def read_in(
+        self, counts_per_unit: dict[str, float], rate_hz: float | None = None, fusion: bool = False
+    ) -> None:
+        """Show the samples at these counts per unit (and rate, where known); `fusion`, where
+        the chip runs a fusion mode, its own calibration status too."""
+        readout = self.query_one(Readout)
+        readout.counts_per_unit = counts_per_unit
+        readout.fusion = fusion
         for quality in self.query(StepQuality):
             quality.recorded_in(counts_per_unit, rate_hz)
 
@@ -349,7 +361,9 @@ class CaptureScreen(Screen[None]):
             self.app.call_from_thread(self.drop_check, check)
         # a sketch's values in m/s^2 or uT (`--units`) are shown as what they are
         self.app.call_from_thread(
-            self.read_in, {**BNO055_COUNTS, **device.get("counts_per_unit", {})}
+            self.read_in,
+            {**BNO055_COUNTS, **device.get("counts_per_unit", {})},
+            fusion=runs_fusion(device),
         )
         batch = RowBatch(lambda rows: self.post_message(Block(rows, source.columns)))
         try:

@@ -12,6 +12,7 @@ from textual.widgets import Static
 from tumblecal.algorithms.coverage import RunningCoverage
 from tumblecal.algorithms.gyro import RateIntegral
 from tumblecal.algorithms.live_quality import HoldsCount, LiveQuality, live_holds, live_quality
+from tumblecal.algorithms.sketch_events import calib_stat_said
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
 from tumblecal.algorithms.stillness import rate_from_times
 from tumblecal.algorithms.thinned import ThinnedRows
@@ -166,6 +167,9 @@ class Readout(Widget):
         self.elapsed_s = 0.0  # the time the rows span, from their first
         self._last_t: float | None = None
         self._shown: tuple[str, ...] | None = None  # the sensors of the lines laid out
+        # the chip calibrates itself in its fusion modes (an Adafruit example's NDOF), and its
+        # CALIB_STAT then says how far; in the AMG mode the BNO055 driver sets, it does not
+        self.fusion = False
 
     def sensors(self) -> tuple[str, ...]:
         """The sensors whose three columns the rows carry: a line each under the count."""
@@ -189,6 +193,9 @@ class Readout(Widget):
             return text
         if "temp" in self.columns:  # the chip's own: a gyroscope's bias follows it
             text.append(f", chip at {self.row[self.columns.index('temp')]:g} degC")
+        if self.fusion and "calib_stat" in self.columns:
+            status = calib_stat_said(self.row[self.columns.index("calib_stat")])
+            text.append(f", its own calibration {status}")
         for sensor in self.sensors():
             values = np.array([self.row[self.columns.index(n)] for n in SENSOR_COLUMNS[sensor]])
             values = values / self.counts_per_unit.get(sensor, 1.0)

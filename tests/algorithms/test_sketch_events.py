@@ -10,6 +10,7 @@ from tumblecal.algorithms.sketch_events import (
     ARDUINO,
     CIRCUITPYTHON,
     Loops,
+    calib_stat_said,
     event_sensors,
     loop_row,
     marked,
@@ -138,3 +139,11 @@ def test_the_circuitpython_librarys_readings_read_a_row_a_loop_to_its_blank_line
         11: "a loop whose Magnetometer line reads no number",  # its Accelerometer line
         **{n: other for n in (5, 6, 7, 8, 14, 15, 16, 17, 23, 24, 25, 26)},
     }
+
+
+def test_the_chips_calibration_status_reads_back_as_the_sketch_printed_it() -> None:
+    """CALIB_STAT's 2-bit fields, sys from bit 6 down to mag at bit 0 (the datasheet's 4.3.54)."""
+    assert calib_stat_said(0b11111001) == "S3 G3 A2 M1"  # Sys=3 Gyro=3 Accel=2 Mag=1
+    assert calib_stat_said(0b00110001) == "S0 G3 A0 M1"
+    table = parse_table(adafruit_loop((0.0,) * 3, (1.0,) * 3, (2.0,) * 3, status=(1, 0, 3, 2)))
+    assert calib_stat_said(table.data[0, table.columns.index("calib_stat")]) == "S1 G0 A3 M2"

@@ -1,11 +1,14 @@
 """The Textual app driven as a person drives it: keys at 80x24, on the simulated BNO055."""
 
 import asyncio
+import contextlib
 import json
 import os
 import re
 import shutil
+import threading
 import time
+import tty
 from collections.abc import Callable
 from pathlib import Path
 
@@ -22,6 +25,7 @@ from tests.sources import (
     PulledAfter,
     RatesOnly,
     Silent,
+    adafruit_loop,
 )
 from tumblecal.algorithms.gyro import gyro_drift, integrated_angle_deg
 from tumblecal.algorithms.live_quality import (
@@ -51,6 +55,7 @@ from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
 from tumblecal.drivers.replay import ReplayedStep
+from tumblecal.drivers.serial_lines import SerialLines
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import PortError
 from tumblecal.tui.app import HomeScreen, TumblecalApp, summary
@@ -1124,6 +1129,52 @@ def test_the_readout_gives_the_time_the_rows_span_from_their_first() -> None:
         np.array([[271.0, 0, 0, 0], [300.5, 0, 0, 0], [134.0, 0, 0, 0], [160.0, 0, 0, 0]]), 4
     )
     assert again.elapsed_s == 29.5 + 26.0
+
+
+def test_an_adafruit_examples_lines_show_the_chips_own_calibration_status(tmp_path) -> None:
+    """The example runs the chip in NDOF, where it calibrates itself: its status is shown as
+    it prints it, beside the coverage the app finds, as the status rises."""
+    master, slave = os.openpty()
+    tty.setraw(master)
+    tty.setraw(slave)
+    statuses = [(0, 3, 0, 1)] * 20 + [(3, 3, 2, 1)] * 400
+
+    unplugged = threading.Event()
+
+    def prints() -> None:  # the board, a loop each 10 ms until it is unplugged
+        for status in statuses:
+            if unplugged.is_set():
+                return
+            loop = adafruit_loop((0.1, 0.2, 9.8), (20.0, 1.0, -40.0), (0.0,) * 3, status=status)
+            with contextlib.suppress(BlockingIOError):  # no one reads it: the line is lost
+                os.write(master, loop.encode())
+            time.sleep(0.01)
+
+    board = threading.Thread(target=prints, daemon=True)
+
+    async def drive() -> None:
+        app = TumblecalApp(lambda step, stop: SerialLines(os.ttyname(slave), stop=stop), tmp_path)
+        async with app.run_test(size=(80, 24)) as pilot:
+            await open_step(pilot, "tumble")
+            board.start()
+            await pilot.press("space")
+            readout = app.screen.query_one(Readout)
+            await until(pilot, lambda: "its own calibration" in str(readout.render()))
+            first = str(readout.render()).splitlines()[0]
+            assert re.fullmatch(r"\d+ samples, \d+\.\d s, chip at 27 degC, its own "
+                                r"calibration S(0|3) G3 A(0|2) M1", first), first  # fmt: skip
+            await until(pilot, lambda: "S3 G3 A2 M1" in str(readout.render()))
+            await pilot.press("space")
+            await until(pilot, lambda: "samples recorded" in status(app))
+
+    os.set_blocking(master, False)
+    try:
+        asyncio.run(drive())
+    finally:
+        unplugged.set()
+        board.join()
+        os.close(master)
+        os.close(slave)
 
 
 def test_the_app_records_from_the_chip_over_its_uart_and_shows_its_temperature(tmp_path) -> None:
