@@ -7,17 +7,22 @@ lines, and this hands them to the lines driver as a port would.
 
 import fcntl
 import os
+import re
 import select
 import stat
 import struct
 import sys
 import termios
+import threading
 import time
 from collections.abc import Callable
 
 from tumblecal.drivers.source import PortError, Stopped
 
 STDIN_PORT = "-"
+LAST_BREAK = re.compile(rb"[\r\n]")  # any line break, for what follows the last
+MAX_CARRIED = 4096  # bytes of a line being written, as the lines driver's longest
+PIPE_READS = 64  # of MAX_CARRIED each, to empty a full pipe (64 KiB on Linux) four times over
 # how long a FIFO is waited on for a program to write to it: one started first waits, in its
 # open(), for the capture to open the FIFO, then writes within its first loop
 WRITER_WAIT_S = 5.0
@@ -81,6 +86,10 @@ class PipeStream:
 
     @property
     def in_waiting(self) -> int:
+        return self._unread()
+
+    def _unread(self) -> int:
+        """The bytes in the pipe."""
         waiting = fcntl.ioctl(self._fd, termios.FIONREAD, struct.pack("i", 0))
         return int(struct.unpack("i", waiting)[0])
 
@@ -103,3 +112,77 @@ class PipeStream:
         if self._owned and not self._closed:
             os.close(self._fd)
         self._closed = True
+
+
+class KeptFifo(PipeStream):
+    """A FIFO held open from one capture to the next, as the app holds it: a program writing
+    to it would die of a closed pipe (BrokenPipeError) as each capture ended, and need starting
+    again. Between captures (after `close()`) its lines are read and dropped, so the program
+    never blocks on a full pipe, and the next capture (`take_up()`) reads what it writes from
+    then on; `shut()` closes it. A program that ends and is started again writes to the same
+    FIFO, and the next capture waits for it as the first did."""
+
+    def __init__(self, port: str, timeout_s: float) -> None:
+        super().__init__(port, timeout_s)
+        self._carry = b""  # the line being written as the dropping stopped: it is of now
+        self._dropping = threading.Event()
+        self._reading = threading.Lock()  # one reader at a time: the dropping, or a capture
+        self._dropper: threading.Thread | None = None
+        # the header line a capture found, for the next: the program printed it once, at its start
+        self.header: str | None = None
+
+    def take_up(self) -> None:
+        """For the next capture: stop dropping lines, and read on from here: what the program
+        wrote before, up to the line it is writing, is dropped."""
+        self._dropping.clear()
+        with self._reading:  # the dropping's last read is over
+            for _ in range(PIPE_READS):
+                if self.ended or not self._unread():
+                    break
+                self._drop_read()
+            self.ended = False
+
+    @property
+    def in_waiting(self) -> int:
+        return len(self._carry) + self._unread()
+
+    def read(self, size: int = 1) -> bytes:
+        if self._carry:
+            data, self._carry = self._carry[:size], self._carry[size:]
+            return data
+        with self._reading:
+            return super().read(size)
+
+    def close(self) -> None:
+        """The capture is over: drop the lines until the next takes the FIFO up."""
+        if self._closed:
+            return
+        self._dropping.set()
+        if self._dropper is None:
+            self._dropper = threading.Thread(target=self._drop, daemon=True)
+            self._dropper.start()
+
+    def shut(self) -> None:
+        self._closed = True
+        self._dropping.clear()
+        with self._reading:
+            os.close(self._fd)
+
+    def _drop(self) -> None:
+        while not self._closed:
+            if not self._dropping.wait(self.timeout):
+                continue
+            with self._reading:
+                if self._dropping.is_set():
+                    self._drop_read()
+
+    def _drop_read(self) -> None:
+        """One read, dropped but for the line being written, which the next capture may take."""
+        data = PipeStream.read(self, MAX_CARRIED)
+        if data:
+            self._carry = LAST_BREAK.split(self._carry + data)[-1][-MAX_CARRIED:]
+        elif self.ended:  # the program went: one started again writes to the FIFO
+            self.ended = False
+            self._written = False  # and the next capture waits for it
+            self._carry = b""
+            self.header = None  # the one started prints its own

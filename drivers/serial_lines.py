@@ -35,7 +35,7 @@ from tumblecal.algorithms.tables import (
     is_uni_line,
     parse_line,
 )
-from tumblecal.drivers.pipe_stream import PipeStream
+from tumblecal.drivers.pipe_stream import KeptFifo, PipeStream
 from tumblecal.drivers.serial_port import close_port, open_stream, port_kept
 from tumblecal.drivers.source import NINE_AXES, SourceError, Stopped, never
 
@@ -46,6 +46,7 @@ LINE_BREAK = re.compile(rb"\r\n|\n|\r(?=[^\n])")
 # how long a stream with no --columns is given to print a header: a board that resets as its
 # port opens (an Arduino Uno) prints one after booting, in 1 to 2 s
 HEADER_WAIT_S = 3.0
+LINES_TIMEOUT_S = 0.05  # a port's read waits this long for bytes
 # lines in a row of one other width, before any row: the stream's columns are not the ones asked
 MISFIT_LINES = 20
 # rows a pipe brings at once, past which its writer's output waits in a buffer: a serial port's
@@ -68,7 +69,8 @@ class SerialLines:
 
     Opening may wait seconds: for a program to write to a FIFO, and for a header. `stop()` is
     asked as it waits, and where it says so the opening ends with Stopped (the app's space or q
-    is not kept waiting)."""
+    is not kept waiting). `stream`, a FIFO the app keeps open from capture to capture, is read
+    in place of `port`, and given back as the capture closes."""
 
     def __init__(
         self,
@@ -79,6 +81,7 @@ class SerialLines:
         clock: Callable[[], float] = time.monotonic,
         counts_per_unit: Mapping[str, float] | None = None,
         stop: Callable[[], bool] = never,
+        stream: KeptFifo | None = None,
     ) -> None:
         self.port = port
         self.rate_hz = rate_hz
@@ -93,8 +96,11 @@ class SerialLines:
         self._time_shift = 0.0  # added to the sketch's time, since it last went back
         self._last: tuple[float, float] | None = None  # the last row's t_s, and its arrival
         self._misfits: list[int] = []  # widths of the lines skipped before any row
-        self._serial = open_stream(port, baud, 0.05)
-        self._pending = bytearray()
+        self._serial = stream if stream is not None else open_stream(port, baud, LINES_TIMEOUT_S)
+        # a FIFO kept from the capture before: the header its program printed then names these
+        self._pending = bytearray(
+            f"{stream.header}\n".encode() if stream and stream.header else b""
+        )
         self._events: EventRows | None = None  # an Adafruit example's rows, where it prints one
         self._columns_given = columns is not None
         try:
@@ -144,6 +150,8 @@ class SerialLines:
                     name for name in line.words if name in SENSOR_NAMES or name in TIME_COLUMNS
                 ]
                 if SENSOR_NAMES & set(named):
+                    if isinstance(self._serial, KeptFifo):
+                        self._serial.header = text
                     return tuple(named)
         return self._event_names(final=True) or NINE_AXES
 

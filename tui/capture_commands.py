@@ -21,9 +21,9 @@ from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS, unrecor
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
-from tumblecal.drivers.pipe_stream import STDIN_PORT, is_pipe
+from tumblecal.drivers.pipe_stream import STDIN_PORT, KeptFifo, is_pipe
 from tumblecal.drivers.replay import ReplayedStep
-from tumblecal.drivers.serial_lines import SerialLines
+from tumblecal.drivers.serial_lines import LINES_TIMEOUT_S, SerialLines
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import NINE_AXES, Source, SourceError, never
 from tumblecal.drivers.usb_hid import UsbHid
@@ -160,12 +160,20 @@ def driver_flags(parser: argparse.ArgumentParser, default: str) -> None:
 
 
 def step_opener(args: argparse.Namespace) -> Callable[[str, Callable[[], bool]], Source]:
-    """How the app opens the flags' source for a step; `stop()` ends a wait to open."""
+    """How the app opens the flags' source for a step; `stop()` ends a wait to open. A FIFO is
+    kept open from capture to capture, so the program writing it goes on (see KeptFifo)."""
+    kept: list[KeptFifo] = []
 
     def open_for(step: str, stop: Callable[[], bool]) -> Source:
         if step == "ellipse2d":  # the lab's first step is on simulated points, whatever the sensor
             return SimulatedBNO055(args.seed, step, args.speed)
-        return open_source(argparse.Namespace(**{**vars(args), "step": step}), stop)
+        step_args = argparse.Namespace(**{**vars(args), "step": step})
+        if chosen_driver(step_args) == "lines" and is_pipe(args.port):
+            if not kept:
+                kept.append(KeptFifo(args.port, LINES_TIMEOUT_S))
+            kept[0].take_up()
+            return open_source(step_args, stop, kept[0])
+        return open_source(step_args, stop)
 
     return open_for
 
@@ -228,10 +236,13 @@ def check_source_flags(args: argparse.Namespace) -> None:
         )
 
 
-def open_source(args: argparse.Namespace, stop: Callable[[], bool] = never) -> Source:
+def open_source(
+    args: argparse.Namespace, stop: Callable[[], bool] = never, fifo: KeptFifo | None = None
+) -> Source:
     """The source the flags name, refused at once where its rows cannot make the step. A
-    source that waits to open (for a header, or a FIFO's writer) gives up where `stop()`."""
-    source = _source(args, stop)
+    source that waits to open (for a header, or a FIFO's writer) gives up where `stop()`;
+    `fifo`, one the app keeps open, is read in place of opening the port."""
+    source = _source(args, stop, fifo)
     unread = [sensor for sensor, _ in args.units if SENSOR_COLUMNS[sensor][0] not in source.columns]
     if unread:
         source.close()
@@ -254,7 +265,7 @@ def open_source(args: argparse.Namespace, stop: Callable[[], bool] = never) -> S
     return source
 
 
-def _source(args: argparse.Namespace, stop: Callable[[], bool]) -> Source:
+def _source(args: argparse.Namespace, stop: Callable[[], bool], fifo: KeptFifo | None) -> Source:
     check_source_flags(args)
     units = dict(args.units)
     if args.driver == "bno055":
@@ -264,7 +275,7 @@ def _source(args: argparse.Namespace, stop: Callable[[], bool]) -> Source:
         if args.columns is not None:
             columns = tuple(name.strip() for name in args.columns.split(",") if name.strip())
         return SerialLines(
-            args.port, columns, args.baud, args.rate, counts_per_unit=units, stop=stop
+            args.port, columns, args.baud, args.rate, counts_per_unit=units, stop=stop, stream=fifo
         )
     if args.driver == "hid":
         return UsbHid(**hid_device(args.hid), rate_hz=args.rate, counts_per_unit=units)

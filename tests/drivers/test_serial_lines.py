@@ -13,6 +13,7 @@ import pytest
 from tests.sources import adafruit_loop
 from tumblecal.drivers import pipe_stream, serial_lines
 from tumblecal.drivers.capture import source_notes
+from tumblecal.drivers.pipe_stream import KeptFifo
 from tumblecal.drivers.serial_lines import MISFIT_LINES, SerialLines
 from tumblecal.drivers.source import NINE_AXES, PortError, SourceError, Stopped
 
@@ -261,6 +262,70 @@ def test_a_wait_to_open_ends_where_the_capture_is_stopped(line, tmp_path, monkey
             )  # asked thrice: a key, mid-wait
         assert next(asked) == 4
         assert len(os.listdir("/proc/self/fd")) == opened
+
+
+class Program:
+    """A program printing numbered lines under a header, into a FIFO, until it is stopped."""
+
+    def __init__(self, fifo, header: str) -> None:
+        self.written = -1  # the number of the last line written
+        self.broken_pipe = False
+        self.done = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(fifo, header), daemon=True)
+        self._thread.start()
+
+    def _run(self, fifo, header: str) -> None:
+        try:
+            with open(fifo, "w") as out:
+                out.write(header + "\n")  # once, at its start
+                for k in itertools.count():
+                    if self.done.is_set():
+                        return
+                    out.write(f"{5 * k},{k},0,0\n")
+                    out.flush()
+                    self.written = k
+                    time.sleep(0.005)
+        except BrokenPipeError:
+            self.broken_pipe = True
+
+    def stop(self) -> None:
+        self.done.set()
+        self._thread.join()
+
+
+def test_a_fifo_kept_from_capture_to_capture_keeps_its_program_going(tmp_path) -> None:
+    """The app keeps its FIFO open: a program writing to it lives through every capture, and
+    each capture reads what it writes from the capture's start, every line, under the header
+    it printed once. A program started again is waited for, and its own header read."""
+    fifo = tmp_path / "imu"
+    os.mkfifo(fifo)
+    program = Program(fifo, "t_ms,mx,my,mz")
+    kept = KeptFifo(str(fifo), 0.05)
+    for _ in range(2):
+        kept.take_up()
+        begun = program.written
+        source = SerialLines(str(fifo), stream=kept)
+        assert source.columns == ("t_s", "mx", "my", "mz")
+        rows = source.read(0.3)
+        source.close()
+        assert len(rows) > 10
+        assert rows[0, 1] > begun  # none the program wrote before the capture began
+        np.testing.assert_array_equal(np.diff(rows[:, 1]), 1)  # every line from then on
+        np.testing.assert_allclose(np.diff(rows[:, 0]), 0.005)  # timed by its own clock
+        before = program.written
+        time.sleep(0.3)  # between captures, its lines are dropped: it goes on writing
+        assert program.written > before + 10
+    program.stop()
+    assert not program.broken_pipe
+    kept.take_up()  # the program ended: the next capture waits for one, and reads its header
+    started: list[Program] = []
+    threading.Timer(0.3, lambda: started.append(Program(fifo, "t_ms,ax,ay,az"))).start()
+    again = SerialLines(str(fifo), stream=kept)
+    assert again.columns == ("t_s", "ax", "ay", "az")
+    assert len(again.read(0.2)) > 5
+    again.close()
+    started[0].stop()
+    kept.shut()
 
 
 def test_rows_a_buffered_pipe_brings_at_once_are_spread_over_the_time_between(tmp_path) -> None:

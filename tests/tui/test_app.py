@@ -2,6 +2,7 @@
 
 import asyncio
 import contextlib
+import itertools
 import json
 import os
 import re
@@ -26,6 +27,7 @@ from tests.sources import (
     RatesOnly,
     Silent,
     adafruit_loop,
+    circuitpython_loop,
 )
 from tumblecal.algorithms.gyro import gyro_drift, integrated_angle_deg
 from tumblecal.algorithms.live_quality import (
@@ -355,6 +357,56 @@ def test_space_while_a_fifo_waits_for_its_program_stops_the_wait(tmp_path, monke
 
     asyncio.run(drive())
     assert list(tmp_path.iterdir()) == [fifo]
+
+
+def test_a_program_writing_to_the_apps_fifo_lives_through_its_captures(tmp_path) -> None:
+    """A Raspberry Pi's script printing the CircuitPython example's lines to a FIFO: the app
+    records step after step from it, and it is never cut off by a closed pipe."""
+    fifo = tmp_path / "imu"
+    os.mkfifo(fifo)
+    broken: list[int] = []
+    done = threading.Event()
+
+    def program() -> None:
+        try:
+            with open(fifo, "w") as out:
+                for k in itertools.count():
+                    if done.is_set():
+                        return
+                    out.write(circuitpython_loop((0.1, 0.2, 9.8), (20.0, k, -40.0), (0.0,) * 3))
+                    out.flush()
+                    time.sleep(0.01)
+        except BrokenPipeError:
+            broken.append(1)
+
+    writer = threading.Thread(target=program, daemon=True)
+    args = build_parser().parse_args(["app", "--port", str(fifo)])
+
+    async def drive() -> None:
+        app = TumblecalApp(step_opener(args), tmp_path)
+        async with app.run_test(size=(80, 24)) as pilot:
+            writer.start()
+            for step in ("minmax", "gyro-bias"):
+                await open_step(pilot, step)
+                await pilot.press("space")
+                await until(pilot, lambda: app.screen.samples > 20)
+                await pilot.press("space")
+                await until(pilot, lambda: "samples recorded (complete)" in status(app))
+                await pilot.press("escape")
+                await until(pilot, lambda: isinstance(app.screen, HomeScreen))
+                await pilot.pause(0.3)  # between captures, as a person turns to the next step
+            assert app.bench.session is not None
+            minmax, rest = (app.bench.session.read_raw(s).data for s in ("minmax", "gyro-bias"))
+            # the mag y counts the program's loops: the rest's are after the minmax's
+            assert rest[0, 5] > minmax[-1, 5] + 20
+            np.testing.assert_array_equal(np.diff(rest[:, 5]), 1)
+
+    try:
+        asyncio.run(drive())
+    finally:
+        done.set()
+        writer.join()
+    assert broken == []
 
 
 def test_a_fault_in_the_code_mid_capture_is_said_and_the_rows_are_kept(tmp_path) -> None:
