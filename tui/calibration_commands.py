@@ -15,8 +15,11 @@ from tumblecal.algorithms.replay import checked_calibration, revision_calibratio
 from tumblecal.algorithms.result import jsonable
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.files import read_calibration_file
-from tumblecal.algorithms.steps import SENSOR_COLUMNS
-from tumblecal.algorithms.tables import format_rows, read_table
+from tumblecal.algorithms.simulate import BNO055_COUNTS
+from tumblecal.algorithms.sketch_events import event_units_said
+from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
+from tumblecal.algorithms.tables import Table, format_rows, read_table
+from tumblecal.tui.arguments import units_flag
 from tumblecal.tui.output import named, report, write_output
 from tumblecal.tui.session_commands import open_session, session_argument, sessions_flag
 
@@ -41,6 +44,12 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         "--sensor", choices=("accel", "mag", "gyro"), required=True, help="which to correct"
     )
     apply.add_argument("--columns", help="the sensor's three columns")
+    units_flag(
+        apply,
+        "what one unit (g, uT, dps) of the sensor reads as in the log (default: its format's, "
+        "as an Adafruit example's m/s^2, else the calibration's counts); taken to the "
+        "calibration's counts first",
+    )
     apply.add_argument("-o", "--output", type=Path, required=True, help="a file, or - for stdout")
     apply.set_defaults(run=run_apply)
 
@@ -114,6 +123,7 @@ def run_apply(args: argparse.Namespace) -> int:
     unit = sensors[args.sensor]["unit"]
     table = read_table(args.file)
     raw = table.select(args.columns, args.sensor)
+    raw, read_as = in_calibration_counts(raw, table, calibration, args.sensor, dict(args.units))
     corrected = raw @ A.T + b
     names = [f"{name}_{unit}" for name in SENSOR_COLUMNS[args.sensor]] + [f"norm_{unit}"]
     columns = [*names]
@@ -137,9 +147,34 @@ def run_apply(args: argparse.Namespace) -> int:
         f"(corrected = A @ raw + b, in {unit})"
         + ("" if check is None else f"; norm error RMS {check.errors()}"),
     )
+    if read_as is not None:
+        report(args.output, read_as)
     for mismatch in [] if check is None else check.mismatches():
-        report(args.output, f"warning: {mismatch}")
+        told = "" if read_as is not None else f"; or give the log's with --units {args.sensor}=N"
+        report(args.output, f"warning: {mismatch}{told}")
     return 0
+
+
+def in_calibration_counts(
+    raw: np.ndarray,
+    table: Table,
+    calibration: dict[str, Any],
+    sensor: str,
+    told: dict[str, float],
+) -> tuple[np.ndarray, str | None]:
+    """A log's readings in the counts the calibration was fitted in, and what they were read
+    as, where the log's counts per unit (`--units`, else its format's) are others."""
+    calibrated = {**BNO055_COUNTS, **calibration.get("device", {}).get("counts_per_unit", {})}
+    wanted = calibrated[sensor]
+    logged = told.get(sensor, table.counts_per_unit.get(sensor))
+    if logged is None or logged == wanted:
+        return raw, None
+    unit = UNITS[sensor]
+    if sensor in told or table.events is None:
+        said = f"read the log's {sensor} at {logged:g} per {unit} (--units)"
+    else:
+        said = event_units_said({sensor: logged}, table.events, f"give --units {sensor}=1")
+    return raw * (wanted / logged), f"{said}, and took it to the calibration's {wanted:g}"
 
 
 def run_diff(args: argparse.Namespace) -> int:

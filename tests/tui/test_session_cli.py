@@ -26,6 +26,7 @@ from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.names import column_unit
 from tumblecal.algorithms.simulate import simulate_session
 from tumblecal.algorithms.split import split_samples
+from tumblecal.algorithms.tables import read_table
 from tumblecal.tui.report import methods_text
 
 DURATIONS = [
@@ -405,6 +406,46 @@ def test_apply_reproduces_the_stored_corrected_data(simulated, tmp_path) -> None
     (line,) = [line for line in other.stderr.splitlines() if line.startswith("warning: ")]
     assert "mag: the corrected magnitudes average 2." in line
     assert "this log is in other units (counts per unit)" in line
+    assert line.endswith("; or give the log's with --units mag=N")
+    # given them, the log is taken to the calibration's counts: the same correction
+    told = run_cli(
+        "apply", str(session / "calibration.json"), str(tmp_path / "other.csv"), "--sensor", "mag",
+        "--units", "mag=38.4", "-o", str(tmp_path / "told.csv"),
+    )  # fmt: skip
+    assert told.returncode == 0, told.stderr
+    assert "read the log's mag at 38.4 per uT (--units), and took it to the calibration's 16" in (
+        told.stdout
+    )
+    assert "warning" not in told.stdout + told.stderr
+    np.testing.assert_allclose(
+        np.loadtxt(tmp_path / "told.csv", delimiter=",", skiprows=1), corrected, rtol=1e-7
+    )
+
+
+def test_apply_takes_an_adafruit_examples_log_in_its_units(simulated, tmp_path) -> None:
+    """A calibration fitted in the chip's counts, applied to the lines the Adafruit example
+    prints of the same readings (m/s^2, uT, two decimals): the same correction."""
+    session = fresh_copy(simulated, tmp_path)
+    table = read_table(session / "raw/tumble.csv")
+    accel, mag = (table.select(None, sensor) for sensor in ("accel", "mag"))
+    log = tmp_path / "read_all_data.log"
+    log.write_text(
+        "".join(
+            adafruit_loop(tuple(a * 9.80665 / 1000), tuple(m / 16), (0.0, 0.0, 0.0))
+            for a, m in zip(accel, mag, strict=True)
+        )
+    )
+    for sensor, raw in (("accel", accel), ("mag", mag)):
+        result = run_cli("apply", str(session / "calibration.json"), str(log), "--sensor",
+                         sensor, "-o", str(tmp_path / "out.csv"))  # fmt: skip
+        assert result.returncode == 0, result.stderr
+        assert "read the values as Adafruit_BNO055 events give them" in result.stdout
+        assert "warning" not in result.stdout + result.stderr
+        fit = json.loads((session / "calibration.json").read_text())["sensors"][sensor]
+        expected = raw @ np.array(fit["A"]).T + fit["b"]
+        corrected = np.loadtxt(tmp_path / "out.csv", delimiter=",", skiprows=1)[:, :3]  # no t_s
+        scale = np.linalg.norm(expected, axis=1).mean()
+        np.testing.assert_allclose(corrected, expected, atol=2e-3 * scale)  # the two decimals
 
 
 def test_diff_reports_per_parameter_and_norm_changes(simulated, tmp_path) -> None:
