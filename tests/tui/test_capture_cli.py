@@ -8,6 +8,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 import tty
 
@@ -463,10 +464,23 @@ def capture_lines(
         tmp_path, step, "sketch", "--driver", "lines", "--port", os.ttyname(slave),
         "--columns", columns, "--seconds", "3", *flags,
     )  # fmt: skip
+    sent = b"".join(lines)
+
+    def board() -> None:  # more than the capture reads would block a write of them all
+        os.set_blocking(master, False)
+        left = memoryview(sent)
+        while left and capture.poll() is None:
+            try:
+                left = left[os.write(master, left[:1024]) :]
+            except BlockingIOError:  # the capture reads it as it goes
+                time.sleep(0.01)
+
     try:
         wait_for_rows(tmp_path, step, rows=0)  # the port is open and the step begun
-        os.write(master, b"".join(lines))
+        writer = threading.Thread(target=board, daemon=True)
+        writer.start()
         out, err = capture.communicate(timeout=30)
+        writer.join()
     finally:
         os.close(master)
         os.close(slave)
@@ -488,8 +502,8 @@ def test_capture_of_text_lines_from_a_port(tmp_path) -> None:
 def test_a_sketch_printing_m_s2_and_ut_is_captured_in_the_units_it_gives(tmp_path) -> None:
     tumble = simulate_tumble(1200, seed=5, noise_fraction=0.01, counts_per_g=1000, counts_per_ut=16)
     values = np.column_stack([tumble.accel * 9.80665 / 1000, tumble.mag / 16])  # m/s^2, uT
-    lines = [
-        f"{10 * k},{','.join(f'{v:.4f}' for v in row)}\r\n".encode() for k, row in enumerate(values)
+    lines = [  # at 500 Hz, every row within the capture's 3 s
+        f"{2 * k},{','.join(f'{v:.4f}' for v in row)}\r\n".encode() for k, row in enumerate(values)
     ]
     where = ("--sessions-dir", str(tmp_path / "told"))
     told = capture_lines(
