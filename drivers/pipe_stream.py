@@ -22,6 +22,7 @@ from tumblecal.drivers.source import PortError, Stopped
 STDIN_PORT = "-"
 LAST_BREAK = re.compile(rb"[\r\n]")  # any line break, for what follows the last
 MAX_CARRIED = 4096  # bytes of a line being written, as the lines driver's longest
+HANDOVER_S = 2.0  # a capture ends within a block, or a wait to open within its next check
 PIPE_READS = 64  # of MAX_CARRIED each, to empty a full pipe (64 KiB on Linux) four times over
 # how long a FIFO is waited on for a program to write to it: one started first waits, in its
 # open(), for the capture to open the FIFO, then writes within its first loop
@@ -128,12 +129,20 @@ class KeptFifo(PipeStream):
         self._dropping = threading.Event()
         self._reading = threading.Lock()  # one reader at a time: the dropping, or a capture
         self._dropper: threading.Thread | None = None
+        self._free = threading.Event()  # no capture reads it
+        self._free.set()
         # the header line a capture found, for the next: the program printed it once, at its start
         self.header: str | None = None
 
     def take_up(self) -> None:
         """For the next capture: stop dropping lines, and read on from here: what the program
-        wrote before, up to the line it is writing, is dropped."""
+        wrote before, up to the line it is writing, is dropped. A capture that is still
+        ending (the app's escape, then space at once) is waited for: two would split the rows."""
+        if not self._free.wait(HANDOVER_S):
+            raise PortError(
+                f"{self.port} is still read by the capture before: try again in a moment"
+            )
+        self._free.clear()
         self._dropping.clear()
         with self._reading:  # the dropping's last read is over
             for _ in range(PIPE_READS):
@@ -158,6 +167,7 @@ class KeptFifo(PipeStream):
         if self._closed:
             return
         self._dropping.set()
+        self._free.set()
         if self._dropper is None:
             self._dropper = threading.Thread(target=self._drop, daemon=True)
             self._dropper.start()

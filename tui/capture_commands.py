@@ -172,7 +172,11 @@ def step_opener(args: argparse.Namespace) -> Callable[[str, Callable[[], bool]],
             if not kept:
                 kept.append(KeptFifo(args.port, LINES_TIMEOUT_S))
             kept[0].take_up()
-            return open_source(step_args, stop, kept[0])
+            try:
+                return open_source(step_args, stop, kept[0])
+            except BaseException:
+                kept[0].close()  # for the next capture to take up
+                raise
         return open_source(step_args, stop)
 
     return open_for

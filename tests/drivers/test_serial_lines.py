@@ -328,6 +328,23 @@ def test_a_fifo_kept_from_capture_to_capture_keeps_its_program_going(tmp_path) -
     kept.shut()
 
 
+def test_a_kept_fifo_is_read_by_one_capture_at_a_time(tmp_path, monkeypatch) -> None:
+    """The app's escape then space at once: the capture still ending is waited for, and one
+    that never gives the FIFO back is said, not read beside."""
+    monkeypatch.setattr(pipe_stream, "HANDOVER_S", 0.5)
+    fifo = tmp_path / "imu"
+    os.mkfifo(fifo)
+    kept = KeptFifo(str(fifo), 0.05)
+    kept.take_up()
+    given_back: list[bool] = []
+    threading.Timer(0.2, lambda: (given_back.append(True), kept.close())).start()
+    kept.take_up()  # as the capture before ends
+    assert given_back == [True]
+    with pytest.raises(PortError, match=f"{fifo} is still read by the capture before: try again"):
+        kept.take_up()
+    kept.shut()
+
+
 def test_rows_a_buffered_pipe_brings_at_once_are_spread_over_the_time_between(tmp_path) -> None:
     """A script's prints to a pipe wait in a buffer: its rows come in bursts. Timed by their
     arrival, a burst would be one instant, and a tumble's stillness read off no time at all."""
