@@ -19,7 +19,7 @@ from tumblecal.algorithms.session.directory import Session, same_source
 from tumblecal.algorithms.session.errors import SessionError, StorageError
 from tumblecal.algorithms.session.names import SENSOR_STEPS, column_unit
 from tumblecal.drivers.serial_lines import BURST_ROWS
-from tumblecal.drivers.source import Source, SourceError
+from tumblecal.drivers.source import Source, SourceError, never
 
 BLOCK_S = 0.05  # 20 blocks a second: what a live screen redraws at most
 
@@ -48,7 +48,7 @@ def capture(
     step: str,
     seconds: float,
     on_block: Callable[[NDArray[np.float64]], None] | None = None,
-    stop: Callable[[], bool] = lambda: False,
+    stop: Callable[[], bool] = never,
     clock: Callable[[], float] = time.monotonic,
     tags: Mapping[str, Callable[[], float]] | None = None,
     resume: bool = False,

@@ -17,7 +17,7 @@ import threading
 import time
 from collections.abc import Callable
 
-from tumblecal.drivers.source import PortError, Stopped
+from tumblecal.drivers.source import OpeningStopped, PortError
 
 STDIN_PORT = "-"
 LAST_BREAK = re.compile(rb"[\r\n]")  # any line break, for what follows the last
@@ -76,7 +76,7 @@ class PipeStream:
                 self._written = True
                 return
             if stop():
-                raise Stopped(f"stopped while waiting for a program to write to {self.port}")
+                raise OpeningStopped(f"stopped while waiting for a program to write to {self.port}")
             if time.monotonic() > deadline:
                 raise PortError(
                     f"no program has written to {self.port} in {WRITER_WAIT_S:g} s: start the "

@@ -37,7 +37,7 @@ from tumblecal.algorithms.tables import (
 )
 from tumblecal.drivers.pipe_stream import KeptFifo, PipeStream
 from tumblecal.drivers.serial_port import close_port, open_stream, port_kept
-from tumblecal.drivers.source import NINE_AXES, SourceError, Stopped, never
+from tumblecal.drivers.source import NINE_AXES, OpeningStopped, SourceError, never
 
 MAX_LINE_BYTES = 4096  # longer without a newline: not a text stream
 # \r\n, \n, or a \r alone (some firmware's, and a classic Mac terminal's): a \r the chunk ends
@@ -68,9 +68,9 @@ class SerialLines:
     `name:value` pairs, as the Arduino Serial Plotter reads them, names its own values.
 
     Opening may wait seconds: for a program to write to a FIFO, and for a header. `stop()` is
-    asked as it waits, and where it says so the opening ends with Stopped (the app's space or q
-    is not kept waiting). `stream`, a FIFO the app keeps open from capture to capture, is read
-    in place of `port`, and given back as the capture closes."""
+    asked as it waits, and where it says so the opening ends with OpeningStopped (the app's
+    space or q is not kept waiting). `stream`, a FIFO the app keeps open from capture to
+    capture, is read in place of `port`, and given back as the capture closes."""
 
     def __init__(
         self,
@@ -123,13 +123,13 @@ class SerialLines:
         """The sensor axes (and time) of a header the stream prints within HEADER_WAIT_S (a sketch
         may repeat it now and then), unless rows of the nine axes come first; else the nine
         axes. What arrives is kept for `read`, the header too, which then names the rows' order.
-        The wait ends early, raising Stopped, where `stop()` says so."""
+        The wait ends early, raising OpeningStopped, where `stop()` says so."""
         deadline = self._clock() + HEADER_WAIT_S
         while self._clock() < deadline and len(self._pending) <= MAX_LINE_BYTES:
             if self.finished:
                 break
             if stop():
-                raise Stopped(f"stopped while waiting for the first lines on {self.port}")
+                raise OpeningStopped(f"stopped while waiting for the first lines on {self.port}")
             with port_kept(self.port):
                 self._pending += self._serial.read(max(1, self._serial.in_waiting))
             events = self._event_names(final=False)

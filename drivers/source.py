@@ -27,7 +27,7 @@ class LinkError(SourceError):
     """The device stopped answering sensibly: timeouts or garbage beyond the retries."""
 
 
-class Stopped(SourceError):
+class OpeningStopped(SourceError):
     """The capture was stopped while its source still waited to open (for a header, or for a
     program to write to a FIFO): nothing was read."""
 

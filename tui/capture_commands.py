@@ -162,22 +162,23 @@ def driver_flags(parser: argparse.ArgumentParser, default: str) -> None:
 def step_opener(args: argparse.Namespace) -> Callable[[str, Callable[[], bool]], Source]:
     """How the app opens the flags' source for a step; `stop()` ends a wait to open. A FIFO is
     kept open from capture to capture, so the program writing it goes on (see KeptFifo)."""
-    kept: list[KeptFifo] = []
+    kept: KeptFifo | None = None
 
     def open_for(step: str, stop: Callable[[], bool]) -> Source:
+        nonlocal kept
         if step == "ellipse2d":  # the lab's first step is on simulated points, whatever the sensor
             return SimulatedBNO055(args.seed, step, args.speed)
         step_args = argparse.Namespace(**{**vars(args), "step": step})
-        if chosen_driver(step_args) == "lines" and is_pipe(args.port):
-            if not kept:
-                kept.append(KeptFifo(args.port, LINES_TIMEOUT_S))
-            kept[0].take_up()
-            try:
-                return open_source(step_args, stop, kept[0])
-            except BaseException:
-                kept[0].close()  # for the next capture to take up
-                raise
-        return open_source(step_args, stop)
+        if chosen_driver(step_args) != "lines" or not is_pipe(args.port):
+            return open_source(step_args, stop)
+        if kept is None:
+            kept = KeptFifo(args.port, LINES_TIMEOUT_S)
+        kept.take_up()
+        try:
+            return open_source(step_args, stop, kept)
+        except BaseException:
+            kept.close()  # for the next capture to take up
+            raise
 
     return open_for
 

@@ -40,7 +40,7 @@ from tumblecal.algorithms.session.raw import RawTail
 from tumblecal.algorithms.simulate import BNO055_COUNTS
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, TUMBLE_STEPS, UNITS, StepOptions
 from tumblecal.drivers.capture import Capture, capture
-from tumblecal.drivers.source import SourceError, Stopped
+from tumblecal.drivers.source import OpeningStopped, SourceError
 from tumblecal.tui.faults import fault_text
 from tumblecal.tui.report import methods_text, step_results
 from tumblecal.tui.state import Workbench
@@ -349,7 +349,7 @@ class CaptureScreen(Screen[None]):
         worker = get_current_worker()
         try:
             source = self.bench.open_source(self.step, lambda: worker.is_cancelled)
-        except Stopped:  # space again, or q, while it waited: nothing to say but that
+        except OpeningStopped:  # space again, or q, while it waited: nothing to say but that
             self.post_message(CaptureEnded(None, None))
             return
         except (SourceError, CalibrationError, OSError) as error:

@@ -15,7 +15,7 @@ from tumblecal.drivers import pipe_stream, serial_lines
 from tumblecal.drivers.capture import source_notes
 from tumblecal.drivers.pipe_stream import KeptFifo
 from tumblecal.drivers.serial_lines import MISFIT_LINES, SerialLines
-from tumblecal.drivers.source import NINE_AXES, PortError, SourceError, Stopped
+from tumblecal.drivers.source import NINE_AXES, OpeningStopped, PortError, SourceError
 
 
 @pytest.fixture
@@ -256,7 +256,7 @@ def test_a_wait_to_open_ends_where_the_capture_is_stopped(line, tmp_path, monkey
         (silent_port, "the first lines on"),
     ]:
         asked = itertools.count(1)
-        with pytest.raises(Stopped, match=f"stopped while waiting for {waited_for} {port}$"):
+        with pytest.raises(OpeningStopped, match=f"stopped while waiting for {waited_for} {port}$"):
             SerialLines(
                 port, stop=lambda asked=asked: next(asked) >= 3
             )  # asked thrice: a key, mid-wait
