@@ -131,8 +131,6 @@ class KeptFifo(PipeStream):
         self._dropper: threading.Thread | None = None
         self._free = threading.Event()  # no capture reads it
         self._free.set()
-        # the header line a capture found, for the next: the program printed it once, at its start
-        self.header: str | None = None
 
     def take_up(self) -> None:
         """For the next capture: stop dropping lines, and read on from here: what the program
@@ -195,4 +193,3 @@ class KeptFifo(PipeStream):
             self.ended = False
             self._written = False  # and the next capture waits for it
             self._carry = b""
-            self.header = None  # the one started prints its own

@@ -55,6 +55,18 @@ BURST_ROWS = 10
 SENSOR_NAMES = frozenset(name for names in SENSOR_COLUMNS.values() for name in names)
 
 
+def header_words(text: str) -> tuple[str, ...]:
+    """The names a line of words gives, one a value; none for a line of numbers."""
+    line = parse_line(text)
+    return () if line is None or line.words is None else tuple(line.words)
+
+
+def header_axes(text: str) -> tuple[str, ...] | None:
+    """The sensor axes (and time) a header line names, in its order; None if it is no header."""
+    named = tuple(n for n in header_words(text) if n in SENSOR_NAMES or n in TIME_COLUMNS)
+    return named if SENSOR_NAMES & set(named) else None
+
+
 class SerialLines:
     """Rows from text lines; `columns` names the values of a line, a time column among them
     (`t_ms`, `t_s`) becomes `t_s`, else the arrival time is. A header line may reorder the values
@@ -70,7 +82,9 @@ class SerialLines:
     Opening may wait seconds: for a program to write to a FIFO, and for a header. `stop()` is
     asked as it waits, and where it says so the opening ends with OpeningStopped (the app's
     space or q is not kept waiting). `stream`, a FIFO the app keeps open from capture to
-    capture, is read in place of `port`, and given back as the capture closes."""
+    capture, is read in place of `port`, and given back as the capture closes; `header`, the
+    one the capture before found (`self.header`), names rows as wide as it where the board
+    prints none now."""
 
     def __init__(
         self,
@@ -82,6 +96,7 @@ class SerialLines:
         counts_per_unit: Mapping[str, float] | None = None,
         stop: Callable[[], bool] = never,
         stream: KeptFifo | None = None,
+        header: str | None = None,
     ) -> None:
         self.port = port
         self.rate_hz = rate_hz
@@ -97,10 +112,8 @@ class SerialLines:
         self._last: tuple[float, float] | None = None  # the last row's t_s, and its arrival
         self._misfits: list[int] = []  # widths of the lines skipped before any row
         self._serial = stream if stream is not None else open_stream(port, baud, LINES_TIMEOUT_S)
-        # a FIFO kept from the capture before: the header its program printed then names these
-        self._pending = bytearray(
-            f"{stream.header}\n".encode() if stream and stream.header else b""
-        )
+        self._pending = bytearray()
+        self.header: str | None = None  # the header line that names the rows, for the next
         self._events: EventRows | None = None  # an Adafruit example's rows, where it prints one
         self._columns_given = columns is not None
         try:
@@ -108,7 +121,9 @@ class SerialLines:
                 self._serial.wait_for_writer(stop)  # a FIFO's program may start after us
             # rows timed by arrival count from here, and the first that come at once spread back
             self._t0 = self._last_arrival = clock()
-            self._names = tuple(columns) if columns is not None else self._header_names(stop)
+            self._names = (
+                tuple(columns) if columns is not None else self._header_names(stop, header)
+            )
         except BaseException:  # the port went away while the header was waited for
             self.close()
             raise
@@ -119,11 +134,15 @@ class SerialLines:
             implied = {s: EVENT_COUNTS_PER_UNIT[s] for s in parts if s in SENSOR_COLUMNS}
             self._counts_per_unit = implied | told
 
-    def _header_names(self, stop: Callable[[], bool]) -> tuple[str, ...]:
+    def _header_names(self, stop: Callable[[], bool], header: str | None) -> tuple[str, ...]:
         """The sensor axes (and time) of a header the stream prints within HEADER_WAIT_S (a sketch
         may repeat it now and then), unless rows of the nine axes come first; else the nine
         axes. What arrives is kept for `read`, the header too, which then names the rows' order.
-        The wait ends early, raising OpeningStopped, where `stop()` says so."""
+        `header`, one a capture before found, names rows as wide as it that come first: a board
+        that did not reset as its port opened printed it once, at its start. The wait ends
+        early, raising OpeningStopped, where `stop()` says so."""
+        remembered = None if header is None else header_axes(header)
+        header_width = len(header_words(header)) if header is not None else 0
         deadline = self._clock() + HEADER_WAIT_S
         while self._clock() < deadline and len(self._pending) <= MAX_LINE_BYTES:
             if self.finished:
@@ -143,16 +162,19 @@ class SerialLines:
                     # a labelled row (`ax:12,ay:-3`, for the Serial Plotter) names itself
                     return tuple(n for n in line.names if n in SENSOR_NAMES or n in TIME_COLUMNS)
                 if line.words is None:
-                    if line.motioncal or len(line.numbers or ()) == len(NINE_AXES):
+                    width = len(line.numbers or ())
+                    if header is not None and remembered and width == header_width:
+                        # rows as wide as the header a capture before found: it names them
+                        self._pending[:0] = f"{header}\n".encode()
+                        self.header = header
+                        return remembered
+                    if line.motioncal or width == len(NINE_AXES):
                         return NINE_AXES  # rows of the nine axes, before any header
                     continue  # rows of another width: a header may yet name them
-                named = [
-                    name for name in line.words if name in SENSOR_NAMES or name in TIME_COLUMNS
-                ]
-                if SENSOR_NAMES & set(named):
-                    if isinstance(self._serial, KeptFifo):
-                        self._serial.header = text
-                    return tuple(named)
+                named = header_axes(text)
+                if named:
+                    self.header = text
+                    return named
         return self._event_names(final=True) or NINE_AXES
 
     def _pending_lines(self) -> list[str]:

@@ -161,24 +161,29 @@ def driver_flags(parser: argparse.ArgumentParser, default: str) -> None:
 
 def step_opener(args: argparse.Namespace) -> Callable[[str, Callable[[], bool]], Source]:
     """How the app opens the flags' source for a step; `stop()` ends a wait to open. A FIFO is
-    kept open from capture to capture, so the program writing it goes on (see KeptFifo)."""
+    kept open from capture to capture, so the program writing it goes on (see KeptFifo), and
+    the header text lines had names the next capture's rows where none comes again."""
     kept: KeptFifo | None = None
+    header: str | None = None
 
     def open_for(step: str, stop: Callable[[], bool]) -> Source:
-        nonlocal kept
+        nonlocal kept, header
         if step == "ellipse2d":  # the lab's first step is on simulated points, whatever the sensor
             return SimulatedBNO055(args.seed, step, args.speed)
         step_args = argparse.Namespace(**{**vars(args), "step": step})
-        if chosen_driver(step_args) != "lines" or not is_pipe(args.port):
+        if chosen_driver(step_args) != "lines":
             return open_source(step_args, stop)
-        if kept is None:
-            kept = KeptFifo(args.port, LINES_TIMEOUT_S)
-        kept.take_up()
+        if is_pipe(args.port):
+            kept = kept or KeptFifo(args.port, LINES_TIMEOUT_S)
+            kept.take_up()
         try:
-            return open_source(step_args, stop, kept)
+            source = open_source(step_args, stop, kept, header)
         except BaseException:
-            kept.close()  # for the next capture to take up
+            if kept is not None:
+                kept.close()  # for the next capture to take up
             raise
+        header = getattr(source, "header", None) or header
+        return source
 
     return open_for
 
@@ -242,12 +247,16 @@ def check_source_flags(args: argparse.Namespace) -> None:
 
 
 def open_source(
-    args: argparse.Namespace, stop: Callable[[], bool] = never, fifo: KeptFifo | None = None
+    args: argparse.Namespace,
+    stop: Callable[[], bool] = never,
+    fifo: KeptFifo | None = None,
+    header: str | None = None,
 ) -> Source:
     """The source the flags name, refused at once where its rows cannot make the step. A
     source that waits to open (for a header, or a FIFO's writer) gives up where `stop()`;
-    `fifo`, one the app keeps open, is read in place of opening the port."""
-    source = _source(args, stop, fifo)
+    `fifo`, one the app keeps open, is read in place of opening the port, and `header`, the
+    one text lines had in the capture before, names rows as wide as it (see SerialLines)."""
+    source = _source(args, stop, fifo, header)
     unread = [sensor for sensor, _ in args.units if SENSOR_COLUMNS[sensor][0] not in source.columns]
     if unread:
         source.close()
@@ -270,7 +279,12 @@ def open_source(
     return source
 
 
-def _source(args: argparse.Namespace, stop: Callable[[], bool], fifo: KeptFifo | None) -> Source:
+def _source(
+    args: argparse.Namespace,
+    stop: Callable[[], bool],
+    fifo: KeptFifo | None,
+    header: str | None,
+) -> Source:
     check_source_flags(args)
     units = dict(args.units)
     if args.driver == "bno055":
@@ -280,7 +294,14 @@ def _source(args: argparse.Namespace, stop: Callable[[], bool], fifo: KeptFifo |
         if args.columns is not None:
             columns = tuple(name.strip() for name in args.columns.split(",") if name.strip())
         return SerialLines(
-            args.port, columns, args.baud, args.rate, counts_per_unit=units, stop=stop, stream=fifo
+            args.port,
+            columns,
+            args.baud,
+            args.rate,
+            counts_per_unit=units,
+            stop=stop,
+            stream=fifo,
+            header=header,
         )
     if args.driver == "hid":
         return UsbHid(**hid_device(args.hid), rate_hz=args.rate, counts_per_unit=units)

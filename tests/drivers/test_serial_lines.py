@@ -301,11 +301,13 @@ def test_a_fifo_kept_from_capture_to_capture_keeps_its_program_going(tmp_path) -
     os.mkfifo(fifo)
     program = Program(fifo, "t_ms,mx,my,mz")
     kept = KeptFifo(str(fifo), 0.05)
+    header = None
     for _ in range(2):
         kept.take_up()
         begun = program.written
-        source = SerialLines(str(fifo), stream=kept)
+        source = SerialLines(str(fifo), stream=kept, header=header)
         assert source.columns == ("t_s", "mx", "my", "mz")
+        header = source.header  # as the app keeps it for the next capture
         rows = source.read(0.3)
         source.close()
         assert len(rows) > 10
@@ -320,12 +322,35 @@ def test_a_fifo_kept_from_capture_to_capture_keeps_its_program_going(tmp_path) -
     kept.take_up()  # the program ended: the next capture waits for one, and reads its header
     started: list[Program] = []
     threading.Timer(0.3, lambda: started.append(Program(fifo, "t_ms,ax,ay,az"))).start()
-    again = SerialLines(str(fifo), stream=kept)
-    assert again.columns == ("t_s", "ax", "ay", "az")
+    again = SerialLines(str(fifo), stream=kept, header=header)
+    assert again.columns == ("t_s", "ax", "ay", "az")  # its own, first, over the one kept
     assert len(again.read(0.2)) > 5
     again.close()
     started[0].stop()
     kept.shut()
+
+
+def test_a_header_printed_once_names_the_next_captures_rows_as_wide_as_it(line) -> None:
+    """A board that does not reset as its port opens (an ESP32's or a Pico's native USB)
+    printed its header at boot, before the first capture's rows; the next capture gets none."""
+    master, path = line
+
+    def opened_then_sent(data: bytes, header: str | None = None) -> SerialLines:
+        threading.Timer(0.3, os.write, (master, data)).start()  # once the port is open
+        return SerialLines(path, header=header)
+
+    first = opened_then_sent(b"t_ms,ax,ay,az,note\r\n0,1,2,3,4\r\n")
+    assert first.columns == ("t_s", "ax", "ay", "az")
+    assert first.read(0.2)[:, 1:].tolist() == [[1, 2, 3]]
+    first.close()
+    again = opened_then_sent(b"10,5,6,7,8\r\n20,9,10,11,12\r\n", first.header)  # no header
+    assert again.columns == ("t_s", "ax", "ay", "az")
+    assert again.read(0.2)[:, 1:].tolist() == [[5, 6, 7], [9, 10, 11]]
+    again.close()
+    # rows of another width are not the board the header was of: the nine axes, as ever
+    other = opened_then_sent(b"%s\r\n" % b",".join(b"%d" % k for k in range(9)), first.header)
+    assert other.columns == ("t_s", *NINE_AXES)
+    other.close()
 
 
 def test_a_kept_fifo_is_read_by_one_capture_at_a_time(tmp_path, monkeypatch) -> None:
