@@ -163,7 +163,7 @@ class SerialLines:
                     return tuple(n for n in line.names if n in SENSOR_NAMES or n in TIME_COLUMNS)
                 if line.words is None:
                     width = len(line.numbers or ())
-                    if header is not None and remembered and width == header_width:
+                    if remembered and width == header_width:
                         # rows as wide as the header a capture before found: it names them
                         self._pending[:0] = f"{header}\n".encode()
                         self.header = header
