@@ -14,7 +14,7 @@ import numpy as np
 
 from tumblecal.algorithms.ellipsoid import map_size
 from tumblecal.algorithms.errors import CalibrationError
-from tumblecal.algorithms.simulate import BNO055_COUNTS
+from tumblecal.algorithms.simulate import BNO055_COUNTS, device_counts
 from tumblecal.algorithms.steps import MISMATCH_RATIO, UNITS
 
 STANDARD_GRAVITY = 9.80665
@@ -106,7 +106,7 @@ def bno055_profile(calibration: Mapping[str, Any], chip: bytes | None = None) ->
     session with a tumble and no gyro-bias keeps the chip's gyro offsets); without it such a
     calibration is refused. The fields so kept are listed under "kept_from_chip".
     """
-    counts = {**BNO055_COUNTS, **calibration.get("device", {}).get("counts_per_unit", {})}
+    counts = device_counts(calibration.get("device", {}))
     sensors = calibration.get("sensors", {})
     theirs = profile_fields(chip) if chip is not None else {}
     values: dict[str, list[int]] = {}
@@ -220,7 +220,7 @@ def ros_yaml(calibration: Mapping[str, Any]) -> str:
     `raw_mps2 = counts / counts_per_g * g0`: SM = counts_per_g * A, bias = -g0 * b.
     """
     A, b = _sensor(calibration, "accel", "imu_calib's YAML")
-    counts_per_g = {**BNO055_COUNTS, **calibration.get("device", {}).get("counts_per_unit", {})}
+    counts_per_g = device_counts(calibration.get("device", {}))
     SM = counts_per_g["accel"] * A
     bias = -STANDARD_GRAVITY * b
     return "\n".join(

@@ -39,6 +39,12 @@ BNO055_COUNTS = {"accel": 1000.0, "mag": 16.0, "gyro": 16.0}  # per g, per uT, p
 SCENARIOS = ("full", "partial", "outliers", "motion")
 
 
+def device_counts(device: Mapping[str, Any]) -> dict[str, float]:
+    """What one g, uT and dps read as in a device's rows: the BNO055's, but for those the
+    device states (a sketch's m/s^2 and uT, a `--units`)."""
+    return {**BNO055_COUNTS, **device.get("counts_per_unit", {})}
+
+
 @dataclass(frozen=True, eq=False)
 class SensorTruth:
     """How a simulated sensor distorts its field, and the exact correction `A @ raw + b`."""

@@ -15,7 +15,7 @@ from tumblecal.algorithms.replay import checked_calibration, revision_calibratio
 from tumblecal.algorithms.result import jsonable
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.files import read_calibration_file
-from tumblecal.algorithms.simulate import BNO055_COUNTS
+from tumblecal.algorithms.simulate import device_counts
 from tumblecal.algorithms.sketch_events import event_units_said
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
 from tumblecal.algorithms.tables import Table, format_rows, read_table
@@ -164,8 +164,7 @@ def in_calibration_counts(
 ) -> tuple[np.ndarray, str | None]:
     """A log's readings in the counts the calibration was fitted in, and what they were read
     as, where the log's counts per unit (`--units`, else its format's) are others."""
-    calibrated = {**BNO055_COUNTS, **calibration.get("device", {}).get("counts_per_unit", {})}
-    wanted = calibrated[sensor]
+    wanted = device_counts(calibration.get("device", {}))[sensor]
     logged = told.get(sensor, table.counts_per_unit.get(sensor))
     if logged is None or logged == wanted:
         return raw, None

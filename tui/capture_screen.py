@@ -37,7 +37,7 @@ from tumblecal.algorithms.replay import (
 from tumblecal.algorithms.session.directory import Session, same_source
 from tumblecal.algorithms.session.errors import SessionError, being_recorded_error
 from tumblecal.algorithms.session.raw import RawTail
-from tumblecal.algorithms.simulate import BNO055_COUNTS
+from tumblecal.algorithms.simulate import BNO055_COUNTS, device_counts
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, TUMBLE_STEPS, UNITS, StepOptions
 from tumblecal.drivers.capture import Capture, capture
 from tumblecal.drivers.source import OpeningStopped, SourceError
@@ -362,7 +362,7 @@ class CaptureScreen(Screen[None]):
         # a sketch's values in m/s^2 or uT (`--units`) are shown as what they are
         self.app.call_from_thread(
             self.read_in,
-            {**BNO055_COUNTS, **device.get("counts_per_unit", {})},
+            device_counts(device),
             fusion=runs_fusion(device),
         )
         batch = RowBatch(lambda rows: self.post_message(Block(rows, source.columns)))
