@@ -437,15 +437,29 @@ def read_table(path: str | Path) -> Table:
         raise TableError(f"{path} is not a regular file; save the recording to a file first")
     if path.stat().st_size > MAX_TABLE_BYTES:
         raise TableError(f"{path}: larger than {MAX_TABLE_BYTES // 1024**3} GiB; split the file")
-    if path.suffix == ".npy":
-        try:
-            array = np.load(path, allow_pickle=False)
-        except ValueError as error:
-            raise TableError(f"{path}: not a plain numeric .npy array ({error})") from error
-        if array.ndim != 2 or not np.issubdtype(array.dtype, np.number):
-            raise TableError(f"{path}: expected a numeric array of shape (n, 3), got {array.shape}")
-        return Table(data=array.astype(np.float64), columns=None, source=str(path))
-    return parse_table(decode_text(path.read_bytes()), source=str(path))
+    return table_of_bytes(path.read_bytes(), str(path), path.suffix == ".npy")
+
+
+NPY_MAGIC = b"\x93NUMPY"  # how every .npy file begins
+
+
+def table_of_bytes(content: bytes, source: str, npy: bool | None = None) -> Table:
+    """A recording's bytes as a table: a `.npy` array where `npy` says so (None: where the
+    bytes begin as one does, as a pipe's have no file name), else text."""
+    if npy is None:
+        npy = content.startswith(NPY_MAGIC)
+    if not npy:
+        return parse_table(decode_text(content), source=source)
+    try:
+        array = np.load(io.BytesIO(content), allow_pickle=False)
+    except ValueError as error:
+        raise TableError(
+            f"{source}: not a whole, plain numeric .npy array ({error}); save it again with "
+            "numpy.save"
+        ) from error
+    if array.ndim != 2 or not np.issubdtype(array.dtype, np.number):
+        raise TableError(f"{source}: expected a numeric array of shape (n, 3), got {array.shape}")
+    return Table(data=array.astype(np.float64), columns=None, source=source)
 
 
 def decode_text(content: bytes) -> str:

@@ -18,10 +18,11 @@ from tumblecal.algorithms.session.files import read_calibration_file
 from tumblecal.algorithms.simulate import device_counts
 from tumblecal.algorithms.sketch_events import event_units_said
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
-from tumblecal.algorithms.tables import Table, format_rows, read_table
+from tumblecal.algorithms.tables import Table, format_rows
 from tumblecal.tui.arguments import units_flag
 from tumblecal.tui.output import named, report, write_output
 from tumblecal.tui.session_commands import open_session, session_argument, sessions_flag
+from tumblecal.tui.step_inputs import read_recording
 
 EXPORT_FORMATS = ("json", "c-header", "bno055-profile", "ros-yaml")
 
@@ -39,7 +40,9 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
 
     apply = commands.add_parser("apply", help="correct a CSV with a calibration file")
     apply.add_argument("calibration", type=Path, help="a calibration.json")
-    apply.add_argument("file", type=Path, help="the recording to correct (CSV or text log)")
+    apply.add_argument(
+        "file", type=Path, help="the recording to correct (CSV or text log; - for stdin)"
+    )
     apply.add_argument(
         "--sensor", choices=("accel", "mag", "gyro"), required=True, help="which to correct"
     )
@@ -121,7 +124,7 @@ def run_apply(args: argparse.Namespace) -> int:
     A = np.array(sensors[args.sensor]["A"], dtype=float)
     b = np.array(sensors[args.sensor]["b"], dtype=float)
     unit = sensors[args.sensor]["unit"]
-    table = read_table(args.file)
+    table = read_recording(args.file)
     raw = table.select(args.columns, args.sensor)
     raw, read_as = in_calibration_counts(raw, table, calibration, args.sensor, dict(args.units))
     corrected = raw @ A.T + b

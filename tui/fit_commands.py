@@ -60,12 +60,21 @@ def _time_flags(parser: argparse.ArgumentParser) -> None:
 
 
 def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
-    fit = commands.add_parser("fit", help="fit one calibration step from recorded files")
+    fit = commands.add_parser(
+        "fit",
+        help="fit one calibration step from recorded files",
+        description="Fit one calibration step from recorded files; a FILE of - is read from "
+        "standard input.",
+    )
     steps = fit.add_subparsers(dest="step", metavar="STEP", required=True)
 
     tumble = steps.add_parser("tumble", help="ellipsoid calibration of the accel or mag")
     tumble.add_argument(
-        "files", type=Path, nargs=1, metavar="FILE", help="CSV/text log or .npy array (n, 3)"
+        "files",
+        type=Path,
+        nargs=1,
+        metavar="FILE",
+        help="CSV/text log or .npy array (n, 3); - for stdin",
     )
     tumble.add_argument("--sensor", choices=("accel", "mag"), required=True, help="which sensor")
     tumble.add_argument("--columns", help="three columns, by 0-based number or name (e.g. 0,1,2)")

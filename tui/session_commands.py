@@ -51,6 +51,7 @@ from tumblecal.tui.step_inputs import (
     load_side_by_side,
     load_step,
     load_tumble,
+    recording_name,
 )
 
 DEFAULT_SESSIONS_DIR = "sessions"
@@ -122,7 +123,9 @@ def sessions_flag(parser: argparse.ArgumentParser) -> None:
 
 def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     importer = commands.add_parser("import", help="put foreign log files into a session step")
-    importer.add_argument("files", type=Path, nargs="+", metavar="FILE", help="CSV or text logs")
+    importer.add_argument(
+        "files", type=Path, nargs="+", metavar="FILE", help="CSV or text logs; - for stdin"
+    )
     importer.add_argument("--step", required=True, help="the lab step the files record")
     importer.add_argument(
         "--sensor",
@@ -330,7 +333,7 @@ def run_import(args: argparse.Namespace) -> int:
             )
         if "+" in loaded.sensor:
             raise CalibrationError(
-                f"--reference is one sensor's field, and {args.files[0]} holds the "
+                f"--reference is one sensor's field, and {recording_name(args.files[0])} holds the "
                 f"{loaded.sensor.replace('+', ' and ')}: add --sensor"
             )
         options["reference"] = {loaded.sensor: args.reference}
@@ -338,7 +341,7 @@ def run_import(args: argparse.Namespace) -> int:
         if step not in TUMBLE_STEPS:
             raise CalibrationError(f"--mag-axes is of a tumble's fit, and this is {step}")
         options["mag_axes"] = args.mag_axes
-    options["source_files"] = [str(path) for path in args.files]
+    options["source_files"] = [recording_name(path) for path in args.files]
     session, made = session_for_import(args)
     table = loaded.table
     if session.holds(args.step):

@@ -4,6 +4,7 @@
 so a file fits the same way whether or not it went through a session first.
 """
 
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,9 +17,66 @@ from tumblecal.algorithms.session.names import check_step
 from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.sketch_events import event_units_said
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, STEP_SENSOR
-from tumblecal.algorithms.tables import PLANE_COLUMNS, Table, read_table
+from tumblecal.algorithms.tables import (
+    MAX_TABLE_BYTES,
+    PLANE_COLUMNS,
+    Table,
+    read_table,
+    table_of_bytes,
+)
 
 TIME_UNITS = {"s": 1.0, "ms": 1e-3}
+STDIN = "-"  # a recording's name for standard input: `ssh robot cat imu.log | tumblecal fit ... -`
+STDIN_NAME = "stdin"
+
+
+class _StandardInput:
+    """Standard input, which holds one recording and can be read once."""
+
+    taken = False
+
+    def read(self) -> bytes:
+        if self.taken:
+            raise CalibrationError(
+                f"{STDIN} (standard input) is given twice, and it holds one recording: save the "
+                "others to files"
+            )
+        self.taken = True
+        if sys.stdin is None:
+            raise CalibrationError(f"there is no standard input to read {STDIN} from: give a file")
+        if sys.stdin.isatty():
+            print(
+                "reading the recording from standard input: paste it, then Ctrl-D",
+                file=sys.stderr,
+            )
+        content = sys.stdin.buffer.read(MAX_TABLE_BYTES + 1)
+        if len(content) > MAX_TABLE_BYTES:
+            raise CalibrationError(
+                f"{STDIN_NAME}: larger than {MAX_TABLE_BYTES // 1024**3} GiB; split the recording"
+            )
+        if not content:
+            raise CalibrationError(
+                f"{STDIN_NAME}: nothing came on standard input; pipe the recording in "
+                "(cat imu.log | tumblecal ...), or give its file"
+            )
+        return content
+
+
+_STANDARD_INPUT = _StandardInput()  # one per process, as the process has one stdin
+
+
+def read_recording(path: Path) -> Table:
+    """A recording's table from its file, or from standard input for `-`."""
+    if str(path) == STDIN:
+        return table_of_bytes(_STANDARD_INPUT.read(), STDIN_NAME)
+    return read_table(path)
+
+
+def recording_name(path: Path, short: bool = False) -> str:
+    """How a message names a recording: its path (`short`: its file name), or stdin."""
+    if str(path) == STDIN:
+        return STDIN_NAME
+    return path.name if short else str(path)
 
 
 @dataclass(frozen=True)
@@ -155,7 +213,7 @@ def load_step(
     """Read `files` as `step` recorded them (see `algorithms.steps` for the layouts)."""
     sensor = step_sensor(step, sensor)
     spec = time or TimeSpec()
-    tables = tuple(read_table(path) for path in files)
+    tables = tuple(read_recording(path) for path in files)
     if not tables:
         raise CalibrationError(f"{step} needs at least one file")
     if step == "ellipse2d":
@@ -200,7 +258,7 @@ def load_tumble(step: str, files: Sequence[Path], time: TimeSpec | None = None) 
     them. Its `sensor` is the names joined by "+" ("accel+mag")."""
     if len(files) != 1:
         raise CalibrationError(f"{step} takes one file, got {len(files)}")
-    (table,) = tables = (read_table(files[0]),)
+    (table,) = tables = (read_recording(files[0]),)
     sensors = [
         sensor
         for sensor, names in SENSOR_COLUMNS.items()
@@ -208,8 +266,8 @@ def load_tumble(step: str, files: Sequence[Path], time: TimeSpec | None = None) 
     ]
     if not set(sensors) & {"accel", "mag"}:
         raise CalibrationError(
-            f"{files[0]} names no ax,ay,az or mx,my,mz columns: say whose three columns these are "
-            "with --sensor accel or --sensor mag"
+            f"{recording_name(files[0])} names no ax,ay,az or mx,my,mz columns: say whose three "
+            "columns these are with --sensor accel or --sensor mag"
         )
     names = [name for sensor in sensors for name in SENSOR_COLUMNS[sensor]]
     values = table.data[:, [table.column(name) for name in names]]
@@ -230,13 +288,14 @@ def load_side_by_side(
         )
     if len(set(sensors)) < len(sensors):
         raise CalibrationError(f"--sensor {','.join(sensors)} names a sensor twice: one file each")
-    tables = tuple(read_table(path) for path in files)
+    tables = tuple(read_recording(path) for path in files)
     lengths = {len(t.data) for t in tables}
     if len(lengths) > 1:
         raise CalibrationError(
             "the files hold "
             + " and ".join(
-                f"{len(t.data)} rows ({path.name})" for t, path in zip(tables, files, strict=True)
+                f"{len(t.data)} rows ({recording_name(path, short=True)})"
+                for t, path in zip(tables, files, strict=True)
             )
             + ": the sensors of one tumble give a row each per moment; a tumble recorded apart "
             "goes into a session of its own"
@@ -250,7 +309,8 @@ def load_side_by_side(
     for path, times in timed[1:]:
         if not np.allclose(times, timed[0][1], rtol=0, atol=1e-3):
             raise CalibrationError(
-                f"{path.name}'s times are not {timed[0][0].name}'s: the rows of one tumble's "
+                f"{recording_name(path, short=True)}'s times are not "
+                f"{recording_name(timed[0][0], short=True)}'s: the rows of one tumble's "
                 "sensors are of the same moments; a tumble recorded apart goes into a session of "
                 "its own"
             )

@@ -259,6 +259,41 @@ def test_validation_file_and_npy_input(simulated, tmp_path) -> None:
     assert data["metrics"]["validation"]["samples"] == 500
 
 
+def test_a_recording_on_standard_input_fits_as_its_file_does(simulated, tmp_path) -> None:
+    asked = ("fit", "tumble", "--sensor", "mag", "--reference", "47.64", "--json")
+    from_file = run_cli(*asked[:2], str(simulated), *asked[2:])
+    piped = run_cli(*asked[:2], "-", *asked[2:], stdin=simulated.read_text())
+    assert from_file.returncode == 0, from_file.stderr
+    assert piped.returncode == 0, piped.stderr
+    file_fit, piped_fit = json.loads(from_file.stdout), json.loads(piped.stdout)
+    assert piped_fit["metrics"]["train"]["samples"] == 1050  # 70% of the 1500 rows
+    for key in ("A", "b", "metrics"):
+        assert piped_fit[key] == file_fit[key]
+    # a .npy array is told from text by its first bytes, as a pipe has no file name
+    rows = np.loadtxt(simulated, delimiter=",", skiprows=1)
+    array = tmp_path / "mag.npy"
+    np.save(array, rows[:, 4:7])
+    npy = subprocess.run(
+        [sys.executable, "-m", "tumblecal.tui.cli", *asked[:2], "-", *asked[2:]],
+        input=array.read_bytes(),
+        capture_output=True,
+        timeout=120,
+    )
+    assert npy.returncode == 0, npy.stderr
+    assert json.loads(npy.stdout)["A"] == file_fit["A"]
+
+
+def test_standard_input_holds_one_recording(simulated) -> None:
+    twice = run_cli(
+        "fit", "tumble", "-", "--sensor", "mag", "--validation", "-", stdin=simulated.read_text()
+    )
+    one_line_error(twice, "- (standard input) is given twice", "save the others to files")
+    nothing = run_cli("fit", "tumble", "-", "--sensor", "mag", stdin="")
+    one_line_error(nothing, "stdin: nothing came on standard input", "pipe the recording in")
+    words = run_cli("fit", "minmax", "-", stdin="hello\nworld\n")
+    one_line_error(words, "stdin: no rows of numbers found")
+
+
 def one_line_error(result, *words: str) -> None:
     assert result.returncode == 1, result.stderr
     assert result.stdout == ""

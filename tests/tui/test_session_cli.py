@@ -422,6 +422,26 @@ def test_apply_reproduces_the_stored_corrected_data(simulated, tmp_path) -> None
     )
 
 
+def test_apply_and_import_take_a_log_on_standard_input(simulated, tmp_path) -> None:
+    session = fresh_copy(simulated, tmp_path)
+    log = (session / "raw/tumble.csv").read_text()
+    asked = ("apply", str(session / "calibration.json"))
+    from_file = run_cli(*asked, str(session / "raw/tumble.csv"), "--sensor", "mag", "-o", "-")
+    piped = run_cli(*asked, "-", "--sensor", "mag", "-o", "-", stdin=log)
+    assert piped.returncode == 0, piped.stderr
+    assert piped.stdout == from_file.stdout
+    assert piped.stdout.count("\n") == log.count("\n")  # the header for the header, a row a row
+    imported = run_cli(
+        "import", "-", "--step", "tumble", "--into", "piped", "--sessions-dir",
+        str(tmp_path / "more"), stdin=log,
+    )  # fmt: skip
+    assert imported.returncode == 0, imported.stderr
+    (made,) = (tmp_path / "more").iterdir()
+    assert (made / "raw/tumble.csv").read_text() == log
+    manifest = json.loads((made / "session.json").read_text())
+    assert manifest["steps"]["tumble"]["options"]["source_files"] == ["stdin"]
+
+
 def test_apply_takes_an_adafruit_examples_log_in_its_units(simulated, tmp_path) -> None:
     """A calibration fitted in the chip's counts, applied to the lines the Adafruit example
     prints of the same readings (m/s^2, uT, two decimals): the same correction."""
