@@ -101,6 +101,24 @@ def restate_mag_axes(session: Session, name: str) -> dict[str, str | None]:
     return {step: session.restate_option(step, "mag_axes", name) for step in tumbles}
 
 
+def restate_local_field(
+    session: Session, field: Mapping[str, Any]
+) -> dict[str, Mapping[str, Any] | None]:
+    """Record the field where the session's magnetometer steps were recorded
+    (`StepOptions.local_field`); gives each such step's field before."""
+    steps = [
+        step
+        for step, record in session.steps.items()
+        if set(SENSOR_COLUMNS["mag"]) <= set(record.get("columns", ()))
+    ]
+    if not steps:
+        raise SessionError(
+            f"{session.id} holds no magnetometer step: --location sizes a magnetometer to the "
+            "field there; leave it out"
+        )
+    return {step: session.restate_option(step, "local_field", dict(field)) for step in steps}
+
+
 def restate_counts(session: Session, units: Mapping[str, float]) -> dict[str, dict[str, float]]:
     """Record the counts per unit (`StepOptions.counts_per_unit`) that every step holding one of
     `units`' sensors reads its rows at, as a sketch's m/s^2 logged as counts needs; gives each

@@ -35,7 +35,8 @@ from tumblecal.algorithms.gyro import (
     integrated_angle_deg,
     turn_spans,
 )
-from tumblecal.algorithms.metrics import axes_check, dip_summary
+from tumblecal.algorithms.local_field import LocalField, dip_check, strength_warning
+from tumblecal.algorithms.metrics import axes_check, dip_angles_deg, dip_summary
 from tumblecal.algorithms.result import Algorithm, Calibration
 from tumblecal.algorithms.session.names import SIDE_CODES
 from tumblecal.algorithms.session.raw import RawTable
@@ -107,6 +108,22 @@ class StepOptions:
     # the magnetometer's axes that are the accelerometer's x, y, z ("x, -y, -z", `axes`): its
     # tumble calibration then corrects into the accelerometer's axes
     mag_axes: str | None = None
+    # the World Magnetic Model's field where the steps were recorded (`LocalField.to_dict`):
+    # the magnetometer is sized to its strength, and a tumble's dip is held against it
+    local_field: Mapping[str, Any] | None = None
+
+    @property
+    def field_model(self) -> LocalField | None:
+        return None if self.local_field is None else LocalField.from_dict(dict(self.local_field))
+
+    @property
+    def mag_reference(self) -> float | None:
+        """The magnetometer's field in uT: given, else the model's, else None (read off the
+        fit)."""
+        if "mag" in self.reference:
+            return float(self.reference["mag"])
+        model = self.field_model
+        return None if model is None else model.total_ut
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,7 +138,10 @@ class StepFit:
 
 
 def reference_magnitude(sensor: str, options: StepOptions) -> float | FittedField:
-    """The field magnitude: given, 1 g, or the mag's fitted size at nominal sensitivity."""
+    """The field magnitude: given, 1 g, the model's field at the place, or the mag's fitted
+    size at nominal sensitivity."""
+    if sensor == "mag" and options.mag_reference is not None:
+        return options.mag_reference
     if sensor in options.reference:
         return float(options.reference[sensor])
     if sensor == "accel":
@@ -253,8 +273,9 @@ def field_warning(field_ut: float, per_unit: float) -> str | None:
     return (
         f"the field reads {field_ut:.1f} uT at {per_unit:g} counts per uT, outside the Earth's "
         f"{low:g} to {high:g} uT: the log's counts are another sensitivity (or iron is "
-        f"near){named}, and the calibration's uT are off by as much: give the local field with "
-        "--reference (a geomagnetic calculator gives it), or the sensor's counts per uT, "
+        f"near){named}, and the calibration's uT are off by as much: give the place with "
+        "--location LAT,LON (the World Magnetic Model's field there) or the field with "
+        "--reference, or the sensor's counts per uT, "
         f"--units mag={given} (capture, import, replay) or fit --counts-per-unit {given}"
     )
 
@@ -273,17 +294,25 @@ def sensitivity_warning(calibration: Calibration, options: StepOptions) -> str |
     if sensor == "accel" and "accel" not in options.reference:
         return gravity_warning(1 / map_size(A), per_unit)  # A is sized to 1 g
     field = calibration.reference_magnitude
-    if sensor == "mag" and "mag" not in options.reference and field is not None:
+    if sensor != "mag" or "mag" in options.reference or field is None:
+        return None
+    model = options.field_model
+    if model is None:
         return field_warning(field, per_unit)
-    return None
+    return strength_warning(model, field / (map_size(A) * per_unit), per_unit)  # A: uT/count
 
 
 def with_sensitivity(fit: StepFit, options: StepOptions) -> StepFit:
+    """`fit` with each calibration's sensitivity warning, and the magnetometer's local field
+    in its details where the field it is sized to is the model's."""
     calibrations = {}
     for sensor, calibration in fit.calibrations.items():
         warning = sensitivity_warning(calibration, options)
         if warning is not None:
             calibration = replace(calibration, warnings=(*calibration.warnings, warning))
+        if sensor == "mag" and "mag" not in options.reference and options.local_field:
+            details = {**calibration.details, "local_field": dict(options.local_field)}
+            calibration = replace(calibration, details=details)
         calibrations[sensor] = calibration
     return replace(fit, calibrations=calibrations)
 
@@ -342,7 +371,7 @@ def _fit_step(
         return _plain(step, "accel", calibration, raw)
     if step == "minmax":
         raw = table.get(*SENSOR_COLUMNS["mag"])
-        magnitude = options.reference.get("mag")
+        magnitude = options.mag_reference
         if magnitude is None:  # half the mean range at nominal sensitivity
             magnitude = float(np.mean(np.ptp(raw, axis=0)) / 2 / options.counts_per_unit["mag"])
         return _plain(step, "mag", fit_minmax(raw, magnitude, UNITS["mag"]), raw)
@@ -528,6 +557,11 @@ def _fit_tumble_step(
             )
             if axes is not None:
                 cross_checks["axes"] = axes
+            model = options.field_model
+            if name == "train" and model is not None and "mag_axes" not in (axes or {}):
+                # turned axes give another dip, which the axes check has said
+                dips = dip_angles_deg(accel[in_accel], mag[in_mag])
+                cross_checks["field_model"] = dip_check(model, dips)
     return StepFit(step, calibrations, residuals, cross_checks)
 
 

@@ -52,6 +52,7 @@ def capture(
     clock: Callable[[], float] = time.monotonic,
     tags: Mapping[str, Callable[[], float]] | None = None,
     resume: bool = False,
+    options: Mapping[str, Any] | None = None,
 ) -> Capture:
     """Record `seconds` of `source`'s time (or until it runs out, or `stop()`) into `session`'s
     `step`.
@@ -61,16 +62,18 @@ def capture(
     last of them, so the step reads as one recording.
 
     `tags` adds columns whose value is read as each block arrives, such as the `turn` a user is
-    on. A source failure ends the capture early and comes back in the result, not as an
-    exception; anything else (KeyboardInterrupt too) propagates after the step is closed as
-    incomplete.
+    on; `options`, what a step begun records besides its source (`StepOptions`' names, as the
+    `local_field` where it was recorded). A source failure ends the capture early and comes
+    back in the result, not as an exception; anything else (KeyboardInterrupt too) propagates
+    after the step is closed as incomplete.
     """
     # a source that knows the tag itself (a simulated turn column) keeps its own
     tags = {name: tag for name, tag in (tags or {}).items() if name not in source.columns}
     columns = (*source.columns, *tags)
     units = {name: column_unit(name) for name in columns}
     device = source.device()
-    options: dict[str, Any] = {
+    step_options: dict[str, Any] = {
+        **(options or {}),
         "driver": device.get("driver"),
         "requested_s": seconds if math.isfinite(seconds) else None,  # None: until stopped
     }
@@ -87,14 +90,14 @@ def capture(
     if other_device and step in SENSOR_STEPS and session.take_device(device):
         other_device = False
     if other_device:
-        options["device"] = device
+        step_options["device"] = device
     if resume:
         writer = session.resume_step(step, columns)
         go_on_after = getattr(source, "go_on_after", None)
         if go_on_after is not None:  # a recording played again would repeat the kept rows
             go_on_after(writer.samples)
     else:
-        writer = session.begin_step(step, columns, source.rate_hz, units, options)
+        writer = session.begin_step(step, columns, source.rate_hz, units, step_options)
     # the source's clock starts again at its own zero: shift it to follow the kept rows
     follows = None if writer.last_row is None else writer.last_row[0] + 1.0 / source.rate_hz
     shift: float | None = None

@@ -11,7 +11,7 @@ import signal
 import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from textual.app import App, ComposeResult
 from textual.binding import Binding, BindingType
@@ -26,7 +26,7 @@ from tumblecal.algorithms.session.errors import SessionError
 from tumblecal.drivers.source import Source
 from tumblecal.tui.capture_screen import CaptureScreen
 from tumblecal.tui.interrupts import STOP_SIGNALS
-from tumblecal.tui.report import norm_rms_pct, rms_error
+from tumblecal.tui.report import norm_rms_pct, rms_error, short_field_text
 from tumblecal.tui.state import Workbench
 from tumblecal.tui.step_guide import GUIDES
 
@@ -48,6 +48,8 @@ class HomeScreen(Screen[None]):
         yield Header()
         if self.bench.source_name:
             yield Static(f"source: {self.bench.source_name}", id="source")
+        if self.bench.local_field is not None:
+            yield Static(f"field here: {short_field_text(self.bench.local_field)}", id="place")
         yield Static(id="session")
         yield DataTable(id="steps", cursor_type="row", zebra_stripes=True)
         yield Static("enter: open a step   n: new session   q: quit", id="help")
@@ -157,9 +159,12 @@ class TumblecalApp(App[None]):
         label: str = "tui",
         session: Session | None = None,
         source_name: str | None = None,
+        local_field: dict[str, Any] | None = None,
     ) -> None:
         super().__init__()
-        self.bench = Workbench(open_source, sessions_dir, label, source_name, session)
+        self.bench = Workbench(
+            open_source, sessions_dir, label, source_name, session, local_field=local_field
+        )
 
     def on_mount(self) -> None:
         self.sub_title = "corrected = A @ raw + b"

@@ -4,10 +4,13 @@ names the flag, never a traceback or a fit on nonsense such as an infinite field
 import argparse
 import math
 from collections.abc import Callable, Sequence
-from typing import TypeVar
+from datetime import UTC, datetime
+from typing import Any, TypeVar
 
 from tumblecal.algorithms.axes import canonical_axes
 from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.local_field import check_place, decimal_year, local_field
+from tumblecal.algorithms.tables import SENSOR_COLUMNS
 
 Number = TypeVar("Number", int, float)
 
@@ -85,6 +88,63 @@ def signed_axes(text: str) -> str:
         raise argparse.ArgumentTypeError(str(error)) from None
 
 
+def _degrees(text: str, positive: str, negative: str) -> float:
+    """`52.2`, `-33.9` or `33.9S`: a hemisphere's letter in place of a sign."""
+    letter = text[-1:].upper()
+    if letter in (positive, negative):
+        value = _float(text[:-1])
+        return -value if letter == negative else value
+    return _float(text)
+
+
+def location(text: str) -> tuple[float, float, float]:
+    """--location LAT,LON[,ALT_M]: degrees north and east (`33.9S,18.4E` reads as
+    `-33.9,18.4`), and metres above the WGS 84 ellipsoid (0)."""
+    parts = [part.strip() for part in text.split(",")]
+    if len(parts) not in (2, 3):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not LAT,LON or LAT,LON,ALT_M (e.g. 52.2,0.12 or 33.9S,18.4E,30)"
+        )
+    latitude = _degrees(parts[0], "N", "S")
+    longitude = _degrees(parts[1], "E", "W")
+    altitude = _float(parts[2]) if len(parts) == 3 else 0.0
+    try:
+        check_place(latitude, longitude, altitude)
+    except CalibrationError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return latitude, longitude, altitude
+
+
+def located(
+    place: tuple[float, float, float],
+    reference: float | None,
+    sensor: str,
+    moment: datetime | None = None,
+) -> dict[str, Any]:
+    """--location's field (`LocalField.to_dict`) at `moment` (now), where it can size the
+    magnetometer: never beside --reference, which sizes it too."""
+    if sensor != "mag":
+        raise CalibrationError(
+            f"--location sizes a magnetometer to the Earth's field there, and this is the "
+            f"{sensor}'s fit: leave it out"
+        )
+    if reference is not None:
+        raise CalibrationError(
+            "--location and --reference both give the field's strength: give one (--location "
+            "also checks the dip)"
+        )
+    return local_field(*place, decimal_year(moment or datetime.now(UTC))).to_dict()
+
+
+def reads_mag(columns: Sequence[str]) -> bool:
+    """Whether rows of `columns` hold the magnetometer that --location sizes."""
+    return set(SENSOR_COLUMNS["mag"]) <= set(columns)
+
+
+LOCATION_HELP = (
+    "where the sensor turned, LAT,LON[,ALT_M] (52.2,0.12 or 33.9S,18.4E,30): the magnetometer "
+    "is sized to the World Magnetic Model's field there, and the tumble's dip checked against it"
+)
 MAG_AXES_HELP = (
     "the magnetometer's axes that are the accelerometer's x, y, z (e.g. x,-y,-z, as the dip "
     "check names them): its calibration then corrects into the accelerometer's axes"

@@ -28,10 +28,14 @@ from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import NINE_AXES, Source, SourceError, never
 from tumblecal.drivers.usb_hid import UsbHid
 from tumblecal.tui.arguments import (
+    LOCATION_HELP,
+    located,
+    location,
     non_negative_float,
     positive_float,
     positive_int,
     random_seed,
+    reads_mag,
     session_name,
     units_flag,
 )
@@ -74,6 +78,12 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         action="store_true",
         help="print what was captured as one JSON object: the session, the rows, coverage",
     )
+    grab.add_argument(
+        "--location",
+        type=location,
+        metavar="LAT,LON[,ALT_M]",
+        help=LOCATION_HELP + "; recorded with a step that reads the magnetometer",
+    )
     driver_flags(grab, default="bno055")
     grab.set_defaults(run=run_capture)
 
@@ -83,6 +93,12 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         "--into",
         type=session_name,
         help="go on with a session (id, path, or the newest with this label)",
+    )
+    app.add_argument(
+        "--location",
+        type=location,
+        metavar="LAT,LON[,ALT_M]",
+        help=LOCATION_HELP + "; recorded with every step that reads the magnetometer",
     )
     driver_flags(app, default="simulator")
     app.set_defaults(run=run_app)
@@ -206,7 +222,10 @@ def run_app(args: argparse.Namespace) -> int:
             "the app needs a terminal to draw in (over SSH: ssh -t); to record without one, "
             "use `tumblecal capture STEP --into LABEL`"
         )
-    app = TumblecalApp(step_opener(args), sessions_dir(args), label, session, source_name(args))
+    field = None if args.location is None else located(args.location, None, "mag")
+    app = TumblecalApp(
+        step_opener(args), sessions_dir(args), label, session, source_name(args), field
+    )
     app.run()
     return app.return_code or 0
 
@@ -348,8 +367,19 @@ def replay_origin(args: argparse.Namespace) -> Session:
 
 def run_capture(args: argparse.Namespace) -> int:
     check_step(args.step)
+    if args.location is not None and args.resume:
+        raise SessionError(
+            "--location is recorded as a step begins, and --resume goes on with one: record "
+            "the place with `tumblecal replay SESSION --location ...`"
+        )
+    field = None if args.location is None else located(args.location, None, "mag")
     source = open_source(args)
     try:
+        if field is not None and not reads_mag(source.columns):
+            raise SessionError(
+                f"--location sizes a magnetometer to the Earth's field there, and this source "
+                f"reads {', '.join(source.columns)}: leave it out"
+            )
         if args.resume and existing_session(args.into, args) is None:
             # never a new, empty session to resume nothing in
             raise SessionError(f"no session {args.into} to resume: check --into")
@@ -367,6 +397,7 @@ def run_capture(args: argparse.Namespace) -> int:
                     progress.update,
                     held.check,
                     resume=args.resume,
+                    options=None if field is None else {"local_field": field},
                 )
         except KeyboardInterrupt as interrupt:
             progress.done()

@@ -8,7 +8,7 @@ rows already read.
 import contextlib
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -41,6 +41,7 @@ from tumblecal.algorithms.simulate import BNO055_COUNTS, device_counts
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, TUMBLE_STEPS, UNITS, StepOptions
 from tumblecal.drivers.capture import Capture, capture
 from tumblecal.drivers.source import OpeningStopped, SourceError
+from tumblecal.tui.arguments import reads_mag
 from tumblecal.tui.faults import fault_text
 from tumblecal.tui.report import methods_text, step_results
 from tumblecal.tui.state import Workbench
@@ -335,6 +336,12 @@ class CaptureScreen(Screen[None]):
             f"calibration {check.revision} is of another sensor than this source: not applied"
         )
 
+    def recorded_options(self, columns: Sequence[str]) -> dict[str, Any] | None:
+        """What a step begun here records besides its source: where it turns, for a step that
+        reads the magnetometer (`--location`)."""
+        field = self.bench.local_field
+        return None if field is None or not reads_mag(columns) else {"local_field": field}
+
     def resuming(self) -> bool:
         """Whether space continues this step's capture in the current session: an interrupted
         one (a pulled cable), or a complete one more can be added to (a side missed, a gap in
@@ -377,6 +384,7 @@ class CaptureScreen(Screen[None]):
                 stop=lambda: worker.is_cancelled,
                 tags={"turn": lambda: float(self.turn)} if self.step == "gyro-scale" else None,
                 resume=resume,
+                options=self.recorded_options(source.columns),
             )
         except (CalibrationError, OSError) as error:
             batch.flush()  # every row the capture kept is shown before it is said to end

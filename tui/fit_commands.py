@@ -29,8 +29,11 @@ from tumblecal.algorithms.steps import (
 from tumblecal.algorithms.tables import SENSOR_COLUMNS
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
 from tumblecal.tui.arguments import (
+    LOCATION_HELP,
     MAG_AXES_HELP,
     holdout_share,
+    located,
+    location,
     nonzero_float,
     positive_float,
     random_seed,
@@ -83,6 +86,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         type=positive_float,
         help="field magnitude in output units (accel 1 g; mag: default from --counts-per-unit)",
     )
+    tumble.add_argument("--location", type=location, metavar="LAT,LON[,ALT_M]", help=LOCATION_HELP)
     tumble.add_argument(
         "--counts-per-unit",
         type=positive_float,
@@ -141,6 +145,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     minmax.add_argument("files", type=Path, nargs="+", help="e.g. MagX.csv MagY.csv MagZ.csv")
     minmax.add_argument("--columns", help="mx,my,mz columns")
     minmax.add_argument("--reference", type=positive_float, help="field magnitude, uT")
+    minmax.add_argument("--location", type=location, metavar="LAT,LON[,ALT_M]", help=LOCATION_HELP)
     minmax.add_argument(
         "--counts-per-unit",
         type=positive_float,
@@ -202,6 +207,8 @@ def step_options(
     changes: dict[str, Any] = {"counts_per_unit": counts, "sensors": (sensor,)}
     if flags.get("reference") is not None:
         changes["reference"] = {sensor: flags["reference"]}
+    if flags.get("location") is not None:
+        changes["local_field"] = located(flags["location"], flags.get("reference"), sensor)
     for flag, option in (
         ("radius", "radius"),
         ("iterated", "iterated"),
@@ -246,7 +253,7 @@ def run_fit(args: argparse.Namespace) -> int:
     truth = None
     if getattr(args, "truth", None) is not None:
         truth = load_truth(args.truth, args.sensor)
-        if args.reference is None and args.counts_per_unit is None:
+        if args.reference is None and args.counts_per_unit is None and args.location is None:
             args.reference = truth[0].reference_magnitude  # the field the simulation used
     time = TimeSpec(
         getattr(args, "time_column", None),

@@ -5,6 +5,7 @@ from typing import Any
 
 import numpy as np
 
+from tumblecal.algorithms.local_field import LocalField, place
 from tumblecal.algorithms.replay import COMPARED_METHODS, MethodComparison, Replay
 from tumblecal.algorithms.result import MODEL, Calibration
 from tumblecal.algorithms.steps import StepFit
@@ -129,8 +130,10 @@ def summary(calibration: Calibration) -> str:
             )
         )
     for key, value in calibration.details.items():
-        if key not in ("allan", "truth"):
+        if key not in ("allan", "truth", "local_field"):
             lines.append(f"{key:<11} {_numbers(value)}")
+    if "local_field" in calibration.details:
+        lines.append(f"field       {local_field_text(calibration.details['local_field'])}")
     truth = calibration.details.get("truth")
     if truth:
         bound = truth["error_in_bounds_rms"]
@@ -181,11 +184,46 @@ def describe_replay(replay: Replay) -> str:
             lines += [f"    warning: {w}" for w in calibration.warnings]
         for name, check in dips(fit.cross_checks):
             lines.append(f"{step:<12} {name}: {dip_text(check)} over {check['samples']} samples")
-        if "axes" in fit.cross_checks:
-            lines.append(f"    warning: {fit.cross_checks['axes']['warning']}")
+        lines += [f"{step:<12} {line}" for line in model_dip_lines(fit)[:1]]
+        lines += [f"    warning: {warning}" for warning in cross_check_warnings(fit)]
     lines += [f"{step:<12} not fitted: {why}" for step, why in replay.failed.items()]
     lines += [f"note: {note}" for note in replay.notes]
     return "\n".join(lines)
+
+
+def local_field_text(recorded: dict[str, Any]) -> str:
+    """`49.36 uT, inclination 67.16 deg (WMMHR-2025 at 52.2 N, 0.12 E, 0 m, 2026.98)`."""
+    field = LocalField.from_dict(recorded)
+    return (
+        f"{field.total_ut:.2f} uT, inclination {field.inclination_deg:.2f} deg "
+        f"({field.model} at {place(field)}, {field.year:.2f})"
+    )
+
+
+def short_field_text(recorded: dict[str, Any]) -> str:
+    """`49.4 uT, dip 157.2 deg at 52.2 N, 0.12 E, 0 m (WMMHR-2025)`: within 80 columns."""
+    field = LocalField.from_dict(recorded)
+    return f"{field.total_ut:.1f} uT, dip {field.dip_deg:.1f} deg at {place(field)} ({field.model})"
+
+
+def model_dip_lines(fit: StepFit) -> list[str]:
+    """`dip by the model: 29.41 deg (median 29.38, 0.03 off)`, where the fit had a location."""
+    check = fit.cross_checks.get("field_model")
+    if check is None:
+        return []
+    return [
+        f"dip by the {check['model']}: {check['expected_dip_deg']:.2f} deg (the tumble's median "
+        f"{check['dip_median_deg']:.2f}, {check['difference_deg']:+.2f} off)"
+    ]
+
+
+def cross_check_warnings(fit: StepFit) -> list[str]:
+    """What the dip between the two sensors says is wrong: turned axes, a disturbed field."""
+    return [
+        fit.cross_checks[name]["warning"]
+        for name in ("axes", "field_model")
+        if "warning" in fit.cross_checks.get(name, {})
+    ]
 
 
 def dips(cross_checks: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
@@ -273,10 +311,10 @@ def step_results(replay: Replay, step: str) -> str:
         warnings += [f"  ! {sensor}: {warning}" for warning in calibration.warnings]
     for name, check in dips(fit.cross_checks):
         lines.append(f"  {name}: {dip_text(check)}")
-    if "axes" in fit.cross_checks:
-        warnings.append(f"  ! accel+mag: {fit.cross_checks['axes']['warning']}")
-        if "mag_axes" in fit.cross_checks["axes"]:
-            warnings.append(f"  a: calibrate so here ({fit.cross_checks['axes']['mag_axes']})")
+    lines += [f"  {line}" for line in model_dip_lines(fit)[:1]]
+    warnings += [f"  ! accel+mag: {warning}" for warning in cross_check_warnings(fit)]
+    if "mag_axes" in fit.cross_checks.get("axes", {}):
+        warnings.append(f"  a: calibrate so here ({fit.cross_checks['axes']['mag_axes']})")
     # the numbers first: at 80x24 the warnings below them, and a rest's Allan deviation, may
     # need a scroll (up, down)
     return "\n".join(lines + warnings + allan_lines(fit))

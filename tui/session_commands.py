@@ -10,12 +10,15 @@ from pathlib import Path
 from typing import Any
 
 from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.local_field import LocalField, place
 from tumblecal.algorithms.replay import (
     calibration_findings,
     compare_methods,
     replay_session,
     restate_counts,
+    restate_local_field,
     restate_mag_axes,
+    session_options,
 )
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.errors import SessionError, StorageError
@@ -37,7 +40,10 @@ from tumblecal.algorithms.simulate import SESSION_DURATIONS_S, simulate_session
 from tumblecal.algorithms.steps import STEP_SENSOR, TUMBLE_STEPS, UNITS, StepOptions
 from tumblecal.algorithms.tumble import METHODS, TumbleOptions
 from tumblecal.tui.arguments import (
+    LOCATION_HELP,
     MAG_AXES_HELP,
+    located,
+    location,
     named_positive,
     positive_float,
     random_seed,
@@ -45,7 +51,7 @@ from tumblecal.tui.arguments import (
     signed_axes,
     units_flag,
 )
-from tumblecal.tui.report import describe_replay, methods_text
+from tumblecal.tui.report import describe_replay, local_field_text, methods_text
 from tumblecal.tui.step_inputs import (
     TimeSpec,
     load_side_by_side,
@@ -143,6 +149,9 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     importer.add_argument("--reference", type=positive_float, help="the field magnitude (g or uT)")
     importer.add_argument("--mag-axes", type=signed_axes, metavar="AXES", help=MAG_AXES_HELP)
     importer.add_argument(
+        "--location", type=location, metavar="LAT,LON[,ALT_M]", help=LOCATION_HELP
+    )
+    importer.add_argument(
         "--into",
         required=True,
         type=session_name,
@@ -161,6 +170,12 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         type=signed_axes,
         metavar="AXES",
         help=MAG_AXES_HELP + "; recorded with the tumble",
+    )
+    replay.add_argument(
+        "--location",
+        type=location,
+        metavar="LAT,LON[,ALT_M]",
+        help=LOCATION_HELP + " (on the session's date); recorded with its magnetometer's steps",
     )
     units_flag(
         replay,
@@ -337,6 +352,13 @@ def run_import(args: argparse.Namespace) -> int:
                 f"{loaded.sensor.replace('+', ' and ')}: add --sensor"
             )
         options["reference"] = {loaded.sensor: args.reference}
+    if args.location is not None:
+        if "mag" not in loaded.sensor.split("+"):
+            raise CalibrationError(
+                f"--location sizes a magnetometer to the Earth's field there, and {step} "
+                f"imported holds no magnetometer (it holds {loaded.sensor.replace('+', ' and ')})"
+            )
+        options["local_field"] = located(args.location, args.reference, "mag")
     if args.mag_axes is not None:
         if step not in TUMBLE_STEPS:
             raise CalibrationError(f"--mag-axes is of a tumble's fit, and this is {step}")
@@ -394,13 +416,24 @@ def restate_units(session: Session, step: str, table: RawTable, options: dict[st
 
 
 def restated_lines(session: Session, args: argparse.Namespace) -> list[str]:
-    """Record what --mag-axes and --units say the session's rows are, and say what changed."""
+    """Record what --mag-axes, --location and --units say the session's rows are, and say
+    what changed."""
     lines = []
     if args.mag_axes is not None:
         for step, axes in restate_mag_axes(session, args.mag_axes).items():
             lines.append(
                 f"{session.id} step {step}: magnetometer axes {args.mag_axes} (was "
                 f"{axes or 'its own'})"
+            )
+    if args.location is not None:
+        field = located(args.location, None, "mag", session.created)
+        for step, before in restate_local_field(session, field).items():
+            sized = session_options(session, step, StepOptions()).reference.get("mag")
+            lines.append(
+                f"{session.id} step {step}: the field {local_field_text(field)} (was "
+                + ("none" if before is None else place(LocalField(**before)))
+                + ")"
+                + ("" if sized is None else f"; its recorded {sized:g} uT still sizes it")
             )
     units = dict(args.units)
     for step, counts in (restate_counts(session, units) if units else {}).items():

@@ -21,6 +21,8 @@ class Workbench:
     source_name: str | None = None  # shown on the home screen
     session: Session | None = None  # made on the first capture
     last_replay: Replay | None = None  # the newest fit, for the home screen
+    # where the sensor turns (`LocalField.to_dict`), recorded with every step of the magnetometer
+    local_field: dict[str, Any] | None = None
 
     def session_for(self, device: dict[str, Any]) -> Session:
         """The session to record into, made with the source's device on first use."""

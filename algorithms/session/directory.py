@@ -9,7 +9,7 @@ import secrets
 import shutil
 import threading
 from collections.abc import Iterator, Mapping, Sequence
-from datetime import datetime, timedelta
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any, Self
 
@@ -184,6 +184,16 @@ class Session:
     @property
     def device(self) -> dict[str, Any]:
         return self.manifest.get("device", {})
+
+    @property
+    def created(self) -> datetime | None:
+        """When the session was made, as its manifest says (None where it cannot be read)."""
+        try:
+            return datetime.strptime(self.manifest["created_utc"], "%Y-%m-%dT%H:%M:%SZ").replace(
+                tzinfo=UTC
+            )
+        except (KeyError, TypeError, ValueError):
+            return None
 
     @classmethod
     def create(

@@ -36,6 +36,7 @@ from tumblecal.algorithms.live_quality import (
     live_holds,
     live_quality,
 )
+from tumblecal.algorithms.local_field import local_field
 from tumblecal.algorithms.replay import Replay
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.names import column_unit
@@ -683,6 +684,25 @@ def test_going_on_with_a_session_records_into_it(tmp_path) -> None:
     asyncio.run(drive())
     assert [p.name for p in tmp_path.iterdir()] == [first.path.name]
     assert set(Session.open(first.path).steps) == {"gyro-bias", "minmax"}
+
+
+def test_a_location_is_shown_and_recorded_with_the_magnetometers_steps(tmp_path) -> None:
+    field = local_field(-33.9, 18.4, 0.0, 2026.5).to_dict()
+
+    async def drive() -> None:
+        app = TumblecalApp(simulator, tmp_path, local_field=field)
+        async with app.run_test(size=(80, 24)) as pilot:
+            shown = str(app.screen.query_one("#place", Static).render())
+            assert shown == "field here: 24.9 uT, dip 25.5 deg at 33.9 S, 18.4 E, 0 m (WMMHR-2025)"
+            await record(pilot, "minmax", 100)
+            await pilot.press("escape")
+            await record(pilot, "gyro-bias", 100)
+
+    asyncio.run(drive())
+    (made,) = tmp_path.iterdir()
+    steps = Session.open(made).steps
+    assert steps["minmax"]["options"]["local_field"] == field
+    assert "local_field" not in steps["gyro-bias"]["options"]  # it reads no magnetometer
 
 
 def test_adding_to_a_step_from_a_replay_played_to_its_end_says_so(tmp_path) -> None:

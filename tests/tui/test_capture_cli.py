@@ -21,6 +21,7 @@ from tests.real_data import ROOT
 from tests.sources import SignalledMidRead, circuitpython_loop
 from tumblecal.algorithms.export import profile_fields
 from tumblecal.algorithms.live_quality import live_holds
+from tumblecal.algorithms.local_field import local_field
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.errors import SessionError
 from tumblecal.algorithms.session.names import column_unit
@@ -268,6 +269,7 @@ def test_capture_refusals_are_one_line(tmp_path) -> None:
         (["--driver", "simulator", "--rate", "50"], "--rate is for --driver bno055, lines or hid"),
         (["--port", "/dev/x", "--speed", "10"], "--speed is for --driver simulator or replay"),
         (["--port", "/dev/x", "--columns", "ax,ay,az"], "--columns is for --driver lines, and"),
+        (["--driver", "simulator", "--resume", "--location", "52,0"], "replay SESSION --location"),
     ):
         result = run_cli("capture", "tumble", "--into", "x", "--sessions-dir", str(tmp_path), *args)
         assert result.returncode == 1, result.stderr
@@ -284,6 +286,20 @@ def test_capture_refusals_are_one_line(tmp_path) -> None:
     assert result.returncode == 1
     assert "wobble" in result.stderr
     assert not any(tmp_path.iterdir())
+
+
+def test_a_location_is_recorded_with_a_captured_magnetometer_step(tmp_path) -> None:
+    flags = ("--driver", "simulator", "--speed", "20", "--seconds", "2", "--location", "52.2,0.12")
+    flags += ("--sessions-dir", str(tmp_path))
+    result = run_cli("capture", "minmax", "--into", "placed", *flags)
+    assert result.returncode == 0, result.stderr
+    (made,) = tmp_path.iterdir()
+    recorded = Session.open(made).steps["minmax"]["options"]["local_field"]
+    assert recorded == local_field(52.2, 0.12, 0, recorded["year"]).to_dict()
+    rest = run_cli("capture", "gyro-bias", "--into", "placed", *flags)
+    assert rest.returncode == 1
+    assert "this source reads t_s, gx, gy, gz: leave it out" in rest.stderr
+    assert set(Session.open(made).steps) == {"minmax"}
 
 
 def test_the_app_refuses_flags_that_name_no_source_before_it_starts(tmp_path) -> None:

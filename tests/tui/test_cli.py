@@ -12,6 +12,7 @@ import pytest
 
 from tests.conftest import run_cli
 from tumblecal.algorithms.gyro import gyro_bias, integrated_angle_deg
+from tumblecal.algorithms.local_field import local_field
 from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
 from tumblecal.tui import capture_commands
 from tumblecal.tui.cli import build_parser, main
@@ -292,6 +293,40 @@ def test_standard_input_holds_one_recording(simulated) -> None:
     one_line_error(nothing, "stdin: nothing came on standard input", "pipe the recording in")
     words = run_cli("fit", "minmax", "-", stdin="hello\nworld\n")
     one_line_error(words, "stdin: no rows of numbers found")
+
+
+def test_a_location_sizes_the_magnetometer_to_the_world_magnetic_models_field(
+    simulated,
+) -> None:
+    result = run_cli(
+        "fit", "tumble", str(simulated), "--sensor", "mag", "--location", "33.9S,18.4E,30",
+        "--json",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    fit = json.loads(result.stdout)
+    recorded = fit["details"]["local_field"]
+    assert recorded["latitude_deg"] == -33.9
+    assert recorded["longitude_deg"] == 18.4
+    assert recorded["altitude_m"] == 30.0
+    expected = local_field(-33.9, 18.4, 30.0, recorded["year"])  # the year of the fit
+    assert fit["reference_magnitude"] == expected.total_ut
+    assert recorded == expected.to_dict()
+    text = run_cli("fit", "tumble", str(simulated), "--sensor", "mag", "--location=-33.9,18.4,30")
+    assert text.returncode == 0, text.stderr
+    assert f"field       {expected.total_ut:.2f} uT, inclination " in text.stdout
+    assert "(WMMHR-2025 at 33.9 S, 18.4 E, 30 m, 20" in text.stdout
+    # what cannot go with it is said, and a place that is none is a usage error
+    both = run_cli(
+        "fit", "tumble", str(simulated), "--sensor", "mag", "--location", "52,0",
+        "--reference", "48",
+    )  # fmt: skip
+    one_line_error(both, "--location and --reference both give the field's strength")
+    accel = run_cli("fit", "tumble", str(simulated), "--sensor", "accel", "--location", "52,0")
+    one_line_error(accel, "--location sizes a magnetometer", "the accel's fit")
+    for place in ("52", "91,0", "52,0,1,2", "52N,0N"):
+        bad = run_cli("fit", "minmax", str(simulated), "--location", place)
+        assert bad.returncode == 2, bad.stderr
+        assert "argument --location" in bad.stderr
 
 
 def one_line_error(result, *words: str) -> None:

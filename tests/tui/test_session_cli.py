@@ -1,6 +1,7 @@
 """Session commands as a user runs them: a round trip, and every bad input refused cleanly."""
 
 import csv
+import datetime
 import hashlib
 import io
 import json
@@ -21,6 +22,7 @@ import pytest
 from tests.conftest import run_cli, tumble_only_session
 from tests.sources import adafruit_loop
 from tumblecal.algorithms.export import profile_fields
+from tumblecal.algorithms.local_field import decimal_year, local_field
 from tumblecal.algorithms.replay import MethodComparison
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.names import column_unit
@@ -440,6 +442,69 @@ def test_apply_and_import_take_a_log_on_standard_input(simulated, tmp_path) -> N
     assert (made / "raw/tumble.csv").read_text() == log
     manifest = json.loads((made / "session.json").read_text())
     assert manifest["steps"]["tumble"]["options"]["source_files"] == ["stdin"]
+
+
+def test_replay_with_a_location_checks_the_tumbles_dip_against_the_model(
+    simulated, tmp_path
+) -> None:
+    """The simulator's field points 60.6 deg above the horizontal, as in the south: a
+    northern place's model dips it 67 deg below, so the dip a tumble reads is far from it."""
+    session = fresh_copy(simulated, tmp_path)
+    north = run_cli("replay", str(session), "--location", "52.2,0.12")
+    assert north.returncode == 0, north.stderr
+    manifest = json.loads((session / "session.json").read_text())
+    created = datetime.datetime.strptime(manifest["created_utc"], "%Y-%m-%dT%H:%M:%S%z")
+    expected = local_field(52.2, 0.12, 0, decimal_year(created))  # on the session's date
+    located = [
+        step for step, record in manifest["steps"].items() if "local_field" in record["options"]
+    ]
+    assert sorted(located) == ["minmax", "tumble", "tumble-validation"]  # its magnetometer's
+    assert manifest["steps"]["tumble"]["options"]["local_field"] == expected.to_dict()
+    assert manifest["steps"]["tumble"]["options"]["restated"][-1]["local_field"] is None
+    assert "(was none); its recorded 47.6442 uT still sizes it" in north.stdout
+    assert f"dip by the WMMHR-2025: {90 + expected.inclination_deg:.2f} deg" in north.stdout
+    (warning,) = [
+        line for line in north.stdout.splitlines() if "the field where the sensor" in line
+    ]
+    assert (
+        f"where the WMMHR-2025's inclination of {expected.inclination_deg:.1f} deg at 52.2 N"
+        in (warning)
+    )
+    # in the south, the dip is the model's to a few degrees
+    south = run_cli("replay", str(session), "--location", "33.9S,18.4E")
+    assert south.returncode == 0, south.stderr
+    assert "(was 52.2 N, 0.12 E, 0 m)" in south.stdout
+    assert "the field where the sensor" not in south.stdout
+    calibration = json.loads((session / "calibration.json").read_text())
+    device = manifest["device"]["reference"]["mag"]
+    assert calibration["sensors"]["mag"]["reference_magnitude"] == device  # not the model's
+
+
+def test_import_with_a_location_sizes_the_magnetometer_to_the_model(tmp_path) -> None:
+    log = tmp_path / "mag.csv"
+    result = run_cli("simulate", "tumble", "--samples", "1500", "--seed", "3", "--out", str(log))
+    assert result.returncode == 0, result.stderr
+    where = ("--sessions-dir", str(tmp_path / "sessions"))
+    imported = run_cli(
+        "import", str(log), "--step", "tumble", "--sensor", "mag", "--location", "52.2,0.12",
+        "--into", "bench", *where,
+    )  # fmt: skip
+    assert imported.returncode == 0, imported.stderr
+    (session,) = (tmp_path / "sessions").iterdir()
+    recorded = json.loads((session / "session.json").read_text())["steps"]["tumble"]["options"]
+    field = recorded["local_field"]
+    assert field == local_field(52.2, 0.12, 0, field["year"]).to_dict()
+    replayed = run_cli("replay", session.name, *where)
+    assert replayed.returncode == 0, replayed.stderr
+    mag = json.loads((session / "calibration.json").read_text())["sensors"]["mag"]
+    assert mag["reference_magnitude"] == field["total_ut"]
+    assert mag["details"]["local_field"] == field
+    refused = run_cli(
+        "import", str(log), "--step", "tumble", "--sensor", "accel", "--location", "52.2,0.12",
+        "--into", "other", *where,
+    )  # fmt: skip
+    assert refused.returncode == 1
+    assert "--location sizes a magnetometer to the Earth's field there" in refused.stderr
 
 
 def test_apply_takes_an_adafruit_examples_log_in_its_units(simulated, tmp_path) -> None:
