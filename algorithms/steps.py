@@ -140,13 +140,10 @@ class StepFit:
 def reference_magnitude(sensor: str, options: StepOptions) -> float | FittedField:
     """The field magnitude: given, 1 g, the model's field at the place, or the mag's fitted
     size at nominal sensitivity."""
-    if sensor == "mag" and options.mag_reference is not None:
-        return options.mag_reference
-    if sensor in options.reference:
-        return float(options.reference[sensor])
     if sensor == "accel":
-        return 1.0
-    return FittedField(options.counts_per_unit[sensor])
+        return float(options.reference.get("accel", 1.0))
+    given = options.mag_reference
+    return FittedField(options.counts_per_unit[sensor]) if given is None else given
 
 
 def _times(table: RawTable) -> NDArray[np.float64] | None:
