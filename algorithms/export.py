@@ -14,6 +14,7 @@ import numpy as np
 
 from tumblecal.algorithms.ellipsoid import map_size
 from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.local_field import LocalField, place
 from tumblecal.algorithms.simulate import BNO055_COUNTS, device_counts
 from tumblecal.algorithms.steps import MISMATCH_RATIO, UNITS
 
@@ -81,8 +82,23 @@ def c_header(calibration: Mapping[str, Any]) -> str:
             f"static const float tumblecal_{name}_b[3] = {{{_floats(b)}}};",
             "",
         ]
+        if "local_field" in sensor.get("details", {}):
+            lines += field_constants(LocalField.from_dict(sensor["details"]["local_field"]))
     lines.append("#endif /* TUMBLECAL_CALIBRATION_H */")
     return "\n".join(lines) + "\n"
+
+
+def field_constants(field: LocalField) -> list[str]:
+    """The field the magnetometer is sized to, as firmware wants it: its strength, and the
+    declination that turns a magnetic heading into a true one."""
+    return [
+        f"/* the field where it turned: {field.model} at {place(field)}, {field.year:.2f} */",
+        f"static const float tumblecal_mag_field_uT = {field.total_ut:.9g}f;",
+        f"static const float tumblecal_mag_inclination_deg = {field.inclination_deg:.9g}f;",
+        "/* true heading = magnetic heading + declination (east of true north) */",
+        f"static const float tumblecal_mag_declination_deg = {field.declination_deg:.9g}f;",
+        "",
+    ]
 
 
 def profile_fields(data: bytes) -> dict[str, list[int]]:

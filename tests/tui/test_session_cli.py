@@ -499,6 +499,16 @@ def test_import_with_a_location_sizes_the_magnetometer_to_the_model(tmp_path) ->
     mag = json.loads((session / "calibration.json").read_text())["sensors"]["mag"]
     assert mag["reference_magnitude"] == field["total_ut"]
     assert mag["details"]["local_field"] == field
+    # firmware gets the field, and the declination that makes a heading true
+    header = run_cli("export", session.name, "--format", "c-header", "-o", "-", *where).stdout
+    declination = f"tumblecal_mag_declination_deg = {field['declination_deg']:.9g}f;"
+    assert f"static const float {declination}" in header
+    assert f"tumblecal_mag_field_uT = {field['total_ut']:.9g}f;" in header
+    if shutil.which("gcc"):
+        compiled = subprocess.run(
+            ["gcc", "-x", "c", "-fsyntax-only", "-"], input=header, text=True, capture_output=True
+        )
+        assert compiled.returncode == 0, compiled.stderr
     refused = run_cli(
         "import", str(log), "--step", "tumble", "--sensor", "accel", "--location", "52.2,0.12",
         "--into", "other", *where,
