@@ -15,6 +15,7 @@ from tumblecal.drivers.source import SourceError
 from tumblecal.tui import (
     calibration_commands,
     capture_commands,
+    field_commands,
     fit_commands,
     session_commands,
     simulate_commands,
@@ -37,6 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     session_commands.register(commands)
     calibration_commands.register(commands)
     capture_commands.register(commands)
+    field_commands.register(commands)
     return parser
 
 

@@ -329,6 +329,29 @@ def test_a_location_sizes_the_magnetometer_to_the_world_magnetic_models_field(
         assert "argument --location" in bad.stderr
 
 
+def test_the_field_at_a_place_is_printed_as_the_model_gives_it() -> None:
+    """NOAA's WMMHR2025 test point at 13 S, 59 W, sea level, 2027.5 (2 July 2027, noon):
+    declination -17.36, inclination -15.19 deg, 23219.401813 nT."""
+    result = run_cli("field", "13S,59W", "--date", "2027-07-02", "--json")
+    assert result.returncode == 0, result.stderr
+    field = json.loads(result.stdout)
+    assert field["year"] == pytest.approx(2027.5, abs=0.001)
+    assert field["total_ut"] == pytest.approx(23.219401813, abs=2e-4)  # half a day's change
+    assert field["inclination_deg"] == pytest.approx(-15.19, abs=0.006)
+    assert field["declination_deg"] == pytest.approx(-17.36, abs=0.006)
+    assert field["dip_deg"] == pytest.approx(90 - 15.19, abs=0.006)
+    text = run_cli("field", "13S,59W", "--date", "2027-07-02")
+    assert text.returncode == 0, text.stderr
+    lines = text.stdout.splitlines()
+    assert lines[0] == "WMMHR-2025 at 13 S, 59 W, 0 m, 2027-07-02 (2027.50):"
+    assert lines[1].startswith("  strength     23.22 uT")
+    assert lines[2].startswith("  inclination  15.19 deg above the horizontal")
+    assert lines[3].startswith("  declination  17.36 deg west of true north")
+    assert all(len(line) <= 80 for line in lines)
+    one_line_error(run_cli("field", "52,0", "--date", "2031-01-01"), "holds from 2025 to 2030")
+    assert run_cli("field", "52,0", "--date", "2026-13-01").returncode == 2
+
+
 def one_line_error(result, *words: str) -> None:
     assert result.returncode == 1, result.stderr
     assert result.stdout == ""
