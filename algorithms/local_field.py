@@ -131,10 +131,10 @@ def strength_warning(field: LocalField, read_ut: float, per_unit: float) -> str 
     return (
         f"the field reads {read_ut:.1f} uT at {per_unit:g} counts per uT, where the "
         f"{field.model} gives {field.total_ut:.1f} uT at {place(field)} ({100 * off:+.0f}%, past "
-        f"{100 * STRENGTH_TOLERANCE:g}%): steel or magnets beside the tumble changed the field, "
-        "or the sensor's counts per uT are others; the calibration is sized to the model's "
-        "field, so where the field was another its uT are off by as much: tumble away from "
-        "steel, or give the field measured with --reference"
+        f"{100 * STRENGTH_TOLERANCE:g}%): steel or magnets near the sensor as it turned "
+        "changed the field, or the sensor's counts per uT are others; the calibration is sized "
+        "to the model's field, so where the field was another its uT are off by as much: turn "
+        "it away from steel, or give the field measured with --reference"
     )
 
 
