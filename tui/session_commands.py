@@ -431,7 +431,7 @@ def restated_lines(session: Session, args: argparse.Namespace) -> list[str]:
             sized = session_options(session, step, StepOptions()).reference.get("mag")
             lines.append(
                 f"{session.id} step {step}: the field {local_field_text(field)} (was "
-                + ("none" if before is None else place(LocalField(**before)))
+                + ("none" if before is None else place(LocalField.from_dict(before)))
                 + ")"
                 + ("" if sized is None else f"; its recorded {sized:g} uT still sizes it")
             )
