@@ -142,9 +142,9 @@ def reads_mag(columns: Sequence[str]) -> bool:
 
 
 LOCATION_HELP = (
-    "where the sensor turned, LAT,LON[,ALT_M] (52.2,0.12; the south and west with letters, "
-    "33.9S,18.4E,30, or as --location=-33.9,18.4): the magnetometer is sized to the World "
-    "Magnetic Model's field there, and the tumble's dip checked against it"
+    "where the sensor turned, LAT,LON[,ALT_M] in degrees north and east and metres (52.2,0.12 "
+    "or -33.9,18.4,30, or 33.9S,18.4E): the magnetometer is sized to the World Magnetic "
+    "Model's field there, and the tumble's dip checked against it"
 )
 MAG_AXES_HELP = (
     "the magnetometer's axes that are the accelerometer's x, y, z (e.g. x,-y,-z, as the dip "

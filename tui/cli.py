@@ -7,6 +7,7 @@ errors exit with status 2 (argparse); nothing prints a traceback.
 import argparse
 import io
 import os
+import re
 import sys
 from collections.abc import Sequence
 
@@ -42,6 +43,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# a place south of the equator, `-33.9,18.4`, which argparse would take for a flag
+SIGNED_PLACE = re.compile(r"-(\d+(\.\d*)?|\.\d+),.*")
+
+
+def signed_places(argv: Sequence[str]) -> list[str]:
+    """`argv` with a southern latitude given to --location or `field` as `33.9S`: a place is
+    typed as a GPS gives it, and argparse reads a leading `-` as a flag's."""
+    places = []
+    for number, word in enumerate(argv):
+        given = number > 0 and (argv[number - 1] == "--location" or argv[0] == "field")
+        if given and SIGNED_PLACE.fullmatch(word):
+            latitude, rest = word[1:].split(",", 1)
+            word = f"{latitude}S,{rest}"
+        places.append(word)
+    return places
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     # a terminal whose encoding lacks a mark (`✓`, a plot's `│`) shows `?` there: the output,
     # and the capture it reports, go on
@@ -49,7 +67,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if isinstance(stream, io.TextIOWrapper):
             stream.reconfigure(errors="replace")
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(signed_places(sys.argv[1:] if argv is None else argv))
     raise_on_stop_signals()
     try:
         return int(args.run(args) or 0)

@@ -26,8 +26,8 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         "place",
         type=location,
         metavar="LAT,LON[,ALT_M]",
-        help="degrees north and east, metres above the WGS 84 ellipsoid (52.2,0.12; the south "
-        "and west with letters, 33.9S,18.4E,30, or after --: -- -33.9,18.4)",
+        help="degrees north and east, metres above the WGS 84 ellipsoid (52.2,0.12 or "
+        "-33.9,18.4,30, or 33.9S,18.4E)",
     )
     field.add_argument("--date", type=calendar_day, help="the day, YYYY-MM-DD (today)")
     field.add_argument("--json", action="store_true", help="print the field as one JSON object")

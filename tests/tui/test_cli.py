@@ -311,7 +311,10 @@ def test_a_location_sizes_the_magnetometer_to_the_world_magnetic_models_field(
     expected = local_field(-33.9, 18.4, 30.0, recorded["year"])  # the year of the fit
     assert fit["reference_magnitude"] == expected.total_ut
     assert recorded == expected.to_dict()
-    text = run_cli("fit", "tumble", str(simulated), "--sensor", "mag", "--location=-33.9,18.4,30")
+    # a southern latitude typed as a GPS gives it, which argparse would take for a flag
+    text = run_cli(
+        "fit", "tumble", str(simulated), "--sensor", "mag", "--location", "-33.9,18.4,30"
+    )
     assert text.returncode == 0, text.stderr
     assert f"field       {expected.total_ut:.2f} uT, inclination " in text.stdout
     assert "(WMMHR-2025 at 33.9 S, 18.4 E, 30 m, 20" in text.stdout
@@ -340,7 +343,7 @@ def test_the_field_at_a_place_is_printed_as_the_model_gives_it() -> None:
     assert field["inclination_deg"] == pytest.approx(-15.19, abs=0.006)
     assert field["declination_deg"] == pytest.approx(-17.36, abs=0.006)
     assert field["dip_deg"] == pytest.approx(90 - 15.19, abs=0.006)
-    text = run_cli("field", "13S,59W", "--date", "2027-07-02")
+    text = run_cli("field", "-13,-59", "--date", "2027-07-02")  # the same place, signed
     assert text.returncode == 0, text.stderr
     lines = text.stdout.splitlines()
     assert lines[0] == "WMMHR-2025 at 13 S, 59 W, 0 m, 2027-07-02 (2027.50):"
