@@ -184,7 +184,7 @@ def describe_replay(replay: Replay) -> str:
             lines += [f"    warning: {w}" for w in calibration.warnings]
         for name, check in dips(fit.cross_checks):
             lines.append(f"{step:<12} {name}: {dip_text(check)} over {check['samples']} samples")
-        lines += [f"{step:<12} {line}" for line in model_dip_lines(fit)[:1]]
+        lines += [f"{step:<12} {line}" for line in model_dip_lines(fit)]
         lines += [f"    warning: {warning}" for warning in cross_check_warnings(fit)]
     lines += [f"{step:<12} not fitted: {why}" for step, why in replay.failed.items()]
     lines += [f"note: {note}" for note in replay.notes]
@@ -311,7 +311,7 @@ def step_results(replay: Replay, step: str) -> str:
         warnings += [f"  ! {sensor}: {warning}" for warning in calibration.warnings]
     for name, check in dips(fit.cross_checks):
         lines.append(f"  {name}: {dip_text(check)}")
-    lines += [f"  {line}" for line in model_dip_lines(fit)[:1]]
+    lines += [f"  {line}" for line in model_dip_lines(fit)]
     warnings += [f"  ! accel+mag: {warning}" for warning in cross_check_warnings(fit)]
     if "mag_axes" in fit.cross_checks.get("axes", {}):
         warnings.append(f"  a: calibrate so here ({fit.cross_checks['axes']['mag_axes']})")
