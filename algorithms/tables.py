@@ -309,13 +309,16 @@ class _Scan:
                 self.one(number)
 
 
-def read_lines(lines: list[str], source: str, chunk: int = CHUNK_LINES) -> Table:
+def read_lines(
+    lines: list[str], source: str, chunk: int = CHUNK_LINES, line_offset: int = 0
+) -> Table:
     """Read a log's lines, skipping and counting whatever is not data.
 
     The preamble is read line by line; once the data starts, runs of `chunk` lines go to numpy's
     parser whole, and a run it cannot read as plain numbers is halved until the lines it cannot
     read (line noise, quotes, blank fields) are read alone. The table is the one reading every
-    line alone (`chunk=0`) gives, a 1,000,000-line log ten times sooner.
+    line alone (`chunk=0`) gives, a 1,000,000-line log ten times sooner. Lines are numbered
+    from `line_offset` + 1, as a part of a longer log's are (`table_chunks`).
     """
     events = event_format(lines[:EVENT_LOG_LINES])
     if events is not None:
@@ -351,7 +354,7 @@ def read_lines(lines: list[str], source: str, chunk: int = CHUNK_LINES) -> Table
     )
     width = int(widths.argmax())
     if blocks and width != first[1]:  # most rows are not as wide as the first: every line alone
-        return read_lines(lines, source, chunk=0)
+        return read_lines(lines, source, chunk=0, line_offset=line_offset)
     parts: list[NDArray[np.float64]] = []
     kept: list[tuple[int, list[float | None]]] = []
     for piece in pieces:
@@ -386,8 +389,9 @@ def read_lines(lines: list[str], source: str, chunk: int = CHUNK_LINES) -> Table
         ]
         raise BadSamplesError(
             f"{source}: {int(missing.sum())} row(s) have empty, NaN or infinite values (first at "
-            f"line {bad_lines[0]}): repair or remove them"
+            f"line {bad_lines[0] + line_offset}): repair or remove them"
         )
+    skipped = [(number + line_offset, why) for number, why in skipped]
     return Table(data=data, columns=columns, skipped=tuple(sorted(skipped)), source=source)
 
 
@@ -428,6 +432,14 @@ def _read_events(lines: list[str], source: str, events: EventFormat) -> Table:
 
 def read_table(path: str | Path) -> Table:
     """Read a text table or a `.npy` array from `path`."""
+    path = recording_file(path)
+    if path.stat().st_size > MAX_TABLE_BYTES:
+        raise TableError(f"{path}: larger than {MAX_TABLE_BYTES // 1024**3} GiB; split the file")
+    return table_of_bytes(path.read_bytes(), str(path), path.suffix == ".npy")
+
+
+def recording_file(path: str | Path) -> Path:
+    """`path`, where it names a recording's regular file; else what it names instead."""
     path = Path(path)
     if path.is_dir():
         raise TableError(f"{path} is a folder; give the recording's file")
@@ -435,9 +447,7 @@ def read_table(path: str | Path) -> Table:
         raise TableError(f"{path}: no such file; check the path")
     if not path.is_file():
         raise TableError(f"{path} is not a regular file; save the recording to a file first")
-    if path.stat().st_size > MAX_TABLE_BYTES:
-        raise TableError(f"{path}: larger than {MAX_TABLE_BYTES // 1024**3} GiB; split the file")
-    return table_of_bytes(path.read_bytes(), str(path), path.suffix == ".npy")
+    return path
 
 
 NPY_MAGIC = b"\x93NUMPY"  # how every .npy file begins

@@ -2,6 +2,7 @@
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -20,9 +21,10 @@ from tumblecal.algorithms.sketch_events import event_units_said
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
 from tumblecal.algorithms.tables import Table, format_rows
 from tumblecal.tui.arguments import units_flag
-from tumblecal.tui.output import named, report, write_output
+from tumblecal.tui.interrupts import exit_code, interrupted_by
+from tumblecal.tui.output import named, output_to, report, write_output
 from tumblecal.tui.session_commands import open_session, session_argument, sessions_flag
-from tumblecal.tui.step_inputs import read_recording
+from tumblecal.tui.step_inputs import recording_tables
 
 EXPORT_FORMATS = ("json", "c-header", "bno055-profile", "ros-yaml")
 
@@ -114,6 +116,9 @@ def run_export(args: argparse.Namespace) -> int:
 
 
 def run_apply(args: argparse.Namespace) -> int:
+    """Correct the log a chunk of lines at a time, writing each as it is corrected: a log of any
+    length in the memory of a chunk, and one still being written as it arrives. Ctrl-C keeps
+    what was corrected."""
     calibration = read_calibration_file(args.calibration)
     sensors = calibration.get("sensors", {})
     if args.sensor not in sensors:
@@ -124,37 +129,50 @@ def run_apply(args: argparse.Namespace) -> int:
     A = np.array(sensors[args.sensor]["A"], dtype=float)
     b = np.array(sensors[args.sensor]["b"], dtype=float)
     unit = sensors[args.sensor]["unit"]
-    table = read_recording(args.file)
-    raw = table.select(args.columns, args.sensor)
-    raw, read_as = in_calibration_counts(raw, table, calibration, args.sensor, dict(args.units))
-    corrected = raw @ A.T + b
-    names = [f"{name}_{unit}" for name in SENSOR_COLUMNS[args.sensor]] + [f"norm_{unit}"]
-    columns = [*names]
-    values = np.column_stack([corrected, np.linalg.norm(corrected, axis=1)])
-    times = table.times_s()
-    if times is not None:
-        columns.insert(0, "t_s")
-        values = np.column_stack([times, values])
-    write_output(args.output, ",".join(columns) + "\n" + format_rows(values))
     # against the field the fit was made for, as the app checks a capture live
     check = LiveCheck.of({**calibration, "sensors": {args.sensor: sensors[args.sensor]}})
-    if check is not None:
-        axes = tuple(SENSOR_COLUMNS[args.sensor])
-        if times is None:
-            check.add(raw, axes)
-        else:
-            check.add(np.column_stack([times, raw]), ("t_s", *axes))
+    axes = tuple(SENSOR_COLUMNS[args.sensor])
+    rows, read_as = 0, None
+    stopped: KeyboardInterrupt | None = None
+    with output_to(args.output) as out:
+        try:
+            for table in recording_tables(args.file):
+                raw = table.select(args.columns, args.sensor)
+                raw, read_as = in_calibration_counts(
+                    raw, table, calibration, args.sensor, dict(args.units)
+                )
+                corrected = raw @ A.T + b
+                values = np.column_stack([corrected, np.linalg.norm(corrected, axis=1)])
+                times = table.times_s()
+                if not rows:
+                    names = [f"{name}_{unit}" for name in axes] + [f"norm_{unit}"]
+                    out.write(",".join(["t_s", *names] if times is not None else names) + "\n")
+                if times is not None:
+                    values = np.column_stack([times, values])
+                out.write(format_rows(values))
+                out.flush()  # a reader downstream has each chunk as it is corrected
+                rows += len(values)
+                if check is not None:
+                    check.add(
+                        raw if times is None else np.column_stack([times, raw]),
+                        (axes if times is None else ("t_s", *axes)),
+                    )
+        except KeyboardInterrupt as interrupt:  # the rows corrected so far are written
+            stopped = interrupt
     report(
         args.output,
-        f"corrected {len(values)} {args.sensor} rows into {named(args.output)} "
+        f"corrected {rows} {args.sensor} rows into {named(args.output)} "
         f"(corrected = A @ raw + b, in {unit})"
-        + ("" if check is None else f"; norm error RMS {check.errors()}"),
+        + ("" if check is None or not rows else f"; norm error RMS {check.errors()}"),
     )
     if read_as is not None:
         report(args.output, read_as)
     for mismatch in [] if check is None else check.mismatches():
         told = "" if read_as is not None else f"; or give the log's with --units {args.sensor}=N"
         report(args.output, f"warning: {mismatch}{told}")
+    if stopped is not None:
+        print(f"tumblecal: {interrupted_by(stopped)}", file=sys.stderr)
+        return exit_code(stopped)
     return 0
 
 

@@ -2,9 +2,12 @@
 
 import os
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import TextIO
 
-from tumblecal.algorithms.session.files import atomic_write_text
+from tumblecal.algorithms.session.files import atomic_writer
 
 
 class OutputError(Exception):
@@ -12,19 +15,29 @@ class OutputError(Exception):
 
 
 def write_output(path: Path, text: str) -> None:
-    """Write `text` whole to `path` (atomically: no half-written file), or to stdout for `-`.
+    """Write `text` whole to `path` (atomically: no half-written file), or to stdout for `-`
+    (see `output_to`)."""
+    with output_to(path) as handle:
+        handle.write(text)
+        handle.flush()
+
+
+@contextmanager
+def output_to(path: Path) -> Iterator[TextIO]:
+    """A handle to write `path` a piece at a time: stdout for `-` (flush each piece for a
+    reader downstream to have it at once); else a file renamed into place once the block
+    ends, so an error part way leaves no half-written file.
 
     A device, pipe or socket (`/dev/null`, `/dev/stdout`, a named pipe) is written to, never
     replaced by a file; a link to a file keeps being a link, and the file it names is written.
     """
     if str(path) == "-":
-        sys.stdout.write(text)
-        sys.stdout.flush()
+        yield sys.stdout
         return
     if path.exists() and not path.is_file() and not path.is_dir():  # both follow links
         try:
             with open(path, "w", encoding="utf-8") as handle:
-                handle.write(text)
+                yield handle
         except OSError as error:
             raise OutputError(f"{path}: cannot be written ({error.strerror})") from error
         return
@@ -34,7 +47,8 @@ def write_output(path: Path, text: str) -> None:
         raise OutputError(f"{path}: the folder {path.parent} does not exist; create it first")
     if path.is_dir():
         raise OutputError(f"{path} is a folder; give a file name")
-    atomic_write_text(path, text, elsewhere="give a file on another disk or folder")
+    with atomic_writer(path, elsewhere="give a file on another disk or folder") as handle:
+        yield handle
 
 
 def named(path: Path) -> str:

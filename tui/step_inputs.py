@@ -4,10 +4,12 @@
 so a file fits the same way whether or not it went through a session first.
 """
 
+import os
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 from numpy.typing import NDArray
@@ -17,13 +19,17 @@ from tumblecal.algorithms.session.names import check_step
 from tumblecal.algorithms.session.raw import RawTable
 from tumblecal.algorithms.sketch_events import event_units_said
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, STEP_SENSOR
+from tumblecal.algorithms.table_chunks import table_chunks
 from tumblecal.algorithms.tables import (
     MAX_TABLE_BYTES,
+    NPY_MAGIC,
     PLANE_COLUMNS,
     Table,
     read_table,
+    recording_file,
     table_of_bytes,
 )
+from tumblecal.tui.line_chunks import READ_BYTES, line_chunks
 
 TIME_UNITS = {"s": 1.0, "ms": 1e-3}
 STDIN = "-"  # a recording's name for standard input: `ssh robot cat imu.log | tumblecal fit ... -`
@@ -35,7 +41,8 @@ class _StandardInput:
 
     taken = False
 
-    def read(self) -> bytes:
+    def take(self) -> BinaryIO:
+        """The stream, the once it may be read."""
         if self.taken:
             raise CalibrationError(
                 f"{STDIN} (standard input) is given twice, and it holds one recording: save the "
@@ -49,7 +56,10 @@ class _StandardInput:
                 "reading the recording from standard input: paste it, then Ctrl-D",
                 file=sys.stderr,
             )
-        content = sys.stdin.buffer.read(MAX_TABLE_BYTES + 1)
+        return sys.stdin.buffer
+
+    def read(self) -> bytes:
+        content = self.take().read(MAX_TABLE_BYTES + 1)
         if len(content) > MAX_TABLE_BYTES:
             raise CalibrationError(
                 f"{STDIN_NAME}: larger than {MAX_TABLE_BYTES // 1024**3} GiB; split the recording"
@@ -70,6 +80,30 @@ def read_recording(path: Path) -> Table:
     if str(path) == STDIN:
         return table_of_bytes(_STANDARD_INPUT.read(), STDIN_NAME)
     return read_table(path)
+
+
+def recording_tables(path: Path) -> Iterator[Table]:
+    """A recording's table a chunk of lines at a time (`table_chunks`), from its file or from
+    standard input for `-`, where it arrives as it is written; a `.npy` array whole."""
+    if str(path) != STDIN:
+        path = recording_file(path)
+        if path.suffix == ".npy":
+            yield read_table(path)
+            return
+        with open(path, "rb") as handle:
+            yield from table_chunks(line_chunks(handle, str(path)), str(path))
+        return
+    stream = _STANDARD_INPUT.take()
+    head = os.read(stream.fileno(), READ_BYTES)
+    if not head:
+        raise CalibrationError(
+            f"{STDIN_NAME}: nothing came on standard input; pipe the recording in "
+            "(cat imu.log | tumblecal ...), or give its file"
+        )
+    if head.startswith(NPY_MAGIC):
+        yield table_of_bytes(head + stream.read(), STDIN_NAME, npy=True)
+        return
+    yield from table_chunks(line_chunks(stream, STDIN_NAME, head), STDIN_NAME)
 
 
 def recording_name(path: Path, short: bool = False) -> str:

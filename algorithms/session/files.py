@@ -6,11 +6,12 @@ import os
 import re
 import secrets
 import shutil
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from functools import cache
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 from jsonschema import Draft202012Validator
 from jsonschema.exceptions import best_match
@@ -28,10 +29,20 @@ def atomic_write_text(
 ) -> None:
     """Write via a temporary file, fsync, rename and fsync the folder: all or nothing; a
     refusal says to free space or write `elsewhere`."""
+    with atomic_writer(path, elsewhere) as handle:
+        handle.write(text)
+
+
+@contextmanager
+def atomic_writer(path: Path, elsewhere: str = "use another sessions folder") -> Iterator[TextIO]:
+    """A temporary file beside `path` to write a piece at a time, renamed over it (after an
+    fsync, and the folder's) once the block ends: all or nothing. An exception in the block
+    leaves the old file whole and no half copy; a refusal says to free space or write
+    `elsewhere`."""
     temporary = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
     try:
         with open(temporary, "w", encoding="utf-8") as handle:
-            handle.write(text)
+            yield handle
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(temporary, path)
@@ -39,6 +50,9 @@ def atomic_write_text(
     except OSError as error:  # a full disk: the old file stays whole, and no half copy lingers
         temporary.unlink(missing_ok=True)
         raise storage_error(path, error, elsewhere) from error
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
 
 
 def copy_aside(path: Path) -> Path:

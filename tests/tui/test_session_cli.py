@@ -7,11 +7,15 @@ import io
 import json
 import os
 import re
+import select
 import shlex
 import shutil
+import signal
 import stat
 import subprocess
+import sys
 import threading
+import time
 from importlib import resources
 from pathlib import Path
 
@@ -515,6 +519,44 @@ def test_import_with_a_location_sizes_the_magnetometer_to_the_model(tmp_path) ->
     )  # fmt: skip
     assert refused.returncode == 1
     assert "--location sizes a magnetometer to the Earth's field there" in refused.stderr
+
+
+def test_apply_corrects_a_log_as_it_is_written_and_ctrl_c_keeps_what_it_corrected(
+    simulated, tmp_path
+) -> None:
+    """`tail -f imu.log | tumblecal apply ... - -o -`: each chunk is written as it arrives."""
+    session = fresh_copy(simulated, tmp_path)
+    lines = (session / "raw/tumble.csv").read_text().splitlines(keepends=True)
+    calibration = str(session / "calibration.json")
+    for output in ("-", str(tmp_path / "corrected.csv")):
+        apply = subprocess.Popen(
+            [sys.executable, "-m", "tumblecal.tui.cli", "apply", calibration, "-", "--sensor",
+             "mag", "-o", output],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        )  # fmt: skip
+        assert apply.stdin is not None
+        assert apply.stdout is not None
+        apply.stdin.write("".join(lines[:401]).encode())  # the header and 400 rows, then a pause
+        apply.stdin.flush()
+        if output == "-":
+            written = b""
+            deadline = time.monotonic() + 20
+            while written.count(b"\n") < 401 and time.monotonic() < deadline:
+                if select.select([apply.stdout], [], [], 0.5)[0]:
+                    written += os.read(apply.stdout.fileno(), 1 << 16)
+            assert written.count(b"\n") == 401  # before the log goes on
+        else:
+            time.sleep(3)
+        apply.send_signal(signal.SIGINT)  # as Ctrl-C ends a `tail -f`
+        reported, said = apply.communicate(timeout=30)
+        assert apply.returncode == 130, said
+        summary = said if output == "-" else reported  # beside the data, or on its own
+        shown = "stdout" if output == "-" else output
+        assert f"corrected 400 mag rows into {shown} ".encode() in summary
+        assert said.rstrip().endswith(b"tumblecal: interrupted")
+    kept = np.loadtxt(tmp_path / "corrected.csv", delimiter=",", skiprows=1)
+    assert kept.shape == (400, 5)  # the file holds what was corrected, renamed into place
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
 
 
 def test_apply_takes_an_adafruit_examples_log_in_its_units(simulated, tmp_path) -> None:
