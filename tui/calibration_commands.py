@@ -40,7 +40,13 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     sessions_flag(export)
     export.set_defaults(run=run_export)
 
-    apply = commands.add_parser("apply", help="correct a CSV with a calibration file")
+    apply = commands.add_parser(
+        "apply",
+        help="correct a CSV with a calibration file",
+        description="Correct a log with a calibration file, a chunk of lines at a time: a log "
+        "still being written (tail -f imu.log | tumblecal apply cal.json - --sensor mag -o -) "
+        "is corrected as it arrives, and Ctrl-C keeps every row corrected.",
+    )
     apply.add_argument("calibration", type=Path, help="a calibration.json")
     apply.add_argument(
         "file", type=Path, help="the recording to correct (CSV or text log; - for stdin)"
