@@ -11,6 +11,7 @@ inclination, which no fit of one sensor alone can check.
 """
 
 import datetime
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -19,6 +20,7 @@ from numpy.typing import NDArray
 from pygeomag import GeoMag
 
 from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.tables import SENSOR_COLUMNS
 
 MODEL_FILE = "wmm/WMMHR_2025.COF"  # as pygeomag ships it
 ALTITUDE_M = (-1_000.0, 850_000.0)  # the model's range, from 1 km below the ellipsoid
@@ -55,6 +57,11 @@ class LocalField:
                 f"a recorded local field lacks a value or has one too many ({error}): replay "
                 "with --location again"
             ) from None
+
+
+def reads_mag(columns: Sequence[str]) -> bool:
+    """Whether rows of `columns` hold the magnetometer a local field sizes."""
+    return set(SENSOR_COLUMNS["mag"]) <= set(columns)
 
 
 def decimal_year(moment: datetime.datetime) -> float:

@@ -15,6 +15,7 @@ from tumblecal.algorithms.errors import (
     TooFewSamplesError,
     UnitMismatchError,
 )
+from tumblecal.algorithms.local_field import reads_mag
 from tumblecal.algorithms.metrics import norm_rms_pct
 from tumblecal.algorithms.result import Calibration, jsonable
 from tumblecal.algorithms.session.directory import Session
@@ -106,11 +107,7 @@ def restate_local_field(
 ) -> dict[str, Mapping[str, Any] | None]:
     """Record the field where the session's magnetometer steps were recorded
     (`StepOptions.local_field`); gives each such step's field before."""
-    steps = [
-        step
-        for step, record in session.steps.items()
-        if set(SENSOR_COLUMNS["mag"]) <= set(record.get("columns", ()))
-    ]
+    steps = [step for step, record in session.steps.items() if reads_mag(record.get("columns", ()))]
     if not steps:
         raise SessionError(
             f"{session.id} holds no magnetometer step: --location sizes a magnetometer to the "

@@ -10,7 +10,6 @@ from typing import Any, TypeVar
 from tumblecal.algorithms.axes import canonical_axes
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.local_field import check_place, decimal_year, local_field
-from tumblecal.algorithms.tables import SENSOR_COLUMNS
 
 Number = TypeVar("Number", int, float)
 
@@ -134,11 +133,6 @@ def located(
             "also checks the dip)"
         )
     return local_field(*place, decimal_year(moment or datetime.now(UTC))).to_dict()
-
-
-def reads_mag(columns: Sequence[str]) -> bool:
-    """Whether rows of `columns` hold the magnetometer that --location sizes."""
-    return set(SENSOR_COLUMNS["mag"]) <= set(columns)
 
 
 LOCATION_HELP = (

@@ -12,6 +12,7 @@ from serial.tools import list_ports
 
 from tumblecal.algorithms.coverage import RunningCoverage
 from tumblecal.algorithms.export import bno055_profile, profile_fields
+from tumblecal.algorithms.local_field import reads_mag
 from tumblecal.algorithms.replay import checked_calibration
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.errors import SessionError, being_recorded_error
@@ -35,7 +36,6 @@ from tumblecal.tui.arguments import (
     positive_float,
     positive_int,
     random_seed,
-    reads_mag,
     session_name,
     units_flag,
 )

@@ -26,6 +26,7 @@ from textual.worker import get_current_worker
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.live_check import LiveCheck
 from tumblecal.algorithms.live_quality import holds_count
+from tumblecal.algorithms.local_field import reads_mag
 from tumblecal.algorithms.replay import (
     Replay,
     compare_methods,
@@ -41,7 +42,6 @@ from tumblecal.algorithms.simulate import BNO055_COUNTS, device_counts
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, TUMBLE_STEPS, UNITS, StepOptions
 from tumblecal.drivers.capture import Capture, capture
 from tumblecal.drivers.source import OpeningStopped, SourceError
-from tumblecal.tui.arguments import reads_mag
 from tumblecal.tui.faults import fault_text
 from tumblecal.tui.report import methods_text, step_results
 from tumblecal.tui.state import Workbench
