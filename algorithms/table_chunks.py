@@ -29,8 +29,9 @@ def table_chunks(chunks: Iterable[list[str]], source: str) -> Iterator[Table]:
     remaining = iter(chunks)
     start = None
     for chunk in remaining:
+        if start is None and (found := _first_row(chunk)) is not None:
+            start = len(pending) + found  # searched for once, in the chunk it came in
         pending += chunk
-        start = _first_row(pending)
         # the format is told from the first EVENT_LOG_LINES, as of a whole log
         if start is not None and len(pending) >= EVENT_LOG_LINES:
             break
