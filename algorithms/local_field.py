@@ -17,7 +17,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from pygeomag import GeoMag
 
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.tables import SENSOR_COLUMNS
@@ -91,6 +90,8 @@ def local_field(
 ) -> LocalField:
     """The WMMHR2025's field at a place (degrees north and east, metres above the WGS 84
     ellipsoid) in a decimal `year`."""
+    from pygeomag import GeoMag  # loads only where a place is given, not at every start
+
     check_place(latitude_deg, longitude_deg, altitude_m)
     model = GeoMag(coefficients_file=MODEL_FILE, high_resolution=True)
     first, last = model.life_span
