@@ -58,18 +58,23 @@ class _StandardInput:
             )
         return sys.stdin.buffer
 
-    def read(self) -> bytes:
-        content = self.take().read(MAX_TABLE_BYTES + 1)
-        if len(content) > MAX_TABLE_BYTES:
-            raise CalibrationError(
-                f"{STDIN_NAME}: larger than {MAX_TABLE_BYTES // 1024**3} GiB; split the recording"
-            )
+    @staticmethod
+    def came(content: bytes) -> bytes:
+        """`content`, the first bytes read, where any came."""
         if not content:
             raise CalibrationError(
                 f"{STDIN_NAME}: nothing came on standard input; pipe the recording in "
                 "(cat imu.log | tumblecal ...), or give its file"
             )
         return content
+
+    def read(self) -> bytes:
+        content = self.take().read(MAX_TABLE_BYTES + 1)
+        if len(content) > MAX_TABLE_BYTES:
+            raise CalibrationError(
+                f"{STDIN_NAME}: larger than {MAX_TABLE_BYTES // 1024**3} GiB; split the recording"
+            )
+        return self.came(content)
 
 
 _STANDARD_INPUT = _StandardInput()  # one per process, as the process has one stdin
@@ -94,12 +99,7 @@ def recording_tables(path: Path) -> Iterator[Table]:
             yield from table_chunks(line_chunks(handle, str(path)), str(path))
         return
     stream = _STANDARD_INPUT.take()
-    head = os.read(stream.fileno(), READ_BYTES)
-    if not head:
-        raise CalibrationError(
-            f"{STDIN_NAME}: nothing came on standard input; pipe the recording in "
-            "(cat imu.log | tumblecal ...), or give its file"
-        )
+    head = _STANDARD_INPUT.came(os.read(stream.fileno(), READ_BYTES))
     if head.startswith(NPY_MAGIC):
         yield table_of_bytes(head + stream.read(), STDIN_NAME, npy=True)
         return
