@@ -117,12 +117,17 @@ class StepOptions:
         return None if self.local_field is None else LocalField.from_dict(dict(self.local_field))
 
     @property
+    def sizing_model(self) -> LocalField | None:
+        """The model's field, where it sizes the magnetometer: no field is given."""
+        return None if "mag" in self.reference else self.field_model
+
+    @property
     def mag_reference(self) -> float | None:
         """The magnetometer's field in uT: given, else the model's, else None (read off the
         fit)."""
         if "mag" in self.reference:
             return float(self.reference["mag"])
-        model = self.field_model
+        model = self.sizing_model
         return None if model is None else model.total_ut
 
 
@@ -293,7 +298,7 @@ def sensitivity_warning(calibration: Calibration, options: StepOptions) -> str |
     field = calibration.reference_magnitude
     if sensor != "mag" or "mag" in options.reference or field is None:
         return None
-    model = options.field_model
+    model = options.sizing_model
     if model is None:
         return field_warning(field, per_unit)
     return strength_warning(model, field / (map_size(A) * per_unit), per_unit)  # A: uT/count
@@ -307,8 +312,9 @@ def with_sensitivity(fit: StepFit, options: StepOptions) -> StepFit:
         warning = sensitivity_warning(calibration, options)
         if warning is not None:
             calibration = replace(calibration, warnings=(*calibration.warnings, warning))
-        if sensor == "mag" and "mag" not in options.reference and options.local_field:
-            details = {**calibration.details, "local_field": dict(options.local_field)}
+        model = options.sizing_model
+        if sensor == "mag" and model is not None:
+            details = {**calibration.details, "local_field": model.to_dict()}
             calibration = replace(calibration, details=details)
         calibrations[sensor] = calibration
     return replace(fit, calibrations=calibrations)
