@@ -548,7 +548,9 @@ def compare_methods(session: Session) -> list[MethodComparison]:
     fits: dict[str, StepFit] = {}
     failed: dict[str, str] = {}
     for method in COMPARED_METHODS:
-        options = session_options(session, "tumble", StepOptions(TumbleOptions(method=method)))
+        # the ellipsoid fits alone: the gyroscope's from the tumble has no methods to compare
+        fitted = StepOptions(TumbleOptions(method=method), sensors=("accel", "mag"))
+        options = session_options(session, "tumble", fitted)
         try:
             fits[method] = fit_step("tumble", table, options, validation)
         except ValueError as error:

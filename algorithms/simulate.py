@@ -12,7 +12,7 @@ References
 """
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -365,17 +365,23 @@ def distortion_left(
 
 @dataclass(frozen=True, eq=False)
 class GyroTruth:
-    """A simulated gyroscope: `counts = counts_per_dps * (scale * rate + bias_dps) + noise`."""
+    """A simulated gyroscope: `counts = counts_per_dps * (M @ rate + bias_dps) + noise`, M the
+    scale on its diagonal and the `cross` axis sensitivity (its axes' misalignment) off it."""
 
     scale: NDArray[np.float64]
     bias_dps: NDArray[np.float64]
     counts_per_dps: float
     noise_dps: float  # white rate noise per sample
     bias_walk_dps_per_sqrt_s: float
+    cross: NDArray[np.float64] | None = None  # (3, 3), its diagonal 0
+
+    @property
+    def M(self) -> NDArray[np.float64]:
+        return np.diag(self.scale) + (0 if self.cross is None else self.cross)
 
     @property
     def A(self) -> NDArray[np.float64]:
-        return np.diag(1 / self.scale) / self.counts_per_dps
+        return np.linalg.inv(self.M) / self.counts_per_dps
 
     @property
     def b(self) -> NDArray[np.float64]:
@@ -403,6 +409,7 @@ class GyroTruth:
                 "counts_per_dps": self.counts_per_dps,
                 "noise_dps": self.noise_dps,
                 "bias_walk_dps_per_sqrt_s": self.bias_walk_dps_per_sqrt_s,
+                **({} if self.cross is None else {"cross": self.cross}),
                 "unit": "dps",
             }
         )
@@ -427,7 +434,8 @@ def gyro_counts(
     """Rounded counts (n, 3) of true rates (n, 3) with white noise and a random-walk bias."""
     walk = np.cumsum(rng.normal(size=rate_dps.shape), axis=0)
     walk *= truth.bias_walk_dps_per_sqrt_s / np.sqrt(rate_hz)
-    measured = rate_dps * truth.scale + truth.bias_dps + walk
+    sensed = rate_dps * truth.scale if truth.cross is None else rate_dps @ truth.M.T
+    measured = sensed + truth.bias_dps + walk
     measured += truth.noise_dps * rng.normal(size=rate_dps.shape)
     return np.round(truth.counts_per_dps * measured)
 
@@ -442,6 +450,52 @@ def turn_rates(
     s = (np.arange(n_turn) + 0.5) / n_turn
     rate[n_rest : n_rest + n_turn, axis] = angle_deg / duration_s * 2 * np.sin(np.pi * s) ** 2
     return t_s, rate
+
+
+def misaligned_gyro(rng: np.random.Generator, misalignment_deg: float = 1.0) -> GyroTruth:
+    """`simulated_gyro` whose axes also lean `misalignment_deg` (RMS) towards each other, as a
+    gyroscope's die sits beside its accelerometer's, and a cross-axis share of that size."""
+    cross = np.radians(misalignment_deg) * rng.normal(size=(3, 3))
+    np.fill_diagonal(cross, 0.0)
+    return replace(simulated_gyro(rng), cross=cross)
+
+
+@dataclass(frozen=True, eq=False)
+class ImuTumble:
+    """A simulated tumble of the accelerometer and gyroscope held still between turns:
+    rows (n, 7) of t_s, ax, ay, az (counts), gx, gy, gz (counts), and their truths."""
+
+    data: NDArray[np.float64]
+    accel: SensorTruth
+    gyro: GyroTruth
+    columns: tuple[str, ...] = ("t_s", "ax", "ay", "az", "gx", "gy", "gz")
+
+
+def simulate_imu_tumble(
+    seed: int,
+    seconds: float = 60.0,
+    rate_hz: float = 100.0,
+    hold_s: float = 0.5,
+    move_s: float = 0.5,
+    misalignment_deg: float = 1.0,
+    noise_fraction: float = 0.01,
+    sensor_seed: int | None = None,
+) -> ImuTumble:
+    """A BNO055 tumbled by hand: holds at random attitudes joined by quick turns, the
+    accelerometer distorted as the course's and the gyroscope scaled, misaligned and biased.
+    `sensor_seed` draws the sensor apart from the tumble: two tumbles of one sensor."""
+    rng = np.random.default_rng(seed)
+    sensor = rng if sensor_seed is None else np.random.default_rng(sensor_seed)
+    D, B = course_distortion(sensor)
+    accel = SensorTruth("accel", D, B, 1.0, "g", BNO055_COUNTS["accel"])
+    gyro = misaligned_gyro(sensor, misalignment_deg)
+    attitudes, linear, _ = _motion_path(round(seconds * rate_hz), rate_hz, rng, hold_s, move_s)
+    field = attitudes.apply(GRAVITY_G) + linear
+    noisy = field @ D.T + B + noise_fraction * rng.normal(size=field.shape)
+    rates = gyro_counts(gyro, _body_rates_dps(attitudes, rate_hz), rate_hz, rng)
+    t_s = np.arange(len(field)) / rate_hz
+    data = np.column_stack([t_s, np.floor(accel.counts_per_unit * noisy), rates])
+    return ImuTumble(data, accel, gyro)
 
 
 @dataclass(frozen=True, eq=False)

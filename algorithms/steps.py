@@ -9,7 +9,8 @@ The layouts (columns of `raw/<step>.csv`):
     gyro-bias           gx[, gy, gz]
     gyro-drift          t_s, gx, gy, gz
     gyro-scale          t_s, gx, gy, gz, turn    turn 1, 2, 3: one known-angle turn each
-    tumble              t_s, ax, ay, az and/or mx, my, mz   (gx, gy, gz ride along unused)
+    tumble              t_s, ax, ay, az and/or mx, my, mz   [gx, gy, gz: the gyroscope's
+                        scale and misalignment from the turns between its holds]
 
 `fit_step` is what `tumblecal fit` and `tumblecal replay` both run, so a session replays exactly
 as its steps were fitted from files.
@@ -35,6 +36,7 @@ from tumblecal.algorithms.gyro import (
     integrated_angle_deg,
     turn_spans,
 )
+from tumblecal.algorithms.gyro_tumble import TumbleRates, fit_gyro_tumble
 from tumblecal.algorithms.local_field import LocalField, dip_check, strength_warning
 from tumblecal.algorithms.metrics import axes_check, dip_angles_deg, dip_summary
 from tumblecal.algorithms.result import Algorithm, Calibration
@@ -45,6 +47,7 @@ from tumblecal.algorithms.six_position import fit_accel_axes, fit_accel_six_side
 from tumblecal.algorithms.stillness import rate_from_times
 from tumblecal.algorithms.tables import PLANE_COLUMNS, SENSOR_COLUMNS
 from tumblecal.algorithms.tumble import FittedField, TumbleOptions, fit_tumble
+from tumblecal.algorithms.tumble_rows import find_holds
 
 UNITS = {"accel": "g", "mag": "uT", "gyro": "dps"}
 TUMBLE_STEPS = ("tumble", "tumble-validation")  # the ellipsoid fit's recordings
@@ -99,7 +102,8 @@ class StepOptions:
     tumble: TumbleOptions = field(default_factory=TumbleOptions)  # its rate_hz serves every step
     counts_per_unit: Mapping[str, float] = field(default_factory=lambda: dict(BNO055_COUNTS))
     reference: Mapping[str, float] = field(default_factory=dict)  # field magnitude per sensor
-    sensors: tuple[str, ...] = ("accel", "mag")  # which the tumble fits, where present
+    # which the tumble fits, where present; the gyroscope where the accelerometer is too
+    sensors: tuple[str, ...] = ("accel", "mag", "gyro")
     radius: float = 1.0
     iterated: bool = False
     known_angle_deg: float = 180.0
@@ -511,11 +515,13 @@ def _fit_tumble_step(
     calibrations: dict[str, Calibration] = {}
     residuals: dict[str, list[tuple[str, NDArray[np.float64]]]] = {"train": [], "validation": []}
     corrected: dict[str, dict[str, tuple[NDArray[np.intp], NDArray[np.float64]]]] = {}
-    present = [s for s in options.sensors if table.has(*SENSOR_COLUMNS[s])]
+    fields = [s for s in options.sensors if s != "gyro"]
+    present = [s for s in fields if table.has(*SENSOR_COLUMNS[s])]
+    if options.sensors == ("gyro",):
+        return _gyro_tumble_step(step, table, options, validation)
     if not present:
         raise CalibrationError(
-            f"the {step} recording has no {' or '.join(options.sensors)} columns "
-            "(ax,ay,az / mx,my,mz)"
+            f"the {step} recording has no {' or '.join(fields)} columns (ax,ay,az / mx,my,mz)"
         )
     for sensor in present:
         raw = table.get(*SENSOR_COLUMNS[sensor])
@@ -565,7 +571,70 @@ def _fit_tumble_step(
                 # turned axes give another dip, which the axes check has said
                 dips = dip_angles_deg(accel[in_accel], mag[in_mag])
                 cross_checks["field_model"] = dip_check(model, dips)
+    if "gyro" in options.sensors and "accel" in calibrations and table.has(*GYRO_TUMBLE_COLUMNS):
+        try:
+            calibrations["gyro"] = tumble_gyro(table, calibrations["accel"], options, validation)
+        except CalibrationError as error:  # the fields' fits stand without it
+            cross_checks["gyro"] = {"warning": f"no gyroscope calibration from the tumble: {error}"}
     return StepFit(step, calibrations, residuals, cross_checks)
+
+
+GYRO_TUMBLE_COLUMNS = ("t_s", *SENSOR_COLUMNS["accel"], *SENSOR_COLUMNS["gyro"])
+
+
+def _tumble_rates(table: RawTable, accel: Calibration, options: StepOptions) -> TumbleRates:
+    """A tumble's rates, and the turns between its holds that the calibrated accelerometer
+    reads gravity turn by."""
+    raw = table.get(*SENSOR_COLUMNS["accel"])
+    times = table.get("t_s")[:, 0]
+    holds = find_holds(raw, times, options.tumble.rate_hz, options.tumble.seed)
+    counts = options.counts_per_unit["gyro"]
+    return TumbleRates.of(
+        table.get(*SENSOR_COLUMNS["gyro"]), times, accel.apply(raw), holds.still, counts
+    )
+
+
+def tumble_gyro(
+    table: RawTable, accel: Calibration, options: StepOptions, validation: RawTable | None
+) -> Calibration:
+    """The gyroscope's calibration from a tumble's turns between holds (`gyro_tumble`), in the
+    axes `accel` corrects into; a gyro-bias's bias where given, else the holds'."""
+    held = None
+    if validation is not None and validation.has(*GYRO_TUMBLE_COLUMNS):
+        held = _tumble_rates(validation, accel, options)
+    bias, _ = _given_bias(options, list(SENSOR_COLUMNS["gyro"]))
+    calibration = fit_gyro_tumble(
+        _tumble_rates(table, accel, options),
+        options.counts_per_unit["gyro"],
+        bias,
+        held,
+        options.tumble.holdout,
+        options.tumble.seed,
+    )
+    frame = {"A": accel.A.tolist(), "b": accel.b.tolist(), "algorithm": accel.algorithm.to_dict()}
+    return replace(calibration, details={**calibration.details, "accel": frame})
+
+
+def _gyro_tumble_step(
+    step: str, table: RawTable, options: StepOptions, validation: RawTable | None
+) -> StepFit:
+    """The gyroscope alone from a tumble (`fit tumble --sensor gyro`): the accelerometer is
+    fitted for the axes it gives, and not kept."""
+    lacking = [name for name in GYRO_TUMBLE_COLUMNS if not table.has(name)]
+    if lacking:
+        raise CalibrationError(
+            f"the gyroscope's fit from a {step} needs its times, accelerometer and gyroscope "
+            f"(t_s, ax, ay, az, gx, gy, gz), and the recording has no {', '.join(lacking)}"
+        )
+    accel = fit_tumble(
+        table.get(*SENSOR_COLUMNS["accel"]),
+        "accel",
+        reference_magnitude("accel", options),
+        UNITS["accel"],
+        options.tumble,
+        t_s=_times(table),
+    )
+    return StepFit(step, {"gyro": tumble_gyro(table, accel, options, validation)})
 
 
 def combine_gyro(bias: Calibration | None, scale: Calibration | None) -> Calibration | None:

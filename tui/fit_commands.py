@@ -41,7 +41,7 @@ from tumblecal.tui.arguments import (
 )
 from tumblecal.tui.plots import PLOT_ROWS, angle_plot, circle_plot, rest_allan_plot
 from tumblecal.tui.report import summary
-from tumblecal.tui.step_inputs import TimeSpec, load_step
+from tumblecal.tui.step_inputs import StepInput, TimeSpec, load_step, load_tumble
 
 CIRCLE_ROWS = 16  # the 2D ellipse's plot: 16 lines by 33 columns
 
@@ -71,7 +71,11 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     )
     steps = fit.add_subparsers(dest="step", metavar="STEP", required=True)
 
-    tumble = steps.add_parser("tumble", help="ellipsoid calibration of the accel or mag")
+    tumble = steps.add_parser(
+        "tumble",
+        help="ellipsoid calibration of the accel or mag; or the gyro from the turns between "
+        "the tumble's holds",
+    )
     tumble.add_argument(
         "files",
         type=Path,
@@ -79,7 +83,13 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         metavar="FILE",
         help="CSV/text log or .npy array (n, 3); - for stdin",
     )
-    tumble.add_argument("--sensor", choices=("accel", "mag"), required=True, help="which sensor")
+    tumble.add_argument(
+        "--sensor",
+        choices=("accel", "mag", "gyro"),
+        required=True,
+        help="which sensor; gyro reads t_s, ax..az and gx..gz by name, and its scale and "
+        "misalignment come from the turns between the tumble's holds",
+    )
     tumble.add_argument("--columns", help="three columns, by 0-based number or name (e.g. 0,1,2)")
     tumble.add_argument(
         "--reference",
@@ -260,7 +270,10 @@ def run_fit(args: argparse.Namespace) -> int:
         getattr(args, "time_unit", None),
         getattr(args, "rate", None),
     )
-    loaded = load_step(args.step, args.files, getattr(args, "sensor", None), args.columns, time)
+    if args.step == "tumble" and args.sensor == "gyro":
+        loaded = _gyro_tumble_input(args, args.files, time)
+    else:
+        loaded = load_step(args.step, args.files, getattr(args, "sensor", None), args.columns, time)
     if getattr(args, "mag_axes", None) is not None and loaded.sensor != "mag":
         raise CalibrationError(
             f"--mag-axes turns the magnetometer's calibration, and this fit is of the "
@@ -278,7 +291,11 @@ def run_fit(args: argparse.Namespace) -> int:
             f"--split {args.split} is how --holdout splits one recording, and --validation "
             "gives the validation samples: leave --split out"
         )
-    if getattr(args, "validation", None) is not None:
+    if getattr(args, "validation", None) is not None and loaded.sensor == "gyro" == args.sensor:
+        other = _gyro_tumble_input(args, [args.validation], time)
+        validation = other.table
+        warnings += other.skipped_warnings()
+    elif getattr(args, "validation", None) is not None:
         other = load_step(args.step, [args.validation], loaded.sensor, args.columns, time)
         validation = other.table
         warnings += other.skipped_warnings()
@@ -321,6 +338,40 @@ def run_fit(args: argparse.Namespace) -> int:
         else:
             print_angle_plots(args.step, loaded.table, calibration, options, file)
     return 0
+
+
+# what the gyroscope's fit from a tumble does not take: it reads its columns by name, has one
+# method, and sizes nothing to a field
+GYRO_TUMBLE_REFUSED = {
+    "columns": "reads t_s, ax, ay, az, gx, gy, gz by name",
+    "reference": "is sized to no field",
+    "location": "is sized to no field",
+    "truth": "has no simulator's truth file",
+}
+
+
+def _gyro_tumble_input(args: argparse.Namespace, files: list[Path], time: TimeSpec) -> StepInput:
+    """A tumble of the accelerometer and gyroscope, for the gyroscope's fit from its turns."""
+    for flag, why in GYRO_TUMBLE_REFUSED.items():
+        if getattr(args, flag, None) is not None:
+            raise CalibrationError(
+                f"--{flag} is not for --sensor gyro, whose fit {why}: leave it out"
+            )
+    if args.method != "default":
+        raise CalibrationError(
+            f"--method {args.method} is an ellipsoid fit of the accel or mag; the gyroscope's fit "
+            "from the tumble has one method: leave --method out"
+        )
+    loaded = load_tumble("tumble", files, time)
+    has = loaded.sensor.split("+")
+    if not {"accel", "gyro"} <= set(has) or not loaded.table.has("t_s"):
+        named = [n for n in ("t_s", *SENSOR_COLUMNS["accel"], *SENSOR_COLUMNS["gyro"])]
+        raise CalibrationError(
+            f"the gyroscope's fit from a tumble reads the columns {', '.join(named)} by name, "
+            f"and {files[0]} has {', '.join(loaded.table.columns)}: log them with that header "
+            "(or give the rate with --rate)"
+        )
+    return replace(loaded, sensor="gyro")
 
 
 def failed_fit(step: str, table: RawTable, options: StepOptions, error: CalibrationError) -> str:

@@ -27,7 +27,15 @@ SET_FIELDS = (
         ("magnitude_variance_pct", "variance", "{:.2f} %"),
         ("wobble_pct", "wobble", "{:.2f} %"),
     ),
+    (  # a gyroscope's from a tumble: how far each turn left gravity from the next hold's
+        ("moves", "turns", "{:d}"),
+        ("gravity_error_deg_rms", "gravity off", "{:.3f} deg RMS"),
+        ("gravity_error_deg_max", "max", "{:.3f} deg"),
+        ("nominal_error_deg_rms", "uncalibrated", "{:.3f} deg RMS"),
+    ),
 )
+# details a summary says in lines of their own, or not at all
+OWN_LINES = ("allan", "truth", "local_field", "accel")
 
 
 def _matrix(rows: Any) -> list[str]:
@@ -103,7 +111,7 @@ def summary(calibration: Calibration) -> str:
             "fit         "
             + ",  ".join(
                 f"{key} {_numbers(fit[key])}"
-                for key in ("model", "iterations", "converged", "cond_A", "outliers")
+                for key in ("model", "iterations", "converged", "cond_A", "outliers", "condition")
                 if key in fit
             )
         )
@@ -130,8 +138,13 @@ def summary(calibration: Calibration) -> str:
             )
         )
     for key, value in calibration.details.items():
-        if key not in ("allan", "truth", "local_field"):
+        if key not in OWN_LINES:
             lines.append(f"{key:<11} {_numbers(value)}")
+    if "accel" in calibration.details:  # the axes a gyroscope's tumble fit corrects into
+        lines.append(
+            f"accel       {calibration.details['accel']['algorithm']['name']} fit of the same "
+            "tumble (its A and b in the JSON)"
+        )
     if "local_field" in calibration.details:
         lines.append(f"field       {local_field_text(calibration.details['local_field'])}")
     truth = calibration.details.get("truth")
@@ -185,7 +198,7 @@ def describe_replay(replay: Replay) -> str:
         for name, check in dips(fit.cross_checks):
             lines.append(f"{step:<12} {name}: {dip_text(check)} over {check['samples']} samples")
         lines += [f"{step:<12} {line}" for line in model_dip_lines(fit)]
-        lines += [f"    warning: {warning}" for warning in cross_check_warnings(fit)]
+        lines += [f"    warning: {warning}" for _, warning in cross_check_warnings(fit)]
     lines += [f"{step:<12} not fitted: {why}" for step, why in replay.failed.items()]
     lines += [f"note: {note}" for note in replay.notes]
     return "\n".join(lines)
@@ -217,11 +230,16 @@ def model_dip_lines(fit: StepFit) -> list[str]:
     ]
 
 
-def cross_check_warnings(fit: StepFit) -> list[str]:
-    """What the dip between the two sensors says is wrong: turned axes, a disturbed field."""
+# the cross checks that may warn, and whose: the dip between the two sensors says turned axes
+# or a disturbed field; the gyroscope's turns say why they gave no calibration
+CHECKS_OF = {"axes": "accel+mag", "field_model": "accel+mag", "gyro": "gyro"}
+
+
+def cross_check_warnings(fit: StepFit) -> list[tuple[str, str]]:
+    """(whose, warning) of each cross check that warns."""
     return [
-        fit.cross_checks[name]["warning"]
-        for name in ("axes", "field_model")
+        (whose, fit.cross_checks[name]["warning"])
+        for name, whose in CHECKS_OF.items()
         if "warning" in fit.cross_checks.get(name, {})
     ]
 
@@ -259,6 +277,18 @@ def gyro_lines(calibration: Calibration) -> list[str]:
         if "bias_instability_deg_per_h" in allan:
             instability = _axes(allan["bias_instability_deg_per_h"], 1, "", axes)
             lines.append(f"bias instability {instability} deg/h")
+        return lines
+    if "misalignment_deg" in details:  # from a tumble's turns between holds
+        held = calibration.metrics.get("validation") or calibration.metrics.get("train") or {}
+        lines = [
+            f"scale {_axes(details['scale_error_pct'], 2)} %",
+            f"axes off {_axes(details['misalignment_deg'].values(), 2, '')} deg",
+        ]
+        if held:
+            lines.append(
+                f"gravity {held['gravity_error_deg_rms']:.2f} deg off after a turn (uncalibrated "
+                f"{held['nominal_error_deg_rms']:.2f}), {held['moves']} turns"
+            )
         return lines
     if "measured_angle_deg" in details:
         turned = details["measured_angle_deg"]
@@ -312,7 +342,7 @@ def step_results(replay: Replay, step: str) -> str:
     for name, check in dips(fit.cross_checks):
         lines.append(f"  {name}: {dip_text(check)}")
     lines += [f"  {line}" for line in model_dip_lines(fit)]
-    warnings += [f"  ! accel+mag: {warning}" for warning in cross_check_warnings(fit)]
+    warnings += [f"  ! {whose}: {warning}" for whose, warning in cross_check_warnings(fit)]
     if "mag_axes" in fit.cross_checks.get("axes", {}):
         warnings.append(f"  a: calibrate so here ({fit.cross_checks['axes']['mag_axes']})")
     # the numbers first: at 80x24 the warnings below them, and a rest's Allan deviation, may

@@ -1,0 +1,429 @@
+"""The gyroscope from a tumble with holds: its scale and axis misalignment from the turns between
+the holds, with no known angle and no turntable ([1], the gyroscope half of the method whose
+still holds `stillness` finds).
+
+Each hold's calibrated accelerometer gives gravity's direction in the sensor. Between two holds
+the sensor turned by what its calibrated rates integrate to, and that turn must carry the first
+hold's gravity onto the next one's. A turn about gravity itself leaves gravity where it was, so
+each move fixes two of the three axes of its turn; moves in many orientations fix all nine
+entries of A. The gyroscope is so corrected into the accelerometer's corrected axes, whatever
+way its chip sits beside the accelerometer.
+
+Rates are integrated sample by sample as rotations (each interval at the mean of its two
+samples' rates), not as angles per axis: a tumble turns about changing axes.
+
+References
+----------
+.. [1] D. Tedaldi, A. Pretto, E. Menegatti, "A robust and easy to implement method for IMU
+   calibration without external equipments", ICRA 2014 (imu_tk): gyroscope scale and
+   misalignment from the rotations between static intervals, matched to gravity's directions.
+"""
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy
+from numpy.typing import ArrayLike, NDArray
+
+from tumblecal.algorithms.checks import as_samples
+from tumblecal.algorithms.errors import CalibrationError, DegenerateDataError
+from tumblecal.algorithms.result import Algorithm, Calibration
+from tumblecal.algorithms.split import split_samples
+
+AXES = "xyz"
+# a hold shorter than this gives gravity's direction from too few samples to trust
+MIN_HOLD_S = 0.2
+# moves (turns between two holds) that fix the nine entries of A well; fewer fit the three
+# scales alone, and under MIN_MOVES none
+FULL_MODEL_MOVES = 12
+MIN_MOVES = 4
+# the smallest singular value of the fit's Jacobian over the largest: below this, the turns went
+# about too few axes to tell the misalignment apart, and the three scales alone are fitted
+MIN_CONDITION = 0.02
+# a move whose samples are further apart than this many times the recording's usual interval
+# lost samples in between, and its turn cannot be integrated
+GAP_FACTOR = 5.0
+# turning past this per sample, the sampled rates miss how a turn's axis moved within an
+# interval (coning): a hand's tumble at 100 Hz turns under 7 deg a sample, and its turns keep a
+# nearly fixed axis
+MAX_STEP_DEG = 10.0
+# a gyroscope past its range reads its largest value sample after sample: this many in a row at
+# an axis's extreme (past CLIPPED_DPS), and the turn holding them read short
+CLIPPED_RUN = 3
+CLIPPED_DPS = 100.0
+# the robust loss's scale, as a multiple of the plain fit's median gravity error: a hold bumped
+# while the detector called it still then weighs little
+ROBUST_SCALE = 3.0
+# the share of the holds' rates cut from either end of each axis's for its bias
+BIAS_TRIM = 0.1
+
+
+@dataclass(frozen=True, eq=False)
+class Moves:
+    """The turns between consecutive holds of one recording.
+
+    `before`, `after` (k, 3): gravity's unit direction in each move's first and last hold;
+    `begin`, `end` (k,): the rows of the two holds' middles, between which the move's rates
+    are integrated; `turned_deg` (k,): how far gravity turned.
+    """
+
+    before: NDArray[np.float64]
+    after: NDArray[np.float64]
+    begin: NDArray[np.intp]
+    end: NDArray[np.intp]
+    gaps: int = 0  # moves left out for samples lost within them
+    clipped: int = 0  # moves left out for rates past the gyroscope's range
+
+    @property
+    def turned_deg(self) -> NDArray[np.float64]:
+        return _angle_deg(self.before, self.after)
+
+    def __len__(self) -> int:
+        return len(self.begin)
+
+    def subset(self, rows: NDArray[np.intp]) -> "Moves":
+        return Moves(self.before[rows], self.after[rows], self.begin[rows], self.end[rows])
+
+    def without(self, dropped: NDArray[np.bool_]) -> "Moves":
+        """These moves but those (k,) `dropped` for clipped rates, counted."""
+        kept = self.subset(np.flatnonzero(~dropped))
+        return Moves(kept.before, kept.after, kept.begin, kept.end, self.gaps, int(dropped.sum()))
+
+
+def hold_spans(still: ArrayLike, min_samples: int) -> NDArray[np.intp]:
+    """(k, 2) first row and one past the last of each run of `still` samples at least
+    `min_samples` long."""
+    flags = np.concatenate([[0], np.asarray(still, dtype=np.int8), [0]])
+    spans = np.flatnonzero(np.diff(flags)).reshape(-1, 2)
+    return spans[spans[:, 1] - spans[:, 0] >= max(1, min_samples)]
+
+
+def _unit(vectors: NDArray[np.float64]) -> NDArray[np.float64]:
+    return vectors / np.maximum(np.linalg.norm(vectors, axis=-1, keepdims=True), 1e-300)
+
+
+def _angle_deg(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    cross = np.linalg.norm(np.cross(a, b), axis=-1)
+    return np.degrees(np.arctan2(cross, np.sum(a * b, axis=-1)))
+
+
+def tumble_moves(
+    gravity: ArrayLike, t_s: ArrayLike, still: ArrayLike, min_hold_s: float = MIN_HOLD_S
+) -> Moves:
+    """The moves between the holds of a tumble: `gravity` (n, 3) the calibrated accelerometer,
+    `t_s` (n,) its times, `still` (n,) its samples at rest."""
+    values = as_samples(gravity, "accelerometer samples")
+    times = np.asarray(t_s, dtype=np.float64)
+    interval = float(np.median(np.diff(times))) if len(times) > 1 else 0.0
+    if not interval > 0:
+        raise CalibrationError("the tumble's times do not increase: give its rate or timestamps")
+    spans = hold_spans(still, round(min_hold_s / interval))
+    direction = np.array([_unit(values[a:z].mean(axis=0)) for a, z in spans]).reshape(-1, 3)
+    middle = (spans[:, 0] + spans[:, 1] - 1) // 2
+    begin, end = middle[:-1], middle[1:]
+    # a move with a long gap between two of its samples lost part of its turn
+    steps = np.diff(times)
+    longest = np.array([steps[a:z].max() for a, z in zip(begin, end, strict=True)])
+    kept = longest <= GAP_FACTOR * interval if len(longest) else np.zeros(0, dtype=bool)
+    return Moves(
+        direction[:-1][kept], direction[1:][kept], begin[kept], end[kept], int((~kept).sum())
+    )
+
+
+def clipped_samples(rates: NDArray[np.float64], counts_per_dps: float) -> NDArray[np.bool_]:
+    """Samples (n,) at which an axis reads its extreme CLIPPED_RUN times or more in a row: the
+    gyroscope was past its range there (a BNO055 at 2000 dps), and read less than it turned."""
+    clipped = np.zeros(len(rates), dtype=bool)
+    for axis in rates.T:
+        extreme = np.abs(axis).max() if len(axis) else 0.0
+        if extreme < CLIPPED_DPS * counts_per_dps:
+            continue
+        at = np.abs(axis) == extreme
+        for begin, end in hold_spans(at, CLIPPED_RUN):
+            clipped[begin:end] = True
+    return clipped
+
+
+@dataclass(frozen=True, eq=False)
+class _Intervals:
+    """A recording's rates as the fit integrates them: each move's intervals, padded with
+    still ones to a power of two so consecutive pairs can be composed in halving rounds."""
+
+    mid_counts: NDArray[np.float64]  # (k, L, 3) each interval's mean raw rate, counts
+    dt: NDArray[np.float64]  # (k, L) each interval's length, s (0 in the padding)
+
+    @classmethod
+    def of(cls, rates: NDArray[np.float64], t_s: NDArray[np.float64], moves: Moves) -> "_Intervals":
+        lengths = moves.end - moves.begin
+        longest = int(lengths.max()) if len(lengths) else 1
+        width = 1 << max(0, (longest - 1).bit_length())
+        index = moves.begin[:, None] + np.arange(width)[None, :]
+        valid = np.arange(width)[None, :] < lengths[:, None]
+        index = np.where(valid, index, 0)
+        mid = 0.5 * (rates[index] + rates[index + 1])
+        dt = np.where(valid, t_s[index + 1] - t_s[index], 0.0)
+        return cls(mid, dt)
+
+    def turns(self, A: NDArray[np.float64], bias: NDArray[np.float64]) -> Any:
+        """Each move's rotation (k,), as scipy Rotations that carry gravity's direction in the
+        sensor at the move's start to where it is at its end."""
+        rates_dps = (self.mid_counts - bias) @ A.T
+        # the sensor turning by w dt turns what it reads of a fixed vector by -w dt
+        steps = -np.radians(rates_dps) * self.dt[..., None]
+        rotation = scipy.spatial.transform.Rotation.from_rotvec(steps.reshape(-1, 3))
+        k = len(self.dt)
+        while len(rotation) > k:  # the later of each pair applied after the earlier
+            rotation = rotation[1::2] * rotation[0::2]
+        return rotation
+
+
+def gravity_errors_deg(
+    A: NDArray[np.float64],
+    bias_counts: NDArray[np.float64],
+    rates: NDArray[np.float64],
+    t_s: NDArray[np.float64],
+    moves: Moves,
+) -> NDArray[np.float64]:
+    """How far (k,) each move's integrated turn leaves gravity from where the next hold reads it,
+    degrees."""
+    if not len(moves):
+        return np.zeros(0)
+    turns = _Intervals.of(rates, t_s, moves).turns(A, bias_counts)
+    return _angle_deg(turns.apply(moves.before), moves.after)
+
+
+def _metrics(errors: NDArray[np.float64], nominal: NDArray[np.float64], moves: Moves) -> dict:
+    if not len(errors):
+        return {}
+    return {
+        "moves": len(errors),
+        "gravity_error_deg_rms": float(np.sqrt(np.mean(errors**2))),
+        "gravity_error_deg_max": float(errors.max()),
+        "nominal_error_deg_rms": float(np.sqrt(np.mean(nominal**2))),
+        "turned_deg_median": float(np.median(moves.turned_deg)),
+    }
+
+
+@dataclass(frozen=True, eq=False)
+class TumbleRates:
+    """One tumble's gyroscope rates (n, 3) in counts, times (n,), and its moves."""
+
+    rates: NDArray[np.float64]
+    t_s: NDArray[np.float64]
+    moves: Moves
+    still: NDArray[np.bool_]
+
+    @classmethod
+    def of(
+        cls,
+        rates: ArrayLike,
+        t_s: ArrayLike,
+        gravity: ArrayLike,
+        still: ArrayLike,
+        counts_per_dps: float,
+    ) -> "TumbleRates":
+        """`gravity` (n, 3) is the calibrated accelerometer; `still` (n,) its samples at rest.
+        Moves whose rates clipped are left out."""
+        samples = as_samples(rates, "gyroscope samples")
+        times = np.asarray(t_s, dtype=np.float64)
+        mask = np.asarray(still, dtype=bool)
+        if not len(samples) == len(times) == len(mask) == len(np.asarray(gravity)):
+            raise CalibrationError("the gyroscope, accelerometer and time columns differ in length")
+        moves = tumble_moves(gravity, times, mask)
+        clipped = np.cumsum(np.concatenate([[0], clipped_samples(samples, counts_per_dps)]))
+        return cls(
+            samples, times, moves.without(clipped[moves.end + 1] > clipped[moves.begin]), mask
+        )
+
+
+def _fit(
+    residuals: Any, start: NDArray[np.float64], loss: str = "linear", f_scale: float = 1.0
+) -> Any:
+    return scipy.optimize.least_squares(residuals, start, loss=loss, f_scale=f_scale)
+
+
+def _nominal(parameters: int) -> NDArray[np.float64]:
+    return np.ones(parameters) if parameters == 3 else np.eye(3).ravel()
+
+
+def _matrix(p: NDArray[np.float64], counts_per_dps: float) -> NDArray[np.float64]:
+    gain = np.diag(p) if len(p) == 3 else p.reshape(3, 3)
+    return gain / counts_per_dps
+
+
+def misalignment_deg(A: NDArray[np.float64]) -> dict[str, float]:
+    """How far each of the gyroscope's axes points from the corrected x, y, z it is mapped to:
+    the angle of each column of A's inverse (what a turn about one corrected axis reads on the
+    three raw ones) from its own axis."""
+    sensing = np.linalg.inv(A)
+    return {
+        axis: float(np.degrees(np.arccos(np.clip(abs(col[i]) / np.linalg.norm(col), -1, 1))))
+        for i, (axis, col) in enumerate(zip(AXES, sensing.T, strict=True))
+    }
+
+
+def fit_gyro_tumble(
+    tumble: TumbleRates,
+    counts_per_dps: float,
+    bias_counts: ArrayLike | None = None,
+    validation: TumbleRates | None = None,
+    holdout: float = 0.3,
+    seed: int = 0,
+    raw_unit: str = "counts",
+) -> Calibration:
+    """The gyroscope's `corrected = A @ raw + b` (dps, in the accelerometer's corrected axes)
+    from the turns between a tumble's holds.
+
+    Parameters
+    ----------
+    tumble : the training recording's rates, times and moves
+    counts_per_dps : the nominal sensitivity, A's start
+    bias_counts : (3,) a rest's bias (gyro-bias); None takes the median rate of the holds
+    validation : a separately recorded tumble; else `holdout` of the moves, in blocks of
+        consecutive ones, validate
+    """
+    moves = tumble.moves
+    if bias_counts is None:
+        if not tumble.still.any():
+            raise DegenerateDataError(
+                "the tumble has no still holds to read the gyroscope's bias in"
+            )
+        # trimmed, for a hold's edges that turned; a median would round to whole counts
+        bias = scipy.stats.trim_mean(tumble.rates[tumble.still], BIAS_TRIM, axis=0)
+        bias_from = "the tumble's holds"
+    else:
+        bias = np.asarray(bias_counts, dtype=np.float64)
+        bias_from = "given"
+    if validation is None:
+        split = split_samples(
+            len(moves), holdout if len(moves) >= 2 * MIN_MOVES else 0.0, "time", seed
+        )
+        train, held = moves.subset(split.train), moves.subset(split.validation)
+        held_rates = tumble
+        split_info = {**split.to_dict(), "of": "moves"}
+    else:
+        train, held, held_rates = moves, validation.moves, validation
+        split_info = {
+            "mode": "separate",
+            "of": "moves",
+            "train": len(moves),
+            "validation": len(held),
+        }
+    if len(train) < MIN_MOVES:
+        raise DegenerateDataError(
+            f"the tumble holds {len(train)} turn(s) between still holds to train on, and the "
+            f"gyroscope's fit needs {MIN_MOVES}: hold the sensor still for half a second in each "
+            f"of at least {FULL_MODEL_MOVES + 1} orientations, turning it between them"
+        )
+    intervals = _Intervals.of(tumble.rates, tumble.t_s, train)
+
+    def residuals(p: NDArray[np.float64]) -> NDArray[np.float64]:
+        predicted = intervals.turns(_matrix(p, counts_per_dps), bias).apply(train.before)
+        return (predicted - train.after).ravel()
+
+    notes: list[str] = []
+    parameters = 9 if len(train) >= FULL_MODEL_MOVES else 3
+    if parameters == 3:
+        notes.append(
+            f"{len(train)} turns between holds train the fit, under the {FULL_MODEL_MOVES} that "
+            "fix the axes' misalignment: the three scales alone are fitted"
+        )
+    plain = _fit(residuals, _nominal(parameters))
+    if parameters == 9:
+        singular = np.linalg.svd(plain.jac, compute_uv=False)
+        if singular[-1] < MIN_CONDITION * singular[0]:
+            notes.append(
+                "the turns between holds went about too few axes to tell the gyroscope's axes "
+                "apart: the three scales alone are fitted (turn it about every axis in turn)"
+            )
+            parameters = 3
+            plain = _fit(residuals, _nominal(parameters))
+    singular = np.linalg.svd(plain.jac, compute_uv=False)
+    if singular[-1] < MIN_CONDITION * singular[0]:
+        raise DegenerateDataError(
+            "the turns between holds do not turn gravity about all three of the gyroscope's "
+            "axes, so its scales cannot be told apart: tumble it through every orientation, "
+            "holding it still between turns"
+        )
+    errors = np.sqrt(np.sum(plain.fun.reshape(-1, 3) ** 2, axis=1))
+    scale = ROBUST_SCALE * max(float(np.median(errors)), 1e-6)
+    fit = _fit(residuals, plain.x, "soft_l1", scale)
+    A = _matrix(fit.x, counts_per_dps)
+    nominal = np.eye(3) / counts_per_dps
+
+    def measured(on: Moves, rates: TumbleRates) -> dict:
+        errors = gravity_errors_deg(A, bias, rates.rates, rates.t_s, on)
+        before = gravity_errors_deg(nominal, bias, rates.rates, rates.t_s, on)
+        return _metrics(errors, before, on)
+
+    dof = max(1, fit.fun.size - parameters)
+    sigma2 = float(np.sum(fit.fun**2)) / dof
+    try:
+        covariance = np.linalg.inv(fit.jac.T @ fit.jac) * sigma2
+        std = np.sqrt(np.clip(np.diag(covariance), 0, None))
+    except np.linalg.LinAlgError:
+        std = np.full(parameters, np.nan)
+    gain = A * counts_per_dps
+    return Calibration(
+        sensor="gyro",
+        A=A,
+        b=-A @ bias,
+        raw_unit=raw_unit,
+        unit="dps",
+        reference_magnitude=None,
+        algorithm=Algorithm(
+            "gyro-tumble",
+            {
+                "counts_per_dps": counts_per_dps,
+                "model": "full" if parameters == 9 else "diagonal",
+                "loss": "soft_l1",
+                "min_hold_s": MIN_HOLD_S,
+            },
+        ),
+        metrics={
+            "train": measured(train, tumble),
+            "validation": measured(held, held_rates),
+            "fit": {"iterations": int(fit.nfev), "condition": float(singular[0] / singular[-1])},
+        },
+        split=split_info,
+        warnings=tuple(notes) + _rate_warnings(tumble, counts_per_dps) + _left_out(moves),
+        details={
+            "frame": "the accelerometer's corrected axes",
+            "bias_counts": bias.tolist(),
+            "bias_from": bias_from,
+            "scale": np.diag(gain).tolist(),
+            "scale_error_pct": (100 * (np.diag(np.linalg.inv(gain)) - 1)).tolist(),
+            "misalignment_deg": misalignment_deg(A),
+            "gain_std_error": (np.diag(std) if parameters == 3 else std.reshape(3, 3)).tolist(),
+        },
+    )
+
+
+def _rate_warnings(tumble: TumbleRates, counts_per_dps: float) -> tuple[str, ...]:
+    steps = np.diff(tumble.t_s)
+    if not len(steps):
+        return ()
+    fastest = np.linalg.norm(tumble.rates[1:], axis=1) / counts_per_dps * steps
+    if fastest.max() <= MAX_STEP_DEG:
+        return ()
+    return (
+        f"the sensor turned up to {fastest.max():.0f} deg between two samples: the integrated "
+        "turns miss how their axis moved within an interval; turn it more slowly, or sample "
+        "faster",
+    )
+
+
+def _left_out(moves: Moves) -> tuple[str, ...]:
+    said: tuple[str, ...] = ()
+    if moves.gaps:
+        said += (
+            f"{moves.gaps} turn(s) between holds lost samples on the way and were left out: the "
+            "link dropped readings",
+        )
+    if moves.clipped:
+        said += (
+            f"{moves.clipped} turn(s) between holds were faster than the gyroscope's range (it "
+            "read its largest value again and again) and were left out: turn it more slowly",
+        )
+    return said

@@ -1,0 +1,80 @@
+"""`tumblecal fit tumble --sensor gyro`: the gyroscope from a tumble's turns, as a user runs it."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.conftest import run_cli
+from tumblecal.algorithms.simulate import ImuTumble, simulate_imu_tumble
+
+
+def _write(tumble: ImuTumble, path: Path) -> Path:
+    np.savetxt(path, tumble.data, delimiter=",", header=",".join(tumble.columns), comments="",
+               fmt=["%.2f"] + ["%d"] * 6)  # fmt: skip
+    return path
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory) -> tuple[ImuTumble, Path, Path]:
+    folder = tmp_path_factory.mktemp("imu")
+    training = simulate_imu_tumble(11)
+    validation = simulate_imu_tumble(12, sensor_seed=11)  # one sensor, tumbled twice
+    np.testing.assert_array_equal(validation.gyro.M, training.gyro.M)
+    return training, _write(training, folder / "a.csv"), _write(validation, folder / "b.csv")
+
+
+def _frame(found: dict, tumble: ImuTumble) -> np.ndarray:
+    """The turn between the true axes and those the fitted accelerometer corrects into."""
+    u, _, vt = np.linalg.svd(np.array(found["details"]["accel"]["A"]) @ np.linalg.inv(
+        tumble.accel.A))  # fmt: skip
+    return u @ vt
+
+
+def test_the_gyroscope_from_a_tumble_lands_on_the_truth(recorded) -> None:
+    tumble, training, validation = recorded
+    result = run_cli("fit", "tumble", str(training), "--sensor", "gyro",
+                     "--validation", str(validation), "--json")  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    found = json.loads(result.stdout)
+    assert found["sensor"] == "gyro"
+    assert found["unit"] == "dps"
+    assert found["algorithm"]["name"] == "gyro-tumble"
+    assert found["details"]["frame"] == "the accelerometer's corrected axes"
+    expected = _frame(found, tumble) @ tumble.gyro.A
+    assert np.abs(np.array(found["A"]) @ np.linalg.inv(expected) - np.eye(3)).max() < 0.005
+    held = found["metrics"]["validation"]
+    assert found["split"]["mode"] == "separate"
+    assert held["moves"] >= 40
+    assert held["gravity_error_deg_rms"] < held["nominal_error_deg_rms"] / 4
+
+
+def test_its_summary_says_how_far_the_turns_leave_gravity(recorded) -> None:
+    _, training, _ = recorded
+    result = run_cli("fit", "tumble", str(training), "--sensor", "gyro")
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0] == "gyro: gyro-tumble   corrected = A @ raw + b"
+    assert any(line.startswith("validation  turns ") and "gravity off" in line for line in lines)
+    assert any(
+        line.startswith("accel       tumble-default fit of the same tumble") for line in lines
+    )
+
+
+def test_what_the_gyroscopes_fit_cannot_take_is_one_line(recorded, tmp_path) -> None:
+    _, training, _ = recorded
+    fields_only = tmp_path / "course.csv"
+    fields_only.write_text("t_s,ax,ay,az,mx,my,mz\n" + "0,1,2,3,4,5,6\n" * 20)
+    cases = {
+        (str(fields_only),): "reads the columns t_s, ax, ay, az, gx, gy, gz by name",
+        (str(training), "--columns", "1,2,3"): "--columns is not for --sensor gyro",
+        (str(training), "--method", "ils"): "the gyroscope's fit from the tumble has one method",
+        (str(training), "--reference", "1"): "--reference is not for --sensor gyro",
+    }
+    for args, said in cases.items():
+        result = run_cli("fit", "tumble", *args, "--sensor", "gyro")
+        assert result.returncode == 1, result.stderr
+        (line,) = result.stderr.strip().splitlines()
+        assert line.startswith("tumblecal: error: "), line
+        assert said in line, line
