@@ -37,7 +37,11 @@ RADIUS_RANGE = {"acc_radius": 1000, "mag_radius": 960}
 OFFSET_RANGE = {"acc_offset": 4000, "mag_offset": 6400, "gyr_offset": 32000}
 
 # the lab steps whose fit gives each sensor's calibration
-STEPS_GIVING = {"accel": "tumble or six-position", "mag": "tumble or minmax", "gyro": "gyro-bias"}
+STEPS_GIVING = {
+    "accel": "tumble or six-position",
+    "mag": "tumble or minmax",
+    "gyro": "gyro-bias or nine-axis tumble",
+}
 
 
 def _sensor(

@@ -57,6 +57,11 @@ CLIPPED_DPS = 100.0
 ROBUST_SCALE = 3.0
 # the share of the holds' rates cut from either end of each axis's for its bias
 BIAS_TRIM = 0.1
+# a turn that leaves gravity past both of these from where the next hold reads it, once fitted,
+# is no scale's doing: the sensor was knocked within a hold, or rows were lost that the times do
+# not show (a resumed capture); its median turn is left a few tenths of a degree off
+OUTLIER_MIN_DEG = 3.0
+OUTLIER_FACTOR = 5.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -237,10 +242,34 @@ class TumbleRates:
         )
 
 
-def _fit(
-    residuals: Any, start: NDArray[np.float64], loss: str = "linear", f_scale: float = 1.0
-) -> Any:
-    return scipy.optimize.least_squares(residuals, start, loss=loss, f_scale=f_scale)
+@dataclass(frozen=True, eq=False)
+class _Problem:
+    """The turns of some moves, as a least-squares problem in the gain `counts_per_dps * A`."""
+
+    moves: Moves
+    intervals: _Intervals
+    bias: NDArray[np.float64]
+    counts_per_dps: float
+
+    @classmethod
+    def of(
+        cls, tumble: "TumbleRates", moves: Moves, bias: NDArray[np.float64], counts_per_dps: float
+    ) -> "_Problem":
+        return cls(moves, _Intervals.of(tumble.rates, tumble.t_s, moves), bias, counts_per_dps)
+
+    def residuals(self, p: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Where each turn leaves gravity, less where the next hold reads it (3k,)."""
+        turns = self.intervals.turns(_matrix(p, self.counts_per_dps), self.bias)
+        return (turns.apply(self.moves.before) - self.moves.after).ravel()
+
+    def solve(self, start: NDArray[np.float64], loss: str = "linear", f_scale: float = 1.0) -> Any:
+        return scipy.optimize.least_squares(self.residuals, start, loss=loss, f_scale=f_scale)
+
+
+def _errors_deg(residuals: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The angles (k,) between unit vectors whose differences are `residuals` (3k,)."""
+    chord = np.linalg.norm(residuals.reshape(-1, 3), axis=1)
+    return np.degrees(2 * np.arcsin(np.clip(chord / 2, 0, 1)))
 
 
 def _nominal(parameters: int) -> NDArray[np.float64]:
@@ -279,7 +308,7 @@ def fit_gyro_tumble(
     ----------
     tumble : the training recording's rates, times and moves
     counts_per_dps : the nominal sensitivity, A's start
-    bias_counts : (3,) a rest's bias (gyro-bias); None takes the median rate of the holds
+    bias_counts : (3,) a rest's bias (gyro-bias); None takes the holds' trimmed mean rate
     validation : a separately recorded tumble; else `holdout` of the moves, in blocks of
         consecutive ones, validate
     """
@@ -316,12 +345,6 @@ def fit_gyro_tumble(
             f"gyroscope's fit needs {MIN_MOVES}: hold the sensor still for half a second in each "
             f"of at least {FULL_MODEL_MOVES + 1} orientations, turning it between them"
         )
-    intervals = _Intervals.of(tumble.rates, tumble.t_s, train)
-
-    def residuals(p: NDArray[np.float64]) -> NDArray[np.float64]:
-        predicted = intervals.turns(_matrix(p, counts_per_dps), bias).apply(train.before)
-        return (predicted - train.after).ravel()
-
     notes: list[str] = []
     parameters = 9 if len(train) >= FULL_MODEL_MOVES else 3
     if parameters == 3:
@@ -329,7 +352,8 @@ def fit_gyro_tumble(
             f"{len(train)} turns between holds train the fit, under the {FULL_MODEL_MOVES} that "
             "fix the axes' misalignment: the three scales alone are fitted"
         )
-    plain = _fit(residuals, _nominal(parameters))
+    problem = _Problem.of(tumble, train, bias, counts_per_dps)
+    plain = problem.solve(_nominal(parameters))
     if parameters == 9:
         singular = np.linalg.svd(plain.jac, compute_uv=False)
         if singular[-1] < MIN_CONDITION * singular[0]:
@@ -338,7 +362,7 @@ def fit_gyro_tumble(
                 "apart: the three scales alone are fitted (turn it about every axis in turn)"
             )
             parameters = 3
-            plain = _fit(residuals, _nominal(parameters))
+            plain = problem.solve(_nominal(parameters))
     singular = np.linalg.svd(plain.jac, compute_uv=False)
     if singular[-1] < MIN_CONDITION * singular[0]:
         raise DegenerateDataError(
@@ -346,17 +370,31 @@ def fit_gyro_tumble(
             "axes, so its scales cannot be told apart: tumble it through every orientation, "
             "holding it still between turns"
         )
-    errors = np.sqrt(np.sum(plain.fun.reshape(-1, 3) ** 2, axis=1))
-    scale = ROBUST_SCALE * max(float(np.median(errors)), 1e-6)
-    fit = _fit(residuals, plain.x, "soft_l1", scale)
+    scale = ROBUST_SCALE * max(float(np.median(_errors_deg(plain.fun))), 1e-6)
+    fit = problem.solve(plain.x, "soft_l1", np.radians(scale))
+    errors = _errors_deg(fit.fun)
+    limit = max(OUTLIER_MIN_DEG, OUTLIER_FACTOR * float(np.median(errors)))
+    outlying = errors > limit
+    if outlying.any() and (~outlying).sum() >= MIN_MOVES:
+        train = train.subset(np.flatnonzero(~outlying))
+        problem = _Problem.of(tumble, train, bias, counts_per_dps)
+        fit = problem.solve(fit.x, "soft_l1", np.radians(scale))
     A = _matrix(fit.x, counts_per_dps)
     nominal = np.eye(3) / counts_per_dps
+    left_out: dict[str, int] = {}
 
-    def measured(on: Moves, rates: TumbleRates) -> dict:
+    def measured(name: str, on: Moves, rates: TumbleRates) -> dict[str, Any]:
         errors = gravity_errors_deg(A, bias, rates.rates, rates.t_s, on)
+        kept = np.flatnonzero(errors <= limit)
+        left_out[name] = len(errors) - len(kept)
         before = gravity_errors_deg(nominal, bias, rates.rates, rates.t_s, on)
-        return _metrics(errors, before, on)
+        return _metrics(errors[kept], before[kept], on.subset(kept))
 
+    metrics = {
+        "train": measured("train", train, tumble),
+        "validation": measured("validation", held, held_rates),
+    }
+    left_out["train"] += int(outlying.sum())
     dof = max(1, fit.fun.size - parameters)
     sigma2 = float(np.sum(fit.fun**2)) / dof
     try:
@@ -382,12 +420,18 @@ def fit_gyro_tumble(
             },
         ),
         metrics={
-            "train": measured(train, tumble),
-            "validation": measured(held, held_rates),
-            "fit": {"iterations": int(fit.nfev), "condition": float(singular[0] / singular[-1])},
+            **metrics,
+            "fit": {
+                "iterations": int(fit.nfev),
+                "condition": float(singular[0] / singular[-1]),
+                "outlier_limit_deg": limit,
+            },
         },
         split=split_info,
-        warnings=tuple(notes) + _rate_warnings(tumble, counts_per_dps) + _left_out(moves),
+        warnings=tuple(notes)
+        + _rate_warnings(tumble, counts_per_dps)
+        + _left_out(moves)
+        + _outlying(left_out, limit),
         details={
             "frame": "the accelerometer's corrected axes",
             "bias_counts": bias.tolist(),
@@ -411,6 +455,17 @@ def _rate_warnings(tumble: TumbleRates, counts_per_dps: float) -> tuple[str, ...
         f"the sensor turned up to {fastest.max():.0f} deg between two samples: the integrated "
         "turns miss how their axis moved within an interval; turn it more slowly, or sample "
         "faster",
+    )
+
+
+def _outlying(left_out: dict[str, int], limit: float) -> tuple[str, ...]:
+    if not any(left_out.values()):
+        return ()
+    counted = " and ".join(f"{n} {name}" for name, n in left_out.items() if n)
+    return (
+        f"{counted} turn(s) between holds left gravity over {limit:.1f} deg from where the next "
+        "hold read it, far past the rest: a knock within a hold, or a gap in the recording its "
+        "times do not show (a resumed capture); they are left out of the fit and its numbers",
     )
 
 

@@ -298,6 +298,12 @@ def calibration_sensors(
     def gyro_of(step: str) -> Calibration | None:
         return calibrations.get(step, {}).get("gyro")
 
+    tumbled = gyro_of("tumble")
+    if tumbled is not None and gyro_of("gyro-scale") is None:
+        # the turns between the tumble's holds give its scale and misalignment, and the holds
+        # its bias then: known-angle turns, where recorded, are the lab's own measure of scale
+        sensors["gyro"] = {**tumbled.to_dict(), "source": {"step": "tumble", "revision": revision}}
+        return sensors
     gyro = combine_gyro(whole_gyro(gyro_of("gyro-bias")), gyro_of("gyro-scale"))
     if gyro is not None:
         steps = [s for s in ("gyro-bias", "gyro-scale") if s in calibrations]

@@ -51,8 +51,9 @@ def run_cli(
 
 
 def tumble_only_session(sessions: Path, label: str = "tumble-only") -> tuple[str, ...]:
-    """A session labelled `label` in `sessions` whose one step, a simulated tumble, is fitted:
-    a calibration of accel and mag and no gyro. Gives the `--sessions-dir` flags that find it."""
+    """A session labelled `label` in `sessions` whose one step, a simulated tumble of all nine
+    axes, is fitted: a calibration of accel and mag, and of the gyro from the turns between the
+    tumble's holds. Gives the `--sessions-dir` flags that find it."""
     where = ("--sessions-dir", str(sessions))
     for command in (
         ("capture", "tumble", "--into", label, "--driver", "simulator", "--seconds", "20",
@@ -60,5 +61,23 @@ def tumble_only_session(sessions: Path, label: str = "tumble-only") -> tuple[str
         ("replay", label),
     ):  # fmt: skip
         result = run_cli(*command, *where)
+        assert result.returncode == 0, result.stderr
+    return where
+
+
+def fields_only_session(sessions: Path, label: str = "fields-only") -> tuple[str, ...]:
+    """A session labelled `label` in `sessions` whose one step, a tumble logged with the
+    accelerometer and magnetometer alone, is fitted: a calibration without a gyro, which a
+    tumble of all nine axes now gives. Gives the `--sessions-dir` flags that find it."""
+    where = ("--sessions-dir", str(sessions))
+    log = sessions.parent / f"{label}.csv"
+    for command in (
+        ("simulate", "tumble", "--samples", "1500", "--seed", "2", "--out", str(log)),
+        # the course's counts, 0.5 (2^15 - 1) per g and 1 / 0.15 per uT
+        ("import", str(log), "--step", "tumble", "--into", label, "--units", "accel=16383.5",
+         "--units", f"mag={1 / 0.15!r}"),
+        ("replay", label),
+    ):  # fmt: skip
+        result = run_cli(*command, *where[: 2 * (command[0] != "simulate")])
         assert result.returncode == 0, result.stderr
     return where

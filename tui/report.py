@@ -285,9 +285,9 @@ def gyro_lines(calibration: Calibration) -> list[str]:
             f"axes off {_axes(details['misalignment_deg'].values(), 2, '')} deg",
         ]
         if held:
-            lines.append(
-                f"gravity {held['gravity_error_deg_rms']:.2f} deg off after a turn (uncalibrated "
-                f"{held['nominal_error_deg_rms']:.2f}), {held['moves']} turns"
+            lines.append(  # under 48 columns, beside the sensor's name and method
+                f"gravity after {held['moves']} turns {held['gravity_error_deg_rms']:.2f} deg "
+                f"off, was {held['nominal_error_deg_rms']:.2f}"
             )
         return lines
     if "measured_angle_deg" in details:

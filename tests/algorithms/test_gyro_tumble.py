@@ -204,3 +204,21 @@ def test_a_tumble_without_holds_keeps_its_fields_and_says_why_no_gyroscope() -> 
     lacking = RawTable(("t_s", "ax", "ay", "az"), tumble.data[:, :4])
     with pytest.raises(ValueError, match="has no gx, gy, gz"):
         fit_step("tumble", lacking, StepOptions(sensors=("gyro",)))
+
+
+def test_a_turn_the_gyroscope_never_saw_is_left_out_and_said() -> None:
+    # a recording played twice over, as the simulator loops it: between its last hold and its
+    # first the attitude jumps, and no rate says so
+    tumble = simulate_imu_tumble(8, seconds=30.0)
+    again = tumble.data.copy()
+    again[:, 0] += tumble.data[-1, 0] + 0.01
+    data = np.vstack([tumble.data, again])
+    t_s, accel, rates = data[:, 0], data[:, 1:4], data[:, 4:7]
+    corrected = accel @ tumble.accel.A.T + tumble.accel.b
+    looped = TumbleRates.of(rates, t_s, corrected, find_holds(accel, t_s).still, 16.0)
+    calibration = fit_gyro_tumble(looped, 16.0)
+    (said,) = [w for w in calibration.warnings if "far past the rest" in w]
+    assert said.startswith("1 ")  # the one jump, in training or validation
+    assert np.abs(calibration.A @ np.linalg.inv(tumble.gyro.A) - np.eye(3)).max() < 0.005
+    for name in ("train", "validation"):
+        assert calibration.metrics[name]["gravity_error_deg_max"] < 2.0

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from serial.tools.list_ports_common import ListPortInfo
 
-from tests.conftest import run_cli, tumble_only_session
+from tests.conftest import fields_only_session, run_cli
 from tests.real_data import ROOT
 from tests.sources import SignalledMidRead, circuitpython_loop
 from tumblecal.algorithms.export import profile_fields
@@ -744,18 +744,18 @@ def test_a_sessions_profile_goes_into_the_chips_registers(emulator, tmp_path) ->
     assert bytes(emulator.chip.page0[0x55:0x6B]) == bytes(22)
 
 
-def test_a_tumble_only_profile_keeps_the_chips_own_gyro_offsets(emulator, tmp_path) -> None:
-    where = tumble_only_session(tmp_path)
+def test_a_profile_without_a_gyro_fit_keeps_the_chips_own_gyro_offsets(emulator, tmp_path) -> None:
+    where = fields_only_session(tmp_path / "sessions")
     gyro = (-3, 12, 250)  # the chip's own fusion calibration, written earlier
     emulator.chip.page0[0x61:0x67] = b"".join(v.to_bytes(2, "little", signed=True) for v in gyro)
     before = bytes(emulator.chip.page0[0x55:0x6B])
-    result = run_cli("profile", "--port", emulator.path, "--compare", "tumble-only", *where)
+    result = run_cli("profile", "--port", emulator.path, "--compare", "fields-only", *where)
     assert result.returncode == 0, result.stderr
     lines = {line.split("  ")[1]: line for line in result.stdout.splitlines()[3:8]}
     assert lines["gyr offset"].endswith("-   (no fit in the session)"), lines
     assert re.search(r"\((?:[+-]\d+ ){2}[+-]\d+\)$", lines["acc offset"]), lines  # differences
     assert bytes(emulator.chip.page0[0x55:0x6B]) == before  # compared, not written
-    result = run_cli("profile", "--port", emulator.path, "--write", "tumble-only", *where)
+    result = run_cli("profile", "--port", emulator.path, "--write", "fields-only", *where)
     assert result.returncode == 0, result.stderr
     assert "kept the chip's own gyr offset: the session has no fit for them" in result.stdout
     written = profile_fields(bytes(emulator.chip.page0[0x55:0x6B]))

@@ -556,7 +556,7 @@ def test_a_fault_in_the_code_is_one_line_unless_its_traceback_is_asked_for(
 
 def test_usage_errors_exit_2() -> None:
     assert run_cli("fit", "tumble").returncode == 2
-    assert run_cli("fit", "tumble", "x.csv", "--sensor", "gyro").returncode == 2
+    assert run_cli("fit", "tumble", "x.csv", "--sensor", "temp").returncode == 2
     assert run_cli("simulate", "tumble", "--samples", "0", "--out", "x.csv").returncode == 2
 
 

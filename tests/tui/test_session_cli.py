@@ -23,7 +23,7 @@ import jsonschema
 import numpy as np
 import pytest
 
-from tests.conftest import run_cli, tumble_only_session
+from tests.conftest import fields_only_session, run_cli, tumble_only_session
 from tests.sources import adafruit_loop
 from tumblecal.algorithms.export import profile_fields
 from tumblecal.algorithms.local_field import decimal_year, local_field
@@ -210,14 +210,27 @@ def test_an_export_the_disk_refuses_says_to_free_space_or_write_elsewhere(
 
 
 def test_an_export_needing_a_sensor_the_session_lacks_names_the_step_to_record(tmp_path) -> None:
+    where = fields_only_session(tmp_path / "sessions")
+    out = tmp_path / "profile.json"
+    result = run_cli("export", "fields-only", "--format", "bno055-profile", "-o", str(out), *where)
+    one_line_error(result, "needs a gyro calibration", "record a gyro-bias or nine-axis tumble")
+    assert "`tumblecal profile --write`, which keeps the chip's own gyro fields" in result.stderr
+    assert not out.exists()
+    result = run_cli("export", "fields-only", "--format", "ros-yaml", "-o", str(out), *where)
+    assert result.returncode == 0, result.stderr
+
+
+def test_a_nine_axis_tumble_gives_the_profile_the_gyroscopes_offsets_too(tmp_path) -> None:
     where = tumble_only_session(tmp_path / "sessions")
     out = tmp_path / "profile.json"
     result = run_cli("export", "tumble-only", "--format", "bno055-profile", "-o", str(out), *where)
-    one_line_error(result, "needs a gyro calibration", "record a gyro-bias step")
-    assert "`tumblecal profile --write`, which keeps the chip's own gyro fields" in result.stderr
-    assert not out.exists()
-    result = run_cli("export", "tumble-only", "--format", "ros-yaml", "-o", str(out), *where)
     assert result.returncode == 0, result.stderr
+    profile = json.loads(out.read_text())
+    assert profile["kept_from_chip"] == []
+    _, truth, _ = simulate_session(0)  # the simulator's seed
+    bias = np.array(truth["sensors"]["gyro"]["bias_dps"]) * 16  # LSB of 1/16 dps
+    # the holds' bias, rounded to whole LSB: within one of the truth's, as it wanders
+    assert np.abs(np.array(profile["fields"]["gyr_offset"]) - bias).max() <= 1.5
 
 
 def test_a_validation_tumble_captured_headless_is_checked_against_the_calibration(
