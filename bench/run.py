@@ -1,7 +1,7 @@
 """`make bench`: the accuracy, real-data, speed and session targets, side by side in one run,
 and the app's load while it records.
 
-`python -m bench.run accuracy|short|real|drift|speed|session|app` runs a part.
+`python -m bench.run accuracy|short|real|drift|allan|gyro|speed|session|app` runs a part.
 """
 
 import fcntl
@@ -26,7 +26,8 @@ from tests.real_data import CORRECTED, MAGNETO, TUMBLES, real_data_dir
 from tumblecal.algorithms.ellipsoid import li_griffiths
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.foreign import parse_magneto_output
-from tumblecal.algorithms.gyro import allan_deviation, gyro_drift
+from tumblecal.algorithms.gyro import allan_deviation, gyro_drift, gyro_scale
+from tumblecal.algorithms.gyro_tumble import TumbleRates, fit_gyro_tumble
 from tumblecal.algorithms.ils import iterated_least_squares
 from tumblecal.algorithms.metrics import norm_errors
 from tumblecal.algorithms.result import Calibration
@@ -37,13 +38,16 @@ from tumblecal.algorithms.simulate import (
     Tumble,
     distortion_left,
     gyro_counts,
+    simulate_imu_tumble,
     simulate_session,
     simulate_tumble,
     simulated_gyro,
+    turn_rates,
 )
 from tumblecal.algorithms.split import split_samples
 from tumblecal.algorithms.tables import read_table
 from tumblecal.algorithms.tumble import TumbleOptions, fit_simulated_tumble, fit_tumble
+from tumblecal.algorithms.tumble_rows import find_holds
 
 T = TypeVar("T")
 SEEDS = range(20)
@@ -546,6 +550,65 @@ def allan() -> None:
         )
 
 
+def rate_error_pct(A: np.ndarray, reference: np.ndarray) -> float:
+    """How far corrected rates land from the true ones, % RMS over the directions of a turn:
+    |(A inv(reference) - I) u| over unit u, whose mean square is the Frobenius norm's over 3."""
+    return float(100 * np.linalg.norm(A @ np.linalg.inv(reference) - np.eye(3)) / np.sqrt(3))
+
+
+def known_angle_turns(truth, seed: int) -> Calibration:
+    """The lab's gyro-scale on three 180 deg turns about the true axes, of this gyroscope."""
+    rng = np.random.default_rng([seed, 3])
+    turns = []
+    for axis in range(3):
+        t_s, rate = turn_rates(axis, 180.0, 2.0, 1.0, 100.0)
+        turns.append((gyro_counts(truth, rate, 100.0, rng), t_s))
+    return gyro_scale(turns, 180.0, truth.counts_per_dps)
+
+
+def gyro_tumble() -> None:
+    """The gyroscope from a minute's tumble with holds, side by side with the nominal scale and
+    with the lab's known-angle turns (exactly 180 deg, about exactly the sensor's axes) of the
+    same gyroscope: with its axes misaligned by 1 deg (RMS), and with none."""
+    print(
+        "\n== gyroscope from a tumble's turns between holds: 20 seeds, 60 s tumbles"
+        "\n   rate error left, % RMS over turn directions: median (95th percentile)"
+    )
+    print(f"{'misalignment':>14}{'nominal':>18}{'known-angle turns':>20}{'tumble':>18}{'ratio':>8}")
+    for misalignment in (1.0, 0.0):
+        left: dict[str, list[float]] = {"nominal": [], "known-angle turns": [], "tumble": []}
+        gravity, seconds = [], []
+        for seed in SEEDS:
+            tumble = simulate_imu_tumble(seed, misalignment_deg=misalignment)
+            t_s, accel, rates = tumble.data[:, 0], tumble.data[:, 1:4], tumble.data[:, 4:7]
+            fitted_accel = fit_tumble(accel, "accel", 1.0, "g", t_s=t_s)
+            still = find_holds(accel, t_s).still
+            start = time.perf_counter()
+            found = fit_gyro_tumble(
+                TumbleRates.of(rates, t_s, fitted_accel.apply(accel), still, 16.0), 16.0
+            )
+            seconds.append(time.perf_counter() - start)
+            # the axes the fitted accelerometer corrects into are a small turn from the true ones
+            u, _, vt = np.linalg.svd(fitted_accel.A @ np.linalg.inv(tumble.accel.A))
+            left["tumble"].append(rate_error_pct(found.A, u @ vt @ tumble.gyro.A))
+            left["nominal"].append(rate_error_pct(np.eye(3) / 16.0, tumble.gyro.A))
+            turns = known_angle_turns(tumble.gyro, seed)
+            left["known-angle turns"].append(rate_error_pct(turns.A, tumble.gyro.A))
+            held = found.metrics["validation"]
+            gravity.append(held["gravity_error_deg_rms"] / held["nominal_error_deg_rms"])
+        ratio = np.median(left["tumble"]) / np.median(left["known-angle turns"])
+        print(
+            f"{misalignment:>10.0f} deg"
+            + "".join(f"{np.median(v):>11.3f} ({np.percentile(v, 95):5.3f})" for v in left.values())
+            + f"{ratio:>8.3f}"
+        )
+        print(
+            f"{'':>14}validation gravity off after a turn, calibrated / nominal "
+            f"{np.median(gravity):.3f}; fit {np.median(seconds):.2f} s ({max(seconds):.2f} most)"
+        )
+    print(f"{'':>14}ratio: tumble / known-angle turns (medians)")
+
+
 def drift_warned(result: Calibration) -> bool:
     return any("at the same orientations" in w or "offset moved" in w for w in result.warnings)
 
@@ -638,7 +701,7 @@ def short_capture_row(sensor: str, columns: slice, unit: str, noise: float, seco
 
 if __name__ == "__main__":
     parts = sys.argv[1:] or [
-        "accuracy", "short", "real", "drift", "allan", "speed", "session", "app",
+        "accuracy", "short", "real", "drift", "allan", "gyro", "speed", "session", "app",
     ]  # fmt: skip
     if "accuracy" in parts:
         accuracy()
@@ -650,6 +713,8 @@ if __name__ == "__main__":
         drift()
     if "allan" in parts:
         allan()
+    if "gyro" in parts:
+        gyro_tumble()
     if "speed" in parts:
         speed()
     if "session" in parts:
