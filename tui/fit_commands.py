@@ -41,7 +41,7 @@ from tumblecal.tui.arguments import (
 )
 from tumblecal.tui.plots import PLOT_ROWS, angle_plot, circle_plot, rest_allan_plot
 from tumblecal.tui.report import summary
-from tumblecal.tui.step_inputs import StepInput, TimeSpec, load_step, load_tumble
+from tumblecal.tui.step_inputs import StepInput, TimeSpec, load_step, load_tumble, recording_name
 
 CIRCLE_ROWS = 16  # the 2D ellipse's plot: 16 lines by 33 columns
 
@@ -365,11 +365,12 @@ def _gyro_tumble_input(args: argparse.Namespace, files: list[Path], time: TimeSp
     loaded = load_tumble("tumble", files, time)
     has = loaded.sensor.split("+")
     if not {"accel", "gyro"} <= set(has) or not loaded.table.has("t_s"):
-        named = [n for n in ("t_s", *SENSOR_COLUMNS["accel"], *SENSOR_COLUMNS["gyro"])]
+        named = ("t_s", *SENSOR_COLUMNS["accel"], *SENSOR_COLUMNS["gyro"])
         raise CalibrationError(
             f"the gyroscope's fit from a tumble reads the columns {', '.join(named)} by name, "
-            f"and {files[0]} has {', '.join(loaded.table.columns)}: log them with that header "
-            "(or give the rate with --rate)"
+            f"and {recording_name(files[0])} has {', '.join(loaded.table.columns)}: log them "
+            "with that header"
+            + ("" if loaded.table.has("t_s") else " (or give the rate with --rate)")
         )
     return replace(loaded, sensor="gyro")
 

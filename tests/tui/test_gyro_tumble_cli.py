@@ -78,3 +78,23 @@ def test_what_the_gyroscopes_fit_cannot_take_is_one_line(recorded, tmp_path) -> 
         (line,) = result.stderr.strip().splitlines()
         assert line.startswith("tumblecal: error: "), line
         assert said in line, line
+
+
+def test_an_untimed_log_takes_its_rate_and_stdin_is_named(recorded, tmp_path) -> None:
+    _, training, _ = recorded
+    lines = training.read_text().splitlines()
+    untimed = tmp_path / "untimed.csv"
+    untimed.write_text("\n".join(line.split(",", 1)[1] for line in lines) + "\n")
+    result = run_cli("fit", "tumble", str(untimed), "--sensor", "gyro")
+    assert result.returncode == 1
+    assert result.stderr.rstrip().endswith(
+        "log them with that header (or give the rate with --rate)"
+    )
+    timed = run_cli("fit", "tumble", str(untimed), "--sensor", "gyro", "--rate", "100", "--json")
+    assert timed.returncode == 0, timed.stderr
+    piped = run_cli("fit", "tumble", "-", "--sensor", "gyro", "--json", stdin=training.read_text())
+    assert piped.returncode == 0, piped.stderr
+    assert json.loads(piped.stdout)["A"] == json.loads(timed.stdout)["A"]  # one tumble, one fit
+    fields = "\n".join(",".join(line.split(",")[:4]) for line in lines)
+    refused = run_cli("fit", "tumble", "-", "--sensor", "gyro", stdin=fields)
+    assert "and stdin has t_s, ax, ay, az: log them with that header" in refused.stderr
