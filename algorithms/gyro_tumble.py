@@ -19,7 +19,7 @@ References
    misalignment from the rotations between static intervals, matched to gravity's directions.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -44,6 +44,9 @@ MIN_CONDITION = 0.02
 # a move whose samples are further apart than this many times the recording's usual interval
 # lost samples in between, and its turn cannot be integrated
 GAP_FACTOR = 5.0
+# a move longer than this is a sensor carried about, not a turn: a bias 0.05 dps off (a few
+# seconds of holds read it to about that) integrates to half a degree over it
+MAX_MOVE_S = 10.0
 # turning past this per sample, the sampled rates miss how a turn's axis moved within an
 # interval (coning): a hand's tumble at 100 Hz turns under 7 deg a sample, and its turns keep a
 # nearly fixed axis
@@ -78,6 +81,7 @@ class Moves:
     begin: NDArray[np.intp]
     end: NDArray[np.intp]
     gaps: int = 0  # moves left out for samples lost within them
+    long: int = 0  # moves left out for taking over MAX_MOVE_S
     clipped: int = 0  # moves left out for rates past the gyroscope's range
 
     @property
@@ -93,7 +97,7 @@ class Moves:
     def without(self, dropped: NDArray[np.bool_]) -> "Moves":
         """These moves but those (k,) `dropped` for clipped rates, counted."""
         kept = self.subset(np.flatnonzero(~dropped))
-        return Moves(kept.before, kept.after, kept.begin, kept.end, self.gaps, int(dropped.sum()))
+        return replace(kept, gaps=self.gaps, long=self.long, clipped=int(dropped.sum()))
 
 
 def hold_spans(still: ArrayLike, min_samples: int) -> NDArray[np.intp]:
@@ -130,9 +134,16 @@ def tumble_moves(
     # a move with a long gap between two of its samples lost part of its turn
     steps = np.diff(times)
     longest = np.array([steps[a:z].max() for a, z in zip(begin, end, strict=True)])
-    kept = longest <= GAP_FACTOR * interval if len(longest) else np.zeros(0, dtype=bool)
+    whole = longest <= GAP_FACTOR * interval if len(longest) else np.zeros(0, dtype=bool)
+    short = times[end] - times[begin] <= MAX_MOVE_S
+    kept = whole & short
     return Moves(
-        direction[:-1][kept], direction[1:][kept], begin[kept], end[kept], int((~kept).sum())
+        direction[:-1][kept],
+        direction[1:][kept],
+        begin[kept],
+        end[kept],
+        gaps=int((~whole).sum()),
+        long=int((whole & ~short).sum()),
     )
 
 
@@ -198,7 +209,9 @@ def gravity_errors_deg(
     return _angle_deg(turns.apply(moves.before), moves.after)
 
 
-def _metrics(errors: NDArray[np.float64], nominal: NDArray[np.float64], moves: Moves) -> dict:
+def _metrics(
+    errors: NDArray[np.float64], nominal: NDArray[np.float64], moves: Moves
+) -> dict[str, Any]:
     if not len(errors):
         return {}
     return {
@@ -475,6 +488,11 @@ def _left_out(moves: Moves) -> tuple[str, ...]:
         said += (
             f"{moves.gaps} turn(s) between holds lost samples on the way and were left out: the "
             "link dropped readings",
+        )
+    if moves.long:
+        said += (
+            f"{moves.long} turn(s) between holds took over {MAX_MOVE_S:g} s and were left out: "
+            "over so long the bias's error adds up; hold the sensor still between shorter turns",
         )
     if moves.clipped:
         said += (

@@ -222,3 +222,12 @@ def test_a_turn_the_gyroscope_never_saw_is_left_out_and_said() -> None:
     assert np.abs(calibration.A @ np.linalg.inv(tumble.gyro.A) - np.eye(3)).max() < 0.005
     for name in ("train", "validation"):
         assert calibration.metrics[name]["gravity_error_deg_max"] < 2.0
+
+
+def test_a_turn_over_ten_seconds_is_left_out_and_counted() -> None:
+    _, gravity, still, t_s = _turns([([1, 0, 0], 90.0), ([0, 1, 0], 60.0)], move=1100)
+    moves = tumble_moves(gravity, t_s, still)
+    assert (len(moves), moves.long, moves.gaps) == (0, 2, 0)
+    _, gravity, still, t_s = _turns([([1, 0, 0], 90.0), ([0, 1, 0], 60.0)])
+    quick = tumble_moves(gravity, t_s, still)
+    assert (len(quick), quick.long) == (2, 0)
