@@ -33,6 +33,7 @@ from tumblecal.algorithms.steps import (
     combine_gyro,
     fit_step,
     gyro_bias_counts,
+    gyro_scales_check,
     unit_without_bias,
     without_given_bias,
 )
@@ -335,6 +336,18 @@ def calibration_device(
     return {**device, "counts_per_unit": counts} if counts else device
 
 
+def calibration_cross_checks(
+    tumble_checks: Mapping[str, Any], calibrations: Mapping[str, Mapping[str, Calibration]]
+) -> dict[str, Any]:
+    """The calibration file's cross checks: the tumble's, and where both the tumble and
+    gyro-scale gave the gyroscope, how far apart their scales are."""
+    checks = dict(tumble_checks)
+    tumbled, turned = (calibrations.get(step, {}).get("gyro") for step in ("tumble", "gyro-scale"))
+    if tumbled is not None and turned is not None:
+        checks["gyro_scales"] = gyro_scales_check(tumbled, turned)
+    return checks
+
+
 def calibration_document(
     session: Session, fits: dict[str, StepFit], revision: str, created: str
 ) -> dict[str, Any]:
@@ -351,7 +364,9 @@ def calibration_document(
             "revision": revision,
             "device": calibration_device(session, sensors),
             "sensors": sensors,
-            "cross_checks": fits["tumble"].cross_checks if "tumble" in fits else {},
+            "cross_checks": calibration_cross_checks(
+                fits["tumble"].cross_checks if "tumble" in fits else {}, calibrations
+            ),
         }
     )
 
@@ -496,7 +511,9 @@ def revision_calibration(session: Session, revision: str) -> dict[str, Any]:
             "revision": revision,
             "device": calibration_device(session, sensors, kept),
             "sensors": sensors,
-            "cross_checks": documents["tumble"]["cross_checks"] if "tumble" in documents else {},
+            "cross_checks": calibration_cross_checks(
+                documents["tumble"]["cross_checks"] if "tumble" in documents else {}, calibrations
+            ),
         }
     )
 

@@ -664,6 +664,34 @@ def combine_gyro(bias: Calibration | None, scale: Calibration | None) -> Calibra
     )
 
 
+# a tumble's turns and the known-angle turns read a gyroscope's scale this far apart (%), or
+# further: one of them is off (a turn short of its angle, a tumble too quick for its rate)
+SCALES_APART_PCT = 1.0
+
+
+def gyro_scales_check(tumble: Calibration, turns: Calibration) -> dict[str, Any]:
+    """Each turned axis's scale (A's diagonal over the nominal) as a tumble's turns between holds
+    and as gyro-scale's known-angle turns read it: two measures of one gyroscope, how far apart
+    (%), and a warning past SCALES_APART_PCT."""
+    axes = list(turns.details["measured_angle_deg"])
+    ours = dict(zip("xyz", tumble.details["scale"], strict=True))
+    theirs = dict(zip("xyz", turns.details["scale"], strict=True))
+    apart = {axis: 100 * (ours[axis] / theirs[axis] - 1) for axis in axes}
+    check: dict[str, Any] = {
+        "tumble": {axis: ours[axis] for axis in axes},
+        "known_angle_turns": {axis: theirs[axis] for axis in axes},
+        "apart_pct": apart,
+    }
+    worst = max(axes, key=lambda axis: abs(apart[axis]), default=None)
+    if worst is not None and abs(apart[worst]) > SCALES_APART_PCT:
+        check["warning"] = (
+            f"the tumble's turns read the gyroscope's {worst} scale {apart[worst]:+.1f}% apart "
+            "from gyro-scale's known-angle turns: one is off (a turn short of its angle, or the "
+            "tumble turned too fast for its rate); the calibration takes the known-angle turns'"
+        )
+    return check
+
+
 def bias_lacking(bias_counts: Sequence[float], axes: Sequence[str]) -> list[str]:
     """The rate axes of `axes` a gyro-bias (x, y, z, as `gyro_bias_counts` gives it) has no
     bias for: its rest did not record them."""

@@ -199,9 +199,21 @@ def describe_replay(replay: Replay) -> str:
             lines.append(f"{step:<12} {name}: {dip_text(check)} over {check['samples']} samples")
         lines += [f"{step:<12} {line}" for line in model_dip_lines(fit)]
         lines += [f"    warning: {warning}" for _, warning in cross_check_warnings(fit)]
+    lines += [f"{'gyro':<12} {line}" for line in gyro_scales_lines(replay)]
     lines += [f"{step:<12} not fitted: {why}" for step, why in replay.failed.items()]
     lines += [f"note: {note}" for note in replay.notes]
     return "\n".join(lines)
+
+
+def gyro_scales_lines(replay: Replay) -> list[str]:
+    """How far apart the tumble's and the known-angle turns' gyroscope scales are, where a
+    session has both, and its warning."""
+    check = replay.calibration.get("cross_checks", {}).get("gyro_scales")
+    if check is None:
+        return []
+    apart = _axes(check["apart_pct"].values(), 2, axes=list(check["apart_pct"]))
+    line = f"scale from the tumble vs the known-angle turns: {apart} % apart"
+    return [line] + ([f"! {check['warning']}"] if "warning" in check else [])
 
 
 def local_field_text(recorded: dict[str, Any]) -> str:
@@ -280,8 +292,9 @@ def gyro_lines(calibration: Calibration) -> list[str]:
         return lines
     if "misalignment_deg" in details:  # from a tumble's turns between holds
         held = calibration.metrics.get("validation") or calibration.metrics.get("train") or {}
-        lines = [
-            f"scale {_axes(details['scale_error_pct'], 2)} %",
+        lines = [  # the scale as gyro-scale's turns give it, beside the axes' misalignment
+            "scale "
+            + "  ".join(f"{axis} {v:.4f}" for axis, v in zip("xyz", details["scale"], strict=True)),
             f"axes off {_axes(details['misalignment_deg'].values(), 2, '')} deg",
         ]
         if held:
@@ -342,6 +355,8 @@ def step_results(replay: Replay, step: str) -> str:
     for name, check in dips(fit.cross_checks):
         lines.append(f"  {name}: {dip_text(check)}")
     lines += [f"  {line}" for line in model_dip_lines(fit)]
+    if shown in ("tumble", "gyro-scale"):
+        lines += [f"  {line}" for line in gyro_scales_lines(replay)]
     warnings += [f"  ! {whose}: {warning}" for whose, warning in cross_check_warnings(fit)]
     if "mag_axes" in fit.cross_checks.get("axes", {}):
         warnings.append(f"  a: calibrate so here ({fit.cross_checks['axes']['mag_axes']})")

@@ -14,9 +14,12 @@ from tumblecal.algorithms.gyro_tumble import (
     misalignment_deg,
     tumble_moves,
 )
+from tumblecal.algorithms.replay import replay_session
+from tumblecal.algorithms.result import Algorithm, Calibration
+from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.raw import RawTable
-from tumblecal.algorithms.simulate import simulate_imu_tumble
-from tumblecal.algorithms.steps import StepOptions, fit_step
+from tumblecal.algorithms.simulate import simulate_imu_tumble, simulate_session
+from tumblecal.algorithms.steps import StepOptions, fit_step, gyro_scales_check
 from tumblecal.algorithms.tumble_rows import find_holds
 
 RATE_HZ = 100.0
@@ -231,3 +234,47 @@ def test_a_turn_over_ten_seconds_is_left_out_and_counted() -> None:
     _, gravity, still, t_s = _turns([([1, 0, 0], 90.0), ([0, 1, 0], 60.0)])
     quick = tumble_moves(gravity, t_s, still)
     assert (len(quick), quick.long) == (2, 0)
+
+
+def test_two_measures_of_one_scale_are_held_against_each_other() -> None:
+    def gyro(scale: list[float], turned: tuple[str, ...] = ()) -> Calibration:
+        details = {"scale": scale, **({"measured_angle_deg": dict.fromkeys(turned, 180.0)})}
+        return Calibration("gyro", np.eye(3), np.zeros(3), "counts", "dps", None,
+                           Algorithm("test"), details=details)  # fmt: skip
+
+    tumble = gyro([0.99, 1.0, 1.0])
+    check = gyro_scales_check(tumble, gyro([1.0, 1.005, 0.9], ("x", "y")))
+    assert check["apart_pct"] == pytest.approx({"x": -1.0, "y": -0.4975124})  # z unturned
+    assert check["warning"].startswith("the tumble's turns read the gyroscope's x scale -1.0%")
+    assert "warning" not in gyro_scales_check(tumble, gyro([0.995, 1.0, 1.0], ("x", "y", "z")))
+
+
+def _session(folder, steps: tuple[str, ...]) -> Session:
+    recordings, _, device = simulate_session(4, {"tumble": 40.0, "gyro-scale": 9.0})
+    session = Session.create(folder, "gyro", device)
+    for step in steps:
+        recording = recordings[step]
+        with session.begin_step(
+            step, recording.columns, recording.rate_hz, {}, recording.options
+        ) as writer:
+            writer.append_block(recording.data)
+    return session
+
+
+def test_a_session_takes_the_gyroscope_from_its_tumble_without_known_angle_turns(
+    tmp_path,
+) -> None:
+    _, truth, _ = simulate_session(4)
+    alone = replay_session(_session(tmp_path / "a", ("tumble",))).calibration
+    assert alone["sensors"]["gyro"]["source"]["step"] == "tumble"
+    assert alone["sensors"]["gyro"]["algorithm"]["name"] == "gyro-tumble"
+    true_scale = 1 / np.array(truth["sensors"]["gyro"]["scale"])  # A's diagonal over nominal
+    found = np.array(alone["sensors"]["gyro"]["details"]["scale"])
+    assert np.abs(found / true_scale - 1).max() < 0.003
+    assert "gyro_scales" not in alone["cross_checks"]
+    both = replay_session(_session(tmp_path / "b", ("gyro-bias", "gyro-scale", "tumble")))
+    calibration = both.calibration
+    assert calibration["sensors"]["gyro"]["source"]["step"] == "gyro-bias+gyro-scale"
+    apart = calibration["cross_checks"]["gyro_scales"]["apart_pct"]
+    assert set(apart) == {"x", "y", "z"}
+    assert max(map(abs, apart.values())) < 0.5
