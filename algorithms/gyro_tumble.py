@@ -308,7 +308,6 @@ def misalignment_deg(A: NDArray[np.float64]) -> dict[str, float]:
 def fit_gyro_tumble(
     tumble: TumbleRates,
     counts_per_dps: float,
-    bias_counts: ArrayLike | None = None,
     validation: TumbleRates | None = None,
     holdout: float = 0.3,
     seed: int = 0,
@@ -321,22 +320,15 @@ def fit_gyro_tumble(
     ----------
     tumble : the training recording's rates, times and moves
     counts_per_dps : the nominal sensitivity, A's start
-    bias_counts : (3,) a rest's bias (gyro-bias); None takes the holds' trimmed mean rate
     validation : a separately recorded tumble; else `holdout` of the moves, in blocks of
         consecutive ones, validate
     """
     moves = tumble.moves
-    if bias_counts is None:
-        if not tumble.still.any():
-            raise DegenerateDataError(
-                "the tumble has no still holds to read the gyroscope's bias in"
-            )
-        # trimmed, for a hold's edges that turned; a median would round to whole counts
-        bias = scipy.stats.trim_mean(tumble.rates[tumble.still], BIAS_TRIM, axis=0)
-        bias_from = "the tumble's holds"
-    else:
-        bias = np.asarray(bias_counts, dtype=np.float64)
-        bias_from = "given"
+    if not tumble.still.any():
+        raise DegenerateDataError("the tumble has no still holds to read the gyroscope's bias in")
+    # the bias of the holds, read as the turns were: trimmed, for a hold's edges that turned (a
+    # median would round it to whole counts)
+    bias = scipy.stats.trim_mean(tumble.rates[tumble.still], BIAS_TRIM, axis=0)
     if validation is None:
         split = split_samples(
             len(moves), holdout if len(moves) >= 2 * MIN_MOVES else 0.0, "time", seed
@@ -448,7 +440,6 @@ def fit_gyro_tumble(
         details={
             "frame": "the accelerometer's corrected axes",
             "bias_counts": bias.tolist(),
-            "bias_from": bias_from,
             "scale": np.diag(gain).tolist(),
             "scale_error_pct": (100 * (np.diag(np.linalg.inv(gain)) - 1)).tolist(),
             "misalignment_deg": misalignment_deg(A),

@@ -515,10 +515,10 @@ def _fit_tumble_step(
     calibrations: dict[str, Calibration] = {}
     residuals: dict[str, list[tuple[str, NDArray[np.float64]]]] = {"train": [], "validation": []}
     corrected: dict[str, dict[str, tuple[NDArray[np.intp], NDArray[np.float64]]]] = {}
-    fields = [s for s in options.sensors if s != "gyro"]
-    present = [s for s in fields if table.has(*SENSOR_COLUMNS[s])]
     if options.sensors == ("gyro",):
         return _gyro_tumble_step(step, table, options, validation)
+    fields = [s for s in options.sensors if s != "gyro"]
+    present = [s for s in fields if table.has(*SENSOR_COLUMNS[s])]
     if not present:
         raise CalibrationError(
             f"the {step} recording has no {' or '.join(fields)} columns (ax,ay,az / mx,my,mz)"
@@ -598,15 +598,13 @@ def tumble_gyro(
     table: RawTable, accel: Calibration, options: StepOptions, validation: RawTable | None
 ) -> Calibration:
     """The gyroscope's calibration from a tumble's turns between holds (`gyro_tumble`), in the
-    axes `accel` corrects into; a gyro-bias's bias where given, else the holds'."""
+    axes `accel` corrects into, with the bias of its holds."""
     held = None
     if validation is not None and validation.has(*GYRO_TUMBLE_COLUMNS):
         held = _tumble_rates(validation, accel, options)
-    bias, _ = _given_bias(options, list(SENSOR_COLUMNS["gyro"]))
     calibration = fit_gyro_tumble(
         _tumble_rates(table, accel, options),
         options.counts_per_unit["gyro"],
-        bias,
         held,
         options.tumble.holdout,
         options.tumble.seed,

@@ -93,7 +93,7 @@ def test_exact_turns_give_back_the_gain_that_distorted_them() -> None:
     bias = np.array([12.0, -7.0, 3.0])
     raw = 16.0 * rates_dps @ np.linalg.inv(gain).T + bias  # raw such that gain @ (raw-b)/16 = w
     tumble = TumbleRates.of(raw, t_s, gravity, still, 16.0)
-    calibration = fit_gyro_tumble(tumble, 16.0, bias_counts=bias, holdout=0.0)
+    calibration = fit_gyro_tumble(tumble, 16.0, holdout=0.0)  # the holds read the bias exactly
     np.testing.assert_allclose(calibration.A, gain / 16.0, atol=1e-7)
     np.testing.assert_allclose(calibration.b, -gain / 16.0 @ bias, atol=1e-5)
     assert calibration.metrics["train"]["gravity_error_deg_rms"] < 1e-4
@@ -143,7 +143,7 @@ def test_few_turns_fit_the_scales_alone_and_say_so() -> None:
     rates, gravity, still, t_s = _turns(turns)
     scale = np.array([1.02, 0.97, 1.01])
     tumble = TumbleRates.of(16.0 * rates / scale, t_s, gravity, still, 16.0)
-    calibration = fit_gyro_tumble(tumble, 16.0, bias_counts=np.zeros(3), holdout=0.0)
+    calibration = fit_gyro_tumble(tumble, 16.0, holdout=0.0)
     assert calibration.algorithm.options["model"] == "diagonal"
     np.testing.assert_allclose(calibration.A, np.diag(scale) / 16.0, rtol=1e-6, atol=1e-12)
     assert any("the three scales alone" in w for w in calibration.warnings)
