@@ -380,7 +380,9 @@ def fit_gyro_tumble(
     errors = _errors_deg(fit.fun)
     limit = max(OUTLIER_MIN_DEG, OUTLIER_FACTOR * float(np.median(errors)))
     outlying = errors > limit
+    removed = 0  # of the training moves, before the metrics leave out those past the limit
     if outlying.any() and (~outlying).sum() >= MIN_MOVES:
+        removed = int(outlying.sum())
         train = train.subset(np.flatnonzero(~outlying))
         problem = _Problem.of(tumble, train, bias, counts_per_dps)
         fit = problem.solve(fit.x, "soft_l1", np.radians(scale))
@@ -399,7 +401,7 @@ def fit_gyro_tumble(
         "train": measured("train", train, tumble),
         "validation": measured("validation", held, held_rates),
     }
-    left_out["train"] += int(outlying.sum())
+    left_out["train"] += removed
     dof = max(1, fit.fun.size - parameters)
     sigma2 = float(np.sum(fit.fun**2)) / dof
     try:
