@@ -275,6 +275,12 @@ def _axes(values: Any, digits: int, sign: str = "+", axes: Any = "xyz") -> str:
     )
 
 
+def _scale_line(scale: list[float], axes: Any) -> str:
+    """A gyroscope's scale (x, y, z) on the `axes` named: `scale x 0.9836  y 1.0084`."""
+    by_axis = dict(zip("xyz", scale, strict=True))
+    return "scale " + "  ".join(f"{axis} {by_axis[axis]:.4f}" for axis in axes)
+
+
 def gyro_lines(calibration: Calibration) -> list[str]:
     """A gyro step's numbers, for the app's results: the bias, its drift and noise, or the
     scale from the turns."""
@@ -293,8 +299,7 @@ def gyro_lines(calibration: Calibration) -> list[str]:
     if "misalignment_deg" in details:  # from a tumble's turns between holds
         held = calibration.metrics.get("validation") or calibration.metrics.get("train") or {}
         lines = [  # the scale as gyro-scale's turns give it, beside the axes' misalignment
-            "scale "
-            + "  ".join(f"{axis} {v:.4f}" for axis, v in zip("xyz", details["scale"], strict=True)),
+            _scale_line(details["scale"], "xyz"),
             f"axes off {_axes(details['misalignment_deg'].values(), 2, '')} deg",
         ]
         if held:
@@ -304,9 +309,7 @@ def gyro_lines(calibration: Calibration) -> list[str]:
             )
         return lines
     if "measured_angle_deg" in details:
-        turned = details["measured_angle_deg"]
-        scale = dict(zip("xyz", details["scale"], strict=True))
-        return ["scale " + "  ".join(f"{axis} {scale[axis]:.4f}" for axis in turned)]
+        return [_scale_line(details["scale"], details["measured_angle_deg"])]
     if "bias_dps" in details:
         spread = (calibration.metrics.get("train") or {}).get("std_dps") or []
         return [

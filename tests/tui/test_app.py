@@ -155,6 +155,16 @@ def test_record_a_tumble_watch_coverage_and_fit(tmp_path) -> None:
             assert any(line.split()[0] == "accel" and "validation" in line for line in lines)
             assert any(line.split()[0] == "mag" and "validation" in line for line in lines)
             assert any("dip" in line for line in lines)
+            # the gyroscope too, from the turns between the holds, near the simulator's scale
+            (gyro,) = [line for line in lines if line.split()[0] == "gyro"]
+            found = [float(v) for v in re.findall(r"[xyz] (\d\.\d{4})", gyro)]
+            _, truth, _ = simulate_session(3)
+            expected = 1 / np.array(truth["sensors"]["gyro"]["scale"])
+            assert "gyro-tumble" in gyro
+            assert np.abs(np.array(found) / expected - 1).max() < 0.005
+            at = lines.index(gyro)
+            assert lines[at + 2].strip().startswith("gravity after")
+            assert all(len(line) <= RESULT_WIDTH for line in lines[at : at + 3])  # unwrapped
             await pilot.press("escape")
             assert isinstance(app.screen, HomeScreen)
             table = app.screen.query_one("#steps")
