@@ -65,6 +65,9 @@ BIAS_TRIM = 0.1
 # not show (a resumed capture); its median turn is left a few tenths of a degree off
 OUTLIER_MIN_DEG = 3.0
 OUTLIER_FACTOR = 5.0
+# the training moves a fit takes, spread through a longer tumble: they fix A to a few hundredths
+# of a percent, and every step of the solver integrates each one's samples again
+MAX_FIT_MOVES = 120
 
 
 @dataclass(frozen=True, eq=False)
@@ -162,36 +165,89 @@ def clipped_samples(rates: NDArray[np.float64], counts_per_dps: float) -> NDArra
 
 
 @dataclass(frozen=True, eq=False)
-class _Intervals:
-    """A recording's rates as the fit integrates them: each move's intervals, padded with
-    still ones to a power of two so consecutive pairs can be composed in halving rounds."""
+class _Padded:
+    """Moves of one padded length: their intervals, padded with still ones to a power of two
+    so consecutive pairs can be composed in halving rounds."""
 
-    mid_counts: NDArray[np.float64]  # (k, L, 3) each interval's mean raw rate, counts
-    dt: NDArray[np.float64]  # (k, L) each interval's length, s (0 in the padding)
+    which: NDArray[np.intp]  # (g,) the moves, of all
+    mid_counts: NDArray[np.float64]  # (g, L, 3) each interval's mean raw rate, counts
+    dt: NDArray[np.float64]  # (g, L) each interval's length, s (0 in the padding)
+
+
+@dataclass(frozen=True, eq=False)
+class _Intervals:
+    """A recording's rates as the fit integrates them, its moves grouped by padded length: a
+    long move pads its own group, not every move to its length."""
+
+    groups: tuple[_Padded, ...]
+    count: int
 
     @classmethod
     def of(cls, rates: NDArray[np.float64], t_s: NDArray[np.float64], moves: Moves) -> "_Intervals":
         lengths = moves.end - moves.begin
-        longest = int(lengths.max()) if len(lengths) else 1
-        width = 1 << max(0, (longest - 1).bit_length())
-        index = moves.begin[:, None] + np.arange(width)[None, :]
-        valid = np.arange(width)[None, :] < lengths[:, None]
-        index = np.where(valid, index, 0)
-        mid = 0.5 * (rates[index] + rates[index + 1])
-        dt = np.where(valid, t_s[index + 1] - t_s[index], 0.0)
-        return cls(mid, dt)
+        widths = np.array([1 << max(0, int(n - 1).bit_length()) for n in lengths], dtype=np.intp)
+        groups = []
+        for width in np.unique(widths):
+            which = np.flatnonzero(widths == width)
+            index = moves.begin[which, None] + np.arange(width)[None, :]
+            valid = np.arange(width)[None, :] < lengths[which, None]
+            index = np.where(valid, index, 0)
+            mid = 0.5 * (rates[index] + rates[index + 1])
+            dt = np.where(valid, t_s[index + 1] - t_s[index], 0.0)
+            groups.append(_Padded(which, mid, dt))
+        return cls(tuple(groups), len(moves))
 
-    def turns(self, A: NDArray[np.float64], bias: NDArray[np.float64]) -> Any:
-        """Each move's rotation (k,), as scipy Rotations that carry gravity's direction in the
-        sensor at the move's start to where it is at its end."""
-        rates_dps = (self.mid_counts - bias) @ A.T
-        # the sensor turning by w dt turns what it reads of a fixed vector by -w dt
-        steps = -np.radians(rates_dps) * self.dt[..., None]
-        rotation = scipy.spatial.transform.Rotation.from_rotvec(steps.reshape(-1, 3))
-        k = len(self.dt)
-        while len(rotation) > k:  # the later of each pair applied after the earlier
-            rotation = rotation[1::2] * rotation[0::2]
-        return rotation
+    def carried(self, A: NDArray[np.float64], bias: NDArray[np.float64], before: Any) -> Any:
+        """Where each move's turn carries gravity's direction `before` (k, 3) in the sensor."""
+        carried = np.empty((self.count, 3))
+        for group in self.groups:
+            rates_dps = (group.mid_counts - bias) @ A.T
+            # the sensor turning by w dt turns what it reads of a fixed vector by -w dt
+            turn = _quaternions(-np.radians(rates_dps) * group.dt[..., None])
+            while turn.shape[1] > 1:  # the later of each pair applied after the earlier
+                turn = _product(turn[:, 1::2], turn[:, 0::2])
+            carried[group.which] = _rotated(turn[:, 0], before[group.which])
+        return carried
+
+    def errors_deg(self, A: NDArray[np.float64], bias: NDArray[np.float64], moves: Moves) -> Any:
+        """How far (k,) each of `moves` (these intervals') turn leaves gravity from where the
+        next hold reads it, degrees."""
+        return _angle_deg(self.carried(A, bias, moves.before), moves.after)
+
+
+# Unit quaternions (w, x, y, z) on the last axis. scipy's Rotation composes a few hundred
+# thousand of them 20 times slower, and a fit composes them at every step of its solver
+
+
+def _quaternions(rotvec: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The rotations by `rotvec` (..., 3), radians about their direction."""
+    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
+    safe = np.where(angle > 1e-8, angle, 1.0)
+    # sin(angle / 2) / angle, by its series where the angle is too small to divide by
+    ratio = np.where(angle > 1e-8, np.sin(angle / 2) / safe, 0.5 - angle**2 / 48)
+    return np.concatenate([np.cos(angle / 2), rotvec * ratio], axis=-1)
+
+
+def _product(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The rotation `b`, then `a` (Hamilton's product a b)."""
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def _rotated(q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The vectors `v` (..., 3) turned by the unit quaternions `q` (..., 4)."""
+    w, u = q[..., :1], q[..., 1:]
+    t = 2 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
 
 
 def gravity_errors_deg(
@@ -205,8 +261,7 @@ def gravity_errors_deg(
     degrees."""
     if not len(moves):
         return np.zeros(0)
-    turns = _Intervals.of(rates, t_s, moves).turns(A, bias_counts)
-    return _angle_deg(turns.apply(moves.before), moves.after)
+    return _Intervals.of(rates, t_s, moves).errors_deg(A, bias_counts, moves)
 
 
 def _metrics(
@@ -272,11 +327,26 @@ class _Problem:
 
     def residuals(self, p: NDArray[np.float64]) -> NDArray[np.float64]:
         """Where each turn leaves gravity, less where the next hold reads it (3k,)."""
-        turns = self.intervals.turns(_matrix(p, self.counts_per_dps), self.bias)
-        return (turns.apply(self.moves.before) - self.moves.after).ravel()
+        A = _matrix(p, self.counts_per_dps)
+        return (self.intervals.carried(A, self.bias, self.moves.before) - self.moves.after).ravel()
 
     def solve(self, start: NDArray[np.float64], loss: str = "linear", f_scale: float = 1.0) -> Any:
         return scipy.optimize.least_squares(self.residuals, start, loss=loss, f_scale=f_scale)
+
+
+def _trimmed_mean(values: NDArray[np.float64], share: float) -> NDArray[np.float64]:
+    """Each column's mean without its `share` lowest and highest values: scipy.stats's
+    trim_mean, whose import alone takes a third of a second of a session's replay."""
+    ordered = np.sort(values, axis=0)
+    cut = int(share * len(ordered))
+    return np.asarray(ordered[cut : len(ordered) - cut].mean(axis=0), dtype=np.float64)
+
+
+def _spread(moves: Moves, most: int) -> Moves:
+    """At most `most` of `moves`, evenly spread through the recording."""
+    if len(moves) <= most:
+        return moves
+    return moves.subset(np.unique(np.linspace(0, len(moves) - 1, most).round().astype(np.intp)))
 
 
 def _errors_deg(residuals: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -328,7 +398,7 @@ def fit_gyro_tumble(
         raise DegenerateDataError("the tumble has no still holds to read the gyroscope's bias in")
     # the bias of the holds, read as the turns were: trimmed, for a hold's edges that turned (a
     # median would round it to whole counts)
-    bias = scipy.stats.trim_mean(tumble.rates[tumble.still], BIAS_TRIM, axis=0)
+    bias = _trimmed_mean(tumble.rates[tumble.still], BIAS_TRIM)
     if validation is None:
         split = split_samples(
             len(moves), holdout if len(moves) >= 2 * MIN_MOVES else 0.0, "time", seed
@@ -357,7 +427,8 @@ def fit_gyro_tumble(
             f"{len(train)} turns between holds train the fit, under the {FULL_MODEL_MOVES} that "
             "fix the axes' misalignment: the three scales alone are fitted"
         )
-    problem = _Problem.of(tumble, train, bias, counts_per_dps)
+    fitted = _spread(train, MAX_FIT_MOVES)
+    problem = _Problem.of(tumble, fitted, bias, counts_per_dps)
     plain = problem.solve(_nominal(parameters))
     if parameters == 9:
         singular = np.linalg.svd(plain.jac, compute_uv=False)
@@ -380,28 +451,31 @@ def fit_gyro_tumble(
     errors = _errors_deg(fit.fun)
     limit = max(OUTLIER_MIN_DEG, OUTLIER_FACTOR * float(np.median(errors)))
     outlying = errors > limit
-    removed = 0  # of the training moves, before the metrics leave out those past the limit
     if outlying.any() and (~outlying).sum() >= MIN_MOVES:
-        removed = int(outlying.sum())
-        train = train.subset(np.flatnonzero(~outlying))
-        problem = _Problem.of(tumble, train, bias, counts_per_dps)
+        problem = _Problem.of(
+            tumble, fitted.subset(np.flatnonzero(~outlying)), bias, counts_per_dps
+        )
         fit = problem.solve(fit.x, "soft_l1", np.radians(scale))
     A = _matrix(fit.x, counts_per_dps)
     nominal = np.eye(3) / counts_per_dps
     left_out: dict[str, int] = {}
 
     def measured(name: str, on: Moves, rates: TumbleRates) -> dict[str, Any]:
-        errors = gravity_errors_deg(A, bias, rates.rates, rates.t_s, on)
+        if not len(on):
+            return {}
+        intervals = _Intervals.of(rates.rates, rates.t_s, on)
+        errors = intervals.errors_deg(A, bias, on)
         kept = np.flatnonzero(errors <= limit)
         left_out[name] = len(errors) - len(kept)
-        before = gravity_errors_deg(nominal, bias, rates.rates, rates.t_s, on)
+        before = intervals.errors_deg(nominal, bias, on)
         return _metrics(errors[kept], before[kept], on.subset(kept))
 
+    # every move's numbers, past the limit left out and counted, though a long tumble's fit
+    # took MAX_FIT_MOVES of them
     metrics = {
         "train": measured("train", train, tumble),
         "validation": measured("validation", held, held_rates),
     }
-    left_out["train"] += removed
     dof = max(1, fit.fun.size - parameters)
     sigma2 = float(np.sum(fit.fun**2)) / dof
     try:
@@ -431,6 +505,7 @@ def fit_gyro_tumble(
             "fit": {
                 "iterations": int(fit.nfev),
                 "condition": float(singular[0] / singular[-1]),
+                "moves_fitted": len(problem.moves),
                 "outlier_limit_deg": limit,
             },
         },
