@@ -375,6 +375,30 @@ def misalignment_deg(A: NDArray[np.float64]) -> dict[str, float]:
     }
 
 
+def rate_error_pct(A: NDArray[np.float64], reference: NDArray[np.float64]) -> float:
+    """How far rates corrected by A land from those `reference` (the true correction) gives,
+    % RMS over the directions of a turn: |(A inv(reference) - I) u| over unit u, whose mean
+    square is the Frobenius norm's over 3."""
+    return float(100 * np.linalg.norm(A @ np.linalg.inv(reference) - np.eye(3)) / np.sqrt(3))
+
+
+def against_truth(
+    A: NDArray[np.float64],
+    accel_A: NDArray[np.float64],
+    true_A: NDArray[np.float64],
+    true_accel_A: NDArray[np.float64],
+    counts_per_dps: float,
+) -> dict[str, float]:
+    """How close a simulated gyroscope's fit lands: its rate error left, in the axes of the
+    accelerometer fit `accel_A` it corrects into (a small turn from the truth's, which an
+    ellipsoid cannot see), beside the nominal scale's."""
+    u, _, vt = np.linalg.svd(accel_A @ np.linalg.inv(true_accel_A))
+    return {
+        "rate_error_left_pct": rate_error_pct(A, u @ vt @ true_A),
+        "nominal_rate_error_pct": rate_error_pct(np.eye(3) / counts_per_dps, true_A),
+    }
+
+
 def fit_gyro_tumble(
     tumble: TumbleRates,
     counts_per_dps: float,

@@ -27,7 +27,12 @@ from tumblecal.algorithms.ellipsoid import li_griffiths
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.foreign import parse_magneto_output
 from tumblecal.algorithms.gyro import allan_deviation, gyro_drift, gyro_scale
-from tumblecal.algorithms.gyro_tumble import TumbleRates, fit_gyro_tumble
+from tumblecal.algorithms.gyro_tumble import (
+    TumbleRates,
+    against_truth,
+    fit_gyro_tumble,
+    rate_error_pct,
+)
 from tumblecal.algorithms.ils import iterated_least_squares
 from tumblecal.algorithms.metrics import norm_errors
 from tumblecal.algorithms.result import Calibration
@@ -550,12 +555,6 @@ def allan() -> None:
         )
 
 
-def rate_error_pct(A: np.ndarray, reference: np.ndarray) -> float:
-    """How far corrected rates land from the true ones, % RMS over the directions of a turn:
-    |(A inv(reference) - I) u| over unit u, whose mean square is the Frobenius norm's over 3."""
-    return float(100 * np.linalg.norm(A @ np.linalg.inv(reference) - np.eye(3)) / np.sqrt(3))
-
-
 def known_angle_turns(truth, seed: int) -> Calibration:
     """The lab's gyro-scale on three 180 deg turns about the true axes, of this gyroscope."""
     rng = np.random.default_rng([seed, 3])
@@ -588,10 +587,9 @@ def gyro_tumble() -> None:
                 TumbleRates.of(rates, t_s, fitted_accel.apply(accel), still, 16.0), 16.0
             )
             seconds.append(time.perf_counter() - start)
-            # the axes the fitted accelerometer corrects into are a small turn from the true ones
-            u, _, vt = np.linalg.svd(fitted_accel.A @ np.linalg.inv(tumble.accel.A))
-            left["tumble"].append(rate_error_pct(found.A, u @ vt @ tumble.gyro.A))
-            left["nominal"].append(rate_error_pct(np.eye(3) / 16.0, tumble.gyro.A))
+            close = against_truth(found.A, fitted_accel.A, tumble.gyro.A, tumble.accel.A, 16.0)
+            left["tumble"].append(close["rate_error_left_pct"])
+            left["nominal"].append(close["nominal_rate_error_pct"])
             turns = known_angle_turns(tumble.gyro, seed)
             left["known-angle turns"].append(rate_error_pct(turns.A, tumble.gyro.A))
             held = found.metrics["validation"]

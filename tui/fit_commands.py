@@ -9,9 +9,11 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, TextIO
 
+import numpy as np
 from rich.text import Text
 
 from tumblecal.algorithms.errors import CalibrationError, UnitMismatchError
+from tumblecal.algorithms.gyro_tumble import against_truth
 from tumblecal.algorithms.result import Calibration
 from tumblecal.algorithms.session.files import read_json_file
 from tumblecal.algorithms.session.raw import RawTable
@@ -119,7 +121,8 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     tumble.add_argument(
         "--truth",
         type=Path,
-        help="a simulated recording's F.truth.json: say how close the fit lands to it",
+        help="a simulated recording's F.truth.json (with --sensor gyro, a simulated session's "
+        "truth.json): say how close the fit lands to it",
     )
     _output_flag(tumble)
     tumble.set_defaults(run=run_fit)
@@ -259,9 +262,27 @@ def load_truth(path: Path, sensor: str) -> tuple[SensorTruth, float]:
         raise CalibrationError(f"{path}: {error}") from None
 
 
+def load_gyro_truth(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The true A of a simulated gyroscope and of its accelerometer, whose corrected axes the
+    gyroscope's tumble fit corrects into, from a session's truth.json (`simulate session`)."""
+    sensors = read_json_file(path, "truth file").get("sensors")
+    try:
+        return np.array(sensors["gyro"]["A"], dtype=float), np.array(
+            sensors["accel"]["A"], dtype=float
+        )
+    except (KeyError, TypeError, ValueError):
+        raise CalibrationError(
+            f"{path}: holds no truth of a gyroscope and its accelerometer; give the truth.json "
+            "of a session `tumblecal simulate session` wrote"
+        ) from None
+
+
 def run_fit(args: argparse.Namespace) -> int:
     truth = None
-    if getattr(args, "truth", None) is not None:
+    gyro_truth = None
+    if getattr(args, "truth", None) is not None and args.sensor == "gyro":
+        gyro_truth = load_gyro_truth(args.truth)
+    elif getattr(args, "truth", None) is not None:
         truth = load_truth(args.truth, args.sensor)
         if args.reference is None and args.counts_per_unit is None and args.location is None:
             args.reference = truth[0].reference_magnitude  # the field the simulation used
@@ -325,6 +346,14 @@ def run_fit(args: argparse.Namespace) -> int:
         train = loaded.table.get(*SENSOR_COLUMNS[loaded.sensor])[calibration.rows["train"]]
         close = sensor_truth.held_against(calibration.A, calibration.b, train, noise)
         calibration = replace(calibration, details={**calibration.details, "truth": close})
+    if gyro_truth is not None:
+        close = against_truth(
+            calibration.A,
+            np.array(calibration.details["accel"]["A"]),
+            *gyro_truth,
+            options.counts_per_unit["gyro"],
+        )
+        calibration = replace(calibration, details={**calibration.details, "truth": close})
     if args.json:
         print(json.dumps(calibration.to_dict(), indent=2))
     else:
@@ -346,7 +375,6 @@ GYRO_TUMBLE_REFUSED = {
     "columns": "reads t_s, ax, ay, az, gx, gy, gz by name",
     "reference": "is sized to no field",
     "location": "is sized to no field",
-    "truth": "has no simulator's truth file",
 }
 
 

@@ -148,7 +148,12 @@ def summary(calibration: Calibration) -> str:
     if "local_field" in calibration.details:
         lines.append(f"field       {local_field_text(calibration.details['local_field'])}")
     truth = calibration.details.get("truth")
-    if truth:
+    if truth and "rate_error_left_pct" in truth:  # a simulated gyroscope's
+        lines.append(
+            f"truth       rate error left {truth['rate_error_left_pct']:.3f} % RMS over turn "
+            f"directions (nominal {truth['nominal_rate_error_pct']:.3f} %)"
+        )
+    elif truth:
         bound = truth["error_in_bounds_rms"]
         lines.append(
             f"truth       distortion left {truth['distortion_left_pct']:.3f} %"

@@ -1,6 +1,7 @@
 """`tumblecal fit tumble --sensor gyro`: the gyroscope from a tumble's turns, as a user runs it."""
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -71,6 +72,7 @@ def test_what_the_gyroscopes_fit_cannot_take_is_one_line(recorded, tmp_path) -> 
         (str(training), "--columns", "1,2,3"): "--columns is not for --sensor gyro",
         (str(training), "--method", "ils"): "the gyroscope's fit from the tumble has one method",
         (str(training), "--reference", "1"): "--reference is not for --sensor gyro",
+        (str(training), "--location", "52.2,0.12"): "--location is not for --sensor gyro",
     }
     for args, said in cases.items():
         result = run_cli("fit", "tumble", *args, "--sensor", "gyro")
@@ -98,3 +100,24 @@ def test_an_untimed_log_takes_its_rate_and_stdin_is_named(recorded, tmp_path) ->
     fields = "\n".join(",".join(line.split(",")[:4]) for line in lines)
     refused = run_cli("fit", "tumble", "-", "--sensor", "gyro", stdin=fields)
     assert "and stdin has t_s, ax, ay, az: log them with that header" in refused.stderr
+
+
+def test_a_simulated_sessions_truth_says_how_close_the_gyroscope_lands(tmp_path) -> None:
+    where = ("--sessions-dir", str(tmp_path / "sessions"))
+    made = run_cli("simulate", "session", "--seed", "5", *where)
+    assert made.returncode == 0, made.stderr
+    (session,) = (tmp_path / "sessions").iterdir()
+    tumble, truth = session / "raw" / "tumble.csv", session / "truth.json"
+    result = run_cli("fit", "tumble", str(tumble), "--sensor", "gyro", "--truth", str(truth),
+                     "--json")  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    close = json.loads(result.stdout)["details"]["truth"]
+    assert close["rate_error_left_pct"] < 0.3 < close["nominal_rate_error_pct"] / 2
+    readable = run_cli("fit", "tumble", str(tumble), "--sensor", "gyro", "--truth", str(truth))
+    assert re.search(r"^truth       rate error left \d\.\d{3} % RMS", readable.stdout, re.M)
+    course = tmp_path / "course.csv"
+    assert run_cli("simulate", "tumble", "--samples", "300", "--out", str(course)).returncode == 0
+    refused = run_cli("fit", "tumble", str(tumble), "--sensor", "gyro",
+                      "--truth", str(course.with_suffix(".truth.json")))  # fmt: skip
+    assert refused.returncode == 1
+    assert "holds no truth of a gyroscope and its accelerometer" in refused.stderr
