@@ -48,8 +48,7 @@ GAP_FACTOR = 5.0
 # seconds of holds read it to about that) integrates to half a degree over it
 MAX_MOVE_S = 10.0
 # turning past this per sample, the sampled rates miss how a turn's axis moved within an
-# interval (coning): a hand's tumble at 100 Hz turns under 7 deg a sample, and its turns keep a
-# nearly fixed axis
+# interval (coning): the simulator's quick half-second turns reach 7 deg a sample at 100 Hz
 MAX_STEP_DEG = 10.0
 # a gyroscope past its range reads its largest value sample after sample: this many in a row at
 # an axis's extreme (past CLIPPED_DPS), and the turn holding them read short

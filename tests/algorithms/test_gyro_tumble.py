@@ -278,3 +278,13 @@ def test_a_session_takes_the_gyroscope_from_its_tumble_without_known_angle_turns
     apart = calibration["cross_checks"]["gyro_scales"]["apart_pct"]
     assert set(apart) == {"x", "y", "z"}
     assert max(map(abs, apart.values())) < 0.5
+
+
+def test_turns_too_fast_for_the_sample_rate_are_warned_of() -> None:
+    rng = np.random.default_rng(9)
+    turns = [(rng.normal(size=3), rng.uniform(60, 150)) for _ in range(8)]
+    for move, warned in ((8, True), (50, False)):  # 0.08 s turns: over 20 deg a sample
+        rates, gravity, still, t_s = _turns(turns, move=move)
+        tumble = TumbleRates.of(16.0 * rates, t_s, gravity, still, 16.0)
+        said = [w for w in fit_gyro_tumble(tumble, 16.0).warnings if "between two samples" in w]
+        assert bool(said) == warned, said
