@@ -453,8 +453,8 @@ def turn_rates(
 
 
 def misaligned_gyro(rng: np.random.Generator, misalignment_deg: float = 1.0) -> GyroTruth:
-    """`simulated_gyro` whose axes also lean `misalignment_deg` (RMS) towards each other, as a
-    gyroscope's die sits beside its accelerometer's, and a cross-axis share of that size."""
+    """`simulated_gyro` whose axes also lean towards one another, each by `misalignment_deg`
+    (RMS) towards each other axis: each axis senses that share of the others' rates."""
     cross = np.radians(misalignment_deg) * rng.normal(size=(3, 3))
     np.fill_diagonal(cross, 0.0)
     return replace(simulated_gyro(rng), cross=cross)
