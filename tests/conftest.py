@@ -71,13 +71,14 @@ def fields_only_session(sessions: Path, label: str = "fields-only") -> tuple[str
     tumble of all nine axes now gives. Gives the `--sessions-dir` flags that find it."""
     where = ("--sessions-dir", str(sessions))
     log = sessions.parent / f"{label}.csv"
+    made = run_cli("simulate", "tumble", "--samples", "1500", "--seed", "2", "--out", str(log))
+    assert made.returncode == 0, made.stderr
     for command in (
-        ("simulate", "tumble", "--samples", "1500", "--seed", "2", "--out", str(log)),
         # the course's counts, 0.5 (2^15 - 1) per g and 1 / 0.15 per uT
         ("import", str(log), "--step", "tumble", "--into", label, "--units", "accel=16383.5",
          "--units", f"mag={1 / 0.15!r}"),
         ("replay", label),
     ):  # fmt: skip
-        result = run_cli(*command, *where[: 2 * (command[0] != "simulate")])
+        result = run_cli(*command, *where)
         assert result.returncode == 0, result.stderr
     return where
