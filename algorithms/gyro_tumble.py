@@ -64,6 +64,12 @@ BIAS_TRIM = 0.1
 # not show (a resumed capture); its median turn is left a few tenths of a degree off
 OUTLIER_MIN_DEG = 3.0
 OUTLIER_FACTOR = 5.0
+# calibrated turns that still leave gravity past both of these off (RMS, and as a share of the
+# uncalibrated), where a simulated BNO055's leave 0.2 to 0.3 deg and a tenth to a fifth: the
+# rates' times are off. A chip polled at its own rate slips a sample every second or so (1.3 to
+# 1.4 deg, 0.5 to 0.75 of the nominal, read at 99.1 Hz against 100), or the holds moved
+SLIPPED_DEG = 0.8
+SLIPPED_SHARE = 0.4
 # the training moves a fit takes, spread through a longer tumble: they fix A to a few hundredths
 # of a percent, and every step of the solver integrates each one's samples again
 MAX_FIT_MOVES = 120
@@ -536,7 +542,8 @@ def fit_gyro_tumble(
         warnings=tuple(notes)
         + _rate_warnings(tumble, counts_per_dps)
         + _left_out(moves)
-        + _outlying(left_out, limit),
+        + _outlying(left_out, limit)
+        + _slipped(metrics["validation"] or metrics["train"]),
         details={
             "frame": "the accelerometer's corrected axes",
             "bias_counts": bias.tolist(),
@@ -559,6 +566,21 @@ def _rate_warnings(tumble: TumbleRates, counts_per_dps: float) -> tuple[str, ...
         f"the sensor turned up to {fastest.max():.0f} deg between two samples: the integrated "
         "turns miss how their axis moved within an interval; turn it more slowly, or sample "
         "faster",
+    )
+
+
+def _slipped(numbers: dict[str, Any]) -> tuple[str, ...]:
+    """Why calibrated turns that still leave gravity far off mean the rates' times are off."""
+    if not numbers:
+        return ()
+    left, nominal = numbers["gravity_error_deg_rms"], numbers["nominal_error_deg_rms"]
+    if left <= SLIPPED_DEG or left <= SLIPPED_SHARE * nominal:
+        return ()
+    return (
+        f"the calibrated turns still leave gravity {left:.2f} deg off, {left / nominal:.0%} of "
+        f"the uncalibrated {nominal:.2f}: the rates' times are off, or the sensor moved within "
+        "its holds; a chip read at its own rate (a BNO055 at 100 samples/s) slips a sample now "
+        "and then, so capture the tumble at --rate 200",
     )
 
 

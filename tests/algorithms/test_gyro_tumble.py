@@ -288,3 +288,27 @@ def test_turns_too_fast_for_the_sample_rate_are_warned_of() -> None:
         tumble = TumbleRates.of(16.0 * rates, t_s, gravity, still, 16.0)
         said = [w for w in fit_gyro_tumble(tumble, 16.0).warnings if "between two samples" in w]
         assert bool(said) == warned, said
+
+
+def _read_at(tumble, host_hz: float) -> TumbleRates:
+    """The tumble as a host reads a chip producing it at 100 Hz, every 1/host_hz s: each read
+    takes the chip's latest sample, timed when the host read it."""
+    t_host = np.arange(0, tumble.data[-1, 0], 1 / host_hz)
+    rows = tumble.data[np.floor(t_host * 100 + 1e-9).astype(int)]
+    accel = rows[:, 1:4]
+    corrected = accel @ tumble.accel.A.T + tumble.accel.b
+    return TumbleRates.of(rows[:, 4:7], t_host, corrected, find_holds(accel, t_host).still, 16.0)
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_reads_that_slip_against_the_chips_samples_are_said_to(seed: int) -> None:
+    tumble = simulate_imu_tumble(seed)
+    # read a little slower than the chip, as a polling driver's schedule runs: a sample is
+    # skipped about once a second, and a turn then loses its rotation
+    slipped = fit_gyro_tumble(_read_at(tumble, 99.1), 16.0)
+    (said,) = [w for w in slipped.warnings if "the rates' times are off" in w]
+    assert said.endswith("capture the tumble at --rate 200")
+    # read twice as often as the chip makes samples, none is skipped
+    doubled = fit_gyro_tumble(_read_at(tumble, 200.0), 16.0)
+    assert not [w for w in doubled.warnings if "the rates' times are off" in w]
+    assert np.abs(doubled.A @ np.linalg.inv(tumble.gyro.A) - np.eye(3)).max() < 0.004
