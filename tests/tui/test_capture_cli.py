@@ -25,7 +25,7 @@ from tumblecal.algorithms.local_field import local_field
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.errors import SessionError
 from tumblecal.algorithms.session.names import column_unit
-from tumblecal.algorithms.simulate import simulate_session, simulate_tumble
+from tumblecal.algorithms.simulate import NINE_AXES, simulate_session, simulate_tumble
 from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
 from tumblecal.algorithms.tumble_rows import SETTLED_HOLDS
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
@@ -1141,3 +1141,22 @@ def test_a_raspberry_pis_circuitpython_readings_piped_in_are_captured_in_their_u
     table = session.read_raw("tumble")
     np.testing.assert_allclose(table.get("mx", "my", "mz"), tumble.mag / 16)
     np.testing.assert_allclose(table.get("ax", "ay", "az"), tumble.accel * 9.80665e-3, atol=1e-4)
+
+
+def test_a_tumble_read_from_the_chip_at_200_hz_calibrates_its_gyroscope(tmp_path) -> None:
+    """Through pyserial and the chip's UART protocol, in real time: the gyroscope's scale from
+    the turns between the tumble's holds lands on the simulated chip's."""
+    steps, truth, _ = simulate_session(0)
+    tumble = steps["tumble"]
+    counts = tumble.data[:, [tumble.columns.index(c) for c in NINE_AXES[1:]]]
+    where = ("--sessions-dir", str(tmp_path))
+    with PtyBNO055(BNO055Chip(counts)) as chip:
+        result = run_cli("capture", "tumble", "--into", "gyro", "--port", chip.path,
+                         "--rate", "200", "--seconds", "24", *where)  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert run_cli("replay", "gyro", *where).returncode == 0
+    gyro = only_session(tmp_path).read_calibration()["sensors"]["gyro"]
+    assert gyro["source"]["step"] == "tumble"
+    expected = 1 / np.array(truth["sensors"]["gyro"]["scale"])
+    assert np.abs(np.array(gyro["details"]["scale"]) / expected - 1).max() < 0.003
+    assert not [w for w in gyro["warnings"] if "the rates' times are off" in w]
