@@ -390,7 +390,7 @@ def _gyro_tumble_input(args: argparse.Namespace, files: list[Path], time: TimeSp
             f"--method {args.method} is an ellipsoid fit of the accel or mag; the gyroscope's fit "
             "from the tumble has one method: leave --method out"
         )
-    loaded = load_tumble("tumble", files, time)
+    loaded = load_tumble("tumble", files, time, fields=False)
     has = loaded.sensor.split("+")
     if not {"accel", "gyro"} <= set(has) or not loaded.table.has("t_s"):
         named = ("t_s", *SENSOR_COLUMNS["accel"], *SENSOR_COLUMNS["gyro"])

@@ -286,10 +286,14 @@ def load_step(
     return StepInput(step, sensor, raw, tables, _rate(parts[0], spec))
 
 
-def load_tumble(step: str, files: Sequence[Path], time: TimeSpec | None = None) -> StepInput:
+def load_tumble(
+    step: str, files: Sequence[Path], time: TimeSpec | None = None, fields: bool = True
+) -> StepInput:
     """A tumble file whose header names several sensors' columns (`t_s,ax,...,mz` as `simulate
     tumble` writes, MotionCal's `Raw:` lines): every sensor it names, as a session step holds
-    them. Its `sensor` is the names joined by "+" ("accel+mag")."""
+    them. Its `sensor` is the names joined by "+" ("accel+mag"). With `fields`, one that names
+    neither the accelerometer nor the magnetometer is refused; without, the caller says what
+    its own fit needs."""
     if len(files) != 1:
         raise CalibrationError(f"{step} takes one file, got {len(files)}")
     (table,) = tables = (read_recording(files[0]),)
@@ -298,7 +302,7 @@ def load_tumble(step: str, files: Sequence[Path], time: TimeSpec | None = None) 
         for sensor, names in SENSOR_COLUMNS.items()
         if table.columns and all(name in table.columns for name in names)
     ]
-    if not set(sensors) & {"accel", "mag"}:
+    if fields and not set(sensors) & {"accel", "mag"}:
         raise CalibrationError(
             f"{recording_name(files[0])} names no ax,ay,az or mx,my,mz columns: say whose three "
             "columns these are with --sensor accel or --sensor mag"

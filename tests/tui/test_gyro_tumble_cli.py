@@ -67,8 +67,11 @@ def test_what_the_gyroscopes_fit_cannot_take_is_one_line(recorded, tmp_path) -> 
     _, training, _ = recorded
     fields_only = tmp_path / "course.csv"
     fields_only.write_text("t_s,ax,ay,az,mx,my,mz\n" + "0,1,2,3,4,5,6\n" * 20)
+    rates_only = tmp_path / "rates.csv"
+    rates_only.write_text("t_s,gx,gy,gz\n" + "0,1,2,3\n" * 20)
     cases = {
         (str(fields_only),): "reads the columns t_s, ax, ay, az, gx, gy, gz by name",
+        (str(rates_only),): f"and {rates_only} has t_s, gx, gy, gz: log them with that header",
         (str(training), "--columns", "1,2,3"): "--columns is not for --sensor gyro",
         (str(training), "--method", "ils"): "the gyroscope's fit from the tumble has one method",
         (str(training), "--reference", "1"): "--reference is not for --sensor gyro",
