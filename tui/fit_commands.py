@@ -278,9 +278,11 @@ def load_gyro_truth(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def run_fit(args: argparse.Namespace) -> int:
+    # the gyroscope from a tumble's turns: its own columns, truth file and validation
+    gyro_tumble = args.step == "tumble" and args.sensor == "gyro"
     truth = None
     gyro_truth = None
-    if getattr(args, "truth", None) is not None and args.sensor == "gyro":
+    if getattr(args, "truth", None) is not None and gyro_tumble:
         gyro_truth = load_gyro_truth(args.truth)
     elif getattr(args, "truth", None) is not None:
         truth = load_truth(args.truth, args.sensor)
@@ -291,7 +293,7 @@ def run_fit(args: argparse.Namespace) -> int:
         getattr(args, "time_unit", None),
         getattr(args, "rate", None),
     )
-    if args.step == "tumble" and args.sensor == "gyro":
+    if gyro_tumble:
         loaded = _gyro_tumble_input(args, args.files, time)
     else:
         loaded = load_step(args.step, args.files, getattr(args, "sensor", None), args.columns, time)
@@ -312,7 +314,7 @@ def run_fit(args: argparse.Namespace) -> int:
             f"--split {args.split} is how --holdout splits one recording, and --validation "
             "gives the validation samples: leave --split out"
         )
-    if getattr(args, "validation", None) is not None and loaded.sensor == "gyro" == args.sensor:
+    if getattr(args, "validation", None) is not None and gyro_tumble:
         other = _gyro_tumble_input(args, [args.validation], time)
         validation = other.table
         warnings += other.skipped_warnings()
