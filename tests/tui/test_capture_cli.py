@@ -1145,7 +1145,7 @@ def test_a_raspberry_pis_circuitpython_readings_piped_in_are_captured_in_their_u
 
 def test_a_tumble_read_from_the_chip_at_200_hz_calibrates_its_gyroscope(tmp_path) -> None:
     """Through pyserial and the chip's UART protocol, in real time: the gyroscope's scale from
-    the turns between the tumble's holds lands on the simulated chip's."""
+    the turns between the tumble's holds lands near the simulated chip's."""
     steps, truth, _ = simulate_session(0)
     tumble = steps["tumble"]
     counts = tumble.data[:, [tumble.columns.index(c) for c in NINE_AXES[1:]]]
@@ -1158,5 +1158,7 @@ def test_a_tumble_read_from_the_chip_at_200_hz_calibrates_its_gyroscope(tmp_path
     gyro = only_session(tmp_path).read_calibration()["sensors"]["gyro"]
     assert gyro["source"]["step"] == "tumble"
     expected = 1 / np.array(truth["sensors"]["gyro"]["scale"])
-    assert np.abs(np.array(gyro["details"]["scale"]) / expected - 1).max() < 0.003
+    # read in real time, the host's reads wander with its load: five runs of this 24 s tumble
+    # landed 0.09% to 0.35% off, where the nominal scale is 1.45% off
+    assert np.abs(np.array(gyro["details"]["scale"]) / expected - 1).max() < 0.006
     assert not [w for w in gyro["warnings"] if "the rates' times are off" in w]
