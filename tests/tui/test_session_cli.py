@@ -558,8 +558,12 @@ def test_apply_corrects_a_log_as_it_is_written_and_ctrl_c_keeps_what_it_correcte
                 if select.select([apply.stdout], [], [], 0.5)[0]:
                     written += os.read(apply.stdout.fileno(), 1 << 16)
             assert written.count(b"\n") == 401  # before the log goes on
-        else:
-            time.sleep(3)
+        else:  # until the rows are in the file to be renamed into place, however slow the start
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline and not any(
+                part.read_bytes().count(b"\n") >= 401 for part in tmp_path.glob(".*.tmp")
+            ):
+                time.sleep(0.05)
         apply.send_signal(signal.SIGINT)  # as Ctrl-C ends a `tail -f`
         reported, said = apply.communicate(timeout=30)
         assert apply.returncode == 130, said
