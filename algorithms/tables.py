@@ -30,6 +30,10 @@ from tumblecal.algorithms.sketch_events import (
 from tumblecal.algorithms.skipped import NOT_A_ROW, PREAMBLE
 
 MOTIONCAL_COLUMNS = ("ax", "ay", "az", "gx", "gy", "gz", "mx", "my", "mz")
+# what one g, uT and dps read as in a `Raw:` line: MotionCal's own units, the NXP sensors' counts
+# its sketches print (Adafruit's prints m/s^2 * 8192 / 9.8, 0.07% from 8192 per g)
+MOTIONCAL_COUNTS = {"accel": 8192.0, "mag": 10.0, "gyro": 16.0}
+MOTIONCAL_LINES = "MotionCal's Raw: lines"
 SENSOR_COLUMNS = {
     "accel": ("ax", "ay", "az"),
     "mag": ("mx", "my", "mz"),
@@ -44,8 +48,10 @@ MIN_RUN_LINES = 16  # a run it cannot read is halved down to this, then read lin
 EVENT_LOG_LINES = 200  # a log whose first lines hold a sensor's event line is read as events
 _RAW_PREFIX = re.compile(r"^\s*Raw:\s*", re.IGNORECASE)
 # MotionCal's sketches print each reading twice: `Raw:` counts, then `Uni:` the same in units
-_UNI_PREFIX = re.compile(r"^\s*Uni:", re.IGNORECASE)
+# and now and then the calibration they hold, `Cal1:` and `Cal2:`: neither is a reading
+_MOTIONCAL_ECHO = re.compile(r"^\s*(Uni|Cal1|Cal2):", re.IGNORECASE)
 UNI_LINE = "MotionCal's Uni: line, the Raw: line's readings in units (the counts are read)"
+CAL_LINE = "MotionCal's Cal1: or Cal2: line, the calibration its sketch holds"
 
 
 class TableError(CalibrationError):
@@ -64,6 +70,7 @@ class Table:
     source: str = ""
     counts_per_unit: Mapping[str, float] = field(default_factory=dict)
     events: EventFormat | None = None  # the library example whose lines these were
+    units_from: str = ""  # the format whose units `counts_per_unit` are, where not `events`
 
     def column(self, spec: str) -> int:
         """Index of a column given by name or by 0-based number."""
@@ -146,9 +153,13 @@ def _decimal_points(line: str, delimiter: str | None) -> str:
     return line.replace(",", ".") if delimiter == ";" else line
 
 
-def is_uni_line(line: str) -> bool:
-    """Whether the line is one of MotionCal's `Uni:` lines: a `Raw:` line's readings in units."""
-    return bool(_UNI_PREFIX.match(line))
+def motioncal_echo(line: str) -> str | None:
+    """Why a line of MotionCal's sketches that is no reading is passed over: a `Uni:` line
+    (a `Raw:` line's readings in units), or the calibration it holds; None for other lines."""
+    match = _MOTIONCAL_ECHO.match(line)
+    if match is None:
+        return None
+    return UNI_LINE if match.group(1).lower() == "uni" else CAL_LINE
 
 
 def _fields(line: str) -> list[str]:
@@ -288,8 +299,8 @@ class _Scan:
         elif self.first is None and line.words is not None:
             self.header, self.header_line = line.words, number  # the last one before the data
             self.skipped.append((number, PREAMBLE))
-        elif is_uni_line(self.lines[number - 1]):
-            self.skipped.append((number, UNI_LINE))
+        elif echo := motioncal_echo(self.lines[number - 1]):
+            self.skipped.append((number, echo))
         else:
             self.skipped.append((number, NOT_A_ROW))
 
@@ -374,7 +385,8 @@ def read_lines(
     )
     data = data[:, ~blank]
     columns: tuple[str, ...] | None = None
-    if motioncal and data.shape[1] == len(MOTIONCAL_COLUMNS):
+    motioncal = motioncal and data.shape[1] == len(MOTIONCAL_COLUMNS)
+    if motioncal:
         columns = MOTIONCAL_COLUMNS
     else:
         columns, skipped = _named(header, header_line, blank, skipped)
@@ -392,7 +404,20 @@ def read_lines(
             f"line {bad_lines[0] + line_offset}): repair or remove them"
         )
     skipped = [(number + line_offset, why) for number, why in skipped]
-    return Table(data=data, columns=columns, skipped=tuple(sorted(skipped)), source=source)
+    return Table(
+        data=data,
+        columns=columns,
+        skipped=tuple(sorted(skipped)),
+        source=source,
+        counts_per_unit=dict(MOTIONCAL_COUNTS) if motioncal else {},
+        units_from=MOTIONCAL_LINES if motioncal else "",
+    )
+
+
+def units_read_as(counts: Mapping[str, float], named: str) -> str:
+    """What a format that fixes its units (`named`) was read as: its counts per unit."""
+    told = " ".join(f"{sensor}={counts[sensor]:g}" for sensor in counts)
+    return f"read {named} in their own counts per g, uT and dps ({told})"
 
 
 def event_columns(parts: Sequence[str]) -> tuple[str, ...]:

@@ -10,18 +10,14 @@ a command is answered `EE 06`; a gap of over 30 ms inside a command resets the r
 nothing and the chip is back after ~650 ms; in CONFIG mode the data registers read zero.
 """
 
-import contextlib
-import os
-import select
-import threading
 import time
-import tty
 from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
 from tumblecal.drivers import bno055_protocol as p
+from tumblecal.drivers.pty_device import PtyDevice
 
 BYTE_GAP_S = 0.030
 RESET_S = 0.65
@@ -188,68 +184,37 @@ class BNO055Chip:
         return bytes([p.STATUS_ANSWER, p.Status.WRITE_SUCCESS])
 
 
-class PtyBNO055:
+class PtyBNO055(PtyDevice):
     """A chip served on a pseudo-terminal: open `path` with pyserial as if it were the sensor."""
 
     def __init__(self, chip: BNO055Chip, clock: Callable[[], float] = time.monotonic) -> None:
         self.chip = chip
-        self.clock = clock
-        self._master, self._slave = os.openpty()
-        tty.setraw(self._master)
-        tty.setraw(self._slave)
-        self.path = os.ttyname(self._slave)
-        self._lock = threading.Lock()
         self._noise = b""
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._serve, name="bno055-emulator", daemon=True)
-        self._thread.start()
+        super().__init__("bno055-emulator", clock)
 
-    def _serve(self) -> None:
-        while not self._stop.is_set():
-            ready, _, _ = select.select([self._master], [], [], 0.01)
-            if not ready:
-                continue
-            try:
-                data = os.read(self._master, 256)
-            except OSError:
-                return
-            with self._lock:
-                answer = self.chip.feed(data, self.clock())
-                if answer:
-                    os.write(self._master, self._noise + answer)
-                    self._noise = b""
+    def exchange(self, received: bytes, now: float) -> bytes:
+        answer = self.chip.feed(received, now) if received else b""
+        if not answer:
+            return b""
+        noise, self._noise = self._noise, b""
+        return noise + answer
 
     def noise_before_next_answer(self, noise: bytes) -> None:
         """Line noise that arrives after the host's flush, just ahead of the chip's answer."""
-        with self._lock:
+        with self.lock:
             self._noise = bytes(noise)
 
     def busy(self, seconds: float) -> None:
         """Answer every command with `EE 07` for `seconds`, as the chip does while its MCU works."""
-        with self._lock:
+        with self.lock:
             self.chip.busy_until = self.clock() + seconds
 
     def power_glitch(self) -> None:
         """A brown-out: the chip resets, is silent while it boots, and comes back in CONFIG."""
-        with self._lock:
+        with self.lock:
             now = self.clock()
             self.chip._reset(now)
             self.chip.asleep_until = now + RESET_S
 
-    def unplug(self) -> None:
-        """Pull the cable: the host's next read or write fails."""
-        self._stop.set()
-        self._thread.join()
-        for descriptor in (self._master, self._slave):
-            with contextlib.suppress(OSError):  # already closed
-                os.close(descriptor)
-
-    def close(self) -> None:
-        if not self._stop.is_set():
-            self.unplug()
-
     def __enter__(self) -> "PtyBNO055":
         return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

@@ -29,10 +29,12 @@ from tumblecal.algorithms.sketch_events import (
 from tumblecal.algorithms.skipped import NOT_A_ROW, PREAMBLE
 from tumblecal.algorithms.tables import (
     MOTIONCAL_COLUMNS,
+    MOTIONCAL_COUNTS,
+    MOTIONCAL_LINES,
     SENSOR_COLUMNS,
     TIME_COLUMNS,
     event_columns,
-    is_uni_line,
+    motioncal_echo,
     parse_line,
 )
 from tumblecal.drivers.pipe_stream import KeptFifo, PipeStream
@@ -115,6 +117,7 @@ class SerialLines:
         self._pending = bytearray()
         self.header: str | None = None  # the header line that names the rows, for the next
         self._events: EventRows | None = None  # an Adafruit example's rows, where it prints one
+        self._motioncal = False  # MotionCal's `Raw:` lines, in its own counts
         self._columns_given = columns is not None
         try:
             if isinstance(self._serial, PipeStream):
@@ -129,10 +132,11 @@ class SerialLines:
             raise
         self.columns = ("t_s", *(name for name in self._names if name not in TIME_COLUMNS))
         if self._events is not None:
-            told = self._counts_per_unit
             parts = self._events.parts
             implied = {s: EVENT_COUNTS_PER_UNIT[s] for s in parts if s in SENSOR_COLUMNS}
-            self._counts_per_unit = implied | told
+            self._counts_per_unit = implied | self._counts_per_unit
+        elif self._motioncal:
+            self._counts_per_unit = MOTIONCAL_COUNTS | self._counts_per_unit
 
     def _header_names(self, stop: Callable[[], bool], header: str | None) -> tuple[str, ...]:
         """The sensor axes (and time) of a header the stream prints within HEADER_WAIT_S (a sketch
@@ -169,6 +173,7 @@ class SerialLines:
                         self.header = header
                         return remembered
                     if line.motioncal or width == len(NINE_AXES):
+                        self._motioncal = line.motioncal
                         return NINE_AXES  # rows of the nine axes, before any header
                     continue  # rows of another width: a header may yet name them
                 named = header_axes(text)
@@ -192,12 +197,18 @@ class SerialLines:
         self._events = EventRows(events, sensors, marked(texts, events))
         return event_columns(sensors)
 
+    @property
+    def _line_format(self) -> str | None:
+        if self._events is not None:
+            return self._events.format.name
+        return MOTIONCAL_LINES if self._motioncal else None
+
     def device(self) -> dict[str, Any]:
         return {
             "driver": "serial-lines",
             "port": self.port,
             "line_columns": list(self._names),
-            **({"line_format": self._events.format.name} if self._events is not None else {}),
+            **({"line_format": self._line_format} if self._line_format else {}),
             **({"counts_per_unit": self._counts_per_unit} if self._counts_per_unit else {}),
         }
 
@@ -284,7 +295,7 @@ class SerialLines:
                 + ("capture without --columns" if self._columns_given else late)
             )
         line = parse_line(text)
-        if line is None or is_uni_line(text):  # MotionCal's readings again, in units
+        if line is None or motioncal_echo(text):  # MotionCal's readings again, or its calibration
             return None
         if line.words is not None and set(self.columns[1:]) <= set(line.words):
             self._names = tuple(line.words)  # a header: the rows after it follow its order

@@ -12,6 +12,7 @@ from tumblecal.algorithms.compare import diff_calibrations
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.export import bno055_profile, c_header, ros_yaml
 from tumblecal.algorithms.live_check import LiveCheck
+from tumblecal.algorithms.motioncal import LIBRARIES, motioncal_document
 from tumblecal.algorithms.replay import checked_calibration, revision_calibration
 from tumblecal.algorithms.result import jsonable
 from tumblecal.algorithms.session.directory import Session
@@ -19,14 +20,23 @@ from tumblecal.algorithms.session.files import read_calibration_file
 from tumblecal.algorithms.simulate import device_counts
 from tumblecal.algorithms.sketch_events import event_units_said
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
-from tumblecal.algorithms.tables import Table, format_rows
+from tumblecal.algorithms.tables import Table, format_rows, units_read_as
 from tumblecal.tui.arguments import units_flag
 from tumblecal.tui.interrupts import exit_code, interrupted_by
 from tumblecal.tui.output import named, output_to, report, write_output
 from tumblecal.tui.session_commands import open_session, session_argument, sessions_flag
 from tumblecal.tui.step_inputs import recording_tables
 
-EXPORT_FORMATS = ("json", "c-header", "bno055-profile", "ros-yaml")
+EXPORT_FORMATS = ("json", "c-header", "bno055-profile", "ros-yaml", "motioncal")
+LIBRARY_HELP = (
+    "motioncal: the board's calibration library, whose units the offsets go in: adafruit "
+    "(Adafruit_Sensor_Calibration: m/s^2, rad/s; its AHRS `calibration` sketch) or pjrc "
+    "(NXPMotionSense: g, dps; its `CalibrateSensors`); the magnetometer's are uT in both"
+)
+
+
+def library_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--library", choices=LIBRARIES, default="adafruit", help=LIBRARY_HELP)
 
 
 def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
@@ -37,6 +47,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     export.add_argument(
         "--revision", help="an earlier revision's calibration (0001, ...), not calibration.json's"
     )
+    library_flag(export)
     sessions_flag(export)
     export.set_defaults(run=run_export)
 
@@ -105,6 +116,10 @@ def run_export(args: argparse.Namespace) -> int:
         profile = bno055_profile(calibration)
         text = json.dumps(profile, indent=2) + "\n"
         notes = [f"  clipped {clipped}" for clipped in profile["clipped"]]
+    elif args.format == "motioncal":
+        document = motioncal_document(calibration, LIBRARIES[args.library])
+        text = json.dumps(document, indent=2) + "\n"
+        notes = [f"  {note}" for note in document["notes"]]
     else:
         text = ros_yaml(calibration)
     write_output(args.output, text)
@@ -196,10 +211,12 @@ def in_calibration_counts(
     if logged is None or logged == wanted:
         return raw, None
     unit = UNITS[sensor]
-    if sensor in told or table.events is None:
+    if sensor in told or not (table.events or table.units_from):
         said = f"read the log's {sensor} at {logged:g} per {unit} (--units)"
-    else:
+    elif table.events is not None:
         said = event_units_said({sensor: logged}, table.events, f"give --units {sensor}=1")
+    else:
+        said = units_read_as({sensor: logged}, table.units_from)
     return raw * (wanted / logged), f"{said}, and took it to the calibration's {wanted:g}"
 
 

@@ -17,11 +17,12 @@ from tumblecal.algorithms.replay import checked_calibration
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.errors import SessionError, being_recorded_error
 from tumblecal.algorithms.session.names import check_step
-from tumblecal.algorithms.simulate import simulate_session
+from tumblecal.algorithms.simulate import BNO055_COUNTS, simulate_session
 from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS, unrecordable
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
+from tumblecal.drivers.motioncal_sketch import CalibrationSketch, PtyCalibrationSketch
 from tumblecal.drivers.pipe_stream import STDIN_PORT, KeptFifo, is_pipe
 from tumblecal.drivers.replay import ReplayedStep
 from tumblecal.drivers.serial_lines import LINES_TIMEOUT_S, SerialLines
@@ -104,6 +105,13 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     app.set_defaults(run=run_app)
 
     emulate = commands.add_parser("emulate", help="serve a simulated BNO055 on a pseudo-terminal")
+    emulate.add_argument(
+        "--device",
+        choices=("bno055", "motioncal"),
+        default="bno055",
+        help="the chip on its UART (bno055), or a board running MotionCal's calibration sketch, "
+        "which prints Raw: lines and takes a calibration back (motioncal)",
+    )
     emulate.add_argument("--seed", type=random_seed, default=0, help="simulator seed (0)")
     emulate.add_argument("--step", default="tumble", help="the simulated step it plays")
     emulate.add_argument("--seconds", type=non_negative_float, default=0.0, help="0: until Ctrl-C")
@@ -551,6 +559,8 @@ def emulated_chip(step: str, seed: int, seconds: float) -> BNO055Chip:
 
 def run_emulate(args: argparse.Namespace) -> int:
     chip = emulated_chip(args.step, args.seed, args.seconds)
+    if args.device == "motioncal":
+        return emulate_sketch(chip, args)
     with PtyBNO055(chip) as emulator:
         played = len(chip.counts) / chip.rate_hz
         once = f" once ({played:g} s), then resting" if chip.resting_rows else ""
@@ -562,13 +572,37 @@ def run_emulate(args: argparse.Namespace) -> int:
             f"capture from it: tumblecal capture {args.step} --into LABEL --port {emulator.path}",
             flush=True,
         )
-        deadline = time.monotonic() + args.seconds if args.seconds > 0 else float("inf")
-        try:
-            while time.monotonic() < deadline:
-                time.sleep(0.2)
-        except KeyboardInterrupt:
-            pass
+        serve_for(args.seconds)
     return 0
+
+
+def emulate_sketch(chip: BNO055Chip, args: argparse.Namespace) -> int:
+    """The chip's readings as a board running MotionCal's calibration sketch prints them."""
+    counts = chip.counts[:, [0, 1, 2, 6, 7, 8, 3, 4, 5]]  # accel, gyro, mag: MotionCal's order
+    per_unit = np.repeat([BNO055_COUNTS[s] for s in ("accel", "gyro", "mag")], 3)
+    with PtyCalibrationSketch(CalibrationSketch(counts / per_unit, chip.rate_hz)) as board:
+        print(
+            f"MotionCal calibration sketch on {board.path}, playing {args.step}: Raw: lines, "
+            "and a calibration packet taken back",
+            flush=True,
+        )
+        print(
+            f"capture from it: tumblecal capture {args.step} --into LABEL --driver lines "
+            f"--port {board.path}; then: tumblecal send LABEL --port {board.path}",
+            flush=True,
+        )
+        serve_for(args.seconds)
+    return 0
+
+
+def serve_for(seconds: float) -> None:
+    """Serve an emulator `seconds` (0: until Ctrl-C)."""
+    deadline = time.monotonic() + seconds if seconds > 0 else float("inf")
+    try:
+        while time.monotonic() < deadline:
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        pass
 
 
 def run_profile(args: argparse.Namespace) -> int:

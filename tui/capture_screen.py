@@ -40,6 +40,7 @@ from tumblecal.algorithms.session.errors import SessionError, being_recorded_err
 from tumblecal.algorithms.session.raw import RawTail
 from tumblecal.algorithms.simulate import BNO055_COUNTS, device_counts
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, TUMBLE_STEPS, UNITS, StepOptions
+from tumblecal.algorithms.tables import MOTIONCAL_LINES
 from tumblecal.drivers.capture import Capture, capture
 from tumblecal.drivers.source import OpeningStopped, SourceError
 from tumblecal.tui.faults import fault_text
@@ -95,8 +96,8 @@ class Block(Message, bubble=False):
 def runs_fusion(device: dict[str, Any]) -> bool:
     """Whether the source runs the chip in a fusion mode, where it calibrates itself and its
     CALIB_STAT says how far: an Adafruit example's lines (NDOF, their default), not the BNO055
-    driver's AMG."""
-    return "line_format" in device
+    driver's AMG; MotionCal's sketches read the sensors raw."""
+    return device.get("line_format", MOTIONCAL_LINES) != MOTIONCAL_LINES
 
 
 class CaptureEnded(Message, bubble=False):

@@ -18,6 +18,7 @@ from tumblecal.tui import (
     capture_commands,
     field_commands,
     fit_commands,
+    motioncal_commands,
     session_commands,
     simulate_commands,
 )
@@ -40,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     calibration_commands.register(commands)
     capture_commands.register(commands)
     field_commands.register(commands)
+    motioncal_commands.register(commands)
     return parser
 
 

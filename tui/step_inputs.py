@@ -28,6 +28,7 @@ from tumblecal.algorithms.tables import (
     read_table,
     recording_file,
     table_of_bytes,
+    units_read_as,
 )
 from tumblecal.tui.line_chunks import READ_BYTES, line_chunks
 
@@ -148,7 +149,12 @@ class StepInput:
         those of them that were not given), if it did."""
         events = next((source.events for source in self.sources if source.events), None)
         counts = self.counts_per_unit if taken is None else taken
-        return None if events is None or not counts else event_units_said(counts, events, again)
+        if not counts:
+            return None
+        if events is not None:
+            return event_units_said(counts, events, again)
+        named = next((source.units_from for source in self.sources if source.units_from), None)
+        return None if named is None else units_read_as(counts, named)
 
     def skipped_warnings(self) -> list[str]:
         """A line a file: how many of its lines were skipped, and why, by reason."""

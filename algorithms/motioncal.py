@@ -1,0 +1,287 @@
+"""MotionCal's calibration packet: what its "Send Cal" writes to a board, and what the board's
+sketch prints back.
+
+The sketches MotionCal reads print `Raw:` lines of nine integers (accelerometer, gyroscope,
+magnetometer) and take a 68-byte packet back [1] [2]: the signature 117, 84; sixteen float32,
+little-endian (accelerometer zero-g, gyroscope zero-rate, magnetometer hard iron, the field's
+strength, the six entries of the symmetric soft-iron matrix); and a CRC-16 (poly 0xA001, start
+0xFFFF) of the first 66 bytes, least significant byte first, so that the CRC of all 68 is 0.
+The board stores it and prints it back now and then, `Cal1:` (the first ten floats, 3 decimals)
+and `Cal2:` (the soft iron's nine entries, 4 decimals), which is how a sender knows it landed.
+
+The board corrects its readings as `mag = softiron @ (mag_ut - hardiron)`, `accel - zerog`,
+`gyro - zerorate`: an offset alone for the accelerometer and gyroscope, in the units of its
+library (`LIBRARIES`).
+
+References
+----------
+.. [1] P. Stoffregen, MotionCal `send_calibration` and NXPMotionSense `CalibrateSensors`;
+   `readMotionSensor` subtracts offsets in g and dps, then applies the soft iron in uT.
+.. [2] Adafruit_Sensor_Calibration `calibrate()` and Adafruit AHRS `calibration.ino`: the
+   same packet, offsets in m/s^2 and rad/s.
+"""
+
+import math
+import struct
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+from tumblecal.algorithms.ellipsoid import map_size
+from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.simulate import device_counts
+from tumblecal.algorithms.steps import MISMATCH_RATIO, UNITS
+
+SIGNATURE = bytes([117, 84])
+PACKET_BYTES = 68
+FLOATS = 16
+# what one g, uT and dps read as in a `Raw:` line: MotionCal's own units, the NXP sensors' counts
+# (Adafruit's sketch prints m/s^2 * 8192 / 9.8, 0.07% from 8192 per g)
+RAW_COUNTS = {"accel": 8192.0, "mag": 10.0, "gyro": 16.0}
+# the soft iron's six entries in packet order, as (row, column)
+SOFT_IRON_ENTRIES = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+ECHO_DECIMALS = (3, 4)  # of the `Cal1:` and `Cal2:` lines
+# a turn a fit's A holds that the symmetric soft iron drops: a tumble's norms cannot see one, so
+# a small one is the fit's own; a larger one was put there (the magnetometer's axes turned)
+MAX_DROPPED_TURN_DEG = 2.0
+NO_FIELD_UT = 50.0  # what a board's sketch holds before any calibration (NXPMotionSense)
+
+
+@dataclass(frozen=True)
+class Library:
+    """The units a board's library takes the accelerometer's and gyroscope's offsets in."""
+
+    name: str
+    accel_unit: str
+    accel_per_g: float
+    gyro_unit: str
+    gyro_per_dps: float
+
+
+LIBRARIES = {
+    "adafruit": Library("Adafruit_Sensor_Calibration", "m/s^2", 9.80665, "rad/s", math.pi / 180),
+    "pjrc": Library("NXPMotionSense", "g", 1.0, "dps", 1.0),
+}
+
+
+def crc16(data: bytes, crc: int = 0xFFFF) -> int:
+    """The sketches' `crc16_update` over `data`: CRC-16/MODBUS."""
+    for byte in data:
+        crc ^= byte
+        for _ in range(8):
+            crc = (crc >> 1) ^ 0xA001 if crc & 1 else crc >> 1
+    return crc
+
+
+@dataclass(frozen=True, eq=False)
+class BoardCalibration:
+    """What a MotionCal sketch stores: offsets in its library's units, the soft iron in uT."""
+
+    accel_zerog: NDArray[np.float64]  # (3,)
+    gyro_zerorate: NDArray[np.float64]  # (3,)
+    mag_hardiron_ut: NDArray[np.float64]  # (3,)
+    mag_field_ut: float
+    mag_softiron: NDArray[np.float64]  # (3, 3), symmetric
+
+    @classmethod
+    def blank(cls) -> "BoardCalibration":
+        """A board's before any calibration: no offsets, an identity soft iron."""
+        return cls(np.zeros(3), np.zeros(3), np.zeros(3), NO_FIELD_UT, np.eye(3))
+
+    def floats(self) -> NDArray[np.float64]:
+        """The packet's sixteen values, in its order."""
+        soft = [self.mag_softiron[i, j] for i, j in SOFT_IRON_ENTRIES]
+        return np.array(
+            [
+                *self.accel_zerog,
+                *self.gyro_zerorate,
+                *self.mag_hardiron_ut,
+                self.mag_field_ut,
+                *soft,
+            ]
+        )
+
+    @classmethod
+    def of_floats(cls, values: NDArray[np.float64]) -> "BoardCalibration":
+        soft = np.zeros((3, 3))
+        for (i, j), value in zip(SOFT_IRON_ENTRIES, values[10:16], strict=True):
+            soft[i, j] = soft[j, i] = value
+        return cls(values[0:3], values[3:6], values[6:9], float(values[9]), soft)
+
+    def packet(self) -> bytes:
+        body = SIGNATURE + struct.pack("<16f", *self.floats())
+        return body + crc16(body).to_bytes(2, "little")
+
+    @classmethod
+    def of_packet(cls, packet: bytes) -> "BoardCalibration":
+        """The calibration a whole packet carries; ValueError for one a sketch would drop."""
+        if len(packet) != PACKET_BYTES or packet[:2] != SIGNATURE or crc16(packet) != 0:
+            raise ValueError("not a MotionCal calibration packet (signature, length or CRC)")
+        floats = np.array(struct.unpack("<16f", packet[2:66]), dtype=np.float64)
+        return cls.of_floats(floats)
+
+    def echo_lines(self) -> tuple[str, str]:
+        """The `Cal1:` and `Cal2:` lines a sketch prints of it."""
+        cal1, cal2 = ECHO_DECIMALS
+        first = self.floats()[:10]
+        return (
+            "Cal1:" + ",".join(arduino_float(v, cal1) for v in first),
+            "Cal2:" + ",".join(arduino_float(v, cal2) for v in self.mag_softiron.ravel()),
+        )
+
+    def echoes(self, echoed: "BoardCalibration") -> bool:
+        """Whether `echoed`, read from a board's lines, is this calibration at their decimals."""
+        cal1, cal2 = ECHO_DECIMALS
+        sent = self.floats().astype(np.float32).astype(np.float64)  # as the packet holds them
+        near_first = np.abs(sent[:10] - echoed.floats()[:10]) <= 0.5 * 10.0**-cal1 + 1e-9
+        near_soft = (
+            np.abs(self.of_floats(sent).mag_softiron - echoed.mag_softiron)
+            <= 0.5 * 10.0**-cal2 + 1e-9
+        )
+        return bool(near_first.all() and near_soft.all())
+
+    def to_dict(self, library: Library) -> dict[str, Any]:
+        return {
+            "accel_zerog": {"value": self.accel_zerog.tolist(), "unit": library.accel_unit},
+            "gyro_zerorate": {"value": self.gyro_zerorate.tolist(), "unit": library.gyro_unit},
+            "mag_hardiron": {"value": self.mag_hardiron_ut.tolist(), "unit": "uT"},
+            "mag_field": {"value": self.mag_field_ut, "unit": "uT"},
+            "mag_softiron": self.mag_softiron.tolist(),
+        }
+
+
+def arduino_float(value: float, decimals: int) -> str:
+    """`Serial.print(value, decimals)`: the magnitude rounded half up, then its sign."""
+    scaled = math.floor(abs(value) * 10**decimals + 0.5)
+    text = f"{scaled // 10**decimals}.{scaled % 10**decimals:0{decimals}d}"
+    return f"-{text}" if value < 0 else text
+
+
+def echoed_calibration(cal1: str, cal2: str) -> BoardCalibration | None:
+    """The calibration a board's `Cal1:` and `Cal2:` lines say it holds; None for lines that
+    are not whole (a line cut by a reset, noise)."""
+    try:
+        first = [float(v) for v in cal1.split(":", 1)[1].split(",")]
+        soft = [float(v) for v in cal2.split(":", 1)[1].split(",")]
+    except (IndexError, ValueError):
+        return None
+    if len(first) != 10 or len(soft) != 9 or not np.isfinite(first + soft).all():
+        return None
+    values = np.array(first)
+    return BoardCalibration(
+        values[0:3], values[3:6], values[6:9], float(values[9]), np.reshape(soft, (3, 3))
+    )
+
+
+@dataclass(frozen=True)
+class BoardPacket:
+    """A calibration file's sensors as a MotionCal sketch takes them, and what could not go."""
+
+    calibration: BoardCalibration
+    library: Library
+    kept: tuple[str, ...]  # sensors the calibration lacks: the board's own values, or zero
+    notes: tuple[str, ...]  # what the packet leaves out of the fit
+
+
+def board_packet(
+    calibration: Mapping[str, Any], library: Library, board: BoardCalibration | None = None
+) -> BoardPacket:
+    """The packet of `calibration` (the calibration file's dict) for a board whose library is
+    `library`; the fields of a sensor it lacks are `board`'s (what the board holds), else blank.
+
+    Each sensor's counts are taken to the board's units at the counts per unit the calibration
+    states (`device.counts_per_unit`); the magnetometer's soft iron is `counts_per_ut * A`
+    without the turn a fit may hold, and each offset the raw value that corrects to zero,
+    `-inv(A) b`."""
+    counts = device_counts(calibration.get("device", {}))
+    sensors = calibration.get("sensors", {})
+    ours = board or BoardCalibration.blank()
+    if "mag" not in sensors:
+        raise CalibrationError(
+            "MotionCal's packet is a magnetometer's calibration, and this one has none: record "
+            "a tumble or minmax step into the session, then replay it"
+        )
+    notes: list[str] = []
+    mag = sensors["mag"]
+    if mag.get("details", {}).get("axes") is not None:
+        raise CalibrationError(
+            f"the magnetometer's calibration turns its axes into the accelerometer's "
+            f"({mag['details']['axes']}), which MotionCal's soft iron, symmetric, cannot carry: "
+            "turn them in the board's code, and replay the session without --mag-axes"
+        )
+    A, b = np.array(mag["A"], dtype=float), np.array(mag["b"], dtype=float)
+    gain = _board_gain(A, counts["mag"], "mag")
+    turn, soft = scipy.linalg.polar(gain)  # gain = turn @ soft
+    turned_deg = _angle_deg(turn)
+    if turned_deg > MAX_DROPPED_TURN_DEG:
+        raise CalibrationError(
+            f"the magnetometer's calibration turns its axes by {turned_deg:.1f} deg, which "
+            "MotionCal's soft iron, symmetric, cannot carry: fit the tumble by the default "
+            "method, or correct with the calibration file (export --format json or c-header)"
+        )
+    if turned_deg > 1e-6:
+        notes.append(
+            f"the magnetometer's fit turns its axes by {turned_deg:.2f} deg, which a tumble's "
+            "norms cannot see and the symmetric soft iron leaves out"
+        )
+    hardiron = -np.linalg.solve(gain, b)
+    zerog, zerorate, kept = ours.accel_zerog, ours.gyro_zerorate, []
+    for sensor, per_unit in (("accel", library.accel_per_g), ("gyro", library.gyro_per_dps)):
+        if sensor not in sensors:
+            kept.append(sensor)
+            continue
+        A, b = np.array(sensors[sensor]["A"], dtype=float), np.array(sensors[sensor]["b"])
+        _board_gain(A, counts[sensor], sensor)
+        offset = -np.linalg.solve(A, b) / counts[sensor] * per_unit
+        zerog, zerorate = (offset, zerorate) if sensor == "accel" else (zerog, offset)
+        spread = 100 * float(np.max(np.abs(A * counts[sensor] - np.eye(3))))
+        notes.append(
+            f"the board corrects the {sensor}'s offset alone: its scale and cross-axis terms "
+            f"(up to {spread:.2f}% here) stay in the calibration file"
+        )
+    packet = BoardCalibration(zerog, zerorate, hardiron, float(mag["reference_magnitude"]), soft)
+    return BoardPacket(packet, library, tuple(kept), tuple(notes))
+
+
+def _board_gain(A: NDArray[np.float64], counts: float, sensor: str) -> NDArray[np.float64]:
+    """`A` acting on the board's readings (`counts` per unit), or CalibrationError where it
+    is far from 1: the calibration's counts are not the board's."""
+    gain: NDArray[np.float64] = A * counts
+    size = map_size(gain)
+    if not 1 / MISMATCH_RATIO <= size <= MISMATCH_RATIO:
+        raise CalibrationError(
+            f"the {sensor}'s calibration scales the board's readings by {size:.3g}: its counts "
+            f"are not the board's ({counts:g} per {UNITS[sensor]} here; MotionCal's Raw: lines "
+            f"are {RAW_COUNTS[sensor]:g}); give the log's counts (import --units "
+            f"{sensor}=N) and replay it"
+        )
+    return gain
+
+
+def _angle_deg(turn: NDArray[np.float64]) -> float:
+    """The angle of the rotation `turn` (a proper orthogonal matrix)."""
+    cosine = (np.trace(turn) - 1) / 2
+    return float(np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0))))
+
+
+def motioncal_document(calibration: Mapping[str, Any], library: Library) -> dict[str, Any]:
+    """`export --format motioncal`: the packet, its values in the board's units, and what it
+    leaves out; a sensor the calibration lacks goes as a blank board's (zero)."""
+    sent = board_packet(calibration, library)
+    return {
+        "format": "tumblecal-motioncal",
+        "format_version": 1,
+        "session": calibration["session"],
+        "revision": calibration["revision"],
+        "library": library.name,
+        "model": "mag = softiron @ (mag_uT - hardiron); accel - zerog; gyro - zerorate",
+        "values": sent.calibration.to_dict(library),
+        "zero_for": list(sent.kept),
+        "bytes": list(sent.calibration.packet()),
+        "hex": sent.calibration.packet().hex(" ").upper(),
+        "notes": list(sent.notes),
+    }

@@ -1,0 +1,141 @@
+"""A board running MotionCal's calibration sketch, served on a pseudo-terminal, for tests and
+demos without one.
+
+`CalibrationSketch` is Adafruit AHRS's `calibration.ino` loop, clocked from outside so tests
+can be exact: each loop prints a `Raw:` and a `Uni:` line of the next reading, takes at most
+one byte of an incoming calibration packet (the sketch reads one a loop, so a packet takes 68
+loops), and every 50 loops prints what it holds, `Cal1:` then, 50 loops on, `Cal2:`. A packet
+that lands is stored and answered `Wrote calibration`, or `**WARNING** Couldn't save
+calibration` where its flash cannot be written (`saves=False`), keeping it until a reset.
+"""
+
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tumblecal.algorithms.motioncal import (
+    PACKET_BYTES,
+    SIGNATURE,
+    BoardCalibration,
+    crc16,
+)
+from tumblecal.drivers.pty_device import PtyDevice
+
+GRAVITY_MPS2 = 9.80665
+LOOP_HZ = 100.0  # the sketch's `delay(10)` a loop, its prints aside
+
+
+class CalibrationSketch:
+    """The sketch's loop over `readings` (n, 9): accelerometer g, gyroscope dps, magnetometer
+    uT, as MotionCal's `Raw:` lines order them, played in a loop at `rate_hz`."""
+
+    def __init__(
+        self,
+        readings: NDArray[np.float64],
+        rate_hz: float = LOOP_HZ,
+        saves: bool = True,
+    ) -> None:
+        self.readings = np.asarray(readings, dtype=np.float64)
+        if self.readings.ndim != 2 or self.readings.shape[1] != 9 or not len(self.readings):
+            raise ValueError("the sketch plays readings of shape (n, 9): accel, gyro, mag")
+        self.rate_hz = rate_hz
+        self.saves = saves
+        self.stored = BoardCalibration.blank()
+        self.saved: BoardCalibration | None = None  # what its flash holds
+        self.loops = 0
+        self._loop_count = 0  # the sketch's `loopcount`, which times the Cal lines
+        self._started: float | None = None
+        self._inbox = bytearray()  # what the host sent, waiting for the sketch to read it
+        self._packet = bytearray()  # the sketch's `caldata[0:calcount]`
+
+    def exchange(self, received: bytes, now: float) -> bytes:
+        """Take the host's bytes; the lines of the loops due by `now`."""
+        self._inbox += received
+        if self._started is None:
+            self._started = now
+        due = math.floor((now - self._started) * self.rate_hz) + 1
+        printed = []
+        while self.loops < due:
+            printed.append(self._loop())
+        return "".join(printed).encode()
+
+    def _loop(self) -> str:
+        reading = self.readings[self.loops % len(self.readings)]
+        self.loops += 1
+        accel_mps2, gyro_rps = reading[:3] * GRAVITY_MPS2, np.radians(reading[3:6])
+        mag_ut = reading[6:]
+        raw = [
+            *(int(v * 8192 / 9.8) for v in accel_mps2),  # the sketch's own factors, truncated
+            *(int(math.degrees(v) * 16) for v in gyro_rps),
+            *(int(v * 10) for v in mag_ut),
+        ]
+        uni = [f"{v:.2f}" for v in accel_mps2] + [f"{v:.4f}" for v in gyro_rps]
+        lines = [
+            "Raw:" + ",".join(str(v) for v in raw),
+            "Uni:" + ",".join(uni + [f"{v:.2f}" for v in mag_ut]),
+        ]
+        self._loop_count += 1
+        lines += self._receive()
+        cal1, cal2 = self.stored.echo_lines()
+        if self._loop_count == 50 or self._loop_count > 100:
+            lines.append(cal1)
+            self._loop_count += 1
+        if self._loop_count >= 100:
+            lines.append(cal2)
+            self._loop_count = 0
+        return "".join(f"{line}\r\n" for line in lines)
+
+    def _receive(self) -> list[str]:
+        """The sketch's `receiveCalibration`: one byte of the inbox a loop."""
+        if not self._inbox:
+            return []
+        byte = self._inbox.pop(0)
+        if not self._packet and byte != SIGNATURE[0]:
+            return []
+        if len(self._packet) == 1 and byte != SIGNATURE[1]:
+            self._packet.clear()
+            return []
+        self._packet.append(byte)
+        if len(self._packet) < PACKET_BYTES:
+            return []
+        if crc16(bytes(self._packet)) == 0:
+            self.stored = BoardCalibration.of_packet(bytes(self._packet))
+            self._packet.clear()
+            if not self.saves:
+                return ["**WARNING** Couldn't save calibration"]
+            self.saved = self.stored
+            return ["Wrote calibration"]
+        # a bad packet: resynchronise on a signature inside it, as the sketch does
+        for start in range(2, PACKET_BYTES - 1):
+            if self._packet[start : start + 2] == SIGNATURE:
+                del self._packet[:start]
+                return []
+        self._packet = bytearray(SIGNATURE[:1]) if self._packet[-1] == SIGNATURE[0] else bytearray()
+        return []
+
+    def reset(self) -> None:
+        """The board restarts: it loads what its flash holds."""
+        self.stored = self.saved or BoardCalibration.blank()
+        self._loop_count = 0
+        self._inbox.clear()
+        self._packet.clear()
+
+
+class PtyCalibrationSketch(PtyDevice):
+    """A board running the sketch, on a pseudo-terminal. Lines the host does not read in time
+    are lost, as a board's are when nothing reads its port."""
+
+    def __init__(
+        self, sketch: CalibrationSketch, clock: Callable[[], float] = time.monotonic
+    ) -> None:
+        self.sketch = sketch
+        super().__init__("motioncal-sketch", clock, drop_unread=True)
+
+    def exchange(self, received: bytes, now: float) -> bytes:
+        return self.sketch.exchange(received, now)
+
+    def __enter__(self) -> "PtyCalibrationSketch":
+        return self

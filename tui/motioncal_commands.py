@@ -1,0 +1,86 @@
+"""`send`: a session's calibration to a board running MotionCal's calibration sketch, as
+MotionCal's "Send Cal" does, checked by what the board prints back."""
+
+import argparse
+from typing import Any
+
+import numpy as np
+
+from tumblecal.algorithms.motioncal import LIBRARIES, BoardPacket, board_packet
+from tumblecal.drivers.motioncal_board import MotionCalBoard
+from tumblecal.drivers.source import DeviceError
+from tumblecal.tui.arguments import positive_float, positive_int
+from tumblecal.tui.calibration_commands import library_flag, session_calibration
+from tumblecal.tui.session_commands import open_session, session_argument, sessions_flag
+
+
+def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
+    send = commands.add_parser(
+        "send",
+        help="send a session's calibration to a board running MotionCal's calibration sketch",
+        description="Send the calibration to a board as MotionCal's Send Cal does: its "
+        "magnetometer's hard and soft iron, and the accelerometer's and gyroscope's offsets "
+        "(the fields the session has no fit for keep the board's own). The board's Cal1: and "
+        "Cal2: lines must print it back, or the send failed.",
+    )
+    session_argument(send)
+    send.add_argument("--port", required=True, help="the board's serial port or pyserial URL")
+    send.add_argument("--baud", type=positive_int, default=115200, help="(115200)")
+    library_flag(send)
+    send.add_argument(
+        "--revision", help="an earlier revision's calibration (0001, ...), not calibration.json's"
+    )
+    send.add_argument(
+        "--wait",
+        type=positive_float,
+        default=5.0,
+        help="seconds to wait for the board's lines, before and after sending (5)",
+    )
+    sessions_flag(send)
+    send.set_defaults(run=run_send)
+
+
+def run_send(args: argparse.Namespace) -> int:
+    session = open_session(args.session, args)
+    calibration = session_calibration(session, args.revision)
+    library = LIBRARIES[args.library]
+    board_packet(calibration, library)  # a calibration the board cannot take fails unopened
+    board = MotionCalBoard(args.port, args.baud)
+    try:
+        sent = board_packet(calibration, library, board.held(args.wait))
+        landed = board.send(sent.calibration, args.wait)
+    finally:
+        board.close()
+    saved = {True: ", and saved it", False: "", None: ""}[landed.saved]
+    print(
+        f"sent {session.id} revision {calibration['revision']} to {args.port}; the board "
+        f"prints it back{saved}"
+    )
+    print_packet(sent)
+    if landed.saved is False:
+        raise DeviceError(
+            "the board took the calibration but could not save it (`Couldn't save "
+            "calibration`): it holds it until it resets; check the sketch's flash or EEPROM "
+            "storage, then send again"
+        )
+    return 0
+
+
+def print_packet(sent: BoardPacket) -> None:
+    """The values sent, in the board's units, and what the board keeps or cannot take."""
+    values: dict[str, Any] = sent.calibration.to_dict(sent.library)
+    for name, label in (
+        ("accel_zerog", "accel zero-g"),
+        ("gyro_zerorate", "gyro zero-rate"),
+        ("mag_hardiron", "mag hard iron"),
+    ):
+        numbers = " ".join(f"{v:>10.4f}" for v in values[name]["value"])
+        print(f"  {label:<15}{numbers}  {values[name]['unit']}")
+    print(f"  {'mag field':<15}{values['mag_field']['value']:>10.4f}  uT")
+    for number, row in enumerate(np.array(values["mag_softiron"])):
+        label = "mag soft iron" if number == 0 else ""
+        print(f"  {label:<15}" + " ".join(f"{v:>10.4f}" for v in row))
+    for sensor in sent.kept:
+        print(f"  kept the board's own {sensor} offsets: the session has no fit for them")
+    for note in sent.notes:
+        print(f"  note: {note}")
