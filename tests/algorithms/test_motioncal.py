@@ -34,7 +34,8 @@ def test_a_packet_is_the_signature_sixteen_floats_and_its_crc() -> None:
         np.array([[1.0, 0.5, 0.25], [0.5, 2.0, -1.0], [0.25, -1.0, 4.0]]),
     )
     packet = sent.packet()
-    assert len(packet) == 68 and packet[:2] == bytes([117, 84])
+    assert len(packet) == 68
+    assert packet[:2] == bytes([117, 84])
     floats = struct.unpack("<16f", packet[2:66])
     # MotionCal's order: accel, gyro, hard iron, field, then the soft iron's diagonal and
     # its (0,1), (0,2), (1,2)
@@ -66,7 +67,8 @@ def test_the_echo_lines_read_back_as_the_calibration_to_their_decimals() -> None
     cal1, cal2 = held.echo_lines()
     assert cal1 == "Cal1:0.123,0.000,0.000,0.000,0.000,0.000,1.000,2.000,3.000,45.000"
     echoed = echoed_calibration(cal1, cal2)
-    assert echoed is not None and held.echoes(echoed)
+    assert echoed is not None
+    assert held.echoes(echoed)
     other = BoardCalibration(
         np.array([0.1254, 0, 0]), np.zeros(3), np.array([1, 2, 3.0]), 45.0, np.eye(3) * 1.01
     )
@@ -131,7 +133,7 @@ def test_the_board_corrects_a_turned_fit_to_the_same_field_strength() -> None:
     notes = board_packet(calibration, LIBRARIES["adafruit"]).notes
     assert any("turns its axes by 1.00 deg" in note for note in notes)
     turned_more = Rotation.from_rotvec(np.radians(5.0) * np.array([0, 0, 1.0])).as_matrix()
-    with pytest.raises(CalibrationError, match="turns its axes by 5.0 deg"):
+    with pytest.raises(CalibrationError, match=r"turns its axes by 5\.0 deg"):
         board_packet(calibration_of(SOFT @ turned_more, HARD_UT), LIBRARIES["adafruit"])
 
 
