@@ -22,7 +22,10 @@ from tumblecal.algorithms.motioncal import (
     BoardCalibration,
     crc16,
 )
+from tumblecal.algorithms.simulate import BNO055_COUNTS
+from tumblecal.algorithms.tables import MOTIONCAL_COLUMNS
 from tumblecal.drivers.pty_device import PtyDevice
+from tumblecal.drivers.source import NINE_AXES
 
 GRAVITY_MPS2 = 9.80665
 LOOP_HZ = 100.0  # the sketch's `delay(10)` a loop, its prints aside
@@ -122,6 +125,14 @@ class CalibrationSketch:
         self._loop_count = 0
         self._inbox.clear()
         self._packet.clear()
+
+
+def sketch_readings(counts: NDArray[np.float64]) -> NDArray[np.float64]:
+    """A BNO055's counts (n, 9) in `NINE_AXES` order as the readings (n, 9) the sketch plays:
+    accelerometer g, gyroscope dps, magnetometer uT, in MotionCal's order."""
+    order = [NINE_AXES.index(name) for name in MOTIONCAL_COLUMNS]
+    per_unit = np.repeat([BNO055_COUNTS[sensor] for sensor in ("accel", "gyro", "mag")], 3)
+    return np.asarray(counts, dtype=np.float64)[:, order] / per_unit
 
 
 class PtyCalibrationSketch(PtyDevice):

@@ -17,12 +17,16 @@ from tumblecal.algorithms.replay import checked_calibration
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.errors import SessionError, being_recorded_error
 from tumblecal.algorithms.session.names import check_step
-from tumblecal.algorithms.simulate import BNO055_COUNTS, simulate_session
+from tumblecal.algorithms.simulate import simulate_session
 from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS, unrecordable
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
-from tumblecal.drivers.motioncal_sketch import CalibrationSketch, PtyCalibrationSketch
+from tumblecal.drivers.motioncal_sketch import (
+    CalibrationSketch,
+    PtyCalibrationSketch,
+    sketch_readings,
+)
 from tumblecal.drivers.pipe_stream import STDIN_PORT, KeptFifo, is_pipe
 from tumblecal.drivers.replay import ReplayedStep
 from tumblecal.drivers.serial_lines import LINES_TIMEOUT_S, SerialLines
@@ -578,9 +582,8 @@ def run_emulate(args: argparse.Namespace) -> int:
 
 def emulate_sketch(chip: BNO055Chip, args: argparse.Namespace) -> int:
     """The chip's readings as a board running MotionCal's calibration sketch prints them."""
-    counts = chip.counts[:, [0, 1, 2, 6, 7, 8, 3, 4, 5]]  # accel, gyro, mag: MotionCal's order
-    per_unit = np.repeat([BNO055_COUNTS[s] for s in ("accel", "gyro", "mag")], 3)
-    with PtyCalibrationSketch(CalibrationSketch(counts / per_unit, chip.rate_hz)) as board:
+    sketch = CalibrationSketch(sketch_readings(chip.counts), chip.rate_hz)
+    with PtyCalibrationSketch(sketch) as board:
         print(
             f"MotionCal calibration sketch on {board.path}, playing {args.step}: Raw: lines, "
             "and a calibration packet taken back",

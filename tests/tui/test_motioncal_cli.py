@@ -1,0 +1,96 @@
+"""MotionCal's round trip as a user runs it: a board running its calibration sketch (emulated on
+a pty), captured through pyserial, calibrated, and the calibration sent back with `send`."""
+
+import json
+
+import numpy as np
+import pytest
+
+from tests.conftest import fields_only_session, run_cli
+from tumblecal.algorithms.ellipsoid import fibonacci_sphere
+from tumblecal.algorithms.motioncal import BoardCalibration
+from tumblecal.algorithms.session.directory import Session
+from tumblecal.algorithms.simulate import simulate_session
+from tumblecal.algorithms.tables import MOTIONCAL_COUNTS
+from tumblecal.drivers.motioncal_sketch import (
+    CalibrationSketch,
+    PtyCalibrationSketch,
+    sketch_readings,
+)
+from tumblecal.drivers.source import NINE_AXES
+
+
+def board_distortion_pct(held: BoardCalibration, mag_truth: dict) -> float:
+    """RMS % of `|softiron @ (m - hardiron)| / field - 1` over noise-free readings m (uT) of
+    the Earth's field in every direction: the board's own correction of its simulated
+    magnetometer, against the field strength it holds (a tumble alone sizes the field by
+    the sensor's nominal counts; `--location` would size it to the World Magnetic Model's)."""
+    D, B, F = np.array(mag_truth["D"]), np.array(mag_truth["B"]), mag_truth["reference_magnitude"]
+    readings_ut = (F * fibonacci_sphere(2000)) @ D.T + B * F
+    corrected = (readings_ut - held.mag_hardiron_ut) @ held.mag_softiron.T
+    norms = np.linalg.norm(corrected, axis=1) / held.mag_field_ut
+    return float(100 * np.sqrt(np.mean((norms - 1) ** 2)))
+
+
+@pytest.fixture
+def simulated_board():
+    steps, truth, _ = simulate_session(0, every_axis=True)
+    tumble = steps["tumble"]
+    counts = tumble.data[:, [tumble.columns.index(name) for name in NINE_AXES]]
+    with PtyCalibrationSketch(CalibrationSketch(sketch_readings(counts))) as board:
+        yield board, truth
+
+
+def test_a_tumble_captured_from_the_board_calibrates_it_once_sent(simulated_board, tmp_path):
+    board, truth = simulated_board
+    where = ("--sessions-dir", str(tmp_path / "s"))
+    captured = run_cli("capture", "tumble", "--into", "board", "--driver", "lines",
+                       "--port", board.path, "--seconds", "20", *where)  # fmt: skip
+    assert captured.returncode == 0, captured.stderr
+    assert "malformed" not in captured.stdout + captured.stderr  # the Uni:, Cal1:, Cal2: lines
+    (folder,) = (tmp_path / "s").iterdir()
+    assert Session.open(folder).device["counts_per_unit"] == MOTIONCAL_COUNTS
+    assert run_cli("replay", "board", *where).returncode == 0
+    blank = board.sketch.stored
+    before = board_distortion_pct(blank, truth["sensors"]["mag"])
+    sent = run_cli("send", "board", "--port", board.path, *where)
+    assert sent.returncode == 0, sent.stderr
+    assert "the board prints it back, and saved it" in sent.stdout
+    saved = board.sketch.saved
+    assert saved is not None
+    after = board_distortion_pct(saved, truth["sensors"]["mag"])
+    assert after < 1.0 < 10 < before, (before, after)
+    # the holds' gyroscope bias, in rad/s as Adafruit's library subtracts it
+    bias_rps = np.radians(truth["sensors"]["gyro"]["bias_dps"])
+    np.testing.assert_allclose(saved.gyro_zerorate, bias_rps, atol=0.002)
+
+
+def test_the_packet_exported_is_the_one_sent_and_says_what_it_lacks(tmp_path) -> None:
+    where = fields_only_session(tmp_path / "s")
+    out = tmp_path / "motioncal.json"
+    result = run_cli("export", "fields-only", "--format", "motioncal", "--library", "pjrc",
+                     "-o", str(out), *where)  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    document = json.loads(out.read_text())
+    assert document["library"] == "NXPMotionSense"
+    assert document["values"]["accel_zerog"]["unit"] == "g"
+    assert document["zero_for"] == ["gyro"]  # the session has no gyroscope
+    packet = BoardCalibration.of_packet(bytes(document["bytes"]))
+    np.testing.assert_allclose(packet.mag_hardiron_ut, document["values"]["mag_hardiron"]["value"],
+                               rtol=1e-6)  # fmt: skip
+    (folder,) = (tmp_path / "s").glob("*-fields-only")
+    calibration = json.loads((folder / "calibration.json").read_text())
+    A, b = (np.array(calibration["sensors"]["mag"][key]) for key in ("A", "b"))
+    centre = -np.linalg.solve(A, b) / calibration["device"]["counts_per_unit"]["mag"]
+    np.testing.assert_allclose(packet.mag_hardiron_ut, centre, rtol=1e-5)
+
+
+def test_send_refuses_what_it_cannot_do_in_one_line(tmp_path) -> None:
+    where = fields_only_session(tmp_path / "s")
+    piped = run_cli("send", "fields-only", "--port", "-", *where)
+    assert piped.returncode == 1
+    assert piped.stderr.count("\n") == 1
+    assert "is a pipe" in piped.stderr
+    missing = run_cli("send", "fields-only", "--port", str(tmp_path / "ttyNONE"), *where)
+    assert missing.returncode == 1
+    assert "cannot open" in missing.stderr
