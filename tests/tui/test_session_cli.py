@@ -32,7 +32,7 @@ from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.names import column_unit
 from tumblecal.algorithms.simulate import simulate_session
 from tumblecal.algorithms.split import split_samples
-from tumblecal.algorithms.tables import read_table
+from tumblecal.algorithms.tables import MOTIONCAL_COUNTS, read_table
 from tumblecal.tui.report import methods_text
 
 DURATIONS = [
@@ -976,12 +976,13 @@ def test_a_rest_of_one_axis_is_fitted_and_kept_out_of_the_calibration_file(tmp_p
 def test_import_of_motioncal_raw_lines(tmp_path) -> None:
     from tumblecal.algorithms.simulate import simulate_tumble
 
-    tumble = simulate_tumble(600, seed=2)
+    # in MotionCal's own counts: 8192 per g, 10 per uT
+    tumble = simulate_tumble(600, seed=2, counts_per_g=8192, counts_per_ut=10)
     lines = [
         f"Raw:{a[0]:.0f},{a[1]:.0f},{a[2]:.0f},0,0,0,{m[0]:.0f},{m[1]:.0f},{m[2]:.0f}\n"
         # its sketches print each reading again in units: left out, and said as such
-        f"Uni:{a[0] / 1670:.2f},{a[1] / 1670:.2f},{a[2] / 1670:.2f},0,0,0,{m[0] / 6.7:.2f},"
-        f"{m[1] / 6.7:.2f},{m[2] / 6.7:.2f}"
+        f"Uni:{a[0] / 835:.2f},{a[1] / 835:.2f},{a[2] / 835:.2f},0,0,0,{m[0] / 10:.2f},"
+        f"{m[1] / 10:.2f},{m[2] / 10:.2f}"
         for a, m in zip(tumble.accel, tumble.mag, strict=True)
     ]
     log = tmp_path / "motioncal.txt"
@@ -1000,6 +1001,9 @@ def test_import_of_motioncal_raw_lines(tmp_path) -> None:
     )
     assert result.returncode == 0, result.stderr
     assert "imported 600 rows" in result.stdout
+    assert "read MotionCal's Raw: lines in their own counts per g, uT and dps (mag=10)" in (
+        result.stdout
+    )
     assert (
         "skipped 601 line(s) of " + str(log) + " (1 from line 1: header or preamble; 600 from "
         "line 3: MotionCal's Uni: line, the Raw: line's readings in units (the counts are read))"
@@ -1024,8 +1028,10 @@ def test_import_of_motioncal_raw_lines(tmp_path) -> None:
         "gy",
         "gz",
     ]
+    assert session.steps["tumble"]["options"]["counts_per_unit"] == MOTIONCAL_COUNTS
     replayed = run_cli("replay", str(both), "--json")
     assert replayed.returncode == 0, replayed.stderr
+    assert "gravity reads" not in replayed.stdout  # read at 8192 per g, it is 1 g
     sensors = json.loads(replayed.stdout)["sensors"]
     assert {"accel", "mag"} <= set(sensors)
 
