@@ -28,7 +28,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from tumblecal.algorithms.ellipsoid import map_size
@@ -215,7 +214,7 @@ def board_packet(
         )
     A, b = np.array(mag["A"], dtype=float), np.array(mag["b"], dtype=float)
     gain = _board_gain(A, counts["mag"], "mag")
-    turn, soft = scipy.linalg.polar(gain)  # gain = turn @ soft
+    turn, soft = polar(gain)
     turned_deg = _angle_deg(turn)
     if turned_deg > MAX_DROPPED_TURN_DEG:
         raise CalibrationError(
@@ -260,6 +259,12 @@ def _board_gain(A: NDArray[np.float64], counts: float, sensor: str) -> NDArray[n
             f"{sensor}=N) and replay it"
         )
     return gain
+
+
+def polar(gain: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """`gain = turn @ soft`: a rotation, and the symmetric positive soft iron (by the SVD)."""
+    u, sizes, vt = np.linalg.svd(gain)
+    return u @ vt, (vt.T * sizes) @ vt
 
 
 def _angle_deg(turn: NDArray[np.float64]) -> float:

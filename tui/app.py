@@ -27,7 +27,7 @@ from tumblecal.drivers.source import Source
 from tumblecal.tui.capture_screen import CaptureScreen
 from tumblecal.tui.interrupts import STOP_SIGNALS
 from tumblecal.tui.report import norm_rms_pct, rms_error, short_field_text
-from tumblecal.tui.state import Workbench
+from tumblecal.tui.state import BoardPort, Workbench
 from tumblecal.tui.step_guide import GUIDES
 
 
@@ -160,10 +160,17 @@ class TumblecalApp(App[None]):
         session: Session | None = None,
         source_name: str | None = None,
         local_field: dict[str, Any] | None = None,
+        board: BoardPort | None = None,
     ) -> None:
         super().__init__()
         self.bench = Workbench(
-            open_source, sessions_dir, label, source_name, session, local_field=local_field
+            open_source,
+            sessions_dir,
+            label,
+            source_name,
+            session,
+            local_field=local_field,
+            board=board,
         )
 
     def on_mount(self) -> None:

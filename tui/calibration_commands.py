@@ -29,14 +29,17 @@ from tumblecal.tui.step_inputs import recording_tables
 
 EXPORT_FORMATS = ("json", "c-header", "bno055-profile", "ros-yaml", "motioncal")
 LIBRARY_HELP = (
-    "motioncal: the board's calibration library, whose units the offsets go in: adafruit "
+    "the board's calibration library, whose units the offsets go in: adafruit "
     "(Adafruit_Sensor_Calibration: m/s^2, rad/s; its AHRS `calibration` sketch) or pjrc "
     "(NXPMotionSense: g, dps; its `CalibrateSensors`); the magnetometer's are uT in both"
 )
 
 
-def library_flag(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--library", choices=LIBRARIES, default="adafruit", help=LIBRARY_HELP)
+def library_flag(parser: argparse.ArgumentParser, used_by: str = "") -> None:
+    used = f"{used_by}: " if used_by else ""
+    parser.add_argument(
+        "--library", choices=LIBRARIES, default="adafruit", help=used + LIBRARY_HELP
+    )
 
 
 def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
@@ -47,7 +50,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     export.add_argument(
         "--revision", help="an earlier revision's calibration (0001, ...), not calibration.json's"
     )
-    library_flag(export)
+    library_flag(export, "motioncal")
     sessions_flag(export)
     export.set_defaults(run=run_export)
 

@@ -44,6 +44,7 @@ from tumblecal.tui.arguments import (
     session_name,
     units_flag,
 )
+from tumblecal.tui.calibration_commands import library_flag
 from tumblecal.tui.capture_summary import summary_json, summary_lines
 from tumblecal.tui.interrupts import HeldStop, exit_code, interrupted_by
 from tumblecal.tui.output import OutputError
@@ -54,6 +55,7 @@ from tumblecal.tui.session_commands import (
     sessions_dir,
     sessions_flag,
 )
+from tumblecal.tui.state import BoardPort
 
 DRIVERS = ("bno055", "lines", "hid", "simulator", "replay")
 
@@ -106,6 +108,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         help=LOCATION_HELP + "; recorded with every step that reads the magnetometer",
     )
     driver_flags(app, default="simulator")
+    library_flag(app, "send (s, a tumble's screens, from a board running MotionCal's sketch)")
     app.set_defaults(run=run_app)
 
     emulate = commands.add_parser("emulate", help="serve a simulated BNO055 on a pseudo-terminal")
@@ -235,8 +238,11 @@ def run_app(args: argparse.Namespace) -> int:
             "use `tumblecal capture STEP --into LABEL`"
         )
     field = None if args.location is None else located(args.location, None, "mag")
+    # the port a board's lines come on, which a calibration may go back to
+    sends = args.driver == "lines" and not is_pipe(args.port)
+    board = BoardPort(args.port, args.baud, args.library) if sends else None
     app = TumblecalApp(
-        step_opener(args), sessions_dir(args), label, session, source_name(args), field
+        step_opener(args), sessions_dir(args), label, session, source_name(args), field, board
     )
     app.run()
     return app.return_code or 0

@@ -27,8 +27,10 @@ from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.live_check import LiveCheck
 from tumblecal.algorithms.live_quality import holds_count
 from tumblecal.algorithms.local_field import reads_mag
+from tumblecal.algorithms.motioncal import LIBRARIES
 from tumblecal.algorithms.replay import (
     Replay,
+    checked_calibration,
     compare_methods,
     replay_session,
     restate_mag_axes,
@@ -44,8 +46,9 @@ from tumblecal.algorithms.tables import MOTIONCAL_LINES
 from tumblecal.drivers.capture import Capture, capture
 from tumblecal.drivers.source import OpeningStopped, SourceError
 from tumblecal.tui.faults import fault_text
+from tumblecal.tui.motioncal_commands import NOT_SAVED, send_to_board
 from tumblecal.tui.report import methods_text, step_results
-from tumblecal.tui.state import Workbench
+from tumblecal.tui.state import BoardPort, Workbench
 from tumblecal.tui.step_guide import GUIDES
 from tumblecal.tui.step_quality import PLOT_TITLES, axis_sides_text
 from tumblecal.tui.widgets import CoverageMap, Readout, ScatterPlot, StepQuality, update_text
@@ -127,6 +130,15 @@ class Compared(Message, bubble=False):
         self.error = error
 
 
+class SentToBoard(Message, bubble=False):
+    """The calibration went to the board and came back, or why not."""
+
+    def __init__(self, said: str | None, error: str | None) -> None:
+        super().__init__()
+        self.said = said
+        self.error = error
+
+
 class CaptureScreen(Screen[None]):
     """Record one step; `space` starts and stops, `f` fits every recorded step, `escape` leaves."""
 
@@ -136,6 +148,7 @@ class CaptureScreen(Screen[None]):
         Binding("t", "next_turn", "Next turn", show=False),
         Binding("m", "methods", "Methods"),  # the tumble steps only (check_action)
         Binding("a", "mag_axes", "Mag axes"),  # where the tumble's dip check names a turn
+        Binding("s", "send", "Send to board"),  # where the tumble came from MotionCal's sketch
         Binding("escape", "leave", "Back"),
         Binding("q", "app.quit", "Quit"),  # a recording ends with its step closed, as on a hang-up
     ]
@@ -572,7 +585,51 @@ class CaptureScreen(Screen[None]):
             return self.step in TUMBLE_STEPS
         if action == "mag_axes":
             return self.step in TUMBLE_STEPS and self.turn_named() is not None
+        if action == "send":
+            return self.step in TUMBLE_STEPS and self.board_port() is not None
         return True
+
+    def board_port(self) -> BoardPort | None:
+        """The port a board running MotionCal's sketch brought the session's rows on, if so."""
+        session = self.bench.session
+        if session is None or session.device.get("line_format") != MOTIONCAL_LINES:
+            return None
+        return self.bench.board
+
+    def action_send(self) -> None:
+        """Send the newest fit to the board, as MotionCal's Send Cal does."""
+        board, session = self.board_port(), self.bench.session
+        if board is None or session is None:
+            return
+        if self.recording:
+            self.notify("stop the recording first (space)", severity="warning")
+            return
+        if self.bench.last_replay is None:
+            self.notify("fit first (f): s sends the fit to the board", severity="warning")
+            return
+        self.set_status(f"sending the calibration to {board.port}...")
+        self.send(session, board)
+
+    @work(thread=True, exclusive=True, group="fit", exit_on_error=False)
+    def send(self, session: Session, board: BoardPort) -> None:
+        library = LIBRARIES[board.library]
+        try:
+            sent = send_to_board(checked_calibration(session), board.port, board.baud, library)
+        except (CalibrationError, SourceError, OSError) as error:
+            self.post_message(SentToBoard(None, str(error)))
+            return
+        if sent.landed.saved is False:
+            self.post_message(SentToBoard(None, NOT_SAVED))
+            return
+        self.post_message(SentToBoard(f"sent to {board.port}: {sent.said}", None))
+
+    @on(SentToBoard)
+    def sent_to_board(self, message: SentToBoard) -> None:
+        if message.said is None:
+            self.set_status("not sent")
+            self.notify(message.error or "not sent", severity="error", timeout=10)
+            return
+        self.set_status(message.said)
 
     def turn_named(self) -> str | None:
         """The magnetometer axes the newest fit's dip check names (`--mag-axes`), if any."""

@@ -2,16 +2,23 @@
 MotionCal's "Send Cal" does, checked by what the board prints back."""
 
 import argparse
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from tumblecal.algorithms.motioncal import LIBRARIES, BoardPacket, board_packet
-from tumblecal.drivers.motioncal_board import MotionCalBoard
+from tumblecal.algorithms.motioncal import LIBRARIES, BoardPacket, Library, board_packet
+from tumblecal.drivers.motioncal_board import Landed, MotionCalBoard
 from tumblecal.drivers.source import DeviceError
 from tumblecal.tui.arguments import positive_float, positive_int
 from tumblecal.tui.calibration_commands import library_flag, session_calibration
 from tumblecal.tui.session_commands import open_session, session_argument, sessions_flag
+
+WAIT_S = 5.0  # for the board's lines, before and after sending: it prints them every second
+NOT_SAVED = (
+    "the board took the calibration but could not save it (`Couldn't save calibration`): it "
+    "holds it until it resets; check the sketch's flash or EEPROM storage, then send again"
+)
 
 
 def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
@@ -33,36 +40,48 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     send.add_argument(
         "--wait",
         type=positive_float,
-        default=5.0,
-        help="seconds to wait for the board's lines, before and after sending (5)",
+        default=WAIT_S,
+        help=f"seconds to wait for the board's lines, before and after sending ({WAIT_S:g})",
     )
     sessions_flag(send)
     send.set_defaults(run=run_send)
 
 
+@dataclass(frozen=True)
+class Sent:
+    """A calibration sent to a board, and what the board printed back."""
+
+    packet: BoardPacket
+    landed: Landed
+
+    @property
+    def said(self) -> str:
+        saved = ", and saved it" if self.landed.saved else ""
+        return f"the board prints it back{saved}"
+
+
+def send_to_board(
+    calibration: dict[str, Any], port: str, baud: int, library: Library, wait_s: float = WAIT_S
+) -> Sent:
+    """Send `calibration` to the board on `port`, keeping its own values for the sensors the
+    calibration lacks; a calibration the board cannot take is refused before the port opens."""
+    board_packet(calibration, library)
+    board = MotionCalBoard(port, baud)
+    try:
+        packet = board_packet(calibration, library, board.held(wait_s))
+        return Sent(packet, board.send(packet.calibration, wait_s))
+    finally:
+        board.close()
+
+
 def run_send(args: argparse.Namespace) -> int:
     session = open_session(args.session, args)
     calibration = session_calibration(session, args.revision)
-    library = LIBRARIES[args.library]
-    board_packet(calibration, library)  # a calibration the board cannot take fails unopened
-    board = MotionCalBoard(args.port, args.baud)
-    try:
-        sent = board_packet(calibration, library, board.held(args.wait))
-        landed = board.send(sent.calibration, args.wait)
-    finally:
-        board.close()
-    saved = {True: ", and saved it", False: "", None: ""}[landed.saved]
-    print(
-        f"sent {session.id} revision {calibration['revision']} to {args.port}; the board "
-        f"prints it back{saved}"
-    )
-    print_packet(sent)
-    if landed.saved is False:
-        raise DeviceError(
-            "the board took the calibration but could not save it (`Couldn't save "
-            "calibration`): it holds it until it resets; check the sketch's flash or EEPROM "
-            "storage, then send again"
-        )
+    sent = send_to_board(calibration, args.port, args.baud, LIBRARIES[args.library], args.wait)
+    print(f"sent {session.id} revision {calibration['revision']} to {args.port}; {sent.said}")
+    print_packet(sent.packet)
+    if sent.landed.saved is False:
+        raise DeviceError(NOT_SAVED)
     return 0
 
 

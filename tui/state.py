@@ -10,6 +10,16 @@ from tumblecal.algorithms.session.directory import Session
 from tumblecal.drivers.source import Source
 
 
+@dataclass(frozen=True)
+class BoardPort:
+    """Where a calibration goes back to: the serial port of a board running MotionCal's
+    calibration sketch, its speed, and the library whose units its offsets take."""
+
+    port: str
+    baud: int
+    library: str
+
+
 @dataclass
 class Workbench:
     """The app's long-lived parts; screens get it when they are made."""
@@ -23,6 +33,7 @@ class Workbench:
     last_replay: Replay | None = None  # the newest fit, for the home screen
     # where the sensor turns (`LocalField.to_dict`), recorded with every step of the magnetometer
     local_field: dict[str, Any] | None = None
+    board: BoardPort | None = None  # a lines source's port, which `s` sends the tumble's fit to
 
     def session_for(self, device: dict[str, Any]) -> Session:
         """The session to record into, made with the source's device on first use."""
