@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 from tumblecal.algorithms.ellipsoid import map_size
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.simulate import device_counts
+from tumblecal.algorithms.sketch_events import EVENT_COUNTS_PER_UNIT, EVENT_UNITS
 from tumblecal.algorithms.steps import MISMATCH_RATIO, UNITS
 
 SIGNATURE = bytes([117, 84])
@@ -62,7 +63,14 @@ class Library:
 
 
 LIBRARIES = {
-    "adafruit": Library("Adafruit_Sensor_Calibration", "m/s^2", 9.80665, "rad/s", math.pi / 180),
+    # the unified sensor units Adafruit's events give: m/s^2, rad/s
+    "adafruit": Library(
+        "Adafruit_Sensor_Calibration",
+        EVENT_UNITS["accel"],
+        EVENT_COUNTS_PER_UNIT["accel"],
+        EVENT_UNITS["gyro"],
+        EVENT_COUNTS_PER_UNIT["gyro"],
+    ),
     "pjrc": Library("NXPMotionSense", "g", 1.0, "dps", 1.0),
 }
 

@@ -23,11 +23,11 @@ from tumblecal.algorithms.motioncal import (
     crc16,
 )
 from tumblecal.algorithms.simulate import BNO055_COUNTS
+from tumblecal.algorithms.sketch_events import EVENT_COUNTS_PER_UNIT
 from tumblecal.algorithms.tables import MOTIONCAL_COLUMNS
 from tumblecal.drivers.pty_device import PtyDevice
 from tumblecal.drivers.source import NINE_AXES
 
-GRAVITY_MPS2 = 9.80665
 LOOP_HZ = 100.0  # the sketch's `delay(10)` a loop, its prints aside
 
 
@@ -68,7 +68,8 @@ class CalibrationSketch:
     def _loop(self) -> str:
         reading = self.readings[self.loops % len(self.readings)]
         self.loops += 1
-        accel_mps2, gyro_rps = reading[:3] * GRAVITY_MPS2, np.radians(reading[3:6])
+        accel_mps2 = reading[:3] * EVENT_COUNTS_PER_UNIT["accel"]  # as Adafruit events give it
+        gyro_rps = np.radians(reading[3:6])
         mag_ut = reading[6:]
         raw = [
             *(int(v * 8192 / 9.8) for v in accel_mps2),  # the sketch's own factors, truncated
