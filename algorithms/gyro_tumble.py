@@ -580,7 +580,8 @@ def _slipped(numbers: dict[str, Any]) -> tuple[str, ...]:
         f"the calibrated turns still leave gravity {left:.2f} deg off, {left / nominal:.0%} of "
         f"the uncalibrated {nominal:.2f}: the rates' times are off, or the sensor moved within "
         "its holds; a chip read at its own rate (a BNO055 at 100 samples/s) slips a sample now "
-        "and then, so capture the tumble at --rate 200",
+        "and then, so capture the tumble at --rate 200, and a sketch's lines with no time of "
+        "their own are timed as they arrive, so have it print one (t_ms, its millis())",
     )
 
 

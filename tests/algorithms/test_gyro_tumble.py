@@ -307,7 +307,7 @@ def test_reads_that_slip_against_the_chips_samples_are_said_to(seed: int) -> Non
     # skipped about once a second, and a turn then loses its rotation
     slipped = fit_gyro_tumble(_read_at(tumble, 99.1), 16.0)
     (said,) = [w for w in slipped.warnings if "the rates' times are off" in w]
-    assert said.endswith("capture the tumble at --rate 200")
+    assert "capture the tumble at --rate 200" in said
     # read twice as often as the chip makes samples, none is skipped
     doubled = fit_gyro_tumble(_read_at(tumble, 200.0), 16.0)
     assert not [w for w in doubled.warnings if "the rates' times are off" in w]
