@@ -144,10 +144,11 @@ class BoardCalibration:
         """Whether `echoed`, read from a board's lines, is this calibration at their decimals."""
         cal1, cal2 = ECHO_DECIMALS
         sent = self.floats().astype(np.float32).astype(np.float64)  # as the packet holds them
-        near_first = np.abs(sent[:10] - echoed.floats()[:10]) <= 0.5 * 10.0**-cal1 + 1e-9
+        # half the last digit printed, and the board's own float32 arithmetic as it rounds
+        near_first = np.abs(sent[:10] - echoed.floats()[:10]) <= 0.5 * 10.0**-cal1 + 1e-5
         near_soft = (
             np.abs(self.of_floats(sent).mag_softiron - echoed.mag_softiron)
-            <= 0.5 * 10.0**-cal2 + 1e-9
+            <= 0.5 * 10.0**-cal2 + 1e-5
         )
         return bool(near_first.all() and near_soft.all())
 
