@@ -97,7 +97,7 @@ class MotionCalBoard:
         said = "" if last is None else f"; it holds another (hard iron {_ut(last)} uT)"
         raise DeviceError(
             f"{self.port} did not print the calibration back in {wait_s:g} s{said}: send it "
-            f"again, or give it longer (--wait); a sketch that reads no packets is not {SKETCHES}"
+            f"again, or wait longer (--wait); does the board run {SKETCHES}, which takes it?"
         )
 
     def close(self) -> None:

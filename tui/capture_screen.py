@@ -610,13 +610,16 @@ class CaptureScreen(Screen[None]):
         self.set_status(f"sending the calibration to {board.port}...")
         self.send(session, board)
 
-    @work(thread=True, exclusive=True, group="fit", exit_on_error=False)
+    @work(thread=True, exclusive=True, group="send", exit_on_error=False)
     def send(self, session: Session, board: BoardPort) -> None:
         library = LIBRARIES[board.library]
         try:
             sent = send_to_board(checked_calibration(session), board.port, board.baud, library)
         except (CalibrationError, SourceError, OSError) as error:
             self.post_message(SentToBoard(None, str(error)))
+            return
+        except Exception as error:  # a bug: said, where the screen went on saying "sending"
+            self.post_message(SentToBoard(None, fault_text(error)))
             return
         if sent.landed.saved is False:
             self.post_message(SentToBoard(None, NOT_SAVED))
