@@ -148,7 +148,7 @@ class CaptureScreen(Screen[None]):
         Binding("t", "next_turn", "Next turn", show=False),
         Binding("m", "methods", "Methods"),  # the tumble steps only (check_action)
         Binding("a", "mag_axes", "Mag axes"),  # where the tumble's dip check names a turn
-        Binding("s", "send", "Send to board"),  # where the tumble came from MotionCal's sketch
+        Binding("s", "send", "Send"),  # to the board, where the tumble came from MotionCal's sketch
         Binding("escape", "leave", "Back"),
         Binding("q", "app.quit", "Quit"),  # a recording ends with its step closed, as on a hang-up
     ]
@@ -503,6 +503,7 @@ class CaptureScreen(Screen[None]):
     @on(CaptureEnded)
     def capture_ended(self, message: CaptureEnded) -> None:
         self.recording = False
+        self.refresh_bindings()  # `s`, once a board running MotionCal's sketch was recorded from
         self.catch_up_maps()
         if message.error:
             self.notify(message.error, severity="error", timeout=10)

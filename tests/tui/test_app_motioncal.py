@@ -4,6 +4,7 @@ on a pty, read through pyserial), fitted, and sent back with `s`, driven by keys
 import asyncio
 
 import numpy as np
+from textual.widgets._footer import FooterKey
 
 from tests.tui.test_app import notifications, open_step, status, until
 from tumblecal.algorithms.simulate import simulate_session
@@ -16,6 +17,10 @@ from tumblecal.drivers.serial_lines import SerialLines
 from tumblecal.drivers.source import NINE_AXES
 from tumblecal.tui.app import TumblecalApp
 from tumblecal.tui.state import BoardPort
+
+
+def footer_actions(app) -> set[str]:
+    return {key.action for key in app.screen.query(FooterKey)}
 
 
 def test_s_sends_the_tumbles_fit_to_the_board_it_was_recorded_from(tmp_path) -> None:
@@ -33,7 +38,7 @@ def test_s_sends_the_tumbles_fit_to_the_board_it_was_recorded_from(tmp_path) -> 
             async with app.run_test(size=(80, 24)) as pilot:
                 await open_step(pilot, "tumble")
                 screen = app.screen
-                assert not screen.check_action("send", ())  # nothing recorded from it yet
+                assert "send" not in footer_actions(app)  # nothing recorded from it yet
                 await pilot.press("space")
                 await until(pilot, lambda: screen.samples > 1500, timeout_s=40)
                 notes = notifications(app)
@@ -41,6 +46,8 @@ def test_s_sends_the_tumbles_fit_to_the_board_it_was_recorded_from(tmp_path) -> 
                 await until(pilot, lambda: any("stop the recording" in n for n in notes))
                 await pilot.press("space")
                 await until(pilot, lambda: "samples recorded" in status(app))
+                # in the footer, once the board was recorded from
+                await until(pilot, lambda: "send" in footer_actions(app))
                 await pilot.press("s")
                 await until(pilot, lambda: any("fit first (f)" in n for n in notes))
                 await pilot.press("f")
