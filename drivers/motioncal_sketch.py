@@ -1,17 +1,19 @@
 """A board running MotionCal's calibration sketch, served on a pseudo-terminal, for tests and
 demos without one.
 
-`CalibrationSketch` is Adafruit AHRS's `calibration.ino` loop, clocked from outside so tests
-can be exact: each loop prints a `Raw:` and a `Uni:` line of the next reading, takes at most
-one byte of an incoming calibration packet (the sketch reads one a loop, so a packet takes 68
-loops), and every 50 loops prints what it holds, `Cal1:` then, 50 loops on, `Cal2:`. A packet
-that lands is stored and answered `Wrote calibration`, or `**WARNING** Couldn't save
-calibration` where its flash cannot be written (`saves=False`), keeping it until a reset.
+`CalibrationSketch` is the sketch's loop, clocked from outside so tests can be exact: each loop
+prints a `Raw:` line of the next reading, takes at most one byte of an incoming calibration
+packet (the sketches read one a loop, so a packet takes 68 loops), and now and then prints what
+it holds, `Cal1:` then, as many loops on, `Cal2:`. Adafruit AHRS's `calibration.ino` (`ADAFRUIT`)
+also prints a `Uni:` line a loop, and answers a packet that lands `Wrote calibration`, or
+`**WARNING** Couldn't save calibration` where its flash cannot be written (`saves=False`),
+keeping it until a reset; PJRC's `CalibrateSensors` (`PJRC`) says neither.
 """
 
 import math
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,6 +33,19 @@ from tumblecal.drivers.source import NINE_AXES
 LOOP_HZ = 100.0  # the sketch's `delay(10)` a loop, its prints aside
 
 
+@dataclass(frozen=True)
+class SketchKind:
+    """How one of MotionCal's sketches talks, besides its `Raw:` lines."""
+
+    cal_every: int  # loops from one `Cal2:` line to the next, the `Cal1:` halfway
+    units_line: bool  # a `Uni:` line a loop, the reading in units
+    says_saved: bool  # a line for a packet that lands
+
+
+ADAFRUIT = SketchKind(cal_every=100, units_line=True, says_saved=True)
+PJRC = SketchKind(cal_every=200, units_line=False, says_saved=False)
+
+
 class CalibrationSketch:
     """The sketch's loop over `readings` (n, 9): accelerometer g, gyroscope dps, magnetometer
     uT, as MotionCal's `Raw:` lines order them, played in a loop at `rate_hz`."""
@@ -40,12 +55,14 @@ class CalibrationSketch:
         readings: NDArray[np.float64],
         rate_hz: float = LOOP_HZ,
         saves: bool = True,
+        kind: SketchKind = ADAFRUIT,
     ) -> None:
         self.readings = np.asarray(readings, dtype=np.float64)
         if self.readings.ndim != 2 or self.readings.shape[1] != 9 or not len(self.readings):
             raise ValueError("the sketch plays readings of shape (n, 9): accel, gyro, mag")
         self.rate_hz = rate_hz
         self.saves = saves
+        self.kind = kind
         self.stored = BoardCalibration.blank()
         self.saved: BoardCalibration | None = None  # what its flash holds
         self.loops = 0
@@ -76,19 +93,16 @@ class CalibrationSketch:
             *(int(math.degrees(v) * 16) for v in gyro_rps),
             *(int(v * 10) for v in mag_ut),
         ]
-        uni = [f"{v:.2f}" for v in accel_mps2] + [f"{v:.4f}" for v in gyro_rps]
-        lines = [
-            "Raw:" + ",".join(str(v) for v in raw),
-            "Uni:" + ",".join(uni + [f"{v:.2f}" for v in mag_ut]),
-        ]
+        lines = ["Raw:" + ",".join(str(v) for v in raw)]
+        if self.kind.units_line:
+            units = [*(f"{v:.2f}" for v in accel_mps2), *(f"{v:.4f}" for v in gyro_rps)]
+            lines.append("Uni:" + ",".join(units + [f"{v:.2f}" for v in mag_ut]))
         self._loop_count += 1
         lines += self._receive()
-        cal1, cal2 = self.stored.echo_lines()
-        if self._loop_count == 50 or self._loop_count > 100:
-            lines.append(cal1)
-            self._loop_count += 1
-        if self._loop_count >= 100:
-            lines.append(cal2)
+        if self._loop_count == self.kind.cal_every // 2:
+            lines.append(self.stored.echo_lines()[0])
+        if self._loop_count >= self.kind.cal_every:
+            lines.append(self.stored.echo_lines()[1])
             self._loop_count = 0
         return "".join(f"{line}\r\n" for line in lines)
 
@@ -108,10 +122,11 @@ class CalibrationSketch:
         if crc16(bytes(self._packet)) == 0:
             self.stored = BoardCalibration.of_packet(bytes(self._packet))
             self._packet.clear()
-            if not self.saves:
-                return ["**WARNING** Couldn't save calibration"]
-            self.saved = self.stored
-            return ["Wrote calibration"]
+            if self.saves:
+                self.saved = self.stored
+            if not self.kind.says_saved:
+                return []
+            return ["Wrote calibration" if self.saves else "**WARNING** Couldn't save calibration"]
         # a bad packet: resynchronise on a signature inside it, as the sketch does
         for start in range(2, PACKET_BYTES - 1):
             if self._packet[start : start + 2] == SIGNATURE:

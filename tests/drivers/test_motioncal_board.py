@@ -9,7 +9,7 @@ import pytest
 
 from tumblecal.algorithms.motioncal import BoardCalibration, echoed_calibration
 from tumblecal.drivers.motioncal_board import MotionCalBoard
-from tumblecal.drivers.motioncal_sketch import CalibrationSketch, PtyCalibrationSketch
+from tumblecal.drivers.motioncal_sketch import PJRC, CalibrationSketch, PtyCalibrationSketch
 from tumblecal.drivers.source import DeviceError, PortError
 
 LYING_FLAT = np.tile([0.0, 0.0, 1.0, 0.5, -0.5, 0.0, 20.0, -5.0, -40.0], (50, 1))
@@ -92,6 +92,24 @@ def test_the_driver_reads_what_the_board_holds_and_sends_it_a_calibration(board)
     assert landed.held.echoes(SENT)
     assert board.sketch.saved is not None
     assert board.sketch.saved.echoes(SENT)
+
+
+def test_pjrcs_sketch_prints_no_units_line_and_does_not_say_it_saved() -> None:
+    sketch = CalibrationSketch(LYING_FLAT, kind=PJRC)
+    lines = played(sketch, b"", 2.0)
+    assert all(line.startswith(("Raw:", "Cal1:", "Cal2:")) for line in lines)
+    raws = [n for n, line in enumerate(lines) if line.startswith("Raw:")]
+    cal1 = next(n for n, line in enumerate(lines) if line.startswith("Cal1:"))
+    cal2 = next(n for n, line in enumerate(lines) if line.startswith("Cal2:"))
+    assert (raws.index(cal1 - 1), raws.index(cal2 - 1)) == (99, 199)  # after loops 100 and 200
+    with PtyCalibrationSketch(CalibrationSketch(LYING_FLAT, kind=PJRC)) as board:
+        link = MotionCalBoard(board.path)
+        try:
+            landed = link.send(SENT, 5.0)
+        finally:
+            link.close()
+    assert landed.saved is None  # it printed the calibration back, and said nothing else
+    assert landed.held.echoes(SENT)
 
 
 def test_a_port_that_prints_no_calibration_is_said_to_run_no_sketch() -> None:
