@@ -3,16 +3,19 @@ MotionCal's "Send Cal" does, checked by what the board prints back."""
 
 import argparse
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.motioncal import LIBRARIES, BoardPacket, Library, board_packet
+from tumblecal.algorithms.session.files import read_calibration_file
 from tumblecal.drivers.motioncal_board import Landed, MotionCalBoard
 from tumblecal.drivers.source import DeviceError
-from tumblecal.tui.arguments import positive_float, positive_int
+from tumblecal.tui.arguments import positive_float, positive_int, session_name
 from tumblecal.tui.calibration_commands import library_flag, session_calibration
-from tumblecal.tui.session_commands import open_session, session_argument, sessions_flag
+from tumblecal.tui.session_commands import open_session, sessions_flag
 
 WAIT_S = 5.0  # for the board's lines, before and after sending: it prints them every second
 NOT_SAVED = (
@@ -30,7 +33,11 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         "(the fields the session has no fit for keep the board's own). The board's Cal1: and "
         "Cal2: lines must print it back, or the send failed.",
     )
-    session_argument(send)
+    send.add_argument(
+        "calibration",
+        type=session_name,
+        help="a session id, path or label (its calibration.json), or a calibration file",
+    )
     send.add_argument("--port", required=True, help="the board's serial port or pyserial URL")
     send.add_argument("--baud", type=positive_int, default=115200, help="(115200)")
     library_flag(send)
@@ -75,14 +82,29 @@ def send_to_board(
 
 
 def run_send(args: argparse.Namespace) -> int:
-    session = open_session(args.session, args)
-    calibration = session_calibration(session, args.revision)
+    calibration = chosen_calibration(args)
     sent = send_to_board(calibration, args.port, args.baud, LIBRARIES[args.library], args.wait)
-    print(f"sent {session.id} revision {calibration['revision']} to {args.port}; {sent.said}")
+    print(
+        f"sent {calibration['session']} revision {calibration['revision']} to {args.port}; "
+        f"{sent.said}"
+    )
     print_packet(sent.packet)
     if sent.landed.saved is False:
         raise DeviceError(NOT_SAVED)
     return 0
+
+
+def chosen_calibration(args: argparse.Namespace) -> dict[str, Any]:
+    """The calibration file named, else the session's (its --revision's)."""
+    name = args.calibration
+    if not Path(name).is_file() and not name.endswith(".json"):  # a missing file says so
+        return session_calibration(open_session(name, args), args.revision)
+    if args.revision is not None:
+        raise CalibrationError(
+            f"--revision picks a session's revision, and {name} is a calibration file: leave "
+            "it out, or name the session"
+        )
+    return read_calibration_file(Path(name))
 
 
 def print_packet(sent: BoardPacket) -> None:

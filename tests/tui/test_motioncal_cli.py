@@ -94,3 +94,27 @@ def test_send_refuses_what_it_cannot_do_in_one_line(tmp_path) -> None:
     missing = run_cli("send", "fields-only", "--port", str(tmp_path / "ttyNONE"), *where)
     assert missing.returncode == 1
     assert "cannot open" in missing.stderr
+
+
+def test_a_calibration_file_sent_keeps_the_boards_own_for_what_it_lacks(tmp_path) -> None:
+    where = fields_only_session(tmp_path / "s")  # accel and mag: no gyroscope
+    exported = tmp_path / "calibration.json"
+    assert run_cli("export", "fields-only", "-o", str(exported), *where).returncode == 0
+    lying = np.tile([0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 20.0, 0.0, -40.0], (50, 1))
+    sketch = CalibrationSketch(lying)
+    board_own = np.array([0.011, -0.022, 0.033])  # rad/s, what the board already holds
+    sketch.stored = BoardCalibration(np.zeros(3), board_own, np.zeros(3), 50.0, np.eye(3))
+    with PtyCalibrationSketch(sketch) as board:
+        refused = run_cli("send", str(exported), "--revision", "0001", "--port", board.path)
+        assert refused.returncode == 1
+        assert "--revision picks a session's revision" in refused.stderr
+        sent = run_cli("send", str(exported), "--port", board.path)
+    assert sent.returncode == 0, sent.stderr
+    assert "kept the board's own gyro offsets" in sent.stdout
+    saved = sketch.saved
+    assert saved is not None
+    np.testing.assert_allclose(saved.gyro_zerorate, board_own, atol=1e-6)
+    calibration = json.loads(exported.read_text())
+    A, b = (np.array(calibration["sensors"]["mag"][key]) for key in ("A", "b"))
+    per_ut = calibration["device"]["counts_per_unit"]["mag"]
+    np.testing.assert_allclose(saved.mag_hardiron_ut, -np.linalg.solve(A, b) / per_ut, rtol=1e-5)
