@@ -1,7 +1,8 @@
 """`make bench`: the accuracy, real-data, speed and session targets, side by side in one run,
 and the app's load while it records.
 
-`python -m bench.run accuracy|short|real|drift|allan|gyro|speed|session|app` runs a part.
+`python -m bench.run accuracy|short|real|drift|allan|gyro|motioncal|speed|session|app` runs a
+part.
 """
 
 import fcntl
@@ -23,7 +24,7 @@ from typing import TypeVar
 import numpy as np
 
 from tests.real_data import CORRECTED, MAGNETO, TUMBLES, real_data_dir
-from tumblecal.algorithms.ellipsoid import li_griffiths
+from tumblecal.algorithms.ellipsoid import fibonacci_sphere, li_griffiths
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.foreign import parse_magneto_output
 from tumblecal.algorithms.gyro import allan_deviation, gyro_drift, gyro_scale
@@ -35,6 +36,7 @@ from tumblecal.algorithms.gyro_tumble import (
 )
 from tumblecal.algorithms.ils import iterated_least_squares
 from tumblecal.algorithms.metrics import norm_errors
+from tumblecal.algorithms.motioncal import LIBRARIES, board_packet
 from tumblecal.algorithms.result import Calibration
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.simulate import (
@@ -697,9 +699,46 @@ def short_capture_row(sensor: str, columns: slice, unit: str, noise: float, seco
     print(f"{'':>15}default / best other method (medians) = {ratio:.3f}")
 
 
+def motioncal() -> None:
+    """What a board running MotionCal's sketch keeps of the fit: the magnetometer's soft and
+    hard iron, and the accelerometer's offsets alone, against the calibration file's A and b
+    (MotionCal itself sends the accelerometer nothing)."""
+    print(
+        "\n== MotionCal's packet: the board's own correction against the calibration file's, "
+        f"{len(SEEDS)} seeds x {SAMPLES} samples, 1% noise; distortion left %, median (largest)"
+    )
+    left: dict[str, list[float]] = {"mag": [], "mag board": [], "accel": [], "accel board": []}
+    left["accel uncorrected"] = []
+    directions = fibonacci_sphere(2000)
+    for seed in SEEDS:
+        tumble = simulate_tumble(SAMPLES, seed, noise_fraction=LOW_NOISE)
+        fits = {sensor: fit_simulated_tumble(tumble, sensor) for sensor in ("accel", "mag")}
+        truths = {sensor: tumble.sensor(sensor)[1] for sensor in fits}
+        calibration = {
+            "device": {"counts_per_unit": {s: t.counts_per_unit for s, t in truths.items()}},
+            "sensors": {s: fit.to_dict() for s, fit in fits.items()},
+        }
+        board = board_packet(calibration, LIBRARIES["pjrc"]).calibration  # offsets in g
+        for sensor, truth in truths.items():
+            F = truth.reference_magnitude
+            left[sensor].append(100 * distortion_left(truth, fits[sensor].A, fits[sensor].b))
+            reading = truth.ideal_counts(F * directions) / truth.counts_per_unit  # g, uT
+            if sensor == "mag":
+                corrected = (reading - board.mag_hardiron_ut) @ board.mag_softiron.T
+            else:
+                corrected = reading - board.accel_zerog
+                left["accel uncorrected"].append(norm_rms_pct(reading, F))
+            left[f"{sensor} board"].append(norm_rms_pct(corrected, F))
+    for name, values in left.items():
+        print(f"  {name:<20}{np.median(values):>8.3f} ({np.max(values):.3f})")
+    ratio = np.median(left["mag board"]) / np.median(left["mag"])
+    print(f"  magnetometer, board / calibration file (medians) = {ratio:.4f}")
+
+
 if __name__ == "__main__":
     parts = sys.argv[1:] or [
-        "accuracy", "short", "real", "drift", "allan", "gyro", "speed", "session", "app",
+        "accuracy", "short", "real", "drift", "allan", "gyro", "motioncal", "speed", "session",
+        "app",
     ]  # fmt: skip
     if "accuracy" in parts:
         accuracy()
@@ -713,6 +752,8 @@ if __name__ == "__main__":
         allan()
     if "gyro" in parts:
         gyro_tumble()
+    if "motioncal" in parts:
+        motioncal()
     if "speed" in parts:
         speed()
     if "session" in parts:
