@@ -36,7 +36,7 @@ from tumblecal.algorithms.gyro_tumble import (
 )
 from tumblecal.algorithms.ils import iterated_least_squares
 from tumblecal.algorithms.metrics import norm_errors
-from tumblecal.algorithms.motioncal import LIBRARIES, board_packet
+from tumblecal.algorithms.motioncal import LIBRARIES, BoardCalibration, board_packet
 from tumblecal.algorithms.result import Calibration
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.simulate import (
@@ -718,7 +718,8 @@ def motioncal() -> None:
             "device": {"counts_per_unit": {s: t.counts_per_unit for s, t in truths.items()}},
             "sensors": {s: fit.to_dict() for s, fit in fits.items()},
         }
-        board = board_packet(calibration, LIBRARIES["pjrc"]).calibration  # offsets in g
+        sent = board_packet(calibration, LIBRARIES["pjrc"]).calibration  # offsets in g
+        board = BoardCalibration.of_packet(sent.packet())  # as the board holds it: float32
         for sensor, truth in truths.items():
             F = truth.reference_magnitude
             left[sensor].append(100 * distortion_left(truth, fits[sensor].A, fits[sensor].b))
