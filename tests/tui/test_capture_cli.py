@@ -1161,4 +1161,8 @@ def test_a_tumble_read_from_the_chip_at_200_hz_calibrates_its_gyroscope(tmp_path
     # read in real time, the host's reads wander with its load: five runs of this 24 s tumble
     # landed 0.09% to 0.35% off, where the nominal scale is 1.45% off
     assert np.abs(np.array(gyro["details"]["scale"]) / expected - 1).max() < 0.006
-    assert not [w for w in gyro["warnings"] if "the rates' times are off" in w]
+    # and the calibrated turns carry gravity nearer the next hold's than the nominal scale does:
+    # 0.24 to 0.78 of it over nine runs, two of which wandered past the slip warning's 0.8 deg
+    # (the simulated slips' test holds the warning to its threshold, deterministically)
+    validation = gyro["metrics"]["validation"]
+    assert validation["gravity_error_deg_rms"] < 0.9 * validation["nominal_error_deg_rms"]
