@@ -591,8 +591,8 @@ def emulate_sketch(chip: BNO055Chip, args: argparse.Namespace) -> int:
     sketch = CalibrationSketch(sketch_readings(chip.counts), chip.rate_hz)
     with PtyCalibrationSketch(sketch) as board:
         print(
-            f"MotionCal calibration sketch on {board.path}, playing {args.step}: Raw: lines, "
-            "and a calibration packet taken back",
+            f"MotionCal calibration sketch on {board.path} (115200 8N1), playing {args.step}: "
+            "Raw: lines, and a calibration packet taken back",
             flush=True,
         )
         print(

@@ -2,6 +2,9 @@
 a pty), captured through pyserial, calibrated, and the calibration sent back with `send`."""
 
 import json
+import signal
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -118,3 +121,28 @@ def test_a_calibration_file_sent_keeps_the_boards_own_for_what_it_lacks(tmp_path
     A, b = (np.array(calibration["sensors"]["mag"][key]) for key in ("A", "b"))
     per_ut = calibration["device"]["counts_per_unit"]["mag"]
     np.testing.assert_allclose(saved.mag_hardiron_ut, -np.linalg.solve(A, b) / per_ut, rtol=1e-5)
+
+
+def test_emulate_serves_a_motioncal_board_that_capture_reads_and_send_reaches(tmp_path) -> None:
+    emulate = subprocess.Popen(
+        [sys.executable, "-m", "tumblecal.tui.cli", "emulate", "--device", "motioncal",
+         "--seconds", "60"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    where = ("--sessions-dir", str(tmp_path))
+    try:
+        assert emulate.stdout is not None
+        said = emulate.stdout.readline()
+        port = said.split()[4]
+        assert said.startswith(f"MotionCal calibration sketch on {port}")
+        captured = run_cli("capture", "tumble", "--into", "emu", "--driver", "lines",
+                           "--port", port, "--seconds", "12", *where)  # fmt: skip
+        assert captured.returncode == 0, captured.stderr
+        assert run_cli("replay", "emu", *where).returncode == 0
+        sent = run_cli("send", "emu", "--port", port, *where)
+    finally:
+        emulate.send_signal(signal.SIGINT)
+        emulate.wait(timeout=10)
+    assert emulate.returncode == 0
+    assert sent.returncode == 0, sent.stderr
+    assert "the board prints it back, and saved it" in sent.stdout
