@@ -47,6 +47,7 @@ from tumblecal.tui.arguments import (
 from tumblecal.tui.calibration_commands import library_flag
 from tumblecal.tui.capture_summary import summary_json, summary_lines
 from tumblecal.tui.interrupts import HeldStop, exit_code, interrupted_by
+from tumblecal.tui.motioncal_commands import WAIT_S, run_board_profile
 from tumblecal.tui.output import OutputError
 from tumblecal.tui.session_commands import (
     existing_session,
@@ -125,9 +126,23 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     emulate.set_defaults(run=run_emulate)
 
     profile = commands.add_parser(
-        "profile", help="read the BNO055's calibration registers, or write a session's to it"
+        "profile",
+        help="read the BNO055's calibration registers, or write a session's to it; or read "
+        "what a board running MotionCal's sketch holds",
     )
     profile.add_argument("--port", required=True, help="serial port or pyserial URL")
+    profile.add_argument(
+        "--device",
+        choices=("bno055", "motioncal"),
+        default="bno055",
+        help="the chip's registers (bno055), or what a board running MotionCal's calibration "
+        "sketch prints that it holds (motioncal; `send` writes it)",
+    )
+    library_flag(profile, "motioncal")
+    profile.add_argument("--baud", type=positive_int, help="motioncal: the port's speed (115200)")
+    profile.add_argument(
+        "--wait", type=positive_float, help="motioncal: seconds to wait for its lines (5)"
+    )
     chosen = profile.add_mutually_exclusive_group()
     chosen.add_argument("--write", metavar="SESSION", help="write this session's calibration")
     chosen.add_argument(
@@ -615,6 +630,15 @@ def serve_for(seconds: float) -> None:
 
 
 def run_profile(args: argparse.Namespace) -> int:
+    if args.device == "motioncal":
+        args.baud, args.wait = args.baud or 115200, args.wait or WAIT_S
+        return run_board_profile(args)
+    given = [f"--{flag}" for flag in ("baud", "wait") if getattr(args, flag) is not None]
+    if given or args.library != "adafruit":
+        raise SessionError(
+            f"{(given or ['--library'])[0]} is for --device motioncal; the BNO055's UART runs "
+            "at 115200 and answers each read: leave it out"
+        )
     named = args.write or args.compare
     calibration = checked_calibration(open_session(named, args)) if named else None
     chip = BNO055Uart(args.port)

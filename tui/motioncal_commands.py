@@ -7,9 +7,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from tumblecal.algorithms.errors import CalibrationError
-from tumblecal.algorithms.motioncal import LIBRARIES, BoardPacket, Library, board_packet
+from tumblecal.algorithms.motioncal import (
+    LIBRARIES,
+    BoardCalibration,
+    BoardPacket,
+    Library,
+    board_packet,
+)
 from tumblecal.algorithms.session.files import read_calibration_file
 from tumblecal.drivers.motioncal_board import Landed, MotionCalBoard
 from tumblecal.drivers.source import DeviceError
@@ -109,19 +116,67 @@ def chosen_calibration(args: argparse.Namespace) -> dict[str, Any]:
 
 def print_packet(sent: BoardPacket) -> None:
     """The values sent, in the board's units, and what the board keeps or cannot take."""
-    values: dict[str, Any] = sent.calibration.to_dict(sent.library)
-    for name, label in (
-        ("accel_zerog", "accel zero-g"),
-        ("gyro_zerorate", "gyro zero-rate"),
-        ("mag_hardiron", "mag hard iron"),
-    ):
-        numbers = " ".join(f"{v:>10.4f}" for v in values[name]["value"])
-        print(f"  {label:<15}{numbers}  {values[name]['unit']}")
-    print(f"  {'mag field':<15}{values['mag_field']['value']:>10.4f}  uT")
-    for number, row in enumerate(np.array(values["mag_softiron"])):
-        label = "mag soft iron" if number == 0 else ""
-        print(f"  {label:<15}" + " ".join(f"{v:>10.4f}" for v in row))
+    print_values(sent.calibration, sent.library)
     for sensor in sent.kept:
         print(f"  kept the board's own {sensor} offsets: the session has no fit for them")
     for note in sent.notes:
         print(f"  note: {note}")
+
+
+def print_values(
+    held: BoardCalibration, library: Library, beside: BoardCalibration | None = None
+) -> None:
+    """A board calibration's values in its library's units, and `beside` them another's, in
+    80 columns."""
+    if beside is not None:
+        print(f"  {'':<15}{'the board':>27}  {'the session':>27}")
+    others = _labelled(beside or held, library)
+    for (label, values, unit), (_, theirs, _) in zip(_labelled(held, library), others, strict=True):
+        line = f"  {label:<15}" + "".join(f"{v:>9.4f}" for v in values)
+        if beside is not None:
+            line = f"{line:<44}  " + "".join(f"{v:>9.4f}" for v in theirs)
+        print(f"{line}  {unit}".rstrip())
+
+
+def _labelled(
+    held: BoardCalibration, library: Library
+) -> list[tuple[str, NDArray[np.float64], str]]:
+    """The rows `print_values` prints: a label, the values and their unit."""
+    return [
+        ("accel zero-g", held.accel_zerog, library.accel_unit),
+        ("gyro zero-rate", held.gyro_zerorate, library.gyro_unit),
+        ("mag hard iron", held.mag_hardiron_ut, "uT"),
+        ("mag field", np.array([held.mag_field_ut]), "uT"),
+        *(("mag soft iron" if k == 0 else "", row, "") for k, row in enumerate(held.mag_softiron)),
+    ]
+
+
+def run_board_profile(args: argparse.Namespace) -> int:
+    """`profile --device motioncal`: what a board running MotionCal's sketch holds, and beside
+    it what a session would send (`--compare`)."""
+    if args.write:
+        raise CalibrationError(
+            f"a MotionCal board takes a calibration by `tumblecal send {args.write} --port "
+            f"{args.port}`, which checks that it landed"
+        )
+    library = LIBRARIES[args.library]
+    calibration = None
+    if args.compare:
+        calibration = session_calibration(open_session(args.compare, args), None)
+        board_packet(calibration, library)  # one the board cannot take fails unopened
+    board = MotionCalBoard(args.port, args.baud)
+    try:
+        held = board.held(args.wait)
+    finally:
+        board.close()
+    if calibration is None:
+        print(f"{args.port} holds (its Cal1: and Cal2: lines, {library.name}'s units):")
+        print_values(held, library)
+        return 0
+    sent = board_packet(calibration, library, held)
+    print(f"{args.port} holds, beside what the session would send it:")
+    print_values(held, library, sent.calibration)
+    print(f"  the session: {calibration['session']} revision {calibration['revision']}")
+    for note in sent.notes:
+        print(f"  note: {note}")
+    return 0

@@ -146,3 +146,37 @@ def test_emulate_serves_a_motioncal_board_that_capture_reads_and_send_reaches(tm
     assert emulate.returncode == 0
     assert sent.returncode == 0, sent.stderr
     assert "the board prints it back, and saved it" in sent.stdout
+
+
+def test_profile_reads_what_the_board_holds_beside_what_a_session_would_send(tmp_path) -> None:
+    where = fields_only_session(tmp_path / "s")
+    lying = np.tile([0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 20.0, 0.0, -40.0], (50, 1))
+    sketch = CalibrationSketch(lying)
+    sketch.stored = BoardCalibration(
+        np.array([0.25, 0, 0]), np.zeros(3), np.array([1.5, -2.5, 3.25]), 47.0, np.eye(3)
+    )
+    with PtyCalibrationSketch(sketch) as board:
+        held = run_cli("profile", "--device", "motioncal", "--port", board.path)
+        compared = run_cli("profile", "--device", "motioncal", "--port", board.path,
+                           "--compare", "fields-only", "--library", "pjrc", *where)  # fmt: skip
+        written = run_cli("profile", "--device", "motioncal", "--port", board.path,
+                          "--write", "fields-only", *where)  # fmt: skip
+    assert held.returncode == 0, held.stderr
+    assert "  mag hard iron     1.5000  -2.5000   3.2500  uT" in held.stdout
+    assert "  accel zero-g      0.2500   0.0000   0.0000  m/s^2" in held.stdout
+    assert compared.returncode == 0, compared.stderr
+    lines = compared.stdout.splitlines()
+    assert max(len(line) for line in lines if not line.startswith("  note:")) <= 80
+    (hard,) = [line for line in lines if line.startswith("  mag hard iron")]
+    calibration = json.loads(next((tmp_path / "s").glob("*/calibration.json")).read_text())
+    A, b = (np.array(calibration["sensors"]["mag"][key]) for key in ("A", "b"))
+    centre = -np.linalg.solve(A, b) / calibration["device"]["counts_per_unit"]["mag"]
+    assert [float(v) for v in hard.split()[3:9]] == pytest.approx(
+        [1.5, -2.5, 3.25, *centre], abs=1e-4
+    )
+    assert written.returncode == 1
+    assert "tumblecal send fields-only --port" in written.stderr
+    assert sketch.saved is None  # neither wrote to it
+    refused = run_cli("profile", "--port", "/dev/null", "--library", "pjrc")
+    assert refused.returncode == 1
+    assert "--library is for --device motioncal" in refused.stderr
