@@ -1,5 +1,6 @@
 """`send`: a session's calibration to a board running MotionCal's calibration sketch, as
-MotionCal's "Send Cal" does, checked by what the board prints back."""
+MotionCal's "Send Cal" does, checked by what the board prints back; and `profile --device
+motioncal`: what such a board holds, beside what a session would send it."""
 
 import argparse
 from dataclasses import dataclass
