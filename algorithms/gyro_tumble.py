@@ -397,9 +397,9 @@ def against_truth(
     """How close a simulated gyroscope's fit lands: its rate error left, in the axes of the
     accelerometer fit `accel_A` it corrects into (a small turn from the truth's, which an
     ellipsoid cannot see), beside the nominal scale's."""
-    u, _, vt = np.linalg.svd(accel_A @ np.linalg.inv(true_accel_A))
+    turn, _ = scipy.linalg.polar(accel_A @ np.linalg.inv(true_accel_A))
     return {
-        "rate_error_left_pct": rate_error_pct(A, u @ vt @ true_A),
+        "rate_error_left_pct": rate_error_pct(A, turn @ true_A),
         "nominal_rate_error_pct": rate_error_pct(np.eye(3) / counts_per_dps, true_A),
     }
 

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import scipy
 from numpy.typing import NDArray
 
 from tumblecal.algorithms.ellipsoid import map_size
@@ -223,8 +224,8 @@ def board_packet(
         )
     A, b = np.array(mag["A"], dtype=float), np.array(mag["b"], dtype=float)
     gain = _board_gain(A, counts["mag"], "mag")
-    turn, soft = polar(gain)
-    turned_deg = _angle_deg(turn)
+    turn, soft = scipy.linalg.polar(gain)  # gain = turn @ soft
+    turned_deg = float(np.degrees(scipy.spatial.transform.Rotation.from_matrix(turn).magnitude()))
     if turned_deg > MAX_DROPPED_TURN_DEG:
         raise CalibrationError(
             f"the magnetometer's calibration turns its axes by {turned_deg:.1f} deg, which "
@@ -268,18 +269,6 @@ def _board_gain(A: NDArray[np.float64], counts: float, sensor: str) -> NDArray[n
             f"{sensor}=N) and replay it"
         )
     return gain
-
-
-def polar(gain: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """`gain = turn @ soft`: a rotation, and the symmetric positive soft iron (by the SVD)."""
-    u, sizes, vt = np.linalg.svd(gain)
-    return u @ vt, (vt.T * sizes) @ vt
-
-
-def _angle_deg(turn: NDArray[np.float64]) -> float:
-    """The angle of the rotation `turn` (a proper orthogonal matrix)."""
-    cosine = (np.trace(turn) - 1) / 2
-    return float(np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0))))
 
 
 def motioncal_document(calibration: Mapping[str, Any], library: Library) -> dict[str, Any]:
