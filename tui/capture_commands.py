@@ -141,7 +141,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     library_flag(profile, "motioncal")
     profile.add_argument("--baud", type=positive_int, help="motioncal: the port's speed (115200)")
     profile.add_argument(
-        "--wait", type=positive_float, help="motioncal: seconds to wait for its lines (5)"
+        "--wait", type=positive_float, help=f"motioncal: seconds to wait for its lines ({WAIT_S:g})"
     )
     chosen = profile.add_mutually_exclusive_group()
     chosen.add_argument("--write", metavar="SESSION", help="write this session's calibration")

@@ -139,17 +139,23 @@ def print_values(
         print(f"{line}  {unit}".rstrip())
 
 
+LABELS = {
+    "accel_zerog": "accel zero-g",
+    "gyro_zerorate": "gyro zero-rate",
+    "mag_hardiron": "mag hard iron",
+    "mag_field": "mag field",
+}
+
+
 def _labelled(
     held: BoardCalibration, library: Library
 ) -> list[tuple[str, NDArray[np.float64], str]]:
-    """The rows `print_values` prints: a label, the values and their unit."""
-    return [
-        ("accel zero-g", held.accel_zerog, library.accel_unit),
-        ("gyro zero-rate", held.gyro_zerorate, library.gyro_unit),
-        ("mag hard iron", held.mag_hardiron_ut, "uT"),
-        ("mag field", np.array([held.mag_field_ut]), "uT"),
-        *(("mag soft iron" if k == 0 else "", row, "") for k, row in enumerate(held.mag_softiron)),
-    ]
+    """The rows `print_values` prints: a label, the values and their unit (`to_dict`'s)."""
+    values = held.to_dict(library)
+    rows = [(label, np.atleast_1d(values[name]["value"]), values[name]["unit"])
+            for name, label in LABELS.items()]  # fmt: skip
+    soft = enumerate(np.array(values["mag_softiron"]))
+    return rows + [("mag soft iron" if k == 0 else "", row, "") for k, row in soft]
 
 
 def run_board_profile(args: argparse.Namespace) -> int:
