@@ -28,14 +28,18 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy
 from numpy.typing import NDArray
 
-from tumblecal.algorithms.ellipsoid import map_size
 from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.onboard import (
+    firmware_gain,
+    fit_of,
+    refuse_turned_axes,
+    symmetric_gain,
+    zero_reading,
+)
 from tumblecal.algorithms.simulate import device_counts
 from tumblecal.algorithms.sketch_events import EVENT_COUNTS_PER_UNIT, EVENT_UNITS
-from tumblecal.algorithms.steps import MISMATCH_RATIO, UNITS
 
 SIGNATURE = bytes([117, 84])
 PACKET_BYTES = 68
@@ -46,9 +50,10 @@ RAW_COUNTS = {"accel": 8192.0, "mag": 10.0, "gyro": 16.0}
 # the soft iron's six entries in packet order, as (row, column)
 SOFT_IRON_ENTRIES = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 ECHO_DECIMALS = (3, 4)  # of the `Cal1:` and `Cal2:` lines
-# a turn a fit's A holds that the symmetric soft iron drops: a tumble's norms cannot see one, so
-# a small one is the fit's own; a larger one was put there (the magnetometer's axes turned)
-MAX_DROPPED_TURN_DEG = 2.0
+SOFT_IRON = "MotionCal's soft iron"
+RAW_LINES_SAY = {
+    sensor: f"MotionCal's Raw: lines are {counts:g}" for sensor, counts in RAW_COUNTS.items()
+}
 NO_FIELD_UT = 50.0  # what a board's sketch holds before any calibration (NXPMotionSense)
 
 
@@ -216,36 +221,19 @@ def board_packet(
         )
     notes: list[str] = []
     mag = sensors["mag"]
-    if mag.get("details", {}).get("axes") is not None:
-        raise CalibrationError(
-            f"the magnetometer's calibration turns its axes into the accelerometer's "
-            f"({mag['details']['axes']}), which MotionCal's soft iron, symmetric, cannot carry: "
-            "turn them in the board's code, and replay the session without --mag-axes"
-        )
-    A, b = np.array(mag["A"], dtype=float), np.array(mag["b"], dtype=float)
-    gain = _board_gain(A, counts["mag"], "mag")
-    turn, soft = scipy.linalg.polar(gain)  # gain = turn @ soft
-    turned_deg = float(np.degrees(scipy.spatial.transform.Rotation.from_matrix(turn).magnitude()))
-    if turned_deg > MAX_DROPPED_TURN_DEG:
-        raise CalibrationError(
-            f"the magnetometer's calibration turns its axes by {turned_deg:.1f} deg, which "
-            "MotionCal's soft iron, symmetric, cannot carry: fit the tumble by the default "
-            "method, or correct with the calibration file (export --format json or c-header)"
-        )
-    if turned_deg > 1e-6:
-        notes.append(
-            f"the magnetometer's fit turns its axes by {turned_deg:.2f} deg, which a tumble's "
-            "norms cannot see and the symmetric soft iron leaves out"
-        )
-    hardiron = -np.linalg.solve(gain, b)
+    refuse_turned_axes(mag, SOFT_IRON, "turn them in the board's code")
+    A, b = fit_of(mag)
+    gain = firmware_gain(A, counts["mag"], "mag", RAW_LINES_SAY["mag"])
+    soft = symmetric_gain(gain, SOFT_IRON, notes)
+    hardiron = zero_reading(gain, b)
     zerog, zerorate, kept = ours.accel_zerog, ours.gyro_zerorate, []
     for sensor, per_unit in (("accel", library.accel_per_g), ("gyro", library.gyro_per_dps)):
         if sensor not in sensors:
             kept.append(sensor)
             continue
-        A, b = np.array(sensors[sensor]["A"], dtype=float), np.array(sensors[sensor]["b"])
-        _board_gain(A, counts[sensor], sensor)
-        offset = -np.linalg.solve(A, b) / counts[sensor] * per_unit
+        A, b = fit_of(sensors[sensor])
+        firmware_gain(A, counts[sensor], sensor, RAW_LINES_SAY[sensor])
+        offset = zero_reading(A, b) / counts[sensor] * per_unit
         zerog, zerorate = (offset, zerorate) if sensor == "accel" else (zerog, offset)
         spread = 100 * float(np.max(np.abs(A * counts[sensor] - np.eye(3))))
         notes.append(
@@ -254,21 +242,6 @@ def board_packet(
         )
     packet = BoardCalibration(zerog, zerorate, hardiron, float(mag["reference_magnitude"]), soft)
     return BoardPacket(packet, library, tuple(kept), tuple(notes))
-
-
-def _board_gain(A: NDArray[np.float64], counts: float, sensor: str) -> NDArray[np.float64]:
-    """`A` acting on the board's readings (`counts` per unit), or CalibrationError where it
-    is far from 1: the calibration's counts are not the board's."""
-    gain: NDArray[np.float64] = A * counts
-    size = map_size(gain)
-    if not 1 / MISMATCH_RATIO <= size <= MISMATCH_RATIO:
-        raise CalibrationError(
-            f"the {sensor}'s calibration scales the board's readings by {size:.3g}: its counts "
-            f"are not the board's ({counts:g} per {UNITS[sensor]} here; MotionCal's Raw: lines "
-            f"are {RAW_COUNTS[sensor]:g}); give the log's counts (import --units "
-            f"{sensor}=N) and replay it"
-        )
-    return gain
 
 
 def motioncal_document(calibration: Mapping[str, Any], library: Library) -> dict[str, Any]:

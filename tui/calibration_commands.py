@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from tumblecal.algorithms.autopilot import AUTOPILOTS, autopilot_parameters, parameter_file
 from tumblecal.algorithms.compare import diff_calibrations
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.export import bno055_profile, c_header, ros_yaml
@@ -27,7 +28,7 @@ from tumblecal.tui.output import named, output_to, report, write_output
 from tumblecal.tui.session_commands import open_session, session_argument, sessions_flag
 from tumblecal.tui.step_inputs import recording_tables
 
-EXPORT_FORMATS = ("json", "c-header", "bno055-profile", "ros-yaml", "motioncal")
+EXPORT_FORMATS = ("json", "c-header", "bno055-profile", "ros-yaml", "motioncal", "ardupilot", "px4")
 LIBRARY_HELP = (
     "the board's calibration library, whose units the offsets go in: adafruit "
     "(Adafruit_Sensor_Calibration: m/s^2, rad/s; its AHRS `calibration` sketch) or pjrc "
@@ -51,6 +52,19 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         "--revision", help="an earlier revision's calibration (0001, ...), not calibration.json's"
     )
     library_flag(export, "motioncal")
+    export.add_argument(
+        "--instance",
+        type=int,
+        help="ardupilot, px4: which of the vehicle's sensors the parameters are for, in the "
+        "autopilot's own numbering (ArduPilot's 1..3, PX4's 0..3; default its first)",
+    )
+    export.add_argument(
+        "--vehicle-id",
+        type=int,
+        default=1,
+        help="px4: the vehicle's MAVLink system id, which QGroundControl checks the file's "
+        "against (1)",
+    )
     sessions_flag(export)
     export.set_defaults(run=run_export)
 
@@ -123,6 +137,10 @@ def run_export(args: argparse.Namespace) -> int:
         document = motioncal_document(calibration, LIBRARIES[args.library])
         text = json.dumps(document, indent=2) + "\n"
         notes = [f"  {note}" for note in document["notes"]]
+    elif args.format in AUTOPILOTS:
+        parameters = autopilot_parameters(calibration, AUTOPILOTS[args.format], args.instance)
+        text = parameter_file(calibration, parameters, args.vehicle_id)
+        notes = [f"  {note}" for note in parameters.notes]
     else:
         text = ros_yaml(calibration)
     write_output(args.output, text)

@@ -1,0 +1,280 @@
+"""ArduPilot's and PX4's calibration parameters, and the parameter files their ground stations
+load: a calibration file's fits as each autopilot corrects its sensors.
+
+ArduPilot [1] corrects the compass as `M @ (SCALE * (mag_mGauss + OFS))`, M the symmetric
+matrix of COMPASS_DIA (its diagonal) and COMPASS_ODI (its (0,1), (0,2), (1,2)), in the vehicle's
+axes; the accelerometer as `(accel_m/s^2 - INS_ACCOFFS) * INS_ACCSCAL`, axis by axis, and the
+gyroscope as `gyro_rad/s - INS_GYROFFS`, both in the sensor's axes. PX4 [2] corrects the
+magnetometer as `S @ (mag_gauss - CAL_MAGn_OFF)`, S the symmetric matrix of SCALE and ODIAG;
+the accelerometer as `(accel_m/s^2 - CAL_ACCn_OFF) * CAL_ACCn_SCALE`, and the gyroscope as
+`gyro_rad/s - CAL_GYROn_OFF`, all in the sensor's axes, turned into the vehicle's after.
+
+Each offset is the reading that corrects to zero and each matrix the fit's gain at the
+autopilot's units, so a fit lands whole where the autopilot's form holds it: the magnetometer's
+without the turn a symmetric matrix cannot carry, the accelerometer's without its cross-axis
+terms, the gyroscope's as its offset alone (the rest is said, and stays in the calibration
+file). ArduPilot's own calibrator leaves M near 1 and puts the field's size in COMPASS_SCALE
+[1]; so does this.
+
+References
+----------
+.. [1] ArduPilot `AP_Compass_Backend::correct_field`, `CompassCalibrator::fix_radius`,
+   `AP_InertialSensor_Backend::_rotate_and_correct_accel` and `_rotate_and_correct_gyro`.
+.. [2] PX4 `calibration::Magnetometer::Correct`, `Accelerometer::Correct`, `Gyroscope::Correct`
+   (src/lib/sensor_calibration).
+"""
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tumblecal.algorithms.ellipsoid import map_size
+from tumblecal.algorithms.errors import CalibrationError
+from tumblecal.algorithms.onboard import (
+    firmware_gain,
+    fit_of,
+    refuse_turned_axes,
+    symmetric_gain,
+    zero_reading,
+)
+from tumblecal.algorithms.simulate import device_counts
+
+STANDARD_GRAVITY = 9.80665  # both autopilots' GRAVITY_MSS and CONSTANTS_ONE_G
+RADIANS_PER_DEGREE = math.pi / 180
+MGAUSS_PER_UT = 10.0
+GAUSS_PER_UT = 0.01
+AXES = "XYZ"
+OFF_DIAGONAL = ((0, 1), (0, 2), (1, 2))  # the X, Y and Z off-diagonal entries, both autopilots
+# the counts the calibration's fits are taken to: what the autopilot's driver gives per g, uT
+FIRMWARE_COUNTS = "the autopilot's driver reads the sensor at its nominal counts"
+
+
+@dataclass(frozen=True)
+class Parameter:
+    name: str
+    value: float
+    unit: str  # "" for a factor
+
+
+@dataclass(frozen=True)
+class Names:
+    """An autopilot's parameters for one sensor instance: each vector's name with `{}` where
+    its axis goes, and the forms it corrects each sensor in."""
+
+    mag_offset: str
+    mag_diagonal: str
+    mag_off_diagonal: str
+    mag_scale: str | None  # ArduPilot's field size; PX4 has none
+    mag_orientation: str
+    accel_offset: str
+    accel_scale: str
+    gyro_offset: str
+    forms: dict[str, str]
+    ids: str  # how the vehicle matches the parameters to its sensors
+
+
+def _ardupilot_names(instance: int) -> Names:
+    """ArduPilot's spellings: the first instance has no number, and the first gyroscope's
+    offsets are GYROFFS where the others' are GYR2OFFS and GYR3OFFS."""
+    n = "" if instance == 1 else str(instance)
+    gyro = "INS_GYROFFS" if instance == 1 else f"INS_GYR{n}OFFS"
+    return Names(
+        f"COMPASS_OFS{n}_{{}}", f"COMPASS_DIA{n}_{{}}", f"COMPASS_ODI{n}_{{}}",
+        f"COMPASS_SCALE{n}", f"COMPASS_ORIENT{n}",
+        f"INS_ACC{n}OFFS_{{}}", f"INS_ACC{n}SCAL_{{}}", f"{gyro}_{{}}",
+        {
+            "mag": f"compass {instance}: COMPASS_DIA{n}/ODI{n} @ (COMPASS_SCALE{n} * "
+            f"(mag_mGauss + COMPASS_OFS{n})), in the vehicle's axes: these are the sensor's "
+            f"own, right where COMPASS_ORIENT{n} (or, for an internal compass, "
+            "AHRS_ORIENTATION) is 0",
+            "accel": f"accelerometer {instance}: (accel_m/s^2 - INS_ACC{n}OFFS) * "
+            f"INS_ACC{n}SCAL, in the sensor's axes",
+            "gyro": f"gyroscope {instance}: gyro_rad/s - {gyro}, in the sensor's axes",
+        },
+        f"the values go to the sensors the vehicle numbers {instance} (COMPASS_DEV_ID{n}, "
+        f"INS_ACC{n}_ID, INS_GYR{n}_ID); the file sets no ID",
+    )  # fmt: skip
+
+
+def _px4_names(instance: int) -> Names:
+    """PX4's spellings, the axis before the field: CAL_MAG0_XOFF, CAL_MAG0_XODIAG, ..."""
+    mag, acc, gyro = f"CAL_MAG{instance}", f"CAL_ACC{instance}", f"CAL_GYRO{instance}"
+    return Names(
+        f"{mag}_{{}}OFF", f"{mag}_{{}}SCALE", f"{mag}_{{}}ODIAG", None, f"{mag}_ROT",
+        f"{acc}_{{}}OFF", f"{acc}_{{}}SCALE", f"{gyro}_{{}}OFF",
+        {
+            "mag": f"magnetometer {instance}: {mag}_SCALE/ODIAG @ (mag_gauss - {mag}_OFF), "
+            "in the sensor's axes",
+            "accel": f"accelerometer {instance}: (accel_m/s^2 - {acc}_OFF) * {acc}_SCALE, in "
+            "the sensor's axes",
+            "gyro": f"gyroscope {instance}: gyro_rad/s - {gyro}_OFF, in the sensor's axes",
+        },
+        f"the values go to the sensors whose {mag}_ID, {acc}_ID and {gyro}_ID the vehicle "
+        "gives them; the file sets no ID",
+    )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Autopilot:
+    name: str
+    instances: range  # in the autopilot's own numbering
+    names: Callable[[int], Names]
+    soft_iron: str  # its parameters that hold the magnetometer's symmetric matrix
+
+
+ARDUPILOT = Autopilot("ArduPilot", range(1, 4), _ardupilot_names, "COMPASS_DIA, COMPASS_ODI")
+PX4 = Autopilot("PX4", range(0, 4), _px4_names, "CAL_MAGn_SCALE, CAL_MAGn_ODIAG")
+AUTOPILOTS = {"ardupilot": ARDUPILOT, "px4": PX4}
+
+
+@dataclass(frozen=True)
+class ParameterSet:
+    """The parameters of a calibration's sensors for one autopilot's instance, and what they
+    leave out."""
+
+    autopilot: Autopilot
+    instance: int
+    parameters: tuple[Parameter, ...]
+    sensors: tuple[str, ...]  # the calibration's sensors the parameters set
+    notes: tuple[str, ...]
+
+    def values(self) -> dict[str, float]:
+        return {p.name: p.value for p in self.parameters}
+
+
+def _vector(name: str, values: NDArray[np.float64], unit: str) -> list[Parameter]:
+    """Three parameters, the axis put where `name` has its `{}`."""
+    return [
+        Parameter(name.format(axis), float(v), unit) for axis, v in zip(AXES, values, strict=True)
+    ]
+
+
+def autopilot_parameters(
+    calibration: Mapping[str, Any], autopilot: Autopilot, instance: int | None = None
+) -> ParameterSet:
+    """The parameters of `calibration` (the calibration file's dict) for `autopilot`'s sensor
+    `instance` (its first by default): those of each sensor the calibration has; the vehicle
+    keeps its own for the rest."""
+    instance = autopilot.instances[0] if instance is None else instance
+    if instance not in autopilot.instances:
+        raise CalibrationError(
+            f"{autopilot.name} numbers its sensors {autopilot.instances[0]} to "
+            f"{autopilot.instances[-1]}, not {instance}: give --instance in its numbering"
+        )
+    ardupilot = autopilot is ARDUPILOT
+    names = autopilot.names(instance)
+    counts = device_counts(calibration.get("device", {}))
+    sensors = calibration.get("sensors", {})
+    parameters: list[Parameter] = []
+    notes: list[str] = []
+    if "mag" in sensors:
+        carrier = f"{autopilot.name}'s soft iron ({autopilot.soft_iron})"
+        turn_there = f"set the magnetometer's orientation on the vehicle ({names.mag_orientation})"
+        refuse_turned_axes(sensors["mag"], carrier, turn_there)
+        A, b = fit_of(sensors["mag"])
+        gain = firmware_gain(A, counts["mag"], "mag", FIRMWARE_COUNTS)
+        soft = symmetric_gain(gain, carrier, notes)
+        zero_ut = zero_reading(gain, b)
+        size = map_size(soft)
+        if names.mag_scale is not None:  # M @ (scale * (mag + ofs)), M of size 1 [1]
+            matrix, offset, unit = soft / size, -zero_ut * MGAUSS_PER_UT, "mGauss"
+        else:
+            matrix, offset, unit = soft, zero_ut * GAUSS_PER_UT, "gauss"
+        parameters += _vector(names.mag_offset, offset, unit)
+        parameters += _vector(names.mag_diagonal, np.diag(matrix), "")
+        parameters += _vector(
+            names.mag_off_diagonal, np.array([matrix[i, j] for i, j in OFF_DIAGONAL]), ""
+        )
+        if names.mag_scale is not None:
+            parameters.append(Parameter(names.mag_scale, size, ""))
+    if "accel" in sensors:
+        A, b = fit_of(sensors["accel"])
+        gain = firmware_gain(A, counts["accel"], "accel", FIRMWARE_COUNTS)
+        offset = zero_reading(A, b) / counts["accel"] * STANDARD_GRAVITY
+        parameters += _vector(names.accel_offset, offset, "m/s^2")
+        parameters += _vector(names.accel_scale, np.diag(gain), "")
+        cross = 100 * float(np.max(np.abs(gain - np.diag(np.diag(gain)))))
+        notes.append(
+            f"{autopilot.name} scales the accelerometer axis by axis: its cross-axis terms "
+            f"(up to {cross:.2f}% here) stay in the calibration file"
+        )
+    if "gyro" in sensors:
+        A, b = fit_of(sensors["gyro"])
+        gain = firmware_gain(A, counts["gyro"], "gyro", FIRMWARE_COUNTS)
+        offset = zero_reading(A, b) / counts["gyro"] * RADIANS_PER_DEGREE
+        parameters += _vector(names.gyro_offset, offset, "rad/s")
+        spread = 100 * float(np.max(np.abs(gain - np.eye(3))))
+        notes.append(
+            f"{autopilot.name} corrects the gyroscope's offset alone: its scale and cross-axis "
+            f"terms (up to {spread:.2f}% here) stay in the calibration file"
+        )
+        if ardupilot:
+            notes.append(
+                "ArduPilot measures the gyroscope's offsets again at each boot unless "
+                "INS_GYR_CAL is 0 (never)"
+            )
+    return ParameterSet(
+        autopilot,
+        instance,
+        tuple(parameters),
+        tuple(s for s in ("mag", "accel", "gyro") if s in sensors),
+        tuple(notes),
+    )
+
+
+def parameter_value(value: float) -> str:
+    """A parameter's value as the autopilot holds it, a float32: its shortest decimal that
+    reads back as the same float32, never in an exponent form."""
+    return np.format_float_positional(np.float32(value), unique=True, trim="-")
+
+
+MAV_PARAM_TYPE_REAL32 = 9  # every calibration parameter's type, as QGroundControl's files say it
+AUTOPILOT_COMPONENT = 1  # MAV_COMP_ID_AUTOPILOT1
+
+
+def _header(calibration: Mapping[str, Any], parameters: ParameterSet, load: str) -> list[str]:
+    kept = [s for s in ("mag", "accel", "gyro") if s not in parameters.sensors]
+    names = parameters.autopilot.names(parameters.instance)
+    lines = [
+        f"tumblecal calibration for {parameters.autopilot.name}: session "
+        f"{calibration['session']}, revision {calibration['revision']}, created "
+        f"{calibration.get('created_utc', 'unknown')}",
+        *(names.forms[sensor] for sensor in parameters.sensors),
+        names.ids,
+        "the vehicle keeps its own " + ", ".join(kept) if kept else "",
+        f"load: {load}",
+        *parameters.notes,
+    ]
+    return ["# " + line for line in lines if line]
+
+
+def parameter_file(
+    calibration: Mapping[str, Any], parameters: ParameterSet, vehicle_id: int = 1
+) -> str:
+    """The parameters as their autopilot's ground stations load them, after `#` comments that
+    say what they are. ArduPilot's `.param`: NAME,VALUE a line, as Mission Planner and MAVProxy
+    read it (neither takes a comment after a value). PX4's, QGroundControl's: a line a
+    parameter of the vehicle's system id, its component, name, value and MAVLink type,
+    tab-separated; QGroundControl refuses a file whose system id is not the vehicle's."""
+    if parameters.autopilot is ARDUPILOT:
+        load = (
+            "MAVProxy's `param load FILE`, or Mission Planner's Full Parameter List, Load from file"
+        )
+        lines = _header(calibration, parameters, load)
+        lines += [f"{p.name},{parameter_value(p.value)}" for p in parameters.parameters]
+    else:
+        lines = [f"# Onboard parameters for Vehicle {vehicle_id}", "#"]
+        lines += _header(
+            calibration, parameters, "QGroundControl's Parameters, Tools, Load from file"
+        )
+        lines += ["#", "# Vehicle-Id\tComponent-Id\tName\tValue\tType"]
+        lines += [
+            f"{vehicle_id}\t{AUTOPILOT_COMPONENT}\t{p.name}\t{parameter_value(p.value)}\t"
+            f"{MAV_PARAM_TYPE_REAL32}"
+            for p in parameters.parameters
+        ]
+    return "\n".join(lines) + "\n"
