@@ -1,7 +1,7 @@
 """`make bench`: the accuracy, real-data, speed and session targets, side by side in one run,
 and the app's load while it records.
 
-`python -m bench.run accuracy|short|real|drift|allan|gyro|motioncal|speed|session|app` runs a
+`python -m bench.run accuracy|short|real|drift|allan|gyro|firmware|speed|session|app` runs a
 part.
 """
 
@@ -23,7 +23,14 @@ from typing import TypeVar
 
 import numpy as np
 
+from tests.autopilots import ardupilot_compass, per_axis, px4_magnetometer
 from tests.real_data import CORRECTED, MAGNETO, TUMBLES, real_data_dir
+from tumblecal.algorithms.autopilot import (
+    AUTOPILOTS,
+    STANDARD_GRAVITY,
+    autopilot_parameters,
+    parameter_value,
+)
 from tumblecal.algorithms.ellipsoid import fibonacci_sphere, li_griffiths
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.foreign import parse_magneto_output
@@ -699,16 +706,21 @@ def short_capture_row(sensor: str, columns: slice, unit: str, noise: float, seco
     print(f"{'':>15}default / best other method (medians) = {ratio:.3f}")
 
 
-def motioncal() -> None:
-    """What a board running MotionCal's sketch keeps of the fit: the magnetometer's soft and
-    hard iron, and the accelerometer's offsets alone, against the calibration file's A and b
-    (MotionCal itself sends the accelerometer nothing)."""
+def firmware() -> None:
+    """What each firmware keeps of the fit, sent or loaded as it takes it: a board running
+    MotionCal's sketch (the magnetometer's soft and hard iron, the accelerometer's offsets
+    alone; MotionCal itself sends the accelerometer nothing), and ArduPilot's and PX4's
+    parameters as their files hold them (the accelerometer scaled axis by axis), against the
+    calibration file's A and b."""
     print(
-        "\n== MotionCal's packet: the board's own correction against the calibration file's, "
+        "\n== firmware: each one's own correction against the calibration file's, "
         f"{len(SEEDS)} seeds x {SAMPLES} samples, 1% noise; distortion left %, median (largest)"
     )
-    left: dict[str, list[float]] = {"mag": [], "mag board": [], "accel": [], "accel board": []}
-    left["accel uncorrected"] = []
+    columns = ("file", "motioncal", "ardupilot", "px4", "uncorrected")
+    g0 = STANDARD_GRAVITY
+    left: dict[tuple[str, str], list[float]] = {
+        (sensor, c): [] for sensor in ("mag", "accel") for c in columns
+    }
     directions = fibonacci_sphere(2000)
     for seed in SEEDS:
         tumble = simulate_tumble(SAMPLES, seed, noise_fraction=LOW_NOISE)
@@ -720,25 +732,50 @@ def motioncal() -> None:
         }
         sent = board_packet(calibration, LIBRARIES["pjrc"]).calibration  # offsets in g
         board = BoardCalibration.of_packet(sent.packet())  # as the board holds it: float32
+        loaded = {  # as the parameter files hold them
+            name: {p.name: float(parameter_value(p.value)) for p in parameters.parameters}
+            for name, parameters in (
+                (name, autopilot_parameters(calibration, autopilot))
+                for name, autopilot in AUTOPILOTS.items()
+            )
+        }
         for sensor, truth in truths.items():
             F = truth.reference_magnitude
-            left[sensor].append(100 * distortion_left(truth, fits[sensor].A, fits[sensor].b))
+            left[sensor, "file"].append(
+                100 * distortion_left(truth, fits[sensor].A, fits[sensor].b)
+            )
             reading = truth.ideal_counts(F * directions) / truth.counts_per_unit  # g, uT
+            left[sensor, "uncorrected"].append(norm_rms_pct(reading, F))
             if sensor == "mag":
-                corrected = (reading - board.mag_hardiron_ut) @ board.mag_softiron.T
+                corrected = {
+                    "motioncal": (reading - board.mag_hardiron_ut) @ board.mag_softiron.T,
+                    "ardupilot": ardupilot_compass(loaded["ardupilot"], reading * 10) / 10,
+                    "px4": px4_magnetometer(loaded["px4"], reading / 100) * 100,
+                }
             else:
-                corrected = reading - board.accel_zerog
-                left["accel uncorrected"].append(norm_rms_pct(reading, F))
-            left[f"{sensor} board"].append(norm_rms_pct(corrected, F))
-    for name, values in left.items():
-        print(f"  {name:<20}{np.median(values):>8.3f} ({np.max(values):.3f})")
-    ratio = np.median(left["mag board"]) / np.median(left["mag"])
-    print(f"  magnetometer, board / calibration file (medians) = {ratio:.4f}")
+                corrected = {
+                    "motioncal": reading - board.accel_zerog,
+                    "ardupilot": per_axis(loaded["ardupilot"], "INS_ACCOFFS_{}",
+                                          "INS_ACCSCAL_{}", reading * g0) / g0,
+                    "px4": per_axis(loaded["px4"], "CAL_ACC0_{}OFF", "CAL_ACC0_{}SCALE",
+                                    reading * g0) / g0,
+                }  # fmt: skip
+            for name, values in corrected.items():
+                left[sensor, name].append(norm_rms_pct(values, F))
+    print(f"  {'':<14}" + "".join(f"{c:>18}" for c in columns))
+    for sensor in ("mag", "accel"):
+        cells = [left[sensor, c] for c in columns]
+        print(
+            f"  {sensor:<14}" + "".join(f"{np.median(v):>9.3f} ({np.max(v):>6.3f})" for v in cells)
+        )
+    for name in ("motioncal", "ardupilot", "px4"):
+        ratio = np.median(left["mag", name]) / np.median(left["mag", "file"])
+        print(f"  magnetometer, {name} / calibration file (medians) = {ratio:.4f}")
 
 
 if __name__ == "__main__":
     parts = sys.argv[1:] or [
-        "accuracy", "short", "real", "drift", "allan", "gyro", "motioncal", "speed", "session",
+        "accuracy", "short", "real", "drift", "allan", "gyro", "firmware", "speed", "session",
         "app",
     ]  # fmt: skip
     if "accuracy" in parts:
@@ -753,8 +790,8 @@ if __name__ == "__main__":
         allan()
     if "gyro" in parts:
         gyro_tumble()
-    if "motioncal" in parts:
-        motioncal()
+    if "firmware" in parts:
+        firmware()
     if "speed" in parts:
         speed()
     if "session" in parts:
