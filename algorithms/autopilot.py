@@ -48,6 +48,8 @@ RADIANS_PER_DEGREE = math.pi / 180
 MGAUSS_PER_UT = 10.0
 GAUSS_PER_UT = 0.01
 AXES = "XYZ"
+# AP_COMPASS_OFFSETS_MAX_DEFAULT: a longer COMPASS_OFS fails ArduPilot's pre-arm check
+ARDUPILOT_OFFSETS_MAX_MGAUSS = 1800.0
 OFF_DIAGONAL = ((0, 1), (0, 2), (1, 2))  # the X, Y and Z off-diagonal entries, both autopilots
 # the counts the calibration's fits are taken to: what the autopilot's driver gives per g, uT
 FIRMWARE_COUNTS = "the autopilot's driver reads the sensor at its nominal counts"
@@ -191,6 +193,13 @@ def autopilot_parameters(
         )
         if names.mag_scale is not None:
             parameters.append(Parameter(names.mag_scale, size, ""))
+            length = float(np.linalg.norm(offset))
+            if length > ARDUPILOT_OFFSETS_MAX_MGAUSS:
+                notes.append(
+                    f"{names.mag_offset.format('')[:-1]} is {length:.0f} mGauss long, past "
+                    f"{ARDUPILOT_OFFSETS_MAX_MGAUSS:g}, ArduPilot's default COMPASS_OFFS_MAX: "
+                    "its pre-arm check says 'Compass offsets too high' until that is raised"
+                )
     if "accel" in sensors:
         A, b = fit_of(sensors["accel"])
         gain = firmware_gain(A, counts["accel"], "accel", FIRMWARE_COUNTS)
@@ -202,6 +211,12 @@ def autopilot_parameters(
             f"{autopilot.name} scales the accelerometer axis by axis: its cross-axis terms "
             f"(up to {cross:.2f}% here) stay in the calibration file"
         )
+        if ardupilot:  # AP_InertialSensor::accel_calibrated_ok_all
+            notes.append(
+                "ArduPilot arms only where the accelerometer's saved id is the sensor's, which "
+                "its own calibration saves and this file does not: on a vehicle never "
+                "calibrated, its pre-arm check says '3D Accel calibration needed'"
+            )
     if "gyro" in sensors:
         A, b = fit_of(sensors["gyro"])
         gain = firmware_gain(A, counts["gyro"], "gyro", FIRMWARE_COUNTS)

@@ -168,3 +168,16 @@ def test_a_px4_file_is_the_one_qgroundcontrol_loads() -> None:
     assert {(row[0], row[1], row[4]) for row in rows} == {("7", "1", "9")}  # REAL32
     read = {row[2]: float(row[3]) for row in rows}
     assert read == pytest.approx(parameters.values(), rel=1e-6)
+
+
+def test_offsets_past_ardupilots_pre_arm_limit_are_said() -> None:
+    near = autopilot_parameters(calibration_of(), ARDUPILOT)  # 33 uT: 330 mGauss
+    assert not any("COMPASS_OFFS_MAX" in note for note in near.notes)
+    magnet = np.array([150.0, -100.0, 60.0])  # uT: 1900 mGauss long
+    far = autopilot_parameters(calibration_of(mag_h_ut=magnet), ARDUPILOT, 2)
+    assert any(
+        "COMPASS_OFS2 is 1900 mGauss long, past 1800, ArduPilot's default COMPASS_OFFS_MAX" in note
+        for note in far.notes
+    ), far.notes
+    assert not any("COMPASS_OFFS_MAX" in n for n in autopilot_parameters(
+        calibration_of(mag_h_ut=magnet), PX4).notes)  # fmt: skip
