@@ -51,15 +51,15 @@ AXES = "XYZ"
 # AP_COMPASS_OFFSETS_MAX_DEFAULT: a longer COMPASS_OFS fails ArduPilot's pre-arm check
 ARDUPILOT_OFFSETS_MAX_MGAUSS = 1800.0
 OFF_DIAGONAL = ((0, 1), (0, 2), (1, 2))  # the X, Y and Z off-diagonal entries, both autopilots
-# the counts the calibration's fits are taken to: what the autopilot's driver gives per g, uT
+# what the counts a calibration states are held to: the autopilot's driver converts its sensor's
+# counts at their nominal size, so a fit of other counts would scale its readings wrongly
 FIRMWARE_COUNTS = "the autopilot's driver reads the sensor at its nominal counts"
 
 
 @dataclass(frozen=True)
 class Parameter:
     name: str
-    value: float
-    unit: str  # "" for a factor
+    value: float  # in the units its autopilot's form states (Names.forms)
 
 
 @dataclass(frozen=True)
@@ -148,11 +148,9 @@ class ParameterSet:
         return {p.name: p.value for p in self.parameters}
 
 
-def _vector(name: str, values: NDArray[np.float64], unit: str) -> list[Parameter]:
+def _vector(name: str, values: NDArray[np.float64]) -> list[Parameter]:
     """Three parameters, the axis put where `name` has its `{}`."""
-    return [
-        Parameter(name.format(axis), float(v), unit) for axis, v in zip(AXES, values, strict=True)
-    ]
+    return [Parameter(name.format(axis), float(v)) for axis, v in zip(AXES, values, strict=True)]
 
 
 def autopilot_parameters(
@@ -183,16 +181,16 @@ def autopilot_parameters(
         zero_ut = zero_reading(gain, b)
         size = map_size(soft)
         if names.mag_scale is not None:  # M @ (scale * (mag + ofs)), M of size 1 [1]
-            matrix, offset, unit = soft / size, -zero_ut * MGAUSS_PER_UT, "mGauss"
+            matrix, offset = soft / size, -zero_ut * MGAUSS_PER_UT
         else:
-            matrix, offset, unit = soft, zero_ut * GAUSS_PER_UT, "gauss"
-        parameters += _vector(names.mag_offset, offset, unit)
-        parameters += _vector(names.mag_diagonal, np.diag(matrix), "")
+            matrix, offset = soft, zero_ut * GAUSS_PER_UT
+        parameters += _vector(names.mag_offset, offset)
+        parameters += _vector(names.mag_diagonal, np.diag(matrix))
         parameters += _vector(
-            names.mag_off_diagonal, np.array([matrix[i, j] for i, j in OFF_DIAGONAL]), ""
+            names.mag_off_diagonal, np.array([matrix[i, j] for i, j in OFF_DIAGONAL])
         )
         if names.mag_scale is not None:
-            parameters.append(Parameter(names.mag_scale, size, ""))
+            parameters.append(Parameter(names.mag_scale, size))
             length = float(np.linalg.norm(offset))
             if length > ARDUPILOT_OFFSETS_MAX_MGAUSS:
                 notes.append(
@@ -204,8 +202,8 @@ def autopilot_parameters(
         A, b = fit_of(sensors["accel"])
         gain = firmware_gain(A, counts["accel"], "accel", FIRMWARE_COUNTS)
         offset = zero_reading(A, b) / counts["accel"] * STANDARD_GRAVITY
-        parameters += _vector(names.accel_offset, offset, "m/s^2")
-        parameters += _vector(names.accel_scale, np.diag(gain), "")
+        parameters += _vector(names.accel_offset, offset)
+        parameters += _vector(names.accel_scale, np.diag(gain))
         cross = 100 * float(np.max(np.abs(gain - np.diag(np.diag(gain)))))
         notes.append(
             f"{autopilot.name} scales the accelerometer axis by axis: its cross-axis terms "
@@ -221,7 +219,7 @@ def autopilot_parameters(
         A, b = fit_of(sensors["gyro"])
         gain = firmware_gain(A, counts["gyro"], "gyro", FIRMWARE_COUNTS)
         offset = zero_reading(A, b) / counts["gyro"] * RADIANS_PER_DEGREE
-        parameters += _vector(names.gyro_offset, offset, "rad/s")
+        parameters += _vector(names.gyro_offset, offset)
         spread = 100 * float(np.max(np.abs(gain - np.eye(3))))
         notes.append(
             f"{autopilot.name} corrects the gyroscope's offset alone: its scale and cross-axis "
