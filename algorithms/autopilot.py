@@ -150,7 +150,10 @@ class ParameterSet:
 
 def _vector(name: str, values: NDArray[np.float64]) -> list[Parameter]:
     """Three parameters, the axis put where `name` has its `{}`."""
-    return [Parameter(name.format(axis), float(v)) for axis, v in zip(AXES, values, strict=True)]
+    # + 0.0: a zero offset is written 0, not -0
+    return [
+        Parameter(name.format(axis), float(v) + 0.0) for axis, v in zip(AXES, values, strict=True)
+    ]
 
 
 def autopilot_parameters(
@@ -249,42 +252,42 @@ MAV_PARAM_TYPE_REAL32 = 9  # every calibration parameter's type, as QGroundContr
 AUTOPILOT_COMPONENT = 1  # MAV_COMP_ID_AUTOPILOT1
 
 
-def _header(calibration: Mapping[str, Any], parameters: ParameterSet, load: str) -> list[str]:
+LOADS = {
+    "ArduPilot": "MAVProxy's `param load FILE`, or Mission Planner's Full Parameter List, Load "
+    "from file",
+    "PX4": "QGroundControl's Parameters, Tools, Load from file",
+}
+
+
+def calibration_comments(calibration: Mapping[str, Any], parameters: ParameterSet) -> list[str]:
+    """What a file of `calibration`'s parameters says of them: where they come from, each
+    sensor's form, and what they leave out."""
     kept = [s for s in ("mag", "accel", "gyro") if s not in parameters.sensors]
     names = parameters.autopilot.names(parameters.instance)
-    lines = [
+    return [
         f"tumblecal calibration for {parameters.autopilot.name}: session "
         f"{calibration['session']}, revision {calibration['revision']}, created "
         f"{calibration.get('created_utc', 'unknown')}",
         *(names.forms[sensor] for sensor in parameters.sensors),
         names.ids,
-        "the vehicle keeps its own " + ", ".join(kept) if kept else "",
-        f"load: {load}",
+        *(["the vehicle keeps its own " + ", ".join(kept)] if kept else []),
         *parameters.notes,
     ]
-    return ["# " + line for line in lines if line]
 
 
-def parameter_file(
-    calibration: Mapping[str, Any], parameters: ParameterSet, vehicle_id: int = 1
-) -> str:
-    """The parameters as their autopilot's ground stations load them, after `#` comments that
-    say what they are. ArduPilot's `.param`: NAME,VALUE a line, as Mission Planner and MAVProxy
-    read it (neither takes a comment after a value). PX4's, QGroundControl's: a line a
-    parameter of the vehicle's system id, its component, name, value and MAVLink type,
-    tab-separated; QGroundControl refuses a file whose system id is not the vehicle's."""
+def parameter_file(parameters: ParameterSet, comments: list[str], vehicle_id: int = 1) -> str:
+    """The parameters as their autopilot's ground stations load them, after `#` comments (and
+    a line that says how to load them). ArduPilot's `.param`: NAME,VALUE a line, as Mission
+    Planner and MAVProxy read it (neither takes a comment after a value). PX4's,
+    QGroundControl's: a line a parameter of the vehicle's system id, its component, name,
+    value and MAVLink type, tab-separated; QGroundControl refuses a file whose system id is not
+    the vehicle's."""
+    said = [f"# {line}" for line in [*comments, f"load: {LOADS[parameters.autopilot.name]}"]]
     if parameters.autopilot is ARDUPILOT:
-        load = (
-            "MAVProxy's `param load FILE`, or Mission Planner's Full Parameter List, Load from file"
-        )
-        lines = _header(calibration, parameters, load)
-        lines += [f"{p.name},{parameter_value(p.value)}" for p in parameters.parameters]
+        lines = said + [f"{p.name},{parameter_value(p.value)}" for p in parameters.parameters]
     else:
-        lines = [f"# Onboard parameters for Vehicle {vehicle_id}", "#"]
-        lines += _header(
-            calibration, parameters, "QGroundControl's Parameters, Tools, Load from file"
-        )
-        lines += ["#", "# Vehicle-Id\tComponent-Id\tName\tValue\tType"]
+        lines = [f"# Onboard parameters for Vehicle {vehicle_id}", "#", *said, "#"]
+        lines.append("# Vehicle-Id\tComponent-Id\tName\tValue\tType")
         lines += [
             f"{vehicle_id}\t{AUTOPILOT_COMPONENT}\t{p.name}\t{parameter_value(p.value)}\t"
             f"{MAV_PARAM_TYPE_REAL32}"

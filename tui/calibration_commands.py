@@ -8,7 +8,12 @@ from typing import Any
 
 import numpy as np
 
-from tumblecal.algorithms.autopilot import AUTOPILOTS, autopilot_parameters, parameter_file
+from tumblecal.algorithms.autopilot import (
+    AUTOPILOTS,
+    autopilot_parameters,
+    calibration_comments,
+    parameter_file,
+)
 from tumblecal.algorithms.compare import diff_calibrations
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.export import bno055_profile, c_header, ros_yaml
@@ -139,7 +144,8 @@ def run_export(args: argparse.Namespace) -> int:
         notes = [f"  {note}" for note in document["notes"]]
     elif args.format in AUTOPILOTS:
         parameters = autopilot_parameters(calibration, AUTOPILOTS[args.format], args.instance)
-        text = parameter_file(calibration, parameters, args.vehicle_id)
+        comments = calibration_comments(calibration, parameters)
+        text = parameter_file(parameters, comments, args.vehicle_id)
         notes = [f"  {note}" for note in parameters.notes]
     else:
         text = ros_yaml(calibration)

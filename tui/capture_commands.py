@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from serial.tools import list_ports
 
+from tumblecal.algorithms.autopilot import AUTOPILOTS
 from tumblecal.algorithms.coverage import RunningCoverage
 from tumblecal.algorithms.export import bno055_profile, profile_fields
 from tumblecal.algorithms.local_field import reads_mag
@@ -22,6 +23,7 @@ from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS, unrecor
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
+from tumblecal.drivers.mavlink_emulator import EmulatedAutopilot, PtyAutopilot, blank_parameters
 from tumblecal.drivers.motioncal_sketch import (
     CalibrationSketch,
     PtyCalibrationSketch,
@@ -115,10 +117,11 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     emulate = commands.add_parser("emulate", help="serve a simulated BNO055 on a pseudo-terminal")
     emulate.add_argument(
         "--device",
-        choices=("bno055", "motioncal"),
+        choices=("bno055", "motioncal", "ardupilot", "px4"),
         default="bno055",
-        help="the chip on its UART (bno055), or a board running MotionCal's calibration sketch, "
-        "which prints Raw: lines and takes a calibration back (motioncal)",
+        help="the chip on its UART (bno055), a board running MotionCal's calibration sketch, "
+        "which prints Raw: lines and takes a calibration back (motioncal), or an autopilot's "
+        "MAVLink parameters, never calibrated, for `send --device mavlink` (ardupilot, px4)",
     )
     emulate.add_argument("--seed", type=random_seed, default=0, help="simulator seed (0)")
     emulate.add_argument("--step", default="tumble", help="the simulated step it plays")
@@ -583,6 +586,8 @@ def emulated_chip(step: str, seed: int, seconds: float) -> BNO055Chip:
 
 
 def run_emulate(args: argparse.Namespace) -> int:
+    if args.device in ("ardupilot", "px4"):
+        return emulate_autopilot(args)
     chip = emulated_chip(args.step, args.seed, args.seconds)
     if args.device == "motioncal":
         return emulate_sketch(chip, args)
@@ -613,6 +618,25 @@ def emulate_sketch(chip: BNO055Chip, args: argparse.Namespace) -> int:
         print(
             f"capture from it: tumblecal capture {args.step} --into LABEL --driver lines "
             f"--port {board.path}; then: tumblecal send LABEL --port {board.path}",
+            flush=True,
+        )
+        serve_for(args.seconds)
+    return 0
+
+
+def emulate_autopilot(args: argparse.Namespace) -> int:
+    """An autopilot's MAVLink parameter service, its first sensors never calibrated."""
+    first = AUTOPILOTS[args.device].instances[0]
+    autopilot = EmulatedAutopilot(args.device, blank_parameters(args.device, [first]))
+    with PtyAutopilot(autopilot) as vehicle:
+        print(
+            f"{AUTOPILOTS[args.device].name} over MAVLink on {vehicle.path} (115200 8N1): a "
+            "heartbeat a second, and its calibration parameters set and read back",
+            flush=True,
+        )
+        print(
+            f"set a session's calibration on it: tumblecal send LABEL --device mavlink "
+            f"--port {vehicle.path}",
             flush=True,
         )
         serve_for(args.seconds)

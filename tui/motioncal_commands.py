@@ -1,6 +1,7 @@
 """`send`: a session's calibration to a board running MotionCal's calibration sketch, as
-MotionCal's "Send Cal" does, checked by what the board prints back; and `profile --device
-motioncal`: what such a board holds, beside what a session would send it."""
+MotionCal's "Send Cal" does, checked by what the board prints back (or, `--device mavlink`, to
+an autopilot: `vehicle_commands`); and `profile --device motioncal`: what such a board holds,
+beside what a session would send it."""
 
 import argparse
 from dataclasses import dataclass
@@ -24,6 +25,7 @@ from tumblecal.drivers.source import DeviceError
 from tumblecal.tui.arguments import positive_float, positive_int, session_name
 from tumblecal.tui.calibration_commands import library_flag, session_calibration
 from tumblecal.tui.session_commands import open_session, sessions_flag
+from tumblecal.tui.vehicle_commands import print_set, set_on_vehicle
 
 WAIT_S = 5.0  # for the board's lines, before and after sending: it prints them every second
 NOT_SAVED = (
@@ -35,20 +37,42 @@ NOT_SAVED = (
 def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     send = commands.add_parser(
         "send",
-        help="send a session's calibration to a board running MotionCal's calibration sketch",
+        help="send a session's calibration to a board running MotionCal's calibration sketch, "
+        "or to an autopilot over MAVLink",
         description="Send the calibration to a board as MotionCal's Send Cal does: its "
         "magnetometer's hard and soft iron, and the accelerometer's and gyroscope's offsets "
         "(the fields the session has no fit for keep the board's own). The board's Cal1: and "
-        "Cal2: lines must print it back, or the send failed.",
+        "Cal2: lines must print it back, or the send failed. With --device mavlink, set it on "
+        "an ArduPilot or PX4 vehicle as `export --format ardupilot|px4` writes it, each "
+        "parameter sent back by the vehicle, its values before saved first (--backup).",
     )
     send.add_argument(
         "calibration",
         type=session_name,
         help="a session id, path or label (its calibration.json), or a calibration file",
     )
-    send.add_argument("--port", required=True, help="the board's serial port or pyserial URL")
+    send.add_argument(
+        "--device",
+        choices=("motioncal", "mavlink"),
+        default="motioncal",
+        help="a board running MotionCal's sketch (motioncal), or an autopilot, ArduPilot or "
+        "PX4 as its heartbeat says (mavlink; needs pymavlink: pip install 'tumblecal[mavlink]')",
+    )
+    send.add_argument("--port", required=True, help="the serial port or pyserial URL")
     send.add_argument("--baud", type=positive_int, default=115200, help="(115200)")
-    library_flag(send)
+    library_flag(send, "motioncal")
+    send.add_argument(
+        "--instance",
+        type=int,
+        help="mavlink: which of the vehicle's sensors, in its autopilot's numbering "
+        "(ArduPilot's 1..3, PX4's 0..3; default its first)",
+    )
+    send.add_argument(
+        "--backup",
+        type=Path,
+        help="mavlink: where the vehicle's values go before any is set (default "
+        "AUTOPILOT-systemN-before-TIME.param in the current directory)",
+    )
     send.add_argument(
         "--revision", help="an earlier revision's calibration (0001, ...), not calibration.json's"
     )
@@ -56,7 +80,8 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         "--wait",
         type=positive_float,
         default=WAIT_S,
-        help=f"seconds to wait for the board's lines, before and after sending ({WAIT_S:g})",
+        help=f"seconds to wait for the board's lines, before and after sending, or for the "
+        f"vehicle's heartbeat ({WAIT_S:g})",
     )
     sessions_flag(send)
     send.set_defaults(run=run_send)
@@ -91,6 +116,17 @@ def send_to_board(
 
 def run_send(args: argparse.Namespace) -> int:
     calibration = chosen_calibration(args)
+    if args.device == "mavlink":
+        if args.library != "adafruit":
+            raise CalibrationError("--library is for --device motioncal: leave it out")
+        done = set_on_vehicle(
+            calibration, args.port, args.baud, args.instance, args.wait, args.backup
+        )
+        print_set(done, args.port)
+        return 0
+    given = [f"--{flag}" for flag in ("instance", "backup") if getattr(args, flag) is not None]
+    if given:
+        raise CalibrationError(f"{given[0]} is for --device mavlink: leave it out")
     sent = send_to_board(calibration, args.port, args.baud, LIBRARIES[args.library], args.wait)
     print(
         f"sent {calibration['session']} revision {calibration['revision']} to {args.port}; "

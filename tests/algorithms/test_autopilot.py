@@ -11,6 +11,7 @@ from tumblecal.algorithms.autopilot import (
     ARDUPILOT,
     PX4,
     autopilot_parameters,
+    calibration_comments,
     parameter_file,
     parameter_value,
 )
@@ -110,7 +111,7 @@ def test_each_instance_has_its_autopilots_own_spelling() -> None:
 def test_a_sensor_the_calibration_lacks_is_left_to_the_vehicle() -> None:
     parameters = autopilot_parameters(calibration_of(gyro=False), ARDUPILOT)
     assert not any("GYR" in name for name in parameters.values())
-    text = parameter_file(calibration_of(gyro=False), parameters)
+    text = parameter_file(parameters, calibration_comments(calibration_of(gyro=False), parameters))
     assert "# the vehicle keeps its own gyro" in text
 
 
@@ -141,7 +142,7 @@ def test_an_ardupilot_file_loads_in_mavproxy_and_mission_planner(tmp_path) -> No
     calibration = calibration_of()
     parameters = autopilot_parameters(calibration, ARDUPILOT)
     path = tmp_path / "tumblecal.param"
-    path.write_text(parameter_file(calibration, parameters))
+    path.write_text(parameter_file(parameters, calibration_comments(calibration, parameters)))
     loaded = MAVParmDict()
     assert loaded.load(str(path))  # MAVProxy's own reader
     assert set(loaded) == set(parameters.values())
@@ -160,7 +161,7 @@ def test_an_ardupilot_file_loads_in_mavproxy_and_mission_planner(tmp_path) -> No
 def test_a_px4_file_is_the_one_qgroundcontrol_loads() -> None:
     calibration = calibration_of()
     parameters = autopilot_parameters(calibration, PX4, 1)
-    text = parameter_file(calibration, parameters, vehicle_id=7)
+    text = parameter_file(parameters, calibration_comments(calibration, parameters), vehicle_id=7)
     assert text.startswith("# Onboard parameters for Vehicle 7\n")
     # the system id is the vehicle's, or QGroundControl refuses the file
     rows = qgc_rows(text)
