@@ -38,8 +38,8 @@ def blank_parameters(autopilot: str, instances: Iterable[int]) -> dict[str, floa
 
 class EmulatedAutopilot:
     """The parameter service of an `autopilot` ("ardupilot", "px4") whose parameters are
-    `values`; MAVLink system `system`. The names in `deaf_to` are never answered, as a set
-    lost on a noisy link every time."""
+    `values`; MAVLink system `system`. A PARAM_SET of a name in `deaf_to` is never taken or
+    answered, as one lost on a noisy link every time."""
 
     def __init__(
         self,
@@ -71,7 +71,7 @@ class EmulatedAutopilot:
             if kind not in ("PARAM_REQUEST_READ", "PARAM_SET"):
                 continue
             name = message.param_id
-            if name not in self.values or name in self.deaf_to:
+            if name not in self.values or (kind == "PARAM_SET" and name in self.deaf_to):
                 continue
             if kind == "PARAM_SET":
                 self.values[name] = float(np.float32(message.param_value))

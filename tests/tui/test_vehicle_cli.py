@@ -1,0 +1,151 @@
+"""A session's calibration set on an autopilot over MAVLink as a user runs it: `send --device
+mavlink` through pyserial to an emulated ArduPilot or PX4 on a pty, the vehicle's values saved
+before, and the values it holds after applied as its own code applies them."""
+
+import json
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from pymavlink.mavparm import MAVParmDict
+
+from tests.autopilots import ardupilot_compass, px4_magnetometer, qgc_rows
+from tests.conftest import run_cli
+from tumblecal.algorithms.ellipsoid import fibonacci_sphere
+from tumblecal.algorithms.simulate import device_counts
+from tumblecal.drivers.mavlink_emulator import EmulatedAutopilot, PtyAutopilot, blank_parameters
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory):
+    """A simulated session, its truth and its calibration file."""
+    sessions = tmp_path_factory.mktemp("s")
+    where = ("--sessions-dir", str(sessions))
+    made = run_cli("simulate", "session", "--seed", "5", "--label", "sim", *where)
+    assert made.returncode == 0, made.stderr
+    (folder,) = sessions.iterdir()
+    truth = json.loads((folder / "truth.json").read_text())["sensors"]
+    return where, truth, json.loads((folder / "calibration.json").read_text())
+
+
+def distortion_pct(corrected: np.ndarray, magnitude: float) -> float:
+    return float(100 * np.sqrt(np.mean((np.linalg.norm(corrected, axis=1) / magnitude - 1) ** 2)))
+
+
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+def test_the_vehicle_holds_the_exported_parameters_and_keeps_its_old_ones(
+    simulated, autopilot, tmp_path
+):
+    where, truth, calibration = simulated
+    first = 1 if autopilot == "ardupilot" else 0
+    blank = blank_parameters(autopilot, [first])
+    exported = tmp_path / "exported"
+    assert run_cli("export", "sim", "--format", autopilot, "-o", str(exported),
+                   *where).returncode == 0  # fmt: skip
+    backup = tmp_path / "before"
+    with PtyAutopilot(EmulatedAutopilot(autopilot, blank, system=3)) as vehicle:
+        sent = run_cli("send", "sim", "--device", "mavlink", "--port", vehicle.path,
+                       "--backup", str(backup), *where)  # fmt: skip
+    assert sent.returncode == 0, sent.stderr
+    held = vehicle.autopilot.values
+    said = "19 parameters on ArduPilot" if autopilot == "ardupilot" else "18 parameters on PX4"
+    assert f"set {said} (system 3)" in sent.stdout
+    assert f"its values before are in {backup}" in sent.stdout
+    if autopilot == "ardupilot":
+        wanted, kept = MAVParmDict(), MAVParmDict()
+        assert wanted.load(str(exported))
+        assert kept.load(str(backup))
+        magnetometer = ardupilot_compass(held, reading_ut(truth) * 10) / 10
+    else:
+        wanted = {row[2]: float(row[3]) for row in qgc_rows(exported.read_text())}
+        kept = {row[2]: float(row[3]) for row in qgc_rows(backup.read_text())}
+        assert {row[0] for row in qgc_rows(backup.read_text())} == {"3"}  # its system id
+        magnetometer = px4_magnetometer(held, reading_ut(truth) / 100) * 100
+    # the float32 the export's file reads as, and the vehicle's values before, to load back
+    assert {n: float(np.float32(v)) for n, v in wanted.items()} == held
+    assert dict(kept) == blank
+    fit = calibration["sensors"]["mag"]
+    counts = device_counts(calibration["device"])["mag"]
+    own = reading_ut(truth) * counts @ np.array(fit["A"]).T + fit["b"]
+    reference = fit["reference_magnitude"]
+    assert distortion_pct(magnetometer, reference) == pytest.approx(
+        distortion_pct(own, reference), abs=1e-3
+    )
+    assert distortion_pct(own, reference) < 1.0
+
+
+def reading_ut(truth: dict) -> np.ndarray:
+    """Noise-free readings of the simulated magnetometer in every direction, uT."""
+    mag = truth["mag"]
+    F = mag["reference_magnitude"]
+    return (F * fibonacci_sphere(2000)) @ np.array(mag["D"]).T + np.array(mag["B"]) * F
+
+
+def test_a_sensor_the_vehicle_lacks_sets_nothing(simulated, tmp_path) -> None:
+    where, _, _ = simulated
+    backup = tmp_path / "before.param"
+    with PtyAutopilot(EmulatedAutopilot("ardupilot", blank_parameters("ardupilot", [1]))) as v:
+        refused = run_cli("send", "sim", "--device", "mavlink", "--port", v.path,
+                          "--instance", "2", "--backup", str(backup), *where)  # fmt: skip
+    assert refused.returncode == 1
+    assert refused.stderr.strip().splitlines() == [
+        "tumblecal: error: ArduPilot (system 1) has no COMPASS_OFS2_X, COMPASS_OFS2_Y, "
+        "COMPASS_OFS2_Z, ...: it has no sensor numbered 2; give --instance in its numbering "
+        "(1 to 3); nothing was set"
+    ]
+    assert v.autopilot.sets == 0
+    assert not backup.exists()
+
+
+def test_a_parameter_that_never_comes_back_is_named_and_the_old_values_kept(
+    simulated, tmp_path
+) -> None:
+    where, _, _ = simulated
+    backup = tmp_path / "before.params"
+    blank = blank_parameters("px4", [0])
+    deaf = EmulatedAutopilot("px4", blank, deaf_to=["CAL_ACC0_YOFF"])
+    with PtyAutopilot(deaf) as vehicle:
+        sent = run_cli("send", "sim", "--device", "mavlink", "--port", vehicle.path,
+                       "--backup", str(backup), *where)  # fmt: skip
+    assert sent.returncode == 1
+    assert sent.stderr.strip().splitlines() == [
+        "tumblecal: error: 1 of 18 parameters did not come back from the vehicle at the value "
+        f"set (CAL_ACC0_YOFF): send again; its values before are in {backup}"
+    ]
+    assert {row[2]: float(row[3]) for row in qgc_rows(backup.read_text())} == blank
+    assert vehicle.autopilot.sets == 17
+
+
+def test_the_flags_of_the_other_device_are_refused(simulated) -> None:
+    where, _, _ = simulated
+    for flags, said in (
+        (("--instance", "1"), "--instance is for --device mavlink"),
+        (("--device", "mavlink", "--library", "pjrc"), "--library is for --device motioncal"),
+    ):
+        refused = run_cli("send", "sim", "--port", "/dev/null", *flags, *where)
+        assert refused.returncode == 1
+        assert said in refused.stderr
+
+
+def test_emulate_serves_an_autopilot_that_send_sets(simulated, tmp_path) -> None:
+    where, _, _ = simulated
+    emulate = subprocess.Popen(
+        [sys.executable, "-m", "tumblecal.tui.cli", "emulate", "--device", "px4"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert emulate.stdout is not None
+        said = emulate.stdout.readline()
+        assert said.startswith("PX4 over MAVLink on /dev/pts/")
+        port = said.split()[4]
+        sent = run_cli("send", "sim", "--device", "mavlink", "--port", port,
+                       "--backup", str(tmp_path / "b.params"), *where)  # fmt: skip
+        assert sent.returncode == 0, sent.stderr
+        assert "set 18 parameters on PX4 (system 1)" in sent.stdout
+    finally:
+        emulate.send_signal(signal.SIGINT)
+        emulate.wait(timeout=10)
+    assert emulate.returncode == 0
