@@ -242,6 +242,22 @@ def autopilot_parameters(
     )
 
 
+def uncalibrated_parameters(autopilot: Autopilot, instance: int) -> dict[str, float]:
+    """The calibration parameters of a vehicle's sensor `instance` never calibrated: zero
+    offsets, unit scales and matrices, and ArduPilot's COMPASS_SCALE 0 (not applied)."""
+    identity: dict[str, Any] = {"A": np.eye(3).tolist(), "b": [0.0] * 3}
+    uncalibrated = {
+        "device": {"counts_per_unit": {"accel": 1.0, "mag": 1.0, "gyro": 1.0}},
+        "sensors": {"mag": {**identity, "reference_magnitude": 1.0}, "accel": identity,
+                    "gyro": identity},
+    }  # fmt: skip
+    values = autopilot_parameters(uncalibrated, autopilot, instance).values()
+    names = autopilot.names(instance)
+    if names.mag_scale is not None:
+        values[names.mag_scale] = 0.0
+    return values
+
+
 def parameter_value(value: float) -> str:
     """A parameter's value as the autopilot holds it, a float32: its shortest decimal that
     reads back as the same float32, never in an exponent form."""

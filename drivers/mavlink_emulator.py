@@ -5,35 +5,15 @@ them. A name it lacks gets no answer, as from a vehicle without that sensor."""
 
 import time
 from collections.abc import Callable, Iterable, Mapping
-from typing import Any
 
 import numpy as np
 
-from tumblecal.algorithms.autopilot import AUTOPILOTS, autopilot_parameters
 from tumblecal.drivers.mavlink_vehicle import AUTOPILOT_CODES, mavlink
 from tumblecal.drivers.pty_device import PtyDevice
 
 HEARTBEAT_S = 1.0
 MAV_TYPE_QUADROTOR = 2
 MAV_STATE_STANDBY = 3
-
-
-def blank_parameters(autopilot: str, instances: Iterable[int]) -> dict[str, float]:
-    """The calibration parameters of a vehicle never calibrated, for its sensor `instances`:
-    zero offsets, unit scales and matrices, ArduPilot's COMPASS_SCALE 0 (not applied)."""
-    identity: dict[str, Any] = {"A": np.eye(3).tolist(), "b": [0.0] * 3}
-    uncalibrated = {
-        "device": {"counts_per_unit": {"accel": 1.0, "mag": 1.0, "gyro": 1.0}},
-        "sensors": {"mag": {**identity, "reference_magnitude": 1.0}, "accel": identity,
-                    "gyro": identity},
-    }  # fmt: skip
-    values: dict[str, float] = {}
-    for instance in instances:
-        for name, value in (
-            autopilot_parameters(uncalibrated, AUTOPILOTS[autopilot], instance).values().items()
-        ):
-            values[name] = 0.0 if name.startswith("COMPASS_SCALE") else value
-    return values
 
 
 class EmulatedAutopilot:

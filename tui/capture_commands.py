@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 from serial.tools import list_ports
 
-from tumblecal.algorithms.autopilot import AUTOPILOTS
+from tumblecal.algorithms.autopilot import AUTOPILOTS, uncalibrated_parameters
 from tumblecal.algorithms.coverage import RunningCoverage
 from tumblecal.algorithms.export import bno055_profile, profile_fields
 from tumblecal.algorithms.local_field import reads_mag
@@ -23,7 +23,7 @@ from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS, unrecor
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
-from tumblecal.drivers.mavlink_emulator import EmulatedAutopilot, PtyAutopilot, blank_parameters
+from tumblecal.drivers.mavlink_emulator import EmulatedAutopilot, PtyAutopilot
 from tumblecal.drivers.motioncal_sketch import (
     CalibrationSketch,
     PtyCalibrationSketch,
@@ -627,7 +627,8 @@ def emulate_sketch(chip: BNO055Chip, args: argparse.Namespace) -> int:
 def emulate_autopilot(args: argparse.Namespace) -> int:
     """An autopilot's MAVLink parameter service, its first sensors never calibrated."""
     first = AUTOPILOTS[args.device].instances[0]
-    autopilot = EmulatedAutopilot(args.device, blank_parameters(args.device, [first]))
+    blank = uncalibrated_parameters(AUTOPILOTS[args.device], first)
+    autopilot = EmulatedAutopilot(args.device, blank)
     with PtyAutopilot(autopilot) as vehicle:
         print(
             f"{AUTOPILOTS[args.device].name} over MAVLink on {vehicle.path} (115200 8N1): a "

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from tumblecal.drivers.mavlink_emulator import EmulatedAutopilot, PtyAutopilot, blank_parameters
+from tumblecal.algorithms.autopilot import ARDUPILOT, AUTOPILOTS, PX4, uncalibrated_parameters
+from tumblecal.drivers.mavlink_emulator import EmulatedAutopilot, PtyAutopilot
 from tumblecal.drivers.mavlink_vehicle import MavlinkVehicle
 from tumblecal.drivers.pty_device import PtyDevice
 from tumblecal.drivers.source import DeviceError, PortError
@@ -22,7 +23,7 @@ def ground_station() -> mavlink.MAVLink:
 
 
 def test_the_emulated_vehicle_answers_as_the_parameter_protocol_says() -> None:
-    vehicle = EmulatedAutopilot("px4", blank_parameters("px4", [0]), system=4)
+    vehicle = EmulatedAutopilot("px4", uncalibrated_parameters(PX4, 0), system=4)
     station = ground_station()
     (heartbeat,) = station.parse_buffer(vehicle.exchange(b"", 0.0))
     assert heartbeat.get_type() == "HEARTBEAT"
@@ -40,7 +41,7 @@ def test_the_emulated_vehicle_answers_as_the_parameter_protocol_says() -> None:
     assert vehicle.values["CAL_MAG0_XOFF"] == np.float32(0.1)
     assert vehicle.sets == 1
     # a vehicle never calibrated: zero offsets, unit scales, ArduPilot's COMPASS_SCALE unused
-    blank = blank_parameters("ardupilot", [1, 2])
+    blank = uncalibrated_parameters(ARDUPILOT, 2)
     assert blank["COMPASS_SCALE2"] == 0.0
     assert blank["COMPASS_DIA2_Y"] == blank["INS_ACC2SCAL_Z"] == 1.0
     assert str(blank["INS_GYR2OFFS_X"]) == "0.0"
@@ -57,7 +58,7 @@ class Noisy(EmulatedAutopilot):
 @pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
 def test_parameters_are_read_and_set_through_pyserial(autopilot) -> None:
     first = 1 if autopilot == "ardupilot" else 0
-    values = blank_parameters(autopilot, [first])
+    values = uncalibrated_parameters(AUTOPILOTS[autopilot], first)
     name = "COMPASS_OFS_X" if autopilot == "ardupilot" else "CAL_MAG0_XOFF"
     with PtyAutopilot(Noisy(autopilot, values, system=7)) as device:
         link = MavlinkVehicle(device.path)
@@ -73,7 +74,7 @@ def test_parameters_are_read_and_set_through_pyserial(autopilot) -> None:
 
 
 def test_a_parameter_the_vehicle_lacks_or_never_sends_back_is_left_out() -> None:
-    values = blank_parameters("ardupilot", [1])
+    values = uncalibrated_parameters(ARDUPILOT, 1)
     deaf = EmulatedAutopilot("ardupilot", values, deaf_to=["INS_ACCSCAL_Y"])
     with PtyAutopilot(deaf) as device:
         link = MavlinkVehicle(device.path)
@@ -123,7 +124,9 @@ def test_a_port_without_an_autopilot_is_said_in_one_line() -> None:
 
 
 def test_an_unplugged_cable_is_a_port_error() -> None:
-    with PtyAutopilot(EmulatedAutopilot("ardupilot", blank_parameters("ardupilot", [1]))) as device:
+    with PtyAutopilot(
+        EmulatedAutopilot("ardupilot", uncalibrated_parameters(ARDUPILOT, 1))
+    ) as device:
         link = MavlinkVehicle(device.path)
         link.heartbeat(WAIT_S)
         device.unplug()

@@ -13,9 +13,10 @@ from pymavlink.mavparm import MAVParmDict
 
 from tests.autopilots import ardupilot_compass, px4_magnetometer, qgc_rows
 from tests.conftest import run_cli
+from tumblecal.algorithms.autopilot import ARDUPILOT, AUTOPILOTS, PX4, uncalibrated_parameters
 from tumblecal.algorithms.ellipsoid import fibonacci_sphere
 from tumblecal.algorithms.simulate import device_counts
-from tumblecal.drivers.mavlink_emulator import EmulatedAutopilot, PtyAutopilot, blank_parameters
+from tumblecal.drivers.mavlink_emulator import EmulatedAutopilot, PtyAutopilot
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +41,7 @@ def test_the_vehicle_holds_the_exported_parameters_and_keeps_its_old_ones(
 ):
     where, truth, calibration = simulated
     first = 1 if autopilot == "ardupilot" else 0
-    blank = blank_parameters(autopilot, [first])
+    blank = uncalibrated_parameters(AUTOPILOTS[autopilot], first)
     exported = tmp_path / "exported"
     assert run_cli("export", "sim", "--format", autopilot, "-o", str(exported),
                    *where).returncode == 0  # fmt: skip
@@ -86,7 +87,7 @@ def reading_ut(truth: dict) -> np.ndarray:
 def test_a_sensor_the_vehicle_lacks_sets_nothing(simulated, tmp_path) -> None:
     where, _, _ = simulated
     backup = tmp_path / "before.param"
-    with PtyAutopilot(EmulatedAutopilot("ardupilot", blank_parameters("ardupilot", [1]))) as v:
+    with PtyAutopilot(EmulatedAutopilot("ardupilot", uncalibrated_parameters(ARDUPILOT, 1))) as v:
         refused = run_cli("send", "sim", "--device", "mavlink", "--port", v.path,
                           "--instance", "2", "--backup", str(backup), *where)  # fmt: skip
     assert refused.returncode == 1
@@ -104,7 +105,7 @@ def test_a_parameter_that_never_comes_back_is_named_and_the_old_values_kept(
 ) -> None:
     where, _, _ = simulated
     backup = tmp_path / "before.params"
-    blank = blank_parameters("px4", [0])
+    blank = uncalibrated_parameters(PX4, 0)
     deaf = EmulatedAutopilot("px4", blank, deaf_to=["CAL_ACC0_YOFF"])
     with PtyAutopilot(deaf) as vehicle:
         sent = run_cli("send", "sim", "--device", "mavlink", "--port", vehicle.path,
