@@ -59,6 +59,7 @@ from tumblecal.tui.session_commands import (
     sessions_flag,
 )
 from tumblecal.tui.state import BoardPort
+from tumblecal.tui.vehicle_commands import run_vehicle_profile
 
 DRIVERS = ("bno055", "lines", "hid", "simulator", "replay")
 
@@ -131,20 +132,30 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     profile = commands.add_parser(
         "profile",
         help="read the BNO055's calibration registers, or write a session's to it; or read "
-        "what a board running MotionCal's sketch holds",
+        "what a board running MotionCal's sketch, or an autopilot, holds",
     )
     profile.add_argument("--port", required=True, help="serial port or pyserial URL")
     profile.add_argument(
         "--device",
-        choices=("bno055", "motioncal"),
+        choices=("bno055", "motioncal", "mavlink"),
         default="bno055",
-        help="the chip's registers (bno055), or what a board running MotionCal's calibration "
-        "sketch prints that it holds (motioncal; `send` writes it)",
+        help="the chip's registers (bno055), what a board running MotionCal's calibration "
+        "sketch prints that it holds (motioncal), or an ArduPilot or PX4 vehicle's calibration "
+        "parameters (mavlink); `send` writes the last two",
     )
     library_flag(profile, "motioncal")
-    profile.add_argument("--baud", type=positive_int, help="motioncal: the port's speed (115200)")
     profile.add_argument(
-        "--wait", type=positive_float, help=f"motioncal: seconds to wait for its lines ({WAIT_S:g})"
+        "--baud", type=positive_int, help="motioncal, mavlink: the port's speed (115200)"
+    )
+    profile.add_argument(
+        "--wait",
+        type=positive_float,
+        help=f"motioncal, mavlink: seconds to wait for its lines or heartbeat ({WAIT_S:g})",
+    )
+    profile.add_argument(
+        "--instance",
+        type=int,
+        help="mavlink: which of the vehicle's sensors, in its autopilot's numbering (its first)",
     )
     chosen = profile.add_mutually_exclusive_group()
     chosen.add_argument("--write", metavar="SESSION", help="write this session's calibration")
@@ -655,6 +666,10 @@ def serve_for(seconds: float) -> None:
 
 
 def run_profile(args: argparse.Namespace) -> int:
+    if args.device == "mavlink":
+        return run_vehicle_profile(args)
+    if args.instance is not None:
+        raise SessionError("--instance is for --device mavlink: leave it out")
     if args.device == "motioncal":
         args.baud, args.wait = args.baud or 115200, args.wait or WAIT_S
         return run_board_profile(args)

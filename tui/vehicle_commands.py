@@ -1,7 +1,9 @@
 """`send --device mavlink`: a session's calibration set on an autopilot (ArduPilot, PX4) over
 MAVLink, as its ground stations set parameters, each checked by the value the vehicle sends
-back; the vehicle's previous values are saved first, in a file that puts them back."""
+back; the vehicle's previous values are saved first, in a file that puts them back. And
+`profile --device mavlink`: the calibration parameters a vehicle holds, beside a session's."""
 
+import argparse
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,10 +16,16 @@ from tumblecal.algorithms.autopilot import (
     autopilot_parameters,
     parameter_file,
     parameter_value,
+    uncalibrated_parameters,
 )
+from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.drivers.mavlink_vehicle import MavlinkVehicle, Vehicle
 from tumblecal.drivers.source import DeviceError
+from tumblecal.tui.calibration_commands import session_calibration
 from tumblecal.tui.output import write_output
+from tumblecal.tui.session_commands import open_session
+
+WAIT_S = 5.0  # for the vehicle's heartbeat, which it sends every second
 
 SUFFIX = {"ardupilot": ".param", "px4": ".params"}
 
@@ -58,15 +66,7 @@ def set_on_vehicle(
         autopilot = AUTOPILOTS[vehicle.autopilot]
         parameters = autopilot_parameters(calibration, autopilot, instance)
         names = list(parameters.values())
-        before = link.read(names)
-        missing = [name for name in names if name not in before]
-        if missing:
-            raise DeviceError(
-                f"{autopilot.name} (system {vehicle.system}) has no {', '.join(missing[:3])}"
-                f"{', ...' if len(missing) > 3 else ''}: it has no sensor numbered "
-                f"{parameters.instance}; give --instance in its numbering "
-                f"({autopilot.instances[0]} to {autopilot.instances[-1]}); nothing was set"
-            )
+        before = read_all(link, vehicle, names, parameters.instance, "nothing was set")
         backup = backup or backup_path(vehicle, Path.cwd())
         previous = ParameterSet(
             autopilot,
@@ -92,6 +92,64 @@ def set_on_vehicle(
             f"its values before are in {backup}"
         )
     return SetOnVehicle(vehicle, parameters, before, backup)
+
+
+def read_all(
+    link: MavlinkVehicle, vehicle: Vehicle, names: list[str], instance: int, after: str
+) -> dict[str, float]:
+    """The vehicle's values of `names`, or DeviceError naming those it lacks (then `after`)."""
+    autopilot = AUTOPILOTS[vehicle.autopilot]
+    held = link.read(names)
+    missing = [name for name in names if name not in held]
+    if missing:
+        raise DeviceError(
+            f"{autopilot.name} (system {vehicle.system}) has no {', '.join(missing[:3])}"
+            f"{', ...' if len(missing) > 3 else ''}: it has no sensor numbered {instance}; "
+            f"give --instance in its numbering ({autopilot.instances[0]} to "
+            f"{autopilot.instances[-1]}); {after}"
+        )
+    return held
+
+
+def run_vehicle_profile(args: argparse.Namespace) -> int:
+    """`profile --device mavlink`: the vehicle's calibration parameters for its sensor
+    `--instance`, and beside them what `send` would set (`--compare SESSION`)."""
+    if args.write:
+        raise CalibrationError(
+            f"a vehicle takes a calibration by `tumblecal send {args.write} --device mavlink "
+            f"--port {args.port}`, which saves its values first and checks each landed"
+        )
+    if args.library != "adafruit":
+        raise CalibrationError("--library is for --device motioncal: leave it out")
+    calibration = None
+    if args.compare:
+        calibration = session_calibration(open_session(args.compare, args), None)
+    link = MavlinkVehicle(args.port, args.baud or 115200)
+    try:
+        vehicle = link.heartbeat(args.wait or WAIT_S)
+        autopilot = AUTOPILOTS[vehicle.autopilot]
+        instance = autopilot.instances[0] if args.instance is None else args.instance
+        if calibration is None:
+            names = list(uncalibrated_parameters(autopilot, instance))
+            wanted = None
+        else:
+            wanted = autopilot_parameters(calibration, autopilot, instance)
+            names = list(wanted.values())
+        held = read_all(link, vehicle, names, instance, "nothing to show")
+    finally:
+        link.close()
+    print(f"{autopilot.name} (system {vehicle.system}) on {args.port} holds:")
+    if calibration is None or wanted is None:
+        for name in names:
+            print(f"  {name:<18}{parameter_value(held[name]):>16}")
+        return 0
+    print(f"  {'':<18}{'the vehicle':>16}  {'the session':>16}")
+    for name, value in wanted.values().items():
+        print(f"  {name:<18}{parameter_value(held[name]):>16}  {parameter_value(value):>16}")
+    print(f"  the session: {calibration['session']} revision {calibration['revision']}")
+    for note in wanted.notes:
+        print(f"  note: {note}")
+    return 0
 
 
 def print_set(done: SetOnVehicle, port: str) -> None:

@@ -13,7 +13,14 @@ from pymavlink.mavparm import MAVParmDict
 
 from tests.autopilots import ardupilot_compass, px4_magnetometer, qgc_rows
 from tests.conftest import run_cli
-from tumblecal.algorithms.autopilot import ARDUPILOT, AUTOPILOTS, PX4, uncalibrated_parameters
+from tumblecal.algorithms.autopilot import (
+    ARDUPILOT,
+    AUTOPILOTS,
+    PX4,
+    autopilot_parameters,
+    parameter_value,
+    uncalibrated_parameters,
+)
 from tumblecal.algorithms.ellipsoid import fibonacci_sphere
 from tumblecal.algorithms.simulate import device_counts
 from tumblecal.drivers.mavlink_emulator import EmulatedAutopilot, PtyAutopilot
@@ -150,3 +157,31 @@ def test_emulate_serves_an_autopilot_that_send_sets(simulated, tmp_path) -> None
         emulate.send_signal(signal.SIGINT)
         emulate.wait(timeout=10)
     assert emulate.returncode == 0
+
+
+def test_profile_shows_what_the_vehicle_holds_beside_what_send_would_set(simulated) -> None:
+    where, _, calibration = simulated
+    held = uncalibrated_parameters(PX4, 0)
+    held["CAL_MAG0_XOFF"] = 0.25  # calibrated once, by PX4's own
+    with PtyAutopilot(EmulatedAutopilot("px4", held, system=2)) as vehicle:
+        alone = run_cli("profile", "--device", "mavlink", "--port", vehicle.path)
+        beside = run_cli("profile", "--device", "mavlink", "--port", vehicle.path,
+                         "--compare", "sim", *where)  # fmt: skip
+        write = run_cli("profile", "--device", "mavlink", "--port", vehicle.path,
+                        "--write", "sim", *where)  # fmt: skip
+    assert alone.returncode == 0, alone.stderr
+    lines = alone.stdout.splitlines()
+    assert lines[0] == f"PX4 (system 2) on {vehicle.path} holds:"
+    assert lines[1].split() == ["CAL_MAG0_XOFF", "0.25"]
+    assert len(lines) == 1 + 18
+    assert vehicle.autopilot.sets == 0
+    assert beside.returncode == 0, beside.stderr
+    wanted = autopilot_parameters(calibration, PX4).values()
+    rows = {line.split()[0]: line.split()[1:] for line in beside.stdout.splitlines()[2:20]}
+    assert rows["CAL_MAG0_XOFF"] == ["0.25", parameter_value(wanted["CAL_MAG0_XOFF"])]
+    assert set(rows) == set(wanted)
+    assert write.returncode == 1
+    assert "send sim --device mavlink" in write.stderr
+    refused = run_cli("profile", "--port", "/dev/null", "--instance", "1")
+    assert refused.returncode == 1
+    assert "--instance is for --device mavlink" in refused.stderr
