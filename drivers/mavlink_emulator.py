@@ -5,9 +5,11 @@ them. A name it lacks gets no answer, as from a vehicle without that sensor."""
 
 import time
 from collections.abc import Callable, Iterable, Mapping
+from typing import Any
 
 import numpy as np
 
+from tumblecal.algorithms.autopilot import MAV_PARAM_TYPE_REAL32
 from tumblecal.drivers.mavlink_vehicle import AUTOPILOT_CODES, mavlink
 from tumblecal.drivers.pty_device import PtyDevice
 
@@ -59,10 +61,11 @@ class EmulatedAutopilot:
             out += self._value(name).pack(self._mav)
         return bytes(out)
 
-    def _value(self, name: str):  # type: ignore[no-untyped-def]
+    def _value(self, name: str) -> Any:
+        """The PARAM_VALUE of `name`, with its index among the vehicle's parameters."""
         names = list(self.values)
         return self._mav.param_value_encode(
-            name.encode(), self.values[name], 9, len(names), names.index(name)
+            name.encode(), self.values[name], MAV_PARAM_TYPE_REAL32, len(names), names.index(name)
         )
 
 

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from tumblecal.algorithms.autopilot import MAV_PARAM_TYPE_REAL32
 from tumblecal.drivers.pipe_stream import is_pipe
 from tumblecal.drivers.serial_port import close_port, open_port, port_kept
 from tumblecal.drivers.source import DeviceError, PortError
@@ -25,7 +26,6 @@ READ_TIMEOUT_S = 0.05
 REPLY_WAIT_S = 1.0  # for each try's PARAM_VALUEs, as MAVProxy waits
 TRIES = 3
 GROUND_STATION = (255, 190)  # the system and component ids MAVProxy and QGroundControl use
-MAV_PARAM_TYPE_REAL32 = 9
 AUTOPILOT_CODES = {3: "ardupilot", 12: "px4"}  # MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_PX4
 MAV_TYPE_GCS = 6  # a ground station's heartbeat, which is not the vehicle's
 

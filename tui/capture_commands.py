@@ -115,7 +115,11 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     library_flag(app, "send (s, a tumble's screens, from a board running MotionCal's sketch)")
     app.set_defaults(run=run_app)
 
-    emulate = commands.add_parser("emulate", help="serve a simulated BNO055 on a pseudo-terminal")
+    emulate = commands.add_parser(
+        "emulate",
+        help="serve a simulated BNO055 (or a MotionCal board, or an autopilot's parameters) on "
+        "a pseudo-terminal",
+    )
     emulate.add_argument(
         "--device",
         choices=("bno055", "motioncal", "ardupilot", "px4"),
