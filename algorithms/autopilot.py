@@ -156,6 +156,16 @@ def _vector(name: str, values: NDArray[np.float64]) -> list[Parameter]:
     ]
 
 
+def _gain_and_offset(
+    fit: Mapping[str, Any], counts: float, sensor: str, per_unit: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A sensor's gain at the autopilot's units, and the reading that corrects to zero in
+    them (`per_unit` of them to one g or dps)."""
+    A, b = fit_of(fit)
+    gain = firmware_gain(A, counts, sensor, FIRMWARE_COUNTS)
+    return gain, zero_reading(A, b) / counts * per_unit
+
+
 def autopilot_parameters(
     calibration: Mapping[str, Any], autopilot: Autopilot, instance: int | None = None
 ) -> ParameterSet:
@@ -202,9 +212,9 @@ def autopilot_parameters(
                     "its pre-arm check says 'Compass offsets too high' until that is raised"
                 )
     if "accel" in sensors:
-        A, b = fit_of(sensors["accel"])
-        gain = firmware_gain(A, counts["accel"], "accel", FIRMWARE_COUNTS)
-        offset = zero_reading(A, b) / counts["accel"] * STANDARD_GRAVITY
+        gain, offset = _gain_and_offset(
+            sensors["accel"], counts["accel"], "accel", STANDARD_GRAVITY
+        )
         parameters += _vector(names.accel_offset, offset)
         parameters += _vector(names.accel_scale, np.diag(gain))
         cross = 100 * float(np.max(np.abs(gain - np.diag(np.diag(gain)))))
@@ -219,9 +229,7 @@ def autopilot_parameters(
                 "calibrated, its pre-arm check says '3D Accel calibration needed'"
             )
     if "gyro" in sensors:
-        A, b = fit_of(sensors["gyro"])
-        gain = firmware_gain(A, counts["gyro"], "gyro", FIRMWARE_COUNTS)
-        offset = zero_reading(A, b) / counts["gyro"] * RADIANS_PER_DEGREE
+        gain, offset = _gain_and_offset(sensors["gyro"], counts["gyro"], "gyro", RADIANS_PER_DEGREE)
         parameters += _vector(names.gyro_offset, offset)
         spread = 100 * float(np.max(np.abs(gain - np.eye(3))))
         notes.append(

@@ -88,10 +88,14 @@ def set_on_vehicle(
     if lost:
         raise DeviceError(
             f"{len(lost)} of {len(names)} parameters did not come back from the vehicle at the "
-            f"value set ({', '.join(lost[:3])}{', ...' if len(lost) > 3 else ''}): send again; "
-            f"its values before are in {backup}"
+            f"value set ({first_of(lost)}): send again; its values before are in {backup}"
         )
     return SetOnVehicle(vehicle, parameters, before, backup)
+
+
+def first_of(names: list[str]) -> str:
+    """A message's list of parameters: the first three, and ... for more."""
+    return ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
 
 
 def read_all(
@@ -103,10 +107,9 @@ def read_all(
     missing = [name for name in names if name not in held]
     if missing:
         raise DeviceError(
-            f"{autopilot.name} (system {vehicle.system}) has no {', '.join(missing[:3])}"
-            f"{', ...' if len(missing) > 3 else ''}: it has no sensor numbered {instance}; "
-            f"give --instance in its numbering ({autopilot.instances[0]} to "
-            f"{autopilot.instances[-1]}); {after}"
+            f"{autopilot.name} (system {vehicle.system}) has no {first_of(missing)}: it has no "
+            f"sensor numbered {instance}; give --instance in its numbering "
+            f"({autopilot.instances[0]} to {autopilot.instances[-1]}); {after}"
         )
     return held
 
