@@ -66,7 +66,6 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     export.add_argument(
         "--vehicle-id",
         type=int,
-        default=1,
         help="px4: the vehicle's MAVLink system id, which QGroundControl checks the file's "
         "against (1)",
     )
@@ -127,6 +126,11 @@ def named_calibration(name: str, args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run_export(args: argparse.Namespace) -> int:
+    for flag, formats in (("instance", AUTOPILOTS), ("vehicle_id", ("px4",))):
+        if getattr(args, flag) is not None and args.format not in formats:
+            raise CalibrationError(
+                f"--{flag.replace('_', '-')} is for --format {' or '.join(formats)}: leave it out"
+            )
     session = open_session(args.session, args)
     calibration = session_calibration(session, args.revision)
     notes = []
@@ -145,7 +149,7 @@ def run_export(args: argparse.Namespace) -> int:
     elif args.format in AUTOPILOTS:
         parameters = autopilot_parameters(calibration, AUTOPILOTS[args.format], args.instance)
         comments = calibration_comments(calibration, parameters)
-        text = parameter_file(parameters, comments, args.vehicle_id)
+        text = parameter_file(parameters, comments, args.vehicle_id or 1)
         notes = [f"  {note}" for note in parameters.notes]
     else:
         text = ros_yaml(calibration)

@@ -108,8 +108,9 @@ def read_all(
     if missing:
         raise DeviceError(
             f"{autopilot.name} (system {vehicle.system}) has no {first_of(missing)}: it has no "
-            f"sensor numbered {instance}; give --instance in its numbering "
-            f"({autopilot.instances[0]} to {autopilot.instances[-1]}); {after}"
+            f"sensor numbered {instance} (or its firmware predates these parameters); give "
+            f"--instance in its numbering ({autopilot.instances[0]} to "
+            f"{autopilot.instances[-1]}); {after}"
         )
     return held
 

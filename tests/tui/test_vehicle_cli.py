@@ -100,8 +100,8 @@ def test_a_sensor_the_vehicle_lacks_sets_nothing(simulated, tmp_path) -> None:
     assert refused.returncode == 1
     assert refused.stderr.strip().splitlines() == [
         "tumblecal: error: ArduPilot (system 1) has no COMPASS_OFS2_X, COMPASS_OFS2_Y, "
-        "COMPASS_OFS2_Z, ...: it has no sensor numbered 2; give --instance in its numbering "
-        "(1 to 3); nothing was set"
+        "COMPASS_OFS2_Z, ...: it has no sensor numbered 2 (or its firmware predates these "
+        "parameters); give --instance in its numbering (1 to 3); nothing was set"
     ]
     assert v.autopilot.sets == 0
     assert not backup.exists()
