@@ -733,11 +733,11 @@ def firmware() -> None:
         sent = board_packet(calibration, LIBRARIES["pjrc"]).calibration  # offsets in g
         board = BoardCalibration.of_packet(sent.packet())  # as the board holds it: float32
         loaded = {  # as the parameter files hold them
-            name: {p.name: float(parameter_value(p.value)) for p in parameters.parameters}
-            for name, parameters in (
-                (name, autopilot_parameters(calibration, autopilot))
-                for name, autopilot in AUTOPILOTS.items()
-            )
+            name: {
+                n: float(parameter_value(v))
+                for n, v in autopilot_parameters(calibration, autopilot).values().items()
+            }
+            for name, autopilot in AUTOPILOTS.items()
         }
         for sensor, truth in truths.items():
             F = truth.reference_magnitude
