@@ -20,7 +20,7 @@ from tumblecal.algorithms.autopilot import (
 )
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.drivers.mavlink_vehicle import MavlinkVehicle, Vehicle
-from tumblecal.drivers.source import DeviceError
+from tumblecal.drivers.source import DeviceError, PortError
 from tumblecal.tui.calibration_commands import session_calibration
 from tumblecal.tui.output import write_output
 from tumblecal.tui.session_commands import open_session
@@ -81,7 +81,10 @@ def set_on_vehicle(
             "put them back"
         ]
         write_output(backup, parameter_file(previous, said, vehicle.system))
-        landed = link.set(parameters.values())
+        try:
+            landed = link.set(parameters.values())
+        except PortError as error:  # some may have landed: say where the old values are
+            raise PortError(f"{error}; its values before are in {backup}") from None
     finally:
         link.close()
     lost = [name for name in names if name not in landed]

@@ -3,6 +3,7 @@ mavlink` through pyserial to an emulated ArduPilot or PX4 on a pty, the vehicle'
 before, and the values it holds after applied as its own code applies them."""
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -124,6 +125,35 @@ def test_a_parameter_that_never_comes_back_is_named_and_the_old_values_kept(
     ]
     assert {row[2]: float(row[3]) for row in qgc_rows(backup.read_text())} == blank
     assert vehicle.autopilot.sets == 17
+
+
+class PulledOnSet(PtyAutopilot):
+    """A vehicle whose cable is pulled as the first parameter is set."""
+
+    def exchange(self, received: bytes, now: float) -> bytes:
+        answer = super().exchange(received, now)
+        if self.autopilot.sets:
+            self._stop.set()  # serve no more, and the host's next read fails
+            os.close(self._master)
+            return b""
+        return answer
+
+
+def test_an_unplugged_cable_while_setting_says_where_the_old_values_are(
+    simulated, tmp_path
+) -> None:
+    where, _, _ = simulated
+    backup = tmp_path / "before.param"
+    blank = uncalibrated_parameters(ARDUPILOT, 1)
+    with PulledOnSet(EmulatedAutopilot("ardupilot", blank)) as vehicle:
+        sent = run_cli("send", "sim", "--device", "mavlink", "--port", vehicle.path,
+                       "--backup", str(backup), *where)  # fmt: skip
+    assert sent.returncode == 1
+    (line,) = sent.stderr.strip().splitlines()
+    assert line.endswith(f"; its values before are in {backup}"), line
+    kept = MAVParmDict()
+    assert kept.load(str(backup))
+    assert dict(kept) == blank
 
 
 def test_the_flags_of_the_other_device_are_refused(simulated) -> None:
