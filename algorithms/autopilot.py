@@ -50,6 +50,7 @@ GAUSS_PER_UT = 0.01
 AXES = "XYZ"
 # AP_COMPASS_OFFSETS_MAX_DEFAULT: a longer COMPASS_OFS fails ArduPilot's pre-arm check
 ARDUPILOT_OFFSETS_MAX_MGAUSS = 1800.0
+ARDUPILOT_SCALE_LIMIT = 1.5  # COMPASS_MAX_SCALE_FACTOR: a COMPASS_SCALE past it is not applied
 OFF_DIAGONAL = ((0, 1), (0, 2), (1, 2))  # the X, Y and Z off-diagonal entries, both autopilots
 # what the counts a calibration states are held to: the autopilot's driver converts its sensor's
 # counts at their nominal size, so a fit of other counts would scale its readings wrongly
@@ -264,6 +265,41 @@ def uncalibrated_parameters(autopilot: Autopilot, instance: int) -> dict[str, fl
     if names.mag_scale is not None:
         values[names.mag_scale] = 0.0
     return values
+
+
+def vehicle_maps(
+    values: Mapping[str, float], autopilot: Autopilot, instance: int, counts: Mapping[str, float]
+) -> dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """A vehicle's own calibration parameters for its sensor `instance` as `corrected = A @ raw
+    + b` of raw counts (`counts` per g, uT, dps, the session's), in g, uT and dps: the sensors
+    whose parameters `values` holds all of. ArduPilot's COMPASS_SCALE outside its
+    1/1.5..1.5 is not applied, as ArduPilot does not apply it."""
+    names = autopilot.names(instance)
+
+    def vector(name: str) -> NDArray[np.float64] | None:
+        wanted = [name.format(axis) for axis in AXES]
+        return np.array([values[n] for n in wanted]) if all(n in values for n in wanted) else None
+
+    maps = {}
+    offset, diagonal = vector(names.mag_offset), vector(names.mag_diagonal)
+    off_diagonal = vector(names.mag_off_diagonal)
+    if offset is not None and diagonal is not None and off_diagonal is not None:
+        matrix = np.diag(diagonal)
+        for (i, j), value in zip(OFF_DIAGONAL, off_diagonal, strict=True):
+            matrix[i, j] = matrix[j, i] = value
+        if names.mag_scale is not None:  # M @ (scale * (raw_uT * 10 + ofs)) / 10
+            size = values.get(names.mag_scale, 0.0)
+            size = size if 1 / ARDUPILOT_SCALE_LIMIT <= size <= ARDUPILOT_SCALE_LIMIT else 1.0
+            maps["mag"] = (matrix * size / counts["mag"], matrix @ offset * size / MGAUSS_PER_UT)
+        else:  # S @ (raw_uT / 100 - off) * 100
+            maps["mag"] = (matrix / counts["mag"], -matrix @ offset / GAUSS_PER_UT)
+    offset, factors = vector(names.accel_offset), vector(names.accel_scale)
+    if offset is not None and factors is not None:  # (raw_g * g0 - off) * factors / g0
+        maps["accel"] = (np.diag(factors) / counts["accel"], -factors * offset / STANDARD_GRAVITY)
+    offset = vector(names.gyro_offset)
+    if offset is not None:  # raw_dps - off in dps
+        maps["gyro"] = (np.eye(3) / counts["gyro"], -offset / RADIANS_PER_DEGREE)
+    return maps
 
 
 def parameter_value(value: float) -> str:

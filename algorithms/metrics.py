@@ -54,6 +54,15 @@ def norm_metrics(corrected: NDArray[np.float64], reference: float) -> dict[str, 
     return metrics
 
 
+def norm_spread_pct(corrected: NDArray[np.float64]) -> tuple[float, float]:
+    """The RMS % of |corrected| about its own mean, and that mean: how far a correction is
+    from a sphere whatever its size, which two calibrations sized to different fields can
+    be compared by (a compass's heading cares for the shape alone)."""
+    norms = np.linalg.norm(corrected, axis=1)
+    mean = float(np.mean(norms))
+    return float(100 * np.sqrt(np.mean((norms / mean - 1) ** 2))), mean
+
+
 def dip_angles_deg(accel: NDArray[np.float64], mag: NDArray[np.float64]) -> NDArray[np.float64]:
     """Angle between gravity and field per sample (n,), degrees; constant for a good calibration."""
     cosine = np.sum(accel * mag, axis=1) / (

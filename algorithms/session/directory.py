@@ -1,6 +1,7 @@
 """One session directory: its manifest, steps, fit revisions and calibration."""
 
 import contextlib
+import csv
 import fcntl
 import hashlib
 import os
@@ -738,6 +739,25 @@ class Session:
                 raise
             fsync_dir(fits_dir)
             return revision
+
+    def residual_rows(self, revision: str, step: str, kind: str, sensor: str) -> NDArray[np.intp]:
+        """The rows of `step`'s raw file that revision `revision`'s fit of `sensor` trained on
+        (`kind` "train") or validated on ("validation"), from its residual table, whose hash
+        is checked first."""
+        problems = self.revision_problems(revision)
+        if problems:
+            raise SessionError(problems[0])
+        path = self.path / "fits" / revision / "residuals" / f"{check_step(step)}-{kind}.csv"
+        if not path.is_file():
+            raise SessionError(
+                f"{self.id}: revision {revision} has no {kind} residuals of {step}: replay "
+                "the session"
+            )
+        with path.open(newline="") as handle:
+            lines = csv.reader(handle)
+            at = next(lines).index("row")
+            rows = [int(float(line[at])) for line in lines if line and line[0] == sensor]
+        return np.array(rows, dtype=np.intp)
 
     def write_calibration(self, calibration: Mapping[str, Any]) -> None:
         """Write calibration.json, only ever one its schema accepts: the file other tools read

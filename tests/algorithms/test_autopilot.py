@@ -14,6 +14,7 @@ from tumblecal.algorithms.autopilot import (
     calibration_comments,
     parameter_file,
     parameter_value,
+    vehicle_maps,
 )
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.simulate import BNO055_COUNTS
@@ -182,3 +183,23 @@ def test_offsets_past_ardupilots_pre_arm_limit_are_said() -> None:
     ), far.notes
     assert not any("COMPASS_OFFS_MAX" in n for n in autopilot_parameters(
         calibration_of(mag_h_ut=magnet), PX4).notes)  # fmt: skip
+
+
+def test_a_vehicles_parameters_read_back_as_the_calibration_they_came_from() -> None:
+    calibration = calibration_of()
+    counts = {sensor: BNO055_COUNTS[sensor] for sensor in ("accel", "mag", "gyro")}
+    for autopilot, instance in ((ARDUPILOT, 2), (PX4, 1)):
+        values = autopilot_parameters(calibration, autopilot, instance).values()
+        maps = vehicle_maps(values, autopilot, instance, counts)
+        assert set(maps) == {"mag", "accel", "gyro"}
+        for sensor, (A, b) in maps.items():
+            fit = calibration["sensors"][sensor]
+            # the exact sensors' fits are symmetric and, for the accelerometer, diagonal
+            np.testing.assert_allclose(A, fit["A"], rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(b, fit["b"], rtol=1e-12, atol=1e-12)
+    values = autopilot_parameters(calibration, ARDUPILOT).values()
+    unscaled = {**values, "COMPASS_SCALE": 0.0}  # ArduPilot's default: not applied
+    A, _ = vehicle_maps(unscaled, ARDUPILOT, 1, counts)["mag"]
+    np.testing.assert_allclose(A * values["COMPASS_SCALE"], calibration["sensors"]["mag"]["A"])
+    partial = {name: v for name, v in values.items() if not name.startswith("INS_GYR")}
+    assert set(vehicle_maps(partial, ARDUPILOT, 1, counts)) == {"mag", "accel"}

@@ -4,6 +4,7 @@ before, and the values it holds after applied as its own code applies them."""
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -215,3 +216,48 @@ def test_profile_shows_what_the_vehicle_holds_beside_what_send_would_set(simulat
     refused = run_cli("profile", "--port", "/dev/null", "--instance", "1")
     assert refused.returncode == 1
     assert "--instance is for --device mavlink" in refused.stderr
+
+
+def validation_lines(stdout: str) -> dict[str, list[str]]:
+    """profile's validation lines: sensor -> its numbers (the vehicle's, the session's)."""
+    lines = stdout.split("norm RMS % about each one's mean field:\n", 1)[1].splitlines()[:2]
+    return {line.split()[0]: re.findall(r"(\d+\.\d+) \(", line) for line in lines}
+
+
+def test_profile_holds_the_vehicles_calibration_to_the_sessions_validation_samples(
+    simulated,
+) -> None:
+    where, _, calibration = simulated
+    shown = {}
+    for name, held in (
+        ("uncalibrated", uncalibrated_parameters(ARDUPILOT, 1)),
+        ("sent", autopilot_parameters(calibration, ARDUPILOT).values()),
+    ):
+        with PtyAutopilot(EmulatedAutopilot("ardupilot", held)) as vehicle:
+            beside = run_cli("profile", "--device", "mavlink", "--port", vehicle.path,
+                             "--compare", "sim", *where)  # fmt: skip
+        assert beside.returncode == 0, beside.stderr
+        shown[name] = validation_lines(beside.stdout)
+        assert max(len(line) for line in beside.stdout.splitlines() if "samples" in line) <= 80
+    # the session's own parameters, read back from the vehicle: the same spread as its file's
+    vehicle, session = (float(v) for v in shown["sent"]["mag"])
+    assert vehicle == pytest.approx(session, abs=0.002)
+    assert session < 1.5
+    # a vehicle never calibrated leaves the tumble's ellipsoid as it is
+    assert float(shown["uncalibrated"]["mag"][0]) > 10 * session
+    assert float(shown["uncalibrated"]["accel"][0]) > 10 * float(shown["sent"]["accel"][1])
+    assert shown["uncalibrated"]["mag"][1] == shown["sent"]["mag"][1]
+
+
+def test_a_changed_residual_table_is_refused_not_compared(tmp_path) -> None:
+    where = ("--sessions-dir", str(tmp_path / "s"))
+    assert run_cli("simulate", "session", "--label", "own", *where).returncode == 0
+    (folder,) = (tmp_path / "s").iterdir()
+    table = folder / "fits" / "0001" / "residuals" / "tumble-validation.csv"
+    table.write_text(table.read_text().replace("mag,", "accel,", 1))
+    with PtyAutopilot(EmulatedAutopilot("px4", uncalibrated_parameters(PX4, 0))) as vehicle:
+        refused = run_cli("profile", "--device", "mavlink", "--port", vehicle.path,
+                          "--compare", "own", *where)  # fmt: skip
+    assert refused.returncode == 1
+    (line,) = refused.stderr.strip().splitlines()
+    assert "tumble-validation.csv" in line, line
