@@ -244,6 +244,20 @@ def board_packet(
     return BoardPacket(packet, library, tuple(kept), tuple(notes))
 
 
+def board_maps(
+    held: BoardCalibration, library: Library, counts: Mapping[str, float]
+) -> dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """What a board holds as `corrected = A @ raw + b` of raw counts (`counts` per g, uT, dps,
+    a session's), in g, uT and dps: its `softiron @ (mag_uT - hardiron)`, `accel - zerog` and
+    `gyro - zerorate`, the offsets in `library`'s units."""
+    eye = np.eye(3)
+    return {
+        "mag": (held.mag_softiron / counts["mag"], -held.mag_softiron @ held.mag_hardiron_ut),
+        "accel": (eye / counts["accel"], -held.accel_zerog / library.accel_per_g),
+        "gyro": (eye / counts["gyro"], -held.gyro_zerorate / library.gyro_per_dps),
+    }
+
+
 def motioncal_document(calibration: Mapping[str, Any], library: Library) -> dict[str, Any]:
     """`export --format motioncal`: the packet, its values in the board's units, and what it
     leaves out; a sensor the calibration lacks goes as a blank board's (zero)."""

@@ -17,14 +17,17 @@ from tumblecal.algorithms.motioncal import (
     BoardCalibration,
     BoardPacket,
     Library,
+    board_maps,
     board_packet,
 )
 from tumblecal.algorithms.session.files import read_calibration_file
+from tumblecal.algorithms.simulate import device_counts
 from tumblecal.drivers.motioncal_board import Landed, MotionCalBoard
 from tumblecal.drivers.source import DeviceError
 from tumblecal.tui.arguments import positive_float, positive_int, session_name
 from tumblecal.tui.calibration_commands import library_flag, session_calibration
 from tumblecal.tui.session_commands import open_session, sessions_flag
+from tumblecal.tui.validation_compare import print_validation
 from tumblecal.tui.vehicle_commands import print_set, set_on_vehicle
 
 WAIT_S = 5.0  # for the board's lines, before and after sending: it prints them every second
@@ -203,16 +206,17 @@ def run_board_profile(args: argparse.Namespace) -> int:
             f"{args.port}`, which checks that it landed"
         )
     library = LIBRARIES[args.library]
-    calibration = None
+    calibration = session = None
     if args.compare:
-        calibration = session_calibration(open_session(args.compare, args), None)
+        session = open_session(args.compare, args)
+        calibration = session_calibration(session, None)
         board_packet(calibration, library)  # one the board cannot take fails unopened
     board = MotionCalBoard(args.port, args.baud)
     try:
         held = board.held(args.wait)
     finally:
         board.close()
-    if calibration is None:
+    if calibration is None or session is None:
         print(f"{args.port} holds (its Cal1: and Cal2: lines, {library.name}'s units):")
         print_values(held, library)
         return 0
@@ -220,6 +224,8 @@ def run_board_profile(args: argparse.Namespace) -> int:
     print(f"{args.port} holds, beside what the session would send it:")
     print_values(held, library, sent.calibration)
     print(f"  the session: {calibration['session']} revision {calibration['revision']}")
+    counts = device_counts(calibration["device"])
+    print_validation(session, calibration, board_maps(held, library, counts), "board")
     for note in sent.notes:
         print(f"  note: {note}")
     return 0

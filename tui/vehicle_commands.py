@@ -9,9 +9,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-from numpy.typing import NDArray
-
 from tumblecal.algorithms.autopilot import (
     AUTOPILOTS,
     Parameter,
@@ -23,15 +20,13 @@ from tumblecal.algorithms.autopilot import (
     vehicle_maps,
 )
 from tumblecal.algorithms.errors import CalibrationError
-from tumblecal.algorithms.metrics import norm_spread_pct
-from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.simulate import device_counts
-from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
 from tumblecal.drivers.mavlink_vehicle import MavlinkVehicle, Vehicle
 from tumblecal.drivers.source import DeviceError, PortError
 from tumblecal.tui.calibration_commands import session_calibration
 from tumblecal.tui.output import write_output
 from tumblecal.tui.session_commands import open_session
+from tumblecal.tui.validation_compare import print_validation
 
 WAIT_S = 5.0  # for the vehicle's heartbeat, which it sends every second
 
@@ -164,38 +159,12 @@ def run_vehicle_profile(args: argparse.Namespace) -> int:
         print(f"  {name:<18}{parameter_value(held[name]):>16}  {parameter_value(value):>16}")
     print(f"  the session: {calibration['session']} revision {calibration['revision']}")
     counts = device_counts(calibration["device"])
-    print_validation(session, calibration, vehicle_maps(held, autopilot, instance, counts))
+    print_validation(
+        session, calibration, vehicle_maps(held, autopilot, instance, counts), "vehicle"
+    )
     for note in wanted.notes:
         print(f"  note: {note}")
     return 0
-
-
-def print_validation(
-    session: Session,
-    calibration: dict[str, Any],
-    vehicle: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]],
-) -> None:
-    """Each field sensor's validation samples of the session, corrected by the vehicle's
-    calibration and by the session's: how far each leaves them from a sphere, its own size."""
-    shown = [s for s in ("mag", "accel") if s in vehicle and s in calibration["sensors"]]
-    if shown:
-        print("  the session's validation samples, norm RMS % about each one's mean field:")
-    for sensor in shown:
-        fit = calibration["sensors"][sensor]
-        source = fit.get("source", {})
-        step, revision = source.get("step"), source.get("revision")
-        if step is None or revision is None:
-            continue
-        rows = session.residual_rows(revision, step, "validation", sensor)
-        if not len(rows):
-            print(f"    {sensor:<6}no validation samples: the session was fitted with --holdout 0")
-            continue
-        raw = session.read_raw(step).get(*SENSOR_COLUMNS[sensor])[rows]
-        cells = []
-        for A, b in (vehicle[sensor], (np.array(fit["A"]), np.array(fit["b"]))):
-            spread, size = norm_spread_pct(raw @ A.T + b)
-            cells.append(f"{spread:6.3f} ({size:.2f} {UNITS[sensor]})")
-        print(f"    {sensor:<6}vehicle {cells[0]}   session {cells[1]}   {len(rows)} samples")
 
 
 def print_set(done: SetOnVehicle, port: str) -> None:

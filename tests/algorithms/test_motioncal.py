@@ -11,6 +11,7 @@ from tumblecal.algorithms.motioncal import (
     LIBRARIES,
     BoardCalibration,
     arduino_float,
+    board_maps,
     board_packet,
     crc16,
     echoed_calibration,
@@ -164,3 +165,15 @@ def test_a_sensor_the_calibration_lacks_keeps_the_boards_own() -> None:
     packet = BoardCalibration.of_packet(bytes(document["bytes"]))
     np.testing.assert_allclose(packet.accel_zerog, 0)
     np.testing.assert_allclose(packet.mag_hardiron_ut, HARD_UT, rtol=1e-6)
+
+
+def test_what_a_board_holds_reads_back_as_the_calibration_sent() -> None:
+    calibration = calibration_of(SOFT, HARD_UT, np.eye(3), np.array([0.03, -0.02, 0.05]),
+                                 np.array([0.5, -0.3, 0.2]))  # fmt: skip
+    for name in ("adafruit", "pjrc"):
+        sent = board_packet(calibration, LIBRARIES[name]).calibration
+        maps = board_maps(sent, LIBRARIES[name], MOTIONCAL_COUNTS)
+        for sensor, (A, b) in maps.items():
+            fit = calibration["sensors"][sensor]
+            np.testing.assert_allclose(A, fit["A"], rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(b, fit["b"], rtol=1e-12, atol=1e-12)

@@ -2,6 +2,7 @@
 a pty), captured through pyserial, calibrated, and the calibration sent back with `send`."""
 
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -66,6 +67,16 @@ def test_a_tumble_captured_from_the_board_calibrates_it_once_sent(simulated_boar
     # the holds' gyroscope bias, in rad/s as Adafruit's library subtracts it
     bias_rps = np.radians(truth["sensors"]["gyro"]["bias_dps"])
     np.testing.assert_allclose(saved.gyro_zerorate, bias_rps, atol=0.002)
+    # what the board now holds, on the session's validation samples: the magnetometer as the
+    # session corrects it; the accelerometer by its offsets alone, so no better
+    compared = run_cli("profile", "--device", "motioncal", "--port", board.path,
+                       "--compare", "board", *where)  # fmt: skip
+    assert compared.returncode == 0, compared.stderr
+    spread = {line.split()[0]: [float(v) for v in re.findall(r"(\d+\.\d+) \(", line)]
+              for line in compared.stdout.splitlines() if line.endswith(" samples")}  # fmt: skip
+    assert spread["mag"][0] == pytest.approx(spread["mag"][1], abs=0.01)
+    assert spread["mag"][1] < 1.5
+    assert spread["accel"][0] >= spread["accel"][1]
 
 
 def test_the_packet_exported_is_the_one_sent_and_says_what_it_lacks(tmp_path) -> None:
