@@ -40,19 +40,17 @@ from tumblecal.algorithms.onboard import (
 )
 from tumblecal.algorithms.simulate import device_counts
 from tumblecal.algorithms.sketch_events import EVENT_COUNTS_PER_UNIT, EVENT_UNITS
+from tumblecal.algorithms.tables import MOTIONCAL_COUNTS
 
 SIGNATURE = bytes([117, 84])
 PACKET_BYTES = 68
 FLOATS = 16
-# what one g, uT and dps read as in a `Raw:` line: MotionCal's own units, the NXP sensors' counts
-# (Adafruit's sketch prints m/s^2 * 8192 / 9.8, 0.07% from 8192 per g)
-RAW_COUNTS = {"accel": 8192.0, "mag": 10.0, "gyro": 16.0}
 # the soft iron's six entries in packet order, as (row, column)
 SOFT_IRON_ENTRIES = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 ECHO_DECIMALS = (3, 4)  # of the `Cal1:` and `Cal2:` lines
 SOFT_IRON = "MotionCal's soft iron"
 RAW_LINES_SAY = {
-    sensor: f"MotionCal's Raw: lines are {counts:g}" for sensor, counts in RAW_COUNTS.items()
+    sensor: f"MotionCal's Raw: lines are {counts:g}" for sensor, counts in MOTIONCAL_COUNTS.items()
 }
 NO_FIELD_UT = 50.0  # what a board's sketch holds before any calibration (NXPMotionSense)
 
