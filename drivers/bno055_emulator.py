@@ -215,6 +215,3 @@ class PtyBNO055(PtyDevice):
             now = self.clock()
             self.chip._reset(now)
             self.chip.asleep_until = now + RESET_S
-
-    def __enter__(self) -> "PtyBNO055":
-        return self

@@ -81,6 +81,3 @@ class PtyAutopilot(PtyDevice):
 
     def exchange(self, received: bytes, now: float) -> bytes:
         return self.autopilot.exchange(received, now)
-
-    def __enter__(self) -> "PtyAutopilot":
-        return self

@@ -163,6 +163,3 @@ class PtyCalibrationSketch(PtyDevice):
 
     def exchange(self, received: bytes, now: float) -> bytes:
         return self.sketch.exchange(received, now)
-
-    def __enter__(self) -> "PtyCalibrationSketch":
-        return self

@@ -8,6 +8,7 @@ import threading
 import time
 import tty
 from collections.abc import Callable
+from typing import Self
 
 TICK_S = 0.01  # how often the device is given what the host wrote, and the time
 
@@ -64,7 +65,7 @@ class PtyDevice:
         if not self._stop.is_set():
             self.unplug()
 
-    def __enter__(self) -> "PtyDevice":
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:
