@@ -18,9 +18,8 @@ from typing import Any
 import numpy as np
 
 from tumblecal.algorithms.autopilot import MAV_PARAM_TYPE_REAL32
-from tumblecal.drivers.pipe_stream import is_pipe
 from tumblecal.drivers.serial_port import close_port, open_port, port_kept
-from tumblecal.drivers.source import DeviceError, PortError
+from tumblecal.drivers.source import DeviceError
 
 READ_TIMEOUT_S = 0.05
 REPLY_WAIT_S = 1.0  # for each try's PARAM_VALUEs, as MAVProxy waits
@@ -61,17 +60,18 @@ class MavlinkVehicle:
     def __init__(
         self, port: str, baud: int = 115200, clock: Callable[[], float] = time.monotonic
     ) -> None:
-        if is_pipe(port):
-            raise PortError(
-                f"{port} is a pipe, and an autopilot's parameters are set over its port both "
-                "ways, each answered: give its serial port (or a pyserial URL)"
-            )
         self._messages = mavlink()
         self.port = port
         self._clock = clock
         self._mav = self._messages.MAVLink(None, *GROUND_STATION)
         self._mav.robust_parsing = True  # garbage is skipped, not raised
-        self._serial = open_port(port, baud, READ_TIMEOUT_S)
+        self._serial = open_port(
+            port,
+            baud,
+            READ_TIMEOUT_S,
+            "an autopilot's parameters are set over its port both ways, each answered: give "
+            "its serial port (or a pyserial URL)",
+        )
         self.vehicle: Vehicle | None = None
 
     def _received(self, wait_s: float) -> Iterator[Any]:

@@ -7,10 +7,9 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 from tumblecal.algorithms.motioncal import BoardCalibration, echoed_calibration
-from tumblecal.drivers.pipe_stream import is_pipe
 from tumblecal.drivers.serial_lines import LINE_BREAK
 from tumblecal.drivers.serial_port import close_port, open_port, port_kept
-from tumblecal.drivers.source import DeviceError, PortError
+from tumblecal.drivers.source import DeviceError
 
 READ_TIMEOUT_S = 0.05
 SAVED = "Wrote calibration"
@@ -33,14 +32,15 @@ class MotionCalBoard:
     def __init__(
         self, port: str, baud: int = 115200, clock: Callable[[], float] = time.monotonic
     ) -> None:
-        if is_pipe(port):
-            raise PortError(
-                f"{port} is a pipe, and a calibration goes to the board over its serial port, "
-                "which the board's lines come back on: give the port"
-            )
         self.port = port
         self._clock = clock
-        self._serial = open_port(port, baud, READ_TIMEOUT_S)
+        self._serial = open_port(
+            port,
+            baud,
+            READ_TIMEOUT_S,
+            "a calibration goes to the board over its serial port, which the board's lines come "
+            "back on: give the port",
+        )
         self._pending = bytearray()
         self.lines_read = 0
 

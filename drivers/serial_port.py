@@ -23,16 +23,23 @@ def reason(error: BaseException) -> str:
     return str(error)
 
 
-def open_port(port: str, baud: int, timeout_s: float) -> serial.SerialBase:
-    """A path or any pyserial URL (`socket://`, `rfc2217://`, `loop://`), opened, or PortError.
+# why the BNO055's driver cannot read a pipe, as `open_port` says it of a pipe given
+BOTH_WAYS = (
+    "the BNO055's protocol asks the chip for each reading, over a serial port both ways: for "
+    "the lines a program prints, --driver lines"
+)
+
+
+def open_port(
+    port: str, baud: int, timeout_s: float, both_ways: str = BOTH_WAYS
+) -> serial.SerialBase:
+    """A path or any pyserial URL (`socket://`, `rfc2217://`, `loop://`), opened, or PortError;
+    a pipe is refused, `both_ways` saying why the device needs the port both ways.
 
     A device is opened exclusively (an flock): two readers of one tty would each get part of its
     bytes, and neither a whole sample."""
     if is_pipe(port):
-        raise PortError(
-            f"{port} is a pipe, and the BNO055's protocol asks the chip for each reading, over a "
-            "serial port both ways: for the lines a program prints, --driver lines"
-        )
+        raise PortError(f"{port} is a pipe, and {both_ways}")
     try:
         return serial.serial_for_url(port, baudrate=baud, timeout=timeout_s, exclusive=True)
     except (serial.SerialException, OSError, ValueError) as error:
