@@ -670,12 +670,13 @@ def serve_for(seconds: float) -> None:
 
 
 def run_profile(args: argparse.Namespace) -> int:
+    if args.device in ("motioncal", "mavlink"):  # a port whose speed and wait are given
+        args.baud, args.wait = args.baud or 115200, args.wait or WAIT_S
     if args.device == "mavlink":
         return run_vehicle_profile(args)
     if args.instance is not None:
         raise SessionError("--instance is for --device mavlink: leave it out")
     if args.device == "motioncal":
-        args.baud, args.wait = args.baud or 115200, args.wait or WAIT_S
         return run_board_profile(args)
     given = [f"--{flag}" for flag in ("baud", "wait") if getattr(args, flag) is not None]
     if given or args.library != "adafruit":

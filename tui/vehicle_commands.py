@@ -28,8 +28,6 @@ from tumblecal.tui.output import write_output
 from tumblecal.tui.session_commands import open_session
 from tumblecal.tui.validation_compare import print_validation
 
-WAIT_S = 5.0  # for the vehicle's heartbeat, which it sends every second
-
 SUFFIX = {"ardupilot": ".param", "px4": ".params"}
 
 
@@ -122,7 +120,8 @@ def read_all(
 
 
 def run_vehicle_profile(args: argparse.Namespace) -> int:
-    """`profile --device mavlink`: the vehicle's calibration parameters for its sensor
+    """`profile --device mavlink` (`run_profile` gives `--baud` and `--wait` their defaults):
+    the vehicle's calibration parameters for its sensor
     `--instance`, and beside them what `send` would set (`--compare SESSION`)."""
     if args.write:
         raise CalibrationError(
@@ -135,9 +134,9 @@ def run_vehicle_profile(args: argparse.Namespace) -> int:
     if args.compare:
         session = open_session(args.compare, args)
         calibration = session_calibration(session, None)
-    link = MavlinkVehicle(args.port, args.baud or 115200)
+    link = MavlinkVehicle(args.port, args.baud)
     try:
-        vehicle = link.heartbeat(args.wait or WAIT_S)
+        vehicle = link.heartbeat(args.wait)
         autopilot = AUTOPILOTS[vehicle.autopilot]
         instance = autopilot.instances[0] if args.instance is None else args.instance
         if calibration is None:
