@@ -120,9 +120,9 @@ def read_all(
 
 
 def run_vehicle_profile(args: argparse.Namespace) -> int:
-    """`profile --device mavlink` (`run_profile` gives `--baud` and `--wait` their defaults):
-    the vehicle's calibration parameters for its sensor
-    `--instance`, and beside them what `send` would set (`--compare SESSION`)."""
+    """`profile --device mavlink`: the vehicle's calibration parameters for its sensor
+    `--instance`, and beside them what `send` would set (`--compare SESSION`); `run_profile`
+    gives `--baud` and `--wait` their defaults."""
     if args.write:
         raise CalibrationError(
             f"a vehicle takes a calibration by `tumblecal send {args.write} --device mavlink "
