@@ -48,6 +48,15 @@ def library_flag(parser: argparse.ArgumentParser, used_by: str = "") -> None:
     )
 
 
+def instance_flag(parser: argparse.ArgumentParser, used_by: str) -> None:
+    parser.add_argument(
+        "--instance",
+        type=int,
+        help=f"{used_by}: which of the vehicle's sensors, in its autopilot's own numbering "
+        "(ArduPilot's 1..3, PX4's 0..3; default its first)",
+    )
+
+
 def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     export = commands.add_parser("export", help="write a session's calibration for other tools")
     session_argument(export)
@@ -57,12 +66,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         "--revision", help="an earlier revision's calibration (0001, ...), not calibration.json's"
     )
     library_flag(export, "motioncal")
-    export.add_argument(
-        "--instance",
-        type=int,
-        help="ardupilot, px4: which of the vehicle's sensors the parameters are for, in the "
-        "autopilot's own numbering (ArduPilot's 1..3, PX4's 0..3; default its first)",
-    )
+    instance_flag(export, "ardupilot, px4")
     export.add_argument(
         "--vehicle-id",
         type=int,

@@ -46,7 +46,7 @@ from tumblecal.tui.arguments import (
     session_name,
     units_flag,
 )
-from tumblecal.tui.calibration_commands import library_flag
+from tumblecal.tui.calibration_commands import instance_flag, library_flag
 from tumblecal.tui.capture_summary import summary_json, summary_lines
 from tumblecal.tui.interrupts import HeldStop, exit_code, interrupted_by
 from tumblecal.tui.motioncal_commands import WAIT_S, run_board_profile
@@ -156,11 +156,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
         type=positive_float,
         help=f"motioncal, mavlink: seconds to wait for its lines or heartbeat ({WAIT_S:g})",
     )
-    profile.add_argument(
-        "--instance",
-        type=int,
-        help="mavlink: which of the vehicle's sensors, in its autopilot's numbering (its first)",
-    )
+    instance_flag(profile, "mavlink")
     chosen = profile.add_mutually_exclusive_group()
     chosen.add_argument("--write", metavar="SESSION", help="write this session's calibration")
     chosen.add_argument(

@@ -25,7 +25,7 @@ from tumblecal.algorithms.simulate import device_counts
 from tumblecal.drivers.motioncal_board import Landed, MotionCalBoard
 from tumblecal.drivers.source import DeviceError
 from tumblecal.tui.arguments import positive_float, positive_int, session_name
-from tumblecal.tui.calibration_commands import library_flag, session_calibration
+from tumblecal.tui.calibration_commands import instance_flag, library_flag, session_calibration
 from tumblecal.tui.session_commands import open_session, sessions_flag
 from tumblecal.tui.validation_compare import print_validation
 from tumblecal.tui.vehicle_commands import print_set, set_on_vehicle
@@ -64,12 +64,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     send.add_argument("--port", required=True, help="the serial port or pyserial URL")
     send.add_argument("--baud", type=positive_int, default=115200, help="(115200)")
     library_flag(send, "motioncal")
-    send.add_argument(
-        "--instance",
-        type=int,
-        help="mavlink: which of the vehicle's sensors, in its autopilot's numbering "
-        "(ArduPilot's 1..3, PX4's 0..3; default its first)",
-    )
+    instance_flag(send, "mavlink")
     send.add_argument(
         "--backup",
         type=Path,
