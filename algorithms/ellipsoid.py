@@ -190,10 +190,13 @@ def unpack(p: NDArray[np.float64], model: str) -> tuple[NDArray[np.float64], NDA
 def radial_residuals(
     x: NDArray[np.float64], A: NDArray[np.float64], b: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Residuals `|A x + b| - 1` (n,) and corrected directions (3, n) of samples x (3, n)."""
+    """Residuals `|A x + b| - 1` (n,) and corrected directions (3, n) of samples x (3, n).
+
+    A sample corrected to the origin points nowhere: its direction is 0, not NaN (an arc's
+    sphere fit centres on its middle sample, which the fit's standard errors then met)."""
     y = A @ x + b[:, None]
     norms = np.sqrt(np.einsum("ij,ij->j", y, y))
-    return norms - 1.0, y / norms
+    return norms - 1.0, np.divide(y, norms, out=np.zeros_like(y), where=norms > 0)
 
 
 def robust_sigma(residuals: NDArray[np.float64]) -> float:

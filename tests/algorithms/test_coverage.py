@@ -1,12 +1,15 @@
 """Coverage of the sphere: MotionCal's gap error, ArduPilot's 80 sections, and the running
 coverage a live capture shows."""
 
+import warnings
+
 import numpy as np
 import pytest
 
 from tumblecal.algorithms.coverage import (
     RunningCoverage,
     coverage_summary,
+    fixed_centre,
     gap_error_pct,
     motioncal_quality,
     region_centres,
@@ -119,6 +122,17 @@ def test_a_sensor_lying_still_covers_nothing_until_it_turns() -> None:
     assert running.summary["sections_share"] == 1.0
     assert running.region_counts.sum() == running.grid_counts.sum() == 6000
     assert running.grid_counts.reshape(5, 24)[0].sum() >= 3000  # the rest, pointing up
+
+
+def test_a_sensor_turned_along_one_line_fixes_no_centre_and_divides_by_no_zero() -> None:
+    """A magnetometer stepping along one axis (as a script counting in one column does): its
+    sphere fit centres on the middle sample, which points nowhere; no centre is fixed, and no
+    NaN is made on the way."""
+    line = np.array([[20.0, k, -40.0] for k in range(21)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert fixed_centre(line) is None
+        assert not RunningCoverage().add(line)
 
 
 def test_a_long_capture_forgets_no_direction_it_swept() -> None:
