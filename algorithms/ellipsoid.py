@@ -196,7 +196,7 @@ def radial_residuals(
     sphere fit centres on its middle sample, which the fit's standard errors then met)."""
     y = A @ x + b[:, None]
     norms = np.sqrt(np.einsum("ij,ij->j", y, y))
-    return norms - 1.0, np.divide(y, norms, out=np.zeros_like(y), where=norms > 0)
+    return norms - 1.0, y / np.where(norms > 0, norms, np.inf)
 
 
 def robust_sigma(residuals: NDArray[np.float64]) -> float:
