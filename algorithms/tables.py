@@ -485,6 +485,11 @@ def table_of_bytes(content: bytes, source: str, npy: bool | None = None) -> Tabl
         npy = content.startswith(NPY_MAGIC)
     if not npy:
         return parse_table(decode_text(content), source=source)
+    if not content.startswith(NPY_MAGIC):  # numpy's own error would call it pickled data
+        raise TableError(
+            f"{source}: named .npy, but not a NumPy array file (it lacks their header); save "
+            "the array with numpy.save, or name a text recording .csv"
+        )
     try:
         array = np.load(io.BytesIO(content), allow_pickle=False)
     except ValueError as error:

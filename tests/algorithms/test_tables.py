@@ -73,6 +73,13 @@ def test_npy_arrays_are_read_without_pickle(tmp_path) -> None:
         read_table(tmp_path / "objects.npy")
 
 
+def test_a_text_file_named_npy_is_said_to_be_no_numpy_file(tmp_path) -> None:
+    """numpy's own error took it for pickled data and spoke of loading it unsafely."""
+    (tmp_path / "tumble.npy").write_text("1,2,3\n4,5,6\n")
+    with pytest.raises(TableError, match=r"not a NumPy array file .*name a text recording \.csv"):
+        read_table(tmp_path / "tumble.npy")
+
+
 def test_garbage_bytes_give_a_table_or_a_clear_error(tmp_path) -> None:
     rng = np.random.default_rng(0)
     good = b"t_s,mx,my,mz\n" + b"".join(b"%d,%d,%d,%d\n" % (i, i, -i, 2 * i) for i in range(50))
