@@ -3,6 +3,7 @@
 import argparse
 import json
 import sys
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +19,7 @@ from tumblecal.algorithms.compare import diff_calibrations
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.export import bno055_profile, c_header, ros_yaml
 from tumblecal.algorithms.live_check import LiveCheck
-from tumblecal.algorithms.motioncal import LIBRARIES, motioncal_document
+from tumblecal.algorithms.motioncal import LIBRARIES, Library, motioncal_document
 from tumblecal.algorithms.replay import checked_calibration, revision_calibration
 from tumblecal.algorithms.result import jsonable
 from tumblecal.algorithms.session.directory import Session
@@ -41,11 +42,30 @@ LIBRARY_HELP = (
 )
 
 
+DEFAULT_LIBRARY = "adafruit"
+
+
 def library_flag(parser: argparse.ArgumentParser, used_by: str = "") -> None:
+    """`--library`, None where not given, so a command it means nothing to can refuse it."""
     used = f"{used_by}: " if used_by else ""
     parser.add_argument(
-        "--library", choices=LIBRARIES, default="adafruit", help=used + LIBRARY_HELP
+        "--library", choices=LIBRARIES, help=f"{used}{LIBRARY_HELP} (default {DEFAULT_LIBRARY})"
     )
+
+
+def library_of(args: argparse.Namespace) -> Library:
+    return LIBRARIES[args.library or DEFAULT_LIBRARY]
+
+
+def refuse_flags(
+    args: argparse.Namespace, dests: Iterable[str], meant_for: str, why: str = ""
+) -> None:
+    """Refuse the first of the flags `dests` given, which the rest of the command leaves
+    meaningless: "--flag is for MEANT_FOR[WHY]: leave it out"."""
+    for dest in dests:
+        if getattr(args, dest) is not None:
+            flag = "--" + dest.replace("_", "-")
+            raise CalibrationError(f"{flag} is for {meant_for}{why}: leave it out")
 
 
 def instance_flag(parser: argparse.ArgumentParser, used_by: str) -> None:
@@ -130,11 +150,13 @@ def named_calibration(name: str, args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run_export(args: argparse.Namespace) -> int:
-    for flag, formats in (("instance", AUTOPILOTS), ("vehicle_id", ("px4",))):
-        if getattr(args, flag) is not None and args.format not in formats:
-            raise CalibrationError(
-                f"--{flag.replace('_', '-')} is for --format {' or '.join(formats)}: leave it out"
-            )
+    for dest, formats in (
+        ("instance", AUTOPILOTS),
+        ("vehicle_id", ("px4",)),
+        ("library", ("motioncal",)),
+    ):
+        if args.format not in formats:
+            refuse_flags(args, [dest], f"--format {' or '.join(formats)}")
     session = open_session(args.session, args)
     calibration = session_calibration(session, args.revision)
     notes = []
@@ -147,7 +169,7 @@ def run_export(args: argparse.Namespace) -> int:
         text = json.dumps(profile, indent=2) + "\n"
         notes = [f"  clipped {clipped}" for clipped in profile["clipped"]]
     elif args.format == "motioncal":
-        document = motioncal_document(calibration, LIBRARIES[args.library])
+        document = motioncal_document(calibration, library_of(args))
         text = json.dumps(document, indent=2) + "\n"
         notes = [f"  {note}" for note in document["notes"]]
     elif args.format in AUTOPILOTS:

@@ -46,7 +46,12 @@ from tumblecal.tui.arguments import (
     session_name,
     units_flag,
 )
-from tumblecal.tui.calibration_commands import instance_flag, library_flag
+from tumblecal.tui.calibration_commands import (
+    instance_flag,
+    library_flag,
+    library_of,
+    refuse_flags,
+)
 from tumblecal.tui.capture_summary import summary_json, summary_lines
 from tumblecal.tui.interrupts import HeldStop, exit_code, interrupted_by
 from tumblecal.tui.motioncal_commands import WAIT_S, run_board_profile
@@ -252,6 +257,10 @@ def run_app(args: argparse.Namespace) -> int:
     from tumblecal.tui.app import TumblecalApp  # textual loads only for the app
 
     check_source_flags(args)  # a missing --port is said now, not at the first capture
+    # the port a board's lines come on, which a calibration may go back to
+    sends = args.driver == "lines" and not is_pipe(args.port)
+    if not sends:
+        refuse_flags(args, ["library"], "a board running MotionCal's sketch (--driver lines)")
     # an existing session continues; a new label names the session the first capture makes
     session = existing_session(args.into, args) if args.into else None
     label = args.into if args.into and session is None else args.label
@@ -267,9 +276,7 @@ def run_app(args: argparse.Namespace) -> int:
             "use `tumblecal capture STEP --into LABEL`"
         )
     field = None if args.location is None else located(args.location, None, "mag")
-    # the port a board's lines come on, which a calibration may go back to
-    sends = args.driver == "lines" and not is_pipe(args.port)
-    board = BoardPort(args.port, args.baud, args.library) if sends else None
+    board = BoardPort(args.port, args.baud, library_of(args)) if sends else None
     app = TumblecalApp(
         step_opener(args), sessions_dir(args), label, session, source_name(args), field, board
     )
@@ -670,16 +677,16 @@ def run_profile(args: argparse.Namespace) -> int:
         args.baud, args.wait = args.baud or 115200, args.wait or WAIT_S
     if args.device == "mavlink":
         return run_vehicle_profile(args)
-    if args.instance is not None:
-        raise SessionError("--instance is for --device mavlink: leave it out")
+    refuse_flags(args, ["instance"], "--device mavlink")
     if args.device == "motioncal":
         return run_board_profile(args)
-    given = [f"--{flag}" for flag in ("baud", "wait") if getattr(args, flag) is not None]
-    if given or args.library != "adafruit":
-        raise SessionError(
-            f"{(given or ['--library'])[0]} is for --device motioncal; the BNO055's UART runs "
-            "at 115200 and answers each read: leave it out"
-        )
+    refuse_flags(
+        args,
+        ["baud", "wait"],
+        "--device motioncal or mavlink",
+        "; the BNO055's UART runs at 115200 and answers each read",
+    )
+    refuse_flags(args, ["library"], "--device motioncal")
     named = args.write or args.compare
     calibration = checked_calibration(open_session(named, args)) if named else None
     chip = BNO055Uart(args.port)

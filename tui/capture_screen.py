@@ -27,7 +27,6 @@ from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.live_check import LiveCheck
 from tumblecal.algorithms.live_quality import holds_count
 from tumblecal.algorithms.local_field import reads_mag
-from tumblecal.algorithms.motioncal import LIBRARIES
 from tumblecal.algorithms.replay import (
     Replay,
     checked_calibration,
@@ -613,9 +612,10 @@ class CaptureScreen(Screen[None]):
 
     @work(thread=True, exclusive=True, group="send", exit_on_error=False)
     def send(self, session: Session, board: BoardPort) -> None:
-        library = LIBRARIES[board.library]
         try:
-            sent = send_to_board(checked_calibration(session), board.port, board.baud, library)
+            sent = send_to_board(
+                checked_calibration(session), board.port, board.baud, board.library
+            )
         except (CalibrationError, SourceError, OSError) as error:
             self.post_message(SentToBoard(None, str(error)))
             return

@@ -13,7 +13,6 @@ from numpy.typing import NDArray
 
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.motioncal import (
-    LIBRARIES,
     BoardCalibration,
     BoardPacket,
     Library,
@@ -25,7 +24,13 @@ from tumblecal.algorithms.simulate import device_counts
 from tumblecal.drivers.motioncal_board import Landed, MotionCalBoard
 from tumblecal.drivers.source import DeviceError
 from tumblecal.tui.arguments import positive_float, positive_int, session_name
-from tumblecal.tui.calibration_commands import instance_flag, library_flag, session_calibration
+from tumblecal.tui.calibration_commands import (
+    instance_flag,
+    library_flag,
+    library_of,
+    refuse_flags,
+    session_calibration,
+)
 from tumblecal.tui.session_commands import open_session, sessions_flag
 from tumblecal.tui.validation_compare import print_validation
 from tumblecal.tui.vehicle_commands import print_set, set_on_vehicle
@@ -115,17 +120,14 @@ def send_to_board(
 def run_send(args: argparse.Namespace) -> int:
     calibration = chosen_calibration(args)
     if args.device == "mavlink":
-        if args.library != "adafruit":
-            raise CalibrationError("--library is for --device motioncal: leave it out")
+        refuse_flags(args, ["library"], "--device motioncal")
         done = set_on_vehicle(
             calibration, args.port, args.baud, args.instance, args.wait, args.backup
         )
         print_set(done, args.port)
         return 0
-    given = [f"--{flag}" for flag in ("instance", "backup") if getattr(args, flag) is not None]
-    if given:
-        raise CalibrationError(f"{given[0]} is for --device mavlink: leave it out")
-    sent = send_to_board(calibration, args.port, args.baud, LIBRARIES[args.library], args.wait)
+    refuse_flags(args, ["instance", "backup"], "--device mavlink")
+    sent = send_to_board(calibration, args.port, args.baud, library_of(args), args.wait)
     print(
         f"sent {calibration['session']} revision {calibration['revision']} to {args.port}; "
         f"{sent.said}"
@@ -200,7 +202,7 @@ def run_board_profile(args: argparse.Namespace) -> int:
             f"a MotionCal board takes a calibration by `tumblecal send {args.write} --port "
             f"{args.port}`, which checks that it landed"
         )
-    library = LIBRARIES[args.library]
+    library = library_of(args)
     calibration = session = None
     if args.compare:
         session = open_session(args.compare, args)

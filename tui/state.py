@@ -5,6 +5,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from tumblecal.algorithms.motioncal import Library
 from tumblecal.algorithms.replay import Replay
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.drivers.source import Source
@@ -17,7 +18,7 @@ class BoardPort:
 
     port: str
     baud: int
-    library: str
+    library: Library
 
 
 @dataclass

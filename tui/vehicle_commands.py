@@ -23,7 +23,7 @@ from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.simulate import device_counts
 from tumblecal.drivers.mavlink_vehicle import MavlinkVehicle, Vehicle
 from tumblecal.drivers.source import DeviceError, PortError
-from tumblecal.tui.calibration_commands import session_calibration
+from tumblecal.tui.calibration_commands import refuse_flags, session_calibration
 from tumblecal.tui.output import write_output
 from tumblecal.tui.session_commands import open_session
 from tumblecal.tui.validation_compare import print_validation
@@ -128,8 +128,7 @@ def run_vehicle_profile(args: argparse.Namespace) -> int:
             f"a vehicle takes a calibration by `tumblecal send {args.write} --device mavlink "
             f"--port {args.port}`, which saves its values first and checks each landed"
         )
-    if args.library != "adafruit":
-        raise CalibrationError("--library is for --device motioncal: leave it out")
+    refuse_flags(args, ["library"], "--device motioncal")
     calibration = session = None
     if args.compare:
         session = open_session(args.compare, args)

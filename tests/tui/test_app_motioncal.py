@@ -7,6 +7,7 @@ import numpy as np
 from textual.widgets._footer import FooterKey
 
 from tests.tui.test_app import notifications, open_step, status, until
+from tumblecal.algorithms.motioncal import LIBRARIES
 from tumblecal.algorithms.simulate import simulate_session
 from tumblecal.drivers.motioncal_sketch import (
     CalibrationSketch,
@@ -33,7 +34,7 @@ def test_s_sends_the_tumbles_fit_to_the_board_it_was_recorded_from(tmp_path) -> 
             app = TumblecalApp(
                 lambda step, stop: SerialLines(board.path, stop=stop),
                 tmp_path,
-                board=BoardPort(board.path, 115200, "adafruit"),
+                board=BoardPort(board.path, 115200, LIBRARIES["adafruit"]),
             )
             async with app.run_test(size=(80, 24)) as pilot:
                 await open_step(pilot, "tumble")

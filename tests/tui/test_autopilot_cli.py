@@ -87,10 +87,11 @@ def test_an_instance_the_autopilot_lacks_is_refused_in_one_line(tmp_path) -> Non
     assert {row[2][: row[2].index("_", 4)] for row in rows} == {"CAL_MAG1", "CAL_ACC1", "CAL_GYRO1"}
 
 
-def test_the_autopilot_flags_beside_another_format_are_refused(tmp_path) -> None:
+def test_the_flags_of_another_format_are_refused(tmp_path) -> None:
     for flags, said in (
         (("--format", "json", "--instance", "2"), "--instance is for --format ardupilot or px4"),
         (("--format", "ardupilot", "--vehicle-id", "2"), "--vehicle-id is for --format px4"),
+        (("--format", "c-header", "--library", "pjrc"), "--library is for --format motioncal"),
     ):
         refused = run_cli("export", "any", *flags, "-o", str(tmp_path / "x"))
         assert refused.returncode == 1

@@ -310,6 +310,7 @@ def test_the_app_refuses_flags_that_name_no_source_before_it_starts(tmp_path) ->
         (["--driver", "hid", "--hid", "zz"], "VID:PID in hex"),
         (["--driver", "replay"], "--driver replay needs --from SESSION"),
         (["--driver", "replay", "--from", "nowhere"], "no session nowhere"),
+        (["--library", "pjrc"], "--library is for a board running MotionCal's sketch"),
     ):
         result = run_cli("app", "--sessions-dir", str(tmp_path), *args)
         assert result.returncode == 1, result.stderr

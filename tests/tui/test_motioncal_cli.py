@@ -188,6 +188,10 @@ def test_profile_reads_what_the_board_holds_beside_what_a_session_would_send(tmp
     assert written.returncode == 1
     assert "tumblecal send fields-only --port" in written.stderr
     assert sketch.saved is None  # neither wrote to it
-    refused = run_cli("profile", "--port", "/dev/null", "--library", "pjrc")
-    assert refused.returncode == 1
-    assert "--library is for --device motioncal" in refused.stderr
+    for flags, said in (
+        (("--library", "pjrc"), "--library is for --device motioncal: leave it out"),
+        (("--baud", "9600"), "--baud is for --device motioncal or mavlink; the BNO055's UART"),
+    ):
+        refused = run_cli("profile", "--port", "/dev/null", *flags)
+        assert refused.returncode == 1
+        assert said in refused.stderr

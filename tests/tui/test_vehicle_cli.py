@@ -162,6 +162,8 @@ def test_the_flags_of_the_other_device_are_refused(simulated) -> None:
     for flags, said in (
         (("--instance", "1"), "--instance is for --device mavlink"),
         (("--device", "mavlink", "--library", "pjrc"), "--library is for --device motioncal"),
+        (("--device", "mavlink", "--library", "adafruit"), "--library is for --device motioncal"),
+        (("--backup", "x.param"), "--backup is for --device mavlink"),
     ):
         refused = run_cli("send", "sim", "--port", "/dev/null", *flags, *where)
         assert refused.returncode == 1
