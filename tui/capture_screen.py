@@ -40,6 +40,7 @@ from tumblecal.algorithms.session.directory import Session, same_source
 from tumblecal.algorithms.session.errors import SessionError, being_recorded_error
 from tumblecal.algorithms.session.raw import RawTail
 from tumblecal.algorithms.simulate import BNO055_COUNTS, device_counts
+from tumblecal.algorithms.sketch_events import FORMATS as EVENT_FORMATS
 from tumblecal.algorithms.steps import SENSOR_COLUMNS, TUMBLE_STEPS, UNITS, StepOptions
 from tumblecal.algorithms.tables import MOTIONCAL_LINES
 from tumblecal.drivers.capture import Capture, capture
@@ -99,7 +100,7 @@ def runs_fusion(device: dict[str, Any]) -> bool:
     """Whether the source runs the chip in a fusion mode, where it calibrates itself and its
     CALIB_STAT says how far: an Adafruit example's lines (NDOF, their default), not the BNO055
     driver's AMG; MotionCal's sketches read the sensors raw."""
-    return device.get("line_format", MOTIONCAL_LINES) != MOTIONCAL_LINES
+    return device.get("line_format") in {events.name for events in EVENT_FORMATS}
 
 
 class CaptureEnded(Message, bubble=False):
