@@ -10,6 +10,7 @@ from typing import Any, TypeVar
 from tumblecal.algorithms.axes import canonical_axes
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.local_field import check_place, decimal_year, local_field
+from tumblecal.drivers.usb_hid import ReportLayout
 
 Number = TypeVar("Number", int, float)
 
@@ -156,3 +157,11 @@ def units_flag(parser: argparse.ArgumentParser, help_text: str) -> None:
         metavar="SENSOR=COUNTS",
         help=help_text,
     )
+
+
+def hid_report(text: str) -> ReportLayout:
+    """`--hid-report`: a bridge's report layout, `ID:TYPE:FIELDS` (see `ReportLayout.parse`)."""
+    try:
+        return ReportLayout.parse(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None

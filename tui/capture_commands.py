@@ -34,9 +34,10 @@ from tumblecal.drivers.replay import ReplayedStep
 from tumblecal.drivers.serial_lines import LINES_TIMEOUT_S, SerialLines
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import NINE_AXES, Source, SourceError, never
-from tumblecal.drivers.usb_hid import UsbHid
+from tumblecal.drivers.usb_hid import BRIDGE_LAYOUT, FIELD_TYPES, UsbHid
 from tumblecal.tui.arguments import (
     LOCATION_HELP,
+    hid_report,
     located,
     location,
     non_negative_float,
@@ -180,6 +181,7 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
 DRIVER_FLAGS: dict[str, tuple[str, tuple[str, ...], object]] = {
     "port": ("--port", ("bno055", "lines"), None),
     "hid": ("--hid", ("hid",), None),
+    "hid_report": ("--hid-report", ("hid",), None),
     "origin": ("--from", ("replay",), None),
     "columns": ("--columns", ("lines",), None),
     "baud": ("--baud", ("lines",), 115200),
@@ -210,6 +212,15 @@ def driver_flags(parser: argparse.ArgumentParser, default: str) -> None:
         + ")",
     )
     parser.add_argument("--hid", help="hid: VID:PID in hex (2341:8036) or a hidraw path")
+    parser.add_argument(
+        "--hid-report",
+        type=hid_report,
+        metavar="ID:TYPE:FIELDS",
+        help="hid: the bridge's input report, its id (0: none), field type ("
+        + ", ".join(FIELD_TYPES)
+        + "; a be suffix for big-endian) and fields in order, _ for one passed over (default "
+        "1:int16:" + ",".join(NINE_AXES) + ", the chip's registers)",
+    )
     units_flag(
         parser,
         "lines, hid: what one unit (g, uT, dps) reads as, where not the BNO055's counts "
@@ -377,7 +388,12 @@ def _source(
             header=header,
         )
     if args.driver == "hid":
-        return UsbHid(**hid_device(args.hid), rate_hz=args.rate, counts_per_unit=units)
+        return UsbHid(
+            **hid_device(args.hid),
+            layout=args.hid_report or BRIDGE_LAYOUT,
+            rate_hz=args.rate,
+            counts_per_unit=units,
+        )
     if args.driver == "simulator":
         return SimulatedBNO055(args.seed, args.step, args.speed)
     return ReplayedStep(replay_origin(args).path, args.step, args.speed)

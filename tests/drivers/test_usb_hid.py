@@ -1,11 +1,12 @@
 """USB-HID reports, from an injected device: this machine has no USB (hid.enumerate() is [])."""
 
+import re
 import struct
 
 import numpy as np
 import pytest
 
-from tumblecal.drivers.source import PortError
+from tumblecal.drivers.source import NINE_AXES, PortError
 from tumblecal.drivers.usb_hid import BRIDGE_LAYOUT, ReportLayout, UsbHid
 
 
@@ -84,3 +85,49 @@ def test_a_device_that_goes_quiet_at_the_deadline_is_not_waited_for() -> None:
     source = UsbHid(0x2341, 0x8036, device_factory=lambda: fake, clock=clock)
     rows = source.read(0.05)
     assert len(rows) == 1
+
+
+def test_a_layout_is_given_as_id_type_and_fields() -> None:
+    assert ReportLayout.parse("1:int16:ax,ay,az,mx,my,mz,gx,gy,gz") == BRIDGE_LAYOUT
+    layout = ReportLayout.parse("0x10:float32be:_,gx,gy,gz")
+    assert (layout.report_id, layout.offset, layout.field_format) == (16, 1, ">f")
+    assert layout.columns == ("gx", "gy", "gz")
+    assert layout.length == 1 + 4 * 4
+    counter_then_rates = bytes([16]) + struct.pack(">4f", 7.0, 0.5, -0.25, 1.0)
+    assert layout.unpack(counter_then_rates) == (0.5, -0.25, 1.0)
+
+
+def test_a_device_that_numbers_no_reports_is_read_from_its_first_byte() -> None:
+    layout = ReportLayout.parse("0:int32:mx,my,mz")
+    assert layout.offset == 0
+    fake = FakeHid([struct.pack("<3i", 300, -200, 70_000), struct.pack("<2i", 1, 2)])
+    source = UsbHid(path=b"/dev/hidraw0", layout=layout, device_factory=lambda: fake)
+    np.testing.assert_array_equal(source.read(0.01)[:, 1:], [[300, -200, 70_000]])
+    assert (source.skipped, source.last_skip) == (1, "8 bytes, where the layout reads 12")
+
+
+def test_a_report_longer_than_a_full_speed_one_is_read_whole() -> None:
+    # nine float64 after the id: 73 bytes, past the 64 a full-speed device sends at most
+    layout = ReportLayout.parse("2:float64:" + ",".join(NINE_AXES))
+    values = [0.5 * k for k in range(9)]
+    fake = FakeHid([bytes([2]) + struct.pack("<9d", *values), report(1, *range(9))])
+    source = UsbHid(0x2341, 0x8036, layout=layout, device_factory=lambda: fake)
+    np.testing.assert_array_equal(source.read(0.01)[:, 1:], [values])
+    assert source.last_skip == "report id 1, where the layout reads id 2"
+
+
+@pytest.mark.parametrize(
+    ("text", "said"),
+    [
+        ("1:int16", "is not ID:TYPE:FIELDS, such as 1:int16:ax,ay,az"),
+        ("256:int16:ax,ay,az", "report id '256': give 0..255"),
+        ("one:int16:ax,ay,az", "report id 'one'"),
+        ("1:int8:ax,ay,az", "field type 'int8': give one of int16, uint16"),
+        ("1:int16:ax,ay,az,temp", "field 'temp': name each of ax, ay, az"),
+        ("1:int16:ax,ay,az,ax", "field ax is named twice"),
+        ("1:int16:ax,ay,mz,_", "the fields hold no sensor's three axes"),
+    ],
+)
+def test_a_layout_that_cannot_be_read_says_why(text: str, said: str) -> None:
+    with pytest.raises(ValueError, match=re.escape(said)):
+        ReportLayout.parse(text)

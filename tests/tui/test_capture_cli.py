@@ -6,6 +6,7 @@ import os
 import re
 import shutil
 import signal
+import struct
 import subprocess
 import sys
 import threading
@@ -253,6 +254,71 @@ def test_a_second_signal_does_not_wait_for_the_block() -> None:
             os.kill(os.getpid(), signal.SIGTERM)  # as in a hung source's read: raised at once
 
 
+# hidapi's `hid` module as the HID driver uses it, put first on the path: this machine has no
+# USB. Each read returns the next report of the file FAKE_HID_REPORTS names (hex, one a line),
+# then none, as a bridge gone quiet.
+FAKE_HIDAPI = """
+import os, time
+
+class device:
+    def open(self, vendor_id, product_id):
+        with open(os.environ["FAKE_HID_REPORTS"]) as listed:
+            self.reports = [bytes.fromhex(line) for line in listed.read().split()]
+
+    def open_path(self, path):
+        self.open(0, 0)
+
+    def read(self, max_length, timeout_ms=0):
+        if self.reports:
+            time.sleep(0.002)
+            return list(self.reports.pop(0))[:max_length]
+        time.sleep(timeout_ms / 1000)
+        return []
+
+    def close(self):
+        pass
+"""
+
+
+def test_a_bridges_own_report_layout_is_captured_as_declared(tmp_path) -> None:
+    """A bridge sending report id 3: a float32 counter, then the gyroscope in dps as float32,
+    with a report of another id now and then; its rows are the rates, the counter passed over."""
+    (tmp_path / "fake").mkdir()
+    (tmp_path / "fake" / "hid.py").write_text(FAKE_HIDAPI)
+    rng = np.random.default_rng(0)
+    rates = np.float32([0.5, -0.25, 1.0] + 0.05 * rng.normal(size=(300, 3)))
+    reports = [bytes([3]) + struct.pack("<4f", k, *rate) for k, rate in enumerate(rates)]
+    reports[100:100] = [bytes([4]) + bytes(8)]
+    (tmp_path / "reports.hex").write_text("\n".join(r.hex() for r in reports))
+    env = {"PYTHONPATH": str(tmp_path / "fake"), "FAKE_HID_REPORTS": str(tmp_path / "reports.hex")}
+    result = run_cli(
+        "capture", "gyro-bias", "--into", "bridge", "--hid", "2341:8036",
+        "--hid-report", "3:float32:_,gx,gy,gz", "--units", "gyro=1", "--seconds", "3",
+        "--sessions-dir", str(tmp_path / "s"), env=env,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert "skipped 1 malformed line(s) or report(s), the last 'report id 4, where the " in (
+        result.stderr
+    )
+    (folder,) = (tmp_path / "s").iterdir()
+    session = Session.open(folder)
+    assert session.device["report"] == {
+        "id": 3, "offset": 1, "fields": ["_", "gx", "gy", "gz"], "field_format": "<f",
+    }  # fmt: skip
+    table = session.read_raw("gyro-bias")
+    assert table.columns == ("t_s", "gx", "gy", "gz")
+    np.testing.assert_allclose(table.get("gx", "gy", "gz"), rates, rtol=1e-7)
+    said = re.search(r"bias \(dps\): x (\S+) .* y (\S+) .* z (\S+) ", result.stdout)
+    assert said is not None, result.stdout
+    np.testing.assert_allclose([float(v) for v in said.groups()], rates.mean(axis=0), atol=6e-4)
+
+
+def test_a_report_layout_that_cannot_be_read_is_a_usage_error(tmp_path) -> None:
+    result = run_cli("capture", "tumble", "--hid", "2341:8036", "--hid-report", "1:int8:ax,ay,az")
+    assert result.returncode == 2
+    assert "argument --hid-report: field type 'int8': give one of int16" in result.stderr
+
+
 def test_capture_refusals_are_one_line(tmp_path) -> None:
     for args, words in (
         (["--port", "/dev/tumblecal-absent"], "cannot open /dev/tumblecal-absent"),
@@ -269,6 +335,7 @@ def test_capture_refusals_are_one_line(tmp_path) -> None:
         (["--driver", "simulator", "--rate", "50"], "--rate is for --driver bno055, lines or hid"),
         (["--port", "/dev/x", "--speed", "10"], "--speed is for --driver simulator or replay"),
         (["--port", "/dev/x", "--columns", "ax,ay,az"], "--columns is for --driver lines, and"),
+        (["--port", "/dev/x", "--hid-report", "0:int16:ax,ay,az"], "--hid-report is for --driver"),
         (["--driver", "simulator", "--resume", "--location", "52,0"], "replay SESSION --location"),
     ):
         result = run_cli("capture", "tumble", "--into", "x", "--sessions-dir", str(tmp_path), *args)
