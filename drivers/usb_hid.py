@@ -125,6 +125,42 @@ class HidDevice(Protocol):
     def close(self) -> None: ...
 
 
+@dataclass(frozen=True)
+class HidInfo:
+    """A USB-HID interface as hidapi lists it."""
+
+    vendor_id: int
+    product_id: int
+    path: str
+    description: str  # its manufacturer's and product's names, where it gives them
+
+
+def hid_devices() -> list[HidInfo]:
+    """The USB-HID interfaces hidapi sees, by path; none where its library cannot load."""
+    try:
+        import hid
+
+        found = hid.enumerate()
+    except (ImportError, OSError):
+        return []
+    devices = [
+        HidInfo(
+            int(info["vendor_id"]),
+            int(info["product_id"]),
+            info["path"].decode(errors="replace")
+            if isinstance(info["path"], bytes)
+            else str(info["path"]),
+            " ".join(
+                name
+                for name in (info.get("manufacturer_string"), info.get("product_string"))
+                if name
+            ),
+        )
+        for info in found
+    ]
+    return sorted(devices, key=lambda device: device.path)
+
+
 def hidapi_device() -> HidDevice:
     import hid  # imported on use: the serial drivers need no libhidapi
 

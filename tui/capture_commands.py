@@ -34,7 +34,7 @@ from tumblecal.drivers.replay import ReplayedStep
 from tumblecal.drivers.serial_lines import LINES_TIMEOUT_S, SerialLines
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import NINE_AXES, Source, SourceError, never
-from tumblecal.drivers.usb_hid import BRIDGE_LAYOUT, FIELD_TYPES, UsbHid
+from tumblecal.drivers.usb_hid import BRIDGE_LAYOUT, FIELD_TYPES, UsbHid, hid_devices
 from tumblecal.tui.arguments import (
     LOCATION_HELP,
     hid_report,
@@ -765,7 +765,13 @@ def run_ports(args: argparse.Namespace) -> int:
         )
         serial_number = f" serial {port.serial_number}" if usb and port.serial_number else ""
         print(f"{port.device:<24}{port.description}{usb}{serial_number}")
-    if not any(port.vid is not None for port in found):
+    bridges = hid_devices()
+    if bridges:
+        print("USB-HID, for --driver hid (--hid VID:PID, or --hid PATH for one interface):")
+    for bridge in bridges:
+        ids = f"USB {bridge.vendor_id:04x}:{bridge.product_id:04x}"
+        print(f"{bridge.path:<24}{bridge.description or 'n/a'}  {ids}")
+    if not bridges and not any(port.vid is not None for port in found):
         # no USB adapter, a board's own UART at most (ttyS0, ttyAMA0): its BNO055 may be on I2C
         print(
             "a BNO055 on I2C has no port: pipe the lines its script prints, "

@@ -12,6 +12,7 @@ import sys
 import threading
 import time
 import tty
+import types
 
 import numpy as np
 import pytest
@@ -1076,6 +1077,7 @@ def test_ports_name_a_usb_adapters_ids_to_tell_the_sensor_by(monkeypatch, capsys
     adapter.serial_number = "0001"
     builtin = ListPortInfo("/dev/ttyS0")  # no USB ids: its description alone
     monkeypatch.setattr(capture_commands.list_ports, "comports", lambda: [builtin, adapter])
+    monkeypatch.setitem(sys.modules, "hid", types.SimpleNamespace(enumerate=list))  # no bridge
     assert capture_commands.run_ports(argparse.Namespace()) == 0
     assert capsys.readouterr().out.splitlines() == [
         "/dev/ttyS0              n/a",
@@ -1088,6 +1090,42 @@ def test_ports_name_a_usb_adapters_ids_to_tell_the_sensor_by(monkeypatch, capsys
         "/dev/ttyS0              n/a",
         "a BNO055 on I2C has no port: pipe the lines its script prints, `python3 -u read_imu.py "
         "| tumblecal capture tumble --port - --into LABEL`",
+    ]
+
+
+def test_ports_name_a_usb_hid_bridges_ids_and_paths(monkeypatch, capsys) -> None:
+    """hidapi lists a bridge once for each interface, its path as bytes."""
+    listed = [
+        {"vendor_id": 0x2341, "product_id": 0x8036, "path": b"/dev/hidraw4",
+         "manufacturer_string": "Arduino LLC", "product_string": "Arduino Leonardo"},
+        {"vendor_id": 0x2341, "product_id": 0x8036, "path": b"/dev/hidraw3",
+         "manufacturer_string": "Arduino LLC", "product_string": "Arduino Leonardo"},
+        {"vendor_id": 0x16C0, "product_id": 0x0486, "path": b"/dev/hidraw5",
+         "manufacturer_string": "", "product_string": None},
+    ]  # fmt: skip
+    monkeypatch.setitem(sys.modules, "hid", types.SimpleNamespace(enumerate=lambda: listed))
+    monkeypatch.setattr(capture_commands.list_ports, "comports", list)
+    assert capture_commands.run_ports(argparse.Namespace()) == 0
+    assert capsys.readouterr().out.splitlines() == [
+        "no serial ports found (a pyserial URL such as socket://host:port works too)",
+        "USB-HID, for --driver hid (--hid VID:PID, or --hid PATH for one interface):",
+        "/dev/hidraw3            Arduino LLC Arduino Leonardo  USB 2341:8036",
+        "/dev/hidraw4            Arduino LLC Arduino Leonardo  USB 2341:8036",
+        "/dev/hidraw5            n/a  USB 16c0:0486",
+    ]
+
+
+def test_ports_without_hidapis_library_lists_the_serial_ports_alone(monkeypatch, capsys) -> None:
+    def unloadable() -> list[dict[str, object]]:
+        raise OSError("libhidapi-hidraw.so.0: cannot open shared object file")
+
+    monkeypatch.setitem(sys.modules, "hid", types.SimpleNamespace(enumerate=unloadable))
+    adapter = ListPortInfo("/dev/ttyUSB0")
+    adapter.description, adapter.vid, adapter.pid = "CP2102 USB to UART", 0x10C4, 0xEA60
+    monkeypatch.setattr(capture_commands.list_ports, "comports", lambda: [adapter])
+    assert capture_commands.run_ports(argparse.Namespace()) == 0
+    assert capsys.readouterr().out.splitlines() == [
+        "/dev/ttyUSB0            CP2102 USB to UART  USB 10c4:ea60",
     ]
 
 
