@@ -7,6 +7,7 @@ little-endian accel, mag, gyro X, Y, Z, in the chip's counts (1 mg, 1/16 uT, 1/1
 is given as `ReportLayout.parse`'s text, `ID:TYPE:FIELDS` (`--hid-report`).
 """
 
+import math
 import struct
 import time
 from collections.abc import Callable, Mapping
@@ -52,7 +53,7 @@ class ReportLayout:
             )
         id_text, type_name, field_text = (part.strip() for part in parts)
         try:
-            report_id = int(id_text, 0)
+            report_id = int(id_text, 16 if id_text.lower().startswith("0x") else 10)
         except ValueError:
             report_id = -1
         if not 0 <= report_id <= 255:
@@ -100,14 +101,16 @@ class ReportLayout:
         code = self.field_format[0] + "".join(
             f"{size}x" if n == SKIPPED_FIELD else self.field_format[1:] for n in self.fields
         )
-        values = struct.unpack(code, bytes(report[self.offset : self.length]))
-        return tuple(float(v) for v in values)
+        values = tuple(float(v) for v in struct.unpack(code, report[self.offset : self.length]))
+        return values if all(math.isfinite(v) for v in values) else None  # a float's NaN
 
     def mismatch(self, report: bytes) -> str:
         """How a report this layout skips differs from it."""
         if self.report_id and report[0] != self.report_id:
             return f"report id {report[0]}, where the layout reads id {self.report_id}"
-        return f"{len(report)} bytes, where the layout reads {self.length}"
+        if len(report) < self.length:
+            return f"{len(report)} bytes, where the layout reads {self.length}"
+        return "a field that is not a finite number"
 
 
 BRIDGE_LAYOUT = ReportLayout()

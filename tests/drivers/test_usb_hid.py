@@ -106,6 +106,15 @@ def test_a_device_that_numbers_no_reports_is_read_from_its_first_byte() -> None:
     assert (source.skipped, source.last_skip) == (1, "8 bytes, where the layout reads 12")
 
 
+def test_a_report_of_a_float_that_is_no_number_is_skipped() -> None:
+    layout = ReportLayout.parse("07:float32:gx,gy,gz")
+    assert layout.report_id == 7
+    fake = FakeHid([bytes([7]) + struct.pack("<3f", 1.0, float("nan"), 2.0)])
+    source = UsbHid(path=b"/dev/hidraw0", layout=layout, device_factory=lambda: fake)
+    assert len(source.read(0.01)) == 0
+    assert (source.skipped, source.last_skip) == (1, "a field that is not a finite number")
+
+
 def test_a_report_longer_than_a_full_speed_one_is_read_whole() -> None:
     # nine float64 after the id: 73 bytes, past the 64 a full-speed device sends at most
     layout = ReportLayout.parse("2:float64:" + ",".join(NINE_AXES))
