@@ -6,8 +6,11 @@ import json
 import os
 import re
 import signal
+import socket
 import subprocess
 import sys
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -263,3 +266,50 @@ def test_a_changed_residual_table_is_refused_not_compared(tmp_path) -> None:
     assert refused.returncode == 1
     (line,) = refused.stderr.strip().splitlines()
     assert "tumble-validation.csv" in line, line
+
+
+def test_a_vehicle_served_on_tcp_as_ardupilots_sitl_is_reached_by_its_url(
+    simulated, tmp_path
+) -> None:
+    """ArduPilot's SITL serves MAVLink on a TCP port (5760): `--port socket://HOST:PORT` reaches
+    it, and a simulated vehicle takes a calibration with no hardware at all."""
+    where, _, _ = simulated
+    first = uncalibrated_parameters(ARDUPILOT, 1)
+    autopilot = EmulatedAutopilot("ardupilot", first, system=7)
+    server = socket.create_server(("127.0.0.1", 0))
+    finished = threading.Event()
+
+    def serve() -> None:  # one ground station at a time, as SITL's first serial port
+        connection, _ = server.accept()
+        connection.settimeout(0.02)
+        with connection:
+            while not finished.is_set():
+                try:
+                    received = connection.recv(4096)
+                except TimeoutError:
+                    received = b""
+                else:
+                    if not received:  # it hung up
+                        return
+                answer = autopilot.exchange(received, time.monotonic())
+                if answer:
+                    connection.sendall(answer)
+
+    vehicle = threading.Thread(target=serve, daemon=True)
+    vehicle.start()
+    url = f"socket://127.0.0.1:{server.getsockname()[1]}"
+    try:
+        sent = run_cli("send", "sim", "--device", "mavlink", "--port", url,
+                       "--backup", str(tmp_path / "before.param"), *where)  # fmt: skip
+    finally:
+        finished.set()
+        vehicle.join(timeout=5)
+        server.close()
+    assert sent.returncode == 0, sent.stderr
+    assert f"set 19 parameters on ArduPilot (system 7) on {url}: each came back" in sent.stdout
+    exported = tmp_path / "exported.param"
+    assert run_cli("export", "sim", "--format", "ardupilot", "-o", str(exported),
+                   *where).returncode == 0  # fmt: skip
+    wanted = MAVParmDict()
+    assert wanted.load(str(exported))
+    assert autopilot.values == {n: float(np.float32(v)) for n, v in wanted.items()}
