@@ -271,7 +271,9 @@ def run_app(args: argparse.Namespace) -> int:
     # the port a board's lines come on, which a calibration may go back to
     sends = args.driver == "lines" and not is_pipe(args.port)
     if not sends:
-        refuse_flags(args, ["library"], "a board running MotionCal's sketch (--driver lines)")
+        refuse_flags(
+            args, ["library"], "a board running MotionCal's sketch, its lines on a serial port"
+        )
     # an existing session continues; a new label names the session the first capture makes
     session = existing_session(args.into, args) if args.into else None
     label = args.into if args.into and session is None else args.label
