@@ -775,8 +775,6 @@ def run_ports(args: argparse.Namespace) -> int:
         print(f"{bridge.path:<24}{bridge.description or 'n/a'}  {ids}")
     if not bridges and not any(port.vid is not None for port in found):
         # no USB adapter, a board's own UART at most (ttyS0, ttyAMA0): its BNO055 may be on I2C
-        print(
-            "a BNO055 on I2C has no port: pipe the lines its script prints, "
-            "`python3 -u read_imu.py | tumblecal capture tumble --port - --into LABEL`"
-        )
+        print("a BNO055 on I2C has no port: pipe the lines its script prints,")
+        print("  python3 -u read_imu.py | tumblecal capture tumble --port - --into LABEL")
     return 0

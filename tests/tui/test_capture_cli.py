@@ -1088,8 +1088,8 @@ def test_ports_name_a_usb_adapters_ids_to_tell_the_sensor_by(monkeypatch, capsys
     assert capture_commands.run_ports(argparse.Namespace()) == 0
     assert capsys.readouterr().out.splitlines() == [
         "/dev/ttyS0              n/a",
-        "a BNO055 on I2C has no port: pipe the lines its script prints, `python3 -u read_imu.py "
-        "| tumblecal capture tumble --port - --into LABEL`",
+        "a BNO055 on I2C has no port: pipe the lines its script prints,",
+        "  python3 -u read_imu.py | tumblecal capture tumble --port - --into LABEL",
     ]
 
 
