@@ -103,13 +103,13 @@ def summary(calibration: Calibration) -> str:
                 if numbers.get(key) is not None
             ]
             if shown:
-                lines.append(f"{head:<10}  " + ",  ".join(shown))
+                lines.append(f"{head:<10}  " + ", ".join(shown))
                 head = ""
     fit = calibration.metrics.get("fit") or {}
     if fit:
         lines.append(
             "fit         "
-            + ",  ".join(
+            + ", ".join(
                 f"{key} {_numbers(fit[key])}"
                 for key in ("model", "iterations", "converged", "cond_A", "outliers", "condition")
                 if key in fit
@@ -184,13 +184,17 @@ def rms_error(calibration: Calibration) -> float | None:
 
 def describe_replay(replay: Replay) -> str:
     lines = [f"revision {replay.revision}"]
+    width = max(
+        (len(c.algorithm.name) for fit in replay.fits.values() for c in fit.calibrations.values()),
+        default=0,
+    )
     for step, fit in replay.fits.items():
         for sensor, calibration in fit.calibrations.items():
-            parts = [f"{step:<12} {sensor:<5} {calibration.algorithm.name:<22}"]
-            for name in ("train", "validation"):
-                rms = norm_rms_pct(calibration, name)
-                if rms is not None:
-                    parts.append(f"{name} norm RMS {rms:.3f}%")
+            parts = [f"{step:<12} {sensor:<5} {calibration.algorithm.name:<{width}}"]
+            rms = {name: norm_rms_pct(calibration, name) for name in ("train", "validation")}
+            said = [f"{name} {value:.3f}%" for name, value in rms.items() if value is not None]
+            if said:
+                parts.append("norm RMS " + ", ".join(said))
             error = rms_error(calibration)
             if error is not None:
                 parts.append(f"train RMS error {error:.4g} {calibration.unit}")

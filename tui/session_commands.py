@@ -518,15 +518,16 @@ def run_sessions(args: argparse.Namespace) -> int:
     if not found:
         print(f"no sessions in {folder}")
         return 0
-    print(f"{'session':<40}{'status':<12}{'steps':>6}{'rev':>6}  validation norm RMS")
     infos = [listed(path) for path in found]
+    width = max(len("session"), *(len(info["id"]) for info in infos)) + 2  # 80 columns, mostly
+    print(f"{'session':<{width}}{'status':<12}{'steps':>5}{'rev':>6}  validation norm RMS")
     for info in infos:
         if "error" in info:
-            print(f"{info['id']:<40}{info['status']:<12}  {info['error']}")
+            print(f"{info['id']:<{width}}{info['status']:<12}  {info['error']}")
             continue
         metrics = ", ".join(f"{k} {v:.2f}%" for k, v in info["validation_norm_rms_pct"].items())
         print(
-            f"{info['id']:<40}{info['status']:<12}{info['steps']:>6}"
+            f"{info['id']:<{width}}{info['status']:<12}{info['steps']:>5}"
             f"{info['revision'] or '-':>6}  {metrics or '-'}"
         )
     for info in (info for info in infos if info.get("damaged_steps")):

@@ -94,7 +94,7 @@ def test_round_trip(simulated, tmp_path) -> None:
         assert json.loads(result.stdout)["revision"] == expected
     assert sorted(p.name for p in (session / "fits").iterdir()) == ["0001", "0002", "0003"]
     text = run_cli("replay", session.name, "--sessions-dir", folder).stdout
-    assert "gyro-bias    gyro  gyro-bias               bias x " in text  # the numbers, not a name
+    assert re.search(r"\ngyro-bias    gyro  gyro-bias +bias x ", text)  # the numbers, not a name
     # the simulated minute's rest is short of its bias instability's floor, and says so
     assert re.search(r"gyro-drift +gyro +gyro-drift +1 warning\(s\)  drift x [+-]\d+\.\d  y ", text)
     assert "\n    ARW x " in text
@@ -790,7 +790,7 @@ def test_import_of_the_course_files(real_data, tmp_path) -> None:
     # the course's one-axis holds have no norm: the listing gives their RMS error instead
     error = calibration["sensors"]["accel"]["metrics"]["train"]["rms_error"]
     listing = run_cli("replay", session.name, "--sessions-dir", sessions)
-    assert f"six-position-per-axis   train RMS error {error:.4g} g\n" in listing.stdout
+    assert f"six-position-per-axis  train RMS error {error:.4g} g\n" in listing.stdout
 
 
 def test_the_courses_turns_imported_beside_its_rest_are_told_their_unit(
