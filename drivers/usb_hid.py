@@ -87,6 +87,13 @@ class ReportLayout:
         return tuple(n for n in self.fields if n != SKIPPED_FIELD)
 
     @property
+    def text(self) -> str:
+        """The layout as `parse` reads it (its offset past the id is `parse`'s own)."""
+        name = {code: name for name, code in FIELD_TYPES.items()}[self.field_format[1:]]
+        big = "be" if self.field_format[0] == ">" else ""
+        return f"{self.report_id}:{name}{big}:{','.join(self.fields)}"
+
+    @property
     def length(self) -> int:
         """The bytes a report of this layout holds, up to its last field."""
         return self.offset + struct.calcsize(self.field_format) * len(self.fields)

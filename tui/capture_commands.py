@@ -412,7 +412,8 @@ def source_name(args: argparse.Namespace) -> str:
             if is_pipe(args.port)
             else f"text lines on {args.port} at {args.baud} baud"
         ),
-        "hid": f"USB-HID {args.hid}",
+        "hid": f"USB-HID {args.hid}"
+        + (f", report {args.hid_report.text}" if args.hid_report else ""),
         "simulator": f"simulated BNO055 (seed {args.seed}, {args.speed:g}x speed)",
         "replay": f"replay of {args.origin} ({args.speed:g}x speed)",
     }[args.driver]

@@ -95,6 +95,8 @@ def test_a_layout_is_given_as_id_type_and_fields() -> None:
     assert layout.length == 1 + 4 * 4
     counter_then_rates = bytes([16]) + struct.pack(">4f", 7.0, 0.5, -0.25, 1.0)
     assert layout.unpack(counter_then_rates) == (0.5, -0.25, 1.0)
+    assert ReportLayout.parse(layout.text) == layout
+    assert BRIDGE_LAYOUT.text == "1:int16:ax,ay,az,mx,my,mz,gx,gy,gz"
 
 
 def test_a_device_that_numbers_no_reports_is_read_from_its_first_byte() -> None:

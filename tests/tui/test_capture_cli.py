@@ -237,6 +237,9 @@ def test_a_flag_only_one_driver_reads_names_it_and_the_app_never_ignores_a_port(
     )
     assert source("app", "--driver", "lines", "--port", "/dev/ttyUSB0").startswith("text lines")
     assert source("capture", "tumble", "--into", "x", "--hid", "2341:8036") == "USB-HID 2341:8036"
+    assert source("app", "--hid", "2341:8036", "--hid-report", "0x03:float32be:_,gx,gy,gz") == (
+        "USB-HID 2341:8036, report 3:float32be:_,gx,gy,gz"
+    )
     assert source("capture", "tumble", "--into", "x", "--port", "-") == "text lines piped in"
     os.mkfifo(tmp_path / "imu")
     assert source("app", "--port", str(tmp_path / "imu")) == (
