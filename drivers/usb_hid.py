@@ -30,6 +30,10 @@ FIELD_TYPES = {  # USB is little-endian; a "be" suffix reads a big-endian field
     "float64": "d",
 }
 SENSOR_AXES = (("ax", "ay", "az"), ("mx", "my", "mz"), ("gx", "gy", "gz"))
+# a bridge's own clock, in seconds a tick: its rows are timed by it, not on arrival, which the
+# host's USB polling and scheduling blur (several reports read at once arrive together)
+TIME_FIELDS = {"t_s": 1.0, "t_ms": 1e-3, "t_us": 1e-6}
+UNSIGNED = frozenset("HI")  # the struct codes of FIELD_TYPES whose counters wrap round to 0
 
 
 @dataclass(frozen=True)
@@ -39,13 +43,15 @@ class ReportLayout:
     report_id: int = 1  # 0: the device numbers no reports, and its fields start the report
     offset: int = 1  # first field, counted from the report id byte
     fields: tuple[str, ...] = NINE_AXES  # SKIPPED_FIELD where one is passed over
-    field_format: str = "<h"  # struct format of one field: int16 little-endian
+    field_format: str = "<h"  # struct format of a field: int16 little-endian
+    types: tuple[str, ...] = ()  # each field's struct code where not field_format's, else ""
 
     @classmethod
     def parse(cls, text: str) -> "ReportLayout":
-        """A layout from `ID:TYPE:FIELDS`, e.g. `3:float32:ax,ay,az,_,mx,my,mz`: the report id
-        (0 where the device numbers none), a type of FIELD_TYPES, and the fields in order, of
-        NINE_AXES or SKIPPED_FIELD. ValueError says what is wrong with it."""
+        """A layout from `ID:TYPE:FIELDS`, e.g. `3:int16:t_ms=uint32,ax,ay,az,_,mx,my,mz`: the
+        report id (0 where the device numbers none), a type of FIELD_TYPES, and the fields in
+        order, of NINE_AXES, TIME_FIELDS or SKIPPED_FIELD, each of TYPE unless `=` gives its own.
+        ValueError says what is wrong with it."""
         parts = text.split(":")
         if len(parts) != 3:
             raise ValueError(
@@ -65,38 +71,82 @@ class ReportLayout:
                 f"field type {type_name!r}: give one of {', '.join(FIELD_TYPES)} (a 'be' suffix "
                 "for big-endian)"
             )
-        fields = tuple(name.strip() for name in field_text.split(","))
-        unknown = [n for n in fields if n not in (*NINE_AXES, SKIPPED_FIELD)]
+        fields, types = [], []
+        for field in field_text.split(","):
+            name, typed, own = (part.strip() for part in field.partition("="))
+            if typed and own not in FIELD_TYPES:
+                raise ValueError(
+                    f"field {field.strip()!r}: its type is one of {', '.join(FIELD_TYPES)}"
+                )
+            fields.append(name)
+            types.append(FIELD_TYPES[own] if typed else "")
+        unknown = [n for n in fields if n not in (*NINE_AXES, *TIME_FIELDS, SKIPPED_FIELD)]
         if unknown:
             raise ValueError(
-                f"field {unknown[0]!r}: name each of {', '.join(NINE_AXES)}, or "
-                f"{SKIPPED_FIELD} for one passed over"
+                f"field {unknown[0]!r}: name each of {', '.join(NINE_AXES)}, a clock "
+                f"({', '.join(TIME_FIELDS)}), or {SKIPPED_FIELD} for one passed over"
             )
         named = [n for n in fields if n != SKIPPED_FIELD]
         repeated = sorted({n for n in named if named.count(n) > 1})
         if repeated:
             raise ValueError(f"field {repeated[0]} is named twice")
+        clocks = [n for n in named if n in TIME_FIELDS]
+        if len(clocks) > 1:
+            raise ValueError(f"fields {' and '.join(clocks)} are two clocks: name one")
         if not any(all(axis in named for axis in axes) for axes in SENSOR_AXES):
             raise ValueError(
                 "the fields hold no sensor's three axes (ax,ay,az, mx,my,mz or gx,gy,gz)"
             )
-        return cls(report_id, 1 if report_id else 0, fields, (">" if big else "<") + code)
+        return cls(
+            report_id,
+            1 if report_id else 0,
+            tuple(fields),
+            (">" if big else "<") + code,
+            tuple(types) if any(types) else (),
+        )
+
+    @property
+    def codes(self) -> tuple[str, ...]:
+        """Each field's struct code, without the byte order."""
+        own = self.types or ("",) * len(self.fields)
+        return tuple(code or self.field_format[1:] for code in own)
+
+    @property
+    def named(self) -> tuple[str, ...]:
+        """The fields `unpack` returns, in order: all but those passed over."""
+        return tuple(n for n in self.fields if n != SKIPPED_FIELD)
+
+    @property
+    def clock(self) -> str | None:
+        """The field of TIME_FIELDS that times the rows, if the report carries one."""
+        return next((n for n in self.named if n in TIME_FIELDS), None)
 
     @property
     def columns(self) -> tuple[str, ...]:
-        return tuple(n for n in self.fields if n != SKIPPED_FIELD)
+        """The sensors' columns a row holds after its time."""
+        return tuple(n for n in self.named if n not in TIME_FIELDS)
 
     @property
     def text(self) -> str:
         """The layout as `parse` reads it (its offset past the id is `parse`'s own)."""
-        name = {code: name for name, code in FIELD_TYPES.items()}[self.field_format[1:]]
+        names = {code: name for name, code in FIELD_TYPES.items()}
         big = "be" if self.field_format[0] == ">" else ""
-        return f"{self.report_id}:{name}{big}:{','.join(self.fields)}"
+        own = self.types or ("",) * len(self.fields)
+        fields = [f"{n}={names[c]}" if c else n for n, c in zip(self.fields, own, strict=True)]
+        return f"{self.report_id}:{names[self.field_format[1:]]}{big}:{','.join(fields)}"
+
+    @property
+    def _struct(self) -> str:
+        """The struct format of the fields, those passed over as pad bytes."""
+        return self.field_format[0] + "".join(
+            f"{struct.calcsize(code)}x" if name == SKIPPED_FIELD else code
+            for name, code in zip(self.fields, self.codes, strict=True)
+        )
 
     @property
     def length(self) -> int:
         """The bytes a report of this layout holds, up to its last field."""
-        return self.offset + struct.calcsize(self.field_format) * len(self.fields)
+        return self.offset + struct.calcsize(self._struct)
 
     def unpack(self, report: bytes) -> tuple[float, ...] | None:
         """The fields of a report with this layout's id, or None for another report."""
@@ -104,11 +154,9 @@ class ReportLayout:
             return None
         if len(report) < self.length:
             return None
-        size = struct.calcsize(self.field_format)
-        code = self.field_format[0] + "".join(
-            f"{size}x" if n == SKIPPED_FIELD else self.field_format[1:] for n in self.fields
+        values = tuple(
+            float(v) for v in struct.unpack(self._struct, report[self.offset : self.length])
         )
-        values = tuple(float(v) for v in struct.unpack(code, report[self.offset : self.length]))
         return values if all(math.isfinite(v) for v in values) else None  # a float's NaN
 
     def mismatch(self, report: bytes) -> str:
@@ -200,6 +248,7 @@ class UsbHid:
         self._clock = clock
         self.skipped = 0
         self.last_skip = ""
+        self._device_clock = DeviceClock(layout)
         self._device = device_factory()
         try:
             if path is not None:
@@ -225,6 +274,7 @@ class UsbHid:
                 "offset": layout.offset,
                 "fields": list(layout.fields),
                 "field_format": layout.field_format,
+                "layout": layout.text,  # as --hid-report gives it, each field's own type said
             },
             **({"counts_per_unit": self._counts_per_unit} if self._counts_per_unit else {}),
         }
@@ -248,10 +298,41 @@ class UsbHid:
                     self.skipped += 1  # another report, or a short one
                     self.last_skip = self._layout.mismatch(bytes(report))
                 else:
-                    rows.append([self._clock() - self._t0, *values])
+                    t_s, readings = self._device_clock.split(values)
+                    rows.append([self._clock() - self._t0 if t_s is None else t_s, *readings])
             if not report or self._clock() >= deadline:
                 break
         return np.asarray(rows, dtype=np.float64).reshape(-1, len(self.columns))
 
     def close(self) -> None:
         self._device.close()
+
+
+class DeviceClock:
+    """The time of a layout's reports by the bridge's own clock field, from its first report's;
+    an unsigned counter that wraps round to 0 (a uint16 of ms does each 65.5 s) is unwrapped."""
+
+    def __init__(self, layout: ReportLayout) -> None:
+        clock = layout.clock
+        self._at = None if clock is None else layout.named.index(clock)
+        self._seconds = TIME_FIELDS.get(clock or "", 1.0)
+        code = "" if clock is None else layout.codes[layout.fields.index(clock)]
+        self._modulus = 2 ** (8 * struct.calcsize(code)) if code in UNSIGNED else None
+        self._first: float | None = None
+        self._last = 0.0
+        self._wrapped = 0
+
+    def split(self, values: tuple[float, ...]) -> tuple[float | None, tuple[float, ...]]:
+        """One report's `values` (of `layout.named`) as its seconds since the first report,
+        or None where the layout has no clock (the rows are then timed on arrival), and its
+        readings (of `layout.columns`)."""
+        if self._at is None:
+            return None, values
+        ticks = values[self._at]
+        if self._first is None:
+            self._first = ticks
+        elif self._modulus is not None and ticks < self._last:
+            self._wrapped += self._modulus
+        self._last = ticks
+        readings = values[: self._at] + values[self._at + 1 :]
+        return (ticks + self._wrapped - self._first) * self._seconds, readings

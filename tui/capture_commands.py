@@ -218,8 +218,11 @@ def driver_flags(parser: argparse.ArgumentParser, default: str) -> None:
         metavar="ID:TYPE:FIELDS",
         help="hid: the bridge's input report, its id (0: none), field type ("
         + ", ".join(FIELD_TYPES)
-        + "; a be suffix for big-endian) and fields in order, _ for one passed over (default "
-        "1:int16:" + ",".join(NINE_AXES) + ", the chip's registers)",
+        + "; a be suffix for big-endian) and fields in order: axes, _ for one passed over, and "
+        "t_ms, t_us or t_s for its own clock, which then times the rows; NAME=TYPE for a field "
+        "of another type, as t_ms=uint32 (default 1:int16:"
+        + ",".join(NINE_AXES)
+        + ", the chip's registers)",
     )
     units_flag(
         parser,

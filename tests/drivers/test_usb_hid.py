@@ -127,6 +127,39 @@ def test_a_report_longer_than_a_full_speed_one_is_read_whole() -> None:
     assert source.last_skip == "report id 1, where the layout reads id 2"
 
 
+def test_a_bridges_own_clock_times_its_rows_and_a_wrapping_counter_is_unwrapped() -> None:
+    """A uint16 of ms wraps each 65.5 s; its reports arrive together (one host read), but each
+    row keeps the bridge's time, from its first report's. The rates stay signed int16."""
+    layout = ReportLayout.parse("1:int16:t_ms=uint16,gx,gy,gz")
+    assert layout.columns == ("gx", "gy", "gz")
+    assert (layout.clock, layout.codes, layout.length) == ("t_ms", ("H", "h", "h", "h"), 9)
+    assert ReportLayout.parse(layout.text) == layout
+    ticks = [65_526, 65_531, 0, 5, 10]  # 5 ms apart, wrapping after the second
+    fake = FakeHid([struct.pack("<BH3h", 1, t, -100, 200, -300) for t in ticks])
+    source = UsbHid(0x2341, 0x8036, layout=layout, device_factory=lambda: fake, clock=lambda: 7.0)
+    assert source.columns == ("t_s", "gx", "gy", "gz")
+    rows = source.read(0.01)
+    np.testing.assert_allclose(rows[:, 0], [0.0, 0.005, 0.010, 0.015, 0.020])
+    np.testing.assert_array_equal(rows[:, 1:], [[-100, 200, -300]] * 5)
+    assert source.device()["report"]["layout"] == "1:int16:t_ms=uint16,gx,gy,gz"
+
+
+def test_a_field_of_its_own_type_passed_over_takes_its_own_size() -> None:
+    layout = ReportLayout.parse("2:int16:_=float64,ax,ay,az")
+    assert layout.length == 1 + 8 + 3 * 2
+    report = bytes([2]) + struct.pack("<d3h", 1e300, 1000, -20, 5)
+    assert layout.unpack(report) == (1000.0, -20.0, 5.0)
+
+
+def test_a_float_clock_in_seconds_is_read_as_it_is() -> None:
+    layout = ReportLayout.parse("0:float32:ax,ay,az,t_s")
+    fake = FakeHid([struct.pack("<4f", 0.0, 0.0, 1.0, t) for t in (12.5, 12.75, 13.0)])
+    source = UsbHid(path=b"/dev/hidraw1", layout=layout, device_factory=lambda: fake)
+    rows = source.read(0.01)
+    np.testing.assert_allclose(rows[:, 0], [0.0, 0.25, 0.5])
+    np.testing.assert_array_equal(rows[:, 1:], [[0.0, 0.0, 1.0]] * 3)
+
+
 @pytest.mark.parametrize(
     ("text", "said"),
     [
@@ -137,6 +170,8 @@ def test_a_report_longer_than_a_full_speed_one_is_read_whole() -> None:
         ("1:int16:ax,ay,az,temp", "field 'temp': name each of ax, ay, az"),
         ("1:int16:ax,ay,az,ax", "field ax is named twice"),
         ("1:int16:ax,ay,mz,_", "the fields hold no sensor's three axes"),
+        ("1:int16:t_ms,t_us,ax,ay,az", "fields t_ms and t_us are two clocks: name one"),
+        ("1:int16:t_ms=int64,ax,ay,az", "field 't_ms=int64': its type is one of int16, uint16"),
     ],
 )
 def test_a_layout_that_cannot_be_read_says_why(text: str, said: str) -> None:

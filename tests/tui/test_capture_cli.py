@@ -285,19 +285,22 @@ class device:
 
 
 def test_a_bridges_own_report_layout_is_captured_as_declared(tmp_path) -> None:
-    """A bridge sending report id 3: a float32 counter, then the gyroscope in dps as float32,
-    with a report of another id now and then; its rows are the rates, the counter passed over."""
+    """A bridge sending report id 3: its clock in ms as a uint32, then the gyroscope in dps as
+    float32, with a report of another id now and then: its rows are the rates, timed by its
+    clock, 10 ms apart, however the host read them."""
     (tmp_path / "fake").mkdir()
     (tmp_path / "fake" / "hid.py").write_text(FAKE_HIDAPI)
     rng = np.random.default_rng(0)
     rates = np.float32([0.5, -0.25, 1.0] + 0.05 * rng.normal(size=(300, 3)))
-    reports = [bytes([3]) + struct.pack("<4f", k, *rate) for k, rate in enumerate(rates)]
+    reports = [
+        bytes([3]) + struct.pack("<I3f", 5000 + 10 * k, *rate) for k, rate in enumerate(rates)
+    ]
     reports[100:100] = [bytes([4]) + bytes(8)]
     (tmp_path / "reports.hex").write_text("\n".join(r.hex() for r in reports))
     env = {"PYTHONPATH": str(tmp_path / "fake"), "FAKE_HID_REPORTS": str(tmp_path / "reports.hex")}
     result = run_cli(
         "capture", "gyro-bias", "--into", "bridge", "--hid", "2341:8036",
-        "--hid-report", "3:float32:_,gx,gy,gz", "--units", "gyro=1", "--seconds", "3",
+        "--hid-report", "3:float32:t_ms=uint32,gx,gy,gz", "--units", "gyro=1", "--seconds", "3",
         "--sessions-dir", str(tmp_path / "s"), env=env,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
@@ -307,11 +310,13 @@ def test_a_bridges_own_report_layout_is_captured_as_declared(tmp_path) -> None:
     (folder,) = (tmp_path / "s").iterdir()
     session = Session.open(folder)
     assert session.device["report"] == {
-        "id": 3, "offset": 1, "fields": ["_", "gx", "gy", "gz"], "field_format": "<f",
+        "id": 3, "offset": 1, "fields": ["t_ms", "gx", "gy", "gz"], "field_format": "<f",
+        "layout": "3:float32:t_ms=uint32,gx,gy,gz",
     }  # fmt: skip
     table = session.read_raw("gyro-bias")
     assert table.columns == ("t_s", "gx", "gy", "gz")
     np.testing.assert_allclose(table.get("gx", "gy", "gz"), rates, rtol=1e-7)
+    np.testing.assert_allclose(table.get("t_s")[:, 0], np.arange(len(rates)) * 0.01, atol=1e-9)
     said = re.search(r"bias \(dps\): x (\S+) .* y (\S+) .* z (\S+) ", result.stdout)
     assert said is not None, result.stdout
     np.testing.assert_allclose([float(v) for v in said.groups()], rates.mean(axis=0), atol=6e-4)
