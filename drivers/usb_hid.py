@@ -294,11 +294,15 @@ class UsbHid:
                 ) from None
             if report:
                 values = self._layout.unpack(bytes(report))
+                timed = None if values is None else self._device_clock.split(values)
                 if values is None:
                     self.skipped += 1  # another report, or a short one
                     self.last_skip = self._layout.mismatch(bytes(report))
+                elif timed is None:
+                    self.skipped += 1
+                    self.last_skip = f"its {self._layout.clock} went back"
                 else:
-                    t_s, readings = self._device_clock.split(values)
+                    t_s, readings = timed
                     rows.append([self._clock() - self._t0 if t_s is None else t_s, *readings])
             if not report or self._clock() >= deadline:
                 break
@@ -322,16 +326,19 @@ class DeviceClock:
         self._last = 0.0
         self._wrapped = 0
 
-    def split(self, values: tuple[float, ...]) -> tuple[float | None, tuple[float, ...]]:
+    def split(self, values: tuple[float, ...]) -> tuple[float | None, tuple[float, ...]] | None:
         """One report's `values` (of `layout.named`) as its seconds since the first report,
         or None where the layout has no clock (the rows are then timed on arrival), and its
-        readings (of `layout.columns`)."""
+        readings (of `layout.columns`). None for a report whose clock went back, where it is
+        no counter that wraps: a report out of order, or a bridge restarted."""
         if self._at is None:
             return None, values
         ticks = values[self._at]
         if self._first is None:
             self._first = ticks
-        elif self._modulus is not None and ticks < self._last:
+        elif ticks < self._last:
+            if self._modulus is None:
+                return None
             self._wrapped += self._modulus
         self._last = ticks
         readings = values[: self._at] + values[self._at + 1 :]

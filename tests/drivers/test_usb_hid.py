@@ -151,13 +151,15 @@ def test_a_field_of_its_own_type_passed_over_takes_its_own_size() -> None:
     assert layout.unpack(report) == (1000.0, -20.0, 5.0)
 
 
-def test_a_float_clock_in_seconds_is_read_as_it_is() -> None:
+def test_a_float_clock_in_seconds_is_read_as_it_is_and_a_report_it_puts_back_is_skipped() -> None:
     layout = ReportLayout.parse("0:float32:ax,ay,az,t_s")
-    fake = FakeHid([struct.pack("<4f", 0.0, 0.0, 1.0, t) for t in (12.5, 12.75, 13.0)])
+    times = (12.5, 12.75, 12.6, 13.0)  # the third out of order: it wraps round no counter
+    fake = FakeHid([struct.pack("<4f", 0.0, 0.0, 1.0, t) for t in times])
     source = UsbHid(path=b"/dev/hidraw1", layout=layout, device_factory=lambda: fake)
     rows = source.read(0.01)
     np.testing.assert_allclose(rows[:, 0], [0.0, 0.25, 0.5])
     np.testing.assert_array_equal(rows[:, 1:], [[0.0, 0.0, 1.0]] * 3)
+    assert (source.skipped, source.last_skip) == (1, "its t_s went back")
 
 
 @pytest.mark.parametrize(
