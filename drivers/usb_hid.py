@@ -227,7 +227,8 @@ def hidapi_device() -> HidDevice:
 
 
 class UsbHid:
-    """Rows from HID input reports of `layout`, timed on arrival."""
+    """Rows from HID input reports of `layout`, timed by its clock field where it has one,
+    else on arrival."""
 
     def __init__(
         self,
