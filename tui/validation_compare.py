@@ -1,6 +1,7 @@
 """Another tool's calibration held to a session's validation samples beside the session's:
 what `profile --compare` shows of a vehicle's or a MotionCal board's own calibration."""
 
+import functools
 from collections.abc import Mapping
 from typing import Any
 
@@ -22,6 +23,11 @@ def print_validation(
     calibration (`theirs`, `A @ raw + b` of the session's counts, held by `who`) and by the
     session's: how far each leaves them from a sphere, each at its own size."""
     shown = [s for s in ("mag", "accel") if s in theirs and s in calibration["sensors"]]
+    # both sensors come of one tumble step and revision: its table and raw file read once
+    validated = functools.cache(
+        lambda revision, step: session.residual_rows(revision, step, "validation")
+    )
+    raw_of = functools.cache(session.read_raw)
     if shown:
         print("  the session's validation samples, norm RMS % about each one's mean field:")
     for sensor in shown:
@@ -30,11 +36,11 @@ def print_validation(
         step, revision = source.get("step"), source.get("revision")
         if step is None or revision is None:
             continue
-        rows = session.residual_rows(revision, step, "validation", sensor)
+        rows = validated(revision, step).get(sensor, np.zeros(0, dtype=np.intp))
         if not len(rows):
             print(f"    {sensor:<6}no validation samples: the session was fitted with --holdout 0")
             continue
-        raw = session.read_raw(step).get(*SENSOR_COLUMNS[sensor])[rows]
+        raw = raw_of(step).get(*SENSOR_COLUMNS[sensor])[rows]
         cells = []
         for A, b in (theirs[sensor], (np.array(fit["A"]), np.array(fit["b"]))):
             spread, size = norm_spread_pct(raw @ A.T + b)

@@ -740,9 +740,9 @@ class Session:
             fsync_dir(fits_dir)
             return revision
 
-    def residual_rows(self, revision: str, step: str, kind: str, sensor: str) -> NDArray[np.intp]:
-        """The rows of `step`'s raw file that revision `revision`'s fit of `sensor` trained on
-        (`kind` "train") or validated on ("validation"), from its residual table, whose hash
+    def residual_rows(self, revision: str, step: str, kind: str) -> dict[str, NDArray[np.intp]]:
+        """The rows of `step`'s raw file that revision `revision`'s fit of each sensor trained
+        on (`kind` "train") or validated on ("validation"), from its residual table, whose hash
         is checked first."""
         problems = self.revision_problems(revision)
         if problems:
@@ -753,11 +753,14 @@ class Session:
                 f"{self.id}: revision {revision} has no {kind} residuals of {step}: replay "
                 "the session"
             )
+        rows: dict[str, list[int]] = {}
         with path.open(newline="") as handle:
             lines = csv.reader(handle)
             at = next(lines).index("row")
-            rows = [int(float(line[at])) for line in lines if line and line[0] == sensor]
-        return np.array(rows, dtype=np.intp)
+            for line in lines:
+                if line:
+                    rows.setdefault(line[0], []).append(int(float(line[at])))
+        return {sensor: np.array(listed, dtype=np.intp) for sensor, listed in rows.items()}
 
     def write_calibration(self, calibration: Mapping[str, Any]) -> None:
         """Write calibration.json, only ever one its schema accepts: the file other tools read
