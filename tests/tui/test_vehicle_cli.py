@@ -11,6 +11,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -43,6 +44,17 @@ def simulated(tmp_path_factory):
     return where, truth, json.loads((folder / "calibration.json").read_text())
 
 
+def send_to(
+    port: str, backup: Path, where: tuple[str, ...], *flags: str
+) -> subprocess.CompletedProcess[str]:
+    """`tumblecal send sim --device mavlink` to the vehicle on `port`, its values saved first
+    to `backup`."""
+    return run_cli(
+        "send", "sim", "--device", "mavlink", "--port", port, "--backup", str(backup), *flags,
+        *where,
+    )  # fmt: skip
+
+
 def distortion_pct(corrected: np.ndarray, magnitude: float) -> float:
     return float(100 * np.sqrt(np.mean((np.linalg.norm(corrected, axis=1) / magnitude - 1) ** 2)))
 
@@ -59,8 +71,7 @@ def test_the_vehicle_holds_the_exported_parameters_and_keeps_its_old_ones(
                    *where).returncode == 0  # fmt: skip
     backup = tmp_path / "before"
     with PtyAutopilot(EmulatedAutopilot(autopilot, blank, system=3)) as vehicle:
-        sent = run_cli("send", "sim", "--device", "mavlink", "--port", vehicle.path,
-                       "--backup", str(backup), *where)  # fmt: skip
+        sent = send_to(vehicle.path, backup, where)
     assert sent.returncode == 0, sent.stderr
     held = vehicle.autopilot.values
     said = "19 parameters on ArduPilot" if autopilot == "ardupilot" else "18 parameters on PX4"
@@ -100,8 +111,7 @@ def test_a_sensor_the_vehicle_lacks_sets_nothing(simulated, tmp_path) -> None:
     where, _, _ = simulated
     backup = tmp_path / "before.param"
     with PtyAutopilot(EmulatedAutopilot("ardupilot", uncalibrated_parameters(ARDUPILOT, 1))) as v:
-        refused = run_cli("send", "sim", "--device", "mavlink", "--port", v.path,
-                          "--instance", "2", "--backup", str(backup), *where)  # fmt: skip
+        refused = send_to(v.path, backup, where, "--instance", "2")
     assert refused.returncode == 1
     assert refused.stderr.strip().splitlines() == [
         "tumblecal: error: ArduPilot (system 1) has no COMPASS_OFS2_X, COMPASS_OFS2_Y, "
@@ -120,8 +130,7 @@ def test_a_parameter_that_never_comes_back_is_named_and_the_old_values_kept(
     blank = uncalibrated_parameters(PX4, 0)
     deaf = EmulatedAutopilot("px4", blank, deaf_to=["CAL_ACC0_YOFF"])
     with PtyAutopilot(deaf) as vehicle:
-        sent = run_cli("send", "sim", "--device", "mavlink", "--port", vehicle.path,
-                       "--backup", str(backup), *where)  # fmt: skip
+        sent = send_to(vehicle.path, backup, where)
     assert sent.returncode == 1
     assert sent.stderr.strip().splitlines() == [
         "tumblecal: error: 1 of 18 parameters did not come back from the vehicle at the value "
@@ -150,8 +159,7 @@ def test_an_unplugged_cable_while_setting_says_where_the_old_values_are(
     backup = tmp_path / "before.param"
     blank = uncalibrated_parameters(ARDUPILOT, 1)
     with PulledOnSet(EmulatedAutopilot("ardupilot", blank)) as vehicle:
-        sent = run_cli("send", "sim", "--device", "mavlink", "--port", vehicle.path,
-                       "--backup", str(backup), *where)  # fmt: skip
+        sent = send_to(vehicle.path, backup, where)
     assert sent.returncode == 1
     (line,) = sent.stderr.strip().splitlines()
     assert line.endswith(f"; its values before are in {backup}"), line
@@ -185,8 +193,7 @@ def test_emulate_serves_an_autopilot_that_send_sets(simulated, tmp_path) -> None
         said = emulate.stdout.readline()
         assert said.startswith("PX4 over MAVLink on /dev/pts/")
         port = said.split()[4]
-        sent = run_cli("send", "sim", "--device", "mavlink", "--port", port,
-                       "--backup", str(tmp_path / "b.params"), *where)  # fmt: skip
+        sent = send_to(port, tmp_path / "b.params", where)
         assert sent.returncode == 0, sent.stderr
         assert "set 18 parameters on PX4 (system 1)" in sent.stdout
     finally:
@@ -299,8 +306,7 @@ def test_a_vehicle_served_on_tcp_as_ardupilots_sitl_is_reached_by_its_url(
     vehicle.start()
     url = f"socket://127.0.0.1:{server.getsockname()[1]}"
     try:
-        sent = run_cli("send", "sim", "--device", "mavlink", "--port", url,
-                       "--backup", str(tmp_path / "before.param"), *where)  # fmt: skip
+        sent = send_to(url, tmp_path / "before.param", where)
     finally:
         finished.set()
         vehicle.join(timeout=5)
