@@ -56,7 +56,7 @@ from tumblecal.tui.calibration_commands import (
 from tumblecal.tui.capture_summary import summary_json, summary_lines
 from tumblecal.tui.interrupts import HeldStop, exit_code, interrupted_by
 from tumblecal.tui.motioncal_commands import WAIT_S, run_board_profile
-from tumblecal.tui.output import OutputError
+from tumblecal.tui.output import OutputError, say
 from tumblecal.tui.session_commands import (
     existing_session,
     open_session,
@@ -518,7 +518,7 @@ def run_capture(args: argparse.Namespace) -> int:
             + ("again with --resume" if args.resume else "again")
         )
     for note in result.notes:
-        print(f"warning: {note}", file=sys.stderr)
+        say(f"warning: {note}", sys.stderr)
     where = f"{session.id} step {args.step}"
     if result.error is not None:
         raise SessionError(
@@ -532,7 +532,7 @@ def run_capture(args: argparse.Namespace) -> int:
     more = f" more, {result.samples} in all," if result.added < result.samples else ""
     print(f"captured {result.added} samples{more} into {where} ({session.path})")
     for line in summary_lines(session, args.step, table):
-        print(line)
+        say(line)
     return 0
 
 

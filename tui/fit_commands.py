@@ -41,6 +41,7 @@ from tumblecal.tui.arguments import (
     random_seed,
     signed_axes,
 )
+from tumblecal.tui.output import say
 from tumblecal.tui.plots import PLOT_ROWS, angle_plot, circle_plot, rest_allan_plot
 from tumblecal.tui.report import summary
 from tumblecal.tui.step_inputs import StepInput, TimeSpec, load_step, load_tumble, recording_name
@@ -359,7 +360,7 @@ def run_fit(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(calibration.to_dict(), indent=2))
     else:
-        print(summary(calibration))
+        say(summary(calibration))
     if getattr(args, "plot", False):
         file = sys.stderr if args.json else None  # the JSON on stdout stays whole
         if args.step == "ellipse2d":

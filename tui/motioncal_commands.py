@@ -31,6 +31,7 @@ from tumblecal.tui.calibration_commands import (
     refuse_flags,
     session_calibration,
 )
+from tumblecal.tui.output import say
 from tumblecal.tui.session_commands import open_session, sessions_flag
 from tumblecal.tui.validation_compare import print_validation
 from tumblecal.tui.vehicle_commands import print_set, set_on_vehicle
@@ -157,7 +158,7 @@ def print_packet(sent: BoardPacket) -> None:
     for sensor in sent.kept:
         print(f"  kept the board's own {sensor} offsets: the session has no fit for them")
     for note in sent.notes:
-        print(f"  note: {note}")
+        say(f"  note: {note}")
 
 
 def print_values(
@@ -224,5 +225,5 @@ def run_board_profile(args: argparse.Namespace) -> int:
     counts = device_counts(calibration["device"])
     print_validation(session, calibration, board_maps(held, library, counts), "board")
     for note in sent.notes:
-        print(f"  note: {note}")
+        say(f"  note: {note}")
     return 0

@@ -1,7 +1,11 @@
-"""Where a command's output goes: a file written whole, or stdout for `-`."""
+"""Where a command's output goes: a file written whole, or stdout for `-`; and readable lines
+on a terminal."""
 
 import os
+import re
+import shutil
 import sys
+import textwrap
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -59,3 +63,31 @@ def named(path: Path) -> str:
 def report(path: Path, message: str) -> None:
     """Say what was written: on stderr when the data itself went to stdout."""
     print(message, file=sys.stderr if str(path) == "-" else sys.stdout)
+
+
+# what a wrapped line's rest is indented under: a warning's or note's text, or the text after a
+# summary's label column ("fit         model ...")
+LINE_HEAD = re.compile(r"\s*(?:warning: |note: |! |\S+(?: \S+)? {2,})?")
+
+
+def say(text: str, file: TextIO | None = None) -> None:
+    """Print `text`; on a terminal, each line wider than it is wrapped under its own text, so a
+    warning reads whole at 80 columns over SSH. A file or pipe gets every line whole, for a
+    script to grep."""
+    file = file or sys.stdout
+    if file.isatty():
+        width = shutil.get_terminal_size().columns
+        text = "\n".join(_wrapped(line, width) for line in text.splitlines())
+    print(text, file=file)
+
+
+def _wrapped(line: str, width: int) -> str:
+    if len(line) <= width:
+        return line
+    head = LINE_HEAD.match(line)
+    indent = len(head.group(0)) if head else 0
+    if indent > width // 3:  # a long label leaves too narrow a column: indent a little
+        indent = len(line) - len(line.lstrip()) + 4
+    return textwrap.fill(
+        line, width, subsequent_indent=" " * indent, break_long_words=False, break_on_hyphens=False
+    )

@@ -51,6 +51,7 @@ from tumblecal.tui.arguments import (
     signed_axes,
     units_flag,
 )
+from tumblecal.tui.output import say
 from tumblecal.tui.report import describe_replay, local_field_text, methods_text
 from tumblecal.tui.step_inputs import (
     TimeSpec,
@@ -379,7 +380,7 @@ def run_import(args: argparse.Namespace) -> int:
                 session.remove_if_empty()
         raise StorageError(f"{error}; nothing was imported, import again once it fits") from None
     for warning in loaded.skipped_warnings():
-        print(f"warning: {warning}")
+        say(f"warning: {warning}")
     print(f"imported {len(table.data)} rows into {session.id} step {args.step} ({session.path})")
     said = loaded.units_said("import again with --units gyro=1", implied)
     if said is not None:
@@ -455,12 +456,12 @@ def run_replay(args: argparse.Namespace) -> int:
             "leave it out"
         )
     for line in restated_lines(session, args):
-        print(line, file=sys.stderr if args.json else sys.stdout)  # --json: stdout is the file
+        say(line, sys.stderr if args.json else sys.stdout)  # --json: stdout is the file
     replay = replay_session(session, StepOptions(tumble=TumbleOptions(method=args.method)))
     if args.json:
         print(json.dumps(replay.calibration, indent=2))
     else:
-        print(describe_replay(replay))
+        say(describe_replay(replay))
         print(f"wrote {session.path / 'calibration.json'}")
     if replay.failed:  # the rest is written; a script still hears that a step is missing
         raise CalibrationError(replay.failure_summary())
@@ -591,7 +592,7 @@ def run_check(args: argparse.Namespace) -> int:
         f"{revisions} revision{'s' * (revisions != 1)}{note}"
     )
     for line in notes:
-        print(f"note: {line}")
+        say(f"note: {line}")
     return 0
 
 
@@ -618,7 +619,7 @@ def run_recover(args: argparse.Namespace) -> int:
         f"{revisions} revision{'s' * (revisions != 1)}{kept}"
     )
     for line in recovery.findings:
-        print(f"  {line}")
+        say(f"  {line}")
     shown = path_argument(session.path)
     print(f"next: `tumblecal check {shown}`, then `tumblecal replay {shown}`")
     return 0

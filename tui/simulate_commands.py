@@ -12,7 +12,7 @@ from tumblecal.algorithms.tables import format_rows
 from tumblecal.algorithms.tumble import TumbleOptions, fit_simulated_tumble
 from tumblecal.tui import session_commands
 from tumblecal.tui.arguments import positive_float, positive_int, random_seed
-from tumblecal.tui.output import OutputError, write_output
+from tumblecal.tui.output import OutputError, say, write_output
 from tumblecal.tui.report import summary
 
 SCENARIO_HELP = (
@@ -97,6 +97,6 @@ def run_demo(args: argparse.Namespace) -> int:
                 + (f"{bound:>15.2f}" if bound is not None else f"{'-':>15}")
             )
         print()
-        print(summary(fits["default"]))
+        say(summary(fits["default"]))
         print()
     return 0

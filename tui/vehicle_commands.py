@@ -24,7 +24,7 @@ from tumblecal.algorithms.simulate import device_counts
 from tumblecal.drivers.mavlink_vehicle import MavlinkVehicle, Vehicle
 from tumblecal.drivers.source import DeviceError, PortError
 from tumblecal.tui.calibration_commands import refuse_flags, session_calibration
-from tumblecal.tui.output import write_output
+from tumblecal.tui.output import say, write_output
 from tumblecal.tui.session_commands import open_session
 from tumblecal.tui.validation_compare import print_validation
 
@@ -161,7 +161,7 @@ def run_vehicle_profile(args: argparse.Namespace) -> int:
         session, calibration, vehicle_maps(held, autopilot, instance, counts), "vehicle"
     )
     for note in wanted.notes:
-        print(f"  note: {note}")
+        say(f"  note: {note}")
     return 0
 
 
@@ -177,4 +177,4 @@ def print_set(done: SetOnVehicle, port: str) -> None:
         was = parameter_value(done.before[parameter.name])
         print(f"  {parameter.name:<18}{was:>16} -> {parameter_value(parameter.value)}")
     for note in done.parameters.notes:
-        print(f"  note: {note}")
+        say(f"  note: {note}")
