@@ -4,7 +4,6 @@ on a pty, read through pyserial), fitted, and sent back with `s`, driven by keys
 import asyncio
 
 import numpy as np
-from textual.widgets._footer import FooterKey
 
 from tests.tui.test_app import notifications, open_step, status, until
 from tumblecal.algorithms.motioncal import LIBRARIES
@@ -21,7 +20,10 @@ from tumblecal.tui.state import BoardPort
 
 
 def footer_actions(app) -> set[str]:
-    return {key.action for key in app.screen.query(FooterKey)}
+    """The actions the footer offers: the screen's bindings shown, less those its
+    check_action hides (the footer's own rule)."""
+    bindings = app.screen.active_bindings.values()
+    return {active.binding.action for active in bindings if active.binding.show}
 
 
 def test_s_sends_the_tumbles_fit_to_the_board_it_was_recorded_from(tmp_path) -> None:
