@@ -1,10 +1,13 @@
 """Shared fixtures: where the real recordings are, and a way to run the command line."""
 
+import fcntl
 import os
 import resource
 import signal
+import struct
 import subprocess
 import sys
+import termios
 from pathlib import Path
 
 import pytest
@@ -48,6 +51,29 @@ def run_cli(
         timeout=120,
         preexec_fn=None if file_limit is None else small_files,
     )
+
+
+def on_a_terminal(*args: str, stream: str = "stdout", columns: int = 80) -> str:
+    """What `tumblecal ARGS` shows on a terminal `columns` wide: its `stream` ("stdout" or
+    "stderr") a pty, the other thrown away. It must exit 0."""
+    master, slave = os.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, columns, 0, 0))
+    env = {key: value for key, value in os.environ.items() if key not in ("COLUMNS", "LINES")}
+    streams = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, stream: slave}
+    command = subprocess.Popen(
+        [sys.executable, "-m", "tumblecal.tui.cli", *args], env=env, **streams
+    )
+    os.close(slave)
+    shown = b""
+    try:
+        while chunk := os.read(master, 4096):
+            shown += chunk
+    except OSError:  # the command ended and closed its end
+        pass
+    finally:
+        os.close(master)
+    assert command.wait(timeout=60) == 0, shown
+    return shown.decode().replace("\r\n", "\n")
 
 
 def tumble_only_session(sessions: Path, label: str = "tumble-only") -> tuple[str, ...]:

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from serial.tools.list_ports_common import ListPortInfo
 
-from tests.conftest import fields_only_session, run_cli
+from tests.conftest import fields_only_session, on_a_terminal, run_cli
 from tests.real_data import ROOT
 from tests.sources import SignalledMidRead, circuitpython_loop
 from tumblecal.algorithms.export import profile_fields
@@ -74,22 +74,10 @@ def start_capture(tmp_path, step: str, label: str, *flags: str) -> subprocess.Po
 
 def capture_on_a_terminal(tmp_path, step: str, seconds: str) -> str:
     """What `tumblecal capture` shows on a terminal's stderr (a pty) while it records."""
-    master, slave = os.openpty()
-    capture = subprocess.Popen(
-        [sys.executable, "-m", "tumblecal.tui.cli", "capture", step, "--into", "live",
-         "--driver", "simulator", "--speed", "60", "--seconds", seconds,
-         "--sessions-dir", str(tmp_path)],
-        stdout=subprocess.DEVNULL, stderr=slave,
+    return on_a_terminal(
+        "capture", step, "--into", "live", "--driver", "simulator", "--speed", "60",
+        "--seconds", seconds, "--sessions-dir", str(tmp_path), stream="stderr",
     )  # fmt: skip
-    os.close(slave)
-    shown = b""
-    try:
-        while chunk := os.read(master, 4096):
-            shown += chunk
-    except OSError:  # the capture ended and closed its end
-        pass
-    assert capture.wait(timeout=60) == 0, shown
-    return shown.decode()
 
 
 def test_the_progress_line_shows_coverage_live(tmp_path) -> None:

@@ -1,38 +1,11 @@
 """A summary on a terminal wraps to its width; piped, every line stays whole for scripts."""
 
-import fcntl
 import io
-import os
-import struct
-import subprocess
-import sys
-import termios
 
 import pytest
 
-from tests.conftest import run_cli
+from tests.conftest import on_a_terminal, run_cli
 from tumblecal.tui.output import say
-
-
-def on_a_terminal(*args: str, columns: int) -> str:
-    """What `tumblecal ARGS` shows on a terminal `columns` wide (its stdout a pty)."""
-    master, slave = os.openpty()
-    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, columns, 0, 0))
-    env = {key: value for key, value in os.environ.items() if key not in ("COLUMNS", "LINES")}
-    command = subprocess.Popen(
-        [sys.executable, "-m", "tumblecal.tui.cli", *args], stdout=slave, env=env
-    )
-    os.close(slave)
-    shown = b""
-    try:
-        while chunk := os.read(master, 4096):
-            shown += chunk
-    except OSError:  # the command ended and closed its end
-        pass
-    finally:
-        os.close(master)
-    assert command.wait(timeout=60) == 0, shown
-    return shown.decode().replace("\r\n", "\n")
 
 
 @pytest.fixture(scope="module")
