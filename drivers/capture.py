@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from tumblecal.algorithms.session.directory import Session, same_source
 from tumblecal.algorithms.session.errors import SessionError, StorageError
 from tumblecal.algorithms.session.names import SENSOR_STEPS, column_unit
+from tumblecal.algorithms.session.raw import RawWriter
 from tumblecal.drivers.serial_lines import BURST_ROWS
 from tumblecal.drivers.source import Source, SourceError, never
 
@@ -70,41 +71,13 @@ def capture(
     # a source that knows the tag itself (a simulated turn column) keeps its own
     tags = {name: tag for name, tag in (tags or {}).items() if name not in source.columns}
     columns = (*source.columns, *tags)
-    units = {name: column_unit(name) for name in columns}
     device = source.device()
-    step_options: dict[str, Any] = {
-        **(options or {}),
-        "driver": device.get("driver"),
-        "requested_s": seconds if math.isfinite(seconds) else None,  # None: until stopped
-    }
-    if resume and step in session.steps:
-        recorded = session.step_device(step)
-        if not same_source(device, recorded):
-            raise SessionError(
-                f"{step} in {session.id} was recorded from {device_name(recorded)}, this source "
-                f"is {device_name(device)}: continue it from the same sensor, or capture into "
-                "another session"
-            )
-    # the session's device is its sensor steps' source; a step from another says its own
     other_device = not resume and not same_source(device, session.device)
+    # the session's device is its sensor steps' source; a step from another says its own
     if other_device and step in SENSOR_STEPS and session.take_device(device):
         other_device = False
-    if other_device:
-        step_options["device"] = device
-    if resume:
-        writer = session.resume_step(step, columns)
-        go_on_after = getattr(source, "go_on_after", None)
-        if go_on_after is not None:  # a recording played again would repeat the kept rows
-            go_on_after(writer.samples)
-    else:
-        writer = session.begin_step(step, columns, source.rate_hz, units, step_options)
-    # the source's clock starts again at its own zero: shift it to follow the kept rows
-    follows = None if writer.last_row is None else writer.last_row[0] + 1.0 / source.rate_hz
-    shift: float | None = None
-    # a source that numbers its own turns starts again at 1: number them after those kept
-    turns_after = 0.0
-    if writer.last_row is not None and "turn" in source.columns:
-        turns_after = float(writer.last_row[columns.index("turn")])
+    writer = _step_writer(source, session, step, seconds, columns, resume, options, other_device)
+    after = _After.rows_of(writer, source, columns)
     # `seconds` are the recording's: a simulator or replay plays `pace` of them a wall second
     pace = float(getattr(source, "pace", 1.0))
     complete = False
@@ -115,13 +88,7 @@ def capture(
         while (left := seconds - (clock() - start) * pace) > 0 and not stop():
             rows = source.read(min(BLOCK_S, left / pace))
             if len(rows):
-                if follows is not None:
-                    shift = follows - rows[0, 0] if shift is None else shift
-                    rows = rows.copy()
-                    rows[:, 0] += shift
-                    if turns_after:
-                        turn = rows[:, columns.index("turn")]  # a view: numbered in place
-                        turn[turn > 0] += turns_after
+                rows = after.follow(rows)
                 # `seconds` of the rows' own time: a read that runs past them is cut there
                 within = rows[:, 0] < min(span[0], rows[0, 0]) + seconds
                 past_end = not within.all()
@@ -153,6 +120,75 @@ def capture(
         )
     ran_out = not writer.added and bool(getattr(source, "finished", False))
     return Capture(session, step, writer.samples, writer.added, notes=notes, ran_out=ran_out)
+
+
+def _step_writer(
+    source: Source,
+    session: Session,
+    step: str,
+    seconds: float,
+    columns: tuple[str, ...],
+    resume: bool,
+    options: Mapping[str, Any] | None,
+    other_device: bool,
+) -> RawWriter:
+    """The step begun, or with `resume` continued where its source is the one it was recorded
+    from (a recording played again is told to go on after the rows kept)."""
+    device = source.device()
+    if resume:
+        if step in session.steps:
+            recorded = session.step_device(step)
+            if not same_source(device, recorded):
+                raise SessionError(
+                    f"{step} in {session.id} was recorded from {device_name(recorded)}, this "
+                    f"source is {device_name(device)}: continue it from the same sensor, or "
+                    "capture into another session"
+                )
+        writer = session.resume_step(step, columns)
+        go_on_after = getattr(source, "go_on_after", None)
+        if go_on_after is not None:  # a recording played again would repeat the kept rows
+            go_on_after(writer.samples)
+        return writer
+    step_options: dict[str, Any] = {
+        **(options or {}),
+        "driver": device.get("driver"),
+        "requested_s": seconds if math.isfinite(seconds) else None,  # None: until stopped
+    }
+    if other_device:
+        step_options["device"] = device
+    units = {name: column_unit(name) for name in columns}
+    return session.begin_step(step, columns, source.rate_hz, units, step_options)
+
+
+@dataclass
+class _After:
+    """Rows made to follow those a resumed step kept: a source's clock starts again at its
+    own zero, and one that numbers its own turns starts again at 1."""
+
+    follows: float | None  # the time the first new row takes; None for a new step
+    turn_column: int | None
+    turns_after: float = 0.0
+    shift: float | None = None
+
+    @classmethod
+    def rows_of(cls, writer: RawWriter, source: Source, columns: tuple[str, ...]) -> "_After":
+        last = writer.last_row
+        if last is None:
+            return cls(None, None)
+        turn_column = columns.index("turn") if "turn" in source.columns else None
+        turns_after = 0.0 if turn_column is None else float(last[turn_column])
+        return cls(last[0] + 1.0 / source.rate_hz, turn_column, turns_after)
+
+    def follow(self, rows: NDArray[np.float64]) -> NDArray[np.float64]:
+        if self.follows is None:
+            return rows
+        self.shift = self.follows - rows[0, 0] if self.shift is None else self.shift
+        rows = rows.copy()
+        rows[:, 0] += self.shift
+        if self.turns_after and self.turn_column is not None:
+            turn = rows[:, self.turn_column]  # a view: numbered in place
+            turn[turn > 0] += self.turns_after
+        return rows
 
 
 TOLD_UNITS = ("serial-lines", "usb-hid")  # drivers whose counts per unit a user states

@@ -281,8 +281,7 @@ def load_gyro_truth(path: Path) -> tuple[np.ndarray, np.ndarray]:
 def run_fit(args: argparse.Namespace) -> int:
     # the gyroscope from a tumble's turns: its own columns, truth file and validation
     gyro_tumble = args.step == "tumble" and args.sensor == "gyro"
-    truth = None
-    gyro_truth = None
+    truth = gyro_truth = None
     if getattr(args, "truth", None) is not None and gyro_tumble:
         gyro_truth = load_gyro_truth(args.truth)
     elif getattr(args, "truth", None) is not None:
@@ -309,67 +308,95 @@ def run_fit(args: argparse.Namespace) -> int:
     said = loaded.units_said("fit again with --counts-per-dps 1")
     if said is not None and getattr(args, flag, None) is None:
         warnings.append(said)
-    validation = None
-    if getattr(args, "validation", None) is not None and args.split != "time":
-        raise CalibrationError(
-            f"--split {args.split} is how --holdout splits one recording, and --validation "
-            "gives the validation samples: leave --split out"
-        )
-    if getattr(args, "validation", None) is not None and gyro_tumble:
-        other = _gyro_tumble_input(args, [args.validation], time)
-        validation = other.table
-        warnings += other.skipped_warnings()
-    elif getattr(args, "validation", None) is not None:
-        other = load_step(args.step, [args.validation], loaded.sensor, args.columns, time)
-        validation = other.table
-        warnings += other.skipped_warnings()
+    validation = _validation_input(args, loaded, time, gyro_tumble, warnings)
     if getattr(args, "bias_from", None) is not None:
-        # a bias needs no times: the --rate of untimed turns is not the rest's
-        rest = load_step(
-            "gyro-bias", args.bias_from, None, args.columns, replace(time, rate_hz=None)
+        options = replace(
+            options, gyro_bias_counts=_bias_from(args, loaded, options, time, warnings)
         )
-        warnings += rest.skipped_warnings()
-        bias = gyro_bias_counts(fit_step("gyro-bias", rest.table, options))
-        assert bias is not None  # a fit gives one
-        lacking = bias_lacking(bias, [a for a in SENSOR_COLUMNS["gyro"] if loaded.table.has(a)])
-        if lacking:  # asked for, never passed over
-            raise CalibrationError(
-                f"--bias-from gives no {', '.join(lacking)} rates, which the {args.step} has: "
-                "give a rest of them too (--bias-from once per file)"
-            )
-        options = replace(options, gyro_bias_counts=bias)
     try:
         fit = fit_step(args.step, loaded.table, options, validation)
     except CalibrationError as error:
         raise CalibrationError(failed_fit(args.step, loaded.table, options, error)) from None
     calibration = fit.calibrations[loaded.sensor]
     calibration = replace(calibration, warnings=(*warnings, *calibration.warnings))
+    close = None
     if truth is not None:
         sensor_truth, noise = truth
         train = loaded.table.get(*SENSOR_COLUMNS[loaded.sensor])[calibration.rows["train"]]
         close = sensor_truth.held_against(calibration.A, calibration.b, train, noise)
+    elif gyro_truth is not None:
+        accel_A = np.array(calibration.details["accel"]["A"])
+        close = against_truth(calibration.A, accel_A, *gyro_truth, options.counts_per_unit["gyro"])
+    if close is not None:
         calibration = replace(calibration, details={**calibration.details, "truth": close})
-    if gyro_truth is not None:
-        close = against_truth(
-            calibration.A,
-            np.array(calibration.details["accel"]["A"]),
-            *gyro_truth,
-            options.counts_per_unit["gyro"],
-        )
-        calibration = replace(calibration, details={**calibration.details, "truth": close})
+    show_fit(args, loaded.table, calibration, options)
+    return 0
+
+
+def show_fit(
+    args: argparse.Namespace, table: RawTable, calibration: Calibration, options: StepOptions
+) -> None:
+    """The fit as JSON or a summary, and with `--plot` the recording's plot after it."""
     if args.json:
         print(json.dumps(calibration.to_dict(), indent=2))
     else:
         say(summary(calibration))
-    if getattr(args, "plot", False):
-        file = sys.stderr if args.json else None  # the JSON on stdout stays whole
-        if args.step == "ellipse2d":
-            points = loaded.table.get("x", "y")
-            plot = circle_plot(points, calibration.apply(points), args.radius, CIRCLE_ROWS)
-            print_plot(plot, file)
-        else:
-            print_angle_plots(args.step, loaded.table, calibration, options, file)
-    return 0
+    if not getattr(args, "plot", False):
+        return
+    file = sys.stderr if args.json else None  # the JSON on stdout stays whole
+    if args.step == "ellipse2d":
+        points = table.get("x", "y")
+        plot = circle_plot(points, calibration.apply(points), args.radius, CIRCLE_ROWS)
+        print_plot(plot, file)
+    else:
+        print_angle_plots(args.step, table, calibration, options, file)
+
+
+def _validation_input(
+    args: argparse.Namespace,
+    loaded: StepInput,
+    time: TimeSpec,
+    gyro_tumble: bool,
+    warnings: list[str],
+) -> RawTable | None:
+    """The `--validation` recording's table, where one is given; its skipped lines are said in
+    `warnings`."""
+    if getattr(args, "validation", None) is None:
+        return None
+    if args.split != "time":
+        raise CalibrationError(
+            f"--split {args.split} is how --holdout splits one recording, and --validation "
+            "gives the validation samples: leave --split out"
+        )
+    if gyro_tumble:
+        other = _gyro_tumble_input(args, [args.validation], time)
+    else:
+        other = load_step(args.step, [args.validation], loaded.sensor, args.columns, time)
+    warnings += other.skipped_warnings()
+    return other.table
+
+
+def _bias_from(
+    args: argparse.Namespace,
+    loaded: StepInput,
+    options: StepOptions,
+    time: TimeSpec,
+    warnings: list[str],
+) -> tuple[float, ...]:
+    """The gyroscope's bias in counts from the `--bias-from` rest, for every axis the fitted
+    recording has."""
+    # a bias needs no times: the --rate of untimed turns is not the rest's
+    rest = load_step("gyro-bias", args.bias_from, None, args.columns, replace(time, rate_hz=None))
+    warnings += rest.skipped_warnings()
+    bias = gyro_bias_counts(fit_step("gyro-bias", rest.table, options))
+    assert bias is not None  # a fit gives one
+    lacking = bias_lacking(bias, [a for a in SENSOR_COLUMNS["gyro"] if loaded.table.has(a)])
+    if lacking:  # asked for, never passed over
+        raise CalibrationError(
+            f"--bias-from gives no {', '.join(lacking)} rates, which the {args.step} has: "
+            "give a rest of them too (--bias-from once per file)"
+        )
+    return bias
 
 
 # what the gyroscope's fit from a tumble does not take: it reads its columns by name, has one

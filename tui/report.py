@@ -94,17 +94,7 @@ def summary(calibration: Calibration) -> str:
         *_matrix(calibration.b),
     ]
     for name in ("train", "validation"):
-        numbers: Mapping[str, Any] = calibration.metrics.get(name) or {}
-        head = name
-        for group in SET_FIELDS:
-            shown = [
-                label + " " + fmt.format(numbers[key], unit=unit)
-                for key, label, fmt in group
-                if numbers.get(key) is not None
-            ]
-            if shown:
-                lines.append(f"{head:<10}  " + ", ".join(shown))
-                head = ""
+        lines += _set_lines(name, calibration.metrics.get(name) or {}, unit)
     fit = calibration.metrics.get("fit") or {}
     if fit:
         lines.append(
@@ -137,17 +127,38 @@ def summary(calibration: Calibration) -> str:
                 else ""
             )
         )
-    for key, value in calibration.details.items():
-        if key not in OWN_LINES:
-            lines.append(f"{key:<11} {_numbers(value)}")
-    if "accel" in calibration.details:  # the axes a gyroscope's tumble fit corrects into
+    lines += _detail_lines(calibration.details)
+    lines += [f"warning: {w}" for w in calibration.warnings]
+    return "\n".join(lines)
+
+
+def _set_lines(name: str, numbers: Mapping[str, Any], unit: str) -> list[str]:
+    """A sample set's numbers, a line for each group of SET_FIELDS it has."""
+    lines: list[str] = []
+    for group in SET_FIELDS:
+        shown = [
+            label + " " + fmt.format(numbers[key], unit=unit)
+            for key, label, fmt in group
+            if numbers.get(key) is not None
+        ]
+        if shown:
+            lines.append(f"{name if not lines else '':<10}  " + ", ".join(shown))
+    return lines
+
+
+def _detail_lines(details: Mapping[str, Any]) -> list[str]:
+    """A result's details: each as its numbers, but those OWN_LINES says in words."""
+    lines = [
+        f"{key:<11} {_numbers(value)}" for key, value in details.items() if key not in OWN_LINES
+    ]
+    if "accel" in details:  # the axes a gyroscope's tumble fit corrects into
         lines.append(
-            f"accel       {calibration.details['accel']['algorithm']['name']} fit of the same "
+            f"accel       {details['accel']['algorithm']['name']} fit of the same "
             "tumble (its A and b in the JSON)"
         )
-    if "local_field" in calibration.details:
-        lines.append(f"field       {local_field_text(calibration.details['local_field'])}")
-    truth = calibration.details.get("truth")
+    if "local_field" in details:
+        lines.append(f"field       {local_field_text(details['local_field'])}")
+    truth = details.get("truth")
     if truth and "rate_error_left_pct" in truth:  # a simulated gyroscope's
         lines.append(
             f"truth       rate error left {truth['rate_error_left_pct']:.3f} % RMS over turn "
@@ -159,12 +170,13 @@ def summary(calibration: Calibration) -> str:
             f"truth       distortion left {truth['distortion_left_pct']:.3f} %"
             + ("" if bound is None else f",  parameters {bound:.2f} Cramer-Rao bounds off (RMS)")
         )
-    allan = calibration.details.get("allan") or {}
-    for key in ("arw_deg_per_sqrt_h", "bias_instability_deg_per_h"):
-        if key in allan:
-            lines.append(f"{key:<11} {_numbers(allan[key])}")
-    lines += [f"warning: {w}" for w in calibration.warnings]
-    return "\n".join(lines)
+    allan = details.get("allan") or {}
+    lines += [
+        f"{key:<11} {_numbers(allan[key])}"
+        for key in ("arw_deg_per_sqrt_h", "bias_instability_deg_per_h")
+        if key in allan
+    ]
+    return lines
 
 
 def norm_rms_pct(calibration: Calibration, part: str) -> float | None:

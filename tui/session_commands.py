@@ -54,6 +54,7 @@ from tumblecal.tui.arguments import (
 from tumblecal.tui.output import say
 from tumblecal.tui.report import describe_replay, local_field_text, methods_text
 from tumblecal.tui.step_inputs import (
+    StepInput,
     TimeSpec,
     load_side_by_side,
     load_step,
@@ -308,9 +309,9 @@ def sensor_list(text: str) -> tuple[str, ...]:
     return sensors
 
 
-def run_import(args: argparse.Namespace) -> int:
-    time = TimeSpec(args.time_column, args.time_unit, args.rate)
-    step = check_step(args.step)
+def _import_input(args: argparse.Namespace, step: str, time: TimeSpec) -> StepInput:
+    """The files to import: a sensor per file side by side, every sensor a tumble's file
+    names, or the one sensor or columns asked for."""
     sensors = args.sensor or ()
     if len(sensors) > 1 or (len(args.files) > 1 and sensors and step not in STEP_SENSOR):
         if step in STEP_SENSOR:
@@ -322,13 +323,18 @@ def run_import(args: argparse.Namespace) -> int:
             raise CalibrationError(
                 "--columns picks one file's columns: leave it out with a sensor per file"
             )
-        loaded = load_side_by_side(step, args.files, sensors, time)
-    elif not sensors and args.columns is None and step not in STEP_SENSOR:
-        loaded = load_tumble(args.step, args.files, time)  # every sensor the file names
-    else:
-        loaded = load_step(
-            args.step, args.files, sensors[0] if sensors else None, args.columns, time
-        )
+        return load_side_by_side(step, args.files, sensors, time)
+    if not sensors and args.columns is None and step not in STEP_SENSOR:
+        return load_tumble(args.step, args.files, time)  # every sensor the file names
+    return load_step(args.step, args.files, sensors[0] if sensors else None, args.columns, time)
+
+
+def _import_options(
+    args: argparse.Namespace, step: str, loaded: StepInput
+) -> tuple[dict[str, Any], dict[str, float]]:
+    """What the step records of the flags given (its units, field, place and axes), each
+    refused where the files imported hold no sensor it is for; and the counts per unit the
+    files' own units implied."""
     options: dict[str, Any] = {}
     counts = dict(args.units)
     absent = sorted(set(counts) - set(loaded.sensor.split("+")))
@@ -364,6 +370,13 @@ def run_import(args: argparse.Namespace) -> int:
         if step not in TUMBLE_STEPS:
             raise CalibrationError(f"--mag-axes is of a tumble's fit, and this is {step}")
         options["mag_axes"] = args.mag_axes
+    return options, implied
+
+
+def run_import(args: argparse.Namespace) -> int:
+    step = check_step(args.step)
+    loaded = _import_input(args, step, TimeSpec(args.time_column, args.time_unit, args.rate))
+    options, implied = _import_options(args, step, loaded)
     options["source_files"] = [recording_name(path) for path in args.files]
     session, made = session_for_import(args)
     table = loaded.table
