@@ -272,12 +272,47 @@ def split_tables(recordings: list[tuple[str, str]]) -> None:
         )
 
 
+CV_FOLDS = 5  # of each training set, as 20 time blocks dealt round them
+
+
+def training_choices(recordings: list[tuple[str, str]]) -> None:
+    """Which of the default and the ILS each split's own training set prefers by cross-validation,
+    the validation samples unseen: the choice a user could make without them."""
+    print(
+        f"the training sets' own {CV_FOLDS}-fold cross-validation, default against ILS; "
+        "d = it prefers the default, i = the ILS, by seed 0..19"
+    )
+    for path, sensor in recordings:
+        raw = read_table(DATA / path).data[:, :3]
+        picks = ""
+        for seed in range(REPEATED_SPLITS):
+            train = np.sort(
+                fit_tumble(raw, sensor, 1.0, "normalised", TumbleOptions(seed=seed)).rows["train"]
+            )
+            blocks = np.array_split(train, 4 * CV_FOLDS)
+            folds = [np.concatenate(blocks[k::CV_FOLDS]) for k in range(CV_FOLDS)]
+            squares = {}
+            for method in ("default", "ils"):
+                errors = []
+                for k, fold in enumerate(folds):
+                    rest = np.concatenate([f for j, f in enumerate(folds) if j != k])
+                    options = TumbleOptions(method=method, seed=seed)
+                    fit = fit_tumble(
+                        raw[rest], sensor, 1.0, "normalised", options, validation=raw[fold]
+                    )
+                    errors.append(norm_errors(fit, raw[fold]))
+                squares[method] = float(np.mean(np.concatenate(errors) ** 2))
+            picks += "d" if squares["default"] <= squares["ils"] else "i"
+        print(f"{path:<42}{picks:>22}   default {picks.count('d')}/{REPEATED_SPLITS}")
+
+
 def real_data() -> None:
     print("\n== real recordings (validation: 3 of 10 time blocks; accel: its still samples)")
     if not DATA.is_dir():
         print(f"  skipped: {DATA} not found")
         return
     split_tables(TUMBLES)
+    training_choices(TUMBLES)
     print(
         "\nshown, not a target: the course's files after the student's own correction, whose "
         "norms span 35..1013 mg and 130..625 counts (no ellipsoid fits them: every method "
