@@ -340,6 +340,8 @@ def read_lines(
         position += 1
         scan.one(position)
     if scan.first is None:
+        if not any(line.strip() for line in lines):  # a log that was never written to
+            raise TableError(f"{source} is empty: record into it, or give the recording's file")
         raise TableError(f"{source}: no rows of numbers found; is this the right file?")
     # lines every one of which needs reading alone (MotionCal's `Raw:` prefix, CoolTerm's trailing
     # commas) would only cost numpy's parser a failed try per run: after two runs it read none

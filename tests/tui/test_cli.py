@@ -370,6 +370,12 @@ def test_bad_inputs_fail_with_one_line(tmp_path, simulated) -> None:
     words = tmp_path / "words.csv"
     words.write_text("hello\nworld\n")
     one_line_error(run_cli("fit", "tumble", str(words), "--sensor", "mag"), "no rows of numbers")
+    for name, text in (("empty.csv", ""), ("blank.csv", "\n  \n\n")):  # a log never written
+        empty = tmp_path / name
+        empty.write_text(text)
+        one_line_error(
+            run_cli("fit", "tumble", str(empty), "--sensor", "mag"), f"{empty} is empty", "record"
+        )
     nan = tmp_path / "nan.csv"
     nan.write_text("1,2,3\n4,nan,6\n" * 20)
     one_line_error(run_cli("fit", "tumble", str(nan), "--sensor", "mag"), "NaN")
