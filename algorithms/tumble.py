@@ -329,22 +329,13 @@ def fit_tumble(
     )
     A, b = F * fit.A, F * fit.b
     corrected_train = train @ A.T + b
+    corrected_held = held_out @ A.T + b
     metrics: dict[str, Any] = {"train": norm_metrics(corrected_train, F)}
     if len(held_out):
-        metrics["validation"] = norm_metrics(held_out @ A.T + b, F)
+        metrics["validation"] = norm_metrics(corrected_held, F)
     std_errors = parameter_std_errors(train, fit.A, fit.b, model)
     if options.method != "default":  # the default falls back instead (undetermined_problem)
-        worst = None if std_errors is None else max(std_errors["b"])
-        if worst is None or worst > MAX_CENTRE_ERROR:
-            reach = (
-                "leave it undetermined"
-                if worst is None
-                else f"fix its centre only to +-{100 * worst:.0f}% of the field"
-            )
-            warnings.append(
-                f"the samples {reach}: the {options.method} fit stands as asked, but guesses "
-                "where they do not reach; record a fuller tumble, or use the default method"
-            )
+        warnings += _guessed_centre(std_errors, options.method)
     metrics["fit"] = {
         "model": model,
         "parameters": MODEL_PARAMETERS[model] if options.method != "ils" else 12,
@@ -361,15 +352,8 @@ def fit_tumble(
         "model_choice": choice or None,
     }
     metrics.update(_drift_metrics(samples, rows, A, b, options.seed))
-    # the training metrics already hold the gap error of these samples
-    gap = metrics["train"]["gap_error_pct"]
-    coverage = {"gap_error_pct": gap, **sections_summary(unit_directions(corrected_train))}
-    thin = gap > POOR_GAP_ERROR_PCT and not static_only
-    if thin and split_info["mode"] != "separate" and len(validation_index):
-        # held-out time blocks take their directions with them: the tumble as recorded may
-        # have covered what the training blocks miss
-        recorded = np.vstack([corrected_train, held_out @ A.T + b])
-        coverage["recording_gap_error_pct"] = gap_error_pct(recorded)
+    held_blocks = corrected_held if split_info["mode"] != "separate" else None
+    coverage = _coverage(metrics, corrected_train, held_blocks, static_only)
     changed = drift_warnings(metrics, sensor)
     warnings += quality_warnings(
         metrics, coverage, fit.converged, sensor, static_only, bool(changed)
@@ -392,6 +376,44 @@ def fit_tumble(
         warnings=tuple(warnings),
         rows={"train": train_index, "validation": validation_index},
     )
+
+
+def _guessed_centre(std_errors: dict[str, Any] | None, method: str) -> list[str]:
+    """A warning where the samples fix the centre of a fit asked for (not the default) to no
+    better than MAX_CENTRE_ERROR of the field."""
+    worst = None if std_errors is None else max(std_errors["b"])
+    if worst is not None and worst <= MAX_CENTRE_ERROR:
+        return []
+    reach = (
+        "leave it undetermined"
+        if worst is None
+        else f"fix its centre only to +-{100 * worst:.0f}% of the field"
+    )
+    return [
+        f"the samples {reach}: the {method} fit stands as asked, but guesses where they do not "
+        "reach; record a fuller tumble, or use the default method"
+    ]
+
+
+def _coverage(
+    metrics: dict[str, Any],
+    corrected_train: NDArray[np.float64],
+    held_blocks: NDArray[np.float64] | None,
+    static_only: bool,
+) -> dict[str, Any]:
+    """The training samples' coverage; where it is thin, also the whole recording's, with
+    `held_blocks` (the corrected validation blocks split off it, None for a separate tumble)."""
+    # the training metrics already hold the gap error of these samples
+    gap = metrics["train"]["gap_error_pct"]
+    coverage = {"gap_error_pct": gap, **sections_summary(unit_directions(corrected_train))}
+    thin = gap > POOR_GAP_ERROR_PCT and not static_only
+    if thin and held_blocks is not None and len(held_blocks):
+        # held-out time blocks take their directions with them: the tumble as recorded may
+        # have covered what the training blocks miss
+        coverage["recording_gap_error_pct"] = gap_error_pct(
+            np.vstack([corrected_train, held_blocks])
+        )
+    return coverage
 
 
 # what scatters a sensor's samples off one ellipsoid, and what to do about it
