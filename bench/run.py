@@ -272,6 +272,29 @@ def split_tables(recordings: list[tuple[str, str]]) -> None:
         )
 
 
+def chronological(recordings: list[tuple[str, str]]) -> None:
+    """The other reading of a split by time: the first 70% trains, the last 30% validates."""
+    print("the first 70% of each recording trains, the last 30% validates")
+    print(f"{'recording':<42}{'default':>9}{'ils':>9}{'li-gr.':>9}{'minmax':>9}{'ratio':>8}")
+    for path, sensor in recordings:
+        raw = read_table(DATA / path).data[:, :3]
+        train, later = np.split(raw, [round(0.7 * len(raw))])
+        fits = {
+            method: fit_tumble(
+                train, sensor, 1.0, "normalised", TumbleOptions(method=method), validation=later
+            )
+            for method in ("default", *PLAIN_METHODS)
+        }
+        held = later[fits["default"].rows["validation"]]  # accel: its still samples
+        rms = {method: rms_pct(norm_errors(fit, held)) for method, fit in fits.items()}
+        best = min(rms[method] for method in PLAIN_METHODS)
+        print(
+            f"{path:<42}"
+            + "".join(f"{value:>9.3f}" for value in rms.values())
+            + f"{rms['default'] / best:>8.3f}"
+        )
+
+
 CV_FOLDS = 5  # of each training set, as 20 time blocks dealt round them
 
 
@@ -313,6 +336,7 @@ def real_data() -> None:
         return
     split_tables(TUMBLES)
     training_choices(TUMBLES)
+    chronological(TUMBLES)
     print(
         "\nshown, not a target: the course's files after the student's own correction, whose "
         "norms span 35..1013 mg and 130..625 counts (no ellipsoid fits them: every method "
