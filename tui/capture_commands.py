@@ -1,4 +1,4 @@
-"""Headless capture into a session, the BNO055 emulator on a pseudo-terminal, and port listing."""
+"""Headless capture into a session, and the app on a chosen source."""
 
 import argparse
 import json
@@ -8,39 +8,26 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from serial.tools import list_ports
 
-from tumblecal.algorithms.autopilot import AUTOPILOTS, uncalibrated_parameters
 from tumblecal.algorithms.coverage import RunningCoverage
-from tumblecal.algorithms.export import bno055_profile, profile_fields
 from tumblecal.algorithms.local_field import reads_mag
-from tumblecal.algorithms.replay import checked_calibration
 from tumblecal.algorithms.session.directory import Session
 from tumblecal.algorithms.session.errors import SessionError, being_recorded_error
 from tumblecal.algorithms.session.names import check_step
-from tumblecal.algorithms.simulate import simulate_session
 from tumblecal.algorithms.steps import COVERAGE_SENSORS, SENSOR_COLUMNS, unrecordable
-from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.bno055_uart import BNO055Uart
 from tumblecal.drivers.capture import capture
-from tumblecal.drivers.mavlink_emulator import EmulatedAutopilot, PtyAutopilot
-from tumblecal.drivers.motioncal_sketch import (
-    CalibrationSketch,
-    PtyCalibrationSketch,
-    sketch_readings,
-)
 from tumblecal.drivers.pipe_stream import STDIN_PORT, KeptFifo, is_pipe
 from tumblecal.drivers.replay import ReplayedStep
 from tumblecal.drivers.serial_lines import LINES_TIMEOUT_S, SerialLines
 from tumblecal.drivers.simulator import SimulatedBNO055
 from tumblecal.drivers.source import NINE_AXES, Source, SourceError, never
-from tumblecal.drivers.usb_hid import BRIDGE_LAYOUT, FIELD_TYPES, UsbHid, hid_devices
+from tumblecal.drivers.usb_hid import BRIDGE_LAYOUT, FIELD_TYPES, UsbHid
 from tumblecal.tui.arguments import (
     LOCATION_HELP,
     hid_report,
     located,
     location,
-    non_negative_float,
     positive_float,
     positive_int,
     random_seed,
@@ -48,14 +35,12 @@ from tumblecal.tui.arguments import (
     units_flag,
 )
 from tumblecal.tui.calibration_commands import (
-    instance_flag,
     library_flag,
     library_of,
     refuse_flags,
 )
 from tumblecal.tui.capture_summary import summary_json, summary_lines
 from tumblecal.tui.interrupts import HeldStop, exit_code, interrupted_by
-from tumblecal.tui.motioncal_commands import WAIT_S, run_board_profile
 from tumblecal.tui.output import OutputError, say
 from tumblecal.tui.session_commands import (
     existing_session,
@@ -65,7 +50,6 @@ from tumblecal.tui.session_commands import (
     sessions_flag,
 )
 from tumblecal.tui.state import BoardPort
-from tumblecal.tui.vehicle_commands import run_vehicle_profile
 
 DRIVERS = ("bno055", "lines", "hid", "simulator", "replay")
 
@@ -120,59 +104,6 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     driver_flags(app, default="simulator")
     library_flag(app, "send (s, a tumble's screens, from a board running MotionCal's sketch)")
     app.set_defaults(run=run_app)
-
-    emulate = commands.add_parser(
-        "emulate",
-        help="serve a simulated BNO055 (or a MotionCal board, or an autopilot's parameters) on "
-        "a pseudo-terminal",
-    )
-    emulate.add_argument(
-        "--device",
-        choices=("bno055", "motioncal", "ardupilot", "px4"),
-        default="bno055",
-        help="the chip on its UART (bno055), a board running MotionCal's calibration sketch, "
-        "which prints Raw: lines and takes a calibration back (motioncal), or an autopilot's "
-        "MAVLink parameters, never calibrated, for `send --device mavlink` (ardupilot, px4)",
-    )
-    emulate.add_argument("--seed", type=random_seed, default=0, help="simulator seed (0)")
-    emulate.add_argument("--step", default="tumble", help="the simulated step it plays")
-    emulate.add_argument("--seconds", type=non_negative_float, default=0.0, help="0: until Ctrl-C")
-    emulate.set_defaults(run=run_emulate)
-
-    profile = commands.add_parser(
-        "profile",
-        help="read the BNO055's calibration registers, or write a session's to it; or read "
-        "what a board running MotionCal's sketch, or an autopilot, holds",
-    )
-    profile.add_argument("--port", required=True, help="serial port or pyserial URL")
-    profile.add_argument(
-        "--device",
-        choices=("bno055", "motioncal", "mavlink"),
-        default="bno055",
-        help="the chip's registers (bno055), what a board running MotionCal's calibration "
-        "sketch prints that it holds (motioncal), or an ArduPilot or PX4 vehicle's calibration "
-        "parameters (mavlink); `send` writes the last two",
-    )
-    library_flag(profile, "motioncal")
-    profile.add_argument(
-        "--baud", type=positive_int, help="motioncal, mavlink: the port's speed (115200)"
-    )
-    profile.add_argument(
-        "--wait",
-        type=positive_float,
-        help=f"motioncal, mavlink: seconds to wait for its lines or heartbeat ({WAIT_S:g})",
-    )
-    instance_flag(profile, "mavlink")
-    chosen = profile.add_mutually_exclusive_group()
-    chosen.add_argument("--write", metavar="SESSION", help="write this session's calibration")
-    chosen.add_argument(
-        "--compare", metavar="SESSION", help="the chip's profile beside this session's"
-    )
-    sessions_flag(profile)
-    profile.set_defaults(run=run_profile)
-
-    ports = commands.add_parser("ports", help="list serial ports")
-    ports.set_defaults(run=run_ports)
 
 
 # flags that only some drivers read, and their defaults: given another value for another
@@ -597,188 +528,3 @@ class Progress:
     def done(self) -> None:
         if self.live:
             print(file=sys.stderr)
-
-
-# steps that are one rest: served for a set time, the emulator simulates that long a rest, where
-# looped its noise and bias walk would repeat every minute and jump at each repeat
-RESTS = ("gyro-bias", "gyro-drift")
-
-
-def emulated_chip(step: str, seed: int, seconds: float) -> BNO055Chip:
-    """A chip playing the simulated `step`, served for `seconds` (0: until stopped)."""
-    stretched = {step: seconds} if step in RESTS and seconds > 0 else None
-    steps, _, _ = simulate_session(seed, stretched, every_axis=True)  # as the chip reads
-    if step not in steps:
-        raise SessionError(f"no simulated step {step!r}: use one of {', '.join(steps)}")
-    recording = steps[step]
-    columns = NINE_AXES
-    if not set(columns) <= set(recording.columns):  # the 2D points: no sensor reads them
-        played = [name for name, rows in steps.items() if set(columns) <= set(rows.columns)]
-        raise SessionError(
-            f"{step} is the lab's simulated points, which no sensor reads (the app and "
-            f"`capture {step} --driver simulator` make them): emulate one of {', '.join(played)}"
-        )
-    counts = recording.data[:, [recording.columns.index(c) for c in columns]]
-    rate_hz = float(recording.rate_hz or 100.0)
-    # turns play once and the sensor then rests, as each simulated turn ends: its last second
-    resting = round(rate_hz) if step == "gyro-scale" else None
-    return BNO055Chip(counts, rate_hz, resting_rows=resting)
-
-
-def run_emulate(args: argparse.Namespace) -> int:
-    if args.device in ("ardupilot", "px4"):
-        return emulate_autopilot(args)
-    chip = emulated_chip(args.step, args.seed, args.seconds)
-    if args.device == "motioncal":
-        return emulate_sketch(chip, args)
-    with PtyBNO055(chip) as emulator:
-        played = len(chip.counts) / chip.rate_hz
-        once = f" once ({played:g} s), then resting" if chip.resting_rows else ""
-        print(
-            f"BNO055 emulator on {emulator.path} (115200 8N1), playing {args.step}{once}",
-            flush=True,
-        )
-        print(
-            f"capture from it: tumblecal capture {args.step} --into LABEL --port {emulator.path}",
-            flush=True,
-        )
-        serve_for(args.seconds)
-    return 0
-
-
-def emulate_sketch(chip: BNO055Chip, args: argparse.Namespace) -> int:
-    """The chip's readings as a board running MotionCal's calibration sketch prints them."""
-    sketch = CalibrationSketch(sketch_readings(chip.counts), chip.rate_hz)
-    with PtyCalibrationSketch(sketch) as board:
-        print(
-            f"MotionCal calibration sketch on {board.path} (115200 8N1), playing {args.step}: "
-            "Raw: lines, and a calibration packet taken back",
-            flush=True,
-        )
-        print(
-            f"capture from it: tumblecal capture {args.step} --into LABEL --driver lines "
-            f"--port {board.path}; then: tumblecal send LABEL --port {board.path}",
-            flush=True,
-        )
-        serve_for(args.seconds)
-    return 0
-
-
-def emulate_autopilot(args: argparse.Namespace) -> int:
-    """An autopilot's MAVLink parameter service, its first sensors never calibrated."""
-    first = AUTOPILOTS[args.device].instances[0]
-    blank = uncalibrated_parameters(AUTOPILOTS[args.device], first)
-    autopilot = EmulatedAutopilot(args.device, blank)
-    with PtyAutopilot(autopilot) as vehicle:
-        print(
-            f"{AUTOPILOTS[args.device].name} over MAVLink on {vehicle.path} (115200 8N1): a "
-            "heartbeat a second, and its calibration parameters set and read back",
-            flush=True,
-        )
-        print(
-            f"set a session's calibration on it: tumblecal send LABEL --device mavlink "
-            f"--port {vehicle.path}",
-            flush=True,
-        )
-        serve_for(args.seconds)
-    return 0
-
-
-def serve_for(seconds: float) -> None:
-    """Serve an emulator `seconds` (0: until Ctrl-C)."""
-    deadline = time.monotonic() + seconds if seconds > 0 else float("inf")
-    try:
-        while time.monotonic() < deadline:
-            time.sleep(0.2)
-    except KeyboardInterrupt:
-        pass
-
-
-def run_profile(args: argparse.Namespace) -> int:
-    if args.device in ("motioncal", "mavlink"):  # a port whose speed and wait are given
-        args.baud, args.wait = args.baud or 115200, args.wait or WAIT_S
-    if args.device == "mavlink":
-        return run_vehicle_profile(args)
-    refuse_flags(args, ["instance"], "--device mavlink")
-    if args.device == "motioncal":
-        return run_board_profile(args)
-    refuse_flags(
-        args,
-        ["baud", "wait"],
-        "--device motioncal or mavlink",
-        "; the BNO055's UART runs at 115200 and answers each read",
-    )
-    refuse_flags(args, ["library"], "--device motioncal")
-    named = args.write or args.compare
-    calibration = checked_calibration(open_session(named, args)) if named else None
-    chip = BNO055Uart(args.port)
-    try:
-        profile = chip.read_profile()
-        if calibration is None:
-            print(f"{args.port} calibration profile 0x55..0x6A: {profile.hex(' ').upper()}")
-            print_profile(profile_fields(profile), None)
-            return 0
-        wanted = bno055_profile(calibration, chip=profile)
-        kept = ", ".join(field.replace("_", " ") for field in wanted["kept_from_chip"])
-        if args.write:
-            chip.write_profile(bytes(wanted["bytes"]))
-            print(
-                f"wrote the profile of {wanted['session']} revision {wanted['revision']} to "
-                f"{args.port} (CONFIG mode, read back and checked): {wanted['hex']}"
-            )
-            if kept:
-                print(f"  kept the chip's own {kept}: the session has no fit for them")
-            for clipped in wanted["clipped"]:
-                print(f"  clipped {clipped}")
-        else:
-            print(f"{args.port} calibration profile 0x55..0x6A: {profile.hex(' ').upper()}")
-            print_profile(profile_fields(profile), wanted)
-    finally:
-        chip.close()
-    return 0
-
-
-def print_profile(chip: dict[str, list[int]], session: dict[str, Any] | None) -> None:
-    """The chip's profile fields, and beside them a session's and the difference."""
-    if session is not None:
-        print(f"beside {session['session']} revision {session['revision']}'s:")
-        print(f"  {'':<11}{'the chip':>24}   {'the session':>24}   (session - chip)")
-    for field, values in chip.items():
-        line = f"  {field.replace('_', ' '):<11}{' '.join(f'{v:>7d}' for v in values):>24}"
-        if session is not None and field in session["kept_from_chip"]:
-            line += f"   {'-':>24}   (no fit in the session)"
-        elif session is not None:
-            theirs = session["fields"][field]
-            change = " ".join(f"{a - b:+d}" for a, b in zip(theirs, values, strict=True))
-            line += f"   {' '.join(f'{v:>7d}' for v in theirs):>24}   ({change})"
-        print(line)
-    if session is not None:
-        units = session["units"]
-        print(
-            f"  in LSB: acc {units['acc'].split(' (')[0]}, mag {units['mag']}, gyr {units['gyr']}"
-        )
-
-
-def run_ports(args: argparse.Namespace) -> int:
-    found = sorted(list_ports.comports(), key=lambda port: port.device)
-    if not found:
-        print("no serial ports found (a pyserial URL such as socket://host:port works too)")
-    for port in found:
-        usb = (
-            f"  USB {port.vid:04x}:{port.pid:04x}"
-            if port.vid is not None and port.pid is not None
-            else ""
-        )
-        serial_number = f" serial {port.serial_number}" if usb and port.serial_number else ""
-        print(f"{port.device:<24}{port.description}{usb}{serial_number}")
-    bridges = hid_devices()
-    if bridges:
-        print("USB-HID, for --driver hid (--hid VID:PID, or --hid PATH for one interface):")
-    for bridge in bridges:
-        ids = f"USB {bridge.vendor_id:04x}:{bridge.product_id:04x}"
-        print(f"{bridge.path:<24}{bridge.description or 'n/a'}  {ids}")
-    if not bridges and not any(port.vid is not None for port in found):
-        # no USB adapter, a board's own UART at most (ttyS0, ttyAMA0): its BNO055 may be on I2C
-        print("a BNO055 on I2C has no port: pipe the lines its script prints,")
-        print("  python3 -u read_imu.py | tumblecal capture tumble --port - --into LABEL")
-    return 0

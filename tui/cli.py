@@ -16,9 +16,11 @@ from tumblecal.drivers.source import SourceError
 from tumblecal.tui import (
     calibration_commands,
     capture_commands,
+    emulate_commands,
     field_commands,
     fit_commands,
     motioncal_commands,
+    profile_commands,
     session_commands,
     simulate_commands,
 )
@@ -40,6 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
     session_commands.register(commands)
     calibration_commands.register(commands)
     capture_commands.register(commands)
+    emulate_commands.register(commands)
+    profile_commands.register(commands)
     field_commands.register(commands)
     motioncal_commands.register(commands)
     return parser

@@ -32,7 +32,7 @@ from tumblecal.algorithms.tumble import TumbleOptions, fit_tumble
 from tumblecal.algorithms.tumble_rows import SETTLED_HOLDS
 from tumblecal.drivers.bno055_emulator import BNO055Chip, PtyBNO055
 from tumblecal.drivers.capture import capture
-from tumblecal.tui import capture_commands, capture_summary
+from tumblecal.tui import capture_summary, emulate_commands, profile_commands
 from tumblecal.tui.capture_commands import check_source_flags, source_name
 from tumblecal.tui.cli import build_parser
 from tumblecal.tui.interrupts import HeldStop, Stopped, exit_code
@@ -457,12 +457,12 @@ def test_emulate_serves_a_port_that_capture_reads(tmp_path) -> None:
 def test_a_rest_served_longer_than_its_simulation_is_simulated_that_long() -> None:
     """Looped, a 10 min drift capture from the emulator was its first minute ten times over."""
     rate = 100
-    served = capture_commands.emulated_chip("gyro-drift", 0, 150.0)
+    served = emulate_commands.emulated_chip("gyro-drift", 0, 150.0)
     assert len(served.counts) == 150 * rate
     minutes = served.counts[: 60 * rate, 6:], served.counts[60 * rate : 120 * rate, 6:]
     assert not np.array_equal(*minutes)
-    assert len(capture_commands.emulated_chip("gyro-drift", 0, 0.0).counts) == 60 * rate
-    tumble = capture_commands.emulated_chip("tumble", 0, 150.0)  # the tumble loops, as before
+    assert len(emulate_commands.emulated_chip("gyro-drift", 0, 0.0).counts) == 60 * rate
+    tumble = emulate_commands.emulated_chip("tumble", 0, 150.0)  # the tumble loops, as before
     assert len(tumble.counts) == 40 * rate
     assert tumble.resting_rows is None
 
@@ -476,11 +476,11 @@ def test_the_emulated_chip_reads_gravity_and_the_field_through_the_gyro_steps() 
     def corrected(rows: np.ndarray, sensor: dict) -> np.ndarray:  # by the true calibration
         return rows @ np.array(sensor["A"]).T + np.array(sensor["b"])
 
-    rest = capture_commands.emulated_chip("gyro-bias", 0, 0.0).counts
+    rest = emulate_commands.emulated_chip("gyro-bias", 0, 0.0).counts
     np.testing.assert_allclose(corrected(rest[:, :3], accel).mean(axis=0), [0, 0, 1], atol=0.003)
     field = np.linalg.norm(corrected(rest[:, 3:6], mag), axis=1).mean()
     assert field == pytest.approx(mag["reference_magnitude"], rel=0.003)
-    served = capture_commands.emulated_chip("gyro-scale", 0, 0.0).counts
+    served = emulate_commands.emulated_chip("gyro-scale", 0, 0.0).counts
     turn = steps["gyro-scale"].data[:, -1]
     ends = [np.flatnonzero(turn == k)[-10:] for k in (1, 2, 3)]  # each turn's closing rest
     up = [corrected(served[rows, :3], accel).mean(axis=0) for rows in ends]
@@ -1072,16 +1072,16 @@ def test_ports_name_a_usb_adapters_ids_to_tell_the_sensor_by(monkeypatch, capsys
     adapter.description, adapter.vid, adapter.pid = "CP2102 USB to UART", 0x10C4, 0xEA60
     adapter.serial_number = "0001"
     builtin = ListPortInfo("/dev/ttyS0")  # no USB ids: its description alone
-    monkeypatch.setattr(capture_commands.list_ports, "comports", lambda: [builtin, adapter])
+    monkeypatch.setattr(profile_commands.list_ports, "comports", lambda: [builtin, adapter])
     monkeypatch.setitem(sys.modules, "hid", types.SimpleNamespace(enumerate=list))  # no bridge
-    assert capture_commands.run_ports(argparse.Namespace()) == 0
+    assert profile_commands.run_ports(argparse.Namespace()) == 0
     assert capsys.readouterr().out.splitlines() == [
         "/dev/ttyS0              n/a",
         "/dev/ttyUSB0            CP2102 USB to UART  USB 10c4:ea60 serial 0001",
     ]
     # a Raspberry Pi's own UART alone: its BNO055 may be on I2C, whose script's lines are piped
-    monkeypatch.setattr(capture_commands.list_ports, "comports", lambda: [builtin])
-    assert capture_commands.run_ports(argparse.Namespace()) == 0
+    monkeypatch.setattr(profile_commands.list_ports, "comports", lambda: [builtin])
+    assert profile_commands.run_ports(argparse.Namespace()) == 0
     assert capsys.readouterr().out.splitlines() == [
         "/dev/ttyS0              n/a",
         "a BNO055 on I2C has no port: pipe the lines its script prints,",
@@ -1100,8 +1100,8 @@ def test_ports_name_a_usb_hid_bridges_ids_and_paths(monkeypatch, capsys) -> None
          "manufacturer_string": "", "product_string": None},
     ]  # fmt: skip
     monkeypatch.setitem(sys.modules, "hid", types.SimpleNamespace(enumerate=lambda: listed))
-    monkeypatch.setattr(capture_commands.list_ports, "comports", list)
-    assert capture_commands.run_ports(argparse.Namespace()) == 0
+    monkeypatch.setattr(profile_commands.list_ports, "comports", list)
+    assert profile_commands.run_ports(argparse.Namespace()) == 0
     assert capsys.readouterr().out.splitlines() == [
         "no serial ports found (a pyserial URL such as socket://host:port works too)",
         "USB-HID, for --driver hid (--hid VID:PID, or --hid PATH for one interface):",
@@ -1118,8 +1118,8 @@ def test_ports_without_hidapis_library_lists_the_serial_ports_alone(monkeypatch,
     monkeypatch.setitem(sys.modules, "hid", types.SimpleNamespace(enumerate=unloadable))
     adapter = ListPortInfo("/dev/ttyUSB0")
     adapter.description, adapter.vid, adapter.pid = "CP2102 USB to UART", 0x10C4, 0xEA60
-    monkeypatch.setattr(capture_commands.list_ports, "comports", lambda: [adapter])
-    assert capture_commands.run_ports(argparse.Namespace()) == 0
+    monkeypatch.setattr(profile_commands.list_ports, "comports", lambda: [adapter])
+    assert profile_commands.run_ports(argparse.Namespace()) == 0
     assert capsys.readouterr().out.splitlines() == [
         "/dev/ttyUSB0            CP2102 USB to UART  USB 10c4:ea60",
     ]

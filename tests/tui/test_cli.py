@@ -14,7 +14,7 @@ from tests.conftest import run_cli
 from tumblecal.algorithms.gyro import gyro_bias, integrated_angle_deg
 from tumblecal.algorithms.local_field import local_field
 from tumblecal.algorithms.simulate import gyro_counts, simulated_gyro, turn_rates
-from tumblecal.tui import capture_commands
+from tumblecal.tui import profile_commands
 from tumblecal.tui.cli import build_parser, main
 from tumblecal.tui.fit_commands import CIRCLE_ROWS
 from tumblecal.tui.plots import LABEL_WIDTH, PLOT_ROWS, allan_plot, circle_plot, plot_cells
@@ -548,7 +548,7 @@ def test_a_fault_in_the_code_is_one_line_unless_its_traceback_is_asked_for(
     def broken(args: argparse.Namespace) -> int:
         raise ValueError("sleep length must be non-negative")
 
-    monkeypatch.setattr(capture_commands, "run_ports", broken)
+    monkeypatch.setattr(profile_commands, "run_ports", broken)
     monkeypatch.delenv("TUMBLECAL_DEBUG", raising=False)
     assert main(["ports"]) == 70
     assert capsys.readouterr().err == (
