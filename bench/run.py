@@ -25,6 +25,7 @@ import numpy as np
 
 from tests.autopilots import ardupilot_compass, per_axis, px4_magnetometer
 from tests.real_data import CORRECTED, MAGNETO, TUMBLES, real_data_dir
+from tumblecal.algorithms.allan import allan_deviation
 from tumblecal.algorithms.autopilot import (
     AUTOPILOTS,
     STANDARD_GRAVITY,
@@ -34,7 +35,7 @@ from tumblecal.algorithms.autopilot import (
 from tumblecal.algorithms.ellipsoid import fibonacci_sphere, li_griffiths
 from tumblecal.algorithms.errors import CalibrationError
 from tumblecal.algorithms.foreign import parse_magneto_output
-from tumblecal.algorithms.gyro import allan_deviation, gyro_drift, gyro_scale
+from tumblecal.algorithms.gyro import gyro_drift, gyro_scale
 from tumblecal.algorithms.gyro_tumble import (
     TumbleRates,
     against_truth,

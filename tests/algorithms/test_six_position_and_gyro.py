@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
+from tumblecal.algorithms.allan import allan_summary
 from tumblecal.algorithms.errors import DegenerateDataError, UnitMismatchError
 from tumblecal.algorithms.gyro import (
     RateIntegral,
-    allan_summary,
     bias_temperature_slope,
     gyro_bias,
     gyro_drift,
