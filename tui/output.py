@@ -76,9 +76,20 @@ def say(text: str, file: TextIO | None = None) -> None:
     script to grep."""
     file = file or sys.stdout
     if file.isatty():
-        width = shutil.get_terminal_size().columns
+        width = _width(file)
         text = "\n".join(_wrapped(line, width) for line in text.splitlines())
     print(text, file=file)
+
+
+def _width(terminal: TextIO) -> int:
+    """The columns of the terminal `terminal` is, or COLUMNS where set: stderr's terminal may
+    be another than stdout's, or stdout a pipe."""
+    if not os.environ.get("COLUMNS"):
+        try:
+            return os.get_terminal_size(terminal.fileno()).columns
+        except (AttributeError, ValueError, OSError):  # no descriptor, or not a terminal's
+            pass
+    return shutil.get_terminal_size().columns
 
 
 def _wrapped(line: str, width: int) -> str:

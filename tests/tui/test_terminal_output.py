@@ -1,6 +1,10 @@
 """A summary on a terminal wraps to its width; piped, every line stays whole for scripts."""
 
+import fcntl
 import io
+import os
+import struct
+import termios
 
 import pytest
 
@@ -68,3 +72,17 @@ def test_a_line_that_fits_is_left_as_it_is(monkeypatch) -> None:
     say("word " * 20, pipe)
     assert terminal.getvalue().splitlines()[0] == "  [ 6.02783e-05   6.77208e-08]"
     assert pipe.getvalue() == "word " * 20 + "\n"
+
+
+def test_a_line_wraps_to_the_width_of_the_terminal_it_goes_to(monkeypatch) -> None:
+    """stderr on a terminal 50 wide wraps there, whatever stdout is (a pipe in a script)."""
+    monkeypatch.delenv("COLUMNS", raising=False)
+    master, slave = os.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 50, 0, 0))
+    line = "warning: " + "word " * 30
+    with open(slave, "w", closefd=True) as terminal:
+        say(line.rstrip(), terminal)
+    shown = os.read(master, 4096).decode().replace("\r\n", "\n")
+    os.close(master)
+    assert len(shown.splitlines()) > 1
+    assert max(len(wrapped) for wrapped in shown.splitlines()) <= 50
