@@ -50,7 +50,9 @@ def register(commands: "argparse._SubParsersAction[argparse.ArgumentParser]") ->
     sessions_flag(profile)
     profile.set_defaults(run=run_profile)
 
-    ports = commands.add_parser("ports", help="list serial ports")
+    ports = commands.add_parser(
+        "ports", help="list serial ports and USB-HID devices a sensor may be on"
+    )
     ports.set_defaults(run=run_ports)
 
 
