@@ -69,15 +69,16 @@ def run_demo(args: argparse.Namespace) -> int:
     tumble = simulate_tumble(args.samples, args.seed, args.scenario)
     print(
         f"simulated {args.scenario} tumble: {args.samples} samples, seed {args.seed}, "
-        f"{100 * tumble.noise_fraction:.0f}% noise (the course's CreateTumbleData)\n"
-        "error / bound: the RMS of the 9 parameters' errors against the truth, each in units\n"
-        "of its Cramer-Rao bound: about 1 is as close as any unbiased fit of the samples gets\n"
-        "(the bound is of Gaussian noise alone: outliers and motion add to the error)\n"
+        f"{100 * tumble.noise_fraction:.0f}% noise\n(the course's CreateTumbleData)\n"
+        "error / bound: the RMS of the 9 parameters' errors against the truth, each in\n"
+        "units of its Cramer-Rao bound: about 1 is as close as any unbiased fit of the\n"
+        "samples gets (the bound is of Gaussian noise alone: outliers and motion add to\n"
+        "the error)\n"
     )
     if 100 * tumble.noise_fraction > POOR_NORM_RMS_PCT:
         print(
             f"the course's noise scatters every fit's norms past the {POOR_NORM_RMS_PCT}% that "
-            "marks a poor real tumble,\nso the warnings below say what they would of a real one "
+            "marks a\npoor real tumble, so the warnings below say what they would of a real one\n"
             "(a BNO055's is under 1%)\n"
         )
     for sensor in ("accel", "mag"):
