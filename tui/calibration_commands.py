@@ -30,7 +30,7 @@ from tumblecal.algorithms.steps import SENSOR_COLUMNS, UNITS
 from tumblecal.algorithms.tables import Table, format_rows, units_read_as
 from tumblecal.tui.arguments import units_flag
 from tumblecal.tui.interrupts import exit_code, interrupted_by
-from tumblecal.tui.output import named, output_to, report, write_output
+from tumblecal.tui.output import named, output_to, report, say, write_output
 from tumblecal.tui.session_commands import open_session, session_argument, sessions_flag
 from tumblecal.tui.step_inputs import recording_tables
 
@@ -284,12 +284,12 @@ def run_diff(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(jsonable(result), indent=2))
         return 0
-    print(
+    say(
         f"{args.first} (session {first['session']}, revision {first['revision']}) -> "
         f"{args.second} (session {second['session']}, revision {second['revision']})"
     )
     if result["device_changes"]:
-        print(
+        say(
             "devices: "
             + ", ".join(
                 f"{key} {first['device'].get(key)} -> {second['device'].get(key)}"
@@ -300,37 +300,37 @@ def run_diff(args: argparse.Namespace) -> int:
     for name, change in result["sensors"].items():
         was, now = change["algorithms"]
         if change["same"]:
-            print(f"{name}: {was if was == now else f'{was} -> {now}'}, the same A and b")
+            say(f"{name}: {was if was == now else f'{was} -> {now}'}, the same A and b")
             continue
-        print(f"{name}: {was} -> {now}")
+        say(f"{name}: {was} -> {now}")
         if len(set(change["counts_per_unit"])) > 1:
             before, after = (
                 "unstated" if c is None else f"{c:g}" for c in change["counts_per_unit"]
             )
-            print(
+            say(
                 f"  raw values read at {before} -> {after} counts per {change['unit']}: A and b "
                 "map other units, and the norms compare the fits on the first one's raw values"
             )
         before, after = (axes or "its own" for axes in change["axes"])
         if before != after:  # A and b turn whole; the norms say whether the fit changed
-            print(f"  axes: {before} -> {after}, so A and b turn; the norms compare the fits")
-        print(
+            say(f"  axes: {before} -> {after}, so A and b turn; the norms compare the fits")
+        say(
             f"  change in A (largest {100 * change['A_change_max_relative']:.3f}% of its "
             "largest entry):"
         )
         for row in change["A_change"]:
-            print("    [" + "  ".join(f"{v:+.4e}" for v in row) + "]")
-        print(
+            say("    [" + "  ".join(f"{v:+.4e}" for v in row) + "]")
+        say(
             "  change in b ("
             + change["unit"]
             + "): "
             + ", ".join(f"{v:+.5g}" for v in change["b_change"])
         )
-        print(
+        say(
             f"  corrected norms differ by {change['norm_difference_rms_pct']:.3f}% RMS, "
             f"{change['norm_difference_max_pct']:.3f}% at most"
         )
     for side, names in (("first", result["only_in_first"]), ("second", result["only_in_second"])):
         if names:
-            print(f"only in the {side}: {', '.join(names)}")
+            say(f"only in the {side}: {', '.join(names)}")
     return 0

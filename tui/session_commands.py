@@ -568,7 +568,7 @@ def run_compare(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({"session": session.id, "sensors": [asdict(c) for c in comparisons]}))
     else:
-        print(methods_text(session.id, comparisons))
+        say(methods_text(session.id, comparisons))
     return 0
 
 
@@ -600,7 +600,7 @@ def run_check(args: argparse.Namespace) -> int:
         raise SessionError(f"{session.id}: {len(problems)} problem(s): " + "; ".join(problems))
     note = f", incomplete: {', '.join(incomplete)}" if incomplete else ""
     steps, revisions = len(session.steps), len(session.revisions())
-    print(
+    say(
         f"{session.id}: {steps} step{'s' * (steps != 1)}, hashes match, "
         f"{revisions} revision{'s' * (revisions != 1)}{note}"
     )
@@ -627,14 +627,14 @@ def run_recover(args: argparse.Namespace) -> int:
         return 0
     kept = "" if recovery.kept_as is None else f"; the damaged one is kept as {recovery.kept_as}"
     steps, revisions = len(session.steps), len(session.revisions())
-    print(
+    say(
         f"rebuilt {session.id}'s manifest from its files: {steps} step{'s' * (steps != 1)}, "
         f"{revisions} revision{'s' * (revisions != 1)}{kept}"
     )
     for line in recovery.findings:
         say(f"  {line}")
     shown = path_argument(session.path)
-    print(f"next: `tumblecal check {shown}`, then `tumblecal replay {shown}`")
+    say(f"next: `tumblecal check {shown}`, then `tumblecal replay {shown}`")
     return 0
 
 
@@ -660,5 +660,5 @@ def run_salvage(args: argparse.Namespace) -> int:
         f"{lines}; the file as it was is kept as {salvage.kept_as}"
     )
     shown = path_argument(session.path)
-    print(f"next: `tumblecal check {shown}`, then `tumblecal replay {shown}`")
+    say(f"next: `tumblecal check {shown}`, then `tumblecal replay {shown}`")
     return 0
