@@ -76,8 +76,10 @@ def capture(
     # the session's device is its sensor steps' source; a step from another says its own
     if other_device and step in SENSOR_STEPS and session.take_device(device):
         other_device = False
-    writer = _step_writer(source, session, step, seconds, columns, resume, options, other_device)
-    after = _After.rows_of(writer, source, columns)
+    writer = _step_writer(
+        source, device, session, step, seconds, columns, resume, options, other_device
+    )
+    continuation = _Continuation.of(writer, source, columns)
     # `seconds` are the recording's: a simulator or replay plays `pace` of them a wall second
     pace = float(getattr(source, "pace", 1.0))
     complete = False
@@ -88,7 +90,7 @@ def capture(
         while (left := seconds - (clock() - start) * pace) > 0 and not stop():
             rows = source.read(min(BLOCK_S, left / pace))
             if len(rows):
-                rows = after.follow(rows)
+                rows = continuation.follow(rows)
                 # `seconds` of the rows' own time: a read that runs past them is cut there
                 within = rows[:, 0] < min(span[0], rows[0, 0]) + seconds
                 past_end = not within.all()
@@ -124,6 +126,7 @@ def capture(
 
 def _step_writer(
     source: Source,
+    device: dict[str, Any],
     session: Session,
     step: str,
     seconds: float,
@@ -134,7 +137,6 @@ def _step_writer(
 ) -> RawWriter:
     """The step begun, or with `resume` continued where its source is the one it was recorded
     from (a recording played again is told to go on after the rows kept)."""
-    device = source.device()
     if resume:
         if step in session.steps:
             recorded = session.step_device(step)
@@ -161,7 +163,7 @@ def _step_writer(
 
 
 @dataclass
-class _After:
+class _Continuation:
     """Rows made to follow those a resumed step kept: a source's clock starts again at its
     own zero, and one that numbers its own turns starts again at 1."""
 
@@ -171,7 +173,7 @@ class _After:
     shift: float | None = None
 
     @classmethod
-    def rows_of(cls, writer: RawWriter, source: Source, columns: tuple[str, ...]) -> "_After":
+    def of(cls, writer: RawWriter, source: Source, columns: tuple[str, ...]) -> "_Continuation":
         last = writer.last_row
         if last is None:
             return cls(None, None)

@@ -77,7 +77,7 @@ def say(text: str, file: TextIO | None = None) -> None:
     file = file or sys.stdout
     if file.isatty():
         width = _width(file)
-        text = "\n".join(_wrapped(line, width) for line in text.splitlines())
+        text = "\n".join(_wrapped(line, width) for line in text.split("\n"))
     print(text, file=file)
 
 

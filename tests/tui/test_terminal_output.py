@@ -72,6 +72,10 @@ def test_a_line_that_fits_is_left_as_it_is(monkeypatch) -> None:
     say("word " * 20, pipe)
     assert terminal.getvalue().splitlines()[0] == "  [ 6.02783e-05   6.77208e-08]"
     assert pipe.getvalue() == "word " * 20 + "\n"
+    ending, piped = Terminal(), io.StringIO()
+    say("the last line\n", ending)  # a blank line after it, as print gives
+    say("the last line\n", piped)
+    assert ending.getvalue() == piped.getvalue() == "the last line\n\n"
 
 
 def test_a_line_wraps_to_the_width_of_the_terminal_it_goes_to(monkeypatch) -> None:
